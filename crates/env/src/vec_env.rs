@@ -1,0 +1,187 @@
+//! K independent copies of an environment stepped together, in parallel across threads.
+//!
+//! Each copy keeps its own [`StepOut`]; actions for all copies are one flat array
+//! (`K × num_slots`, copy-major). Episode seeds are derived from the base seed, the copy's
+//! index and its episode counter only, so results are identical whatever the number of
+//! threads.
+//!
+//! Auto-reset follows Gymnasium's "next-step" mode: the step that ends an episode reports
+//! it (`episode_done`, final rewards and terminal flags); the *next* `step` call resets
+//! that copy instead of stepping it (its actions are ignored) and reports the new
+//! episode's first observations with `just_reset(i) == true`.
+
+use crate::api::{EnvSpec, MultiAgentEnv, StepOut};
+use rayon::prelude::*;
+
+/// Errors building a [`VecEnv`].
+#[derive(Debug, thiserror::Error)]
+pub enum VecEnvError {
+    /// No environment was given.
+    #[error("a vectorised environment needs at least one copy")]
+    Empty,
+    /// The copies disagree on their spaces.
+    #[error("copy {index} has a different spec from copy 0; all copies must share spaces")]
+    SpecMismatch {
+        /// Index of the offending copy.
+        index: usize,
+    },
+    /// The thread pool could not be built.
+    #[error("could not build a thread pool of {threads} threads: {message}")]
+    ThreadPool {
+        /// Requested threads.
+        threads: usize,
+        /// The pool builder's message.
+        message: String,
+    },
+}
+
+/// Seed of episode `episode` of copy `index` under `base_seed` (SplitMix64 mixing).
+pub fn episode_seed(base_seed: u64, index: usize, episode: u64) -> u64 {
+    let mut z = base_seed
+        ^ (index as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15)
+        ^ episode.wrapping_mul(0xD1B5_4A32_D192_ED03);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+/// K copies of an environment with auto-reset.
+pub struct VecEnv<E: MultiAgentEnv> {
+    envs: Vec<E>,
+    outs: Vec<StepOut>,
+    episodes: Vec<u64>,
+    just_reset: Vec<bool>,
+    base_seed: u64,
+    pool: Option<rayon::ThreadPool>,
+    spec: EnvSpec,
+}
+
+impl<E: MultiAgentEnv> VecEnv<E> {
+    /// Wraps `envs`, stepping them on `threads` threads (1 = on the caller's thread).
+    pub fn new(envs: Vec<E>, base_seed: u64, threads: usize) -> Result<Self, VecEnvError> {
+        let first = envs.first().ok_or(VecEnvError::Empty)?;
+        let spec = first.spec().clone();
+        if let Some(index) = envs.iter().position(|e| *e.spec() != spec) {
+            return Err(VecEnvError::SpecMismatch { index });
+        }
+        let pool = if threads > 1 {
+            Some(
+                rayon::ThreadPoolBuilder::new()
+                    .num_threads(threads)
+                    .build()
+                    .map_err(|e| VecEnvError::ThreadPool {
+                        threads,
+                        message: e.to_string(),
+                    })?,
+            )
+        } else {
+            None
+        };
+        let k = envs.len();
+        Ok(VecEnv {
+            outs: (0..k).map(|_| StepOut::new(&spec)).collect(),
+            episodes: vec![0; k],
+            just_reset: vec![false; k],
+            envs,
+            base_seed,
+            pool,
+            spec,
+        })
+    }
+
+    /// Number of copies.
+    pub fn len(&self) -> usize {
+        self.envs.len()
+    }
+
+    /// Always false: a `VecEnv` holds at least one copy.
+    pub fn is_empty(&self) -> bool {
+        self.envs.is_empty()
+    }
+
+    /// The shared spec.
+    pub fn spec(&self) -> &EnvSpec {
+        &self.spec
+    }
+
+    /// The latest outputs, one per copy.
+    pub fn outs(&self) -> &[StepOut] {
+        &self.outs
+    }
+
+    /// The copies themselves (for scenario-specific inspection).
+    pub fn envs(&self) -> &[E] {
+        &self.envs
+    }
+
+    /// Whether copy `i`'s latest output is the first of a new episode.
+    pub fn just_reset(&self, i: usize) -> bool {
+        self.just_reset[i]
+    }
+
+    /// Episodes started so far by copy `i` (1 after the first reset).
+    pub fn episodes_started(&self, i: usize) -> u64 {
+        self.episodes[i]
+    }
+
+    /// Resets every copy to a fresh episode.
+    pub fn reset(&mut self) {
+        self.advance(None);
+    }
+
+    /// Steps every copy with its slice of `actions` (`len() × num_slots`, copy-major);
+    /// copies whose episode ended in the previous step are reset instead.
+    ///
+    /// # Panics
+    /// If `actions.len() != len() × num_slots` (a programming error of the caller).
+    pub fn step(&mut self, actions: &[u32]) {
+        assert_eq!(
+            actions.len(),
+            self.envs.len() * self.spec.num_slots,
+            "VecEnv::step needs one action per slot of every copy"
+        );
+        self.advance(Some(actions));
+    }
+
+    /// Resets (all copies when `actions` is `None`, else those whose episode ended) or
+    /// steps each copy, in parallel when a pool exists.
+    fn advance(&mut self, actions: Option<&[u32]>) {
+        let n = self.spec.num_slots;
+        let base = self.base_seed;
+        let work = |(i, ((env, out), (ep, jr))): (
+            usize,
+            ((&mut E, &mut StepOut), (&mut u64, &mut bool)),
+        )| match actions {
+            Some(a) if !out.episode_done => {
+                env.step(&a[i * n..(i + 1) * n], out);
+                *jr = false;
+            }
+            _ => {
+                env.reset(episode_seed(base, i, *ep), out);
+                *ep += 1;
+                *jr = true;
+            }
+        };
+        match &self.pool {
+            None => self
+                .envs
+                .iter_mut()
+                .zip(self.outs.iter_mut())
+                .zip(self.episodes.iter_mut().zip(self.just_reset.iter_mut()))
+                .enumerate()
+                .for_each(work),
+            Some(pool) => pool.install(|| {
+                self.envs
+                    .par_iter_mut()
+                    .zip(self.outs.par_iter_mut())
+                    .zip(
+                        self.episodes
+                            .par_iter_mut()
+                            .zip(self.just_reset.par_iter_mut()),
+                    )
+                    .enumerate()
+                    .for_each(work)
+            }),
+        }
+    }
+}

@@ -1,0 +1,1 @@
+//! pherl-pheromone: application-agnostic digital pheromones (stigmergy), thesis §4.2.

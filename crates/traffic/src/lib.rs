@@ -1,0 +1,1 @@
+//! pherl-traffic: a native microscopic traffic simulator in the spirit of SUMO.
