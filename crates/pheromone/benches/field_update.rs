@@ -12,7 +12,10 @@ fn bench_update(c: &mut Criterion) {
     let features = common::speed_accel();
     let mut group = c.benchmark_group("field_update");
     // 12 zones (3 lanes × 4, the thesis highway) with 100 agents; 10,000 zones with 100,000.
-    for (name, rows, cols, n_agents) in [("12z_100a", 3, 4, 100), ("10000z_100000a", 100, 100, 100_000)] {
+    for (name, rows, cols, n_agents) in [
+        ("12z_100a", 3, 4, 100),
+        ("10000z_100000a", 100, 100, 100_000),
+    ] {
         let graph = common::grid_graph(rows, cols);
         let n = graph.n_zones();
         let mut field = Field::new(graph, FieldConfig::default(), 1).unwrap();

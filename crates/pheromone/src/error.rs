@@ -20,7 +20,9 @@ pub enum PheromoneError {
     },
 
     /// Two zones carry the same label.
-    #[error("zone graph: label `{label}` is used by zones {first} and {second}; labels must be unique")]
+    #[error(
+        "zone graph: label `{label}` is used by zones {first} and {second}; labels must be unique"
+    )]
     DuplicateLabel {
         /// The repeated label.
         label: String,
@@ -84,7 +86,9 @@ pub enum PheromoneError {
     ZeroUpdateEvery,
 
     /// A feature whose bounds are not `min < max` (or not finite).
-    #[error("feature `{name}`: bounds min = {min}, max = {max} are invalid; both must be finite with min < max")]
+    #[error(
+        "feature `{name}`: bounds min = {min}, max = {max} are invalid; both must be finite with min < max"
+    )]
     FeatureBounds {
         /// Feature name.
         name: String,

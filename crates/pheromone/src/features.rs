@@ -55,12 +55,22 @@ pub struct Feature {
 impl Feature {
     /// A positively-counting feature on `[min, max]`.
     pub fn positive(name: impl Into<String>, min: f32, max: f32) -> Self {
-        Feature { name: name.into(), min, max, sign: Sign::Positive }
+        Feature {
+            name: name.into(),
+            min,
+            max,
+            sign: Sign::Positive,
+        }
     }
 
     /// A negatively-counting feature on `[min, max]`.
     pub fn negative(name: impl Into<String>, min: f32, max: f32) -> Self {
-        Feature { name: name.into(), min, max, sign: Sign::Negative }
+        Feature {
+            name: name.into(),
+            min,
+            max,
+            sign: Sign::Negative,
+        }
     }
 }
 
@@ -105,7 +115,11 @@ impl FeatureSet {
         let mut compact = Vec::with_capacity(features.len());
         for f in &features {
             // Differences of large finite bounds can overflow; require a finite width too.
-            if !(f.min.is_finite() && f.max.is_finite() && f.min < f.max && (f.max - f.min).is_finite()) {
+            if !(f.min.is_finite()
+                && f.max.is_finite()
+                && f.min < f.max
+                && (f.max - f.min).is_finite())
+            {
                 return Err(PheromoneError::FeatureBounds {
                     name: f.name.clone(),
                     min: f.min,
@@ -156,7 +170,10 @@ impl FeatureSet {
             });
         }
         if x.is_nan() {
-            return Err(PheromoneError::NaN { what: "feature", index: i });
+            return Err(PheromoneError::NaN {
+                what: "feature",
+                index: i,
+            });
         }
         Ok(self.map_one(i, x))
     }
@@ -171,7 +188,10 @@ impl FeatureSet {
             });
         }
         if let Some(i) = row.iter().position(|x| x.is_nan()) {
-            return Err(PheromoneError::NaN { what: "feature", index: i });
+            return Err(PheromoneError::NaN {
+                what: "feature",
+                index: i,
+            });
         }
         Ok(self.contribution_unchecked(row))
     }
@@ -228,7 +248,10 @@ mod tests {
         assert!(close(set.map(0, 15.0).unwrap(), 0.5));
         assert!(close(set.map(1, -2.0).unwrap(), -0.5));
         assert!(close(set.map(2, 25.0).unwrap(), 0.5));
-        assert!(close(set.contribution(&[15.0, -2.0, 25.0]).unwrap(), 1.0 / 6.0));
+        assert!(close(
+            set.contribution(&[15.0, -2.0, 25.0]).unwrap(),
+            1.0 / 6.0
+        ));
         // Best case: max speed, max accel, zero waiting -> (1 + 1 + 1)/3 = 1.
         assert!(close(set.contribution(&[20.0, 4.0, 0.0]).unwrap(), 1.0));
         // Worst case -> -1.
@@ -253,11 +276,18 @@ mod tests {
         .unwrap();
         assert_eq!(
             set.contribution(&[1.0, f32::NAN]),
-            Err(PheromoneError::NaN { what: "feature", index: 1 })
+            Err(PheromoneError::NaN {
+                what: "feature",
+                index: 1
+            })
         );
         assert!(matches!(
             set.contribution(&[1.0]),
-            Err(PheromoneError::LengthMismatch { expected: 2, got: 1, .. })
+            Err(PheromoneError::LengthMismatch {
+                expected: 2,
+                got: 1,
+                ..
+            })
         ));
         assert_eq!(FeatureSet::new(vec![]), Err(PheromoneError::NoFeatures));
         let err = FeatureSet::new(vec![Feature::positive("speed", 5.0, 5.0)]).unwrap_err();

@@ -42,7 +42,7 @@ pub enum Init {
 ///
 /// Eq. 4.4 needs `C_mean`, the mean of an empty set in such a zone. The default,
 /// [`EmptyZone::Evaporate`], is our thesis-faithful reading: §4.2.6 says pheromone
-/// "continue[s] to dissipate with the passage of time" and that for a signal "to persist,
+/// "continue\[s\] to dissipate with the passage of time" and that for a signal "to persist,
 /// local agents must continually ... deposit pheromone in that zone", i.e. an unvisited
 /// zone decays.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Deserialize)]
@@ -169,12 +169,19 @@ pub enum Deposits<'a> {
 impl<'a> Deposits<'a> {
     /// No agent deposits (every zone follows the [`EmptyZone`] rule).
     pub fn none() -> Self {
-        Deposits::Contributions { zones: &[], values: &[] }
+        Deposits::Contributions {
+            zones: &[],
+            values: &[],
+        }
     }
 
     /// Raw features of each agent (row-major), mapped by `features`.
     pub fn features(features: &'a FeatureSet, zones: &'a [u32], values: &'a [f32]) -> Self {
-        Deposits::Features { features, zones, values }
+        Deposits::Features {
+            features,
+            zones,
+            values,
+        }
     }
 
     /// Pre-computed contributions of each agent.
@@ -354,7 +361,10 @@ impl Field {
                             break;
                         }
                         if c.is_nan() {
-                            r = Err(PheromoneError::NaN { what: "pheromone contribution", index: a });
+                            r = Err(PheromoneError::NaN {
+                                what: "pheromone contribution",
+                                index: a,
+                            });
                             break;
                         }
                         self.sum[z as usize] += f64::from(c.clamp(-1.0, 1.0));
@@ -363,7 +373,11 @@ impl Field {
                     r
                 }
             }
-            Deposits::Features { features, zones, values } => {
+            Deposits::Features {
+                features,
+                zones,
+                values,
+            } => {
                 let nf = features.len();
                 if zones.len().checked_mul(nf) != Some(values.len()) {
                     Err(PheromoneError::LengthMismatch {
@@ -379,7 +393,10 @@ impl Field {
                             break;
                         }
                         if let Some(i) = row.iter().position(|x| x.is_nan()) {
-                            r = Err(PheromoneError::NaN { what: "pheromone feature value", index: a * nf + i });
+                            r = Err(PheromoneError::NaN {
+                                what: "pheromone feature value",
+                                index: a * nf + i,
+                            });
                             break;
                         }
                         self.sum[z as usize] += f64::from(features.contribution_unchecked(row));
@@ -463,7 +480,11 @@ impl fmt::Display for Field {
             self.config.diffusion,
             self.updates
         )?;
-        writeln!(f, "{:>5} {:<w$}  {:>6}  -1{:^17}+1", "zone", "label", "value", "0")?;
+        writeln!(
+            f,
+            "{:>5} {:<w$}  {:>6}  -1{:^17}+1",
+            "zone", "label", "value", "0"
+        )?;
         for (i, &v) in self.values.iter().enumerate() {
             let label = self.graph.label(ZoneId(i as u32)).unwrap_or("-");
             let n = ((v.abs() * HALF as f32).round() as usize).min(HALF);
@@ -500,7 +521,10 @@ mod tests {
         let bb = b.zone("B");
         let c = b.zone("C");
         b.edge(bb, a).edge(c, a).edge(c, bb);
-        let config = FieldConfig { init: Init::Values(vec![0.2, -0.4, 0.6]), ..config };
+        let config = FieldConfig {
+            init: Init::Values(vec![0.2, -0.4, 0.6]),
+            ..config
+        };
         Field::new(b.build().unwrap(), config, 0).unwrap()
     }
     const ZONES: [u32; 3] = [0, 0, 1];
@@ -526,7 +550,10 @@ mod tests {
     fn sequential_multi_influencer_by_hand() {
         // Same evaporation -> [.35, -.6, .3]. A: B first then C (declaration order):
         //   .5*.35 + .5*-.6 = -.125 ; .5*-.125 + .5*.3 = .0875
-        let cfg = FieldConfig { multi_influencer: MultiInfluencer::Sequential, ..Default::default() };
+        let cfg = FieldConfig {
+            multi_influencer: MultiInfluencer::Sequential,
+            ..Default::default()
+        };
         assert!(close(&run(cfg), &[0.0875, -0.15, 0.3]));
     }
 
@@ -534,14 +561,23 @@ mod tests {
     fn empty_zone_rules_by_hand() {
         // Hold: C keeps .6 -> snapshot [.35, -.6, .6]
         //   A = .175 + .5*mean(-.6, .6) = .175 ; B = -.3 + .3 = 0 ; C = .6
-        let cfg = FieldConfig { empty_zone: EmptyZone::Hold, ..Default::default() };
+        let cfg = FieldConfig {
+            empty_zone: EmptyZone::Hold,
+            ..Default::default()
+        };
         assert!(close(&run(cfg), &[0.175, 0.0, 0.6]));
         // Deposit(1): C = .3 + .5 = .8 -> snapshot [.35, -.6, .8]
         //   A = .175 + .5*mean(-.6, .8) = .175 + .05 = .225 ; B = -.3 + .4 = .1 ; C = .8
-        let cfg = FieldConfig { empty_zone: EmptyZone::Deposit(1.0), ..Default::default() };
+        let cfg = FieldConfig {
+            empty_zone: EmptyZone::Deposit(1.0),
+            ..Default::default()
+        };
         assert!(close(&run(cfg), &[0.225, 0.1, 0.8]));
         // No agents at all with Evaporate and k = 0: pure decay P' = (1 - j) P.
-        let mut f = example(FieldConfig { diffusion: 0.0, ..Default::default() });
+        let mut f = example(FieldConfig {
+            diffusion: 0.0,
+            ..Default::default()
+        });
         f.update(Deposits::none()).unwrap();
         assert!(close(f.values(), &[0.1, -0.2, 0.3]));
     }
@@ -550,21 +586,34 @@ mod tests {
     fn evaporation_extremes_j0_j1() {
         // j = 0: evaporation is identity -> [.2, -.4, .6]; then k = .5:
         //   A = .1 + .5*mean(-.4, .6) = .15 ; B = -.2 + .3 = .1 ; C = .6
-        let cfg = FieldConfig { evaporation: 0.0, ..Default::default() };
+        let cfg = FieldConfig {
+            evaporation: 0.0,
+            ..Default::default()
+        };
         assert!(close(&run(cfg), &[0.15, 0.1, 0.6]));
         // j = 1, k = 0: P' = C_mean = [.5, -.8, 0 (empty, Evaporate)].
-        let cfg = FieldConfig { evaporation: 1.0, diffusion: 0.0, ..Default::default() };
+        let cfg = FieldConfig {
+            evaporation: 1.0,
+            diffusion: 0.0,
+            ..Default::default()
+        };
         assert!(close(&run(cfg), &[0.5, -0.8, 0.0]));
     }
 
     #[test]
     fn diffusion_extremes_k0_k1() {
         // k = 0: only evaporation -> [.35, -.6, .3].
-        let cfg = FieldConfig { diffusion: 0.0, ..Default::default() };
+        let cfg = FieldConfig {
+            diffusion: 0.0,
+            ..Default::default()
+        };
         assert!(close(&run(cfg), &[0.35, -0.6, 0.3]));
         // k = 1: affected zones take the influencers' (mean) value from the snapshot:
         //   A = mean(-.6, .3) = -.15 ; B = .3 ; C = .3
-        let cfg = FieldConfig { diffusion: 1.0, ..Default::default() };
+        let cfg = FieldConfig {
+            diffusion: 1.0,
+            ..Default::default()
+        };
         assert!(close(&run(cfg), &[-0.15, 0.3, 0.3]));
     }
 
@@ -573,7 +622,8 @@ mod tests {
         // speed on [0, 20]: 20 -> 1.0, 10 -> 0.0, 2 -> 2*(2-10)/20 = -0.8 : same as CONTRIB.
         let set = FeatureSet::new(vec![Feature::positive("speed", 0.0, 20.0)]).unwrap();
         let mut f = example(FieldConfig::default());
-        f.update(Deposits::features(&set, &ZONES, &[20.0, 10.0, 2.0])).unwrap();
+        f.update(Deposits::features(&set, &ZONES, &[20.0, 10.0, 2.0]))
+            .unwrap();
         assert!(close(f.values(), &[0.1, -0.15, 0.3]));
         assert_eq!(f.agent_counts(), &[2, 1, 0]);
     }
@@ -582,16 +632,58 @@ mod tests {
     fn errors_leave_the_field_unchanged() {
         let mut f = example(FieldConfig::default());
         let before = f.values().to_vec();
-        let err = f.update(Deposits::contributions(&[0, 3], &[0.1, 0.2])).unwrap_err();
-        assert!(matches!(err, PheromoneError::UnknownZone { zone: 3, n_zones: 3, .. }), "{err}");
-        let err = f.update(Deposits::contributions(&[0, 1], &[0.1])).unwrap_err();
-        assert!(matches!(err, PheromoneError::LengthMismatch { expected: 2, got: 1, .. }));
-        let err = f.update(Deposits::contributions(&[0], &[f32::NAN])).unwrap_err();
+        let err = f
+            .update(Deposits::contributions(&[0, 3], &[0.1, 0.2]))
+            .unwrap_err();
+        assert!(
+            matches!(
+                err,
+                PheromoneError::UnknownZone {
+                    zone: 3,
+                    n_zones: 3,
+                    ..
+                }
+            ),
+            "{err}"
+        );
+        let err = f
+            .update(Deposits::contributions(&[0, 1], &[0.1]))
+            .unwrap_err();
+        assert!(matches!(
+            err,
+            PheromoneError::LengthMismatch {
+                expected: 2,
+                got: 1,
+                ..
+            }
+        ));
+        let err = f
+            .update(Deposits::contributions(&[0], &[f32::NAN]))
+            .unwrap_err();
         assert!(matches!(err, PheromoneError::NaN { index: 0, .. }));
-        let set = FeatureSet::new(vec![Feature::positive("s", 0.0, 1.0), Feature::positive("a", 0.0, 1.0)]).unwrap();
-        let err = f.update(Deposits::features(&set, &[0, 1], &[0.1, 0.2, 0.3])).unwrap_err();
-        assert!(matches!(err, PheromoneError::LengthMismatch { expected: 4, got: 3, .. }));
-        let err = f.update(Deposits::features(&set, &[0, 1], &[0.1, 0.2, 0.3, f32::NAN])).unwrap_err();
+        let set = FeatureSet::new(vec![
+            Feature::positive("s", 0.0, 1.0),
+            Feature::positive("a", 0.0, 1.0),
+        ])
+        .unwrap();
+        let err = f
+            .update(Deposits::features(&set, &[0, 1], &[0.1, 0.2, 0.3]))
+            .unwrap_err();
+        assert!(matches!(
+            err,
+            PheromoneError::LengthMismatch {
+                expected: 4,
+                got: 3,
+                ..
+            }
+        ));
+        let err = f
+            .update(Deposits::features(
+                &set,
+                &[0, 1],
+                &[0.1, 0.2, 0.3, f32::NAN],
+            ))
+            .unwrap_err();
         assert!(matches!(err, PheromoneError::NaN { index: 3, .. }));
         assert_eq!(f.values(), &before[..]);
         assert_eq!(f.updates(), 0);
@@ -600,7 +692,11 @@ mod tests {
     #[test]
     fn out_of_range_contributions_are_clamped() {
         // Contribution 7 in A clamps to 1; j = 1, k = 0 -> A = 1.
-        let cfg = FieldConfig { evaporation: 1.0, diffusion: 0.0, ..Default::default() };
+        let cfg = FieldConfig {
+            evaporation: 1.0,
+            diffusion: 0.0,
+            ..Default::default()
+        };
         let mut f = example(cfg);
         f.update(Deposits::contributions(&[0], &[7.0])).unwrap();
         assert_eq!(f.values()[0], 1.0);
@@ -613,19 +709,83 @@ mod tests {
             b.add_zones(2);
             b.build().unwrap()
         };
-        let err = Field::new(g(), FieldConfig { evaporation: 1.5, ..Default::default() }, 0).unwrap_err();
+        let err = Field::new(
+            g(),
+            FieldConfig {
+                evaporation: 1.5,
+                ..Default::default()
+            },
+            0,
+        )
+        .unwrap_err();
         assert!(err.to_string().contains("evaporation (j) = 1.5"), "{err}");
         assert!(err.to_string().contains("[0, 1]"), "{err}");
-        let err = Field::new(g(), FieldConfig { diffusion: -0.1, ..Default::default() }, 0).unwrap_err();
+        let err = Field::new(
+            g(),
+            FieldConfig {
+                diffusion: -0.1,
+                ..Default::default()
+            },
+            0,
+        )
+        .unwrap_err();
         assert!(err.to_string().contains("diffusion (k)"), "{err}");
-        assert!(Field::new(g(), FieldConfig { diffusion: f32::NAN, ..Default::default() }, 0).is_err());
+        assert!(
+            Field::new(
+                g(),
+                FieldConfig {
+                    diffusion: f32::NAN,
+                    ..Default::default()
+                },
+                0
+            )
+            .is_err()
+        );
         assert_eq!(
-            Field::new(g(), FieldConfig { update_every: 0, ..Default::default() }, 0).unwrap_err(),
+            Field::new(
+                g(),
+                FieldConfig {
+                    update_every: 0,
+                    ..Default::default()
+                },
+                0
+            )
+            .unwrap_err(),
             PheromoneError::ZeroUpdateEvery
         );
-        assert!(Field::new(g(), FieldConfig { init: Init::Values(vec![0.0]), ..Default::default() }, 0).is_err());
-        assert!(Field::new(g(), FieldConfig { init: Init::Values(vec![0.0, 1.5]), ..Default::default() }, 0).is_err());
-        assert!(Field::new(g(), FieldConfig { empty_zone: EmptyZone::Deposit(2.0), ..Default::default() }, 0).is_err());
+        assert!(
+            Field::new(
+                g(),
+                FieldConfig {
+                    init: Init::Values(vec![0.0]),
+                    ..Default::default()
+                },
+                0
+            )
+            .is_err()
+        );
+        assert!(
+            Field::new(
+                g(),
+                FieldConfig {
+                    init: Init::Values(vec![0.0, 1.5]),
+                    ..Default::default()
+                },
+                0
+            )
+            .is_err()
+        );
+        assert!(
+            Field::new(
+                g(),
+                FieldConfig {
+                    empty_zone: EmptyZone::Deposit(2.0),
+                    ..Default::default()
+                },
+                0
+            )
+            .is_err()
+        );
         let mut f = Field::new(g(), FieldConfig::default(), 0).unwrap();
         assert!(f.set_values(&[0.0, -1.01]).is_err());
         assert!(f.set_values(&[0.0]).is_err());
@@ -653,13 +813,24 @@ mod tests {
         let mut f4 = f3.clone();
         f4.reset(42);
         assert_eq!(f4.values(), f1.values());
-        let z = Field::new(g, FieldConfig { init: Init::Zero, ..Default::default() }, 42).unwrap();
+        let z = Field::new(
+            g,
+            FieldConfig {
+                init: Init::Zero,
+                ..Default::default()
+            },
+            42,
+        )
+        .unwrap();
         assert!(z.values().iter().all(|&v| v == 0.0));
     }
 
     #[test]
     fn tick_updates_every_n_steps() {
-        let mut f = example(FieldConfig { update_every: 3, ..Default::default() });
+        let mut f = example(FieldConfig {
+            update_every: 3,
+            ..Default::default()
+        });
         let start = f.values().to_vec();
         assert!(!f.tick(Deposits::none()).unwrap());
         assert!(!f.tick(Deposits::none()).unwrap());
@@ -684,6 +855,9 @@ mod tests {
         assert!(line_b.contains("####|"), "{s}");
         assert!(!line_b.contains("#####"), "{s}");
         let line_c = s.lines().find(|l| l.contains(" C ")).unwrap();
-        assert!(line_c.contains("+0.600") && line_c.contains("|######"), "{s}");
+        assert!(
+            line_c.contains("+0.600") && line_c.contains("|######"),
+            "{s}"
+        );
     }
 }

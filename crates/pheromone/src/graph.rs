@@ -59,6 +59,10 @@ impl ZoneGraph {
         let mut b = ZoneGraph::builder();
         match &spec.zones {
             ZonesSpec::Count(n) => {
+                // Reject before allocating: a config file may ask for any number.
+                if *n > u32::MAX as usize {
+                    return Err(PheromoneError::TooManyZones { count: *n });
+                }
                 b.add_zones(*n);
             }
             ZonesSpec::Labels(labels) => {
@@ -200,7 +204,11 @@ impl ZoneGraphBuilder {
     }
 
     /// Declare that `influencer`'s pheromone diffuses into `affected` (eq. 4.5).
-    pub fn edge(&mut self, influencer: impl Into<ZoneId>, affected: impl Into<ZoneId>) -> &mut Self {
+    pub fn edge(
+        &mut self,
+        influencer: impl Into<ZoneId>,
+        affected: impl Into<ZoneId>,
+    ) -> &mut Self {
         self.edges.push((influencer.into(), affected.into()));
         self
     }
@@ -317,13 +325,12 @@ impl ZoneRef {
     fn resolve(&self, by_label: &HashMap<&str, u32>, ctx: &dyn Fn() -> String) -> Result<ZoneId> {
         match self {
             ZoneRef::Id(i) => Ok(ZoneId(*i)),
-            ZoneRef::Label(l) => by_label
-                .get(l.as_str())
-                .map(|&i| ZoneId(i))
-                .ok_or_else(|| PheromoneError::UnknownLabel {
+            ZoneRef::Label(l) => by_label.get(l.as_str()).map(|&i| ZoneId(i)).ok_or_else(|| {
+                PheromoneError::UnknownLabel {
                     context: ctx(),
                     label: l.clone(),
-                }),
+                }
+            }),
         }
     }
 
@@ -383,7 +390,14 @@ mod tests {
         b.add_zones(2);
         b.edge(0, 5);
         let err = b.build().unwrap_err();
-        assert!(matches!(err, PheromoneError::UnknownZone { zone: 5, n_zones: 2, .. }));
+        assert!(matches!(
+            err,
+            PheromoneError::UnknownZone {
+                zone: 5,
+                n_zones: 2,
+                ..
+            }
+        ));
         assert!(err.to_string().contains("valid zone ids are 0..2"), "{err}");
 
         let mut b = ZoneGraph::builder();
@@ -396,13 +410,23 @@ mod tests {
         b.edge(0, 1).edge(0, 1);
         assert_eq!(
             b.build(),
-            Err(PheromoneError::DuplicateEdge { influencer: 0, affected: 1 })
+            Err(PheromoneError::DuplicateEdge {
+                influencer: 0,
+                affected: 1
+            })
         );
 
         let mut b = ZoneGraph::builder();
         b.zone("x");
         b.zone("x");
-        assert!(matches!(b.build(), Err(PheromoneError::DuplicateLabel { first: 0, second: 1, .. })));
+        assert!(matches!(
+            b.build(),
+            Err(PheromoneError::DuplicateLabel {
+                first: 0,
+                second: 1,
+                ..
+            })
+        ));
     }
 
     #[test]

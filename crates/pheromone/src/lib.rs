@@ -70,6 +70,8 @@
 //! # Ok::<(), PheromoneError>(())
 //! ```
 
+#![warn(missing_docs)]
+
 pub mod error;
 pub mod features;
 pub mod field;

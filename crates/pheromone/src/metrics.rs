@@ -9,10 +9,17 @@ fn check_non_negative<T: Copy + Into<f64>>(xs: &[T]) -> Result<()> {
     for (i, &x) in xs.iter().enumerate() {
         let x: f64 = x.into();
         if x.is_nan() {
-            return Err(PheromoneError::NaN { what: "metric input", index: i });
+            return Err(PheromoneError::NaN {
+                what: "metric input",
+                index: i,
+            });
         }
         if x < 0.0 {
-            return Err(PheromoneError::Negative { what: "metric input", index: i, value: x });
+            return Err(PheromoneError::Negative {
+                what: "metric input",
+                index: i,
+                value: x,
+            });
         }
     }
     Ok(())
@@ -28,7 +35,10 @@ pub fn gini<T: Copy + Into<f64>>(xs: &[T]) -> Result<f64> {
     check_non_negative(xs)?;
     let mut sorted: Vec<f64> = xs.iter().map(|&x| x.into()).collect();
     if let Some(i) = sorted.iter().position(|x| x.is_infinite()) {
-        return Err(PheromoneError::NaN { what: "metric input (infinite)", index: i });
+        return Err(PheromoneError::NaN {
+            what: "metric input (infinite)",
+            index: i,
+        });
     }
     sorted.sort_by(f64::total_cmp);
     let n = sorted.len() as f64;
@@ -51,7 +61,10 @@ fn to_unit(values: &[f32]) -> Result<Vec<f64>> {
         .enumerate()
         .map(|(i, &v)| {
             if v.is_nan() {
-                Err(PheromoneError::NaN { what: "pheromone value", index: i })
+                Err(PheromoneError::NaN {
+                    what: "pheromone value",
+                    index: i,
+                })
             } else {
                 Ok(((f64::from(v) + 1.0) / 2.0).clamp(0.0, 1.0))
             }
@@ -72,7 +85,10 @@ pub fn shannon_entropy<T: Copy + Into<f64>>(xs: &[T]) -> Result<f64> {
     check_non_negative(xs)?;
     let total: f64 = xs.iter().map(|&x| x.into()).sum();
     if total.is_infinite() {
-        return Err(PheromoneError::NaN { what: "metric input (infinite sum)", index: 0 });
+        return Err(PheromoneError::NaN {
+            what: "metric input (infinite sum)",
+            index: 0,
+        });
     }
     if total == 0.0 {
         return Ok(0.0);
@@ -177,7 +193,10 @@ mod tests {
     fn gini_pairwise(xs: &[f64]) -> f64 {
         let n = xs.len() as f64;
         let mean = xs.iter().sum::<f64>() / n;
-        let s: f64 = xs.iter().flat_map(|a| xs.iter().map(move |b| (a - b).abs())).sum();
+        let s: f64 = xs
+            .iter()
+            .flat_map(|a| xs.iter().map(move |b| (a - b).abs()))
+            .sum();
         s / (2.0 * n * n * mean)
     }
 
@@ -208,7 +227,10 @@ mod tests {
 
     #[test]
     fn entropy_by_hand() {
-        assert!(close(shannon_entropy(&[1.0f64, 1.0, 1.0, 1.0]).unwrap(), 2.0));
+        assert!(close(
+            shannon_entropy(&[1.0f64, 1.0, 1.0, 1.0]).unwrap(),
+            2.0
+        ));
         assert_eq!(shannon_entropy(&[1.0f64, 0.0, 0.0]).unwrap(), 0.0);
         // p = [.25, .25, .5]: .25*2 + .25*2 + .5*1 = 1.5 bits.
         assert!(close(shannon_entropy(&[1u32, 1, 2]).unwrap(), 1.5));
@@ -220,7 +242,10 @@ mod tests {
 
     #[test]
     fn metric_inputs_are_checked() {
-        assert!(matches!(gini(&[1.0f64, -0.5]), Err(PheromoneError::Negative { index: 1, .. })));
+        assert!(matches!(
+            gini(&[1.0f64, -0.5]),
+            Err(PheromoneError::Negative { index: 1, .. })
+        ));
         assert!(matches!(gini(&[f64::NAN]), Err(PheromoneError::NaN { .. })));
         assert!(gini(&[f64::INFINITY]).is_err());
         assert!(shannon_entropy(&[-1.0f64]).is_err());
@@ -232,7 +257,10 @@ mod tests {
     fn running_mean_and_rate() {
         let mut m = RunningMean::new();
         assert_eq!(m.mean(), None);
-        let got: Vec<f64> = [1.0, 2.0, 3.0, 6.0].into_iter().map(|x| m.push(x)).collect();
+        let got: Vec<f64> = [1.0, 2.0, 3.0, 6.0]
+            .into_iter()
+            .map(|x| m.push(x))
+            .collect();
         assert_eq!(got, vec![1.0, 1.5, 2.0, 3.0]);
         assert_eq!(m.count(), 4);
 

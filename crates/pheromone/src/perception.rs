@@ -10,6 +10,9 @@ use crate::graph::{ZoneGraph, ZoneId, ZoneRef};
 /// Marker for a missing entry in the flat table.
 const MISSING: u32 = u32::MAX;
 
+/// Largest perception width accepted (a guard against absurd sizes from a config file).
+pub const MAX_WIDTH: usize = 1024;
+
 /// What a missing perceived zone (`None` entry) reads as.
 ///
 /// The default, [`PadRule::Own`], repeats the agent's own zone value: it invents no signal
@@ -49,6 +52,14 @@ impl Perception {
         if width == 0 {
             return Err(PheromoneError::ZeroWidth);
         }
+        if width > MAX_WIDTH {
+            return Err(PheromoneError::OutOfRange {
+                name: "perception width".into(),
+                value: width as f64,
+                min: 1.0,
+                max: MAX_WIDTH as f64,
+            });
+        }
         if let PadRule::Value(x) = pad {
             check_range("perception pad value", x, -1.0, 1.0)?;
         }
@@ -58,10 +69,16 @@ impl Perception {
             let dst = &mut table[z.index() * width..(z.index() + 1) * width];
             for (i, entry) in row(z).into_iter().enumerate() {
                 if i >= width {
-                    return Err(PheromoneError::RowTooLong { zone: z.0, got: i + 1, width });
+                    return Err(PheromoneError::RowTooLong {
+                        zone: z.0,
+                        got: i + 1,
+                        width,
+                    });
                 }
                 if let Some(p) = entry {
-                    graph.check_zone(u64::from(p.0), || format!("perception: row of zone {z}, entry {i}"))?;
+                    graph.check_zone(u64::from(p.0), || {
+                        format!("perception: row of zone {z}, entry {i}")
+                    })?;
                     dst[i] = p.0;
                 }
             }
@@ -150,7 +167,11 @@ impl Perception {
         };
         let row = &self.table[zone.index() * self.width..(zone.index() + 1) * self.width];
         for (o, &p) in out.iter_mut().zip(row) {
-            *o = if p == MISSING { pad } else { values[p as usize] };
+            *o = if p == MISSING {
+                pad
+            } else {
+                values[p as usize]
+            };
         }
         Ok(())
     }
@@ -230,10 +251,19 @@ mod tests {
     fn read_rejects_bad_slices() {
         let (_, p) = two_lanes(PadRule::Own);
         let mut out = [0.0; 2];
-        assert!(matches!(p.read(&[0.0, 0.0], ZoneId(0), &mut out), Err(PheromoneError::LengthMismatch { .. })));
+        assert!(matches!(
+            p.read(&[0.0, 0.0], ZoneId(0), &mut out),
+            Err(PheromoneError::LengthMismatch { .. })
+        ));
         let mut out = [0.0; 3];
-        assert!(matches!(p.read(&[0.0], ZoneId(0), &mut out), Err(PheromoneError::LengthMismatch { .. })));
-        assert!(matches!(p.read(&[0.0, 0.0], ZoneId(2), &mut out), Err(PheromoneError::UnknownZone { .. })));
+        assert!(matches!(
+            p.read(&[0.0], ZoneId(0), &mut out),
+            Err(PheromoneError::LengthMismatch { .. })
+        ));
+        assert!(matches!(
+            p.read(&[0.0, 0.0], ZoneId(2), &mut out),
+            Err(PheromoneError::UnknownZone { .. })
+        ));
     }
 
     #[test]
@@ -241,16 +271,25 @@ mod tests {
         let mut b = ZoneGraph::builder();
         b.add_zones(2);
         let g = b.build().unwrap();
-        assert_eq!(Perception::from_fn(&g, 0, PadRule::Own, |z| [Some(z)]), Err(PheromoneError::ZeroWidth));
+        assert_eq!(
+            Perception::from_fn(&g, 0, PadRule::Own, |z| [Some(z)]),
+            Err(PheromoneError::ZeroWidth)
+        );
         assert!(matches!(
             Perception::from_fn(&g, 1, PadRule::Own, |z| [Some(z), None]),
-            Err(PheromoneError::RowTooLong { zone: 0, got: 2, width: 1 })
+            Err(PheromoneError::RowTooLong {
+                zone: 0,
+                got: 2,
+                width: 1
+            })
         ));
         assert!(matches!(
             Perception::from_fn(&g, 1, PadRule::Own, |_| [Some(ZoneId(7))]),
             Err(PheromoneError::UnknownZone { zone: 7, .. })
         ));
         assert!(Perception::from_fn(&g, 1, PadRule::Value(1.5), |z| [Some(z)]).is_err());
+        let err = Perception::from_fn(&g, MAX_WIDTH + 1, PadRule::Own, |z| [Some(z)]).unwrap_err();
+        assert!(err.to_string().contains("perception width = 1025"), "{err}");
     }
 
     #[test]
@@ -275,12 +314,24 @@ mod tests {
         p.read(&[0.1, 0.2, 0.3], ZoneId(1), &mut out).unwrap();
         assert_eq!(out, [0.2, 0.0, 0.0]);
 
-        let dup = PerceptionSpec { rows: vec![spec.rows[0].clone(), spec.rows[0].clone()], ..spec.clone() };
-        assert_eq!(Perception::from_spec(&g, &dup), Err(PheromoneError::DuplicateRow { zone: 0 }));
+        let dup = PerceptionSpec {
+            rows: vec![spec.rows[0].clone(), spec.rows[0].clone()],
+            ..spec.clone()
+        };
+        assert_eq!(
+            Perception::from_spec(&g, &dup),
+            Err(PheromoneError::DuplicateRow { zone: 0 })
+        );
         let bad = PerceptionSpec {
-            rows: vec![RowSpec { zone: ZoneRef::Label("zz".into()), sees: vec![] }],
+            rows: vec![RowSpec {
+                zone: ZoneRef::Label("zz".into()),
+                sees: vec![],
+            }],
             ..spec
         };
-        assert!(matches!(Perception::from_spec(&g, &bad), Err(PheromoneError::UnknownLabel { .. })));
+        assert!(matches!(
+            Perception::from_spec(&g, &bad),
+            Err(PheromoneError::UnknownLabel { .. })
+        ));
     }
 }

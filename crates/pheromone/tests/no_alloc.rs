@@ -45,31 +45,59 @@ fn field_update_allocates_nothing_after_warm_up() {
     let n = graph.n_zones();
     let perception = Perception::from_fn(&graph, 3, PadRule::Own, |z| {
         let i = z.0;
-        [i.checked_sub(1).map(ZoneId), Some(z), (i + 1 < n as u32).then_some(ZoneId(i + 1))]
+        [
+            i.checked_sub(1).map(ZoneId),
+            Some(z),
+            (i + 1 < n as u32).then_some(ZoneId(i + 1)),
+        ]
     })
     .unwrap();
     let (zones, feats) = common::agents(n, 100_000, 3);
-    let contribs: Vec<f32> = (0..zones.len()).map(|a| (a % 21) as f32 / 10.0 - 1.0).collect();
+    let contribs: Vec<f32> = (0..zones.len())
+        .map(|a| (a % 21) as f32 / 10.0 - 1.0)
+        .collect();
     let mut seen = [0.0f32; 3];
 
-    for rule in [MultiInfluencer::MeanOfInfluencers, MultiInfluencer::Sequential] {
-        let config = FieldConfig { multi_influencer: rule, update_every: 2, ..Default::default() };
+    for rule in [
+        MultiInfluencer::MeanOfInfluencers,
+        MultiInfluencer::Sequential,
+    ] {
+        let config = FieldConfig {
+            multi_influencer: rule,
+            update_every: 2,
+            ..Default::default()
+        };
         let mut field = Field::new(graph.clone(), config, 9).unwrap();
         // Warm-up.
-        field.update(Deposits::features(&features, &zones, &feats)).unwrap();
+        field
+            .update(Deposits::features(&features, &zones, &feats))
+            .unwrap();
 
         let before = allocations();
         let mut reward = 0.0;
         for step in 0..10 {
-            field.update(Deposits::features(&features, &zones, &feats)).unwrap();
-            field.update(Deposits::contributions(&zones, &contribs)).unwrap();
+            field
+                .update(Deposits::features(&features, &zones, &feats))
+                .unwrap();
+            field
+                .update(Deposits::contributions(&zones, &contribs))
+                .unwrap();
             field.update(Deposits::none()).unwrap();
-            field.tick(Deposits::features(&features, &zones, &feats)).unwrap();
-            perception.read(field.values(), ZoneId(step * 7), &mut seen).unwrap();
+            field
+                .tick(Deposits::features(&features, &zones, &feats))
+                .unwrap();
+            perception
+                .read(field.values(), ZoneId(step * 7), &mut seen)
+                .unwrap();
             reward += mad_reward(&seen, 1.0);
         }
         let after = allocations();
-        assert_eq!(after - before, 0, "{rule:?}: {} allocations in 10 steps", after - before);
+        assert_eq!(
+            after - before,
+            0,
+            "{rule:?}: {} allocations in 10 steps",
+            after - before
+        );
         assert!(reward.is_finite());
         assert!(field.values().iter().all(|v| (-1.0..=1.0).contains(v)));
     }

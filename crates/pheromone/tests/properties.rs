@@ -41,7 +41,10 @@ fn empty_rule() -> impl Strategy<Value = EmptyZone> {
 }
 
 fn multi_rule() -> impl Strategy<Value = MultiInfluencer> {
-    prop_oneof![Just(MultiInfluencer::MeanOfInfluencers), Just(MultiInfluencer::Sequential)]
+    prop_oneof![
+        Just(MultiInfluencer::MeanOfInfluencers),
+        Just(MultiInfluencer::Sequential)
+    ]
 }
 
 /// Any non-NaN f32, including huge and infinite values (clamped by the field).
@@ -123,15 +126,15 @@ proptest! {
         // Relabel every zone z as pi[z]: edges (same declaration order), values, deposits.
         let p_edges: Vec<(u32, u32)> = edges.iter().map(|&(x, y)| (pi[x as usize], pi[y as usize])).collect();
         let mut p_init = vec![0.0; n];
-        for z in 0..n {
-            p_init[pi[z] as usize] = init[z];
+        for (z, &v) in init.iter().enumerate() {
+            p_init[pi[z] as usize] = v;
         }
         let p_zones: Vec<u32> = zones.iter().map(|&z| pi[z as usize]).collect();
         let mut b = Field::new(build(n, &p_edges), config(p_init), 0).unwrap();
         b.update(Deposits::contributions(&p_zones, &contribs)).unwrap();
 
-        for z in 0..n {
-            prop_assert_eq!(a.values()[z].to_bits(), b.values()[pi[z] as usize].to_bits(), "zone {}", z);
+        for (z, &p) in pi.iter().enumerate() {
+            prop_assert_eq!(a.values()[z].to_bits(), b.values()[p as usize].to_bits(), "zone {}", z);
         }
     }
 

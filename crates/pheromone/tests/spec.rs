@@ -26,7 +26,8 @@ fn graph_errors_from_json() {
     assert!(err.to_string().contains("unknown field `edgez`"), "{err}");
     let err = serde_json::from_str::<ZoneGraph>(r#"{"zones": 2, "edges": [[0, 2]]}"#).unwrap_err();
     assert!(err.to_string().contains("zone 2 does not exist"), "{err}");
-    let err = serde_json::from_str::<ZoneGraph>(r#"{"zones": ["a"], "edges": [["a", "b"]]}"#).unwrap_err();
+    let err = serde_json::from_str::<ZoneGraph>(r#"{"zones": ["a"], "edges": [["a", "b"]]}"#)
+        .unwrap_err();
     assert!(err.to_string().contains("no zone is labelled `b`"), "{err}");
     let err = serde_json::from_str::<ZoneGraph>(r#"{"zones": 0}"#).unwrap_err();
     assert!(err.to_string().contains("no zones"), "{err}");
@@ -50,7 +51,10 @@ fn field_config_from_json() {
     assert_eq!((c.init, c.empty_zone), (Init::Zero, EmptyZone::Hold));
 
     let err = serde_json::from_str::<FieldConfig>(r#"{"evaporaton": 0.1}"#).unwrap_err();
-    assert!(err.to_string().contains("unknown field `evaporaton`"), "{err}");
+    assert!(
+        err.to_string().contains("unknown field `evaporaton`"),
+        "{err}"
+    );
 }
 
 #[test]
@@ -62,9 +66,12 @@ fn features_from_json_are_validated() {
     assert_eq!(f.len(), 2);
     // speed 20 -> +1, wait 60 -> -1: contribution 0.
     assert_eq!(f.contribution(&[20.0, 60.0]).unwrap(), 0.0);
-    let err = serde_json::from_str::<FeatureSet>(r#"[{"name": "speed", "min": 3, "max": 1}]"#).unwrap_err();
+    let err = serde_json::from_str::<FeatureSet>(r#"[{"name": "speed", "min": 3, "max": 1}]"#)
+        .unwrap_err();
     assert!(err.to_string().contains("feature `speed`"), "{err}");
-    let err = serde_json::from_str::<FeatureSet>(r#"[{"name": "s", "min": 0, "max": 1, "unit": "m/s"}]"#).unwrap_err();
+    let err =
+        serde_json::from_str::<FeatureSet>(r#"[{"name": "s", "min": 0, "max": 1, "unit": "m/s"}]"#)
+            .unwrap_err();
     assert!(err.to_string().contains("unknown field `unit`"), "{err}");
 }
 
@@ -91,9 +98,11 @@ fn single_intersection_declared_in_json() {
     perception.read(&values, ZoneId(1), &mut out).unwrap(); // out_s: own, padded by own
     assert_eq!(out, [0.1; 4]);
 
-    let err = serde_json::from_str::<PerceptionSpec>(r#"{"width": 4, "padding": "own"}"#).unwrap_err();
+    let err =
+        serde_json::from_str::<PerceptionSpec>(r#"{"width": 4, "padding": "own"}"#).unwrap_err();
     assert!(err.to_string().contains("unknown field `padding`"), "{err}");
-    let spec: PerceptionSpec = serde_json::from_str(r#"{"width": 2, "pad": {"value": -1.0}}"#).unwrap();
+    let spec: PerceptionSpec =
+        serde_json::from_str(r#"{"width": 2, "pad": {"value": -1.0}}"#).unwrap();
     assert_eq!(spec.pad, PadRule::Value(-1.0));
 }
 

@@ -42,9 +42,16 @@ pub fn speed_accel() -> FeatureSet {
 /// `agents` agents in random zones with random in-bound speed/acceleration rows.
 pub fn agents(n_zones: usize, agents: usize, seed: u64) -> (Vec<u32>, Vec<f32>) {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let zones = (0..agents).map(|_| rng.random_range(0..n_zones as u32)).collect();
+    let zones = (0..agents)
+        .map(|_| rng.random_range(0..n_zones as u32))
+        .collect();
     let feats = (0..agents)
-        .flat_map(|_| [rng.random_range(0.0..20.0f32), rng.random_range(-4.0..4.0f32)])
+        .flat_map(|_| {
+            [
+                rng.random_range(0.0..20.0f32),
+                rng.random_range(-4.0..4.0f32),
+            ]
+        })
         .collect::<Vec<f32>>();
     (zones, feats)
 }
