@@ -1,0 +1,79 @@
+//! End-to-end tests of the `pherl` binary: shipped configs run, bad input gives one clear
+//! error and a non-zero exit, never a panic.
+
+use std::path::PathBuf;
+use std::process::{Command, Output};
+
+fn repo_root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+fn pherl(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_pherl"))
+        .args(args)
+        .current_dir(repo_root())
+        .output()
+        .expect("the pherl binary runs")
+}
+
+fn write_temp(name: &str, text: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("pherl-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join(name);
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+#[test]
+fn demo_runs_the_shipped_config_and_the_blockage_lowers_lane_1() {
+    let out = pherl(&["demo", "configs/field-demo.yaml"]);
+    assert!(
+        out.status.success(),
+        "stderr: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = String::from_utf8(out.stdout).unwrap();
+    assert!(text.contains("cumulative mean over 30 steps"));
+    // The final snapshot: the blocked zone l1z3 must read clearly lower than a free-flow
+    // zone (free flow deposits (1 + 0) / 2 = 0.5; the blockage (-0.9 - 0.75) / 2 < 0).
+    let final_part = &text[text.rfind("final pheromone field").unwrap()..];
+    let value_of = |label: &str| -> f32 {
+        let line = final_part
+            .lines()
+            .find(|l| l.split_whitespace().nth(1) == Some(label))
+            .unwrap_or_else(|| panic!("no line for {label}"));
+        line.split_whitespace().nth(2).unwrap().parse().unwrap()
+    };
+    assert!(value_of("l1z3") < 0.0);
+    assert!((value_of("l0z3") - 0.5).abs() < 0.01);
+}
+
+#[test]
+fn demo_rejects_an_out_of_range_factor_naming_it() {
+    let path = write_temp(
+        "bad-factor.yaml",
+        "steps: 3\ngraph: {zones: 2}\nfield: {evaporation: 1.5}\nfeatures: [{name: s, min: 0, max: 1}]\n",
+    );
+    let out = pherl(&["demo", path.to_str().unwrap()]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("evaporation"), "stderr: {err}");
+    assert!(err.contains("[0, 1]"), "stderr: {err}");
+    assert!(!err.contains("panicked"), "stderr: {err}");
+}
+
+#[test]
+fn demo_rejects_unknown_keys_and_missing_files() {
+    let path = write_temp(
+        "unknown.yaml",
+        "steps: 3\ngraph: {zones: 2}\nfeatures: [{name: s, min: 0, max: 1}]\nspeling: 1\n",
+    );
+    let out = pherl(&["demo", path.to_str().unwrap()]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("speling"), "stderr: {err}");
+
+    let out = pherl(&["demo", "/nonexistent/demo.yaml"]);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("cannot read config file"));
+}
