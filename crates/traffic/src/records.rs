@@ -1,0 +1,65 @@
+//! Outputs: per-vehicle trip records (like SUMO's tripinfo) and per-step statistics.
+
+use serde::{Deserialize, Serialize};
+
+use crate::sim::VehicleId;
+
+/// Speed (m/s) below which a vehicle counts as waiting (SUMO's halting threshold).
+pub const HALTING_SPEED: f64 = 0.1;
+
+/// One vehicle's trip so far (final once it has arrived).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TripRecord {
+    /// The vehicle.
+    pub vehicle: VehicleId,
+    /// Scheduled departure time (s).
+    pub scheduled_depart: f64,
+    /// Actual insertion time (s), `None` while waiting to depart.
+    pub depart: Option<f64>,
+    /// Arrival time (s): end of the step in which the front reached the end of the route.
+    pub arrival: Option<f64>,
+    /// Accumulated time (s) at speed < 0.1 m/s.
+    pub waiting_time: f64,
+    /// Number of transitions into standstill (speed < 0.1 m/s).
+    pub stops: u32,
+    /// Number of lane changes.
+    pub lane_changes: u32,
+    /// Number of steps with deceleration beyond the comfortable `decel` (emergency brakes).
+    pub emergency_brakes: u32,
+}
+
+impl TripRecord {
+    /// Travel time `arrival − depart` (s), once arrived.
+    pub fn travel_time(&self) -> Option<f64> {
+        Some(self.arrival? - self.depart?)
+    }
+    /// Insertion delay `depart − scheduled_depart` (s), once inserted.
+    pub fn depart_delay(&self) -> Option<f64> {
+        Some(self.depart? - self.scheduled_depart)
+    }
+}
+
+/// Statistics of the last step.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct StepStats {
+    /// Simulation time at the end of the step (s).
+    pub time: f64,
+    /// Vehicles running after the step.
+    pub running: usize,
+    /// Vehicles inserted in the step.
+    pub inserted: usize,
+    /// Vehicles that arrived in the step.
+    pub arrived: usize,
+    /// Vehicles whose departure time has come but that found no room.
+    pub waiting_to_depart: usize,
+    /// Mean speed of running vehicles (m/s), 0 when none.
+    pub mean_speed: f64,
+    /// Lane changes executed in the step (built-in and commanded).
+    pub lane_changes: usize,
+    /// Emergency brakes in the step.
+    pub emergency_brakes: usize,
+    /// Junction conflicts resolved by the safety layer in the step.
+    pub conflicts: usize,
+    /// Vehicle updates performed (running vehicles moved) in the step.
+    pub vehicle_updates: usize,
+}

@@ -1,0 +1,130 @@
+//! Vehicle state as a structure of arrays, indexed by `VehicleId` (= index in demand
+//! order). Static parameters (copied from the vehicle type), dynamic state, junction and
+//! lane-change control state, and per-trip counters live in parallel `Vec`s allocated once.
+
+use crate::insertion::Demand;
+
+/// Sentinel: no connection / reservation.
+pub(crate) const NONE: u32 = u32::MAX;
+/// `nc` sentinel: the route ends on the current lane (the vehicle leaves at its end).
+pub(crate) const EXIT: u32 = u32::MAX - 1;
+/// `nc` sentinel: the current lane has no connection to the route's next edge.
+pub(crate) const DEAD: u32 = u32::MAX - 2;
+
+/// Life-cycle status of a vehicle.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum VehicleStatus {
+    /// Not yet inserted (departure time not reached, or no room yet).
+    Pending,
+    /// On the network.
+    Running,
+    /// Reached the end of its route.
+    Arrived,
+}
+
+/// Lane-change model of a vehicle.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum LaneChangeModel {
+    /// Built-in rule model (LC2013-like): strategic, speed gain, keep right.
+    Builtin,
+    /// Only commanded lane changes.
+    Commanded,
+    /// Never changes lanes.
+    None,
+}
+
+/// A junction command for a vehicle approaching a junction.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum JunctionCommand {
+    /// Stop at the stop line and let conflicting traffic pass.
+    Yield,
+    /// Take right of way (the safety layer still holds it if a conflicting movement is occupied).
+    Go,
+}
+
+#[derive(Clone, Debug)]
+pub(crate) struct VehicleStore {
+    // static
+    pub route: Vec<u32>,
+    pub depart_time: Vec<f64>,
+    pub length: Vec<f64>,
+    pub min_gap: Vec<f64>,
+    pub vmax: Vec<f64>,
+    pub accel: Vec<f64>,
+    pub decel: Vec<f64>,
+    pub tau: Vec<f64>,
+    pub sigma: Vec<f64>,
+    // dynamic
+    pub status: Vec<VehicleStatus>,
+    pub lane: Vec<u32>,
+    pub ridx: Vec<u32>,
+    pub nc: Vec<u32>,
+    pub pos: Vec<f64>,
+    pub speed: Vec<f64>,
+    pub acc: Vec<f64>,
+    pub emergency: Vec<bool>,
+    // junction control
+    pub res: Vec<u32>,
+    pub pend: Vec<bool>,
+    pub jcmd: Vec<Option<JunctionCommand>>,
+    pub jcommanded: Vec<bool>,
+    // lane changing
+    pub lc_model: Vec<LaneChangeModel>,
+    pub last_lc: Vec<f64>,
+    // records
+    pub depart: Vec<f64>,
+    pub arrival: Vec<f64>,
+    pub wait_total: Vec<f64>,
+    pub wait_cur: Vec<f64>,
+    pub halting: Vec<bool>,
+    pub stops: Vec<u32>,
+    pub lane_changes: Vec<u32>,
+    pub emergencies: Vec<u32>,
+}
+
+impl VehicleStore {
+    pub fn new(d: &Demand, default_sigma: f64, lc: LaneChangeModel, jcommanded: bool) -> Self {
+        let n = d.departures.len();
+        let ty = |i: usize| &d.types[d.departures[i].vtype.0 as usize];
+        let col = |f: &dyn Fn(usize) -> f64| (0..n).map(f).collect::<Vec<f64>>();
+        VehicleStore {
+            route: d.departures.iter().map(|x| x.route.0).collect(),
+            depart_time: col(&|i| d.departures[i].time),
+            length: col(&|i| ty(i).length),
+            min_gap: col(&|i| ty(i).min_gap),
+            vmax: col(&|i| ty(i).max_speed),
+            accel: col(&|i| ty(i).accel),
+            decel: col(&|i| ty(i).decel),
+            tau: col(&|i| ty(i).tau),
+            sigma: col(&|i| ty(i).sigma.unwrap_or(default_sigma)),
+            status: vec![VehicleStatus::Pending; n],
+            lane: vec![NONE; n],
+            ridx: vec![0; n],
+            nc: vec![NONE; n],
+            pos: vec![0.0; n],
+            speed: vec![0.0; n],
+            acc: vec![0.0; n],
+            emergency: vec![false; n],
+            res: vec![NONE; n],
+            pend: vec![false; n],
+            jcmd: vec![None; n],
+            jcommanded: vec![jcommanded; n],
+            lc_model: vec![lc; n],
+            last_lc: vec![f64::NEG_INFINITY; n],
+            depart: vec![f64::NAN; n],
+            arrival: vec![f64::NAN; n],
+            wait_total: vec![0.0; n],
+            wait_cur: vec![0.0; n],
+            halting: vec![false; n],
+            stops: vec![0; n],
+            lane_changes: vec![0; n],
+            emergencies: vec![0; n],
+        }
+    }
+
+    pub fn len(&self) -> usize {
+        self.status.len()
+    }
+}
