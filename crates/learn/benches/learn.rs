@@ -1,0 +1,2 @@
+// placeholder so the workspace parses; the learn engineer replaces it
+fn main() {}

@@ -1,0 +1,308 @@
+//! Tiny multi-agent environments with known optima, for tests of learners (here and in
+//! other crates): a multi-agent two-armed bandit and a 1-D corridor whose agents appear
+//! and vanish mid-episode, both with action masks and the §5.4.3 illegal-action rule
+//! (executed as the neutral action, penalised).
+
+use pherl_env::{BoxSpace, EnvSpec, MultiAgentEnv, StepOut};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+/// Penalty added to the reward of an intended illegal action (as eq. 6.6's −0.1).
+pub const ILLEGAL_PENALTY: f32 = -0.5;
+
+/// `n` agents, all present for `len` steps, each pulling arm 0 (reward 0, neutral) or
+/// arm 1 (reward 1), plus optionally a masked arm 2 that, if chosen anyway, is executed
+/// as arm 0 and penalised by [`ILLEGAL_PENALTY`]. Rewards carry uniform noise of width
+/// `noise` drawn from the episode seed. Episodes end by truncation at `len` steps.
+/// Optimum: every agent pulls arm 1, episode reward `n · len`.
+#[derive(Debug, Clone)]
+pub struct Bandit {
+    spec: EnvSpec,
+    noise: f32,
+    rng: ChaCha8Rng,
+}
+
+impl Bandit {
+    /// `agents` agents, `len` steps, a masked third arm when `forbidden_arm`.
+    pub fn new(agents: usize, len: u32, forbidden_arm: bool, noise: f32) -> Self {
+        let a = if forbidden_arm { 3 } else { 2 };
+        Bandit {
+            spec: EnvSpec {
+                observation: BoxSpace {
+                    low: vec![0.0],
+                    high: vec![1.0],
+                    names: vec!["bias".into()],
+                },
+                action_count: a,
+                action_names: ["arm0", "arm1", "forbidden"][..a]
+                    .iter()
+                    .map(|s| s.to_string())
+                    .collect(),
+                neutral_action: 0,
+                num_slots: agents,
+                max_steps: len,
+            },
+            noise,
+            rng: ChaCha8Rng::seed_from_u64(0),
+        }
+    }
+
+    /// Best possible episode reward (sum over agents).
+    pub fn optimal_return(&self) -> f32 {
+        (self.spec.num_slots as u32 * self.spec.max_steps) as f32
+    }
+
+    fn observe(&self, out: &mut StepOut) {
+        let a = self.spec.action_count;
+        for s in 0..self.spec.num_slots {
+            out.active[s] = true;
+            out.obs[s] = 1.0;
+            out.action_mask[s * a] = true;
+            out.action_mask[s * a + 1] = true;
+            out.action_pheromone[s * a] = -0.5;
+            out.action_pheromone[s * a + 1] = 0.5;
+            if a == 3 {
+                out.action_mask[s * a + 2] = false;
+                out.action_pheromone[s * a + 2] = 1.0;
+            }
+        }
+    }
+}
+
+impl MultiAgentEnv for Bandit {
+    fn spec(&self) -> &EnvSpec {
+        &self.spec
+    }
+
+    fn reset(&mut self, seed: u64, out: &mut StepOut) {
+        self.rng = ChaCha8Rng::seed_from_u64(seed);
+        out.clear();
+        self.observe(out);
+    }
+
+    fn step(&mut self, actions: &[u32], out: &mut StepOut) {
+        let a = self.spec.action_count;
+        out.step += 1;
+        let last = out.step >= self.spec.max_steps;
+        for (s, &act) in actions.iter().enumerate().take(self.spec.num_slots) {
+            let legal = (act as usize) < a && out.action_mask[s * a + act as usize];
+            let (act, penalty) = if legal {
+                (act, 0.0)
+            } else {
+                (0, ILLEGAL_PENALTY)
+            };
+            let noise = if self.noise > 0.0 {
+                self.rng.random_range(-0.5..0.5) * self.noise
+            } else {
+                0.0
+            };
+            out.reward[s] = act as f32 + penalty + noise;
+            out.terminated[s] = false;
+            out.truncated[s] = last;
+        }
+        if last {
+            out.active.fill(false);
+            out.action_mask.fill(false);
+            out.episode_done = true;
+        } else {
+            self.observe(out);
+        }
+    }
+}
+
+/// A 1-D corridor of `length` cells. Agent `k` appears at cell 0 at step
+/// `k · spawn_every`; actions are stay (neutral), right, left (left is masked at cell 0;
+/// choosing it anyway is executed as stay and penalised by [`ILLEGAL_PENALTY`]). Each
+/// step costs −0.1 except the one reaching the last cell, which pays +1 and terminates
+/// the agent. The episode ends when every agent has arrived, or at `max_steps`
+/// (truncating those still walking). Observation: one-hot of the agent's cell.
+/// Optimum: walk right, per agent `1 − 0.1·(length − 2)`.
+#[derive(Debug, Clone)]
+pub struct Corridor {
+    spec: EnvSpec,
+    spawn_every: u32,
+    pos: Vec<usize>,
+    state: Vec<u8>,
+}
+
+const WAITING: u8 = 0;
+const WALKING: u8 = 1;
+const DONE: u8 = 2;
+
+impl Corridor {
+    /// `agents` agents in a corridor of `length ≥ 2` cells, spawning every `spawn_every`
+    /// steps, episodes cut at `max_steps`.
+    pub fn new(agents: usize, length: usize, spawn_every: u32, max_steps: u32) -> Self {
+        assert!(length >= 2, "a corridor needs at least two cells");
+        Corridor {
+            spec: EnvSpec {
+                observation: BoxSpace {
+                    low: vec![0.0; length],
+                    high: vec![1.0; length],
+                    names: (0..length).map(|c| format!("cell_{c}")).collect(),
+                },
+                action_count: 3,
+                action_names: vec!["stay".into(), "right".into(), "left".into()],
+                neutral_action: 0,
+                num_slots: agents,
+                max_steps,
+            },
+            spawn_every,
+            pos: vec![0; agents],
+            state: vec![WAITING; agents],
+        }
+    }
+
+    /// Best possible episode reward (sum over agents), if `max_steps` allows it.
+    pub fn optimal_return(&self) -> f32 {
+        let l = self.spec.observation.dim() as f32;
+        self.spec.num_slots as f32 * (1.0 - 0.1 * (l - 2.0))
+    }
+
+    fn spawn_and_observe(&mut self, step: u32, out: &mut StepOut) {
+        let (l, a) = (self.spec.observation.dim(), 3);
+        for s in 0..self.spec.num_slots {
+            if self.state[s] == WAITING && step >= s as u32 * self.spawn_every {
+                self.state[s] = WALKING;
+                self.pos[s] = 0;
+            }
+            if self.state[s] == WALKING {
+                let p = self.pos[s];
+                out.active[s] = true;
+                out.obs[s * l..(s + 1) * l].fill(0.0);
+                out.obs[s * l + p] = 1.0;
+                out.action_mask[s * a..(s + 1) * a].copy_from_slice(&[true, true, p > 0]);
+                let ph = |c: usize| 2.0 * c as f32 / (l - 1) as f32 - 1.0;
+                out.action_pheromone[s * a] = ph(p);
+                out.action_pheromone[s * a + 1] = ph((p + 1).min(l - 1));
+                out.action_pheromone[s * a + 2] = ph(p.saturating_sub(1));
+            }
+        }
+    }
+}
+
+impl MultiAgentEnv for Corridor {
+    fn spec(&self) -> &EnvSpec {
+        &self.spec
+    }
+
+    fn reset(&mut self, _seed: u64, out: &mut StepOut) {
+        out.clear();
+        self.state.fill(WAITING);
+        self.spawn_and_observe(0, out);
+    }
+
+    fn step(&mut self, actions: &[u32], out: &mut StepOut) {
+        let (l, a) = (self.spec.observation.dim(), 3);
+        out.step += 1;
+        out.reward.fill(0.0);
+        out.terminated.fill(false);
+        out.truncated.fill(false);
+        for s in 0..self.spec.num_slots {
+            if self.state[s] != WALKING {
+                out.obs[s * l..(s + 1) * l].fill(0.0);
+                continue;
+            }
+            let act = actions[s] as usize;
+            let legal = act < a && out.action_mask[s * a + act];
+            let (act, penalty) = if legal {
+                (act, 0.0)
+            } else {
+                (0, ILLEGAL_PENALTY)
+            };
+            let p = self.pos[s];
+            self.pos[s] = match act {
+                1 => p + 1,
+                2 => p - 1,
+                _ => p,
+            };
+            out.obs[s * l..(s + 1) * l].fill(0.0);
+            out.obs[s * l + self.pos[s]] = 1.0;
+            if self.pos[s] == l - 1 {
+                out.reward[s] = 1.0 + penalty;
+                out.terminated[s] = true;
+                self.state[s] = DONE;
+            } else {
+                out.reward[s] = -0.1 + penalty;
+            }
+        }
+        out.active.fill(false);
+        out.action_mask.fill(false);
+        let step = out.step;
+        self.spawn_and_observe(step, out);
+        let all_done = self.state.iter().all(|&x| x == DONE);
+        if all_done {
+            out.episode_done = true;
+        } else if step >= self.spec.max_steps {
+            for s in 0..self.spec.num_slots {
+                if self.state[s] == WALKING {
+                    out.truncated[s] = true;
+                    out.active[s] = false;
+                    self.state[s] = DONE;
+                }
+            }
+            out.action_mask.fill(false);
+            out.episode_done = true;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn corridor_optimal_walk_earns_the_optimum() {
+        let mut env = Corridor::new(3, 4, 2, 50);
+        let mut out = StepOut::new(env.spec());
+        env.reset(1, &mut out);
+        let mut total = 0.0;
+        let mut seen_active = vec![false; 3];
+        while !out.episode_done {
+            out.active
+                .iter()
+                .enumerate()
+                .for_each(|(s, &a)| seen_active[s] |= a);
+            env.step(&[1, 1, 1], &mut out);
+            total += out.reward.iter().sum::<f32>();
+        }
+        assert!(seen_active.iter().all(|&x| x));
+        assert!((total - env.optimal_return()).abs() < 1e-5, "{total}");
+    }
+
+    #[test]
+    fn corridor_masks_left_at_start_and_penalises_it() {
+        let mut env = Corridor::new(1, 3, 1, 10);
+        let mut out = StepOut::new(env.spec());
+        env.reset(0, &mut out);
+        assert_eq!(&out.action_mask[..3], &[true, true, false]);
+        env.step(&[2], &mut out);
+        assert!((out.reward[0] - (-0.1 + ILLEGAL_PENALTY)).abs() < 1e-6);
+        assert_eq!(out.obs[0], 1.0, "stayed in cell 0");
+    }
+
+    #[test]
+    fn corridor_truncates_at_the_step_limit() {
+        let mut env = Corridor::new(2, 5, 1, 3);
+        let mut out = StepOut::new(env.spec());
+        env.reset(0, &mut out);
+        for _ in 0..3 {
+            env.step(&[0, 0], &mut out);
+        }
+        assert!(out.episode_done);
+        assert_eq!(out.truncated, vec![true, true]);
+        assert_eq!(out.active, vec![false, false]);
+    }
+
+    #[test]
+    fn bandit_optimum_and_forbidden_arm() {
+        let mut env = Bandit::new(2, 3, true, 0.0);
+        let mut out = StepOut::new(env.spec());
+        env.reset(0, &mut out);
+        env.step(&[1, 2], &mut out);
+        assert_eq!(out.reward, vec![1.0, ILLEGAL_PENALTY]);
+        env.step(&[1, 1], &mut out);
+        env.step(&[1, 1], &mut out);
+        assert!(out.episode_done && out.truncated.iter().all(|&t| t));
+    }
+}

@@ -1,0 +1,764 @@
+//! The training loop: vectorised envs, evaluation on separate seeds, early stopping
+//! (§6.4.1: 5 evaluations without improvement), atomic checkpoints, bit-identical
+//! resume, metrics as CSV and JSON lines, progress display.
+//!
+//! **Segments.** A run is cut into segments of `eval_every` agent-steps. Each segment
+//! builds fresh env copies (`make_env(i)`) seeded from `(seed, segment)`, runs whole
+//! learner iterations until the segment's step count is reached, evaluates, and writes
+//! a checkpoint. Episodes still running at a segment's end are cut there (PPO
+//! bootstraps them; TD3's transitions are complete). Because a segment starts from the
+//! checkpointed learner state and freshly seeded envs, a run killed and resumed from its
+//! last checkpoint computes exactly what the uninterrupted run computes — without
+//! serialising the simulator.
+//!
+//! **Evaluation** runs `eval_episodes` greedy episodes with the same seeds every time
+//! (derived from `seed`, disjoint from training episodes), in parallel across env copies;
+//! the score is the mean over episodes of the episode reward summed over all agents
+//! (RLlib's `episode_reward_mean`). The best-scoring policy is saved as
+//! `best.safetensors`.
+//!
+//! Files in the output directory: `checkpoint.safetensors`, `best.safetensors`,
+//! `config.resolved.yaml`, `metrics.csv`, `metrics.jsonl`.
+
+use crate::checkpoint::{
+    self, BEST_POLICY_FILE, CHECKPOINT_FILE, LearnerScalars, PolicyHeader, Tensors,
+};
+use crate::config::{Algorithm, LearnConfig};
+use crate::error::LearnError;
+use crate::policy::Policy;
+use crate::ppo::Ppo;
+use crate::td3::Td3;
+use indicatif::{ProgressBar, ProgressStyle};
+use pherl_env::{EnvSpec, MultiAgentEnv, StepOut, VecEnv, episode_seed};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use std::io::{IsTerminal, Write};
+use std::path::Path;
+use std::time::Instant;
+
+/// Named values of one logged iteration.
+pub(crate) type Metrics = Vec<(&'static str, f64)>;
+
+/// How training reports progress on stderr.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Progress {
+    /// A bar on a terminal, plain lines otherwise.
+    #[default]
+    Auto,
+    /// Always an indicatif bar.
+    Bar,
+    /// Plain lines (at most one every 5 s, and one per evaluation).
+    Lines,
+    /// Nothing.
+    Off,
+}
+
+/// Options of a training call that never change its results.
+#[derive(Debug, Clone, Default)]
+pub struct TrainOptions {
+    /// Progress display.
+    pub progress: Progress,
+}
+
+/// One evaluation during training.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Evaluation {
+    /// Agent-steps trained when it ran.
+    pub steps: u64,
+    /// Iterations done when it ran.
+    pub iteration: u64,
+    /// Mean over episodes of the episode reward summed over agents.
+    pub mean_reward: f64,
+    /// Standard deviation of the same over episodes.
+    pub std_reward: f64,
+}
+
+/// What a training call did.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TrainSummary {
+    /// Agent-steps trained in total (including before a resume).
+    pub steps: u64,
+    /// Learner iterations in total.
+    pub iterations: u64,
+    /// Every evaluation of the run, in order.
+    pub evaluations: Vec<Evaluation>,
+    /// Best mean evaluation reward.
+    pub best_eval_reward: Option<f64>,
+    /// Stopped by the early-stopping rule.
+    pub stopped_early: bool,
+    /// Step count of the checkpoint this call resumed from.
+    pub resumed_from: Option<u64>,
+    /// Wall-clock seconds of this call.
+    pub wall_s: f64,
+}
+
+/// RNG state as stored in a checkpoint.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub(crate) struct RngState {
+    seed: String,
+    stream: u64,
+    word_pos: String,
+}
+
+impl RngState {
+    fn of(rng: &ChaCha8Rng) -> Self {
+        RngState {
+            seed: rng.get_seed().iter().map(|b| format!("{b:02x}")).collect(),
+            stream: rng.get_stream(),
+            word_pos: rng.get_word_pos().to_string(),
+        }
+    }
+
+    fn restore(&self, path: &Path) -> Result<ChaCha8Rng, LearnError> {
+        let bad = || LearnError::corrupt(path, "RNG state unreadable");
+        let mut seed = [0u8; 32];
+        if self.seed.len() != 64 {
+            return Err(bad());
+        }
+        for (k, b) in seed.iter_mut().enumerate() {
+            *b = u8::from_str_radix(&self.seed[2 * k..2 * k + 2], 16).map_err(|_| bad())?;
+        }
+        let mut rng = ChaCha8Rng::from_seed(seed);
+        rng.set_stream(self.stream);
+        rng.set_word_pos(self.word_pos.parse().map_err(|_| bad())?);
+        Ok(rng)
+    }
+}
+
+/// Everything of a run but its tensors, as stored in `checkpoint.safetensors`.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub(crate) struct RunState {
+    policy: PolicyHeader,
+    config: LearnConfig,
+    steps: u64,
+    iterations: u64,
+    segments: u64,
+    rng: RngState,
+    evaluations: Vec<Evaluation>,
+    best_eval_bits: Option<u64>,
+    evals_since_best: u32,
+    stopped_early: bool,
+    learner: LearnerScalars,
+}
+
+/// Per-copy running episode rewards; the finished episodes of the current iteration.
+pub(crate) struct EpisodeTracker {
+    running: Vec<f64>,
+    finished: Vec<f64>,
+    reward_sum: f64,
+}
+
+impl EpisodeTracker {
+    /// For `num_envs` copies.
+    pub fn new(num_envs: usize) -> Self {
+        EpisodeTracker {
+            running: vec![0.0; num_envs],
+            finished: Vec::new(),
+            reward_sum: 0.0,
+        }
+    }
+
+    /// Forgets episodes in progress (a new segment starts fresh envs).
+    fn begin_segment(&mut self) {
+        self.running.fill(0.0);
+    }
+
+    /// Accounts the rewards of the step `venv` just made.
+    pub fn observe<E: MultiAgentEnv>(&mut self, venv: &VecEnv<E>) {
+        for (i, out) in venv.outs().iter().enumerate() {
+            if venv.just_reset(i) {
+                self.running[i] = 0.0;
+                continue;
+            }
+            let r: f64 = out.reward.iter().map(|&r| r as f64).sum();
+            self.running[i] += r;
+            self.reward_sum += r;
+            if out.episode_done {
+                self.finished.push(self.running[i]);
+                self.running[i] = 0.0;
+            }
+        }
+    }
+
+    /// (mean finished-episode reward or NaN, finished episodes, reward sum) since the
+    /// last call.
+    fn take(&mut self) -> (f64, usize, f64) {
+        let n = self.finished.len();
+        let mean = if n > 0 {
+            self.finished.iter().sum::<f64>() / n as f64
+        } else {
+            f64::NAN
+        };
+        let out = (mean, n, self.reward_sum);
+        self.finished.clear();
+        self.reward_sum = 0.0;
+        out
+    }
+}
+
+/// Result of one greedy episode.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EpisodeResult {
+    /// Reward summed over all agents and steps.
+    pub reward: f64,
+    /// Steps until the episode ended.
+    pub steps: u32,
+}
+
+/// Runs one episode of `env` from `seed` with `policy` acting greedily.
+pub fn run_episode<E: MultiAgentEnv>(env: &mut E, policy: &mut Policy, seed: u64) -> EpisodeResult {
+    let spec = env.spec().clone();
+    let mut out = StepOut::new(&spec);
+    let mut actions = vec![spec.neutral_action; spec.num_slots];
+    env.reset(seed, &mut out);
+    let mut reward = 0.0;
+    // The env promises to end by `max_steps`; the cap guards against one that does not.
+    while !out.episode_done && out.step <= spec.max_steps {
+        policy.act(&out, &mut actions);
+        env.step(&actions, &mut out);
+        reward += out.reward.iter().map(|&r| r as f64).sum::<f64>();
+    }
+    EpisodeResult {
+        reward,
+        steps: out.step,
+    }
+}
+
+/// Seed of evaluation episode `e` of a run seeded `seed` (the same every evaluation).
+pub fn eval_seed(seed: u64, e: usize) -> u64 {
+    episode_seed(seed ^ 0x4556_414C_5345_4544, usize::MAX, e as u64)
+}
+
+/// Base seed of training segment `k`'s env copies.
+fn segment_seed(seed: u64, k: u64) -> u64 {
+    episode_seed(seed ^ 0x5345_474D_454E_5453, usize::MAX - 1, k)
+}
+
+/// Rewards of `episodes` greedy episodes, episode `e` run by copy `e % envs.len()`.
+fn evaluate<E: MultiAgentEnv>(
+    envs: &mut [E],
+    policy: &Policy,
+    episodes: usize,
+    seed: u64,
+    pool: Option<&rayon::ThreadPool>,
+) -> Vec<f64> {
+    let p = envs.len();
+    let work = |(j, env): (usize, &mut E)| -> Vec<(usize, f64)> {
+        let mut pol = policy.clone();
+        (j..episodes)
+            .step_by(p)
+            .map(|e| (e, run_episode(env, &mut pol, eval_seed(seed, e)).reward))
+            .collect()
+    };
+    let parts: Vec<Vec<(usize, f64)>> = match pool {
+        Some(pool) => pool.install(|| envs.par_iter_mut().enumerate().map(work).collect()),
+        None => envs.iter_mut().enumerate().map(work).collect(),
+    };
+    let mut rewards = vec![0.0; episodes];
+    for (e, r) in parts.into_iter().flatten() {
+        rewards[e] = r;
+    }
+    rewards
+}
+
+/// The learner of a run.
+enum Learner {
+    Ppo(Box<Ppo>),
+    Td3(Box<Td3>),
+}
+
+impl Learner {
+    fn new(spec: &EnvSpec, cfg: &LearnConfig, rng: &mut ChaCha8Rng) -> Self {
+        match cfg.algorithm {
+            Algorithm::Ppo => Learner::Ppo(Box::new(Ppo::new(spec, cfg, rng))),
+            Algorithm::Td3 => Learner::Td3(Box::new(Td3::new(spec, cfg, rng))),
+        }
+    }
+
+    fn iteration<E: MultiAgentEnv>(
+        &mut self,
+        venv: &mut VecEnv<E>,
+        rng: &mut ChaCha8Rng,
+        tr: &mut EpisodeTracker,
+        limit: u64,
+    ) -> Metrics {
+        match self {
+            Learner::Ppo(p) => p.iteration(venv, rng, tr),
+            Learner::Td3(t) => t.iteration(venv, rng, tr, limit),
+        }
+    }
+
+    fn policy(&self) -> Policy {
+        match self {
+            Learner::Ppo(p) => p.policy(),
+            Learner::Td3(t) => t.policy(),
+        }
+    }
+
+    fn save(&self, t: &mut Tensors) -> LearnerScalars {
+        match self {
+            Learner::Ppo(p) => checkpoint::save_ppo(p, t),
+            Learner::Td3(x) => checkpoint::save_td3(x, t),
+        }
+    }
+
+    fn load(&mut self, t: &mut Tensors, s: &LearnerScalars, path: &Path) -> Result<(), LearnError> {
+        match self {
+            Learner::Ppo(p) => checkpoint::load_ppo(p, t, s, path),
+            Learner::Td3(x) => checkpoint::load_td3(x, t, s, path),
+        }
+    }
+}
+
+/// First field (dotted path) where two configs differ, ignoring `total_steps` and
+/// `threads` (which may change on resume), with both values as JSON.
+fn config_difference(
+    given: &LearnConfig,
+    recorded: &LearnConfig,
+) -> Option<(String, String, String)> {
+    fn diff(
+        path: &str,
+        a: &serde_json::Value,
+        b: &serde_json::Value,
+    ) -> Option<(String, String, String)> {
+        match (a, b) {
+            (serde_json::Value::Object(x), serde_json::Value::Object(y)) => {
+                for (k, va) in x {
+                    let p = if path.is_empty() {
+                        k.clone()
+                    } else {
+                        format!("{path}.{k}")
+                    };
+                    if matches!(p.as_str(), "total_steps" | "threads") {
+                        continue;
+                    }
+                    match y.get(k) {
+                        Some(vb) => {
+                            if let Some(d) = diff(&p, va, vb) {
+                                return Some(d);
+                            }
+                        }
+                        None => return Some((p, va.to_string(), "(absent)".into())),
+                    }
+                }
+                None
+            }
+            _ if a != b => Some((path.to_string(), a.to_string(), b.to_string())),
+            _ => None,
+        }
+    }
+    let a = serde_json::to_value(given).ok()?;
+    let b = serde_json::to_value(recorded).ok()?;
+    diff("", &a, &b)
+}
+
+/// Appends metric rows to `metrics.csv` and `metrics.jsonl`.
+struct MetricsLog {
+    csv: std::fs::File,
+    jsonl: std::fs::File,
+    header_written: bool,
+}
+
+impl MetricsLog {
+    /// Opens the logs, keeping only rows of iterations `≤ keep` (a resume discards rows a
+    /// killed run wrote after its last checkpoint); `None` starts them afresh.
+    fn open(dir: &Path, keep: Option<u64>) -> Result<Self, LearnError> {
+        let csv_path = dir.join("metrics.csv");
+        let jsonl_path = dir.join("metrics.jsonl");
+        let mut header_written = false;
+        for (path, is_csv) in [(&csv_path, true), (&jsonl_path, false)] {
+            let kept = match (keep, std::fs::read_to_string(path)) {
+                (Some(k), Ok(text)) => {
+                    let mut lines = text.lines();
+                    let mut kept = String::new();
+                    if is_csv && let Some(h) = lines.next() {
+                        kept.push_str(h);
+                        kept.push('\n');
+                        header_written = true;
+                    }
+                    for line in lines {
+                        if row_iteration(line, is_csv).is_some_and(|it| it <= k) {
+                            kept.push_str(line);
+                            kept.push('\n');
+                        }
+                    }
+                    kept
+                }
+                _ => String::new(),
+            };
+            checkpoint::atomic_write(path, kept.as_bytes())?;
+        }
+        let open = |p: &Path| {
+            std::fs::OpenOptions::new()
+                .append(true)
+                .open(p)
+                .map_err(|e| LearnError::io(p, e))
+        };
+        Ok(MetricsLog {
+            csv: open(&csv_path)?,
+            jsonl: open(&jsonl_path)?,
+            header_written,
+        })
+    }
+
+    fn write(&mut self, dir: &Path, row: &Metrics) -> Result<(), LearnError> {
+        let mut csv = String::new();
+        if !self.header_written {
+            csv.push_str(&row.iter().map(|(k, _)| *k).collect::<Vec<_>>().join(","));
+            csv.push('\n');
+            self.header_written = true;
+        }
+        let cell = |v: f64| {
+            if v.is_finite() {
+                format!("{v}")
+            } else {
+                String::new()
+            }
+        };
+        csv.push_str(
+            &row.iter()
+                .map(|(_, v)| cell(*v))
+                .collect::<Vec<_>>()
+                .join(","),
+        );
+        csv.push('\n');
+        let json: serde_json::Map<String, serde_json::Value> = row
+            .iter()
+            .map(|(k, v)| {
+                (
+                    k.to_string(),
+                    serde_json::Number::from_f64(*v)
+                        .map_or(serde_json::Value::Null, serde_json::Value::Number),
+                )
+            })
+            .collect();
+        let line = format!("{}\n", serde_json::Value::Object(json));
+        self.csv
+            .write_all(csv.as_bytes())
+            .map_err(|e| LearnError::io(dir.join("metrics.csv"), e))?;
+        self.jsonl
+            .write_all(line.as_bytes())
+            .map_err(|e| LearnError::io(dir.join("metrics.jsonl"), e))?;
+        Ok(())
+    }
+}
+
+/// The `iteration` column of a logged row (the first CSV cell / the JSON field).
+fn row_iteration(line: &str, is_csv: bool) -> Option<u64> {
+    if is_csv {
+        line.split(',').next()?.parse().ok()
+    } else {
+        serde_json::from_str::<serde_json::Value>(line)
+            .ok()?
+            .get("iteration")?
+            .as_f64()
+            .map(|v| v as u64)
+    }
+}
+
+/// Progress on stderr: a bar, plain lines or nothing.
+struct Reporter {
+    bar: Option<ProgressBar>,
+    lines: bool,
+    start: Instant,
+    start_steps: u64,
+    last_line: Instant,
+}
+
+impl Reporter {
+    fn new(mode: Progress, total: u64, steps: u64) -> Self {
+        let mode = match mode {
+            Progress::Auto if std::io::stderr().is_terminal() => Progress::Bar,
+            Progress::Auto => Progress::Lines,
+            m => m,
+        };
+        let bar = (mode == Progress::Bar).then(|| {
+            let b = ProgressBar::new(total);
+            b.set_style(
+                ProgressStyle::with_template(
+                    "{elapsed_precise} [{bar:30}] {human_pos}/{human_len} agent-steps  {msg}",
+                )
+                .unwrap_or_else(|_| ProgressStyle::default_bar())
+                .progress_chars("=> "),
+            );
+            b.set_position(steps);
+            b
+        });
+        Reporter {
+            bar,
+            lines: mode == Progress::Lines,
+            start: Instant::now(),
+            start_steps: steps,
+            last_line: Instant::now(),
+        }
+    }
+
+    fn update(&mut self, steps: u64, total: u64, train_reward: f64, eval: Option<f64>) {
+        let rate = (steps - self.start_steps) as f64 / self.start.elapsed().as_secs_f64().max(1e-9);
+        let mut msg = format!("{rate:.0} steps/s  mean reward {train_reward:.3}");
+        if let Some(e) = eval {
+            msg.push_str(&format!("  eval {e:.3}"));
+        }
+        if let Some(b) = &self.bar {
+            b.set_position(steps);
+            b.set_message(msg);
+        } else if self.lines && (eval.is_some() || self.last_line.elapsed().as_secs_f64() >= 5.0) {
+            eprintln!("train: {steps}/{total} agent-steps  {msg}");
+            self.last_line = Instant::now();
+        }
+    }
+
+    fn finish(&self) {
+        if let Some(b) = &self.bar {
+            b.finish();
+        }
+    }
+}
+
+fn check_spec(spec: &EnvSpec) -> Result<(), LearnError> {
+    let bad = |m: String| Err(LearnError::Env(m));
+    if spec.observation.dim() == 0 {
+        return bad("the observation space is empty".into());
+    }
+    if spec.action_count == 0 || spec.neutral_action as usize >= spec.action_count {
+        return bad(format!(
+            "neutral action {} is not one of {} actions",
+            spec.neutral_action, spec.action_count
+        ));
+    }
+    if spec.num_slots == 0 {
+        return bad("the env has no agent slots".into());
+    }
+    Ok(())
+}
+
+/// Trains `cfg.algorithm` on copies of `make_env(i)` and writes checkpoints, the best
+/// policy and metrics to `out_dir`; resumes bit-identically if `out_dir` holds a
+/// checkpoint (which must come from the same scenario and config, except
+/// `total_steps` and `threads`).
+pub fn train<E, F>(
+    make_env: F,
+    cfg: &LearnConfig,
+    out_dir: &Path,
+    scenario_id: &str,
+    opts: TrainOptions,
+) -> Result<TrainSummary, LearnError>
+where
+    E: MultiAgentEnv,
+    F: Fn(usize) -> E + Sync,
+{
+    let t_start = Instant::now();
+    cfg.validate()?;
+    std::fs::create_dir_all(out_dir).map_err(|e| LearnError::io(out_dir, e))?;
+    let probe = make_env(0);
+    let spec = probe.spec().clone();
+    check_spec(&spec)?;
+    let threads = if cfg.threads == 0 {
+        std::thread::available_parallelism().map_or(1, |n| n.get())
+    } else {
+        cfg.threads
+    };
+    let ckpt_path = out_dir.join(CHECKPOINT_FILE);
+
+    // Fresh start or resume.
+    let (mut rng, mut learner, mut st, resumed_from) = if ckpt_path.exists() {
+        let (kind, mut tensors, state) = checkpoint::read_file(&ckpt_path)?;
+        if kind != "checkpoint" {
+            return Err(LearnError::corrupt(
+                &ckpt_path,
+                format!("a `{kind}` file, not a checkpoint"),
+            ));
+        }
+        let st: RunState = serde_json::from_str(&state)
+            .map_err(|e| LearnError::corrupt(&ckpt_path, format!("state: {e}")))?;
+        st.policy.check(&ckpt_path, scenario_id, &spec)?;
+        if let Some((field, given, recorded)) = config_difference(cfg, &st.config) {
+            return Err(LearnError::ConfigMismatch {
+                path: ckpt_path,
+                field,
+                given,
+                recorded,
+            });
+        }
+        let rng = st.rng.restore(&ckpt_path)?;
+        let mut learner = Learner::new(&spec, cfg, &mut ChaCha8Rng::seed_from_u64(0));
+        learner.load(&mut tensors, &st.learner, &ckpt_path)?;
+        let from = st.steps;
+        (rng, learner, st, Some(from))
+    } else {
+        let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed);
+        let learner = Learner::new(&spec, cfg, &mut rng);
+        let st = RunState {
+            policy: PolicyHeader::for_run(cfg, scenario_id, &spec, 0),
+            config: cfg.clone(),
+            steps: 0,
+            iterations: 0,
+            segments: 0,
+            rng: RngState::of(&rng),
+            evaluations: Vec::new(),
+            best_eval_bits: None,
+            evals_since_best: 0,
+            stopped_early: false,
+            learner: LearnerScalars::default(),
+        };
+        (rng, learner, st, None)
+    };
+    st.config = cfg.clone();
+    let resolved = format!(
+        "# pherl-learn resolved config (scenario `{scenario_id}`)\n{}",
+        cfg.to_yaml_string()
+    );
+    checkpoint::atomic_write(&out_dir.join("config.resolved.yaml"), resolved.as_bytes())?;
+    let mut log = MetricsLog::open(out_dir, resumed_from.map(|_| st.iterations))?;
+    let summary = |st: &RunState, t: Instant| TrainSummary {
+        steps: st.steps,
+        iterations: st.iterations,
+        evaluations: st.evaluations.clone(),
+        best_eval_reward: st.best_eval_bits.map(f64::from_bits),
+        stopped_early: st.stopped_early,
+        resumed_from,
+        wall_s: t.elapsed().as_secs_f64(),
+    };
+    if st.stopped_early || st.steps >= cfg.total_steps {
+        return Ok(summary(&st, t_start));
+    }
+
+    let n_eval_envs = cfg.eval_episodes.min(threads).max(1);
+    let mut eval_envs: Vec<E> = std::iter::once(probe)
+        .chain((1..n_eval_envs).map(&make_env))
+        .collect();
+    let pool = if threads > 1 && n_eval_envs > 1 {
+        Some(
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .map_err(|e| LearnError::Env(e.to_string()))?,
+        )
+    } else {
+        None
+    };
+    let mut tracker = EpisodeTracker::new(cfg.num_envs);
+    let mut reporter = Reporter::new(opts.progress, cfg.total_steps, st.steps);
+    let mut last_train_reward = f64::NAN;
+
+    loop {
+        // One segment: fresh env copies, iterations up to the boundary, evaluation, checkpoint.
+        let boundary = ((st.segments + 1).saturating_mul(cfg.eval_every)).min(cfg.total_steps);
+        let envs: Vec<E> = (0..cfg.num_envs).map(&make_env).collect();
+        let mut venv = VecEnv::new(envs, segment_seed(cfg.seed, st.segments), threads)
+            .map_err(|e| LearnError::Env(e.to_string()))?;
+        venv.reset();
+        tracker.begin_segment();
+        let mut improved = false;
+        loop {
+            let t_iter = Instant::now();
+            let m = learner.iteration(
+                &mut venv,
+                &mut rng,
+                &mut tracker,
+                boundary.saturating_sub(st.steps),
+            );
+            let n = m
+                .iter()
+                .find(|(k, _)| *k == "agent_steps")
+                .map_or(0.0, |x| x.1) as u64;
+            st.steps += n;
+            st.iterations += 1;
+            for (k, v) in &m {
+                if k.ends_with("loss") && v.is_infinite()
+                    || (k.ends_with("loss") && v.is_nan() && *k != "actor_loss")
+                {
+                    return Err(LearnError::Diverged {
+                        step: st.steps,
+                        what: k.to_string(),
+                    });
+                }
+            }
+            let (ep_mean, ep_count, reward_sum) = tracker.take();
+            if ep_count > 0 {
+                last_train_reward = ep_mean;
+            }
+            let seg_end = st.steps >= boundary;
+            let mut eval = (f64::NAN, f64::NAN);
+            if seg_end && cfg.eval_episodes > 0 {
+                let rewards = evaluate(
+                    &mut eval_envs,
+                    &learner.policy(),
+                    cfg.eval_episodes,
+                    cfg.seed,
+                    pool.as_ref(),
+                );
+                let k = rewards.len() as f64;
+                let mean = rewards.iter().sum::<f64>() / k;
+                let std = (rewards.iter().map(|r| (r - mean).powi(2)).sum::<f64>() / k).sqrt();
+                st.evaluations.push(Evaluation {
+                    steps: st.steps,
+                    iteration: st.iterations,
+                    mean_reward: mean,
+                    std_reward: std,
+                });
+                if st.best_eval_bits.is_none_or(|b| mean > f64::from_bits(b)) {
+                    st.best_eval_bits = Some(mean.to_bits());
+                    st.evals_since_best = 0;
+                    improved = true;
+                } else {
+                    st.evals_since_best += 1;
+                }
+                if cfg.early_stop_patience > 0 && st.evals_since_best >= cfg.early_stop_patience {
+                    st.stopped_early = true;
+                }
+                eval = (mean, std);
+            }
+            let mut row: Metrics = vec![
+                ("iteration", st.iterations as f64),
+                ("steps", st.steps as f64),
+                ("episodes", ep_count as f64),
+                ("train_episode_reward", ep_mean),
+                ("reward_per_agent_step", reward_sum / n.max(1) as f64),
+            ];
+            row.extend(m);
+            row.extend([
+                ("eval_reward_mean", eval.0),
+                ("eval_reward_std", eval.1),
+                (
+                    "steps_per_s",
+                    n as f64 / t_iter.elapsed().as_secs_f64().max(1e-9),
+                ),
+                ("wall_s", t_start.elapsed().as_secs_f64()),
+            ]);
+            log.write(out_dir, &row)?;
+            reporter.update(
+                st.steps,
+                cfg.total_steps,
+                last_train_reward,
+                eval.0.is_finite().then_some(eval.0),
+            );
+            if seg_end {
+                break;
+            }
+        }
+        st.segments += 1;
+        if improved {
+            let header = PolicyHeader::for_run(cfg, scenario_id, &spec, st.steps);
+            checkpoint::write_policy(
+                &out_dir.join(BEST_POLICY_FILE),
+                &header,
+                &learner.policy(),
+                st.best_eval_bits.map(f64::from_bits),
+            )?;
+        }
+        let mut tensors = Tensors::default();
+        st.learner = learner.save(&mut tensors);
+        st.rng = RngState::of(&rng);
+        st.policy = PolicyHeader::for_run(cfg, scenario_id, &spec, st.steps);
+        let state = serde_json::to_string(&st).expect("run state serialises");
+        checkpoint::write_file(&ckpt_path, "checkpoint", scenario_id, &tensors, &state)?;
+        if st.stopped_early || st.steps >= cfg.total_steps {
+            break;
+        }
+    }
+    reporter.finish();
+    Ok(summary(&st, t_start))
+}
