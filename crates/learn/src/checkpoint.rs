@@ -236,6 +236,27 @@ pub(crate) fn read_file(path: &Path) -> Result<(String, Tensors, String), LearnE
     ))
 }
 
+/// The contents of a checkpoint or policy file, for inspection and tests.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FileContents {
+    /// `checkpoint` or `policy`.
+    pub kind: String,
+    /// Every f32 tensor by name: (shape, values).
+    pub tensors: BTreeMap<String, (Vec<usize>, Vec<f32>)>,
+    /// The run state as JSON.
+    pub state_json: String,
+}
+
+/// Reads and verifies (format, checksum) a file written by this crate.
+pub fn read_contents(path: &Path) -> Result<FileContents, LearnError> {
+    let (kind, tensors, state_json) = read_file(path)?;
+    Ok(FileContents {
+        kind,
+        tensors: tensors.0,
+        state_json,
+    })
+}
+
 /// The policy description stored in every file (what `load_policy` needs).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub(crate) struct PolicyHeader {

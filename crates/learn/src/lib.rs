@@ -27,7 +27,7 @@ pub mod td3;
 pub mod toy;
 pub mod train;
 
-pub use checkpoint::{load_policy, load_policy_file};
+pub use checkpoint::{FileContents, load_policy, load_policy_file, read_contents};
 pub use config::{Algorithm, LearnConfig, PheromoneIntegration, PpoConfig, Td3Config};
 pub use error::{ConfigError, LearnError};
 pub use policy::Policy;
