@@ -51,13 +51,15 @@ fn conn(from: &str, to: &str) -> ConnectionDesc {
 
 fn finish(desc: &NetworkDesc, routes: &[Vec<&str>]) -> Result<Network, TrafficError> {
     let mut net = Network::from_desc(desc)?;
+    let ix: std::collections::HashMap<&str, u32> = desc
+        .edges
+        .iter()
+        .enumerate()
+        .map(|(i, e)| (e.id.as_str(), i as u32))
+        .collect();
     net.routes = routes
         .iter()
-        .map(|r| {
-            r.iter()
-                .map(|n| net.edge_by_name(n).expect("builder edge"))
-                .collect::<Vec<EdgeId>>()
-        })
+        .map(|r| r.iter().map(|n| EdgeId(ix[n])).collect::<Vec<EdgeId>>())
         .collect();
     Ok(net)
 }

@@ -288,7 +288,9 @@ impl Simulation {
         self.check_junction_command(id, cmd)?;
         let v = id.0 as usize;
         self.v.jcmd[v] = Some(cmd);
-        if cmd == JunctionCommand::Yield {
+        // Only right of way for the junction ahead is given up, never that of a
+        // junction whose area the vehicle's rear is still leaving.
+        if cmd == JunctionCommand::Yield && self.v.res[v] == self.v.nc[v] {
             self.release(v);
         }
         Ok(())

@@ -407,23 +407,19 @@ impl Network {
             });
         }
         // Lane adjacency (outgoing / incoming connections of road lanes), sorted by connection id.
-        let mut lane_out = Vec::new();
-        let mut lane_in = Vec::new();
-        for l in 0..road_lanes as usize {
-            let s = lane_out.len() as u32;
-            for (ci, c) in connections.iter().enumerate() {
-                if c.from_lane.0 as usize == l {
-                    lane_out.push(ci as u32);
-                }
-            }
-            lanes[l].out = (s, lane_out.len() as u32 - s);
-            let s = lane_in.len() as u32;
-            for (ci, c) in connections.iter().enumerate() {
-                if c.to_lane.0 as usize == l {
-                    lane_in.push(ci as u32);
-                }
-            }
-            lanes[l].inn = (s, lane_in.len() as u32 - s);
+        let mut outs: Vec<Vec<u32>> = vec![vec![]; road_lanes as usize];
+        let mut ins: Vec<Vec<u32>> = vec![vec![]; road_lanes as usize];
+        for (ci, c) in connections.iter().enumerate() {
+            outs[c.from_lane.0 as usize].push(ci as u32);
+            ins[c.to_lane.0 as usize].push(ci as u32);
+        }
+        let mut lane_out = Vec::with_capacity(connections.len());
+        let mut lane_in = Vec::with_capacity(connections.len());
+        for (lane, (o, i)) in lanes.iter_mut().zip(outs.iter().zip(&ins)) {
+            lane.out = (lane_out.len() as u32, o.len() as u32);
+            lane_out.extend_from_slice(o);
+            lane.inn = (lane_in.len() as u32, i.len() as u32);
+            lane_in.extend_from_slice(i);
         }
         let mut net = Network {
             nodes,

@@ -739,7 +739,7 @@ impl Simulation {
                 let passed = if here == cn.to_lane.0 {
                     self.v.pos[v] - self.v.length[v] >= 0.0
                 } else {
-                    here != cn.from_lane.0
+                    here != cn.from_lane.0 && here != cn.via.0
                 };
                 if passed {
                     self.release(v);
