@@ -45,6 +45,8 @@
 //! assert!(trip.travel_time().unwrap() > 50.0);
 //! ```
 
+#![warn(missing_docs)]
+
 pub mod bench;
 pub mod blockage;
 pub mod builders;
