@@ -1,0 +1,1 @@
+//! Benchmarks of agent-steps per second (placeholder, filled below).

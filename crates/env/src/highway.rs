@@ -1,0 +1,429 @@
+//! The highway scenario (§6.4.1): a straight multilane road, vehicles inserted at its
+//! start, one random blockage per episode (Table 6.4); agents choose `stay`, `left` or
+//! `right` while the simulator's Krauss model drives them longitudinally.
+//!
+//! Slots: slot `i` is vehicle `i` of the demand (`max_agents` slots; vehicle `i`
+//! departs on lane `i mod lanes` at `(i div lanes) · headway`). Masks (§5.4.3): `stay`
+//! is always legal; `left` is illegal on the leftmost lane and `right` on the rightmost
+//! (lane 0) — lane changes into a wall. An illegal action is executed as `stay` and
+//! penalised by `reward.illegal_penalty` (eq. 6.6's −0.1). A legal change the
+//! simulator's safety check refuses (no gap, blockage beside) is simply not executed:
+//! collision avoidance belongs to the rule-based safety layer (§4.5), not to the agent
+//! — unless `mask_unsafe_lane_changes` folds that check into the mask.
+//!
+//! Blockages (Table 6.4, read as documented on [`BlockageConfig`](crate::config::BlockageConfig)):
+//! per blockage, from the episode's seed, in this order: lane `U{0..lanes}`, size
+//! `U[length_min, length_max)`, location `U[position_min, position_max)`, start time
+//! `U[start_time_min, start_time_max)`, duration `U[duration_min, duration_max or
+//! T_end − start)`. With the default `anchor: end` the blockage spans
+//! `[location − size, location]` (clipped at 0).
+
+use pherl_pheromone::{Field, FeatureSet, Perception, ZoneId};
+use pherl_traffic::{
+    Blockage, Demand, Departure, LaneChange, LaneChangeModel, Network, SimConfig, Simulation, VehicleId, VehicleStatus,
+};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+use crate::api::{BoxSpace, EnvSpec, MultiAgentEnv, StepOut};
+use crate::common::{
+    EpisodeStats, Event, SEED_BLOCKAGE, SEED_FIELD, SEED_LANES, SEED_SIM, Slot, feature_set, field_config, sub_seed, vehicle_type,
+};
+use crate::config::{BlockageAnchor, BlockageConfig, Control, DepartLanes, FeatureKind, HighwayConfig};
+use crate::error::EnvError;
+use crate::obs::{LEFT, RIGHT, STAY, highway_action_pheromone, highway_obs, highway_obs_dim, highway_reward};
+use crate::zones::{HighwayZones, ZoneInfo};
+
+/// Features deposited on the highway (§6.4.1): speed and acceleration.
+pub const HIGHWAY_FEATURES: [FeatureKind; 2] = [FeatureKind::Speed, FeatureKind::Acceleration];
+
+/// The highway as a [`MultiAgentEnv`].
+#[derive(Debug, Clone)]
+pub struct HighwayEnv {
+    cfg: HighwayConfig,
+    spec: EnvSpec,
+    net: Network,
+    zones: HighwayZones,
+    field: Field,
+    perception: Perception,
+    features: FeatureSet,
+    feature_kinds: Vec<FeatureKind>,
+    control: Control,
+    sim: Simulation,
+    n_vehicles: usize,
+    slot: Vec<Slot>,
+    event: Vec<Event>,
+    zone: Vec<u32>,
+    lane: Vec<u32>,
+    mask: Vec<bool>,
+    illegal: Vec<bool>,
+    dep_zones: Vec<u32>,
+    dep_values: Vec<f32>,
+    zone_counts: Vec<u32>,
+    stats: EpisodeStats,
+    done: bool,
+    seed: u64,
+}
+
+/// The blockages of an episode of `cfg` drawn from `seed` (see the module doc).
+pub fn draw_blockages(cfg: &HighwayConfig, net: &Network, seed: u64) -> Vec<Blockage> {
+    let b: &BlockageConfig = &cfg.blockage;
+    let mut rng = ChaCha8Rng::seed_from_u64(sub_seed(seed, SEED_BLOCKAGE));
+    let u = |rng: &mut ChaCha8Rng, lo: f64, hi: f64| if hi > lo { rng.random_range(lo..hi) } else { lo };
+    let road = net.builtin_routes()[0][0];
+    let l = cfg.length;
+    let t_end = f64::from(cfg.max_steps) * cfg.step_length;
+    (0..b.count)
+        .map(|_| {
+            let lane = rng.random_range(0..cfg.lanes);
+            let size = u(&mut rng, b.length_min, b.length_max);
+            let loc = u(&mut rng, b.position_min, b.position_max);
+            let from = u(&mut rng, b.start_time_min, b.start_time_max);
+            let d_max = b.duration_max.unwrap_or(t_end - from);
+            let dur = u(&mut rng, b.duration_min, d_max);
+            let (start, end) = match b.anchor {
+                BlockageAnchor::End => ((loc - size).max(0.0), loc),
+                BlockageAnchor::Start => {
+                    let s = loc.min(l - 1.0).max(0.0);
+                    (s, (loc + size).min(l))
+                }
+            };
+            let end = end.max(start + 1e-3).min(l);
+            let until = if b.duration_max.is_none() && from + dur >= t_end { None } else { Some(from + dur) };
+            Blockage {
+                lane: net.lane_id(road, lane).expect("lane index below the lane count"),
+                start,
+                length: end - start,
+                from,
+                until,
+            }
+        })
+        .collect()
+}
+
+impl HighwayEnv {
+    /// Builds the environment (validating `cfg`) and resets it with seed 0.
+    pub fn new(cfg: &HighwayConfig) -> Result<Self, EnvError> {
+        cfg.validate()?;
+        let net = Network::straight_road(cfg.lanes, cfg.length, cfg.vehicle.max_speed)?;
+        let zones = HighwayZones::new(cfg.lanes, cfg.zones_per_lane, cfg.length);
+        let graph = zones.graph()?;
+        let perception = zones.perception(&graph, cfg.pheromone.pad)?;
+        let field = Field::new(graph, field_config(&cfg.pheromone), 0)?;
+        let feature_kinds = cfg.pheromone.features.clone().unwrap_or_else(|| HIGHWAY_FEATURES.to_vec());
+        let features = feature_set(&feature_kinds, &cfg.vehicle, cfg.pheromone.waiting_time_max)?;
+        let with_ph = cfg.pheromone.in_observation;
+        let mut low = Vec::new();
+        let mut high = Vec::new();
+        let mut names = Vec::new();
+        if with_ph {
+            for n in ["pheromone_left", "pheromone_own", "pheromone_right"] {
+                low.push(-1.0);
+                high.push(1.0);
+                names.push(n.to_string());
+            }
+        }
+        for l in 0..cfg.lanes {
+            low.push(0.0);
+            high.push(1.0);
+            names.push(format!("lane_{l}"));
+        }
+        debug_assert_eq!(names.len(), highway_obs_dim(cfg.lanes, with_ph));
+        let spec = EnvSpec {
+            observation: BoxSpace { low, high, names },
+            action_count: 3,
+            action_names: vec!["stay".into(), "left".into(), "right".into()],
+            neutral_action: STAY,
+            num_slots: cfg.max_agents as usize,
+            max_steps: cfg.max_steps,
+        };
+        let n = spec.num_slots;
+        let nv = cfg.demand.vehicles as usize;
+        let sim = Self::build_sim(cfg, &net, cfg.control, 0)?;
+        let nz = zones.len();
+        let mut env = HighwayEnv {
+            spec,
+            zones,
+            field,
+            perception,
+            features,
+            feature_kinds,
+            control: cfg.control,
+            sim,
+            n_vehicles: nv,
+            slot: vec![Slot::Pending; n],
+            event: vec![Event::None; n],
+            zone: vec![0; n],
+            lane: vec![0; n],
+            mask: vec![false; n * 3],
+            illegal: vec![false; n],
+            dep_zones: Vec::with_capacity(nv),
+            dep_values: Vec::with_capacity(nv * 3),
+            zone_counts: vec![0; nz],
+            stats: EpisodeStats::default(),
+            done: false,
+            seed: 0,
+            net,
+            cfg: cfg.clone(),
+        };
+        let mut out = StepOut::new(&env.spec);
+        env.reset(0, &mut out);
+        Ok(env)
+    }
+
+    fn demand(cfg: &HighwayConfig, net: &Network, seed: u64) -> Demand {
+        let mut d = Demand::new();
+        d.types[0] = vehicle_type(&cfg.vehicle);
+        let route = d.add_route(net.builtin_routes()[0].clone());
+        let mut rng = ChaCha8Rng::seed_from_u64(sub_seed(seed, SEED_LANES));
+        let lanes = cfg.lanes;
+        for i in 0..cfg.demand.vehicles {
+            let lane = match cfg.demand.depart_lanes {
+                DepartLanes::RoundRobin => i % lanes,
+                DepartLanes::Random => rng.random_range(0..lanes),
+            };
+            d.add_departure(Departure {
+                lane,
+                speed: cfg.demand.depart_speed,
+                ..Departure::new(f64::from(i / lanes) * cfg.demand.headway, route)
+            });
+        }
+        d
+    }
+
+    fn build_sim(cfg: &HighwayConfig, net: &Network, control: Control, seed: u64) -> Result<Simulation, EnvError> {
+        let sc = SimConfig {
+            step_length: cfg.step_length,
+            sigma: cfg.vehicle.sigma,
+            seed: sub_seed(seed, SEED_SIM),
+            lane_change_model: match control {
+                Control::Agents => LaneChangeModel::Commanded,
+                Control::Builtin => LaneChangeModel::Builtin,
+            },
+            blockages: draw_blockages(cfg, net, seed),
+            ..SimConfig::default()
+        };
+        Ok(Simulation::new(net.clone(), Self::demand(cfg, net, seed), sc)?)
+    }
+
+    /// The validated configuration.
+    pub fn config(&self) -> &HighwayConfig {
+        &self.cfg
+    }
+    /// The pheromone field (values per zone after the last update).
+    pub fn field(&self) -> &Field {
+        &self.field
+    }
+    /// The zones: ids, labels, lane and segment bounds.
+    pub fn zones(&self) -> &[ZoneInfo] {
+        self.zones.info()
+    }
+    /// Running vehicles per zone after the last step.
+    pub fn zone_agent_counts(&self) -> &[u32] {
+        &self.zone_counts
+    }
+    /// The simulator (trip records, time, statistics, vehicles).
+    pub fn sim(&self) -> &Simulation {
+        &self.sim
+    }
+    /// The episode's blockages.
+    pub fn blockages(&self) -> &[Blockage] {
+        self.sim.blockages()
+    }
+    /// Earliest blockage start time (s), if any blockage.
+    pub fn blockage_start_time(&self) -> Option<f64> {
+        self.sim.blockages().iter().map(|b| b.from).reduce(f64::min)
+    }
+    /// Counters of the current episode.
+    pub fn stats(&self) -> &EpisodeStats {
+        &self.stats
+    }
+    /// Who drives now.
+    pub fn control(&self) -> Control {
+        self.control
+    }
+    /// Switches who drives; takes effect at the next `reset`.
+    pub fn set_control(&mut self, control: Control) {
+        self.control = control;
+    }
+    /// The features deposited per agent.
+    pub fn feature_kinds(&self) -> &[FeatureKind] {
+        &self.feature_kinds
+    }
+    /// Whether the episode is over.
+    pub fn episode_done(&self) -> bool {
+        self.done
+    }
+    /// The seed of the current episode.
+    pub fn episode_seed(&self) -> u64 {
+        self.seed
+    }
+
+    fn apply_actions(&mut self, actions: &[u32]) {
+        for s in 0..self.n_vehicles {
+            self.illegal[s] = false;
+            if self.slot[s] != Slot::Active {
+                continue;
+            }
+            self.stats.agent_steps += 1;
+            if self.control == Control::Builtin {
+                continue;
+            }
+            let mut a = actions[s];
+            if a >= 3 || !self.mask[s * 3 + a as usize] {
+                self.illegal[s] = true;
+                self.stats.illegal_actions += 1;
+                a = STAY;
+            }
+            let dir = match a {
+                LEFT => LaneChange::Left,
+                RIGHT => LaneChange::Right,
+                _ => continue,
+            };
+            if self.sim.command_lane_change(VehicleId(s as u32), dir).is_err() {
+                self.stats.refused_lane_changes += 1;
+            }
+        }
+    }
+
+    /// Reads the simulator after a step (or at reset), updates the field, fills `out`.
+    fn observe(&mut self, update_field: bool, out: &mut StepOut) {
+        self.zone_counts.fill(0);
+        self.dep_zones.clear();
+        self.dep_values.clear();
+        for s in 0..self.n_vehicles {
+            self.event[s] = Event::None;
+            if self.slot[s] == Slot::Done {
+                continue;
+            }
+            let id = VehicleId(s as u32);
+            match self.sim.status(id) {
+                Some(VehicleStatus::Running) => {
+                    let v = self.sim.vehicle(id).expect("running vehicle");
+                    let z = self.zones.zone_of(v.lane_index, v.position);
+                    self.zone[s] = z;
+                    self.lane[s] = v.lane_index;
+                    self.zone_counts[z as usize] += 1;
+                    self.dep_zones.push(z);
+                    push_features(&self.feature_kinds, v.speed, v.acceleration, v.current_waiting_time, &mut self.dep_values);
+                    self.event[s] = if self.slot[s] == Slot::Active { Event::Continued } else { Event::Inserted };
+                    self.slot[s] = Slot::Active;
+                }
+                Some(VehicleStatus::Arrived) => {
+                    self.event[s] = if self.slot[s] == Slot::Active { Event::Arrived } else { Event::None };
+                    self.slot[s] = Slot::Done;
+                    self.stats.arrived += 1;
+                }
+                _ => {}
+            }
+        }
+        if update_field {
+            let r = self.field.tick(pherl_pheromone::Deposits::features(&self.features, &self.dep_zones, &self.dep_values));
+            debug_assert!(r.is_ok(), "{r:?}");
+        }
+        let all_arrived = self.sim.all_arrived();
+        let truncating = !all_arrived && self.stats.steps >= self.spec.max_steps;
+        self.done = all_arrived || truncating;
+        out.obs.fill(0.0);
+        out.action_mask.fill(false);
+        out.action_pheromone.fill(0.0);
+        out.active.fill(false);
+        out.reward.fill(0.0);
+        out.terminated.fill(false);
+        out.truncated.fill(false);
+        out.episode_done = self.done;
+        out.step = self.stats.steps;
+        let d = self.spec.observation.dim();
+        let lanes = self.cfg.lanes;
+        let with_ph = self.cfg.pheromone.in_observation;
+        let (beta, mad_term) = (self.cfg.pheromone.beta, self.cfg.pheromone.in_reward);
+        let values = self.field.values();
+        for s in 0..self.n_vehicles {
+            let ev = self.event[s];
+            if ev == Event::None {
+                continue;
+            }
+            if truncating && ev == Event::Inserted {
+                // Appeared in the very last step: never acts, not reported.
+                self.slot[s] = Slot::Done;
+                continue;
+            }
+            let mut p = [0.0f32; 3];
+            let r = self.perception.read(values, ZoneId(self.zone[s]), &mut p);
+            debug_assert!(r.is_ok());
+            let lane = self.lane[s];
+            highway_obs(&p, lane, with_ph, &mut out.obs[s * d..(s + 1) * d]);
+            if ev != Event::Inserted {
+                out.reward[s] = highway_reward(&p, beta, mad_term, ev == Event::Arrived, self.illegal[s], &self.cfg.reward);
+            }
+            if ev == Event::Arrived {
+                out.terminated[s] = true;
+                continue;
+            }
+            if truncating {
+                out.truncated[s] = true;
+                self.slot[s] = Slot::Done;
+                continue;
+            }
+            out.active[s] = true;
+            let m = &mut self.mask[s * 3..s * 3 + 3];
+            m[STAY as usize] = true;
+            m[LEFT as usize] = lane + 1 < lanes;
+            m[RIGHT as usize] = lane > 0;
+            if self.cfg.mask_unsafe_lane_changes {
+                let id = VehicleId(s as u32);
+                m[LEFT as usize] &= self.sim.can_change_lane(id, LaneChange::Left);
+                m[RIGHT as usize] &= self.sim.can_change_lane(id, LaneChange::Right);
+            }
+            out.action_mask[s * 3..s * 3 + 3].copy_from_slice(m);
+            out.action_pheromone[s * 3..s * 3 + 3].copy_from_slice(&highway_action_pheromone(&p));
+        }
+    }
+}
+
+/// Appends one agent's raw features in `kinds` order.
+#[inline]
+pub(crate) fn push_features(kinds: &[FeatureKind], speed: f64, accel: f64, wait: f64, out: &mut Vec<f32>) {
+    for k in kinds {
+        out.push(match k {
+            FeatureKind::Speed => speed as f32,
+            FeatureKind::Acceleration => accel as f32,
+            FeatureKind::WaitingTime => wait as f32,
+        });
+    }
+}
+
+impl MultiAgentEnv for HighwayEnv {
+    fn spec(&self) -> &EnvSpec {
+        &self.spec
+    }
+
+    fn reset(&mut self, seed: u64, out: &mut StepOut) {
+        self.seed = seed;
+        self.sim = Self::build_sim(&self.cfg, &self.net, self.control, seed).expect("scenario validated at construction");
+        self.field.reset(sub_seed(seed, SEED_FIELD));
+        self.slot.fill(Slot::Done);
+        self.slot[..self.n_vehicles].fill(Slot::Pending);
+        self.mask.fill(false);
+        self.illegal.fill(false);
+        self.stats = EpisodeStats::default();
+        self.done = false;
+        self.observe(false, out);
+    }
+
+    fn step(&mut self, actions: &[u32], out: &mut StepOut) {
+        assert_eq!(actions.len(), self.spec.num_slots, "one action per slot");
+        if self.done {
+            out.reward.fill(0.0);
+            out.terminated.fill(false);
+            out.truncated.fill(false);
+            out.active.fill(false);
+            out.episode_done = true;
+            return;
+        }
+        self.apply_actions(actions);
+        self.sim.step();
+        self.stats.steps += 1;
+        self.observe(true, out);
+    }
+}

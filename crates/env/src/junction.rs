@@ -1,0 +1,499 @@
+//! The junction scenarios: the single intersection (§6.4.2) and grids of intersections
+//! (§6.4.3). Unilane legs, straight flows only; agents choose `yield` or `go` for the
+//! junction ahead while the simulator's Krauss model drives them.
+//!
+//! Slots: slot `i` is vehicle `i` of the demand; flows (one per route of the network,
+//! in the network's route order) are numbered contiguously, `vehicles_per_flow` each,
+//! and the env has `flows × max_agents_per_flow` slots.
+//!
+//! Masks (§5.4.3, §5.4.4): `go` is always legal (it is the neutral action). `yield` is
+//! legal only for a vehicle approaching a junction that can still stop at its stop line
+//! with its comfortable deceleration; it is illegal while crossing ("in the middle of
+//! crossing an intersection when it decides to yield") and on an exit leg (no junction
+//! ahead, §4.2.3: decisions belong to vehicles on incoming legs).
+//!
+//! Joint illegal actions (§5.4.4, "the vehicles from conflicting flows both yield or
+//! assert right of way simultaneously"): two agents are *conflicting* when each is the
+//! other's nearest foe (as [`JunctionFlags::has_foes`](crate::obs::JunctionFlags)), both
+//! approach the junction (not inside) and both had a real choice (yield legal for both).
+//! If both choose `go`, or both choose `yield` while no vehicle occupies or is committed
+//! to any movement of that junction (an empty junction, i.e. a deadlock), both actions
+//! are illegal: both are penalised and both are executed as the neutral `go` — the
+//! simulator's safety layer then lets them pass one at a time in order of arrival.
+//!
+//! Executing `go` commands the simulator's `Go` (take right of way; held only while a
+//! conflicting movement is occupied), `yield` commands `Yield` (stop at the stop line,
+//! release right of way already granted). Commands persist until the vehicle enters the
+//! junction; each step re-commands every approaching agent.
+
+use pherl_pheromone::{Field, FeatureSet, Perception, ZoneId};
+use pherl_traffic::{
+    ConnectionId, Demand, Departure, JunctionCommand, JunctionControl, JunctionId, Network, RightOfWay, SimConfig, Simulation,
+    VehicleId, VehicleStatus, records::HALTING_SPEED,
+};
+
+use crate::api::{BoxSpace, EnvSpec, MultiAgentEnv, StepOut};
+use crate::common::{EpisodeStats, Event, SEED_FIELD, SEED_SIM, Slot, feature_set, field_config, sub_seed, vehicle_type};
+use crate::config::{Control, FeatureKind, GridConfig, IntersectionConfig, JunctionDemandConfig, JunctionParts, JunctionRewardConfig};
+use crate::error::EnvError;
+use crate::highway::push_features;
+use crate::obs::{GO, JunctionFlags, YIELD, junction_action_pheromone, junction_obs, junction_obs_dim, junction_reward};
+use crate::zones::{LegDiffusion, LegZones, ZoneInfo};
+
+/// Features deposited at junctions (§6.4.2): speed, acceleration, waiting time.
+pub const JUNCTION_FEATURES: [FeatureKind; 3] = [FeatureKind::Speed, FeatureKind::Acceleration, FeatureKind::WaitingTime];
+
+/// Which junction scenario.
+#[derive(Debug, Clone, PartialEq)]
+pub enum JunctionLayout {
+    /// The single intersection.
+    Intersection(IntersectionConfig),
+    /// A grid.
+    Grid(GridConfig),
+}
+
+/// A junction scenario as a [`MultiAgentEnv`].
+#[derive(Debug, Clone)]
+pub struct JunctionEnv {
+    layout: JunctionLayout,
+    spec: EnvSpec,
+    net: Network,
+    zones: LegZones,
+    /// Per zone: whether the leg enters a junction.
+    enters: Vec<bool>,
+    /// Per junction (node index): its connections.
+    junction_conns: Vec<Vec<ConnectionId>>,
+    field: Field,
+    perception: Perception,
+    features: FeatureSet,
+    feature_kinds: Vec<FeatureKind>,
+    control: Control,
+    sim: Simulation,
+    // copied parameters
+    step_length: f64,
+    foe_range: f64,
+    with_ph: bool,
+    mad_term: bool,
+    beta: f32,
+    reward: JunctionRewardConfig,
+    demand_cfg: JunctionDemandConfig,
+    vehicle: crate::config::VehicleConfig,
+    n_vehicles: usize,
+    // per slot
+    slot: Vec<Slot>,
+    event: Vec<Event>,
+    zone: Vec<u32>,
+    speed: Vec<f32>,
+    flags: Vec<JunctionFlags>,
+    /// Junction ahead (node index), `u32::MAX` if none or inside.
+    ahead: Vec<u32>,
+    /// Nearest foe within range (slot), `u32::MAX` if none.
+    foe: Vec<u32>,
+    mask: Vec<bool>,
+    chosen: Vec<u32>,
+    illegal: Vec<bool>,
+    // scratch
+    dep_zones: Vec<u32>,
+    dep_values: Vec<f32>,
+    zone_counts: Vec<u32>,
+    stats: EpisodeStats,
+    done: bool,
+    seed: u64,
+}
+
+const NONE: u32 = u32::MAX;
+
+impl JunctionEnv {
+    /// The single intersection of `cfg` (validated), reset with seed 0.
+    pub fn intersection(cfg: &IntersectionConfig) -> Result<Self, EnvError> {
+        cfg.validate()?;
+        let net = Network::intersection(cfg.leg_length, cfg.vehicle.max_speed)?;
+        Self::build(JunctionLayout::Intersection(cfg.clone()), net, &cfg.parts(), cfg.control, LegDiffusion::IncomingToOutgoing)
+    }
+
+    /// The grid of `cfg` (validated), reset with seed 0.
+    pub fn grid(cfg: &GridConfig) -> Result<Self, EnvError> {
+        cfg.validate()?;
+        let net = Network::grid(cfg.rows, cfg.cols, cfg.leg_length, cfg.vehicle.max_speed)?;
+        Self::build(JunctionLayout::Grid(cfg.clone()), net, &cfg.parts(), cfg.control, LegDiffusion::OthersToIncoming)
+    }
+
+    fn build(layout: JunctionLayout, net: Network, p: &JunctionParts, control: Control, mode: LegDiffusion) -> Result<Self, EnvError> {
+        let zones = LegZones::new(&net);
+        let graph = zones.graph(&net, mode)?;
+        let perception = zones.perception(&graph, p.pheromone.pad)?;
+        let field = Field::new(graph, field_config(p.pheromone), 0)?;
+        let feature_kinds = p.pheromone.features.clone().unwrap_or_else(|| JUNCTION_FEATURES.to_vec());
+        let features = feature_set(&feature_kinds, p.vehicle, p.pheromone.waiting_time_max)?;
+        let with_ph = p.pheromone.in_observation;
+        let mut low = Vec::new();
+        let mut high = Vec::new();
+        let mut names: Vec<String> = Vec::new();
+        if with_ph {
+            for n in ["pheromone_own", "pheromone_other_in", "pheromone_out_next", "pheromone_out_other"] {
+                low.push(-1.0);
+                high.push(1.0);
+                names.push(n.into());
+            }
+        }
+        for n in ["at_intersection", "decided_to_yield", "has_foes", "is_stopped", "foe_yielded"] {
+            low.push(0.0);
+            high.push(1.0);
+            names.push(n.into());
+        }
+        debug_assert_eq!(names.len(), junction_obs_dim(with_ph));
+        let flows = net.builtin_routes().len();
+        let spec = EnvSpec {
+            observation: BoxSpace { low, high, names },
+            action_count: 2,
+            action_names: vec!["yield".into(), "go".into()],
+            neutral_action: GO,
+            num_slots: flows * p.max_agents_per_flow as usize,
+            max_steps: p.max_steps,
+        };
+        let n = spec.num_slots;
+        let nv = flows * p.demand.vehicles_per_flow as usize;
+        let mut junction_conns = vec![Vec::new(); net.nodes().len()];
+        for j in net.junctions() {
+            junction_conns[j.0 as usize] = net.junction_connections(j).to_vec();
+        }
+        let enters = (0..zones.len() as u32).map(|z| zones.enters_junction(z)).collect();
+        let nz = zones.len();
+        let sim = Self::build_sim(&net, p.demand, p.vehicle, p.step_length, control, 0)?;
+        let mut env = JunctionEnv {
+            layout,
+            spec,
+            zones,
+            enters,
+            junction_conns,
+            field,
+            perception,
+            features,
+            feature_kinds,
+            control,
+            sim,
+            step_length: p.step_length,
+            foe_range: p.junction.foe_range,
+            with_ph,
+            mad_term: p.pheromone.in_reward,
+            beta: p.pheromone.beta,
+            reward: p.reward.clone(),
+            demand_cfg: p.demand.clone(),
+            vehicle: p.vehicle.clone(),
+            n_vehicles: nv,
+            slot: vec![Slot::Pending; n],
+            event: vec![Event::None; n],
+            zone: vec![0; n],
+            speed: vec![0.0; n],
+            flags: vec![JunctionFlags::default(); n],
+            ahead: vec![NONE; n],
+            foe: vec![NONE; n],
+            mask: vec![false; n * 2],
+            chosen: vec![GO; n],
+            illegal: vec![false; n],
+            dep_zones: Vec::with_capacity(nv),
+            dep_values: Vec::with_capacity(nv * 3),
+            zone_counts: vec![0; nz],
+            stats: EpisodeStats::default(),
+            done: false,
+            seed: 0,
+            net,
+        };
+        let mut out = StepOut::new(&env.spec);
+        env.reset(0, &mut out);
+        Ok(env)
+    }
+
+    fn build_sim(
+        net: &Network,
+        demand: &JunctionDemandConfig,
+        vehicle: &crate::config::VehicleConfig,
+        step_length: f64,
+        control: Control,
+        seed: u64,
+    ) -> Result<Simulation, EnvError> {
+        let mut d = Demand::new();
+        d.types[0] = vehicle_type(vehicle);
+        for r in net.builtin_routes() {
+            let route = d.add_route(r.clone());
+            d.add_flow(
+                Departure {
+                    speed: demand.depart_speed,
+                    ..Departure::new(0.0, route)
+                },
+                demand.vehicles_per_flow,
+                demand.headway,
+            );
+        }
+        let sc = SimConfig {
+            step_length,
+            sigma: vehicle.sigma,
+            seed: sub_seed(seed, SEED_SIM),
+            junction_control: match control {
+                Control::Agents => JunctionControl::Commanded { fallback: RightOfWay::Priority },
+                Control::Builtin => JunctionControl::Builtin(RightOfWay::Priority),
+            },
+            ..SimConfig::default()
+        };
+        Ok(Simulation::new(net.clone(), d, sc)?)
+    }
+
+    /// Which scenario and its configuration.
+    pub fn layout(&self) -> &JunctionLayout {
+        &self.layout
+    }
+    /// The pheromone field.
+    pub fn field(&self) -> &Field {
+        &self.field
+    }
+    /// The zones (legs): ids, labels, edges, junctions entered / left.
+    pub fn zones(&self) -> &[ZoneInfo] {
+        self.zones.info()
+    }
+    /// Running vehicles per zone after the last step.
+    pub fn zone_agent_counts(&self) -> &[u32] {
+        &self.zone_counts
+    }
+    /// The simulator.
+    pub fn sim(&self) -> &Simulation {
+        &self.sim
+    }
+    /// Counters of the current episode.
+    pub fn stats(&self) -> &EpisodeStats {
+        &self.stats
+    }
+    /// Who drives now.
+    pub fn control(&self) -> Control {
+        self.control
+    }
+    /// Switches who drives; takes effect at the next `reset`.
+    pub fn set_control(&mut self, control: Control) {
+        self.control = control;
+    }
+    /// The features deposited per agent.
+    pub fn feature_kinds(&self) -> &[FeatureKind] {
+        &self.feature_kinds
+    }
+    /// The booleans of Table 6.8 of a slot after the last step.
+    pub fn flags(&self, slot: usize) -> Option<JunctionFlags> {
+        self.flags.get(slot).copied()
+    }
+    /// Whether the episode is over.
+    pub fn episode_done(&self) -> bool {
+        self.done
+    }
+    /// The seed of the current episode.
+    pub fn episode_seed(&self) -> u64 {
+        self.seed
+    }
+
+    fn junction_empty(&self, j: u32) -> bool {
+        self.junction_conns[j as usize].iter().all(|&c| self.sim.connection_occupancy(c) == 0)
+    }
+
+    fn apply_actions(&mut self, actions: &[u32]) {
+        let builtin = self.control == Control::Builtin;
+        for s in 0..self.n_vehicles {
+            self.illegal[s] = false;
+            if self.slot[s] != Slot::Active {
+                continue;
+            }
+            self.stats.agent_steps += 1;
+            if builtin {
+                continue;
+            }
+            let mut a = actions[s];
+            if a >= 2 || !self.mask[s * 2 + a as usize] {
+                self.illegal[s] = true;
+                self.stats.illegal_actions += 1;
+                a = GO;
+            }
+            self.chosen[s] = a;
+        }
+        if builtin {
+            return;
+        }
+        // Joint rules of §5.4.4, each conflicting pair once (lower slot first).
+        for s in 0..self.n_vehicles {
+            let w = self.foe[s];
+            if self.slot[s] != Slot::Active || w == NONE || (w as usize) <= s {
+                continue;
+            }
+            let w = w as usize;
+            let real_choice = |x: usize| self.ahead[x] != NONE && self.mask[x * 2 + YIELD as usize] && !self.illegal[x];
+            if self.slot[w] != Slot::Active || self.foe[w] as usize != s || !real_choice(s) || !real_choice(w) {
+                continue;
+            }
+            let (a, b) = (self.chosen[s], self.chosen[w]);
+            let clash = (a == GO && b == GO) || (a == YIELD && b == YIELD && self.junction_empty(self.ahead[s]));
+            if clash {
+                for x in [s, w] {
+                    self.illegal[x] = true;
+                    self.chosen[x] = GO;
+                }
+                self.stats.illegal_actions += 2;
+                self.stats.joint_illegal_actions += 2;
+            }
+        }
+        for s in 0..self.n_vehicles {
+            if self.slot[s] != Slot::Active || self.ahead[s] == NONE {
+                continue;
+            }
+            let cmd = if self.chosen[s] == YIELD { JunctionCommand::Yield } else { JunctionCommand::Go };
+            // Legal by the mask; a refusal (cannot happen on an unchanged state) keeps the
+            // previous command.
+            let _ = self.sim.command_junction(VehicleId(s as u32), cmd);
+        }
+    }
+
+    fn observe(&mut self, update_field: bool, out: &mut StepOut) {
+        self.zone_counts.fill(0);
+        self.dep_zones.clear();
+        self.dep_values.clear();
+        for s in 0..self.n_vehicles {
+            self.event[s] = Event::None;
+            if self.slot[s] == Slot::Done {
+                continue;
+            }
+            let id = VehicleId(s as u32);
+            match self.sim.status(id) {
+                Some(VehicleStatus::Running) => {
+                    let v = self.sim.vehicle(id).expect("running vehicle");
+                    let z = v.edge.0;
+                    self.zone[s] = z;
+                    self.speed[s] = v.speed as f32;
+                    self.zone_counts[z as usize] += 1;
+                    self.dep_zones.push(z);
+                    push_features(&self.feature_kinds, v.speed, v.acceleration, v.current_waiting_time, &mut self.dep_values);
+                    self.event[s] = if self.slot[s] == Slot::Active { Event::Continued } else { Event::Inserted };
+                    self.slot[s] = Slot::Active;
+                }
+                Some(VehicleStatus::Arrived) => {
+                    self.event[s] = if self.slot[s] == Slot::Active { Event::Arrived } else { Event::None };
+                    self.slot[s] = Slot::Done;
+                    self.stats.arrived += 1;
+                }
+                _ => {}
+            }
+        }
+        if update_field {
+            let r = self.field.tick(pherl_pheromone::Deposits::features(&self.features, &self.dep_zones, &self.dep_values));
+            debug_assert!(r.is_ok(), "{r:?}");
+        }
+        let all_arrived = self.sim.all_arrived();
+        let truncating = !all_arrived && self.stats.steps >= self.spec.max_steps;
+        self.done = all_arrived || truncating;
+        out.obs.fill(0.0);
+        out.action_mask.fill(false);
+        out.action_pheromone.fill(0.0);
+        out.active.fill(false);
+        out.reward.fill(0.0);
+        out.terminated.fill(false);
+        out.truncated.fill(false);
+        out.episode_done = self.done;
+        out.step = self.stats.steps;
+        let d = self.spec.observation.dim();
+        let commanded = self.control == Control::Agents;
+        for s in 0..self.n_vehicles {
+            let ev = self.event[s];
+            if ev == Event::None {
+                continue;
+            }
+            if truncating && ev == Event::Inserted {
+                self.slot[s] = Slot::Done;
+                continue;
+            }
+            let z = self.zone[s];
+            let mut p = [0.0f32; 4];
+            let r = self.perception.read(self.field.values(), ZoneId(z), &mut p);
+            debug_assert!(r.is_ok());
+            let running = ev != Event::Arrived;
+            let mut f = JunctionFlags::default();
+            self.ahead[s] = NONE;
+            self.foe[s] = NONE;
+            let mut can_yield = false;
+            if running {
+                let id = VehicleId(s as u32);
+                f.is_stopped = f64::from(self.speed[s]) < HALTING_SPEED;
+                if let Some(a) = self.sim.junction_approach(id) {
+                    f.at_intersection = a.inside;
+                    f.decided_to_yield = !a.inside && a.command == Some(JunctionCommand::Yield);
+                    if let Some((w, dist)) = a.nearest_foe {
+                        if dist <= self.foe_range {
+                            f.has_foes = true;
+                            f.foe_yielded = a.foe_command == Some(JunctionCommand::Yield);
+                            self.foe[s] = w.0;
+                        }
+                    }
+                    if !a.inside {
+                        self.ahead[s] = a.junction.0;
+                        can_yield = if commanded { self.sim.can_command_junction(id, JunctionCommand::Yield) } else { true };
+                    }
+                }
+            }
+            self.flags[s] = f;
+            junction_obs(&p, f, self.with_ph, &mut out.obs[s * d..(s + 1) * d]);
+            if ev != Event::Inserted {
+                out.reward[s] = junction_reward(&p, self.beta, self.mad_term, !running, self.speed[s], self.illegal[s], &self.reward);
+            }
+            if !running {
+                out.terminated[s] = true;
+                continue;
+            }
+            if truncating {
+                out.truncated[s] = true;
+                self.slot[s] = Slot::Done;
+                continue;
+            }
+            out.active[s] = true;
+            self.mask[s * 2 + YIELD as usize] = can_yield;
+            self.mask[s * 2 + GO as usize] = true;
+            out.action_mask[s * 2..s * 2 + 2].copy_from_slice(&self.mask[s * 2..s * 2 + 2]);
+            out.action_pheromone[s * 2..s * 2 + 2].copy_from_slice(&junction_action_pheromone(&p, self.enters[z as usize]));
+        }
+    }
+
+    /// The junction a slot's vehicle approaches (not inside), if any.
+    pub fn junction_ahead(&self, slot: usize) -> Option<JunctionId> {
+        self.ahead.get(slot).and_then(|&j| (j != NONE).then_some(JunctionId(j)))
+    }
+}
+
+impl MultiAgentEnv for JunctionEnv {
+    fn spec(&self) -> &EnvSpec {
+        &self.spec
+    }
+
+    fn reset(&mut self, seed: u64, out: &mut StepOut) {
+        self.seed = seed;
+        self.sim = Self::build_sim(&self.net, &self.demand_cfg, &self.vehicle, self.step_length, self.control, seed)
+            .expect("scenario validated at construction");
+        self.field.reset(sub_seed(seed, SEED_FIELD));
+        self.slot.fill(Slot::Done);
+        self.slot[..self.n_vehicles].fill(Slot::Pending);
+        self.mask.fill(false);
+        self.illegal.fill(false);
+        self.ahead.fill(NONE);
+        self.foe.fill(NONE);
+        self.flags.fill(JunctionFlags::default());
+        self.stats = EpisodeStats::default();
+        self.done = false;
+        self.observe(false, out);
+    }
+
+    fn step(&mut self, actions: &[u32], out: &mut StepOut) {
+        assert_eq!(actions.len(), self.spec.num_slots, "one action per slot");
+        if self.done {
+            out.reward.fill(0.0);
+            out.terminated.fill(false);
+            out.truncated.fill(false);
+            out.active.fill(false);
+            out.episode_done = true;
+            return;
+        }
+        self.apply_actions(actions);
+        self.sim.step();
+        self.stats.steps += 1;
+        self.observe(true, out);
+    }
+}

@@ -1,0 +1,128 @@
+//! One type for every scenario: [`ScenarioEnv`] (built by [`make_env`] from a
+//! [`ScenarioConfig`]) implements [`MultiAgentEnv`] and exposes what the experiments need
+//! beyond the trait: the field, zones, agent counts per zone, the simulator's trip
+//! records, blockages, time, and the switch to the simulator's built-in models.
+
+use pherl_pheromone::Field;
+use pherl_traffic::{Blockage, Simulation, TripRecord};
+
+use crate::api::{EnvSpec, MultiAgentEnv, StepOut};
+use crate::common::EpisodeStats;
+use crate::config::{Control, ScenarioConfig};
+use crate::error::EnvError;
+use crate::highway::HighwayEnv;
+use crate::junction::JunctionEnv;
+use crate::vec_env::VecEnv;
+use crate::zones::ZoneInfo;
+
+/// Any scenario of the thesis.
+#[derive(Debug, Clone)]
+pub enum ScenarioEnv {
+    /// The highway (§6.4.1).
+    Highway(HighwayEnv),
+    /// The single intersection (§6.4.2) or a grid (§6.4.3).
+    Junction(JunctionEnv),
+}
+
+/// Builds the scenario `cfg` describes (validating it first), reset with seed 0.
+pub fn make_env(cfg: &ScenarioConfig) -> Result<ScenarioEnv, EnvError> {
+    cfg.validate()?;
+    Ok(match cfg {
+        ScenarioConfig::Highway(c) => ScenarioEnv::Highway(HighwayEnv::new(c)?),
+        ScenarioConfig::Intersection(c) => ScenarioEnv::Junction(JunctionEnv::intersection(c)?),
+        ScenarioConfig::Grid(c) => ScenarioEnv::Junction(JunctionEnv::grid(c)?),
+    })
+}
+
+/// `copies` independent copies of `cfg` stepped on `threads` threads, with base seed
+/// `base_seed` (see [`VecEnv`]).
+pub fn make_vec_env(cfg: &ScenarioConfig, copies: usize, base_seed: u64, threads: usize) -> Result<VecEnv<ScenarioEnv>, EnvError> {
+    let env = make_env(cfg)?;
+    let envs = (0..copies.max(1)).map(|_| env.clone()).collect();
+    Ok(VecEnv::new(envs, base_seed, threads)?)
+}
+
+macro_rules! both {
+    ($self:expr, $e:ident => $body:expr) => {
+        match $self {
+            ScenarioEnv::Highway($e) => $body,
+            ScenarioEnv::Junction($e) => $body,
+        }
+    };
+}
+
+impl ScenarioEnv {
+    /// The pheromone field: values per zone (`field().values()`), graph and labels.
+    pub fn field(&self) -> &Field {
+        both!(self, e => e.field())
+    }
+    /// The zones with their labels and geometry (lane and segment, or leg).
+    pub fn zones(&self) -> &[ZoneInfo] {
+        both!(self, e => e.zones())
+    }
+    /// Running vehicles per zone after the last step (for Gini / entropy of agents, §6.3).
+    pub fn zone_agent_counts(&self) -> &[u32] {
+        both!(self, e => e.zone_agent_counts())
+    }
+    /// The simulator: vehicles, statistics of the last step, conflicts, network.
+    pub fn sim(&self) -> &Simulation {
+        both!(self, e => e.sim())
+    }
+    /// Trip records of every vehicle (travel time, waiting time, stops, lane changes).
+    pub fn trip_records(&self) -> impl Iterator<Item = TripRecord> + '_ {
+        self.sim().trip_records()
+    }
+    /// Simulation time (s).
+    pub fn sim_time(&self) -> f64 {
+        self.sim().time()
+    }
+    /// Whether every vehicle of the episode has arrived.
+    pub fn all_arrived(&self) -> bool {
+        self.sim().all_arrived()
+    }
+    /// The episode's blockages (highway; empty at junctions).
+    pub fn blockages(&self) -> &[Blockage] {
+        self.sim().blockages()
+    }
+    /// Earliest blockage start time (s), if any.
+    pub fn blockage_start_time(&self) -> Option<f64> {
+        self.blockages().iter().map(|b| b.from).reduce(f64::min)
+    }
+    /// Counters of the current episode (illegal actions, refused lane changes, …).
+    pub fn stats(&self) -> &EpisodeStats {
+        both!(self, e => e.stats())
+    }
+    /// Who drives.
+    pub fn control(&self) -> Control {
+        both!(self, e => e.control())
+    }
+    /// Switches between the agents and the simulator's built-in models (the "SUMO"
+    /// baseline); takes effect at the next `reset`.
+    pub fn set_control(&mut self, control: Control) {
+        both!(self, e => e.set_control(control))
+    }
+    /// Whether the current episode is over.
+    pub fn episode_done(&self) -> bool {
+        both!(self, e => e.episode_done())
+    }
+    /// The seed the current episode was reset with.
+    pub fn episode_seed(&self) -> u64 {
+        both!(self, e => e.episode_seed())
+    }
+    /// The vehicle of a slot (slot `i` is vehicle `i` of the demand).
+    pub fn slot_vehicle(&self, slot: usize) -> pherl_traffic::VehicleId {
+        pherl_traffic::VehicleId(slot as u32)
+    }
+}
+
+impl MultiAgentEnv for ScenarioEnv {
+    fn spec(&self) -> &EnvSpec {
+        both!(self, e => e.spec())
+    }
+    fn reset(&mut self, seed: u64, out: &mut StepOut) {
+        both!(self, e => e.reset(seed, out))
+    }
+    fn step(&mut self, actions: &[u32], out: &mut StepOut) {
+        both!(self, e => e.step(actions, out))
+    }
+}
