@@ -29,12 +29,18 @@ enum Command {
         #[arg(default_value = "configs/field-demo.yaml")]
         config: PathBuf,
     },
+    /// Measure throughput of the hot paths.
+    Bench {
+        #[command(subcommand)]
+        what: cmd::bench::BenchWhat,
+    },
 }
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Demo { config } => cmd::demo::run(&config),
+        Command::Bench { what } => cmd::bench::run(what),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

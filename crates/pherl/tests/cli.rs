@@ -77,3 +77,35 @@ fn demo_rejects_unknown_keys_and_missing_files() {
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("cannot read config file"));
 }
+
+#[test]
+fn bench_sim_json_prints_one_object_per_case_with_the_documented_keys() {
+    let out = pherl(&["bench", "sim", "--json", "--seconds", "0.05"]);
+    assert!(
+        out.status.success(),
+        "stderr: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = String::from_utf8(out.stdout).unwrap();
+    let cases: Vec<serde_json::Value> = text
+        .lines()
+        .map(|l| serde_json::from_str(l).expect("each line is one JSON object"))
+        .collect();
+    assert_eq!(cases.len(), 2);
+    for c in &cases {
+        assert!(c["case"].is_string());
+        let rate = c["vehicle_updates_per_sec"].as_f64().unwrap();
+        let (updates, secs) = (
+            c["vehicle_updates"].as_f64().unwrap(),
+            c["seconds"].as_f64().unwrap(),
+        );
+        assert!(rate > 0.0 && (rate - updates / secs).abs() / rate < 1e-6);
+    }
+}
+
+#[test]
+fn bench_rejects_a_nonsense_duration() {
+    let out = pherl(&["bench", "sim", "--seconds", "-1"]);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--seconds must be in"));
+}

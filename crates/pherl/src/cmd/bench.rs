@@ -1,0 +1,62 @@
+//! `pherl bench`: throughput of the hot paths, as a table or as JSON lines.
+//!
+//! The measurements live in the library crates (`pherl_traffic::bench`, ...) so that the
+//! criterion benches and this command time the same cases.
+
+use anyhow::{Result, bail};
+use clap::Subcommand;
+use serde_json::json;
+
+/// What to measure.
+#[derive(Subcommand)]
+pub enum BenchWhat {
+    /// Simulator vehicle-updates per second: a 3-lane 1000 m highway with 100 vehicles and a
+    /// blockage, and a 10×10 grid with 10,000 vehicles (one thread).
+    Sim {
+        /// One JSON object per line per case (keys `case`, `vehicle_updates_per_sec`, ...).
+        #[arg(long)]
+        json: bool,
+        /// Minimum seconds spent timing each case (the median of the repetitions is kept).
+        #[arg(long, default_value_t = 2.0)]
+        seconds: f64,
+    },
+}
+
+pub fn run(what: BenchWhat) -> Result<()> {
+    match what {
+        BenchWhat::Sim { json, seconds } => {
+            check_seconds(seconds)?;
+            let results = pherl_traffic::bench::run_sim_benchmarks(seconds)?;
+            if !json {
+                println!("{:<36} {:>24} {:>10}", "case", "vehicle-updates/s", "steps");
+            }
+            for r in results {
+                if json {
+                    println!(
+                        "{}",
+                        json!({
+                            "case": r.case,
+                            "vehicle_updates_per_sec": r.vehicle_updates_per_sec,
+                            "steps": r.steps,
+                            "vehicle_updates": r.vehicle_updates,
+                            "seconds": r.seconds,
+                        })
+                    );
+                } else {
+                    println!(
+                        "{:<36} {:>24.0} {:>10}",
+                        r.case, r.vehicle_updates_per_sec, r.steps
+                    );
+                }
+            }
+            Ok(())
+        }
+    }
+}
+
+fn check_seconds(seconds: f64) -> Result<()> {
+    if !(seconds.is_finite() && seconds > 0.0 && seconds <= 600.0) {
+        bail!("--seconds must be in (0, 600], got {seconds}");
+    }
+    Ok(())
+}
