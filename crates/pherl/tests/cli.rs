@@ -105,7 +105,7 @@ fn bench_sim_json_prints_one_object_per_case_with_the_documented_keys() {
 
 #[test]
 fn bench_rejects_a_nonsense_duration() {
-    let out = pherl(&["bench", "sim", "--seconds", "-1"]);
+    let out = pherl(&["bench", "sim", "--seconds=-1"]);
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("--seconds must be in"));
 }
