@@ -1,2 +1,27 @@
-//! pherl-experiments: baselines, the evaluation protocol, metrics, tables, plots and
-//! reports of thesis chapter 6.
+//! pherl-experiments: the evaluation of thesis chapter 6 — baselines, the protocol,
+//! metrics, tables, plots and reports.
+//!
+//! - [`config`]: the protocol as YAML ([`ReproduceConfig`]: seeds × trials, methods,
+//!   training budgets), with validation naming the key and the allowed range.
+//! - [`policies`]: the four methods of §6.2 behind one [`Policy`] trait.
+//! - [`runner`]: one recorded evaluation episode; [`record`]: what it records.
+//! - [`metrics`]: Table 6.1's metrics from the records (§6.3), mean ± std over runs.
+//! - [`thesis`]: the thesis's Tables 6.15–6.17 and the findings of §6.5.
+//!
+//! It does not simulate (`pherl-traffic`), define scenarios (`pherl-env`), learn
+//! (`pherl-learn`) or parse command lines (`pherl`).
+
+#![warn(missing_docs)]
+
+pub mod config;
+pub mod error;
+pub mod metrics;
+pub mod policies;
+pub mod record;
+pub mod runner;
+pub mod thesis;
+
+pub use config::{PolicyKind, ReproduceConfig, ScenarioKind, ScenarioPlan, Trial};
+pub use error::{ExperimentError, Result};
+pub use metrics::{Metric, RunMetrics, Stat};
+pub use policies::Policy;

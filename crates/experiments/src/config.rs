@@ -1,0 +1,508 @@
+//! The evaluation protocol as a YAML file (§6.4 "Experimental Reproducibility" and
+//! "Varying parameters"): scenarios, seeds, the trial grid, methods, training budgets,
+//! metric options and the output folder. `pherl reproduce` and `pherl eval` read it.
+//!
+//! ```yaml
+//! output: results/reproduce
+//! seeds: [0, 1, 2, 3, 4]            # §6.4: 5 evaluation runs with different seeds
+//! methods: [builtin, heuristic, irl, perl]
+//! scenarios:
+//!   - name: highway
+//!     scenario: {kind: highway, lanes: 3, length: 1000}     # pherl-env ScenarioConfig
+//!     trials:                        # §6.4: 10 trials varying vehicle count and speed
+//!       - {vehicles: 20, depart_speed: 10}
+//!     snapshot_steps: [1, 100, 150]  # Figures 6.11–6.13
+//!     learn: {algorithm: ppo, total_steps: 1000000}          # pherl-learn LearnConfig
+//! ```
+//!
+//! Every struct denies unknown keys; [`ReproduceConfig::validate`] names the key path and
+//! the allowed range of any bad value. A trial's `vehicles` is the episode's vehicle
+//! count on the highway and the count **per flow** at junctions (Tables 6.7, 6.11: "100
+//! on each leg").
+
+use crate::error::{ExperimentError, Result};
+use pherl_env::ScenarioConfig;
+use pherl_env::config::Control;
+use pherl_learn::{Algorithm, LearnConfig};
+use serde::{Deserialize, Serialize};
+use std::path::PathBuf;
+
+/// The three scenarios of §6.4, as the report groups them.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ScenarioKind {
+    /// Multilane highway with a dynamic blockage (§6.4.1, Table 6.15).
+    Highway,
+    /// Single intersection (§6.4.2, Table 6.16).
+    Intersection,
+    /// Interconnected intersections (§6.4.3, Table 6.17).
+    Grid,
+}
+
+impl ScenarioKind {
+    /// Kind of a pherl-env scenario config.
+    pub fn of(cfg: &ScenarioConfig) -> Self {
+        match cfg {
+            ScenarioConfig::Highway(_) => ScenarioKind::Highway,
+            ScenarioConfig::Intersection(_) => ScenarioKind::Intersection,
+            ScenarioConfig::Grid(_) => ScenarioKind::Grid,
+        }
+    }
+
+    /// snake_case name.
+    pub fn name(self) -> &'static str {
+        match self {
+            ScenarioKind::Highway => "highway",
+            ScenarioKind::Intersection => "intersection",
+            ScenarioKind::Grid => "grid",
+        }
+    }
+}
+
+/// The four evaluated methods of §6.2.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PolicyKind {
+    /// The simulator's built-in rule models (the thesis's "SUMO" column, §6.2.1).
+    Builtin,
+    /// The pheromone heuristic, eq. 6.1 / 6.2 (the "HP" column, §6.2.2).
+    Heuristic,
+    /// The learner without pheromones in observation or reward (§6.2.3).
+    Irl,
+    /// The learner with pheromone observation and reward (PERL).
+    Perl,
+}
+
+impl PolicyKind {
+    /// Every method, in the thesis's column order.
+    pub const ALL: [PolicyKind; 4] = [
+        PolicyKind::Builtin,
+        PolicyKind::Heuristic,
+        PolicyKind::Irl,
+        PolicyKind::Perl,
+    ];
+
+    /// snake_case name (`builtin`, `heuristic`, `irl`, `perl`).
+    pub fn name(self) -> &'static str {
+        match self {
+            PolicyKind::Builtin => "builtin",
+            PolicyKind::Heuristic => "heuristic",
+            PolicyKind::Irl => "irl",
+            PolicyKind::Perl => "perl",
+        }
+    }
+
+    /// Parses a snake_case name.
+    pub fn from_name(s: &str) -> Option<Self> {
+        PolicyKind::ALL.into_iter().find(|p| p.name() == s)
+    }
+
+    /// Column of the method in the thesis's tables.
+    pub fn column(self) -> usize {
+        self as usize
+    }
+
+    /// Whether the method needs a trained policy.
+    pub fn is_learned(self) -> bool {
+        matches!(self, PolicyKind::Irl | PolicyKind::Perl)
+    }
+
+    /// Column header in the thesis's style: `SUMO` → `builtin (SUMO)`, `PPO-PERL`, …
+    pub fn label(self, algorithm: Algorithm) -> String {
+        let alg = match algorithm {
+            Algorithm::Ppo => "PPO",
+            Algorithm::Td3 => "TD3",
+        };
+        match self {
+            PolicyKind::Builtin => "builtin".into(),
+            PolicyKind::Heuristic => "HP".into(),
+            PolicyKind::Irl => format!("{alg}-IRL"),
+            PolicyKind::Perl => format!("{alg}-PERL"),
+        }
+    }
+
+    /// The scenario config this method runs on: IRL switches pheromones off in the
+    /// observation and the reward (§6.2.3); builtin hands control to the simulator.
+    /// The field itself is always computed, so every method gets the same metrics.
+    pub fn scenario_config(self, base: &ScenarioConfig) -> ScenarioConfig {
+        let mut c = base.clone();
+        match self {
+            PolicyKind::Builtin => c.set_control(Control::Builtin),
+            PolicyKind::Heuristic | PolicyKind::Perl => c.set_control(Control::Agents),
+            PolicyKind::Irl => {
+                c.set_control(Control::Agents);
+                let p = c.pheromone_mut();
+                p.in_observation = false;
+                p.in_reward = false;
+            }
+        }
+        if self == PolicyKind::Perl {
+            let p = c.pheromone_mut();
+            p.in_observation = true;
+            p.in_reward = true;
+        }
+        c
+    }
+}
+
+/// One trial of the grid (§6.4 "Varying parameters").
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Trial {
+    /// Vehicles in the episode (highway) or per flow (junctions).
+    pub vehicles: u32,
+    /// Insertion speed (m/s).
+    pub depart_speed: f64,
+}
+
+impl Trial {
+    /// `base` with this trial's demand.
+    pub fn apply(&self, base: &ScenarioConfig) -> ScenarioConfig {
+        let mut c = base.clone();
+        match &mut c {
+            ScenarioConfig::Highway(h) => {
+                h.demand.vehicles = self.vehicles;
+                h.demand.depart_speed = self.depart_speed;
+            }
+            ScenarioConfig::Intersection(j) => {
+                j.demand.vehicles_per_flow = self.vehicles;
+                j.demand.depart_speed = self.depart_speed;
+            }
+            ScenarioConfig::Grid(g) => {
+                g.demand.vehicles_per_flow = self.vehicles;
+                g.demand.depart_speed = self.depart_speed;
+            }
+        }
+        c
+    }
+}
+
+/// Options of the metrics (§6.3.4, §6.5.2).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct MetricConfig {
+    /// Recovery band around the pre-blockage Gini (§6.3.4: ±0.1), in (0, 1].
+    pub recovery_tolerance: f64,
+    /// Steps skipped before looking for the time to equilibrium, in [0, 100000].
+    pub equilibrium_warmup: u32,
+}
+
+impl Default for MetricConfig {
+    fn default() -> Self {
+        MetricConfig {
+            recovery_tolerance: crate::metrics::RECOVERY_TOLERANCE,
+            equilibrium_warmup: 10,
+        }
+    }
+}
+
+impl MetricConfig {
+    /// As metric options.
+    pub fn options(&self) -> crate::metrics::MetricOptions {
+        crate::metrics::MetricOptions {
+            recovery_tolerance: self.recovery_tolerance,
+            equilibrium_warmup: self.equilibrium_warmup as usize,
+        }
+    }
+}
+
+/// One scenario of the protocol.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ScenarioPlan {
+    /// Name used in folders and the report (`[a-z0-9_-]+`).
+    pub name: String,
+    /// The scenario (pherl-env). Learned methods train on it as given (its own demand);
+    /// every method is evaluated on each trial's demand.
+    pub scenario: ScenarioConfig,
+    /// The trial grid: 10 in the thesis.
+    pub trials: Vec<Trial>,
+    /// Steps at which the first run (first seed, first trial) of each method stores a
+    /// field snapshot for the figures.
+    #[serde(default)]
+    pub snapshot_steps: Vec<u32>,
+    /// Training of the learned methods (IRL and PERL get the same budget).
+    pub learn: LearnConfig,
+}
+
+/// The whole reproduction.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ReproduceConfig {
+    /// Output folder (relative to the working directory); the CLI may override it.
+    #[serde(default = "d_output")]
+    pub output: PathBuf,
+    /// Evaluation seeds (§6.4: 5).
+    pub seeds: Vec<u64>,
+    /// Methods to evaluate (default all four).
+    #[serde(default = "d_methods")]
+    pub methods: Vec<PolicyKind>,
+    /// Threads for evaluation runs and training (0 = all cores). Never changes results.
+    #[serde(default)]
+    pub threads: usize,
+    /// Metric options.
+    #[serde(default)]
+    pub metrics: MetricConfig,
+    /// The scenarios.
+    pub scenarios: Vec<ScenarioPlan>,
+}
+
+fn d_output() -> PathBuf {
+    PathBuf::from("results/reproduce")
+}
+
+fn d_methods() -> Vec<PolicyKind> {
+    PolicyKind::ALL.to_vec()
+}
+
+impl ReproduceConfig {
+    /// Parses YAML (unknown keys are errors) and validates; `origin` names the source in
+    /// messages.
+    pub fn from_yaml_str(text: &str, origin: &str) -> Result<Self> {
+        let cfg: ReproduceConfig =
+            serde_saphyr::from_str(text).map_err(|e| ExperimentError::Parse {
+                path: origin.to_string(),
+                message: e.to_string(),
+            })?;
+        cfg.validate()?;
+        Ok(cfg)
+    }
+
+    /// Reads, parses and validates a file.
+    pub fn from_file(path: &std::path::Path) -> Result<Self> {
+        let text = std::fs::read_to_string(path).map_err(|e| ExperimentError::io(path, e))?;
+        Self::from_yaml_str(&text, &path.display().to_string())
+    }
+
+    /// The plan named `name`, or the only one when `name` is `None`.
+    pub fn plan(&self, name: Option<&str>) -> Result<&ScenarioPlan> {
+        let names = || {
+            self.scenarios
+                .iter()
+                .map(|p| p.name.as_str())
+                .collect::<Vec<_>>()
+                .join(", ")
+        };
+        match name {
+            Some(n) => self.scenarios.iter().find(|p| p.name == n).ok_or_else(|| {
+                ExperimentError::invalid("scenario", n, format!("one of: {}", names()))
+            }),
+            None if self.scenarios.len() == 1 => Ok(&self.scenarios[0]),
+            None => Err(ExperimentError::invalid(
+                "scenario",
+                "(none given)",
+                format!("one of: {} (the config has several; name one)", names()),
+            )),
+        }
+    }
+
+    /// Checks every value; errors name the key path and the allowed range.
+    pub fn validate(&self) -> Result<()> {
+        if self.seeds.is_empty() || self.seeds.len() > 1000 {
+            return Err(ExperimentError::invalid(
+                "seeds",
+                format!("{} seeds", self.seeds.len()),
+                "1 to 1000 seeds",
+            ));
+        }
+        if let Some(d) = first_duplicate(&self.seeds) {
+            return Err(ExperimentError::invalid("seeds", d, "distinct seeds"));
+        }
+        if self.methods.is_empty() {
+            return Err(ExperimentError::invalid(
+                "methods",
+                "[]",
+                "a non-empty subset of [builtin, heuristic, irl, perl]",
+            ));
+        }
+        if let Some(d) = first_duplicate(&self.methods) {
+            return Err(ExperimentError::invalid(
+                "methods",
+                d.name(),
+                "distinct methods",
+            ));
+        }
+        if self.threads > 1024 {
+            return Err(ExperimentError::invalid(
+                "threads",
+                self.threads,
+                "[0, 1024]",
+            ));
+        }
+        let m = &self.metrics;
+        if !(m.recovery_tolerance > 0.0 && m.recovery_tolerance <= 1.0) {
+            return Err(ExperimentError::invalid(
+                "metrics.recovery_tolerance",
+                m.recovery_tolerance,
+                "(0, 1]",
+            ));
+        }
+        if m.equilibrium_warmup > 100_000 {
+            return Err(ExperimentError::invalid(
+                "metrics.equilibrium_warmup",
+                m.equilibrium_warmup,
+                "[0, 100000]",
+            ));
+        }
+        if self.scenarios.is_empty() {
+            return Err(ExperimentError::invalid(
+                "scenarios",
+                "[]",
+                "at least one scenario",
+            ));
+        }
+        let names: Vec<&str> = self.scenarios.iter().map(|p| p.name.as_str()).collect();
+        if let Some(d) = first_duplicate(&names) {
+            return Err(ExperimentError::invalid(
+                "scenarios[].name",
+                d,
+                "distinct names",
+            ));
+        }
+        for (i, p) in self.scenarios.iter().enumerate() {
+            p.validate(&format!("scenarios[{i}]"))?;
+        }
+        Ok(())
+    }
+}
+
+impl ScenarioPlan {
+    /// Checks the plan; `key` prefixes error key paths.
+    pub fn validate(&self, key: &str) -> Result<()> {
+        let ok_name = !self.name.is_empty()
+            && self.name.len() <= 64
+            && self
+                .name
+                .chars()
+                .all(|c| c.is_ascii_lowercase() || c.is_ascii_digit() || c == '_' || c == '-');
+        if !ok_name {
+            return Err(ExperimentError::invalid(
+                format!("{key}.name"),
+                &self.name,
+                "1 to 64 characters of [a-z0-9_-]",
+            ));
+        }
+        let env_err = |k: String, e: pherl_env::EnvError| ExperimentError::Parse {
+            path: k,
+            message: e.to_string(),
+        };
+        self.scenario
+            .validate()
+            .map_err(|e| env_err(format!("{key}.scenario"), e))?;
+        if self.trials.is_empty() || self.trials.len() > 1000 {
+            return Err(ExperimentError::invalid(
+                format!("{key}.trials"),
+                format!("{} trials", self.trials.len()),
+                "1 to 1000 trials (the thesis uses 10)",
+            ));
+        }
+        for (j, t) in self.trials.iter().enumerate() {
+            t.apply(&self.scenario)
+                .validate()
+                .map_err(|e| env_err(format!("{key}.trials[{j}]"), e))?;
+        }
+        let max_steps = max_steps(&self.scenario);
+        if let Some(&s) = self.snapshot_steps.iter().find(|&&s| s > max_steps) {
+            return Err(ExperimentError::invalid(
+                format!("{key}.snapshot_steps"),
+                s,
+                format!("[0, {max_steps}] (the scenario's max_steps)"),
+            ));
+        }
+        self.learn.validate().map_err(|e| ExperimentError::Parse {
+            path: format!("{key}.learn"),
+            message: e.to_string(),
+        })?;
+        Ok(())
+    }
+
+    /// The scenario's kind.
+    pub fn kind(&self) -> ScenarioKind {
+        ScenarioKind::of(&self.scenario)
+    }
+}
+
+/// Step limit of a scenario.
+pub fn max_steps(cfg: &ScenarioConfig) -> u32 {
+    match cfg {
+        ScenarioConfig::Highway(c) => c.max_steps,
+        ScenarioConfig::Intersection(c) => c.max_steps,
+        ScenarioConfig::Grid(c) => c.max_steps,
+    }
+}
+
+fn first_duplicate<T: PartialEq + Clone>(xs: &[T]) -> Option<T> {
+    xs.iter()
+        .enumerate()
+        .find(|(i, x)| xs[..*i].contains(x))
+        .map(|(_, x)| x.clone())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const OK: &str = "
+seeds: [0, 1]
+scenarios:
+  - name: hw
+    scenario: {kind: highway, lanes: 2, demand: {vehicles: 10}}
+    trials: [{vehicles: 5, depart_speed: 10}, {vehicles: 8, depart_speed: 20}]
+    snapshot_steps: [1, 5]
+    learn: {algorithm: ppo, total_steps: 1000}
+";
+
+    #[test]
+    fn parses_with_defaults() {
+        let c = ReproduceConfig::from_yaml_str(OK, "t").unwrap();
+        assert_eq!(c.methods, PolicyKind::ALL.to_vec());
+        assert_eq!(c.output, PathBuf::from("results/reproduce"));
+        assert_eq!(c.plan(None).unwrap().kind(), ScenarioKind::Highway);
+        let t = c.scenarios[0].trials[1].apply(&c.scenarios[0].scenario);
+        let ScenarioConfig::Highway(h) = t else {
+            panic!()
+        };
+        assert_eq!((h.demand.vehicles, h.demand.depart_speed), (8, 20.0));
+    }
+
+    #[test]
+    fn errors_name_the_key() {
+        let bad = |text: &str| {
+            ReproduceConfig::from_yaml_str(text, "t")
+                .unwrap_err()
+                .to_string()
+        };
+        assert!(bad(&OK.replace("seeds: [0, 1]", "seeds: []")).contains("seeds"));
+        assert!(bad(&OK.replace("seeds: [0, 1]", "seeds: [0, 1]\nbogus: 1")).contains("bogus"));
+        let e = bad(&OK.replace("vehicles: 8,", "vehicles: 500,"));
+        assert!(e.contains("scenarios[0].trials[1]"), "{e}");
+        let e = bad(&OK.replace("[1, 5]", "[1, 999999]"));
+        assert!(e.contains("snapshot_steps") && e.contains("3600"), "{e}");
+        let e = bad(&OK.replace("name: hw", "name: Hw!"));
+        assert!(e.contains("scenarios[0].name"), "{e}");
+    }
+
+    #[test]
+    fn method_configs_switch_pheromones_and_control() {
+        let c = ReproduceConfig::from_yaml_str(OK, "t").unwrap();
+        let base = &c.scenarios[0].scenario;
+        assert_eq!(
+            PolicyKind::Builtin.scenario_config(base).control(),
+            Control::Builtin
+        );
+        let irl = PolicyKind::Irl.scenario_config(base);
+        assert!(!irl.pheromone().in_observation && !irl.pheromone().in_reward);
+        assert!(irl.scenario_id().ends_with("-irl"));
+        assert!(
+            PolicyKind::Perl
+                .scenario_config(base)
+                .scenario_id()
+                .ends_with("-perl")
+        );
+        assert_eq!(PolicyKind::Perl.label(Algorithm::Td3), "TD3-PERL");
+        assert_eq!(
+            PolicyKind::from_name("heuristic"),
+            Some(PolicyKind::Heuristic)
+        );
+    }
+}

@@ -1,0 +1,129 @@
+//! Runs one evaluation episode of a scenario under a policy and records it
+//! ([`EpisodeRecord`]): per-step Gini and entropy of the field and of the agents per zone
+//! (§6.3.1, §6.3.2), the simulator's trip records, blockage onsets and field snapshots.
+//! Deterministic per `(seed, trial)`: the episode seed is derived from both only.
+
+use crate::policies::Policy;
+use crate::record::{AgentMark, EpisodeRecord, Series, Snapshot, Trip};
+use pherl_env::zones::ZoneKind;
+use pherl_env::{MultiAgentEnv, ScenarioEnv, StepOut, episode_seed};
+use pherl_pheromone::{field_entropy, field_gini, gini, shannon_entropy};
+use pherl_traffic::VehicleId;
+
+/// Episode seed of evaluation run `(seed, trial)`: the same for every method, so methods
+/// meet the same blockages, dawdling draws and initial fields (paired comparison).
+pub fn run_seed(seed: u64, trial: usize) -> u64 {
+    episode_seed(seed ^ 0x5045_524C_4556_414C, trial, 0)
+}
+
+fn push_sample(env: &ScenarioEnv, s: &mut Series) {
+    let values = env.field().values();
+    // The field stays in [-1, 1] and finite (pherl-pheromone's invariant), so these
+    // cannot fail; a failure would be a bug upstream, recorded as NaN and caught by the
+    // report's finiteness check rather than a panic here.
+    s.pheromone_gini
+        .push(field_gini(values).unwrap_or(f64::NAN));
+    s.pheromone_entropy
+        .push(field_entropy(values).unwrap_or(f64::NAN));
+    let counts = env.zone_agent_counts();
+    s.agent_gini.push(gini(counts).unwrap_or(f64::NAN));
+    s.agent_entropy
+        .push(shannon_entropy(counts).unwrap_or(f64::NAN));
+    s.agents.push(counts.iter().sum());
+}
+
+/// Where each active agent is, with its chosen action (Figures 6.11–6.13, 6.16–6.18).
+fn snapshot(env: &ScenarioEnv, out: &StepOut, actions: &[u32]) -> Snapshot {
+    let zones = env.zones();
+    let sim = env.sim();
+    let net = sim.network();
+    let mut agents = Vec::new();
+    for (s, &active) in out.active.iter().enumerate() {
+        if !active {
+            continue;
+        }
+        let Some(v) = sim.vehicle(VehicleId(s as u32)) else {
+            continue;
+        };
+        let found = zones.iter().find_map(|z| match &z.kind {
+            ZoneKind::LaneSegment {
+                lane, start, end, ..
+            } if *lane == v.lane_index && v.position >= *start && v.position <= *end => Some((
+                z.id.0,
+                ((v.position - start) / (end - start).max(1e-9)) as f32,
+            )),
+            ZoneKind::Leg { edge, .. } if *edge == v.edge => {
+                let len = net.edge_length(*edge).max(1e-9);
+                let along = if v.in_junction { 1.0 } else { v.position / len };
+                Some((z.id.0, along as f32))
+            }
+            _ => None,
+        });
+        if let Some((zone, along)) = found {
+            agents.push(AgentMark {
+                zone,
+                along: along.clamp(0.0, 1.0),
+                action: actions[s],
+            });
+        }
+    }
+    Snapshot {
+        step: out.step,
+        field: env.field().values().to_vec(),
+        agents,
+    }
+}
+
+/// Runs one episode of `env` from `seed` under `policy`, recording every step; stores a
+/// snapshot at each step in `snapshot_steps` (the field after that many steps and the
+/// actions chosen then).
+pub fn run_episode(
+    env: &mut ScenarioEnv,
+    policy: &mut dyn Policy,
+    seed: u64,
+    snapshot_steps: &[u32],
+) -> EpisodeRecord {
+    let spec = env.spec().clone();
+    let mut out = StepOut::new(&spec);
+    let mut actions = vec![spec.neutral_action; spec.num_slots];
+    env.reset(seed, &mut out);
+    let mut series = Series::default();
+    push_sample(env, &mut series);
+    let mut snapshots = Vec::new();
+    while !out.episode_done && out.step < spec.max_steps {
+        policy.act(env, &out, &mut actions);
+        if snapshot_steps.contains(&out.step) {
+            snapshots.push(snapshot(env, &out, &actions));
+        }
+        env.step(&actions, &mut out);
+        push_sample(env, &mut series);
+    }
+    let dt = env.sim().step_length();
+    let disturbance_steps = env
+        .blockages()
+        .iter()
+        .map(|b| (b.from / dt).ceil().max(0.0) as u32)
+        .filter(|&t| (t as usize) < series.len())
+        .collect();
+    let trips = env
+        .trip_records()
+        .map(|t| Trip {
+            depart: t.depart,
+            arrival: t.arrival,
+            waiting_time: t.waiting_time,
+            stops: t.stops,
+            lane_changes: t.lane_changes,
+        })
+        .collect();
+    EpisodeRecord {
+        step_length: dt,
+        steps: out.step,
+        all_arrived: env.all_arrived(),
+        series,
+        trips,
+        disturbance_steps,
+        snapshots,
+        zone_labels: env.zones().iter().map(|z| z.label.clone()).collect(),
+        action_names: spec.action_names.clone(),
+    }
+}
