@@ -157,7 +157,7 @@ impl Default for Td3Config {
             exploration_noise: 0.1,
             target_noise: 0.2,
             target_noise_clip: 0.5,
-            train_every: 8,
+            train_every: 16,
             steps_per_iteration: 1000,
             max_grad_norm: None,
             hidden: vec![64, 64],

@@ -15,6 +15,8 @@
 //! Table 4.1's methods 3 and 4 (pheromones in the observation and the reward) are env
 //! switches; methods 1 and 2 are [`PheromoneIntegration`] here.
 
+#[doc(hidden)]
+pub mod bench_support;
 pub mod buffer;
 pub mod checkpoint;
 pub mod config;

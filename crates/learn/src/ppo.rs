@@ -393,6 +393,48 @@ impl Ppo {
         }
     }
 
+    /// Minibatch size.
+    pub(crate) fn minibatch_size(&self) -> usize {
+        self.cfg.minibatch_size
+    }
+
+    /// Minibatches in buffer order (benches).
+    pub(crate) fn set_identity_perm(&mut self) {
+        self.perm.clear();
+        self.perm.extend(0..self.buf.len());
+    }
+
+    /// One SGD step on the minibatch at `start` of the current permutation; its loss.
+    pub(crate) fn sgd_step(&mut self, start: usize) -> f64 {
+        let s = self.minibatch(start, true);
+        let scale = clip_scale(
+            &[&self.actor_grads, &self.critic_grads],
+            self.cfg.max_grad_norm,
+        );
+        self.actor_opt
+            .step(&mut self.actor_params, &self.actor_grads, scale);
+        self.critic_opt
+            .step(&mut self.critic_params, &self.critic_grads, scale);
+        s.loss
+    }
+
+    /// Policy and value forward of the first `rows` buffer rows (benches).
+    pub(crate) fn forward_rows(&mut self, rows: usize) -> f32 {
+        let d = self.obs_dim;
+        self.act_actor
+            .input_mut(rows)
+            .copy_from_slice(&self.buf.obs[..rows * d]);
+        self.act_critic
+            .input_mut(rows)
+            .copy_from_slice(&self.buf.obs[..rows * d]);
+        let z = self
+            .actor
+            .forward(&self.actor_params, rows, &mut self.act_actor)[0];
+        z + self
+            .critic
+            .forward(&self.critic_params, rows, &mut self.act_critic)[0]
+    }
+
     /// Loss of the minibatch `perm[start .. start + minibatch_size]` and, when `grads`,
     /// its gradients in `actor_grads` / `critic_grads`.
     pub(crate) fn minibatch(&mut self, start: usize, grads: bool) -> MinibatchStats {

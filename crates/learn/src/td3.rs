@@ -336,6 +336,7 @@ impl Td3 {
 
     /// Mean squared TD error of critic `which` (1 or 2) on the sampled batch and, when
     /// `grads`, its gradient in `q_grads`.
+    #[allow(clippy::needless_range_loop)]
     pub(crate) fn critic_loss(&mut self, which: u8, grads: bool) -> f64 {
         let (d, a, b) = (self.obs_dim, self.n_actions, self.cfg.batch_size);
         let w = d + a;
@@ -412,7 +413,7 @@ impl Td3 {
 
     /// One gradient step of both critics and, every `policy_delay` steps, of the actor
     /// and the targets.
-    fn update(&mut self, rng: &mut ChaCha8Rng) {
+    pub(crate) fn update(&mut self, rng: &mut ChaCha8Rng) {
         self.sample_batch(rng);
         let clip = self.cfg.max_grad_norm;
         let l1 = self.critic_loss(1, true);
@@ -475,7 +476,7 @@ mod tests {
     fn check(
         name: &str,
         analytic: &[f32],
-        params: &mut Vec<f32>,
+        params: &mut [f32],
         mut loss: impl FnMut(&[f32]) -> f64,
     ) {
         let eps = 1e-3f32;

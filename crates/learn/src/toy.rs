@@ -192,6 +192,7 @@ impl MultiAgentEnv for Corridor {
         self.spawn_and_observe(0, out);
     }
 
+    #[allow(clippy::needless_range_loop)]
     fn step(&mut self, actions: &[u32], out: &mut StepOut) {
         let (l, a) = (self.spec.observation.dim(), 3);
         out.step += 1;
@@ -257,7 +258,7 @@ mod tests {
         let mut out = StepOut::new(env.spec());
         env.reset(1, &mut out);
         let mut total = 0.0;
-        let mut seen_active = vec![false; 3];
+        let mut seen_active = [false; 3];
         while !out.episode_done {
             out.active
                 .iter()

@@ -19,6 +19,7 @@ pub enum Activation {
 /// < 1e-6 below |x| = 1 (tested).
 /// Branch-free, so it vectorises; about 4x faster than `f32::tanh`.
 #[inline(always)]
+#[allow(clippy::excessive_precision)] // Eigen's published coefficients, kept verbatim
 pub fn fast_tanh(x: f32) -> f32 {
     const CLAMP: f32 = 7.905_311;
     const A1: f32 = 4.893_524_6e-3;
@@ -51,6 +52,14 @@ impl Activation {
     /// Applies the activation in place.
     #[inline]
     pub fn apply(self, xs: &mut [f32]) {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if self == Activation::Tanh && std::is_x86_feature_detected!("avx2") {
+                // SAFETY: the CPU supports AVX2 (checked just above).
+                unsafe { tanh_avx2(xs) };
+                return;
+            }
+        }
         match self {
             Activation::Tanh => xs.iter_mut().for_each(|x| *x = fast_tanh(*x)),
             Activation::Relu => xs.iter_mut().for_each(|x| *x = x.max(0.0)),
@@ -71,6 +80,13 @@ impl Activation {
             Activation::Identity => {}
         }
     }
+}
+
+/// The same [`fast_tanh`] loop, vectorised 8-wide (same operations, same bits).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn tanh_avx2(xs: &mut [f32]) {
+    xs.iter_mut().for_each(|x| *x = fast_tanh(*x));
 }
 
 #[cfg(test)]

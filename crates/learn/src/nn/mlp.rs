@@ -8,6 +8,7 @@
 
 use super::activation::Activation;
 use super::init::{LayerInit, init_layer};
+use super::kernel::{Init, gemm, transpose};
 use rand::Rng;
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -37,6 +38,10 @@ pub struct MlpScratch {
     acts: Vec<Vec<f32>>,
     delta: Vec<f32>,
     delta_prev: Vec<f32>,
+    /// Transposed layer input (backward).
+    x_t: Vec<f32>,
+    /// Transposed weights (backward).
+    w_t: Vec<f32>,
 }
 
 impl MlpScratch {
@@ -55,6 +60,15 @@ impl MlpScratch {
             acts,
             delta: vec![0.0; capacity * widest],
             delta_prev: vec![0.0; capacity * widest],
+            x_t: vec![0.0; capacity * widest],
+            w_t: vec![
+                0.0;
+                mlp.layers
+                    .iter()
+                    .map(|l| l.n_in * l.n_out)
+                    .max()
+                    .unwrap_or(0)
+            ],
         }
     }
 
@@ -199,7 +213,7 @@ impl Mlp {
             let y = &mut after[0][..batch * layer.n_out];
             let wt = &params[layer.w..layer.b];
             let bias = &params[layer.b..layer.b + layer.n_out];
-            linear_forward(wt, bias, x, y, layer.n_in, layer.n_out);
+            gemm(x, wt, y, batch, layer.n_in, layer.n_out, Init::Bias(bias));
             let act = if l == last { self.output } else { self.hidden };
             act.apply(y);
         }
@@ -235,7 +249,12 @@ impl Mlp {
             let d = &delta[..batch * n_out];
             if let Some(g) = grads.as_deref_mut() {
                 let (gw, gb) = g[layer.w..layer.b + n_out].split_at_mut(n_in * n_out);
-                linear_backward_params(x, d, gw, gb, n_in, n_out);
+                // gw += xᵀ·d, gb += Σ_rows d.
+                transpose(x, &mut scratch.x_t, batch, n_in);
+                gemm(&scratch.x_t, d, gw, n_in, batch, n_out, Init::Accumulate);
+                for dr in d.chunks_exact(n_out) {
+                    gb.iter_mut().zip(dr).for_each(|(g, &v)| *g += v);
+                }
             }
             if l == 0 && d_input.is_none() {
                 break;
@@ -246,7 +265,17 @@ impl Mlp {
             } else {
                 &mut delta_prev[..batch * n_in]
             };
-            linear_backward_input(wt, d, &mut dx[..batch * n_in], n_in, n_out);
+            // dx = d·W (W = wtᵀ, PyTorch's n_out × n_in).
+            transpose(wt, &mut scratch.w_t, n_in, n_out);
+            gemm(
+                d,
+                &scratch.w_t,
+                &mut dx[..batch * n_in],
+                batch,
+                n_out,
+                n_in,
+                Init::Zero,
+            );
             if l > 0 {
                 self.hidden.backprop(&scratch.acts[l][..batch * n_in], dx);
                 std::mem::swap(&mut delta, &mut delta_prev);
@@ -255,75 +284,6 @@ impl Mlp {
         scratch.delta = delta;
         scratch.delta_prev = delta_prev;
     }
-}
-
-/// `y[r] = bias + Σ_i x[r, i] · wt[i, :]` for every row `r`.
-#[inline]
-fn linear_forward(wt: &[f32], bias: &[f32], x: &[f32], y: &mut [f32], n_in: usize, n_out: usize) {
-    for (xr, yr) in x.chunks_exact(n_in).zip(y.chunks_exact_mut(n_out)) {
-        yr.copy_from_slice(bias);
-        for (&xi, wr) in xr.iter().zip(wt.chunks_exact(n_out)) {
-            axpy(xi, wr, yr);
-        }
-    }
-}
-
-/// `gw[i, :] += Σ_r x[r, i] · d[r, :]`, `gb += Σ_r d[r, :]`.
-#[inline]
-fn linear_backward_params(
-    x: &[f32],
-    d: &[f32],
-    gw: &mut [f32],
-    gb: &mut [f32],
-    n_in: usize,
-    n_out: usize,
-) {
-    for (xr, dr) in x.chunks_exact(n_in).zip(d.chunks_exact(n_out)) {
-        axpy(1.0, dr, gb);
-        for (&xi, gr) in xr.iter().zip(gw.chunks_exact_mut(n_out)) {
-            if xi != 0.0 {
-                axpy(xi, dr, gr);
-            }
-        }
-    }
-}
-
-/// `dx[r, i] = Σ_o wt[i, o] · d[r, o]`.
-#[inline]
-fn linear_backward_input(wt: &[f32], d: &[f32], dx: &mut [f32], n_in: usize, n_out: usize) {
-    for (dr, dxr) in d.chunks_exact(n_out).zip(dx.chunks_exact_mut(n_in)) {
-        for (dxi, wr) in dxr.iter_mut().zip(wt.chunks_exact(n_out)) {
-            *dxi = dot(wr, dr);
-        }
-    }
-}
-
-/// `y += a · x`.
-#[inline(always)]
-fn axpy(a: f32, x: &[f32], y: &mut [f32]) {
-    for (y, &x) in y.iter_mut().zip(x) {
-        *y += a * x;
-    }
-}
-
-/// Dot product with eight independent partial sums in a fixed order (vectorisable,
-/// deterministic).
-#[inline(always)]
-fn dot(a: &[f32], b: &[f32]) -> f32 {
-    let mut acc = [0.0f32; 8];
-    let ca = a.chunks_exact(8);
-    let cb = b.chunks_exact(8);
-    let (ra, rb) = (ca.remainder(), cb.remainder());
-    for (x, y) in ca.zip(cb) {
-        for k in 0..8 {
-            acc[k] += x[k] * y[k];
-        }
-    }
-    let mut tail = 0.0;
-    for (x, y) in ra.iter().zip(rb) {
-        tail += x * y;
-    }
-    ((acc[0] + acc[4]) + (acc[1] + acc[5])) + ((acc[2] + acc[6]) + (acc[3] + acc[7])) + tail
 }
 
 #[cfg(test)]

@@ -1,0 +1,129 @@
+//! Hooks for `benches/learn.rs`: learners on synthetic data at a scenario's shapes, so
+//! the SGD hot paths can be timed without an environment. Not a stable API.
+
+use crate::config::{Algorithm, LearnConfig};
+use crate::ppo::Ppo;
+use crate::td3::Td3;
+use pherl_env::{BoxSpace, EnvSpec};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+fn spec(obs_dim: usize, actions: usize, slots: usize) -> EnvSpec {
+    EnvSpec {
+        observation: BoxSpace {
+            low: vec![-1.0; obs_dim],
+            high: vec![1.0; obs_dim],
+            names: (0..obs_dim).map(|i| format!("x{i}")).collect(),
+        },
+        action_count: actions,
+        action_names: (0..actions).map(|i| format!("a{i}")).collect(),
+        neutral_action: 0,
+        num_slots: slots,
+        max_steps: 1000,
+    }
+}
+
+/// PPO with a full synthetic train batch.
+pub struct PpoBench {
+    ppo: Ppo,
+    rng: ChaCha8Rng,
+    n_mb: usize,
+    next: usize,
+}
+
+impl PpoBench {
+    /// PPO at `cfg` (its `ppo` section) for observations of `obs_dim` and `actions`.
+    pub fn new(cfg: &LearnConfig, obs_dim: usize, actions: usize, slots: usize) -> Self {
+        let mut rng = ChaCha8Rng::seed_from_u64(0);
+        let mut ppo = Ppo::new(&spec(obs_dim, actions, slots), cfg, &mut rng);
+        let n = cfg.ppo.train_batch_size;
+        let lp = -(actions as f32).ln();
+        let mask = vec![true; actions];
+        let pher = vec![0.0; actions];
+        let logp_all = vec![lp; actions];
+        for t in 0..n {
+            let obs: Vec<f32> = (0..obs_dim).map(|_| rng.random_range(-1.0..1.0)).collect();
+            let row = ppo.buf.push(
+                &obs,
+                &mask,
+                &pher,
+                1.0,
+                rng.random_range(0..actions as u32),
+                lp,
+                &logp_all,
+                0.0,
+            );
+            ppo.buf.rewards[row] = rng.random_range(-1.0..1.0);
+            if t % 50 == 49 {
+                ppo.buf.terminal[row] = true;
+            } else {
+                ppo.buf.next[row] = row as u32 + 1;
+            }
+        }
+        ppo.buf.next[n - 1] = crate::gae::NO_NEXT;
+        ppo.buf.finish(0.99, 1.0, true);
+        ppo.set_identity_perm();
+        PpoBench {
+            ppo,
+            rng,
+            n_mb: n / cfg.ppo.minibatch_size,
+            next: 0,
+        }
+    }
+
+    /// One minibatch: forward, loss, backward, Adam (the PPO hot loop body).
+    pub fn minibatch_update(&mut self) -> f64 {
+        let mb = self.ppo.minibatch_size();
+        let s = self.ppo.sgd_step(self.next * mb);
+        self.next = (self.next + 1) % self.n_mb;
+        let _ = &mut self.rng;
+        s
+    }
+
+    /// One batched forward of policy and value for `rows` agents (acting).
+    pub fn act_forward(&mut self, rows: usize) -> f32 {
+        self.ppo.forward_rows(rows)
+    }
+}
+
+/// TD3 with a synthetic replay buffer.
+pub struct Td3Bench {
+    td3: Td3,
+    rng: ChaCha8Rng,
+}
+
+impl Td3Bench {
+    /// TD3 at `cfg` (its `td3` section), replay filled with `fill` random transitions.
+    pub fn new(cfg: &LearnConfig, obs_dim: usize, actions: usize, fill: usize) -> Self {
+        let mut rng = ChaCha8Rng::seed_from_u64(0);
+        let mut td3 = Td3::new(&spec(obs_dim, actions, 4), cfg, &mut rng);
+        for _ in 0..fill {
+            let o: Vec<f32> = (0..obs_dim).map(|_| rng.random_range(-1.0..1.0)).collect();
+            let a: Vec<f32> = (0..actions).map(|_| rng.random_range(-1.0..1.0)).collect();
+            let o2: Vec<f32> = (0..obs_dim).map(|_| rng.random_range(-1.0..1.0)).collect();
+            td3.replay.push(
+                &o,
+                &a,
+                rng.random_range(-1.0..1.0),
+                &o2,
+                rng.random_bool(0.05),
+            );
+        }
+        Td3Bench { td3, rng }
+    }
+
+    /// One TD3 gradient step (both critics; actor and targets every `policy_delay`).
+    pub fn update(&mut self) {
+        self.td3.update(&mut self.rng);
+    }
+}
+
+/// The thesis's highway PPO config (Table 6.6) at 64×64.
+pub fn highway_ppo() -> LearnConfig {
+    LearnConfig::new(Algorithm::Ppo)
+}
+
+/// The thesis's intersection TD3 config (Table 6.10) at 64×64.
+pub fn intersection_td3() -> LearnConfig {
+    LearnConfig::new(Algorithm::Td3)
+}
