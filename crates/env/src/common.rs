@@ -10,7 +10,10 @@ use crate::error::EnvError;
 /// Independent sub-seeds of an episode seed (SplitMix64 of `seed` and `stream`):
 /// 1 = simulator, 2 = blockages, 3 = field init, 4 = depart lanes.
 pub(crate) fn sub_seed(seed: u64, stream: u64) -> u64 {
-    let mut z = seed ^ stream.wrapping_mul(0x9E37_79B9_7F4A_7C15).wrapping_add(0x6A09_E667_F3BC_C909);
+    let mut z = seed
+        ^ stream
+            .wrapping_mul(0x9E37_79B9_7F4A_7C15)
+            .wrapping_add(0x6A09_E667_F3BC_C909);
     z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
     z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
     z ^ (z >> 31)
@@ -22,12 +25,18 @@ pub(crate) const SEED_FIELD: u64 = 3;
 pub(crate) const SEED_LANES: u64 = 4;
 
 /// The feature set of §4.2.5 for `kinds`, bounds from the vehicle parameters.
-pub(crate) fn feature_set(kinds: &[FeatureKind], v: &VehicleConfig, wait_max: f32) -> Result<FeatureSet, EnvError> {
+pub(crate) fn feature_set(
+    kinds: &[FeatureKind],
+    v: &VehicleConfig,
+    wait_max: f32,
+) -> Result<FeatureSet, EnvError> {
     let f = kinds
         .iter()
         .map(|k| match k {
             FeatureKind::Speed => Feature::positive("speed", 0.0, v.max_speed as f32),
-            FeatureKind::Acceleration => Feature::positive("acceleration", -(v.decel as f32), v.accel as f32),
+            FeatureKind::Acceleration => {
+                Feature::positive("acceleration", -(v.decel as f32), v.accel as f32)
+            }
             FeatureKind::WaitingTime => Feature::negative("waiting_time", 0.0, wait_max),
         })
         .collect();

@@ -542,7 +542,17 @@ impl<'a> Check<'a> {
     }
 
     /// `lo <= v <= hi` (closed; `lo_open`/`hi_open` make either end open), finite.
-    pub(crate) fn f64(&self, key: &str, v: f64, lo: f64, lo_open: bool, hi: f64, hi_open: bool, note: &str) -> Result<(), EnvError> {
+    #[allow(clippy::too_many_arguments)]
+    pub(crate) fn f64(
+        &self,
+        key: &str,
+        v: f64,
+        lo: f64,
+        lo_open: bool,
+        hi: f64,
+        hi_open: bool,
+        note: &str,
+    ) -> Result<(), EnvError> {
         let ok_lo = if lo_open { v > lo } else { v >= lo };
         let ok_hi = if hi_open { v < hi } else { v <= hi };
         if v.is_finite() && ok_lo && ok_hi {
@@ -554,24 +564,56 @@ impl<'a> Check<'a> {
             fmt_num(lo),
             fmt_num(hi),
             if hi_open { ")" } else { "]" },
-            if note.is_empty() { String::new() } else { format!(" ({note})") }
+            if note.is_empty() {
+                String::new()
+            } else {
+                format!(" ({note})")
+            }
         );
         Err(EnvError::invalid(self.key(key), range, fmt_num(v)))
     }
 
     pub(crate) fn f32(&self, key: &str, v: f32, lo: f32, hi: f32) -> Result<(), EnvError> {
-        self.f64(key, f64::from(v), f64::from(lo), false, f64::from(hi), false, "")
+        self.f64(
+            key,
+            f64::from(v),
+            f64::from(lo),
+            false,
+            f64::from(hi),
+            false,
+            "",
+        )
     }
 
-    pub(crate) fn u32(&self, key: &str, v: u32, lo: u32, hi: u32, note: &str) -> Result<(), EnvError> {
+    pub(crate) fn u32(
+        &self,
+        key: &str,
+        v: u32,
+        lo: u32,
+        hi: u32,
+        note: &str,
+    ) -> Result<(), EnvError> {
         if (lo..=hi).contains(&v) {
             return Ok(());
         }
-        let note = if note.is_empty() { String::new() } else { format!(" ({note})") };
-        Err(EnvError::invalid(self.key(key), format!("in [{lo}, {hi}]{note}"), v))
+        let note = if note.is_empty() {
+            String::new()
+        } else {
+            format!(" ({note})")
+        };
+        Err(EnvError::invalid(
+            self.key(key),
+            format!("in [{lo}, {hi}]{note}"),
+            v,
+        ))
     }
 
-    pub(crate) fn fail(&self, key: &str, allowed: impl std::fmt::Display, got: impl std::fmt::Display) -> EnvError {
+    pub(crate) fn fail(
+        &self,
+        key: &str,
+        allowed: impl std::fmt::Display,
+        got: impl std::fmt::Display,
+    ) -> EnvError {
         EnvError::invalid(self.key(key), allowed, got)
     }
 
@@ -607,10 +649,22 @@ impl PheromoneConfig {
         c.f32("evaporation", self.evaporation, 0.0, 1.0)?;
         c.f32("diffusion", self.diffusion, 0.0, 1.0)?;
         c.u32("update_every", self.update_every, 1, 1_000_000, "steps")?;
-        c.f64("waiting_time_max", f64::from(self.waiting_time_max), 0.0, true, 1e6, false, "s")?;
+        c.f64(
+            "waiting_time_max",
+            f64::from(self.waiting_time_max),
+            0.0,
+            true,
+            1e6,
+            false,
+            "s",
+        )?;
         if let Init::Values(v) = &self.init {
             if v.len() != n_zones {
-                return Err(c.fail("init.values", format!("one value per zone ({n_zones} values)"), format!("{} values", v.len())));
+                return Err(c.fail(
+                    "init.values",
+                    format!("one value per zone ({n_zones} values)"),
+                    format!("{} values", v.len()),
+                ));
             }
             for (i, &x) in v.iter().enumerate() {
                 c.f32(&format!("init.values[{i}]"), x, -1.0, 1.0)?;
@@ -624,11 +678,19 @@ impl PheromoneConfig {
         }
         if let Some(f) = &self.features {
             if f.is_empty() {
-                return Err(c.fail("features", "a non-empty list of speed | acceleration | waiting_time", "[]"));
+                return Err(c.fail(
+                    "features",
+                    "a non-empty list of speed | acceleration | waiting_time",
+                    "[]",
+                ));
             }
             for (i, a) in f.iter().enumerate() {
                 if f[..i].contains(a) {
-                    return Err(c.fail(&format!("features[{i}]"), "listed once", format!("{a:?} twice")));
+                    return Err(c.fail(
+                        &format!("features[{i}]"),
+                        "listed once",
+                        format!("{a:?} twice"),
+                    ));
                 }
             }
         }
@@ -653,7 +715,15 @@ impl JunctionRewardConfig {
         check_reward_value(c, "at_rest_penalty", self.at_rest_penalty)?;
         check_reward_value(c, "step_penalty", self.step_penalty)?;
         check_reward_value(c, "illegal_penalty", self.illegal_penalty)?;
-        c.f64("rest_speed", f64::from(self.rest_speed), 0.0, false, max_speed, false, "vehicle.max_speed")
+        c.f64(
+            "rest_speed",
+            f64::from(self.rest_speed),
+            0.0,
+            false,
+            max_speed,
+            false,
+            "vehicle.max_speed",
+        )
     }
 }
 
@@ -678,13 +748,31 @@ impl HighwayConfig {
         check_common(&c, self.max_steps, self.step_length)?;
         self.vehicle.validate(&Check::new(&c.sub("vehicle")))?;
         if self.vehicle.length > self.length {
-            return Err(c.fail("vehicle.length", "at most the road length", self.vehicle.length));
+            return Err(c.fail(
+                "vehicle.length",
+                "at most the road length",
+                self.vehicle.length,
+            ));
         }
         let ds = c.sub("demand");
         let d = Check::new(&ds);
         let n = &self.demand;
-        d.u32("vehicles", n.vehicles, 1, self.max_agents, "highway.max_agents")?;
-        d.f64("depart_speed", n.depart_speed, 0.0, false, self.vehicle.max_speed, false, "vehicle.max_speed")?;
+        d.u32(
+            "vehicles",
+            n.vehicles,
+            1,
+            self.max_agents,
+            "highway.max_agents",
+        )?;
+        d.f64(
+            "depart_speed",
+            n.depart_speed,
+            0.0,
+            false,
+            self.vehicle.max_speed,
+            false,
+            "vehicle.max_speed",
+        )?;
         d.f64("headway", n.headway, 0.0, true, 3600.0, false, "s")?;
         let bs = c.sub("blockage");
         let b = Check::new(&bs);
@@ -692,19 +780,76 @@ impl HighwayConfig {
         let l = self.length;
         b.u32("count", k.count, 0, 16, "")?;
         if k.count > 0 {
-            b.f64("length_min", k.length_min, 0.0, true, l, false, "road length")?;
-            b.f64("length_max", k.length_max, k.length_min, false, l, false, "length_min to road length")?;
-            b.f64("position_min", k.position_min, 0.0, false, l, false, "road length")?;
-            b.f64("position_max", k.position_max, k.position_min, false, l, false, "position_min to road length")?;
+            b.f64(
+                "length_min",
+                k.length_min,
+                0.0,
+                true,
+                l,
+                false,
+                "road length",
+            )?;
+            b.f64(
+                "length_max",
+                k.length_max,
+                k.length_min,
+                false,
+                l,
+                false,
+                "length_min to road length",
+            )?;
+            b.f64(
+                "position_min",
+                k.position_min,
+                0.0,
+                false,
+                l,
+                false,
+                "road length",
+            )?;
+            b.f64(
+                "position_max",
+                k.position_max,
+                k.position_min,
+                false,
+                l,
+                false,
+                "position_min to road length",
+            )?;
             let t_end = f64::from(self.max_steps) * self.step_length;
-            b.f64("start_time_min", k.start_time_min, 0.0, false, t_end, true, "episode time limit")?;
-            b.f64("start_time_max", k.start_time_max, k.start_time_min, false, t_end, true, "start_time_min to episode time limit")?;
+            b.f64(
+                "start_time_min",
+                k.start_time_min,
+                0.0,
+                false,
+                t_end,
+                true,
+                "episode time limit",
+            )?;
+            b.f64(
+                "start_time_max",
+                k.start_time_max,
+                k.start_time_min,
+                false,
+                t_end,
+                true,
+                "start_time_min to episode time limit",
+            )?;
             b.f64("duration_min", k.duration_min, 0.0, true, 1e9, false, "s")?;
             if let Some(m) = k.duration_max {
-                b.f64("duration_max", m, k.duration_min, false, 1e9, false, "duration_min or more; null = until the end")?;
+                b.f64(
+                    "duration_max",
+                    m,
+                    k.duration_min,
+                    false,
+                    1e9,
+                    false,
+                    "duration_min or more; null = until the end",
+                )?;
             }
         }
-        self.pheromone.validate(&Check::new(&c.sub("pheromone")), self.n_zones())?;
+        self.pheromone
+            .validate(&Check::new(&c.sub("pheromone")), self.n_zones())?;
         self.reward.validate(&Check::new(&c.sub("reward")))
     }
 }
@@ -724,7 +869,15 @@ pub(crate) struct JunctionParts<'a> {
 
 fn validate_junction(prefix: &str, p: &JunctionParts, n_zones: usize) -> Result<(), EnvError> {
     let c = Check::new(prefix);
-    c.f64("leg_length", p.leg_length, 20.0, false, 10_000.0, false, "m")?;
+    c.f64(
+        "leg_length",
+        p.leg_length,
+        20.0,
+        false,
+        10_000.0,
+        false,
+        "m",
+    )?;
     c.u32("max_agents_per_flow", p.max_agents_per_flow, 1, 100_000, "")?;
     check_common(&c, p.max_steps, p.step_length)?;
     p.vehicle.validate(&Check::new(&c.sub("vehicle")))?;
@@ -733,12 +886,36 @@ fn validate_junction(prefix: &str, p: &JunctionParts, n_zones: usize) -> Result<
     }
     let ds = c.sub("demand");
     let d = Check::new(&ds);
-    d.u32("vehicles_per_flow", p.demand.vehicles_per_flow, 1, p.max_agents_per_flow, &format!("{prefix}.max_agents_per_flow"))?;
-    d.f64("depart_speed", p.demand.depart_speed, 0.0, false, p.vehicle.max_speed, false, "vehicle.max_speed")?;
+    d.u32(
+        "vehicles_per_flow",
+        p.demand.vehicles_per_flow,
+        1,
+        p.max_agents_per_flow,
+        &format!("{prefix}.max_agents_per_flow"),
+    )?;
+    d.f64(
+        "depart_speed",
+        p.demand.depart_speed,
+        0.0,
+        false,
+        p.vehicle.max_speed,
+        false,
+        "vehicle.max_speed",
+    )?;
     d.f64("headway", p.demand.headway, 0.0, true, 3600.0, false, "s")?;
-    Check::new(&c.sub("junction")).f64("foe_range", p.junction.foe_range, 0.0, true, pherl_traffic::sim::FOE_RANGE, false, "m")?;
-    p.pheromone.validate(&Check::new(&c.sub("pheromone")), n_zones)?;
-    p.reward.validate(&Check::new(&c.sub("reward")), p.vehicle.max_speed)
+    Check::new(&c.sub("junction")).f64(
+        "foe_range",
+        p.junction.foe_range,
+        0.0,
+        true,
+        pherl_traffic::sim::FOE_RANGE,
+        false,
+        "m",
+    )?;
+    p.pheromone
+        .validate(&Check::new(&c.sub("pheromone")), n_zones)?;
+    p.reward
+        .validate(&Check::new(&c.sub("reward")), p.vehicle.max_speed)
 }
 
 impl IntersectionConfig {
@@ -795,7 +972,8 @@ impl GridConfig {
 impl ScenarioConfig {
     /// Parses a scenario section from YAML (unknown keys are errors) and validates it.
     pub fn from_yaml_str(text: &str) -> Result<Self, EnvError> {
-        let cfg: ScenarioConfig = serde_saphyr::from_str(text).map_err(|e| EnvError::Yaml(e.to_string()))?;
+        let cfg: ScenarioConfig =
+            serde_saphyr::from_str(text).map_err(|e| EnvError::Yaml(e.to_string()))?;
         cfg.validate()?;
         Ok(cfg)
     }
@@ -803,7 +981,8 @@ impl ScenarioConfig {
     /// Reads and parses a YAML file holding a scenario section.
     pub fn from_yaml_file(path: impl AsRef<std::path::Path>) -> Result<Self, EnvError> {
         let p = path.as_ref();
-        let text = std::fs::read_to_string(p).map_err(|e| EnvError::Yaml(format!("{}: {e}", p.display())))?;
+        let text = std::fs::read_to_string(p)
+            .map_err(|e| EnvError::Yaml(format!("{}: {e}", p.display())))?;
         Self::from_yaml_str(&text).map_err(|e| match e {
             EnvError::Yaml(m) => EnvError::Yaml(format!("{}: {m}", p.display())),
             other => other,
@@ -885,7 +1064,11 @@ impl ScenarioConfig {
             (true, false) => "obs",
             (false, true) => "rew",
         };
-        let ctl = if self.control() == Control::Builtin { "-builtin" } else { "" };
+        let ctl = if self.control() == Control::Builtin {
+            "-builtin"
+        } else {
+            ""
+        };
         let m = |x: f64| fmt_num(x);
         match self {
             ScenarioConfig::Highway(c) => format!(
@@ -895,8 +1078,18 @@ impl ScenarioConfig {
                 c.zones_per_lane,
                 c.max_agents
             ),
-            ScenarioConfig::Intersection(c) => format!("intersection-{}m-{}a-{method}{ctl}", m(c.leg_length), c.max_agents_per_flow),
-            ScenarioConfig::Grid(c) => format!("grid-{}x{}-{}m-{}a-{method}{ctl}", c.rows, c.cols, m(c.leg_length), c.max_agents_per_flow),
+            ScenarioConfig::Intersection(c) => format!(
+                "intersection-{}m-{}a-{method}{ctl}",
+                m(c.leg_length),
+                c.max_agents_per_flow
+            ),
+            ScenarioConfig::Grid(c) => format!(
+                "grid-{}x{}-{}m-{}a-{method}{ctl}",
+                c.rows,
+                c.cols,
+                m(c.leg_length),
+                c.max_agents_per_flow
+            ),
         }
     }
 }
@@ -908,17 +1101,52 @@ mod tests {
     #[test]
     fn defaults_are_the_thesis_tables() {
         let h = HighwayConfig::default();
-        assert_eq!((h.length, h.lanes, h.zones_per_lane, h.max_agents), (1000.0, 3, 4, 100));
-        assert_eq!((h.vehicle.max_speed, h.vehicle.accel, h.vehicle.decel), (20.0, 4.0, 4.0));
-        assert_eq!((h.blockage.count, h.blockage.length_min, h.blockage.length_max), (1, 200.0, 300.0));
-        assert_eq!((h.blockage.position_min, h.blockage.position_max), (750.0, 1000.0));
-        assert_eq!((h.pheromone.beta, h.pheromone.evaporation, h.pheromone.diffusion, h.pheromone.update_every), (1.0, 0.5, 0.5, 1));
-        assert_eq!((h.reward.step_penalty, h.reward.illegal_penalty), (-1.0, -0.1));
+        assert_eq!(
+            (h.length, h.lanes, h.zones_per_lane, h.max_agents),
+            (1000.0, 3, 4, 100)
+        );
+        assert_eq!(
+            (h.vehicle.max_speed, h.vehicle.accel, h.vehicle.decel),
+            (20.0, 4.0, 4.0)
+        );
+        assert_eq!(
+            (
+                h.blockage.count,
+                h.blockage.length_min,
+                h.blockage.length_max
+            ),
+            (1, 200.0, 300.0)
+        );
+        assert_eq!(
+            (h.blockage.position_min, h.blockage.position_max),
+            (750.0, 1000.0)
+        );
+        assert_eq!(
+            (
+                h.pheromone.beta,
+                h.pheromone.evaporation,
+                h.pheromone.diffusion,
+                h.pheromone.update_every
+            ),
+            (1.0, 0.5, 0.5, 1)
+        );
+        assert_eq!(
+            (h.reward.step_penalty, h.reward.illegal_penalty),
+            (-1.0, -0.1)
+        );
         assert_eq!(h.max_steps, 3600);
         let j = IntersectionConfig::default();
         assert_eq!((j.leg_length, j.max_agents_per_flow), (100.0, 100));
         let r = &j.reward;
-        assert_eq!((r.arrival_bonus, r.at_rest_penalty, r.step_penalty, r.illegal_penalty), (5.0, -0.5, -0.1, -0.5));
+        assert_eq!(
+            (
+                r.arrival_bonus,
+                r.at_rest_penalty,
+                r.step_penalty,
+                r.illegal_penalty
+            ),
+            (5.0, -0.5, -0.1, -0.5)
+        );
         let g = GridConfig::default();
         assert_eq!((g.rows, g.cols, g.n_zones()), (2, 2, 12));
         for c in [
@@ -932,13 +1160,27 @@ mod tests {
 
     #[test]
     fn yaml_parses_with_defaults_and_tag() {
-        let c = ScenarioConfig::from_yaml_str("kind: highway\nlanes: 5\nlength: 1500\ndemand: {vehicles: 20}\n").unwrap();
-        let ScenarioConfig::Highway(h) = &c else { panic!("not a highway") };
-        assert_eq!((h.lanes, h.length, h.demand.vehicles, h.demand.headway), (5, 1500.0, 20, 2.0));
+        let c = ScenarioConfig::from_yaml_str(
+            "kind: highway\nlanes: 5\nlength: 1500\ndemand: {vehicles: 20}\n",
+        )
+        .unwrap();
+        let ScenarioConfig::Highway(h) = &c else {
+            panic!("not a highway")
+        };
+        assert_eq!(
+            (h.lanes, h.length, h.demand.vehicles, h.demand.headway),
+            (5, 1500.0, 20, 2.0)
+        );
         assert_eq!(c.scenario_id(), "highway-5l-1500m-4z-100a-perl");
-        let g = ScenarioConfig::from_yaml_str("kind: grid\nrows: 3\npheromone: {in_observation: false, in_reward: false}\n").unwrap();
+        let g = ScenarioConfig::from_yaml_str(
+            "kind: grid\nrows: 3\npheromone: {in_observation: false, in_reward: false}\n",
+        )
+        .unwrap();
         assert_eq!(g.scenario_id(), "grid-3x2-100m-100a-irl");
-        let i = ScenarioConfig::from_yaml_str("kind: intersection\ncontrol: builtin\npheromone: {init: zero, pad: {value: -1.0}}\n").unwrap();
+        let i = ScenarioConfig::from_yaml_str(
+            "kind: intersection\ncontrol: builtin\npheromone: {init: zero, pad: {value: -1.0}}\n",
+        )
+        .unwrap();
         assert_eq!(i.scenario_id(), "intersection-100m-100a-perl-builtin");
         assert_eq!(i.pheromone().pad, PadRule::Value(-1.0));
     }
@@ -966,21 +1208,47 @@ mod tests {
             let e = ScenarioConfig::from_yaml_str(text).unwrap_err().to_string();
             assert!(e.contains(key), "{e}");
         }
-        let e = ScenarioConfig::from_yaml_str("kind: roundabout\n").unwrap_err().to_string();
+        let e = ScenarioConfig::from_yaml_str("kind: roundabout\n")
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("roundabout"), "{e}");
     }
 
     #[test]
     fn out_of_range_values_name_the_path_and_range() {
         let cases = [
-            ("kind: highway\nblockage: {length_min: -5}\n", "highway.blockage.length_min: must be in (0, 1000] (road length), got -5"),
-            ("kind: highway\nlanes: 0\n", "highway.lanes: must be in [1, 16], got 0"),
-            ("kind: highway\ndemand: {vehicles: 101}\n", "highway.demand.vehicles: must be in [1, 100] (highway.max_agents), got 101"),
-            ("kind: highway\npheromone: {evaporation: 1.5}\n", "highway.pheromone.evaporation: must be in [0, 1], got 1.5"),
-            ("kind: intersection\ndemand: {depart_speed: 30}\n", "intersection.demand.depart_speed: must be in [0, 20] (vehicle.max_speed), got 30"),
-            ("kind: grid\nrows: 0\n", "grid.rows: must be in [1, 32], got 0"),
-            ("kind: grid\npheromone: {init: {values: [0.0]}}\n", "grid.pheromone.init.values: must be one value per zone (12 values), got 1 values"),
-            ("kind: intersection\njunction: {foe_range: 0}\n", "intersection.junction.foe_range: must be in (0, 100] (m), got 0"),
+            (
+                "kind: highway\nblockage: {length_min: -5}\n",
+                "highway.blockage.length_min: must be in (0, 1000] (road length), got -5",
+            ),
+            (
+                "kind: highway\nlanes: 0\n",
+                "highway.lanes: must be in [1, 16], got 0",
+            ),
+            (
+                "kind: highway\ndemand: {vehicles: 101}\n",
+                "highway.demand.vehicles: must be in [1, 100] (highway.max_agents), got 101",
+            ),
+            (
+                "kind: highway\npheromone: {evaporation: 1.5}\n",
+                "highway.pheromone.evaporation: must be in [0, 1], got 1.5",
+            ),
+            (
+                "kind: intersection\ndemand: {depart_speed: 30}\n",
+                "intersection.demand.depart_speed: must be in [0, 20] (vehicle.max_speed), got 30",
+            ),
+            (
+                "kind: grid\nrows: 0\n",
+                "grid.rows: must be in [1, 32], got 0",
+            ),
+            (
+                "kind: grid\npheromone: {init: {values: [0.0]}}\n",
+                "grid.pheromone.init.values: must be one value per zone (12 values), got 1 values",
+            ),
+            (
+                "kind: intersection\njunction: {foe_range: 0}\n",
+                "intersection.junction.foe_range: must be in (0, 100] (m), got 0",
+            ),
         ];
         for (text, want) in cases {
             let e = ScenarioConfig::from_yaml_str(text).unwrap_err().to_string();

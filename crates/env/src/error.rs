@@ -38,7 +38,11 @@ pub enum EnvError {
 
 impl EnvError {
     /// An [`EnvError::Invalid`] for `key`: "must be {allowed}, got {got}".
-    pub fn invalid(key: impl Into<String>, allowed: impl std::fmt::Display, got: impl std::fmt::Display) -> Self {
+    pub fn invalid(
+        key: impl Into<String>,
+        allowed: impl std::fmt::Display,
+        got: impl std::fmt::Display,
+    ) -> Self {
         EnvError::Invalid {
             key: key.into(),
             message: format!("must be {allowed}, got {got}"),

@@ -18,20 +18,26 @@
 //! T_end − start)`. With the default `anchor: end` the blockage spans
 //! `[location − size, location]` (clipped at 0).
 
-use pherl_pheromone::{Field, FeatureSet, Perception, ZoneId};
+use pherl_pheromone::{FeatureSet, Field, Perception, ZoneId};
 use pherl_traffic::{
-    Blockage, Demand, Departure, LaneChange, LaneChangeModel, Network, SimConfig, Simulation, VehicleId, VehicleStatus,
+    Blockage, Demand, Departure, LaneChange, LaneChangeModel, Network, SimConfig, Simulation,
+    VehicleId, VehicleStatus,
 };
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use crate::api::{BoxSpace, EnvSpec, MultiAgentEnv, StepOut};
 use crate::common::{
-    EpisodeStats, Event, SEED_BLOCKAGE, SEED_FIELD, SEED_LANES, SEED_SIM, Slot, feature_set, field_config, sub_seed, vehicle_type,
+    EpisodeStats, Event, SEED_BLOCKAGE, SEED_FIELD, SEED_LANES, SEED_SIM, Slot, feature_set,
+    field_config, sub_seed, vehicle_type,
 };
-use crate::config::{BlockageAnchor, BlockageConfig, Control, DepartLanes, FeatureKind, HighwayConfig};
+use crate::config::{
+    BlockageAnchor, BlockageConfig, Control, DepartLanes, FeatureKind, HighwayConfig,
+};
 use crate::error::EnvError;
-use crate::obs::{LEFT, RIGHT, STAY, highway_action_pheromone, highway_obs, highway_obs_dim, highway_reward};
+use crate::obs::{
+    LEFT, RIGHT, STAY, highway_action_pheromone, highway_obs, highway_obs_dim, highway_reward,
+};
 use crate::zones::{HighwayZones, ZoneInfo};
 
 /// Features deposited on the highway (§6.4.1): speed and acceleration.
@@ -69,7 +75,13 @@ pub struct HighwayEnv {
 pub fn draw_blockages(cfg: &HighwayConfig, net: &Network, seed: u64) -> Vec<Blockage> {
     let b: &BlockageConfig = &cfg.blockage;
     let mut rng = ChaCha8Rng::seed_from_u64(sub_seed(seed, SEED_BLOCKAGE));
-    let u = |rng: &mut ChaCha8Rng, lo: f64, hi: f64| if hi > lo { rng.random_range(lo..hi) } else { lo };
+    let u = |rng: &mut ChaCha8Rng, lo: f64, hi: f64| {
+        if hi > lo {
+            rng.random_range(lo..hi)
+        } else {
+            lo
+        }
+    };
     let road = net.builtin_routes()[0][0];
     let l = cfg.length;
     let t_end = f64::from(cfg.max_steps) * cfg.step_length;
@@ -89,9 +101,15 @@ pub fn draw_blockages(cfg: &HighwayConfig, net: &Network, seed: u64) -> Vec<Bloc
                 }
             };
             let end = end.max(start + 1e-3).min(l);
-            let until = if b.duration_max.is_none() && from + dur >= t_end { None } else { Some(from + dur) };
+            let until = if b.duration_max.is_none() && from + dur >= t_end {
+                None
+            } else {
+                Some(from + dur)
+            };
             Blockage {
-                lane: net.lane_id(road, lane).expect("lane index below the lane count"),
+                lane: net
+                    .lane_id(road, lane)
+                    .expect("lane index below the lane count"),
                 start,
                 length: end - start,
                 from,
@@ -110,7 +128,11 @@ impl HighwayEnv {
         let graph = zones.graph()?;
         let perception = zones.perception(&graph, cfg.pheromone.pad)?;
         let field = Field::new(graph, field_config(&cfg.pheromone), 0)?;
-        let feature_kinds = cfg.pheromone.features.clone().unwrap_or_else(|| HIGHWAY_FEATURES.to_vec());
+        let feature_kinds = cfg
+            .pheromone
+            .features
+            .clone()
+            .unwrap_or_else(|| HIGHWAY_FEATURES.to_vec());
         let features = feature_set(&feature_kinds, &cfg.vehicle, cfg.pheromone.waiting_time_max)?;
         let with_ph = cfg.pheromone.in_observation;
         let mut low = Vec::new();
@@ -191,7 +213,12 @@ impl HighwayEnv {
         d
     }
 
-    fn build_sim(cfg: &HighwayConfig, net: &Network, control: Control, seed: u64) -> Result<Simulation, EnvError> {
+    fn build_sim(
+        cfg: &HighwayConfig,
+        net: &Network,
+        control: Control,
+        seed: u64,
+    ) -> Result<Simulation, EnvError> {
         let sc = SimConfig {
             step_length: cfg.step_length,
             sigma: cfg.vehicle.sigma,
@@ -203,7 +230,11 @@ impl HighwayEnv {
             blockages: draw_blockages(cfg, net, seed),
             ..SimConfig::default()
         };
-        Ok(Simulation::new(net.clone(), Self::demand(cfg, net, seed), sc)?)
+        Ok(Simulation::new(
+            net.clone(),
+            Self::demand(cfg, net, seed),
+            sc,
+        )?)
     }
 
     /// The validated configuration.
@@ -259,6 +290,7 @@ impl HighwayEnv {
         self.seed
     }
 
+    #[allow(clippy::needless_range_loop)] // slot index drives several arrays
     fn apply_actions(&mut self, actions: &[u32]) {
         for s in 0..self.n_vehicles {
             self.illegal[s] = false;
@@ -280,7 +312,11 @@ impl HighwayEnv {
                 RIGHT => LaneChange::Right,
                 _ => continue,
             };
-            if self.sim.command_lane_change(VehicleId(s as u32), dir).is_err() {
+            if self
+                .sim
+                .command_lane_change(VehicleId(s as u32), dir)
+                .is_err()
+            {
                 self.stats.refused_lane_changes += 1;
             }
         }
@@ -305,12 +341,26 @@ impl HighwayEnv {
                     self.lane[s] = v.lane_index;
                     self.zone_counts[z as usize] += 1;
                     self.dep_zones.push(z);
-                    push_features(&self.feature_kinds, v.speed, v.acceleration, v.current_waiting_time, &mut self.dep_values);
-                    self.event[s] = if self.slot[s] == Slot::Active { Event::Continued } else { Event::Inserted };
+                    push_features(
+                        &self.feature_kinds,
+                        v.speed,
+                        v.acceleration,
+                        v.current_waiting_time,
+                        &mut self.dep_values,
+                    );
+                    self.event[s] = if self.slot[s] == Slot::Active {
+                        Event::Continued
+                    } else {
+                        Event::Inserted
+                    };
                     self.slot[s] = Slot::Active;
                 }
                 Some(VehicleStatus::Arrived) => {
-                    self.event[s] = if self.slot[s] == Slot::Active { Event::Arrived } else { Event::None };
+                    self.event[s] = if self.slot[s] == Slot::Active {
+                        Event::Arrived
+                    } else {
+                        Event::None
+                    };
                     self.slot[s] = Slot::Done;
                     self.stats.arrived += 1;
                 }
@@ -318,7 +368,11 @@ impl HighwayEnv {
             }
         }
         if update_field {
-            let r = self.field.tick(pherl_pheromone::Deposits::features(&self.features, &self.dep_zones, &self.dep_values));
+            let r = self.field.tick(pherl_pheromone::Deposits::features(
+                &self.features,
+                &self.dep_zones,
+                &self.dep_values,
+            ));
             debug_assert!(r.is_ok(), "{r:?}");
         }
         let all_arrived = self.sim.all_arrived();
@@ -354,7 +408,14 @@ impl HighwayEnv {
             let lane = self.lane[s];
             highway_obs(&p, lane, with_ph, &mut out.obs[s * d..(s + 1) * d]);
             if ev != Event::Inserted {
-                out.reward[s] = highway_reward(&p, beta, mad_term, ev == Event::Arrived, self.illegal[s], &self.cfg.reward);
+                out.reward[s] = highway_reward(
+                    &p,
+                    beta,
+                    mad_term,
+                    ev == Event::Arrived,
+                    self.illegal[s],
+                    &self.cfg.reward,
+                );
             }
             if ev == Event::Arrived {
                 out.terminated[s] = true;
@@ -383,7 +444,13 @@ impl HighwayEnv {
 
 /// Appends one agent's raw features in `kinds` order.
 #[inline]
-pub(crate) fn push_features(kinds: &[FeatureKind], speed: f64, accel: f64, wait: f64, out: &mut Vec<f32>) {
+pub(crate) fn push_features(
+    kinds: &[FeatureKind],
+    speed: f64,
+    accel: f64,
+    wait: f64,
+    out: &mut Vec<f32>,
+) {
     for k in kinds {
         out.push(match k {
             FeatureKind::Speed => speed as f32,
@@ -400,7 +467,8 @@ impl MultiAgentEnv for HighwayEnv {
 
     fn reset(&mut self, seed: u64, out: &mut StepOut) {
         self.seed = seed;
-        self.sim = Self::build_sim(&self.cfg, &self.net, self.control, seed).expect("scenario validated at construction");
+        self.sim = Self::build_sim(&self.cfg, &self.net, self.control, seed)
+            .expect("scenario validated at construction");
         self.field.reset(sub_seed(seed, SEED_FIELD));
         self.slot.fill(Slot::Done);
         self.slot[..self.n_vehicles].fill(Slot::Pending);

@@ -26,22 +26,35 @@
 //! release right of way already granted). Commands persist until the vehicle enters the
 //! junction; each step re-commands every approaching agent.
 
-use pherl_pheromone::{Field, FeatureSet, Perception, ZoneId};
+use pherl_pheromone::{FeatureSet, Field, Perception, ZoneId};
 use pherl_traffic::{
-    ConnectionId, Demand, Departure, JunctionCommand, JunctionControl, JunctionId, Network, RightOfWay, SimConfig, Simulation,
-    VehicleId, VehicleStatus, records::HALTING_SPEED,
+    ConnectionId, Demand, Departure, JunctionCommand, JunctionControl, JunctionId, Network,
+    RightOfWay, SimConfig, Simulation, VehicleId, VehicleStatus, records::HALTING_SPEED,
 };
 
 use crate::api::{BoxSpace, EnvSpec, MultiAgentEnv, StepOut};
-use crate::common::{EpisodeStats, Event, SEED_FIELD, SEED_SIM, Slot, feature_set, field_config, sub_seed, vehicle_type};
-use crate::config::{Control, FeatureKind, GridConfig, IntersectionConfig, JunctionDemandConfig, JunctionParts, JunctionRewardConfig};
+use crate::common::{
+    EpisodeStats, Event, SEED_FIELD, SEED_SIM, Slot, feature_set, field_config, sub_seed,
+    vehicle_type,
+};
+use crate::config::{
+    Control, FeatureKind, GridConfig, IntersectionConfig, JunctionDemandConfig, JunctionParts,
+    JunctionRewardConfig,
+};
 use crate::error::EnvError;
 use crate::highway::push_features;
-use crate::obs::{GO, JunctionFlags, YIELD, junction_action_pheromone, junction_obs, junction_obs_dim, junction_reward};
+use crate::obs::{
+    GO, JunctionFlags, YIELD, junction_action_pheromone, junction_obs, junction_obs_dim,
+    junction_reward,
+};
 use crate::zones::{LegDiffusion, LegZones, ZoneInfo};
 
 /// Features deposited at junctions (§6.4.2): speed, acceleration, waiting time.
-pub const JUNCTION_FEATURES: [FeatureKind; 3] = [FeatureKind::Speed, FeatureKind::Acceleration, FeatureKind::WaitingTime];
+pub const JUNCTION_FEATURES: [FeatureKind; 3] = [
+    FeatureKind::Speed,
+    FeatureKind::Acceleration,
+    FeatureKind::WaitingTime,
+];
 
 /// Which junction scenario.
 #[derive(Debug, Clone, PartialEq)]
@@ -108,35 +121,68 @@ impl JunctionEnv {
     pub fn intersection(cfg: &IntersectionConfig) -> Result<Self, EnvError> {
         cfg.validate()?;
         let net = Network::intersection(cfg.leg_length, cfg.vehicle.max_speed)?;
-        Self::build(JunctionLayout::Intersection(cfg.clone()), net, &cfg.parts(), cfg.control, LegDiffusion::IncomingToOutgoing)
+        Self::build(
+            JunctionLayout::Intersection(cfg.clone()),
+            net,
+            &cfg.parts(),
+            cfg.control,
+            LegDiffusion::IncomingToOutgoing,
+        )
     }
 
     /// The grid of `cfg` (validated), reset with seed 0.
     pub fn grid(cfg: &GridConfig) -> Result<Self, EnvError> {
         cfg.validate()?;
         let net = Network::grid(cfg.rows, cfg.cols, cfg.leg_length, cfg.vehicle.max_speed)?;
-        Self::build(JunctionLayout::Grid(cfg.clone()), net, &cfg.parts(), cfg.control, LegDiffusion::OthersToIncoming)
+        Self::build(
+            JunctionLayout::Grid(cfg.clone()),
+            net,
+            &cfg.parts(),
+            cfg.control,
+            LegDiffusion::OthersToIncoming,
+        )
     }
 
-    fn build(layout: JunctionLayout, net: Network, p: &JunctionParts, control: Control, mode: LegDiffusion) -> Result<Self, EnvError> {
+    fn build(
+        layout: JunctionLayout,
+        net: Network,
+        p: &JunctionParts,
+        control: Control,
+        mode: LegDiffusion,
+    ) -> Result<Self, EnvError> {
         let zones = LegZones::new(&net);
         let graph = zones.graph(&net, mode)?;
         let perception = zones.perception(&graph, p.pheromone.pad)?;
         let field = Field::new(graph, field_config(p.pheromone), 0)?;
-        let feature_kinds = p.pheromone.features.clone().unwrap_or_else(|| JUNCTION_FEATURES.to_vec());
+        let feature_kinds = p
+            .pheromone
+            .features
+            .clone()
+            .unwrap_or_else(|| JUNCTION_FEATURES.to_vec());
         let features = feature_set(&feature_kinds, p.vehicle, p.pheromone.waiting_time_max)?;
         let with_ph = p.pheromone.in_observation;
         let mut low = Vec::new();
         let mut high = Vec::new();
         let mut names: Vec<String> = Vec::new();
         if with_ph {
-            for n in ["pheromone_own", "pheromone_other_in", "pheromone_out_next", "pheromone_out_other"] {
+            for n in [
+                "pheromone_own",
+                "pheromone_other_in",
+                "pheromone_out_next",
+                "pheromone_out_other",
+            ] {
                 low.push(-1.0);
                 high.push(1.0);
                 names.push(n.into());
             }
         }
-        for n in ["at_intersection", "decided_to_yield", "has_foes", "is_stopped", "foe_yielded"] {
+        for n in [
+            "at_intersection",
+            "decided_to_yield",
+            "has_foes",
+            "is_stopped",
+            "foe_yielded",
+        ] {
             low.push(0.0);
             high.push(1.0);
             names.push(n.into());
@@ -157,7 +203,9 @@ impl JunctionEnv {
         for j in net.junctions() {
             junction_conns[j.0 as usize] = net.junction_connections(j).to_vec();
         }
-        let enters = (0..zones.len() as u32).map(|z| zones.enters_junction(z)).collect();
+        let enters = (0..zones.len() as u32)
+            .map(|z| zones.enters_junction(z))
+            .collect();
         let nz = zones.len();
         let sim = Self::build_sim(&net, p.demand, p.vehicle, p.step_length, control, 0)?;
         let mut env = JunctionEnv {
@@ -230,7 +278,9 @@ impl JunctionEnv {
             sigma: vehicle.sigma,
             seed: sub_seed(seed, SEED_SIM),
             junction_control: match control {
-                Control::Agents => JunctionControl::Commanded { fallback: RightOfWay::Priority },
+                Control::Agents => JunctionControl::Commanded {
+                    fallback: RightOfWay::Priority,
+                },
                 Control::Builtin => JunctionControl::Builtin(RightOfWay::Priority),
             },
             ..SimConfig::default()
@@ -288,9 +338,12 @@ impl JunctionEnv {
     }
 
     fn junction_empty(&self, j: u32) -> bool {
-        self.junction_conns[j as usize].iter().all(|&c| self.sim.connection_occupancy(c) == 0)
+        self.junction_conns[j as usize]
+            .iter()
+            .all(|&c| self.sim.connection_occupancy(c) == 0)
     }
 
+    #[allow(clippy::needless_range_loop)] // slot index drives several arrays
     fn apply_actions(&mut self, actions: &[u32]) {
         let builtin = self.control == Control::Builtin;
         for s in 0..self.n_vehicles {
@@ -320,12 +373,19 @@ impl JunctionEnv {
                 continue;
             }
             let w = w as usize;
-            let real_choice = |x: usize| self.ahead[x] != NONE && self.mask[x * 2 + YIELD as usize] && !self.illegal[x];
-            if self.slot[w] != Slot::Active || self.foe[w] as usize != s || !real_choice(s) || !real_choice(w) {
+            let real_choice = |x: usize| {
+                self.ahead[x] != NONE && self.mask[x * 2 + YIELD as usize] && !self.illegal[x]
+            };
+            if self.slot[w] != Slot::Active
+                || self.foe[w] as usize != s
+                || !real_choice(s)
+                || !real_choice(w)
+            {
                 continue;
             }
             let (a, b) = (self.chosen[s], self.chosen[w]);
-            let clash = (a == GO && b == GO) || (a == YIELD && b == YIELD && self.junction_empty(self.ahead[s]));
+            let clash = (a == GO && b == GO)
+                || (a == YIELD && b == YIELD && self.junction_empty(self.ahead[s]));
             if clash {
                 for x in [s, w] {
                     self.illegal[x] = true;
@@ -339,7 +399,11 @@ impl JunctionEnv {
             if self.slot[s] != Slot::Active || self.ahead[s] == NONE {
                 continue;
             }
-            let cmd = if self.chosen[s] == YIELD { JunctionCommand::Yield } else { JunctionCommand::Go };
+            let cmd = if self.chosen[s] == YIELD {
+                JunctionCommand::Yield
+            } else {
+                JunctionCommand::Go
+            };
             // Legal by the mask; a refusal (cannot happen on an unchanged state) keeps the
             // previous command.
             let _ = self.sim.command_junction(VehicleId(s as u32), cmd);
@@ -364,12 +428,26 @@ impl JunctionEnv {
                     self.speed[s] = v.speed as f32;
                     self.zone_counts[z as usize] += 1;
                     self.dep_zones.push(z);
-                    push_features(&self.feature_kinds, v.speed, v.acceleration, v.current_waiting_time, &mut self.dep_values);
-                    self.event[s] = if self.slot[s] == Slot::Active { Event::Continued } else { Event::Inserted };
+                    push_features(
+                        &self.feature_kinds,
+                        v.speed,
+                        v.acceleration,
+                        v.current_waiting_time,
+                        &mut self.dep_values,
+                    );
+                    self.event[s] = if self.slot[s] == Slot::Active {
+                        Event::Continued
+                    } else {
+                        Event::Inserted
+                    };
                     self.slot[s] = Slot::Active;
                 }
                 Some(VehicleStatus::Arrived) => {
-                    self.event[s] = if self.slot[s] == Slot::Active { Event::Arrived } else { Event::None };
+                    self.event[s] = if self.slot[s] == Slot::Active {
+                        Event::Arrived
+                    } else {
+                        Event::None
+                    };
                     self.slot[s] = Slot::Done;
                     self.stats.arrived += 1;
                 }
@@ -377,7 +455,11 @@ impl JunctionEnv {
             }
         }
         if update_field {
-            let r = self.field.tick(pherl_pheromone::Deposits::features(&self.features, &self.dep_zones, &self.dep_values));
+            let r = self.field.tick(pherl_pheromone::Deposits::features(
+                &self.features,
+                &self.dep_zones,
+                &self.dep_values,
+            ));
             debug_assert!(r.is_ok(), "{r:?}");
         }
         let all_arrived = self.sim.all_arrived();
@@ -427,14 +509,26 @@ impl JunctionEnv {
                     }
                     if !a.inside {
                         self.ahead[s] = a.junction.0;
-                        can_yield = if commanded { self.sim.can_command_junction(id, JunctionCommand::Yield) } else { true };
+                        can_yield = if commanded {
+                            self.sim.can_command_junction(id, JunctionCommand::Yield)
+                        } else {
+                            true
+                        };
                     }
                 }
             }
             self.flags[s] = f;
             junction_obs(&p, f, self.with_ph, &mut out.obs[s * d..(s + 1) * d]);
             if ev != Event::Inserted {
-                out.reward[s] = junction_reward(&p, self.beta, self.mad_term, !running, self.speed[s], self.illegal[s], &self.reward);
+                out.reward[s] = junction_reward(
+                    &p,
+                    self.beta,
+                    self.mad_term,
+                    !running,
+                    self.speed[s],
+                    self.illegal[s],
+                    &self.reward,
+                );
             }
             if !running {
                 out.terminated[s] = true;
@@ -449,13 +543,16 @@ impl JunctionEnv {
             self.mask[s * 2 + YIELD as usize] = can_yield;
             self.mask[s * 2 + GO as usize] = true;
             out.action_mask[s * 2..s * 2 + 2].copy_from_slice(&self.mask[s * 2..s * 2 + 2]);
-            out.action_pheromone[s * 2..s * 2 + 2].copy_from_slice(&junction_action_pheromone(&p, self.enters[z as usize]));
+            out.action_pheromone[s * 2..s * 2 + 2]
+                .copy_from_slice(&junction_action_pheromone(&p, self.enters[z as usize]));
         }
     }
 
     /// The junction a slot's vehicle approaches (not inside), if any.
     pub fn junction_ahead(&self, slot: usize) -> Option<JunctionId> {
-        self.ahead.get(slot).and_then(|&j| (j != NONE).then_some(JunctionId(j)))
+        self.ahead
+            .get(slot)
+            .and_then(|&j| (j != NONE).then_some(JunctionId(j)))
     }
 }
 
@@ -466,8 +563,15 @@ impl MultiAgentEnv for JunctionEnv {
 
     fn reset(&mut self, seed: u64, out: &mut StepOut) {
         self.seed = seed;
-        self.sim = Self::build_sim(&self.net, &self.demand_cfg, &self.vehicle, self.step_length, self.control, seed)
-            .expect("scenario validated at construction");
+        self.sim = Self::build_sim(
+            &self.net,
+            &self.demand_cfg,
+            &self.vehicle,
+            self.step_length,
+            self.control,
+            seed,
+        )
+        .expect("scenario validated at construction");
         self.field.reset(sub_seed(seed, SEED_FIELD));
         self.slot.fill(Slot::Done);
         self.slot[..self.n_vehicles].fill(Slot::Pending);

@@ -83,7 +83,12 @@ pub struct JunctionFlags {
 /// Writes a junction observation row (Table 6.8). `perceived` is `[own, other in, own
 /// out, other out]`.
 #[inline]
-pub fn junction_obs(perceived: &[f32; 4], flags: JunctionFlags, with_pheromone: bool, row: &mut [f32]) {
+pub fn junction_obs(
+    perceived: &[f32; 4],
+    flags: JunctionFlags,
+    with_pheromone: bool,
+    row: &mut [f32],
+) {
     let rest = if with_pheromone {
         row[..4].copy_from_slice(perceived);
         &mut row[4..]
@@ -121,8 +126,19 @@ pub fn junction_action_pheromone(perceived: &[f32; 4], enters_junction: bool) ->
 /// Highway reward, eq. 6.6: `exp(−β·MAD)` (if pheromones are in the reward) + `step_penalty`
 /// unless the agent arrived in this step + `illegal_penalty` for an intended illegal action.
 #[inline]
-pub fn highway_reward(perceived: &[f32; 3], beta: f32, mad_term: bool, arrived: bool, illegal: bool, w: &HighwayRewardConfig) -> f32 {
-    let mut r = if mad_term { mad_reward(perceived, beta) } else { 0.0 };
+pub fn highway_reward(
+    perceived: &[f32; 3],
+    beta: f32,
+    mad_term: bool,
+    arrived: bool,
+    illegal: bool,
+    w: &HighwayRewardConfig,
+) -> f32 {
+    let mut r = if mad_term {
+        mad_reward(perceived, beta)
+    } else {
+        0.0
+    };
     if !arrived {
         r += w.step_penalty;
     }
@@ -147,7 +163,11 @@ pub fn junction_reward(
     illegal: bool,
     w: &JunctionRewardConfig,
 ) -> f32 {
-    let mut r = if mad_term { mad_reward(perceived, beta) } else { 0.0 };
+    let mut r = if mad_term {
+        mad_reward(perceived, beta)
+    } else {
+        0.0
+    };
     if arrived {
         r += w.arrival_bonus;
     } else {
@@ -174,7 +194,10 @@ mod tests {
         let mut row = [9.0; 3];
         highway_obs(&[0.5, -0.25, 1.0], 2, false, &mut row);
         assert_eq!(row, [0.0, 0.0, 1.0]);
-        assert_eq!(highway_action_pheromone(&[0.5, -0.25, 1.0]), [-0.25, 0.5, 1.0]);
+        assert_eq!(
+            highway_action_pheromone(&[0.5, -0.25, 1.0]),
+            [-0.25, 0.5, 1.0]
+        );
     }
 
     #[test]
@@ -187,7 +210,10 @@ mod tests {
         let r = highway_reward(&[0.0, 0.3, 0.6], 1.0, true, false, true, &w);
         assert!((r - (0.818_730_8 - 1.1)).abs() < 1e-6);
         assert_eq!(highway_reward(&[0.2; 3], 1.0, true, true, false, &w), 1.0);
-        assert_eq!(highway_reward(&[0.0, 0.3, 0.6], 1.0, false, false, false, &w), -1.0);
+        assert_eq!(
+            highway_reward(&[0.0, 0.3, 0.6], 1.0, false, false, false, &w),
+            -1.0
+        );
     }
 
     #[test]
@@ -216,7 +242,13 @@ mod tests {
         let r = junction_reward(&[0.3; 4], 1.0, true, true, 0.0, false, &w);
         assert_eq!(r, 6.0);
         // Eq. 6.2 through the argmax: go iff own leg has the least pheromone.
-        assert_eq!(junction_action_pheromone(&[-0.5, 0.2, 0.0, 0.0], true), [-0.2, 0.5]);
-        assert_eq!(junction_action_pheromone(&[0.7, 0.2, 0.0, 0.0], false), [-0.7, -0.7]);
+        assert_eq!(
+            junction_action_pheromone(&[-0.5, 0.2, 0.0, 0.0], true),
+            [-0.2, 0.5]
+        );
+        assert_eq!(
+            junction_action_pheromone(&[0.7, 0.2, 0.0, 0.0], false),
+            [-0.7, -0.7]
+        );
     }
 }

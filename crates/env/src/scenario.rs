@@ -17,6 +17,7 @@ use crate::zones::ZoneInfo;
 
 /// Any scenario of the thesis.
 #[derive(Debug, Clone)]
+#[allow(clippy::large_enum_variant)] // both variants are similarly large (the simulator)
 pub enum ScenarioEnv {
     /// The highway (§6.4.1).
     Highway(HighwayEnv),
@@ -36,7 +37,12 @@ pub fn make_env(cfg: &ScenarioConfig) -> Result<ScenarioEnv, EnvError> {
 
 /// `copies` independent copies of `cfg` stepped on `threads` threads, with base seed
 /// `base_seed` (see [`VecEnv`]).
-pub fn make_vec_env(cfg: &ScenarioConfig, copies: usize, base_seed: u64, threads: usize) -> Result<VecEnv<ScenarioEnv>, EnvError> {
+pub fn make_vec_env(
+    cfg: &ScenarioConfig,
+    copies: usize,
+    base_seed: u64,
+    threads: usize,
+) -> Result<VecEnv<ScenarioEnv>, EnvError> {
     let env = make_env(cfg)?;
     let envs = (0..copies.max(1)).map(|_| env.clone()).collect();
     Ok(VecEnv::new(envs, base_seed, threads)?)

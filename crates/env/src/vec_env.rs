@@ -124,6 +124,44 @@ impl<E: MultiAgentEnv> VecEnv<E> {
         self.episodes[i]
     }
 
+    /// Copies every copy's observations into one contiguous batch, copy-major:
+    /// `buf[(i · num_slots + s) · obs_dim ..]` is slot `s` of copy `i`.
+    ///
+    /// # Panics
+    /// If `buf.len() != len() × num_slots × obs_dim`.
+    pub fn batched_obs(&self, buf: &mut [f32]) {
+        let n = self.spec.num_slots * self.spec.observation.dim();
+        assert_eq!(
+            buf.len(),
+            n * self.envs.len(),
+            "batched_obs needs len() × num_slots × obs_dim"
+        );
+        for (chunk, out) in buf.chunks_exact_mut(n.max(1)).zip(&self.outs) {
+            chunk.copy_from_slice(&out.obs);
+        }
+    }
+
+    /// Copies every copy's action masks into one batch (`len() × num_slots × action_count`).
+    ///
+    /// # Panics
+    /// If `buf.len() != len() × num_slots × action_count`.
+    pub fn batched_mask(&self, buf: &mut [bool]) {
+        let n = self.spec.num_slots * self.spec.action_count;
+        assert_eq!(
+            buf.len(),
+            n * self.envs.len(),
+            "batched_mask needs len() × num_slots × action_count"
+        );
+        for (chunk, out) in buf.chunks_exact_mut(n.max(1)).zip(&self.outs) {
+            chunk.copy_from_slice(&out.action_mask);
+        }
+    }
+
+    /// Mutable access to the copies (e.g. to switch a scenario's control before a reset).
+    pub fn envs_mut(&mut self) -> &mut [E] {
+        &mut self.envs
+    }
+
     /// Resets every copy to a fresh episode.
     pub fn reset(&mut self) {
         self.advance(None);
@@ -145,6 +183,7 @@ impl<E: MultiAgentEnv> VecEnv<E> {
 
     /// Resets (all copies when `actions` is `None`, else those whose episode ended) or
     /// steps each copy, in parallel when a pool exists.
+    #[allow(clippy::type_complexity)]
     fn advance(&mut self, actions: Option<&[u32]>) {
         let n = self.spec.num_slots;
         let base = self.base_seed;

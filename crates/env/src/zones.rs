@@ -187,12 +187,24 @@ impl LegZones {
             });
             let mut row = [Some(i as u32), None, None, None];
             if let Some(j) = enters {
-                let others_in = net.incoming_legs(j).iter().filter(|x| x.0 as usize != i).map(|x| x.0);
+                let others_in = net
+                    .incoming_legs(j)
+                    .iter()
+                    .filter(|x| x.0 as usize != i)
+                    .map(|x| x.0);
                 let outs = net.outgoing_legs(j);
-                let own_out = outs.iter().find(|o| net.connected(EdgeId(i as u32), **o)).map(|o| o.0);
+                let own_out = outs
+                    .iter()
+                    .find(|o| net.connected(EdgeId(i as u32), **o))
+                    .map(|o| o.0);
                 let other_out = outs.iter().map(|o| o.0).filter(|&o| Some(o) != own_out);
                 let mut k = 1;
-                for x in others_in.take(1).map(Some).chain([own_out]).chain(other_out.take(1).map(Some)) {
+                for x in others_in
+                    .take(1)
+                    .map(Some)
+                    .chain([own_out])
+                    .chain(other_out.take(1).map(Some))
+                {
                     if k < 4 {
                         row[k] = x;
                         k += 1;
@@ -221,7 +233,13 @@ impl LegZones {
 
     /// Whether the leg `zone` enters a junction.
     pub fn enters_junction(&self, zone: u32) -> bool {
-        matches!(self.info[zone as usize].kind, ZoneKind::Leg { enters: Some(_), .. })
+        matches!(
+            self.info[zone as usize].kind,
+            ZoneKind::Leg {
+                enters: Some(_),
+                ..
+            }
+        )
     }
 
     /// The perceived legs of `zone`: `[own, other in, own out, other out]`.
@@ -264,7 +282,9 @@ impl LegZones {
 
     /// The perception table (width 4) over `graph`, padded by `pad`.
     pub fn perception(&self, graph: &ZoneGraph, pad: PadRule) -> Result<Perception, EnvError> {
-        Ok(Perception::from_fn(graph, 4, pad, |z| self.rows[z.index()].map(|x| x.map(ZoneId)))?)
+        Ok(Perception::from_fn(graph, 4, pad, |z| {
+            self.rows[z.index()].map(|x| x.map(ZoneId))
+        })?)
     }
 }
 
@@ -302,7 +322,12 @@ mod tests {
         let net = Network::intersection(100.0, 20.0).unwrap();
         let z = LegZones::new(&net);
         let id = |n: &str| net.edge_by_name(n).unwrap().0;
-        let (wi, eo, si, no) = (id("west_in"), id("east_out"), id("south_in"), id("north_out"));
+        let (wi, eo, si, no) = (
+            id("west_in"),
+            id("east_out"),
+            id("south_in"),
+            id("north_out"),
+        );
         assert_eq!(z.row(wi), [Some(wi), Some(si), Some(eo), Some(no)]);
         assert_eq!(z.row(si), [Some(si), Some(wi), Some(no), Some(eo)]);
         assert_eq!(z.row(eo), [Some(eo), None, None, None]);
@@ -319,7 +344,9 @@ mod tests {
         let z = LegZones::new(&net);
         assert_eq!(z.len(), 12);
         let g = z.graph(&net, LegDiffusion::OthersToIncoming).unwrap();
-        let affected = (0..12).filter(|&i| !g.influencers(ZoneId(i)).is_empty()).count();
+        let affected = (0..12)
+            .filter(|&i| !g.influencers(ZoneId(i)).is_empty())
+            .count();
         assert_eq!(affected, 8);
         assert_eq!(g.n_edges(), 4 * 2 * 3);
         // Row 0 is eastbound: r0_0 enters J0_0, r0_1 leaves J0_0 and enters J0_1.

@@ -1,0 +1,13 @@
+//! Prints `pherl bench env`-style JSON lines: `cargo run --release -p pherl-env --example
+//! bench_env -- [SECONDS_PER_CASE]`.
+
+fn main() -> Result<(), pherl_env::EnvError> {
+    let secs = std::env::args()
+        .nth(1)
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(2.0);
+    for r in pherl_env::bench::run_env_benchmarks(secs)? {
+        println!("{}", r.to_json_line());
+    }
+    Ok(())
+}

@@ -1,0 +1,122 @@
+//! Same seed, same episode, bit for bit — single env, and vectorised with 1 and 2
+//! threads; next-step auto-reset.
+
+mod common;
+
+use common::*;
+use pherl_env::{MultiAgentEnv, StepOut, make_env, make_vec_env};
+use proptest::prelude::*;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+
+const SCENARIOS: [&str; 3] = [
+    "kind: highway\nlanes: 3\ndemand: {vehicles: 30}\n",
+    "kind: intersection\ndemand: {vehicles_per_flow: 20}\n",
+    "kind: grid\ndemand: {vehicles_per_flow: 10}\n",
+];
+
+fn trace(yaml: &str, seed: u64) -> Vec<u8> {
+    let mut env = make_env(&cfg(yaml)).unwrap();
+    let spec = env.spec().clone();
+    let mut out = StepOut::new(&spec);
+    env.reset(seed, &mut out);
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut actions = vec![0; spec.num_slots];
+    let mut bytes = Vec::new();
+    while !out.episode_done {
+        random_actions(&mut rng, &spec, &mut actions);
+        env.step(&actions, &mut out);
+        bytes.extend(out.obs.iter().flat_map(|x| x.to_bits().to_le_bytes()));
+        bytes.extend(out.reward.iter().flat_map(|x| x.to_bits().to_le_bytes()));
+        bytes.extend(out.active.iter().map(|&b| b as u8));
+        bytes.extend(
+            env.field()
+                .values()
+                .iter()
+                .flat_map(|x| x.to_bits().to_le_bytes()),
+        );
+    }
+    bytes
+}
+
+#[test]
+fn same_seed_same_episode_bit_for_bit() {
+    for yaml in SCENARIOS {
+        let a = trace(yaml, 42);
+        assert_eq!(a, trace(yaml, 42), "{yaml}");
+        assert_ne!(a, trace(yaml, 43), "{yaml}: different seeds should differ");
+    }
+}
+
+fn vec_trace(yaml: &str, threads: usize) -> Vec<u32> {
+    let mut v = make_vec_env(&cfg(yaml), 3, 7, threads).unwrap();
+    let spec = v.spec().clone();
+    let mut rng = ChaCha8Rng::seed_from_u64(1);
+    let mut actions = vec![0; spec.num_slots * v.len()];
+    let mut bits = Vec::new();
+    v.reset();
+    for _ in 0..400 {
+        random_actions(&mut rng, &spec, &mut actions);
+        v.step(&actions);
+        for (i, o) in v.outs().iter().enumerate() {
+            bits.extend(o.obs.iter().map(|x| x.to_bits()));
+            bits.extend(o.reward.iter().map(|x| x.to_bits()));
+            bits.push(o.episode_done as u32);
+            bits.push(v.just_reset(i) as u32);
+        }
+    }
+    bits
+}
+
+#[test]
+fn vectorised_results_do_not_depend_on_the_thread_count() {
+    for yaml in SCENARIOS {
+        let one = vec_trace(yaml, 1);
+        let two = vec_trace(yaml, 2);
+        assert!(one == two, "{yaml}: 1 and 2 threads differ");
+    }
+}
+
+#[test]
+fn vec_env_auto_resets_after_an_episode() {
+    let mut v = make_vec_env(
+        &cfg("kind: highway\nlength: 100\nblockage: {count: 0}\ndemand: {vehicles: 3}\n"),
+        2,
+        0,
+        2,
+    )
+    .unwrap();
+    let spec = v.spec().clone();
+    let actions = vec![0; spec.num_slots * 2];
+    v.reset();
+    let mut resets = 0;
+    for _ in 0..60 {
+        v.step(&actions);
+        if v.just_reset(0) {
+            resets += 1;
+            assert!(!v.outs()[0].episode_done);
+            assert_eq!(v.outs()[0].step, 0);
+        }
+    }
+    assert!(resets >= 2, "short episodes restart ({resets})");
+    assert!(v.episodes_started(0) >= 3);
+    let mut batch = vec![0.0; v.len() * spec.num_slots * spec.observation.dim()];
+    v.batched_obs(&mut batch);
+    assert_eq!(
+        &batch[..spec.observation.dim()],
+        &v.outs()[0].obs[..spec.observation.dim()]
+    );
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 6, ..ProptestConfig::default() })]
+
+    /// Random small highways: random episodes keep every invariant.
+    #[test]
+    fn random_highways_keep_invariants(lanes in 1u32..5, vehicles in 1u32..40, seed in 0u64..1000, speed in 0.0f64..20.0) {
+        let yaml = format!("kind: highway\nlanes: {lanes}\nlength: 600\ndemand: {{vehicles: {vehicles}, depart_speed: {speed}}}\nblockage: {{position_min: 300, position_max: 600}}\n");
+        let mut env = make_env(&cfg(&yaml)).unwrap();
+        let (steps, _) = run_random_episode(&mut env, seed, true);
+        prop_assert!(steps <= 3600);
+    }
+}
