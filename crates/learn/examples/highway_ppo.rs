@@ -1,0 +1,49 @@
+//! End-to-end timing of the thesis's highway PPO (Table 6.6, 64×64) on the default
+//! highway scenario: `cargo run --release -p pherl-learn --example highway_ppo --
+//! [AGENT_STEPS] [OUT_DIR]` (default 100000 steps, a temp dir). Prints the summary.
+
+use pherl_env::config::ScenarioConfig;
+use pherl_env::scenario::make_env;
+use pherl_learn::{Algorithm, LearnConfig, TrainOptions, train};
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let mut args = std::env::args().skip(1);
+    let steps: u64 = args.next().and_then(|s| s.parse().ok()).unwrap_or(100_000);
+    let out = args
+        .next()
+        .map(std::path::PathBuf::from)
+        .unwrap_or_else(|| std::env::temp_dir().join("pherl-highway-ppo"));
+    let _ = std::fs::remove_dir_all(&out);
+    let scenario = ScenarioConfig::default();
+    let mut cfg = LearnConfig::new(Algorithm::Ppo);
+    cfg.total_steps = steps;
+    cfg.eval_episodes = 2;
+    let t = std::time::Instant::now();
+    let s = train(
+        |_| make_env(&scenario).expect("valid default scenario"),
+        &cfg,
+        &out,
+        "highway-default",
+        TrainOptions::default(),
+    )?;
+    let csv = std::fs::read_to_string(out.join("metrics.csv"))?;
+    let col = csv
+        .lines()
+        .next()
+        .and_then(|h| h.split(',').position(|c| c == "sgd_s"))
+        .unwrap_or(0);
+    let sgd: f64 = csv
+        .lines()
+        .skip(1)
+        .filter_map(|l| l.split(',').nth(col).and_then(|v| v.parse::<f64>().ok()))
+        .sum();
+    println!(
+        "steps {} iterations {} wall {:.1}s (sgd {:.1}s) evaluations {:?}",
+        s.steps,
+        s.iterations,
+        t.elapsed().as_secs_f64(),
+        sgd,
+        s.evaluations
+    );
+    Ok(())
+}
