@@ -150,10 +150,13 @@ pub fn run_case(case: &BenchCase, min_seconds: f64) -> Result<EnvBenchResult, En
         run_episode(&mut env, &mut out, &mut actions, &mut rng, 0); // warm-up
         start = Instant::now();
         let mut seed = 1;
-        while start.elapsed().as_secs_f64() < min_seconds {
+        loop {
             agent_steps += run_episode(&mut env, &mut out, &mut actions, &mut rng, seed);
             env_steps += u64::from(out.step);
             seed += 1;
+            if start.elapsed().as_secs_f64() >= min_seconds {
+                break;
+            }
         }
     } else {
         let mut v = make_vec_env(&case.config, case.copies, 1, case.threads)?;
@@ -178,10 +181,13 @@ pub fn run_case(case: &BenchCase, min_seconds: f64) -> Result<EnvBenchResult, En
             step(&mut v, &mut actions, &mut rng);
         }
         start = Instant::now();
-        while start.elapsed().as_secs_f64() < min_seconds {
+        loop {
             for _ in 0..50 {
                 agent_steps += step(&mut v, &mut actions, &mut rng);
                 env_steps += v.len() as u64;
+            }
+            if start.elapsed().as_secs_f64() >= min_seconds {
+                break;
             }
         }
     }
