@@ -18,8 +18,10 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::EnvError;
 
-/// The scenario section of a run config, tagged by `kind`.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+/// The scenario section of a run config, tagged by `kind`, which must be its first key
+/// (so that the rest is read directly into the scenario's struct and every YAML error
+/// points at its line and column).
+#[derive(Debug, Clone, PartialEq, Serialize)]
 #[serde(tag = "kind", rename_all = "snake_case")]
 pub enum ScenarioConfig {
     /// Multilane highway with a dynamic blockage (§6.4.1).
@@ -28,6 +30,46 @@ pub enum ScenarioConfig {
     Intersection(IntersectionConfig),
     /// N×M grid of unsignalized intersections (§6.4.3; 2×2 by default).
     Grid(GridConfig),
+}
+
+#[derive(Deserialize)]
+#[serde(rename_all = "snake_case")]
+enum Kind {
+    Highway,
+    Intersection,
+    Grid,
+}
+
+impl<'de> Deserialize<'de> for ScenarioConfig {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct V;
+        impl<'de> serde::de::Visitor<'de> for V {
+            type Value = ScenarioConfig;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str("a scenario mapping whose first key is `kind: highway | intersection | grid`")
+            }
+            fn visit_map<A: serde::de::MapAccess<'de>>(self, mut map: A) -> Result<ScenarioConfig, A::Error> {
+                use serde::de::Error;
+                match map.next_key::<String>()?.as_deref() {
+                    Some("kind") => {}
+                    Some(other) => {
+                        return Err(A::Error::custom(format!(
+                            "the first key of a scenario must be `kind` (highway | intersection | grid), found `{other}`"
+                        )));
+                    }
+                    None => return Err(A::Error::missing_field("kind")),
+                }
+                let kind: Kind = map.next_value()?;
+                let rest = serde::de::value::MapAccessDeserializer::new(map);
+                Ok(match kind {
+                    Kind::Highway => ScenarioConfig::Highway(HighwayConfig::deserialize(rest)?),
+                    Kind::Intersection => ScenarioConfig::Intersection(IntersectionConfig::deserialize(rest)?),
+                    Kind::Grid => ScenarioConfig::Grid(GridConfig::deserialize(rest)?),
+                })
+            }
+        }
+        d.deserialize_map(V)
+    }
 }
 
 impl Default for ScenarioConfig {
@@ -989,6 +1031,28 @@ impl ScenarioConfig {
         })
     }
 
+    /// Parses the `scenario:` section of a whole run config (other top-level sections,
+    /// such as `learn:`, are left to their owners and not checked here) and validates it.
+    pub fn from_run_config_str(text: &str) -> Result<Self, EnvError> {
+        #[derive(Deserialize)]
+        struct Run {
+            scenario: ScenarioConfig,
+        }
+        let run: Run = serde_saphyr::from_str(text).map_err(|e| EnvError::Yaml(e.to_string()))?;
+        run.scenario.validate()?;
+        Ok(run.scenario)
+    }
+
+    /// Reads the `scenario:` section of a run config file (e.g. `configs/highway.yaml`).
+    pub fn from_run_config_file(path: impl AsRef<std::path::Path>) -> Result<Self, EnvError> {
+        let p = path.as_ref();
+        let text = std::fs::read_to_string(p).map_err(|e| EnvError::Yaml(format!("{}: {e}", p.display())))?;
+        Self::from_run_config_str(&text).map_err(|e| match e {
+            EnvError::Yaml(m) => EnvError::Yaml(format!("{}: {m}", p.display())),
+            other => other,
+        })
+    }
+
     /// The configuration as YAML (round-trips through [`from_yaml_str`](Self::from_yaml_str)).
     pub fn to_yaml(&self) -> Result<String, EnvError> {
         serde_saphyr::to_string(self).map_err(|e| EnvError::Yaml(e.to_string()))
@@ -1186,6 +1250,21 @@ mod tests {
     }
 
     #[test]
+    fn shipped_configs_are_the_defaults() {
+        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs");
+        for (file, want) in [
+            ("highway.yaml", ScenarioConfig::Highway(HighwayConfig::default())),
+            ("intersection.yaml", ScenarioConfig::Intersection(IntersectionConfig::default())),
+            ("grid.yaml", ScenarioConfig::Grid(GridConfig::default())),
+        ] {
+            let got = ScenarioConfig::from_run_config_file(dir.join(file)).unwrap();
+            assert_eq!(got, want, "{file}");
+        }
+        let e = ScenarioConfig::from_run_config_str("scenario: {kind: highway, lanez: 3}\nlearn: {x: 1}\n").unwrap_err();
+        assert!(e.to_string().contains("lanez"), "{e}");
+    }
+
+    #[test]
     fn yaml_round_trips() {
         for c in [
             ScenarioConfig::Highway(HighwayConfig::default()),
@@ -1212,6 +1291,11 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("roundabout"), "{e}");
+        let e = ScenarioConfig::from_yaml_str("lanes: 3\nkind: highway\n").unwrap_err().to_string();
+        assert!(e.contains("first key of a scenario must be `kind`"), "{e}");
+        // Nested unknown keys point at their line.
+        let e = ScenarioConfig::from_yaml_str("kind: grid\ndemand:\n  headwai: 2\n").unwrap_err().to_string();
+        assert!(e.contains("line 3") && e.contains("headwai"), "{e}");
     }
 
     #[test]
