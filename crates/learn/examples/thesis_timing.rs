@@ -1,21 +1,32 @@
-//! End-to-end timing of the thesis's highway PPO (Table 6.6, 64×64) on the default
-//! highway scenario: `cargo run --release -p pherl-learn --example highway_ppo --
-//! [AGENT_STEPS] [OUT_DIR]` (default 100000 steps, a temp dir). Prints the summary.
+//! End-to-end timing of the thesis's learners on the default scenarios (64×64 nets):
+//! highway + PPO (Table 6.6) or intersection + TD3 (Table 6.10).
+//!
+//! `cargo run --release -p pherl-learn --example thesis_timing -- highway|intersection
+//! [AGENT_STEPS] [OUT_DIR]` (default 100000 steps, a temp dir). Prints the summary and
+//! the SGD seconds summed from `metrics.csv`.
 
-use pherl_env::config::ScenarioConfig;
+use pherl_env::config::{IntersectionConfig, ScenarioConfig};
 use pherl_env::scenario::make_env;
 use pherl_learn::{Algorithm, LearnConfig, TrainOptions, train};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut args = std::env::args().skip(1);
+    let which = args.next().unwrap_or_else(|| "highway".into());
     let steps: u64 = args.next().and_then(|s| s.parse().ok()).unwrap_or(100_000);
     let out = args
         .next()
         .map(std::path::PathBuf::from)
-        .unwrap_or_else(|| std::env::temp_dir().join("pherl-highway-ppo"));
+        .unwrap_or_else(|| std::env::temp_dir().join(format!("pherl-timing-{which}")));
     let _ = std::fs::remove_dir_all(&out);
-    let scenario = ScenarioConfig::default();
-    let mut cfg = LearnConfig::new(Algorithm::Ppo);
+    let (scenario, algorithm) = match which.as_str() {
+        "highway" => (ScenarioConfig::default(), Algorithm::Ppo),
+        "intersection" => (
+            ScenarioConfig::Intersection(IntersectionConfig::default()),
+            Algorithm::Td3,
+        ),
+        other => return Err(format!("unknown scenario `{other}` (highway | intersection)").into()),
+    };
+    let mut cfg = LearnConfig::new(algorithm);
     cfg.total_steps = steps;
     cfg.eval_episodes = 2;
     let t = std::time::Instant::now();
@@ -23,7 +34,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         |_| make_env(&scenario).expect("valid default scenario"),
         &cfg,
         &out,
-        "highway-default",
+        &which,
         TrainOptions::default(),
     )?;
     let csv = std::fs::read_to_string(out.join("metrics.csv"))?;
@@ -38,7 +49,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         .filter_map(|l| l.split(',').nth(col).and_then(|v| v.parse::<f64>().ok()))
         .sum();
     println!(
-        "steps {} iterations {} wall {:.1}s (sgd {:.1}s) evaluations {:?}",
+        "{which}: steps {} iterations {} wall {:.1}s (sgd {:.1}s) evaluations {:?}",
         s.steps,
         s.iterations,
         t.elapsed().as_secs_f64(),
