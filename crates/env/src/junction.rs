@@ -14,7 +14,7 @@
 //!
 //! Joint illegal actions (§5.4.4, "the vehicles from conflicting flows both yield or
 //! assert right of way simultaneously"): two agents are *conflicting* when each is the
-//! other's nearest foe (as [`JunctionFlags::has_foes`](crate::obs::JunctionFlags)), both
+//! other's nearest foe (see [`JunctionFlags`](crate::obs::JunctionFlags)), both
 //! approach the junction (not inside) and both had a real choice (yield legal for both).
 //! If both choose `go`, or both choose `yield` while no vehicle occupies or is committed
 //! to any movement of that junction (an empty junction, i.e. a deadlock), both actions
@@ -500,12 +500,10 @@ impl JunctionEnv {
                 if let Some(a) = self.sim.junction_approach(id) {
                     f.at_intersection = a.inside;
                     f.decided_to_yield = !a.inside && a.command == Some(JunctionCommand::Yield);
-                    if let Some((w, dist)) = a.nearest_foe {
-                        if dist <= self.foe_range {
-                            f.has_foes = true;
-                            f.foe_yielded = a.foe_command == Some(JunctionCommand::Yield);
-                            self.foe[s] = w.0;
-                        }
+                    if let Some((w, cmd)) = self.nearest_foe(a.connection) {
+                        f.has_foes = true;
+                        f.foe_yielded = cmd == Some(JunctionCommand::Yield);
+                        self.foe[s] = w.0;
                     }
                     if !a.inside {
                         self.ahead[s] = a.junction.0;
@@ -546,6 +544,37 @@ impl JunctionEnv {
             out.action_pheromone[s * 2..s * 2 + 2]
                 .copy_from_slice(&junction_action_pheromone(&p, self.enters[z as usize]));
         }
+    }
+
+    /// The nearest foe of a vehicle on connection `c` within `foe_range`, with its
+    /// standing junction command: a vehicle inside a conflicting movement (distance 0),
+    /// else the first vehicle approaching one — including one that already holds right
+    /// of way (the simulator's `JunctionApproach::nearest_foe` skips those).
+    fn nearest_foe(&self, c: ConnectionId) -> Option<(VehicleId, Option<JunctionCommand>)> {
+        let net = self.sim.network();
+        let mut best: Option<(VehicleId, f64)> = None;
+        for f in net.foes(c) {
+            let fc = net.connection(f);
+            let cand = match self.sim.lane_vehicles(fc.via).next() {
+                Some(w) => Some((w, 0.0)),
+                None => {
+                    let single = net.lane_connections(fc.from_lane).nth(1).is_none();
+                    let len = net.lane(fc.from_lane).length;
+                    self.sim.lane_vehicles(fc.from_lane).find_map(|w| {
+                        let heads_to_f = single || self.sim.junction_approach(w).is_some_and(|a| a.connection == f);
+                        let v = self.sim.vehicle(w)?;
+                        heads_to_f.then_some((w, len - v.position))
+                    })
+                }
+            };
+            if let Some((w, d)) = cand {
+                if d <= self.foe_range && best.is_none_or(|(_, bd)| d < bd) {
+                    best = Some((w, d));
+                }
+            }
+        }
+        let (w, _) = best?;
+        Some((w, self.sim.junction_approach(w).and_then(|a| a.command)))
     }
 
     /// The junction a slot's vehicle approaches (not inside), if any.

@@ -60,8 +60,11 @@ pub fn highway_obs(perceived: &[f32; 3], lane: u32, with_pheromone: bool, row: &
 ///   movement, "in the midst of crossing");
 /// - `decided_to_yield`: its standing command for the junction ahead is `Yield` (its last
 ///   executed action was yield and it has not entered since);
-/// - `has_foes`: a vehicle approaching or inside a conflicting movement is inside the
-///   junction or within `foe_range` m of its stop line;
+/// - `has_foes`: some vehicle of a conflicting movement (crossing the agent's path or
+///   merging into its exit) is inside the junction, or is the first vehicle approaching
+///   that movement (whether or not it already holds right of way) and at most
+///   `foe_range` m from its stop line; the nearest such vehicle is *the* foe (a vehicle
+///   inside counts as distance 0). Also for an agent already inside the junction;
 /// - `is_stopped`: speed below 0.1 m/s (SUMO's halting threshold);
 /// - `foe_yielded`: it has foes and the nearest one's standing command is `Yield`.
 ///
