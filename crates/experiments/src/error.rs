@@ -57,7 +57,7 @@ pub enum ExperimentError {
         /// Method (`irl` or `perl`).
         method: String,
         /// The learner's error.
-        source: pherl_learn::LearnError,
+        source: Box<pherl_learn::LearnError>,
     },
     /// A metric could not be computed from the records (NaN, negative input).
     #[error("metric `{metric}`: {message}")]

@@ -7,6 +7,8 @@
 //! - [`runner`]: one recorded evaluation episode; [`record`]: what it records.
 //! - [`metrics`]: Table 6.1's metrics from the records (§6.3), mean ± std over runs.
 //! - [`thesis`]: the thesis's Tables 6.15–6.17 and the findings of §6.5.
+//! - [`reproduce()`] and [`eval()`]: the protocol end to end, with resume;
+//!   [`report`], [`plots`], [`output`]: `report.md`, SVG/PNG figures, atomic CSV/JSON.
 //!
 //! It does not simulate (`pherl-traffic`), define scenarios (`pherl-env`), learn
 //! (`pherl-learn`) or parse command lines (`pherl`).
@@ -16,8 +18,12 @@
 pub mod config;
 pub mod error;
 pub mod metrics;
+pub mod output;
+pub mod plots;
 pub mod policies;
 pub mod record;
+pub mod report;
+pub mod reproduce;
 pub mod runner;
 pub mod thesis;
 
@@ -25,3 +31,4 @@ pub use config::{PolicyKind, ReproduceConfig, ScenarioKind, ScenarioPlan, Trial}
 pub use error::{ExperimentError, Result};
 pub use metrics::{Metric, RunMetrics, Stat};
 pub use policies::Policy;
+pub use reproduce::{EvalSummary, ReproduceSummary, eval, reproduce};

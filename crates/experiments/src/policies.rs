@@ -74,7 +74,7 @@ pub fn load_learned(
         .map_err(|source| ExperimentError::Learn {
             scenario: scenario.to_string(),
             method: method.name().to_string(),
-            source,
+            source: Box::new(source),
         })
 }
 
@@ -86,7 +86,7 @@ pub enum AnyPolicy {
     /// Pheromone heuristic.
     Heuristic(HeuristicPolicy),
     /// Learned (IRL / PERL).
-    Learned(LearnedPolicy),
+    Learned(Box<LearnedPolicy>),
 }
 
 impl Policy for AnyPolicy {

@@ -318,6 +318,15 @@ pub enum Claim {
         /// The thesis's relative difference.
         thesis_rel: f64,
     },
+    /// `metric(a)` is higher than `metric(b)`, without a stated size.
+    Higher {
+        /// Metric compared.
+        metric: Metric,
+        /// The method claimed higher.
+        a: PolicyKind,
+        /// The reference method.
+        b: PolicyKind,
+    },
     /// `method` has the best value of `metric` among all four methods.
     Best {
         /// Metric compared.
@@ -493,11 +502,10 @@ pub const FINDINGS: &[Finding] = &[
         scenario: Intersection,
         statement: "PERL halts more often than SUMO",
         source: "§6.5.2, Figure 6.10",
-        claim: Relative {
+        claim: Claim::Higher {
             metric: Metric::MeanStops,
             a: Perl,
             b: Builtin,
-            thesis_rel: f64::NAN,
         },
     },
     Finding {

@@ -1,0 +1,77 @@
+# `pherl reproduce configs/reproduce-quick.yaml`: the whole chapter-6 pipeline in a couple
+# of minutes on 2 cores — every method (builtin, heuristic, IRL, PERL), every scenario,
+# training, evaluation over seeds × trials, tables, findings, plots and report.md.
+#
+# It is a smoke profile, not a reproduction: 2 seeds × 3 trials instead of 5 × 10, small
+# demand, and learned policies trained for a few thousand agent-steps (the thesis trains
+# 1e6 / 5e6). Its numbers exercise the code; configs/reproduce.yaml is the protocol.
+output: results/reproduce-quick
+seeds: [0, 1]
+methods: [builtin, heuristic, irl, perl]
+threads: 0
+metrics:
+  recovery_tolerance: 0.1   # §6.3.4: back within ±0.1 of the pre-blockage Gini
+  equilibrium_warmup: 10
+scenarios:
+  - name: highway
+    scenario:
+      kind: highway
+      lanes: 3
+      length: 1000
+      max_agents: 30
+      max_steps: 600
+      demand: {vehicles: 30, depart_speed: 20}
+      blockage: {start_time_min: 10, start_time_max: 30}
+    trials:               # (vehicles, insertion speed m/s)
+      - {vehicles: 15, depart_speed: 10}
+      - {vehicles: 20, depart_speed: 15}
+      - {vehicles: 30, depart_speed: 20}
+    snapshot_steps: [1, 30, 60]
+    learn:
+      algorithm: ppo
+      total_steps: 6000
+      num_envs: 2
+      eval_every: 3000
+      eval_episodes: 2
+      seed: 1
+      ppo: {train_batch_size: 1000, minibatch_size: 128, sgd_iters: 4, lr: 0.0003}
+  - name: intersection
+    scenario:
+      kind: intersection
+      max_agents_per_flow: 20
+      max_steps: 600
+      demand: {vehicles_per_flow: 20, depart_speed: 20}
+    trials:               # (vehicles per flow, insertion speed m/s)
+      - {vehicles: 10, depart_speed: 10}
+      - {vehicles: 15, depart_speed: 15}
+      - {vehicles: 20, depart_speed: 20}
+    snapshot_steps: [1, 50, 100]
+    learn:
+      algorithm: td3
+      total_steps: 6000
+      num_envs: 2
+      eval_every: 3000
+      eval_episodes: 2
+      seed: 1
+      td3: {buffer_size: 20000, learning_starts: 1000, batch_size: 128}
+  - name: grid
+    scenario:
+      kind: grid
+      rows: 2
+      cols: 2
+      max_agents_per_flow: 15
+      max_steps: 600
+      demand: {vehicles_per_flow: 15, depart_speed: 20}
+    trials:
+      - {vehicles: 8, depart_speed: 10}
+      - {vehicles: 12, depart_speed: 15}
+      - {vehicles: 15, depart_speed: 20}
+    snapshot_steps: [1, 50, 150]
+    learn:
+      algorithm: td3
+      total_steps: 6000
+      num_envs: 2
+      eval_every: 3000
+      eval_episodes: 2
+      seed: 1
+      td3: {buffer_size: 20000, learning_starts: 1000, batch_size: 128}

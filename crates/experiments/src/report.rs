@@ -1,0 +1,430 @@
+//! `report.md`: Tables 6.15, 6.16 and 6.17 in the thesis's layout with the thesis's own
+//! numbers beside ours, the findings of §6.5 checked against our numbers, the protocol,
+//! and links to the plots.
+//!
+//! Every cell is `mean ± std` with two decimals, computed from the runs in
+//! `results.csv` (population std over seeds × trials). Findings compare methods on the
+//! **paired** runs (same seed and trial, hence the same blockage, demand and initial
+//! field): a difference is called *clear* when the mean paired difference exceeds twice
+//! its standard error, else *within noise*.
+
+use crate::config::{PolicyKind, ReproduceConfig, ScenarioKind};
+use crate::metrics::{Metric, mean_std};
+use crate::reproduce::{MethodResults, ScenarioResults};
+use crate::thesis::{self, Claim, Finding};
+use std::fmt::Write;
+
+/// Facts about the reproduce call shown in the report's header.
+#[derive(Debug, Clone, Copy)]
+pub struct RunInfo {
+    /// Wall-clock seconds of the call.
+    pub wall_s: f64,
+    /// Evaluation runs in total.
+    pub runs_total: usize,
+    /// Runs computed by this call (the rest reused from an earlier, interrupted call).
+    pub runs_computed: usize,
+}
+
+/// `mean ± std` with two decimals.
+pub fn cell(mean: f64, std: f64) -> String {
+    format!("{mean:.2} ± {std:.2}")
+}
+
+/// The verdict on one finding.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Verdict {
+    /// The finding.
+    pub finding: Finding,
+    /// What our numbers say, in words.
+    pub ours: String,
+    /// `Some(true)`: the thesis's direction reproduces; `Some(false)`: it does not;
+    /// `None`: not evaluated (method or metric missing).
+    pub reproduces: Option<bool>,
+    /// Whether our difference is clear (beyond twice its paired standard error).
+    pub clear: bool,
+}
+
+/// Paired differences `metric(a) − metric(b)` over runs with the same (seed, trial).
+fn paired(a: &MethodResults, b: &MethodResults, metric: Metric) -> Vec<f64> {
+    a.runs
+        .iter()
+        .filter_map(|ra| {
+            let rb = b
+                .runs
+                .iter()
+                .find(|rb| rb.seed == ra.seed && rb.trial == ra.trial)?;
+            Some(metric.of(&ra.metrics)? - metric.of(&rb.metrics)?)
+        })
+        .collect()
+}
+
+fn is_clear(d: &[f64]) -> bool {
+    match mean_std(d) {
+        Some((m, s)) if d.len() > 1 => {
+            let se = s / ((d.len() - 1) as f64).sqrt();
+            m.abs() > 2.0 * se && m != 0.0
+        }
+        Some((m, _)) => m != 0.0,
+        None => false,
+    }
+}
+
+/// Checks one finding against our results.
+pub fn judge(f: &Finding, s: &ScenarioResults) -> Verdict {
+    let none = |why: String| Verdict {
+        finding: *f,
+        ours: why,
+        reproduces: None,
+        clear: false,
+    };
+    let mean = |m: PolicyKind, metric: Metric| {
+        s.method(m)
+            .and_then(|r| r.summary.get(&metric))
+            .map(|st| st.mean)
+    };
+    let label = |m: PolicyKind| m.label(s.algorithm);
+    match f.claim {
+        Claim::Relative { metric, a, b, .. } | Claim::Higher { metric, a, b } => {
+            let (Some(ma), Some(mb)) = (mean(a, metric), mean(b, metric)) else {
+                return none(format!(
+                    "not evaluated ({} or {} lacks `{}`)",
+                    label(a),
+                    label(b),
+                    metric.name()
+                ));
+            };
+            let d = paired(
+                s.method(a).expect("has a"),
+                s.method(b).expect("has b"),
+                metric,
+            );
+            let clear = is_clear(&d);
+            let rel = if mb != 0.0 {
+                (ma - mb) / mb.abs()
+            } else {
+                f64::NAN
+            };
+            let want_lower = match f.claim {
+                Claim::Relative { thesis_rel, .. } => thesis_rel < 0.0,
+                _ => false,
+            };
+            let reproduces = if want_lower { ma < mb } else { ma > mb };
+            let ours = format!(
+                "{} {:.2} vs {} {:.2}: {:+.1}%{}",
+                label(a),
+                ma,
+                label(b),
+                mb,
+                100.0 * rel,
+                if clear { "" } else { " (within noise)" }
+            );
+            Verdict {
+                finding: *f,
+                ours,
+                reproduces: Some(reproduces),
+                clear,
+            }
+        }
+        Claim::Best { metric, method } | Claim::Largest { metric, method } => {
+            let vals: Vec<(PolicyKind, f64)> = s
+                .methods
+                .iter()
+                .filter_map(|m| m.summary.get(&metric).map(|st| (m.method, st.mean)))
+                .collect();
+            if vals.len() < 2 || !vals.iter().any(|v| v.0 == method) {
+                return none(format!(
+                    "not evaluated (needs {} and another method with `{}`)",
+                    label(method),
+                    metric.name()
+                ));
+            }
+            let higher = match f.claim {
+                Claim::Largest { .. } => true,
+                _ => !metric.lower_is_better(),
+            };
+            let better = |x: f64, y: f64| if higher { x > y } else { x < y };
+            let (best, bv) = vals
+                .iter()
+                .copied()
+                .reduce(|acc, v| if better(v.1, acc.1) { v } else { acc })
+                .expect("two values");
+            let reproduces = best == method;
+            // Clear when the claimed method beats (or loses to) the runner-up beyond noise.
+            let other = if reproduces {
+                vals.iter()
+                    .filter(|v| v.0 != method)
+                    .copied()
+                    .reduce(|acc, v| if better(v.1, acc.1) { v } else { acc })
+                    .expect("another")
+            } else {
+                (best, bv)
+            };
+            let d = paired(
+                s.method(method).expect("has"),
+                s.method(other.0).expect("has"),
+                metric,
+            );
+            let clear = is_clear(&d);
+            let mv = vals.iter().find(|v| v.0 == method).expect("has").1;
+            let ours = format!(
+                "{} {:.2}; {} {} {:.2}{}",
+                label(method),
+                mv,
+                if reproduces { "next" } else { "best" },
+                label(other.0),
+                other.1,
+                if clear { "" } else { " (within noise)" }
+            );
+            Verdict {
+                finding: *f,
+                ours,
+                reproduces: Some(reproduces),
+                clear,
+            }
+        }
+    }
+}
+
+/// Extra rows we report beyond the thesis's tables (the figures' metrics).
+fn extra_rows(kind: ScenarioKind) -> &'static [Metric] {
+    match kind {
+        ScenarioKind::Highway => &[
+            Metric::MeanLaneChanges,
+            Metric::MeanWaitingTime,
+            Metric::TimeToEquilibrium,
+        ],
+        _ => &[Metric::MeanStops, Metric::TimeToEquilibrium],
+    }
+}
+
+fn table(out: &mut String, s: &ScenarioResults) {
+    let t = thesis::table(s.kind);
+    let _ = writeln!(
+        out,
+        "### Table {} — {} (scenario `{}`)\n",
+        t.number, t.caption, s.name
+    );
+    let mut header = String::from("| Metric |");
+    let mut rule = String::from("|---|");
+    for m in PolicyKind::ALL {
+        let _ = write!(
+            header,
+            " {} (ours) | {} (thesis) |",
+            m.label(s.algorithm),
+            t.columns[m.column()]
+        );
+        rule.push_str("---:|---:|");
+    }
+    let _ = writeln!(out, "{header}\n{rule}");
+    let rows: Vec<Metric> = t
+        .metrics()
+        .chain(extra_rows(s.kind).iter().copied())
+        .collect();
+    let mut notes = Vec::new();
+    for metric in rows {
+        let mut line = format!("| {} |", metric.label());
+        for m in PolicyKind::ALL {
+            let ours = s
+                .method(m)
+                .and_then(|r| r.summary.get(&metric))
+                .map_or("—".to_string(), |st| cell(st.mean, st.std));
+            let th = match t.cell(metric, m) {
+                Some(c) => {
+                    if let Some(n) = c.note {
+                        notes.push(format!(
+                            "{} / {}: {n}",
+                            metric.label(),
+                            t.columns[m.column()]
+                        ));
+                        format!("{}\\*", c.text)
+                    } else {
+                        c.text.to_string()
+                    }
+                }
+                None => "—".to_string(),
+            };
+            let _ = write!(line, " {ours} | {th} |");
+        }
+        let _ = writeln!(out, "{line}");
+    }
+    let _ = writeln!(out);
+    for n in notes {
+        let _ = writeln!(out, "\\* {n}.");
+    }
+    let runs: Vec<String> = s
+        .methods
+        .iter()
+        .map(|m| {
+            let undefined: Vec<String> = [Metric::MeanRecoveryTime, Metric::TimeToEquilibrium]
+                .iter()
+                .filter_map(|x| {
+                    let n = m.summary.get(x).map_or(0, |st| st.n);
+                    (n < m.runs.len()).then(|| format!("{} defined in {n}", x.name()))
+                })
+                .collect();
+            let censored: u32 = m.runs.iter().map(|r| r.metrics.recoveries_censored).sum();
+            let cut = m.runs.iter().filter(|r| !r.metrics.all_arrived).count();
+            let mut parts = vec![format!("{} runs", m.runs.len())];
+            if cut > 0 {
+                parts.push(format!("{cut} cut at the step limit"));
+            }
+            if censored > 0 {
+                parts.push(format!("{censored} recoveries censored at the episode end"));
+            }
+            parts.extend(undefined);
+            format!("{}: {}", m.label, parts.join(", "))
+        })
+        .collect();
+    let _ = writeln!(out, "\nRuns: {}.\n", runs.join("; "));
+}
+
+/// Renders `report.md`.
+pub fn render(cfg: &ReproduceConfig, scenarios: &[ScenarioResults], info: &RunInfo) -> String {
+    let mut out = String::new();
+    let _ = writeln!(
+        out,
+        "# PERL reproduction: thesis chapter 6 on pherl's simulator\n"
+    );
+    let _ = writeln!(
+        out,
+        "Generated by `pherl reproduce` in {:.1} s ({} evaluation runs, {} computed by this call, {} reused). \
+         Numbers are mean ± std (population) over seeds × trials; the thesis's numbers (Tables 6.15–6.17) \
+         come from SUMO with its own trained policies, so only directions and rough sizes are comparable.\n",
+        info.wall_s,
+        info.runs_total,
+        info.runs_computed,
+        info.runs_total - info.runs_computed
+    );
+    let _ = writeln!(out, "## Protocol (§6.4)\n");
+    let seeds: Vec<String> = cfg.seeds.iter().map(|s| s.to_string()).collect();
+    let _ = writeln!(
+        out,
+        "- Seeds: {} ({}); methods: {}.",
+        cfg.seeds.len(),
+        seeds.join(", "),
+        cfg.methods
+            .iter()
+            .map(|m| m.name())
+            .collect::<Vec<_>>()
+            .join(", ")
+    );
+    for (plan, s) in cfg.scenarios.iter().zip(scenarios) {
+        let trials: Vec<String> = plan
+            .trials
+            .iter()
+            .map(|t| format!("({}, {} m/s)", t.vehicles, t.depart_speed))
+            .collect();
+        let per = if s.kind == ScenarioKind::Highway {
+            "vehicles"
+        } else {
+            "vehicles per flow"
+        };
+        let _ = writeln!(
+            out,
+            "- `{}` ({}): {} trials of ({per}, insertion speed): {}.",
+            s.name,
+            s.kind.name(),
+            plan.trials.len(),
+            trials.join(", ")
+        );
+        for t in &s.training {
+            let _ = writeln!(
+                out,
+                "  - {} trained {} agent-steps{}{}.",
+                t.method.label(s.algorithm),
+                t.steps,
+                if t.stopped_early {
+                    " (stopped early: 5 evaluations without improvement)"
+                } else {
+                    ""
+                },
+                t.best_eval_reward.map_or(String::new(), |r| format!(
+                    ", best evaluation reward {r:.1}"
+                ))
+            );
+        }
+    }
+    let _ = writeln!(
+        out,
+        "- Metrics (§6.3): recovery band ±{} around the Gini just before the blockage; time to equilibrium = \
+         first step (after {} warm-up steps) of the maximum of the cumulative-mean pheromone Gini.\n",
+        cfg.metrics.recovery_tolerance, cfg.metrics.equilibrium_warmup
+    );
+
+    let _ = writeln!(out, "## Tables\n");
+    for s in scenarios {
+        table(&mut out, s);
+    }
+
+    let _ = writeln!(out, "## Findings of §6.5: which reproduce\n");
+    let _ = writeln!(
+        out,
+        "Directions compare our means; *within noise* means the paired difference over runs with the same seed \
+         and trial is under twice its standard error.\n"
+    );
+    let _ = writeln!(
+        out,
+        "| Scenario | The thesis says | Source | Ours | Reproduces? |\n|---|---|---|---|---|"
+    );
+    let (mut yes, mut no, mut na) = (0, 0, 0);
+    for f in thesis::FINDINGS {
+        let Some(s) = scenarios.iter().find(|s| s.kind == f.scenario) else {
+            continue;
+        };
+        let v = judge(f, s);
+        let verdict = match (v.reproduces, v.clear) {
+            (Some(true), true) => {
+                yes += 1;
+                "yes"
+            }
+            (Some(true), false) => {
+                yes += 1;
+                "yes, within noise"
+            }
+            (Some(false), true) => {
+                no += 1;
+                "**no**"
+            }
+            (Some(false), false) => {
+                no += 1;
+                "**no**, within noise"
+            }
+            (None, _) => {
+                na += 1;
+                "not evaluated"
+            }
+        };
+        let _ = writeln!(
+            out,
+            "| {} | {} | {} | {} | {verdict} |",
+            s.name, f.statement, f.source, v.ours
+        );
+    }
+    let _ = writeln!(
+        out,
+        "\n{yes} of the thesis's findings reproduce in direction, {no} do not, {na} could not be evaluated with this config.\n"
+    );
+
+    let _ = writeln!(out, "## Plots\n");
+    for s in scenarios {
+        let _ = writeln!(
+            out,
+            "- `{}`: {}",
+            s.name,
+            crate::plots::file_names(s).join(", ")
+        );
+    }
+    let _ = writeln!(
+        out,
+        "\nEach plot is in `plots/` as SVG and PNG. Curves average the runs step by step; a run that ended \
+         holds its final value.\n"
+    );
+    let _ = writeln!(out, "## Raw data\n");
+    let _ = writeln!(
+        out,
+        "`results.csv` / `results.json`: one row per run (scenario, method, seed, trial, demand, episode seed, \
+         every metric); `summary.csv`: the cells above with n and the std of per-seed means; `curves.csv`: the \
+         plotted curves; `runs/`: per-run files (with the per-step pheromone Gini and the snapshots)."
+    );
+    out
+}

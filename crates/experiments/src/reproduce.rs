@@ -1,0 +1,780 @@
+//! `pherl reproduce` and `pherl eval`: train what needs training (or reuse its
+//! checkpoint), evaluate every method on every scenario over seeds × trials (§6.4), and
+//! write raw results, summaries, plots and `report.md`.
+//!
+//! Output folder layout:
+//! - `checkpoints/{scenario}/{irl,perl}/`: pherl-learn training output (resumable).
+//! - `runs/{scenario}/{method}/s{seed}-t{trial}.json`: one finished evaluation run each,
+//!   written atomically when it finishes. A run whose file exists with the same
+//!   fingerprint (scenario, trial, method, seed, metric options, policy) is not redone:
+//!   an interrupted `reproduce` resumes where it stopped.
+//! - `results.csv`, `results.json`: every run's metrics; `summary.csv`: mean ± std;
+//!   `curves.csv`: mean cumulative-mean curves; `plots/`; `report.md`.
+
+use crate::config::{PolicyKind, ReproduceConfig, ScenarioKind, ScenarioPlan, Trial};
+use crate::error::{ExperimentError, Result};
+use crate::metrics::{
+    Metric, RunMetrics, Stat, cumulative_mean, cumulative_mean_where, run_metrics, summarize,
+};
+use crate::output::{Csv, num, read_json, write_json};
+use crate::policies::{AnyPolicy, BuiltinPolicy, HeuristicPolicy, load_learned};
+use crate::record::Snapshot;
+use crate::runner::{run_episode, run_seed};
+use pherl_env::{ScenarioEnv, make_env};
+use pherl_learn::{Algorithm, LearnConfig, TrainOptions};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+use std::time::Instant;
+
+/// Version of the per-run result files; a different version is recomputed.
+const RUN_FORMAT: u32 = 1;
+
+/// Cumulative-mean curves of one run or averaged over runs (Figures 6.5, 6.6, 6.9, 6.14).
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct Curves {
+    /// Cumulative-mean pheromone Gini per step.
+    pub pheromone_gini: Vec<f64>,
+    /// Cumulative-mean pheromone entropy (bits) per step.
+    pub pheromone_entropy: Vec<f64>,
+    /// Cumulative-mean agent Gini per step (over steps with agents on the road).
+    pub agent_gini: Vec<f64>,
+    /// Cumulative-mean agent entropy (bits) per step.
+    pub agent_entropy: Vec<f64>,
+}
+
+impl Curves {
+    fn all(&self) -> [&Vec<f64>; 4] {
+        [
+            &self.pheromone_gini,
+            &self.pheromone_entropy,
+            &self.agent_gini,
+            &self.agent_entropy,
+        ]
+    }
+
+    /// Mean over runs, step by step; a run that ended early holds its final value.
+    pub fn mean_of(curves: &[&Curves]) -> Curves {
+        let len = curves
+            .iter()
+            .map(|c| c.pheromone_gini.len())
+            .max()
+            .unwrap_or(0);
+        let avg = |pick: fn(&Curves) -> &Vec<f64>| -> Vec<f64> {
+            (0..len)
+                .map(|t| {
+                    let vals: Vec<f64> = curves
+                        .iter()
+                        .filter_map(|c| {
+                            let v = pick(c);
+                            v.get(t).or(v.last()).copied()
+                        })
+                        .collect();
+                    vals.iter().sum::<f64>() / vals.len().max(1) as f64
+                })
+                .collect()
+        };
+        Curves {
+            pheromone_gini: avg(|c| &c.pheromone_gini),
+            pheromone_entropy: avg(|c| &c.pheromone_entropy),
+            agent_gini: avg(|c| &c.agent_gini),
+            agent_entropy: avg(|c| &c.agent_entropy),
+        }
+    }
+}
+
+/// Replaces leading NaNs (no agent yet) by the first defined value (0 if none).
+fn backfill(mut v: Vec<f64>) -> Vec<f64> {
+    let first = v.iter().copied().find(|x| !x.is_nan()).unwrap_or(0.0);
+    for x in v.iter_mut().take_while(|x| x.is_nan()) {
+        *x = first;
+    }
+    v
+}
+
+/// One finished evaluation run.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RunResult {
+    /// File format version.
+    pub format: u32,
+    /// Scenario plan name.
+    pub scenario: String,
+    /// Scenario kind.
+    pub kind: ScenarioKind,
+    /// Method.
+    pub method: PolicyKind,
+    /// Evaluation seed.
+    pub seed: u64,
+    /// Trial index in the plan's grid.
+    pub trial: usize,
+    /// The trial's parameters.
+    pub params: Trial,
+    /// The episode seed the env was reset with.
+    pub episode_seed: u64,
+    /// Hash of everything the result depends on (for resume).
+    pub fingerprint: String,
+    /// Table 6.1's metrics.
+    pub metrics: RunMetrics,
+    /// Cumulative-mean curves.
+    pub curves: Curves,
+    /// Per-step pheromone Gini (for the recovery measurement, §6.3.4).
+    pub pheromone_gini: Vec<f64>,
+    /// Series index of each blockage onset.
+    pub disturbance_steps: Vec<u32>,
+    /// Field snapshots (first seed, first trial only).
+    pub snapshots: Vec<Snapshot>,
+    /// Zone labels (for the snapshot plots).
+    pub zone_labels: Vec<String>,
+    /// Action names (for the snapshot plots).
+    pub action_names: Vec<String>,
+}
+
+/// All results of one method on one scenario.
+#[derive(Debug, Clone)]
+pub struct MethodResults {
+    /// The method.
+    pub method: PolicyKind,
+    /// Its column label (`builtin`, `HP`, `PPO-IRL`, …).
+    pub label: String,
+    /// Every run, ordered by (seed, trial).
+    pub runs: Vec<RunResult>,
+    /// Mean ± std of each metric over the runs.
+    pub summary: BTreeMap<Metric, Stat>,
+    /// Mean cumulative-mean curves over the runs.
+    pub curves: Curves,
+}
+
+/// All results of one scenario.
+#[derive(Debug, Clone)]
+pub struct ScenarioResults {
+    /// Plan name.
+    pub name: String,
+    /// Kind.
+    pub kind: ScenarioKind,
+    /// The learner used by IRL / PERL.
+    pub algorithm: Algorithm,
+    /// Per method, in config order.
+    pub methods: Vec<MethodResults>,
+    /// Training summaries of the learned methods.
+    pub training: Vec<TrainingInfo>,
+}
+
+impl ScenarioResults {
+    /// The results of `method`, if evaluated.
+    pub fn method(&self, method: PolicyKind) -> Option<&MethodResults> {
+        self.methods.iter().find(|m| m.method == method)
+    }
+}
+
+/// What training did for one learned method.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TrainingInfo {
+    /// Method.
+    pub method: PolicyKind,
+    /// Agent-steps trained in total.
+    pub steps: u64,
+    /// Stopped by the early-stopping rule (§6.4.1).
+    pub stopped_early: bool,
+    /// Best mean evaluation reward during training.
+    pub best_eval_reward: Option<f64>,
+    /// Seconds this call spent training (0 when the checkpoint was complete).
+    pub wall_s: f64,
+    /// Checkpoint folder.
+    pub dir: PathBuf,
+}
+
+/// What `reproduce` did.
+#[derive(Debug, Clone)]
+pub struct ReproduceSummary {
+    /// The output folder.
+    pub out_dir: PathBuf,
+    /// `report.md`'s path.
+    pub report: PathBuf,
+    /// Evaluation runs in total.
+    pub runs_total: usize,
+    /// Runs computed by this call (the rest were reused).
+    pub runs_computed: usize,
+    /// Per scenario.
+    pub scenarios: Vec<ScenarioResults>,
+    /// Wall-clock seconds of this call.
+    pub wall_s: f64,
+}
+
+/// The result of `pherl eval`: one method on one scenario, mean ± std per metric.
+/// Serialises to `{"<metric>": {"mean": .., "std": .., "n": .., "seed_std": ..}, ...}`.
+#[derive(Debug, Clone, Serialize)]
+pub struct EvalSummary {
+    /// Scenario plan name.
+    #[serde(skip)]
+    pub scenario: String,
+    /// Method.
+    #[serde(skip)]
+    pub method: PolicyKind,
+    /// Runs evaluated (seeds × trials).
+    #[serde(skip)]
+    pub runs: usize,
+    /// Mean ± std per metric (metrics undefined in every run are absent).
+    #[serde(flatten)]
+    pub metrics: BTreeMap<Metric, Stat>,
+}
+
+impl std::fmt::Display for EvalSummary {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        writeln!(
+            f,
+            "{} on `{}`: {} runs (seeds × trials), mean ± std",
+            self.method.name(),
+            self.scenario,
+            self.runs
+        )?;
+        for (m, s) in &self.metrics {
+            writeln!(
+                f,
+                "  {:<44} {:>10.3} ± {:<8.3} (n = {})",
+                m.label(),
+                s.mean,
+                s.std,
+                s.n
+            )?;
+        }
+        Ok(())
+    }
+}
+
+/// FNV-1a 64 of bytes, as hex.
+fn fnv(s: impl AsRef<[u8]>) -> String {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for &b in s.as_ref() {
+        h ^= u64::from(b);
+        h = h.wrapping_mul(0x0000_0100_0000_01b3);
+    }
+    format!("{h:016x}")
+}
+
+/// Progress on stderr: a bar on a terminal, plain lines (at most every 5 s) otherwise.
+struct Progress {
+    bar: Option<indicatif::ProgressBar>,
+    lines: Option<Mutex<(Instant, usize)>>,
+    total: usize,
+    what: String,
+}
+
+impl Progress {
+    fn new(enabled: bool, total: usize, what: &str) -> Self {
+        let tty = std::io::stderr().is_terminal();
+        let bar = (enabled && tty).then(|| {
+            let b = indicatif::ProgressBar::new(total as u64);
+            if let Ok(style) = indicatif::ProgressStyle::with_template(
+                "{msg} [{bar:30}] {pos}/{len} runs, {elapsed} elapsed, eta {eta}",
+            ) {
+                b.set_style(style.progress_chars("=> "));
+            }
+            b.set_message(what.to_string());
+            b
+        });
+        let lines = (enabled && !tty).then(|| Mutex::new((Instant::now(), 0)));
+        if lines.is_some() {
+            eprintln!("{what}: {total} runs");
+        }
+        Progress {
+            bar,
+            lines,
+            total,
+            what: what.to_string(),
+        }
+    }
+
+    fn inc(&self) {
+        if let Some(b) = &self.bar {
+            b.inc(1);
+        }
+        if let Some(l) = &self.lines {
+            let mut g = l.lock().unwrap_or_else(|e| e.into_inner());
+            g.1 += 1;
+            if g.0.elapsed().as_secs_f64() >= 5.0 || g.1 == self.total {
+                eprintln!("{}: {}/{} runs", self.what, g.1, self.total);
+                g.0 = Instant::now();
+            }
+        }
+    }
+
+    fn finish(&self) {
+        if let Some(b) = &self.bar {
+            b.finish();
+        }
+    }
+}
+
+/// A policy ready to evaluate, with the tag that identifies it in fingerprints.
+struct Prepared {
+    policy: AnyPolicy,
+    tag: String,
+}
+
+fn env_error(scenario: &str, e: impl std::fmt::Display) -> ExperimentError {
+    ExperimentError::Env {
+        scenario: scenario.to_string(),
+        message: e.to_string(),
+    }
+}
+
+fn build_env(
+    plan: &ScenarioPlan,
+    method: PolicyKind,
+    trial: Option<&Trial>,
+) -> Result<ScenarioEnv> {
+    let base = method.scenario_config(&plan.scenario);
+    let cfg = match trial {
+        Some(t) => t.apply(&base),
+        None => base,
+    };
+    make_env(&cfg).map_err(|e| env_error(&plan.name, e))
+}
+
+/// Trains (or resumes, or reuses when complete) the learned `method` on `plan` in `dir`.
+fn train_method(
+    plan: &ScenarioPlan,
+    method: PolicyKind,
+    learn: &LearnConfig,
+    dir: &Path,
+    progress: bool,
+) -> Result<TrainingInfo> {
+    let proto = build_env(plan, method, None)?;
+    let scenario_id = method.scenario_config(&plan.scenario).scenario_id();
+    if progress {
+        eprintln!(
+            "train {} on `{}`: {} agent-steps → {}",
+            method.name(),
+            plan.name,
+            learn.total_steps,
+            dir.display()
+        );
+    }
+    let opts = TrainOptions {
+        progress: if progress {
+            pherl_learn::Progress::Auto
+        } else {
+            pherl_learn::Progress::Off
+        },
+    };
+    let s = pherl_learn::train(|_| proto.clone(), learn, dir, &scenario_id, opts).map_err(
+        |source| ExperimentError::Learn {
+            scenario: plan.name.clone(),
+            method: method.name().to_string(),
+            source: Box::new(source),
+        },
+    )?;
+    Ok(TrainingInfo {
+        method,
+        steps: s.steps,
+        stopped_early: s.stopped_early,
+        best_eval_reward: s.best_eval_reward,
+        wall_s: if s.resumed_from == Some(s.steps) {
+            0.0
+        } else {
+            s.wall_s
+        },
+        dir: dir.to_path_buf(),
+    })
+}
+
+fn prepare(plan: &ScenarioPlan, method: PolicyKind, checkpoint: Option<&Path>) -> Result<Prepared> {
+    Ok(match method {
+        PolicyKind::Builtin => Prepared {
+            policy: AnyPolicy::Builtin(BuiltinPolicy),
+            tag: "builtin".into(),
+        },
+        PolicyKind::Heuristic => Prepared {
+            policy: AnyPolicy::Heuristic(HeuristicPolicy),
+            tag: "heuristic".into(),
+        },
+        PolicyKind::Irl | PolicyKind::Perl => {
+            let dir = checkpoint.ok_or_else(|| {
+                ExperimentError::invalid("checkpoint", "(none)", "a training output folder")
+            })?;
+            let env = build_env(plan, method, None)?;
+            let scenario_id = method.scenario_config(&plan.scenario).scenario_id();
+            let p = load_learned(dir, &env, &scenario_id, &plan.name, method)?;
+            // The policy file's bytes identify it: a retrained policy redoes its runs.
+            let file = [
+                pherl_learn::checkpoint::BEST_POLICY_FILE,
+                pherl_learn::checkpoint::CHECKPOINT_FILE,
+            ]
+            .iter()
+            .map(|f| dir.join(f))
+            .find(|p| p.exists());
+            let tag = match file {
+                Some(f) => {
+                    let bytes = std::fs::read(&f).map_err(|e| ExperimentError::io(&f, e))?;
+                    format!("{}:{}", method.name(), fnv(&bytes))
+                }
+                None => method.name().to_string(),
+            };
+            Prepared {
+                policy: AnyPolicy::Learned(Box::new(p)),
+                tag,
+            }
+        }
+    })
+}
+
+/// Runs one (method, seed, trial) evaluation and derives its metrics.
+#[allow(clippy::too_many_arguments)]
+fn evaluate_one(
+    plan: &ScenarioPlan,
+    method: PolicyKind,
+    policy: &AnyPolicy,
+    seed: u64,
+    trial: usize,
+    snapshots: bool,
+    metric_cfg: &crate::config::MetricConfig,
+    fingerprint: String,
+) -> Result<RunResult> {
+    let t = plan.trials[trial];
+    let mut env = build_env(plan, method, Some(&t))?;
+    let mut policy = policy.clone();
+    let ep_seed = run_seed(seed, trial);
+    let steps: &[u32] = if snapshots { &plan.snapshot_steps } else { &[] };
+    let rec = run_episode(&mut env, &mut policy, ep_seed, steps);
+    let metrics = run_metrics(&rec, &metric_cfg.options());
+    let s = &rec.series;
+    let occupied = |i: usize| s.agents.get(i).is_some_and(|&a| a > 0);
+    let curves = Curves {
+        pheromone_gini: cumulative_mean(&s.pheromone_gini),
+        pheromone_entropy: cumulative_mean(&s.pheromone_entropy),
+        agent_gini: backfill(cumulative_mean_where(&s.agent_gini, occupied)),
+        agent_entropy: backfill(cumulative_mean_where(&s.agent_entropy, occupied)),
+    };
+    Ok(RunResult {
+        format: RUN_FORMAT,
+        scenario: plan.name.clone(),
+        kind: plan.kind(),
+        method,
+        seed,
+        trial,
+        params: t,
+        episode_seed: ep_seed,
+        fingerprint,
+        metrics,
+        curves,
+        pheromone_gini: rec.series.pheromone_gini.clone(),
+        disturbance_steps: rec.disturbance_steps,
+        snapshots: rec.snapshots,
+        zone_labels: rec.zone_labels,
+        action_names: rec.action_names,
+    })
+}
+
+fn fingerprint(
+    plan: &ScenarioPlan,
+    method: PolicyKind,
+    tag: &str,
+    seed: u64,
+    trial: usize,
+    cfg: &ReproduceConfig,
+    snapshots: bool,
+) -> String {
+    let scen = plan.trials[trial].apply(&method.scenario_config(&plan.scenario));
+    let text = serde_json::json!({
+        "format": RUN_FORMAT,
+        "scenario": scen,
+        "method": method,
+        "policy": tag,
+        "seed": seed,
+        "trial": trial,
+        "metrics": cfg.metrics,
+        "snapshots": if snapshots { plan.snapshot_steps.clone() } else { Vec::new() },
+    })
+    .to_string();
+    fnv(&text)
+}
+
+fn thread_pool(threads: usize) -> Result<rayon::ThreadPool> {
+    let mut b = rayon::ThreadPoolBuilder::new();
+    if threads > 0 {
+        b = b.num_threads(threads);
+    }
+    b.build().map_err(|e| {
+        ExperimentError::invalid("threads", threads, format!("a usable thread count ({e})"))
+    })
+}
+
+/// Evaluates `method` on every (seed, trial) of `plan`; with `runs_dir`, reuses and
+/// writes per-run files. Returns the runs ordered by (seed, trial) and how many were
+/// computed.
+#[allow(clippy::too_many_arguments)]
+fn evaluate_method(
+    cfg: &ReproduceConfig,
+    plan: &ScenarioPlan,
+    method: PolicyKind,
+    prepared: &Prepared,
+    runs_dir: Option<&Path>,
+    pool: &rayon::ThreadPool,
+    progress: &Progress,
+) -> Result<(Vec<RunResult>, usize)> {
+    let jobs: Vec<(u64, usize)> = cfg
+        .seeds
+        .iter()
+        .flat_map(|&s| (0..plan.trials.len()).map(move |t| (s, t)))
+        .collect();
+    let first_seed = cfg.seeds[0];
+    let computed = std::sync::atomic::AtomicUsize::new(0);
+    let results: Vec<Result<RunResult>> = pool.install(|| {
+        jobs.par_iter()
+            .map(|&(seed, trial)| {
+                let snaps = seed == first_seed && trial == 0;
+                let fp = fingerprint(plan, method, &prepared.tag, seed, trial, cfg, snaps);
+                let file = runs_dir.map(|d| d.join(format!("s{seed}-t{trial}.json")));
+                if let Some(f) = file.as_ref().filter(|f| f.exists()) {
+                    if let Ok(r) = read_json::<RunResult>(f) {
+                        if r.fingerprint == fp && r.format == RUN_FORMAT {
+                            progress.inc();
+                            return Ok(r);
+                        }
+                    }
+                }
+                let r = evaluate_one(
+                    plan,
+                    method,
+                    &prepared.policy,
+                    seed,
+                    trial,
+                    snaps,
+                    &cfg.metrics,
+                    fp,
+                )?;
+                if let Some(f) = &file {
+                    write_json(f, &r)?;
+                }
+                computed.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                progress.inc();
+                Ok(r)
+            })
+            .collect()
+    });
+    let runs = results.into_iter().collect::<Result<Vec<_>>>()?;
+    Ok((runs, computed.into_inner()))
+}
+
+fn method_results(plan: &ScenarioPlan, method: PolicyKind, runs: Vec<RunResult>) -> MethodResults {
+    let summary = summarize(runs.iter().map(|r| (r.seed, &r.metrics)));
+    let curves = Curves::mean_of(&runs.iter().map(|r| &r.curves).collect::<Vec<_>>());
+    MethodResults {
+        method,
+        label: method.label(plan.learn.algorithm),
+        runs,
+        summary,
+        curves,
+    }
+}
+
+/// Evaluates one method on one scenario under the protocol (seeds × trials, §6.4) and
+/// returns mean ± std per metric. Learned methods load from `checkpoint` (default
+/// `{output}/checkpoints/{scenario}/{method}`); nothing is written.
+pub fn eval(
+    cfg: &ReproduceConfig,
+    scenario: Option<&str>,
+    policy: PolicyKind,
+    checkpoint: Option<&Path>,
+    progress: bool,
+) -> Result<EvalSummary> {
+    cfg.validate()?;
+    let plan = cfg.plan(scenario)?;
+    let default_dir = cfg
+        .output
+        .join("checkpoints")
+        .join(&plan.name)
+        .join(policy.name());
+    let dir = checkpoint.unwrap_or(&default_dir);
+    let prepared = prepare(plan, policy, Some(dir))?;
+    let pool = thread_pool(cfg.threads)?;
+    let total = cfg.seeds.len() * plan.trials.len();
+    let bar = Progress::new(
+        progress,
+        total,
+        &format!("eval {} on {}", policy.name(), plan.name),
+    );
+    let (runs, _) = evaluate_method(cfg, plan, policy, &prepared, None, &pool, &bar)?;
+    bar.finish();
+    let r = method_results(plan, policy, runs);
+    Ok(EvalSummary {
+        scenario: plan.name.clone(),
+        method: policy,
+        runs: r.runs.len(),
+        metrics: r.summary,
+    })
+}
+
+/// Reproduces chapter 6 into `out_dir`: trains the learned methods (resuming or reusing
+/// checkpoints), evaluates every method on every scenario (reusing finished runs), and
+/// writes `results.csv`, `results.json`, `summary.csv`, `curves.csv`, `plots/` and
+/// `report.md`.
+pub fn reproduce(
+    cfg: &ReproduceConfig,
+    out_dir: &Path,
+    progress: bool,
+) -> Result<ReproduceSummary> {
+    let t0 = Instant::now();
+    cfg.validate()?;
+    std::fs::create_dir_all(out_dir).map_err(|e| ExperimentError::io(out_dir, e))?;
+    let pool = thread_pool(cfg.threads)?;
+    let mut scenarios = Vec::new();
+    let (mut total, mut computed) = (0, 0);
+    for plan in &cfg.scenarios {
+        let mut training = Vec::new();
+        let mut methods = Vec::new();
+        for &method in &cfg.methods {
+            let ckpt = out_dir
+                .join("checkpoints")
+                .join(&plan.name)
+                .join(method.name());
+            if method.is_learned() {
+                training.push(train_method(plan, method, &plan.learn, &ckpt, progress)?);
+            }
+            let prepared = prepare(plan, method, Some(&ckpt))?;
+            let n = cfg.seeds.len() * plan.trials.len();
+            let bar = Progress::new(
+                progress,
+                n,
+                &format!("eval {} on {}", method.name(), plan.name),
+            );
+            let runs_dir = out_dir.join("runs").join(&plan.name).join(method.name());
+            let (runs, c) =
+                evaluate_method(cfg, plan, method, &prepared, Some(&runs_dir), &pool, &bar)?;
+            bar.finish();
+            total += runs.len();
+            computed += c;
+            methods.push(method_results(plan, method, runs));
+        }
+        scenarios.push(ScenarioResults {
+            name: plan.name.clone(),
+            kind: plan.kind(),
+            algorithm: plan.learn.algorithm,
+            methods,
+            training,
+        });
+    }
+    write_tables(out_dir, &scenarios)?;
+    crate::plots::write_all(&out_dir.join("plots"), &scenarios)?;
+    let wall_s = t0.elapsed().as_secs_f64();
+    let report = out_dir.join("report.md");
+    let text = crate::report::render(
+        cfg,
+        &scenarios,
+        &crate::report::RunInfo {
+            wall_s,
+            runs_total: total,
+            runs_computed: computed,
+        },
+    );
+    crate::output::atomic_write(&report, text.as_bytes())?;
+    Ok(ReproduceSummary {
+        out_dir: out_dir.to_path_buf(),
+        report,
+        runs_total: total,
+        runs_computed: computed,
+        scenarios,
+        wall_s,
+    })
+}
+
+/// Columns of `results.csv` after the run's identity.
+pub const RUN_COLUMNS: [&str; 7] = [
+    "scenario",
+    "method",
+    "seed",
+    "trial",
+    "vehicles",
+    "depart_speed",
+    "episode_seed",
+];
+
+/// Writes `results.csv`, `results.json`, `summary.csv` and `curves.csv`.
+fn write_tables(out_dir: &Path, scenarios: &[ScenarioResults]) -> Result<()> {
+    let mut header: Vec<String> = RUN_COLUMNS.iter().map(|s| s.to_string()).collect();
+    header.extend(Metric::ALL.iter().map(|m| m.name().to_string()));
+    header.extend(
+        [
+            "recoveries_censored",
+            "vehicles_inserted",
+            "vehicles_arrived",
+            "all_arrived",
+        ]
+        .map(String::from),
+    );
+    let mut runs_csv = Csv::new(&header);
+    let mut summary_csv = Csv::new(&[
+        "scenario", "method", "metric", "mean", "std", "n", "seed_std",
+    ]);
+    let mut curves_csv = Csv::new(&[
+        "scenario",
+        "method",
+        "step",
+        "pheromone_gini",
+        "pheromone_entropy",
+        "agent_gini",
+        "agent_entropy",
+    ]);
+    let mut json_runs = Vec::new();
+    let mut json_summary = serde_json::Map::new();
+    for s in scenarios {
+        let mut per_method = serde_json::Map::new();
+        for m in &s.methods {
+            for r in &m.runs {
+                let mut row = vec![
+                    r.scenario.clone(),
+                    r.method.name().to_string(),
+                    r.seed.to_string(),
+                    r.trial.to_string(),
+                    r.params.vehicles.to_string(),
+                    r.params.depart_speed.to_string(),
+                    r.episode_seed.to_string(),
+                ];
+                row.extend(Metric::ALL.iter().map(|x| num(x.of(&r.metrics))));
+                row.push(r.metrics.recoveries_censored.to_string());
+                row.push(r.metrics.vehicles_inserted.to_string());
+                row.push(r.metrics.vehicles_arrived.to_string());
+                row.push(r.metrics.all_arrived.to_string());
+                runs_csv.row(&row);
+                json_runs.push(serde_json::json!({
+                    "scenario": r.scenario, "method": r.method, "seed": r.seed,
+                    "trial": r.trial, "vehicles": r.params.vehicles,
+                    "depart_speed": r.params.depart_speed, "episode_seed": r.episode_seed,
+                    "metrics": r.metrics,
+                }));
+            }
+            for (metric, st) in &m.summary {
+                summary_csv.row(&[
+                    s.name.clone(),
+                    m.method.name().to_string(),
+                    metric.name().to_string(),
+                    st.mean.to_string(),
+                    st.std.to_string(),
+                    st.n.to_string(),
+                    st.seed_std.to_string(),
+                ]);
+            }
+            per_method.insert(
+                m.method.name().to_string(),
+                serde_json::to_value(&m.summary).unwrap_or_default(),
+            );
+            let c = &m.curves;
+            for t in 0..c.pheromone_gini.len() {
+                let mut row = vec![s.name.clone(), m.method.name().to_string(), t.to_string()];
+                row.extend(c.all().iter().map(|v| num(v.get(t).copied())));
+                curves_csv.row(&row);
+            }
+        }
+        json_summary.insert(s.name.clone(), serde_json::Value::Object(per_method));
+    }
+    runs_csv.write(&out_dir.join("results.csv"))?;
+    summary_csv.write(&out_dir.join("summary.csv"))?;
+    curves_csv.write(&out_dir.join("curves.csv"))?;
+    write_json(
+        &out_dir.join("results.json"),
+        &serde_json::json!({"runs": json_runs, "summary": json_summary}),
+    )
+}
