@@ -46,9 +46,14 @@ impl<'de> Deserialize<'de> for ScenarioConfig {
         impl<'de> serde::de::Visitor<'de> for V {
             type Value = ScenarioConfig;
             fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
-                f.write_str("a scenario mapping whose first key is `kind: highway | intersection | grid`")
+                f.write_str(
+                    "a scenario mapping whose first key is `kind: highway | intersection | grid`",
+                )
             }
-            fn visit_map<A: serde::de::MapAccess<'de>>(self, mut map: A) -> Result<ScenarioConfig, A::Error> {
+            fn visit_map<A: serde::de::MapAccess<'de>>(
+                self,
+                mut map: A,
+            ) -> Result<ScenarioConfig, A::Error> {
                 use serde::de::Error;
                 match map.next_key::<String>()?.as_deref() {
                     Some("kind") => {}
@@ -63,7 +68,9 @@ impl<'de> Deserialize<'de> for ScenarioConfig {
                 let rest = serde::de::value::MapAccessDeserializer::new(map);
                 Ok(match kind {
                     Kind::Highway => ScenarioConfig::Highway(HighwayConfig::deserialize(rest)?),
-                    Kind::Intersection => ScenarioConfig::Intersection(IntersectionConfig::deserialize(rest)?),
+                    Kind::Intersection => {
+                        ScenarioConfig::Intersection(IntersectionConfig::deserialize(rest)?)
+                    }
                     Kind::Grid => ScenarioConfig::Grid(GridConfig::deserialize(rest)?),
                 })
             }
@@ -1046,7 +1053,8 @@ impl ScenarioConfig {
     /// Reads the `scenario:` section of a run config file (e.g. `configs/highway.yaml`).
     pub fn from_run_config_file(path: impl AsRef<std::path::Path>) -> Result<Self, EnvError> {
         let p = path.as_ref();
-        let text = std::fs::read_to_string(p).map_err(|e| EnvError::Yaml(format!("{}: {e}", p.display())))?;
+        let text = std::fs::read_to_string(p)
+            .map_err(|e| EnvError::Yaml(format!("{}: {e}", p.display())))?;
         Self::from_run_config_str(&text).map_err(|e| match e {
             EnvError::Yaml(m) => EnvError::Yaml(format!("{}: {m}", p.display())),
             other => other,
@@ -1253,14 +1261,23 @@ mod tests {
     fn shipped_configs_are_the_defaults() {
         let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs");
         for (file, want) in [
-            ("highway.yaml", ScenarioConfig::Highway(HighwayConfig::default())),
-            ("intersection.yaml", ScenarioConfig::Intersection(IntersectionConfig::default())),
+            (
+                "highway.yaml",
+                ScenarioConfig::Highway(HighwayConfig::default()),
+            ),
+            (
+                "intersection.yaml",
+                ScenarioConfig::Intersection(IntersectionConfig::default()),
+            ),
             ("grid.yaml", ScenarioConfig::Grid(GridConfig::default())),
         ] {
             let got = ScenarioConfig::from_run_config_file(dir.join(file)).unwrap();
             assert_eq!(got, want, "{file}");
         }
-        let e = ScenarioConfig::from_run_config_str("scenario: {kind: highway, lanez: 3}\nlearn: {x: 1}\n").unwrap_err();
+        let e = ScenarioConfig::from_run_config_str(
+            "scenario: {kind: highway, lanez: 3}\nlearn: {x: 1}\n",
+        )
+        .unwrap_err();
         assert!(e.to_string().contains("lanez"), "{e}");
     }
 
@@ -1291,10 +1308,14 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("roundabout"), "{e}");
-        let e = ScenarioConfig::from_yaml_str("lanes: 3\nkind: highway\n").unwrap_err().to_string();
+        let e = ScenarioConfig::from_yaml_str("lanes: 3\nkind: highway\n")
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("first key of a scenario must be `kind`"), "{e}");
         // Nested unknown keys point at their line.
-        let e = ScenarioConfig::from_yaml_str("kind: grid\ndemand:\n  headwai: 2\n").unwrap_err().to_string();
+        let e = ScenarioConfig::from_yaml_str("kind: grid\ndemand:\n  headwai: 2\n")
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("line 3") && e.contains("headwai"), "{e}");
     }
 

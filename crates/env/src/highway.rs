@@ -18,7 +18,7 @@
 //! T_end − start)`. With the default `anchor: end` the blockage spans
 //! `[location − size, location]` (clipped at 0).
 
-use pherl_pheromone::{FeatureSet, Field, Perception, ZoneId};
+use pherl_pheromone::{FeatureSet, Field};
 use pherl_traffic::{
     Blockage, Demand, Departure, LaneChange, LaneChangeModel, Network, SimConfig, Simulation,
     VehicleId, VehicleStatus,
@@ -38,7 +38,7 @@ use crate::error::EnvError;
 use crate::obs::{
     LEFT, RIGHT, STAY, highway_action_pheromone, highway_obs, highway_obs_dim, highway_reward,
 };
-use crate::zones::{HighwayZones, ZoneInfo};
+use crate::zones::{HighwayZones, PerceptionTable, ZoneInfo};
 
 /// Features deposited on the highway (§6.4.1): speed and acceleration.
 pub const HIGHWAY_FEATURES: [FeatureKind; 2] = [FeatureKind::Speed, FeatureKind::Acceleration];
@@ -51,7 +51,7 @@ pub struct HighwayEnv {
     net: Network,
     zones: HighwayZones,
     field: Field,
-    perception: Perception,
+    perception: PerceptionTable<3>,
     features: FeatureSet,
     feature_kinds: Vec<FeatureKind>,
     control: Control,
@@ -126,7 +126,7 @@ impl HighwayEnv {
         let net = Network::straight_road(cfg.lanes, cfg.length, cfg.vehicle.max_speed)?;
         let zones = HighwayZones::new(cfg.lanes, cfg.zones_per_lane, cfg.length);
         let graph = zones.graph()?;
-        let perception = zones.perception(&graph, cfg.pheromone.pad)?;
+        let perception = PerceptionTable::new(&zones.perception(&graph, cfg.pheromone.pad)?);
         let field = Field::new(graph, field_config(&cfg.pheromone), 0)?;
         let feature_kinds = cfg
             .pheromone
@@ -281,6 +281,14 @@ impl HighwayEnv {
     pub fn feature_kinds(&self) -> &[FeatureKind] {
         &self.feature_kinds
     }
+    /// The zone of a slot's vehicle after the last step (its last zone once arrived);
+    /// `None` for a slot whose vehicle has not been inserted.
+    pub fn slot_zone(&self, slot: usize) -> Option<u32> {
+        let seen = self.slot.get(slot).is_some_and(|&s| s == Slot::Active)
+            || self.sim.has_arrived(pherl_traffic::VehicleId(slot as u32));
+        seen.then(|| self.zone[slot])
+    }
+
     /// Whether the episode is over.
     pub fn episode_done(&self) -> bool {
         self.done
@@ -391,7 +399,7 @@ impl HighwayEnv {
         let lanes = self.cfg.lanes;
         let with_ph = self.cfg.pheromone.in_observation;
         let (beta, mad_term) = (self.cfg.pheromone.beta, self.cfg.pheromone.in_reward);
-        let values = self.field.values();
+        self.perception.load(self.field.values());
         for s in 0..self.n_vehicles {
             let ev = self.event[s];
             if ev == Event::None {
@@ -402,9 +410,7 @@ impl HighwayEnv {
                 self.slot[s] = Slot::Done;
                 continue;
             }
-            let mut p = [0.0f32; 3];
-            let r = self.perception.read(values, ZoneId(self.zone[s]), &mut p);
-            debug_assert!(r.is_ok());
+            let p = self.perception.read(self.zone[s]);
             let lane = self.lane[s];
             highway_obs(&p, lane, with_ph, &mut out.obs[s * d..(s + 1) * d]);
             if ev != Event::Inserted {
@@ -427,16 +433,16 @@ impl HighwayEnv {
                 continue;
             }
             out.active[s] = true;
-            let m = &mut self.mask[s * 3..s * 3 + 3];
-            m[STAY as usize] = true;
-            m[LEFT as usize] = lane + 1 < lanes;
-            m[RIGHT as usize] = lane > 0;
+            // Built in a local (no byte-store / word-load round trip through memory).
+            let mut m = [true, lane + 1 < lanes, lane > 0];
             if self.cfg.mask_unsafe_lane_changes {
                 let id = VehicleId(s as u32);
                 m[LEFT as usize] &= self.sim.can_change_lane(id, LaneChange::Left);
                 m[RIGHT as usize] &= self.sim.can_change_lane(id, LaneChange::Right);
             }
-            out.action_mask[s * 3..s * 3 + 3].copy_from_slice(m);
+            debug_assert_eq!(STAY, 0);
+            self.mask[s * 3..s * 3 + 3].copy_from_slice(&m);
+            out.action_mask[s * 3..s * 3 + 3].copy_from_slice(&m);
             out.action_pheromone[s * 3..s * 3 + 3].copy_from_slice(&highway_action_pheromone(&p));
         }
     }

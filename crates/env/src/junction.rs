@@ -26,7 +26,7 @@
 //! release right of way already granted). Commands persist until the vehicle enters the
 //! junction; each step re-commands every approaching agent.
 
-use pherl_pheromone::{FeatureSet, Field, Perception, ZoneId};
+use pherl_pheromone::{FeatureSet, Field};
 use pherl_traffic::{
     ConnectionId, Demand, Departure, JunctionCommand, JunctionControl, JunctionId, Network,
     RightOfWay, SimConfig, Simulation, VehicleId, VehicleStatus, records::HALTING_SPEED,
@@ -47,7 +47,7 @@ use crate::obs::{
     GO, JunctionFlags, YIELD, junction_action_pheromone, junction_obs, junction_obs_dim,
     junction_reward,
 };
-use crate::zones::{LegDiffusion, LegZones, ZoneInfo};
+use crate::zones::{LegDiffusion, LegZones, PerceptionTable, ZoneInfo};
 
 /// Features deposited at junctions (§6.4.2): speed, acceleration, waiting time.
 pub const JUNCTION_FEATURES: [FeatureKind; 3] = [
@@ -77,7 +77,7 @@ pub struct JunctionEnv {
     /// Per junction (node index): its connections.
     junction_conns: Vec<Vec<ConnectionId>>,
     field: Field,
-    perception: Perception,
+    perception: PerceptionTable<4>,
     features: FeatureSet,
     feature_kinds: Vec<FeatureKind>,
     control: Control,
@@ -152,7 +152,7 @@ impl JunctionEnv {
     ) -> Result<Self, EnvError> {
         let zones = LegZones::new(&net);
         let graph = zones.graph(&net, mode)?;
-        let perception = zones.perception(&graph, p.pheromone.pad)?;
+        let perception = PerceptionTable::new(&zones.perception(&graph, p.pheromone.pad)?);
         let field = Field::new(graph, field_config(p.pheromone), 0)?;
         let feature_kinds = p
             .pheromone
@@ -328,6 +328,14 @@ impl JunctionEnv {
     pub fn flags(&self, slot: usize) -> Option<JunctionFlags> {
         self.flags.get(slot).copied()
     }
+    /// The zone of a slot's vehicle after the last step (its last zone once arrived);
+    /// `None` for a slot whose vehicle has not been inserted.
+    pub fn slot_zone(&self, slot: usize) -> Option<u32> {
+        let seen = self.slot.get(slot).is_some_and(|&s| s == Slot::Active)
+            || self.sim.has_arrived(pherl_traffic::VehicleId(slot as u32));
+        seen.then(|| self.zone[slot])
+    }
+
     /// Whether the episode is over.
     pub fn episode_done(&self) -> bool {
         self.done
@@ -476,6 +484,7 @@ impl JunctionEnv {
         out.step = self.stats.steps;
         let d = self.spec.observation.dim();
         let commanded = self.control == Control::Agents;
+        self.perception.load(self.field.values());
         for s in 0..self.n_vehicles {
             let ev = self.event[s];
             if ev == Event::None {
@@ -486,9 +495,7 @@ impl JunctionEnv {
                 continue;
             }
             let z = self.zone[s];
-            let mut p = [0.0f32; 4];
-            let r = self.perception.read(self.field.values(), ZoneId(z), &mut p);
-            debug_assert!(r.is_ok());
+            let p = self.perception.read(z);
             let running = ev != Event::Arrived;
             let mut f = JunctionFlags::default();
             self.ahead[s] = NONE;
@@ -538,9 +545,9 @@ impl JunctionEnv {
                 continue;
             }
             out.active[s] = true;
-            self.mask[s * 2 + YIELD as usize] = can_yield;
-            self.mask[s * 2 + GO as usize] = true;
-            out.action_mask[s * 2..s * 2 + 2].copy_from_slice(&self.mask[s * 2..s * 2 + 2]);
+            let m = [can_yield, true]; // [yield, go]
+            self.mask[s * 2..s * 2 + 2].copy_from_slice(&m);
+            out.action_mask[s * 2..s * 2 + 2].copy_from_slice(&m);
             out.action_pheromone[s * 2..s * 2 + 2]
                 .copy_from_slice(&junction_action_pheromone(&p, self.enters[z as usize]));
         }
@@ -561,7 +568,11 @@ impl JunctionEnv {
                     let single = net.lane_connections(fc.from_lane).nth(1).is_none();
                     let len = net.lane(fc.from_lane).length;
                     self.sim.lane_vehicles(fc.from_lane).find_map(|w| {
-                        let heads_to_f = single || self.sim.junction_approach(w).is_some_and(|a| a.connection == f);
+                        let heads_to_f = single
+                            || self
+                                .sim
+                                .junction_approach(w)
+                                .is_some_and(|a| a.connection == f);
                         let v = self.sim.vehicle(w)?;
                         heads_to_f.then_some((w, len - v.position))
                     })

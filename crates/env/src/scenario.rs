@@ -115,6 +115,10 @@ impl ScenarioEnv {
     pub fn episode_seed(&self) -> u64 {
         both!(self, e => e.episode_seed())
     }
+    /// The zone of a slot's vehicle after the last step (its last zone once arrived).
+    pub fn slot_zone(&self, slot: usize) -> Option<u32> {
+        both!(self, e => e.slot_zone(slot))
+    }
     /// The vehicle of a slot (slot `i` is vehicle `i` of the demand).
     pub fn slot_vehicle(&self, slot: usize) -> pherl_traffic::VehicleId {
         pherl_traffic::VehicleId(slot as u32)

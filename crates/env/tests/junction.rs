@@ -254,9 +254,16 @@ fn a_foe_holding_right_of_way_is_still_a_foe() {
     actions[1] = YIELD;
     env.step(&actions, &mut out);
     // West asked for right of way within its decision distance and got it; south yields.
-    let a = env.sim().junction_approach(pherl_traffic::VehicleId(0)).unwrap();
+    let a = env
+        .sim()
+        .junction_approach(pherl_traffic::VehicleId(0))
+        .unwrap();
     assert!(a.has_right_of_way && !a.inside);
-    assert_eq!(out.obs[9 + 6], 1.0, "south sees west (committed, approaching) as a foe");
+    assert_eq!(
+        out.obs[9 + 6],
+        1.0,
+        "south sees west (committed, approaching) as a foe"
+    );
     assert_eq!(out.obs[6], 1.0, "west sees south");
     assert_eq!(out.obs[8], 1.0, "west's foe yielded");
     assert_eq!(out.obs[9 + 5], 1.0, "south decided to yield");
