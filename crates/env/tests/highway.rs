@@ -235,3 +235,42 @@ fn blockage_follows_table_6_4() {
         assert!(until - b.from >= 10.0 && until <= 3600.0);
     }
 }
+
+#[test]
+fn step_limit_truncates_active_agents_with_their_final_observation() {
+    let mut env = make_env(&cfg(
+        "kind: highway\nmax_steps: 5\nblockage: {count: 0}\ndemand: {vehicles: 30, headway: 1}\n",
+    ))
+    .unwrap();
+    let spec = env.spec().clone();
+    assert_eq!(spec.max_steps, 5);
+    let mut out = StepOut::new(&spec);
+    env.reset(0, &mut out);
+    let actions = vec![STAY; spec.num_slots];
+    let mut active_before = vec![false; spec.num_slots];
+    for _ in 0..5 {
+        active_before.copy_from_slice(&out.active);
+        env.step(&actions, &mut out);
+    }
+    assert!(out.episode_done && !env.all_arrived());
+    assert_eq!(out.active_count(), 0);
+    let d = spec.observation.dim();
+    for s in 0..spec.num_slots {
+        // Exactly the agents that acted in the last step are truncated (bootstrap rows);
+        // vehicles inserted in that very step never acted and are not reported.
+        assert_eq!(out.truncated[s], active_before[s], "slot {s}");
+        if out.truncated[s] {
+            assert!(!out.terminated[s]);
+            assert_eq!(
+                out.obs[s * d + 3..s * d + 6].iter().sum::<f32>(),
+                1.0,
+                "lane one-hot present"
+            );
+            assert!(out.reward[s] < 0.0);
+        }
+    }
+    assert!(out.truncated.iter().any(|&t| t));
+    // Stepping a finished episode changes nothing and reports it done.
+    env.step(&actions, &mut out);
+    assert!(out.episode_done && out.active_count() == 0);
+}
