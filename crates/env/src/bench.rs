@@ -39,6 +39,11 @@ pub struct EnvBenchResult {
     pub agent_steps: u64,
     /// Wall time measured (s).
     pub seconds: f64,
+    /// CPU time of the process over the measurement (s, all threads; `None` where
+    /// `/proc/self/stat` is unavailable). Robust to other processes sharing the cores.
+    pub cpu_seconds: Option<f64>,
+    /// Agent-steps per CPU-second: the per-core rate, independent of machine load.
+    pub agent_steps_per_cpu_sec: Option<f64>,
     /// Threads used.
     pub threads: usize,
     /// Copies stepped.
@@ -136,10 +141,24 @@ pub fn run_episode(
     n
 }
 
+/// CPU time (user + system) of this process so far, from `/proc/self/stat` (Linux).
+pub fn process_cpu_seconds() -> Option<f64> {
+    let stat = std::fs::read_to_string("/proc/self/stat").ok()?;
+    // Fields after the command name (which is in parentheses and may hold spaces):
+    // state is field 3, utime field 14, stime field 15 (1-based).
+    let rest = &stat[stat.rfind(')')? + 2..];
+    let f: Vec<&str> = rest.split_whitespace().collect();
+    let utime: f64 = f.get(11)?.parse().ok()?;
+    let stime: f64 = f.get(12)?.parse().ok()?;
+    // Clock ticks per second: 100 on every Linux configuration in practice (USER_HZ).
+    Some((utime + stime) / 100.0)
+}
+
 /// Runs `case` for at least `min_seconds` (whole episodes for a single env).
 pub fn run_case(case: &BenchCase, min_seconds: f64) -> Result<EnvBenchResult, EnvError> {
     let mut rng = FastRng::new(0x5EED);
     let start;
+    let cpu0;
     let mut agent_steps = 0u64;
     let mut env_steps = 0u64;
     if case.copies <= 1 {
@@ -148,6 +167,7 @@ pub fn run_case(case: &BenchCase, min_seconds: f64) -> Result<EnvBenchResult, En
         let mut out = StepOut::new(&spec);
         let mut actions = vec![0u32; spec.num_slots];
         run_episode(&mut env, &mut out, &mut actions, &mut rng, 0); // warm-up
+        cpu0 = process_cpu_seconds();
         start = Instant::now();
         let mut seed = 1;
         loop {
@@ -180,6 +200,7 @@ pub fn run_case(case: &BenchCase, min_seconds: f64) -> Result<EnvBenchResult, En
         for _ in 0..200 {
             step(&mut v, &mut actions, &mut rng);
         }
+        cpu0 = process_cpu_seconds();
         start = Instant::now();
         loop {
             for _ in 0..50 {
@@ -192,6 +213,10 @@ pub fn run_case(case: &BenchCase, min_seconds: f64) -> Result<EnvBenchResult, En
         }
     }
     let seconds = start.elapsed().as_secs_f64();
+    let cpu_seconds = match (cpu0, process_cpu_seconds()) {
+        (Some(a), Some(b)) if b > a => Some(b - a),
+        _ => None,
+    };
     let rate = agent_steps as f64 / seconds;
     Ok(EnvBenchResult {
         case: case.name.clone(),
@@ -200,6 +225,8 @@ pub fn run_case(case: &BenchCase, min_seconds: f64) -> Result<EnvBenchResult, En
         env_steps_per_sec: env_steps as f64 / seconds,
         agent_steps,
         seconds,
+        cpu_seconds,
+        agent_steps_per_cpu_sec: cpu_seconds.map(|c| agent_steps as f64 / c),
         threads: case.threads,
         copies: case.copies,
     })
@@ -217,16 +244,25 @@ impl EnvBenchResult {
     /// One JSON object (one line): `case`, `agent_steps_per_sec` and the other fields.
     pub fn to_json_line(&self) -> String {
         format!(
-            "{{\"case\":\"{}\",\"agent_steps_per_sec\":{:.1},\"agent_steps_per_sec_per_thread\":{:.1},\"env_steps_per_sec\":{:.1},\"agent_steps\":{},\"seconds\":{:.3},\"threads\":{},\"copies\":{}}}",
+            "{{\"case\":\"{}\",\"agent_steps_per_sec\":{:.1},\"agent_steps_per_sec_per_thread\":{:.1},\"agent_steps_per_cpu_sec\":{},\"env_steps_per_sec\":{:.1},\"agent_steps\":{},\"seconds\":{:.3},\"cpu_seconds\":{},\"threads\":{},\"copies\":{}}}",
             self.case,
             self.agent_steps_per_sec,
             self.agent_steps_per_sec_per_thread,
+            json_opt(self.agent_steps_per_cpu_sec, 1),
             self.env_steps_per_sec,
             self.agent_steps,
             self.seconds,
+            json_opt(self.cpu_seconds, 3),
             self.threads,
             self.copies
         )
+    }
+}
+
+fn json_opt(x: Option<f64>, decimals: usize) -> String {
+    match x {
+        Some(v) if v.is_finite() => format!("{v:.decimals$}"),
+        _ => "null".into(),
     }
 }
 

@@ -255,10 +255,10 @@ fn step_limit_truncates_active_agents_with_their_final_observation() {
     assert!(out.episode_done && !env.all_arrived());
     assert_eq!(out.active_count(), 0);
     let d = spec.observation.dim();
-    for s in 0..spec.num_slots {
+    for (s, &acted) in active_before.iter().enumerate() {
         // Exactly the agents that acted in the last step are truncated (bootstrap rows);
         // vehicles inserted in that very step never acted and are not reported.
-        assert_eq!(out.truncated[s], active_before[s], "slot {s}");
+        assert_eq!(out.truncated[s], acted, "slot {s}");
         if out.truncated[s] {
             assert!(!out.terminated[s]);
             assert_eq!(
