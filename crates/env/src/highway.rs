@@ -11,7 +11,7 @@
 //! collision avoidance belongs to the rule-based safety layer (§4.5), not to the agent
 //! — unless `mask_unsafe_lane_changes` folds that check into the mask.
 //!
-//! Blockages (Table 6.4, read as documented on [`BlockageConfig`](crate::config::BlockageConfig)):
+//! Blockages (Table 6.4, read as documented on [`BlockageConfig`]):
 //! per blockage, from the episode's seed, in this order: lane `U{0..lanes}`, size
 //! `U[length_min, length_max)`, location `U[position_min, position_max)`, start time
 //! `U[start_time_min, start_time_max)`, duration `U[duration_min, duration_max or

@@ -14,7 +14,7 @@
 //!
 //! Joint illegal actions (§5.4.4, "the vehicles from conflicting flows both yield or
 //! assert right of way simultaneously"): two agents are *conflicting* when each is the
-//! other's nearest foe (see [`JunctionFlags`](crate::obs::JunctionFlags)), both
+//! other's nearest foe (see [`JunctionFlags`]), both
 //! approach the junction (not inside) and both had a real choice (yield legal for both).
 //! If both choose `go`, or both choose `yield` while no vehicle occupies or is committed
 //! to any movement of that junction (an empty junction, i.e. a deadlock), both actions

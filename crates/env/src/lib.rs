@@ -5,9 +5,9 @@
 //! crates — the highway, single-intersection and grid scenarios: their YAML
 //! configuration ([`config`]), zones, perception and diffusion graphs ([`zones`]),
 //! observations, action masks and rewards ([`obs`], [`highway`], [`junction`]), one type
-//! over all of them ([`ScenarioEnv`], built by [`make_env`]) and benchmarks ([`bench`]).
-//! It does not learn (that is `pherl-learn`) and does not simulate vehicles itself (that
-//! is `pherl-traffic`).
+//! over all of them ([`ScenarioEnv`], built by [`make_env`]) and benchmarks
+//! ([`mod@bench`]). It does not learn (that is `pherl-learn`) and does not simulate
+//! vehicles itself (that is `pherl-traffic`).
 //!
 //! # Example
 //!
@@ -18,14 +18,48 @@
 //! let mut env = make_env(&cfg)?;
 //! let mut out = StepOut::new(env.spec());
 //! env.reset(7, &mut out);
-//! let mut actions = vec![0u32; env.spec().num_slots]; // everyone stays
+//! let mut actions = vec![0u32; env.spec().num_slots];
 //! while !out.episode_done {
+//!     actions.fill(obs::STAY); // everyone stays in lane
 //!     env.step(&actions, &mut out);
-//!     actions.fill(obs::STAY);
 //! }
 //! assert!(env.all_arrived());
 //! # Ok::<(), EnvError>(())
 //! ```
+//!
+//! # Episode semantics (all scenarios)
+//!
+//! - Slot `i` is vehicle `i` of the demand; an agent exists from the step its vehicle is
+//!   inserted (first observation, reward 0) until it arrives (`terminated`, last reward)
+//!   or the step limit (`truncated`). `reset` reports no agents: vehicles enter during
+//!   steps. A vehicle inserted in the very last step of a truncated episode is never
+//!   reported.
+//! - One step: mask check (illegal → neutral action + penalty, §5.4.3) → commands to the
+//!   simulator → one simulator step (Δt = `step_length`) → field update every
+//!   `update_every` steps (deposit of each running vehicle's features in its zone, eq.
+//!   4.1–4.3; evaporation eq. 4.4; diffusion eq. 4.5) → rewards and observations from the
+//!   updated field.
+//! - The episode ends when every vehicle of the demand has arrived, or after `max_steps`
+//!   steps (§6.4).
+//! - Pheromones in the observation and in the reward are two switches
+//!   (`pheromone.in_observation`, `pheromone.in_reward`, Table 4.1 methods 3 and 4); IRL
+//!   (§6.2.3) is both off. The field keeps running either way (for the metrics and
+//!   [`StepOut::action_pheromone`]).
+//! - `control: builtin` runs the simulator's own models (the "SUMO" baseline, §6.2.1):
+//!   actions are ignored and never penalised; observations and rewards are computed.
+//! - Seeds: an episode seed derives independent streams for the simulator, the
+//!   blockages, the field initialisation and random depart lanes; [`VecEnv`] derives
+//!   episode seeds from the base seed, copy index and episode counter only, so results do
+//!   not depend on the thread count.
+//! - Stepping allocates nothing (tested); resets rebuild the simulator.
+//!
+//! # Readings of the thesis (where it is ambiguous)
+//!
+//! Documented where implemented: the blockage of Table 6.4 ([`config::BlockageConfig`],
+//! [`highway`]), lane and zone conventions ([`zones`]), the junction booleans of Table
+//! 6.8 ([`obs::JunctionFlags`]), the joint illegal-action rules of §5.4.4 and the
+//! neutral `go` ([`junction`]), action pheromones for eq. 6.1 / 6.2 ([`obs`]), reward
+//! timing ([`obs`]).
 
 #![warn(missing_docs)]
 
