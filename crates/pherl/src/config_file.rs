@@ -10,3 +10,13 @@ pub fn read_yaml<T: DeserializeOwned>(path: &Path) -> Result<T> {
         .with_context(|| format!("cannot read config file {}", path.display()))?;
     serde_saphyr::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))
 }
+
+/// Writes `value` as YAML to `path` atomically (a temporary file in the same folder, then
+/// a rename), so a crash leaves the old file or the new one, never half of one.
+pub fn write_yaml_atomic<T: serde::Serialize>(path: &Path, value: &T) -> Result<()> {
+    let text = serde_saphyr::to_string(value)
+        .map_err(|e| anyhow::anyhow!("cannot serialise {}: {e}", path.display()))?;
+    let tmp = path.with_extension("yaml.tmp");
+    std::fs::write(&tmp, text).with_context(|| format!("cannot write {}", tmp.display()))?;
+    std::fs::rename(&tmp, path).with_context(|| format!("cannot write {}", path.display()))
+}

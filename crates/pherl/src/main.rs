@@ -6,6 +6,7 @@
 
 mod cmd;
 mod config_file;
+mod run_config;
 
 use clap::{Parser, Subcommand};
 use std::path::PathBuf;
@@ -29,6 +30,21 @@ enum Command {
         #[arg(default_value = "configs/field-demo.yaml")]
         config: PathBuf,
     },
+    /// Train the shared policy of a scenario (PPO on the highway, TD3 at junctions by
+    /// default); resumes from the checkpoint in --out if there is one.
+    Train {
+        /// Run config with a `scenario:` and an optional `learn:` section.
+        config: PathBuf,
+        /// Output folder: checkpoints, best policy, metrics.
+        #[arg(long)]
+        out: PathBuf,
+        /// Agent-steps to train (overrides learn.total_steps).
+        #[arg(long)]
+        steps: Option<u64>,
+        /// Seed (overrides learn.seed).
+        #[arg(long)]
+        seed: Option<u64>,
+    },
     /// Measure throughput of the hot paths.
     Bench {
         #[command(subcommand)]
@@ -40,6 +56,17 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Demo { config } => cmd::demo::run(&config),
+        Command::Train {
+            config,
+            out,
+            steps,
+            seed,
+        } => cmd::train::run(cmd::train::TrainArgs {
+            config: &config,
+            out: &out,
+            steps,
+            seed,
+        }),
         Command::Bench { what } => cmd::bench::run(what),
     };
     match result {

@@ -109,3 +109,82 @@ fn bench_rejects_a_nonsense_duration() {
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("--seconds must be in"));
 }
+
+#[test]
+fn train_writes_a_checkpoint_resumes_and_refuses_another_scenario() {
+    let out_dir = std::env::temp_dir().join(format!("pherl-cli-train-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&out_dir);
+    let out = out_dir.to_str().unwrap();
+    let first = pherl(&[
+        "train",
+        "configs/intersection.yaml",
+        "--out",
+        out,
+        "--steps",
+        "3000",
+    ]);
+    assert!(
+        first.status.success(),
+        "stderr: {}",
+        String::from_utf8_lossy(&first.stderr)
+    );
+    for file in ["checkpoint.safetensors", "metrics.csv", "run.yaml"] {
+        assert!(out_dir.join(file).exists(), "{file} missing");
+    }
+    let again = pherl(&[
+        "train",
+        "configs/intersection.yaml",
+        "--out",
+        out,
+        "--steps",
+        "3000",
+    ]);
+    assert!(again.status.success());
+    assert!(String::from_utf8_lossy(&again.stdout).contains("resumed from the checkpoint"));
+
+    let run_yaml = std::fs::read_to_string(out_dir.join("run.yaml")).unwrap();
+    let other = pherl(&[
+        "train",
+        "configs/highway.yaml",
+        "--out",
+        out,
+        "--steps",
+        "100",
+    ]);
+    assert!(!other.status.success());
+    let err = String::from_utf8_lossy(&other.stderr);
+    assert!(err.contains("written for scenario"), "stderr: {err}");
+    assert_eq!(
+        std::fs::read_to_string(out_dir.join("run.yaml")).unwrap(),
+        run_yaml
+    );
+}
+
+#[test]
+fn train_rejects_impossible_learner_values_naming_the_field() {
+    let cases = [
+        ("learn: {algorithm: dqn}", "unknown variant `dqn`"),
+        (
+            "learn: {algorithm: ppo, ppo: {minibatch_size: 9000}}",
+            "ppo.minibatch_size",
+        ),
+        ("learn: {algorithm: td3, td3: {lr: -1}}", "td3.lr"),
+        ("learn: {algorithm: td3}\nextra: 1", "unknown field `extra`"),
+    ];
+    for (i, (learn, expected)) in cases.iter().enumerate() {
+        let path = write_temp(
+            &format!("bad-learn-{i}.yaml"),
+            &format!("scenario: {{kind: intersection}}\n{learn}\n"),
+        );
+        let out = pherl(&[
+            "train",
+            path.to_str().unwrap(),
+            "--out",
+            "/tmp/pherl-never-written",
+        ]);
+        assert!(!out.status.success());
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains(expected), "case {i}: stderr: {err}");
+        assert!(!err.contains("panicked"), "case {i}: stderr: {err}");
+    }
+}
