@@ -131,6 +131,9 @@ pub struct RunMetrics {
     pub mean_recovery_time: Option<f64>,
     /// Disturbances whose recovery was censored by the end of the episode.
     pub recoveries_censored: u32,
+    /// Disturbances after which the Gini never left the band (recovery time 0).
+    #[serde(default)]
+    pub recoveries_never_left: u32,
     /// Cumulative-mean pheromone Gini at the end of the episode.
     pub pheromone_gini: f64,
     /// Cumulative-mean pheromone entropy (bits) at the end of the episode.
@@ -213,6 +216,10 @@ pub fn run_metrics(rec: &EpisodeRecord, opts: &MetricOptions) -> RunMetrics {
         recoveries_censored: recoveries
             .iter()
             .filter(|r| matches!(r, Recovery::Censored(_)))
+            .count() as u32,
+        recoveries_never_left: recoveries
+            .iter()
+            .filter(|r| **r == Recovery::Recovered(0))
             .count() as u32,
         pheromone_gini: cum_pg.last().copied().unwrap_or(0.0),
         pheromone_entropy: cum_pe.last().copied().unwrap_or(0.0),

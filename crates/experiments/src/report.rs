@@ -109,13 +109,19 @@ pub fn judge(f: &Finding, s: &ScenarioResults) -> Verdict {
                 _ => false,
             };
             let reproduces = if want_lower { ma < mb } else { ma > mb };
+            let change = if ma == mb {
+                "equal".to_string()
+            } else if rel.is_finite() {
+                format!("{:+.1}%", 100.0 * rel)
+            } else {
+                format!("{:+.2}", ma - mb)
+            };
             let ours = format!(
-                "{} {:.2} vs {} {:.2}: {:+.1}%{}",
+                "{} {:.2} vs {} {:.2}: {change}{}",
                 label(a),
                 ma,
                 label(b),
                 mb,
-                100.0 * rel,
                 if clear { "" } else { " (within noise)" }
             );
             Verdict {
@@ -263,6 +269,7 @@ fn table(out: &mut String, s: &ScenarioResults) {
                 })
                 .collect();
             let censored: u32 = m.runs.iter().map(|r| r.metrics.recoveries_censored).sum();
+            let never: u32 = m.runs.iter().map(|r| r.metrics.recoveries_never_left).sum();
             let cut = m.runs.iter().filter(|r| !r.metrics.all_arrived).count();
             let mut parts = vec![format!("{} runs", m.runs.len())];
             if cut > 0 {
@@ -270,6 +277,11 @@ fn table(out: &mut String, s: &ScenarioResults) {
             }
             if censored > 0 {
                 parts.push(format!("{censored} recoveries censored at the episode end"));
+            }
+            if never > 0 {
+                parts.push(format!(
+                    "the pheromone Gini never left the recovery band after {never} blockages (recovery time 0)"
+                ));
             }
             parts.extend(undefined);
             format!("{}: {}", m.label, parts.join(", "))

@@ -31,7 +31,7 @@ use std::sync::Mutex;
 use std::time::Instant;
 
 /// Version of the per-run result files; a different version is recomputed.
-const RUN_FORMAT: u32 = 1;
+const RUN_FORMAT: u32 = 2;
 
 /// Cumulative-mean curves of one run or averaged over runs (Figures 6.5, 6.6, 6.9, 6.14).
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
@@ -699,6 +699,7 @@ fn write_tables(out_dir: &Path, scenarios: &[ScenarioResults]) -> Result<()> {
     header.extend(
         [
             "recoveries_censored",
+            "recoveries_never_left",
             "vehicles_inserted",
             "vehicles_arrived",
             "all_arrived",
@@ -735,6 +736,7 @@ fn write_tables(out_dir: &Path, scenarios: &[ScenarioResults]) -> Result<()> {
                 ];
                 row.extend(Metric::ALL.iter().map(|x| num(x.of(&r.metrics))));
                 row.push(r.metrics.recoveries_censored.to_string());
+                row.push(r.metrics.recoveries_never_left.to_string());
                 row.push(r.metrics.vehicles_inserted.to_string());
                 row.push(r.metrics.vehicles_arrived.to_string());
                 row.push(r.metrics.all_arrived.to_string());

@@ -1,0 +1,214 @@
+//! The quick profile end to end: `reproduce` on `configs/reproduce-quick.yaml` writes a
+//! report whose structure is the thesis's, whose every number is finite and matches the
+//! raw `results.csv`, with every plot in SVG and PNG; a second call resumes (computes
+//! nothing), a deleted run file is recomputed, and `eval` agrees with the report.
+
+use pherl_experiments::config::PolicyKind;
+use pherl_experiments::metrics::{Metric, mean_std};
+use pherl_experiments::{ReproduceConfig, eval, reproduce};
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+
+fn quick_config() -> ReproduceConfig {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs/reproduce-quick.yaml");
+    ReproduceConfig::from_file(&path).expect("the quick profile parses and validates")
+}
+
+fn out_dir(tag: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("pherl-exp-{tag}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+/// `results.csv` as (header, rows).
+fn read_csv(path: &Path) -> (Vec<String>, Vec<Vec<String>>) {
+    let text = std::fs::read_to_string(path).unwrap();
+    let mut lines = text.lines();
+    let header = lines.next().unwrap().split(',').map(String::from).collect();
+    let rows = lines
+        .map(|l| l.split(',').map(String::from).collect())
+        .collect();
+    (header, rows)
+}
+
+/// Parses `a ± b` into numbers.
+fn parse_cell(c: &str) -> Option<(f64, f64)> {
+    let (a, b) = c.trim().split_once(" ± ")?;
+    Some((a.parse().ok()?, b.trim_end_matches("\\*").parse().ok()?))
+}
+
+#[test]
+fn quick_profile_report_is_complete_finite_and_matches_the_raw_csv() {
+    let cfg = quick_config();
+    let out = out_dir("quick");
+    let s = reproduce(&cfg, &out, false).expect("reproduce runs");
+    let runs_expected: usize = cfg
+        .scenarios
+        .iter()
+        .map(|p| p.trials.len() * cfg.seeds.len() * cfg.methods.len())
+        .sum();
+    assert_eq!(s.runs_total, runs_expected);
+    assert_eq!(s.runs_computed, runs_expected);
+
+    for f in [
+        "report.md",
+        "results.csv",
+        "results.json",
+        "summary.csv",
+        "curves.csv",
+    ] {
+        assert!(out.join(f).is_file(), "{f} missing");
+    }
+    // Every plot exists in both formats; PNGs are real PNGs, SVGs are SVG.
+    for sc in &s.scenarios {
+        let stems = pherl_experiments::plots::file_names(sc);
+        assert!(stems.len() >= 5, "{}: {stems:?}", sc.name);
+        for stem in stems {
+            let png = std::fs::read(out.join("plots").join(format!("{stem}.png"))).unwrap();
+            assert_eq!(&png[..4], b"\x89PNG", "{stem}.png");
+            let svg =
+                std::fs::read_to_string(out.join("plots").join(format!("{stem}.svg"))).unwrap();
+            assert!(svg.contains("<svg") && svg.contains("<text"), "{stem}.svg");
+        }
+        assert!(
+            sc.methods
+                .iter()
+                .any(|m| m.runs.iter().any(|r| !r.snapshots.is_empty()))
+        );
+    }
+
+    let report = std::fs::read_to_string(out.join("report.md")).unwrap();
+    for needle in [
+        "### Table 6.15",
+        "### Table 6.16",
+        "### Table 6.17",
+        "## Findings of §6.5",
+        "## Protocol",
+        "## Plots",
+    ] {
+        assert!(report.contains(needle), "report lacks {needle}");
+    }
+    let lower = report.to_lowercase();
+    assert!(
+        !lower.contains("nan") && !lower.contains("inf "),
+        "non-finite number in report"
+    );
+
+    // Every "ours" cell equals mean ± std recomputed from results.csv.
+    let (header, rows) = read_csv(&out.join("results.csv"));
+    let col = |name: &str| header.iter().position(|h| h == name).unwrap();
+    let labels: HashMap<&str, Metric> = Metric::ALL.iter().map(|m| (m.label(), *m)).collect();
+    let mut scenario = String::new();
+    let mut checked = 0;
+    for line in report.lines() {
+        if let Some(rest) = line.strip_prefix("### Table ") {
+            scenario = rest.split('`').nth(1).unwrap().to_string();
+            continue;
+        }
+        let cells: Vec<&str> = line.split('|').map(str::trim).collect();
+        if cells.len() != 11 || !labels.contains_key(cells[1]) {
+            continue;
+        }
+        let metric = labels[cells[1]];
+        for (k, method) in PolicyKind::ALL.iter().enumerate() {
+            let ours = cells[2 + 2 * k];
+            let vals: Vec<f64> = rows
+                .iter()
+                .filter(|r| r[col("scenario")] == scenario && r[col("method")] == method.name())
+                .filter_map(|r| r[col(metric.name())].parse::<f64>().ok())
+                .collect();
+            if ours == "—" {
+                assert!(
+                    vals.is_empty(),
+                    "{scenario}/{method:?}/{metric:?}: — but CSV has values"
+                );
+                continue;
+            }
+            let (m, sd) = parse_cell(ours).unwrap_or_else(|| panic!("bad cell `{ours}`"));
+            assert!(m.is_finite() && sd.is_finite());
+            let (cm, cs) = mean_std(&vals).unwrap();
+            assert!(
+                (m - cm).abs() <= 0.0051 && (sd - cs).abs() <= 0.0051,
+                "{scenario}/{method:?}/{metric:?}: report {m} ± {sd}, csv {cm} ± {cs}"
+            );
+            checked += 1;
+        }
+        // The thesis's column for a row it reports is its number.
+        if let Some(t) = pherl_experiments::thesis::table(
+            s.scenarios
+                .iter()
+                .find(|x| x.name == scenario)
+                .unwrap()
+                .kind,
+        )
+        .cell(metric, PolicyKind::Perl)
+        {
+            assert_eq!(parse_cell(cells[9]).unwrap().0, t.mean);
+        }
+    }
+    assert!(checked >= 3 * 4 * 7, "checked only {checked} cells");
+    // Raw CSV numbers are finite.
+    for r in &rows {
+        for m in Metric::ALL {
+            if let Ok(v) = r[col(m.name())].parse::<f64>() {
+                assert!(v.is_finite(), "{m:?} = {v}");
+            }
+        }
+    }
+
+    // Resume: nothing is recomputed; a deleted run file is.
+    let again = reproduce(&cfg, &out, false).unwrap();
+    assert_eq!(again.runs_computed, 0);
+    let report2 = std::fs::read_to_string(out.join("report.md")).unwrap();
+    let tables = |r: &str| r.split("## Tables").nth(1).unwrap().to_string();
+    assert_eq!(tables(&report), tables(&report2), "resumed report differs");
+    std::fs::remove_file(out.join("runs/highway/perl/s1-t2.json")).unwrap();
+    assert_eq!(reproduce(&cfg, &out, false).unwrap().runs_computed, 1);
+    assert_eq!(
+        tables(&report),
+        tables(&std::fs::read_to_string(out.join("report.md")).unwrap())
+    );
+
+    // `eval` of one method agrees with the report's numbers and has the --json shape.
+    let mut eval_cfg = cfg.clone();
+    eval_cfg.output = out.clone();
+    let e = eval(&eval_cfg, Some("highway"), PolicyKind::Perl, None, false).unwrap();
+    let hw = s.scenarios.iter().find(|x| x.name == "highway").unwrap();
+    let perl = hw.method(PolicyKind::Perl).unwrap();
+    assert_eq!(
+        e.metrics[&Metric::SimulationTime],
+        perl.summary[&Metric::SimulationTime]
+    );
+    let json: serde_json::Value = serde_json::to_value(&e).unwrap();
+    let st = &json["mean_travel_time"];
+    assert!(
+        st["mean"].as_f64().unwrap().is_finite() && st["std"].as_f64().is_some(),
+        "{json}"
+    );
+    assert!(json.get("scenario").is_none());
+    std::fs::remove_dir_all(&out).unwrap();
+}
+
+#[test]
+fn eval_without_a_checkpoint_is_a_clear_error() {
+    let mut cfg = quick_config();
+    cfg.output = out_dir("nockpt");
+    let e = eval(&cfg, Some("intersection"), PolicyKind::Irl, None, false)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("irl") && e.contains("intersection"), "{e}");
+    let e = eval(&cfg, None, PolicyKind::Builtin, None, false)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("scenario") && e.contains("highway"), "{e}");
+    let ok = eval(
+        &cfg,
+        Some("intersection"),
+        PolicyKind::Heuristic,
+        None,
+        false,
+    )
+    .unwrap();
+    assert_eq!(ok.runs, cfg.seeds.len() * cfg.scenarios[1].trials.len());
+    assert!(ok.metrics.contains_key(&Metric::MeanWaitingTime));
+}
