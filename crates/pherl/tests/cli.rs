@@ -188,3 +188,26 @@ fn train_rejects_impossible_learner_values_naming_the_field() {
         assert!(!err.contains("panicked"), "case {i}: stderr: {err}");
     }
 }
+
+#[test]
+fn bench_env_json_prints_one_object_per_case() {
+    let out = pherl(&["bench", "env", "--json", "--seconds", "0.02"]);
+    assert!(
+        out.status.success(),
+        "stderr: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = String::from_utf8(out.stdout).unwrap();
+    let cases: Vec<serde_json::Value> = text
+        .lines()
+        .map(|l| serde_json::from_str(l).expect("one JSON object per line"))
+        .collect();
+    assert!(
+        cases.len() >= 6,
+        "single and vectorised cases of three scenarios"
+    );
+    for c in &cases {
+        assert!(c["case"].is_string());
+        assert!(c["agent_steps_per_sec"].as_f64().unwrap() > 0.0);
+    }
+}

@@ -20,6 +20,16 @@ pub enum BenchWhat {
         #[arg(long, default_value_t = 2.0)]
         seconds: f64,
     },
+    /// Environment agent-steps per second for a random policy on each scenario, single
+    /// env and vectorised over 2 threads (observations and field update included).
+    Env {
+        /// One JSON object per line per case (keys `case`, `agent_steps_per_sec`, ...).
+        #[arg(long)]
+        json: bool,
+        /// Minimum seconds spent timing each case.
+        #[arg(long, default_value_t = 2.0)]
+        seconds: f64,
+    },
 }
 
 pub fn run(what: BenchWhat) -> Result<()> {
@@ -46,6 +56,31 @@ pub fn run(what: BenchWhat) -> Result<()> {
                     println!(
                         "{:<36} {:>24.0} {:>10}",
                         r.case, r.vehicle_updates_per_sec, r.steps
+                    );
+                }
+            }
+            Ok(())
+        }
+        BenchWhat::Env { json, seconds } => {
+            check_seconds(seconds)?;
+            let results = pherl_env::bench::run_env_benchmarks(seconds)?;
+            if !json {
+                println!(
+                    "{:<36} {:>8} {:>18} {:>22}",
+                    "case", "threads", "agent-steps/s", "agent-steps/cpu-s"
+                );
+            }
+            for r in results {
+                if json {
+                    println!("{}", r.to_json_line());
+                } else {
+                    println!(
+                        "{:<36} {:>8} {:>18.0} {:>22}",
+                        r.case,
+                        r.threads,
+                        r.agent_steps_per_sec,
+                        r.agent_steps_per_cpu_sec
+                            .map_or("-".to_string(), |x| format!("{x:.0}"))
                     );
                 }
             }
