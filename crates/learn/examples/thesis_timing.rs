@@ -2,8 +2,9 @@
 //! highway + PPO (Table 6.6) or intersection + TD3 (Table 6.10).
 //!
 //! `cargo run --release -p pherl-learn --example thesis_timing -- highway|intersection
-//! [AGENT_STEPS] [OUT_DIR]` (default 100000 steps, a temp dir). Prints the summary and
-//! the SGD seconds summed from `metrics.csv`.
+//! [AGENT_STEPS] [OUT_DIR] [EVAL_EPISODES]` (default 100000 steps, a temp dir, 2
+//! evaluation episodes). Prints the summary, the SGD and collection seconds summed from
+//! `metrics.csv`, and the load average.
 
 use pherl_env::config::{IntersectionConfig, ScenarioConfig};
 use pherl_env::scenario::make_env;
@@ -17,6 +18,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         .next()
         .map(std::path::PathBuf::from)
         .unwrap_or_else(|| std::env::temp_dir().join(format!("pherl-timing-{which}")));
+    let eval_episodes: usize = args.next().and_then(|s| s.parse().ok()).unwrap_or(2);
     let _ = std::fs::remove_dir_all(&out);
     let (scenario, algorithm) = match which.as_str() {
         "highway" => (ScenarioConfig::default(), Algorithm::Ppo),
@@ -28,7 +30,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     };
     let mut cfg = LearnConfig::new(algorithm);
     cfg.total_steps = steps;
-    cfg.eval_episodes = 2;
+    cfg.eval_episodes = eval_episodes;
     let t = std::time::Instant::now();
     let s = train(
         |_| make_env(&scenario).expect("valid default scenario"),
@@ -38,22 +40,27 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         TrainOptions::default(),
     )?;
     let csv = std::fs::read_to_string(out.join("metrics.csv"))?;
-    let col = csv
-        .lines()
-        .next()
-        .and_then(|h| h.split(',').position(|c| c == "sgd_s"))
-        .unwrap_or(0);
-    let sgd: f64 = csv
-        .lines()
-        .skip(1)
-        .filter_map(|l| l.split(',').nth(col).and_then(|v| v.parse::<f64>().ok()))
-        .sum();
+    let sum = |name: &str| -> f64 {
+        let col = csv
+            .lines()
+            .next()
+            .and_then(|h| h.split(',').position(|c| c == name));
+        let Some(col) = col else { return f64::NAN };
+        csv.lines()
+            .skip(1)
+            .filter_map(|l| l.split(',').nth(col).and_then(|v| v.parse::<f64>().ok()))
+            .sum()
+    };
+    let load = std::fs::read_to_string("/proc/loadavg").unwrap_or_default();
     println!(
-        "{which}: steps {} iterations {} wall {:.1}s (sgd {:.1}s) evaluations {:?}",
+        "{which}: steps {} iterations {} wall {:.1}s (sgd {:.1}s, collect {:.1}s; the rest is \
+         evaluation and checkpoints) load average {}\nevaluations {:?}",
         s.steps,
         s.iterations,
         t.elapsed().as_secs_f64(),
-        sgd,
+        sum("sgd_s"),
+        sum("collect_s"),
+        load.trim(),
         s.evaluations
     );
     Ok(())

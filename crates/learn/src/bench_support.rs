@@ -127,3 +127,62 @@ pub fn highway_ppo() -> LearnConfig {
 pub fn intersection_td3() -> LearnConfig {
     LearnConfig::new(Algorithm::Td3)
 }
+
+/// A learner stepped one iteration at a time on fixed env copies (no segments, no
+/// files): for diagnostics that evaluate between iterations (`examples/learning_diag`).
+pub struct Stepper<E: pherl_env::MultiAgentEnv> {
+    ppo: Option<Box<Ppo>>,
+    td3: Option<Box<Td3>>,
+    venv: pherl_env::VecEnv<E>,
+    rng: ChaCha8Rng,
+    tracker: crate::train::EpisodeTracker,
+}
+
+impl<E: pherl_env::MultiAgentEnv> Stepper<E> {
+    /// `cfg.algorithm` on `envs` (reset with base seed `cfg.seed`), initialised from
+    /// `cfg.seed` as [`crate::train()`] does.
+    pub fn new(envs: Vec<E>, cfg: &LearnConfig) -> Self {
+        let n = envs.len();
+        let spec = envs[0].spec().clone();
+        let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed);
+        let (ppo, td3) = match cfg.algorithm {
+            Algorithm::Ppo => (Some(Box::new(Ppo::new(&spec, cfg, &mut rng))), None),
+            Algorithm::Td3 => (None, Some(Box::new(Td3::new(&spec, cfg, &mut rng)))),
+        };
+        let mut venv = pherl_env::VecEnv::new(envs, cfg.seed ^ 0xD1A6, 1).expect("same specs");
+        venv.reset();
+        Stepper {
+            ppo,
+            td3,
+            venv,
+            rng,
+            tracker: crate::train::EpisodeTracker::new(n),
+        }
+    }
+
+    /// One learner iteration; its named metrics.
+    pub fn iteration(&mut self) -> Vec<(&'static str, f64)> {
+        let (v, r, t) = (&mut self.venv, &mut self.rng, &mut self.tracker);
+        let m = match (&mut self.ppo, &mut self.td3) {
+            (Some(p), _) => p.iteration(v, r, t),
+            (_, Some(x)) => x.iteration(v, r, t, u64::MAX),
+            _ => unreachable!(),
+        };
+        let _ = self.tracker.take();
+        m
+    }
+
+    /// The current greedy policy.
+    pub fn policy(&self) -> crate::Policy {
+        match (&self.ppo, &self.td3) {
+            (Some(p), _) => p.policy(),
+            (_, Some(x)) => x.policy(),
+            _ => unreachable!(),
+        }
+    }
+
+    /// The env copies.
+    pub fn venv(&self) -> &pherl_env::VecEnv<E> {
+        &self.venv
+    }
+}

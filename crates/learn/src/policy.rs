@@ -27,6 +27,9 @@ pub struct Policy {
     pub(crate) pheromone_scale: f32,
     scratch: MlpScratch,
     rows: Vec<usize>,
+    tmp_mask: Vec<bool>,
+    tmp_u: Vec<f32>,
+    tmp_logp: Vec<f32>,
 }
 
 impl Policy {
@@ -40,6 +43,7 @@ impl Policy {
         pheromone_scale: f32,
     ) -> Self {
         let scratch = MlpScratch::new(&net, 1);
+        let net_out = net.output_dim();
         Policy {
             algorithm,
             obs_dim: net.input_dim(),
@@ -51,6 +55,9 @@ impl Policy {
             pheromone_scale,
             scratch,
             rows: Vec::new(),
+            tmp_mask: vec![false; net_out],
+            tmp_u: vec![0.0; net_out],
+            tmp_logp: vec![0.0; net_out],
         }
     }
 
@@ -76,6 +83,22 @@ impl Policy {
     /// # Panics
     /// If `out` or `actions` do not match the policy's sizes (check with `load_policy`).
     pub fn act(&mut self, out: &StepOut, actions: &mut [u32]) {
+        self.act_with(out, actions, None);
+    }
+
+    /// Like [`Policy::act`], but a PPO policy **samples** each action from its masked
+    /// softmax (the stochastic policy it trained with) using `rng`; TD3 is deterministic
+    /// and acts greedily.
+    pub fn act_stochastic<R: Rng>(&mut self, out: &StepOut, actions: &mut [u32], rng: &mut R) {
+        self.act_with(out, actions, Some(rng as &mut dyn rand::RngCore));
+    }
+
+    fn act_with(
+        &mut self,
+        out: &StepOut,
+        actions: &mut [u32],
+        mut rng: Option<&mut dyn rand::RngCore>,
+    ) {
         let (d, a) = (self.obs_dim, self.action_count);
         assert_eq!(actions.len(), out.active.len(), "one action per slot");
         assert_eq!(out.obs.len(), out.active.len() * d, "observation width");
@@ -103,11 +126,20 @@ impl Policy {
             let z = &y[j * a..(j + 1) * a];
             let p = &out.action_pheromone[s * a..(s + 1) * a];
             let m = &out.action_mask[s * a..(s + 1) * a];
-            actions[s] = match self.algorithm {
-                Algorithm::Ppo => {
+            actions[s] = match (self.algorithm, rng.as_deref_mut()) {
+                (Algorithm::Ppo, Some(rng)) => {
+                    let (mask, u, logp) = (&mut self.tmp_mask, &mut self.tmp_u, &mut self.tmp_logp);
+                    effective_mask(m, self.neutral_action, mask);
+                    for k in 0..a {
+                        u[k] = z[k] + c * p[k];
+                    }
+                    masked_log_softmax(u, mask, logp);
+                    sample_categorical(logp, rng)
+                }
+                (Algorithm::Ppo, None) => {
                     masked_argmax_with(z, p, c, m).unwrap_or(self.neutral_action as usize)
                 }
-                Algorithm::Td3 => argmax_with(z, p, c),
+                (Algorithm::Td3, _) => argmax_with(z, p, c),
             } as u32;
         }
     }
@@ -184,7 +216,7 @@ pub(crate) fn masked_log_softmax(u: &[f32], mask: &[bool], logp: &mut [f32]) {
 
 /// Draws an action from `exp(logp)` by inverse CDF over legal entries; an illegal entry
 /// (`-inf`) is never returned. Falls back to the last legal entry on rounding.
-pub(crate) fn sample_categorical<R: Rng>(logp: &[f32], rng: &mut R) -> usize {
+pub(crate) fn sample_categorical<R: Rng + ?Sized>(logp: &[f32], rng: &mut R) -> usize {
     let u: f32 = rng.random();
     let mut cum = 0.0f32;
     let mut last_legal = 0;

@@ -184,7 +184,7 @@ impl EpisodeTracker {
 
     /// (mean finished-episode reward or NaN, finished episodes, reward sum) since the
     /// last call.
-    fn take(&mut self) -> (f64, usize, f64) {
+    pub(crate) fn take(&mut self) -> (f64, usize, f64) {
         let n = self.finished.len();
         let mean = if n > 0 {
             self.finished.iter().sum::<f64>() / n as f64
