@@ -156,6 +156,31 @@ pub struct Trial {
 }
 
 impl Trial {
+    /// The default 10-trial grid of `configs/reproduce.yaml` (§6.4 "Varying parameters":
+    /// the thesis says only that trials vary the vehicle count, capped at 100, and the
+    /// insertion speed, capped at 20 m/s): counts from sparse to the cap crossed with
+    /// insertion speeds 5–20 m/s. `vehicles` is per flow at junctions.
+    pub fn thesis_grid() -> Vec<Trial> {
+        [
+            (20, 5.0),
+            (20, 20.0),
+            (40, 10.0),
+            (40, 20.0),
+            (60, 5.0),
+            (60, 15.0),
+            (80, 10.0),
+            (80, 20.0),
+            (100, 15.0),
+            (100, 20.0),
+        ]
+        .into_iter()
+        .map(|(vehicles, depart_speed)| Trial {
+            vehicles,
+            depart_speed,
+        })
+        .collect()
+    }
+
     /// `base` with this trial's demand.
     pub fn apply(&self, base: &ScenarioConfig) -> ScenarioConfig {
         let mut c = base.clone();
@@ -504,5 +529,23 @@ scenarios:
             PolicyKind::from_name("heuristic"),
             Some(PolicyKind::Heuristic)
         );
+    }
+}
+
+#[cfg(test)]
+mod grid_tests {
+    use super::*;
+
+    #[test]
+    fn shipped_reproduce_config_uses_the_default_trial_grid_everywhere() {
+        let path =
+            std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs/reproduce.yaml");
+        let cfg = ReproduceConfig::from_file(&path).unwrap();
+        let grid = Trial::thesis_grid();
+        assert_eq!(grid.len(), 10, "§6.4: 10 trials");
+        for plan in &cfg.scenarios {
+            assert_eq!(plan.trials, grid, "scenario {}", plan.name);
+        }
+        assert_eq!(cfg.seeds.len(), 5, "§6.4: 5 seeds");
     }
 }

@@ -44,6 +44,37 @@ enum Command {
         /// Seed (overrides learn.seed).
         #[arg(long)]
         seed: Option<u64>,
+        /// perl (pheromones in observation and reward) or irl (neither, §6.2.3);
+        /// default: as the config's `scenario.pheromone` says.
+        #[arg(long)]
+        method: Option<String>,
+    },
+    /// Evaluate one method on one scenario under the protocol (seeds × trials, §6.4).
+    Eval {
+        /// A run config (`scenario:` ...) or a reproduce config (`scenarios:` ...).
+        config: PathBuf,
+        /// builtin | heuristic | irl | perl.
+        #[arg(long)]
+        policy: String,
+        /// Folder written by `pherl train` (needed for irl / perl with a run config).
+        #[arg(long)]
+        checkpoint: Option<PathBuf>,
+        /// Scenario name, when a reproduce config holds several.
+        #[arg(long)]
+        scenario: Option<String>,
+        /// One JSON object: `{metric: {mean, std, n, seed_std}}`.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Reproduce the thesis's evaluation (chapter 6): train, evaluate the four methods on
+    /// every scenario, write report.md, raw results and plots.
+    Reproduce {
+        /// A reproduce config (see configs/reproduce-quick.yaml).
+        #[arg(default_value = "configs/reproduce-quick.yaml")]
+        config: PathBuf,
+        /// Output folder (default: the config's `output`).
+        #[arg(long)]
+        out: Option<PathBuf>,
     },
     /// Measure throughput of the hot paths.
     Bench {
@@ -61,12 +92,28 @@ fn main() -> ExitCode {
             out,
             steps,
             seed,
+            method,
         } => cmd::train::run(cmd::train::TrainArgs {
             config: &config,
             out: &out,
             steps,
             seed,
+            method: method.as_deref(),
         }),
+        Command::Eval {
+            config,
+            policy,
+            checkpoint,
+            scenario,
+            json,
+        } => cmd::eval::run(cmd::eval::EvalArgs {
+            config: &config,
+            policy: &policy,
+            checkpoint: checkpoint.as_deref(),
+            scenario: scenario.as_deref(),
+            json,
+        }),
+        Command::Reproduce { config, out } => cmd::reproduce::run(&config, out.as_deref()),
         Command::Bench { what } => cmd::bench::run(what),
     };
     match result {

@@ -6,6 +6,8 @@
 
 use anyhow::{Context, Result};
 use pherl_env::ScenarioConfig;
+use pherl_experiments::config::MetricConfig;
+use pherl_experiments::{PolicyKind, ReproduceConfig, ScenarioPlan, Trial};
 use pherl_learn::{Algorithm, LearnConfig};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -19,6 +21,35 @@ pub struct RunConfig {
     /// The learner; defaults to the thesis's for the scenario.
     #[serde(default)]
     pub learn: Option<LearnConfig>,
+    /// The evaluation protocol of `pherl eval`; defaults to 5 seeds × the 10-trial grid.
+    #[serde(default)]
+    pub eval: Option<EvalSection>,
+}
+
+/// `eval:` of a run config: seeds and trials (§6.4).
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EvalSection {
+    /// Evaluation seeds (default 0..5).
+    #[serde(default = "default_seeds")]
+    pub seeds: Vec<u64>,
+    /// Trials: vehicle count (per flow at junctions) and insertion speed (default: the
+    /// 10-trial grid of `configs/reproduce.yaml`).
+    #[serde(default = "Trial::thesis_grid")]
+    pub trials: Vec<Trial>,
+}
+
+fn default_seeds() -> Vec<u64> {
+    (0..5).collect()
+}
+
+impl Default for EvalSection {
+    fn default() -> Self {
+        EvalSection {
+            seeds: default_seeds(),
+            trials: Trial::thesis_grid(),
+        }
+    }
 }
 
 impl RunConfig {
@@ -44,5 +75,26 @@ impl RunConfig {
                 ScenarioConfig::Intersection(_) | ScenarioConfig::Grid(_) => Algorithm::Td3,
             })
         })
+    }
+
+    /// The run as a one-scenario evaluation protocol (what `pherl eval` runs).
+    pub fn to_protocol(&self) -> Result<ReproduceConfig> {
+        let eval = self.eval.clone().unwrap_or_default();
+        let cfg = ReproduceConfig {
+            seeds: eval.seeds,
+            scenarios: vec![ScenarioPlan {
+                name: self.scenario.kind().to_string(),
+                scenario: self.scenario.clone(),
+                trials: eval.trials,
+                snapshot_steps: Vec::new(),
+                learn: self.learn_resolved(),
+            }],
+            output: "results/eval".into(),
+            methods: PolicyKind::ALL.to_vec(),
+            threads: 0,
+            metrics: MetricConfig::default(),
+        };
+        cfg.validate().context("eval")?;
+        Ok(cfg)
     }
 }

@@ -211,3 +211,46 @@ fn bench_env_json_prints_one_object_per_case() {
         assert!(c["agent_steps_per_sec"].as_f64().unwrap() > 0.0);
     }
 }
+
+#[test]
+fn eval_builtin_json_gives_mean_and_std_per_metric() {
+    let path = write_temp(
+        "eval-small.yaml",
+        "scenario:\n  kind: intersection\n  max_agents_per_flow: 10\n  demand: {vehicles_per_flow: 10}\n\
+         eval:\n  seeds: [0, 1]\n  trials: [{vehicles: 5, depart_speed: 10}, {vehicles: 10, depart_speed: 20}]\n",
+    );
+    let out = pherl(&[
+        "eval",
+        path.to_str().unwrap(),
+        "--policy",
+        "builtin",
+        "--json",
+    ]);
+    assert!(
+        out.status.success(),
+        "stderr: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("one JSON object");
+    for key in [
+        "simulation_time",
+        "mean_travel_time",
+        "mean_waiting_time",
+        "mean_stops",
+    ] {
+        let m = &v[key];
+        assert!(m["mean"].as_f64().unwrap().is_finite(), "{key}");
+        assert!(m["std"].as_f64().unwrap() >= 0.0, "{key}");
+        assert_eq!(m["n"].as_u64(), Some(4), "{key}: 2 seeds × 2 trials");
+    }
+}
+
+#[test]
+fn eval_refuses_unknown_policies_and_learned_ones_without_a_checkpoint() {
+    let out = pherl(&["eval", "configs/highway.yaml", "--policy", "greedy"]);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("builtin, heuristic, irl, perl"));
+    let out = pherl(&["eval", "configs/highway.yaml", "--policy", "perl"]);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("needs --checkpoint"));
+}

@@ -2,4 +2,6 @@
 
 pub mod bench;
 pub mod demo;
+pub mod eval;
+pub mod reproduce;
 pub mod train;

@@ -4,6 +4,7 @@
 use crate::run_config::RunConfig;
 use anyhow::{Context, Result, bail};
 use pherl_env::make_env;
+use pherl_experiments::PolicyKind;
 use pherl_learn::{TrainOptions, train};
 use std::path::Path;
 
@@ -13,10 +14,20 @@ pub struct TrainArgs<'a> {
     pub out: &'a Path,
     pub steps: Option<u64>,
     pub seed: Option<u64>,
+    pub method: Option<&'a str>,
 }
 
 pub fn run(args: TrainArgs<'_>) -> Result<()> {
-    let run = RunConfig::read(args.config)?;
+    let mut run = RunConfig::read(args.config)?;
+    if let Some(name) = args.method {
+        // PERL / IRL as the evaluation protocol defines them (§6.2.3): pheromones in the
+        // observation and the reward, or neither.
+        let method = match PolicyKind::from_name(name) {
+            Some(m) if m.is_learned() => m,
+            _ => bail!("--method must be perl or irl, got `{name}`"),
+        };
+        run.scenario = method.scenario_config(&run.scenario);
+    }
     let mut learn = run.learn_resolved();
     if let Some(steps) = args.steps {
         if steps == 0 {
@@ -37,6 +48,7 @@ pub fn run(args: TrainArgs<'_>) -> Result<()> {
     let resolved = RunConfig {
         scenario: run.scenario.clone(),
         learn: Some(learn.clone()),
+        eval: run.eval.clone(),
     };
     // The run's resolved config sits beside its checkpoint; a folder that already holds a
     // checkpoint keeps its own until training (and its scenario check) succeeds.

@@ -1,0 +1,32 @@
+//! `pherl reproduce CONFIG.yaml [--out DIR]`: the thesis's chapter-6 evaluation end to
+//! end — trains what needs training (or reuses checkpoints), evaluates the four methods
+//! on every scenario of the config, and writes `report.md`, raw CSV/JSON and plots.
+//! An interrupted run resumes without redoing finished work.
+
+use anyhow::Result;
+use pherl_experiments::{ReproduceConfig, reproduce};
+use std::io::IsTerminal;
+use std::path::Path;
+
+pub fn run(config: &Path, out: Option<&Path>) -> Result<()> {
+    let cfg = ReproduceConfig::from_file(config)?;
+    let out = out.map_or_else(|| cfg.output.clone(), Path::to_path_buf);
+    let progress = std::io::stderr().is_terminal();
+    let s = reproduce(&cfg, &out, progress)?;
+    println!("{}", std::fs::read_to_string(&s.report).unwrap_or_default());
+    println!(
+        "{} runs ({} computed now, {} reused) in {:.1} s",
+        s.runs_total,
+        s.runs_computed,
+        s.runs_total - s.runs_computed,
+        s.wall_s
+    );
+    println!(
+        "report: {}\nraw results: {}/results.csv, {}/results.json\nplots: {}/plots/",
+        s.report.display(),
+        out.display(),
+        out.display(),
+        out.display()
+    );
+    Ok(())
+}
