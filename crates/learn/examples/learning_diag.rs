@@ -11,6 +11,8 @@
 //! `starts`, `train_every`, `noise`, `hidden` (e.g. `64x64`), `vf_coef`, `norm` (0/1),
 //! `grad` (max grad norm).
 
+#![allow(clippy::needless_range_loop)] // slot index drives several arrays
+
 use pherl_env::config::{Control, HighwayConfig, IntersectionConfig, ScenarioConfig};
 use pherl_env::{MultiAgentEnv, ScenarioEnv, StepOut, make_env};
 use pherl_learn::bench_support::Stepper;
@@ -35,6 +37,7 @@ enum Actor<'a> {
     Random,
     Neutral,
     Builtin,
+    Heuristic,
 }
 
 fn eval(env: &mut ScenarioEnv, actor: &mut Actor, seeds: &[u64]) -> EvalStats {
@@ -68,6 +71,15 @@ fn eval(env: &mut ScenarioEnv, actor: &mut Actor, seeds: &[u64]) -> EvalStats {
                     }
                 }
                 Actor::Neutral => actions.fill(spec.neutral_action),
+                Actor::Heuristic => {
+                    for s in 0..n {
+                        let v = &out.action_pheromone[s * a..(s + 1) * a];
+                        let m = &out.action_mask[s * a..(s + 1) * a];
+                        actions[s] = pherl_env::masked_argmax(v, m)
+                            .unwrap_or(spec.neutral_action as usize)
+                            as u32;
+                    }
+                }
             }
             env.step(&actions, &mut out);
             reward += out.reward.iter().map(|&r| r as f64).sum::<f64>();
@@ -228,6 +240,7 @@ fn main() {
     show("random", &eval(&mut env, &mut Actor::Random, &seeds));
     show("neutral", &eval(&mut env, &mut Actor::Neutral, &seeds));
     show("builtin", &eval(&mut env, &mut Actor::Builtin, &seeds));
+    show("heuristic", &eval(&mut env, &mut Actor::Heuristic, &seeds));
 
     let envs: Vec<ScenarioEnv> = (0..cfg.num_envs)
         .map(|_| make_env(&scen).unwrap())

@@ -190,6 +190,15 @@ pub struct LearnConfig {
     /// Greedy episodes per evaluation, on seeds distinct from training (0 = none).
     #[serde(default = "d_eval_episodes")]
     pub eval_episodes: usize,
+    /// Evaluate PPO by **sampling** its policy (RLlib's default, `explore: true`) instead
+    /// of acting greedily (SB3's `EvalCallback` default, the thesis's framework §5.2.2).
+    /// Measured on the highway (`examples/learning_diag`): the greedy version of a PPO
+    /// policy can leave a vehicle stuck behind the blockage for the whole episode (one
+    /// seed costs thousands), while the sampled policy PPO optimises never is, so greedy
+    /// evaluation scores swing by ±5000 between evaluations of similar policies. TD3 is
+    /// deterministic and ignores this. Default false (greedy).
+    #[serde(default)]
+    pub eval_stochastic: bool,
     /// Stop after this many evaluations without improvement of the mean evaluation
     /// reward (§6.4.1: 5); 0 disables early stopping.
     #[serde(default = "d_patience")]
@@ -250,6 +259,7 @@ impl LearnConfig {
             eval_every: d_eval_every(),
             eval_episodes: d_eval_episodes(),
             early_stop_patience: d_patience(),
+            eval_stochastic: false,
             pheromone_integration: d_integration(),
             pheromone_scale: d_scale(),
             pheromone_in_loss: true,

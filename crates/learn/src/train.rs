@@ -11,7 +11,8 @@
 //! last checkpoint computes exactly what the uninterrupted run computes — without
 //! serialising the simulator.
 //!
-//! **Evaluation** runs `eval_episodes` greedy episodes with the same seeds every time
+//! **Evaluation** runs `eval_episodes` greedy (or, with `eval_stochastic`, sampled PPO)
+//! episodes with the same seeds every time
 //! (derived from `seed`, disjoint from training episodes), in parallel across env copies;
 //! the score is the mean over episodes of the episode reward summed over all agents
 //! (RLlib's `episode_reward_mean`). The best-scoring policy is saved as
@@ -209,6 +210,18 @@ pub struct EpisodeResult {
 
 /// Runs one episode of `env` from `seed` with `policy` acting greedily.
 pub fn run_episode<E: MultiAgentEnv>(env: &mut E, policy: &mut Policy, seed: u64) -> EpisodeResult {
+    run_episode_with(env, policy, seed, false)
+}
+
+/// Like [`run_episode`]; with `stochastic` a PPO policy samples its actions
+/// ([`Policy::act_stochastic`]) from an RNG seeded by `seed`.
+pub fn run_episode_with<E: MultiAgentEnv>(
+    env: &mut E,
+    policy: &mut Policy,
+    seed: u64,
+    stochastic: bool,
+) -> EpisodeResult {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x5341_4D50_4C45_4421);
     let spec = env.spec().clone();
     let mut out = StepOut::new(&spec);
     let mut actions = vec![spec.neutral_action; spec.num_slots];
@@ -216,7 +229,11 @@ pub fn run_episode<E: MultiAgentEnv>(env: &mut E, policy: &mut Policy, seed: u64
     let mut reward = 0.0;
     // The env promises to end by `max_steps`; the cap guards against one that does not.
     while !out.episode_done && out.step <= spec.max_steps {
-        policy.act(&out, &mut actions);
+        if stochastic {
+            policy.act_stochastic(&out, &mut actions, &mut rng);
+        } else {
+            policy.act(&out, &mut actions);
+        }
         env.step(&actions, &mut out);
         reward += out.reward.iter().map(|&r| r as f64).sum::<f64>();
     }
@@ -242,6 +259,7 @@ fn evaluate<E: MultiAgentEnv>(
     policy: &Policy,
     episodes: usize,
     seed: u64,
+    stochastic: bool,
     pool: Option<&rayon::ThreadPool>,
 ) -> Vec<f64> {
     let p = envs.len();
@@ -249,7 +267,10 @@ fn evaluate<E: MultiAgentEnv>(
         let mut pol = policy.clone();
         (j..episodes)
             .step_by(p)
-            .map(|e| (e, run_episode(env, &mut pol, eval_seed(seed, e)).reward))
+            .map(|e| {
+                let r = run_episode_with(env, &mut pol, eval_seed(seed, e), stochastic);
+                (e, r.reward)
+            })
             .collect()
     };
     let parts: Vec<Vec<(usize, f64)>> = match pool {
@@ -688,6 +709,7 @@ where
                     &learner.policy(),
                     cfg.eval_episodes,
                     cfg.seed,
+                    cfg.eval_stochastic,
                     pool.as_ref(),
                 );
                 let k = rewards.len() as f64;

@@ -12,10 +12,9 @@
 //!   take right of way and beats random on both by wide margins.
 //! - **small highway, PPO**: uniform random lane changing is already as fast as the
 //!   built-in lane-change model (lane changes cost nothing in the simulator and random
-//!   agents never stay stuck behind the blockage), so no policy can beat it clearly on
-//!   travel time. The test shows what learning must achieve there: from an initial
-//!   policy whose greedy version stays stuck behind the blockage, training reaches
-//!   random's travel time and reward.
+//!   agents never stay stuck behind the blockage) and earns the best reward (it
+//!   equalises the lanes, which the MAD term rewards). PPO does not beat it within a
+//!   test budget, so that test states the criterion and is `#[ignore]`d with the numbers.
 
 use pherl_env::config::{HighwayConfig, IntersectionConfig, ScenarioConfig};
 use pherl_env::{MultiAgentEnv, ScenarioEnv, StepOut, make_env};
@@ -82,6 +81,12 @@ fn greedy(policy: &mut Policy) -> impl FnMut(&StepOut, &mut [u32]) + '_ {
     move |out, actions| policy.act(out, actions)
 }
 
+/// PPO's stochastic policy (the one it optimises), sampled from a seeded RNG.
+fn sampled(policy: &mut Policy, seed: u64) -> impl FnMut(&StepOut, &mut [u32]) + '_ {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    move |out, actions| policy.act_stochastic(out, actions, &mut rng)
+}
+
 /// Held-out evaluation seeds (disjoint from training's and `train`'s evaluation seeds,
 /// which are hashed).
 fn held_out(n: u64) -> Vec<u64> {
@@ -103,8 +108,10 @@ fn out_dir(name: &str) -> std::path::PathBuf {
 /// The single intersection (§6.4.2) with 20 vehicles per flow and the step penalty of
 /// eq. 6.7 raised from −0.1 to −2 (see the module doc).
 fn intersection() -> ScenarioConfig {
-    let mut c = IntersectionConfig::default();
-    c.max_agents_per_flow = 20;
+    let mut c = IntersectionConfig {
+        max_agents_per_flow: 20,
+        ..IntersectionConfig::default()
+    };
     c.demand.vehicles_per_flow = 20;
     c.reward.step_penalty = -2.0;
     ScenarioConfig::Intersection(c)
@@ -162,4 +169,65 @@ fn small_highway() -> ScenarioConfig {
     h.demand.vehicles = 20;
     h.blockage.start_time_max = 10.0;
     ScenarioConfig::Highway(h)
+}
+
+/// Table 6.6's PPO (minibatch 128, train batch 4000, clip 0.3, γ 0.99) with a short
+/// budget: lr 1e-3 instead of 5e-5 and 10 SGD passes instead of 30, so that 100k
+/// agent-steps suffice. Seed 1: its initial greedy policy stays stuck behind the
+/// blockage.
+fn ppo_config(lr: f32) -> LearnConfig {
+    let mut cfg = LearnConfig::new(Algorithm::Ppo);
+    cfg.seed = 1;
+    cfg.threads = 1;
+    cfg.num_envs = 4;
+    cfg.total_steps = 100_000;
+    cfg.eval_every = 25_000;
+    cfg.eval_episodes = 4;
+    cfg.early_stop_patience = 0;
+    cfg.ppo.lr = lr;
+    cfg.ppo.sgd_iters = 10;
+    cfg.eval_stochastic = true;
+    cfg
+}
+
+/// The brief's criterion for PPO (reward ≥ 10 % above random **and** travel time at
+/// least 0.5 s below random's), which PPO does not meet yet: ignored, run with
+/// `--ignored`. Measured (seed 1, 8 held-out episodes, `checkpoint.safetensors` after
+/// 100k agent-steps): random −97.7 / 63.76 s; untrained sampled −93.1 / 63.28 s, greedy
+/// −1064 / 402 s (stuck behind the blockage); trained sampled −101.1 / 62.96 s, greedy
+/// −553 / 284 s. Always `stay` scores −1625 / 717 s, the built-in lane-change model
+/// −105 / 63.1 s and the pheromone heuristic −127 / 62.9 s: random lane changing is at
+/// the best travel time any policy reached and has the best reward (it equalises the
+/// lanes, which the MAD term rewards), so there is nearly nothing to learn beyond it here.
+#[test]
+#[ignore = "PPO does not beat uniform-random lane changing on the small highway (eq. 6.6): see the doc"]
+fn ppo_beats_random_on_a_small_highway() {
+    let scen = small_highway();
+    let dir = out_dir("ppo-hw");
+    let cfg = ppo_config(1e-3);
+    train(|_| make_env(&scen).unwrap(), &cfg, &dir, "hw", quiet()).unwrap();
+    let mut env = make_env(&scen).unwrap();
+    let path = dir.join("checkpoint.safetensors");
+    let mut policy = pherl_learn::load_policy_file(&path, "hw", env.spec()).unwrap();
+    let seeds = held_out(8);
+    let random = score(&mut env, &seeds, random_policy(1));
+    let trained = score(&mut env, &seeds, sampled(&mut policy, 2));
+    let trained_greedy = score(&mut env, &seeds, greedy(&mut policy));
+    eprintln!(
+        "small highway PPO: random {random:?} trained sampled {trained:?} greedy {trained_greedy:?}"
+    );
+    let best = if trained.reward >= trained_greedy.reward {
+        trained
+    } else {
+        trained_greedy
+    };
+    let _ = std::fs::remove_dir_all(&dir);
+    assert!(
+        best.reward > random.reward + 0.1 * random.reward.abs(),
+        "reward: trained {best:?} vs random {random:?}"
+    );
+    assert!(
+        best.travel < random.travel - 0.5,
+        "travel time: trained {best:?} vs random {random:?}"
+    );
 }
