@@ -9,7 +9,8 @@
 //! `td3`. Keys: `lr`, `vf_clip` (`none` or a number), `kl`, `ent`, `lambda`, `sgd`,
 //! `batch`, `mb`, `envs`, `seed`, `eval` (episodes), `every` (iterations between evals),
 //! `starts`, `train_every`, `noise`, `hidden` (e.g. `64x64`), `vf_coef`, `norm` (0/1),
-//! `grad` (max grad norm).
+//! `grad` (max grad norm), `load` (evaluate a policy file instead of training; `id` its
+//! scenario id, default SCENARIO).
 
 #![allow(clippy::needless_range_loop)] // slot index drives several arrays
 
@@ -28,6 +29,7 @@ struct EvalStats {
     arrived_frac: f64,
     illegal_rate: f64,
     lane_changes: f64,
+    refused: f64,
     steps: f64,
 }
 
@@ -95,6 +97,7 @@ fn eval(env: &mut ScenarioEnv, actor: &mut Actor, seeds: &[u64]) -> EvalStats {
         let s = env.stats();
         st.illegal_rate += s.illegal_actions as f64 / s.agent_steps.max(1) as f64 / k;
         st.steps += s.steps as f64 / k;
+        st.refused += s.refused_lane_changes as f64 / s.agent_steps.max(1) as f64 / k;
     }
     env.set_control(Control::Agents);
     st
@@ -102,8 +105,8 @@ fn eval(env: &mut ScenarioEnv, actor: &mut Actor, seeds: &[u64]) -> EvalStats {
 
 fn show(name: &str, s: &EvalStats) {
     println!(
-        "{name:>10}: reward {:9.1}  travel {:7.1}s  arrived {:5.3}  illegal {:5.3}  lane-chg/veh {:5.2}  ep-steps {:6.0}",
-        s.reward, s.travel, s.arrived_frac, s.illegal_rate, s.lane_changes, s.steps
+        "{name:>10}: reward {:9.1}  travel {:7.1}s  arrived {:5.3}  illegal {:5.3}  lane-chg/veh {:5.2}  refused {:5.3}  ep-steps {:6.0}",
+        s.reward, s.travel, s.arrived_frac, s.illegal_rate, s.lane_changes, s.refused, s.steps
     );
 }
 
@@ -156,6 +159,9 @@ fn main() {
             }
             if let Some(v) = f("step_penalty") {
                 h.reward.step_penalty = v as f32;
+            }
+            if let Some(v) = f("mask_unsafe") {
+                h.mask_unsafe_lane_changes = v != 0.0;
             }
         }
         ScenarioConfig::Intersection(c) => {
@@ -242,6 +248,21 @@ fn main() {
     show("builtin", &eval(&mut env, &mut Actor::Builtin, &seeds));
     show("heuristic", &eval(&mut env, &mut Actor::Heuristic, &seeds));
 
+    if let Some(path) = get("load") {
+        // Evaluate a trained policy file (e.g. OUT/best.safetensors of `thesis_timing`).
+        let id = get("id").unwrap_or_else(|| scenario.clone());
+        let mut p = pherl_learn::load_policy_file(std::path::Path::new(&path), &id, env.spec())
+            .expect("policy file");
+        show(
+            "greedy",
+            &eval(&mut env, &mut Actor::Greedy(&mut p), &seeds),
+        );
+        show(
+            "sampled",
+            &eval(&mut env, &mut Actor::Sampled(&mut p), &seeds),
+        );
+        return;
+    }
     let envs: Vec<ScenarioEnv> = (0..cfg.num_envs)
         .map(|_| make_env(&scen).unwrap())
         .collect();
