@@ -138,3 +138,24 @@ fn table_4_1_methods_1_and_2_train_with_both_learners() {
         }
     }
 }
+
+#[test]
+fn stochastic_evaluation_samples_reproducibly() {
+    // One short PPO iteration: the policy is still stochastic, so sampled evaluation
+    // differs from greedy evaluation, and two runs with the same seed agree exactly.
+    let run = |stochastic: bool, tag: &str| {
+        let mut cfg = small_ppo();
+        cfg.total_steps = 256;
+        cfg.eval_every = 256;
+        cfg.eval_episodes = 4;
+        cfg.eval_stochastic = stochastic;
+        let dir = tmp_dir(&format!("eval-stoch-{tag}"));
+        train(corridor, &cfg, &dir, "corridor", quiet())
+            .unwrap()
+            .evaluations[0]
+            .mean_reward
+    };
+    let (a, b, g) = (run(true, "a"), run(true, "b"), run(false, "g"));
+    assert_eq!(a, b, "same seed, same sampled evaluation");
+    assert_ne!(a, g, "sampled {a} vs greedy {g}");
+}
