@@ -9,7 +9,8 @@
 //! `td3`. Keys: `lr`, `vf_clip` (`none` or a number), `kl`, `ent`, `lambda`, `sgd`,
 //! `batch`, `mb`, `envs`, `seed`, `eval` (episodes), `every` (iterations between evals),
 //! `starts`, `train_every`, `noise`, `hidden` (e.g. `64x64`), `vf_coef`, `norm` (0/1),
-//! `grad` (max grad norm), `load` (evaluate a policy file instead of training; `id` its
+//! `grad` (max grad norm), scenario keys `headway`, `vehicles`, `lanes`, `dur_min`,
+//! `start_max`, `step_penalty`, `mask_unsafe`, `in_reward` (0/1), `load` (evaluate a policy file instead of training; `id` its
 //! scenario id, default SCENARIO).
 
 #![allow(clippy::needless_range_loop)] // slot index drives several arrays
@@ -163,6 +164,9 @@ fn main() {
             if let Some(v) = f("mask_unsafe") {
                 h.mask_unsafe_lane_changes = v != 0.0;
             }
+            if let Some(v) = f("in_reward") {
+                h.pheromone.in_reward = v != 0.0;
+            }
         }
         ScenarioConfig::Intersection(c) => {
             if let Some(v) = f("vehicles") {
@@ -291,11 +295,12 @@ fn main() {
         steps += g("agent_steps");
         if alg == Algorithm::Ppo {
             println!(
-                "   it {it}: ent {:.3} kl {:.4} klc {:.3} clip {:.3} vloss {:.2} vmean {:.2} pl {:.4} collect {:.2}s sgd {:.2}s",
+                "   it {it}: ent {:.3} kl {:.4} klc {:.3} clip {:.3} vfclip {:.3} vloss {:.2} vmean {:.2} pl {:.4} collect {:.2}s sgd {:.2}s",
                 g("entropy"),
                 g("kl"),
                 g("kl_coef"),
                 g("clip_frac"),
+                g("vf_clip_frac"),
                 g("value_loss"),
                 g("value_mean"),
                 g("policy_loss"),

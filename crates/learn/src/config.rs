@@ -4,9 +4,18 @@
 //! Where the thesis is silent the defaults follow RLlib, whose PPO defaults Table 6.6
 //! reproduces exactly (minibatch 128, 30 SGD iterations, lr 5e-5, batch 4000, clip 0.3,
 //! γ 0.99): GAE λ = 1, value coefficient 1, entropy 0, adaptive KL penalty 0.2 with
-//! target 0.01, value-error clamp 10. Two exceptions, chosen for speed and stated here:
-//! hidden layers are 64×64 (RLlib: 256×256 for PPO, 400×300 for TD3; set `hidden`), and
-//! advantages are normalised per train batch.
+//! target 0.01. Exceptions, stated here:
+//! - hidden layers are 64×64 (RLlib: 256×256 for PPO, 400×300 for TD3; set `hidden`),
+//!   and advantages are normalised per train batch (both as SB3, the framework the
+//!   thesis actually used, §5.2.2);
+//! - **no value-error clamp** (`vf_loss_clip: null`, SB3's `clip_range_vf=None`; RLlib
+//!   clamps the squared error at `vf_clip_param = 10`). The clamp zeroes the value
+//!   gradient of every row with `|V − R| > √10 ≈ 3.2`, which at the thesis's reward
+//!   scales is most rows: measured on the 3-lane highway (`examples/learning_diag`),
+//!   64–81 % of rows with the IRL reward (−1 per step, returns ≈ −36) and up to 11 %
+//!   with eq. 6.6 (the stuck-behind-the-blockage rows), and the clamped critic's mean
+//!   drifted to −97 while the returns averaged −36. Set `vf_loss_clip: 10` for RLlib's
+//!   behaviour.
 //!
 //! Steps are **agent-steps** (one decision of one agent), as in the budgets.
 
@@ -62,7 +71,8 @@ pub struct PpoConfig {
     pub gae_lambda: f32,
     /// Value-loss coefficient.
     pub vf_coef: f32,
-    /// Squared value error clamped at this (RLlib `vf_clip_param`); `null` disables.
+    /// Squared value error clamped at this (RLlib `vf_clip_param`); `null` (the default,
+    /// as SB3) disables. See the module doc for why it is off.
     pub vf_loss_clip: Option<f32>,
     /// Entropy-bonus coefficient.
     pub ent_coef: f32,
@@ -92,7 +102,7 @@ impl Default for PpoConfig {
             gamma: 0.99,
             gae_lambda: 1.0,
             vf_coef: 1.0,
-            vf_loss_clip: Some(10.0),
+            vf_loss_clip: None,
             ent_coef: 0.0,
             kl_coef: 0.2,
             kl_target: 0.01,
@@ -431,6 +441,11 @@ mod tests {
         assert_eq!(c.td3.learning_starts, 18_000);
         assert_eq!(c.td3.lr, 1e-3);
         assert_eq!(c.td3.batch_size, 512);
+        assert_eq!(
+            c.ppo.vf_loss_clip, None,
+            "SB3's default, see the module doc"
+        );
+        assert!(!c.eval_stochastic);
         assert_eq!(c.early_stop_patience, 5);
         assert_eq!(c.eval_every, 100_000);
         assert_eq!(c, LearnConfig::new(Algorithm::Ppo));
@@ -440,7 +455,8 @@ mod tests {
     fn yaml_round_trip() {
         let mut c = LearnConfig::new(Algorithm::Td3);
         c.pheromone_integration = PheromoneIntegration::Exploration;
-        c.ppo.vf_loss_clip = None;
+        c.ppo.vf_loss_clip = Some(10.0);
+        c.eval_stochastic = true;
         let back = LearnConfig::from_yaml_str(&c.to_yaml_string()).unwrap();
         assert_eq!(back, c);
     }

@@ -45,6 +45,9 @@ pub struct MinibatchStats {
     pub kl: f64,
     /// Fraction of rows whose ratio was clipped.
     pub clip_frac: f64,
+    /// Fraction of rows whose squared value error exceeded `vf_loss_clip` (clamped: no
+    /// value gradient). Near 1 means the critic cannot learn at this reward scale.
+    pub vf_clip_frac: f64,
 }
 
 /// The PPO learner: networks, optimisers, rollout buffer and scratch.
@@ -208,6 +211,7 @@ impl Ppo {
             ("kl", s.kl),
             ("kl_coef", self.kl_coef as f64),
             ("clip_frac", s.clip_frac),
+            ("vf_clip_frac", s.vf_clip_frac),
             ("value_mean", value_mean),
             ("collect_s", (t1 - t0).as_secs_f64()),
             ("sgd_s", t1.elapsed().as_secs_f64()),
@@ -380,6 +384,7 @@ impl Ppo {
                 sum.entropy += s.entropy;
                 sum.kl += s.kl;
                 sum.clip_frac += s.clip_frac;
+                sum.vf_clip_frac += s.vf_clip_frac;
             }
         }
         let k = (self.cfg.sgd_iters * n_mb).max(1) as f64;
@@ -390,6 +395,7 @@ impl Ppo {
             entropy: sum.entropy / k,
             kl: sum.kl / k,
             clip_frac: sum.clip_frac / k,
+            vf_clip_frac: sum.vf_clip_frac / k,
         }
     }
 
@@ -509,7 +515,10 @@ impl Ppo {
             // Value loss c_V · min((V − R)², vf_loss_clip).
             let e = values[j] - self.buf.returns[t];
             let (vl, dv) = match self.cfg.vf_loss_clip {
-                Some(c) if e * e > c => (c, 0.0),
+                Some(c) if e * e > c => {
+                    st.vf_clip_frac += 1.0;
+                    (c, 0.0)
+                }
                 _ => (e * e, 2.0 * e),
             };
             st.value_loss += vl as f64;
@@ -521,6 +530,7 @@ impl Ppo {
         st.entropy /= m;
         st.kl /= m;
         st.clip_frac /= m;
+        st.vf_clip_frac /= m;
         st.loss = st.policy_loss - ent_coef as f64 * st.entropy
             + kl_coef as f64 * st.kl
             + vf_coef as f64 * st.value_loss;

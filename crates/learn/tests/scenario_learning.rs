@@ -193,12 +193,12 @@ fn ppo_config(lr: f32) -> LearnConfig {
 }
 
 /// Measured (seed 1, 8 held-out episodes, `checkpoint.safetensors` after 100k
-/// agent-steps, 15 s): random −97.7 / 63.76 s; trained greedy −87.6 / 63.38 s (sampled
-/// −88.5 / 63.31 s). With lr ≈ 0 (1e-12) the greedy policy stays stuck behind the
+/// agent-steps, 15 s): random −97.7 / 63.76 s; trained greedy −88.4 / 63.58 s (sampled
+/// −90.1 / 63.33 s; with RLlib's value clamp `vf_loss_clip: 10`: −87.6 / 63.38 s). With lr ≈ 0 (1e-12) the greedy policy stays stuck behind the
 /// blockage (−1064 / 402 s) and the test fails. For scale: always `stay` −1625 / 717 s,
 /// the built-in lane-change model −105 / 63.1 s, the pheromone heuristic −127 / 62.9 s
 /// (`learning_diag` seeds): random is already at the best travel time any policy reaches
-/// here, so the travel-time margin is necessarily small (0.4 s).
+/// here, so the travel-time margin is necessarily small (0.2–0.4 s).
 #[test]
 fn ppo_learns_the_small_highway() {
     let scen = small_highway();
