@@ -40,5 +40,10 @@ scenario:
     arrival_bonus: 5.0
     at_rest_penalty: -0.5
     rest_speed: 0.1
-    step_penalty: -0.1
+    step_penalty: -0.1      # eq. 6.7 as printed. Beware: every step then pays
+                            # exp(-beta*MAD) - 0.1 > 0 (about +0.4 even at rest), so a
+                            # slower policy collects more reward: TD3 trained on it learns
+                            # to linger (measured: random 4844 at 26.4 s travel, always-go
+                            # 2600 at 15.2 s). -1.07 is the measured break-even; -1.1 or
+                            # lower aligns reward with travel time (eq. 6.6 uses -1).
     illegal_penalty: -0.5
