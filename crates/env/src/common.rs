@@ -1,5 +1,5 @@
-//! Pieces shared by the scenarios: seeds, feature sets, the field config, vehicle types,
-//! slot bookkeeping and per-episode counters.
+//! Pieces shared by the scenarios: seeds, feature sets, the field config, vehicle types
+//! and per-episode counters (the slot bookkeeping is in `agents`).
 
 use pherl_pheromone::{Feature, FeatureSet, FieldConfig};
 use pherl_traffic::VehicleType;
@@ -64,30 +64,6 @@ pub(crate) fn vehicle_type(v: &VehicleConfig) -> VehicleType {
         tau: v.tau,
         sigma: None,
     }
-}
-
-/// Life of an agent slot within an episode.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub(crate) enum Slot {
-    /// Its vehicle has not been inserted yet (or the slot has no vehicle).
-    Pending,
-    /// Its vehicle is on the road; the agent acts.
-    Active,
-    /// Its vehicle arrived (or the episode was cut off); the slot is finished.
-    Done,
-}
-
-/// What happened to a slot in the step just executed.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub(crate) enum Event {
-    /// Nothing to report.
-    None,
-    /// It acted and is still running.
-    Continued,
-    /// It was inserted in this step (first observation, no reward).
-    Inserted,
-    /// It acted and arrived in this step.
-    Arrived,
 }
 
 /// Counters of the current episode.

@@ -916,6 +916,29 @@ pub(crate) struct JunctionParts<'a> {
     pub reward: &'a JunctionRewardConfig,
 }
 
+/// `parts()` of the junction configs: the same fields by name in each (kept as separate
+/// structs so that each YAML section stays flat with `deny_unknown_fields`).
+macro_rules! impl_junction_parts {
+    ($($t:ty),*) => {$(
+        impl $t {
+            pub(crate) fn parts(&self) -> JunctionParts<'_> {
+                JunctionParts {
+                    leg_length: self.leg_length,
+                    max_agents_per_flow: self.max_agents_per_flow,
+                    max_steps: self.max_steps,
+                    step_length: self.step_length,
+                    vehicle: &self.vehicle,
+                    demand: &self.demand,
+                    junction: &self.junction,
+                    pheromone: &self.pheromone,
+                    reward: &self.reward,
+                }
+            }
+        }
+    )*};
+}
+impl_junction_parts!(IntersectionConfig, GridConfig);
+
 fn validate_junction(prefix: &str, p: &JunctionParts, n_zones: usize) -> Result<(), EnvError> {
     let c = Check::new(prefix);
     c.f64(
@@ -968,20 +991,6 @@ fn validate_junction(prefix: &str, p: &JunctionParts, n_zones: usize) -> Result<
 }
 
 impl IntersectionConfig {
-    pub(crate) fn parts(&self) -> JunctionParts<'_> {
-        JunctionParts {
-            leg_length: self.leg_length,
-            max_agents_per_flow: self.max_agents_per_flow,
-            max_steps: self.max_steps,
-            step_length: self.step_length,
-            vehicle: &self.vehicle,
-            demand: &self.demand,
-            junction: &self.junction,
-            pheromone: &self.pheromone,
-            reward: &self.reward,
-        }
-    }
-
     /// Checks every value (keys prefixed `intersection.`).
     pub fn validate(&self) -> Result<(), EnvError> {
         validate_junction("intersection", &self.parts(), 4)
@@ -989,20 +998,6 @@ impl IntersectionConfig {
 }
 
 impl GridConfig {
-    pub(crate) fn parts(&self) -> JunctionParts<'_> {
-        JunctionParts {
-            leg_length: self.leg_length,
-            max_agents_per_flow: self.max_agents_per_flow,
-            max_steps: self.max_steps,
-            step_length: self.step_length,
-            vehicle: &self.vehicle,
-            demand: &self.demand,
-            junction: &self.junction,
-            pheromone: &self.pheromone,
-            reward: &self.reward,
-        }
-    }
-
     /// Number of legs (zones): `rows·(cols+1) + cols·(rows+1)` (12 for 2×2).
     pub fn n_zones(&self) -> usize {
         let (r, c) = (self.rows as usize, self.cols as usize);

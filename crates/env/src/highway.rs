@@ -17,19 +17,23 @@
 //! `U[start_time_min, start_time_max)`, duration `U[duration_min, duration_max or
 //! T_end − start)`. With the default `anchor: end` the blockage spans
 //! `[location − size, location]` (clipped at 0).
+//!
+//! Owns the highway's network, demand, blockages, zones of a lane position, masks,
+//! observations, rewards and lane-change commands; the slot / event / deposit / field
+//! bookkeeping it shares with the junctions is `agents::AgentSlots` (crate-private).
 
-use pherl_pheromone::{FeatureSet, Field};
+use pherl_pheromone::Field;
 use pherl_traffic::{
     Blockage, Demand, Departure, LaneChange, LaneChangeModel, Network, SimConfig, Simulation,
-    VehicleId, VehicleStatus,
+    VehicleId,
 };
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
+use crate::agents::{AgentSlots, Event, agent_slot_accessors};
 use crate::api::{BoxSpace, EnvSpec, MultiAgentEnv, StepOut};
 use crate::common::{
-    EpisodeStats, Event, SEED_BLOCKAGE, SEED_FIELD, SEED_LANES, SEED_SIM, Slot, feature_set,
-    field_config, sub_seed, vehicle_type,
+    SEED_BLOCKAGE, SEED_LANES, SEED_SIM, feature_set, field_config, sub_seed, vehicle_type,
 };
 use crate::config::{
     BlockageAnchor, BlockageConfig, Control, DepartLanes, FeatureKind, HighwayConfig,
@@ -50,25 +54,12 @@ pub struct HighwayEnv {
     spec: EnvSpec,
     net: Network,
     zones: HighwayZones,
-    field: Field,
     perception: PerceptionTable<3>,
-    features: FeatureSet,
-    feature_kinds: Vec<FeatureKind>,
-    control: Control,
     sim: Simulation,
-    n_vehicles: usize,
-    slot: Vec<Slot>,
-    event: Vec<Event>,
-    zone: Vec<u32>,
+    /// Slots, events, deposits, field and episode counters.
+    core: AgentSlots,
+    /// Per slot: lane index of its vehicle after the last step.
     lane: Vec<u32>,
-    mask: Vec<bool>,
-    illegal: Vec<bool>,
-    dep_zones: Vec<u32>,
-    dep_values: Vec<f32>,
-    zone_counts: Vec<u32>,
-    stats: EpisodeStats,
-    done: bool,
-    seed: u64,
 }
 
 /// The blockages of an episode of `cfg` drawn from `seed` (see the module doc).
@@ -162,29 +153,22 @@ impl HighwayEnv {
         let n = spec.num_slots;
         let nv = cfg.demand.vehicles as usize;
         let sim = Self::build_sim(cfg, &net, cfg.control, 0)?;
-        let nz = zones.len();
+        let core = AgentSlots::new(
+            &spec,
+            nv,
+            zones.len(),
+            field,
+            features,
+            feature_kinds,
+            cfg.control,
+        );
         let mut env = HighwayEnv {
             spec,
             zones,
-            field,
             perception,
-            features,
-            feature_kinds,
-            control: cfg.control,
             sim,
-            n_vehicles: nv,
-            slot: vec![Slot::Pending; n],
-            event: vec![Event::None; n],
-            zone: vec![0; n],
+            core,
             lane: vec![0; n],
-            mask: vec![false; n * 3],
-            illegal: vec![false; n],
-            dep_zones: Vec::with_capacity(nv),
-            dep_values: Vec::with_capacity(nv * 3),
-            zone_counts: vec![0; nz],
-            stats: EpisodeStats::default(),
-            done: false,
-            seed: 0,
             net,
             cfg: cfg.clone(),
         };
@@ -237,21 +221,15 @@ impl HighwayEnv {
         )?)
     }
 
+    agent_slot_accessors!();
+
     /// The validated configuration.
     pub fn config(&self) -> &HighwayConfig {
         &self.cfg
     }
-    /// The pheromone field (values per zone after the last update).
-    pub fn field(&self) -> &Field {
-        &self.field
-    }
     /// The zones: ids, labels, lane and segment bounds.
     pub fn zones(&self) -> &[ZoneInfo] {
         self.zones.info()
-    }
-    /// Running vehicles per zone after the last step.
-    pub fn zone_agent_counts(&self) -> &[u32] {
-        &self.zone_counts
     }
     /// The simulator (trip records, time, statistics, vehicles).
     pub fn sim(&self) -> &Simulation {
@@ -265,59 +243,12 @@ impl HighwayEnv {
     pub fn blockage_start_time(&self) -> Option<f64> {
         self.sim.blockages().iter().map(|b| b.from).reduce(f64::min)
     }
-    /// Counters of the current episode.
-    pub fn stats(&self) -> &EpisodeStats {
-        &self.stats
-    }
-    /// Who drives now.
-    pub fn control(&self) -> Control {
-        self.control
-    }
-    /// Switches who drives; takes effect at the next `reset`.
-    pub fn set_control(&mut self, control: Control) {
-        self.control = control;
-    }
-    /// The features deposited per agent.
-    pub fn feature_kinds(&self) -> &[FeatureKind] {
-        &self.feature_kinds
-    }
-    /// The zone of a slot's vehicle after the last step (its last zone once arrived);
-    /// `None` for a slot whose vehicle has not been inserted.
-    pub fn slot_zone(&self, slot: usize) -> Option<u32> {
-        let seen = self.slot.get(slot).is_some_and(|&s| s == Slot::Active)
-            || self.sim.has_arrived(pherl_traffic::VehicleId(slot as u32));
-        seen.then(|| self.zone[slot])
-    }
 
-    /// Whether the episode is over.
-    pub fn episode_done(&self) -> bool {
-        self.done
-    }
-    /// The seed of the current episode.
-    pub fn episode_seed(&self) -> u64 {
-        self.seed
-    }
-
-    #[allow(clippy::needless_range_loop)] // slot index drives several arrays
     fn apply_actions(&mut self, actions: &[u32]) {
-        for s in 0..self.n_vehicles {
-            self.illegal[s] = false;
-            if self.slot[s] != Slot::Active {
-                continue;
-            }
-            self.stats.agent_steps += 1;
-            if self.control == Control::Builtin {
-                continue;
-            }
-            let mut a = actions[s];
-            if a >= 3 || !self.mask[s * 3 + a as usize] {
-                self.illegal[s] = true;
-                self.stats.illegal_actions += 1;
-                a = STAY;
-            }
-            let dir = match a {
-                LEFT => LaneChange::Left,
-                RIGHT => LaneChange::Right,
+        for (s, &a) in actions.iter().enumerate().take(self.core.n_vehicles) {
+            let dir = match self.core.checked_action::<3>(s, a, STAY) {
+                Some(LEFT) => LaneChange::Left,
+                Some(RIGHT) => LaneChange::Right,
                 _ => continue,
             };
             if self
@@ -325,92 +256,28 @@ impl HighwayEnv {
                 .command_lane_change(VehicleId(s as u32), dir)
                 .is_err()
             {
-                self.stats.refused_lane_changes += 1;
+                self.core.stats.refused_lane_changes += 1;
             }
         }
     }
 
     /// Reads the simulator after a step (or at reset), updates the field, fills `out`.
     fn observe(&mut self, update_field: bool, out: &mut StepOut) {
-        self.zone_counts.fill(0);
-        self.dep_zones.clear();
-        self.dep_values.clear();
-        for s in 0..self.n_vehicles {
-            self.event[s] = Event::None;
-            if self.slot[s] == Slot::Done {
-                continue;
-            }
-            let id = VehicleId(s as u32);
-            match self.sim.status(id) {
-                Some(VehicleStatus::Running) => {
-                    let v = self.sim.vehicle(id).expect("running vehicle");
-                    let z = self.zones.zone_of(v.lane_index, v.position);
-                    self.zone[s] = z;
-                    self.lane[s] = v.lane_index;
-                    self.zone_counts[z as usize] += 1;
-                    self.dep_zones.push(z);
-                    push_features(
-                        &self.feature_kinds,
-                        v.speed,
-                        v.acceleration,
-                        v.current_waiting_time,
-                        &mut self.dep_values,
-                    );
-                    self.event[s] = if self.slot[s] == Slot::Active {
-                        Event::Continued
-                    } else {
-                        Event::Inserted
-                    };
-                    self.slot[s] = Slot::Active;
-                }
-                Some(VehicleStatus::Arrived) => {
-                    self.event[s] = if self.slot[s] == Slot::Active {
-                        Event::Arrived
-                    } else {
-                        Event::None
-                    };
-                    self.slot[s] = Slot::Done;
-                    self.stats.arrived += 1;
-                }
-                _ => {}
-            }
-        }
-        if update_field {
-            let r = self.field.tick(pherl_pheromone::Deposits::features(
-                &self.features,
-                &self.dep_zones,
-                &self.dep_values,
-            ));
-            debug_assert!(r.is_ok(), "{r:?}");
-        }
-        let all_arrived = self.sim.all_arrived();
-        let truncating = !all_arrived && self.stats.steps >= self.spec.max_steps;
-        self.done = all_arrived || truncating;
-        out.obs.fill(0.0);
-        out.action_mask.fill(false);
-        out.action_pheromone.fill(0.0);
-        out.active.fill(false);
-        out.reward.fill(0.0);
-        out.terminated.fill(false);
-        out.truncated.fill(false);
-        out.episode_done = self.done;
-        out.step = self.stats.steps;
+        let (zones, lane) = (&self.zones, &mut self.lane);
+        let truncating = self.core.read_sim(&self.sim, update_field, out, |s, v| {
+            lane[s] = v.lane_index;
+            zones.zone_of(v.lane_index, v.position)
+        });
         let d = self.spec.observation.dim();
         let lanes = self.cfg.lanes;
         let with_ph = self.cfg.pheromone.in_observation;
         let (beta, mad_term) = (self.cfg.pheromone.beta, self.cfg.pheromone.in_reward);
-        self.perception.load(self.field.values());
-        for s in 0..self.n_vehicles {
-            let ev = self.event[s];
-            if ev == Event::None {
+        self.perception.load(self.core.field.values());
+        for s in 0..self.core.n_vehicles {
+            let Some(ev) = self.core.report(s, truncating) else {
                 continue;
-            }
-            if truncating && ev == Event::Inserted {
-                // Appeared in the very last step: never acts, not reported.
-                self.slot[s] = Slot::Done;
-                continue;
-            }
-            let p = self.perception.read(self.zone[s]);
+            };
+            let p = self.perception.read(self.core.zone[s]);
             let lane = self.lane[s];
             highway_obs(&p, lane, with_ph, &mut out.obs[s * d..(s + 1) * d]);
             if ev != Event::Inserted {
@@ -419,20 +286,13 @@ impl HighwayEnv {
                     beta,
                     mad_term,
                     ev == Event::Arrived,
-                    self.illegal[s],
+                    self.core.illegal[s],
                     &self.cfg.reward,
                 );
             }
-            if ev == Event::Arrived {
-                out.terminated[s] = true;
+            if !self.core.settle(s, ev, truncating, out) {
                 continue;
             }
-            if truncating {
-                out.truncated[s] = true;
-                self.slot[s] = Slot::Done;
-                continue;
-            }
-            out.active[s] = true;
             // Built in a local (no byte-store / word-load round trip through memory).
             let mut m = [true, lane + 1 < lanes, lane > 0];
             if self.cfg.mask_unsafe_lane_changes {
@@ -441,28 +301,9 @@ impl HighwayEnv {
                 m[RIGHT as usize] &= self.sim.can_change_lane(id, LaneChange::Right);
             }
             debug_assert_eq!(STAY, 0);
-            self.mask[s * 3..s * 3 + 3].copy_from_slice(&m);
-            out.action_mask[s * 3..s * 3 + 3].copy_from_slice(&m);
+            self.core.set_mask(s, &m, out);
             out.action_pheromone[s * 3..s * 3 + 3].copy_from_slice(&highway_action_pheromone(&p));
         }
-    }
-}
-
-/// Appends one agent's raw features in `kinds` order.
-#[inline]
-pub(crate) fn push_features(
-    kinds: &[FeatureKind],
-    speed: f64,
-    accel: f64,
-    wait: f64,
-    out: &mut Vec<f32>,
-) {
-    for k in kinds {
-        out.push(match k {
-            FeatureKind::Speed => speed as f32,
-            FeatureKind::Acceleration => accel as f32,
-            FeatureKind::WaitingTime => wait as f32,
-        });
     }
 }
 
@@ -472,32 +313,20 @@ impl MultiAgentEnv for HighwayEnv {
     }
 
     fn reset(&mut self, seed: u64, out: &mut StepOut) {
-        self.seed = seed;
-        self.sim = Self::build_sim(&self.cfg, &self.net, self.control, seed)
+        self.sim = Self::build_sim(&self.cfg, &self.net, self.core.control, seed)
             .expect("scenario validated at construction");
-        self.field.reset(sub_seed(seed, SEED_FIELD));
-        self.slot.fill(Slot::Done);
-        self.slot[..self.n_vehicles].fill(Slot::Pending);
-        self.mask.fill(false);
-        self.illegal.fill(false);
-        self.stats = EpisodeStats::default();
-        self.done = false;
+        self.core.reset(seed);
         self.observe(false, out);
     }
 
     fn step(&mut self, actions: &[u32], out: &mut StepOut) {
         assert_eq!(actions.len(), self.spec.num_slots, "one action per slot");
-        if self.done {
-            out.reward.fill(0.0);
-            out.terminated.fill(false);
-            out.truncated.fill(false);
-            out.active.fill(false);
-            out.episode_done = true;
+        if self.core.finished(out) {
             return;
         }
         self.apply_actions(actions);
         self.sim.step();
-        self.stats.steps += 1;
+        self.core.stats.steps += 1;
         self.observe(true, out);
     }
 }

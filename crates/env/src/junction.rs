@@ -25,24 +25,25 @@
 //! conflicting movement is occupied), `yield` commands `Yield` (stop at the stop line,
 //! release right of way already granted). Commands persist until the vehicle enters the
 //! junction; each step re-commands every approaching agent.
+//!
+//! Owns the junction networks and flows, the booleans, foes, masks, joint rules,
+//! observations, rewards and junction commands; the slot / event / deposit / field
+//! bookkeeping it shares with the highway is `agents::AgentSlots` (crate-private).
 
-use pherl_pheromone::{FeatureSet, Field};
+use pherl_pheromone::Field;
 use pherl_traffic::{
     ConnectionId, Demand, Departure, JunctionCommand, JunctionControl, JunctionId, Network,
-    RightOfWay, SimConfig, Simulation, VehicleId, VehicleStatus, records::HALTING_SPEED,
+    RightOfWay, SimConfig, Simulation, VehicleId, records::HALTING_SPEED,
 };
 
+use crate::agents::{AgentSlots, Event, Slot, agent_slot_accessors};
 use crate::api::{BoxSpace, EnvSpec, MultiAgentEnv, StepOut};
-use crate::common::{
-    EpisodeStats, Event, SEED_FIELD, SEED_SIM, Slot, feature_set, field_config, sub_seed,
-    vehicle_type,
-};
+use crate::common::{SEED_SIM, feature_set, field_config, sub_seed, vehicle_type};
 use crate::config::{
     Control, FeatureKind, GridConfig, IntersectionConfig, JunctionDemandConfig, JunctionParts,
     JunctionRewardConfig,
 };
 use crate::error::EnvError;
-use crate::highway::push_features;
 use crate::obs::{
     GO, JunctionFlags, YIELD, junction_action_pheromone, junction_obs, junction_obs_dim,
     junction_reward,
@@ -76,12 +77,10 @@ pub struct JunctionEnv {
     enters: Vec<bool>,
     /// Per junction (node index): its connections.
     junction_conns: Vec<Vec<ConnectionId>>,
-    field: Field,
     perception: PerceptionTable<4>,
-    features: FeatureSet,
-    feature_kinds: Vec<FeatureKind>,
-    control: Control,
     sim: Simulation,
+    /// Slots, events, deposits, field and episode counters.
+    core: AgentSlots,
     // copied parameters
     step_length: f64,
     foe_range: f64,
@@ -91,27 +90,14 @@ pub struct JunctionEnv {
     reward: JunctionRewardConfig,
     demand_cfg: JunctionDemandConfig,
     vehicle: crate::config::VehicleConfig,
-    n_vehicles: usize,
     // per slot
-    slot: Vec<Slot>,
-    event: Vec<Event>,
-    zone: Vec<u32>,
     speed: Vec<f32>,
     flags: Vec<JunctionFlags>,
     /// Junction ahead (node index), `u32::MAX` if none or inside.
     ahead: Vec<u32>,
     /// Nearest foe within range (slot), `u32::MAX` if none.
     foe: Vec<u32>,
-    mask: Vec<bool>,
     chosen: Vec<u32>,
-    illegal: Vec<bool>,
-    // scratch
-    dep_zones: Vec<u32>,
-    dep_values: Vec<f32>,
-    zone_counts: Vec<u32>,
-    stats: EpisodeStats,
-    done: bool,
-    seed: u64,
 }
 
 const NONE: u32 = u32::MAX;
@@ -206,20 +192,25 @@ impl JunctionEnv {
         let enters = (0..zones.len() as u32)
             .map(|z| zones.enters_junction(z))
             .collect();
-        let nz = zones.len();
         let sim = Self::build_sim(&net, p.demand, p.vehicle, p.step_length, control, 0)?;
+        let core = AgentSlots::new(
+            &spec,
+            nv,
+            zones.len(),
+            field,
+            features,
+            feature_kinds,
+            control,
+        );
         let mut env = JunctionEnv {
             layout,
             spec,
             zones,
             enters,
             junction_conns,
-            field,
             perception,
-            features,
-            feature_kinds,
-            control,
             sim,
+            core,
             step_length: p.step_length,
             foe_range: p.junction.foe_range,
             with_ph,
@@ -228,23 +219,11 @@ impl JunctionEnv {
             reward: p.reward.clone(),
             demand_cfg: p.demand.clone(),
             vehicle: p.vehicle.clone(),
-            n_vehicles: nv,
-            slot: vec![Slot::Pending; n],
-            event: vec![Event::None; n],
-            zone: vec![0; n],
             speed: vec![0.0; n],
             flags: vec![JunctionFlags::default(); n],
             ahead: vec![NONE; n],
             foe: vec![NONE; n],
-            mask: vec![false; n * 2],
             chosen: vec![GO; n],
-            illegal: vec![false; n],
-            dep_zones: Vec::with_capacity(nv),
-            dep_values: Vec::with_capacity(nv * 3),
-            zone_counts: vec![0; nz],
-            stats: EpisodeStats::default(),
-            done: false,
-            seed: 0,
             net,
         };
         let mut out = StepOut::new(&env.spec);
@@ -288,61 +267,23 @@ impl JunctionEnv {
         Ok(Simulation::new(net.clone(), d, sc)?)
     }
 
+    agent_slot_accessors!();
+
     /// Which scenario and its configuration.
     pub fn layout(&self) -> &JunctionLayout {
         &self.layout
-    }
-    /// The pheromone field.
-    pub fn field(&self) -> &Field {
-        &self.field
     }
     /// The zones (legs): ids, labels, edges, junctions entered / left.
     pub fn zones(&self) -> &[ZoneInfo] {
         self.zones.info()
     }
-    /// Running vehicles per zone after the last step.
-    pub fn zone_agent_counts(&self) -> &[u32] {
-        &self.zone_counts
-    }
     /// The simulator.
     pub fn sim(&self) -> &Simulation {
         &self.sim
     }
-    /// Counters of the current episode.
-    pub fn stats(&self) -> &EpisodeStats {
-        &self.stats
-    }
-    /// Who drives now.
-    pub fn control(&self) -> Control {
-        self.control
-    }
-    /// Switches who drives; takes effect at the next `reset`.
-    pub fn set_control(&mut self, control: Control) {
-        self.control = control;
-    }
-    /// The features deposited per agent.
-    pub fn feature_kinds(&self) -> &[FeatureKind] {
-        &self.feature_kinds
-    }
     /// The booleans of Table 6.8 of a slot after the last step.
     pub fn flags(&self, slot: usize) -> Option<JunctionFlags> {
         self.flags.get(slot).copied()
-    }
-    /// The zone of a slot's vehicle after the last step (its last zone once arrived);
-    /// `None` for a slot whose vehicle has not been inserted.
-    pub fn slot_zone(&self, slot: usize) -> Option<u32> {
-        let seen = self.slot.get(slot).is_some_and(|&s| s == Slot::Active)
-            || self.sim.has_arrived(pherl_traffic::VehicleId(slot as u32));
-        seen.then(|| self.zone[slot])
-    }
-
-    /// Whether the episode is over.
-    pub fn episode_done(&self) -> bool {
-        self.done
-    }
-    /// The seed of the current episode.
-    pub fn episode_seed(&self) -> u64 {
-        self.seed
     }
 
     fn junction_empty(&self, j: u32) -> bool {
@@ -351,40 +292,27 @@ impl JunctionEnv {
             .all(|&c| self.sim.connection_occupancy(c) == 0)
     }
 
-    #[allow(clippy::needless_range_loop)] // slot index drives several arrays
     fn apply_actions(&mut self, actions: &[u32]) {
-        let builtin = self.control == Control::Builtin;
-        for s in 0..self.n_vehicles {
-            self.illegal[s] = false;
-            if self.slot[s] != Slot::Active {
-                continue;
+        let n = self.core.n_vehicles;
+        for (s, &a) in actions.iter().enumerate().take(n) {
+            if let Some(a) = self.core.checked_action::<2>(s, a, GO) {
+                self.chosen[s] = a;
             }
-            self.stats.agent_steps += 1;
-            if builtin {
-                continue;
-            }
-            let mut a = actions[s];
-            if a >= 2 || !self.mask[s * 2 + a as usize] {
-                self.illegal[s] = true;
-                self.stats.illegal_actions += 1;
-                a = GO;
-            }
-            self.chosen[s] = a;
         }
-        if builtin {
+        if self.core.control == Control::Builtin {
             return;
         }
         // Joint rules of §5.4.4, each conflicting pair once (lower slot first).
-        for s in 0..self.n_vehicles {
+        for s in 0..n {
             let w = self.foe[s];
-            if self.slot[s] != Slot::Active || w == NONE || (w as usize) <= s {
+            if self.core.slot[s] != Slot::Active || w == NONE || (w as usize) <= s {
                 continue;
             }
             let w = w as usize;
             let real_choice = |x: usize| {
-                self.ahead[x] != NONE && self.mask[x * 2 + YIELD as usize] && !self.illegal[x]
+                self.ahead[x] != NONE && self.core.allowed::<2>(x, YIELD) && !self.core.illegal[x]
             };
-            if self.slot[w] != Slot::Active
+            if self.core.slot[w] != Slot::Active
                 || self.foe[w] as usize != s
                 || !real_choice(s)
                 || !real_choice(w)
@@ -396,15 +324,15 @@ impl JunctionEnv {
                 || (a == YIELD && b == YIELD && self.junction_empty(self.ahead[s]));
             if clash {
                 for x in [s, w] {
-                    self.illegal[x] = true;
+                    self.core.illegal[x] = true;
                     self.chosen[x] = GO;
                 }
-                self.stats.illegal_actions += 2;
-                self.stats.joint_illegal_actions += 2;
+                self.core.stats.illegal_actions += 2;
+                self.core.stats.joint_illegal_actions += 2;
             }
         }
-        for s in 0..self.n_vehicles {
-            if self.slot[s] != Slot::Active || self.ahead[s] == NONE {
+        for s in 0..n {
+            if self.core.slot[s] != Slot::Active || self.ahead[s] == NONE {
                 continue;
             }
             let cmd = if self.chosen[s] == YIELD {
@@ -418,83 +346,21 @@ impl JunctionEnv {
         }
     }
 
+    /// Reads the simulator after a step (or at reset), updates the field, fills `out`.
     fn observe(&mut self, update_field: bool, out: &mut StepOut) {
-        self.zone_counts.fill(0);
-        self.dep_zones.clear();
-        self.dep_values.clear();
-        for s in 0..self.n_vehicles {
-            self.event[s] = Event::None;
-            if self.slot[s] == Slot::Done {
-                continue;
-            }
-            let id = VehicleId(s as u32);
-            match self.sim.status(id) {
-                Some(VehicleStatus::Running) => {
-                    let v = self.sim.vehicle(id).expect("running vehicle");
-                    let z = v.edge.0;
-                    self.zone[s] = z;
-                    self.speed[s] = v.speed as f32;
-                    self.zone_counts[z as usize] += 1;
-                    self.dep_zones.push(z);
-                    push_features(
-                        &self.feature_kinds,
-                        v.speed,
-                        v.acceleration,
-                        v.current_waiting_time,
-                        &mut self.dep_values,
-                    );
-                    self.event[s] = if self.slot[s] == Slot::Active {
-                        Event::Continued
-                    } else {
-                        Event::Inserted
-                    };
-                    self.slot[s] = Slot::Active;
-                }
-                Some(VehicleStatus::Arrived) => {
-                    self.event[s] = if self.slot[s] == Slot::Active {
-                        Event::Arrived
-                    } else {
-                        Event::None
-                    };
-                    self.slot[s] = Slot::Done;
-                    self.stats.arrived += 1;
-                }
-                _ => {}
-            }
-        }
-        if update_field {
-            let r = self.field.tick(pherl_pheromone::Deposits::features(
-                &self.features,
-                &self.dep_zones,
-                &self.dep_values,
-            ));
-            debug_assert!(r.is_ok(), "{r:?}");
-        }
-        let all_arrived = self.sim.all_arrived();
-        let truncating = !all_arrived && self.stats.steps >= self.spec.max_steps;
-        self.done = all_arrived || truncating;
-        out.obs.fill(0.0);
-        out.action_mask.fill(false);
-        out.action_pheromone.fill(0.0);
-        out.active.fill(false);
-        out.reward.fill(0.0);
-        out.terminated.fill(false);
-        out.truncated.fill(false);
-        out.episode_done = self.done;
-        out.step = self.stats.steps;
+        let speed = &mut self.speed;
+        let truncating = self.core.read_sim(&self.sim, update_field, out, |s, v| {
+            speed[s] = v.speed as f32;
+            v.edge.0
+        });
         let d = self.spec.observation.dim();
-        let commanded = self.control == Control::Agents;
-        self.perception.load(self.field.values());
-        for s in 0..self.n_vehicles {
-            let ev = self.event[s];
-            if ev == Event::None {
+        let commanded = self.core.control == Control::Agents;
+        self.perception.load(self.core.field.values());
+        for s in 0..self.core.n_vehicles {
+            let Some(ev) = self.core.report(s, truncating) else {
                 continue;
-            }
-            if truncating && ev == Event::Inserted {
-                self.slot[s] = Slot::Done;
-                continue;
-            }
-            let z = self.zone[s];
+            };
+            let z = self.core.zone[s];
             let p = self.perception.read(z);
             let running = ev != Event::Arrived;
             let mut f = JunctionFlags::default();
@@ -531,23 +397,15 @@ impl JunctionEnv {
                     self.mad_term,
                     !running,
                     self.speed[s],
-                    self.illegal[s],
+                    self.core.illegal[s],
                     &self.reward,
                 );
             }
-            if !running {
-                out.terminated[s] = true;
+            if !self.core.settle(s, ev, truncating, out) {
                 continue;
             }
-            if truncating {
-                out.truncated[s] = true;
-                self.slot[s] = Slot::Done;
-                continue;
-            }
-            out.active[s] = true;
             let m = [can_yield, true]; // [yield, go]
-            self.mask[s * 2..s * 2 + 2].copy_from_slice(&m);
-            out.action_mask[s * 2..s * 2 + 2].copy_from_slice(&m);
+            self.core.set_mask(s, &m, out);
             out.action_pheromone[s * 2..s * 2 + 2]
                 .copy_from_slice(&junction_action_pheromone(&p, self.enters[z as usize]));
         }
@@ -602,42 +460,30 @@ impl MultiAgentEnv for JunctionEnv {
     }
 
     fn reset(&mut self, seed: u64, out: &mut StepOut) {
-        self.seed = seed;
         self.sim = Self::build_sim(
             &self.net,
             &self.demand_cfg,
             &self.vehicle,
             self.step_length,
-            self.control,
+            self.core.control,
             seed,
         )
         .expect("scenario validated at construction");
-        self.field.reset(sub_seed(seed, SEED_FIELD));
-        self.slot.fill(Slot::Done);
-        self.slot[..self.n_vehicles].fill(Slot::Pending);
-        self.mask.fill(false);
-        self.illegal.fill(false);
+        self.core.reset(seed);
         self.ahead.fill(NONE);
         self.foe.fill(NONE);
         self.flags.fill(JunctionFlags::default());
-        self.stats = EpisodeStats::default();
-        self.done = false;
         self.observe(false, out);
     }
 
     fn step(&mut self, actions: &[u32], out: &mut StepOut) {
         assert_eq!(actions.len(), self.spec.num_slots, "one action per slot");
-        if self.done {
-            out.reward.fill(0.0);
-            out.terminated.fill(false);
-            out.truncated.fill(false);
-            out.active.fill(false);
-            out.episode_done = true;
+        if self.core.finished(out) {
             return;
         }
         self.apply_actions(actions);
         self.sim.step();
-        self.stats.steps += 1;
+        self.core.stats.steps += 1;
         self.observe(true, out);
     }
 }

@@ -63,6 +63,7 @@
 
 #![warn(missing_docs)]
 
+mod agents;
 pub mod api;
 pub mod bench;
 mod common;
