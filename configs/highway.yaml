@@ -9,7 +9,7 @@ scenario:
   max_agents: 100           # agent slots, Table 6.2: 20 or 100
   max_steps: 3600           # truncation (§6.4 "Simulation termination")
   step_length: 1.0          # s per simulation step
-  mask_unsafe_lane_changes: false  # true: also mask changes the safety check refuses
+  mask_unsafe_lane_changes: true   # also mask (and penalise) changes the safety check refuses (§5.4.3); false: refused silently
   control: agents           # agents | builtin (the "SUMO" baseline, §6.2.1)
   vehicle:
     max_speed: 20           # m/s, Table 6.2 (also the road's speed limit)

@@ -405,8 +405,11 @@ pub struct HighwayConfig {
     /// Simulation step (s), in (0, 10]. Default 1.
     pub step_length: f64,
     /// Mask (and penalise) lane changes the simulator's safety check would refuse, not
-    /// only those into a wall. Default false: an unsafe change is simply not executed
-    /// (the rule-based safety layer of §4.5), without penalty.
+    /// only those into a wall. Default true: §5.4.3 masks every action the simulator
+    /// cannot execute ("prevention of execution ... while also penalizing the agent for
+    /// intending to do so"). With false, an unsafe change is silently not executed (the
+    /// rule-based safety layer of §4.5) without penalty: measured, 41–47 % of agent-steps
+    /// then are refused no-ops and greedy PPO policies deadlock behind the blockage.
     pub mask_unsafe_lane_changes: bool,
     /// Who drives. Default the agents.
     pub control: Control,
@@ -431,7 +434,7 @@ impl Default for HighwayConfig {
             max_agents: 100,
             max_steps: 3600,
             step_length: 1.0,
-            mask_unsafe_lane_changes: false,
+            mask_unsafe_lane_changes: true,
             control: Control::Agents,
             vehicle: VehicleConfig::default(),
             demand: HighwayDemandConfig::default(),

@@ -5,11 +5,12 @@
 //! Slots: slot `i` is vehicle `i` of the demand (`max_agents` slots; vehicle `i`
 //! departs on lane `i mod lanes` at `(i div lanes) · headway`). Masks (§5.4.3): `stay`
 //! is always legal; `left` is illegal on the leftmost lane and `right` on the rightmost
-//! (lane 0) — lane changes into a wall. An illegal action is executed as `stay` and
-//! penalised by `reward.illegal_penalty` (eq. 6.6's −0.1). A legal change the
-//! simulator's safety check refuses (no gap, blockage beside) is simply not executed:
-//! collision avoidance belongs to the rule-based safety layer (§4.5), not to the agent
-//! — unless `mask_unsafe_lane_changes` folds that check into the mask.
+//! (lane 0) — lane changes into a wall — and, by default (`mask_unsafe_lane_changes`),
+//! changes the simulator's safety check refuses (no gap, blockage beside), as §5.4.3
+//! masks every action the simulator cannot execute. An illegal action is executed as
+//! `stay` and penalised by `reward.illegal_penalty` (eq. 6.6's −0.1). With
+//! `mask_unsafe_lane_changes: false` an unsafe change is silently not executed instead
+//! (collision avoidance left to the rule-based safety layer of §4.5).
 //!
 //! Blockages (Table 6.4, read as documented on [`BlockageConfig`]):
 //! per blockage, from the episode's seed, in this order: lane `U{0..lanes}`, size

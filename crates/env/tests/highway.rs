@@ -197,7 +197,7 @@ fn random_policy_episodes_run_to_completion_with_invariants() {
             3,
         ),
         (
-            "kind: highway\nmask_unsafe_lane_changes: true\ndemand: {vehicles: 40}\n",
+            "kind: highway\nmask_unsafe_lane_changes: false\ndemand: {vehicles: 40}\n",
             4,
         ),
     ] {
@@ -213,6 +213,12 @@ fn random_policy_episodes_run_to_completion_with_invariants() {
             env.stats().illegal_actions > 0,
             "a uniform random policy hits walls"
         );
+        if yaml.contains("mask_unsafe_lane_changes: false") {
+            assert!(
+                env.stats().refused_lane_changes > 0,
+                "unmasked unsafe changes reach the simulator and are refused"
+            );
+        }
     }
 }
 
