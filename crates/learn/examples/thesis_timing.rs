@@ -2,9 +2,9 @@
 //! highway + PPO (Table 6.6) or intersection + TD3 (Table 6.10).
 //!
 //! `cargo run --release -p pherl-learn --example thesis_timing -- highway|intersection
-//! [AGENT_STEPS] [OUT_DIR] [EVAL_EPISODES] [mask_unsafe]` (default 100000 steps, a temp
-//! dir, 2 evaluation episodes; `mask_unsafe` sets the highway's
-//! `mask_unsafe_lane_changes`). Prints the summary, the SGD and collection seconds summed from
+//! [AGENT_STEPS] [OUT_DIR] [EVAL_EPISODES] [unmasked]` (default 100000 steps, a temp
+//! dir, 2 evaluation episodes; `unmasked` clears the highway's
+//! `mask_unsafe_lane_changes`, on by default). Prints the summary, the SGD and collection seconds summed from
 //! `metrics.csv`, and the load average.
 
 use pherl_env::config::{HighwayConfig, IntersectionConfig, ScenarioConfig};
@@ -20,7 +20,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         .map(std::path::PathBuf::from)
         .unwrap_or_else(|| std::env::temp_dir().join(format!("pherl-timing-{which}")));
     let eval_episodes: usize = args.next().and_then(|s| s.parse().ok()).unwrap_or(2);
-    let mask_unsafe = args.next().is_some_and(|s| s == "mask_unsafe");
+    let mask_unsafe = !args.next().is_some_and(|s| s == "unmasked");
     let _ = std::fs::remove_dir_all(&out);
     let (scenario, algorithm) = match which.as_str() {
         "highway" => {
