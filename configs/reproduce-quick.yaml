@@ -1,9 +1,9 @@
-# `pherl reproduce configs/reproduce-quick.yaml`: the whole chapter-6 pipeline in a couple
-# of minutes on 2 cores — every method (builtin, heuristic, IRL, PERL), every scenario,
+# `pherl reproduce configs/reproduce-quick.yaml`: the whole chapter-6 pipeline in a few
+# seconds on 2 cores — every method (builtin, heuristic, IRL, PERL), every scenario,
 # training, evaluation over seeds × trials, tables, findings, plots and report.md.
 #
 # It is a smoke profile, not a reproduction: 2 seeds × 3 trials instead of 5 × 10, small
-# demand, and learned policies trained for a few thousand agent-steps (the thesis trains
+# demand, and learned policies trained for 3e4–6e4 agent-steps (the thesis trains
 # 1e6 / 5e6). Its numbers exercise the code; configs/reproduce.yaml is the protocol.
 output: results/reproduce-quick
 seeds: [0, 1]
@@ -29,12 +29,12 @@ scenarios:
     snapshot_steps: [1, 30, 60]
     learn:
       algorithm: ppo
-      total_steps: 6000
+      total_steps: 60000
       num_envs: 2
-      eval_every: 3000
+      eval_every: 20000
       eval_episodes: 2
       seed: 1
-      ppo: {train_batch_size: 1000, minibatch_size: 128, sgd_iters: 4, lr: 0.0003}
+      ppo: {train_batch_size: 2000, minibatch_size: 128, sgd_iters: 10, lr: 0.001}
   - name: intersection
     scenario:
       kind: intersection
@@ -48,12 +48,12 @@ scenarios:
     snapshot_steps: [1, 50, 100]
     learn:
       algorithm: td3
-      total_steps: 6000
+      total_steps: 30000
       num_envs: 2
-      eval_every: 3000
+      eval_every: 10000
       eval_episodes: 2
       seed: 1
-      td3: {buffer_size: 20000, learning_starts: 1000, batch_size: 128}
+      td3: {buffer_size: 30000, learning_starts: 2000, batch_size: 128}
   - name: grid
     scenario:
       kind: grid
@@ -69,9 +69,9 @@ scenarios:
     snapshot_steps: [1, 50, 150]
     learn:
       algorithm: td3
-      total_steps: 6000
+      total_steps: 30000
       num_envs: 2
-      eval_every: 3000
+      eval_every: 10000
       eval_episodes: 2
       seed: 1
-      td3: {buffer_size: 20000, learning_starts: 1000, batch_size: 128}
+      td3: {buffer_size: 30000, learning_starts: 2000, batch_size: 128}
