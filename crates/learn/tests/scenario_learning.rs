@@ -14,9 +14,10 @@
 //!   built-in lane-change model (lane changes cost nothing in the simulator and random
 //!   agents never stay stuck behind the blockage) and earns a good reward (it equalises
 //!   the lanes, which the MAD term rewards), so the margins are small. The test masks
-//!   unsafe lane changes (`mask_unsafe_lane_changes: true`): with the default, a
-//!   refused lane change is a free no-op (41–47 % of agent-steps on the 3-lane highway
-//!   are refused commands) and the greedy policy may stay stuck behind the blockage.
+//!   unsafe lane changes (`mask_unsafe_lane_changes: true`, now also the default):
+//!   unmasked, a refused lane change is a free no-op (41–47 % of agent-steps on the
+//!   3-lane highway are refused commands) and the greedy policy may stay stuck behind
+//!   the blockage.
 
 use pherl_env::config::{HighwayConfig, IntersectionConfig, ScenarioConfig};
 use pherl_env::{MultiAgentEnv, ScenarioEnv, StepOut, make_env};
