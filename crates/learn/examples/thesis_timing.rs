@@ -20,7 +20,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         .map(std::path::PathBuf::from)
         .unwrap_or_else(|| std::env::temp_dir().join(format!("pherl-timing-{which}")));
     let eval_episodes: usize = args.next().and_then(|s| s.parse().ok()).unwrap_or(2);
-    let mask_unsafe = !args.next().is_some_and(|s| s == "unmasked");
+    let mask_unsafe = args.next().is_none_or(|s| s != "unmasked");
     let _ = std::fs::remove_dir_all(&out);
     let (scenario, algorithm) = match which.as_str() {
         "highway" => {
