@@ -16,6 +16,21 @@ fn pherl(args: &[&str]) -> Output {
         .expect("the pherl binary runs")
 }
 
+/// Runs `pherl ARGS`, asserts success, and parses stdout as one JSON object per line.
+fn json_lines(args: &[&str]) -> Vec<serde_json::Value> {
+    let out = pherl(args);
+    assert!(
+        out.status.success(),
+        "stderr: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8(out.stdout)
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).expect("each line is one JSON object"))
+        .collect()
+}
+
 fn write_temp(name: &str, text: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("pherl-cli-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
@@ -80,17 +95,7 @@ fn demo_rejects_unknown_keys_and_missing_files() {
 
 #[test]
 fn bench_sim_json_prints_one_object_per_case_with_the_documented_keys() {
-    let out = pherl(&["bench", "sim", "--json", "--seconds", "0.05"]);
-    assert!(
-        out.status.success(),
-        "stderr: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let text = String::from_utf8(out.stdout).unwrap();
-    let cases: Vec<serde_json::Value> = text
-        .lines()
-        .map(|l| serde_json::from_str(l).expect("each line is one JSON object"))
-        .collect();
+    let cases = json_lines(&["bench", "sim", "--json", "--seconds", "0.05"]);
     assert_eq!(cases.len(), 2);
     for c in &cases {
         assert!(c["case"].is_string());
@@ -191,17 +196,7 @@ fn train_rejects_impossible_learner_values_naming_the_field() {
 
 #[test]
 fn bench_env_json_prints_one_object_per_case() {
-    let out = pherl(&["bench", "env", "--json", "--seconds", "0.02"]);
-    assert!(
-        out.status.success(),
-        "stderr: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let text = String::from_utf8(out.stdout).unwrap();
-    let cases: Vec<serde_json::Value> = text
-        .lines()
-        .map(|l| serde_json::from_str(l).expect("one JSON object per line"))
-        .collect();
+    let cases = json_lines(&["bench", "env", "--json", "--seconds", "0.02"]);
     assert!(
         cases.len() >= 6,
         "single and vectorised cases of three scenarios"
