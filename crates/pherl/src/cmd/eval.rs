@@ -54,11 +54,16 @@ pub fn run(args: EvalArgs<'_>) -> Result<()> {
     Ok(())
 }
 
-/// Whether `path` is a run config (top-level `scenario:`) rather than a reproduce config.
+/// Whether `path` is a run config rather than a reproduce config (which has a top-level
+/// `scenarios:`); a file that is not YAML is left for the real parser to report.
 fn is_run_config(path: &Path) -> Result<bool> {
+    #[derive(serde::Deserialize)]
+    struct TopLevel {
+        scenarios: Option<serde::de::IgnoredAny>,
+    }
     let text = std::fs::read_to_string(path)
         .with_context(|| format!("cannot read config file {}", path.display()))?;
-    Ok(!text.lines().any(|l| l.starts_with("scenarios:")))
+    Ok(serde_saphyr::from_str::<TopLevel>(&text).map_or(true, |t| t.scenarios.is_none()))
 }
 
 fn read_protocol(path: &Path) -> Result<ReproduceConfig> {
