@@ -163,6 +163,34 @@ fn train_writes_a_checkpoint_resumes_and_refuses_another_scenario() {
         std::fs::read_to_string(out_dir.join("run.yaml")).unwrap(),
         run_yaml
     );
+
+    // A truncated checkpoint is one clear error, stated once, never a panic.
+    let cut_dir = out_dir.join("truncated");
+    std::fs::create_dir_all(&cut_dir).unwrap();
+    for file in ["best.safetensors", "checkpoint.safetensors"] {
+        let bytes = std::fs::read(out_dir.join(file)).unwrap();
+        std::fs::write(cut_dir.join(file), &bytes[..bytes.len() / 2]).unwrap();
+    }
+    let cut = pherl(&[
+        "eval",
+        "configs/intersection.yaml",
+        "--policy",
+        "perl",
+        "--checkpoint",
+        cut_dir.to_str().unwrap(),
+    ]);
+    assert!(!cut.status.success());
+    let err = String::from_utf8_lossy(&cut.stderr);
+    assert!(
+        err.contains("not a valid pherl checkpoint"),
+        "stderr: {err}"
+    );
+    assert_eq!(
+        err.matches("not a valid pherl checkpoint").count(),
+        1,
+        "stderr: {err}"
+    );
+    assert!(!err.contains("panicked"), "stderr: {err}");
 }
 
 #[test]
