@@ -34,10 +34,10 @@ fn assert_bandit_solved(dir: &std::path::Path, env: &mut Bandit) {
     );
 }
 
-#[test]
-fn ppo_solves_the_bandit() {
-    let dir = tmp_dir("ppo-bandit");
-    let mut cfg = small_ppo();
+/// Trains `cfg` on the 4-agent bandit for 2000 agent-steps: the untrained policy is below
+/// 90 % of the optimum, the best evaluation above 95 %, and the greedy policy pulls arm 1.
+fn assert_learns_bandit(name: &str, mut cfg: LearnConfig) {
+    let dir = tmp_dir(name);
     cfg.total_steps = 2000;
     cfg.eval_every = 1000;
     let make = |_| Bandit::new(4, 8, true, 0.2);
@@ -45,29 +45,7 @@ fn ppo_solves_the_bandit() {
     assert!(untrained_reward(&mut make(0), &cfg) < 0.9 * opt);
     let s = train(make, &cfg, &dir, "bandit", quiet()).unwrap();
     let best = s.best_eval_reward.unwrap();
-    assert!(
-        best > 0.95 * make(0).optimal_return() as f64,
-        "best eval {best}"
-    );
-    assert_bandit_solved(&dir, &mut make(0));
-}
-
-#[test]
-fn td3_solves_the_bandit() {
-    let dir = tmp_dir("td3-bandit");
-    let mut cfg = small_td3();
-    cfg.seed = 1; // seed 0 happens to start on arm 1
-    cfg.total_steps = 2000;
-    cfg.eval_every = 1000;
-    let make = |_| Bandit::new(4, 8, true, 0.2);
-    let opt = make(0).optimal_return() as f64;
-    assert!(untrained_reward(&mut make(0), &cfg) < 0.9 * opt);
-    let s = train(make, &cfg, &dir, "bandit", quiet()).unwrap();
-    let best = s.best_eval_reward.unwrap();
-    assert!(
-        best > 0.95 * make(0).optimal_return() as f64,
-        "best eval {best}"
-    );
+    assert!(best > 0.95 * opt, "best eval {best}");
     assert_bandit_solved(&dir, &mut make(0));
 }
 
@@ -75,10 +53,10 @@ fn corridor(_: usize) -> Corridor {
     Corridor::new(4, 6, 2, 40)
 }
 
-#[test]
-fn ppo_walks_the_corridor_optimally() {
-    let dir = tmp_dir("ppo-corridor");
-    let mut cfg = small_ppo();
+/// Trains `cfg` on the corridor for 6000 agent-steps: the untrained policy is at least 0.5
+/// below the optimal return, the best evaluation reaches it.
+fn assert_learns_corridor(name: &str, mut cfg: LearnConfig) {
+    let dir = tmp_dir(name);
     cfg.total_steps = 6000;
     cfg.eval_every = 1000;
     let opt = corridor(0).optimal_return() as f64;
@@ -93,21 +71,27 @@ fn ppo_walks_the_corridor_optimally() {
 }
 
 #[test]
-fn td3_walks_the_corridor_optimally() {
-    let dir = tmp_dir("td3-corridor");
+fn ppo_solves_the_bandit() {
+    assert_learns_bandit("ppo-bandit", small_ppo());
+}
+
+#[test]
+fn td3_solves_the_bandit() {
     let mut cfg = small_td3();
-    cfg.total_steps = 6000;
-    cfg.eval_every = 1000;
+    cfg.seed = 1; // seed 0 happens to start on arm 1
+    assert_learns_bandit("td3-bandit", cfg);
+}
+
+#[test]
+fn ppo_walks_the_corridor_optimally() {
+    assert_learns_corridor("ppo-corridor", small_ppo());
+}
+
+#[test]
+fn td3_walks_the_corridor_optimally() {
+    let mut cfg = small_td3();
     cfg.td3.gamma = 0.9;
-    let opt = corridor(0).optimal_return() as f64;
-    assert!(untrained_reward(&mut corridor(0), &cfg) < opt - 0.5);
-    let s = train(corridor, &cfg, &dir, "corridor", quiet()).unwrap();
-    let best = s.best_eval_reward.unwrap();
-    assert!(
-        (best - opt).abs() < 1e-4,
-        "best eval {best}, optimum {opt}; {:?}",
-        s.evaluations
-    );
+    assert_learns_corridor("td3-corridor", cfg);
 }
 
 #[test]
