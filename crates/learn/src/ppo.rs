@@ -163,18 +163,14 @@ impl Ppo {
 
     /// The current policy, acting greedily.
     pub fn policy(&self) -> Policy {
-        let c = if self.integration == PheromoneIntegration::LogitNoise {
-            self.c_sample
-        } else {
-            0.0
-        };
+        // The policy applies the scale only under method 1 (logit noise).
         Policy::new(
             Algorithm::Ppo,
             self.actor.clone(),
             self.actor_params.clone(),
             self.neutral,
             self.integration,
-            c,
+            self.c_sample,
         )
     }
 

@@ -154,18 +154,14 @@ impl Td3 {
 
     /// The current actor, acting greedily (argmax of its action vector).
     pub fn policy(&self) -> Policy {
-        let c = if self.integration == PheromoneIntegration::LogitNoise {
-            self.c
-        } else {
-            0.0
-        };
+        // The policy applies the scale only under method 1 (logit noise).
         Policy::new(
             Algorithm::Td3,
             self.actor.clone(),
             self.actor_params.clone(),
             self.neutral,
             self.integration,
-            c,
+            self.c,
         )
     }
 
