@@ -27,8 +27,13 @@ pub fn run(args: EvalArgs<'_>) -> Result<()> {
             args.policy
         );
     };
-    let protocol = read_protocol(args.config)?;
-    if policy.is_learned() && args.checkpoint.is_none() && is_run_config(args.config)? {
+    let run_config = is_run_config(args.config)?;
+    let protocol = if run_config {
+        RunConfig::read(args.config)?.to_protocol()?
+    } else {
+        ReproduceConfig::from_file(args.config)?
+    };
+    if policy.is_learned() && args.checkpoint.is_none() && run_config {
         bail!(
             "--policy {} needs --checkpoint DIR (a folder written by `pherl train`)",
             policy.name()
@@ -64,12 +69,4 @@ fn is_run_config(path: &Path) -> Result<bool> {
     let text = std::fs::read_to_string(path)
         .with_context(|| format!("cannot read config file {}", path.display()))?;
     Ok(serde_saphyr::from_str::<TopLevel>(&text).map_or(true, |t| t.scenarios.is_none()))
-}
-
-fn read_protocol(path: &Path) -> Result<ReproduceConfig> {
-    if is_run_config(path)? {
-        RunConfig::read(path)?.to_protocol()
-    } else {
-        Ok(ReproduceConfig::from_file(path)?)
-    }
 }
