@@ -49,6 +49,18 @@ pub enum PheromoneIntegration {
     Exploration,
 }
 
+/// How TD3 learns a discrete action from its actor's vector (see [`crate::td3`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Td3Discrete {
+    /// The critics learn Q of the executed action (stored as its corner of `[-1, 1]^A`);
+    /// the actor ascends the expected Q under `softmax(μ(s)/τ)`.
+    Expected,
+    /// The critics learn Q of the perturbed vector itself; the actor ascends
+    /// `Q1(s, μ(s))` by the deterministic policy gradient (TD3 as published).
+    Vector,
+}
+
 /// PPO hyperparameters (Table 6.6 and RLlib defaults).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -137,6 +149,26 @@ pub struct Td3Config {
     pub policy_delay: u32,
     /// Std of the Gaussian exploration noise on the action vector.
     pub exploration_noise: f32,
+    /// ε-greedy exploration over **legal** actions (see [`crate::td3`]): after
+    /// `learning_starts`, each decision is, with probability ε, a legal action drawn
+    /// uniformly. ε falls linearly from `epsilon_start` to `epsilon_end` over
+    /// `epsilon_decay_steps` agent-steps after `learning_starts`, then stays.
+    /// `epsilon_start = epsilon_end = 0` is the Gaussian-only exploration of Fujimoto et
+    /// al.
+    pub epsilon_start: f32,
+    /// Final ε of the schedule.
+    pub epsilon_end: f32,
+    /// Coefficient of the actor's action penalty `action_l2 · mean_batch ‖μ(s)‖²`,
+    /// which keeps its tanh out of saturation (see [`crate::td3`]); 0 disables.
+    pub action_l2: f32,
+    /// How the discrete action is learned (see [`crate::td3`]): `expected` (default) or
+    /// `vector` (Fujimoto et al.'s deterministic policy gradient on the raw vector).
+    pub discrete: Td3Discrete,
+    /// Temperature τ of `expected`'s softmax over the actor's vector.
+    pub actor_temperature: f32,
+    /// Agent-steps after `learning_starts` over which ε falls to `epsilon_end` (0: at
+    /// once).
+    pub epsilon_decay_steps: u64,
     /// Std of the target-policy smoothing noise.
     pub target_noise: f32,
     /// Clip of the target-policy smoothing noise.
@@ -165,6 +197,12 @@ impl Default for Td3Config {
             tau: 0.005,
             policy_delay: 2,
             exploration_noise: 0.1,
+            epsilon_start: 1.0,
+            epsilon_end: 0.1,
+            epsilon_decay_steps: 100_000,
+            action_l2: 0.1,
+            discrete: Td3Discrete::Expected,
+            actor_temperature: 1.0,
             target_noise: 0.2,
             target_noise_clip: 0.5,
             train_every: 16,
@@ -363,6 +401,16 @@ impl Td3Config {
             10.0,
             true,
         )?;
+        real("td3.epsilon_start", self.epsilon_start, 0.0, 1.0, true)?;
+        real("td3.epsilon_end", self.epsilon_end, 0.0, 1.0, true)?;
+        int(
+            "td3.epsilon_decay_steps",
+            self.epsilon_decay_steps,
+            0,
+            u64::MAX / 4,
+        )?;
+        real("td3.action_l2", self.action_l2, 0.0, 100.0, true)?;
+        positive("td3.actor_temperature", self.actor_temperature, 100.0)?;
         real("td3.target_noise", self.target_noise, 0.0, 10.0, true)?;
         real(
             "td3.target_noise_clip",

@@ -30,7 +30,7 @@ pub mod toy;
 pub mod train;
 
 pub use checkpoint::{FileContents, load_policy, load_policy_file, read_contents};
-pub use config::{Algorithm, LearnConfig, PheromoneIntegration, PpoConfig, Td3Config};
+pub use config::{Algorithm, LearnConfig, PheromoneIntegration, PpoConfig, Td3Config, Td3Discrete};
 pub use error::{ConfigError, LearnError};
 pub use policy::Policy;
 pub use train::{

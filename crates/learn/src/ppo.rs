@@ -297,8 +297,7 @@ impl Ppo {
             }
 
             // 2. Step every copy.
-            venv.step(&self.actions);
-            episodes.observe(venv);
+            episodes.step(venv, &self.actions);
 
             // 3. Rewards and trajectory ends of the decisions just executed.
             self.boot_rows.clear();

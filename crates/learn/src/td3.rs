@@ -1,28 +1,75 @@
 //! TD3 (Fujimoto et al. 2018; §2.8.4, Tables 6.10 / 6.14) with one actor and twin
-//! critics shared by all agents, in the style of CleanRL's `td3_continuous_action.py`.
+//! critics shared by all agents, in the style of CleanRL's `td3_continuous_action.py`,
+//! made to learn a **discrete** action without collapsing to a constant one.
 //!
 //! **Discrete actions (the Table 5.1 reading).** The thesis's junction agents take "a
-//! vector of size 2" from TD3. Here the actor outputs an `action_count`-vector in
-//! `[-1, 1]` (tanh), exploration adds Gaussian noise to it, the critics learn Q of that
-//! vector, and the env executes its **argmax**. The mask is not applied: an illegal
-//! argmax is executed as the env's neutral action and penalised (§5.4.3), as for every
-//! learner.
+//! vector of size 2" from TD3: the actor outputs an `action_count`-vector in `[-1, 1]`
+//! (tanh) and the env executes its **argmax**; that form is kept. The greedy policy does
+//! not apply the mask: an illegal argmax is executed as the env's neutral action and
+//! penalised (§5.4.3), as for every learner.
+//!
+//! **Why TD3 as published collapses here** (`td3.discrete: vector`). Its critics learn
+//! Q of the perturbed vector and its actor ascends `Q1(s, μ(s))` by the deterministic
+//! policy gradient. But the env only sees the argmax, so the true Q of a vector is flat
+//! except on the argmax boundary: the actor's gradient is whatever slope the critic
+//! happens to extrapolate, and it stops where the critic is flat, whichever action that
+//! is. Once the actor's gap between components has grown, the exploration noise
+//! `N(0, σ = 0.1)` flips the argmax with probability `Φ(−gap / (σ√2))` (≈ 0.02 % at
+//! gap 0.5), so the other action is no longer tried, and the tanh saturates (measured
+//! pre-activations 6–12, gradient ≈ 1e-7), so the actor could not follow the critic
+//! even where it learns that the other action is better. Measured on
+//! [`crate::toy::Crossing`] (4000 agent-steps, seeds 0–5): 3 of 6 seeds end on the
+//! constant always-`go`; on the junctions of the quick profile the critic rated `yield`
+//! higher in several states whose saturated actor kept choosing `go`.
+//!
+//! **The discrete TD3 used here** (`td3.discrete: expected`, the default), keeping
+//! everything else of TD3 (twin critics and their minimum, target smoothing, delayed
+//! actor and target updates):
+//! - the critics learn Q of the **executed** action: the replay stores the executed
+//!   action's corner `c_k` of `[-1, 1]^A` (+1 at `k`, −1 elsewhere), the vector every
+//!   vector with argmax `k` stands for, so the critic learns exactly the Q the env has;
+//!   the smoothed target action `ã` is snapped to the corner of its argmax likewise;
+//! - the actor ascends the **expected** Q under a softmax of its vector,
+//!   `Σ_k softmax(μ(s)/τ)_k · Q1(s, c_k)` (all-action / "mean actor-critic" gradient,
+//!   Allen et al. 2017), which is never flat: it moves the vector towards the action the
+//!   critic values most wherever the actor stands; `action_l2 · ‖μ(s)‖²` (as OpenAI
+//!   baselines' DDPG `action_l2`) keeps the tanh out of saturation, so the actor can
+//!   follow the critic when its estimate changes;
+//! - exploration is ε-greedy over **legal** actions on top of the Gaussian noise:
+//!   after `learning_starts`, each decision is with probability ε (linear schedule
+//!   `td3.epsilon_*`, as DQN's) a legal action drawn uniformly (stored as a uniform
+//!   random vector whose argmax it is; its corner under `expected`), so that every
+//!   state the current policy visits keeps data on every legal action. Drawing among
+//!   legal actions follows §5.4.3's masking (exploring an illegal action only teaches
+//!   the penalty, which the warm-up's uniform vectors already do).
+//!
+//! Measured on [`crate::toy::Crossing`] with the same budget: 16 of 16 seeds reach the
+//! optimal non-constant policy (`learning.rs` checks seeds 0–4). Alternatives
+//! considered: noise scaled to the actor's range (σ ≈ 1) flips the argmax but keeps the
+//! flat-gradient problem; a Gumbel-softmax actor samples instead of keeping the thesis's
+//! deterministic vector. `discrete: vector` with `action_l2: 0`, `epsilon_start: 0`,
+//! `epsilon_end: 0` is TD3 as before, bit for bit. Method 2 (`exploration`) scales ε by
+//! the same factor `exp(−c·p̄)` as σ (capped at 1).
 //!
 //! Readable top to bottom:
-//! 1. **Act**: before `learning_starts` agent-steps, uniform random vectors; after,
-//!    `clip(μ(s) + N(0, σ), −1, 1)` (σ scaled by `exp(−c·p̄)` under Table 4.1 method 2;
-//!    `+ c·action_pheromone` then clip under method 1). Execute the argmax.
-//! 2. **Store** `(s, a, r, s', terminated)` per agent: `s'` is the next observation, the
-//!    final one on truncation (bootstrapped), unused on termination.
+//! 1. **Act**: before `learning_starts` agent-steps, uniform random vectors; after, with
+//!    probability ε a uniform legal action as above, else `clip(μ(s) + N(0, σ), −1, 1)`
+//!    (σ and ε scaled by `exp(−c·p̄)` under Table 4.1 method 2; `+ c·action_pheromone`
+//!    then clip under method 1, not on ε-draws). Execute the argmax.
+//! 2. **Store** `(s, a, r, s', terminated)` per agent (`a` the executed corner under
+//!    `expected`, the vector under `vector`): `s'` is the next observation, the final
+//!    one on truncation (bootstrapped), unused on termination.
 //! 3. **Train** one gradient step per `train_every` agent-steps once learning started:
 //!    target `y = r + γ(1 − d)·min(Q1'(s', ã), Q2'(s', ã))` with smoothed target action
-//!    `ã = clip(μ'(s') + clip(N(0, σ̃), ±c̃), −1, 1)`; both critics on MSE; every
-//!    `policy_delay` steps the actor on `−Q1(s, μ(s))` and Polyak updates of all targets.
+//!    `ã = clip(μ'(s') + clip(N(0, σ̃), ±c̃), −1, 1)` (its corner under `expected`);
+//!    both critics on MSE; every `policy_delay` steps the actor (on the expected-Q loss,
+//!    or on `−Q1(s, μ(s))` under `vector`, plus the `action_l2` term) and Polyak updates
+//!    of all targets.
 
 use crate::buffer::ReplayBuffer;
-use crate::config::{Algorithm, LearnConfig, PheromoneIntegration, Td3Config};
+use crate::config::{Algorithm, LearnConfig, PheromoneIntegration, Td3Config, Td3Discrete};
 use crate::nn::{Activation, Adam, LayerInit, Mlp, MlpScratch, clip_scale};
-use crate::policy::{Policy, argmax_with, pheromone_temperature};
+use crate::policy::{Policy, argmax_with, effective_mask, pheromone_temperature};
 use crate::train::{EpisodeTracker, Metrics};
 use pherl_env::{EnvSpec, MultiAgentEnv, VecEnv};
 use rand::Rng;
@@ -62,12 +109,15 @@ pub struct Td3 {
     staged_obs: Vec<f32>,
     staged_act: Vec<f32>,
     actions: Vec<u32>,
+    mask_tmp: Vec<bool>,
     zeros: Vec<f32>,
     // Minibatch scratch.
     idx: Vec<usize>,
     mb_actor: MlpScratch,
     mb_q1: MlpScratch,
     mb_q2: MlpScratch,
+    /// Q1 of every action's corner per batch row (`expected` actor loss).
+    mb_qall: MlpScratch,
     y: Vec<f32>,
     d_q: Vec<f32>,
     d_in: Vec<f32>,
@@ -124,11 +174,13 @@ impl Td3 {
             staged_obs: vec![0.0; rows * d],
             staged_act: vec![0.0; rows * a],
             actions: vec![spec.neutral_action; rows],
+            mask_tmp: vec![false; a],
             zeros: vec![0.0; d],
             idx: vec![0; b],
             mb_actor: MlpScratch::new(&actor, b),
             mb_q1: MlpScratch::new(&critic, b),
             mb_q2: MlpScratch::new(&critic, b),
+            mb_qall: MlpScratch::new(&critic, b * a),
             y: vec![0.0; b],
             d_q: vec![0.0; b],
             d_in: vec![0.0; b * (d + a)],
@@ -150,6 +202,17 @@ impl Td3 {
             critic,
             cfg: p,
         }
+    }
+
+    /// ε of the exploration schedule at the current step count (see the module doc).
+    pub fn epsilon(&self) -> f32 {
+        let c = &self.cfg;
+        let t = self.steps.saturating_sub(c.learning_starts);
+        if t >= c.epsilon_decay_steps {
+            return c.epsilon_end;
+        }
+        let left = 1.0 - t as f64 / c.epsilon_decay_steps as f64;
+        (c.epsilon_end as f64 + (c.epsilon_start as f64 - c.epsilon_end as f64) * left) as f32
     }
 
     /// The current actor, acting greedily (argmax of its action vector).
@@ -202,6 +265,7 @@ impl Td3 {
         let nq = self.n_q.max(1) as f64;
         vec![
             ("agent_steps", collected as f64),
+            ("epsilon", f64::from(self.epsilon())),
             ("critic_loss", self.sum_q_loss / nq),
             (
                 "actor_loss",
@@ -244,38 +308,50 @@ impl Td3 {
         if !random {
             self.actor.forward(&self.actor_params, rows, &mut self.act);
         }
+        let epsilon = self.epsilon();
         self.actions.fill(self.neutral);
         for j in 0..rows {
             let (i, s) = self.rows[j];
             let out = &venv.outs()[i];
             let pher = &out.action_pheromone[s * a..(s + 1) * a];
             let x = &mut self.staged_act[j * a..(j + 1) * a];
-            if random {
-                x.iter_mut().for_each(|v| *v = rng.random_range(-1.0..=1.0));
-            } else {
-                let sigma = match self.integration {
-                    PheromoneIntegration::Exploration => {
-                        self.cfg.exploration_noise * pheromone_temperature(pher, self.c)
-                    }
-                    _ => self.cfg.exploration_noise,
+            let mut eps_draw = false;
+            if !random {
+                let temp = match self.integration {
+                    PheromoneIntegration::Exploration => pheromone_temperature(pher, self.c),
+                    _ => 1.0,
                 };
-                let mu = &self.act.output(rows)[j * a..(j + 1) * a];
-                for k in 0..a {
-                    let eps: f32 = StandardNormal.sample(rng);
-                    x[k] = (mu[k] + sigma * eps).clamp(-1.0, 1.0);
+                let eps = (epsilon * temp).min(1.0);
+                if eps > 0.0 && rng.random::<f32>() < eps {
+                    let mask = &mut self.mask_tmp;
+                    effective_mask(&out.action_mask[s * a..(s + 1) * a], self.neutral, mask);
+                    random_vector_for(legal_draw(mask, rng), x, rng);
+                    eps_draw = true;
+                } else {
+                    let sigma = self.cfg.exploration_noise * temp;
+                    let mu = &self.act.output(rows)[j * a..(j + 1) * a];
+                    for k in 0..a {
+                        let eps: f32 = StandardNormal.sample(rng);
+                        x[k] = (mu[k] + sigma * eps).clamp(-1.0, 1.0);
+                    }
                 }
+            } else {
+                x.iter_mut().for_each(|v| *v = rng.random_range(-1.0..=1.0));
             }
-            if self.integration == PheromoneIntegration::LogitNoise {
+            if self.integration == PheromoneIntegration::LogitNoise && !eps_draw {
                 for k in 0..a {
                     x[k] = (x[k] + self.c * pher[k]).clamp(-1.0, 1.0);
                 }
             }
-            self.actions[i * n + s] = argmax_with(x, pher, 0.0) as u32;
+            let k = argmax_with(x, pher, 0.0);
+            self.actions[i * n + s] = k as u32;
+            if self.cfg.discrete == Td3Discrete::Expected {
+                corner(k, x);
+            }
             self.staged_obs[j * d..(j + 1) * d].copy_from_slice(&out.obs[s * d..(s + 1) * d]);
         }
 
-        venv.step(&self.actions);
-        episodes.observe(venv);
+        episodes.step(venv, &self.actions);
 
         for (j, &(i, s)) in self.rows.iter().enumerate() {
             let out = &venv.outs()[i];
@@ -317,6 +393,10 @@ impl Td3 {
             for k in 0..a {
                 let eps: f32 = StandardNormal.sample(rng);
                 row1[d + k] = (mu[k] + (sn * eps).clamp(-nc, nc)).clamp(-1.0, 1.0);
+            }
+            if self.cfg.discrete == Td3Discrete::Expected {
+                let x = &mut row1[d..];
+                corner(argmax_with(x, x, 0.0), x);
             }
         }
         self.mb_q2.input_mut(b).copy_from_slice(self.mb_q1.input(b));
@@ -362,8 +442,9 @@ impl Td3 {
         loss / b as f64
     }
 
-    /// Actor loss `−mean Q1(s, μ(s))` on the sampled batch and, when `grads`, its
-    /// gradient in `actor_grads` (through Q1's input gradient).
+    /// Actor loss on the sampled batch and, when `grads`, its gradient in `actor_grads`:
+    /// the `expected` loss ([`Td3::expected_actor_loss`]) or, under `vector`,
+    /// `−mean Q1(s, μ(s)) + action_l2 · mean ‖μ(s)‖²` (through Q1's input gradient).
     pub(crate) fn actor_loss(&mut self, grads: bool) -> f64 {
         let (d, a, b) = (self.obs_dim, self.n_actions, self.cfg.batch_size);
         let w = d + a;
@@ -373,6 +454,9 @@ impl Td3 {
         }
         self.actor
             .forward(&self.actor_params, b, &mut self.mb_actor);
+        if self.cfg.discrete == Td3Discrete::Expected {
+            return self.expected_actor_loss(grads);
+        }
         let qin = self.mb_q1.input_mut(b);
         for j in 0..b {
             qin[j * w..j * w + d].copy_from_slice(&self.mb_actor.input(b)[j * d..(j + 1) * d]);
@@ -380,7 +464,12 @@ impl Td3 {
                 .copy_from_slice(&self.mb_actor.output(b)[j * a..(j + 1) * a]);
         }
         let q = self.critic.forward(&self.q1_params, b, &mut self.mb_q1);
-        let loss = -q.iter().map(|&v| v as f64).sum::<f64>() / b as f64;
+        let l2 = self.cfg.action_l2;
+        let mut loss = -q.iter().map(|&v| v as f64).sum::<f64>() / b as f64;
+        if l2 > 0.0 {
+            let mu = self.mb_actor.output(b);
+            loss += l2 as f64 * mu.iter().map(|&v| (v * v) as f64).sum::<f64>() / b as f64;
+        }
         if grads {
             self.d_q.fill(-1.0 / b as f32);
             self.critic.backward(
@@ -394,6 +483,12 @@ impl Td3 {
             for j in 0..b {
                 self.d_a[j * a..(j + 1) * a].copy_from_slice(&self.d_in[j * w + d..(j + 1) * w]);
             }
+            if l2 > 0.0 {
+                let mu = self.mb_actor.output(b);
+                for (g, &m) in self.d_a.iter_mut().zip(mu) {
+                    *g += 2.0 * l2 * m / b as f32;
+                }
+            }
             self.actor_grads.fill(0.0);
             self.actor.backward(
                 &self.actor_params,
@@ -405,6 +500,71 @@ impl Td3 {
             );
         }
         loss
+    }
+
+    /// The `expected` actor loss on the batch whose actor outputs `mb_actor` holds:
+    /// `−mean_j Σ_k p_jk Q1(s_j, c_k) + action_l2 · mean_j ‖μ_j‖²`, `p_j = softmax(μ_j / τ)`,
+    /// `c_k` action `k`'s corner. Its gradient in `μ_jk` is
+    /// `−p_jk (Q_jk − Σ_l p_jl Q_jl) / (τ b) + 2 action_l2 μ_jk / b`: it moves the vector
+    /// towards the action the critic values most wherever the actor stands (the
+    /// deterministic policy gradient through an argmax is zero away from the boundary).
+    fn expected_actor_loss(&mut self, grads: bool) -> f64 {
+        let (d, a, b) = (self.obs_dim, self.n_actions, self.cfg.batch_size);
+        let w = d + a;
+        let qin = self.mb_qall.input_mut(b * a);
+        for j in 0..b {
+            let s = &self.mb_actor.input(b)[j * d..(j + 1) * d];
+            for k in 0..a {
+                let r = (j * a + k) * w;
+                qin[r..r + d].copy_from_slice(s);
+                corner(k, &mut qin[r + d..r + w]);
+            }
+        }
+        let q = self
+            .critic
+            .forward(&self.q1_params, b * a, &mut self.mb_qall);
+        let (tau, l2) = (self.cfg.actor_temperature, self.cfg.action_l2);
+        let mu = self.mb_actor.output(b);
+        let mut loss = 0.0f64;
+        let mut p = [0.0f32; 16];
+        let mut p_vec = Vec::new();
+        let p: &mut [f32] = if a <= 16 {
+            &mut p[..a]
+        } else {
+            p_vec.resize(a, 0.0);
+            &mut p_vec
+        };
+        for j in 0..b {
+            let (m, qj) = (&mu[j * a..(j + 1) * a], &q[j * a..(j + 1) * a]);
+            let top = m.iter().fold(f32::NEG_INFINITY, |x, &y| x.max(y));
+            let mut z = 0.0;
+            for k in 0..a {
+                p[k] = ((m[k] - top) / tau).exp();
+                z += p[k];
+            }
+            let mut mean_q = 0.0;
+            for k in 0..a {
+                p[k] /= z;
+                mean_q += p[k] * qj[k];
+            }
+            loss -= mean_q as f64;
+            for k in 0..a {
+                loss += (l2 * m[k] * m[k]) as f64;
+                self.d_a[j * a + k] = (-p[k] * (qj[k] - mean_q) / tau + 2.0 * l2 * m[k]) / b as f32;
+            }
+        }
+        if grads {
+            self.actor_grads.fill(0.0);
+            self.actor.backward(
+                &self.actor_params,
+                b,
+                &mut self.mb_actor,
+                &self.d_a,
+                Some(&mut self.actor_grads),
+                None,
+            );
+        }
+        loss / b as f64
     }
 
     /// One gradient step of both critics and, every `policy_delay` steps, of the actor
@@ -435,6 +595,32 @@ impl Td3 {
     }
 }
 
+/// A uniform draw among the legal entries of `mask` (which has one).
+fn legal_draw(mask: &[bool], rng: &mut ChaCha8Rng) -> usize {
+    let legal = mask.iter().filter(|&&m| m).count();
+    let pick = rng.random_range(0..legal);
+    mask.iter()
+        .enumerate()
+        .filter(|(_, m)| **m)
+        .nth(pick)
+        .map_or(0, |(k, _)| k)
+}
+
+/// Fills `x` with a uniform random vector in `[-1, 1]^A` whose argmax is `k`: a uniform
+/// draw with its largest entry swapped into place `k` (so, given `k`, the vector is
+/// uniform over the cone where `k` wins).
+fn random_vector_for(k: usize, x: &mut [f32], rng: &mut ChaCha8Rng) {
+    x.iter_mut().for_each(|v| *v = rng.random_range(-1.0..=1.0));
+    let top = argmax_with(x, x, 0.0);
+    x.swap(k, top);
+}
+
+/// The corner of `[-1, 1]^A` that stands for action `k`: +1 at `k`, −1 elsewhere.
+fn corner(k: usize, x: &mut [f32]) {
+    x.iter_mut().for_each(|v| *v = -1.0);
+    x[k] = 1.0;
+}
+
 /// `target = τ·online + (1 − τ)·target`.
 fn polyak(target: &mut [f32], online: &[f32], tau: f32) {
     for (t, &o) in target.iter_mut().zip(online) {
@@ -449,8 +635,13 @@ mod tests {
     use rand::SeedableRng;
 
     fn tiny() -> (Td3, ChaCha8Rng) {
+        tiny_with(Td3Discrete::Expected)
+    }
+
+    fn tiny_with(discrete: Td3Discrete) -> (Td3, ChaCha8Rng) {
         let env = Corridor::new(3, 4, 1, 20);
         let mut cfg = LearnConfig::new(Algorithm::Td3);
+        cfg.td3.discrete = discrete;
         cfg.num_envs = 2;
         cfg.td3.hidden = vec![6, 5];
         cfg.td3.activation = Activation::Tanh; // smooth, for finite differences
@@ -495,7 +686,13 @@ mod tests {
 
     #[test]
     fn critic_and_actor_gradients_match_finite_differences() {
-        let (mut td3, mut rng) = tiny();
+        for discrete in [Td3Discrete::Expected, Td3Discrete::Vector] {
+            gradients_match(discrete);
+        }
+    }
+
+    fn gradients_match(discrete: Td3Discrete) {
+        let (mut td3, mut rng) = tiny_with(discrete);
         assert!(td3.replay.len() >= 60);
         td3.sample_batch(&mut rng);
         td3.critic_loss(1, true);
@@ -512,6 +709,42 @@ mod tests {
             td3.actor_params.copy_from_slice(p);
             td3.actor_loss(false)
         });
+    }
+
+    #[test]
+    fn epsilon_schedule_and_legal_draws() {
+        let (mut td3, mut rng) = tiny();
+        let c = td3.cfg.clone();
+        td3.steps = 0;
+        assert_eq!(td3.epsilon(), c.epsilon_start);
+        td3.steps = c.learning_starts + c.epsilon_decay_steps / 2;
+        let mid = (c.epsilon_start + c.epsilon_end) / 2.0;
+        assert!((td3.epsilon() - mid).abs() < 1e-6, "{}", td3.epsilon());
+        td3.steps = c.learning_starts + 10 * c.epsilon_decay_steps;
+        assert_eq!(td3.epsilon(), c.epsilon_end);
+        // Draws never pick an illegal action; their vectors' argmax is the draw.
+        let mask = [false, true, true];
+        let mut x = [0.0f32; 3];
+        let mut seen = [0; 3];
+        for _ in 0..300 {
+            let k = legal_draw(&mask, &mut rng);
+            random_vector_for(k, &mut x, &mut rng);
+            assert_eq!(argmax_with(&x, &x, 0.0), k);
+            assert!(x.iter().all(|v| (-1.0..=1.0).contains(v)));
+            seen[k] += 1;
+        }
+        assert_eq!(seen[0], 0);
+        assert!(seen[1] > 100 && seen[2] > 100, "{seen:?}");
+    }
+
+    #[test]
+    fn expected_mode_stores_corners_of_the_executed_action() {
+        let (td3, _) = tiny();
+        for row in td3.replay.actions.chunks(3) {
+            let mut sorted = row.to_vec();
+            sorted.sort_by(f32::total_cmp);
+            assert_eq!(sorted, vec![-1.0, -1.0, 1.0], "{row:?}");
+        }
     }
 
     #[test]

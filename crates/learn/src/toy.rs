@@ -1,7 +1,8 @@
 //! Tiny multi-agent environments with known optima, for tests of learners (here and in
-//! other crates): a multi-agent two-armed bandit and a 1-D corridor whose agents appear
-//! and vanish mid-episode, both with action masks and the §5.4.3 illegal-action rule
-//! (executed as the neutral action, penalised).
+//! other crates): a multi-agent two-armed bandit, a 1-D corridor whose agents appear
+//! and vanish mid-episode, and a junction-like toy ([`Crossing`]) whose optimal action
+//! depends on the observation and beats every constant policy, all with action masks and the §5.4.3
+//! illegal-action rule (executed as the neutral action, penalised).
 
 use pherl_env::{BoxSpace, EnvSpec, MultiAgentEnv, StepOut};
 use rand::{Rng, SeedableRng};
@@ -248,6 +249,147 @@ impl MultiAgentEnv for Corridor {
     }
 }
 
+/// A junction-like toy: `n` agents, each alive for `len` steps (then terminated), each
+/// step in one of four situations (one-hot observation). Three are drawn afresh each
+/// step from the episode seed, the fourth follows a bad decision:
+///
+/// | situation | probability | `yield` | `go` |
+/// |---|---|---|---|
+/// | `free` (no foe) | 0.5 | 0 | +1 |
+/// | `foe` (a conflicting vehicle) | 0.3 | 0 | +1, then [`Crossing::HELD`] steps `held` |
+/// | `committed` (too close to stop) | 0.2 | illegal: executed as `go`, +1 + [`ILLEGAL_PENALTY`] | +1 |
+/// | `held` (after going into a foe) | — | illegal: executed as `go`, −1 + [`ILLEGAL_PENALTY`] | −1 |
+///
+/// Actions are `yield` (0) and `go` (1, neutral), as at the thesis's junctions (Table
+/// 5.1); `yield` is masked in `committed` and `held`. Going into a foe pays at once as
+/// much as going when free, and costs later: the learner must propagate the `held`
+/// steps back to the decision (as a junction agent learns that asserting right of way
+/// against a foe costs waiting later). The optimal policy yields exactly when there is a
+/// foe; every constant policy is clearly worse (see [`Crossing::OPTIMAL_PER_STEP`]).
+#[derive(Debug, Clone)]
+pub struct Crossing {
+    spec: EnvSpec,
+    rng: ChaCha8Rng,
+    situation: Vec<u8>,
+    /// Per agent: `held` steps still to come.
+    held_left: Vec<u32>,
+}
+
+/// [`Crossing`]'s situations.
+const FREE: u8 = 0;
+const FOE: u8 = 1;
+const COMMITTED: u8 = 2;
+const HELD: u8 = 3;
+
+impl Crossing {
+    /// Steps an agent is held after going into a foe.
+    pub const HELD: u32 = 3;
+    /// Long-run reward per agent-step of the optimal policy (yield exactly at a foe):
+    /// `0.5·1 + 0.3·0 + 0.2·1`.
+    pub const OPTIMAL_PER_STEP: f32 = 0.7;
+    /// Long-run reward per agent-step of always `go`, the best constant policy: a cycle
+    /// of one drawn step (+1 on average) and, with probability 0.3, three held steps
+    /// (−1 each): `(1 − 0.3·3) / (1 + 0.3·3) ≈ 0.053`. Always `yield` earns
+    /// `0.2·(1 + ILLEGAL_PENALTY) = 0.1`.
+    pub const BEST_CONSTANT_PER_STEP: f32 = 0.1;
+
+    /// `agents` agents living `len ≥ 1` steps each.
+    pub fn new(agents: usize, len: u32) -> Self {
+        assert!(len >= 1, "agents must live at least one step");
+        Crossing {
+            spec: EnvSpec {
+                observation: BoxSpace {
+                    low: vec![0.0; 4],
+                    high: vec![1.0; 4],
+                    names: ["free", "foe", "committed", "held"]
+                        .map(String::from)
+                        .to_vec(),
+                },
+                action_count: 2,
+                action_names: vec!["yield".into(), "go".into()],
+                neutral_action: 1,
+                num_slots: agents,
+                max_steps: len,
+            },
+            rng: ChaCha8Rng::seed_from_u64(0),
+            situation: vec![FREE; agents],
+            held_left: vec![0; agents],
+        }
+    }
+
+    /// Immediate reward of `action` (0 yield, 1 go) in `situation` (0 free, 1 foe,
+    /// 2 committed, 3 held), penalty included.
+    pub fn reward(situation: u8, action: u32) -> f32 {
+        match (situation, action) {
+            (FREE | FOE, 0) => 0.0,
+            (COMMITTED, 0) => 1.0 + ILLEGAL_PENALTY,
+            (HELD, 0) => -1.0 + ILLEGAL_PENALTY,
+            (HELD, _) => -1.0,
+            _ => 1.0,
+        }
+    }
+
+    fn observe(&mut self, out: &mut StepOut) {
+        for s in 0..self.spec.num_slots {
+            let sit = if self.held_left[s] > 0 {
+                self.held_left[s] -= 1;
+                HELD
+            } else {
+                let u: f32 = self.rng.random();
+                if u < 0.5 {
+                    FREE
+                } else if u < 0.8 {
+                    FOE
+                } else {
+                    COMMITTED
+                }
+            };
+            self.situation[s] = sit;
+            out.active[s] = true;
+            out.obs[s * 4..s * 4 + 4].fill(0.0);
+            out.obs[s * 4 + sit as usize] = 1.0;
+            out.action_mask[s * 2] = sit == FREE || sit == FOE;
+            out.action_mask[s * 2 + 1] = true;
+            out.action_pheromone[s * 2..s * 2 + 2].fill(0.0);
+        }
+    }
+}
+
+impl MultiAgentEnv for Crossing {
+    fn spec(&self) -> &EnvSpec {
+        &self.spec
+    }
+
+    fn reset(&mut self, seed: u64, out: &mut StepOut) {
+        self.rng = ChaCha8Rng::seed_from_u64(seed);
+        self.held_left.fill(0);
+        out.clear();
+        self.observe(out);
+    }
+
+    fn step(&mut self, actions: &[u32], out: &mut StepOut) {
+        out.step += 1;
+        let last = out.step >= self.spec.max_steps;
+        for s in 0..self.spec.num_slots {
+            let act = actions[s].min(1);
+            out.reward[s] = Self::reward(self.situation[s], act);
+            if self.situation[s] == FOE && act == 1 {
+                self.held_left[s] = Self::HELD;
+            }
+            out.terminated[s] = last;
+            out.truncated[s] = false;
+        }
+        if last {
+            out.active.fill(false);
+            out.action_mask.fill(false);
+            out.obs.fill(0.0);
+            out.episode_done = true;
+        } else {
+            self.observe(out);
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -293,6 +435,52 @@ mod tests {
         assert!(out.episode_done);
         assert_eq!(out.truncated, vec![true, true]);
         assert_eq!(out.active, vec![false, false]);
+    }
+
+    #[test]
+    fn crossing_rewards_and_the_constant_trap() {
+        // By hand: the table of the doc.
+        let r = Crossing::reward;
+        assert_eq!((r(0, 0), r(0, 1), r(1, 0), r(1, 1)), (0.0, 1.0, 0.0, 1.0));
+        assert_eq!((r(2, 0), r(2, 1)), (1.0 + ILLEGAL_PENALTY, 1.0));
+        assert_eq!((r(3, 0), r(3, 1)), (-1.0 + ILLEGAL_PENALTY, -1.0));
+        let go = (1.0 - 0.3 * 3.0) / (1.0 + 0.3 * 3.0);
+        assert!(go < Crossing::BEST_CONSTANT_PER_STEP);
+        // Simulated long episodes: the optimal policy, always go and always yield earn
+        // their long-run rates.
+        let mut env = Crossing::new(4, 400);
+        let mut out = StepOut::new(env.spec());
+        let rate = |env: &mut Crossing, out: &mut StepOut, policy: u8| {
+            let mut total = 0.0f64;
+            for seed in 0..10 {
+                env.reset(seed, out);
+                while !out.episode_done {
+                    let acts: Vec<u32> = (0..4)
+                        .map(|s| match policy {
+                            0 => u32::from(out.obs[s * 4 + 1] != 1.0),
+                            1 => 1,
+                            _ => 0,
+                        })
+                        .collect();
+                    assert!(
+                        out.action_mask[1] && out.action_mask[3],
+                        "go is always legal"
+                    );
+                    env.step(&acts, out);
+                    total += out.reward.iter().sum::<f32>() as f64;
+                }
+            }
+            total / (10.0 * 4.0 * 400.0)
+        };
+        let (opt, go, yld) = (
+            rate(&mut env, &mut out, 0),
+            rate(&mut env, &mut out, 1),
+            rate(&mut env, &mut out, 2),
+        );
+        assert!((opt - 0.7).abs() < 0.03, "{opt}");
+        assert!((go - 0.053).abs() < 0.03, "{go}");
+        assert!((yld - 0.1).abs() < 0.03, "{yld}");
+        assert!(out.terminated.iter().all(|&t| t));
     }
 
     #[test]

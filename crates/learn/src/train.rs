@@ -39,8 +39,11 @@ use std::io::{IsTerminal, Write};
 use std::path::Path;
 use std::time::Instant;
 
-/// Named values of one logged iteration.
+/// Named values a learner reports for one iteration.
 pub(crate) type Metrics = Vec<(&'static str, f64)>;
+
+/// One logged row of `metrics.csv` / `metrics.jsonl`.
+type Row = Vec<(String, f64)>;
 
 /// How training reports progress on stderr.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -144,11 +147,14 @@ pub(crate) struct RunState {
     learner: LearnerScalars,
 }
 
-/// Per-copy running episode rewards; the finished episodes of the current iteration.
+/// Per-copy running episode rewards; the finished episodes of the current iteration;
+/// the actions chosen in it at decisions with more than one legal action.
 pub(crate) struct EpisodeTracker {
     running: Vec<f64>,
     finished: Vec<f64>,
     reward_sum: f64,
+    /// Per action: how often it was chosen at a decision with a choice.
+    choices: Vec<u64>,
 }
 
 impl EpisodeTracker {
@@ -158,7 +164,52 @@ impl EpisodeTracker {
             running: vec![0.0; num_envs],
             finished: Vec::new(),
             reward_sum: 0.0,
+            choices: Vec::new(),
         }
+    }
+
+    /// Counts `actions` (one per slot of every copy) at the decisions of `venv`'s current
+    /// outputs with more than one legal action, steps `venv` with them and accounts the
+    /// rewards. The one way learners step their envs.
+    pub fn step<E: MultiAgentEnv>(&mut self, venv: &mut VecEnv<E>, actions: &[u32]) {
+        for (i, out) in venv.outs().iter().enumerate() {
+            let n = out.active.len();
+            if out.episode_done || n == 0 {
+                continue;
+            }
+            let a = out.action_mask.len() / n;
+            if self.choices.len() < a {
+                self.choices.resize(a, 0);
+            }
+            for s in (0..n).filter(|&s| out.active[s]) {
+                let legal = out.action_mask[s * a..(s + 1) * a].iter().filter(|&&m| m);
+                let act = actions[i * n + s] as usize;
+                if legal.count() > 1 && act < a {
+                    self.choices[act] += 1;
+                }
+            }
+        }
+        venv.step(actions);
+        self.observe(venv);
+    }
+
+    /// Decisions with a choice since the last call, and each action's share of them
+    /// (NaN without decisions), for `action_count` actions.
+    pub(crate) fn take_choices(&mut self, action_count: usize) -> (u64, Vec<f64>) {
+        self.choices.resize(self.choices.len().max(action_count), 0);
+        let total: u64 = self.choices.iter().sum();
+        let shares = self.choices[..action_count]
+            .iter()
+            .map(|&c| {
+                if total > 0 {
+                    c as f64 / total as f64
+                } else {
+                    f64::NAN
+                }
+            })
+            .collect();
+        self.choices.fill(0);
+        (total, shares)
     }
 
     /// Forgets episodes in progress (a new segment starts fresh envs).
@@ -424,10 +475,15 @@ impl MetricsLog {
         })
     }
 
-    fn write(&mut self, dir: &Path, row: &Metrics) -> Result<(), LearnError> {
+    fn write(&mut self, dir: &Path, row: &Row) -> Result<(), LearnError> {
         let mut csv = String::new();
         if !self.header_written {
-            csv.push_str(&row.iter().map(|(k, _)| *k).collect::<Vec<_>>().join(","));
+            csv.push_str(
+                &row.iter()
+                    .map(|(k, _)| k.as_str())
+                    .collect::<Vec<_>>()
+                    .join(","),
+            );
             csv.push('\n');
             self.header_written = true;
         }
@@ -449,7 +505,7 @@ impl MetricsLog {
             .iter()
             .map(|(k, v)| {
                 (
-                    k.to_string(),
+                    k.clone(),
                     serde_json::Number::from_f64(*v)
                         .map_or(serde_json::Value::Null, serde_json::Value::Number),
                 )
@@ -733,23 +789,36 @@ where
                 }
                 eval = (mean, std);
             }
-            let mut row: Metrics = vec![
+            let (decisions, shares) = tracker.take_choices(spec.action_count);
+            let mut row: Row = [
                 ("iteration", st.iterations as f64),
                 ("steps", st.steps as f64),
                 ("episodes", ep_count as f64),
                 ("train_episode_reward", ep_mean),
                 ("reward_per_agent_step", reward_sum / n.max(1) as f64),
-            ];
-            row.extend(m);
-            row.extend([
-                ("eval_reward_mean", eval.0),
-                ("eval_reward_std", eval.1),
-                (
-                    "steps_per_s",
-                    n as f64 / t_iter.elapsed().as_secs_f64().max(1e-9),
-                ),
-                ("wall_s", t_start.elapsed().as_secs_f64()),
-            ]);
+            ]
+            .into_iter()
+            .chain(m)
+            .map(|(k, v)| (k.to_string(), v))
+            .collect();
+            // The actions the learner chose while training (exploration included), at
+            // decisions with more than one legal action.
+            row.push(("decisions".into(), decisions as f64));
+            for (name, share) in spec.action_names.iter().zip(shares) {
+                row.push((format!("share_{name}"), share));
+            }
+            row.extend(
+                [
+                    ("eval_reward_mean", eval.0),
+                    ("eval_reward_std", eval.1),
+                    (
+                        "steps_per_s",
+                        n as f64 / t_iter.elapsed().as_secs_f64().max(1e-9),
+                    ),
+                    ("wall_s", t_start.elapsed().as_secs_f64()),
+                ]
+                .map(|(k, v)| (k.to_string(), v)),
+            );
             log.write(out_dir, &row)?;
             reporter.update(
                 st.steps,

@@ -5,7 +5,7 @@ use common::*;
 use pherl_env::{MultiAgentEnv, StepOut};
 use pherl_learn::ppo::Ppo;
 use pherl_learn::td3::Td3;
-use pherl_learn::toy::{Bandit, Corridor};
+use pherl_learn::toy::{Bandit, Corridor, Crossing};
 use pherl_learn::{Algorithm, LearnConfig, Policy, load_policy, run_episode, train};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -142,4 +142,79 @@ fn stochastic_evaluation_samples_reproducibly() {
     let (a, b, g) = (run(true, "a"), run(true, "b"), run(false, "g"));
     assert_eq!(a, b, "same seed, same sampled evaluation");
     assert_ne!(a, g, "sampled {a} vs greedy {g}");
+}
+
+/// The greedy actions of the policy in `dir` in each of [`Crossing`]'s four situations
+/// (free, foe, committed, held).
+fn crossing_actions(dir: &std::path::Path) -> Vec<u32> {
+    let env = Crossing::new(1, 20);
+    let mut policy = pherl_learn::load_policy_file(
+        &dir.join(pherl_learn::checkpoint::CHECKPOINT_FILE),
+        "crossing",
+        env.spec(),
+    )
+    .unwrap();
+    let mut out = StepOut::new(env.spec());
+    out.active[0] = true;
+    (0..4)
+        .map(|sit| {
+            out.obs.fill(0.0);
+            out.obs[sit] = 1.0;
+            let mut a = [1u32];
+            policy.act(&out, &mut a);
+            a[0]
+        })
+        .collect()
+}
+
+/// TD3 learns the non-constant optimum of [`Crossing`] (yield exactly at a foe) on every
+/// one of five seeds, with the default discrete TD3 (see `td3`'s module doc: TD3 as
+/// published ends on the constant always-`go` on 3 of the seeds 0–5). The metrics log
+/// each action's share per iteration.
+#[test]
+fn td3_learns_the_non_constant_crossing_optimum_on_every_seed() {
+    for seed in 0..5 {
+        let mut cfg = small_td3();
+        cfg.seed = seed;
+        cfg.total_steps = 4000;
+        cfg.eval_every = 1000;
+        cfg.early_stop_patience = 0;
+        cfg.td3.epsilon_decay_steps = 2000;
+        let dir = tmp_dir(&format!("td3-crossing-{seed}"));
+        let make = |_| Crossing::new(4, 20);
+        let s = train(make, &cfg, &dir, "crossing", quiet()).unwrap();
+        assert_eq!(
+            crossing_actions(&dir),
+            vec![1, 0, 1, 1],
+            "seed {seed}: greedy actions (free, foe, committed, held); {:?}",
+            s.evaluations
+        );
+        // Its evaluation beats what the best constant policy can expect by far.
+        let konst = Crossing::BEST_CONSTANT_PER_STEP as f64 * 4.0 * 20.0;
+        let best = s.best_eval_reward.unwrap();
+        assert!(
+            best > konst + 20.0,
+            "seed {seed}: {best} vs constant {konst}"
+        );
+        if seed == 0 {
+            let csv = std::fs::read_to_string(dir.join("metrics.csv")).unwrap();
+            let mut lines = csv.lines();
+            let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+            let col = |n: &str| header.iter().position(|h| *h == n).unwrap();
+            let (d, y, g, e) = (
+                col("decisions"),
+                col("share_yield"),
+                col("share_go"),
+                col("epsilon"),
+            );
+            for line in lines {
+                let v: Vec<f64> = line
+                    .split(',')
+                    .map(|c| c.parse().unwrap_or(f64::NAN))
+                    .collect();
+                assert!(v[d] > 0.0 && (v[y] + v[g] - 1.0).abs() < 1e-9, "{line}");
+                assert!((0.0..=1.0).contains(&v[e]));
+            }
+        }
+    }
 }
