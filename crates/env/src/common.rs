@@ -9,14 +9,14 @@ use crate::error::EnvError;
 
 /// Independent sub-seeds of an episode seed (SplitMix64 of `seed` and `stream`):
 /// 1 = simulator, 2 = blockages, 3 = field init, 4 = depart lanes.
+///
+/// Pinned by `sub_seeds_are_pinned` below: a change would change every result.
 pub(crate) fn sub_seed(seed: u64, stream: u64) -> u64 {
-    let mut z = seed
-        ^ stream
+    pherl_env_api::splitmix64(
+        seed ^ stream
             .wrapping_mul(0x9E37_79B9_7F4A_7C15)
-            .wrapping_add(0x6A09_E667_F3BC_C909);
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^ (z >> 31)
+            .wrapping_add(0x6A09_E667_F3BC_C909),
+    )
 }
 
 pub(crate) const SEED_SIM: u64 = 1;
@@ -83,4 +83,12 @@ pub struct EpisodeStats {
     pub refused_lane_changes: u64,
     /// Vehicles that arrived.
     pub arrived: u32,
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn sub_seeds_are_pinned() {
+        assert_eq!(super::sub_seed(42, 1), 0xF2E1_7A9D_BCB8_B5FC);
+    }
 }

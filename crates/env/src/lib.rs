@@ -1,7 +1,8 @@
 //! pherl-env: the thesis's traffic scenarios (§6.4) as multi-agent environments.
 //!
-//! Owns the environment API every learner steps ([`api`]), vectors of environments
-//! stepped in parallel ([`vec_env`]), and — built on the `pheromone` and `traffic`
+//! Implements the environment API every learner steps (the `pherl-env-api` crate,
+//! re-exported here as [`api`] and [`vec_env`] so that `pherl_env::MultiAgentEnv` and
+//! the old module paths keep working) with — built on the `pheromone` and `traffic`
 //! crates — the highway, single-intersection and grid scenarios: their YAML
 //! configuration ([`config`]), zones, perception and diffusion graphs ([`zones`]),
 //! observations, action masks and rewards ([`obs`], [`highway`], [`junction`]), one type
@@ -64,7 +65,6 @@
 #![warn(missing_docs)]
 
 mod agents;
-pub mod api;
 pub mod bench;
 mod common;
 pub mod config;
@@ -73,8 +73,13 @@ pub mod highway;
 pub mod junction;
 pub mod obs;
 pub mod scenario;
-pub mod vec_env;
 pub mod zones;
+
+/// The environment API (moved to the leaf crate `pherl-env-api`; re-exported so that
+/// `pherl_env::api::…` paths keep compiling).
+pub use pherl_env_api::api;
+/// Vectorised environments (moved to `pherl-env-api`; re-exported at the old path).
+pub use pherl_env_api::vec_env;
 
 pub use api::{BoxSpace, EnvSpec, MultiAgentEnv, StepOut, masked_argmax};
 pub use common::EpisodeStats;

@@ -4,7 +4,7 @@
 use crate::config::{Algorithm, LearnConfig};
 use crate::ppo::Ppo;
 use crate::td3::Td3;
-use pherl_env::{BoxSpace, EnvSpec};
+use pherl_env_api::{BoxSpace, EnvSpec};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -130,15 +130,15 @@ pub fn intersection_td3() -> LearnConfig {
 
 /// A learner stepped one iteration at a time on fixed env copies (no segments, no
 /// files): for diagnostics that evaluate between iterations (`examples/learning_diag`).
-pub struct Stepper<E: pherl_env::MultiAgentEnv> {
+pub struct Stepper<E: pherl_env_api::MultiAgentEnv> {
     ppo: Option<Box<Ppo>>,
     td3: Option<Box<Td3>>,
-    venv: pherl_env::VecEnv<E>,
+    venv: pherl_env_api::VecEnv<E>,
     rng: ChaCha8Rng,
     tracker: crate::train::EpisodeTracker,
 }
 
-impl<E: pherl_env::MultiAgentEnv> Stepper<E> {
+impl<E: pherl_env_api::MultiAgentEnv> Stepper<E> {
     /// `cfg.algorithm` on `envs` (reset with base seed `cfg.seed`), initialised from
     /// `cfg.seed` as [`crate::train()`] does.
     pub fn new(envs: Vec<E>, cfg: &LearnConfig) -> Self {
@@ -149,7 +149,7 @@ impl<E: pherl_env::MultiAgentEnv> Stepper<E> {
             Algorithm::Ppo => (Some(Box::new(Ppo::new(&spec, cfg, &mut rng))), None),
             Algorithm::Td3 => (None, Some(Box::new(Td3::new(&spec, cfg, &mut rng)))),
         };
-        let mut venv = pherl_env::VecEnv::new(envs, cfg.seed ^ 0xD1A6, 1).expect("same specs");
+        let mut venv = pherl_env_api::VecEnv::new(envs, cfg.seed ^ 0xD1A6, 1).expect("same specs");
         venv.reset();
         Stepper {
             ppo,
@@ -182,7 +182,7 @@ impl<E: pherl_env::MultiAgentEnv> Stepper<E> {
     }
 
     /// The env copies.
-    pub fn venv(&self) -> &pherl_env::VecEnv<E> {
+    pub fn venv(&self) -> &pherl_env_api::VecEnv<E> {
         &self.venv
     }
 }

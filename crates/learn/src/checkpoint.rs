@@ -290,7 +290,7 @@ impl PolicyHeader {
     pub fn for_run(
         cfg: &LearnConfig,
         scenario_id: &str,
-        spec: &pherl_env::EnvSpec,
+        spec: &pherl_env_api::EnvSpec,
         steps: u64,
     ) -> Self {
         let (hidden, activation) = match cfg.algorithm {
@@ -320,7 +320,7 @@ impl PolicyHeader {
         &self,
         path: &Path,
         scenario_id: &str,
-        spec: &pherl_env::EnvSpec,
+        spec: &pherl_env_api::EnvSpec,
     ) -> Result<(), LearnError> {
         if self.scenario_id != scenario_id {
             return Err(LearnError::ScenarioMismatch {
@@ -384,7 +384,7 @@ fn header_of(path: &Path, state: &str) -> Result<PolicyHeader, LearnError> {
 pub fn load_policy_file(
     path: &Path,
     expected_scenario_id: &str,
-    spec: &pherl_env::EnvSpec,
+    spec: &pherl_env_api::EnvSpec,
 ) -> Result<Policy, LearnError> {
     let (_, mut tensors, state) = read_file(path)?;
     let h = header_of(path, &state)?;
@@ -406,7 +406,7 @@ pub fn load_policy_file(
 pub fn load_policy(
     dir: &Path,
     expected_scenario_id: &str,
-    spec: &pherl_env::EnvSpec,
+    spec: &pherl_env_api::EnvSpec,
 ) -> Result<Policy, LearnError> {
     for name in [BEST_POLICY_FILE, CHECKPOINT_FILE] {
         let p = dir.join(name);

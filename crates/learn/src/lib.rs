@@ -1,5 +1,6 @@
 //! pherl-learn: PPO and TD3 with parameters shared by all agents, generic over
-//! [`pherl_env::MultiAgentEnv`]; it knows no traffic.
+//! [`pherl_env_api::MultiAgentEnv`]; it knows no traffic (it depends on `pherl-env-api` only,
+//! so the compiler enforces it).
 //!
 //! - [`config`]: the YAML [`LearnConfig`] with the thesis's defaults (Tables 6.6, 6.10,
 //!   6.14) and [`LearnConfig::validate`].

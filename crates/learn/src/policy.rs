@@ -11,7 +11,7 @@
 
 use crate::config::{Algorithm, PheromoneIntegration};
 use crate::nn::{Mlp, MlpScratch};
-use pherl_env::StepOut;
+use pherl_env_api::StepOut;
 use rand::Rng;
 
 /// A greedy, parameter-shared policy for every agent of a scenario.

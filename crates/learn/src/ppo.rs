@@ -26,7 +26,7 @@ use crate::policy::{
     Policy, effective_mask, masked_log_softmax, pheromone_temperature, sample_categorical,
 };
 use crate::train::{EpisodeTracker, Metrics};
-use pherl_env::{EnvSpec, MultiAgentEnv, VecEnv};
+use pherl_env_api::{EnvSpec, MultiAgentEnv, VecEnv};
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 

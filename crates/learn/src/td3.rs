@@ -24,7 +24,7 @@ use crate::config::{Algorithm, LearnConfig, PheromoneIntegration, Td3Config};
 use crate::nn::{Activation, Adam, LayerInit, Mlp, MlpScratch, clip_scale};
 use crate::policy::{Policy, argmax_with, pheromone_temperature};
 use crate::train::{EpisodeTracker, Metrics};
-use pherl_env::{EnvSpec, MultiAgentEnv, VecEnv};
+use pherl_env_api::{EnvSpec, MultiAgentEnv, VecEnv};
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};

@@ -3,7 +3,7 @@
 //! and vanish mid-episode, both with action masks and the §5.4.3 illegal-action rule
 //! (executed as the neutral action, penalised).
 
-use pherl_env::{BoxSpace, EnvSpec, MultiAgentEnv, StepOut};
+use pherl_env_api::{BoxSpace, EnvSpec, MultiAgentEnv, StepOut};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 

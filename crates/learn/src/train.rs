@@ -30,7 +30,7 @@ use crate::policy::Policy;
 use crate::ppo::Ppo;
 use crate::td3::Td3;
 use indicatif::{ProgressBar, ProgressStyle};
-use pherl_env::{EnvSpec, MultiAgentEnv, StepOut, VecEnv, episode_seed};
+use pherl_env_api::{EnvSpec, MultiAgentEnv, StepOut, VecEnv, episode_seed};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;

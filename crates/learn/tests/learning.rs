@@ -2,7 +2,7 @@
 
 mod common;
 use common::*;
-use pherl_env::{MultiAgentEnv, StepOut};
+use pherl_env_api::{MultiAgentEnv, StepOut};
 use pherl_learn::ppo::Ppo;
 use pherl_learn::td3::Td3;
 use pherl_learn::toy::{Bandit, Corridor};

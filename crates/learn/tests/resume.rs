@@ -3,7 +3,7 @@
 
 mod common;
 use common::*;
-use pherl_env::MultiAgentEnv;
+use pherl_env_api::MultiAgentEnv;
 use pherl_learn::checkpoint::CHECKPOINT_FILE;
 use pherl_learn::toy::Corridor;
 use pherl_learn::{LearnConfig, LearnError, load_policy, read_contents, train};

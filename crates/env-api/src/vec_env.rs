@@ -11,6 +11,7 @@
 //! episode's first observations with `just_reset(i) == true`.
 
 use crate::api::{EnvSpec, MultiAgentEnv, StepOut};
+pub use crate::seed::episode_seed;
 use rayon::prelude::*;
 
 /// Errors building a [`VecEnv`].
@@ -33,16 +34,6 @@ pub enum VecEnvError {
         /// The pool builder's message.
         message: String,
     },
-}
-
-/// Seed of episode `episode` of copy `index` under `base_seed` (SplitMix64 mixing).
-pub fn episode_seed(base_seed: u64, index: usize, episode: u64) -> u64 {
-    let mut z = base_seed
-        ^ (index as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15)
-        ^ episode.wrapping_mul(0xD1B5_4A32_D192_ED03);
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^ (z >> 31)
 }
 
 /// K copies of an environment with auto-reset.
