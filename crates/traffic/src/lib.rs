@@ -51,6 +51,7 @@ pub mod bench;
 pub mod blockage;
 pub mod builders;
 pub mod error;
+pub mod geometry;
 pub mod insertion;
 pub mod junction;
 pub mod krauss;
@@ -62,6 +63,7 @@ mod vehicles;
 
 pub use blockage::Blockage;
 pub use error::{JunctionRefused, LaneChangeRefused, TrafficError};
+pub use geometry::{Geometry, LANE_WIDTH, Pose};
 pub use insertion::{Demand, Departure, RouteId, VehicleType, VehicleTypeId};
 pub use lane_change::LaneChange;
 pub use network::{
