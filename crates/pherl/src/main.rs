@@ -65,6 +65,10 @@ enum Command {
         /// One JSON object: `{metric: {mean, std, n, seed_std}}`.
         #[arg(long)]
         json: bool,
+        /// Also write SUMO's FCD (fcd-export XML) of one episode: the first seed's first
+        /// trial.
+        #[arg(long)]
+        fcd: Option<PathBuf>,
     },
     /// Reproduce the thesis's evaluation (chapter 6): train, evaluate the four methods on
     /// every scenario, write report.md, raw results and plots.
@@ -75,6 +79,38 @@ enum Command {
         /// Output folder (default: the config's `output`).
         #[arg(long)]
         out: Option<PathBuf>,
+    },
+    /// The bridge to SUMO: export a scenario, import a SUMO network, compare with SUMO.
+    Sumo {
+        #[command(subcommand)]
+        what: cmd::sumo::SumoWhat,
+    },
+    /// Plain simulation (built-in driver) of a network description (`pherl sumo import`),
+    /// with SUMO's tripinfo and FCD outputs.
+    Sim {
+        /// Network description YAML.
+        network: PathBuf,
+        /// SUMO routes (.rou.xml) to run on it, added to the file's own demand.
+        #[arg(long)]
+        routes: Option<PathBuf>,
+        /// Write per-vehicle trips in SUMO's tripinfo layout.
+        #[arg(long)]
+        tripinfo: Option<PathBuf>,
+        /// Write SUMO's fcd-export XML.
+        #[arg(long)]
+        fcd: Option<PathBuf>,
+        /// Simulator seed.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Krauss dawdling of every vehicle type (default: each type's own).
+        #[arg(long)]
+        sigma: Option<f64>,
+        /// End of the simulation (s).
+        #[arg(long, default_value_t = 3600.0)]
+        end: f64,
+        /// Step length (s).
+        #[arg(long, default_value_t = 1.0)]
+        step_length: f64,
     },
     /// Measure throughput of the hot paths.
     Bench {
@@ -106,12 +142,34 @@ fn main() -> ExitCode {
             checkpoint,
             scenario,
             json,
+            fcd,
         } => cmd::eval::run(cmd::eval::EvalArgs {
             config: &config,
             policy: &policy,
             checkpoint: checkpoint.as_deref(),
             scenario: scenario.as_deref(),
             json,
+            fcd: fcd.as_deref(),
+        }),
+        Command::Sumo { what } => cmd::sumo::run(what),
+        Command::Sim {
+            network,
+            routes,
+            tripinfo,
+            fcd,
+            seed,
+            sigma,
+            end,
+            step_length,
+        } => cmd::sim::run(cmd::sim::SimArgs {
+            network,
+            routes,
+            tripinfo,
+            fcd,
+            seed,
+            sigma,
+            end,
+            step_length,
         }),
         Command::Reproduce { config, out } => cmd::reproduce::run(&config, out.as_deref()),
         Command::Bench { what } => cmd::bench::run(what),

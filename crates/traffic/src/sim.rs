@@ -206,6 +206,7 @@ pub struct Simulation {
     pub(crate) inserted: usize,
     pub(crate) arrived: usize,
     pub(crate) stats: StepStats,
+    pub(crate) demand: Demand,
 }
 
 impl Simulation {
@@ -329,6 +330,7 @@ impl Simulation {
             inserted: 0,
             arrived: 0,
             stats: StepStats::default(),
+            demand,
             net: network,
             cfg: config,
         })
@@ -778,6 +780,10 @@ impl Simulation {
     /// The configuration.
     pub fn config(&self) -> &SimConfig {
         &self.cfg
+    }
+    /// The demand the simulation was built with (types, routes, departure schedule).
+    pub fn demand(&self) -> &Demand {
+        &self.demand
     }
     /// Number of vehicles in the demand.
     pub fn vehicle_count(&self) -> usize {

@@ -18,6 +18,7 @@ pub struct EvalArgs<'a> {
     pub checkpoint: Option<&'a Path>,
     pub scenario: Option<&'a str>,
     pub json: bool,
+    pub fcd: Option<&'a Path>,
 }
 
 pub fn run(args: EvalArgs<'_>) -> Result<()> {
@@ -43,6 +44,14 @@ pub fn run(args: EvalArgs<'_>) -> Result<()> {
         && !dir.is_dir()
     {
         bail!("--checkpoint {}: no such folder", dir.display());
+    }
+    if let Some(path) = args.fcd {
+        let (seed, steps) =
+            crate::cmd::sim::eval_fcd(&protocol, args.scenario, policy, args.checkpoint, path)?;
+        eprintln!(
+            "wrote {}: FCD of the first seed's first trial (episode seed {seed}, {steps} steps)",
+            path.display()
+        );
     }
     let summary = eval(
         &protocol,

@@ -4,4 +4,6 @@ pub mod bench;
 pub mod demo;
 pub mod eval;
 pub mod reproduce;
+pub mod sim;
+pub mod sumo;
 pub mod train;

@@ -1,0 +1,252 @@
+//! `pherl sumo export|import|compare`: the bridge to SUMO (crate `pherl-sumo`).
+//!
+//! - `export CONFIG --out DIR [--seed S] [--trial vehicles=N,depart_speed=V]`: one
+//!   episode of a scenario as SUMO plain XML, routes, lane closures and a `.sumocfg`;
+//!   runs nothing (prints the commands that do).
+//! - `import NET.net.xml [--routes ROU.rou.xml] --out network.yaml`: a SUMO network
+//!   (and demand) as pherl's network description, for `pherl sim`.
+//! - `compare CONFIG [--seeds N] [--trial ...] [--sumo PATH] [--keep DIR] [--json]`:
+//!   real SUMO and pherl's built-in driver on the same episodes, side by side.
+
+use anyhow::{Context, Result, bail};
+use clap::Subcommand;
+use pherl_env::ScenarioConfig;
+use pherl_sumo::{Episode, compare, export, import};
+use std::path::{Path, PathBuf};
+
+use crate::run_config::RunConfig;
+
+/// What to do.
+#[derive(Subcommand)]
+pub enum SumoWhat {
+    /// Write one episode of a scenario for SUMO: plain XML (.nod/.edg/.con.xml) for
+    /// netconvert, .rou.xml, the blockage as a lane closure (.add.xml) and a .sumocfg.
+    Export {
+        /// Run config with a `scenario:` section (e.g. configs/highway.yaml).
+        config: PathBuf,
+        /// Output folder.
+        #[arg(long)]
+        out: PathBuf,
+        /// Episode seed (blockage, depart lanes, simulator seed), as `pherl eval` uses.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Demand override: `vehicles=N,depart_speed=V` (either or both; vehicles per
+        /// flow at junctions).
+        #[arg(long)]
+        trial: Option<String>,
+        /// File stem (default: the scenario kind).
+        #[arg(long)]
+        name: Option<String>,
+    },
+    /// Read a SUMO network (and demand) into pherl's network description (YAML).
+    Import {
+        /// The SUMO network.
+        net: PathBuf,
+        /// SUMO routes with explicit routes (vTypes, routes, vehicles, flows).
+        #[arg(long)]
+        routes: Option<PathBuf>,
+        /// Output YAML.
+        #[arg(long)]
+        out: PathBuf,
+    },
+    /// Run real SUMO and pherl's built-in driver on the same episodes and print the
+    /// metrics side by side with ratios pherl/SUMO.
+    Compare {
+        /// Run config with a `scenario:` section.
+        config: PathBuf,
+        /// Episode seeds 0..N.
+        #[arg(long, default_value_t = 5)]
+        seeds: u64,
+        /// Demand override: `vehicles=N,depart_speed=V`.
+        #[arg(long)]
+        trial: Option<String>,
+        /// Scenario override: `sigma=S` (Krauss dawdling of both sides), `blockage=off`.
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+        /// The `sumo` binary or its folder (default: PATH, then $SUMO_HOME/bin).
+        #[arg(long)]
+        sumo: Option<PathBuf>,
+        /// Keep the exported files and SUMO's outputs in this folder (one per seed).
+        #[arg(long)]
+        keep: Option<PathBuf>,
+        /// One JSON object per metric per line: {"metric","pherl","sumo","ratio"}.
+        #[arg(long)]
+        json: bool,
+    },
+}
+
+pub fn run(what: SumoWhat) -> Result<()> {
+    match what {
+        SumoWhat::Export {
+            config,
+            out,
+            seed,
+            trial,
+            name,
+        } => {
+            let cfg = scenario(&config, trial.as_deref(), &[])?;
+            let ep = Episode::from_scenario(&cfg, seed)?;
+            let stem = name.unwrap_or_else(|| ep.name.clone());
+            let files = export::export(&ep, &out, &stem)?;
+            println!(
+                "wrote {} ({} vehicles, seed {seed}):",
+                out.display(),
+                ep.demand.len()
+            );
+            for ext in [
+                "nod.xml", "edg.xml", "con.xml", "rou.xml", "add.xml", "sumocfg",
+            ] {
+                if ext != "add.xml" || files.has_additional {
+                    println!("  {}", files.file(ext));
+                }
+            }
+            println!("run it:");
+            println!("  cd {}", out.display());
+            println!("  netconvert {}", files.netconvert_args().join(" "));
+            println!(
+                "  sumo -c {}        # or: sumo-gui -c {}",
+                files.file("sumocfg"),
+                files.file("sumocfg")
+            );
+            if !files.notes.is_empty() {
+                println!("not matched exactly:");
+                for n in &files.notes {
+                    println!("  - {n}");
+                }
+            }
+            Ok(())
+        }
+        SumoWhat::Import { net, routes, out } => {
+            let text = read(&net)?;
+            let mut imp = import::import_net(&net.display().to_string(), &text)?;
+            if let Some(r) = &routes {
+                let t = read(r)?;
+                let w = import::import_routes(&r.display().to_string(), &t, &mut imp.file)?;
+                imp.warnings.extend(w);
+            }
+            let comment = format!(
+                "pherl network description imported from {}{} by `pherl sumo import`\nrun it: pherl sim {} --tripinfo tripinfo.xml --fcd fcd.xml",
+                net.display(),
+                routes
+                    .as_ref()
+                    .map_or(String::new(), |r| format!(" and {}", r.display())),
+                out.display()
+            );
+            // The description must build (and its demand validate) before it is written.
+            imp.file.build()?;
+            let yaml = imp.file.to_yaml(&comment)?;
+            std::fs::write(&out, yaml)
+                .with_context(|| format!("cannot write {}", out.display()))?;
+            let d = &imp.file;
+            eprintln!(
+                "wrote {}: {} nodes, {} edges, {} connections, {} routes, {} vehicles, {} flows ({} junctions)",
+                out.display(),
+                d.network.nodes.len(),
+                d.network.edges.len(),
+                d.network.connections.len(),
+                d.routes.len(),
+                d.vehicles.len(),
+                d.flows.len(),
+                pherl_sumo::export::junction_type(d.right_of_way)
+            );
+            for w in &imp.warnings {
+                eprintln!("warning: {w}");
+            }
+            Ok(())
+        }
+        SumoWhat::Compare {
+            config,
+            seeds,
+            trial,
+            set,
+            sumo,
+            keep,
+            json,
+        } => {
+            if seeds == 0 || seeds > 1000 {
+                bail!("--seeds must be between 1 and 1000, got {seeds}");
+            }
+            let cfg = scenario(&config, trial.as_deref(), &set)?;
+            let seeds: Vec<u64> = (0..seeds).collect();
+            let c = compare::compare(&cfg, &seeds, &compare::CompareOptions { sumo, keep })?;
+            if json {
+                print!("{}", c.to_json_lines());
+            } else {
+                print!("{c}");
+            }
+            Ok(())
+        }
+    }
+}
+
+fn read(p: &Path) -> Result<String> {
+    std::fs::read_to_string(p).with_context(|| format!("cannot read {}", p.display()))
+}
+
+/// The scenario of a run config with the `--trial` and `--set` overrides applied.
+pub fn scenario(config: &Path, trial: Option<&str>, set: &[String]) -> Result<ScenarioConfig> {
+    let mut cfg = RunConfig::read(config)?.scenario;
+    if let Some(t) = trial {
+        for part in t.split(',').map(str::trim).filter(|s| !s.is_empty()) {
+            let Some((k, v)) = part.split_once('=') else {
+                bail!("--trial: expected KEY=VALUE, got `{part}`");
+            };
+            match k.trim() {
+                "vehicles" => {
+                    let n: u32 = v
+                        .trim()
+                        .parse()
+                        .with_context(|| format!("--trial vehicles=`{v}`"))?;
+                    match &mut cfg {
+                        ScenarioConfig::Highway(h) => {
+                            h.demand.vehicles = n;
+                            h.max_agents = h.max_agents.max(n);
+                        }
+                        ScenarioConfig::Intersection(j) => {
+                            j.demand.vehicles_per_flow = n;
+                            j.max_agents_per_flow = j.max_agents_per_flow.max(n);
+                        }
+                        ScenarioConfig::Grid(g) => {
+                            g.demand.vehicles_per_flow = n;
+                            g.max_agents_per_flow = g.max_agents_per_flow.max(n);
+                        }
+                    }
+                }
+                "depart_speed" => {
+                    let s: f64 = v
+                        .trim()
+                        .parse()
+                        .with_context(|| format!("--trial depart_speed=`{v}`"))?;
+                    match &mut cfg {
+                        ScenarioConfig::Highway(h) => h.demand.depart_speed = s,
+                        ScenarioConfig::Intersection(j) => j.demand.depart_speed = s,
+                        ScenarioConfig::Grid(g) => g.demand.depart_speed = s,
+                    }
+                }
+                other => bail!("--trial: unknown key `{other}` (vehicles, depart_speed)"),
+            }
+        }
+    }
+    for s in set {
+        let Some((k, v)) = s.split_once('=') else {
+            bail!("--set: expected KEY=VALUE, got `{s}`");
+        };
+        match (k.trim(), v.trim()) {
+            ("sigma", v) => {
+                let x: f64 = v.parse().with_context(|| format!("--set sigma=`{v}`"))?;
+                match &mut cfg {
+                    ScenarioConfig::Highway(h) => h.vehicle.sigma = x,
+                    ScenarioConfig::Intersection(j) => j.vehicle.sigma = x,
+                    ScenarioConfig::Grid(g) => g.vehicle.sigma = x,
+                }
+            }
+            ("blockage", "off") => match &mut cfg {
+                ScenarioConfig::Highway(h) => h.blockage.count = 0,
+                _ => {}
+            },
+            (k, v) => bail!("--set: unknown `{k}={v}` (sigma=S, blockage=off)"),
+        }
+    }
+    cfg.validate().context("scenario")?;
+    Ok(cfg)
+}

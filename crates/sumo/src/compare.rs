@@ -1,0 +1,323 @@
+//! pherl's built-in driver against real SUMO on the same episode: the same geometry
+//! (exported plain XML built by netconvert), the same departure schedule, lanes and depart
+//! speeds, the same vehicle parameters; blockages as lane closures on SUMO's side.
+//!
+//! Per seed: [`crate::Episode::from_scenario`], [`crate::export::export`], `netconvert`,
+//! `sumo -c`, then pherl's run of the same episode ([`crate::run::run_episode`]); the
+//! metrics of both runs ([`METRICS`]) are averaged over the seeds and shown with the ratio
+//! pherl / SUMO.
+//!
+//! Metric definitions, identical on both sides (from tripinfo, lane-change output, FCD
+//! and statistics on SUMO's side; from pherl's trip records and its own speed trace on
+//! pherl's):
+//! - `last_arrival`: the latest arrival time (s);
+//! - `mean_trip_duration`: mean of arrival − insertion over arrived vehicles (s);
+//! - `mean_depart_delay`: mean of insertion − scheduled departure over inserted vehicles (s);
+//! - `mean_waiting_time`: mean time at speed ≤ 0.1 m/s per inserted vehicle (s);
+//! - `stops_per_vehicle`: mean number of halts per inserted vehicle;
+//! - `lane_changes_per_run`;
+//! - `hard_decelerations_per_run`: vehicle-steps braking harder than the type's `decel`
+//!   (speed drop between consecutive FCD timesteps on SUMO's side);
+//! - `collisions`, `teleports` (SUMO's statistics; pherl: overlapping pairs, never teleports);
+//! - `arrived_fraction`: arrived / vehicles in the demand.
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+use pherl_env::ScenarioConfig;
+use serde::Serialize;
+
+use crate::Episode;
+use crate::error::{Result, SumoError};
+use crate::export::{build_net, export};
+use crate::run::{RunResult, run_episode};
+use crate::tripinfo::{TripInfo, count_lane_changes, read, read_statistics};
+
+/// The metrics compared, in display order: (key, label).
+pub const METRICS: [(&str, &str); 10] = [
+    ("last_arrival", "last arrival (s)"),
+    (
+        "mean_trip_duration",
+        "mean trip duration from insertion (s)",
+    ),
+    ("mean_depart_delay", "mean depart delay (s)"),
+    (
+        "mean_waiting_time",
+        "mean waiting time, speed <= 0.1 m/s (s)",
+    ),
+    ("stops_per_vehicle", "stops per vehicle"),
+    ("lane_changes_per_run", "lane changes per run"),
+    (
+        "hard_decelerations_per_run",
+        "decelerations harder than decel per run",
+    ),
+    ("collisions", "collisions per run"),
+    ("teleports", "teleports per run"),
+    ("arrived_fraction", "arrived / vehicles"),
+];
+
+/// One simulator's run, reduced to the counters the metrics need.
+#[derive(Clone, Debug)]
+pub struct SideRun {
+    /// Trips of inserted vehicles.
+    pub trips: Vec<TripInfo>,
+    /// Vehicles in the demand.
+    pub vehicles: usize,
+    /// Lane changes.
+    pub lane_changes: u64,
+    /// Vehicle-steps braking harder than decel.
+    pub hard_decelerations: u64,
+    /// Largest deceleration (m/s²).
+    pub worst_deceleration: f64,
+    /// Collisions.
+    pub collisions: u64,
+    /// Teleports.
+    pub teleports: u64,
+}
+
+impl From<RunResult> for SideRun {
+    fn from(r: RunResult) -> Self {
+        SideRun {
+            trips: r.trips,
+            vehicles: r.vehicles,
+            lane_changes: r.lane_changes,
+            hard_decelerations: r.hard_decelerations,
+            worst_deceleration: r.worst_deceleration,
+            collisions: r.collisions,
+            teleports: 0,
+        }
+    }
+}
+
+fn mean(it: impl Iterator<Item = f64>) -> f64 {
+    let (s, n) = it.fold((0.0, 0usize), |(s, n), x| (s + x, n + 1));
+    if n == 0 { f64::NAN } else { s / n as f64 }
+}
+
+impl SideRun {
+    /// The value of metric `key` (see [`METRICS`]); NaN where undefined.
+    pub fn metric(&self, key: &str) -> f64 {
+        let arrived = || self.trips.iter().filter(|t| t.arrival.is_some());
+        match key {
+            "last_arrival" => arrived().filter_map(|t| t.arrival).fold(f64::NAN, f64::max),
+            "mean_trip_duration" => mean(arrived().map(|t| t.duration)),
+            "mean_depart_delay" => mean(self.trips.iter().map(|t| t.depart_delay)),
+            "mean_waiting_time" => mean(self.trips.iter().map(|t| t.waiting_time)),
+            "stops_per_vehicle" => mean(self.trips.iter().map(|t| f64::from(t.waiting_count))),
+            "lane_changes_per_run" => self.lane_changes as f64,
+            "hard_decelerations_per_run" => self.hard_decelerations as f64,
+            "collisions" => self.collisions as f64,
+            "teleports" => self.teleports as f64,
+            "arrived_fraction" => arrived().count() as f64 / self.vehicles.max(1) as f64,
+            _ => f64::NAN,
+        }
+    }
+}
+
+/// Where and how to run SUMO.
+#[derive(Clone, Debug, Default)]
+pub struct CompareOptions {
+    /// `sumo` binary (or its folder); default: PATH, then `$SUMO_HOME/bin`.
+    pub sumo: Option<PathBuf>,
+    /// Keep the exported files and SUMO's outputs here (one folder per seed); default: a
+    /// temporary folder, removed afterwards.
+    pub keep: Option<PathBuf>,
+}
+
+/// Runs SUMO on an exported episode in `dir`.
+pub fn run_sumo(ep: &Episode, dir: &Path, sumo: &Path, netconvert: &Path) -> Result<SideRun> {
+    let files = export(ep, dir, &ep.name)?;
+    build_net(&files, netconvert)?;
+    crate::tools::run(sumo, &["-c", &files.file("sumocfg")], dir)?;
+    let read_file = |ext: &str| -> Result<(String, String)> {
+        let p = files.path(ext);
+        let t = std::fs::read_to_string(&p).map_err(|e| SumoError::io(&p, e))?;
+        Ok((p.display().to_string(), t))
+    };
+    let (n, t) = read_file("tripinfo.xml")?;
+    let trips = read(&n, &t)?;
+    let (n, t) = read_file("lanechange.xml")?;
+    let lane_changes = count_lane_changes(&n, &t)?;
+    let (n, t) = read_file("stats.xml")?;
+    let (collisions, teleports) = read_statistics(&n, &t)?;
+    let (n, t) = read_file("fcd.xml")?;
+    let types = &ep.demand.types;
+    let decel = |ty: &str| -> f64 {
+        let i = if ty == "pherl" {
+            0
+        } else {
+            ty.strip_prefix("pherl")
+                .and_then(|s| s.parse().ok())
+                .unwrap_or(0)
+        };
+        types.get(i).map_or(f64::INFINITY, |t| t.decel)
+    };
+    let (hard, worst) = crate::fcd::hard_decelerations(&n, &t, &decel)?;
+    Ok(SideRun {
+        trips,
+        vehicles: ep.demand.departures.len(),
+        lane_changes,
+        hard_decelerations: hard,
+        worst_deceleration: worst,
+        collisions,
+        teleports,
+    })
+}
+
+/// One compared metric: means over the seeds and the ratio pherl / SUMO.
+#[derive(Clone, Debug, Serialize)]
+pub struct Row {
+    /// Metric key (see [`METRICS`]).
+    pub metric: String,
+    /// pherl's value.
+    pub pherl: Option<f64>,
+    /// SUMO's value.
+    pub sumo: Option<f64>,
+    /// pherl / SUMO (1 when both are 0; none when SUMO's is 0 and pherl's is not).
+    pub ratio: Option<f64>,
+}
+
+/// A whole comparison.
+#[derive(Clone, Debug)]
+pub struct Comparison {
+    /// Scenario kind.
+    pub scenario: String,
+    /// Episode seeds compared.
+    pub seeds: Vec<u64>,
+    /// SUMO's version line.
+    pub sumo_version: String,
+    /// Per seed: (pherl, SUMO).
+    pub runs: Vec<(SideRun, SideRun)>,
+    /// Averages and ratios.
+    pub rows: Vec<Row>,
+    /// What cannot be matched.
+    pub notes: Vec<String>,
+}
+
+fn finite(x: f64) -> Option<f64> {
+    x.is_finite().then_some(x)
+}
+
+/// Ratio a / b as in [`Row::ratio`].
+pub fn ratio(a: f64, b: f64) -> Option<f64> {
+    if !(a.is_finite() && b.is_finite()) {
+        None
+    } else if b == 0.0 {
+        (a == 0.0).then_some(1.0)
+    } else {
+        Some(a / b)
+    }
+}
+
+/// Compares pherl and SUMO on scenario `cfg` for each of `seeds`.
+pub fn compare(cfg: &ScenarioConfig, seeds: &[u64], opts: &CompareOptions) -> Result<Comparison> {
+    if seeds.is_empty() {
+        return Err(SumoError::Other("no seeds to compare".into()));
+    }
+    let sumo = crate::tools::find("sumo", opts.sumo.as_deref())?;
+    let netconvert = crate::tools::find_netconvert(opts.sumo.as_deref())?;
+    let version = crate::tools::run(&sumo, &["--version"], Path::new("."))
+        .map(|v| v.lines().next().unwrap_or("").trim().to_string())
+        .unwrap_or_default();
+    let base = match &opts.keep {
+        Some(k) => k.clone(),
+        None => std::env::temp_dir().join(format!("pherl-sumo-compare-{}", std::process::id())),
+    };
+    let mut runs = Vec::new();
+    let mut notes = Vec::new();
+    let mut scenario = String::new();
+    let result = (|| -> Result<()> {
+        for &seed in seeds {
+            let ep = Episode::from_scenario(cfg, seed)?;
+            scenario = ep.name.clone();
+            for n in crate::export::notes(&ep) {
+                if !notes.contains(&n) {
+                    notes.push(n);
+                }
+            }
+            let dir = base.join(format!("seed{seed}"));
+            let s = run_sumo(&ep, &dir, &sumo, &netconvert)?;
+            let p: SideRun = run_episode(&ep, None, None)?.into();
+            runs.push((p, s));
+        }
+        Ok(())
+    })();
+    if opts.keep.is_none() {
+        let _ = std::fs::remove_dir_all(&base);
+    }
+    result?;
+    let rows = METRICS
+        .iter()
+        .map(|(k, _)| {
+            let p = mean(runs.iter().map(|r| r.0.metric(k)));
+            let s = mean(runs.iter().map(|r| r.1.metric(k)));
+            Row {
+                metric: k.to_string(),
+                pherl: finite(p),
+                sumo: finite(s),
+                ratio: ratio(p, s),
+            }
+        })
+        .collect();
+    Ok(Comparison {
+        scenario,
+        seeds: seeds.to_vec(),
+        sumo_version: version,
+        runs,
+        rows,
+        notes,
+    })
+}
+
+impl Comparison {
+    /// One JSON object per metric, one per line.
+    pub fn to_json_lines(&self) -> String {
+        let mut s = String::new();
+        for r in &self.rows {
+            s.push_str(&serde_json::to_string(r).expect("plain data"));
+            s.push('\n');
+        }
+        s
+    }
+}
+
+impl std::fmt::Display for Comparison {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let opt = |x: Option<f64>| x.map_or("-".to_string(), |v| format!("{v:.2}"));
+        let mut s = String::new();
+        let _ = writeln!(
+            s,
+            "pherl (built-in driver) vs {} on `{}`, {} seed(s) {:?}, mean over seeds",
+            if self.sumo_version.is_empty() {
+                "SUMO"
+            } else {
+                &self.sumo_version
+            },
+            self.scenario,
+            self.seeds.len(),
+            self.seeds
+        );
+        let _ = writeln!(
+            s,
+            "{:<42} {:>10} {:>10} {:>11}",
+            "metric", "pherl", "SUMO", "pherl/SUMO"
+        );
+        for (r, (_, label)) in self.rows.iter().zip(METRICS.iter()) {
+            let _ = writeln!(
+                s,
+                "{:<42} {:>10} {:>10} {:>11}",
+                label,
+                opt(r.pherl),
+                opt(r.sumo),
+                opt(r.ratio)
+            );
+        }
+        if !self.notes.is_empty() {
+            let _ = writeln!(s, "not matched:");
+            for n in &self.notes {
+                let _ = writeln!(s, "- {n}");
+            }
+        }
+        f.write_str(&s)
+    }
+}

@@ -1,0 +1,718 @@
+//! Import of a SUMO network (`.net.xml`) and demand (`.rou.xml`) into pherl's network
+//! description ([`NetworkFile`]).
+//!
+//! The subset read (everything else is refused with the element and its line, never
+//! dropped silently):
+//! - `<edge>` without `function` (or `function="normal"`): `id from to priority` and its
+//!   `<lane index speed length>` children (lanes from the children; the edge's length is
+//!   its lanes' length, which netconvert already cut at the junctions; one speed per
+//!   edge). `function="internal"` edges give the connections' lengths. Lanes closed to
+//!   passenger cars (sidewalks, bus or bike lanes), `crossing` and `walkingarea` edges
+//!   are refused.
+//! - `<junction>` of type `priority` or `right_before_left` (junctions, one rule for the
+//!   whole network, as pherl has), `dead_end` (a plain node); `internal` junctions are
+//!   skipped. `traffic_light*`, `zipper`, `allway_stop`, `priority_stop` and every other
+//!   type are refused, as is `<tlLogic>`.
+//! - `<connection>` between normal edges: `from to fromLane toLane`, its length from the
+//!   internal lane(s) of `via` (followed through internal junctions), and `state` (`M`
+//!   major, `m` minor, `=` equal) checked against pherl's own right of way: a difference
+//!   is reported as a warning.
+//! - `<location>`, `<type>`, `<roundabout>`, `<param>` carry nothing pherl uses and are
+//!   skipped.
+//!
+//! Demand: `<vType>` (Krauss, `vClass` passenger), `<route id edges>`, `<vehicle>` and
+//! `<flow>` with an explicit route (attribute or child), numeric `depart`/`begin`,
+//! `departLane` an index or `first`, `departSpeed` a number, `max`, `desired` or
+//! `speedLimit`, `departPos` a number or `base`. `<trip>`, persons, containers,
+//! distributions, stops and random flows are refused.
+
+use std::collections::HashMap;
+
+use pherl_traffic::{ConnectionDesc, EdgeDesc, Network, NetworkDesc, NodeDesc, RightOfWay};
+
+use crate::error::Result;
+use crate::netfile::{FlowDesc, NetworkFile, RouteDesc, TypeDesc, VehicleDesc};
+use crate::xml::{El, parse};
+
+/// An import's result: the description and what was approximated.
+#[derive(Clone, Debug)]
+pub struct Imported {
+    /// pherl's description.
+    pub file: NetworkFile,
+    /// Things pherl models differently, in words (with lines).
+    pub warnings: Vec<String>,
+}
+
+fn pedestrians() -> &'static str {
+    "pedestrians are not modelled by pherl (build the network without sidewalks and crossings, e.g. netconvert --sidewalks.guess false --crossings.guess false)"
+}
+
+/// Reads a `.net.xml` (`name` for messages).
+pub fn import_net(name: &str, text: &str) -> Result<Imported> {
+    let f = parse(name, text)?;
+    let root = El::new(&f, f.doc.root_element());
+    if root.tag() != "net" {
+        return Err(root.invalid("expected a SUMO network (<net> root element)"));
+    }
+    let mut warnings = Vec::new();
+    let mut desc = NetworkDesc::default();
+    // internal lane id -> (internal edge id, index, length)
+    let mut internal: HashMap<String, (String, u32, f64)> = HashMap::new();
+    // (internal edge, fromLane) -> via of the connection leaving it
+    let mut internal_next: HashMap<(String, u32), String> = HashMap::new();
+    let mut conns: Vec<El> = Vec::new();
+    let mut junction_rule: Vec<(RightOfWay, String, u32)> = Vec::new();
+    let mut node_ids: HashMap<String, ()> = HashMap::new();
+    let mut edge_lanes: HashMap<String, u32> = HashMap::new();
+    for el in root.children() {
+        match el.tag() {
+            "location" | "type" | "roundabout" | "param" => {}
+            "tlLogic" => {
+                return Err(el.unsupported(
+                    "traffic lights are not modelled by pherl (its junctions are unsignalized: priority or right_before_left)",
+                ));
+            }
+            "edge" => match el.opt("function").unwrap_or("normal") {
+                "normal" => {
+                    let e = read_edge(&el, &mut warnings)?;
+                    edge_lanes.insert(e.id.clone(), e.lanes);
+                    desc.edges.push(e);
+                }
+                "internal" => {
+                    let id = el.req("id")?;
+                    for l in el.children().filter(|l| l.tag() == "lane") {
+                        check_lane_classes(&l)?;
+                        internal.insert(
+                            l.req("id")?.to_string(),
+                            (
+                                id.to_string(),
+                                l.opt_u32("index")?.unwrap_or(0),
+                                l.req_f64("length")?,
+                            ),
+                        );
+                    }
+                }
+                "crossing" | "walkingarea" => return Err(el.unsupported(pedestrians())),
+                other => {
+                    return Err(
+                        el.unsupported(format!("edge function `{other}` is not modelled by pherl"))
+                    );
+                }
+            },
+            "junction" => {
+                let ty = el.opt("type").unwrap_or("priority");
+                let rule = match ty {
+                    "internal" => continue,
+                    "dead_end" => None,
+                    "priority" => Some(RightOfWay::Priority),
+                    "right_before_left" => Some(RightOfWay::RightBeforeLeft),
+                    t if t.starts_with("traffic_light") => {
+                        return Err(el.unsupported(format!(
+                            "type=\"{t}\": traffic lights are not modelled by pherl (its junctions are unsignalized: priority or right_before_left)"
+                        )));
+                    }
+                    t => {
+                        return Err(el.unsupported(format!(
+                            "junction type=\"{t}\" is not modelled by pherl (supported: priority, right_before_left, dead_end)"
+                        )));
+                    }
+                };
+                let id = el.req("id")?.to_string();
+                let has_int = el.opt("intLanes").is_some_and(|s| !s.trim().is_empty());
+                if let Some(r) = rule
+                    && has_int
+                {
+                    junction_rule.push((r, id.clone(), el.line()));
+                }
+                node_ids.insert(id.clone(), ());
+                desc.nodes.push(NodeDesc {
+                    id,
+                    x: el.req_f64("x")?,
+                    y: el.req_f64("y")?,
+                });
+            }
+            "connection" => {
+                let from = el.req("from")?;
+                if from.starts_with(':') {
+                    if let Some(via) = el.opt("via") {
+                        internal_next.insert(
+                            (from.to_string(), el.opt_u32("fromLane")?.unwrap_or(0)),
+                            via.to_string(),
+                        );
+                    }
+                } else {
+                    conns.push(el);
+                }
+            }
+            "prohibition" => {
+                return Err(el.unsupported("explicit prohibitions are not modelled by pherl"));
+            }
+            other => {
+                return Err(el.unsupported(format!(
+                    "element <{other}> is not part of what pherl imports"
+                )));
+            }
+        }
+    }
+    // One right-of-way rule for the network.
+    let rule = junction_rule
+        .first()
+        .map(|r| r.0)
+        .unwrap_or(RightOfWay::Priority);
+    if let Some((r, id, line)) = junction_rule.iter().find(|r| r.0 != rule) {
+        let (_, id0, line0) = &junction_rule[0];
+        return Err(crate::SumoError::Unsupported {
+            file: name.to_string(),
+            line: *line,
+            element: format!("junction id=\"{id}\""),
+            message: format!(
+                "type {} differs from junction `{id0}` (line {line0}, {}): pherl applies one right-of-way rule to every junction",
+                crate::export::junction_type(*r),
+                crate::export::junction_type(rule)
+            ),
+        });
+    }
+    for e in &desc.edges {
+        for (n, what) in [(&e.from, "from"), (&e.to, "to")] {
+            if !node_ids.contains_key(n) {
+                return Err(crate::SumoError::Invalid {
+                    file: name.into(),
+                    line: 0,
+                    element: format!("edge id=\"{}\"", e.id),
+                    message: format!("`{what}` names an unknown junction `{n}`"),
+                });
+            }
+        }
+    }
+    let mut states = Vec::new();
+    for c in &conns {
+        let from = c.req("from")?;
+        let to = c.req("to")?;
+        if to.starts_with(':') {
+            continue; // into a crossing or walking area: refused above where it matters
+        }
+        let fl = c.opt_u32("fromLane")?.unwrap_or(0);
+        let tl = c.opt_u32("toLane")?.unwrap_or(0);
+        for (e, l, what) in [(from, fl, "fromLane"), (to, tl, "toLane")] {
+            match edge_lanes.get(e) {
+                None => return Err(c.invalid(format!("unknown edge `{e}`"))),
+                Some(&n) if l >= n => {
+                    return Err(c.invalid(format!("{what}={l}: edge `{e}` has {n} lanes")));
+                }
+                _ => {}
+            }
+        }
+        if c.opt("tl").is_some() {
+            return Err(c.unsupported(
+                "a connection controlled by a traffic light: traffic lights are not modelled by pherl",
+            ));
+        }
+        let state = c.opt("state").unwrap_or("M");
+        match state {
+            "M" | "m" | "=" => {}
+            "Z" => {
+                return Err(c.unsupported("state=\"Z\": zipper merging is not modelled by pherl"));
+            }
+            "w" => {
+                return Err(c.unsupported("state=\"w\": all-way stops are not modelled by pherl"));
+            }
+            "s" => return Err(c.unsupported("state=\"s\": stop signs are not modelled by pherl")),
+            s => {
+                return Err(c.unsupported(format!(
+                    "state=\"{s}\" is not modelled by pherl (unsignalized links only: M, m, =)"
+                )));
+            }
+        }
+        let length = match c.opt("via") {
+            Some(via) => {
+                let Some((ie, ii, mut len)) = internal.get(via).cloned() else {
+                    return Err(c.invalid(format!("via=\"{via}\" names no internal lane")));
+                };
+                let mut key = (ie, ii);
+                for _ in 0..16 {
+                    let Some(next) = internal_next.get(&key) else {
+                        break;
+                    };
+                    let Some((ne, ni, nl)) = internal.get(next).cloned() else {
+                        break;
+                    };
+                    len += nl;
+                    key = (ne, ni);
+                }
+                len
+            }
+            None => c.opt_f64("length")?.unwrap_or(0.0),
+        };
+        states.push((state, c.line(), desc.connections.len()));
+        desc.connections.push(ConnectionDesc {
+            from: from.to_string(),
+            from_lane: fl,
+            to: to.to_string(),
+            to_lane: tl,
+            length: Some(length),
+        });
+    }
+    let net = Network::from_desc(&desc).map_err(|e| crate::SumoError::Invalid {
+        file: name.into(),
+        line: 0,
+        element: "net".into(),
+        message: format!("not a valid pherl network: {e}"),
+    })?;
+    for (state, line, ci) in states {
+        let c = pherl_traffic::ConnectionId(ci as u32);
+        let yields = net.yields_to(c, rule).next().is_some();
+        let has_foes = net.foes(c).next().is_some();
+        let sumo_yields = state != "M";
+        if yields != sumo_yields && (has_foes || sumo_yields) {
+            let cd = &desc.connections[ci];
+            warnings.push(format!(
+                "{name}:{line}: connection {}_{} -> {}_{}: SUMO's state=\"{state}\" {}, pherl's {} rule {}",
+                cd.from,
+                cd.from_lane,
+                cd.to,
+                cd.to_lane,
+                if sumo_yields { "yields" } else { "has right of way" },
+                crate::export::junction_type(rule),
+                if yields { "makes it yield" } else { "gives it right of way" },
+            ));
+        }
+    }
+    Ok(Imported {
+        file: NetworkFile {
+            right_of_way: rule,
+            network: desc,
+            ..NetworkFile::default()
+        },
+        warnings,
+    })
+}
+
+fn check_lane_classes(l: &El) -> Result<()> {
+    let allow = l.opt("allow");
+    let disallow = l.opt("disallow");
+    if let Some(a) = allow {
+        let set: Vec<&str> = a.split_whitespace().collect();
+        if !set.iter().any(|c| *c == "passenger" || *c == "all") {
+            if set.iter().all(|c| *c == "pedestrian") {
+                return Err(l.unsupported(pedestrians()));
+            }
+            return Err(l.unsupported(format!(
+                "allow=\"{a}\": lanes for vehicle classes other than passenger cars are not modelled by pherl"
+            )));
+        }
+    }
+    if let Some(d) = disallow {
+        if d.split_whitespace().any(|c| c == "passenger" || c == "all") {
+            return Err(l.unsupported(format!(
+                "disallow=\"{d}\": lanes closed to passenger cars are not modelled by pherl"
+            )));
+        }
+    }
+    Ok(())
+}
+
+fn read_edge(el: &El, warnings: &mut Vec<String>) -> Result<EdgeDesc> {
+    let id = el.req("id")?.to_string();
+    let mut lanes: Vec<(u32, f64, f64, u32)> = Vec::new();
+    for l in el.children() {
+        match l.tag() {
+            "lane" => {
+                check_lane_classes(&l)?;
+                lanes.push((
+                    l.opt_u32("index")?.unwrap_or(lanes.len() as u32),
+                    l.req_f64("speed")?,
+                    l.req_f64("length")?,
+                    l.line(),
+                ));
+            }
+            "param" | "stopOffset" | "neigh" => {}
+            other => {
+                return Err(l.unsupported(format!(
+                    "element <{other}> inside an edge is not part of what pherl imports"
+                )));
+            }
+        }
+    }
+    if lanes.is_empty() {
+        return Err(el.invalid("an edge without lanes"));
+    }
+    lanes.sort_by_key(|l| l.0);
+    for (k, l) in lanes.iter().enumerate() {
+        if l.0 != k as u32 {
+            return Err(el.invalid(format!("lane indices must be 0..{}", lanes.len())));
+        }
+    }
+    let speed = lanes.iter().map(|l| l.1).fold(0.0, f64::max);
+    let min_speed = lanes.iter().map(|l| l.1).fold(f64::INFINITY, f64::min);
+    if speed - min_speed > 1e-6 {
+        warnings.push(format!(
+            "edge `{id}` (line {}): lanes have speeds {min_speed}..{speed} m/s; pherl uses one speed per edge: {speed}",
+            el.line()
+        ));
+    }
+    let length = lanes.iter().map(|l| l.2).sum::<f64>() / lanes.len() as f64;
+    let (lo, hi) = lanes.iter().fold((f64::INFINITY, 0.0f64), |(a, b), l| {
+        (a.min(l.2), b.max(l.2))
+    });
+    if hi - lo > 0.1 {
+        warnings.push(format!(
+            "edge `{id}` (line {}): lanes are {lo:.2}..{hi:.2} m long; pherl uses one length per edge: {length:.2}",
+            el.line()
+        ));
+    }
+    if !(length > 0.0) || !(speed > 0.0) {
+        return Err(el.invalid("lanes must have a positive length and speed"));
+    }
+    Ok(EdgeDesc {
+        id,
+        from: el.req("from")?.to_string(),
+        to: el.req("to")?.to_string(),
+        length,
+        speed,
+        lanes: lanes.len() as u32,
+        priority: el.opt_i32("priority")?.unwrap_or(-1),
+    })
+}
+
+/// Reads a `.rou.xml` (`name` for messages) into `file`'s demand, checking the routes
+/// against its network. Returns warnings.
+pub fn import_routes(name: &str, text: &str, file: &mut NetworkFile) -> Result<Vec<String>> {
+    let f = parse(name, text)?;
+    let root = El::new(&f, f.doc.root_element());
+    if root.tag() != "routes" && root.tag() != "additional" {
+        return Err(root.invalid("expected SUMO routes (<routes> root element)"));
+    }
+    let net = Network::from_desc(&file.network)?;
+    let mut warnings = Vec::new();
+    let mut types: HashMap<String, ()> = file
+        .vehicle_types
+        .iter()
+        .map(|t| (t.id.clone(), ()))
+        .collect();
+    let mut routes: HashMap<String, ()> = file.routes.iter().map(|r| (r.id.clone(), ())).collect();
+    let mut anon = 0usize;
+    let mut need_default = false;
+    for el in root.children() {
+        match el.tag() {
+            "vType" => {
+                let t = read_vtype(&el, &mut warnings)?;
+                types.insert(t.id.clone(), ());
+                file.vehicle_types.push(t);
+            }
+            "route" => {
+                let r = read_route(&el, &net, None)?;
+                routes.insert(r.id.clone(), ());
+                file.routes.push(r);
+            }
+            "vehicle" | "flow" => {
+                let is_flow = el.tag() == "flow";
+                let id = el.req("id")?.to_string();
+                for k in [
+                    "from",
+                    "to",
+                    "fromJunction",
+                    "toJunction",
+                    "fromTaz",
+                    "toTaz",
+                ] {
+                    if el.opt(k).is_some() && el.opt("route").is_none() {
+                        return Err(el.unsupported(format!(
+                            "`{k}` without an explicit route: pherl needs routes (run duarouter first)"
+                        )));
+                    }
+                }
+                let mut route = el.opt("route").map(|s| s.to_string());
+                for c in el.children() {
+                    match c.tag() {
+                        "route" => {
+                            anon += 1;
+                            let r = read_route(&c, &net, Some(format!("{id}!route{anon}")))?;
+                            route = Some(r.id.clone());
+                            routes.insert(r.id.clone(), ());
+                            file.routes.push(r);
+                        }
+                        "param" => {}
+                        "stop" => {
+                            return Err(c.unsupported("stops are not modelled by pherl"));
+                        }
+                        other => {
+                            return Err(c.unsupported(format!(
+                                "element <{other}> inside a {} is not modelled by pherl",
+                                el.tag()
+                            )));
+                        }
+                    }
+                }
+                let Some(route) = route else {
+                    return Err(el.unsupported(
+                        "no explicit route: pherl needs routes (run duarouter first)",
+                    ));
+                };
+                if !routes.contains_key(&route) {
+                    return Err(el.invalid(format!("route=\"{route}\" is not defined before")));
+                }
+                let vtype = match el.opt("type") {
+                    None => {
+                        need_default = true;
+                        Some("DEFAULT_VEHTYPE".to_string())
+                    }
+                    Some(t) if types.contains_key(t) => Some(t.to_string()),
+                    Some("DEFAULT_VEHTYPE") => {
+                        need_default = true;
+                        Some("DEFAULT_VEHTYPE".to_string())
+                    }
+                    Some(t) => {
+                        return Err(el.invalid(format!("type=\"{t}\" is not defined before")));
+                    }
+                };
+                let first_edge = file
+                    .routes
+                    .iter()
+                    .rev()
+                    .find(|r| r.id == route)
+                    .and_then(|r| r.edges.first().cloned())
+                    .unwrap_or_default();
+                let e = net.edge_by_name(&first_edge).expect("route checked");
+                let lane_speed = net.edge(e).speed;
+                let tdesc = file
+                    .vehicle_types
+                    .iter()
+                    .find(|t| Some(&t.id) == vtype.as_ref())
+                    .cloned()
+                    .unwrap_or_else(|| TypeDesc::sumo_default("DEFAULT_VEHTYPE"));
+                let lane = match el.opt("departLane") {
+                    None | Some("first") => 0,
+                    Some(s) => match s.parse::<u32>() {
+                        Ok(k) => k,
+                        Err(_) => {
+                            return Err(el.unsupported(format!(
+                                "departLane=\"{s}\": pherl inserts on a given lane (an index or `first`)"
+                            )));
+                        }
+                    },
+                };
+                if lane >= net.lane_count(e) {
+                    return Err(el.invalid(format!(
+                        "departLane={lane}: edge `{first_edge}` has {} lanes",
+                        net.lane_count(e)
+                    )));
+                }
+                let speed = match el.opt("departSpeed") {
+                    None => 0.0,
+                    Some("max") | Some("desired") => tdesc.max_speed.min(lane_speed),
+                    Some("speedLimit") => lane_speed.min(tdesc.max_speed),
+                    Some(s) => match s.parse::<f64>() {
+                        Ok(v) if v.is_finite() && v >= 0.0 => v,
+                        _ => {
+                            return Err(el.unsupported(format!(
+                                "departSpeed=\"{s}\": pherl needs a number, max, desired or speedLimit"
+                            )));
+                        }
+                    },
+                };
+                let pos = match el.opt("departPos") {
+                    None | Some("base") => None,
+                    Some(s) => match s.parse::<f64>() {
+                        Ok(v) if v.is_finite() => {
+                            Some(if v < 0.0 { net.edge(e).length + v } else { v })
+                        }
+                        _ => {
+                            return Err(el.unsupported(format!(
+                                "departPos=\"{s}\": pherl needs a number or base"
+                            )));
+                        }
+                    },
+                };
+                if let Some(a) = el.opt("arrivalPos")
+                    && a != "max"
+                {
+                    return Err(el.unsupported(format!(
+                        "arrivalPos=\"{a}\": pherl's vehicles leave at the end of their route"
+                    )));
+                }
+                if is_flow {
+                    file.flows
+                        .push(read_flow(&el, id, route, vtype, lane, speed, pos)?);
+                } else {
+                    let depart = match el.req("depart")? {
+                        s => s
+                            .parse::<f64>()
+                            .ok()
+                            .filter(|v| v.is_finite() && *v >= 0.0)
+                            .ok_or_else(|| {
+                                el.unsupported(format!(
+                                    "depart=\"{s}\": pherl needs a departure time in seconds"
+                                ))
+                            })?,
+                    };
+                    file.vehicles.push(VehicleDesc {
+                        id,
+                        depart,
+                        route,
+                        vtype,
+                        lane,
+                        speed,
+                        pos,
+                    });
+                }
+            }
+            "trip" => {
+                return Err(el.unsupported(
+                    "a trip has no explicit route: pherl needs routes (run duarouter first)",
+                ));
+            }
+            "person" | "personFlow" | "container" | "containerFlow" => {
+                return Err(el.unsupported(format!("{}s are not modelled by pherl", el.tag())));
+            }
+            "param" => {}
+            other => {
+                return Err(el.unsupported(format!(
+                    "element <{other}> is not part of what pherl imports"
+                )));
+            }
+        }
+    }
+    if need_default && !types.contains_key("DEFAULT_VEHTYPE") {
+        file.vehicle_types
+            .push(TypeDesc::sumo_default("DEFAULT_VEHTYPE"));
+        warnings.push(
+            "vehicles without a type use SUMO's default passenger car (accel 2.6, decel 4.5, sigma 0.5, without its speed deviation)".into(),
+        );
+    }
+    Ok(warnings)
+}
+
+fn read_vtype(el: &El, warnings: &mut Vec<String>) -> Result<TypeDesc> {
+    let id = el.req("id")?.to_string();
+    if let Some(c) = el.opt("vClass")
+        && c != "passenger"
+    {
+        return Err(el.unsupported(format!("vClass=\"{c}\": pherl models passenger cars only")));
+    }
+    if let Some(m) = el.opt("carFollowModel")
+        && m != "Krauss"
+    {
+        return Err(el.unsupported(format!(
+            "carFollowModel=\"{m}\": pherl's car-following model is Krauss"
+        )));
+    }
+    if let Some(m) = el.opt("laneChangeModel")
+        && m != "LC2013"
+    {
+        warnings.push(format!(
+            "vType `{id}` (line {}): laneChangeModel {m}; pherl uses its built-in model",
+            el.line()
+        ));
+    }
+    let dev = el.opt_f64("speedDev")?;
+    let fac = el.opt("speedFactor");
+    if dev.is_none_or(|d| d != 0.0)
+        || fac.is_some_and(|f| f.trim() != "1" && f.trim() != "1.0" && f.trim() != "1.00")
+    {
+        warnings.push(format!(
+            "vType `{id}` (line {}): pherl has no speed factor (every vehicle drives at most at the speed limit); set speedFactor=\"1\" speedDev=\"0\" to match",
+            el.line()
+        ));
+    }
+    for c in el.children() {
+        if c.tag() != "param" {
+            return Err(c.unsupported(format!(
+                "element <{}> inside a vType is not modelled by pherl",
+                c.tag()
+            )));
+        }
+    }
+    let d = TypeDesc::sumo_default(&id);
+    Ok(TypeDesc {
+        length: el.opt_f64("length")?.unwrap_or(d.length),
+        min_gap: el.opt_f64("minGap")?.unwrap_or(d.min_gap),
+        max_speed: el.opt_f64("maxSpeed")?.unwrap_or(d.max_speed),
+        accel: el.opt_f64("accel")?.unwrap_or(d.accel),
+        decel: el.opt_f64("decel")?.unwrap_or(d.decel),
+        tau: el.opt_f64("tau")?.unwrap_or(d.tau),
+        sigma: el.opt_f64("sigma")?.unwrap_or(d.sigma),
+        id,
+    })
+}
+
+fn read_route(el: &El, net: &Network, anon_id: Option<String>) -> Result<RouteDesc> {
+    let id = match anon_id {
+        Some(a) => a,
+        None => el.req("id")?.to_string(),
+    };
+    if el.opt("repeat").is_some() {
+        return Err(el.unsupported("repeated routes are not modelled by pherl"));
+    }
+    let edges: Vec<String> = el
+        .req("edges")?
+        .split_whitespace()
+        .map(String::from)
+        .collect();
+    let mut ids = Vec::new();
+    for e in &edges {
+        ids.push(
+            net.edge_by_name(e)
+                .ok_or_else(|| el.invalid(format!("unknown edge `{e}`")))?,
+        );
+    }
+    net.validate_route(&ids, 0)
+        .map_err(|e| el.invalid(e.to_string()))?;
+    Ok(RouteDesc { id, edges })
+}
+
+#[allow(clippy::too_many_arguments)]
+fn read_flow(
+    el: &El,
+    id: String,
+    route: String,
+    vtype: Option<String>,
+    lane: u32,
+    speed: f64,
+    pos: Option<f64>,
+) -> Result<FlowDesc> {
+    if el.opt("probability").is_some() {
+        return Err(el.unsupported(
+            "random flows (probability) are not modelled by pherl: give number and period",
+        ));
+    }
+    let begin = el.opt_f64("begin")?.unwrap_or(0.0);
+    let end = el.opt_f64("end")?;
+    let number = el.opt_u32("number")?;
+    let period = match (el.opt("period"), el.opt_f64("vehsPerHour")?) {
+        (Some(p), _) => match p.parse::<f64>() {
+            Ok(v) if v.is_finite() && v > 0.0 => Some(v),
+            _ => {
+                return Err(el.unsupported(format!(
+                    "period=\"{p}\": pherl needs a fixed period in seconds"
+                )));
+            }
+        },
+        (None, Some(v)) if v > 0.0 => Some(3600.0 / v),
+        (None, Some(_)) => return Err(el.invalid("vehsPerHour must be > 0")),
+        (None, None) => None,
+    };
+    let (number, period) = match (number, period, end) {
+        (Some(n), Some(p), _) => (n, p),
+        (Some(n), None, Some(e)) => (n, if n > 0 { (e - begin) / n as f64 } else { 0.0 }),
+        (None, Some(p), Some(e)) => (((e - begin) / p).ceil().max(0.0) as u32, p),
+        _ => {
+            return Err(el.invalid(
+                "a flow needs number and period, number and end, or period (or vehsPerHour) and end",
+            ));
+        }
+    };
+    if number > 1_000_000 {
+        return Err(el.invalid(format!("{number} vehicles: at most 1000000 per flow")));
+    }
+    Ok(FlowDesc {
+        id,
+        begin,
+        number,
+        period,
+        route,
+        vtype,
+        lane,
+        speed,
+        pos,
+    })
+}

@@ -1,0 +1,313 @@
+//! pherl's network description file (YAML): a network ([`NetworkDesc`]), the junctions'
+//! right-of-way rule, and optionally a demand (vehicle types, named routes, vehicles and
+//! flows). `pherl sumo import` writes it, `pherl sim` runs it.
+//!
+//! ```yaml
+//! right_of_way: priority          # or right_before_left (one rule for every junction)
+//! network:
+//!   nodes: [{id: A, x: 0, y: 0}, {id: B, x: 100, y: 0}]
+//!   edges: [{id: e, from: A, to: B, length: 100, speed: 13.9, lanes: 1, priority: 0}]
+//!   connections: []
+//! vehicle_types: [{id: car, accel: 2.6, decel: 4.5, sigma: 0.5}]
+//! routes: [{id: r, edges: [e]}]
+//! vehicles: [{id: v0, depart: 0, route: r, type: car}]
+//! flows: [{id: f, begin: 0, number: 10, period: 2, route: r, lane: 0, speed: 10}]
+//! ```
+
+use std::collections::HashMap;
+
+use pherl_traffic::{
+    Demand, Departure, EdgeId, Network, NetworkDesc, RightOfWay, VehicleType, VehicleTypeId,
+};
+use serde::{Deserialize, Serialize};
+
+use crate::error::{Result, SumoError};
+
+/// A vehicle type (SUMO's passenger-car defaults where not given: accel 2.6, decel 4.5,
+/// sigma 0.5, tau 1, length 5, minGap 2.5, maxSpeed 55.56).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TypeDesc {
+    /// Name.
+    pub id: String,
+    /// Length (m).
+    #[serde(default = "d_length")]
+    pub length: f64,
+    /// Standstill gap (m).
+    #[serde(default = "d_min_gap")]
+    pub min_gap: f64,
+    /// Maximum speed (m/s).
+    #[serde(default = "d_max_speed")]
+    pub max_speed: f64,
+    /// Maximum acceleration (m/s²).
+    #[serde(default = "d_accel")]
+    pub accel: f64,
+    /// Comfortable deceleration (m/s²).
+    #[serde(default = "d_decel")]
+    pub decel: f64,
+    /// Reaction time τ (s).
+    #[serde(default = "d_tau")]
+    pub tau: f64,
+    /// Krauss dawdling σ.
+    #[serde(default = "d_sigma")]
+    pub sigma: f64,
+}
+fn d_length() -> f64 {
+    5.0
+}
+fn d_min_gap() -> f64 {
+    2.5
+}
+fn d_max_speed() -> f64 {
+    55.56
+}
+fn d_accel() -> f64 {
+    2.6
+}
+fn d_decel() -> f64 {
+    4.5
+}
+fn d_tau() -> f64 {
+    1.0
+}
+fn d_sigma() -> f64 {
+    0.5
+}
+
+impl TypeDesc {
+    /// SUMO's default passenger car under `id`.
+    pub fn sumo_default(id: &str) -> Self {
+        TypeDesc {
+            id: id.into(),
+            length: d_length(),
+            min_gap: d_min_gap(),
+            max_speed: d_max_speed(),
+            accel: d_accel(),
+            decel: d_decel(),
+            tau: d_tau(),
+            sigma: d_sigma(),
+        }
+    }
+    fn to_type(&self) -> VehicleType {
+        VehicleType {
+            length: self.length,
+            min_gap: self.min_gap,
+            max_speed: self.max_speed,
+            accel: self.accel,
+            decel: self.decel,
+            tau: self.tau,
+            sigma: Some(self.sigma),
+        }
+    }
+}
+
+/// A named route.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RouteDesc {
+    /// Name.
+    pub id: String,
+    /// Edge names in driving order.
+    pub edges: Vec<String>,
+}
+
+/// One vehicle.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct VehicleDesc {
+    /// Name.
+    pub id: String,
+    /// Departure time (s).
+    pub depart: f64,
+    /// Route name.
+    pub route: String,
+    /// Vehicle type name (default: the first type, or SUMO's default car).
+    #[serde(default, rename = "type")]
+    pub vtype: Option<String>,
+    /// Depart lane index (default 0).
+    #[serde(default)]
+    pub lane: u32,
+    /// Depart speed (m/s, default 0).
+    #[serde(default)]
+    pub speed: f64,
+    /// Depart front position (m); none = back at the lane start (SUMO's `base`).
+    #[serde(default)]
+    pub pos: Option<f64>,
+}
+
+/// `number` vehicles departing every `period` s from `begin`, named `ID.0`, `ID.1`, …
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FlowDesc {
+    /// Name.
+    pub id: String,
+    /// First departure (s).
+    pub begin: f64,
+    /// Vehicles.
+    pub number: u32,
+    /// Time between departures (s).
+    pub period: f64,
+    /// Route name.
+    pub route: String,
+    /// Vehicle type name.
+    #[serde(default, rename = "type")]
+    pub vtype: Option<String>,
+    /// Depart lane index.
+    #[serde(default)]
+    pub lane: u32,
+    /// Depart speed (m/s).
+    #[serde(default)]
+    pub speed: f64,
+    /// Depart front position (m).
+    #[serde(default)]
+    pub pos: Option<f64>,
+}
+
+/// The whole file.
+#[derive(Clone, Debug, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct NetworkFile {
+    /// The right-of-way rule of every junction.
+    #[serde(default)]
+    pub right_of_way: RightOfWay,
+    /// Nodes, edges, connections.
+    pub network: NetworkDesc,
+    /// Vehicle types.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub vehicle_types: Vec<TypeDesc>,
+    /// Routes.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub routes: Vec<RouteDesc>,
+    /// Vehicles.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub vehicles: Vec<VehicleDesc>,
+    /// Flows.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub flows: Vec<FlowDesc>,
+}
+
+/// A built network file: the network, the demand and the vehicles' names.
+#[derive(Clone, Debug)]
+pub struct Built {
+    /// The network.
+    pub network: Network,
+    /// Types, routes, departures (vehicles first, then flows, in file order).
+    pub demand: Demand,
+    /// Name of each departure (`VehicleId` order).
+    pub vehicle_names: Vec<String>,
+}
+
+impl NetworkFile {
+    /// Parses the YAML text of `file`.
+    pub fn from_yaml(file: &str, text: &str) -> Result<Self> {
+        serde_saphyr::from_str(text).map_err(|e| SumoError::Yaml {
+            file: file.into(),
+            message: e.to_string(),
+        })
+    }
+
+    /// The file as YAML, with a comment line on top.
+    pub fn to_yaml(&self, comment: &str) -> Result<String> {
+        let body = serde_saphyr::to_string(self).map_err(|e| SumoError::Other(e.to_string()))?;
+        let mut s = String::new();
+        for line in comment.lines() {
+            s.push_str("# ");
+            s.push_str(line);
+            s.push('\n');
+        }
+        s.push_str(&body);
+        Ok(s)
+    }
+
+    /// Builds the network and the demand (validated).
+    pub fn build(&self) -> Result<Built> {
+        let network = Network::from_desc(&self.network)?;
+        let mut demand = Demand::new();
+        let mut types: HashMap<&str, VehicleTypeId> = HashMap::new();
+        if self.vehicle_types.is_empty() {
+            demand.types[0] = TypeDesc::sumo_default("DEFAULT_VEHTYPE").to_type();
+        } else {
+            demand.types.clear();
+        }
+        for t in &self.vehicle_types {
+            if types.contains_key(t.id.as_str()) {
+                return Err(SumoError::Other(format!(
+                    "duplicate vehicle type `{}`",
+                    t.id
+                )));
+            }
+            types.insert(&t.id, demand.add_type(t.to_type()));
+        }
+        let mut routes = HashMap::new();
+        for r in &self.routes {
+            let edges = r
+                .edges
+                .iter()
+                .map(|e| {
+                    network.edge_by_name(e).ok_or_else(|| {
+                        SumoError::Other(format!("route `{}`: unknown edge `{e}`", r.id))
+                    })
+                })
+                .collect::<Result<Vec<EdgeId>>>()?;
+            if routes
+                .insert(r.id.as_str(), demand.add_route(edges))
+                .is_some()
+            {
+                return Err(SumoError::Other(format!("duplicate route `{}`", r.id)));
+            }
+        }
+        let ty = |t: &Option<String>, who: &str| -> Result<VehicleTypeId> {
+            match t {
+                None => Ok(VehicleTypeId(0)),
+                Some(n) => types
+                    .get(n.as_str())
+                    .copied()
+                    .ok_or_else(|| SumoError::Other(format!("{who}: unknown vehicle type `{n}`"))),
+            }
+        };
+        let route = |r: &str, who: &str| {
+            routes
+                .get(r)
+                .copied()
+                .ok_or_else(|| SumoError::Other(format!("{who}: unknown route `{r}`")))
+        };
+        let mut names = Vec::new();
+        for v in &self.vehicles {
+            let who = format!("vehicle `{}`", v.id);
+            demand.add_departure(Departure {
+                time: v.depart,
+                route: route(&v.route, &who)?,
+                lane: v.lane,
+                speed: v.speed,
+                pos: v.pos,
+                vtype: ty(&v.vtype, &who)?,
+            });
+            names.push(v.id.clone());
+        }
+        for f in &self.flows {
+            let who = format!("flow `{}`", f.id);
+            if !(f.period.is_finite() && f.period >= 0.0) {
+                return Err(SumoError::Other(format!("{who}: period must be >= 0")));
+            }
+            let r = route(&f.route, &who)?;
+            let t = ty(&f.vtype, &who)?;
+            for k in 0..f.number {
+                demand.add_departure(Departure {
+                    time: f.begin + f64::from(k) * f.period,
+                    route: r,
+                    lane: f.lane,
+                    speed: f.speed,
+                    pos: f.pos,
+                    vtype: t,
+                });
+                names.push(format!("{}.{k}", f.id));
+            }
+        }
+        demand.validate(&network)?;
+        Ok(Built {
+            network,
+            demand,
+            vehicle_names: names,
+        })
+    }
+}

@@ -1,0 +1,205 @@
+//! A pherl run of an [`Episode`] under its own config (the built-in driver for exported
+//! scenarios), with SUMO-style outputs (tripinfo, FCD) and the counters the comparison
+//! needs, measured the way they are measured on SUMO's side:
+//!
+//! - hard decelerations: vehicle-steps whose speed dropped by more than
+//!   `(decel + DECEL_TOLERANCE)·Δt` (a vehicle's first step counts from its depart speed,
+//!   like SUMO's FCD, which shows a vehicle at its depart speed when inserted);
+//! - collisions: pairs of vehicles that overlap on a lane at the end of a step (each pair
+//!   once);
+//! - lane changes: the simulator's per-vehicle counters.
+
+use std::collections::BTreeSet;
+use std::io::Write;
+
+use pherl_traffic::{EdgeId, Network, Simulation, VehicleId};
+
+use crate::Episode;
+use crate::error::{Result, SumoError};
+use crate::fcd::{DECEL_TOLERANCE, FcdWriter};
+use crate::tripinfo::TripInfo;
+
+/// What a run produced.
+#[derive(Clone, Debug)]
+pub struct RunResult {
+    /// One trip per inserted vehicle, in vehicle id order.
+    pub trips: Vec<TripInfo>,
+    /// Vehicles in the demand.
+    pub vehicles: usize,
+    /// Lane changes of all vehicles.
+    pub lane_changes: u64,
+    /// Vehicle-steps braking harder than `decel`.
+    pub hard_decelerations: u64,
+    /// Largest deceleration seen (m/s²).
+    pub worst_deceleration: f64,
+    /// Overlapping vehicle pairs.
+    pub collisions: u64,
+    /// Steps made.
+    pub steps: u64,
+    /// Simulated time at the end (s).
+    pub end_time: f64,
+}
+
+/// Ideal time (s) and length (m) of `route` from front position `depart_pos` at speeds
+/// up to `vmax`.
+fn route_ideal(net: &Network, route: &[EdgeId], depart_pos: f64, vmax: f64) -> (f64, f64) {
+    let mut t = 0.0;
+    let mut len = 0.0;
+    for (k, &e) in route.iter().enumerate() {
+        let ed = net.edge(e);
+        let v = vmax.min(ed.speed).max(1e-9);
+        let l = if k == 0 {
+            ed.length - depart_pos
+        } else {
+            ed.length
+        };
+        t += l.max(0.0) / v;
+        len += l.max(0.0);
+        if let Some(&next) = route.get(k + 1) {
+            if let Some(c) = net.connections().iter().find(|c| {
+                net.lane(c.from_lane).edge == Some(e) && net.lane(c.to_lane).edge == Some(next)
+            }) {
+                t += c.length / vmax.min(net.lane(c.via).speed).max(1e-9);
+                len += c.length;
+            }
+        }
+    }
+    (t, len)
+}
+
+/// Runs `ep` until every vehicle arrived or `max_steps`, writing FCD to `fcd` if given.
+/// `names` are the vehicles' ids for the outputs (default: their index).
+pub fn run_episode(
+    ep: &Episode,
+    names: Option<&[String]>,
+    fcd: Option<&mut dyn Write>,
+) -> Result<RunResult> {
+    let mut sim = ep.simulation()?;
+    run_simulation(&mut sim, ep.max_steps, names, fcd)
+}
+
+/// Runs `sim` (see [`run_episode`]).
+pub fn run_simulation(
+    sim: &mut Simulation,
+    max_steps: u64,
+    names: Option<&[String]>,
+    fcd: Option<&mut dyn Write>,
+) -> Result<RunResult> {
+    let io = |e: std::io::Error| SumoError::io("FCD output", e);
+    let n = sim.vehicle_count();
+    let demand = sim.demand().clone();
+    let ty = |v: usize| &demand.types[demand.departures[v].vtype.0 as usize];
+    let mut writer = match fcd {
+        Some(w) => Some(FcdWriter::new(w, sim, names).map_err(io)?),
+        None => None,
+    };
+    let mut prev: Vec<Option<f64>> = vec![None; n];
+    let mut last: Vec<(u32, f64, f64)> = vec![(0, 0.0, 0.0); n];
+    let mut hard = 0u64;
+    let mut worst = 0.0f64;
+    let mut pairs: BTreeSet<(u32, u32)> = BTreeSet::new();
+    let dt = sim.step_length();
+    let lanes = sim.network().lane_count_total() as u32;
+    while !sim.all_arrived() && sim.steps() < max_steps {
+        for id in sim.running_vehicles() {
+            prev[id.0 as usize] = sim.vehicle(id).map(|v| v.speed);
+        }
+        sim.step();
+        for id in sim.running_vehicles() {
+            let v = id.0 as usize;
+            let Some(view) = sim.vehicle(id) else {
+                continue;
+            };
+            let p = prev[v].unwrap_or(demand.departures[v].speed);
+            let d = (p - view.speed) / dt;
+            worst = worst.max(d);
+            if d > ty(v).decel + DECEL_TOLERANCE {
+                hard += 1;
+            }
+            last[v] = (view.lane.0, view.position, view.speed);
+        }
+        for l in 0..lanes {
+            let mut it = sim.lane_vehicles(pherl_traffic::LaneId(l));
+            let Some(mut lead) = it.next() else { continue };
+            for f in it {
+                let (a, b) = (sim.vehicle(lead), sim.vehicle(f));
+                if let (Some(a), Some(b)) = (a, b) {
+                    let back = a.position - ty(lead.0 as usize).length;
+                    if b.position > back + 1e-6 {
+                        pairs.insert((lead.0, f.0));
+                    }
+                }
+                lead = f;
+            }
+        }
+        if let Some(w) = writer.as_mut() {
+            w.timestep(sim).map_err(io)?;
+        }
+    }
+    if let Some(w) = writer {
+        w.finish().map_err(io)?;
+    }
+    let net = sim.network();
+    let end = sim.time();
+    let mut trips = Vec::new();
+    let mut lane_changes = 0u64;
+    for r in sim.trip_records() {
+        lane_changes += u64::from(r.lane_changes);
+        let Some(depart) = r.depart else { continue };
+        let v = r.vehicle.0 as usize;
+        let dep = &demand.departures[v];
+        let t = ty(v);
+        let route = &demand.routes[dep.route.0 as usize];
+        let depart_pos = dep.pos.unwrap_or(t.length);
+        let (ideal, route_length) = route_ideal(net, route, depart_pos, t.max_speed);
+        let (ll, lp, ls) = last[v];
+        let lane_id = pherl_traffic::LaneId(ll);
+        let duration = r.arrival.unwrap_or(end) - depart;
+        trips.push(TripInfo {
+            id: match names {
+                Some(n) => n.get(v).cloned().unwrap_or_else(|| v.to_string()),
+                None => v.to_string(),
+            },
+            vtype: crate::export::type_name(dep.vtype.0 as usize),
+            depart,
+            depart_lane: crate::lane_name(&net.edge(route[0]).name, dep.lane),
+            depart_pos,
+            depart_speed: dep.speed,
+            depart_delay: depart - r.scheduled_depart,
+            arrival: r.arrival,
+            arrival_lane: crate::pherl_lane_name(net, lane_id),
+            arrival_pos: if r.arrival.is_some() {
+                net.lane(lane_id).length
+            } else {
+                lp
+            },
+            arrival_speed: ls,
+            duration,
+            route_length,
+            waiting_time: r.waiting_time,
+            waiting_count: r.stops,
+            time_loss: if r.arrival.is_some() {
+                (duration - ideal).max(0.0)
+            } else {
+                0.0
+            },
+        });
+    }
+    Ok(RunResult {
+        trips,
+        vehicles: n,
+        lane_changes,
+        hard_decelerations: hard,
+        worst_deceleration: worst,
+        collisions: pairs.len() as u64,
+        steps: sim.steps(),
+        end_time: end,
+    })
+}
+
+/// The vehicle id used in outputs for pherl vehicle `id`.
+pub fn vehicle_name(names: Option<&[String]>, id: VehicleId) -> String {
+    names
+        .and_then(|n| n.get(id.0 as usize).cloned())
+        .unwrap_or_else(|| id.0.to_string())
+}
