@@ -6,7 +6,8 @@
 //! pherl writes a timestep after each simulation step, stamped with the time at its end
 //! (the state SUMO reports at that time); `x y angle` come from
 //! [`pherl_traffic::Geometry`] (SUMO's lane layout for a network built from plain XML,
-//! see there), `pos` is the front bumper's position on `lane`, `lane` is SUMO's lane id
+//! see there), shifted like netconvert shifts the exported network (smallest node
+//! coordinates at 0, SUMO's `netOffset`), `pos` is the front bumper's position on `lane`, `lane` is SUMO's lane id
 //! (`edge_index`, or `:node_connection_0` inside a junction).
 //!
 //! [`hard_decelerations`] reads an FCD file back and counts the steps in which a vehicle
@@ -28,6 +29,7 @@ pub struct FcdWriter<W: Write> {
     lane_names: Vec<String>,
     type_names: Vec<String>,
     ids: Vec<String>,
+    offset: (f64, f64),
 }
 
 impl<W: Write> FcdWriter<W> {
@@ -57,7 +59,22 @@ impl<W: Write> FcdWriter<W> {
                 ))
             })
             .collect();
+        // netconvert shifts a network so that its smallest coordinates are 0 (the
+        // `netOffset` of the .net.xml); shift the same way so that pherl's FCD lies on the
+        // exported network in sumo-gui.
+        let (mx, my) = net
+            .nodes()
+            .iter()
+            .fold((f64::INFINITY, f64::INFINITY), |(a, b), n| {
+                (a.min(n.x), b.min(n.y))
+            });
+        let offset = if mx.is_finite() {
+            (-mx, -my)
+        } else {
+            (0.0, 0.0)
+        };
         Ok(FcdWriter {
+            offset,
             ids,
             out,
             geometry: Geometry::new(net),
@@ -76,8 +93,8 @@ impl<W: Write> FcdWriter<W> {
                 self.out,
                 "        <vehicle id=\"{}\" x=\"{:.2}\" y=\"{:.2}\" angle=\"{:.2}\" type=\"{}\" speed=\"{:.2}\" pos=\"{:.2}\" lane=\"{}\" slope=\"0.00\"/>",
                 self.ids[id.0 as usize],
-                p.x,
-                p.y,
+                p.x + self.offset.0,
+                p.y + self.offset.1,
                 p.angle,
                 self.type_names[id.0 as usize],
                 v.speed,

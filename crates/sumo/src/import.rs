@@ -17,7 +17,8 @@
 //!   internal lane(s) of `via` (followed through internal junctions), and `state` (`M`
 //!   major, `m` minor, `=` equal) checked against pherl's own right of way: a difference
 //!   is reported as a warning.
-//! - `<location>`, `<type>`, `<roundabout>`, `<param>` carry nothing pherl uses and are
+//! - `<location netOffset>` is undone (node coordinates come back as netconvert was
+//!   given them); `<type>`, `<roundabout>`, `<param>` carry nothing pherl uses and are
 //!   skipped.
 //!
 //! Demand: `<vType>` (Krauss, `vClass` passenger), `<route id edges>`, `<vehicle>` and
@@ -64,9 +65,21 @@ pub fn import_net(name: &str, text: &str) -> Result<Imported> {
     let mut junction_rule: Vec<(RightOfWay, String, u32)> = Vec::new();
     let mut node_ids: HashMap<String, ()> = HashMap::new();
     let mut edge_lanes: HashMap<String, u32> = HashMap::new();
+    let mut offset = (0.0, 0.0);
     for el in root.children() {
         match el.tag() {
-            "location" | "type" | "roundabout" | "param" => {}
+            "location" => {
+                if let Some(o) = el.opt("netOffset") {
+                    let mut it = o.split(',').map(|v| v.trim().parse::<f64>());
+                    match (it.next(), it.next(), it.next()) {
+                        (Some(Ok(x)), Some(Ok(y)), None) if x.is_finite() && y.is_finite() => {
+                            offset = (x, y)
+                        }
+                        _ => return Err(el.invalid(format!("netOffset=\"{o}\" is not `x,y`"))),
+                    }
+                }
+            }
+            "type" | "roundabout" | "param" => {}
             "tlLogic" => {
                 return Err(el.unsupported(
                     "traffic lights are not modelled by pherl (its junctions are unsignalized: priority or right_before_left)",
@@ -125,10 +138,11 @@ pub fn import_net(name: &str, text: &str) -> Result<Imported> {
                     junction_rule.push((r, id.clone(), el.line()));
                 }
                 node_ids.insert(id.clone(), ());
+                // Back to the coordinates netconvert was given (undo its normalization).
                 desc.nodes.push(NodeDesc {
                     id,
-                    x: el.req_f64("x")?,
-                    y: el.req_f64("y")?,
+                    x: el.req_f64("x")? - offset.0,
+                    y: el.req_f64("y")? - offset.1,
                 });
             }
             "connection" => {
@@ -472,7 +486,11 @@ pub fn import_routes(name: &str, text: &str, file: &mut NetworkFile) -> Result<V
                     .find(|r| r.id == route)
                     .and_then(|r| r.edges.first().cloned())
                     .unwrap_or_default();
-                let e = net.edge_by_name(&first_edge).expect("route checked");
+                let Some(e) = net.edge_by_name(&first_edge) else {
+                    return Err(el.invalid(format!(
+                        "route `{route}` starts with an unknown edge `{first_edge}`"
+                    )));
+                };
                 let lane_speed = net.edge(e).speed;
                 let tdesc = file
                     .vehicle_types
@@ -701,8 +719,8 @@ fn read_flow(
             ));
         }
     };
-    if number > 1_000_000 {
-        return Err(el.invalid(format!("{number} vehicles: at most 1000000 per flow")));
+    if number > 100_000 {
+        return Err(el.invalid(format!("{number} vehicles: at most 100000 per flow")));
     }
     Ok(FlowDesc {
         id,

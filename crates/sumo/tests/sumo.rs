@@ -1,0 +1,452 @@
+//! The SUMO bridge against real SUMO (1.28, from PyPI via `scripts/test`): round trip
+//! export → netconvert → import, SUMO runs of every exported scenario, car-following
+//! agreement with SUMO, import refusals on networks netconvert builds, FCD replay with
+//! SUMO's own tool. These tests fail (never skip) when SUMO is missing.
+
+mod common;
+
+use std::collections::{BTreeMap, BTreeSet};
+
+use common::*;
+use pherl_env::ScenarioConfig;
+use pherl_sumo::compare::{SideRun, run_sumo};
+use pherl_sumo::export::Layout;
+use pherl_sumo::import::{import_net, import_routes};
+use pherl_sumo::{Episode, SumoError};
+use pherl_traffic::{JunctionControl, Network, RightOfWay};
+
+/// Junction types of a .net.xml by id.
+fn junction_types(net_xml: &str) -> BTreeMap<String, String> {
+    let doc = roxmltree::Document::parse(net_xml).unwrap();
+    doc.root_element()
+        .children()
+        .filter(|n| n.has_tag_name("junction"))
+        .map(|n| {
+            (
+                n.attribute("id").unwrap().to_string(),
+                n.attribute("type").unwrap().to_string(),
+            )
+        })
+        .collect()
+}
+
+/// Checks that the import of the exported and built network of `ep` gives back pherl's
+/// network: nodes, the edges (as split for blockages), lanes, lengths (±0.1 m), speeds,
+/// priorities, junction types, connections and their lengths, and the same right of way.
+fn check_round_trip(ep: &Episode, case: &str) {
+    let dir = scratch(&format!("round-trip-{case}"));
+    let (_, text) = export_and_build(ep, &dir, case);
+    let imp = import_net("net.xml", &text).unwrap_or_else(|e| panic!("{case}: {e}"));
+    assert!(imp.warnings.is_empty(), "{case}: {:?}", imp.warnings);
+    let f = &imp.file;
+    let net = &ep.network;
+    let rule = ep.right_of_way();
+    assert_eq!(f.right_of_way, rule, "{case}");
+    // Junction types as netconvert built them.
+    let types = junction_types(&text);
+    for n in net.nodes() {
+        let want = if n.connections.is_empty() {
+            "dead_end"
+        } else {
+            pherl_sumo::export::junction_type(rule)
+        };
+        assert_eq!(
+            types.get(&n.name).map(String::as_str),
+            Some(want),
+            "{case}: node {}",
+            n.name
+        );
+        let back = f
+            .network
+            .nodes
+            .iter()
+            .find(|m| m.id == n.name)
+            .expect("node");
+        assert!(
+            (back.x - n.x).abs() < 0.01 && (back.y - n.y).abs() < 0.01,
+            "{case}: {back:?}"
+        );
+    }
+    // Edges: one per piece.
+    let layout = Layout::of(ep);
+    let mut expected_edges = BTreeSet::new();
+    for (ei, e) in net.edges().iter().enumerate() {
+        let id = net.edge_by_name(&e.name).unwrap();
+        for p in &layout.pieces[ei] {
+            expected_edges.insert(p.name.clone());
+            let b = f
+                .network
+                .edges
+                .iter()
+                .find(|x| x.id == p.name)
+                .unwrap_or_else(|| panic!("{case}: edge {} missing", p.name));
+            assert_eq!(b.lanes, net.lane_count(id), "{case}: {}", p.name);
+            assert!(
+                (b.length - (p.end - p.start)).abs() <= 0.1,
+                "{case}: {} {}",
+                p.name,
+                b.length
+            );
+            assert!((b.speed - e.speed).abs() < 0.01, "{case}: {}", p.name);
+            assert_eq!(b.priority, e.priority, "{case}: {}", p.name);
+        }
+    }
+    let got_edges: BTreeSet<String> = f.network.edges.iter().map(|e| e.id.clone()).collect();
+    assert_eq!(got_edges, expected_edges, "{case}");
+    // Connections: pherl's, plus the straight ones between pieces of a split edge.
+    let mut expected = BTreeMap::new();
+    for c in net.connections() {
+        let (a, b) = (net.lane(c.from_lane), net.lane(c.to_lane));
+        let fe = layout.pieces[a.edge.unwrap().0 as usize]
+            .last()
+            .unwrap()
+            .name
+            .clone();
+        let te = layout.pieces[b.edge.unwrap().0 as usize][0].name.clone();
+        expected.insert((fe, a.index, te, b.index), c.length);
+    }
+    for (ei, ps) in layout.pieces.iter().enumerate() {
+        for w in ps.windows(2) {
+            for l in 0..net.lane_count(pherl_traffic::EdgeId(ei as u32)) {
+                expected.insert((w[0].name.clone(), l, w[1].name.clone(), l), 0.0);
+            }
+        }
+    }
+    let got: BTreeMap<_, _> = f
+        .network
+        .connections
+        .iter()
+        .map(|c| {
+            (
+                (c.from.clone(), c.from_lane, c.to.clone(), c.to_lane),
+                c.length.unwrap(),
+            )
+        })
+        .collect();
+    assert_eq!(
+        got.keys().collect::<Vec<_>>(),
+        expected.keys().collect::<Vec<_>>(),
+        "{case}: connections"
+    );
+    for (k, want) in &expected {
+        assert!(
+            (got[k] - want).abs() <= 0.1,
+            "{case}: connection {k:?}: {} vs {want}",
+            got[k]
+        );
+    }
+    // The imported network resolves right of way as pherl's does.
+    let back = Network::from_desc(&f.network).unwrap();
+    for (i, c) in net.connections().iter().enumerate() {
+        let (a, b) = (net.lane(c.from_lane), net.lane(c.to_lane));
+        let fe = &layout.pieces[a.edge.unwrap().0 as usize]
+            .last()
+            .unwrap()
+            .name;
+        let te = &layout.pieces[b.edge.unwrap().0 as usize][0].name;
+        let j = back
+            .connections()
+            .iter()
+            .position(|d| {
+                let (x, y) = (back.lane(d.from_lane), back.lane(d.to_lane));
+                &back.edge(x.edge.unwrap()).name == fe
+                    && &back.edge(y.edge.unwrap()).name == te
+                    && x.index == a.index
+                    && y.index == b.index
+            })
+            .unwrap();
+        let mine = net
+            .yields_to(pherl_traffic::ConnectionId(i as u32), rule)
+            .count();
+        let theirs = back
+            .yields_to(pherl_traffic::ConnectionId(j as u32), rule)
+            .count();
+        assert_eq!(
+            mine > 0,
+            theirs > 0,
+            "{case}: right of way of connection {i}"
+        );
+    }
+}
+
+fn episode(cfg: &ScenarioConfig, seed: u64) -> Episode {
+    Episode::from_scenario(cfg, seed).unwrap()
+}
+
+#[test]
+fn round_trip_of_the_thesis_scenarios_and_a_grid() {
+    check_round_trip(&episode(&config("highway"), 0), "highway");
+    check_round_trip(&episode(&highway(3, 100, 0.5, 0), 0), "highway-no-blockage");
+    check_round_trip(&episode(&config("intersection"), 0), "intersection");
+    check_round_trip(&episode(&config("grid"), 0), "grid");
+    check_round_trip(&episode(&grid(3, 4, 10), 0), "grid-3x4");
+    let mut rbl = episode(&grid(2, 3, 10), 0);
+    rbl.config.junction_control = JunctionControl::Builtin(RightOfWay::RightBeforeLeft);
+    check_round_trip(&rbl, "grid-2x3-right-before-left");
+}
+
+fn check_complete(run: &SideRun, case: &str) {
+    let arrived = run.trips.iter().filter(|t| t.arrival.is_some()).count();
+    assert_eq!(run.collisions, 0, "{case}: collisions");
+    assert_eq!(run.teleports, 0, "{case}: teleports");
+    assert_eq!(arrived, run.vehicles, "{case}: every vehicle arrives");
+    assert_eq!(run.trips.len(), run.vehicles, "{case}");
+}
+
+#[test]
+fn sumo_runs_every_exported_scenario_to_the_end() {
+    let (sumo, nc) = (sumo(), netconvert());
+    let cases: Vec<(String, ScenarioConfig, u64)> = vec![
+        ("highway-s0".into(), config("highway"), 0),
+        ("highway-s1".into(), config("highway"), 1),
+        ("highway-s2".into(), config("highway"), 2),
+        ("highway-5-lanes".into(), highway(5, 100, 0.5, 1), 3),
+        ("intersection".into(), config("intersection"), 0),
+        ("grid".into(), config("grid"), 0),
+        ("grid-3x4".into(), grid(3, 4, 20), 0),
+    ];
+    for (case, cfg, seed) in cases {
+        let ep = episode(&cfg, seed);
+        let dir = scratch(&format!("run-{case}"));
+        let run = run_sumo(&ep, &dir, &sumo, &nc).unwrap_or_else(|e| panic!("{case}: {e}"));
+        check_complete(&run, &case);
+        // pherl's side of the same episode finishes too.
+        let p: SideRun = pherl_sumo::run::run_episode(&ep, None, None)
+            .unwrap()
+            .into();
+        check_complete(&p, &format!("{case} (pherl)"));
+    }
+}
+
+/// With σ = 0 and no lane change possible or useful, pherl and SUMO agree to the step.
+#[test]
+fn car_following_agrees_with_sumo_to_the_step() {
+    let (sumo, nc) = (sumo(), netconvert());
+    for (case, cfg) in [
+        ("one-lane", highway(1, 100, 0.0, 0)),
+        ("three-identical-lanes", highway(3, 100, 0.0, 0)),
+    ] {
+        let ep = episode(&cfg, 0);
+        assert_eq!(ep.demand.len(), 100);
+        let dir = scratch(&format!("agree-{case}"));
+        let s = run_sumo(&ep, &dir, &sumo, &nc).unwrap();
+        let p: SideRun = pherl_sumo::run::run_episode(&ep, None, None)
+            .unwrap()
+            .into();
+        check_complete(&s, case);
+        check_complete(&p, case);
+        assert_eq!(s.lane_changes, 0, "{case}");
+        assert_eq!(p.lane_changes, 0, "{case}");
+        let by_id: BTreeMap<&str, _> = s.trips.iter().map(|t| (t.id.as_str(), t)).collect();
+        for t in &p.trips {
+            let o = by_id[t.id.as_str()];
+            assert!(
+                (t.depart - o.depart).abs() < 1e-6,
+                "{case}: vehicle {} departs {} vs {}",
+                t.id,
+                t.depart,
+                o.depart
+            );
+            assert_eq!(t.arrival, o.arrival, "{case}: vehicle {} arrival", t.id);
+            assert!(
+                (t.duration - o.duration).abs() < 1e-6,
+                "{case}: vehicle {} duration",
+                t.id
+            );
+        }
+    }
+}
+
+/// The line of the first occurrence of `needle` in `text` (1-based).
+fn line_of(text: &str, needle: &str) -> u32 {
+    let at = text
+        .find(needle)
+        .unwrap_or_else(|| panic!("`{needle}` not in the file"));
+    text[..at].matches('\n').count() as u32 + 1
+}
+
+fn expect_unsupported(
+    r: Result<pherl_sumo::import::Imported, SumoError>,
+    line: u32,
+    words: &[&str],
+) {
+    let e = r.err().expect("the import must refuse");
+    let s = e.to_string();
+    assert!(matches!(e, SumoError::Unsupported { .. }), "{s}");
+    assert!(
+        s.starts_with(&format!("net.xml:{line}: <")),
+        "line {line}: {s}"
+    );
+    for w in words {
+        assert!(s.contains(w), "`{w}` in: {s}");
+    }
+}
+
+#[test]
+fn import_refuses_what_pherl_does_not_model_with_element_and_line() {
+    let nc = netconvert();
+    let ep = episode(&config("intersection"), 0);
+    let dir = scratch("refusals");
+    let files = pherl_sumo::export::export(&ep, &dir, "x").unwrap();
+    let nod = std::fs::read_to_string(files.path("nod.xml")).unwrap();
+    let build = |nod_text: &str, extra: &[&str]| -> String {
+        std::fs::write(files.path("nod.xml"), nod_text).unwrap();
+        let mut args: Vec<String> = files.netconvert_args();
+        args.extend(extra.iter().map(|s| s.to_string()));
+        let a: Vec<&str> = args.iter().map(String::as_str).collect();
+        pherl_sumo::tools::run(&nc, &a, &dir).unwrap();
+        std::fs::read_to_string(files.path("net.xml")).unwrap()
+    };
+    // Traffic lights: netconvert writes the <tlLogic> before the junctions.
+    let tls = build(
+        &nod.replace("type=\"priority\"", "type=\"traffic_light\""),
+        &[],
+    );
+    expect_unsupported(
+        import_net("net.xml", &tls),
+        line_of(&tls, "<tlLogic"),
+        &["tlLogic", "traffic lights"],
+    );
+    // All-way stop and zipper junctions.
+    let aws = build(
+        &nod.replace("type=\"priority\"", "type=\"allway_stop\""),
+        &[],
+    );
+    expect_unsupported(
+        import_net("net.xml", &aws),
+        line_of(&aws, "<junction id=\"C\""),
+        &["junction id=\"C\"", "allway_stop"],
+    );
+    let zip = build(&nod.replace("type=\"priority\"", "type=\"zipper\""), &[]);
+    expect_unsupported(
+        import_net("net.xml", &zip),
+        line_of(&zip, "<junction id=\"C\""),
+        &["junction id=\"C\"", "zipper"],
+    );
+    // Pedestrians: sidewalks and crossings.
+    let ped = build(
+        &nod,
+        &[
+            "--sidewalks.guess",
+            "--sidewalks.guess.max-speed",
+            "30",
+            "--crossings.guess",
+        ],
+    );
+    let first_ped = [
+        "function=\"crossing\"",
+        "function=\"walkingarea\"",
+        " allow=\"pedestrian\"",
+    ]
+    .iter()
+    .filter_map(|n| ped.find(n))
+    .min()
+    .expect("netconvert built pedestrian elements");
+    let line = ped[..first_ped].matches('\n').count() as u32 + 1;
+    expect_unsupported(import_net("net.xml", &ped), line, &["pedestrians"]);
+    // A lane for another vehicle class, edited into a real net.
+    let plain = build(&nod, &[]);
+    let bus = plain.replacen(
+        "<lane id=\"west_in_0\"",
+        "<lane allow=\"bus\" id=\"west_in_0\"",
+        1,
+    );
+    expect_unsupported(
+        import_net("net.xml", &bus),
+        line_of(&bus, "<lane allow=\"bus\""),
+        &["bus", "passenger"],
+    );
+    // Unknown vehicle class and routes pherl cannot take in the demand.
+    let mut f = import_net("net.xml", &plain).unwrap().file;
+    for (rou, needle, words) in [
+        (
+            "<routes>\n  <vType id=\"b\" vClass=\"bus\"/>\n</routes>\n",
+            "<vType",
+            vec!["vType id=\"b\"", "vClass=\"bus\""],
+        ),
+        (
+            "<routes>\n\n  <trip id=\"t\" depart=\"0\" from=\"west_in\" to=\"east_out\"/>\n</routes>\n",
+            "<trip",
+            vec!["trip id=\"t\"", "duarouter"],
+        ),
+        (
+            "<routes>\n  <person id=\"p\" depart=\"0\"/>\n</routes>\n",
+            "<person",
+            vec!["person"],
+        ),
+    ] {
+        let e = import_routes("rou.xml", rou, &mut f)
+            .err()
+            .expect("refused");
+        let s = e.to_string();
+        assert!(
+            s.starts_with(&format!("rou.xml:{}:", line_of(rou, needle))),
+            "{s}"
+        );
+        for w in words {
+            assert!(s.contains(w), "`{w}` in {s}");
+        }
+    }
+}
+
+#[test]
+fn import_reads_routes_and_pherl_sim_runs_them() {
+    let ep = episode(&config("intersection"), 0);
+    let dir = scratch("routes");
+    let (files, net) = export_and_build(&ep, &dir, "x");
+    let rou = std::fs::read_to_string(files.path("rou.xml")).unwrap();
+    let mut imp = import_net("net.xml", &net).unwrap();
+    let w = import_routes("rou.xml", &rou, &mut imp.file).unwrap();
+    assert!(w.is_empty(), "{w:?}");
+    let built = imp.file.build().unwrap();
+    assert_eq!(built.demand.len(), ep.demand.len());
+    // The YAML round-trips.
+    let yaml = imp.file.to_yaml("test").unwrap();
+    let back = pherl_sumo::netfile::NetworkFile::from_yaml("x.yaml", &yaml).unwrap();
+    assert_eq!(back, imp.file);
+}
+
+/// pherl's FCD replays in SUMO with SUMO's own tools/fcdReplay.py (headless `sumo` in
+/// place of sumo-gui), on the exported network.
+#[test]
+fn fcd_replays_with_sumo_tools() {
+    let sumo_bin = sumo();
+    let ep = episode(&highway(3, 30, 0.5, 1), 0);
+    let dir = scratch("fcd");
+    let (files, _) = export_and_build(&ep, &dir, "hw");
+    let mut buf = Vec::new();
+    let r = pherl_sumo::run::run_episode(&ep, None, Some(&mut buf)).unwrap();
+    assert_eq!(r.trips.iter().filter(|t| t.arrival.is_some()).count(), 30);
+    let fcd = dir.join("pherl.fcd.xml");
+    std::fs::write(&fcd, &buf).unwrap();
+    // Every vehicle lies on the exported network's lanes (y of SUMO's lane centres).
+    let text = String::from_utf8(buf).unwrap();
+    let (n, worst) = pherl_sumo::fcd::hard_decelerations("fcd", &text, &|_| 4.0).unwrap();
+    assert!(worst.is_finite() && n < 10_000);
+    let sumo_home = std::env::var("SUMO_HOME").ok().unwrap_or_else(|| {
+        let out = std::process::Command::new("python3")
+            .args([
+                "-c",
+                "import os, sumo; print(os.path.dirname(sumo.__file__))",
+            ])
+            .output()
+            .expect("python3 with the sumo package (scripts/test's venv)");
+        String::from_utf8(out.stdout).unwrap().trim().to_string()
+    });
+    let tool = std::path::Path::new(&sumo_home).join("tools/fcdReplay.py");
+    assert!(tool.is_file(), "{} (SUMO_HOME={sumo_home})", tool.display());
+    let out = std::process::Command::new("python3")
+        .arg(&tool)
+        .args(["-k", &files.file("sumocfg"), "-f", "pherl.fcd.xml"])
+        .env("SUMO_HOME", &sumo_home)
+        .env("GUISIM_BINARY", &sumo_bin)
+        .current_dir(&dir)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "fcdReplay.py failed: {}{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
