@@ -1,0 +1,148 @@
+//! Reading the `config` argument of `Env` / `VecEnv`: a path or YAML text, holding a run
+//! config (`scenario:`), a reproduce config (`scenarios:`, one picked by name) or a bare
+//! scenario section (`kind:`). Every failure is a [`ConfigError`] with pherl's message.
+
+use pherl_env::ScenarioConfig;
+use pyo3::exceptions::{PyFileNotFoundError, PyOSError, PyTypeError};
+use pyo3::prelude::*;
+use pyo3::types::PyString;
+use serde::Deserialize;
+use serde::de::IgnoredAny;
+
+use crate::ConfigError;
+
+/// A scenario resolved from a config, with the name its agents are called by.
+pub struct Loaded {
+    /// The validated scenario.
+    pub cfg: ScenarioConfig,
+    /// The reproduce plan's name, else the scenario kind (`highway`, ...).
+    pub name: String,
+}
+
+/// Reads `config` (a `str` of YAML or a path, or an `os.PathLike`) and picks `scenario`.
+pub fn load(config: &Bound<'_, PyAny>, scenario: Option<&str>) -> PyResult<Loaded> {
+    let (text, origin) = read_source(config)?;
+    let prefix = origin.as_deref().map_or(String::new(), |p| format!("{p}: "));
+    parse(&text, scenario).map_err(|m| ConfigError::new_err(format!("{prefix}{m}")))
+}
+
+/// The config text, and the path it came from (None for YAML text).
+fn read_source(config: &Bound<'_, PyAny>) -> PyResult<(String, Option<String>)> {
+    let path: String = if let Ok(s) = config.cast::<PyString>() {
+        let s: String = s.extract()?;
+        if !looks_like_path(&s) {
+            return Ok((s, None));
+        }
+        s
+    } else {
+        let os = config.py().import("os")?;
+        let fspath = os.call_method1("fspath", (config,)).map_err(|_| {
+            PyTypeError::new_err(format!(
+                "config must be YAML text, a path or an os.PathLike, got {}",
+                config
+                    .get_type()
+                    .name()
+                    .map_or("an object".to_string(), |n| n.to_string())
+            ))
+        })?;
+        fspath.extract::<String>().map_err(|_| {
+            PyTypeError::new_err("config: a bytes path is not supported, pass a str path")
+        })?
+    };
+    match std::fs::read_to_string(&path) {
+        Ok(text) => Ok((text, Some(path))),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Err(PyFileNotFoundError::new_err(
+            format!("cannot read config file {path}: {e}"),
+        )),
+        Err(e) => Err(PyOSError::new_err(format!(
+            "cannot read config file {path}: {e}"
+        ))),
+    }
+}
+
+/// A one-line `str` naming an existing file, or ending in `.yaml` / `.yml`, is a path;
+/// anything else is YAML text.
+fn looks_like_path(s: &str) -> bool {
+    if s.contains('\n') {
+        return false;
+    }
+    let t = s.trim();
+    t.ends_with(".yaml") || t.ends_with(".yml") || std::path::Path::new(t).is_file()
+}
+
+#[derive(Deserialize)]
+struct TopLevel {
+    kind: Option<IgnoredAny>,
+    scenario: Option<IgnoredAny>,
+    scenarios: Option<IgnoredAny>,
+}
+
+#[derive(Deserialize)]
+struct Reproduce {
+    scenarios: Vec<Plan>,
+}
+
+#[derive(Deserialize)]
+struct Plan {
+    name: String,
+    scenario: ScenarioConfig,
+}
+
+fn parse(text: &str, scenario: Option<&str>) -> Result<Loaded, String> {
+    let top: TopLevel = serde_saphyr::from_str(text).map_err(|e| format!("scenario config: {e}"))?;
+    if top.scenarios.is_some() {
+        let r: Reproduce =
+            serde_saphyr::from_str(text).map_err(|e| format!("scenario config: {e}"))?;
+        let names = || {
+            r.scenarios
+                .iter()
+                .map(|p| p.name.as_str())
+                .collect::<Vec<_>>()
+                .join(", ")
+        };
+        let i = match scenario {
+            Some(n) => r
+                .scenarios
+                .iter()
+                .position(|p| p.name == n)
+                .ok_or_else(|| format!("scenario `{n}` is not in the config; it holds: {}", names()))?,
+            None if r.scenarios.len() == 1 => 0,
+            None => {
+                return Err(format!(
+                    "the config holds several scenarios ({}); pick one with scenario=NAME",
+                    names()
+                ));
+            }
+        };
+        let plan = &r.scenarios[i];
+        plan.scenario
+            .validate()
+            .map_err(|e| format!("scenarios[{i}] ({}): {e}", plan.name))?;
+        return Ok(Loaded {
+            cfg: plan.scenario.clone(),
+            name: plan.name.clone(),
+        });
+    }
+    let cfg = if top.scenario.is_some() {
+        ScenarioConfig::from_run_config_str(text).map_err(|e| format!("scenario: {e}"))?
+    } else if top.kind.is_some() {
+        ScenarioConfig::from_yaml_str(text).map_err(|e| e.to_string())?
+    } else {
+        return Err("expected a run config (`scenario:`), a reproduce config (`scenarios:`) \
+             or a scenario section (`kind: highway | intersection | grid`)"
+            .into());
+    };
+    if let Some(n) = scenario
+        && n != cfg.kind()
+    {
+        return Err(format!(
+            "scenario=`{n}`: this config holds one scenario, of kind `{}` (scenario= picks \
+             a scenario of a reproduce config)",
+            cfg.kind()
+        ));
+    }
+    Ok(Loaded {
+        name: cfg.kind().to_string(),
+        cfg,
+    })
+}

@@ -1,0 +1,616 @@
+//! `pherl._pherl`: the batch API of the `pherl` Python package.
+//!
+//! [`Env`] (one scenario) and [`VecEnv`] (K copies stepped in parallel on Rust threads)
+//! own preallocated NumPy arrays that Rust overwrites after every `reset` / `step`;
+//! `reset` and `step` release the GIL. Every bad input (a config error, a wrong actions
+//! shape or dtype, an action out of range, a step before `reset`) raises a Python
+//! exception with pherl's message; nothing panics on user input.
+//!
+//! The PettingZoo, Gymnasium and RLlib adapters are plain Python over these two classes
+//! (`python/pherl/`).
+
+mod buffers;
+mod config;
+
+use buffers::{Arrays, read_actions};
+use numpy::{PyArray1, PyArray2, PyArrayDyn};
+use pherl_env::{EnvSpec, MultiAgentEnv, ScenarioConfig, ScenarioEnv, StepOut};
+use pyo3::exceptions::{PyIndexError, PyRuntimeError, PyValueError};
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyTuple};
+
+pyo3::create_exception!(
+    _pherl,
+    ConfigError,
+    pyo3::exceptions::PyValueError,
+    "A pherl config could not be parsed or validated (the message names the key and the \
+     allowed range)."
+);
+
+fn env_err(e: pherl_env::EnvError) -> PyErr {
+    ConfigError::new_err(e.to_string())
+}
+
+/// Builds the spec dict shared by `Env.spec()` and `VecEnv.spec()`.
+fn spec_dict<'py>(
+    py: Python<'py>,
+    spec: &EnvSpec,
+    env: &ScenarioEnv,
+    name: &str,
+    kind: &str,
+) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    d.set_item("name", name)?;
+    d.set_item("kind", kind)?;
+    d.set_item("num_slots", spec.num_slots)?;
+    d.set_item("obs_dim", spec.observation.dim())?;
+    d.set_item("obs_low", PyArray1::from_slice(py, &spec.observation.low))?;
+    d.set_item("obs_high", PyArray1::from_slice(py, &spec.observation.high))?;
+    d.set_item("obs_names", spec.observation.names.clone())?;
+    d.set_item("action_count", spec.action_count)?;
+    d.set_item("action_names", spec.action_names.clone())?;
+    d.set_item("neutral_action", spec.neutral_action)?;
+    d.set_item("max_steps", spec.max_steps)?;
+    let zones = env.zones();
+    d.set_item("num_zones", zones.len())?;
+    d.set_item(
+        "zone_labels",
+        zones.iter().map(|z| z.label.clone()).collect::<Vec<_>>(),
+    )?;
+    d.set_item("step_length", env.sim().step_length())?;
+    Ok(d)
+}
+
+/// The simulator's trip record of every vehicle, as a dict of arrays (NaN: not yet).
+fn trips_dict<'py>(py: Python<'py>, env: &ScenarioEnv) -> PyResult<Bound<'py, PyDict>> {
+    let t: Vec<_> = env.trip_records().collect();
+    let f = |g: &dyn Fn(&pherl_traffic::TripRecord) -> f64| t.iter().map(g).collect::<Vec<_>>();
+    let u = |g: &dyn Fn(&pherl_traffic::TripRecord) -> u32| t.iter().map(g).collect::<Vec<_>>();
+    let d = PyDict::new(py);
+    d.set_item("vehicle", PyArray1::from_vec(py, u(&|r| r.vehicle.0)))?;
+    d.set_item(
+        "scheduled_depart",
+        PyArray1::from_vec(py, f(&|r| r.scheduled_depart)),
+    )?;
+    d.set_item(
+        "depart",
+        PyArray1::from_vec(py, f(&|r| r.depart.unwrap_or(f64::NAN))),
+    )?;
+    d.set_item(
+        "arrival",
+        PyArray1::from_vec(py, f(&|r| r.arrival.unwrap_or(f64::NAN))),
+    )?;
+    d.set_item("waiting_time", PyArray1::from_vec(py, f(&|r| r.waiting_time)))?;
+    d.set_item("stops", PyArray1::from_vec(py, u(&|r| r.stops)))?;
+    d.set_item("lane_changes", PyArray1::from_vec(py, u(&|r| r.lane_changes)))?;
+    d.set_item(
+        "emergency_brakes",
+        PyArray1::from_vec(py, u(&|r| r.emergency_brakes)),
+    )?;
+    Ok(d)
+}
+
+fn stats_dict<'py>(py: Python<'py>, env: &ScenarioEnv) -> PyResult<Bound<'py, PyDict>> {
+    let s = env.stats();
+    let d = PyDict::new(py);
+    d.set_item("steps", s.steps)?;
+    d.set_item("agent_steps", s.agent_steps)?;
+    d.set_item("illegal_actions", s.illegal_actions)?;
+    d.set_item("joint_illegal_actions", s.joint_illegal_actions)?;
+    d.set_item("refused_lane_changes", s.refused_lane_changes)?;
+    d.set_item("arrived", s.arrived)?;
+    d.set_item("all_arrived", env.all_arrived())?;
+    d.set_item("sim_time", env.sim_time())?;
+    d.set_item("episode_seed", env.episode_seed())?;
+    Ok(d)
+}
+
+fn to_yaml(cfg: &ScenarioConfig) -> PyResult<String> {
+    cfg.to_yaml().map_err(env_err)
+}
+
+/// One scenario. See the Python docstring (`python/pherl/_pherl.pyi`).
+#[pyclass(module = "pherl._pherl", name = "Env")]
+pub struct Env {
+    env: ScenarioEnv,
+    out: StepOut,
+    actions: Vec<u32>,
+    spec: EnvSpec,
+    yaml: String,
+    name: String,
+    kind: &'static str,
+    arrays: Arrays,
+    started: bool,
+}
+
+#[pymethods]
+impl Env {
+    #[new]
+    #[pyo3(signature = (config, scenario=None, name=None))]
+    fn new(
+        py: Python<'_>,
+        config: &Bound<'_, PyAny>,
+        scenario: Option<&str>,
+        name: Option<String>,
+    ) -> PyResult<Self> {
+        let loaded = config::load(config, scenario)?;
+        let env = pherl_env::make_env(&loaded.cfg).map_err(env_err)?;
+        let spec = env.spec().clone();
+        Ok(Env {
+            out: StepOut::new(&spec),
+            actions: vec![spec.neutral_action; spec.num_slots],
+            arrays: Arrays::new(py, &spec, &[]),
+            yaml: to_yaml(&loaded.cfg)?,
+            name: name.unwrap_or(loaded.name),
+            kind: loaded.cfg.kind(),
+            spec,
+            env,
+            started: false,
+        })
+    }
+
+    /// Starts an episode from `seed` and overwrites the arrays.
+    fn reset(&mut self, py: Python<'_>, seed: u64) -> PyResult<()> {
+        let Env {
+            env,
+            out,
+            arrays,
+            spec,
+            ..
+        } = self;
+        let mut g = arrays.borrow(py)?;
+        let mut v = g.views(spec, 1)?;
+        py.detach(|| {
+            env.reset(seed, out);
+            v.write(0, out, true);
+        });
+        self.started = true;
+        Ok(())
+    }
+
+    /// Executes one action per slot (integers, shape `[num_slots]`; inactive slots'
+    /// entries are ignored but must be in range) and overwrites the arrays.
+    fn step(&mut self, py: Python<'_>, actions: &Bound<'_, PyAny>) -> PyResult<()> {
+        if !self.started {
+            return Err(PyRuntimeError::new_err("call reset(seed) before step()"));
+        }
+        if self.out.episode_done {
+            return Err(PyRuntimeError::new_err(
+                "the episode is over (episode_done); call reset(seed) before stepping again",
+            ));
+        }
+        read_actions(
+            actions,
+            &[vec![self.spec.num_slots]],
+            &self.spec,
+            &mut self.actions,
+        )?;
+        let Env {
+            env,
+            out,
+            arrays,
+            spec,
+            actions,
+            ..
+        } = self;
+        let mut g = arrays.borrow(py)?;
+        let mut v = g.views(spec, 1)?;
+        py.detach(|| {
+            env.step(actions, out);
+            v.write(0, out, false);
+        });
+        Ok(())
+    }
+
+    /// Spaces and sizes: a dict (see the stub).
+    fn spec<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        spec_dict(py, &self.spec, &self.env, &self.name, self.kind)
+    }
+
+    /// The pheromone field's value per zone (a new float32 array, in [-1, 1]).
+    fn state<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f32>> {
+        PyArray1::from_slice(py, self.env.field().values())
+    }
+
+    /// Trip records of every vehicle of the episode (dict of arrays).
+    fn trip_records<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        trips_dict(py, &self.env)
+    }
+
+    /// Counters of the current episode.
+    fn stats<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        stats_dict(py, &self.env)
+    }
+
+    #[getter]
+    fn obs(&self, py: Python<'_>) -> Py<PyArrayDyn<f32>> {
+        self.arrays.obs.clone_ref(py)
+    }
+    #[getter]
+    fn action_mask(&self, py: Python<'_>) -> Py<PyArrayDyn<i8>> {
+        self.arrays.action_mask.clone_ref(py)
+    }
+    #[getter]
+    fn action_pheromone(&self, py: Python<'_>) -> Py<PyArrayDyn<f32>> {
+        self.arrays.action_pheromone.clone_ref(py)
+    }
+    #[getter]
+    fn active(&self, py: Python<'_>) -> Py<PyArrayDyn<bool>> {
+        self.arrays.active.clone_ref(py)
+    }
+    #[getter]
+    fn reward(&self, py: Python<'_>) -> Py<PyArrayDyn<f32>> {
+        self.arrays.reward.clone_ref(py)
+    }
+    #[getter]
+    fn terminated(&self, py: Python<'_>) -> Py<PyArrayDyn<bool>> {
+        self.arrays.terminated.clone_ref(py)
+    }
+    #[getter]
+    fn truncated(&self, py: Python<'_>) -> Py<PyArrayDyn<bool>> {
+        self.arrays.truncated.clone_ref(py)
+    }
+    /// Whether the episode is over (`reset` before stepping again).
+    #[getter]
+    fn episode_done(&self) -> bool {
+        self.out.episode_done
+    }
+    /// Steps executed since the last reset.
+    #[getter]
+    fn step_count(&self) -> u32 {
+        self.out.step
+    }
+    #[getter]
+    fn num_slots(&self) -> usize {
+        self.spec.num_slots
+    }
+    #[getter]
+    fn obs_dim(&self) -> usize {
+        self.spec.observation.dim()
+    }
+    #[getter]
+    fn action_count(&self) -> usize {
+        self.spec.action_count
+    }
+    #[getter]
+    fn neutral_action(&self) -> u32 {
+        self.spec.neutral_action
+    }
+    #[getter]
+    fn num_zones(&self) -> usize {
+        self.env.zones().len()
+    }
+    /// The agents' name prefix: the reproduce plan's name, else the scenario kind.
+    #[getter]
+    fn name(&self) -> &str {
+        &self.name
+    }
+    /// `highway`, `intersection` or `grid`.
+    #[getter]
+    fn kind(&self) -> &'static str {
+        self.kind
+    }
+    /// The scenario section as YAML (what pickling rebuilds the env from).
+    #[getter]
+    fn config_yaml(&self) -> &str {
+        &self.yaml
+    }
+
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, PyTuple>> {
+        let py = slf.py();
+        let me = slf.borrow();
+        let args = (me.yaml.clone(), py.None(), me.name.clone()).into_pyobject(py)?;
+        PyTuple::new(py, [slf.get_type().into_any(), args.into_any()])
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "pherl.Env(name={:?}, kind={}, slots={}, obs_dim={}, actions={:?})",
+            self.name,
+            self.kind,
+            self.spec.num_slots,
+            self.spec.observation.dim(),
+            self.spec.action_names
+        )
+    }
+}
+
+/// K copies of a scenario stepped in parallel, with next-step auto-reset.
+#[pyclass(module = "pherl._pherl", name = "VecEnv")]
+pub struct VecEnv {
+    venv: pherl_env::VecEnv<ScenarioEnv>,
+    cfg: ScenarioConfig,
+    kind: &'static str,
+    copies: usize,
+    threads_arg: usize,
+    threads: usize,
+    seed: u64,
+    actions: Vec<u32>,
+    spec: EnvSpec,
+    yaml: String,
+    name: String,
+    arrays: Arrays,
+    started: bool,
+}
+
+fn resolve_threads(threads: usize, copies: usize) -> usize {
+    let t = if threads == 0 {
+        std::thread::available_parallelism().map_or(1, |n| n.get())
+    } else {
+        threads
+    };
+    t.clamp(1, copies.max(1))
+}
+
+#[pymethods]
+impl VecEnv {
+    #[new]
+    #[pyo3(signature = (config, copies, threads=0, seed=0, scenario=None, name=None))]
+    fn new(
+        py: Python<'_>,
+        config: &Bound<'_, PyAny>,
+        copies: usize,
+        threads: usize,
+        seed: u64,
+        scenario: Option<&str>,
+        name: Option<String>,
+    ) -> PyResult<Self> {
+        if copies == 0 || copies > 4096 {
+            return Err(PyValueError::new_err(format!(
+                "copies must be in 1..=4096, got {copies}"
+            )));
+        }
+        if threads > 1024 {
+            return Err(PyValueError::new_err(format!(
+                "threads must be in 0..=1024 (0: one per core, at most one per copy), got {threads}"
+            )));
+        }
+        let loaded = config::load(config, scenario)?;
+        let nthreads = resolve_threads(threads, copies);
+        let venv = pherl_env::make_vec_env(&loaded.cfg, copies, seed, nthreads).map_err(env_err)?;
+        let spec = venv.spec().clone();
+        let kind = loaded.cfg.kind();
+        Ok(VecEnv {
+            actions: vec![spec.neutral_action; spec.num_slots * copies],
+            arrays: Arrays::new(py, &spec, &[copies]),
+            yaml: to_yaml(&loaded.cfg)?,
+            name: name.unwrap_or(loaded.name),
+            cfg: loaded.cfg,
+            kind,
+            copies,
+            threads_arg: threads,
+            threads: nthreads,
+            seed,
+            spec,
+            venv,
+            started: false,
+        })
+    }
+
+    /// Resets every copy. With `seed`, the base seed becomes `seed` and the episode
+    /// counters restart (copy `i`'s episode `e` runs on `episode_seed(seed, i, e)`);
+    /// without, every copy starts its next episode under the current base seed.
+    #[pyo3(signature = (seed=None))]
+    fn reset(&mut self, py: Python<'_>, seed: Option<u64>) -> PyResult<()> {
+        if let Some(s) = seed {
+            self.venv = pherl_env::make_vec_env(&self.cfg, self.copies, s, self.threads)
+                .map_err(env_err)?;
+            self.seed = s;
+        }
+        let VecEnv {
+            venv,
+            arrays,
+            spec,
+            copies,
+            ..
+        } = self;
+        let mut g = arrays.borrow(py)?;
+        let mut v = g.views(spec, *copies)?;
+        py.detach(|| {
+            venv.reset();
+            for (i, o) in venv.outs().iter().enumerate() {
+                v.write(i, o, true);
+            }
+        });
+        self.started = true;
+        Ok(())
+    }
+
+    /// Steps every copy with its row of `actions` (integers, shape `[K, num_slots]` or
+    /// `[K * num_slots]`); a copy whose episode ended in the previous step is reset
+    /// instead (its actions ignored, `just_reset[i]` true).
+    fn step(&mut self, py: Python<'_>, actions: &Bound<'_, PyAny>) -> PyResult<()> {
+        if !self.started {
+            return Err(PyRuntimeError::new_err("call reset() before step()"));
+        }
+        let s = self.spec.num_slots;
+        read_actions(
+            actions,
+            &[vec![self.copies, s], vec![self.copies * s]],
+            &self.spec,
+            &mut self.actions,
+        )?;
+        let VecEnv {
+            venv,
+            arrays,
+            spec,
+            copies,
+            actions,
+            ..
+        } = self;
+        let mut g = arrays.borrow(py)?;
+        let mut v = g.views(spec, *copies)?;
+        py.detach(|| {
+            venv.step(actions);
+            for (i, o) in venv.outs().iter().enumerate() {
+                v.write(i, o, venv.just_reset(i));
+            }
+        });
+        Ok(())
+    }
+
+    fn spec<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let d = spec_dict(py, &self.spec, &self.venv.envs()[0], &self.name, self.kind)?;
+        d.set_item("copies", self.copies)?;
+        d.set_item("threads", self.threads)?;
+        Ok(d)
+    }
+
+    /// The pheromone field of every copy: a new float32 array `[K, num_zones]`.
+    fn state<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f32>>> {
+        let rows: Vec<Vec<f32>> = self
+            .venv
+            .envs()
+            .iter()
+            .map(|e| e.field().values().to_vec())
+            .collect();
+        PyArray2::from_vec2(py, &rows).map_err(|e| PyRuntimeError::new_err(e.to_string()))
+    }
+
+    /// Trip records of copy `copy`'s current episode.
+    fn trip_records<'py>(&self, py: Python<'py>, copy: usize) -> PyResult<Bound<'py, PyDict>> {
+        trips_dict(py, self.copy(copy)?)
+    }
+
+    /// Counters of copy `copy`'s current episode.
+    fn stats<'py>(&self, py: Python<'py>, copy: usize) -> PyResult<Bound<'py, PyDict>> {
+        stats_dict(py, self.copy(copy)?)
+    }
+
+    #[getter]
+    fn obs(&self, py: Python<'_>) -> Py<PyArrayDyn<f32>> {
+        self.arrays.obs.clone_ref(py)
+    }
+    #[getter]
+    fn action_mask(&self, py: Python<'_>) -> Py<PyArrayDyn<i8>> {
+        self.arrays.action_mask.clone_ref(py)
+    }
+    #[getter]
+    fn action_pheromone(&self, py: Python<'_>) -> Py<PyArrayDyn<f32>> {
+        self.arrays.action_pheromone.clone_ref(py)
+    }
+    #[getter]
+    fn active(&self, py: Python<'_>) -> Py<PyArrayDyn<bool>> {
+        self.arrays.active.clone_ref(py)
+    }
+    #[getter]
+    fn reward(&self, py: Python<'_>) -> Py<PyArrayDyn<f32>> {
+        self.arrays.reward.clone_ref(py)
+    }
+    #[getter]
+    fn terminated(&self, py: Python<'_>) -> Py<PyArrayDyn<bool>> {
+        self.arrays.terminated.clone_ref(py)
+    }
+    #[getter]
+    fn truncated(&self, py: Python<'_>) -> Py<PyArrayDyn<bool>> {
+        self.arrays.truncated.clone_ref(py)
+    }
+    #[getter]
+    fn episode_done(&self, py: Python<'_>) -> Py<PyArrayDyn<bool>> {
+        self.arrays.episode_done.clone_ref(py)
+    }
+    #[getter]
+    fn just_reset(&self, py: Python<'_>) -> Py<PyArrayDyn<bool>> {
+        self.arrays.just_reset.clone_ref(py)
+    }
+    #[getter]
+    fn step_count(&self, py: Python<'_>) -> Py<PyArrayDyn<u32>> {
+        self.arrays.step_count.clone_ref(py)
+    }
+    #[getter]
+    fn copies(&self) -> usize {
+        self.copies
+    }
+    #[getter]
+    fn threads(&self) -> usize {
+        self.threads
+    }
+    #[getter]
+    fn seed(&self) -> u64 {
+        self.seed
+    }
+    #[getter]
+    fn num_slots(&self) -> usize {
+        self.spec.num_slots
+    }
+    #[getter]
+    fn obs_dim(&self) -> usize {
+        self.spec.observation.dim()
+    }
+    #[getter]
+    fn action_count(&self) -> usize {
+        self.spec.action_count
+    }
+    #[getter]
+    fn neutral_action(&self) -> u32 {
+        self.spec.neutral_action
+    }
+    #[getter]
+    fn num_zones(&self) -> usize {
+        self.venv.envs()[0].zones().len()
+    }
+    #[getter]
+    fn name(&self) -> &str {
+        &self.name
+    }
+    #[getter]
+    fn kind(&self) -> &'static str {
+        self.kind
+    }
+    #[getter]
+    fn config_yaml(&self) -> &str {
+        &self.yaml
+    }
+
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, PyTuple>> {
+        let py = slf.py();
+        let me = slf.borrow();
+        let args = (
+            me.yaml.clone(),
+            me.copies,
+            me.threads_arg,
+            me.seed,
+            py.None(),
+            me.name.clone(),
+        )
+            .into_pyobject(py)?;
+        PyTuple::new(py, [slf.get_type().into_any(), args.into_any()])
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "pherl.VecEnv(name={:?}, kind={}, copies={}, threads={}, slots={}, obs_dim={}, actions={:?})",
+            self.name,
+            self.kind,
+            self.copies,
+            self.threads,
+            self.spec.num_slots,
+            self.spec.observation.dim(),
+            self.spec.action_names
+        )
+    }
+}
+
+impl VecEnv {
+    fn copy(&self, i: usize) -> PyResult<&ScenarioEnv> {
+        self.venv.envs().get(i).ok_or_else(|| {
+            PyIndexError::new_err(format!("copy {i} out of range 0..{}", self.copies))
+        })
+    }
+}
+
+/// Seed of episode `episode` of copy `index` under `base_seed` (what `VecEnv` uses).
+#[pyfunction]
+fn episode_seed(base_seed: u64, index: usize, episode: u64) -> u64 {
+    pherl_env::episode_seed(base_seed, index, episode)
+}
+
+#[pymodule]
+fn _pherl(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<Env>()?;
+    m.add_class::<VecEnv>()?;
+    m.add("ConfigError", m.py().get_type::<ConfigError>())?;
+    m.add_function(wrap_pyfunction!(episode_seed, m)?)?;
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    Ok(())
+}
