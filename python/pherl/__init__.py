@@ -1,2 +1,77 @@
-"""pherl from Python (placeholder, replaced below)."""
-from ._pherl import ConfigError, Env, VecEnv, episode_seed, __version__
+"""pherl from Python: the thesis's traffic scenarios as fast multi-agent environments.
+
+The batch API (this module) is the primary one:
+
+- ``pherl.Env(config, scenario=None)``: one scenario. ``config`` is a path (``str`` or
+  ``os.PathLike``) or YAML text holding a run config (``scenario:``, as
+  ``configs/highway.yaml``), a reproduce config (``scenarios:``; pick one with
+  ``scenario=NAME``) or a bare scenario section (``kind: highway ...``).
+- ``pherl.VecEnv(config, copies, threads=0, seed=0)``: ``copies`` independent copies
+  stepped in parallel on Rust threads (``threads=0``: one per core, at most one per copy),
+  with next-step auto-reset: the step after a copy's ``episode_done`` resets that copy
+  (its actions are ignored) and sets ``just_reset``. Copy ``i``'s episode ``e`` runs on
+  ``pherl.episode_seed(seed, i, e)``, whatever the thread count.
+
+Both own preallocated NumPy arrays that Rust overwrites in place after every ``reset`` /
+``step`` (``VecEnv`` shapes; ``Env`` drops the leading ``K``):
+
+=====================  =================  =================================================
+``obs``                ``[K, S, D]`` f32  observation rows (zero for empty slots)
+``action_mask``        ``[K, S, A]`` i8   1 = legal
+``action_pheromone``   ``[K, S, A]`` f32  pheromone level each action leads to (eq. 6.1/6.2)
+``active``             ``[K, S]`` bool    slot holds an agent that acts in the next step
+``reward``             ``[K, S]`` f32     reward of the action just taken
+``terminated``         ``[K, S]`` bool    the slot's agent arrived in this step
+``truncated``          ``[K, S]`` bool    the slot's agent was cut off by the step limit
+``episode_done``       ``[K]`` bool       the copy's episode ended in this step
+``just_reset``         ``[K]`` bool       the copy's rows are a new episode's first ones
+``step_count``         ``[K]`` u32        steps since the copy's last reset
+=====================  =================  =================================================
+
+**Contract: the arrays are overwritten by the next ``reset`` / ``step``. Copy what you
+keep** (``env.obs.copy()``). Do not resize or retype them, and do not read them from
+another thread while ``step`` runs (it releases the GIL).
+
+Actions are an integer array of shape ``[K, S]`` (or ``[K * S]``; ``[S]`` for ``Env``),
+any integer dtype; every entry must be in ``0..A`` (give empty slots
+``spec()["neutral_action"]``). An illegal action (mask 0) is executed as the neutral
+action and penalised (thesis §5.4.3).
+
+Slots: slot ``s`` is vehicle ``s`` of the demand. An agent exists from the step its
+vehicle enters (``reset`` reports none: vehicles enter during steps) until it arrives
+(``terminated``) or the step limit (``truncated``); a slot is never reused within an
+episode.
+
+Errors: a config error raises :class:`ConfigError` (a ``ValueError``) with pherl's
+message naming the key; a wrong actions shape raises ``ValueError``, a non-integer dtype
+``TypeError``, an out-of-range action ``ValueError``, stepping before ``reset`` (or an
+``Env`` after ``episode_done``) ``RuntimeError``.
+
+Envs pickle by their scenario's YAML (``config_yaml``); a pickled env comes back fresh
+(reset it). Adapters: :mod:`pherl.pettingzoo` (``ParallelEnv``),
+:mod:`pherl.gymnasium` (``SlotVectorEnv``), :mod:`pherl.rllib` (RLlib ``MultiAgentEnv``)
+and :mod:`pherl.sb3` (Stable-Baselines3 ``VecEnv``); they import their framework only
+when imported themselves.
+"""
+
+from ._pherl import ConfigError, Env, VecEnv, __version__, episode_seed
+
+ConfigError.__module__ = "pherl"
+
+__all__ = ["ConfigError", "Env", "VecEnv", "episode_seed", "heuristic_actions", "__version__"]
+
+
+def heuristic_actions(action_pheromone, action_mask, active, neutral_action):
+    """The pheromone heuristic (thesis §6.2.2, ``pherl eval --policy heuristic``).
+
+    Per active slot, the legal action with the highest ``action_pheromone`` (ties to the
+    lower index); the neutral action for empty slots and slots with no legal action.
+    Works on ``Env`` (``[S, A]``) and ``VecEnv`` (``[K, S, A]``) arrays; returns int64.
+    """
+    import numpy as np
+
+    legal = action_mask.astype(bool)
+    values = np.where(legal, action_pheromone, -np.inf)
+    best = np.argmax(values, axis=-1)
+    ok = active & legal.any(axis=-1)
+    return np.where(ok, best, neutral_action).astype(np.int64)

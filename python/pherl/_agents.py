@@ -1,0 +1,144 @@
+"""Slots as named agents: the dict-per-agent view of one :class:`pherl.Env` shared by
+the PettingZoo and RLlib adapters.
+
+Semantics (PettingZoo's ``ParallelEnv`` contract, checked by its ``parallel_api_test``):
+
+- agent ``f"{name}_{s}"`` is slot ``s``; ``possible_agents`` is every slot, fixed;
+  ``agents`` is the slots active after the last ``reset`` / ``step``;
+- the dicts a ``step`` returns hold exactly the *live set* of that step: the agents that
+  acted, including those that finished in it (``terminated`` / ``truncated`` true, with
+  their final observation), plus the agents that appeared in it (``terminated =
+  truncated = False``, reward 0);
+- a finished agent never returns (pherl never reuses a slot within an episode);
+- steps in which no agent exists (before the first vehicle enters, or a gap in the
+  demand) are run inside ``reset`` / ``step`` with no actions, so that ``agents`` is empty
+  only once the episode is over. They are steps of the simulation like any other (they
+  count towards ``max_steps``, and ``pherl eval`` runs the same steps); no agent acts or
+  is rewarded in them.
+"""
+
+from __future__ import annotations
+
+import operator
+
+import numpy as np
+
+from ._pherl import Env, episode_seed
+
+
+class SlotAgents:
+    """One :class:`pherl.Env` seen as a dict of named agents."""
+
+    def __init__(self, env: Env, mask_in_obs: bool = False):
+        self.env = env
+        self.mask_in_obs = bool(mask_in_obs)
+        spec = env.spec()
+        self.spec = spec
+        self.num_slots = spec["num_slots"]
+        self.neutral = spec["neutral_action"]
+        self.ids = [f"{env.name}_{s}" for s in range(self.num_slots)]
+        self.index = {a: s for s, a in enumerate(self.ids)}
+        self.agents: list[str] = []
+        self._live = np.zeros(self.num_slots, bool)
+        self._acts = np.full(self.num_slots, self.neutral, np.int64)
+        self._neutral = np.full(self.num_slots, self.neutral, np.int64)
+        self._base_seed: int | None = None
+        self._episode = 0
+        self.episode_seed: int | None = None
+        self.done = True
+
+    # -- episode seeds -----------------------------------------------------------------
+    def next_seed(self, seed: int | None) -> int:
+        """``seed`` itself; without one, episode ``e`` after the last explicit seed ``b``
+        runs on ``episode_seed(b, 0, e)`` (an OS-random ``b`` when never seeded)."""
+        if seed is not None:
+            seed = operator.index(seed)
+            if not 0 <= seed < 2**64:
+                raise ValueError(f"seed must be in 0..2**64, got {seed}")
+            self._base_seed, self._episode = seed, 1
+            return seed
+        if self._base_seed is None:
+            self._base_seed = int(np.random.SeedSequence().entropy) % 2**64
+            self._episode = 0
+        s = episode_seed(self._base_seed, 0, self._episode)
+        self._episode += 1
+        return s
+
+    # -- stepping --------------------------------------------------------------------
+    def _skip_empty(self) -> None:
+        env = self.env
+        while not env.episode_done and not env.active.any():
+            env.step(self._neutral)
+
+    def _rows(self, rows):
+        env = self.env
+        obs = env.obs[rows]
+        mask = env.action_mask[rows]
+        aph = env.action_pheromone[rows]
+        ids = [self.ids[s] for s in rows]
+        if self.mask_in_obs:
+            o = {a: {"observation": obs[i], "action_mask": mask[i]} for i, a in enumerate(ids)}
+        else:
+            o = dict(zip(ids, obs))
+        infos = {
+            a: {"action_mask": mask[i], "action_pheromone": aph[i]} for i, a in enumerate(ids)
+        }
+        return ids, o, infos
+
+    def _set_agents(self) -> None:
+        active = self.env.active
+        self._live[:] = active
+        self.agents = [self.ids[s] for s in np.flatnonzero(active)]
+        self.done = bool(self.env.episode_done)
+
+    def reset(self, seed: int | None):
+        s = self.next_seed(seed)
+        self.episode_seed = s
+        self.env.reset(s)
+        self._skip_empty()
+        rows = np.flatnonzero(self.env.active)
+        _, obs, infos = self._rows(rows)
+        self._set_agents()
+        return obs, infos
+
+    def step(self, actions: dict):
+        if self.done:
+            raise RuntimeError("the episode is over (no agents left); call reset() first")
+        acts = self._acts
+        acts[:] = self.neutral
+        index, live = self.index, self._live
+        for a, act in actions.items():
+            try:
+                s = index[a]
+            except KeyError:
+                raise ValueError(f"unknown agent {a!r}; agents are {self.ids[0]!r}..") from None
+            if live[s]:  # actions of agents that are gone are ignored
+                try:
+                    acts[s] = operator.index(act)
+                except TypeError:
+                    raise TypeError(
+                        f"the action of {a!r} must be an integer, got {type(act).__name__}"
+                    ) from None
+        env = self.env
+        env.step(acts)
+        rows = np.flatnonzero(env.active | env.terminated | env.truncated)
+        ids, obs, infos = self._rows(rows)
+        rew = env.reward[rows].tolist()
+        rewards = dict(zip(ids, rew))
+        terms = dict(zip(ids, env.terminated[rows].tolist()))
+        truncs = dict(zip(ids, env.truncated[rows].tolist()))
+        if not env.episode_done and not env.active.any():
+            self._skip_empty()
+            new = np.flatnonzero(env.active)
+            nids, nobs, ninfos = self._rows(new)
+            obs.update(nobs)
+            infos.update(ninfos)
+            for a in nids:
+                rewards[a] = 0.0
+                terms[a] = False
+                truncs[a] = False
+        self._set_agents()
+        return obs, rewards, terms, truncs, infos
+
+    def all_arrived(self) -> bool:
+        return bool(self.env.stats()["all_arrived"])

@@ -1,0 +1,135 @@
+"""pherl's scenarios as PettingZoo ``ParallelEnv`` s.
+
+>>> from pherl.pettingzoo import parallel_env
+>>> env = parallel_env("configs/highway.yaml")
+>>> obs, infos = env.reset(seed=0)
+>>> while env.agents:
+...     actions = {a: env.action_space(a).sample(infos[a]["action_mask"]) for a in env.agents}
+...     obs, rewards, terms, truncs, infos = env.step(actions)
+
+- Agents are slots: ``possible_agents`` is every slot (fixed, ``f"{name}_{s}"``),
+  ``agents`` the active ones. An agent that appears mid-episode is in ``agents`` and in
+  the step's dicts with ``terminated = truncated = False`` and reward 0; a finished
+  agent is in the dicts of the step it finished in, then never again. The dicts of a
+  step hold exactly its live set (see :mod:`pherl._agents`). ``agents`` is empty only
+  when the episode is over; steps with no agent at all run inside ``reset`` / ``step``.
+- ``observation_space(a)`` / ``action_space(a)`` return the same object on every call;
+  ``reset(seed)`` seeds every slot's action space with ``seed + s`` (so that agents
+  appearing later sample reproducibly too) and observation space likewise.
+- Action masks: ``infos[a]["action_mask"]`` (``np.int8``, 1 = legal); with
+  ``mask_in_obs=True`` the observation is ``{"observation", "action_mask"}``.
+  ``infos[a]["action_pheromone"]`` holds the pheromone level of each action.
+- ``state()`` / ``state_space``: the pheromone field (one value in [-1, 1] per zone),
+  for centralised critics.
+- Observations lie within the bounds of ``observation_space(a)`` (float32, finite).
+- Envs pickle by their scenario's YAML; a pickled env comes back un-reset.
+- Unused slots: a scenario with more slots than vehicles (``max_agents`` above the
+  demand), or a truncated episode, leaves slots that never hold an agent. PettingZoo's
+  ``parallel_api_test`` then warns "No agents present but not all possible_agents are
+  terminated or truncated" at the end of the episode: ``possible_agents`` is fixed on
+  purpose (wrappers and RLlib read it once), so that warning is expected.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from gymnasium import spaces
+from pettingzoo import ParallelEnv
+
+from ._agents import SlotAgents
+from ._pherl import Env
+
+__all__ = ["PherlParallelEnv", "parallel_env"]
+
+
+def parallel_env(config, scenario=None, mask_in_obs=False, **kwargs) -> "PherlParallelEnv":
+    """A PettingZoo ``ParallelEnv`` of ``config`` (see :class:`pherl.Env` for what
+    ``config`` and ``scenario`` may be)."""
+    return PherlParallelEnv(config, scenario, mask_in_obs=mask_in_obs, **kwargs)
+
+
+class PherlParallelEnv(ParallelEnv):
+    """A pherl scenario as a PettingZoo ``ParallelEnv`` (see the module docstring)."""
+
+    metadata = {"name": "pherl_v0", "render_modes": [], "is_parallelizable": True}
+
+    def __init__(self, config, scenario=None, mask_in_obs=False, name=None, render_mode=None):
+        if render_mode is not None:
+            raise ValueError(f"render_mode must be None (pherl renders no frames), got {render_mode!r}")
+        self.render_mode = None
+        self._core = SlotAgents(Env(config, scenario, name), mask_in_obs)
+        core = self._core
+        spec = core.spec
+        self.spec_dict = spec
+        self.metadata = dict(self.metadata, name=f"pherl_{core.env.name}_v0")
+        self.possible_agents = list(core.ids)
+        self.agents = []
+        low = np.asarray(spec["obs_low"], np.float32)
+        high = np.asarray(spec["obs_high"], np.float32)
+        n_act = spec["action_count"]
+
+        def obs_space():
+            box = spaces.Box(low, high, dtype=np.float32)
+            if not core.mask_in_obs:
+                return box
+            mask = spaces.Box(0, 1, shape=(n_act,), dtype=np.int8)
+            return spaces.Dict({"observation": box, "action_mask": mask})
+
+        self.observation_spaces = {a: obs_space() for a in self.possible_agents}
+        self.action_spaces = {a: spaces.Discrete(n_act) for a in self.possible_agents}
+        z = spec["num_zones"]
+        self.state_space = spaces.Box(-1.0, 1.0, shape=(z,), dtype=np.float32)
+
+    # -- PettingZoo API ----------------------------------------------------------------
+    def observation_space(self, agent):
+        return self.observation_spaces[agent]
+
+    def action_space(self, agent):
+        return self.action_spaces[agent]
+
+    def reset(self, seed=None, options=None):
+        obs, infos = self._core.reset(seed)
+        if seed is not None:
+            for s, a in enumerate(self.possible_agents):
+                self.action_spaces[a].seed(seed + s)
+                self.observation_spaces[a].seed(seed + s)
+        self.agents = self._core.agents
+        return obs, infos
+
+    def step(self, actions):
+        out = self._core.step(actions)
+        self.agents = self._core.agents
+        return out
+
+    def state(self):
+        """The pheromone field: float32 ``[num_zones]`` in [-1, 1] (a copy)."""
+        return self._core.env.state()
+
+    def render(self):
+        return None
+
+    def close(self):
+        pass
+
+    # -- pherl extras ------------------------------------------------------------------
+    @property
+    def pherl_env(self) -> Env:
+        """The underlying :class:`pherl.Env` (its arrays, ``trip_records()``, ``stats()``)."""
+        return self._core.env
+
+    @property
+    def episode_seed(self):
+        """The seed the current episode was reset with."""
+        return self._core.episode_seed
+
+    def __reduce__(self):
+        env = self._core.env
+        return (_rebuild, (env.config_yaml, self._core.mask_in_obs, env.name))
+
+    def __repr__(self):
+        return f"PherlParallelEnv({self._core.env!r}, mask_in_obs={self._core.mask_in_obs})"
+
+
+def _rebuild(config_yaml, mask_in_obs, name):
+    return PherlParallelEnv(config_yaml, None, mask_in_obs=mask_in_obs, name=name)
+

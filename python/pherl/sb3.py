@@ -1,0 +1,91 @@
+"""pherl's scenarios as a Stable-Baselines3 ``VecEnv`` (one sub-env per slot).
+
+Importing this module imports Stable-Baselines3 (and torch); ``import pherl`` does not.
+Built on :class:`pherl.gymnasium.SlotVectorEnv` (same sub-envs, same semantics), adapted
+to SB3's same-step auto-reset: when a slot's agent finishes, ``dones[n]`` is true, the
+returned observation is the empty slot's zeros (what the next step shows anyway) and
+``infos[n]["terminal_observation"]`` holds the final one (``"TimeLimit.truncated"`` marks
+a step-limit cut, which SB3 bootstraps). ``infos[n]["active"]`` tells whether slot ``n``
+holds an agent; SB3 trains on empty slots' rows too (zero observation, reward 0, action
+ignored), which costs samples but biases nothing the policy controls.
+``action_masks()`` serves sb3-contrib's ``MaskablePPO`` (empty slots: all legal).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+try:
+    from stable_baselines3.common.vec_env.base_vec_env import VecEnv as _SB3VecEnv
+except ImportError as e:  # pragma: no cover - exercised only without SB3
+    raise ImportError("pherl.sb3 needs Stable-Baselines3: pip install stable-baselines3") from e
+
+from .gymnasium import SlotVectorEnv
+
+__all__ = ["SB3VecEnv"]
+
+
+class SB3VecEnv(_SB3VecEnv):
+    """``copies`` copies of a pherl scenario, one SB3 sub-env per slot."""
+
+    def __init__(self, config, copies=1, threads=0, seed=0, scenario=None, name=None):
+        self.venv = SlotVectorEnv(config, copies, threads, seed, scenario, name)
+        super().__init__(
+            self.venv.num_envs, self.venv.single_observation_space, self.venv.single_action_space
+        )
+        self._next_seed = None
+        self._actions = None
+        self._infos = None
+
+    def reset(self):
+        obs, info = self.venv.reset(seed=self._next_seed)
+        self._next_seed = None
+        self._infos = info
+        self.reset_infos = [{"active": bool(x)} for x in info["active"]]
+        return obs
+
+    def step_async(self, actions):
+        self._actions = np.asarray(actions).reshape(self.num_envs)
+
+    def step_wait(self):
+        obs, rew, term, trunc, info = self.venv.step(self._actions)
+        self._infos = info
+        dones = term | trunc
+        active = info["active"]
+        infos = [{"active": bool(a)} for a in active]
+        for n in np.flatnonzero(dones):
+            infos[n]["terminal_observation"] = obs[n].copy()
+            infos[n]["TimeLimit.truncated"] = bool(trunc[n] and not term[n])
+            obs[n] = 0.0
+        return obs, rew.astype(np.float32), dones, infos
+
+    def action_masks(self):
+        m = self._infos["action_mask"].astype(bool)
+        m[~self._infos["active"]] = True
+        return m
+
+    def seed(self, seed=None):
+        self._next_seed = seed
+        return [seed] * self.num_envs
+
+    def close(self):
+        self.venv.close()
+
+    def get_attr(self, attr_name, indices=None):
+        return [getattr(self.venv, attr_name)] * len(self._idx(indices))
+
+    def set_attr(self, attr_name, value, indices=None):
+        setattr(self.venv, attr_name, value)
+
+    def env_method(self, method_name, *args, indices=None, **kwargs):
+        raise NotImplementedError("pherl's sub-envs are slots of one VecEnv; call pherl directly")
+
+    def env_is_wrapped(self, wrapper_class, indices=None):
+        return [False] * len(self._idx(indices))
+
+    def _idx(self, indices):
+        if indices is None:
+            return range(self.num_envs)
+        if isinstance(indices, int):
+            return [indices]
+        return list(indices)

@@ -1,0 +1,150 @@
+"""Bad input from Python raises a Python exception with pherl's message; it never
+crashes the interpreter (nor raises pyo3's PanicException)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import pherl
+from conftest import SMALL
+
+
+@pytest.fixture
+def env():
+    e = pherl.Env(SMALL["highway"])
+    e.reset(0)
+    return e
+
+
+@pytest.fixture
+def venv():
+    v = pherl.VecEnv(SMALL["intersection"], 2)
+    v.reset()
+    return v
+
+
+def test_wrong_shape(env, venv):
+    with pytest.raises(ValueError, match=r"actions must have shape \[30\].*got \[29\]"):
+        env.step(np.zeros(29, np.int64))
+    with pytest.raises(ValueError, match=r"shape \[2, 24\] or \[48\]"):
+        venv.step(np.zeros((24, 2), np.int64))
+    with pytest.raises(ValueError):
+        venv.step([[0, 1], [1]])  # ragged
+
+
+@pytest.mark.parametrize("dtype", [np.float32, np.float64, np.bool_, np.complex64])
+def test_wrong_dtype(env, dtype):
+    with pytest.raises(TypeError, match="integer array"):
+        env.step(np.zeros(30, dtype))
+
+
+def test_non_array(env):
+    with pytest.raises(TypeError):
+        env.step("stay")
+    with pytest.raises(TypeError):
+        env.step(None)
+
+
+@pytest.mark.parametrize("dtype", [np.int8, np.int16, np.int32, np.int64, np.uint8, np.uint16,
+                                   np.uint32, np.uint64])
+def test_every_integer_dtype_works(env, dtype):
+    env.step(np.zeros(30, dtype))
+    env.step(list(range(3)) * 10)  # a list of ints too
+    env.step(np.zeros(60, dtype)[::2])  # not contiguous
+
+
+@pytest.mark.parametrize("bad", [3, -1, 2**31, 2**32 + 1])
+def test_action_out_of_range(env, bad):
+    a = np.zeros(30, np.int64)
+    a[4] = bad
+    with pytest.raises(ValueError, match=rf"action {bad} of copy 0 slot 4 is out of range: actions are 0..3 \(stay, left, right\)"):
+        env.step(a)
+    # the env is untouched by a refused step
+    assert env.step_count == 0
+
+
+def test_uint64_beyond_int64(env):
+    a = np.zeros(30, np.uint64)
+    a[0] = 2**63 + 5
+    with pytest.raises(ValueError, match="out of range"):
+        env.step(a)
+
+
+def test_out_of_range_vec(venv):
+    a = np.full((2, venv.num_slots), venv.neutral_action)
+    a[1, 3] = 2
+    with pytest.raises(ValueError, match=r"action 2 of copy 1 slot 3 is out of range: actions are 0..2 \(yield, go\)"):
+        venv.step(a)
+
+
+def test_step_before_reset_and_after_done():
+    e = pherl.Env(SMALL["grid"])
+    with pytest.raises(RuntimeError, match=r"reset\(seed\) before step"):
+        e.step(np.zeros(e.num_slots, np.int64))
+    v = pherl.VecEnv(SMALL["grid"], 2)
+    with pytest.raises(RuntimeError, match=r"reset\(\) before step"):
+        v.step(np.zeros((2, v.num_slots), np.int64))
+    e.reset(1)
+    while not e.episode_done:
+        e.step(np.full(e.num_slots, e.neutral_action))
+    with pytest.raises(RuntimeError, match="episode is over"):
+        e.step(np.full(e.num_slots, e.neutral_action))
+
+
+@pytest.mark.parametrize(
+    "text, message",
+    [
+        ("scenario:\n  kind: highway\n  lanes: 0\n", r"scenario: highway.lanes: must be"),
+        ("scenario:\n  kind: highway\n  lanez: 2\n", r"unknown field `lanez`"),
+        ("scenario:\n  kind: motorway\n", r"motorway"),
+        ("scenario:\n  lanes: 2\n  kind: highway\n", r"first key of a scenario must be `kind`"),
+        ("foo: 1\n", r"expected a run config"),
+        ("kind: highway\ndemand: {vehicles: 200}\n", r"max_agents|vehicles"),
+        ("[1, 2", r"scenario config"),
+    ],
+)
+def test_config_errors(text, message):
+    with pytest.raises(pherl.ConfigError, match=message):
+        pherl.Env(text)
+    with pytest.raises(ValueError):  # ConfigError is a ValueError
+        pherl.VecEnv(text, 2)
+
+
+def test_config_file_errors(tmp_path):
+    with pytest.raises(FileNotFoundError, match="cannot read config file .*nope.yaml"):
+        pherl.Env(tmp_path / "nope.yaml")
+    with pytest.raises(FileNotFoundError):
+        pherl.Env("nope.yaml")
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("scenario:\n  kind: grid\n  rows: 0\n")
+    with pytest.raises(pherl.ConfigError, match=r"bad.yaml: scenario: grid.rows"):
+        pherl.Env(bad)
+    with pytest.raises(TypeError, match="config must be YAML text, a path"):
+        pherl.Env(42)
+
+
+def test_scenario_selection_errors():
+    from conftest import CONFIGS
+
+    with pytest.raises(pherl.ConfigError, match="several scenarios .*highway, intersection, grid"):
+        pherl.Env(CONFIGS / "reproduce-quick.yaml")
+    with pytest.raises(pherl.ConfigError, match="`nope` is not in the config"):
+        pherl.Env(CONFIGS / "reproduce-quick.yaml", "nope")
+    with pytest.raises(pherl.ConfigError, match="of kind `highway`"):
+        pherl.Env(CONFIGS / "highway.yaml", "grid")
+
+
+def test_vec_env_arguments():
+    with pytest.raises(ValueError, match="copies must be in 1..=4096"):
+        pherl.VecEnv(SMALL["grid"], 0)
+    with pytest.raises(OverflowError):
+        pherl.VecEnv(SMALL["grid"], -1)
+    with pytest.raises(OverflowError):
+        pherl.Env(SMALL["grid"]).reset(-1)
+
+
+def test_arrays_made_read_only_are_reported(env):
+    env.obs.setflags(write=False)
+    with pytest.raises(RuntimeError, match="cannot write the `obs` array"):
+        env.step(np.zeros(30, np.int64))

@@ -1,0 +1,194 @@
+"""PettingZoo's own API and seed tests on the three scenarios, with warnings as errors,
+plus the slot-agent semantics those tests do not pin down."""
+
+from __future__ import annotations
+
+import pickle
+import warnings
+
+import numpy as np
+import pytest
+
+pettingzoo = pytest.importorskip("pettingzoo")
+from pettingzoo.test import parallel_api_test, parallel_seed_test  # noqa: E402
+
+import pherl  # noqa: E402
+from conftest import SCENARIOS, SMALL  # noqa: E402
+from pherl.pettingzoo import PherlParallelEnv, parallel_env  # noqa: E402
+
+# The one warning filtered: a scenario with slots that no vehicle fills in an episode
+# (more slots than vehicles, or vehicles still waiting at the step limit) ends with
+# `agents` empty while those slots never terminated. PettingZoo's test then warns. The
+# slots are still `possible_agents` on purpose: that list is fixed for the env's life
+# (RLlib and wrappers read it once), and a slot only ever holds one vehicle's agent.
+UNUSED_SLOTS = "No agents present but not all possible_agents are terminated or truncated"
+
+
+def strict():
+    """Warnings are errors, except the unused-slots one."""
+    cm = warnings.catch_warnings()
+    cm.__enter__()
+    warnings.simplefilter("error")
+    warnings.filterwarnings("ignore", message=UNUSED_SLOTS)
+    return cm
+
+
+@pytest.mark.parametrize("mask_in_obs", [False, True])
+@pytest.mark.parametrize("kind", list(SCENARIOS))
+def test_parallel_api_test(kind, mask_in_obs):
+    cm = strict()
+    try:
+        parallel_api_test(parallel_env(SCENARIOS[kind], mask_in_obs=mask_in_obs), num_cycles=1000)
+    finally:
+        cm.__exit__(None, None, None)
+
+
+@pytest.mark.parametrize("mask_in_obs", [False, True])
+@pytest.mark.parametrize("kind", list(SCENARIOS))
+def test_parallel_seed_test(kind, mask_in_obs):
+    cm = strict()
+    try:
+        parallel_seed_test(lambda: parallel_env(SCENARIOS[kind], mask_in_obs=mask_in_obs))
+    finally:
+        cm.__exit__(None, None, None)
+
+
+def test_unused_slots_warn_only_that_warning():
+    """More slots than vehicles: the only warning is the unused-slots one."""
+    cfg = "scenario:\n  kind: highway\n  max_agents: 40\n  demand: {vehicles: 25}\n"
+    with warnings.catch_warnings(record=True) as w:
+        warnings.simplefilter("always")
+        parallel_api_test(parallel_env(cfg), num_cycles=1000)
+    assert {str(x.message) for x in w} == {UNUSED_SLOTS}
+
+
+def run_checked(env: PherlParallelEnv, seed: int, masked: bool = True):
+    """One full episode with PettingZoo's bookkeeping checked by hand, including
+    `observation_space(a).contains(obs[a])` (the repository's newer test asserts it)."""
+    obs, infos = env.reset(seed=seed)
+    assert env.agents, "reset runs the empty steps until the first agent enters"
+    assert set(obs) == set(infos) == set(env.agents)
+    finished, seen = set(), set(env.agents)
+    steps = 0
+    while env.agents:
+        for a in obs:
+            assert env.observation_space(a).contains(obs[a]), (a, obs[a])
+            m = infos[a]["action_mask"]
+            assert m.dtype == np.int8 and m.shape == (env.action_space(a).n,)
+        live = set(env.agents)
+        acts = {
+            a: env.action_space(a).sample(infos[a]["action_mask"] if masked else None)
+            for a in env.agents
+        }
+        obs, rew, term, trunc, infos = env.step(acts)
+        steps += 1
+        keys = set(obs)
+        assert keys == set(rew) == set(term) == set(trunc) == set(infos)
+        new = keys - live
+        assert live <= keys, "every agent that acted is in the step's dicts"
+        assert not new & seen, "a finished agent never returns"
+        for a in new:
+            assert not term[a] and not trunc[a] and rew[a] == 0.0
+        done = {a for a in keys if term[a] or trunc[a]}
+        assert set(env.agents) == keys - done
+        assert all(isinstance(r, float) for r in rew.values())
+        finished |= done
+        seen |= keys
+    assert env.pherl_env.episode_done
+    return steps, finished
+
+
+@pytest.mark.parametrize("kind", list(SMALL))
+def test_episode_bookkeeping(kind):
+    env = parallel_env(SMALL[kind])
+    steps, finished = run_checked(env, 3)
+    assert finished == set(env.possible_agents)  # small configs fill every slot
+    with pytest.raises(RuntimeError, match="episode is over"):
+        env.step({})
+    # unmasked actions are executed as the neutral one and penalised, not refused
+    run_checked(env, 4, masked=False)
+
+
+def test_mask_in_obs_layout():
+    env = parallel_env(SMALL["grid"], mask_in_obs=True)
+    obs, _ = env.reset(seed=1)
+    a = env.agents[0]
+    assert set(obs[a]) == {"observation", "action_mask"}
+    assert obs[a]["action_mask"].dtype == np.int8
+    assert env.observation_space(a).contains(obs[a])
+
+
+def test_spaces_are_fixed_and_seeded_per_slot():
+    env = parallel_env(SMALL["highway"])
+    a = env.possible_agents[5]
+    assert env.observation_space(a) is env.observation_space(a)
+    assert env.action_space(a) is env.action_space(a)
+    env.reset(seed=10)
+    x = [env.action_space(a).sample() for _ in range(20)]
+    env.reset(seed=10)
+    assert [env.action_space(a).sample() for _ in range(20)] == x
+    import gymnasium
+
+    ref = gymnasium.spaces.Discrete(3, seed=15)  # seed + slot
+    assert [ref.sample() for _ in range(20)] == x
+
+
+def test_agent_ids_and_metadata():
+    env = parallel_env(SCENARIOS["intersection"])
+    assert env.possible_agents[:2] == ["intersection_0", "intersection_1"]
+    assert len(env.possible_agents) == 200 and env.metadata["name"] == "pherl_intersection_v0"
+    assert env.render_mode is None and env.unwrapped is env
+    with pytest.raises(ValueError, match="unknown agent"):
+        env.reset(seed=0)
+        env.step({"nobody": 0})
+
+
+def test_bad_actions():
+    env = parallel_env(SMALL["highway"])
+    env.reset(seed=0)
+    a = env.agents[0]
+    with pytest.raises(TypeError, match="must be an integer"):
+        env.step({a: 1.5})
+    with pytest.raises(ValueError, match="out of range"):
+        env.step({a: 3})
+    env.step({a: np.int64(1)})
+
+
+def test_state():
+    env = parallel_env(SCENARIOS["grid"])
+    env.reset(seed=2)
+    s = env.state()
+    assert env.state_space.contains(s) and s.shape == env.state_space.shape == (12,)
+    env.step({a: 1 for a in env.agents})
+    assert env.state_space.contains(env.state())
+
+
+def test_unseeded_resets_follow_the_last_seed():
+    a, b = parallel_env(SMALL["highway"]), parallel_env(SMALL["highway"])
+    a.reset(seed=5)
+    b.reset(seed=5)
+    oa, _ = a.reset()
+    ob, _ = b.reset()
+    assert a.episode_seed == b.episode_seed == pherl.episode_seed(5, 0, 1)
+    assert all(np.array_equal(oa[k], ob[k]) for k in oa)
+
+
+def test_pickle():
+    env = parallel_env(SMALL["grid"], mask_in_obs=True, name="g")
+    env2 = pickle.loads(pickle.dumps(env))
+    assert env2.possible_agents == env.possible_agents and env2.possible_agents[0] == "g_0"
+    o1, _ = env.reset(seed=3)
+    o2, _ = env2.reset(seed=3)
+    assert o1.keys() == o2.keys()
+
+
+@pytest.mark.parametrize("kind", list(SCENARIOS))
+def test_aec_api_test_through_parallel_to_aec(kind):
+    from pettingzoo.test import api_test
+    from pettingzoo.utils.conversions import parallel_to_aec
+
+    cm = strict()
+    try:
+        api_test(parallel_to_aec(parallel_env(SCENARIOS[kind], mask_in_obs=True)), num_cycles=300)
+    finally:
+        cm.__exit__(None, None, None)
