@@ -2,8 +2,7 @@
 //! the checked reading of an actions array.
 
 use numpy::{
-    Element, PyArrayDescrMethods, PyArrayDyn, PyArrayMethods, PyUntypedArray,
-    PyUntypedArrayMethods,
+    Element, PyArrayDescrMethods, PyArrayDyn, PyArrayMethods, PyUntypedArray, PyUntypedArrayMethods,
 };
 use pherl_env::{EnvSpec, StepOut};
 use pyo3::exceptions::{PyRuntimeError, PyTypeError, PyValueError};
@@ -30,11 +29,7 @@ fn zeros<T: Element>(py: Python<'_>, lead: &[usize], rest: &[usize]) -> Py<PyArr
 
 impl Arrays {
     pub fn new(py: Python<'_>, spec: &EnvSpec, lead: &[usize]) -> Self {
-        let (s, d, a) = (
-            spec.num_slots,
-            spec.observation.dim(),
-            spec.action_count,
-        );
+        let (s, d, a) = (spec.num_slots, spec.observation.dim(), spec.action_count);
         Arrays {
             obs: zeros(py, lead, &[s, d]),
             action_mask: zeros(py, lead, &[s, a]),

@@ -22,7 +22,9 @@ pub struct Loaded {
 /// Reads `config` (a `str` of YAML or a path, or an `os.PathLike`) and picks `scenario`.
 pub fn load(config: &Bound<'_, PyAny>, scenario: Option<&str>) -> PyResult<Loaded> {
     let (text, origin) = read_source(config)?;
-    let prefix = origin.as_deref().map_or(String::new(), |p| format!("{p}: "));
+    let prefix = origin
+        .as_deref()
+        .map_or(String::new(), |p| format!("{p}: "));
     parse(&text, scenario).map_err(|m| ConfigError::new_err(format!("{prefix}{m}")))
 }
 
@@ -89,7 +91,8 @@ struct Plan {
 }
 
 fn parse(text: &str, scenario: Option<&str>) -> Result<Loaded, String> {
-    let top: TopLevel = serde_saphyr::from_str(text).map_err(|e| format!("scenario config: {e}"))?;
+    let top: TopLevel =
+        serde_saphyr::from_str(text).map_err(|e| format!("scenario config: {e}"))?;
     if top.scenarios.is_some() {
         let r: Reproduce =
             serde_saphyr::from_str(text).map_err(|e| format!("scenario config: {e}"))?;
@@ -105,7 +108,9 @@ fn parse(text: &str, scenario: Option<&str>) -> Result<Loaded, String> {
                 .scenarios
                 .iter()
                 .position(|p| p.name == n)
-                .ok_or_else(|| format!("scenario `{n}` is not in the config; it holds: {}", names()))?,
+                .ok_or_else(|| {
+                    format!("scenario `{n}` is not in the config; it holds: {}", names())
+                })?,
             None if r.scenarios.len() == 1 => 0,
             None => {
                 return Err(format!(
@@ -128,9 +133,11 @@ fn parse(text: &str, scenario: Option<&str>) -> Result<Loaded, String> {
     } else if top.kind.is_some() {
         ScenarioConfig::from_yaml_str(text).map_err(|e| e.to_string())?
     } else {
-        return Err("expected a run config (`scenario:`), a reproduce config (`scenarios:`) \
+        return Err(
+            "expected a run config (`scenario:`), a reproduce config (`scenarios:`) \
              or a scenario section (`kind: highway | intersection | grid`)"
-            .into());
+                .into(),
+        );
     };
     if let Some(n) = scenario
         && n != cfg.kind()

@@ -80,9 +80,15 @@ fn trips_dict<'py>(py: Python<'py>, env: &ScenarioEnv) -> PyResult<Bound<'py, Py
         "arrival",
         PyArray1::from_vec(py, f(&|r| r.arrival.unwrap_or(f64::NAN))),
     )?;
-    d.set_item("waiting_time", PyArray1::from_vec(py, f(&|r| r.waiting_time)))?;
+    d.set_item(
+        "waiting_time",
+        PyArray1::from_vec(py, f(&|r| r.waiting_time)),
+    )?;
     d.set_item("stops", PyArray1::from_vec(py, u(&|r| r.stops)))?;
-    d.set_item("lane_changes", PyArray1::from_vec(py, u(&|r| r.lane_changes)))?;
+    d.set_item(
+        "lane_changes",
+        PyArray1::from_vec(py, u(&|r| r.lane_changes)),
+    )?;
     d.set_item(
         "emergency_brakes",
         PyArray1::from_vec(py, u(&|r| r.emergency_brakes)),

@@ -1,0 +1,199 @@
+#!/usr/bin/env python3
+"""Agent-steps per second from Python beside `pherl bench env` on the same cases.
+
+The cases are `pherl bench env`'s (pherl_env::bench): the default highway (3 lanes,
+1000 m, 100 vehicles, one blockage) as one env stepped directly, and 8 copies on 2
+threads; `--all` adds the intersection and the 2x2 grid. The policy is the same: a
+uniformly random action (legal or not) for every active slot; an agent-step is one
+action of one active agent, and the time includes the resets.
+
+Measured from Python:
+- the batch API (`pherl.Env`, `pherl.VecEnv`): actions from a precomputed table of
+  random integers, so that the policy costs next to nothing, as in Rust;
+- the PettingZoo dict API (`pherl.pettingzoo.parallel_env`), one env, same policy, the
+  dicts built and read every step (its rate is what a PettingZoo user's loop gets at
+  best).
+
+    python examples/python/bench.py [--seconds 3] [--all] [--pherl target/release/pherl]
+
+Rates are wall-clock; the machine is shared, so each case also reports agent-steps per
+CPU-second of this process (robust to other load) and the ratio to Rust on both.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+import pherl
+
+ROOT = Path(__file__).resolve().parents[2]
+CASES = {
+    "highway-3l-1000m-100a": "kind: highway\n",
+    "intersection-100a": "kind: intersection\n",
+    "grid-2x2-100a": "kind: grid\n",
+}
+
+
+def cpu():
+    return time.process_time()
+
+
+def bench_single(config, seconds, rng):
+    env = pherl.Env(config)
+    table = rng.integers(0, env.action_count, (4096, env.num_slots)).astype(np.uint32)
+    active = env.active
+
+    def episode(seed, t):
+        env.reset(seed)
+        n = 0
+        while not env.episode_done:
+            n += int(np.count_nonzero(active))
+            env.step(table[t & 4095])
+            t += 1
+        return n, t
+
+    episode(0, 0)  # warm-up
+    n, t, seed = 0, 0, 1
+    c0, w0 = cpu(), time.perf_counter()
+    while True:
+        k, t = episode(seed, t)
+        n += k
+        seed += 1
+        if time.perf_counter() - w0 >= seconds:
+            break
+    return n, time.perf_counter() - w0, cpu() - c0
+
+
+def bench_vec(config, seconds, rng, copies=8, threads=2):
+    v = pherl.VecEnv(config, copies, threads=threads, seed=1)
+    table = rng.integers(0, v.action_count, (1024, copies, v.num_slots)).astype(np.uint32)
+    active, done = v.active, v.episode_done
+    v.reset()
+    for t in range(200):
+        v.step(table[t & 1023])
+    n, t = 0, 0
+    c0, w0 = cpu(), time.perf_counter()
+    while True:
+        for _ in range(50):
+            # as Rust counts: the active agents of copies that will step (not reset)
+            n += int(np.count_nonzero(active[~done]))
+            v.step(table[t & 1023])
+            t += 1
+        if time.perf_counter() - w0 >= seconds:
+            break
+    return n, time.perf_counter() - w0, cpu() - c0
+
+
+def bench_pettingzoo(config, seconds, rng):
+    from pherl.pettingzoo import parallel_env
+
+    env = parallel_env(config)
+    table = rng.integers(0, env.pherl_env.action_count, (4096, env.pherl_env.num_slots))
+    index = {a: s for s, a in enumerate(env.possible_agents)}
+
+    def episode(seed, t):
+        env.reset(seed=seed)
+        n = 0
+        while env.agents:
+            row = table[t & 4095]
+            actions = {a: int(row[index[a]]) for a in env.agents}
+            n += len(actions)
+            env.step(actions)
+            t += 1
+        return n, t
+
+    episode(0, 0)
+    n, t, seed = 0, 0, 1
+    c0, w0 = cpu(), time.perf_counter()
+    while True:
+        k, t = episode(seed, t)
+        n += k
+        seed += 1
+        if time.perf_counter() - w0 >= seconds:
+            break
+    return n, time.perf_counter() - w0, cpu() - c0
+
+
+def pherl_bench(binary, seconds):
+    r = subprocess.run(
+        [binary, "bench", "env", "--json", "--seconds", str(seconds)],
+        capture_output=True, text=True, check=True,
+    )
+    return {d["case"]: d for d in map(json.loads, r.stdout.strip().splitlines())}
+
+
+def find_pherl(arg):
+    if arg:
+        return arg
+    target = Path(os.environ.get("CARGO_TARGET_DIR", ROOT / "target"))
+    p = target / "release" / "pherl"
+    return str(p) if p.is_file() else shutil.which("pherl")
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--seconds", type=float, default=3.0, help="minimum seconds per case")
+    ap.add_argument("--all", action="store_true", help="also the intersection and the grid")
+    ap.add_argument("--pherl", help="the pherl binary (default: target/release/pherl)")
+    ap.add_argument("--no-rust", action="store_true", help="skip `pherl bench env`")
+    ap.add_argument("--json", action="store_true", help="one JSON object per case")
+    args = ap.parse_args()
+
+    binary = None if args.no_rust else find_pherl(args.pherl)
+    if binary and not Path(binary).is_file():
+        ap.error(f"--pherl {binary}: no such file")
+    rust = pherl_bench(binary, args.seconds) if binary else {}
+    if not binary and not args.no_rust:
+        print("no pherl binary found (cargo build --release -p pherl): Python rates only",
+              file=sys.stderr)
+    rng = np.random.default_rng(0x5EED)
+    rows = []
+    for name, config in CASES.items():
+        if name != "highway-3l-1000m-100a" and not args.all:
+            continue
+        for label, fn, rust_case in [
+            ("batch Env", bench_single, f"{name}/single"),
+            ("batch VecEnv 8 copies, 2 threads", bench_vec, f"{name}/vec8-2threads"),
+            ("PettingZoo dict API", bench_pettingzoo, f"{name}/single"),
+        ]:
+            n, wall, cpu_s = fn(config, args.seconds, rng)
+            r = rust.get(rust_case, {})
+            row = {
+                "case": rust_case,
+                "api": label,
+                "agent_steps_per_sec": n / wall,
+                "agent_steps_per_cpu_sec": n / cpu_s if cpu_s > 0 else None,
+                "rust_agent_steps_per_sec": r.get("agent_steps_per_sec"),
+                "rust_agent_steps_per_cpu_sec": r.get("agent_steps_per_cpu_sec"),
+            }
+            rows.append(row)
+    if args.json:
+        for row in rows:
+            print(json.dumps(row))
+        return
+    print(f"{'case':36s} {'API':34s} {'agent-steps/s':>14s} {'vs Rust':>8s} "
+          f"{'per CPU-s':>12s} {'vs Rust':>8s}")
+    for row in rows:
+        rw, rc = row["rust_agent_steps_per_sec"], row["rust_agent_steps_per_cpu_sec"]
+        ratio = f"{row['agent_steps_per_sec'] / rw:8.2f}" if rw else f"{'-':>8s}"
+        c = row["agent_steps_per_cpu_sec"]
+        cratio = f"{c / rc:8.2f}" if rc and c else f"{'-':>8s}"
+        print(f"{row['case']:36s} {row['api']:34s} {row['agent_steps_per_sec']:14.0f} {ratio} "
+              f"{(c or 0):12.0f} {cratio}")
+    for case, r in rust.items():
+        if args.all or case.startswith("highway"):
+            print(f"{case:36s} {'pherl bench env (Rust)':34s} {r['agent_steps_per_sec']:14.0f} "
+                  f"{'':8s} {(r.get('agent_steps_per_cpu_sec') or 0):12.0f}")
+
+
+if __name__ == "__main__":
+    main()

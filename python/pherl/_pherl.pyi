@@ -1,0 +1,83 @@
+"""Type stubs of the Rust extension (see the `pherl` package docstring for the contract)."""
+
+from os import PathLike
+from typing import Any, Optional, Union
+
+import numpy as np
+import numpy.typing as npt
+
+__version__: str
+
+Config = Union[str, PathLike]
+
+class ConfigError(ValueError): ...
+
+def episode_seed(base_seed: int, index: int, episode: int) -> int: ...
+
+class Env:
+    """One scenario; arrays `[S, ...]` overwritten in place by `reset` / `step`."""
+
+    def __init__(self, config: Config, scenario: Optional[str] = None, name: Optional[str] = None) -> None: ...
+    def reset(self, seed: int) -> None: ...
+    def step(self, actions: npt.ArrayLike) -> None: ...
+    def spec(self) -> dict[str, Any]: ...
+    def state(self) -> npt.NDArray[np.float32]: ...
+    def trip_records(self) -> dict[str, np.ndarray]: ...
+    def stats(self) -> dict[str, Any]: ...
+    obs: npt.NDArray[np.float32]
+    action_mask: npt.NDArray[np.int8]
+    action_pheromone: npt.NDArray[np.float32]
+    active: npt.NDArray[np.bool_]
+    reward: npt.NDArray[np.float32]
+    terminated: npt.NDArray[np.bool_]
+    truncated: npt.NDArray[np.bool_]
+    episode_done: bool
+    step_count: int
+    num_slots: int
+    obs_dim: int
+    action_count: int
+    neutral_action: int
+    num_zones: int
+    name: str
+    kind: str
+    config_yaml: str
+
+class VecEnv:
+    """K copies; arrays `[K, S, ...]` overwritten in place; next-step auto-reset."""
+
+    def __init__(
+        self,
+        config: Config,
+        copies: int,
+        threads: int = 0,
+        seed: int = 0,
+        scenario: Optional[str] = None,
+        name: Optional[str] = None,
+    ) -> None: ...
+    def reset(self, seed: Optional[int] = None) -> None: ...
+    def step(self, actions: npt.ArrayLike) -> None: ...
+    def spec(self) -> dict[str, Any]: ...
+    def state(self) -> npt.NDArray[np.float32]: ...
+    def trip_records(self, copy: int) -> dict[str, np.ndarray]: ...
+    def stats(self, copy: int) -> dict[str, Any]: ...
+    obs: npt.NDArray[np.float32]
+    action_mask: npt.NDArray[np.int8]
+    action_pheromone: npt.NDArray[np.float32]
+    active: npt.NDArray[np.bool_]
+    reward: npt.NDArray[np.float32]
+    terminated: npt.NDArray[np.bool_]
+    truncated: npt.NDArray[np.bool_]
+    episode_done: npt.NDArray[np.bool_]
+    just_reset: npt.NDArray[np.bool_]
+    step_count: npt.NDArray[np.uint32]
+    copies: int
+    threads: int
+    seed: int
+    num_slots: int
+    obs_dim: int
+    action_count: int
+    neutral_action: int
+    num_zones: int
+    name: str
+    kind: str
+    config_yaml: str
