@@ -50,16 +50,14 @@ def cpu():
 def bench_single(config, seconds, rng):
     env = pherl.Env(config)
     table = rng.integers(0, env.action_count, (4096, env.num_slots)).astype(np.uint32)
-    active = env.active
 
     def episode(seed, t):
         env.reset(seed)
-        n = 0
         while not env.episode_done:
-            n += int(np.count_nonzero(active))
             env.step(table[t & 4095])
             t += 1
-        return n, t
+        # the env's own count of actions taken by active agents (what Rust counts)
+        return env.stats()["agent_steps"], t
 
     episode(0, 0)  # warm-up
     n, t, seed = 0, 0, 1
@@ -76,7 +74,7 @@ def bench_single(config, seconds, rng):
 def bench_vec(config, seconds, rng, copies=8, threads=2):
     v = pherl.VecEnv(config, copies, threads=threads, seed=1)
     table = rng.integers(0, v.action_count, (1024, copies, v.num_slots)).astype(np.uint32)
-    active, done = v.active, v.episode_done
+    active = v.active
     v.reset()
     for t in range(200):
         v.step(table[t & 1023])
@@ -84,8 +82,9 @@ def bench_vec(config, seconds, rng, copies=8, threads=2):
     c0, w0 = cpu(), time.perf_counter()
     while True:
         for _ in range(50):
-            # as Rust counts: the active agents of copies that will step (not reset)
-            n += int(np.count_nonzero(active[~done]))
+            # as Rust counts: the active agents of copies that will step (a copy whose
+            # episode is done, and which the step resets, has none)
+            n += int(np.count_nonzero(active))
             v.step(table[t & 1023])
             t += 1
         if time.perf_counter() - w0 >= seconds:

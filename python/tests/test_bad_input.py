@@ -144,7 +144,19 @@ def test_vec_env_arguments():
         pherl.Env(SMALL["grid"]).reset(-1)
 
 
-def test_arrays_made_read_only_are_reported(env):
-    env.obs.setflags(write=False)
-    with pytest.raises(RuntimeError, match="cannot write the `obs` array"):
+def test_arrays_are_read_only_outputs(env):
+    """The arrays are outputs (overwritten by the next step): writing them is refused."""
+    with pytest.raises(ValueError, match="read-only"):
+        env.obs[0, 0] = 1.0
+    with pytest.raises(ValueError, match="read-only"):
+        env.active[:] = True
+    kept = env.obs.copy()  # copies are the user's
+    kept[0, 0] = 1.0
+
+
+def test_arrays_changed_in_place_are_reported(env):
+    env.obs.shape = (env.num_slots * env.obs_dim,)  # a reshape in place keeps the count
+    env.step(np.zeros(30, np.int64))
+    env.obs.dtype = np.int16  # a retype in place changes it
+    with pytest.raises(RuntimeError, match="cannot write the `obs` array: it was changed"):
         env.step(np.zeros(30, np.int64))

@@ -105,6 +105,10 @@ def test_vec_env_copies_are_env_episodes(threads):
             assert np.array_equal(v.action_mask[i], e.action_mask)
             assert v.episode_done[i] == e.episode_done
             assert v.step_count[i] == e.step_count
+        # rows of slots that are not live are zero (Rust writes only what changed)
+        dead = ~(v.active | v.terminated | v.truncated)
+        assert not v.obs[dead].any() and not v.action_mask[dead].any()
+        assert not v.action_pheromone[dead].any()
     assert resets >= k  # every copy went through at least one auto-reset
 
 

@@ -44,7 +44,8 @@ def mean(xs):
 
 
 def trip_metrics(env: pherl.Env) -> dict:
-    """What pherl_experiments::metrics::run_metrics derives from the trip records."""
+    """What pherl_experiments::metrics::run_metrics derives from the trip records
+    (the ones `pherl eval --json` reports)."""
     t = env.trip_records()
     inserted = ~np.isnan(t["depart"])
     arrived = ~np.isnan(t["arrival"])
@@ -56,8 +57,6 @@ def trip_metrics(env: pherl.Env) -> dict:
         "mean_waiting_time": mean([float(t["waiting_time"][i]) for i in ins]),
         "mean_stops": mean([float(t["stops"][i]) for i in ins]),
         "mean_lane_changes": mean([float(t["lane_changes"][i]) for i in ins]),
-        "vehicles_inserted": float(len(ins)),
-        "vehicles_arrived": float(arrived.sum()),
     }
 
 
@@ -93,13 +92,12 @@ def test_python_matches_pherl_eval(pherl_bin, tmp_path, kind, policy):
     cfg = run_config(kind, seed, control)
     path = tmp_path / f"{kind}.yaml"
     path.write_text(cfg)
-    summary = pherl_eval(pherl_bin, path, policy)
-    assert summary["runs"] == 1
+    summary = pherl_eval(pherl_bin, path, policy)  # {metric: {mean, std, n, seed_std}}
     env = python_episode(cfg, run_seed(seed, 0), policy)
+    assert env.stats()["all_arrived"]
     mine = trip_metrics(env)
-    assert mine["vehicles_arrived"] > 0
     for name, value in mine.items():
-        got = summary["metrics"][name]
+        got = summary[name]
         assert got["n"] == 1
         assert got["mean"] == value, (name, got["mean"], value)  # bit-identical
 

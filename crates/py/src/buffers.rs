@@ -1,5 +1,10 @@
 //! The preallocated NumPy arrays that Rust overwrites after every `reset` / `step`, and
 //! the checked reading of an actions array.
+//!
+//! The arrays are read-only to Python (the contract: they are outputs, overwritten by
+//! the next step; copy what you keep or change), so Rust can write only what changed:
+//! the rows of slots that are live in this step and the rows that were live in the
+//! previous one (zeroed). Every other row is zero in pherl's `StepOut` and stays zero.
 
 use numpy::{
     Element, PyArrayDescrMethods, PyArrayDyn, PyArrayMethods, PyUntypedArray, PyUntypedArrayMethods,
@@ -22,9 +27,17 @@ pub struct Arrays {
     pub step_count: Py<PyArrayDyn<u32>>,
 }
 
+/// A zero array of shape `lead ++ rest`, read-only to Python.
 fn zeros<T: Element>(py: Python<'_>, lead: &[usize], rest: &[usize]) -> Py<PyArrayDyn<T>> {
     let dims: Vec<usize> = lead.iter().chain(rest).copied().collect();
-    PyArrayDyn::<T>::zeros(py, dims, false).unbind()
+    let a = PyArrayDyn::<T>::zeros(py, dims, false);
+    // SAFETY: a fresh array we own; clearing its write flag (what `setflags(write=False)`
+    // does). Rust writes through `slice` below, which does not consult the flag.
+    unsafe {
+        (*numpy::npyffi::_PyArray_GET_ITEM_DATA(a.as_array_ptr())).flags &=
+            !numpy::npyffi::NPY_ARRAY_WRITEABLE;
+    }
+    a.unbind()
 }
 
 impl Arrays {
@@ -45,7 +58,7 @@ impl Arrays {
     }
 }
 
-/// Mutable views of every array, borrowed for one write.
+/// Mutable views of every array, for one write.
 pub struct Views<'a> {
     obs: &'a mut [f32],
     action_mask: &'a mut [i8],
@@ -59,98 +72,86 @@ pub struct Views<'a> {
     step_count: &'a mut [u32],
 }
 
-/// The NumPy borrows behind [`Views`] (kept alive while the views are used).
-pub struct Guards<'py> {
-    obs: numpy::PyReadwriteArrayDyn<'py, f32>,
-    action_mask: numpy::PyReadwriteArrayDyn<'py, i8>,
-    action_pheromone: numpy::PyReadwriteArrayDyn<'py, f32>,
-    active: numpy::PyReadwriteArrayDyn<'py, bool>,
-    reward: numpy::PyReadwriteArrayDyn<'py, f32>,
-    terminated: numpy::PyReadwriteArrayDyn<'py, bool>,
-    truncated: numpy::PyReadwriteArrayDyn<'py, bool>,
-    episode_done: numpy::PyReadwriteArrayDyn<'py, bool>,
-    just_reset: numpy::PyReadwriteArrayDyn<'py, bool>,
-    step_count: numpy::PyReadwriteArrayDyn<'py, u32>,
-}
-
-fn borrow<'py, T: Element>(
-    py: Python<'py>,
-    a: &Py<PyArrayDyn<T>>,
-    what: &str,
-) -> PyResult<numpy::PyReadwriteArrayDyn<'py, T>> {
-    a.bind(py).try_readwrite().map_err(|e| {
-        PyRuntimeError::new_err(format!(
-            "cannot write the `{what}` array ({e}); was it made read-only or is it borrowed?"
-        ))
-    })
-}
-
+/// The data of one of the env's own arrays as a mutable slice of `len` elements.
+///
+/// Not through rust-numpy's borrow tracking, which costs about as much per step as a
+/// small scenario's whole step: the arrays belong to the env, are read-only to Python,
+/// and only this crate writes them, only while it holds `&mut` of the env (so never twice
+/// at once). What Python could still change in place is checked: contiguity and the
+/// element count (a reshape or retype in place).
+#[allow(clippy::mut_from_ref)] // the data is the NumPy array's, not the `Py` handle's
 fn slice<'a, T: Element>(
-    g: &'a mut numpy::PyReadwriteArrayDyn<'_, T>,
+    py: Python<'_>,
+    a: &'a Py<PyArrayDyn<T>>,
     len: usize,
     what: &str,
 ) -> PyResult<&'a mut [T]> {
-    match g.as_slice_mut() {
-        Ok(s) if s.len() == len => Ok(s),
+    let b = a.bind_borrowed(py);
+    // SAFETY: see above; the slice lives no longer than our reference to the array, and
+    // Rust holds no other reference into its data while it is used.
+    match unsafe { b.as_slice_mut() } {
+        Ok(s) if s.len() == len => Ok(unsafe { &mut *(s as *mut [T]) }),
         _ => Err(PyRuntimeError::new_err(format!(
-            "the `{what}` array was changed (reshaped or retyped in place); it must stay as \
-             the env made it"
+            "cannot write the `{what}` array: it was changed (reshaped or retyped in \
+             place); it must stay as the env made it"
         ))),
     }
 }
 
 impl Arrays {
-    pub fn borrow<'py>(&self, py: Python<'py>) -> PyResult<Guards<'py>> {
-        Ok(Guards {
-            obs: borrow(py, &self.obs, "obs")?,
-            action_mask: borrow(py, &self.action_mask, "action_mask")?,
-            action_pheromone: borrow(py, &self.action_pheromone, "action_pheromone")?,
-            active: borrow(py, &self.active, "active")?,
-            reward: borrow(py, &self.reward, "reward")?,
-            terminated: borrow(py, &self.terminated, "terminated")?,
-            truncated: borrow(py, &self.truncated, "truncated")?,
-            episode_done: borrow(py, &self.episode_done, "episode_done")?,
-            just_reset: borrow(py, &self.just_reset, "just_reset")?,
-            step_count: borrow(py, &self.step_count, "step_count")?,
-        })
-    }
-}
-
-impl<'py> Guards<'py> {
     /// Views for `copies` copies of `spec`.
-    pub fn views(&mut self, spec: &EnvSpec, copies: usize) -> PyResult<Views<'_>> {
+    pub fn views(&self, py: Python<'_>, spec: &EnvSpec, copies: usize) -> PyResult<Views<'_>> {
         let s = spec.num_slots * copies;
         let d = spec.observation.dim();
         let a = spec.action_count;
         Ok(Views {
-            obs: slice(&mut self.obs, s * d, "obs")?,
-            action_mask: slice(&mut self.action_mask, s * a, "action_mask")?,
-            action_pheromone: slice(&mut self.action_pheromone, s * a, "action_pheromone")?,
-            active: slice(&mut self.active, s, "active")?,
-            reward: slice(&mut self.reward, s, "reward")?,
-            terminated: slice(&mut self.terminated, s, "terminated")?,
-            truncated: slice(&mut self.truncated, s, "truncated")?,
-            episode_done: slice(&mut self.episode_done, copies, "episode_done")?,
-            just_reset: slice(&mut self.just_reset, copies, "just_reset")?,
-            step_count: slice(&mut self.step_count, copies, "step_count")?,
+            obs: slice(py, &self.obs, s * d, "obs")?,
+            action_mask: slice(py, &self.action_mask, s * a, "action_mask")?,
+            action_pheromone: slice(py, &self.action_pheromone, s * a, "action_pheromone")?,
+            active: slice(py, &self.active, s, "active")?,
+            reward: slice(py, &self.reward, s, "reward")?,
+            terminated: slice(py, &self.terminated, s, "terminated")?,
+            truncated: slice(py, &self.truncated, s, "truncated")?,
+            episode_done: slice(py, &self.episode_done, copies, "episode_done")?,
+            just_reset: slice(py, &self.just_reset, copies, "just_reset")?,
+            step_count: slice(py, &self.step_count, copies, "step_count")?,
         })
     }
 }
 
 impl Views<'_> {
-    /// Writes copy `i`'s output (every array's block `i`).
-    pub fn write(&mut self, i: usize, out: &StepOut, just_reset: bool) {
+    /// Writes copy `i`'s output (every array's block `i`). `live` holds, per slot of
+    /// the copy, whether its rows are non-zero in the arrays (updated here); with `full`
+    /// every row is written (after a reset).
+    pub fn write(
+        &mut self,
+        i: usize,
+        out: &StepOut,
+        just_reset: bool,
+        live: &mut [bool],
+        full: bool,
+    ) {
         let s = out.active.len();
         let d = out.obs.len() / s.max(1);
         let a = out.action_mask.len() / s.max(1);
-        self.obs[i * s * d..(i + 1) * s * d].copy_from_slice(&out.obs);
-        for (m, &b) in self.action_mask[i * s * a..(i + 1) * s * a]
-            .iter_mut()
-            .zip(&out.action_mask)
-        {
-            *m = i8::from(b);
+        let obs = &mut self.obs[i * s * d..(i + 1) * s * d];
+        let mask = &mut self.action_mask[i * s * a..(i + 1) * s * a];
+        let aph = &mut self.action_pheromone[i * s * a..(i + 1) * s * a];
+        for j in 0..s {
+            let now = out.active[j] || out.terminated[j] || out.truncated[j];
+            if now || live[j] || full {
+                // rows of slots that are not live are zero in `out`
+                obs[j * d..(j + 1) * d].copy_from_slice(&out.obs[j * d..(j + 1) * d]);
+                for (m, &b) in mask[j * a..(j + 1) * a]
+                    .iter_mut()
+                    .zip(&out.action_mask[j * a..(j + 1) * a])
+                {
+                    *m = i8::from(b);
+                }
+                aph[j * a..(j + 1) * a].copy_from_slice(&out.action_pheromone[j * a..(j + 1) * a]);
+            }
+            live[j] = now;
         }
-        self.action_pheromone[i * s * a..(i + 1) * s * a].copy_from_slice(&out.action_pheromone);
         self.active[i * s..(i + 1) * s].copy_from_slice(&out.active);
         self.reward[i * s..(i + 1) * s].copy_from_slice(&out.reward);
         self.terminated[i * s..(i + 1) * s].copy_from_slice(&out.terminated);
@@ -166,7 +167,7 @@ impl Views<'_> {
 /// error message's copy/slot position).
 pub fn read_actions(
     obj: &Bound<'_, PyAny>,
-    shapes: &[Vec<usize>],
+    shapes: &[&[usize]],
     spec: &EnvSpec,
     buf: &mut [u32],
 ) -> PyResult<()> {
@@ -190,7 +191,7 @@ pub fn read_actions(
                 .map_or_else(|_| "?".to_string(), |s| s.to_string())
         )));
     }
-    if !shapes.iter().any(|s| s.as_slice() == arr.shape()) {
+    if !shapes.iter().any(|s| *s == arr.shape()) {
         let want = shapes
             .iter()
             .map(|s| format!("{s:?}"))
@@ -214,9 +215,12 @@ pub fn read_actions(
             spec.neutral_action
         ))
     };
-    if dtype.is_equiv_to(&numpy::dtype::<u32>(py)) {
-        let a = arr.cast::<PyArrayDyn<u32>>()?.readonly();
-        for (j, (b, &v)) in buf.iter_mut().zip(a.as_array().iter()).enumerate() {
+    if arr.is_contiguous() && dtype.is_equiv_to(&numpy::dtype::<u32>(py)) {
+        let a = arr.cast::<PyArrayDyn<u32>>()?;
+        // SAFETY: read while holding the GIL, into our own buffer, before anything else
+        // runs; nothing in Rust writes this array.
+        let src = unsafe { a.as_slice() }.map_err(|e| PyValueError::new_err(e.to_string()))?;
+        for (j, (b, &v)) in buf.iter_mut().zip(src).enumerate() {
             if i64::from(v) >= n {
                 return Err(bad(j, i64::from(v)));
             }
@@ -224,13 +228,16 @@ pub fn read_actions(
         }
         return Ok(());
     }
-    let a64 = if dtype.is_equiv_to(&numpy::dtype::<i64>(py)) {
+    let a64 = if arr.is_contiguous() && dtype.is_equiv_to(&numpy::dtype::<i64>(py)) {
         arr.clone().into_any()
     } else {
-        arr.call_method1("astype", ("int64",))?
+        py.import("numpy")?
+            .call_method1("ascontiguousarray", (&arr, "int64"))?
     };
-    let a = a64.cast::<PyArrayDyn<i64>>()?.readonly();
-    for (j, (b, &v)) in buf.iter_mut().zip(a.as_array().iter()).enumerate() {
+    let a = a64.cast::<PyArrayDyn<i64>>()?;
+    // SAFETY: as above.
+    let src = unsafe { a.as_slice() }.map_err(|e| PyValueError::new_err(e.to_string()))?;
+    for (j, (b, &v)) in buf.iter_mut().zip(src).enumerate() {
         if v < 0 || v >= n {
             return Err(bad(j, v));
         }

@@ -126,6 +126,8 @@ pub struct Env {
     name: String,
     kind: &'static str,
     arrays: Arrays,
+    /// Per slot: whether its rows are non-zero in the arrays.
+    live: Vec<bool>,
     started: bool,
 }
 
@@ -146,6 +148,7 @@ impl Env {
             out: StepOut::new(&spec),
             actions: vec![spec.neutral_action; spec.num_slots],
             arrays: Arrays::new(py, &spec, &[]),
+            live: vec![false; spec.num_slots],
             yaml: to_yaml(&loaded.cfg)?,
             name: name.unwrap_or(loaded.name),
             kind: loaded.cfg.kind(),
@@ -162,13 +165,13 @@ impl Env {
             out,
             arrays,
             spec,
+            live,
             ..
         } = self;
-        let mut g = arrays.borrow(py)?;
-        let mut v = g.views(spec, 1)?;
+        let mut v = arrays.views(py, spec, 1)?;
         py.detach(|| {
             env.reset(seed, out);
-            v.write(0, out, true);
+            v.write(0, out, true, live, true);
         });
         self.started = true;
         Ok(())
@@ -187,7 +190,7 @@ impl Env {
         }
         read_actions(
             actions,
-            &[vec![self.spec.num_slots]],
+            &[&[self.spec.num_slots]],
             &self.spec,
             &mut self.actions,
         )?;
@@ -197,13 +200,13 @@ impl Env {
             arrays,
             spec,
             actions,
+            live,
             ..
         } = self;
-        let mut g = arrays.borrow(py)?;
-        let mut v = g.views(spec, 1)?;
+        let mut v = arrays.views(py, spec, 1)?;
         py.detach(|| {
             env.step(actions, out);
-            v.write(0, out, false);
+            v.write(0, out, false, live, false);
         });
         Ok(())
     }
@@ -336,6 +339,8 @@ pub struct VecEnv {
     yaml: String,
     name: String,
     arrays: Arrays,
+    /// Per copy and slot: whether its rows are non-zero in the arrays.
+    live: Vec<bool>,
     started: bool,
 }
 
@@ -379,6 +384,7 @@ impl VecEnv {
         Ok(VecEnv {
             actions: vec![spec.neutral_action; spec.num_slots * copies],
             arrays: Arrays::new(py, &spec, &[copies]),
+            live: vec![false; spec.num_slots * copies],
             yaml: to_yaml(&loaded.cfg)?,
             name: name.unwrap_or(loaded.name),
             cfg: loaded.cfg,
@@ -408,14 +414,15 @@ impl VecEnv {
             arrays,
             spec,
             copies,
+            live,
             ..
         } = self;
-        let mut g = arrays.borrow(py)?;
-        let mut v = g.views(spec, *copies)?;
+        let mut v = arrays.views(py, spec, *copies)?;
+        let s = spec.num_slots;
         py.detach(|| {
             venv.reset();
             for (i, o) in venv.outs().iter().enumerate() {
-                v.write(i, o, true);
+                v.write(i, o, true, &mut live[i * s..(i + 1) * s], true);
             }
         });
         self.started = true;
@@ -432,7 +439,7 @@ impl VecEnv {
         let s = self.spec.num_slots;
         read_actions(
             actions,
-            &[vec![self.copies, s], vec![self.copies * s]],
+            &[&[self.copies, s], &[self.copies * s]],
             &self.spec,
             &mut self.actions,
         )?;
@@ -442,14 +449,15 @@ impl VecEnv {
             spec,
             copies,
             actions,
+            live,
             ..
         } = self;
-        let mut g = arrays.borrow(py)?;
-        let mut v = g.views(spec, *copies)?;
+        let mut v = arrays.views(py, spec, *copies)?;
         py.detach(|| {
             venv.step(actions);
             for (i, o) in venv.outs().iter().enumerate() {
-                v.write(i, o, venv.just_reset(i));
+                let jr = venv.just_reset(i);
+                v.write(i, o, jr, &mut live[i * s..(i + 1) * s], jr);
             }
         });
         Ok(())
