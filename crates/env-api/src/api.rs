@@ -129,7 +129,8 @@ impl StepOut {
 /// A multi-agent environment with parallel steps and parameter-shared agents.
 ///
 /// Implementations must be deterministic: the same `seed` and the same action sequence
-/// give bit-identical outputs.
+/// give bit-identical outputs. [`check_contract`](crate::contract::check_contract) checks
+/// this and every rule of the module docs; run it in the implementation's tests.
 pub trait MultiAgentEnv: Send {
     /// Spaces and sizes, fixed for the environment's lifetime.
     fn spec(&self) -> &EnvSpec;
@@ -140,6 +141,26 @@ pub trait MultiAgentEnv: Send {
     /// Executes one action per slot (`actions.len() == num_slots`; entries of inactive
     /// slots are ignored) and writes the outcome into `out`.
     fn step(&mut self, actions: &[u32], out: &mut StepOut);
+
+    /// The space of the global state, for centralised critics (PettingZoo's
+    /// `state_space`); `None`, the default, when the env offers no global state.
+    fn state_space(&self) -> Option<&BoxSpace> {
+        None
+    }
+
+    /// Size of the global state: the dimension of [`state_space`](Self::state_space),
+    /// 0 without one.
+    fn state_dim(&self) -> usize {
+        self.state_space().map_or(0, BoxSpace::dim)
+    }
+
+    /// Writes the global state after the latest `reset` or `step` into `out`
+    /// (`out.len() == state_dim()`; PettingZoo's `state()`). It describes the world, not
+    /// one agent, and follows the same determinism rule as the outputs. The default
+    /// writes nothing (there is no state).
+    fn state(&self, out: &mut [f32]) {
+        let _ = out;
+    }
 }
 
 /// Index of the largest entry among the legal ones (`mask[i]`), ties to the lowest index;

@@ -10,6 +10,8 @@
 //!   per-slot step buffers ([`StepOut`]); the episode semantics are documented there.
 //! - [`vec_env`]: [`VecEnv`], K copies stepped in parallel with auto-reset.
 //! - [`seed`]: the one SplitMix64 mixer and the episode seeds derived with it.
+//! - [`contract`]: [`check_contract`], the public checker of the API's rules that every
+//!   implementation runs in its tests (as PettingZoo's `parallel_api_test`).
 //!
 //! # Example
 //!
@@ -59,9 +61,13 @@
 #![warn(missing_docs)]
 
 pub mod api;
+pub mod contract;
 pub mod seed;
 pub mod vec_env;
 
 pub use api::{BoxSpace, EnvSpec, MultiAgentEnv, StepOut, masked_argmax};
+pub use contract::{
+    ContractConfig, ContractMonitor, ContractReport, ContractViolation, check_contract, check_spec,
+};
 pub use seed::{episode_seed, splitmix64};
 pub use vec_env::{VecEnv, VecEnvError};

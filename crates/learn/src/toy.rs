@@ -115,7 +115,8 @@ impl MultiAgentEnv for Bandit {
 /// choosing it anyway is executed as stay and penalised by [`ILLEGAL_PENALTY`]). Each
 /// step costs −0.1 except the one reaching the last cell, which pays +1 and terminates
 /// the agent. The episode ends when every agent has arrived, or at `max_steps`
-/// (truncating those still walking). Observation: one-hot of the agent's cell.
+/// (truncating those still walking; an agent due in that last step never appears).
+/// Observation: one-hot of the agent's cell.
 /// Optimum: walk right, per agent `1 − 0.1·(length − 2)`.
 #[derive(Debug, Clone)]
 pub struct Corridor {
@@ -162,7 +163,11 @@ impl Corridor {
     fn spawn_and_observe(&mut self, step: u32, out: &mut StepOut) {
         let (l, a) = (self.spec.observation.dim(), 3);
         for s in 0..self.spec.num_slots {
-            if self.state[s] == WAITING && step >= s as u32 * self.spawn_every {
+            // No agent appears in the step that ends the episode (it could not act).
+            if self.state[s] == WAITING
+                && step >= s as u32 * self.spawn_every
+                && step < self.spec.max_steps
+            {
                 self.state[s] = WALKING;
                 self.pos[s] = 0;
             }
@@ -251,6 +256,40 @@ impl MultiAgentEnv for Corridor {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use pherl_env_api::{ContractConfig, check_contract};
+
+    #[test]
+    fn toy_envs_keep_the_env_contract() {
+        let cfg = ContractConfig {
+            episodes: 3,
+            ..ContractConfig::default()
+        };
+        // (name, env, whether its masks forbid anything)
+        for (name, mut env, masked) in [
+            (
+                "bandit",
+                Box::new(Bandit::new(3, 5, false, 0.0)) as Box<dyn MultiAgentEnv>,
+                false,
+            ),
+            (
+                "bandit, forbidden arm, noise",
+                Box::new(Bandit::new(2, 4, true, 0.3)),
+                true,
+            ),
+            ("corridor", Box::new(Corridor::new(3, 4, 2, 50)), true),
+            // Agents still walking at the step limit, and one due at the very last step.
+            (
+                "corridor, truncated",
+                Box::new(Corridor::new(4, 6, 2, 6)),
+                true,
+            ),
+        ] {
+            let r = check_contract(env.as_mut(), &cfg).unwrap_or_else(|e| panic!("{name}: {e}"));
+            assert!(r.agent_steps > 0, "{name}: {r:?}");
+            assert_eq!(r.illegal_actions > 0, masked, "{name}: {r:?}");
+            assert!(r.terminated + r.truncated > 0, "{name}: {r:?}");
+        }
+    }
 
     #[test]
     fn corridor_optimal_walk_earns_the_optimum() {

@@ -2,6 +2,7 @@
 #![allow(dead_code)]
 
 use pherl_env::{EnvSpec, MultiAgentEnv, ScenarioConfig, ScenarioEnv, StepOut};
+use pherl_env_api::{ContractMonitor, ContractViolation};
 use pherl_traffic::{LaneId, VehicleId};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -17,45 +18,17 @@ pub fn random_actions(rng: &mut ChaCha8Rng, spec: &EnvSpec, actions: &mut [u32])
     }
 }
 
-/// Checks the StepOut contract of `api.rs` and the simulator's invariants.
-pub fn check_step(env: &ScenarioEnv, out: &StepOut) {
+/// Checks what the env contract (`pherl_env_api::ContractMonitor`, run beside this by
+/// [`run_random_episode`]) cannot: the scenario against its simulator's invariants.
+pub fn check_scenario(env: &ScenarioEnv, out: &StepOut) {
     let spec = env.spec();
-    let (d, a) = (spec.observation.dim(), spec.action_count);
     let sim = env.sim();
     for s in 0..spec.num_slots {
-        let row = &out.obs[s * d..(s + 1) * d];
-        let reported = out.active[s] || out.terminated[s] || out.truncated[s];
-        if !reported {
-            assert!(
-                row.iter().all(|&x| x == 0.0),
-                "slot {s}: unreported row not zero"
-            );
-            assert_eq!(out.reward[s], 0.0);
-        }
-        assert!(out.reward[s].is_finite());
-        assert!(
-            !(out.active[s] && (out.terminated[s] || out.truncated[s])),
-            "slot {s} active and finished"
-        );
         if out.active[s] {
-            let m = &out.action_mask[s * a..(s + 1) * a];
-            assert!(
-                m[spec.neutral_action as usize],
-                "slot {s}: neutral action masked"
-            );
             assert_eq!(
                 sim.status(VehicleId(s as u32)),
                 Some(pherl_traffic::VehicleStatus::Running)
             );
-        }
-        if reported {
-            for (i, &x) in row.iter().enumerate() {
-                assert!(
-                    x >= spec.observation.low[i] && x <= spec.observation.high[i],
-                    "slot {s}: {} = {x} out of bounds",
-                    spec.observation.names[i]
-                );
-            }
         }
         if out.terminated[s] {
             assert!(sim.has_arrived(VehicleId(s as u32)));
@@ -100,7 +73,26 @@ pub fn check_step(env: &ScenarioEnv, out: &StepOut) {
 pub fn run_random_episode(env: &mut ScenarioEnv, seed: u64, check: bool) -> (u32, f64) {
     let spec = env.spec().clone();
     let mut out = StepOut::new(&spec);
+    let mut contract = ContractMonitor::for_env(env);
+    let mut state = vec![0.0; env.state_dim()];
+    // The contract's verdict on the latest output, its state, then the simulator.
+    let check_all = |env: &ScenarioEnv,
+                     out: &StepOut,
+                     contract: &ContractMonitor,
+                     state: &mut [f32],
+                     r: Result<(), ContractViolation>| {
+        r.unwrap_or_else(|e| panic!("{e}"));
+        env.state(state);
+        contract
+            .check_state(state)
+            .unwrap_or_else(|e| panic!("{e}"));
+        check_scenario(env, out);
+    };
     env.reset(seed, &mut out);
+    if check {
+        let r = contract.after_reset(seed, &out);
+        check_all(env, &out, &contract, &mut state, r);
+    }
     let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0xABCD);
     let mut actions = vec![0u32; spec.num_slots];
     let mut total = 0.0f64;
@@ -109,7 +101,8 @@ pub fn run_random_episode(env: &mut ScenarioEnv, seed: u64, check: bool) -> (u32
         env.step(&actions, &mut out);
         total += out.reward.iter().map(|&r| f64::from(r)).sum::<f64>();
         if check {
-            check_step(env, &out);
+            let r = contract.after_step(&out);
+            check_all(env, &out, &contract, &mut state, r);
         }
     }
     (out.step, total)
