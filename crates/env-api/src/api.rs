@@ -20,6 +20,15 @@
 //!   caller must `reset` before stepping again ([`VecEnv`](crate::vec_env::VecEnv) does it
 //!   automatically).
 //!
+//! Global state (optional, PettingZoo's `state()` / `state_space`): an env may describe
+//! the whole world in one flat `f32` vector for centralised critics (MAPPO-style
+//! training: each agent acts on its own observation, the critic sees the state).
+//! [`MultiAgentEnv::state_space`] gives its bounds and names (`None` by default: no
+//! state), [`MultiAgentEnv::state`] writes it after the latest `reset` or `step`, and
+//! [`VecEnv::batched_state`](crate::vec_env::VecEnv::batched_state) gathers it over copies.
+//! It is not part of [`StepOut`], so envs without one and learners that do not use it
+//! pay nothing. The traffic scenarios' state is the pheromone field, one value per zone.
+//!
 //! Actions are discrete (`action_count` choices). For an agent that is not active the
 //! action is ignored (the "null action" of thesis §5.4.3). An illegal action (mask
 //! `false`) is executed as the scenario's neutral action and penalised by the scenario's

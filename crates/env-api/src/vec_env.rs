@@ -10,7 +10,7 @@
 //! that copy instead of stepping it (its actions are ignored) and reports the new
 //! episode's first observations with `just_reset(i) == true`.
 
-use crate::api::{EnvSpec, MultiAgentEnv, StepOut};
+use crate::api::{BoxSpace, EnvSpec, MultiAgentEnv, StepOut};
 pub use crate::seed::episode_seed;
 use rayon::prelude::*;
 
@@ -20,7 +20,7 @@ pub enum VecEnvError {
     /// No environment was given.
     #[error("a vectorised environment needs at least one copy")]
     Empty,
-    /// The copies disagree on their spaces.
+    /// The copies disagree on their spaces (observation, actions or global state).
     #[error("copy {index} has a different spec from copy 0; all copies must share spaces")]
     SpecMismatch {
         /// Index of the offending copy.
@@ -52,7 +52,10 @@ impl<E: MultiAgentEnv> VecEnv<E> {
     pub fn new(envs: Vec<E>, base_seed: u64, threads: usize) -> Result<Self, VecEnvError> {
         let first = envs.first().ok_or(VecEnvError::Empty)?;
         let spec = first.spec().clone();
-        if let Some(index) = envs.iter().position(|e| *e.spec() != spec) {
+        if let Some(index) = envs
+            .iter()
+            .position(|e| *e.spec() != spec || e.state_space() != first.state_space())
+        {
             return Err(VecEnvError::SpecMismatch { index });
         }
         let pool = if threads > 1 {
@@ -145,6 +148,35 @@ impl<E: MultiAgentEnv> VecEnv<E> {
         );
         for (chunk, out) in buf.chunks_exact_mut(n.max(1)).zip(&self.outs) {
             chunk.copy_from_slice(&out.action_mask);
+        }
+    }
+
+    /// The global state's space of the copies (all alike), if they have one; see
+    /// [`MultiAgentEnv::state_space`].
+    pub fn state_space(&self) -> Option<&BoxSpace> {
+        self.envs[0].state_space()
+    }
+
+    /// Size of one copy's global state (0 without one).
+    pub fn state_dim(&self) -> usize {
+        self.envs[0].state_dim()
+    }
+
+    /// Writes every copy's global state, copy-major: `buf[i · state_dim ..]` is copy `i`'s
+    /// state after its latest output (for a copy whose episode just ended: its final
+    /// state; the reset comes with the next `step`).
+    ///
+    /// # Panics
+    /// If `buf.len() != len() × state_dim`.
+    pub fn batched_state(&self, buf: &mut [f32]) {
+        let n = self.state_dim();
+        assert_eq!(
+            buf.len(),
+            n * self.envs.len(),
+            "batched_state needs len() × state_dim"
+        );
+        for (chunk, env) in buf.chunks_exact_mut(n.max(1)).zip(&self.envs) {
+            env.state(chunk);
         }
     }
 

@@ -7,9 +7,28 @@
 use pherl_pheromone::{Deposits, FeatureSet, Field};
 use pherl_traffic::{Simulation, VehicleId, VehicleStatus, VehicleView};
 
-use crate::api::{EnvSpec, StepOut};
+use crate::api::{BoxSpace, EnvSpec, StepOut};
 use crate::common::{EpisodeStats, SEED_FIELD, sub_seed};
 use crate::config::{Control, FeatureKind};
+
+/// The space of the global state of a scenario over `field`: one value in `[-1, 1]` per
+/// zone, named `pheromone_{zone label}` (`pheromone_{index}` for an unlabelled zone).
+fn state_space(field: &Field) -> BoxSpace {
+    let g = field.graph();
+    let names = g
+        .zones()
+        .map(|z| match g.label(z) {
+            Some(l) => format!("pheromone_{l}"),
+            None => format!("pheromone_{}", z.index()),
+        })
+        .collect();
+    let n = field.n_zones();
+    BoxSpace {
+        low: vec![-1.0; n],
+        high: vec![1.0; n],
+        names,
+    }
+}
 
 /// Life of an agent slot within an episode.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -56,6 +75,8 @@ pub(crate) struct AgentSlots {
     /// Running vehicles per zone after the last step.
     pub(crate) zone_counts: Vec<u32>,
     pub(crate) field: Field,
+    /// The global state's space: one pheromone value per zone (see [`Self::state`]).
+    pub(crate) state_space: BoxSpace,
     features: FeatureSet,
     pub(crate) feature_kinds: Vec<FeatureKind>,
     pub(crate) control: Control,
@@ -87,6 +108,7 @@ impl AgentSlots {
             dep_zones: Vec::with_capacity(n_vehicles),
             dep_values: Vec::with_capacity(n_vehicles * 3),
             zone_counts: vec![0; n_zones],
+            state_space: state_space(&field),
             field,
             features,
             feature_kinds,
@@ -95,6 +117,12 @@ impl AgentSlots {
             done: false,
             seed: 0,
         }
+    }
+
+    /// The global state (`MultiAgentEnv::state`): the field's value of every zone, in
+    /// zone order, after the latest update. `out.len()` must be the zone count.
+    pub(crate) fn state(&self, out: &mut [f32]) {
+        out.copy_from_slice(self.field.values());
     }
 
     /// Starts the episode of `seed` (the simulator is the scenario's to rebuild).

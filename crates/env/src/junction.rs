@@ -486,4 +486,14 @@ impl MultiAgentEnv for JunctionEnv {
         self.core.stats.steps += 1;
         self.observe(true, out);
     }
+
+    /// One pheromone value per zone (the field after the latest update), for
+    /// centralised critics.
+    fn state_space(&self) -> Option<&BoxSpace> {
+        Some(&self.core.state_space)
+    }
+
+    fn state(&self, out: &mut [f32]) {
+        self.core.state(out);
+    }
 }

@@ -52,6 +52,9 @@
 //!   blockages, the field initialisation and random depart lanes; [`VecEnv`] derives
 //!   episode seeds from the base seed, copy index and episode counter only, so results do
 //!   not depend on the thread count.
+//! - Global state ([`MultiAgentEnv::state`], for centralised critics): the pheromone
+//!   field after the latest update, one value in `[-1, 1]` per zone in zone order, named
+//!   `pheromone_{zone label}` ([`MultiAgentEnv::state_space`]); the same in every scenario.
 //! - Stepping allocates nothing (tested); resets rebuild the simulator.
 //!
 //! # Readings of the thesis (where it is ambiguous)

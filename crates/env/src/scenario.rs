@@ -6,7 +6,7 @@
 use pherl_pheromone::Field;
 use pherl_traffic::{Blockage, Simulation, TripRecord};
 
-use crate::api::{EnvSpec, MultiAgentEnv, StepOut};
+use crate::api::{BoxSpace, EnvSpec, MultiAgentEnv, StepOut};
 use crate::common::EpisodeStats;
 use crate::config::{Control, ScenarioConfig};
 use crate::error::EnvError;
@@ -134,5 +134,11 @@ impl MultiAgentEnv for ScenarioEnv {
     }
     fn step(&mut self, actions: &[u32], out: &mut StepOut) {
         both!(self, e => e.step(actions, out))
+    }
+    fn state_space(&self) -> Option<&BoxSpace> {
+        both!(self, e => e.state_space())
+    }
+    fn state(&self, out: &mut [f32]) {
+        both!(self, e => e.state(out))
     }
 }

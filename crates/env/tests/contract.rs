@@ -52,3 +52,45 @@ fn variants_keep_the_contract() {
         check(name, yaml);
     }
 }
+
+#[test]
+fn the_global_state_is_the_field_one_value_per_zone() {
+    use pherl_env::{MultiAgentEnv, StepOut, make_vec_env};
+    for yaml in ["kind: highway\n", "kind: intersection\n", "kind: grid\n"] {
+        let mut env = make_env(&cfg(yaml)).unwrap();
+        let zones = env.field().values().len();
+        let space = env
+            .state_space()
+            .expect("every scenario has a state")
+            .clone();
+        assert_eq!((space.dim(), env.state_dim()), (zones, zones), "{yaml}");
+        assert!(
+            space.names.iter().all(|n| n.starts_with("pheromone_")),
+            "{yaml}"
+        );
+        let mut out = StepOut::new(env.spec());
+        let mut state = vec![f32::NAN; zones];
+        env.reset(3, &mut out);
+        let actions = vec![env.spec().neutral_action; env.spec().num_slots];
+        for _ in 0..20 {
+            env.step(&actions, &mut out);
+            env.state(&mut state);
+            assert_eq!(state, env.field().values(), "{yaml}");
+        }
+
+        let mut v = make_vec_env(&cfg(yaml), 3, 5, 1).unwrap();
+        v.reset();
+        let mut batch = vec![f32::NAN; 3 * v.state_dim()];
+        v.batched_state(&mut batch);
+        for (i, e) in v.envs().iter().enumerate() {
+            assert_eq!(
+                &batch[i * zones..(i + 1) * zones],
+                e.field().values(),
+                "{yaml}"
+            );
+        }
+    }
+    // 3 lanes × 4 zones at the highway's defaults (§4.2.8).
+    let hw = make_env(&cfg("kind: highway\n")).unwrap();
+    assert_eq!(hw.state_dim(), 12);
+}
