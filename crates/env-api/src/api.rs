@@ -20,6 +20,15 @@
 //!   caller must `reset` before stepping again ([`VecEnv`](crate::vec_env::VecEnv) does it
 //!   automatically).
 //!
+//! Global state (optional, PettingZoo's `state()` / `state_space`): an env may describe
+//! the whole world in one flat `f32` vector for centralised critics (MAPPO-style
+//! training: each agent acts on its own observation, the critic sees the state).
+//! [`MultiAgentEnv::state_space`] gives its bounds and names (`None` by default: no
+//! state), [`MultiAgentEnv::state`] writes it after the latest `reset` or `step`, and
+//! [`VecEnv::batched_state`](crate::vec_env::VecEnv::batched_state) gathers it over copies.
+//! It is not part of [`StepOut`], so envs without one and learners that do not use it
+//! pay nothing. The traffic scenarios' state is the pheromone field, one value per zone.
+//!
 //! Actions are discrete (`action_count` choices). For an agent that is not active the
 //! action is ignored (the "null action" of thesis §5.4.3). An illegal action (mask
 //! `false`) is executed as the scenario's neutral action and penalised by the scenario's
@@ -129,7 +138,8 @@ impl StepOut {
 /// A multi-agent environment with parallel steps and parameter-shared agents.
 ///
 /// Implementations must be deterministic: the same `seed` and the same action sequence
-/// give bit-identical outputs.
+/// give bit-identical outputs. [`check_contract`](crate::contract::check_contract) checks
+/// this and every rule of the module docs; run it in the implementation's tests.
 pub trait MultiAgentEnv: Send {
     /// Spaces and sizes, fixed for the environment's lifetime.
     fn spec(&self) -> &EnvSpec;
@@ -140,6 +150,26 @@ pub trait MultiAgentEnv: Send {
     /// Executes one action per slot (`actions.len() == num_slots`; entries of inactive
     /// slots are ignored) and writes the outcome into `out`.
     fn step(&mut self, actions: &[u32], out: &mut StepOut);
+
+    /// The space of the global state, for centralised critics (PettingZoo's
+    /// `state_space`); `None`, the default, when the env offers no global state.
+    fn state_space(&self) -> Option<&BoxSpace> {
+        None
+    }
+
+    /// Size of the global state: the dimension of [`state_space`](Self::state_space),
+    /// 0 without one.
+    fn state_dim(&self) -> usize {
+        self.state_space().map_or(0, BoxSpace::dim)
+    }
+
+    /// Writes the global state after the latest `reset` or `step` into `out`
+    /// (`out.len() == state_dim()`; PettingZoo's `state()`). It describes the world, not
+    /// one agent, and follows the same determinism rule as the outputs. The default
+    /// writes nothing (there is no state).
+    fn state(&self, out: &mut [f32]) {
+        let _ = out;
+    }
 }
 
 /// Index of the largest entry among the legal ones (`mask[i]`), ties to the lowest index;
