@@ -374,7 +374,9 @@ fn read_edge(el: &El, warnings: &mut Vec<String>) -> Result<EdgeDesc> {
             el.line()
         ));
     }
-    if !(length > 0.0) || !(speed > 0.0) {
+    if length.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater)
+        || speed.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater)
+    {
         return Err(el.invalid("lanes must have a positive length and speed"));
     }
     Ok(EdgeDesc {
@@ -552,17 +554,16 @@ pub fn import_routes(name: &str, text: &str, file: &mut NetworkFile) -> Result<V
                     file.flows
                         .push(read_flow(&el, id, route, vtype, lane, speed, pos)?);
                 } else {
-                    let depart = match el.req("depart")? {
-                        s => s
-                            .parse::<f64>()
-                            .ok()
-                            .filter(|v| v.is_finite() && *v >= 0.0)
-                            .ok_or_else(|| {
-                                el.unsupported(format!(
-                                    "depart=\"{s}\": pherl needs a departure time in seconds"
-                                ))
-                            })?,
-                    };
+                    let s = el.req("depart")?;
+                    let depart = s
+                        .parse::<f64>()
+                        .ok()
+                        .filter(|v| v.is_finite() && *v >= 0.0)
+                        .ok_or_else(|| {
+                            el.unsupported(format!(
+                                "depart=\"{s}\": pherl needs a departure time in seconds"
+                            ))
+                        })?;
                     file.vehicles.push(VehicleDesc {
                         id,
                         depart,

@@ -38,7 +38,7 @@ fn the_fixture_imports_with_its_demand() {
 #[test]
 fn truncated_and_non_xml_files_are_clear_errors() {
     for cut in [NET.len() / 3, NET.len() / 2, NET.len() - 10] {
-        let e = import_net("t.net.xml", &NET[..cut]).err().expect("refused");
+        let e = import_net("t.net.xml", &NET[..cut]).expect_err("refused");
         let s = e.to_string();
         assert!(matches!(e, SumoError::Xml { .. }), "{s}");
         assert!(
@@ -47,7 +47,7 @@ fn truncated_and_non_xml_files_are_clear_errors() {
         );
     }
     for junk in ["", "hello world", "{\"net\": 1}", "\u{0}\u{1}\u{2}", "<net"] {
-        let e = import_net("j.net.xml", junk).err().expect("refused");
+        let e = import_net("j.net.xml", junk).expect_err("refused");
         assert!(e.to_string().starts_with("j.net.xml:"), "{e}");
     }
     let e = import_net("r.net.xml", ROU).err().unwrap().to_string();

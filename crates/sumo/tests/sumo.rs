@@ -270,7 +270,7 @@ fn expect_unsupported(
     line: u32,
     words: &[&str],
 ) {
-    let e = r.err().expect("the import must refuse");
+    let e = r.expect_err("the import must refuse");
     let s = e.to_string();
     assert!(matches!(e, SumoError::Unsupported { .. }), "{s}");
     assert!(
@@ -375,9 +375,7 @@ fn import_refuses_what_pherl_does_not_model_with_element_and_line() {
             vec!["person"],
         ),
     ] {
-        let e = import_routes("rou.xml", rou, &mut f)
-            .err()
-            .expect("refused");
+        let e = import_routes("rou.xml", rou, &mut f).expect_err("refused");
         let s = e.to_string();
         assert!(
             s.starts_with(&format!("rou.xml:{}:", line_of(rou, needle))),

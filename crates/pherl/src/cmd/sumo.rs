@@ -240,10 +240,11 @@ pub fn scenario(config: &Path, trial: Option<&str>, set: &[String]) -> Result<Sc
                     ScenarioConfig::Grid(g) => g.vehicle.sigma = x,
                 }
             }
-            ("blockage", "off") => match &mut cfg {
-                ScenarioConfig::Highway(h) => h.blockage.count = 0,
-                _ => {}
-            },
+            ("blockage", "off") => {
+                if let ScenarioConfig::Highway(h) = &mut cfg {
+                    h.blockage.count = 0;
+                }
+            }
             (k, v) => bail!("--set: unknown `{k}={v}` (sigma=S, blockage=off)"),
         }
     }
