@@ -153,18 +153,65 @@ pub(crate) fn write_file(
         Some(meta(&crc)),
     )
     .map_err(|e| LearnError::corrupt(path, e.to_string()))?;
-    atomic_write(path, &file)
+    atomic_write(path, &sorted_header(file))
+}
+
+/// The same file with its JSON header's keys in sorted order: safetensors writes
+/// `__metadata__` from a `HashMap`, so identical runs would otherwise give files that
+/// differ in byte order. The header keeps its length (same tokens, reordered; the space
+/// padding safetensors aligns the data with is kept), so data offsets are unchanged.
+fn sorted_header(mut file: Vec<u8>) -> Vec<u8> {
+    let n = u64::from_le_bytes(file[..8].try_into().expect("8 bytes")) as usize;
+    let header = &file[8..8 + n];
+    let Ok(parsed) =
+        serde_json::from_slice::<BTreeMap<String, serde_json::Value>>(header.trim_ascii_end())
+    else {
+        return file;
+    };
+    let sorted: BTreeMap<String, serde_json::Value> = parsed
+        .into_iter()
+        .map(|(k, v)| (k, sort_value(v)))
+        .collect();
+    let Ok(text) = serde_json::to_vec(&sorted) else {
+        return file;
+    };
+    if text.len() > n {
+        return file; // cannot happen (same tokens); keep the valid unsorted file
+    }
+    file[8..8 + text.len()].copy_from_slice(&text);
+    file[8 + text.len()..8 + n].fill(b' ');
+    file
+}
+
+/// `v` with every object's keys in sorted order.
+fn sort_value(v: serde_json::Value) -> serde_json::Value {
+    match v {
+        serde_json::Value::Object(m) => {
+            let sorted: BTreeMap<String, serde_json::Value> =
+                m.into_iter().map(|(k, v)| (k, sort_value(v))).collect();
+            serde_json::to_value(sorted).expect("a map of JSON values serialises")
+        }
+        other => other,
+    }
 }
 
 /// Writes `bytes` to `path` via a temp file in the same directory, fsync and rename.
+/// A failed write (disk full) removes its partial temp file, so it never lingers.
 pub(crate) fn atomic_write(path: &Path, bytes: &[u8]) -> Result<(), LearnError> {
     let tmp = path.with_extension("tmp");
-    let io = |e| LearnError::io(&tmp, e);
-    let mut f = std::fs::File::create(&tmp).map_err(io)?;
-    f.write_all(bytes).map_err(io)?;
-    f.sync_all().map_err(io)?;
-    drop(f);
-    std::fs::rename(&tmp, path).map_err(|e| LearnError::io(path, e))?;
+    let written = (|| {
+        let mut f = std::fs::File::create(&tmp)?;
+        f.write_all(bytes)?;
+        f.sync_all()
+    })();
+    if let Err(e) = written {
+        let _ = std::fs::remove_file(&tmp);
+        return Err(LearnError::io(&tmp, e));
+    }
+    std::fs::rename(&tmp, path).map_err(|e| {
+        let _ = std::fs::remove_file(&tmp);
+        LearnError::io(path, e)
+    })?;
     if let Some(dir) = path.parent()
         && let Ok(d) = std::fs::File::open(dir)
     {
@@ -221,11 +268,19 @@ pub(crate) fn read_file(path: &Path) -> Result<(String, Tensors, String), LearnE
                 view.dtype()
             )));
         }
-        let v = view
+        let v: Vec<f32> = view
             .data()
             .chunks_exact(4)
             .map(|c| f32::from_le_bytes(c.try_into().expect("4 bytes")))
             .collect();
+        // A valid checksum proves the bytes are as written, not that they are usable: a
+        // crafted (or diverged) file with NaN/inf weights is refused here, not evaluated.
+        if let Some(i) = v.iter().position(|x| !x.is_finite()) {
+            return Err(bad(format!(
+                "tensor `{name}` holds a non-finite value ({}) at index {i}",
+                v[i]
+            )));
+        }
         tensors.put(name, view.shape().to_vec(), v);
     }
     let kind = info.get("kind").cloned().unwrap_or_default();

@@ -1,14 +1,127 @@
-//! Reading YAML files into typed configs with one clear error naming the file.
+//! Reading YAML config files: once, bounded in size, from a regular file or a pipe, parsed
+//! with YAML 1.2 booleans only, into typed configs with one clear error naming the file.
+//!
+//! Every subcommand reads its config through [`read_config_text`], so a character device
+//! (`/dev/zero`), a directory or a socket is refused before a byte is read, a file over
+//! [`MAX_CONFIG_BYTES`] is refused without reading it whole, and a pipe (`<(cat f.yaml)`,
+//! `/dev/stdin`) works because the text is read exactly once. A named FIFO nobody writes
+//! to reads as empty instead of blocking forever (it is opened non-blocking).
+//!
+//! Booleans: only `true`/`false` (any case YAML 1.2 allows) are booleans. YAML 1.1's
+//! `yes`/`no`/`on`/`off`/`y`/`n` are refused for a boolean key (serde-saphyr's
+//! `strict_booleans`), so `in_reward: off` is an error naming the key, never a silent
+//! `false` (or, where a string is allowed, a string).
 
-use anyhow::{Context, Result};
+use anyhow::{Context, Result, bail};
 use serde::de::DeserializeOwned;
+use std::io::Read;
 use std::path::Path;
+
+/// The largest config file read (bytes); shipped configs are a few KiB.
+pub const MAX_CONFIG_BYTES: u64 = 8 * 1024 * 1024;
+
+/// The YAML options every config is parsed with (see the module doc).
+pub fn yaml_options() -> serde_saphyr::Options {
+    let mut options = serde_saphyr::Options::default();
+    options.strict_booleans = true;
+    options
+}
+
+/// Reads `path` as UTF-8 text, once: a regular file of at most [`MAX_CONFIG_BYTES`] or a
+/// pipe yielding at most that much; anything else is refused.
+pub fn read_config_text(path: &Path) -> Result<String> {
+    let cannot = || format!("cannot read config file {}", path.display());
+    let meta = std::fs::metadata(path).with_context(cannot)?;
+    let kind = meta.file_type();
+    let is_pipe = is_fifo(&kind);
+    if !kind.is_file() && !is_pipe {
+        let what = if kind.is_dir() {
+            "a folder"
+        } else {
+            "a device or socket"
+        };
+        bail!(
+            "cannot read config file {}: it is {what}, not a regular file",
+            path.display()
+        );
+    }
+    if kind.is_file() && meta.len() > MAX_CONFIG_BYTES {
+        bail!(
+            "config file {} is {} bytes; a config may be at most {} bytes",
+            path.display(),
+            meta.len(),
+            MAX_CONFIG_BYTES
+        );
+    }
+    let file = open(path, is_pipe).with_context(cannot)?;
+    let mut bytes = Vec::new();
+    read_bounded(file, &mut bytes).with_context(cannot)?;
+    if bytes.len() as u64 > MAX_CONFIG_BYTES {
+        bail!(
+            "config file {} holds more than {} bytes, the most a config may hold",
+            path.display(),
+            MAX_CONFIG_BYTES
+        );
+    }
+    String::from_utf8(bytes).map_err(|e| {
+        anyhow::anyhow!(
+            "config file {} is not UTF-8 text (invalid byte at offset {})",
+            path.display(),
+            e.utf8_error().valid_up_to()
+        )
+    })
+}
+
+/// Parses `text` (read from `origin`) as YAML into `T` with [`yaml_options`].
+pub fn parse_yaml<T: DeserializeOwned>(text: &str, origin: &Path) -> Result<T> {
+    serde_saphyr::from_str_with_options(text, yaml_options())
+        .map_err(|e| anyhow::anyhow!("{}: {e}", origin.display()))
+}
 
 /// Reads and parses `path` as YAML into `T` (unknown keys are errors where `T` says so).
 pub fn read_yaml<T: DeserializeOwned>(path: &Path) -> Result<T> {
-    let text = std::fs::read_to_string(path)
-        .with_context(|| format!("cannot read config file {}", path.display()))?;
-    serde_saphyr::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))
+    parse_yaml(&read_config_text(path)?, path)
+}
+
+#[cfg(unix)]
+fn is_fifo(kind: &std::fs::FileType) -> bool {
+    std::os::unix::fs::FileTypeExt::is_fifo(kind)
+}
+
+#[cfg(not(unix))]
+fn is_fifo(_: &std::fs::FileType) -> bool {
+    false
+}
+
+/// Opens `path`; a pipe non-blocking, so a FIFO without a writer reads as empty.
+fn open(path: &Path, is_pipe: bool) -> std::io::Result<std::fs::File> {
+    let mut opts = std::fs::OpenOptions::new();
+    opts.read(true);
+    #[cfg(unix)]
+    if is_pipe {
+        std::os::unix::fs::OpenOptionsExt::custom_flags(&mut opts, libc::O_NONBLOCK);
+    }
+    #[cfg(not(unix))]
+    let _ = is_pipe;
+    opts.open(path)
+}
+
+/// Reads at most `MAX_CONFIG_BYTES + 1` bytes; on a non-blocking pipe whose writer has not
+/// written yet, waits (the writer closing its end ends the read).
+fn read_bounded(file: std::fs::File, out: &mut Vec<u8>) -> std::io::Result<()> {
+    let mut limited = file.take(MAX_CONFIG_BYTES + 1);
+    let mut buf = [0u8; 64 * 1024];
+    loop {
+        match limited.read(&mut buf) {
+            Ok(0) => return Ok(()),
+            Ok(n) => out.extend_from_slice(&buf[..n]),
+            Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => {
+                std::thread::sleep(std::time::Duration::from_millis(5));
+            }
+            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+            Err(e) => return Err(e),
+        }
+    }
 }
 
 /// Writes `value` as YAML to `path` atomically (a temporary file in the same folder, then

@@ -6,6 +6,7 @@
 
 mod cmd;
 mod config_file;
+mod out_lock;
 mod run_config;
 
 use clap::{Parser, Subcommand};
@@ -38,7 +39,10 @@ enum Command {
         /// Output folder: checkpoints, best policy, metrics.
         #[arg(long)]
         out: PathBuf,
-        /// Agent-steps to train (overrides learn.total_steps).
+        /// Agent-steps to train (overrides learn.total_steps). An agent-step is one
+        /// action of one agent; training stops at the end of the iteration (one rollout
+        /// of all envs, or one TD3 segment) that reaches this count, so it may overshoot
+        /// by less than one iteration (the output says by how much).
         #[arg(long)]
         steps: Option<u64>,
         /// Seed (overrides learn.seed).
@@ -48,6 +52,10 @@ enum Command {
         /// default: as the config's `scenario.pheromone` says.
         #[arg(long)]
         method: Option<String>,
+        /// Resume even though scenario or eval settings differ from the run's run.yaml
+        /// (the change is recorded in config-changes.log).
+        #[arg(long)]
+        force: bool,
     },
     /// Evaluate one method on one scenario under the protocol (seeds × trials, §6.4).
     Eval {
@@ -84,6 +92,7 @@ enum Command {
 }
 
 fn main() -> ExitCode {
+    quiet_on_broken_pipe();
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Demo { config } => cmd::demo::run(&config),
@@ -93,12 +102,14 @@ fn main() -> ExitCode {
             steps,
             seed,
             method,
+            force,
         } => cmd::train::run(cmd::train::TrainArgs {
             config: &config,
             out: &out,
             steps,
             seed,
             method: method.as_deref(),
+            force,
         }),
         Command::Eval {
             config,
@@ -118,6 +129,7 @@ fn main() -> ExitCode {
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
+        Err(e) if is_broken_pipe(&e) => ExitCode::from(BROKEN_PIPE_EXIT),
         Err(e) => {
             eprintln!("error: {}", error_text(&e));
             ExitCode::FAILURE
@@ -140,4 +152,35 @@ fn error_text(e: &anyhow::Error) -> String {
         text.push_str(&part);
     }
     text
+}
+
+/// The exit status after the reader of stdout went away (`pherl ... | head -1`): what a
+/// shell reports for a process ended by SIGPIPE (128 + 13), with nothing printed.
+const BROKEN_PIPE_EXIT: u8 = 141;
+
+/// Whether a BrokenPipe I/O error is anywhere in `e`'s chain.
+fn is_broken_pipe(e: &anyhow::Error) -> bool {
+    e.chain().any(|c| {
+        c.downcast_ref::<std::io::Error>()
+            .is_some_and(|io| io.kind() == std::io::ErrorKind::BrokenPipe)
+    })
+}
+
+/// Makes `println!`'s panic on a closed stdout ("failed printing to stdout: Broken pipe")
+/// a quiet exit, from any thread and any subcommand; every other panic is reported as
+/// before.
+fn quiet_on_broken_pipe() {
+    let default_hook = std::panic::take_hook();
+    std::panic::set_hook(Box::new(move |info| {
+        let payload = info.payload();
+        let text = payload
+            .downcast_ref::<String>()
+            .map(String::as_str)
+            .or_else(|| payload.downcast_ref::<&str>().copied())
+            .unwrap_or("");
+        if text.starts_with("failed printing to std") && text.contains("Broken pipe") {
+            std::process::exit(i32::from(BROKEN_PIPE_EXIT));
+        }
+        default_hook(info);
+    }));
 }

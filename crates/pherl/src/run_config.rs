@@ -55,7 +55,14 @@ impl Default for EvalSection {
 impl RunConfig {
     /// Reads, parses and validates `path`.
     pub fn read(path: &Path) -> Result<Self> {
-        let cfg: RunConfig = crate::config_file::read_yaml(path)?;
+        Self::from_text(&crate::config_file::read_config_text(path)?, path)
+    }
+
+    /// Parses and validates `text`, read from `path`: the scenario, the learner (both
+    /// algorithm sections, the unused one too, so a typo there is not silently kept) and
+    /// the `eval:` protocol (so `train` never records a `run.yaml` that `eval` refuses).
+    pub fn from_text(text: &str, path: &Path) -> Result<Self> {
+        let cfg: RunConfig = crate::config_file::parse_yaml(text, path)?;
         cfg.scenario
             .validate()
             .with_context(|| format!("{}: scenario", path.display()))?;
@@ -63,6 +70,27 @@ impl RunConfig {
             learn
                 .validate()
                 .with_context(|| format!("{}: learn", path.display()))?;
+            let unused = match learn.algorithm {
+                Algorithm::Ppo => Algorithm::Td3,
+                Algorithm::Td3 => Algorithm::Ppo,
+            };
+            LearnConfig {
+                algorithm: unused,
+                ..learn.clone()
+            }
+            .validate()
+            .with_context(|| {
+                format!(
+                    "{}: learn (the {} section, unused with algorithm {})",
+                    path.display(),
+                    algorithm_name(unused),
+                    algorithm_name(learn.algorithm)
+                )
+            })?;
+        }
+        if cfg.eval.is_some() {
+            cfg.to_protocol()
+                .with_context(|| format!("{}: eval", path.display()))?;
         }
         Ok(cfg)
     }
@@ -96,5 +124,13 @@ impl RunConfig {
         };
         cfg.validate().context("eval")?;
         Ok(cfg)
+    }
+}
+
+/// `ppo` or `td3`, as the config spells it.
+fn algorithm_name(a: Algorithm) -> &'static str {
+    match a {
+        Algorithm::Ppo => "ppo",
+        Algorithm::Td3 => "td3",
     }
 }

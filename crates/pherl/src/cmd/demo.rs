@@ -10,7 +10,7 @@ use crate::config_file::read_yaml;
 use anyhow::{Context, Result, bail};
 use pherl_pheromone::{
     Deposits, Feature, FeatureSet, Field, FieldConfig, GraphSpec, RunningMean, ZoneGraph, ZoneRef,
-    field_entropy, field_gini,
+    ZonesSpec, field_entropy, field_gini,
 };
 use serde::Deserialize;
 use std::path::Path;
@@ -52,6 +52,14 @@ struct DepositPhase {
     features: Vec<f32>,
 }
 
+/// The most zones a demo graph may declare (a field of this size takes a few MB).
+const MAX_ZONES: usize = 1_000_000;
+/// The most agents one deposit phase may declare, and all phases together.
+const MAX_AGENTS_PER_PHASE: u32 = 100_000;
+const MAX_AGENTS_TOTAL: u64 = 1_000_000;
+/// The most feature values reported in one step (agents × features).
+const MAX_REPORTED_VALUES: u64 = 10_000_000;
+
 pub fn run(path: &Path) -> Result<()> {
     let cfg: DemoConfig = read_yaml(path)?;
     if cfg.steps == 0 || cfg.steps > 100_000 {
@@ -59,6 +67,44 @@ pub fn run(path: &Path) -> Result<()> {
             "{}: steps must be in 1..=100000, got {}",
             path.display(),
             cfg.steps
+        );
+    }
+    // Sizes are checked before anything is allocated for them.
+    let zones = match &cfg.graph.zones {
+        ZonesSpec::Count(n) => *n,
+        ZonesSpec::Labels(l) => l.len(),
+    };
+    if zones > MAX_ZONES {
+        bail!(
+            "{}: graph.zones must be at most {MAX_ZONES}, got {zones}",
+            path.display()
+        );
+    }
+    let mut total_agents = 0u64;
+    for (i, p) in cfg.deposits.iter().enumerate() {
+        if p.agents > MAX_AGENTS_PER_PHASE {
+            bail!(
+                "{}: deposits[{i}].agents must be at most {MAX_AGENTS_PER_PHASE}, got {}",
+                path.display(),
+                p.agents
+            );
+        }
+        total_agents += u64::from(p.agents);
+    }
+    if total_agents > MAX_AGENTS_TOTAL {
+        bail!(
+            "{}: deposits: the agents of all phases must add up to at most \
+             {MAX_AGENTS_TOTAL}, got {total_agents}",
+            path.display()
+        );
+    }
+    let reported = total_agents * cfg.features.len() as u64;
+    if reported > MAX_REPORTED_VALUES {
+        bail!(
+            "{}: deposits × features: at most {MAX_REPORTED_VALUES} feature values a step, \
+             got {total_agents} agents × {} features",
+            path.display(),
+            cfg.features.len()
         );
     }
     let graph = ZoneGraph::from_spec(&cfg.graph).context("graph")?;

@@ -7,8 +7,8 @@
 //! (`scenarios:`; pick one with `--scenario` when it holds several).
 
 use crate::run_config::RunConfig;
-use anyhow::{Context, Result, bail};
-use pherl_experiments::{PolicyKind, ReproduceConfig, eval};
+use anyhow::{Result, bail};
+use pherl_experiments::{PolicyKind, eval};
 use std::path::Path;
 
 /// Arguments of `pherl eval`.
@@ -27,11 +27,13 @@ pub fn run(args: EvalArgs<'_>) -> Result<()> {
             args.policy
         );
     };
-    let run_config = is_run_config(args.config)?;
+    // Read once: the config may be a pipe (`pherl eval <(cat f.yaml) ...`).
+    let text = crate::config_file::read_config_text(args.config)?;
+    let run_config = is_run_config(&text);
     let protocol = if run_config {
-        RunConfig::read(args.config)?.to_protocol()?
+        RunConfig::from_text(&text, args.config)?.to_protocol()?
     } else {
-        ReproduceConfig::from_file(args.config)?
+        crate::cmd::reproduce::parse(&text, args.config)?
     };
     if policy.is_learned() && args.checkpoint.is_none() && run_config {
         bail!(
@@ -59,14 +61,20 @@ pub fn run(args: EvalArgs<'_>) -> Result<()> {
     Ok(())
 }
 
-/// Whether `path` is a run config rather than a reproduce config (which has a top-level
-/// `scenarios:`); a file that is not YAML is left for the real parser to report.
-fn is_run_config(path: &Path) -> Result<bool> {
+/// Whether `text` is a run config rather than a reproduce config (which has a top-level
+/// `scenarios:`). The probe tolerates what the real parser refuses (NaN, duplicate keys),
+/// so that parser, of the right kind, reports it; text that is not YAML at all is left
+/// to the run-config parser.
+fn is_run_config(text: &str) -> bool {
     #[derive(serde::Deserialize)]
     struct TopLevel {
         scenarios: Option<serde::de::IgnoredAny>,
     }
-    let text = std::fs::read_to_string(path)
-        .with_context(|| format!("cannot read config file {}", path.display()))?;
-    Ok(serde_saphyr::from_str::<TopLevel>(&text).map_or(true, |t| t.scenarios.is_none()))
+    let mut tolerant = serde_saphyr::Options::default();
+    tolerant.non_finite_float_policy = serde_saphyr::NonFiniteFloatPolicy::PassThrough;
+    tolerant.duplicate_keys = serde_saphyr::DuplicateKeyPolicy::LastWins;
+    match serde_saphyr::from_str_with_options::<TopLevel>(text, tolerant) {
+        Ok(t) => t.scenarios.is_none(),
+        Err(_) => !text.lines().any(|l| l.starts_with("scenarios:")),
+    }
 }

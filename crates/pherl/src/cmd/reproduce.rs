@@ -1,16 +1,26 @@
 //! `pherl reproduce CONFIG.yaml [--out DIR]`: the thesis's chapter-6 evaluation end to
 //! end — trains what needs training (or reuses checkpoints), evaluates the four methods
 //! on every scenario of the config, and writes `report.md`, raw CSV/JSON and plots.
-//! An interrupted run resumes without redoing finished work.
+//! An interrupted run resumes without redoing finished work; the output folder is locked
+//! while it runs (one process per folder).
 
 use anyhow::Result;
 use pherl_experiments::{ReproduceConfig, reproduce};
 use std::io::IsTerminal;
 use std::path::Path;
 
+/// Parses and validates a reproduce config's `text`, read from `path`.
+pub fn parse(text: &str, path: &Path) -> Result<ReproduceConfig> {
+    Ok(ReproduceConfig::from_yaml_str(
+        text,
+        &path.display().to_string(),
+    )?)
+}
+
 pub fn run(config: &Path, out: Option<&Path>) -> Result<()> {
-    let cfg = ReproduceConfig::from_file(config)?;
+    let cfg = parse(&crate::config_file::read_config_text(config)?, config)?;
     let out = out.map_or_else(|| cfg.output.clone(), Path::to_path_buf);
+    let _lock = crate::out_lock::lock_out_dir(&out, "reproduce")?;
     let progress = std::io::stderr().is_terminal();
     let s = reproduce(&cfg, &out, progress)?;
     println!("{}", std::fs::read_to_string(&s.report).unwrap_or_default());

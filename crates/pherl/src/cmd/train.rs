@@ -1,5 +1,15 @@
 //! `pherl train CONFIG.yaml --out DIR`: trains the shared policy of a scenario with the
 //! config's learner, resuming from `DIR`'s checkpoint when there is one.
+//!
+//! Resuming compares the whole resolved config with the run's `run.yaml`, key by key
+//! (except `learn.total_steps` and `learn.threads`, which may change: more steps extend
+//! the run, threads never change results). A difference is refused, naming every key,
+//! unless `--force` is given; then scenario and eval changes are accepted and recorded in
+//! `DIR/config-changes.log` (the agent-step they took effect at, old and new values) and
+//! the new `run.yaml`. Learner settings cannot change mid-run even with `--force` (the
+//! optimiser state and the learner's own resume check depend on them): start a new
+//! `--out`. Before resuming, both `checkpoint.safetensors` and `best.safetensors` are
+//! verified, so a damaged best policy is reported now rather than by a later `eval`.
 
 use crate::run_config::RunConfig;
 use anyhow::{Context, Result, bail};
@@ -15,6 +25,8 @@ pub struct TrainArgs<'a> {
     pub steps: Option<u64>,
     pub seed: Option<u64>,
     pub method: Option<&'a str>,
+    /// Resume even though scenario or eval settings differ from `run.yaml`.
+    pub force: bool,
 }
 
 pub fn run(args: TrainArgs<'_>) -> Result<()> {
@@ -43,17 +55,19 @@ pub fn run(args: TrainArgs<'_>) -> Result<()> {
         .context("learn (after command-line overrides)")?;
     let proto = make_env(&run.scenario).context("building the scenario")?;
     let scenario_id = run.scenario.scenario_id();
-    std::fs::create_dir_all(args.out)
-        .with_context(|| format!("cannot create output folder {}", args.out.display()))?;
+    let _lock = crate::out_lock::lock_out_dir(args.out, "train")?;
     let resolved = RunConfig {
         scenario: run.scenario.clone(),
         learn: Some(learn.clone()),
         eval: run.eval.clone(),
     };
     // The run's resolved config sits beside its checkpoint; a folder that already holds a
-    // checkpoint keeps its own until training (and its scenario check) succeeds.
+    // checkpoint keeps its own unless the resume check below accepts a change.
     let run_yaml = args.out.join("run.yaml");
-    if !args.out.join("checkpoint.safetensors").exists() {
+    let ckpt = args.out.join("checkpoint.safetensors");
+    if ckpt.exists() {
+        check_resume(&args, &resolved, &run_yaml, &ckpt)?;
+    } else {
         crate::config_file::write_yaml_atomic(&run_yaml, &resolved)?;
     }
     println!(
@@ -76,8 +90,17 @@ pub fn run(args: TrainArgs<'_>) -> Result<()> {
         println!("resumed from the checkpoint at {from} agent-steps");
     }
     println!(
-        "done: {} agent-steps, {} iterations, {} evaluations, best mean evaluation reward {}{}, {:.1} s",
+        "done: {} agent-steps{}, {} iterations, {} evaluations, best mean evaluation reward {}{}, {:.1} s",
         summary.steps,
+        if summary.steps > learn.total_steps {
+            format!(
+                " ({} asked; the last iteration ran {} past it)",
+                learn.total_steps,
+                summary.steps - learn.total_steps
+            )
+        } else {
+            String::new()
+        },
         summary.iterations,
         summary.evaluations.len(),
         summary
@@ -95,4 +118,147 @@ pub fn run(args: TrainArgs<'_>) -> Result<()> {
         args.out.display()
     );
     Ok(())
+}
+
+/// Keys that may differ on resume without `--force`.
+const RESUMABLE_CHANGES: [&str; 2] = ["learn.total_steps", "learn.threads"];
+
+/// Verifies the run folder's files and compares `resolved` with the recorded `run.yaml`
+/// (see the module doc); with `--force`, records an accepted change.
+fn check_resume(
+    args: &TrainArgs<'_>,
+    resolved: &RunConfig,
+    run_yaml: &Path,
+    ckpt: &Path,
+) -> Result<()> {
+    let state = pherl_learn::read_contents(ckpt)
+        .with_context(|| format!("cannot resume from {}", ckpt.display()))?;
+    let best = args.out.join("best.safetensors");
+    if best.exists() {
+        pherl_learn::read_contents(&best).with_context(|| {
+            format!(
+                "cannot resume: the run's best policy {} is damaged (delete it to resume; the \
+                 next evaluation that improves writes a new one)",
+                best.display()
+            )
+        })?;
+    }
+    if !run_yaml.exists() {
+        return Ok(()); // a folder from before run.yaml: the learner's own check applies
+    }
+    let recorded = RunConfig::read(run_yaml).with_context(|| {
+        format!(
+            "cannot resume: the run's recorded config {}",
+            run_yaml.display()
+        )
+    })?;
+    let differences: Vec<Difference> = config_differences(&recorded, resolved)?
+        .into_iter()
+        .filter(|d| !RESUMABLE_CHANGES.contains(&d.key.as_str()))
+        .collect();
+    if differences.is_empty() {
+        return Ok(());
+    }
+    let listing = differences
+        .iter()
+        .map(|d| format!("  {}: {} in run.yaml, {} now", d.key, d.recorded, d.given))
+        .collect::<Vec<_>>()
+        .join("\n");
+    if !args.force {
+        bail!(
+            "{} holds a run with other settings; refusing to resume with {} changed key(s):\n{listing}\n\
+             (use --force to continue the run with the new scenario/eval settings, recorded in \
+             config-changes.log, or choose another --out)",
+            args.out.display(),
+            differences.len()
+        );
+    }
+    let learner: Vec<&str> = differences
+        .iter()
+        .map(|d| d.key.as_str())
+        .filter(|k| k.starts_with("learn."))
+        .collect();
+    if !learner.is_empty() {
+        bail!(
+            "{}: learner settings cannot change mid-run, even with --force ({}); start a new --out",
+            args.out.display(),
+            learner.join(", ")
+        );
+    }
+    if recorded.scenario.scenario_id() != resolved.scenario.scenario_id() {
+        bail!(
+            "{}: the run was written for scenario `{}`, not `{}`; even --force cannot change \
+             the scenario's kind or method mid-run",
+            args.out.display(),
+            recorded.scenario.scenario_id(),
+            resolved.scenario.scenario_id()
+        );
+    }
+    let steps = serde_json::from_str::<serde_json::Value>(&state.state_json)
+        .ok()
+        .and_then(|v| v["steps"].as_u64())
+        .map_or("?".to_string(), |s| s.to_string());
+    let record = format!(
+        "resumed with --force at agent-step {steps} (checkpoint), {} changed key(s):\n{listing}\n",
+        differences.len()
+    );
+    let log = args.out.join("config-changes.log");
+    let mut f = std::fs::OpenOptions::new()
+        .create(true)
+        .append(true)
+        .open(&log)
+        .with_context(|| format!("cannot write {}", log.display()))?;
+    std::io::Write::write_all(&mut f, record.as_bytes())
+        .and_then(|()| f.sync_all())
+        .with_context(|| format!("cannot write {}", log.display()))?;
+    crate::config_file::write_yaml_atomic(run_yaml, resolved)?;
+    eprintln!("warning: {record}");
+    Ok(())
+}
+
+/// One key whose value differs between two configs.
+#[derive(Debug, PartialEq)]
+struct Difference {
+    key: String,
+    recorded: String,
+    given: String,
+}
+
+/// Every leaf key (dotted path) whose value differs between `recorded` and `given`.
+fn config_differences(recorded: &RunConfig, given: &RunConfig) -> Result<Vec<Difference>> {
+    fn walk(path: &str, a: &serde_json::Value, b: &serde_json::Value, out: &mut Vec<Difference>) {
+        use serde_json::Value::Object;
+        match (a, b) {
+            (Object(x), Object(y)) => {
+                let keys: std::collections::BTreeSet<&String> = x.keys().chain(y.keys()).collect();
+                for k in keys {
+                    let p = if path.is_empty() {
+                        k.clone()
+                    } else {
+                        format!("{path}.{k}")
+                    };
+                    let null = serde_json::Value::Null;
+                    walk(
+                        &p,
+                        x.get(k).unwrap_or(&null),
+                        y.get(k).unwrap_or(&null),
+                        out,
+                    );
+                }
+            }
+            _ if a != b => out.push(Difference {
+                key: path.to_string(),
+                recorded: a.to_string(),
+                given: b.to_string(),
+            }),
+            _ => {}
+        }
+    }
+    let (a, b) = (
+        serde_json::to_value(recorded)?,
+        serde_json::to_value(given)?,
+    );
+    let mut out = Vec::new();
+    walk("", &a, &b, &mut out);
+    Ok(out)
 }

@@ -1,0 +1,784 @@
+//! The CLI as a careless or hostile user meets it (issue 13): a closed stdout, configs that
+//! ask for unbounded memory or name special files, resumes with changed settings, two
+//! processes on one folder, damaged or crafted checkpoints, and kill -9 at random moments.
+//! Every refusal must be a non-zero exit with one message naming the key, never a panic,
+//! within a time and memory bound.
+//!
+//! `PHERL_BIN=/path/to/pherl cargo test -p pherl --test hostile` runs these against another
+//! build (how they were seen to fail before the fixes).
+
+use std::io::{Read, Write};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+fn repo_root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+fn bin() -> PathBuf {
+    std::env::var_os("PHERL_BIN")
+        .map_or_else(|| PathBuf::from(env!("CARGO_BIN_EXE_pherl")), PathBuf::from)
+}
+
+/// A fresh scratch folder for one test.
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("pherl-hostile-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+fn write(dir: &Path, name: &str, text: &str) -> PathBuf {
+    let path = dir.join(name);
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+/// The memory bound every refusal runs under (virtual memory, KiB): far below what the
+/// unbounded requests of issue 13 allocated (3–96 GB), well above a real run's needs.
+const MEM_LIMIT_KIB: u64 = 4 * 1024 * 1024;
+
+/// Runs `pherl ARGS` under [`MEM_LIMIT_KIB`] and kills it after `limit`; panics if it
+/// had to be killed. Returns its output and how long it took.
+fn bounded(args: &[&str], stdin: Option<&[u8]>, limit: Duration) -> (Output, Duration) {
+    let mut cmd = Command::new("sh");
+    cmd.arg("-c")
+        .arg(format!("ulimit -v {MEM_LIMIT_KIB}; exec \"$0\" \"$@\""))
+        .arg(bin())
+        .args(args)
+        .current_dir(repo_root())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .stdin(if stdin.is_some() {
+            Stdio::piped()
+        } else {
+            Stdio::null()
+        });
+    let start = Instant::now();
+    let mut child = cmd.spawn().expect("pherl runs");
+    if let Some(bytes) = stdin {
+        let mut pipe = child.stdin.take().unwrap();
+        pipe.write_all(bytes).unwrap();
+    }
+    let out = wait_bounded(child, limit, &args.join(" "));
+    (out, start.elapsed())
+}
+
+/// Waits for `child`, reading its output; kills it and panics after `limit`.
+fn wait_bounded(mut child: Child, limit: Duration, what: &str) -> Output {
+    let (mut so, mut se) = (child.stdout.take(), child.stderr.take());
+    let t_out = std::thread::spawn(move || {
+        let mut b = Vec::new();
+        if let Some(s) = so.as_mut() {
+            let _ = s.read_to_end(&mut b);
+        }
+        b
+    });
+    let t_err = std::thread::spawn(move || {
+        let mut b = Vec::new();
+        if let Some(s) = se.as_mut() {
+            let _ = s.read_to_end(&mut b);
+        }
+        b
+    });
+    let start = Instant::now();
+    let status = loop {
+        if let Some(s) = child.try_wait().unwrap() {
+            break s;
+        }
+        if start.elapsed() > limit {
+            let _ = child.kill();
+            let _ = child.wait();
+            panic!("`pherl {what}` still ran after {limit:?}");
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    };
+    Output {
+        status,
+        stdout: t_out.join().unwrap(),
+        stderr: t_err.join().unwrap(),
+    }
+}
+
+fn pherl(args: &[&str]) -> Output {
+    bounded(args, None, Duration::from_secs(300)).0
+}
+
+fn stderr(out: &Output) -> String {
+    String::from_utf8_lossy(&out.stderr).into_owned()
+}
+
+fn assert_ok(out: &Output, what: &str) {
+    assert!(out.status.success(), "{what}: stderr: {}", stderr(out));
+}
+
+/// A refusal: exit status 1, no panic, one `error:` line naming every one of `keys`.
+fn assert_refused(out: &Output, keys: &[&str], what: &str) {
+    let err = stderr(out);
+    assert_eq!(out.status.code(), Some(1), "{what}: stderr: {err}");
+    assert!(!err.contains("panicked"), "{what}: stderr: {err}");
+    assert!(err.contains("error: "), "{what}: stderr: {err}");
+    for key in keys {
+        assert!(err.contains(key), "{what}: no `{key}` in stderr: {err}");
+    }
+}
+
+/// A refusal of `args` within 20 s under the memory bound.
+fn refused_quickly(args: &[&str], keys: &[&str]) {
+    let (out, took) = bounded(args, None, Duration::from_secs(20));
+    assert_refused(&out, keys, &args.join(" "));
+    assert!(took < Duration::from_secs(20), "{args:?} took {took:?}");
+}
+
+// ---------------------------------------------------------------------------------------
+// Small, fast configs.
+
+/// An intersection run that trains TD3 in well under a second per thousand agent-steps.
+const SMALL_TRAIN: &str = "\
+scenario:
+  kind: intersection
+  max_agents_per_flow: 5
+  max_steps: 200
+  demand: {vehicles_per_flow: 5}
+  pheromone: {evaporation: 0.5}
+  reward: {step_penalty: -0.1}
+learn:
+  algorithm: td3
+  total_steps: 1500
+  num_envs: 1
+  threads: 1
+  eval_every: 500
+  eval_episodes: 1
+  seed: 3
+  td3: {buffer_size: 2000, learning_starts: 200, batch_size: 32}
+eval:
+  seeds: [0]
+  trials: [{vehicles: 5, depart_speed: 10}]
+";
+
+/// A reproduce config with the two untrained methods only: seconds, no training.
+const SMALL_REPRODUCE: &str = "\
+seeds: [0, 1]
+methods: [builtin, heuristic]
+threads: 1
+metrics:
+  recovery_tolerance: 0.1
+  equilibrium_warmup: 10
+scenarios:
+  - name: intersection
+    scenario:
+      kind: intersection
+      max_agents_per_flow: 8
+      max_steps: 300
+      demand: {vehicles_per_flow: 8}
+    trials:
+      - {vehicles: 4, depart_speed: 10}
+      - {vehicles: 8, depart_speed: 15}
+    snapshot_steps: [1, 50]
+    learn: {algorithm: td3, total_steps: 1000}
+";
+
+/// The files of a reproduce run that must be byte-identical across reruns and resumes.
+const REPRODUCE_TABLES: [&str; 4] = ["results.csv", "results.json", "summary.csv", "curves.csv"];
+
+// ---------------------------------------------------------------------------------------
+// Finding 1: a closed stdout is a quiet exit.
+
+/// Runs `pherl ARGS` with its stdout closed from the start (or after the first line
+/// with `read_first_line`), and asserts it ends without a panic or a message.
+fn closed_stdout(args: &[&str], read_first_line: bool) {
+    let mut child = Command::new(bin())
+        .args(args)
+        .current_dir(repo_root())
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut stdout = child.stdout.take().unwrap();
+    if read_first_line {
+        let mut byte = [0u8; 1];
+        while stdout.read(&mut byte).unwrap() == 1 && byte[0] != b'\n' {}
+    }
+    drop(stdout);
+    let out = wait_bounded(child, Duration::from_secs(120), &args.join(" "));
+    let err = stderr(&out);
+    assert!(!err.contains("panicked"), "{args:?}: stderr: {err}");
+    assert!(!err.contains("Broken pipe"), "{args:?}: stderr: {err}");
+    assert!(!err.contains("error"), "{args:?}: stderr: {err}");
+    assert_ne!(out.status.code(), Some(101), "{args:?}");
+}
+
+#[test]
+fn a_closed_stdout_ends_every_subcommand_quietly() {
+    let dir = scratch("epipe");
+    // Enough output to overflow any pipe buffer.
+    let demo = write(
+        &dir,
+        "demo.yaml",
+        "steps: 3000\nshow_every: 1\ngraph: {zones: 40}\nfeatures: [{name: s, min: 0, max: 1}]\n\
+         deposits: [{zone: 0, agents: 2, features: [1]}]\n",
+    );
+    closed_stdout(&["demo", demo.to_str().unwrap()], true);
+    closed_stdout(&["demo", demo.to_str().unwrap()], false);
+    closed_stdout(&["bench", "sim", "--json", "--seconds", "0.01"], false);
+    let run = write(&dir, "run.yaml", SMALL_TRAIN);
+    for extra in [&["--json"][..], &[][..]] {
+        let mut args = vec!["eval", run.to_str().unwrap(), "--policy", "builtin"];
+        args.extend_from_slice(extra);
+        closed_stdout(&args, false);
+    }
+    let out = dir.join("train");
+    closed_stdout(
+        &[
+            "train",
+            run.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--steps",
+            "300",
+        ],
+        true,
+    );
+    let rep = write(&dir, "rep.yaml", SMALL_REPRODUCE);
+    let rep_out = dir.join("rep");
+    closed_stdout(
+        &[
+            "reproduce",
+            rep.to_str().unwrap(),
+            "--out",
+            rep_out.to_str().unwrap(),
+        ],
+        false,
+    );
+}
+
+// ---------------------------------------------------------------------------------------
+// Finding 2: memory bounds and special files.
+
+#[test]
+fn demo_refuses_huge_sizes_before_allocating() {
+    let dir = scratch("demo-sizes");
+    let base = "steps: 5\nfeatures: [{name: s, min: 0, max: 1}]\n";
+    for (i, (body, key)) in [
+        ("graph: {zones: 4000000000}\n", "graph.zones"),
+        ("graph: {zones: 1e8}\n", "zones"),
+        (
+            "graph: {zones: 2}\ndeposits: [{zone: 0, agents: 4e9, features: [1]}]\n",
+            "agents",
+        ),
+        (
+            "graph: {zones: 2}\ndeposits: [{zone: 0, agents: 4000000000, features: [1]}]\n",
+            "deposits[0].agents",
+        ),
+    ]
+    .iter()
+    .enumerate()
+    {
+        let p = write(&dir, &format!("big-{i}.yaml"), &format!("{base}{body}"));
+        refused_quickly(&["demo", p.to_str().unwrap()], &[key]);
+    }
+}
+
+#[test]
+fn config_paths_that_are_not_regular_files_are_refused_at_once() {
+    let dir = scratch("special");
+    for cmd in ["demo", "reproduce"] {
+        refused_quickly(&[cmd, "/dev/zero"], &["/dev/zero", "not a regular file"]);
+        refused_quickly(&[cmd, dir.to_str().unwrap()], &["not a regular file"]);
+    }
+    refused_quickly(
+        &[
+            "train",
+            "/dev/zero",
+            "--out",
+            dir.join("o").to_str().unwrap(),
+        ],
+        &["not a regular file"],
+    );
+    refused_quickly(
+        &["eval", "/dev/zero", "--policy", "builtin"],
+        &["not a regular file"],
+    );
+    // A FIFO nobody writes to: an error, not a hang.
+    let fifo = dir.join("fifo.yaml");
+    assert!(
+        Command::new("mkfifo")
+            .arg(&fifo)
+            .status()
+            .unwrap()
+            .success()
+    );
+    refused_quickly(&["demo", fifo.to_str().unwrap()], &["fifo.yaml"]);
+    // Too big to be a config: refused without reading it whole.
+    let big = dir.join("big.yaml");
+    let f = std::fs::File::create(&big).unwrap();
+    f.set_len(50 * 1024 * 1024).unwrap();
+    refused_quickly(&["demo", big.to_str().unwrap()], &["big.yaml", "at most"]);
+}
+
+// ---------------------------------------------------------------------------------------
+// Finding 7: the config is read once; reproduce configs get their own errors.
+
+#[test]
+fn eval_reads_a_piped_config() {
+    let (out, _) = bounded(
+        &["eval", "/dev/stdin", "--policy", "builtin", "--json"],
+        Some(SMALL_TRAIN.as_bytes()),
+        Duration::from_secs(120),
+    );
+    assert_ok(&out, "eval /dev/stdin");
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["mean_travel_time"]["n"].as_u64(), Some(1));
+}
+
+#[test]
+fn reproduce_configs_with_nan_or_duplicate_keys_name_them() {
+    let dir = scratch("rep-bad");
+    let cases = [
+        (
+            SMALL_REPRODUCE.replace("recovery_tolerance: 0.1", "recovery_tolerance: .nan"),
+            "recovery_tolerance",
+        ),
+        (
+            SMALL_REPRODUCE.replace("recovery_tolerance: 0.1", "recovery_tolerance: .inf"),
+            "recovery_tolerance",
+        ),
+        (
+            SMALL_REPRODUCE.replace("threads: 1\n", "threads: 1\nthreads: 2\n"),
+            "threads",
+        ),
+    ];
+    for (i, (text, key)) in cases.iter().enumerate() {
+        let p = write(&dir, &format!("bad-{i}.yaml"), text);
+        for args in [
+            vec!["eval", p.to_str().unwrap(), "--policy", "builtin"],
+            vec![
+                "reproduce",
+                p.to_str().unwrap(),
+                "--out",
+                dir.join("o").to_str().unwrap(),
+            ],
+        ] {
+            let (out, _) = bounded(&args, None, Duration::from_secs(20));
+            assert_refused(&out, &[key], &format!("case {i}: {args:?}"));
+            assert!(
+                !stderr(&out).contains("unknown field `output`"),
+                "case {i}: {}",
+                stderr(&out)
+            );
+        }
+    }
+}
+
+// ---------------------------------------------------------------------------------------
+// Finding 5: one process per output folder.
+
+/// Starts `pherl ARGS` in the background and waits until it holds `out`'s lock.
+fn start_holding_lock(args: &[&str], out: &Path) -> Child {
+    let child = Command::new(bin())
+        .args(args)
+        .current_dir(repo_root())
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let lock = out.join(".pherl.lock");
+    let start = Instant::now();
+    while std::fs::read_to_string(&lock).map_or(true, |s| s.is_empty()) {
+        assert!(
+            start.elapsed() < Duration::from_secs(60),
+            "no lock file {}",
+            lock.display()
+        );
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    child
+}
+
+#[test]
+fn a_second_process_on_one_output_folder_is_refused_naming_the_first() {
+    let dir = scratch("lock");
+    let run = write(&dir, "run.yaml", SMALL_TRAIN);
+    let out = dir.join("out");
+    let out_s = out.to_str().unwrap();
+    let mut first = start_holding_lock(
+        &[
+            "train",
+            run.to_str().unwrap(),
+            "--out",
+            out_s,
+            "--steps",
+            "1000000",
+        ],
+        &out,
+    );
+    let pid = format!("pid {}", first.id());
+    let second = pherl(&[
+        "train",
+        run.to_str().unwrap(),
+        "--out",
+        out_s,
+        "--steps",
+        "300",
+    ]);
+    let rep = write(&dir, "rep.yaml", SMALL_REPRODUCE);
+    let third = pherl(&["reproduce", rep.to_str().unwrap(), "--out", out_s]);
+    first.kill().unwrap();
+    first.wait().unwrap();
+    assert_refused(
+        &second,
+        &["in use by another pherl process", &pid],
+        "second train",
+    );
+    assert_refused(
+        &third,
+        &["in use by another pherl process", &pid],
+        "reproduce",
+    );
+    // The lock dies with its holder, kill -9 included.
+    let again = pherl(&[
+        "train",
+        run.to_str().unwrap(),
+        "--out",
+        out_s,
+        "--steps",
+        "300",
+    ]);
+    assert_ok(&again, "train after the holder was killed");
+}
+
+// ---------------------------------------------------------------------------------------
+// Finding 3: resume compares the whole resolved config.
+
+#[test]
+fn resume_refuses_changed_settings_naming_them_unless_forced() {
+    let dir = scratch("resume");
+    let run = write(&dir, "run.yaml", SMALL_TRAIN);
+    let out = dir.join("out");
+    let out_s = out.to_str().unwrap();
+    assert_ok(
+        &pherl(&[
+            "train",
+            run.to_str().unwrap(),
+            "--out",
+            out_s,
+            "--steps",
+            "300",
+        ]),
+        "first",
+    );
+    let recorded = std::fs::read_to_string(out.join("run.yaml")).unwrap();
+
+    let changed = write(
+        &dir,
+        "changed.yaml",
+        &SMALL_TRAIN
+            .replace("evaporation: 0.5", "evaporation: 0.9")
+            .replace("step_penalty: -0.1", "step_penalty: -5.0"),
+    );
+    let args = [
+        "train",
+        changed.to_str().unwrap(),
+        "--out",
+        out_s,
+        "--steps",
+        "600",
+    ];
+    let refused = pherl(&args);
+    assert_refused(
+        &refused,
+        &[
+            "scenario.pheromone.evaporation",
+            "scenario.reward.step_penalty",
+            "--force",
+        ],
+        "changed resume",
+    );
+    assert_eq!(
+        std::fs::read_to_string(out.join("run.yaml")).unwrap(),
+        recorded
+    );
+
+    // More steps alone is a plain resume.
+    assert_ok(
+        &pherl(&[
+            "train",
+            run.to_str().unwrap(),
+            "--out",
+            out_s,
+            "--steps",
+            "600",
+        ]),
+        "more steps",
+    );
+
+    let mut forced_args = args.to_vec();
+    forced_args[5] = "900";
+    forced_args.push("--force");
+    assert_ok(&pherl(&forced_args), "forced resume");
+    let now = std::fs::read_to_string(out.join("run.yaml")).unwrap();
+    assert!(now.contains("evaporation: 0.9"), "run.yaml: {now}");
+    let log = std::fs::read_to_string(out.join("config-changes.log")).unwrap();
+    assert!(log.contains("scenario.pheromone.evaporation"), "log: {log}");
+    assert!(log.contains("at agent-step 6"), "log: {log}");
+
+    // A learner setting cannot change mid-run, even forced.
+    let lr = write(
+        &dir,
+        "lr.yaml",
+        &std::fs::read_to_string(&changed)
+            .unwrap()
+            .replace("batch_size: 32", "batch_size: 64"),
+    );
+    let out_lr = pherl(&[
+        "train",
+        lr.to_str().unwrap(),
+        "--out",
+        out_s,
+        "--steps",
+        "1200",
+        "--force",
+    ]);
+    assert_refused(&out_lr, &["learn.td3.batch_size"], "learner change");
+}
+
+// ---------------------------------------------------------------------------------------
+// Finding 4: identical content, identical bytes.
+
+#[test]
+fn identical_runs_write_identical_checkpoint_bytes() {
+    let dir = scratch("bytes");
+    let run = write(&dir, "run.yaml", SMALL_TRAIN);
+    let (a, b) = (dir.join("a"), dir.join("b"));
+    for d in [&a, &b] {
+        assert_ok(
+            &pherl(&[
+                "train",
+                run.to_str().unwrap(),
+                "--out",
+                d.to_str().unwrap(),
+                "--steps",
+                "600",
+            ]),
+            "train",
+        );
+    }
+    for f in ["checkpoint.safetensors", "best.safetensors"] {
+        assert!(
+            std::fs::read(a.join(f)).unwrap() == std::fs::read(b.join(f)).unwrap(),
+            "{f} differs"
+        );
+    }
+}
+
+#[test]
+fn reproduce_reruns_rewrite_identical_tables() {
+    let dir = scratch("rep-bytes");
+    let rep = write(&dir, "rep.yaml", SMALL_REPRODUCE);
+    let out = dir.join("out");
+    let args = [
+        "reproduce",
+        rep.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    assert_ok(&pherl(&args), "first");
+    let first: Vec<Vec<u8>> = REPRODUCE_TABLES
+        .iter()
+        .map(|f| std::fs::read(out.join(f)).unwrap())
+        .collect();
+    let again = pherl(&args);
+    assert_ok(&again, "rerun");
+    assert!(String::from_utf8_lossy(&again.stdout).contains("0 computed now"));
+    for (f, bytes) in REPRODUCE_TABLES.iter().zip(&first) {
+        assert!(
+            &std::fs::read(out.join(f)).unwrap() == bytes,
+            "{f} changed on a rerun"
+        );
+    }
+}
+
+// ---------------------------------------------------------------------------------------
+// Finding 6: validation gaps.
+
+#[test]
+fn train_validates_every_section_before_writing_anything() {
+    let dir = scratch("validate");
+    let cases = [
+        (SMALL_TRAIN.replace("seeds: [0]", "seeds: []"), "seeds"),
+        (
+            SMALL_TRAIN.replace("td3: {", "ppo: {lr: -1}\n  td3: {"),
+            "ppo.lr",
+        ),
+        (
+            SMALL_TRAIN.replace(
+                "pheromone: {evaporation: 0.5}",
+                "pheromone: {evaporation: 0.5, in_reward: off}",
+            ),
+            "in_reward",
+        ),
+        (
+            SMALL_TRAIN.replace(
+                "pheromone: {evaporation: 0.5}",
+                "pheromone: {evaporation: 0.5, in_observation: yes}",
+            ),
+            "in_observation",
+        ),
+    ];
+    for (i, (text, key)) in cases.iter().enumerate() {
+        let p = write(&dir, &format!("bad-{i}.yaml"), text);
+        let out = dir.join(format!("out-{i}"));
+        refused_quickly(
+            &["train", p.to_str().unwrap(), "--out", out.to_str().unwrap()],
+            &[key],
+        );
+        assert!(!out.join("run.yaml").exists(), "case {i}: run.yaml written");
+    }
+}
+
+// ---------------------------------------------------------------------------------------
+// Finding 8: damaged or crafted policy files.
+
+/// CRC-32 (IEEE), as the checkpoint header records it.
+fn crc32(bytes: &[u8]) -> u32 {
+    let mut c = !0u32;
+    for &b in bytes {
+        c ^= u32::from(b);
+        for _ in 0..8 {
+            c = if c & 1 != 0 {
+                0xEDB8_8320 ^ (c >> 1)
+            } else {
+                c >> 1
+            };
+        }
+    }
+    !c
+}
+
+/// `file` with its first f32 tensor's first value set to NaN and a matching CRC.
+fn with_nan_weight(file: &[u8]) -> Vec<u8> {
+    let n = u64::from_le_bytes(file[..8].try_into().unwrap()) as usize;
+    let header: serde_json::Value = serde_json::from_slice(&file[8..8 + n]).unwrap();
+    let (_, info) = header
+        .as_object()
+        .unwrap()
+        .iter()
+        .find(|(k, v)| *k != "__metadata__" && v["dtype"] == "F32")
+        .unwrap();
+    let at = 8 + n + info["data_offsets"][0].as_u64().unwrap() as usize;
+    let mut out = file.to_vec();
+    out[at..at + 4].copy_from_slice(&f32::NAN.to_le_bytes());
+    let old = header["__metadata__"]["crc32"]
+        .as_str()
+        .unwrap()
+        .to_string();
+    let new = format!("{:08x}", crc32(&out[8 + n..]));
+    let text = String::from_utf8(out[8..8 + n].to_vec())
+        .unwrap()
+        .replace(&old, &new);
+    out[8..8 + n].copy_from_slice(text.as_bytes());
+    out
+}
+
+#[test]
+fn damaged_or_non_finite_policy_files_are_refused() {
+    let dir = scratch("damage");
+    let run = write(&dir, "run.yaml", SMALL_TRAIN);
+    let out = dir.join("out");
+    let out_s = out.to_str().unwrap();
+    assert_ok(
+        &pherl(&[
+            "train",
+            run.to_str().unwrap(),
+            "--out",
+            out_s,
+            "--steps",
+            "600",
+        ]),
+        "train",
+    );
+    let best = out.join("best.safetensors");
+    let good = std::fs::read(&best).unwrap();
+
+    // A flipped byte in the best policy: resume says so now, not a later eval.
+    let mut bad = good.clone();
+    let last = bad.len() - 1;
+    bad[last] ^= 0x40;
+    std::fs::write(&best, &bad).unwrap();
+    let resumed = pherl(&[
+        "train",
+        run.to_str().unwrap(),
+        "--out",
+        out_s,
+        "--steps",
+        "900",
+    ]);
+    assert_refused(
+        &resumed,
+        &["best.safetensors", "checksum"],
+        "resume with damaged best",
+    );
+
+    // NaN weights under a valid CRC: refused on load.
+    std::fs::write(&best, with_nan_weight(&good)).unwrap();
+    let eval = pherl(&[
+        "eval",
+        run.to_str().unwrap(),
+        "--policy",
+        "perl",
+        "--checkpoint",
+        out_s,
+    ]);
+    assert_refused(
+        &eval,
+        &["best.safetensors", "non-finite"],
+        "eval of NaN weights",
+    );
+}
+
+// ---------------------------------------------------------------------------------------
+// Finding 9: a failed checkpoint write leaves no partial temp file.
+
+#[test]
+fn a_write_that_runs_out_of_space_leaves_no_temp_file_and_resume_works() {
+    let dir = scratch("full");
+    let run = write(&dir, "run.yaml", SMALL_TRAIN);
+    let out = dir.join("out");
+    let out_s = out.to_str().unwrap();
+    // RLIMIT_FSIZE makes a write past 64 KiB fail (EFBIG) as a full disk would.
+    let full = Command::new("sh")
+        .arg("-c")
+        .arg("trap '' XFSZ; ulimit -f 128; exec \"$0\" \"$@\"")
+        .arg(bin())
+        .args([
+            "train",
+            run.to_str().unwrap(),
+            "--out",
+            out_s,
+            "--steps",
+            "600",
+        ])
+        .current_dir(repo_root())
+        .output()
+        .unwrap();
+    assert_refused(&full, &["checkpoint"], "train on a full disk");
+    let left: Vec<_> = std::fs::read_dir(&out)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n.ends_with(".tmp"))
+        .collect();
+    assert!(left.is_empty(), "temp files left: {left:?}");
+    assert_ok(
+        &pherl(&[
+            "train",
+            run.to_str().unwrap(),
+            "--out",
+            out_s,
+            "--steps",
+            "600",
+        ]),
+        "train after",
+    );
+}
