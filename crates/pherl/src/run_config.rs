@@ -9,7 +9,7 @@ use anyhow::{Context, Result};
 use pherl_env::ScenarioConfig;
 use pherl_experiments::config::MetricConfig;
 use pherl_experiments::{PolicyKind, ReproduceConfig, ScenarioPlan, Trial};
-use pherl_learn::LearnConfig;
+use pherl_learn::{Algorithm, LearnConfig};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
