@@ -1,0 +1,96 @@
+//! Every scenario keeps the env API's contract (`pherl_env_api::check_contract`: spec,
+//! shapes, masks, active / terminated / truncated semantics, determinism under a seed),
+//! at the thesis's defaults and in the variants that change what an episode looks like.
+
+mod common;
+
+use common::*;
+use pherl_env::make_env;
+use pherl_env_api::{ContractConfig, check_contract};
+
+fn check(name: &str, yaml: &str) {
+    let mut env = make_env(&cfg(yaml)).unwrap();
+    let r = check_contract(&mut env, &ContractConfig::default())
+        .unwrap_or_else(|e| panic!("{name}: {e}"));
+    assert_eq!(r.episodes, 2, "{name}");
+    assert!(
+        r.agent_steps > 0 && r.terminated + r.truncated > 0,
+        "{name}: {r:?}"
+    );
+}
+
+#[test]
+fn the_three_scenarios_at_the_thesis_defaults() {
+    check("highway", "kind: highway\n");
+    check("intersection", "kind: intersection\n");
+    check("grid", "kind: grid\n");
+}
+
+#[test]
+fn variants_keep_the_contract() {
+    for (name, yaml) in [
+        // Truncation: the step limit cuts vehicles off mid-road.
+        (
+            "highway, truncated",
+            "kind: highway\nmax_steps: 40\nblockage: {count: 0}\ndemand: {vehicles: 30}\n",
+        ),
+        (
+            "grid, truncated",
+            "kind: grid\nmax_steps: 60\ndemand: {vehicles_per_flow: 10}\n",
+        ),
+        // The simulator drives: actions ignored, never penalised.
+        (
+            "intersection, builtin",
+            "kind: intersection\ncontrol: builtin\ndemand: {vehicles_per_flow: 10}\n",
+        ),
+        // No pheromones in the observation (IRL's observation space).
+        (
+            "highway, no pheromone observation",
+            "kind: highway\nlanes: 2\npheromone: {in_observation: false}\ndemand: {vehicles: 20}\n",
+        ),
+    ] {
+        check(name, yaml);
+    }
+}
+
+#[test]
+fn the_global_state_is_the_field_one_value_per_zone() {
+    use pherl_env::{MultiAgentEnv, StepOut, make_vec_env};
+    for yaml in ["kind: highway\n", "kind: intersection\n", "kind: grid\n"] {
+        let mut env = make_env(&cfg(yaml)).unwrap();
+        let zones = env.field().values().len();
+        let space = env
+            .state_space()
+            .expect("every scenario has a state")
+            .clone();
+        assert_eq!((space.dim(), env.state_dim()), (zones, zones), "{yaml}");
+        assert!(
+            space.names.iter().all(|n| n.starts_with("pheromone_")),
+            "{yaml}"
+        );
+        let mut out = StepOut::new(env.spec());
+        let mut state = vec![f32::NAN; zones];
+        env.reset(3, &mut out);
+        let actions = vec![env.spec().neutral_action; env.spec().num_slots];
+        for _ in 0..20 {
+            env.step(&actions, &mut out);
+            env.state(&mut state);
+            assert_eq!(state, env.field().values(), "{yaml}");
+        }
+
+        let mut v = make_vec_env(&cfg(yaml), 3, 5, 1).unwrap();
+        v.reset();
+        let mut batch = vec![f32::NAN; 3 * v.state_dim()];
+        v.batched_state(&mut batch);
+        for (i, e) in v.envs().iter().enumerate() {
+            assert_eq!(
+                &batch[i * zones..(i + 1) * zones],
+                e.field().values(),
+                "{yaml}"
+            );
+        }
+    }
+    // 3 lanes × 4 zones at the highway's defaults (§4.2.8).
+    let hw = make_env(&cfg("kind: highway\n")).unwrap();
+    assert_eq!(hw.state_dim(), 12);
+}
