@@ -653,7 +653,7 @@ mod tests {
         let mut venv = VecEnv::new(vec![env.clone(), env], 1, 1).unwrap();
         venv.reset();
         let mut tr = EpisodeTracker::new(2);
-        td3.iteration(&mut venv, &mut rng, &mut tr, 60);
+        td3.iteration(&mut venv, &mut rng, &mut tr, 300);
         for p in td3.q1_target.iter_mut().chain(td3.actor_target.iter_mut()) {
             *p += rng.random_range(-0.2..0.2);
         }
