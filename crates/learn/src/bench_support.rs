@@ -2,7 +2,9 @@
 //! the SGD hot paths can be timed without an environment. Not a stable API.
 
 use crate::config::{Algorithm, LearnConfig};
+use crate::learner::{Learner, new_learner};
 use crate::ppo::Ppo;
+use crate::rollout::{EpisodeTracker, Metrics};
 use crate::td3::Td3;
 use pherl_env_api::{BoxSpace, EnvSpec};
 use rand::{Rng, SeedableRng};
@@ -35,7 +37,12 @@ impl PpoBench {
     /// PPO at `cfg` (its `ppo` section) for observations of `obs_dim` and `actions`.
     pub fn new(cfg: &LearnConfig, obs_dim: usize, actions: usize, slots: usize) -> Self {
         let mut rng = ChaCha8Rng::seed_from_u64(0);
-        let mut ppo = Ppo::new(&spec(obs_dim, actions, slots), cfg, &mut rng);
+        let mut ppo = Ppo::new(
+            &spec(obs_dim, actions, slots),
+            &cfg.ppo,
+            &cfg.context(),
+            &mut rng,
+        );
         let n = cfg.ppo.train_batch_size;
         let lp = -(actions as f32).ln();
         let mask = vec![true; actions];
@@ -96,7 +103,12 @@ impl Td3Bench {
     /// TD3 at `cfg` (its `td3` section), replay filled with `fill` random transitions.
     pub fn new(cfg: &LearnConfig, obs_dim: usize, actions: usize, fill: usize) -> Self {
         let mut rng = ChaCha8Rng::seed_from_u64(0);
-        let mut td3 = Td3::new(&spec(obs_dim, actions, 4), cfg, &mut rng);
+        let mut td3 = Td3::new(
+            &spec(obs_dim, actions, 4),
+            &cfg.td3,
+            &cfg.context(),
+            &mut rng,
+        );
         for _ in 0..fill {
             let o: Vec<f32> = (0..obs_dim).map(|_| rng.random_range(-1.0..1.0)).collect();
             let a: Vec<f32> = (0..actions).map(|_| rng.random_range(-1.0..1.0)).collect();
@@ -131,11 +143,10 @@ pub fn intersection_td3() -> LearnConfig {
 /// A learner stepped one iteration at a time on fixed env copies (no segments, no
 /// files): for diagnostics that evaluate between iterations (`examples/learning_diag`).
 pub struct Stepper<E: pherl_env_api::MultiAgentEnv> {
-    ppo: Option<Box<Ppo>>,
-    td3: Option<Box<Td3>>,
+    learner: Box<dyn Learner<E>>,
     venv: pherl_env_api::VecEnv<E>,
     rng: ChaCha8Rng,
-    tracker: crate::train::EpisodeTracker,
+    tracker: EpisodeTracker,
 }
 
 impl<E: pherl_env_api::MultiAgentEnv> Stepper<E> {
@@ -145,40 +156,29 @@ impl<E: pherl_env_api::MultiAgentEnv> Stepper<E> {
         let n = envs.len();
         let spec = envs[0].spec().clone();
         let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed);
-        let (ppo, td3) = match cfg.algorithm {
-            Algorithm::Ppo => (Some(Box::new(Ppo::new(&spec, cfg, &mut rng))), None),
-            Algorithm::Td3 => (None, Some(Box::new(Td3::new(&spec, cfg, &mut rng)))),
-        };
+        let learner = new_learner::<E>(&spec, cfg, &mut rng);
         let mut venv = pherl_env_api::VecEnv::new(envs, cfg.seed ^ 0xD1A6, 1).expect("same specs");
         venv.reset();
         Stepper {
-            ppo,
-            td3,
+            learner,
             venv,
             rng,
-            tracker: crate::train::EpisodeTracker::new(n),
+            tracker: EpisodeTracker::new(n),
         }
     }
 
     /// One learner iteration; its named metrics.
-    pub fn iteration(&mut self) -> Vec<(&'static str, f64)> {
-        let (v, r, t) = (&mut self.venv, &mut self.rng, &mut self.tracker);
-        let m = match (&mut self.ppo, &mut self.td3) {
-            (Some(p), _) => p.iteration(v, r, t),
-            (_, Some(x)) => x.iteration(v, r, t, u64::MAX),
-            _ => unreachable!(),
-        };
+    pub fn iteration(&mut self) -> Metrics {
+        let m = self
+            .learner
+            .iteration(&mut self.venv, &mut self.rng, &mut self.tracker, u64::MAX);
         let _ = self.tracker.take();
         m
     }
 
     /// The current greedy policy.
     pub fn policy(&self) -> crate::Policy {
-        match (&self.ppo, &self.td3) {
-            (Some(p), _) => p.policy(),
-            (_, Some(x)) => x.policy(),
-            _ => unreachable!(),
-        }
+        self.learner.policy()
     }
 
     /// The env copies.

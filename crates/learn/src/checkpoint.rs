@@ -6,6 +6,8 @@
 //! in the crate's internal layout), the TD3 replay buffer — plus a `U8` tensor
 //! `__state__` with the JSON run state (scenario id, dims, resolved config, step
 //! counters, RNG state, early-stopping state; exact floats stored as bit patterns). The
+//! learner's own tensors and scalars are named by the learner ([`crate::Learner::save`]);
+//! this module writes and reads them without knowing the algorithm. The
 //! header's `__metadata__` records `format`, `kind` (`checkpoint` | `policy`),
 //! `scenario_id` and `crc32`: the CRC-32 (IEEE, as Python's `zlib.crc32`) of every byte
 //! after the header, so truncation and corruption are detected on load.
@@ -13,10 +15,13 @@
 //! In Python: `safetensors.torch.load_file("best.safetensors")` gives the tensors;
 //! `json.loads(bytes(t["__state__"].tolist()))` the state.
 
-use crate::config::{Algorithm, LearnConfig, PheromoneIntegration};
+use crate::common::{Algorithm, PheromoneIntegration};
+use crate::config::LearnConfig;
 use crate::error::LearnError;
+use crate::learner::{actor_form, actor_hidden};
 use crate::nn::{Activation, Mlp};
 use crate::policy::Policy;
+pub(crate) use crate::tensors::Tensors;
 use safetensors::{Dtype, SafeTensors, tensor::TensorView};
 use serde::{Deserialize, Serialize};
 use std::collections::{BTreeMap, HashMap};
@@ -24,65 +29,15 @@ use std::io::Write;
 use std::path::Path;
 
 /// `format` of the files this version writes.
-pub const FORMAT: &str = "pherl-learn/1";
+/// (`pherl-learn/2`: learners save their own named scalars. A `pherl-learn/1` policy
+/// file — the same layout — still loads; a `/1` checkpoint cannot be resumed.)
+pub const FORMAT: &str = "pherl-learn/2";
+/// The previous format, readable for policy files.
+const FORMAT_1: &str = "pherl-learn/1";
 /// File name of the full training state in an output directory.
 pub const CHECKPOINT_FILE: &str = "checkpoint.safetensors";
 /// File name of the best-evaluated policy in an output directory.
 pub const BEST_POLICY_FILE: &str = "best.safetensors";
-
-/// Named tensors of one file (name → shape, f32 data).
-#[derive(Debug, Default, Clone, PartialEq)]
-pub(crate) struct Tensors(pub BTreeMap<String, (Vec<usize>, Vec<f32>)>);
-
-impl Tensors {
-    /// Adds a tensor.
-    pub fn put(&mut self, name: impl Into<String>, shape: Vec<usize>, data: Vec<f32>) {
-        debug_assert_eq!(shape.iter().product::<usize>(), data.len());
-        self.0.insert(name.into(), (shape, data));
-    }
-
-    /// Takes a tensor that must hold exactly `len` values.
-    pub fn take(&mut self, path: &Path, name: &str, len: usize) -> Result<Vec<f32>, LearnError> {
-        let (_, data) = self
-            .0
-            .remove(name)
-            .ok_or_else(|| LearnError::corrupt(path, format!("tensor `{name}` is missing")))?;
-        if data.len() != len {
-            return Err(LearnError::corrupt(
-                path,
-                format!("tensor `{name}` has {} values, expected {len}", data.len()),
-            ));
-        }
-        Ok(data)
-    }
-
-    /// Stores an MLP's layers under `prefix.layers.{l}.weight|bias` (PyTorch layout).
-    pub fn put_mlp(&mut self, prefix: &str, mlp: &Mlp, params: &[f32]) {
-        for l in 0..mlp.num_layers() {
-            let (n_in, n_out) = mlp.layer_shape(l);
-            let (w, b) = mlp.export_layer(params, l);
-            self.put(format!("{prefix}.layers.{l}.weight"), vec![n_out, n_in], w);
-            self.put(format!("{prefix}.layers.{l}.bias"), vec![n_out], b);
-        }
-    }
-
-    /// Reads an MLP's layers written by [`Tensors::put_mlp`].
-    pub fn take_mlp(
-        &mut self,
-        path: &Path,
-        prefix: &str,
-        mlp: &Mlp,
-    ) -> Result<Vec<f32>, LearnError> {
-        let mut params = vec![0.0; mlp.num_params()];
-        for l in 0..mlp.num_layers() {
-            let (n_in, n_out) = mlp.layer_shape(l);
-            let w = self.take(path, &format!("{prefix}.layers.{l}.weight"), n_in * n_out)?;
-            let b = self.take(path, &format!("{prefix}.layers.{l}.bias"), n_out)?;
-            mlp.import_layer(&mut params, l, &w, &b);
-        }
-        Ok(params)
-    }
-}
 
 /// CRC-32 (IEEE 802.3, reflected, as zlib).
 pub(crate) fn crc32(bytes: &[u8]) -> u32 {
@@ -227,8 +182,16 @@ pub(crate) fn read_file(path: &Path) -> Result<(String, Tensors, String), LearnE
     let (n, meta) = SafeTensors::read_metadata(&bytes)
         .map_err(|e| bad(format!("unreadable (truncated?): {e}")))?;
     let info = meta.metadata().clone().unwrap_or_default();
+    let kind = info.get("kind").cloned().unwrap_or_default();
     match info.get("format") {
         Some(f) if f == FORMAT => {}
+        Some(f) if f == FORMAT_1 && kind == "policy" => {}
+        Some(f) if f == FORMAT_1 => {
+            return Err(bad(format!(
+                "a `{f}` checkpoint of an older pherl: its learner state cannot be resumed \
+                 by this version (`{FORMAT}`); train into a fresh folder"
+            )));
+        }
         Some(f) => return Err(bad(format!("format `{f}`, this version reads `{FORMAT}`"))),
         None => {
             return Err(bad(
@@ -283,7 +246,6 @@ pub(crate) fn read_file(path: &Path) -> Result<(String, Tensors, String), LearnE
         }
         tensors.put(name, view.shape().to_vec(), v);
     }
-    let kind = info.get("kind").cloned().unwrap_or_default();
     Ok((
         kind,
         tensors,
@@ -334,11 +296,7 @@ impl PolicyHeader {
         let mut sizes = vec![self.obs_dim];
         sizes.extend(&self.hidden);
         sizes.push(self.action_count);
-        let out = match self.algorithm {
-            Algorithm::Ppo => Activation::Identity,
-            Algorithm::Td3 => Activation::Tanh,
-        };
-        Mlp::new(&sizes, self.activation, out)
+        Mlp::new(&sizes, self.activation, actor_form(self.algorithm).0)
     }
 
     /// Header for a run of `cfg`.
@@ -348,10 +306,7 @@ impl PolicyHeader {
         spec: &pherl_env_api::EnvSpec,
         steps: u64,
     ) -> Self {
-        let (hidden, activation) = match cfg.algorithm {
-            Algorithm::Ppo => (cfg.ppo.hidden.clone(), cfg.ppo.activation),
-            Algorithm::Td3 => (cfg.td3.hidden.clone(), cfg.td3.activation),
-        };
+        let (hidden, activation) = actor_hidden(cfg);
         PolicyHeader {
             scenario_id: scenario_id.to_string(),
             algorithm: cfg.algorithm,
@@ -447,7 +402,7 @@ pub fn load_policy_file(
     let net = h.actor();
     let params = tensors.take_mlp(path, "actor", &net)?;
     Ok(Policy::new(
-        h.algorithm,
+        actor_form(h.algorithm).1,
         net,
         params,
         spec.neutral_action,
@@ -483,6 +438,30 @@ mod tests {
     }
 
     #[test]
+    fn format_1_policies_load_format_1_checkpoints_are_refused() {
+        let dir = std::env::temp_dir().join(format!("pherl-ckpt-f1-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let mut t = Tensors::default();
+        t.put("a", vec![1], vec![1.0]);
+        for kind in ["policy", "checkpoint"] {
+            let path = dir.join(format!("{kind}.safetensors"));
+            write_file(&path, kind, "toy", &t, "{}").unwrap();
+            // The same file as pherl-learn/1 wrote it (the CRC covers the data only).
+            let mut bytes = std::fs::read(&path).unwrap();
+            let (new, old) = (FORMAT.as_bytes(), FORMAT_1.as_bytes());
+            let at = bytes.windows(new.len()).position(|w| w == new).unwrap();
+            bytes[at..at + old.len()].copy_from_slice(old);
+            std::fs::write(&path, &bytes).unwrap();
+            match (kind, read_file(&path)) {
+                ("policy", r) => assert!(r.is_ok(), "{r:?}"),
+                (_, Err(e)) => assert!(e.to_string().contains("fresh folder"), "{e}"),
+                (_, Ok(_)) => panic!("a /1 checkpoint was accepted"),
+            }
+        }
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
     fn round_trip_and_damage_detection() {
         let dir = std::env::temp_dir().join(format!("pherl-ckpt-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
@@ -513,150 +492,4 @@ mod tests {
         assert!(read_file(&path).is_err());
         std::fs::remove_dir_all(&dir).unwrap();
     }
-}
-
-/// Scalars of a learner that its tensors do not hold.
-#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
-pub(crate) struct LearnerScalars {
-    /// PPO's adaptive KL coefficient (f32 bits).
-    pub kl_coef_bits: u32,
-    /// Adam step counters, one per optimiser.
-    pub adam_t: Vec<u64>,
-    /// TD3: agent-steps collected.
-    pub td3_steps: u64,
-    /// TD3: gradient steps taken.
-    pub td3_updates: u64,
-    /// TD3: agent-steps not yet paid for by updates.
-    pub td3_credit: u64,
-    /// TD3: next replay row to overwrite.
-    pub replay_pos: usize,
-    /// TD3: replay rows stored.
-    pub replay_len: usize,
-}
-
-fn put_adam(t: &mut Tensors, name: &str, a: &crate::nn::Adam) {
-    t.put(format!("adam.{name}.m"), vec![a.m.len()], a.m.clone());
-    t.put(format!("adam.{name}.v"), vec![a.v.len()], a.v.clone());
-}
-
-fn take_adam(
-    t: &mut Tensors,
-    path: &Path,
-    name: &str,
-    a: &mut crate::nn::Adam,
-    step: u64,
-) -> Result<(), LearnError> {
-    let n = a.m.len();
-    a.m = t.take(path, &format!("adam.{name}.m"), n)?;
-    a.v = t.take(path, &format!("adam.{name}.v"), n)?;
-    a.t = step;
-    Ok(())
-}
-
-/// PPO's networks and optimiser state.
-pub(crate) fn save_ppo(p: &crate::ppo::Ppo, t: &mut Tensors) -> LearnerScalars {
-    t.put_mlp("actor", &p.actor, &p.actor_params);
-    t.put_mlp("critic", &p.critic, &p.critic_params);
-    put_adam(t, "actor", &p.actor_opt);
-    put_adam(t, "critic", &p.critic_opt);
-    LearnerScalars {
-        kl_coef_bits: p.kl_coef.to_bits(),
-        adam_t: vec![p.actor_opt.t, p.critic_opt.t],
-        ..Default::default()
-    }
-}
-
-/// Restores what [`save_ppo`] wrote.
-pub(crate) fn load_ppo(
-    p: &mut crate::ppo::Ppo,
-    t: &mut Tensors,
-    s: &LearnerScalars,
-    path: &Path,
-) -> Result<(), LearnError> {
-    let steps = adam_steps(path, s, 2)?;
-    p.actor_params = t.take_mlp(path, "actor", &p.actor)?;
-    p.critic_params = t.take_mlp(path, "critic", &p.critic)?;
-    take_adam(t, path, "actor", &mut p.actor_opt, steps[0])?;
-    take_adam(t, path, "critic", &mut p.critic_opt, steps[1])?;
-    p.kl_coef = f32::from_bits(s.kl_coef_bits);
-    Ok(())
-}
-
-fn adam_steps(path: &Path, s: &LearnerScalars, n: usize) -> Result<Vec<u64>, LearnError> {
-    if s.adam_t.len() != n {
-        return Err(LearnError::corrupt(
-            path,
-            format!("{} optimiser step counters, expected {n}", s.adam_t.len()),
-        ));
-    }
-    Ok(s.adam_t.clone())
-}
-
-/// TD3's networks, targets, optimisers and replay buffer.
-pub(crate) fn save_td3(p: &crate::td3::Td3, t: &mut Tensors) -> LearnerScalars {
-    t.put_mlp("actor", &p.actor, &p.actor_params);
-    t.put_mlp("actor_target", &p.actor, &p.actor_target);
-    t.put_mlp("q1", &p.critic, &p.q1_params);
-    t.put_mlp("q1_target", &p.critic, &p.q1_target);
-    t.put_mlp("q2", &p.critic, &p.q2_params);
-    t.put_mlp("q2_target", &p.critic, &p.q2_target);
-    put_adam(t, "actor", &p.actor_opt);
-    put_adam(t, "q1", &p.q1_opt);
-    put_adam(t, "q2", &p.q2_opt);
-    let r = &p.replay;
-    let n = r.len();
-    t.put("replay.obs", vec![n, r.obs_dim], r.obs.clone());
-    t.put("replay.actions", vec![n, r.act_dim], r.actions.clone());
-    t.put("replay.rewards", vec![n], r.rewards.clone());
-    t.put("replay.next_obs", vec![n, r.obs_dim], r.next_obs.clone());
-    t.put("replay.terminated", vec![n], r.terminated.clone());
-    LearnerScalars {
-        adam_t: vec![p.actor_opt.t, p.q1_opt.t, p.q2_opt.t],
-        td3_steps: p.steps,
-        td3_updates: p.updates,
-        td3_credit: p.credit,
-        replay_pos: r.pos,
-        replay_len: n,
-        ..Default::default()
-    }
-}
-
-/// Restores what [`save_td3`] wrote.
-pub(crate) fn load_td3(
-    p: &mut crate::td3::Td3,
-    t: &mut Tensors,
-    s: &LearnerScalars,
-    path: &Path,
-) -> Result<(), LearnError> {
-    let steps = adam_steps(path, s, 3)?;
-    p.actor_params = t.take_mlp(path, "actor", &p.actor)?;
-    p.actor_target = t.take_mlp(path, "actor_target", &p.actor)?;
-    p.q1_params = t.take_mlp(path, "q1", &p.critic)?;
-    p.q1_target = t.take_mlp(path, "q1_target", &p.critic)?;
-    p.q2_params = t.take_mlp(path, "q2", &p.critic)?;
-    p.q2_target = t.take_mlp(path, "q2_target", &p.critic)?;
-    take_adam(t, path, "actor", &mut p.actor_opt, steps[0])?;
-    take_adam(t, path, "q1", &mut p.q1_opt, steps[1])?;
-    take_adam(t, path, "q2", &mut p.q2_opt, steps[2])?;
-    let n = s.replay_len;
-    if n > p.replay.capacity
-        || (n < p.replay.capacity && s.replay_pos != 0)
-        || s.replay_pos >= p.replay.capacity.max(1)
-    {
-        return Err(LearnError::corrupt(
-            path,
-            "replay buffer size or position out of range",
-        ));
-    }
-    let (d, a) = (p.replay.obs_dim, p.replay.act_dim);
-    p.replay.obs = t.take(path, "replay.obs", n * d)?;
-    p.replay.actions = t.take(path, "replay.actions", n * a)?;
-    p.replay.rewards = t.take(path, "replay.rewards", n)?;
-    p.replay.next_obs = t.take(path, "replay.next_obs", n * d)?;
-    p.replay.terminated = t.take(path, "replay.terminated", n)?;
-    p.replay.pos = s.replay_pos;
-    p.steps = s.td3_steps;
-    p.updates = s.td3_updates;
-    p.credit = s.td3_credit;
-    Ok(())
 }

@@ -20,199 +20,12 @@
 //! Steps are **agent-steps** (one decision of one agent), as in the budgets.
 
 use crate::error::ConfigError;
-use crate::nn::Activation;
 use serde::{Deserialize, Serialize};
 
-/// Which learner trains the shared policy.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Algorithm {
-    /// Proximal Policy Optimisation, discrete actions (§2.8.3, Table 6.6).
-    Ppo,
-    /// Twin Delayed DDPG on an `action_count`-vector whose argmax is executed (§2.8.4,
-    /// Tables 5.1, 6.10, 6.14).
-    Td3,
-}
-
-/// Table 4.1's learner-side pheromone integration (methods 3 and 4 are env switches).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum PheromoneIntegration {
-    /// No learner-side integration (methods 3 + 4 only: the thesis's PERL).
-    None,
-    /// Method 1 (§4.3.1): `pheromone_scale · action_pheromone` added to the action
-    /// logits (PPO) or to the action vector (TD3) before the action is chosen.
-    LogitNoise,
-    /// Method 2 (§4.3.2): exploration scaled by the local pheromone level `p̄` (mean of
-    /// the slot's `action_pheromone` row): PPO samples at temperature
-    /// `exp(-pheromone_scale · p̄)`, TD3's exploration noise std is multiplied by it.
-    Exploration,
-}
-
-/// How TD3 learns a discrete action from its actor's vector (see [`crate::td3`]).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Td3Discrete {
-    /// The critics learn Q of the executed action (stored as its corner of `[-1, 1]^A`);
-    /// the actor ascends the expected Q under `softmax(μ(s)/τ)`.
-    Expected,
-    /// The critics learn Q of the perturbed vector itself; the actor ascends
-    /// `Q1(s, μ(s))` by the deterministic policy gradient (TD3 as published).
-    Vector,
-}
-
-/// PPO hyperparameters (Table 6.6 and RLlib defaults).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct PpoConfig {
-    /// Agent-steps collected per iteration (Table 6.6: 4000).
-    pub train_batch_size: usize,
-    /// SGD minibatch size (Table 6.6: 128).
-    pub minibatch_size: usize,
-    /// Passes over the train batch per iteration (Table 6.6: 30).
-    pub sgd_iters: usize,
-    /// Adam learning rate α (Table 6.6: 5e-5).
-    pub lr: f32,
-    /// Adam epsilon.
-    pub adam_eps: f32,
-    /// Surrogate clipping ε (Table 6.6: 0.3).
-    pub clip: f32,
-    /// Discount γ (Table 6.6: 0.99).
-    pub gamma: f32,
-    /// GAE λ (RLlib default 1.0).
-    pub gae_lambda: f32,
-    /// Value-loss coefficient.
-    pub vf_coef: f32,
-    /// Squared value error clamped at this (RLlib `vf_clip_param`); `null` (the default,
-    /// as SB3) disables. See the module doc for why it is off.
-    pub vf_loss_clip: Option<f32>,
-    /// Entropy-bonus coefficient.
-    pub ent_coef: f32,
-    /// Initial coefficient of the KL(old ‖ new) penalty; 0 disables it.
-    pub kl_coef: f32,
-    /// KL target of the adaptive penalty (×1.5 above 2·target, ×0.5 below target/2).
-    pub kl_target: f32,
-    /// Normalise advantages to zero mean, unit std over the train batch.
-    pub normalize_advantages: bool,
-    /// Clip the global gradient norm; `null` disables.
-    pub max_grad_norm: Option<f32>,
-    /// Hidden layer widths of the policy and the value network.
-    pub hidden: Vec<usize>,
-    /// Hidden activation.
-    pub activation: Activation,
-}
-
-impl Default for PpoConfig {
-    fn default() -> Self {
-        PpoConfig {
-            train_batch_size: 4000,
-            minibatch_size: 128,
-            sgd_iters: 30,
-            lr: 5e-5,
-            adam_eps: 1e-8,
-            clip: 0.3,
-            gamma: 0.99,
-            gae_lambda: 1.0,
-            vf_coef: 1.0,
-            vf_loss_clip: None,
-            ent_coef: 0.0,
-            kl_coef: 0.2,
-            kl_target: 0.01,
-            normalize_advantages: true,
-            max_grad_norm: None,
-            hidden: vec![64, 64],
-            activation: Activation::Tanh,
-        }
-    }
-}
-
-/// TD3 hyperparameters (Tables 6.10 / 6.14 and Fujimoto et al. 2018 defaults).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct Td3Config {
-    /// Replay capacity in transitions (Table 6.10: 1e6; Table 6.14: 5e6).
-    pub buffer_size: usize,
-    /// Agent-steps of uniform random actions before learning (Table 6.10: 18000;
-    /// Table 6.14: 180000).
-    pub learning_starts: u64,
-    /// Adam learning rate of actor and critics (Tables 6.10 / 6.14: 1e-3).
-    pub lr: f32,
-    /// Adam epsilon.
-    pub adam_eps: f32,
-    /// Minibatch size (Tables 6.10 / 6.14: 512).
-    pub batch_size: usize,
-    /// Discount γ (0.99).
-    pub gamma: f32,
-    /// Polyak factor of the target networks.
-    pub tau: f32,
-    /// Critic updates per actor (and target) update.
-    pub policy_delay: u32,
-    /// Std of the Gaussian exploration noise on the action vector.
-    pub exploration_noise: f32,
-    /// ε-greedy exploration over **legal** actions (see [`crate::td3`]): after
-    /// `learning_starts`, each decision is, with probability ε, a legal action drawn
-    /// uniformly. ε falls linearly from `epsilon_start` to `epsilon_end` over
-    /// `epsilon_decay_steps` agent-steps after `learning_starts`, then stays.
-    /// `epsilon_start = epsilon_end = 0` is the Gaussian-only exploration of Fujimoto et
-    /// al.
-    pub epsilon_start: f32,
-    /// Final ε of the schedule.
-    pub epsilon_end: f32,
-    /// Coefficient of the actor's action penalty `action_l2 · mean_batch ‖μ(s)‖²`,
-    /// which keeps its tanh out of saturation (see [`crate::td3`]); 0 disables.
-    pub action_l2: f32,
-    /// How the discrete action is learned (see [`crate::td3`]): `expected` (default) or
-    /// `vector` (Fujimoto et al.'s deterministic policy gradient on the raw vector).
-    pub discrete: Td3Discrete,
-    /// Temperature τ of `expected`'s softmax over the actor's vector.
-    pub actor_temperature: f32,
-    /// Agent-steps after `learning_starts` over which ε falls to `epsilon_end` (0: at
-    /// once).
-    pub epsilon_decay_steps: u64,
-    /// Std of the target-policy smoothing noise.
-    pub target_noise: f32,
-    /// Clip of the target-policy smoothing noise.
-    pub target_noise_clip: f32,
-    /// Agent-steps collected per gradient step (replay ratio).
-    pub train_every: u64,
-    /// Agent-steps per logged iteration.
-    pub steps_per_iteration: u64,
-    /// Clip the global gradient norm of each network; `null` disables.
-    pub max_grad_norm: Option<f32>,
-    /// Hidden layer widths of the actor and both critics.
-    pub hidden: Vec<usize>,
-    /// Hidden activation.
-    pub activation: Activation,
-}
-
-impl Default for Td3Config {
-    fn default() -> Self {
-        Td3Config {
-            buffer_size: 1_000_000,
-            learning_starts: 18_000,
-            lr: 1e-3,
-            adam_eps: 1e-8,
-            batch_size: 512,
-            gamma: 0.99,
-            tau: 0.005,
-            policy_delay: 2,
-            exploration_noise: 0.1,
-            epsilon_start: 1.0,
-            epsilon_end: 0.1,
-            epsilon_decay_steps: 100_000,
-            action_l2: 0.1,
-            discrete: Td3Discrete::Expected,
-            actor_temperature: 1.0,
-            target_noise: 0.2,
-            target_noise_clip: 0.5,
-            train_every: 16,
-            steps_per_iteration: 1000,
-            max_grad_norm: None,
-            hidden: vec![64, 64],
-            activation: Activation::Relu,
-        }
-    }
-}
+pub use crate::common::{Algorithm, LearnerContext, PheromoneIntegration};
+use crate::common::{int, real};
+pub use crate::ppo::PpoConfig;
+pub use crate::td3::{Td3Config, Td3Discrete};
 
 /// The learner's whole config, as read from the `learn:` part of a YAML file.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -329,6 +142,16 @@ impl LearnConfig {
         serde_saphyr::to_string(self).unwrap_or_else(|e| format!("# unserialisable config: {e}\n"))
     }
 
+    /// The run-level settings its learner is built with.
+    pub fn context(&self) -> LearnerContext {
+        LearnerContext {
+            num_envs: self.num_envs,
+            integration: self.pheromone_integration,
+            pheromone_scale: self.pheromone_scale,
+            pheromone_in_loss: self.pheromone_in_loss,
+        }
+    }
+
     /// Checks every field against its allowed range.
     pub fn validate(&self) -> Result<(), ConfigError> {
         int("total_steps", self.total_steps, 1, u64::MAX / 4)?;
@@ -342,134 +165,6 @@ impl LearnConfig {
             Algorithm::Td3 => self.td3.validate(),
         }
     }
-}
-
-impl PpoConfig {
-    fn validate(&self) -> Result<(), ConfigError> {
-        int(
-            "ppo.train_batch_size",
-            self.train_batch_size as u64,
-            1,
-            1 << 24,
-        )?;
-        if self.minibatch_size == 0 || self.minibatch_size > self.train_batch_size {
-            return Err(ConfigError::OutOfRange {
-                field: "ppo.minibatch_size".into(),
-                value: self.minibatch_size.to_string(),
-                allowed: format!("1..=ppo.train_batch_size ({})", self.train_batch_size),
-            });
-        }
-        int("ppo.sgd_iters", self.sgd_iters as u64, 1, 10_000)?;
-        positive("ppo.lr", self.lr, 1.0)?;
-        positive("ppo.adam_eps", self.adam_eps, 1.0)?;
-        positive("ppo.clip", self.clip, 10.0)?;
-        real("ppo.gamma", self.gamma, 0.0, 1.0, true)?;
-        real("ppo.gae_lambda", self.gae_lambda, 0.0, 1.0, true)?;
-        real("ppo.vf_coef", self.vf_coef, 0.0, 1e6, true)?;
-        if let Some(c) = self.vf_loss_clip {
-            positive("ppo.vf_loss_clip", c, 1e12)?;
-        }
-        real("ppo.ent_coef", self.ent_coef, 0.0, 1e6, true)?;
-        real("ppo.kl_coef", self.kl_coef, 0.0, 1e6, true)?;
-        positive("ppo.kl_target", self.kl_target, 1e6)?;
-        if let Some(c) = self.max_grad_norm {
-            positive("ppo.max_grad_norm", c, 1e12)?;
-        }
-        hidden("ppo.hidden", &self.hidden)
-    }
-}
-
-impl Td3Config {
-    fn validate(&self) -> Result<(), ConfigError> {
-        int("td3.batch_size", self.batch_size as u64, 1, 1 << 20)?;
-        if self.buffer_size < self.batch_size || self.buffer_size > 1 << 30 {
-            return Err(ConfigError::OutOfRange {
-                field: "td3.buffer_size".into(),
-                value: self.buffer_size.to_string(),
-                allowed: format!("td3.batch_size ({})..=2^30", self.batch_size),
-            });
-        }
-        positive("td3.lr", self.lr, 1.0)?;
-        positive("td3.adam_eps", self.adam_eps, 1.0)?;
-        real("td3.gamma", self.gamma, 0.0, 1.0, true)?;
-        positive("td3.tau", self.tau, 1.0)?;
-        int("td3.policy_delay", self.policy_delay as u64, 1, 1000)?;
-        real(
-            "td3.exploration_noise",
-            self.exploration_noise,
-            0.0,
-            10.0,
-            true,
-        )?;
-        real("td3.epsilon_start", self.epsilon_start, 0.0, 1.0, true)?;
-        real("td3.epsilon_end", self.epsilon_end, 0.0, 1.0, true)?;
-        int(
-            "td3.epsilon_decay_steps",
-            self.epsilon_decay_steps,
-            0,
-            u64::MAX / 4,
-        )?;
-        real("td3.action_l2", self.action_l2, 0.0, 100.0, true)?;
-        positive("td3.actor_temperature", self.actor_temperature, 100.0)?;
-        real("td3.target_noise", self.target_noise, 0.0, 10.0, true)?;
-        real(
-            "td3.target_noise_clip",
-            self.target_noise_clip,
-            0.0,
-            10.0,
-            true,
-        )?;
-        int("td3.train_every", self.train_every, 1, 1 << 20)?;
-        int(
-            "td3.steps_per_iteration",
-            self.steps_per_iteration,
-            1,
-            1 << 30,
-        )?;
-        if let Some(c) = self.max_grad_norm {
-            positive("td3.max_grad_norm", c, 1e12)?;
-        }
-        hidden("td3.hidden", &self.hidden)
-    }
-}
-
-fn int(field: &str, v: u64, lo: u64, hi: u64) -> Result<(), ConfigError> {
-    if v < lo || v > hi {
-        return Err(ConfigError::OutOfRange {
-            field: field.into(),
-            value: v.to_string(),
-            allowed: format!("{lo}..={hi}"),
-        });
-    }
-    Ok(())
-}
-
-fn real(field: &str, v: f32, lo: f32, hi: f32, closed: bool) -> Result<(), ConfigError> {
-    let ok = v.is_finite() && v >= lo && v <= hi && (closed || v > lo);
-    if !ok {
-        let open = if closed { "[" } else { "(" };
-        return Err(ConfigError::OutOfRange {
-            field: field.into(),
-            value: v.to_string(),
-            allowed: format!("a finite number in {open}{lo}, {hi}]"),
-        });
-    }
-    Ok(())
-}
-
-fn positive(field: &str, v: f32, hi: f32) -> Result<(), ConfigError> {
-    real(field, v, 0.0, hi, false)
-}
-
-fn hidden(field: &str, h: &[usize]) -> Result<(), ConfigError> {
-    if h.len() > 8 || h.iter().any(|&w| w == 0 || w > 4096) {
-        return Err(ConfigError::OutOfRange {
-            field: field.into(),
-            value: format!("{h:?}"),
-            allowed: "at most 8 layers, each 1..=4096 wide".into(),
-        });
-    }
-    Ok(())
 }
 
 #[cfg(test)]

@@ -4,7 +4,12 @@
 //!
 //! - [`config`]: the YAML [`LearnConfig`] with the thesis's defaults (Tables 6.6, 6.10,
 //!   6.14) and [`LearnConfig::validate`].
-//! - [`ppo`] and [`td3`]: the algorithms, each readable top to bottom.
+//! - [`ppo`] and [`td3`]: the algorithms, each readable top to bottom, each with its
+//!   config section ([`PpoConfig`], [`Td3Config`]) and its [`Learner`] implementation
+//!   (which saves and loads its own named [`tensors`]).
+//! - [`learner`]: the [`Learner`] trait and the registry from [`Algorithm`] to
+//!   implementation; [`rollout`]: how learners step the envs ([`rollout::EpisodeTracker`]);
+//!   [`common`]: what learners and config share.
 //! - [`train()`]: vectorised training with evaluation, early stopping (§6.4.1),
 //!   checkpoints and bit-identical resume; [`load_policy`] and [`Policy::act`] for
 //!   greedy evaluation by other crates.
@@ -20,20 +25,27 @@
 pub mod bench_support;
 pub mod buffer;
 pub mod checkpoint;
+pub mod common;
 pub mod config;
 pub mod error;
 pub mod gae;
+pub mod learner;
 pub mod nn;
 pub mod policy;
 pub mod ppo;
+pub mod rollout;
 pub mod td3;
+pub mod tensors;
 pub mod toy;
 pub mod train;
 
 pub use checkpoint::{FileContents, load_policy, load_policy_file, read_contents};
-pub use config::{Algorithm, LearnConfig, PheromoneIntegration, PpoConfig, Td3Config, Td3Discrete};
+pub use config::{
+    Algorithm, LearnConfig, LearnerContext, PheromoneIntegration, PpoConfig, Td3Config, Td3Discrete,
+};
 pub use error::{ConfigError, LearnError};
-pub use policy::Policy;
+pub use learner::{Learner, new_learner};
+pub use policy::{ActionRule, Policy};
 pub use train::{
     EpisodeResult, Evaluation, Progress, TrainOptions, TrainSummary, eval_seed, run_episode,
     run_episode_with, train,

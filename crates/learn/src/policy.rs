@@ -9,15 +9,26 @@
 //! and penalised (§5.4.3), which is how the thesis's TD3 met masks (Table 5.1 reading).
 //! Inactive slots get the neutral action.
 
-use crate::config::{Algorithm, PheromoneIntegration};
+use crate::common::PheromoneIntegration;
 use crate::nn::{Mlp, MlpScratch};
 use pherl_env_api::StepOut;
 use rand::Rng;
 
+/// How a policy's network outputs choose an action.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ActionRule {
+    /// Logits of a masked softmax (PPO): greedy is the legal action of largest logit,
+    /// stochastic samples the masked softmax.
+    MaskedLogits,
+    /// An action vector whose argmax is executed, mask not applied (TD3, Table 5.1);
+    /// deterministic.
+    VectorArgmax,
+}
+
 /// A greedy, parameter-shared policy for every agent of a scenario.
 #[derive(Debug, Clone)]
 pub struct Policy {
-    pub(crate) algorithm: Algorithm,
+    pub(crate) rule: ActionRule,
     pub(crate) net: Mlp,
     pub(crate) params: Vec<f32>,
     pub(crate) obs_dim: usize,
@@ -35,7 +46,7 @@ pub struct Policy {
 impl Policy {
     /// Wraps a network (`obs_dim → … → action_count`).
     pub(crate) fn new(
-        algorithm: Algorithm,
+        rule: ActionRule,
         net: Mlp,
         params: Vec<f32>,
         neutral_action: u32,
@@ -45,7 +56,7 @@ impl Policy {
         let scratch = MlpScratch::new(&net, 1);
         let net_out = net.output_dim();
         Policy {
-            algorithm,
+            rule,
             obs_dim: net.input_dim(),
             action_count: net.output_dim(),
             net,
@@ -61,9 +72,9 @@ impl Policy {
         }
     }
 
-    /// The learner that trained it.
-    pub fn algorithm(&self) -> Algorithm {
-        self.algorithm
+    /// How its outputs choose an action.
+    pub fn rule(&self) -> ActionRule {
+        self.rule
     }
 
     /// Observation width it expects.
@@ -126,8 +137,8 @@ impl Policy {
             let z = &y[j * a..(j + 1) * a];
             let p = &out.action_pheromone[s * a..(s + 1) * a];
             let m = &out.action_mask[s * a..(s + 1) * a];
-            actions[s] = match (self.algorithm, rng.as_deref_mut()) {
-                (Algorithm::Ppo, Some(rng)) => {
+            actions[s] = match (self.rule, rng.as_deref_mut()) {
+                (ActionRule::MaskedLogits, Some(rng)) => {
                     let (mask, u, logp) = (&mut self.tmp_mask, &mut self.tmp_u, &mut self.tmp_logp);
                     effective_mask(m, self.neutral_action, mask);
                     for k in 0..a {
@@ -136,10 +147,10 @@ impl Policy {
                     masked_log_softmax(u, mask, logp);
                     sample_categorical(logp, rng)
                 }
-                (Algorithm::Ppo, None) => {
+                (ActionRule::MaskedLogits, None) => {
                     masked_argmax_with(z, p, c, m).unwrap_or(self.neutral_action as usize)
                 }
-                (Algorithm::Td3, _) => argmax_with(z, p, c),
+                (ActionRule::VectorArgmax, _) => argmax_with(z, p, c),
             } as u32;
         }
     }

@@ -19,16 +19,123 @@
 //! divided by the temperature `exp(−c·p̄)` when sampling and in the loss.
 
 use crate::buffer::RolloutBuffer;
-use crate::config::{Algorithm, LearnConfig, PheromoneIntegration, PpoConfig};
+use crate::common::{LearnerContext, PheromoneIntegration, hidden, int, positive, real};
+use crate::error::{ConfigError, LearnError};
 use crate::gae::NO_NEXT;
+use crate::learner::Learner;
 use crate::nn::{Activation, Adam, LayerInit, Mlp, MlpScratch, clip_scale};
 use crate::policy::{
-    Policy, effective_mask, masked_log_softmax, pheromone_temperature, sample_categorical,
+    ActionRule, Policy, effective_mask, masked_log_softmax, pheromone_temperature,
+    sample_categorical,
 };
-use crate::train::{EpisodeTracker, Metrics};
+use crate::rollout::{EpisodeTracker, Metrics};
+use crate::tensors::{Scalars, Tensors, load_adam, save_adam};
 use pherl_env_api::{EnvSpec, MultiAgentEnv, VecEnv};
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+/// PPO hyperparameters (Table 6.6 and RLlib defaults).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PpoConfig {
+    /// Agent-steps collected per iteration (Table 6.6: 4000).
+    pub train_batch_size: usize,
+    /// SGD minibatch size (Table 6.6: 128).
+    pub minibatch_size: usize,
+    /// Passes over the train batch per iteration (Table 6.6: 30).
+    pub sgd_iters: usize,
+    /// Adam learning rate α (Table 6.6: 5e-5).
+    pub lr: f32,
+    /// Adam epsilon.
+    pub adam_eps: f32,
+    /// Surrogate clipping ε (Table 6.6: 0.3).
+    pub clip: f32,
+    /// Discount γ (Table 6.6: 0.99).
+    pub gamma: f32,
+    /// GAE λ (RLlib default 1.0).
+    pub gae_lambda: f32,
+    /// Value-loss coefficient.
+    pub vf_coef: f32,
+    /// Squared value error clamped at this (RLlib `vf_clip_param`); `null` (the default,
+    /// as SB3) disables. See the module doc for why it is off.
+    pub vf_loss_clip: Option<f32>,
+    /// Entropy-bonus coefficient.
+    pub ent_coef: f32,
+    /// Initial coefficient of the KL(old ‖ new) penalty; 0 disables it.
+    pub kl_coef: f32,
+    /// KL target of the adaptive penalty (×1.5 above 2·target, ×0.5 below target/2).
+    pub kl_target: f32,
+    /// Normalise advantages to zero mean, unit std over the train batch.
+    pub normalize_advantages: bool,
+    /// Clip the global gradient norm; `null` disables.
+    pub max_grad_norm: Option<f32>,
+    /// Hidden layer widths of the policy and the value network.
+    pub hidden: Vec<usize>,
+    /// Hidden activation.
+    pub activation: Activation,
+}
+
+impl Default for PpoConfig {
+    fn default() -> Self {
+        PpoConfig {
+            train_batch_size: 4000,
+            minibatch_size: 128,
+            sgd_iters: 30,
+            lr: 5e-5,
+            adam_eps: 1e-8,
+            clip: 0.3,
+            gamma: 0.99,
+            gae_lambda: 1.0,
+            vf_coef: 1.0,
+            vf_loss_clip: None,
+            ent_coef: 0.0,
+            kl_coef: 0.2,
+            kl_target: 0.01,
+            normalize_advantages: true,
+            max_grad_norm: None,
+            hidden: vec![64, 64],
+            activation: Activation::Tanh,
+        }
+    }
+}
+
+impl PpoConfig {
+    /// Checks every field against its allowed range.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        int(
+            "ppo.train_batch_size",
+            self.train_batch_size as u64,
+            1,
+            1 << 24,
+        )?;
+        if self.minibatch_size == 0 || self.minibatch_size > self.train_batch_size {
+            return Err(ConfigError::OutOfRange {
+                field: "ppo.minibatch_size".into(),
+                value: self.minibatch_size.to_string(),
+                allowed: format!("1..=ppo.train_batch_size ({})", self.train_batch_size),
+            });
+        }
+        int("ppo.sgd_iters", self.sgd_iters as u64, 1, 10_000)?;
+        positive("ppo.lr", self.lr, 1.0)?;
+        positive("ppo.adam_eps", self.adam_eps, 1.0)?;
+        positive("ppo.clip", self.clip, 10.0)?;
+        real("ppo.gamma", self.gamma, 0.0, 1.0, true)?;
+        real("ppo.gae_lambda", self.gae_lambda, 0.0, 1.0, true)?;
+        real("ppo.vf_coef", self.vf_coef, 0.0, 1e6, true)?;
+        if let Some(c) = self.vf_loss_clip {
+            positive("ppo.vf_loss_clip", c, 1e12)?;
+        }
+        real("ppo.ent_coef", self.ent_coef, 0.0, 1e6, true)?;
+        real("ppo.kl_coef", self.kl_coef, 0.0, 1e6, true)?;
+        positive("ppo.kl_target", self.kl_target, 1e6)?;
+        if let Some(c) = self.max_grad_norm {
+            positive("ppo.max_grad_norm", c, 1e12)?;
+        }
+        hidden("ppo.hidden", &self.hidden)
+    }
+}
 
 /// Loss terms of one minibatch (means over its rows).
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
@@ -95,8 +202,8 @@ pub struct Ppo {
 impl Ppo {
     /// A fresh learner for `spec`, initialised from `rng` (orthogonal init, CleanRL
     /// gains: √2 hidden, 0.01 policy head, 1 value head).
-    pub fn new(spec: &EnvSpec, cfg: &LearnConfig, rng: &mut ChaCha8Rng) -> Self {
-        let p = cfg.ppo.clone();
+    pub fn new(spec: &EnvSpec, p: &PpoConfig, cfg: &LearnerContext, rng: &mut ChaCha8Rng) -> Self {
+        let p = p.clone();
         let (d, a) = (spec.observation.dim(), spec.action_count);
         let sizes = |out: usize| {
             let mut s = vec![d];
@@ -114,7 +221,7 @@ impl Ppo {
         );
         let critic_params =
             critic.init(LayerInit::Orthogonal(gain), LayerInit::Orthogonal(1.0), rng);
-        let (c_sample, c_loss, c_temp) = match cfg.pheromone_integration {
+        let (c_sample, c_loss, c_temp) = match cfg.integration {
             PheromoneIntegration::None => (0.0, 0.0, 0.0),
             PheromoneIntegration::LogitNoise => {
                 let c = cfg.pheromone_scale;
@@ -125,7 +232,7 @@ impl Ppo {
         let rows = cfg.num_envs * spec.num_slots;
         let mb = p.minibatch_size;
         Ppo {
-            integration: cfg.pheromone_integration,
+            integration: cfg.integration,
             c_sample,
             c_loss,
             c_temp,
@@ -165,7 +272,7 @@ impl Ppo {
     pub fn policy(&self) -> Policy {
         // The policy applies the scale only under method 1 (logit noise).
         Policy::new(
-            Algorithm::Ppo,
+            ActionRule::MaskedLogits,
             self.actor.clone(),
             self.actor_params.clone(),
             self.neutral,
@@ -175,7 +282,7 @@ impl Ppo {
     }
 
     /// One PPO iteration: collect a train batch, compute advantages, update.
-    pub(crate) fn iteration<E: MultiAgentEnv>(
+    fn iterate<E: MultiAgentEnv>(
         &mut self,
         venv: &mut VecEnv<E>,
         rng: &mut ChaCha8Rng,
@@ -553,6 +660,41 @@ impl Ppo {
     }
 }
 
+impl<E: MultiAgentEnv> Learner<E> for Ppo {
+    fn iteration(
+        &mut self,
+        venv: &mut VecEnv<E>,
+        rng: &mut ChaCha8Rng,
+        episodes: &mut EpisodeTracker,
+        _limit: u64,
+    ) -> Metrics {
+        // A PPO iteration is a whole train batch, whatever the limit.
+        self.iterate(venv, rng, episodes)
+    }
+
+    fn policy(&self) -> Policy {
+        Ppo::policy(self)
+    }
+
+    /// Both networks, both optimisers and the adaptive KL coefficient.
+    fn save(&self, t: &mut Tensors, s: &mut Scalars) {
+        t.put_mlp("actor", &self.actor, &self.actor_params);
+        t.put_mlp("critic", &self.critic, &self.critic_params);
+        save_adam(t, s, "actor", &self.actor_opt);
+        save_adam(t, s, "critic", &self.critic_opt);
+        s.put_f32("kl_coef", self.kl_coef);
+    }
+
+    fn load(&mut self, t: &mut Tensors, s: &Scalars, path: &Path) -> Result<(), LearnError> {
+        self.actor_params = t.take_mlp(path, "actor", &self.actor)?;
+        self.critic_params = t.take_mlp(path, "critic", &self.critic)?;
+        load_adam(t, s, path, "actor", &mut self.actor_opt)?;
+        load_adam(t, s, path, "critic", &mut self.critic_opt)?;
+        self.kl_coef = s.get_f32(path, "kl_coef")?;
+        Ok(())
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -563,7 +705,7 @@ mod tests {
     /// current policy's, so that some ratios are clipped.
     fn tiny(integration: PheromoneIntegration) -> Ppo {
         let env = Corridor::new(3, 4, 1, 20);
-        let mut cfg = LearnConfig::new(Algorithm::Ppo);
+        let mut cfg = crate::LearnConfig::new(crate::Algorithm::Ppo);
         cfg.num_envs = 2;
         cfg.ppo.hidden = vec![5, 4];
         cfg.ppo.train_batch_size = 24;
@@ -575,7 +717,7 @@ mod tests {
         cfg.pheromone_integration = integration;
         cfg.pheromone_scale = 0.7;
         let mut rng = ChaCha8Rng::seed_from_u64(11);
-        let mut ppo = Ppo::new(env.spec(), &cfg, &mut rng);
+        let mut ppo = Ppo::new(env.spec(), &cfg.ppo, &cfg.context(), &mut rng);
         // Make the policy non-trivial, then collect with it.
         for p in ppo.actor_params.iter_mut() {
             *p += rng.random_range(-0.5..0.5);

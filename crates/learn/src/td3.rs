@@ -67,14 +67,174 @@
 //!    of all targets.
 
 use crate::buffer::ReplayBuffer;
-use crate::config::{Algorithm, LearnConfig, PheromoneIntegration, Td3Config, Td3Discrete};
+use crate::common::{LearnerContext, PheromoneIntegration, hidden, int, positive, real};
+use crate::error::{ConfigError, LearnError};
+use crate::learner::Learner;
 use crate::nn::{Activation, Adam, LayerInit, Mlp, MlpScratch, clip_scale};
-use crate::policy::{Policy, argmax_with, effective_mask, pheromone_temperature};
-use crate::train::{EpisodeTracker, Metrics};
+use crate::policy::{ActionRule, Policy, argmax_with, effective_mask, pheromone_temperature};
+use crate::rollout::{EpisodeTracker, Metrics};
+use crate::tensors::{Scalars, Tensors, load_adam, save_adam};
 use pherl_env_api::{EnvSpec, MultiAgentEnv, VecEnv};
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+/// How TD3 learns a discrete action from its actor's vector (see [`crate::td3`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Td3Discrete {
+    /// The critics learn Q of the executed action (stored as its corner of `[-1, 1]^A`);
+    /// the actor ascends the expected Q under `softmax(μ(s)/τ)`.
+    Expected,
+    /// The critics learn Q of the perturbed vector itself; the actor ascends
+    /// `Q1(s, μ(s))` by the deterministic policy gradient (TD3 as published).
+    Vector,
+}
+
+/// TD3 hyperparameters (Tables 6.10 / 6.14 and Fujimoto et al. 2018 defaults).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Td3Config {
+    /// Replay capacity in transitions (Table 6.10: 1e6; Table 6.14: 5e6).
+    pub buffer_size: usize,
+    /// Agent-steps of uniform random actions before learning (Table 6.10: 18000;
+    /// Table 6.14: 180000).
+    pub learning_starts: u64,
+    /// Adam learning rate of actor and critics (Tables 6.10 / 6.14: 1e-3).
+    pub lr: f32,
+    /// Adam epsilon.
+    pub adam_eps: f32,
+    /// Minibatch size (Tables 6.10 / 6.14: 512).
+    pub batch_size: usize,
+    /// Discount γ (0.99).
+    pub gamma: f32,
+    /// Polyak factor of the target networks.
+    pub tau: f32,
+    /// Critic updates per actor (and target) update.
+    pub policy_delay: u32,
+    /// Std of the Gaussian exploration noise on the action vector.
+    pub exploration_noise: f32,
+    /// ε-greedy exploration over **legal** actions (see [`crate::td3`]): after
+    /// `learning_starts`, each decision is, with probability ε, a legal action drawn
+    /// uniformly. ε falls linearly from `epsilon_start` to `epsilon_end` over
+    /// `epsilon_decay_steps` agent-steps after `learning_starts`, then stays.
+    /// `epsilon_start = epsilon_end = 0` is the Gaussian-only exploration of Fujimoto et
+    /// al.
+    pub epsilon_start: f32,
+    /// Final ε of the schedule.
+    pub epsilon_end: f32,
+    /// Coefficient of the actor's action penalty `action_l2 · mean_batch ‖μ(s)‖²`,
+    /// which keeps its tanh out of saturation (see [`crate::td3`]); 0 disables.
+    pub action_l2: f32,
+    /// How the discrete action is learned (see [`crate::td3`]): `expected` (default) or
+    /// `vector` (Fujimoto et al.'s deterministic policy gradient on the raw vector).
+    pub discrete: Td3Discrete,
+    /// Temperature τ of `expected`'s softmax over the actor's vector.
+    pub actor_temperature: f32,
+    /// Agent-steps after `learning_starts` over which ε falls to `epsilon_end` (0: at
+    /// once).
+    pub epsilon_decay_steps: u64,
+    /// Std of the target-policy smoothing noise.
+    pub target_noise: f32,
+    /// Clip of the target-policy smoothing noise.
+    pub target_noise_clip: f32,
+    /// Agent-steps collected per gradient step (replay ratio).
+    pub train_every: u64,
+    /// Agent-steps per logged iteration.
+    pub steps_per_iteration: u64,
+    /// Clip the global gradient norm of each network; `null` disables.
+    pub max_grad_norm: Option<f32>,
+    /// Hidden layer widths of the actor and both critics.
+    pub hidden: Vec<usize>,
+    /// Hidden activation.
+    pub activation: Activation,
+}
+
+impl Default for Td3Config {
+    fn default() -> Self {
+        Td3Config {
+            buffer_size: 1_000_000,
+            learning_starts: 18_000,
+            lr: 1e-3,
+            adam_eps: 1e-8,
+            batch_size: 512,
+            gamma: 0.99,
+            tau: 0.005,
+            policy_delay: 2,
+            exploration_noise: 0.1,
+            epsilon_start: 1.0,
+            epsilon_end: 0.1,
+            epsilon_decay_steps: 100_000,
+            action_l2: 0.1,
+            discrete: Td3Discrete::Expected,
+            actor_temperature: 1.0,
+            target_noise: 0.2,
+            target_noise_clip: 0.5,
+            train_every: 16,
+            steps_per_iteration: 1000,
+            max_grad_norm: None,
+            hidden: vec![64, 64],
+            activation: Activation::Relu,
+        }
+    }
+}
+
+impl Td3Config {
+    /// Checks every field against its allowed range.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        int("td3.batch_size", self.batch_size as u64, 1, 1 << 20)?;
+        if self.buffer_size < self.batch_size || self.buffer_size > 1 << 30 {
+            return Err(ConfigError::OutOfRange {
+                field: "td3.buffer_size".into(),
+                value: self.buffer_size.to_string(),
+                allowed: format!("td3.batch_size ({})..=2^30", self.batch_size),
+            });
+        }
+        positive("td3.lr", self.lr, 1.0)?;
+        positive("td3.adam_eps", self.adam_eps, 1.0)?;
+        real("td3.gamma", self.gamma, 0.0, 1.0, true)?;
+        positive("td3.tau", self.tau, 1.0)?;
+        int("td3.policy_delay", self.policy_delay as u64, 1, 1000)?;
+        real(
+            "td3.exploration_noise",
+            self.exploration_noise,
+            0.0,
+            10.0,
+            true,
+        )?;
+        real("td3.epsilon_start", self.epsilon_start, 0.0, 1.0, true)?;
+        real("td3.epsilon_end", self.epsilon_end, 0.0, 1.0, true)?;
+        int(
+            "td3.epsilon_decay_steps",
+            self.epsilon_decay_steps,
+            0,
+            u64::MAX / 4,
+        )?;
+        real("td3.action_l2", self.action_l2, 0.0, 100.0, true)?;
+        positive("td3.actor_temperature", self.actor_temperature, 100.0)?;
+        real("td3.target_noise", self.target_noise, 0.0, 10.0, true)?;
+        real(
+            "td3.target_noise_clip",
+            self.target_noise_clip,
+            0.0,
+            10.0,
+            true,
+        )?;
+        int("td3.train_every", self.train_every, 1, 1 << 20)?;
+        int(
+            "td3.steps_per_iteration",
+            self.steps_per_iteration,
+            1,
+            1 << 30,
+        )?;
+        if let Some(c) = self.max_grad_norm {
+            positive("td3.max_grad_norm", c, 1e12)?;
+        }
+        hidden("td3.hidden", &self.hidden)
+    }
+}
 
 /// The TD3 learner: actor, twin critics, their targets, optimisers, replay and scratch.
 pub struct Td3 {
@@ -134,8 +294,8 @@ pub struct Td3 {
 
 impl Td3 {
     /// A fresh learner for `spec` (PyTorch-default init, as CleanRL), from `rng`.
-    pub fn new(spec: &EnvSpec, cfg: &LearnConfig, rng: &mut ChaCha8Rng) -> Self {
-        let p = cfg.td3.clone();
+    pub fn new(spec: &EnvSpec, p: &Td3Config, cfg: &LearnerContext, rng: &mut ChaCha8Rng) -> Self {
+        let p = p.clone();
         let (d, a) = (spec.observation.dim(), spec.action_count);
         let sizes = |inp: usize, out: usize| {
             let mut s = vec![inp];
@@ -151,12 +311,12 @@ impl Td3 {
         let q2_params = critic.init(init, init, rng);
         let rows = cfg.num_envs * spec.num_slots;
         let b = p.batch_size;
-        let c = match cfg.pheromone_integration {
+        let c = match cfg.integration {
             PheromoneIntegration::None => 0.0,
             _ => cfg.pheromone_scale,
         };
         Td3 {
-            integration: cfg.pheromone_integration,
+            integration: cfg.integration,
             c,
             neutral: spec.neutral_action,
             obs_dim: d,
@@ -219,7 +379,7 @@ impl Td3 {
     pub fn policy(&self) -> Policy {
         // The policy applies the scale only under method 1 (logit noise).
         Policy::new(
-            Algorithm::Td3,
+            ActionRule::VectorArgmax,
             self.actor.clone(),
             self.actor_params.clone(),
             self.neutral,
@@ -230,7 +390,7 @@ impl Td3 {
 
     /// Collects up to `steps_per_iteration` agent-steps (fewer if `limit` is smaller),
     /// training as it goes.
-    pub(crate) fn iteration<E: MultiAgentEnv>(
+    fn iterate<E: MultiAgentEnv>(
         &mut self,
         venv: &mut VecEnv<E>,
         rng: &mut ChaCha8Rng,
@@ -595,6 +755,82 @@ impl Td3 {
     }
 }
 
+impl<E: MultiAgentEnv> Learner<E> for Td3 {
+    fn iteration(
+        &mut self,
+        venv: &mut VecEnv<E>,
+        rng: &mut ChaCha8Rng,
+        episodes: &mut EpisodeTracker,
+        limit: u64,
+    ) -> Metrics {
+        self.iterate(venv, rng, episodes, limit)
+    }
+
+    fn policy(&self) -> Policy {
+        Td3::policy(self)
+    }
+
+    /// Actor, critics, their targets, the three optimisers, the replay buffer and the
+    /// step counters.
+    fn save(&self, t: &mut Tensors, s: &mut Scalars) {
+        t.put_mlp("actor", &self.actor, &self.actor_params);
+        t.put_mlp("actor_target", &self.actor, &self.actor_target);
+        t.put_mlp("q1", &self.critic, &self.q1_params);
+        t.put_mlp("q1_target", &self.critic, &self.q1_target);
+        t.put_mlp("q2", &self.critic, &self.q2_params);
+        t.put_mlp("q2_target", &self.critic, &self.q2_target);
+        save_adam(t, s, "actor", &self.actor_opt);
+        save_adam(t, s, "q1", &self.q1_opt);
+        save_adam(t, s, "q2", &self.q2_opt);
+        let r = &self.replay;
+        let n = r.len();
+        t.put("replay.obs", vec![n, r.obs_dim], r.obs.clone());
+        t.put("replay.actions", vec![n, r.act_dim], r.actions.clone());
+        t.put("replay.rewards", vec![n], r.rewards.clone());
+        t.put("replay.next_obs", vec![n, r.obs_dim], r.next_obs.clone());
+        t.put("replay.terminated", vec![n], r.terminated.clone());
+        s.put("replay.pos", r.pos as u64);
+        s.put("replay.len", n as u64);
+        s.put("steps", self.steps);
+        s.put("updates", self.updates);
+        s.put("credit", self.credit);
+    }
+
+    fn load(&mut self, t: &mut Tensors, s: &Scalars, path: &Path) -> Result<(), LearnError> {
+        self.actor_params = t.take_mlp(path, "actor", &self.actor)?;
+        self.actor_target = t.take_mlp(path, "actor_target", &self.actor)?;
+        self.q1_params = t.take_mlp(path, "q1", &self.critic)?;
+        self.q1_target = t.take_mlp(path, "q1_target", &self.critic)?;
+        self.q2_params = t.take_mlp(path, "q2", &self.critic)?;
+        self.q2_target = t.take_mlp(path, "q2_target", &self.critic)?;
+        load_adam(t, s, path, "actor", &mut self.actor_opt)?;
+        load_adam(t, s, path, "q1", &mut self.q1_opt)?;
+        load_adam(t, s, path, "q2", &mut self.q2_opt)?;
+        let (n, pos) = (
+            s.get_usize(path, "replay.len")?,
+            s.get_usize(path, "replay.pos")?,
+        );
+        let cap = self.replay.capacity;
+        if n > cap || (n < cap && pos != 0) || pos >= cap.max(1) {
+            return Err(LearnError::corrupt(
+                path,
+                "replay buffer size or position out of range",
+            ));
+        }
+        let (d, a) = (self.replay.obs_dim, self.replay.act_dim);
+        self.replay.obs = t.take(path, "replay.obs", n * d)?;
+        self.replay.actions = t.take(path, "replay.actions", n * a)?;
+        self.replay.rewards = t.take(path, "replay.rewards", n)?;
+        self.replay.next_obs = t.take(path, "replay.next_obs", n * d)?;
+        self.replay.terminated = t.take(path, "replay.terminated", n)?;
+        self.replay.pos = pos;
+        self.steps = s.get(path, "steps")?;
+        self.updates = s.get(path, "updates")?;
+        self.credit = s.get(path, "credit")?;
+        Ok(())
+    }
+}
+
 /// A uniform draw among the legal entries of `mask` (which has one).
 fn legal_draw(mask: &[bool], rng: &mut ChaCha8Rng) -> usize {
     let legal = mask.iter().filter(|&&m| m).count();
@@ -640,7 +876,7 @@ mod tests {
 
     fn tiny_with(discrete: Td3Discrete) -> (Td3, ChaCha8Rng) {
         let env = Corridor::new(3, 4, 1, 20);
-        let mut cfg = LearnConfig::new(Algorithm::Td3);
+        let mut cfg = crate::LearnConfig::new(crate::Algorithm::Td3);
         cfg.td3.discrete = discrete;
         cfg.num_envs = 2;
         cfg.td3.hidden = vec![6, 5];
@@ -649,11 +885,11 @@ mod tests {
         cfg.td3.buffer_size = 1000;
         cfg.td3.learning_starts = 20;
         let mut rng = ChaCha8Rng::seed_from_u64(5);
-        let mut td3 = Td3::new(env.spec(), &cfg, &mut rng);
+        let mut td3 = Td3::new(env.spec(), &cfg.td3, &cfg.context(), &mut rng);
         let mut venv = VecEnv::new(vec![env.clone(), env], 1, 1).unwrap();
         venv.reset();
         let mut tr = EpisodeTracker::new(2);
-        td3.iteration(&mut venv, &mut rng, &mut tr, 300);
+        td3.iterate(&mut venv, &mut rng, &mut tr, 300);
         for p in td3.q1_target.iter_mut().chain(td3.actor_target.iter_mut()) {
             *p += rng.random_range(-0.2..0.2);
         }

@@ -372,6 +372,7 @@ impl MultiAgentEnv for Crossing {
         self.observe(out);
     }
 
+    #[allow(clippy::needless_range_loop)]
     fn step(&mut self, actions: &[u32], out: &mut StepOut) {
         out.step += 1;
         let last = out.step >= self.spec.max_steps;

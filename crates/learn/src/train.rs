@@ -21,14 +21,13 @@
 //! Files in the output directory: `checkpoint.safetensors`, `best.safetensors`,
 //! `config.resolved.yaml`, `metrics.csv`, `metrics.jsonl`.
 
-use crate::checkpoint::{
-    self, BEST_POLICY_FILE, CHECKPOINT_FILE, LearnerScalars, PolicyHeader, Tensors,
-};
-use crate::config::{Algorithm, LearnConfig};
+use crate::checkpoint::{self, BEST_POLICY_FILE, CHECKPOINT_FILE, PolicyHeader};
+use crate::config::LearnConfig;
 use crate::error::LearnError;
+use crate::learner::new_learner;
 use crate::policy::Policy;
-use crate::ppo::Ppo;
-use crate::td3::Td3;
+use crate::rollout::EpisodeTracker;
+use crate::tensors::{Scalars, Tensors};
 use indicatif::{ProgressBar, ProgressStyle};
 use pherl_env_api::{EnvSpec, MultiAgentEnv, StepOut, VecEnv, episode_seed};
 use rand::SeedableRng;
@@ -38,9 +37,6 @@ use serde::{Deserialize, Serialize};
 use std::io::{IsTerminal, Write};
 use std::path::Path;
 use std::time::Instant;
-
-/// Named values a learner reports for one iteration.
-pub(crate) type Metrics = Vec<(&'static str, f64)>;
 
 /// One logged row of `metrics.csv` / `metrics.jsonl`.
 type Row = Vec<(String, f64)>;
@@ -144,110 +140,7 @@ pub(crate) struct RunState {
     best_eval_bits: Option<u64>,
     evals_since_best: u32,
     stopped_early: bool,
-    learner: LearnerScalars,
-}
-
-/// Per-copy running episode rewards; the finished episodes of the current iteration;
-/// the actions chosen in it at decisions with more than one legal action.
-pub(crate) struct EpisodeTracker {
-    running: Vec<f64>,
-    finished: Vec<f64>,
-    reward_sum: f64,
-    /// Per action: how often it was chosen at a decision with a choice.
-    choices: Vec<u64>,
-}
-
-impl EpisodeTracker {
-    /// For `num_envs` copies.
-    pub fn new(num_envs: usize) -> Self {
-        EpisodeTracker {
-            running: vec![0.0; num_envs],
-            finished: Vec::new(),
-            reward_sum: 0.0,
-            choices: Vec::new(),
-        }
-    }
-
-    /// Counts `actions` (one per slot of every copy) at the decisions of `venv`'s current
-    /// outputs with more than one legal action, steps `venv` with them and accounts the
-    /// rewards. The one way learners step their envs.
-    pub fn step<E: MultiAgentEnv>(&mut self, venv: &mut VecEnv<E>, actions: &[u32]) {
-        for (i, out) in venv.outs().iter().enumerate() {
-            let n = out.active.len();
-            if out.episode_done || n == 0 {
-                continue;
-            }
-            let a = out.action_mask.len() / n;
-            if self.choices.len() < a {
-                self.choices.resize(a, 0);
-            }
-            for s in (0..n).filter(|&s| out.active[s]) {
-                let legal = out.action_mask[s * a..(s + 1) * a].iter().filter(|&&m| m);
-                let act = actions[i * n + s] as usize;
-                if legal.count() > 1 && act < a {
-                    self.choices[act] += 1;
-                }
-            }
-        }
-        venv.step(actions);
-        self.observe(venv);
-    }
-
-    /// Decisions with a choice since the last call, and each action's share of them
-    /// (NaN without decisions), for `action_count` actions.
-    pub(crate) fn take_choices(&mut self, action_count: usize) -> (u64, Vec<f64>) {
-        self.choices.resize(self.choices.len().max(action_count), 0);
-        let total: u64 = self.choices.iter().sum();
-        let shares = self.choices[..action_count]
-            .iter()
-            .map(|&c| {
-                if total > 0 {
-                    c as f64 / total as f64
-                } else {
-                    f64::NAN
-                }
-            })
-            .collect();
-        self.choices.fill(0);
-        (total, shares)
-    }
-
-    /// Forgets episodes in progress (a new segment starts fresh envs).
-    fn begin_segment(&mut self) {
-        self.running.fill(0.0);
-    }
-
-    /// Accounts the rewards of the step `venv` just made.
-    pub fn observe<E: MultiAgentEnv>(&mut self, venv: &VecEnv<E>) {
-        for (i, out) in venv.outs().iter().enumerate() {
-            if venv.just_reset(i) {
-                self.running[i] = 0.0;
-                continue;
-            }
-            let r: f64 = out.reward.iter().map(|&r| r as f64).sum();
-            self.running[i] += r;
-            self.reward_sum += r;
-            if out.episode_done {
-                self.finished.push(self.running[i]);
-                self.running[i] = 0.0;
-            }
-        }
-    }
-
-    /// (mean finished-episode reward or NaN, finished episodes, reward sum) since the
-    /// last call.
-    pub(crate) fn take(&mut self) -> (f64, usize, f64) {
-        let n = self.finished.len();
-        let mean = if n > 0 {
-            self.finished.iter().sum::<f64>() / n as f64
-        } else {
-            f64::NAN
-        };
-        let out = (mean, n, self.reward_sum);
-        self.finished.clear();
-        self.reward_sum = 0.0;
-        out
-    }
+    learner: Scalars,
 }
 
 /// Result of one greedy episode.
@@ -333,55 +226,6 @@ fn evaluate<E: MultiAgentEnv>(
         rewards[e] = r;
     }
     rewards
-}
-
-/// The learner of a run.
-enum Learner {
-    Ppo(Box<Ppo>),
-    Td3(Box<Td3>),
-}
-
-impl Learner {
-    fn new(spec: &EnvSpec, cfg: &LearnConfig, rng: &mut ChaCha8Rng) -> Self {
-        match cfg.algorithm {
-            Algorithm::Ppo => Learner::Ppo(Box::new(Ppo::new(spec, cfg, rng))),
-            Algorithm::Td3 => Learner::Td3(Box::new(Td3::new(spec, cfg, rng))),
-        }
-    }
-
-    fn iteration<E: MultiAgentEnv>(
-        &mut self,
-        venv: &mut VecEnv<E>,
-        rng: &mut ChaCha8Rng,
-        tr: &mut EpisodeTracker,
-        limit: u64,
-    ) -> Metrics {
-        match self {
-            Learner::Ppo(p) => p.iteration(venv, rng, tr),
-            Learner::Td3(t) => t.iteration(venv, rng, tr, limit),
-        }
-    }
-
-    fn policy(&self) -> Policy {
-        match self {
-            Learner::Ppo(p) => p.policy(),
-            Learner::Td3(t) => t.policy(),
-        }
-    }
-
-    fn save(&self, t: &mut Tensors) -> LearnerScalars {
-        match self {
-            Learner::Ppo(p) => checkpoint::save_ppo(p, t),
-            Learner::Td3(x) => checkpoint::save_td3(x, t),
-        }
-    }
-
-    fn load(&mut self, t: &mut Tensors, s: &LearnerScalars, path: &Path) -> Result<(), LearnError> {
-        match self {
-            Learner::Ppo(p) => checkpoint::load_ppo(p, t, s, path),
-            Learner::Td3(x) => checkpoint::load_td3(x, t, s, path),
-        }
-    }
 }
 
 /// First field (dotted path) where two configs differ, ignoring `total_steps` and
@@ -660,13 +504,13 @@ where
             });
         }
         let rng = st.rng.restore(&ckpt_path)?;
-        let mut learner = Learner::new(&spec, cfg, &mut ChaCha8Rng::seed_from_u64(0));
+        let mut learner = new_learner::<E>(&spec, cfg, &mut ChaCha8Rng::seed_from_u64(0));
         learner.load(&mut tensors, &st.learner, &ckpt_path)?;
         let from = st.steps;
         (rng, learner, st, Some(from))
     } else {
         let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed);
-        let learner = Learner::new(&spec, cfg, &mut rng);
+        let learner = new_learner::<E>(&spec, cfg, &mut rng);
         let st = RunState {
             policy: PolicyHeader::for_run(cfg, scenario_id, &spec, 0),
             config: cfg.clone(),
@@ -678,7 +522,7 @@ where
             best_eval_bits: None,
             evals_since_best: 0,
             stopped_early: false,
-            learner: LearnerScalars::default(),
+            learner: Scalars::default(),
         };
         (rng, learner, st, None)
     };
@@ -841,7 +685,9 @@ where
             )?;
         }
         let mut tensors = Tensors::default();
-        st.learner = learner.save(&mut tensors);
+        let mut scalars = Scalars::default();
+        learner.save(&mut tensors, &mut scalars);
+        st.learner = scalars;
         st.rng = RngState::of(&rng);
         st.policy = PolicyHeader::for_run(cfg, scenario_id, &spec, st.steps);
         let state = serde_json::to_string(&st).expect("run state serialises");

@@ -3,10 +3,8 @@
 mod common;
 use common::*;
 use pherl_env_api::{MultiAgentEnv, StepOut};
-use pherl_learn::ppo::Ppo;
-use pherl_learn::td3::Td3;
 use pherl_learn::toy::{Bandit, Corridor, Crossing};
-use pherl_learn::{Algorithm, LearnConfig, Policy, load_policy, run_episode, train};
+use pherl_learn::{LearnConfig, Policy, load_policy, run_episode, train};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
@@ -14,10 +12,7 @@ use rand_chacha::ChaCha8Rng;
 /// show that reaching the optimum took learning.
 fn untrained_reward<E: MultiAgentEnv>(env: &mut E, cfg: &LearnConfig) -> f64 {
     let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed);
-    let mut policy: Policy = match cfg.algorithm {
-        Algorithm::Ppo => Ppo::new(env.spec(), cfg, &mut rng).policy(),
-        Algorithm::Td3 => Td3::new(env.spec(), cfg, &mut rng).policy(),
-    };
+    let mut policy: Policy = pherl_learn::new_learner::<E>(env.spec(), cfg, &mut rng).policy();
     run_episode(env, &mut policy, pherl_learn::eval_seed(cfg.seed, 0)).reward
 }
 

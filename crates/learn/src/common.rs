@@ -1,0 +1,86 @@
+//! What every learner shares and the shared code needs to name: the [`Algorithm`]s,
+//! Table 4.1's learner-side [`PheromoneIntegration`], the run-level settings a learner
+//! is built with ([`LearnerContext`]) and the range checks of config fields. A leaf
+//! module: the learners, the config and the registry import it, it imports none of them.
+
+use crate::error::ConfigError;
+use serde::{Deserialize, Serialize};
+
+/// Which learner trains the shared policy.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Algorithm {
+    /// Proximal Policy Optimisation, discrete actions (§2.8.3, Table 6.6).
+    Ppo,
+    /// Twin Delayed DDPG on an `action_count`-vector whose argmax is executed (§2.8.4,
+    /// Tables 5.1, 6.10, 6.14).
+    Td3,
+}
+
+/// Table 4.1's learner-side pheromone integration (methods 3 and 4 are env switches).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PheromoneIntegration {
+    /// No learner-side integration (methods 3 + 4 only: the thesis's PERL).
+    None,
+    /// Method 1 (§4.3.1): `pheromone_scale · action_pheromone` added to the action
+    /// logits (PPO) or to the action vector (TD3) before the action is chosen.
+    LogitNoise,
+    /// Method 2 (§4.3.2): exploration scaled by the local pheromone level `p̄` (mean of
+    /// the slot's `action_pheromone` row): PPO samples at temperature
+    /// `exp(-pheromone_scale · p̄)`, TD3's exploration noise std is multiplied by it.
+    Exploration,
+}
+
+/// The run-level settings a learner is built with (the shared part of
+/// [`crate::LearnConfig`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LearnerContext {
+    /// Environment copies stepped together.
+    pub num_envs: usize,
+    /// Table 4.1 method 1 / 2, or none.
+    pub integration: PheromoneIntegration,
+    /// Strength `c` of methods 1 and 2.
+    pub pheromone_scale: f32,
+    /// Method 1 with PPO: the pheromone term is part of the policy in the loss too.
+    pub pheromone_in_loss: bool,
+}
+
+pub(crate) fn int(field: &str, v: u64, lo: u64, hi: u64) -> Result<(), ConfigError> {
+    if v < lo || v > hi {
+        return Err(ConfigError::OutOfRange {
+            field: field.into(),
+            value: v.to_string(),
+            allowed: format!("{lo}..={hi}"),
+        });
+    }
+    Ok(())
+}
+
+pub(crate) fn real(field: &str, v: f32, lo: f32, hi: f32, closed: bool) -> Result<(), ConfigError> {
+    let ok = v.is_finite() && v >= lo && v <= hi && (closed || v > lo);
+    if !ok {
+        let open = if closed { "[" } else { "(" };
+        return Err(ConfigError::OutOfRange {
+            field: field.into(),
+            value: v.to_string(),
+            allowed: format!("a finite number in {open}{lo}, {hi}]"),
+        });
+    }
+    Ok(())
+}
+
+pub(crate) fn positive(field: &str, v: f32, hi: f32) -> Result<(), ConfigError> {
+    real(field, v, 0.0, hi, false)
+}
+
+pub(crate) fn hidden(field: &str, h: &[usize]) -> Result<(), ConfigError> {
+    if h.len() > 8 || h.iter().any(|&w| w == 0 || w > 4096) {
+        return Err(ConfigError::OutOfRange {
+            field: field.into(),
+            value: format!("{h:?}"),
+            allowed: "at most 8 layers, each 1..=4096 wide".into(),
+        });
+    }
+    Ok(())
+}
