@@ -138,8 +138,49 @@ fn main() -> ExitCode {
 }
 
 /// The error and its causes on one line, `a: b: c`, skipping a cause whose text the
-/// message already holds (library errors often embed their source's text).
+/// message already holds (library errors often embed their source's text). The YAML
+/// parser's hints meant for programmers are reworded for users.
 fn error_text(e: &anyhow::Error) -> String {
+    let mut text = chain_text(e);
+    for (from, to) in [
+        (
+            ", set DuplicateKeyPolicy in Options if acceptable",
+            " (each key may appear once)",
+        ),
+        (
+            "invalid boolean (strict mode expects true/false)",
+            "invalid boolean: write true or false (YAML 1.1's yes/no/on/off/y/n are not booleans here)",
+        ),
+    ] {
+        text = text.replace(from, to);
+    }
+    shorten_long_numbers(&text)
+}
+
+/// Rewrites every run of 22 or more digits (how `{}` prints an f64 of 1e21 or more, up to
+/// 309 digits for 1e308) in scientific notation, `1e300`: a message stays readable
+/// whatever the user typed.
+fn shorten_long_numbers(text: &str) -> String {
+    let mut out = String::with_capacity(text.len());
+    let mut rest = text;
+    while let Some(start) = rest.find(|c: char| c.is_ascii_digit()) {
+        out.push_str(&rest[..start]);
+        let digits = &rest[start..];
+        let len = digits
+            .find(|c: char| !c.is_ascii_digit())
+            .unwrap_or(digits.len());
+        let run = &digits[..len];
+        match run.parse::<f64>() {
+            Ok(x) if len >= 22 => out.push_str(&format!("{x:e}")),
+            _ => out.push_str(run),
+        }
+        rest = &digits[len..];
+    }
+    out.push_str(rest);
+    out
+}
+
+fn chain_text(e: &anyhow::Error) -> String {
     let mut text = String::new();
     for cause in e.chain() {
         let part = cause.to_string();
@@ -183,4 +224,22 @@ fn quiet_on_broken_pipe() {
         }
         default_hook(info);
     }));
+}
+
+#[cfg(test)]
+mod tests {
+    use super::shorten_long_numbers;
+
+    #[test]
+    fn long_numbers_are_shortened_and_short_ones_kept() {
+        let huge = format!("got {}", 1e300_f64);
+        assert_eq!(huge.len(), 4 + 301);
+        assert_eq!(shorten_long_numbers(&huge), "got 1e300");
+        let kept = "steps must be in 1..=100000, got 4000000000 (pid 12345)";
+        assert_eq!(shorten_long_numbers(kept), kept);
+        assert_eq!(
+            shorten_long_numbers("x 1000000000000000000000000 y"),
+            "x 1e24 y"
+        );
+    }
 }

@@ -3,12 +3,14 @@
 //! `--out` stops at once with an error naming the first, instead of colliding with it on
 //! a shared temporary file.
 //!
-//! The lock is the OS's (`flock` on Linux, via `std::fs::File::try_lock`): it is released
-//! when the process ends however it ends, kill -9 included, so a stale lock file never
-//! blocks the next run. The file holds the holder's pid and command, for the message.
+//! The lock is the OS's (`flock(2)`, through libc: std's `File::try_lock` needs Rust 1.89,
+//! and raising the workspace's `rust-version` to it turns on newer clippy lints across
+//! every crate): it is released when the process ends however it ends, kill -9
+//! included, so a stale lock file never blocks the next run. The file holds the holder's
+//! pid and command, for the message.
 
 use anyhow::{Context, Result, bail};
-use std::fs::{File, OpenOptions, TryLockError};
+use std::fs::{File, OpenOptions};
 use std::io::{Read, Seek, Write};
 use std::path::Path;
 
@@ -33,9 +35,9 @@ pub fn lock_out_dir(dir: &Path, what: &str) -> Result<OutLock> {
         .truncate(false)
         .open(&path)
         .with_context(|| format!("cannot open the lock file {}", path.display()))?;
-    match file.try_lock() {
-        Ok(()) => {}
-        Err(TryLockError::WouldBlock) => {
+    match try_lock(&file) {
+        Ok(true) => {}
+        Ok(false) => {
             let mut holder = String::new();
             let _ = file.read_to_string(&mut holder);
             let holder = holder.trim();
@@ -50,7 +52,7 @@ pub fn lock_out_dir(dir: &Path, what: &str) -> Result<OutLock> {
                 }
             );
         }
-        Err(TryLockError::Error(e)) => {
+        Err(e) => {
             return Err(e).with_context(|| format!("cannot lock {}", path.display()));
         }
     }
@@ -60,4 +62,28 @@ pub fn lock_out_dir(dir: &Path, what: &str) -> Result<OutLock> {
         .and_then(|()| file.write_all(me.as_bytes()))
         .with_context(|| format!("cannot write the lock file {}", path.display()))?;
     Ok(OutLock { _file: file })
+}
+
+/// Takes an exclusive advisory lock without waiting: `Ok(false)` if another process holds
+/// it.
+#[cfg(unix)]
+fn try_lock(file: &File) -> std::io::Result<bool> {
+    use std::os::fd::AsRawFd;
+    // SAFETY: flock on a file descriptor this function borrows for the call's duration.
+    let rc = unsafe { libc::flock(file.as_raw_fd(), libc::LOCK_EX | libc::LOCK_NB) };
+    if rc == 0 {
+        return Ok(true);
+    }
+    let e = std::io::Error::last_os_error();
+    if e.kind() == std::io::ErrorKind::WouldBlock {
+        Ok(false)
+    } else {
+        Err(e)
+    }
+}
+
+/// Elsewhere there is no lock (pherl's supported platform is Linux).
+#[cfg(not(unix))]
+fn try_lock(_: &File) -> std::io::Result<bool> {
+    Ok(true)
 }

@@ -183,6 +183,13 @@ const CASES: &[Case] = &[
         "{zone: l0z0, agents: 4000000000,",
         &["agents"],
     ),
+    case(
+        "train",
+        HW,
+        "length: 1000 ",
+        "length: 1e300 ",
+        &["length", "1e300"],
+    ),
     // YAML 1.1 booleans: refused, never guessed.
     case(
         "train",
@@ -247,6 +254,13 @@ fn check(c: &Case, i: usize, dir: &Path) {
     for key in c.names {
         assert!(err.contains(key), "{what}: no `{key}` in: {err}");
     }
+    // Numbers stay readable (no 309-digit rendering of 1e308).
+    let longest_digits = err
+        .split(|c: char| !c.is_ascii_digit())
+        .map(str::len)
+        .max()
+        .unwrap_or(0);
+    assert!(longest_digits < 22, "{what}: unreadable number in: {err}");
     // A refused config writes nothing into its output folder.
     assert!(
         !out_dir.join("run.yaml").exists(),

@@ -400,7 +400,12 @@ fn start_holding_lock(args: &[&str], out: &Path) -> Child {
 #[test]
 fn a_second_process_on_one_output_folder_is_refused_naming_the_first() {
     let dir = scratch("lock");
-    let run = write(&dir, "run.yaml", SMALL_TRAIN);
+    // No evaluations, so no early stop: the first process runs until killed.
+    let run = write(
+        &dir,
+        "run.yaml",
+        &SMALL_TRAIN.replace("eval_every: 500", "eval_every: 100000000"),
+    );
     let out = dir.join("out");
     let out_s = out.to_str().unwrap();
     let mut first = start_holding_lock(
@@ -425,8 +430,13 @@ fn a_second_process_on_one_output_folder_is_refused_naming_the_first() {
     ]);
     let rep = write(&dir, "rep.yaml", SMALL_REPRODUCE);
     let third = pherl(&["reproduce", rep.to_str().unwrap(), "--out", out_s]);
+    let first_still_ran = first.try_wait().unwrap().is_none();
     first.kill().unwrap();
     first.wait().unwrap();
+    assert!(
+        first_still_ran,
+        "the first train ended before the others started"
+    );
     assert_refused(
         &second,
         &["in use by another pherl process", &pid],

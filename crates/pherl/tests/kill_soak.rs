@@ -72,6 +72,7 @@ fn seed() -> u64 {
 /// `span`, then runs it to completion.
 fn killed_then_completed(args: &[&str], kills: usize, span: Duration, seed: u64) {
     let mut state = seed;
+    let mut interrupted = 0;
     for _ in 0..kills {
         let at = Duration::from_millis(next(&mut state) % span.as_millis().max(1) as u64);
         let mut child = command(args).spawn().unwrap();
@@ -81,7 +82,12 @@ fn killed_then_completed(args: &[&str], kills: usize, span: Duration, seed: u64)
         if status.success() {
             break; // finished before the kill: nothing left to interrupt
         }
+        interrupted += 1;
     }
+    assert!(
+        interrupted > 0,
+        "no kill interrupted {args:?} (PHERL_SOAK_SEED={seed})"
+    );
     complete(args);
 }
 

@@ -92,7 +92,9 @@ pub fn run(args: TrainArgs<'_>) -> Result<()> {
     println!(
         "done: {} agent-steps{}, {} iterations, {} evaluations, best mean evaluation reward {}{}, {:.1} s",
         summary.steps,
-        if summary.steps > learn.total_steps {
+        if summary.steps > learn.total_steps
+            && summary.resumed_from.is_none_or(|f| f < learn.total_steps)
+        {
             format!(
                 " ({} asked; the last iteration ran {} past it)",
                 learn.total_steps,
@@ -152,6 +154,15 @@ fn check_resume(
             run_yaml.display()
         )
     })?;
+    if recorded.scenario.scenario_id() != resolved.scenario.scenario_id() {
+        bail!(
+            "{}: the run was written for scenario `{}`, not `{}`; start a new --out \
+             (not even --force changes the scenario's kind or method mid-run)",
+            args.out.display(),
+            recorded.scenario.scenario_id(),
+            resolved.scenario.scenario_id()
+        );
+    }
     let differences: Vec<Difference> = config_differences(&recorded, resolved)?
         .into_iter()
         .filter(|d| !RESUMABLE_CHANGES.contains(&d.key.as_str()))
@@ -185,15 +196,6 @@ fn check_resume(
             learner.join(", ")
         );
     }
-    if recorded.scenario.scenario_id() != resolved.scenario.scenario_id() {
-        bail!(
-            "{}: the run was written for scenario `{}`, not `{}`; even --force cannot change \
-             the scenario's kind or method mid-run",
-            args.out.display(),
-            recorded.scenario.scenario_id(),
-            resolved.scenario.scenario_id()
-        );
-    }
     let steps = serde_json::from_str::<serde_json::Value>(&state.state_json)
         .ok()
         .and_then(|v| v["steps"].as_u64())
@@ -224,6 +226,15 @@ struct Difference {
     given: String,
 }
 
+/// A config value as the user wrote it: an f32 field (most are) shows as `0.9`, not as
+/// the f64 it widens to (`0.8999999761581421`).
+fn show(v: &serde_json::Value) -> String {
+    match v.as_f64() {
+        Some(x) if v.is_f64() && f64::from(x as f32) == x => (x as f32).to_string(),
+        _ => v.to_string(),
+    }
+}
+
 /// Every leaf key (dotted path) whose value differs between `recorded` and `given`.
 fn config_differences(recorded: &RunConfig, given: &RunConfig) -> Result<Vec<Difference>> {
     fn walk(path: &str, a: &serde_json::Value, b: &serde_json::Value, out: &mut Vec<Difference>) {
@@ -248,8 +259,8 @@ fn config_differences(recorded: &RunConfig, given: &RunConfig) -> Result<Vec<Dif
             }
             _ if a != b => out.push(Difference {
                 key: path.to_string(),
-                recorded: a.to_string(),
-                given: b.to_string(),
+                recorded: show(a),
+                given: show(b),
             }),
             _ => {}
         }
