@@ -68,27 +68,32 @@ fn seed() -> u64 {
         })
 }
 
-/// Starts `args` `kills` times, each killed (SIGKILL) after a random moment within
-/// `span`, then runs it to completion.
-fn killed_then_completed(args: &[&str], kills: usize, span: Duration, seed: u64) {
+/// Starts `args` `kills` times, each killed (SIGKILL) at a random moment within `span`,
+/// then runs it to completion. A run that finished before its kill interrupted nothing:
+/// the folder `out` is then cleared and the draws start again within half the span, so
+/// at least one kill always lands mid-run.
+fn killed_then_completed(args: &[&str], out: &Path, kills: usize, span: Duration, seed: u64) {
     let mut state = seed;
-    let mut interrupted = 0;
-    for _ in 0..kills {
-        let at = Duration::from_millis(next(&mut state) % span.as_millis().max(1) as u64);
-        let mut child = command(args).spawn().unwrap();
-        std::thread::sleep(at);
-        let _ = child.kill(); // SIGKILL; it may have finished already
-        let status = child.wait().unwrap();
-        if status.success() {
-            break; // finished before the kill: nothing left to interrupt
+    let mut span_ms = span.as_millis().max(2) as u64;
+    'attempt: for _ in 0..8 {
+        for k in 0..kills {
+            let at = Duration::from_millis(next(&mut state) % span_ms);
+            let mut child = command(args).spawn().unwrap();
+            std::thread::sleep(at);
+            let _ = child.kill(); // SIGKILL; it may have finished already
+            if child.wait().unwrap().success() {
+                if k > 0 {
+                    return; // finished after at least one interruption
+                }
+                let _ = std::fs::remove_dir_all(out);
+                span_ms = (span_ms / 2).max(2);
+                continue 'attempt;
+            }
         }
-        interrupted += 1;
+        complete(args);
+        return;
     }
-    assert!(
-        interrupted > 0,
-        "no kill interrupted {args:?} (PHERL_SOAK_SEED={seed})"
-    );
-    complete(args);
+    panic!("no kill landed mid-run of {args:?} (PHERL_SOAK_SEED={seed})");
 }
 
 fn assert_same_files(a: &Path, b: &Path, files: &[&str], seed: u64) {
@@ -128,6 +133,7 @@ fn train_killed_at_random_moments_resumes_to_the_same_bytes() {
     let seed = seed();
     killed_then_completed(
         &["train", cfg.to_str().unwrap(), "--out", b.to_str().unwrap()],
+        &b,
         3,
         took,
         seed,
@@ -178,6 +184,7 @@ fn reproduce_killed_at_random_moments_resumes_to_the_same_bytes() {
             "--out",
             b.to_str().unwrap(),
         ],
+        &b,
         3,
         took,
         seed,
