@@ -18,26 +18,138 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::EnvError;
 
-/// The scenario section of a run config, tagged by `kind`, which must be its first key
-/// (so that the rest is read directly into the scenario's struct and every YAML error
-/// points at its line and column).
-#[derive(Debug, Clone, PartialEq, Serialize)]
-#[serde(tag = "kind", rename_all = "snake_case")]
-pub enum ScenarioConfig {
-    /// Multilane highway with a dynamic blockage (§6.4.1).
-    Highway(HighwayConfig),
-    /// Single unsignalized intersection, two crossing flows (§6.4.2).
-    Intersection(IntersectionConfig),
-    /// N×M grid of unsignalized intersections (§6.4.3; 2×2 by default).
-    Grid(GridConfig),
+/// Registers the scenarios, one line each: `Variant(ConfigType) = "kind"`. Generates
+/// [`ScenarioConfig`] (one variant per scenario, tagged by `kind`), [`ScenarioKind`]
+/// and the dispatch from both to each config's [`Scenario`] implementation.
+macro_rules! scenarios {
+    ($( $(#[$doc:meta])* $variant:ident($cfg:ty) = $name:literal, )*) => {
+        /// The scenario section of a run config, tagged by `kind`, which must be its first
+        /// key (so that the rest is read directly into the scenario's struct and every YAML
+        /// error points at its line and column).
+        #[derive(Debug, Clone, PartialEq, Serialize)]
+        #[serde(tag = "kind")]
+        pub enum ScenarioConfig {
+            $( $(#[$doc])* #[serde(rename = $name)] $variant($cfg), )*
+        }
+
+        /// The kind of a scenario (the `kind:` of its config), as the experiments group
+        /// and report them.
+        #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
+        pub enum ScenarioKind {
+            $( $(#[$doc])* #[serde(rename = $name)] $variant, )*
+        }
+
+        impl ScenarioKind {
+            /// Every registered kind, in registration order.
+            pub const ALL: &'static [ScenarioKind] = &[$(ScenarioKind::$variant),*];
+
+            /// The `kind:` name (`highway`, `intersection`, …).
+            pub fn name(self) -> &'static str {
+                match self { $(ScenarioKind::$variant => $name,)* }
+            }
+
+            /// What the experiments need to know to report the kind.
+            pub fn info(self) -> &'static KindInfo {
+                match self { $(ScenarioKind::$variant => &<$cfg>::INFO,)* }
+            }
+
+            /// The kind's config with every default (the thesis's values).
+            pub fn default_config(self) -> ScenarioConfig {
+                match self {
+                    $(ScenarioKind::$variant => ScenarioConfig::$variant(<$cfg>::default()),)*
+                }
+            }
+
+            fn read<'de, A: serde::de::MapAccess<'de>>(
+                self,
+                rest: A,
+            ) -> Result<ScenarioConfig, A::Error> {
+                let rest = serde::de::value::MapAccessDeserializer::new(rest);
+                Ok(match self {
+                    $(ScenarioKind::$variant => ScenarioConfig::$variant(<$cfg>::deserialize(rest)?),)*
+                })
+            }
+        }
+
+        impl ScenarioConfig {
+            /// The scenario's kind.
+            pub fn kind(&self) -> ScenarioKind {
+                match self { $(ScenarioConfig::$variant(_) => ScenarioKind::$variant,)* }
+            }
+
+            /// The scenario, for dispatch.
+            pub fn scenario(&self) -> &dyn Scenario {
+                match self { $(ScenarioConfig::$variant(c) => c,)* }
+            }
+
+            /// The scenario, mutably, for dispatch.
+            pub fn scenario_mut(&mut self) -> &mut dyn Scenario {
+                match self { $(ScenarioConfig::$variant(c) => c,)* }
+            }
+        }
+    };
 }
 
-#[derive(Deserialize)]
-#[serde(rename_all = "snake_case")]
-enum Kind {
-    Highway,
-    Intersection,
-    Grid,
+scenarios! {
+    /// Multilane highway with a dynamic blockage (§6.4.1).
+    Highway(HighwayConfig) = "highway",
+    /// Single unsignalized intersection, two crossing flows (§6.4.2).
+    Intersection(IntersectionConfig) = "intersection",
+    /// N×M grid of unsignalized intersections (§6.4.3; 2×2 by default).
+    Grid(GridConfig) = "grid",
+}
+
+/// What the experiments need to know about a scenario kind to report it (rows of the
+/// tables, bar plots, the snapshot layout); each registered config type declares it as
+/// an associated `const INFO: KindInfo` (e.g. [`HighwayConfig::INFO`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct KindInfo {
+    /// What a trial's vehicle count counts: `vehicles` (of the episode) or `vehicles per
+    /// flow`.
+    pub demand_unit: &'static str,
+    /// The agents change lanes (the lane-change metrics apply).
+    pub lane_changes: bool,
+    /// Episodes have disturbances (blockages; the recovery metrics apply).
+    pub disturbances: bool,
+    /// Zones are lane segments labelled `l{lane}_s{segment}` (drawn one row per lane).
+    pub lane_zones: bool,
+}
+
+/// What each scenario config provides; [`ScenarioConfig`]'s methods and
+/// [`make_env`](crate::make_env) dispatch to it. A new scenario implements it and adds
+/// one line to the `scenarios!` registry.
+///
+/// Besides the trait, a registered config type is `Default` (the thesis's values),
+/// serde-(de)serialisable with `deny_unknown_fields`, and has a `const INFO: KindInfo`.
+pub trait Scenario: std::fmt::Debug {
+    /// Checks every value (keys prefixed by the kind); errors name the full key path and
+    /// the allowed range.
+    fn validate(&self) -> Result<(), EnvError>;
+    /// Step limit of an episode (truncation).
+    fn max_steps(&self) -> u32;
+    /// Who drives.
+    fn control(&self) -> Control;
+    /// Sets who drives.
+    fn set_control(&mut self, control: Control);
+    /// The pheromone section.
+    fn pheromone(&self) -> &PheromoneConfig;
+    /// The pheromone section, mutably.
+    fn pheromone_mut(&mut self) -> &mut PheromoneConfig;
+    /// Sets the demand of a trial (§6.4 "Varying parameters"): `vehicles` counts what
+    /// [`KindInfo::demand_unit`] says; `depart_speed` is the insertion speed (m/s).
+    fn set_demand(&mut self, vehicles: u32, depart_speed: f64);
+    /// The demand as [`set_demand`](Self::set_demand) takes it: `(vehicles, depart_speed)`.
+    fn demand(&self) -> (u32, f64);
+    /// Raises the agent-slot cap (`max_agents`, `max_agents_per_flow`) to at least
+    /// `vehicles` (counted as in [`set_demand`](Self::set_demand)).
+    fn reserve_slots(&mut self, vehicles: u32);
+    /// Vehicle parameters, mutably.
+    fn vehicle_mut(&mut self) -> &mut VehicleConfig;
+    /// The layout part of [`ScenarioConfig::scenario_id`], e.g. `highway-3l-1000m-4z-100a`.
+    fn layout_id(&self) -> String;
+    /// Builds the environment (called by [`make_env`](crate::make_env) after
+    /// [`validate`](Self::validate)).
+    fn build(&self) -> Result<crate::ScenarioEnv, EnvError>;
 }
 
 impl<'de> Deserialize<'de> for ScenarioConfig {
@@ -46,8 +158,10 @@ impl<'de> Deserialize<'de> for ScenarioConfig {
         impl<'de> serde::de::Visitor<'de> for V {
             type Value = ScenarioConfig;
             fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
-                f.write_str(
-                    "a scenario mapping whose first key is `kind: highway | intersection | grid`",
+                write!(
+                    f,
+                    "a scenario mapping whose first key is `kind: {}`",
+                    kind_names()
                 )
             }
             fn visit_map<A: serde::de::MapAccess<'de>>(
@@ -59,23 +173,32 @@ impl<'de> Deserialize<'de> for ScenarioConfig {
                     Some("kind") => {}
                     Some(other) => {
                         return Err(A::Error::custom(format!(
-                            "the first key of a scenario must be `kind` (highway | intersection | grid), found `{other}`"
+                            "the first key of a scenario must be `kind` ({}), found `{other}`",
+                            kind_names()
                         )));
                     }
                     None => return Err(A::Error::missing_field("kind")),
                 }
-                let kind: Kind = map.next_value()?;
-                let rest = serde::de::value::MapAccessDeserializer::new(map);
-                Ok(match kind {
-                    Kind::Highway => ScenarioConfig::Highway(HighwayConfig::deserialize(rest)?),
-                    Kind::Intersection => {
-                        ScenarioConfig::Intersection(IntersectionConfig::deserialize(rest)?)
-                    }
-                    Kind::Grid => ScenarioConfig::Grid(GridConfig::deserialize(rest)?),
-                })
+                let kind: ScenarioKind = map.next_value()?;
+                kind.read(map)
             }
         }
         d.deserialize_map(V)
+    }
+}
+
+/// `highway | intersection | grid | …`
+fn kind_names() -> String {
+    ScenarioKind::ALL
+        .iter()
+        .map(|k| k.name())
+        .collect::<Vec<_>>()
+        .join(" | ")
+}
+
+impl std::fmt::Display for ScenarioKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
     }
 }
 
@@ -1066,56 +1189,38 @@ impl ScenarioConfig {
 
     /// Checks every value; errors name the full key path and the allowed range.
     pub fn validate(&self) -> Result<(), EnvError> {
-        match self {
-            ScenarioConfig::Highway(c) => c.validate(),
-            ScenarioConfig::Intersection(c) => c.validate(),
-            ScenarioConfig::Grid(c) => c.validate(),
-        }
+        self.scenario().validate()
     }
 
-    /// `highway`, `intersection` or `grid`.
-    pub fn kind(&self) -> &'static str {
-        match self {
-            ScenarioConfig::Highway(_) => "highway",
-            ScenarioConfig::Intersection(_) => "intersection",
-            ScenarioConfig::Grid(_) => "grid",
-        }
+    /// Step limit of an episode (truncation).
+    pub fn max_steps(&self) -> u32 {
+        self.scenario().max_steps()
+    }
+
+    /// Sets the demand of a trial: `vehicles` (of the episode, or per flow: see
+    /// [`KindInfo::demand_unit`]) inserted at `depart_speed` m/s.
+    pub fn set_demand(&mut self, vehicles: u32, depart_speed: f64) {
+        self.scenario_mut().set_demand(vehicles, depart_speed);
     }
 
     /// The pheromone section.
     pub fn pheromone(&self) -> &PheromoneConfig {
-        match self {
-            ScenarioConfig::Highway(c) => &c.pheromone,
-            ScenarioConfig::Intersection(c) => &c.pheromone,
-            ScenarioConfig::Grid(c) => &c.pheromone,
-        }
+        self.scenario().pheromone()
     }
 
     /// The pheromone section, mutably (e.g. to switch to IRL).
     pub fn pheromone_mut(&mut self) -> &mut PheromoneConfig {
-        match self {
-            ScenarioConfig::Highway(c) => &mut c.pheromone,
-            ScenarioConfig::Intersection(c) => &mut c.pheromone,
-            ScenarioConfig::Grid(c) => &mut c.pheromone,
-        }
+        self.scenario_mut().pheromone_mut()
     }
 
     /// Who drives.
     pub fn control(&self) -> Control {
-        match self {
-            ScenarioConfig::Highway(c) => c.control,
-            ScenarioConfig::Intersection(c) => c.control,
-            ScenarioConfig::Grid(c) => c.control,
-        }
+        self.scenario().control()
     }
 
     /// Sets who drives.
     pub fn set_control(&mut self, control: Control) {
-        match self {
-            ScenarioConfig::Highway(c) => c.control = control,
-            ScenarioConfig::Intersection(c) => c.control = control,
-            ScenarioConfig::Grid(c) => c.control = control,
-        }
+        self.scenario_mut().set_control(control);
     }
 
     /// A stable identifier of what a policy trained on this scenario depends on
@@ -1139,30 +1244,145 @@ impl ScenarioConfig {
         } else {
             ""
         };
-        let m = |x: f64| fmt_num(x);
-        match self {
-            ScenarioConfig::Highway(c) => format!(
-                "highway-{}l-{}m-{}z-{}a-{method}{ctl}",
-                c.lanes,
-                m(c.length),
-                c.zones_per_lane,
-                c.max_agents
-            ),
-            ScenarioConfig::Intersection(c) => format!(
-                "intersection-{}m-{}a-{method}{ctl}",
-                m(c.leg_length),
-                c.max_agents_per_flow
-            ),
-            ScenarioConfig::Grid(c) => format!(
-                "grid-{}x{}-{}m-{}a-{method}{ctl}",
-                c.rows,
-                c.cols,
-                m(c.leg_length),
-                c.max_agents_per_flow
-            ),
-        }
+        format!("{}-{method}{ctl}", self.scenario().layout_id())
     }
 }
+
+impl HighwayConfig {
+    /// How the experiments report the highway.
+    pub const INFO: KindInfo = KindInfo {
+        demand_unit: "vehicles",
+        lane_changes: true,
+        disturbances: true,
+        lane_zones: true,
+    };
+}
+
+impl Scenario for HighwayConfig {
+    fn validate(&self) -> Result<(), EnvError> {
+        HighwayConfig::validate(self)
+    }
+    fn max_steps(&self) -> u32 {
+        self.max_steps
+    }
+    fn control(&self) -> Control {
+        self.control
+    }
+    fn set_control(&mut self, control: Control) {
+        self.control = control;
+    }
+    fn pheromone(&self) -> &PheromoneConfig {
+        &self.pheromone
+    }
+    fn pheromone_mut(&mut self) -> &mut PheromoneConfig {
+        &mut self.pheromone
+    }
+    fn set_demand(&mut self, vehicles: u32, depart_speed: f64) {
+        self.demand.vehicles = vehicles;
+        self.demand.depart_speed = depart_speed;
+    }
+    fn demand(&self) -> (u32, f64) {
+        (self.demand.vehicles, self.demand.depart_speed)
+    }
+    fn reserve_slots(&mut self, vehicles: u32) {
+        self.max_agents = self.max_agents.max(vehicles);
+    }
+    fn vehicle_mut(&mut self) -> &mut VehicleConfig {
+        &mut self.vehicle
+    }
+    fn layout_id(&self) -> String {
+        format!(
+            "highway-{}l-{}m-{}z-{}a",
+            self.lanes,
+            fmt_num(self.length),
+            self.zones_per_lane,
+            self.max_agents
+        )
+    }
+    fn build(&self) -> Result<crate::ScenarioEnv, EnvError> {
+        Ok(crate::ScenarioEnv::Highway(crate::HighwayEnv::new(self)?))
+    }
+}
+
+/// How the experiments report a junction scenario.
+const JUNCTION_INFO: KindInfo = KindInfo {
+    demand_unit: "vehicles per flow",
+    lane_changes: false,
+    disturbances: false,
+    lane_zones: false,
+};
+
+impl IntersectionConfig {
+    /// How the experiments report the intersection.
+    pub const INFO: KindInfo = JUNCTION_INFO;
+}
+
+impl GridConfig {
+    /// How the experiments report the grid.
+    pub const INFO: KindInfo = JUNCTION_INFO;
+}
+
+/// [`Scenario`] for the junction configs, whose fields of the same name behave alike.
+macro_rules! impl_junction_scenario {
+    ($t:ty, $build:expr, |$c:ident| $id:expr) => {
+        impl Scenario for $t {
+            fn validate(&self) -> Result<(), EnvError> {
+                <$t>::validate(self)
+            }
+            fn max_steps(&self) -> u32 {
+                self.max_steps
+            }
+            fn control(&self) -> Control {
+                self.control
+            }
+            fn set_control(&mut self, control: Control) {
+                self.control = control;
+            }
+            fn pheromone(&self) -> &PheromoneConfig {
+                &self.pheromone
+            }
+            fn pheromone_mut(&mut self) -> &mut PheromoneConfig {
+                &mut self.pheromone
+            }
+            fn set_demand(&mut self, vehicles: u32, depart_speed: f64) {
+                self.demand.vehicles_per_flow = vehicles;
+                self.demand.depart_speed = depart_speed;
+            }
+            fn demand(&self) -> (u32, f64) {
+                (self.demand.vehicles_per_flow, self.demand.depart_speed)
+            }
+            fn reserve_slots(&mut self, vehicles: u32) {
+                self.max_agents_per_flow = self.max_agents_per_flow.max(vehicles);
+            }
+            fn vehicle_mut(&mut self) -> &mut VehicleConfig {
+                &mut self.vehicle
+            }
+            fn layout_id(&self) -> String {
+                let $c = self;
+                $id
+            }
+            fn build(&self) -> Result<crate::ScenarioEnv, EnvError> {
+                Ok(crate::ScenarioEnv::Junction($build(self)?))
+            }
+        }
+    };
+}
+impl_junction_scenario!(IntersectionConfig, crate::JunctionEnv::intersection, |c| {
+    format!(
+        "intersection-{}m-{}a",
+        fmt_num(c.leg_length),
+        c.max_agents_per_flow
+    )
+});
+impl_junction_scenario!(GridConfig, crate::JunctionEnv::grid, |c| {
+    format!(
+        "grid-{}x{}-{}m-{}a",
+        c.rows,
+        c.cols,
+        fmt_num(c.leg_length),
+        c.max_agents_per_flow
+    )
+});
 
 #[cfg(test)]
 mod tests {

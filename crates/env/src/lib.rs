@@ -83,7 +83,7 @@ pub use pherl_env_api::vec_env;
 
 pub use api::{BoxSpace, EnvSpec, MultiAgentEnv, StepOut, masked_argmax};
 pub use common::EpisodeStats;
-pub use config::{Control, ScenarioConfig};
+pub use config::{Control, KindInfo, Scenario, ScenarioConfig, ScenarioKind};
 pub use error::EnvError;
 pub use highway::HighwayEnv;
 pub use junction::JunctionEnv;

@@ -27,12 +27,9 @@ pub enum ScenarioEnv {
 
 /// Builds the scenario `cfg` describes (validating it first), reset with seed 0.
 pub fn make_env(cfg: &ScenarioConfig) -> Result<ScenarioEnv, EnvError> {
-    cfg.validate()?;
-    Ok(match cfg {
-        ScenarioConfig::Highway(c) => ScenarioEnv::Highway(HighwayEnv::new(c)?),
-        ScenarioConfig::Intersection(c) => ScenarioEnv::Junction(JunctionEnv::intersection(c)?),
-        ScenarioConfig::Grid(c) => ScenarioEnv::Junction(JunctionEnv::grid(c)?),
-    })
+    let s = cfg.scenario();
+    s.validate()?;
+    s.build()
 }
 
 /// `copies` independent copies of `cfg` stepped on `threads` threads, with base seed

@@ -27,37 +27,9 @@ use pherl_learn::{Algorithm, LearnConfig};
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
 
-/// The three scenarios of §6.4, as the report groups them.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum ScenarioKind {
-    /// Multilane highway with a dynamic blockage (§6.4.1, Table 6.15).
-    Highway,
-    /// Single intersection (§6.4.2, Table 6.16).
-    Intersection,
-    /// Interconnected intersections (§6.4.3, Table 6.17).
-    Grid,
-}
-
-impl ScenarioKind {
-    /// Kind of a pherl-env scenario config.
-    pub fn of(cfg: &ScenarioConfig) -> Self {
-        match cfg {
-            ScenarioConfig::Highway(_) => ScenarioKind::Highway,
-            ScenarioConfig::Intersection(_) => ScenarioKind::Intersection,
-            ScenarioConfig::Grid(_) => ScenarioKind::Grid,
-        }
-    }
-
-    /// snake_case name.
-    pub fn name(self) -> &'static str {
-        match self {
-            ScenarioKind::Highway => "highway",
-            ScenarioKind::Intersection => "intersection",
-            ScenarioKind::Grid => "grid",
-        }
-    }
-}
+/// The scenario kinds, as the report groups them: registered by `pherl-env`, each
+/// with what the report needs to know of it ([`pherl_env::KindInfo`]).
+pub use pherl_env::ScenarioKind;
 
 /// The four evaluated methods of §6.2.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
@@ -184,20 +156,7 @@ impl Trial {
     /// `base` with this trial's demand.
     pub fn apply(&self, base: &ScenarioConfig) -> ScenarioConfig {
         let mut c = base.clone();
-        match &mut c {
-            ScenarioConfig::Highway(h) => {
-                h.demand.vehicles = self.vehicles;
-                h.demand.depart_speed = self.depart_speed;
-            }
-            ScenarioConfig::Intersection(j) => {
-                j.demand.vehicles_per_flow = self.vehicles;
-                j.demand.depart_speed = self.depart_speed;
-            }
-            ScenarioConfig::Grid(g) => {
-                g.demand.vehicles_per_flow = self.vehicles;
-                g.demand.depart_speed = self.depart_speed;
-            }
-        }
+        c.set_demand(self.vehicles, self.depart_speed);
         c
     }
 }
@@ -426,7 +385,7 @@ impl ScenarioPlan {
                 .validate()
                 .map_err(|e| env_err(format!("{key}.trials[{j}]"), e))?;
         }
-        let max_steps = max_steps(&self.scenario);
+        let max_steps = self.scenario.max_steps();
         if let Some(&s) = self.snapshot_steps.iter().find(|&&s| s > max_steps) {
             return Err(ExperimentError::invalid(
                 format!("{key}.snapshot_steps"),
@@ -443,16 +402,7 @@ impl ScenarioPlan {
 
     /// The scenario's kind.
     pub fn kind(&self) -> ScenarioKind {
-        ScenarioKind::of(&self.scenario)
-    }
-}
-
-/// Step limit of a scenario.
-pub fn max_steps(cfg: &ScenarioConfig) -> u32 {
-    match cfg {
-        ScenarioConfig::Highway(c) => c.max_steps,
-        ScenarioConfig::Intersection(c) => c.max_steps,
-        ScenarioConfig::Grid(c) => c.max_steps,
+        self.scenario.kind()
     }
 }
 

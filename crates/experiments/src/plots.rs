@@ -8,7 +8,7 @@
 //!   6.16–6.18), drawn schematically: one row per lane (highway) or per leg (junctions),
 //!   zones as cells coloured by pheromone from blue (−1) through white (0) to red (+1).
 
-use crate::config::ScenarioKind;
+use pherl_env::KindInfo;
 use crate::error::{ExperimentError, Result};
 use crate::metrics::Metric;
 use crate::record::Snapshot;
@@ -219,9 +219,10 @@ fn bars<DB: DrawingBackend>(
     root.present().map_err(err)
 }
 
-/// Row layout of a snapshot: (row label, zones in the row left to right).
-fn snapshot_rows(kind: ScenarioKind, labels: &[String]) -> Vec<(String, Vec<usize>)> {
-    if kind == ScenarioKind::Highway {
+/// Row layout of a snapshot: (row label, zones in the row left to right): one row per
+/// lane for lane-segment zones ([`KindInfo::lane_zones`]), else one row per zone.
+fn snapshot_rows(info: &KindInfo, labels: &[String]) -> Vec<(String, Vec<usize>)> {
+    if info.lane_zones {
         // Labels are `l{lane}_s{segment}`; one row per lane, top = leftmost lane.
         let mut lanes: std::collections::BTreeMap<u32, Vec<(u32, usize)>> = Default::default();
         for (i, l) in labels.iter().enumerate() {
@@ -252,13 +253,13 @@ fn snapshot_rows(kind: ScenarioKind, labels: &[String]) -> Vec<(String, Vec<usiz
 fn snapshot<DB: DrawingBackend>(
     root: DrawingArea<DB, Shift>,
     title: &str,
-    kind: ScenarioKind,
+    info: &KindInfo,
     snap: &Snapshot,
     labels: &[String],
     actions: &[String],
 ) -> DrawResult {
     root.fill(&WHITE).map_err(err)?;
-    let rows = snapshot_rows(kind, labels);
+    let rows = snapshot_rows(info, labels);
     let cols = rows.iter().map(|r| r.1.len()).max().unwrap_or(1).max(1);
     let nrows = rows.len().max(1);
     let mut chart = ChartBuilder::on(&root)
@@ -373,26 +374,32 @@ fn curve_sets() -> [CurveSet; 4] {
     ]
 }
 
-fn bar_metrics(kind: ScenarioKind) -> &'static [(Metric, &'static str, &'static str)] {
-    match kind {
-        ScenarioKind::Highway => &[
-            (
-                Metric::MeanLaneChanges,
-                "lane-changes",
-                "Mean number of lane changes (cf. Figure 6.7)",
-            ),
-            (
-                Metric::MeanRecoveryTime,
-                "recovery-time",
-                "Mean recovery time after the blockage, s (cf. Figure 6.8)",
-            ),
-        ],
-        _ => &[(
+/// The bar plots of a scenario: lane changes where agents change lanes, recovery time
+/// where episodes are disturbed, stops where agents do not change lanes.
+fn bar_metrics(info: &KindInfo) -> Vec<(Metric, &'static str, &'static str)> {
+    let mut bars = Vec::new();
+    if info.lane_changes {
+        bars.push((
+            Metric::MeanLaneChanges,
+            "lane-changes",
+            "Mean number of lane changes (cf. Figure 6.7)",
+        ));
+    }
+    if info.disturbances {
+        bars.push((
+            Metric::MeanRecoveryTime,
+            "recovery-time",
+            "Mean recovery time after the blockage, s (cf. Figure 6.8)",
+        ));
+    }
+    if !info.lane_changes {
+        bars.push((
             Metric::MeanStops,
             "stops",
             "Mean number of stops (cf. Figures 6.10, 6.15)",
-        )],
+        ));
     }
+    bars
 }
 
 /// Stems of the files [`write_all`] writes for a scenario (without extension).
@@ -402,7 +409,7 @@ pub fn file_names(s: &ScenarioResults) -> Vec<String> {
         .map(|c| format!("{}-{}", s.name, c.0))
         .collect();
     v.extend(
-        bar_metrics(s.kind)
+        bar_metrics(s.kind.info())
             .iter()
             .map(|b| format!("{}-{}", s.name, b.1)),
     );
@@ -425,6 +432,7 @@ pub fn write_all(dir: &Path, scenarios: &[ScenarioResults]) -> Result<Vec<PathBu
     std::fs::create_dir_all(dir).map_err(|e| ExperimentError::io(dir, e))?;
     let mut files = Vec::new();
     for s in scenarios {
+        let info = s.kind.info();
         for (stem, title, y, pick) in curve_sets() {
             let series: Vec<(String, usize, Vec<f64>)> = s
                 .methods
@@ -439,13 +447,13 @@ pub fn write_all(dir: &Path, scenarios: &[ScenarioResults]) -> Result<Vec<PathBu
                 |a| lines(a, &title, y, &series),
             )?);
         }
-        for (metric, stem, title) in bar_metrics(s.kind) {
+        for (metric, stem, title) in bar_metrics(info) {
             let data: Vec<(String, usize, f64, f64)> = s
                 .methods
                 .iter()
                 .filter_map(|m| {
                     m.summary
-                        .get(metric)
+                        .get(&metric)
                         .map(|st| (m.label.clone(), m.method.column(), st.mean, st.std))
                 })
                 .collect();
@@ -468,8 +476,8 @@ pub fn write_all(dir: &Path, scenarios: &[ScenarioResults]) -> Result<Vec<PathBu
                     files.extend(both(
                         dir,
                         &stem,
-                        |a| snapshot(a, &title, s.kind, snap, &r.zone_labels, &r.action_names),
-                        |a| snapshot(a, &title, s.kind, snap, &r.zone_labels, &r.action_names),
+                        |a| snapshot(a, &title, info, snap, &r.zone_labels, &r.action_names),
+                        |a| snapshot(a, &title, info, snap, &r.zone_labels, &r.action_names),
                     )?);
                 }
             }
@@ -490,7 +498,7 @@ mod tests {
         let labels: Vec<String> = ["l0_s0", "l0_s1", "l1_s0", "l1_s1"]
             .map(String::from)
             .to_vec();
-        let rows = snapshot_rows(ScenarioKind::Highway, &labels);
+        let rows = snapshot_rows(&pherl_env::config::HighwayConfig::INFO, &labels);
         assert_eq!(
             rows,
             vec![
@@ -498,6 +506,9 @@ mod tests {
                 ("lane 0".to_string(), vec![0, 1])
             ]
         );
-        assert_eq!(snapshot_rows(ScenarioKind::Grid, &labels).len(), 4);
+        assert_eq!(
+            snapshot_rows(&pherl_env::config::GridConfig::INFO, &labels).len(),
+            4
+        );
     }
 }

@@ -8,10 +8,11 @@
 //! field): a difference is called *clear* when the mean paired difference exceeds twice
 //! its standard error, else *within noise*.
 
-use crate::config::{PolicyKind, ReproduceConfig, ScenarioKind};
+use crate::config::{PolicyKind, ReproduceConfig};
 use crate::metrics::{Metric, mean_std};
 use crate::reproduce::{MethodResults, ScenarioResults};
 use crate::thesis::{self, Claim, Finding};
+use pherl_env::KindInfo;
 use std::fmt::Write;
 
 /// Facts about the reproduce call shown in the report's header.
@@ -191,41 +192,84 @@ pub fn judge(f: &Finding, s: &ScenarioResults) -> Verdict {
     }
 }
 
-/// Extra rows we report beyond the thesis's tables (the figures' metrics).
-fn extra_rows(kind: ScenarioKind) -> &'static [Metric] {
-    match kind {
-        ScenarioKind::Highway => &[
+/// Rows of a scenario the thesis has no table for: Table 6.1's metrics that apply to it.
+fn base_rows(info: &KindInfo) -> Vec<Metric> {
+    let mut rows = vec![Metric::SimulationTime];
+    if info.disturbances {
+        rows.push(Metric::MeanRecoveryTime);
+    }
+    rows.extend([
+        Metric::MeanWaitingTime,
+        Metric::MeanTravelTime,
+        Metric::PheromoneGini,
+        Metric::PheromoneEntropy,
+        Metric::AgentGini,
+        Metric::AgentEntropy,
+    ]);
+    rows
+}
+
+/// Extra rows we report beyond the thesis's tables (the figures' metrics): lane changes
+/// (and the waiting time the highway table lacks) where agents change lanes, else stops;
+/// the time to equilibrium everywhere. Rows already in the table are skipped.
+fn extra_rows(info: &KindInfo) -> &'static [Metric] {
+    if info.lane_changes {
+        &[
             Metric::MeanLaneChanges,
             Metric::MeanWaitingTime,
             Metric::TimeToEquilibrium,
-        ],
-        _ => &[Metric::MeanStops, Metric::TimeToEquilibrium],
+        ]
+    } else {
+        &[Metric::MeanStops, Metric::TimeToEquilibrium]
     }
 }
 
 fn table(out: &mut String, s: &ScenarioResults) {
     let t = thesis::table(s.kind);
-    let _ = writeln!(
-        out,
-        "### Table {} — {} (scenario `{}`)\n",
-        t.number, t.caption, s.name
-    );
+    let info = s.kind.info();
+    match t {
+        Some(t) => {
+            let _ = writeln!(
+                out,
+                "### Table {} — {} (scenario `{}`)\n",
+                t.number, t.caption, s.name
+            );
+        }
+        None => {
+            let _ = writeln!(
+                out,
+                "### Scenario `{}` ({}; the thesis has no table for it)\n",
+                s.name,
+                s.kind.name()
+            );
+        }
+    }
     let mut header = String::from("| Metric |");
     let mut rule = String::from("|---|");
     for m in PolicyKind::ALL {
-        let _ = write!(
-            header,
-            " {} (ours) | {} (thesis) |",
-            m.label(s.algorithm),
-            t.columns[m.column()]
-        );
-        rule.push_str("---:|---:|");
+        match t {
+            Some(t) => {
+                let _ = write!(
+                    header,
+                    " {} (ours) | {} (thesis) |",
+                    m.label(s.algorithm),
+                    t.columns[m.column()]
+                );
+                rule.push_str("---:|---:|");
+            }
+            None => {
+                let _ = write!(header, " {} (ours) |", m.label(s.algorithm));
+                rule.push_str("---:|");
+            }
+        }
     }
     let _ = writeln!(out, "{header}\n{rule}");
-    let rows: Vec<Metric> = t
-        .metrics()
-        .chain(extra_rows(s.kind).iter().copied())
-        .collect();
+    let mut rows: Vec<Metric> = t.map_or_else(|| base_rows(info), |t| t.metrics().collect());
+    for &m in extra_rows(info) {
+        if !rows.contains(&m) {
+            rows.push(m);
+        }
+    }
     let mut notes = Vec::new();
     for metric in rows {
         let mut line = format!("| {} |", metric.label());
@@ -234,6 +278,10 @@ fn table(out: &mut String, s: &ScenarioResults) {
                 .method(m)
                 .and_then(|r| r.summary.get(&metric))
                 .map_or("—".to_string(), |st| cell(st.mean, st.std));
+            let Some(t) = t else {
+                let _ = write!(line, " {ours} |");
+                continue;
+            };
             let th = match t.cell(metric, m) {
                 Some(c) => {
                     if let Some(n) = c.note {
@@ -326,11 +374,7 @@ pub fn render(cfg: &ReproduceConfig, scenarios: &[ScenarioResults], info: &RunIn
             .iter()
             .map(|t| format!("({}, {} m/s)", t.vehicles, t.depart_speed))
             .collect();
-        let per = if s.kind == ScenarioKind::Highway {
-            "vehicles"
-        } else {
-            "vehicles per flow"
-        };
+        let per = s.kind.info().demand_unit;
         let _ = writeln!(
             out,
             "- `{}` ({}): {} trials of ({per}, insertion speed): {}.",

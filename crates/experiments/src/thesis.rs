@@ -9,6 +9,7 @@
 
 use crate::config::{PolicyKind, ScenarioKind};
 use crate::metrics::Metric;
+use pherl_learn::{Algorithm, LearnConfig};
 
 /// One cell of a thesis table.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -44,6 +45,8 @@ pub struct ThesisTable {
     pub caption: &'static str,
     /// Scenario the table reports.
     pub scenario: ScenarioKind,
+    /// The learner of its IRL / PERL columns (Tables 6.6, 6.10, 6.14).
+    pub learner: Algorithm,
     /// Column headers as printed.
     pub columns: [&'static str; 4],
     /// Rows: the metric and its four cells (builtin, heuristic, irl, perl).
@@ -70,6 +73,7 @@ pub const TABLE_6_15: ThesisTable = ThesisTable {
     number: "6.15",
     caption: "Highlights of PERL vs. baselines for blockage on multilane highway",
     scenario: ScenarioKind::Highway,
+    learner: Algorithm::Ppo,
     columns: ["SUMO", "HP", "PPO-IRL", "PPO-PERL"],
     rows: &[
         (
@@ -148,6 +152,7 @@ pub const TABLE_6_16: ThesisTable = ThesisTable {
     number: "6.16",
     caption: "Highlights of PERL vs. baselines for single intersection",
     scenario: ScenarioKind::Intersection,
+    learner: Algorithm::Td3,
     columns: ["SUMO", "HP", "TD3-IRL", "TD3-PERL"],
     rows: &[
         (
@@ -226,6 +231,7 @@ pub const TABLE_6_17: ThesisTable = ThesisTable {
     number: "6.17",
     caption: "Highlights of PERL vs. baselines for multiple interconnected intersection",
     scenario: ScenarioKind::Grid,
+    learner: Algorithm::Td3,
     columns: ["SUMO", "HP", "TD3-IRL", "TD3-PERL"],
     rows: &[
         (
@@ -294,13 +300,19 @@ pub const TABLE_6_17: ThesisTable = ThesisTable {
     ],
 };
 
-/// The thesis table of a scenario.
-pub fn table(scenario: ScenarioKind) -> &'static ThesisTable {
-    match scenario {
-        ScenarioKind::Highway => &TABLE_6_15,
-        ScenarioKind::Intersection => &TABLE_6_16,
-        ScenarioKind::Grid => &TABLE_6_17,
-    }
+/// The thesis's tables of §6.5.
+pub const TABLES: [&ThesisTable; 3] = [&TABLE_6_15, &TABLE_6_16, &TABLE_6_17];
+
+/// The thesis table of a scenario kind; `None` for a kind the thesis does not evaluate.
+pub fn table(scenario: ScenarioKind) -> Option<&'static ThesisTable> {
+    TABLES.into_iter().find(|t| t.scenario == scenario)
+}
+
+/// The learner the thesis trains on a scenario kind (PPO on the highway, Table 6.6; TD3
+/// at junctions, Tables 6.10, 6.14), with pherl-learn's defaults; PPO for a kind the
+/// thesis does not evaluate.
+pub fn default_learn(scenario: ScenarioKind) -> LearnConfig {
+    LearnConfig::new(table(scenario).map_or(Algorithm::Ppo, |t| t.learner))
 }
 
 /// What a finding compares.
@@ -585,7 +597,7 @@ mod tests {
 
     #[test]
     fn tables_are_complete_and_cells_parse_back() {
-        for t in [&TABLE_6_15, &TABLE_6_16, &TABLE_6_17] {
+        for t in TABLES {
             assert_eq!(t.rows.len(), 7, "table {}", t.number);
             for (metric, cells) in t.rows {
                 for c in cells {
@@ -614,7 +626,15 @@ mod tests {
             TABLE_6_17.cell(Metric::SimulationTime, Perl).unwrap().mean,
             432.3
         );
-        assert_eq!(table(Grid).cell(Metric::MeanRecoveryTime, Perl), None);
+        assert_eq!(
+            table(Grid).unwrap().cell(Metric::MeanRecoveryTime, Perl),
+            None
+        );
+        for k in [Highway, Intersection, Grid] {
+            assert_eq!(table(k).unwrap().scenario, k);
+        }
+        assert_eq!(default_learn(Highway).algorithm, Algorithm::Ppo);
+        assert_eq!(default_learn(Grid).algorithm, Algorithm::Td3);
     }
 
     #[test]
@@ -627,10 +647,11 @@ mod tests {
                 thesis_rel,
             } = f.claim
             {
-                let Some(ta) = table(f.scenario).cell(metric, a) else {
+                let t = table(f.scenario).expect("findings are about thesis scenarios");
+                let Some(ta) = t.cell(metric, a) else {
                     continue;
                 };
-                let tb = table(f.scenario).cell(metric, b).unwrap();
+                let tb = t.cell(metric, b).unwrap();
                 let rel = (ta.mean - tb.mean) / tb.mean;
                 assert!(
                     (rel - thesis_rel).abs() < 5e-4,

@@ -141,7 +141,7 @@ fn quick_profile_report_is_complete_finite_and_matches_the_raw_csv() {
                 .unwrap()
                 .kind,
         )
-        .cell(metric, PolicyKind::Perl)
+        .and_then(|t| t.cell(metric, PolicyKind::Perl))
         {
             assert_eq!(parse_cell(cells[9]).unwrap().0, t.mean);
         }

@@ -1,14 +1,15 @@
 //! The run config of `pherl train` / `pherl eval`: a `scenario:` section (pherl-env) and
 //! an optional `learn:` section (pherl-learn). Unknown top-level keys are errors.
 //!
-//! Without `learn:`, the thesis's learner for the scenario is used: PPO on the highway
-//! (Table 6.6), TD3 at junctions (Tables 6.10, 6.14).
+//! Without `learn:`, the thesis's learner for the scenario is used
+//! ([`pherl_experiments::thesis::default_learn`]: PPO on the highway, Table 6.6; TD3 at
+//! junctions, Tables 6.10, 6.14; PPO for a scenario the thesis does not evaluate).
 
 use anyhow::{Context, Result};
 use pherl_env::ScenarioConfig;
 use pherl_experiments::config::MetricConfig;
 use pherl_experiments::{PolicyKind, ReproduceConfig, ScenarioPlan, Trial};
-use pherl_learn::{Algorithm, LearnConfig};
+use pherl_learn::LearnConfig;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -69,12 +70,9 @@ impl RunConfig {
 
     /// The learner config, resolved: the file's, or the thesis's for the scenario kind.
     pub fn learn_resolved(&self) -> LearnConfig {
-        self.learn.clone().unwrap_or_else(|| {
-            LearnConfig::new(match self.scenario {
-                ScenarioConfig::Highway(_) => Algorithm::Ppo,
-                ScenarioConfig::Intersection(_) | ScenarioConfig::Grid(_) => Algorithm::Td3,
-            })
-        })
+        self.learn
+            .clone()
+            .unwrap_or_else(|| pherl_experiments::thesis::default_learn(self.scenario.kind()))
     }
 
     /// The run as a one-scenario evaluation protocol (what `pherl eval` runs).

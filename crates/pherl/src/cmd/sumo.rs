@@ -197,31 +197,19 @@ pub fn scenario(config: &Path, trial: Option<&str>, set: &[String]) -> Result<Sc
                         .trim()
                         .parse()
                         .with_context(|| format!("--trial vehicles=`{v}`"))?;
-                    match &mut cfg {
-                        ScenarioConfig::Highway(h) => {
-                            h.demand.vehicles = n;
-                            h.max_agents = h.max_agents.max(n);
-                        }
-                        ScenarioConfig::Intersection(j) => {
-                            j.demand.vehicles_per_flow = n;
-                            j.max_agents_per_flow = j.max_agents_per_flow.max(n);
-                        }
-                        ScenarioConfig::Grid(g) => {
-                            g.demand.vehicles_per_flow = n;
-                            g.max_agents_per_flow = g.max_agents_per_flow.max(n);
-                        }
-                    }
+                    let sc = cfg.scenario_mut();
+                    let (_, speed) = sc.demand();
+                    sc.set_demand(n, speed);
+                    sc.reserve_slots(n);
                 }
                 "depart_speed" => {
                     let s: f64 = v
                         .trim()
                         .parse()
                         .with_context(|| format!("--trial depart_speed=`{v}`"))?;
-                    match &mut cfg {
-                        ScenarioConfig::Highway(h) => h.demand.depart_speed = s,
-                        ScenarioConfig::Intersection(j) => j.demand.depart_speed = s,
-                        ScenarioConfig::Grid(g) => g.demand.depart_speed = s,
-                    }
+                    let sc = cfg.scenario_mut();
+                    let (n, _) = sc.demand();
+                    sc.set_demand(n, s);
                 }
                 other => bail!("--trial: unknown key `{other}` (vehicles, depart_speed)"),
             }
@@ -234,16 +222,14 @@ pub fn scenario(config: &Path, trial: Option<&str>, set: &[String]) -> Result<Sc
         match (k.trim(), v.trim()) {
             ("sigma", v) => {
                 let x: f64 = v.parse().with_context(|| format!("--set sigma=`{v}`"))?;
-                match &mut cfg {
-                    ScenarioConfig::Highway(h) => h.vehicle.sigma = x,
-                    ScenarioConfig::Intersection(j) => j.vehicle.sigma = x,
-                    ScenarioConfig::Grid(g) => g.vehicle.sigma = x,
+                cfg.scenario_mut().vehicle_mut().sigma = x;
+            }
+            ("blockage", "off") => {
+                // Only the highway has blockages; elsewhere there is nothing to switch off.
+                if let ScenarioConfig::Highway(h) = &mut cfg {
+                    h.blockage.count = 0;
                 }
             }
-            ("blockage", "off") => match &mut cfg {
-                ScenarioConfig::Highway(h) => h.blockage.count = 0,
-                _ => {}
-            },
             (k, v) => bail!("--set: unknown `{k}={v}` (sigma=S, blockage=off)"),
         }
     }
