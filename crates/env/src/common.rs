@@ -1,10 +1,10 @@
-//! Pieces shared by the scenarios: seeds, feature sets, the field config, vehicle types
+//! Pieces shared by the scenarios: seeds, feature sets, vehicle types
 //! and per-episode counters (the slot bookkeeping is in `agents`).
 
-use pherl_pheromone::{Feature, FeatureSet, FieldConfig};
+use pherl_pheromone::{Feature, FeatureSet};
 use pherl_traffic::VehicleType;
 
-use crate::config::{FeatureKind, PheromoneConfig, VehicleConfig};
+use crate::config::{FeatureKind, VehicleConfig};
 use crate::error::EnvError;
 
 /// Independent sub-seeds of an episode seed (SplitMix64 of `seed` and `stream`):
@@ -41,17 +41,6 @@ pub(crate) fn feature_set(
         })
         .collect();
     Ok(FeatureSet::new(f)?)
-}
-
-pub(crate) fn field_config(p: &PheromoneConfig) -> FieldConfig {
-    FieldConfig {
-        evaporation: p.evaporation,
-        diffusion: p.diffusion,
-        update_every: p.update_every,
-        init: p.init.clone(),
-        empty_zone: p.empty_zone,
-        multi_influencer: p.multi_influencer,
-    }
 }
 
 pub(crate) fn vehicle_type(v: &VehicleConfig) -> VehicleType {

@@ -33,9 +33,7 @@ use rand_chacha::ChaCha8Rng;
 
 use crate::agents::{AgentSlots, Event, agent_slot_accessors};
 use crate::api::{BoxSpace, EnvSpec, MultiAgentEnv, StepOut};
-use crate::common::{
-    SEED_BLOCKAGE, SEED_LANES, SEED_SIM, feature_set, field_config, sub_seed, vehicle_type,
-};
+use crate::common::{SEED_BLOCKAGE, SEED_LANES, SEED_SIM, feature_set, sub_seed, vehicle_type};
 use crate::config::{
     BlockageAnchor, BlockageConfig, Control, DepartLanes, FeatureKind, HighwayConfig,
 };
@@ -119,7 +117,7 @@ impl HighwayEnv {
         let zones = HighwayZones::new(cfg.lanes, cfg.zones_per_lane, cfg.length);
         let graph = zones.graph()?;
         let perception = PerceptionTable::new(&zones.perception(&graph, cfg.pheromone.pad)?);
-        let field = Field::new(graph, field_config(&cfg.pheromone), 0)?;
+        let field = Field::new(graph, cfg.pheromone.field_config(), 0)?;
         let feature_kinds = cfg
             .pheromone
             .features

@@ -38,7 +38,7 @@ use pherl_traffic::{
 
 use crate::agents::{AgentSlots, Event, Slot, agent_slot_accessors};
 use crate::api::{BoxSpace, EnvSpec, MultiAgentEnv, StepOut};
-use crate::common::{SEED_SIM, feature_set, field_config, sub_seed, vehicle_type};
+use crate::common::{SEED_SIM, feature_set, sub_seed, vehicle_type};
 use crate::config::{
     Control, FeatureKind, GridConfig, IntersectionConfig, JunctionDemandConfig, JunctionParts,
     JunctionRewardConfig,
@@ -139,7 +139,7 @@ impl JunctionEnv {
         let zones = LegZones::new(&net);
         let graph = zones.graph(&net, mode)?;
         let perception = PerceptionTable::new(&zones.perception(&graph, p.pheromone.pad)?);
-        let field = Field::new(graph, field_config(p.pheromone), 0)?;
+        let field = Field::new(graph, p.pheromone.field_config(), 0)?;
         let feature_kinds = p
             .pheromone
             .features

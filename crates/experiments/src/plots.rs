@@ -8,11 +8,11 @@
 //!   6.16–6.18), drawn schematically: one row per lane (highway) or per leg (junctions),
 //!   zones as cells coloured by pheromone from blue (−1) through white (0) to red (+1).
 
-use pherl_env::KindInfo;
 use crate::error::{ExperimentError, Result};
 use crate::metrics::Metric;
 use crate::record::Snapshot;
 use crate::reproduce::{Curves, ScenarioResults};
+use pherl_env::KindInfo;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::path::{Path, PathBuf};

@@ -6,7 +6,7 @@ use std::fmt;
 
 use rand::{RngCore, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use serde::Deserialize;
+use serde::{Deserialize, Serialize};
 
 use crate::error::{PheromoneError, Result, check_range};
 use crate::features::FeatureSet;
@@ -25,7 +25,7 @@ use crate::graph::{ZoneGraph, ZoneId};
 /// instead of 1. We keep the range rather than the standard deviation because the range is
 /// an invariant the rest of the method relies on (observations, eq. 4.4 convexity, Gini's
 /// `(v + 1)/2` mapping in §6.3.1).
-#[derive(Debug, Clone, PartialEq, Default, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Init {
     /// Each zone independently from `U[-1, 1)`, drawn from `ChaCha8Rng::seed_from_u64(seed)`
@@ -45,7 +45,7 @@ pub enum Init {
 /// "continue\[s\] to dissipate with the passage of time" and that for a signal "to persist,
 /// local agents must continually ... deposit pheromone in that zone", i.e. an unvisited
 /// zone decays.
-#[derive(Debug, Clone, Copy, PartialEq, Default, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum EmptyZone {
     /// `C_mean = 0`: `P' = (1 - j) P`, decaying toward the neutral value 0 (default).
@@ -63,7 +63,7 @@ pub enum EmptyZone {
 /// Both rules read every influencer from the same snapshot (the field after evaporation),
 /// so no zone's result depends on the order in which zones are processed (§4.2.6:
 /// "computed in parallel to avoid race conditions").
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum MultiInfluencer {
     /// `P_a = (1 - k) P_a + k * mean(P_i over influencers i)` — eq. 4.5 applied once with
@@ -78,7 +78,7 @@ pub enum MultiInfluencer {
 }
 
 /// Parameters of a [`Field`] (thesis defaults: Tables 6.5, 6.9, 6.13).
-#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct FieldConfig {
     /// Evaporation factor `j ∈ [0, 1]` of eq. 4.4 (default 0.5).
@@ -111,24 +111,45 @@ impl Default for FieldConfig {
 impl FieldConfig {
     /// Check every parameter against its range for a graph of `n_zones` zones.
     pub fn validate(&self, n_zones: usize) -> Result<()> {
-        check_range("pheromone evaporation (j)", self.evaporation, 0.0, 1.0)?;
-        check_range("pheromone diffusion (k)", self.diffusion, 0.0, 1.0)?;
+        self.validate_keys(n_zones).map_err(|(_, e)| e)
+    }
+
+    /// As [`validate`](Self::validate), with the config key of the offending parameter
+    /// (`evaporation`, `diffusion`, `update_every`, `empty_zone.deposit`, `init.values`
+    /// or `init.values[i]`), for a caller that embeds these keys in its own config and
+    /// reports key paths.
+    pub fn validate_keys(
+        &self,
+        n_zones: usize,
+    ) -> std::result::Result<(), (String, PheromoneError)> {
+        fn at(key: &'static str) -> impl Fn(PheromoneError) -> (String, PheromoneError) {
+            move |e| (key.to_string(), e)
+        }
+        check_range("pheromone evaporation (j)", self.evaporation, 0.0, 1.0)
+            .map_err(at("evaporation"))?;
+        check_range("pheromone diffusion (k)", self.diffusion, 0.0, 1.0)
+            .map_err(at("diffusion"))?;
         if self.update_every == 0 {
-            return Err(PheromoneError::ZeroUpdateEvery);
+            return Err(("update_every".into(), PheromoneError::ZeroUpdateEvery));
         }
         if let EmptyZone::Deposit(x) = self.empty_zone {
-            check_range("pheromone empty_zone deposit", x, -1.0, 1.0)?;
+            check_range("pheromone empty_zone deposit", x, -1.0, 1.0)
+                .map_err(at("empty_zone.deposit"))?;
         }
         if let Init::Values(v) = &self.init {
             if v.len() != n_zones {
-                return Err(PheromoneError::LengthMismatch {
-                    what: "pheromone init values (one per zone)",
-                    expected: n_zones,
-                    got: v.len(),
-                });
+                return Err((
+                    "init.values".into(),
+                    PheromoneError::LengthMismatch {
+                        what: "pheromone init values (one per zone)",
+                        expected: n_zones,
+                        got: v.len(),
+                    },
+                ));
             }
             for (i, &x) in v.iter().enumerate() {
-                check_range(&format!("pheromone init value of zone {i}"), x, -1.0, 1.0)?;
+                check_range(&format!("pheromone init value of zone {i}"), x, -1.0, 1.0)
+                    .map_err(|e| (format!("init.values[{i}]"), e))?;
             }
         }
         Ok(())

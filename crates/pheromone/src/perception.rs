@@ -2,7 +2,7 @@
 //! perceives, with a declared padding rule for missing neighbours (e.g. no lane to the
 //! left), and an allocation-free read of the perceived values.
 
-use serde::Deserialize;
+use serde::{Deserialize, Serialize};
 
 use crate::error::{PheromoneError, Result, check_range};
 use crate::graph::{ZoneGraph, ZoneId, ZoneRef};
@@ -20,7 +20,7 @@ pub const MAX_WIDTH: usize = 1024;
 /// the MAD reward (§4.2.4) it does not create an artificial deviation at the edge lanes.
 /// [`PadRule::Value`] pads with a constant instead (e.g. `-1` to read a missing lane as
 /// the worst possible zone).
-#[derive(Debug, Clone, Copy, PartialEq, Default, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum PadRule {
     /// Read the agent's own zone value (default).

@@ -1,0 +1,235 @@
+//! What every scenario config shares: who drives, vehicle parameters, deposited
+//! features, the pheromone section (Tables 6.5, 6.9, 6.13 and the two switches of Table
+//! 4.1), and the checks of the step limit, step length and reward weights.
+
+use pherl_pheromone::{EmptyZone, FieldConfig, Init, MultiInfluencer, PadRule};
+use serde::{Deserialize, Serialize};
+
+use super::check::{Check, Range};
+use crate::error::EnvError;
+
+/// Who drives the vehicles.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Control {
+    /// The agents' actions (lane changes on the highway, yield / go at junctions).
+    #[default]
+    Agents,
+    /// The simulator's built-in models (the thesis's "SUMO" baseline, §6.2.1): built-in
+    /// lane changing on the highway, built-in right of way at junctions. Actions are
+    /// ignored (and never penalised); observations, pheromones and rewards are computed
+    /// as usual.
+    Builtin,
+}
+
+/// Vehicle parameters (Tables 6.2/6.7/6.11: `v_max` 20 m/s, ±4 m/s²; the rest are the
+/// simulator's SUMO-like passenger-car defaults).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct VehicleConfig {
+    /// Maximum speed and road speed limit (m/s), in (0, 100]. Default 20.
+    pub max_speed: f64,
+    /// Maximum acceleration (m/s²), in (0, 20]. Default 4.
+    pub accel: f64,
+    /// Comfortable deceleration (m/s²), in (0, 20]. Default 4.
+    pub decel: f64,
+    /// Length (m), in (0, 50]. Default 5 (§6.4: "approximately 5 meters").
+    pub length: f64,
+    /// Standstill gap (m), in [0, 50]. Default 2.5 (SUMO).
+    pub min_gap: f64,
+    /// Krauss reaction time τ (s), in (0, 10]. Default 1 (SUMO).
+    pub tau: f64,
+    /// Krauss dawdling σ, in [0, 1]. Default 0.5 (SUMO); 0 makes driving deterministic.
+    pub sigma: f64,
+}
+
+impl Default for VehicleConfig {
+    fn default() -> Self {
+        VehicleConfig {
+            max_speed: 20.0,
+            accel: 4.0,
+            decel: 4.0,
+            length: 5.0,
+            min_gap: 2.5,
+            tau: 1.0,
+            sigma: 0.5,
+        }
+    }
+}
+
+/// A per-agent feature deposited into the field (§4.2.5).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FeatureKind {
+    /// Speed on `[0, max_speed]`, counts positively.
+    Speed,
+    /// Acceleration on `[-decel, accel]`, counts positively.
+    Acceleration,
+    /// Current continuous waiting time (s at speed < 0.1 m/s, SUMO's `getWaitingTime`) on
+    /// `[0, waiting_time_max]`, counts negatively (§4.2.5).
+    WaitingTime,
+}
+
+/// Pheromone parameters (Tables 6.5, 6.9, 6.13) and the two switches of Table 4.1.
+///
+/// `evaporation`, `diffusion`, `update_every`, `init`, `empty_zone` and
+/// `multi_influencer` are `pherl_pheromone`'s [`FieldConfig`], spelled out flat here (serde
+/// cannot flatten under `deny_unknown_fields`); their defaults and checks are
+/// `FieldConfig`'s ([`field_config`](Self::field_config)).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PheromoneConfig {
+    /// Pheromones in the observation (Table 4.1 method 3). Default true.
+    pub in_observation: bool,
+    /// The `exp(-β·MAD)` term in the reward (Table 4.1 method 4). Default true.
+    /// IRL (§6.2.3) is both switches off.
+    pub in_reward: bool,
+    /// MAD multiplier β, in [0, 100]. Default 1.
+    pub beta: f32,
+    /// Evaporation factor j (eq. 4.4), in [0, 1]. Default 0.5.
+    pub evaporation: f32,
+    /// Diffusion factor k (eq. 4.5), in [0, 1]. Default 0.5.
+    pub diffusion: f32,
+    /// Field update every this many steps (Algorithm 1 line 12), at least 1. Default 1.
+    pub update_every: u32,
+    /// Initial values (§4.2.1): `random` (U[-1, 1), see `pherl_pheromone::Init`),
+    /// `zero`, or `{values: [...]}` one per zone. Default random.
+    pub init: Init,
+    /// What evaporation does in an empty zone. Default `evaporate` (towards 0).
+    pub empty_zone: EmptyZone,
+    /// How several influencers of one zone combine (grid). Default mean of influencers.
+    pub multi_influencer: MultiInfluencer,
+    /// What a perceived zone that does not exist reads as (edge lanes, exit legs).
+    /// Default `own` (the agent's own zone value).
+    pub pad: PadRule,
+    /// Deposited features; `null` = the scenario's (§6.4: speed + acceleration on the
+    /// highway; speed + acceleration + waiting time at junctions).
+    pub features: Option<Vec<FeatureKind>>,
+    /// Upper bound (s) of the waiting-time feature, in (0, 1e6]. Default 100 (SUMO's
+    /// waiting-time memory).
+    pub waiting_time_max: f32,
+}
+
+impl Default for PheromoneConfig {
+    fn default() -> Self {
+        let f = FieldConfig::default();
+        PheromoneConfig {
+            in_observation: true,
+            in_reward: true,
+            beta: 1.0,
+            evaporation: f.evaporation,
+            diffusion: f.diffusion,
+            update_every: f.update_every,
+            init: f.init,
+            empty_zone: f.empty_zone,
+            multi_influencer: f.multi_influencer,
+            pad: PadRule::default(),
+            features: None,
+            waiting_time_max: 100.0,
+        }
+    }
+}
+
+impl PheromoneConfig {
+    /// The field's parameters.
+    pub fn field_config(&self) -> FieldConfig {
+        FieldConfig {
+            evaporation: self.evaporation,
+            diffusion: self.diffusion,
+            update_every: self.update_every,
+            init: self.init.clone(),
+            empty_zone: self.empty_zone,
+            multi_influencer: self.multi_influencer,
+        }
+    }
+}
+
+impl VehicleConfig {
+    pub(crate) fn validate(&self, c: &Check) -> Result<(), EnvError> {
+        c.f64("max_speed", self.max_speed, Range::above(0.0, 100.0))?;
+        c.f64("accel", self.accel, Range::above(0.0, 20.0))?;
+        c.f64("decel", self.decel, Range::above(0.0, 20.0))?;
+        c.f64("length", self.length, Range::above(0.0, 50.0))?;
+        c.f64("min_gap", self.min_gap, Range::closed(0.0, 50.0))?;
+        c.f64("tau", self.tau, Range::above(0.0, 10.0))?;
+        c.f64("sigma", self.sigma, Range::closed(0.0, 1.0))
+    }
+}
+
+impl PheromoneConfig {
+    /// Checks every value; `n_zones` is the scenario's zone count (for `init.values`).
+    pub(crate) fn validate(&self, c: &Check, n_zones: usize) -> Result<(), EnvError> {
+        c.f32("beta", self.beta, Range::closed(0.0, 100.0))?;
+        self.field_config()
+            .validate_keys(n_zones)
+            .map_err(|(key, e)| c.fail_because(&key, e))?;
+        c.f64(
+            "waiting_time_max",
+            f64::from(self.waiting_time_max),
+            Range::above(0.0, 1e6).note("s"),
+        )?;
+        if let PadRule::Value(x) = self.pad {
+            c.f32("pad.value", x, Range::closed(-1.0, 1.0))?;
+        }
+        if let Some(f) = &self.features {
+            if f.is_empty() {
+                return Err(c.fail(
+                    "features",
+                    "a non-empty list of speed | acceleration | waiting_time",
+                    "[]",
+                ));
+            }
+            for (i, a) in f.iter().enumerate() {
+                if f[..i].contains(a) {
+                    return Err(c.fail(
+                        &format!("features[{i}]"),
+                        "listed once",
+                        format!("{a:?} twice"),
+                    ));
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+pub(crate) fn check_reward_value(c: &Check, key: &str, v: f32) -> Result<(), EnvError> {
+    c.f64(key, f64::from(v), Range::closed(-1e6, 1e6))
+}
+
+pub(crate) fn check_common(c: &Check, max_steps: u32, step_length: f64) -> Result<(), EnvError> {
+    c.u32("max_steps", max_steps, 1, 10_000_000, "")?;
+    c.f64(
+        "step_length",
+        step_length,
+        Range::above(0.0, 10.0).note("s"),
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn pheromone_defaults_are_the_fields_and_its_checks_name_the_key() {
+        let p = PheromoneConfig::default();
+        assert_eq!(p.field_config(), FieldConfig::default());
+        assert_eq!(
+            (p.beta, p.pad, p.waiting_time_max),
+            (1.0, PadRule::Own, 100.0)
+        );
+        let c = Check::new("x.pheromone");
+        let bad = PheromoneConfig {
+            init: Init::Values(vec![0.0, 2.0]),
+            ..PheromoneConfig::default()
+        };
+        let e = bad.validate(&c, 2).unwrap_err().to_string();
+        assert!(e.starts_with("x.pheromone.init.values[1]: "), "{e}");
+        let bad = PheromoneConfig {
+            update_every: 0,
+            ..PheromoneConfig::default()
+        };
+        let e = bad.validate(&c, 2).unwrap_err().to_string();
+        assert!(e.starts_with("x.pheromone.update_every: "), "{e}");
+    }
+}
