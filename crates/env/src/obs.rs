@@ -15,15 +15,9 @@
 //! zone the action led to. An agent that arrived in the step is scored on the perception
 //! of the last zone it was in.
 
-/// The MAD reward of §4.2.4, `exp(−β · MAD(perceived))` (eq. 6.3's MAD), for a fixed
-/// number of values in `f32` (the step loop's version of `pherl_pheromone::mad_reward`).
-#[inline]
-pub fn mad_reward<const N: usize>(perceived: &[f32; N], beta: f32) -> f32 {
-    let inv = 1.0 / N as f32;
-    let mean = perceived.iter().sum::<f32>() * inv;
-    let mad = perceived.iter().map(|&x| (x - mean).abs()).sum::<f32>() * inv;
-    (-beta * mad).exp()
-}
+/// The MAD reward of §4.2.4 for a fixed number of values in `f32` (the step loop's
+/// version, `pherl_pheromone::mad_reward_fixed`; re-exported at its old path).
+pub use pherl_pheromone::mad_reward_fixed as mad_reward;
 
 use crate::config::{HighwayRewardConfig, JunctionRewardConfig};
 
@@ -196,17 +190,6 @@ pub fn junction_reward(
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn fixed_size_mad_matches_the_pheromone_crate() {
-        for p in [[0.2f32, -0.4, 0.6], [1.0, -1.0, 0.0], [0.3, 0.3, 0.3]] {
-            let a = mad_reward(&p, 1.0);
-            let b = pherl_pheromone::mad_reward(&p, 1.0);
-            assert!((a - b).abs() < 1e-6, "{a} {b}");
-        }
-        let q = [0.0f32, 0.0, 1.0, 1.0];
-        assert!((mad_reward(&q, 2.0) - pherl_pheromone::mad_reward(&q, 2.0)).abs() < 1e-6);
-    }
 
     #[test]
     fn highway_rows_by_hand() {

@@ -13,7 +13,7 @@ use crate::error::EnvError;
 use crate::highway::HighwayEnv;
 use crate::junction::JunctionEnv;
 use crate::vec_env::VecEnv;
-use crate::zones::ZoneInfo;
+use crate::zones::{ZoneInfo, ZoneKind};
 
 /// Any scenario of the thesis.
 #[derive(Debug, Clone)]
@@ -115,6 +115,27 @@ impl ScenarioEnv {
     /// The zone of a slot's vehicle after the last step (its last zone once arrived).
     pub fn slot_zone(&self, slot: usize) -> Option<u32> {
         both!(self, e => e.slot_zone(slot))
+    }
+    /// Where a slot's running vehicle is after the last step: its zone and how far along
+    /// the zone (0 at its start, 1 at its end; 1 while crossing the junction a leg
+    /// enters). `None` for a slot without a running vehicle.
+    pub fn slot_zone_along(&self, slot: usize) -> Option<(u32, f32)> {
+        let zone = self.slot_zone(slot)?;
+        let sim = self.sim();
+        let v = sim.vehicle(pherl_traffic::VehicleId(slot as u32))?;
+        let along = match &self.zones().get(zone as usize)?.kind {
+            ZoneKind::LaneSegment { start, end, .. } => {
+                (v.position - start) / (end - start).max(1e-9)
+            }
+            ZoneKind::Leg { edge, .. } => {
+                if v.in_junction {
+                    1.0
+                } else {
+                    v.position / sim.network().edge_length(*edge).max(1e-9)
+                }
+            }
+        };
+        Some((zone, (along as f32).clamp(0.0, 1.0)))
     }
     /// The vehicle of a slot (slot `i` is vehicle `i` of the demand).
     pub fn slot_vehicle(&self, slot: usize) -> pherl_traffic::VehicleId {

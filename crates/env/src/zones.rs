@@ -23,6 +23,9 @@
 //!   influencers combine by the field's [`MultiInfluencer`](pherl_pheromone::MultiInfluencer)
 //!   rule (default: their mean).
 
+/// The flattened perception of the step loop (moved to `pherl-pheromone`; re-exported at
+/// the old path).
+pub use pherl_pheromone::PerceptionTable;
 use pherl_pheromone::{PadRule, Perception, ZoneGraph, ZoneId};
 use pherl_traffic::{EdgeId, JunctionId, Network};
 
@@ -288,59 +291,6 @@ impl LegZones {
     }
 }
 
-/// A [`Perception`] flattened for the step loop: per zone `W` indices into the field's
-/// values extended by one padding entry (index `n_zones`), so a read is `W` loads.
-#[derive(Debug, Clone)]
-pub struct PerceptionTable<const W: usize> {
-    idx: Vec<[u32; W]>,
-    pad: PadRule,
-    ext: Vec<f32>,
-}
-
-impl<const W: usize> PerceptionTable<W> {
-    /// Flattens `p` (which must have width `W`).
-    pub fn new(p: &Perception) -> Self {
-        assert_eq!(p.width(), W, "perception width");
-        let n = p.n_zones();
-        let idx = (0..n as u32)
-            .map(|z| {
-                let mut row = [n as u32; W];
-                for (i, e) in p.perceived(ZoneId(z)).enumerate() {
-                    row[i] = match (e, p.pad()) {
-                        (Some(q), _) => q.0,
-                        (None, PadRule::Own) => z,
-                        (None, PadRule::Value(_)) => n as u32,
-                    };
-                }
-                row
-            })
-            .collect();
-        PerceptionTable {
-            idx,
-            pad: p.pad(),
-            ext: vec![0.0; n + 1],
-        }
-    }
-
-    /// Loads the field's current values (once per step, before [`read`](Self::read)).
-    #[inline]
-    pub fn load(&mut self, values: &[f32]) {
-        let n = self.idx.len();
-        self.ext[..n].copy_from_slice(values);
-        self.ext[n] = match self.pad {
-            PadRule::Own => 0.0,
-            PadRule::Value(x) => x,
-        };
-    }
-
-    /// The values perceived from `zone` (as [`Perception::read`] on the loaded values).
-    #[inline]
-    pub fn read(&self, zone: u32) -> [f32; W] {
-        let row = &self.idx[zone as usize];
-        std::array::from_fn(|i| self.ext[row[i] as usize])
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -368,23 +318,6 @@ mod tests {
         assert_eq!(seen, [0.05, 0.01, -1.0]);
         p.read(&values, ZoneId(10), &mut seen).unwrap(); // lane 2 (leftmost)
         assert_eq!(seen, [-1.0, 0.10, 0.06]);
-    }
-
-    #[test]
-    fn flattened_table_reads_like_the_perception() {
-        let z = HighwayZones::new(3, 4, 1000.0);
-        let g = z.graph().unwrap();
-        let values: Vec<f32> = (0..12).map(|i| i as f32 / 10.0 - 0.5).collect();
-        for pad in [PadRule::Own, PadRule::Value(-0.75)] {
-            let p = z.perception(&g, pad).unwrap();
-            let mut t = PerceptionTable::<3>::new(&p);
-            t.load(&values);
-            for zone in 0..12 {
-                let mut want = [0.0; 3];
-                p.read(&values, ZoneId(zone), &mut want).unwrap();
-                assert_eq!(t.read(zone), want);
-            }
-        }
     }
 
     #[test]

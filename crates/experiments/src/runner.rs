@@ -5,10 +5,8 @@
 
 use crate::policies::Policy;
 use crate::record::{AgentMark, EpisodeRecord, Series, Snapshot, Trip};
-use pherl_env::zones::ZoneKind;
 use pherl_env::{MultiAgentEnv, ScenarioEnv, StepOut, episode_seed};
 use pherl_pheromone::{field_entropy, field_gini, gini, shannon_entropy};
-use pherl_traffic::VehicleId;
 
 /// Episode seed of evaluation run `(seed, trial)`: the same for every method, so methods
 /// meet the same blockages, dawdling draws and initial fields (paired comparison).
@@ -34,39 +32,17 @@ fn push_sample(env: &ScenarioEnv, s: &mut Series) {
 
 /// Where each active agent is, with its chosen action (Figures 6.11–6.13, 6.16–6.18).
 fn snapshot(env: &ScenarioEnv, out: &StepOut, actions: &[u32]) -> Snapshot {
-    let zones = env.zones();
-    let sim = env.sim();
-    let net = sim.network();
-    let mut agents = Vec::new();
-    for (s, &active) in out.active.iter().enumerate() {
-        if !active {
-            continue;
-        }
-        let Some(v) = sim.vehicle(VehicleId(s as u32)) else {
-            continue;
-        };
-        let found = zones.iter().find_map(|z| match &z.kind {
-            ZoneKind::LaneSegment {
-                lane, start, end, ..
-            } if *lane == v.lane_index && v.position >= *start && v.position <= *end => Some((
-                z.id.0,
-                ((v.position - start) / (end - start).max(1e-9)) as f32,
-            )),
-            ZoneKind::Leg { edge, .. } if *edge == v.edge => {
-                let len = net.edge_length(*edge).max(1e-9);
-                let along = if v.in_junction { 1.0 } else { v.position / len };
-                Some((z.id.0, along as f32))
-            }
-            _ => None,
-        });
-        if let Some((zone, along)) = found {
-            agents.push(AgentMark {
+    let agents = (0..out.active.len())
+        .filter(|&s| out.active[s])
+        .filter_map(|s| {
+            let (zone, along) = env.slot_zone_along(s)?;
+            Some(AgentMark {
                 zone,
-                along: along.clamp(0.0, 1.0),
+                along,
                 action: actions[s],
-            });
-        }
-    }
+            })
+        })
+        .collect();
     Snapshot {
         step: out.step,
         field: env.field().values().to_vec(),

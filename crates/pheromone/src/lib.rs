@@ -11,8 +11,9 @@
 //!   ([`FeatureSet`], eq. 4.1–4.3), evaporation (eq. 4.4), diffusion (eq. 4.5), the update
 //!   schedule (Algorithm 1 line 12), reset, and a text view (`Display`). An update
 //!   allocates nothing.
-//! - [`Perception`]: which zones an agent in a zone perceives (§4.2.3), with padding.
-//! - [`mad_reward`] (§4.2.4) and the metrics of §6.3: [`gini`] (eq. 6.4),
+//! - [`Perception`]: which zones an agent in a zone perceives (§4.2.3), with padding;
+//!   [`PerceptionTable`], the same flattened for a step loop.
+//! - [`mad_reward`] (§4.2.4; [`mad_reward_fixed`] for a step loop) and the metrics of §6.3: [`gini`] (eq. 6.4),
 //!   [`shannon_entropy`] (eq. 6.5), [`RunningMean`], [`RateOfChange`].
 //!
 //! What it does not do: it knows nothing of roads, vehicles or learning. Mapping the world
@@ -85,5 +86,5 @@ pub use features::{Feature, FeatureSet, Sign, min_max_to_signed, standardize};
 pub use field::{Deposits, EmptyZone, Field, FieldConfig, Init, MultiInfluencer};
 pub use graph::{EdgeSpec, GraphSpec, ZoneGraph, ZoneGraphBuilder, ZoneId, ZoneRef, ZonesSpec};
 pub use metrics::{RateOfChange, RunningMean, field_entropy, field_gini, gini, shannon_entropy};
-pub use perception::{PadRule, Perception, PerceptionSpec, RowSpec};
-pub use reward::{mad, mad_reward};
+pub use perception::{PadRule, Perception, PerceptionSpec, PerceptionTable, RowSpec};
+pub use reward::{mad, mad_reward, mad_reward_fixed};

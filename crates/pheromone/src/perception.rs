@@ -177,6 +177,60 @@ impl Perception {
     }
 }
 
+/// A [`Perception`] flattened for a step loop (§4.2.3): per zone `W` indices into the
+/// field's values extended by one padding entry (index `n_zones`), so a read is `W`
+/// loads and allocates nothing. Reads exactly what [`Perception::read`] reads.
+#[derive(Debug, Clone)]
+pub struct PerceptionTable<const W: usize> {
+    idx: Vec<[u32; W]>,
+    pad: PadRule,
+    ext: Vec<f32>,
+}
+
+impl<const W: usize> PerceptionTable<W> {
+    /// Flattens `p` (which must have width `W`).
+    pub fn new(p: &Perception) -> Self {
+        assert_eq!(p.width(), W, "perception width");
+        let n = p.n_zones();
+        let idx = (0..n as u32)
+            .map(|z| {
+                let mut row = [n as u32; W];
+                for (i, e) in p.perceived(ZoneId(z)).enumerate() {
+                    row[i] = match (e, p.pad()) {
+                        (Some(q), _) => q.0,
+                        (None, PadRule::Own) => z,
+                        (None, PadRule::Value(_)) => n as u32,
+                    };
+                }
+                row
+            })
+            .collect();
+        PerceptionTable {
+            idx,
+            pad: p.pad(),
+            ext: vec![0.0; n + 1],
+        }
+    }
+
+    /// Loads the field's current values (once per step, before [`read`](Self::read)).
+    #[inline]
+    pub fn load(&mut self, values: &[f32]) {
+        let n = self.idx.len();
+        self.ext[..n].copy_from_slice(values);
+        self.ext[n] = match self.pad {
+            PadRule::Own => 0.0,
+            PadRule::Value(x) => x,
+        };
+    }
+
+    /// The values perceived from `zone` (as [`Perception::read`] on the loaded values).
+    #[inline]
+    pub fn read(&self, zone: u32) -> [f32; W] {
+        let row = &self.idx[zone as usize];
+        std::array::from_fn(|i| self.ext[row[i] as usize])
+    }
+}
+
 /// Serde description of a [`Perception`] table, e.g. in YAML:
 ///
 /// ```yaml
@@ -235,6 +289,21 @@ mod tests {
         assert_eq!(out, [0.3, 0.3, -0.5]);
         p.read(&[0.3, -0.5], ZoneId(1), &mut out).unwrap();
         assert_eq!(out, [0.3, -0.5, -0.5]);
+    }
+
+    #[test]
+    fn flattened_table_reads_like_the_perception() {
+        let values = [0.3, -0.5];
+        for pad in [PadRule::Own, PadRule::Value(-0.75)] {
+            let (_, p) = two_lanes(pad);
+            let mut t = PerceptionTable::<3>::new(&p);
+            t.load(&values);
+            for zone in 0..2 {
+                let mut want = [0.0; 3];
+                p.read(&values, ZoneId(zone), &mut want).unwrap();
+                assert_eq!(t.read(zone), want);
+            }
+        }
     }
 
     #[test]

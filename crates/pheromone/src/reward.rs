@@ -20,6 +20,17 @@ pub fn mad_reward(perceived: &[f32], beta: f32) -> f32 {
     (-beta * mad(perceived)).exp()
 }
 
+/// The MAD reward of §4.2.4 for a fixed number of values, accumulated in `f32`: the step
+/// loop's version of [`mad_reward`] (which accumulates in `f64`; the two agree to about
+/// 1e-7). `exp(-beta · MAD)` with MAD = `(1/N) Σ |x_i − x̄|` (eq. 6.3).
+#[inline]
+pub fn mad_reward_fixed<const N: usize>(perceived: &[f32; N], beta: f32) -> f32 {
+    let inv = 1.0 / N as f32;
+    let mean = perceived.iter().sum::<f32>() * inv;
+    let mad = perceived.iter().map(|&x| (x - mean).abs()).sum::<f32>() * inv;
+    (-beta * mad).exp()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -45,5 +56,16 @@ mod tests {
         assert!((mad_reward(&[0.0, 0.0, 1.0, 1.0], 2.0) - 0.367_879_4).abs() < 1e-6);
         // beta 0 ignores the pheromones.
         assert_eq!(mad_reward(&[1.0, -1.0], 0.0), 1.0);
+    }
+
+    #[test]
+    fn fixed_size_reward_by_hand() {
+        // As reward_by_hand, for arrays.
+        assert_eq!(mad_reward_fixed(&[0.3, 0.3, 0.3], 1.0), 1.0);
+        assert!((mad_reward_fixed(&[1.0, -1.0], 1.0) - 0.367_879_4).abs() < 1e-6);
+        assert!((mad_reward_fixed(&[0.0, 0.0, 1.0, 1.0], 2.0) - 0.367_879_4).abs() < 1e-6);
+        // [0, 0.3, 0.6]: mean 0.3, MAD 0.2 -> e^-0.2 = 0.8187308.
+        assert!((mad_reward_fixed(&[0.0, 0.3, 0.6], 1.0) - 0.818_730_8).abs() < 1e-6);
+        assert_eq!(mad_reward_fixed(&[1.0, -1.0, 0.5], 0.0), 1.0);
     }
 }
