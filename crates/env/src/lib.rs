@@ -37,9 +37,9 @@
 //!   reported.
 //! - One step: mask check (illegal → neutral action + penalty, §5.4.3) → commands to the
 //!   simulator → one simulator step (Δt = `step_length`) → field update every
-//!   `update_every` steps (deposit of each running vehicle's features in its zone, eq.
-//!   4.1–4.3; evaporation eq. 4.4; diffusion eq. 4.5) → rewards and observations from the
-//!   updated field.
+//!   `update_every` steps (deposit of each running vehicle's features in its zone,
+//!   eq. 4.1, eq. 4.2, eq. 4.3; evaporation eq. 4.4; diffusion eq. 4.5) → rewards and
+//!   observations from the updated field.
 //! - The episode ends when every vehicle of the demand has arrived, or after `max_steps`
 //!   steps (§6.4).
 //! - Pheromones in the observation and in the reward are two switches
@@ -59,7 +59,7 @@
 //! Documented where implemented: the blockage of Table 6.4 ([`config::BlockageConfig`],
 //! [`highway`]), lane and zone conventions ([`zones`]), the junction booleans of Table
 //! 6.8 ([`obs::JunctionFlags`]), the joint illegal-action rules of §5.4.4 and the
-//! neutral `go` ([`junction`]), action pheromones for eq. 6.1 / 6.2 ([`obs`]), reward
+//! neutral `go` ([`junction`]), action pheromones for eq. 6.1, eq. 6.2 ([`obs`]), reward
 //! timing ([`obs`]).
 
 #![warn(missing_docs)]

@@ -1,5 +1,5 @@
-//! Observations (Tables 6.3, 6.8, 6.12), action pheromones (eq. 6.1, 6.2) and rewards
-//! (eq. 6.6, 6.7, 6.8) as plain functions of per-agent data, so that each can be checked
+//! Observations (Tables 6.3, 6.8, 6.12), action pheromones (eq. 6.1, eq. 6.2) and rewards
+//! (eq. 6.6, eq. 6.7, eq. 6.8) as plain functions of per-agent data, so that each can be checked
 //! by hand.
 //!
 //! Highway observation (Table 6.3): `[pheromone_left, pheromone_own, pheromone_right,
@@ -153,7 +153,7 @@ pub fn highway_reward(
     r
 }
 
-/// Junction reward, eq. 6.7 / 6.8: `exp(−β·MAD)` (if in the reward) + `arrival_bonus` in
+/// Junction reward, eq. 6.7, eq. 6.8: `exp(−β·MAD)` (if in the reward) + `arrival_bonus` in
 /// the step the agent arrives, else `step_penalty` + `at_rest_penalty` if it is at rest
 /// (speed < `rest_speed`) after the step; + `illegal_penalty` for an intended illegal
 /// action.

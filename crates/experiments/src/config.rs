@@ -37,7 +37,7 @@ pub use pherl_env::ScenarioKind;
 pub enum PolicyKind {
     /// The simulator's built-in rule models (the thesis's "SUMO" column, §6.2.1).
     Builtin,
-    /// The pheromone heuristic, eq. 6.1 / 6.2 (the "HP" column, §6.2.2).
+    /// The pheromone heuristic, eq. 6.1, eq. 6.2 (the "HP" column, §6.2.2).
     Heuristic,
     /// The learner without pheromones in observation or reward (§6.2.3).
     Irl,

@@ -3,7 +3,7 @@
 //!
 //! - [`config`]: the protocol as YAML ([`ReproduceConfig`]: seeds × trials, methods,
 //!   training budgets), with validation naming the key and the allowed range.
-//! - [`policies`]: the four methods of §6.2 behind one [`Policy`] trait.
+//! - [`policies`]: the four methods of §6.2 behind one [`EvalPolicy`] trait.
 //! - [`runner`]: one recorded evaluation episode; [`record`]: what it records.
 //! - [`metrics`]: Table 6.1's metrics from the records (§6.3), mean ± std over runs.
 //! - [`thesis`]: the thesis's Tables 6.15–6.17 and the findings of §6.5.
@@ -30,5 +30,5 @@ pub mod thesis;
 pub use config::{PolicyKind, ReproduceConfig, ScenarioKind, ScenarioPlan, Trial};
 pub use error::{ExperimentError, Result};
 pub use metrics::{Metric, RunMetrics, Stat};
-pub use policies::Policy;
+pub use policies::EvalPolicy;
 pub use reproduce::{EvalSummary, ReproduceSummary, eval, reproduce};

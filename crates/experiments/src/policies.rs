@@ -1,17 +1,18 @@
-//! The four evaluated policies of §6.2 behind one [`Policy`] trait: the simulator's
-//! built-in models, the pheromone heuristic (eq. 6.1 / 6.2) and learned PPO / TD3
+//! The four evaluated policies of §6.2 behind one [`EvalPolicy`] trait: the simulator's
+//! built-in models, the pheromone heuristic (eq. 6.1, eq. 6.2) and learned PPO / TD3
 //! policies (IRL and PERL) loaded from pherl-learn checkpoints.
 
 use crate::config::PolicyKind;
 use crate::error::{ExperimentError, Result};
-use pherl_env::{MultiAgentEnv, ScenarioEnv, StepOut, masked_argmax};
+use pherl_env::{EnvSpec, StepOut, masked_argmax};
 use std::path::Path;
 
-/// Chooses one action per slot of a [`StepOut`].
-pub trait Policy: Send {
-    /// Writes one action per slot into `actions` (`num_slots` long); entries of inactive
-    /// slots are ignored by the env.
-    fn act(&mut self, env: &ScenarioEnv, out: &StepOut, actions: &mut [u32]);
+/// Chooses one action per slot of a [`StepOut`] (an evaluated method; not to be confused
+/// with `pherl_learn::Policy`, the trained network one of them wraps).
+pub trait EvalPolicy: Send {
+    /// Writes one action per slot into `actions` (`num_slots` long) for an env of `spec`;
+    /// entries of inactive slots are ignored by the env.
+    fn act(&mut self, spec: &EnvSpec, out: &StepOut, actions: &mut [u32]);
 }
 
 /// The simulator drives (§6.2.1): the env runs under `control: builtin` and ignores
@@ -19,9 +20,9 @@ pub trait Policy: Send {
 #[derive(Debug, Clone, Copy, Default)]
 pub struct BuiltinPolicy;
 
-impl Policy for BuiltinPolicy {
-    fn act(&mut self, env: &ScenarioEnv, _out: &StepOut, actions: &mut [u32]) {
-        actions.fill(env.spec().neutral_action);
+impl EvalPolicy for BuiltinPolicy {
+    fn act(&mut self, spec: &EnvSpec, _out: &StepOut, actions: &mut [u32]) {
+        actions.fill(spec.neutral_action);
     }
 }
 
@@ -33,10 +34,10 @@ impl Policy for BuiltinPolicy {
 #[derive(Debug, Clone, Copy, Default)]
 pub struct HeuristicPolicy;
 
-impl Policy for HeuristicPolicy {
-    fn act(&mut self, env: &ScenarioEnv, out: &StepOut, actions: &mut [u32]) {
-        let a = env.spec().action_count;
-        let neutral = env.spec().neutral_action;
+impl EvalPolicy for HeuristicPolicy {
+    fn act(&mut self, spec: &EnvSpec, out: &StepOut, actions: &mut [u32]) {
+        let a = spec.action_count;
+        let neutral = spec.neutral_action;
         for (s, act) in actions.iter_mut().enumerate() {
             *act = if out.active[s] {
                 let row = s * a..(s + 1) * a;
@@ -53,23 +54,23 @@ impl Policy for HeuristicPolicy {
 #[derive(Debug, Clone)]
 pub struct LearnedPolicy(pub pherl_learn::Policy);
 
-impl Policy for LearnedPolicy {
-    fn act(&mut self, _env: &ScenarioEnv, out: &StepOut, actions: &mut [u32]) {
+impl EvalPolicy for LearnedPolicy {
+    fn act(&mut self, _spec: &EnvSpec, out: &StepOut, actions: &mut [u32]) {
         self.0.act(out, actions);
     }
 }
 
 /// Loads the learned policy of `dir` (its `best.safetensors`, else the latest
-/// checkpoint) for `env`, checking that it was trained on the same scenario layout and
+/// checkpoint) for an env of `spec`, checking that it was trained on the same scenario layout and
 /// pheromone switches.
 pub fn load_learned(
     dir: &Path,
-    env: &ScenarioEnv,
+    spec: &EnvSpec,
     scenario_id: &str,
     scenario: &str,
     method: PolicyKind,
 ) -> Result<LearnedPolicy> {
-    pherl_learn::load_policy(dir, scenario_id, env.spec())
+    pherl_learn::load_policy(dir, scenario_id, spec)
         .map(LearnedPolicy)
         .map_err(|source| ExperimentError::Learn {
             scenario: scenario.to_string(),
@@ -89,12 +90,12 @@ pub enum AnyPolicy {
     Learned(Box<LearnedPolicy>),
 }
 
-impl Policy for AnyPolicy {
-    fn act(&mut self, env: &ScenarioEnv, out: &StepOut, actions: &mut [u32]) {
+impl EvalPolicy for AnyPolicy {
+    fn act(&mut self, spec: &EnvSpec, out: &StepOut, actions: &mut [u32]) {
         match self {
-            AnyPolicy::Builtin(p) => p.act(env, out, actions),
-            AnyPolicy::Heuristic(p) => p.act(env, out, actions),
-            AnyPolicy::Learned(p) => p.act(env, out, actions),
+            AnyPolicy::Builtin(p) => p.act(spec, out, actions),
+            AnyPolicy::Heuristic(p) => p.act(spec, out, actions),
+            AnyPolicy::Learned(p) => p.act(spec, out, actions),
         }
     }
 }

@@ -19,8 +19,8 @@ use crate::metrics::{
 use crate::output::{Csv, num, read_json, write_json};
 use crate::policies::{AnyPolicy, BuiltinPolicy, HeuristicPolicy, load_learned};
 use crate::record::Snapshot;
-use crate::runner::{run_episode, run_seed};
-use pherl_env::{ScenarioEnv, make_env};
+use crate::runner::{record_episode, run_seed};
+use pherl_env::{MultiAgentEnv, ScenarioEnv, make_env};
 use pherl_learn::{Algorithm, LearnConfig, TrainOptions};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -397,7 +397,7 @@ fn prepare(plan: &ScenarioPlan, method: PolicyKind, checkpoint: Option<&Path>) -
             })?;
             let env = build_env(plan, method, None)?;
             let scenario_id = method.scenario_config(&plan.scenario).scenario_id();
-            let p = load_learned(dir, &env, &scenario_id, &plan.name, method)?;
+            let p = load_learned(dir, env.spec(), &scenario_id, &plan.name, method)?;
             // The policy file's bytes identify it: a retrained policy redoes its runs.
             let file = [
                 pherl_learn::checkpoint::BEST_POLICY_FILE,
@@ -438,7 +438,7 @@ fn evaluate_one(
     let mut policy = policy.clone();
     let ep_seed = run_seed(seed, trial);
     let steps: &[u32] = if snapshots { &plan.snapshot_steps } else { &[] };
-    let rec = run_episode(&mut env, &mut policy, ep_seed, steps);
+    let rec = record_episode(&mut env, &mut policy, ep_seed, steps);
     let metrics = run_metrics(&rec, &metric_cfg.options());
     let s = &rec.series;
     let occupied = |i: usize| s.agents.get(i).is_some_and(|&a| a > 0);

@@ -3,7 +3,7 @@
 //! (§6.3.1, §6.3.2), the simulator's trip records, blockage onsets and field snapshots.
 //! Deterministic per `(seed, trial)`: the episode seed is derived from both only.
 
-use crate::policies::Policy;
+use crate::policies::EvalPolicy;
 use crate::record::{AgentMark, EpisodeRecord, Series, Snapshot, Trip};
 use pherl_env::{MultiAgentEnv, ScenarioEnv, StepOut, episode_seed};
 use pherl_pheromone::{field_entropy, field_gini, gini, shannon_entropy};
@@ -53,9 +53,9 @@ fn snapshot(env: &ScenarioEnv, out: &StepOut, actions: &[u32]) -> Snapshot {
 /// Runs one episode of `env` from `seed` under `policy`, recording every step; stores a
 /// snapshot at each step in `snapshot_steps` (the field after that many steps and the
 /// actions chosen then).
-pub fn run_episode(
+pub fn record_episode(
     env: &mut ScenarioEnv,
-    policy: &mut dyn Policy,
+    policy: &mut dyn EvalPolicy,
     seed: u64,
     snapshot_steps: &[u32],
 ) -> EpisodeRecord {
@@ -67,7 +67,7 @@ pub fn run_episode(
     push_sample(env, &mut series);
     let mut snapshots = Vec::new();
     while !out.episode_done && out.step < spec.max_steps {
-        policy.act(env, &out, &mut actions);
+        policy.act(&spec, &out, &mut actions);
         if snapshot_steps.contains(&out.step) {
             snapshots.push(snapshot(env, &out, &actions));
         }

@@ -35,6 +35,6 @@ pub use config::{Algorithm, LearnConfig, PheromoneIntegration, PpoConfig, Td3Con
 pub use error::{ConfigError, LearnError};
 pub use policy::Policy;
 pub use train::{
-    EpisodeResult, Evaluation, Progress, TrainOptions, TrainSummary, eval_seed, run_episode,
-    run_episode_with, train,
+    EpisodeResult, Evaluation, Progress, TrainOptions, TrainSummary, eval_seed, evaluate_episode,
+    evaluate_episode_with, train,
 };

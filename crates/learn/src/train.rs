@@ -208,14 +208,18 @@ pub struct EpisodeResult {
     pub steps: u32,
 }
 
-/// Runs one episode of `env` from `seed` with `policy` acting greedily.
-pub fn run_episode<E: MultiAgentEnv>(env: &mut E, policy: &mut Policy, seed: u64) -> EpisodeResult {
-    run_episode_with(env, policy, seed, false)
+/// Runs one evaluation episode of `env` from `seed` with `policy` acting greedily.
+pub fn evaluate_episode<E: MultiAgentEnv>(
+    env: &mut E,
+    policy: &mut Policy,
+    seed: u64,
+) -> EpisodeResult {
+    evaluate_episode_with(env, policy, seed, false)
 }
 
-/// Like [`run_episode`]; with `stochastic` a PPO policy samples its actions
+/// Like [`evaluate_episode`]; with `stochastic` a PPO policy samples its actions
 /// ([`Policy::act_stochastic`]) from an RNG seeded by `seed`.
-pub fn run_episode_with<E: MultiAgentEnv>(
+pub fn evaluate_episode_with<E: MultiAgentEnv>(
     env: &mut E,
     policy: &mut Policy,
     seed: u64,
@@ -268,7 +272,7 @@ fn evaluate<E: MultiAgentEnv>(
         (j..episodes)
             .step_by(p)
             .map(|e| {
-                let r = run_episode_with(env, &mut pol, eval_seed(seed, e), stochastic);
+                let r = evaluate_episode_with(env, &mut pol, eval_seed(seed, e), stochastic);
                 (e, r.reward)
             })
             .collect()

@@ -6,7 +6,7 @@ use pherl_env_api::{MultiAgentEnv, StepOut};
 use pherl_learn::ppo::Ppo;
 use pherl_learn::td3::Td3;
 use pherl_learn::toy::{Bandit, Corridor};
-use pherl_learn::{Algorithm, LearnConfig, Policy, load_policy, run_episode, train};
+use pherl_learn::{Algorithm, LearnConfig, Policy, evaluate_episode, load_policy, train};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
@@ -18,7 +18,7 @@ fn untrained_reward<E: MultiAgentEnv>(env: &mut E, cfg: &LearnConfig) -> f64 {
         Algorithm::Ppo => Ppo::new(env.spec(), cfg, &mut rng).policy(),
         Algorithm::Td3 => Td3::new(env.spec(), cfg, &mut rng).policy(),
     };
-    run_episode(env, &mut policy, pherl_learn::eval_seed(cfg.seed, 0)).reward
+    evaluate_episode(env, &mut policy, pherl_learn::eval_seed(cfg.seed, 0)).reward
 }
 
 /// The greedy policy in `dir` pulls arm 1 for every agent of a bandit.

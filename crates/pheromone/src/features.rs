@@ -1,8 +1,8 @@
-//! Agent features and their contribution to the field (§4.2.5, eq. 4.1–4.3): each feature
-//! is mapped from its declared bounds to `[-1, 1]`, signed, and the features are summed and
-//! rescaled into one contribution in `[-1, 1]` per agent.
+//! Agent features and their contribution to the field (§4.2.5, eq. 4.1, eq. 4.2,
+//! eq. 4.3): each feature is mapped from its declared bounds to `[-1, 1]`, signed, and
+//! the features are summed and rescaled into one contribution in `[-1, 1]` per agent.
 //!
-//! # Reading of eq. 4.1 and 4.2
+//! # Reading of eq. 4.1 and eq. 4.2
 //!
 //! The thesis chains a "standardization" (eq. 4.1) and a min-max normalisation (eq. 4.2),
 //! and states the result lies in `[-1, 1]` (§6.4.1, Tables 6.3/6.7). Taken literally:

@@ -169,7 +169,8 @@ impl FieldConfig {
 /// Slices are flat so callers can reuse buffers: `zones[a]` is agent `a`'s zone id.
 #[derive(Debug, Clone, Copy)]
 pub enum Deposits<'a> {
-    /// Raw features, `values` row-major `agents × features.len()`; mapped by eq. 4.1–4.3.
+    /// Raw features, `values` row-major `agents × features.len()`; mapped by eq. 4.1,
+    /// eq. 4.2, eq. 4.3.
     Features {
         /// How to map the features.
         features: &'a FeatureSet,

@@ -8,13 +8,14 @@
 //! - [`ZoneGraph`]: zones (ids, optional labels) and directed diffusion edges
 //!   `influencer -> affected`, from code ([`ZoneGraphBuilder`]) or a serde [`GraphSpec`].
 //! - [`Field`]: initialisation ([`Init`], §4.2.1), deposition from agent features
-//!   ([`FeatureSet`], eq. 4.1–4.3), evaporation (eq. 4.4), diffusion (eq. 4.5), the update
-//!   schedule (Algorithm 1 line 12), reset, and a text view (`Display`). An update
+//!   ([`FeatureSet`], eq. 4.1, eq. 4.2, eq. 4.3), evaporation (eq. 4.4), diffusion
+//!   (eq. 4.5), the update schedule (Algorithm 1 line 12), reset, and a text view (`Display`). An update
 //!   allocates nothing.
 //! - [`Perception`]: which zones an agent in a zone perceives (§4.2.3), with padding;
 //!   [`PerceptionTable`], the same flattened for a step loop.
-//! - [`mad_reward`] (§4.2.4; [`mad_reward_fixed`] for a step loop) and the metrics of §6.3: [`gini`] (eq. 6.4),
-//!   [`shannon_entropy`] (eq. 6.5), [`RunningMean`], [`RateOfChange`].
+//! - [`mad_reward`] (§4.2.4; [`mad_reward_fixed`] for a step loop) and the metrics of
+//!   §6.3: [`gini`] (eq. 6.4), [`shannon_entropy`] (eq. 6.5), [`RunningMean`],
+//!   [`RateOfChange`].
 //!
 //! What it does not do: it knows nothing of roads, vehicles or learning. Mapping the world
 //! to zones (which zone an agent is in, which features it has) and declaring the graph and

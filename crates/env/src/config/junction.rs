@@ -1,5 +1,5 @@
-//! The junction configs: the single intersection (§6.4.2, Tables 6.7, 6.9; reward eq.
-//! 6.7) and the grid (§6.4.3, Tables 6.11, 6.13; reward eq. 6.8), their shared demand,
+//! The junction configs: the single intersection (§6.4.2, Tables 6.7, 6.9; reward
+//! eq. 6.7) and the grid (§6.4.3, Tables 6.11, 6.13; reward eq. 6.8), their shared demand,
 //! junction rules and reward weights, and their [`Scenario`] registrations.
 //!
 //! The intersection stays its own config rather than a 1×1 grid: the grid builder names
@@ -14,7 +14,7 @@ use super::common::{Control, PheromoneConfig, VehicleConfig, check_common, check
 use super::{KindInfo, Scenario};
 use crate::error::EnvError;
 
-/// Reward weights at junctions, eq. 6.7 / 6.8.
+/// Reward weights at junctions, eq. 6.7, eq. 6.8.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct JunctionRewardConfig {

@@ -1,5 +1,6 @@
 //! Scenario configuration (the `scenario:` section of a run config), from YAML, with the
-//! thesis's values as defaults (Tables 6.2, 6.4, 6.5, 6.7, 6.9, 6.11, 6.13; eq. 6.6–6.8).
+//! thesis's values as defaults (Tables 6.2, 6.4, 6.5, 6.7, 6.9, 6.11, 6.13; eq. 6.6,
+//! eq. 6.7, eq. 6.8).
 //!
 //! Every struct denies unknown keys; [`ScenarioConfig::validate`] checks every value and
 //! names the full key path and the allowed range in its error, e.g.

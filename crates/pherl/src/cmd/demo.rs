@@ -3,7 +3,7 @@
 //! A YAML file declares a zone graph, the field's parameters, the agents' features and a
 //! schedule of deposits (how many agents report which feature values in which zone, from
 //! which step). The command runs the field step by step and prints snapshots plus the
-//! Gini index and Shannon entropy of the field (eq. 6.4, 6.5) and their cumulative means
+//! Gini index and Shannon entropy of the field (eq. 6.4, eq. 6.5) and their cumulative means
 //! (§6.3). It knows nothing of traffic: any application's zones can be declared.
 
 use crate::config_file::read_yaml;

@@ -6,7 +6,7 @@
 use anyhow::{Context, Result, bail};
 use pherl_env::{MultiAgentEnv, StepOut, make_env};
 use pherl_experiments::policies::{
-    AnyPolicy, BuiltinPolicy, HeuristicPolicy, Policy, load_learned,
+    AnyPolicy, BuiltinPolicy, EvalPolicy, HeuristicPolicy, load_learned,
 };
 use pherl_experiments::{PolicyKind, ReproduceConfig};
 use pherl_sumo::fcd::FcdWriter;
@@ -141,7 +141,13 @@ pub fn eval_fcd(
                 bail!("--fcd with --policy {} needs --checkpoint", policy.name());
             };
             let id = cfg.scenario_id();
-            AnyPolicy::Learned(Box::new(load_learned(dir, &env, &id, &plan.name, policy)?))
+            AnyPolicy::Learned(Box::new(load_learned(
+                dir,
+                env.spec(),
+                &id,
+                &plan.name,
+                policy,
+            )?))
         }
     };
     let seed = pherl_experiments::runner::run_seed(protocol.seeds.first().copied().unwrap_or(0), 0);
@@ -152,7 +158,7 @@ pub fn eval_fcd(
     let mut w = FcdWriter::new(create(path)?, env.sim(), None)
         .with_context(|| format!("cannot write {}", path.display()))?;
     while !out.episode_done && out.step < spec.max_steps {
-        pol.act(&env, &out, &mut actions);
+        pol.act(&spec, &out, &mut actions);
         env.step(&actions, &mut out);
         w.timestep(env.sim())
             .with_context(|| format!("cannot write {}", path.display()))?;
