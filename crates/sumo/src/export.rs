@@ -16,7 +16,9 @@
 //! - `STEM.rou.xml`: one `vType` per demand type with pherl's Krauss parameters
 //!   (`accel decel sigma tau length minGap maxSpeed`, `speedFactor 1 speedDev 0`), one
 //!   `route` per demand route, and one `vehicle` per departure (id = pherl's vehicle
-//!   index) with its exact depart time, lane, speed and position, in departure order.
+//!   index) with its exact depart time, lane, speed and front position (a vehicle whose
+//!   back starts at the lane start gets `departPos` = its length, not SUMO's `base`,
+//!   which is 0.1 m further), in departure order.
 //! - `STEM.add.xml` (only with blockages): per blockage a `rerouter` whose interval (from
 //!   its start time for its duration, or to the end of the episode) holds a
 //!   `closingLaneReroute` of the blocked lane of every piece inside the stretch.
@@ -295,7 +297,9 @@ pub fn routes_xml(ep: &Episode, layout: &Layout) -> String {
         let dep = &d.departures[i];
         let route = &d.routes[dep.route.0 as usize];
         let (pos, embedded) = match dep.pos {
-            None => ("base".to_string(), None),
+            // pherl's "back at the lane start"; SUMO's `base` would put the front at
+            // length + 0.1 m.
+            None => (num(d.types[dep.vtype.0 as usize].length), None),
             Some(p) => {
                 let (k, local) = layout.locate(route[0], p);
                 if k == 0 {
@@ -495,10 +499,6 @@ pub fn notes(ep: &Episode) -> Vec<String> {
     {
         n.push("lane changing: SUMO's LC2013 vs pherl's built-in rule model".into());
     }
-    n.push(
-        "insertion: SUMO's departPos \"base\" puts the front at length + 0.1 m, pherl at length"
-            .into(),
-    );
     n
 }
 

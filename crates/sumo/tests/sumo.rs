@@ -230,9 +230,24 @@ fn car_following_agrees_with_sumo_to_the_step() {
         assert_eq!(ep.demand.len(), 100);
         let dir = scratch(&format!("agree-{case}"));
         let s = run_sumo(&ep, &dir, &sumo, &nc).unwrap();
-        let p: SideRun = pherl_sumo::run::run_episode(&ep, None, None)
+        let mut fcd = Vec::new();
+        let p: SideRun = pherl_sumo::run::run_episode(&ep, None, Some(&mut fcd))
             .unwrap()
             .into();
+        // pherl's FCD puts every vehicle where SUMO's does (same lane, position, x, y, angle).
+        let sumo_fcd = std::fs::read_to_string(dir.join("highway.fcd.xml")).unwrap();
+        let theirs = fcd_records(&sumo_fcd);
+        let mine = fcd_records(std::str::from_utf8(&fcd).unwrap());
+        assert!(mine.len() > 1000, "{case}: {} records", mine.len());
+        for (k, a) in &mine {
+            let b = theirs
+                .get(k)
+                .unwrap_or_else(|| panic!("{case}: {k:?} not in SUMO's FCD"));
+            assert_eq!(a.0, b.0, "{case}: {k:?} lane");
+            for (x, y) in [(a.1, b.1), (a.2, b.2), (a.3, b.3), (a.4, b.4)] {
+                assert!((x - y).abs() <= 0.011, "{case}: {k:?}: {a:?} vs {b:?}");
+            }
+        }
         check_complete(&s, case);
         check_complete(&p, case);
         assert_eq!(s.lane_changes, 0, "{case}");
@@ -255,6 +270,33 @@ fn car_following_agrees_with_sumo_to_the_step() {
             );
         }
     }
+}
+
+/// FCD records by (vehicle, time): (lane, pos, x, y, angle).
+fn fcd_records(text: &str) -> BTreeMap<(String, String), (String, f64, f64, f64, f64)> {
+    let doc = roxmltree::Document::parse(text).unwrap();
+    let mut out = BTreeMap::new();
+    for ts in doc
+        .root_element()
+        .children()
+        .filter(|n| n.has_tag_name("timestep"))
+    {
+        let t = ts.attribute("time").unwrap().to_string();
+        for v in ts.children().filter(|n| n.has_tag_name("vehicle")) {
+            let f = |a: &str| v.attribute(a).unwrap().parse::<f64>().unwrap();
+            out.insert(
+                (v.attribute("id").unwrap().to_string(), t.clone()),
+                (
+                    v.attribute("lane").unwrap().to_string(),
+                    f("pos"),
+                    f("x"),
+                    f("y"),
+                    f("angle"),
+                ),
+            );
+        }
+    }
+    out
 }
 
 /// The line of the first occurrence of `needle` in `text` (1-based).
