@@ -221,7 +221,12 @@ pub fn compare(cfg: &ScenarioConfig, seeds: &[u64], opts: &CompareOptions) -> Re
         .unwrap_or_default();
     let base = match &opts.keep {
         Some(k) => k.clone(),
-        None => std::env::temp_dir().join(format!("pherl-sumo-compare-{}", std::process::id())),
+        None => {
+            // Unique per call: comparisons may run in parallel threads of one process.
+            static CALLS: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+            let k = CALLS.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+            std::env::temp_dir().join(format!("pherl-sumo-compare-{}-{k}", std::process::id()))
+        }
     };
     let mut runs = Vec::new();
     let mut notes = Vec::new();
