@@ -65,6 +65,7 @@ pub fn import_net(name: &str, text: &str) -> Result<Imported> {
     let mut junction_rule: Vec<(RightOfWay, String, u32)> = Vec::new();
     let mut node_ids: HashMap<String, ()> = HashMap::new();
     let mut edge_lanes: HashMap<String, u32> = HashMap::new();
+    let mut edge_lines: Vec<u32> = Vec::new();
     let mut offset = (0.0, 0.0);
     for el in root.children() {
         match el.tag() {
@@ -89,6 +90,7 @@ pub fn import_net(name: &str, text: &str) -> Result<Imported> {
                 "normal" => {
                     let e = read_edge(&el, &mut warnings)?;
                     edge_lanes.insert(e.id.clone(), e.lanes);
+                    edge_lines.push(el.line());
                     desc.edges.push(e);
                 }
                 "internal" => {
@@ -186,12 +188,12 @@ pub fn import_net(name: &str, text: &str) -> Result<Imported> {
             ),
         });
     }
-    for e in &desc.edges {
+    for (e, &line) in desc.edges.iter().zip(&edge_lines) {
         for (n, what) in [(&e.from, "from"), (&e.to, "to")] {
             if !node_ids.contains_key(n) {
                 return Err(crate::SumoError::Invalid {
                     file: name.into(),
-                    line: 0,
+                    line,
                     element: format!("edge id=\"{}\"", e.id),
                     message: format!("`{what}` names an unknown junction `{n}`"),
                 });
@@ -268,7 +270,7 @@ pub fn import_net(name: &str, text: &str) -> Result<Imported> {
     }
     let net = Network::from_desc(&desc).map_err(|e| crate::SumoError::Invalid {
         file: name.into(),
-        line: 0,
+        line: root.line(),
         element: "net".into(),
         message: format!("not a valid pherl network: {e}"),
     })?;

@@ -186,6 +186,9 @@ pub struct NetworkFile {
     pub flows: Vec<FlowDesc>,
 }
 
+/// Most vehicles a file may hold (vehicles plus flows' vehicles).
+pub const MAX_VEHICLES: u64 = 10_000_000;
+
 /// A built network file: the network, the demand and the vehicles' names.
 #[derive(Clone, Debug)]
 pub struct Built {
@@ -271,6 +274,13 @@ impl NetworkFile {
                 .copied()
                 .ok_or_else(|| SumoError::Other(format!("{who}: unknown route `{r}`")))
         };
+        let total = self.vehicles.len() as u64
+            + self.flows.iter().map(|f| u64::from(f.number)).sum::<u64>();
+        if total > MAX_VEHICLES {
+            return Err(SumoError::Other(format!(
+                "{total} vehicles: at most {MAX_VEHICLES} per file"
+            )));
+        }
         let mut names = Vec::new();
         for v in &self.vehicles {
             let who = format!("vehicle `{}`", v.id);
