@@ -272,8 +272,11 @@ fn car_following_agrees_with_sumo_to_the_step() {
     }
 }
 
-/// FCD records by (vehicle, time): (lane, pos, x, y, angle).
-fn fcd_records(text: &str) -> BTreeMap<(String, String), (String, f64, f64, f64, f64)> {
+/// One FCD record: (lane, pos, x, y, angle).
+type FcdRecord = (String, f64, f64, f64, f64);
+
+/// FCD records by (vehicle, time).
+fn fcd_records(text: &str) -> BTreeMap<(String, String), FcdRecord> {
     let doc = roxmltree::Document::parse(text).unwrap();
     let mut out = BTreeMap::new();
     for ts in doc
