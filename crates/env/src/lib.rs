@@ -1,7 +1,8 @@
 //! pherl-env: the thesis's traffic scenarios (§6.4) as multi-agent environments.
 //!
-//! Owns the environment API every learner steps ([`api`]), vectors of environments
-//! stepped in parallel ([`vec_env`]), and — built on the `pheromone` and `traffic`
+//! Implements the environment API every learner steps (the `pherl-env-api` crate,
+//! re-exported here as [`api`] and [`vec_env`] so that `pherl_env::MultiAgentEnv` and
+//! the old module paths keep working) with — built on the `pheromone` and `traffic`
 //! crates — the highway, single-intersection and grid scenarios: their YAML
 //! configuration ([`config`]), zones, perception and diffusion graphs ([`zones`]),
 //! observations, action masks and rewards ([`obs`], [`highway`], [`junction`]), one type
@@ -51,6 +52,9 @@
 //!   blockages, the field initialisation and random depart lanes; [`VecEnv`] derives
 //!   episode seeds from the base seed, copy index and episode counter only, so results do
 //!   not depend on the thread count.
+//! - Global state ([`MultiAgentEnv::state`], for centralised critics): the pheromone
+//!   field after the latest update, one value in `[-1, 1]` per zone in zone order, named
+//!   `pheromone_{zone label}` ([`MultiAgentEnv::state_space`]); the same in every scenario.
 //! - Stepping allocates nothing (tested); resets rebuild the simulator.
 //!
 //! # Readings of the thesis (where it is ambiguous)
@@ -64,7 +68,6 @@
 #![warn(missing_docs)]
 
 mod agents;
-pub mod api;
 pub mod bench;
 mod common;
 pub mod config;
@@ -73,12 +76,17 @@ pub mod highway;
 pub mod junction;
 pub mod obs;
 pub mod scenario;
-pub mod vec_env;
 pub mod zones;
+
+/// The environment API (moved to the leaf crate `pherl-env-api`; re-exported so that
+/// `pherl_env::api::…` paths keep compiling).
+pub use pherl_env_api::api;
+/// Vectorised environments (moved to `pherl-env-api`; re-exported at the old path).
+pub use pherl_env_api::vec_env;
 
 pub use api::{BoxSpace, EnvSpec, MultiAgentEnv, StepOut, masked_argmax};
 pub use common::EpisodeStats;
-pub use config::{Control, ScenarioConfig};
+pub use config::{Control, KindInfo, Scenario, ScenarioConfig, ScenarioKind};
 pub use error::EnvError;
 pub use highway::HighwayEnv;
 pub use junction::JunctionEnv;

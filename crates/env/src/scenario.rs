@@ -6,7 +6,7 @@
 use pherl_pheromone::Field;
 use pherl_traffic::{Blockage, Simulation, TripRecord};
 
-use crate::api::{EnvSpec, MultiAgentEnv, StepOut};
+use crate::api::{BoxSpace, EnvSpec, MultiAgentEnv, StepOut};
 use crate::common::EpisodeStats;
 use crate::config::{Control, ScenarioConfig};
 use crate::error::EnvError;
@@ -27,12 +27,9 @@ pub enum ScenarioEnv {
 
 /// Builds the scenario `cfg` describes (validating it first), reset with seed 0.
 pub fn make_env(cfg: &ScenarioConfig) -> Result<ScenarioEnv, EnvError> {
-    cfg.validate()?;
-    Ok(match cfg {
-        ScenarioConfig::Highway(c) => ScenarioEnv::Highway(HighwayEnv::new(c)?),
-        ScenarioConfig::Intersection(c) => ScenarioEnv::Junction(JunctionEnv::intersection(c)?),
-        ScenarioConfig::Grid(c) => ScenarioEnv::Junction(JunctionEnv::grid(c)?),
-    })
+    let s = cfg.scenario();
+    s.validate()?;
+    s.build()
 }
 
 /// `copies` independent copies of `cfg` stepped on `threads` threads, with base seed
@@ -134,5 +131,11 @@ impl MultiAgentEnv for ScenarioEnv {
     }
     fn step(&mut self, actions: &[u32], out: &mut StepOut) {
         both!(self, e => e.step(actions, out))
+    }
+    fn state_space(&self) -> Option<&BoxSpace> {
+        both!(self, e => e.state_space())
+    }
+    fn state(&self, out: &mut [f32]) {
+        both!(self, e => e.state(out))
     }
 }
