@@ -317,12 +317,12 @@ fn check_lane_classes(l: &El) -> Result<()> {
             )));
         }
     }
-    if let Some(d) = disallow {
-        if d.split_whitespace().any(|c| c == "passenger" || c == "all") {
-            return Err(l.unsupported(format!(
-                "disallow=\"{d}\": lanes closed to passenger cars are not modelled by pherl"
-            )));
-        }
+    if let Some(d) = disallow
+        && d.split_whitespace().any(|c| c == "passenger" || c == "all")
+    {
+        return Err(l.unsupported(format!(
+            "disallow=\"{d}\": lanes closed to passenger cars are not modelled by pherl"
+        )));
     }
     Ok(())
 }

@@ -55,13 +55,13 @@ fn route_ideal(net: &Network, route: &[EdgeId], depart_pos: f64, vmax: f64) -> (
         };
         t += l.max(0.0) / v;
         len += l.max(0.0);
-        if let Some(&next) = route.get(k + 1) {
-            if let Some(c) = net.connections().iter().find(|c| {
+        if let Some(&next) = route.get(k + 1)
+            && let Some(c) = net.connections().iter().find(|c| {
                 net.lane(c.from_lane).edge == Some(e) && net.lane(c.to_lane).edge == Some(next)
-            }) {
-                t += c.length / vmax.min(net.lane(c.via).speed).max(1e-9);
-                len += c.length;
-            }
+            })
+        {
+            t += c.length / vmax.min(net.lane(c.via).speed).max(1e-9);
+            len += c.length;
         }
     }
     (t, len)

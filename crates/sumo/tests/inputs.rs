@@ -171,10 +171,10 @@ proptest! {
         let rou = apply(ROU, &rou_m);
         if let Ok(mut imp) = import_net("m.net.xml", &net) {
             let _ = imp.file.build();
-            if import_routes("m.rou.xml", &rou, &mut imp.file).is_ok() {
-                if let Ok(yaml) = imp.file.to_yaml("fuzz") {
-                    let _ = NetworkFile::from_yaml("m.yaml", &yaml).map(|f| f.build());
-                }
+            if import_routes("m.rou.xml", &rou, &mut imp.file).is_ok()
+                && let Ok(yaml) = imp.file.to_yaml("fuzz")
+            {
+                let _ = NetworkFile::from_yaml("m.yaml", &yaml).map(|f| f.build());
             }
         }
     }
