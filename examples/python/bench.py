@@ -16,8 +16,9 @@ Measured from Python:
 
     python examples/python/bench.py [--seconds 3] [--all] [--pherl target/release/pherl]
 
-Rates are wall-clock; the machine is shared, so each case also reports agent-steps per
-CPU-second of this process (robust to other load) and the ratio to Rust on both.
+Rates are wall-clock and, robust to other load on a shared machine, agent-steps per
+CPU-second of the process, each with its ratio to Rust. Rounds alternate Rust and
+Python; every case keeps its best round.
 """
 
 from __future__ import annotations
@@ -141,6 +142,7 @@ def find_pherl(arg):
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--seconds", type=float, default=3.0, help="minimum seconds per case")
+    ap.add_argument("--rounds", type=int, default=3, help="rounds; each case keeps its best")
     ap.add_argument("--all", action="store_true", help="also the intersection and the grid")
     ap.add_argument("--pherl", help="the pherl binary (default: target/release/pherl)")
     ap.add_argument("--no-rust", action="store_true", help="skip `pherl bench env`")
@@ -150,31 +152,50 @@ def main():
     binary = None if args.no_rust else find_pherl(args.pherl)
     if binary and not Path(binary).is_file():
         ap.error(f"--pherl {binary}: no such file")
-    rust = pherl_bench(binary, args.seconds) if binary else {}
     if not binary and not args.no_rust:
         print("no pherl binary found (cargo build --release -p pherl): Python rates only",
               file=sys.stderr)
-    rng = np.random.default_rng(0x5EED)
-    rows = []
-    for name, config in CASES.items():
-        if name != "highway-3l-1000m-100a" and not args.all:
-            continue
-        for label, fn, rust_case in [
-            ("batch Env", bench_single, f"{name}/single"),
-            ("batch VecEnv 8 copies, 2 threads", bench_vec, f"{name}/vec8-2threads"),
-            ("PettingZoo dict API", bench_pettingzoo, f"{name}/single"),
-        ]:
+    cases = [
+        (f"{name}/{kind}", label, fn, config)
+        for name, config in CASES.items()
+        if name == "highway-3l-1000m-100a" or args.all
+        for label, fn, kind in [
+            ("batch Env", bench_single, "single"),
+            ("batch VecEnv 8 copies, 2 threads", bench_vec, "vec8-2threads"),
+            ("PettingZoo dict API", bench_pettingzoo, "single"),
+        ]
+    ]
+    # Rounds alternate Rust and Python and keep each case's best rate: on a shared
+    # machine, the best of a few runs is the least disturbed one.
+    best = {}
+    rust_best = {}
+
+    def keep(store, key, wall, cpu_rate):
+        w, c = store.get(key, (0.0, 0.0))
+        store[key] = (max(w, wall), max(c, cpu_rate or 0.0))
+
+    for _ in range(args.rounds):
+        if binary:
+            for case, r in pherl_bench(binary, args.seconds).items():
+                keep(rust_best, case, r["agent_steps_per_sec"], r.get("agent_steps_per_cpu_sec"))
+        rng = np.random.default_rng(0x5EED)
+        for case, label, fn, config in cases:
             n, wall, cpu_s = fn(config, args.seconds, rng)
-            r = rust.get(rust_case, {})
-            row = {
-                "case": rust_case,
-                "api": label,
-                "agent_steps_per_sec": n / wall,
-                "agent_steps_per_cpu_sec": n / cpu_s if cpu_s > 0 else None,
-                "rust_agent_steps_per_sec": r.get("agent_steps_per_sec"),
-                "rust_agent_steps_per_cpu_sec": r.get("agent_steps_per_cpu_sec"),
-            }
-            rows.append(row)
+            keep(best, (case, label), n / wall, n / cpu_s if cpu_s > 0 else None)
+    rows = []
+    for case, label, _, _ in cases:
+        w, c = best[(case, label)]
+        rw, rc = rust_best.get(case, (None, None))
+        rows.append({
+            "case": case,
+            "api": label,
+            "agent_steps_per_sec": w,
+            "agent_steps_per_cpu_sec": c or None,
+            "rust_agent_steps_per_sec": rw,
+            "rust_agent_steps_per_cpu_sec": rc or None,
+        })
+    rust = {case: {"agent_steps_per_sec": w, "agent_steps_per_cpu_sec": c}
+            for case, (w, c) in rust_best.items()}
     if args.json:
         for row in rows:
             print(json.dumps(row))

@@ -13,11 +13,12 @@ it: the next state of an active row is the same row one step later, unless the a
 terminated (no bootstrap) or was truncated (bootstrap from its final observation, which
 the row holds in that step). Inactive rows are masked out of the loss.
 
-    python examples/python/cleanrl_ppo.py --total-steps 200000
+    python examples/python/cleanrl_ppo.py --total-steps 100000
 
 Prints one line per iteration: agent-steps, mean return per vehicle of the episodes that
-finished in the iteration, their mean travel time, and the losses; then a greedy
-evaluation beside the random and always-stay baselines on the same seeds.
+finished in the iteration, their mean travel time, and the losses; then the greedy
+policy's evaluation beside the untrained network's greedy policy, uniform random and
+always-stay, on the same held-out seeds.
 """
 
 from __future__ import annotations
@@ -123,7 +124,7 @@ def evaluate(policy, seeds, rng):
 
 def main():
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("--total-steps", type=int, default=200_000, help="agent-steps")
+    p.add_argument("--total-steps", type=int, default=100_000, help="agent-steps")
     p.add_argument("--copies", type=int, default=8)
     p.add_argument("--threads", type=int, default=2)
     p.add_argument("--rollout", type=int, default=64, help="env steps per iteration")
@@ -144,6 +145,8 @@ def main():
     actor = MLP([D, 64, 64, A], rng, out_scale=0.01)
     critic = MLP([D, 64, 64, 1], rng, out_scale=1.0)
     opt = Adam(actor.params + critic.params, args.lr)
+    init_actor = MLP([D, 64, 64, A], rng)
+    init_actor.params = [p.copy() for p in actor.params]  # the untrained policy, for comparison
     T = args.rollout
 
     obs_b = np.zeros((T, K, S, D), np.float32)
@@ -237,9 +240,12 @@ def main():
 
     seeds = [10_000 + i for i in range(args.eval_episodes)]
 
-    def greedy(env, _rng):
-        lp = masked_log_softmax(actor.forward(env.obs), env.action_mask.astype(bool))
-        return lp.argmax(-1)
+    def greedy_of(net):
+        def greedy(env, _rng):
+            lp = masked_log_softmax(net.forward(env.obs), env.action_mask.astype(bool))
+            return lp.argmax(-1)
+
+        return greedy
 
     def random_legal(env, rng):
         m = env.action_mask.astype(bool)
@@ -251,8 +257,8 @@ def main():
 
     print(f"trained {steps} agent-steps in {time.time() - t0:.1f} s; "
           f"evaluation over {len(seeds)} held-out seeds (return/vehicle, travel time s):")
-    for name, pol in [("greedy PPO", greedy), ("uniform random legal", random_legal),
-                      ("always stay", stay)]:
+    for name, pol in [("greedy PPO", greedy_of(actor)), ("greedy untrained", greedy_of(init_actor)),
+                      ("uniform random legal", random_legal), ("always stay", stay)]:
         r, tt = evaluate(pol, seeds, np.random.default_rng(2))
         print(f"  {name:22s} {r:9.1f} {tt:9.2f}")
 
