@@ -150,6 +150,10 @@ pub struct RunMetrics {
     pub vehicles_arrived: u32,
     /// Whether the episode ended with every vehicle arrived.
     pub all_arrived: bool,
+    /// Decelerations beyond the comfortable `decel` in the run (vehicle-steps); 0 under
+    /// the built-in driver.
+    #[serde(default)]
+    pub emergency_brakes: u32,
 }
 
 /// Options of the metric computation.
@@ -229,6 +233,7 @@ pub fn run_metrics(rec: &EpisodeRecord, opts: &MetricOptions) -> RunMetrics {
         vehicles_inserted: inserted.len() as u32,
         vehicles_arrived: arrived,
         all_arrived: rec.all_arrived,
+        emergency_brakes: rec.trips.iter().map(|t| t.emergency_brakes).sum(),
     }
 }
 
@@ -455,6 +460,7 @@ mod tests {
             waiting_time: w,
             stops,
             lane_changes: lc,
+            emergency_brakes: stops,
         };
         EpisodeRecord {
             step_length: 1.0,
@@ -477,6 +483,7 @@ mod tests {
                     waiting_time: 0.0,
                     stops: 0,
                     lane_changes: 0,
+                    emergency_brakes: 0,
                 },
             ],
             disturbance_steps: vec![2],
@@ -498,6 +505,8 @@ mod tests {
         assert_eq!(m.mean_waiting_time, Some(1.0)); // inserted only: (1 + 0 + 2) / 3
         assert_eq!(m.mean_stops, Some(1.0));
         assert_eq!(m.mean_lane_changes, Some(1.0));
+        // emergency_brakes = stops in this record: 1 + 0 + 2 + 0, summed (not averaged).
+        assert_eq!(m.emergency_brakes, 3);
         // Baseline g[1] = 0.2; g[2] = 0.5 leaves; g[3] = 0.25 back: 1 step.
         assert_eq!(m.mean_recovery_time, Some(1.0));
         assert_eq!(m.recoveries_censored, 0);

@@ -18,6 +18,9 @@ pub struct Trip {
     pub stops: u32,
     /// Lane changes (§6.3.5).
     pub lane_changes: u32,
+    /// Steps braking harder than the comfortable `decel` (the simulator's emergency brakes).
+    #[serde(default)]
+    pub emergency_brakes: u32,
 }
 
 impl Trip {

@@ -113,6 +113,7 @@ pub fn run_episode(
             waiting_time: t.waiting_time,
             stops: t.stops,
             lane_changes: t.lane_changes,
+            emergency_brakes: t.emergency_brakes,
         })
         .collect();
     EpisodeRecord {

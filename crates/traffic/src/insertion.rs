@@ -280,7 +280,7 @@ impl Demand {
 
 use crate::krauss;
 use crate::sim::Simulation;
-use crate::vehicles::VehicleStatus;
+use crate::vehicles::{NONE, VehicleStatus};
 
 impl Simulation {
     /// Insertion phase: moves due departures into the waiting list and inserts those
@@ -317,9 +317,20 @@ impl Simulation {
         self.waiting = w;
     }
 
-    /// Whether a vehicle standing on `lane` with its back at `back` and speed `s` leaves
-    /// the vehicles coming from the internal lanes feeding `lane` room to brake comfortably.
-    pub(crate) fn upstream_ok(&self, lane: u32, back: f64, s: f64) -> bool {
+    /// Whether follower `f` may have a vehicle at speed `s` (comfortable deceleration
+    /// `b_l`) `gap` m (net of `f`'s min gap) ahead: the gap is SUMO's secure gap
+    /// ([`krauss::secure_gap`]) and `f` need not brake harder than its `decel` (Krauss).
+    pub(crate) fn follower_ok(&self, f: usize, gap: f64, s: f64, b_l: f64) -> bool {
+        let (vf, bf, tf, dt) = (self.v.speed[f], self.v.decel[f], self.v.tau[f], self.dt);
+        gap >= 0.0
+            && gap >= krauss::secure_gap(vf, s, bf, b_l, tf, dt) - 1e-9
+            && krauss::safe_speed(gap, s, bf, b_l, tf, dt) >= vf - bf * dt - 1e-9
+    }
+
+    /// Whether a vehicle standing on `lane` with its back at `back`, speed `s` and
+    /// deceleration `b_l` leaves the vehicles coming from the internal lanes feeding
+    /// `lane` their secure gap ([`Self::follower_ok`]).
+    pub(crate) fn upstream_ok(&self, lane: u32, back: f64, s: f64, b_l: f64) -> bool {
         let (st, n) = self.net.lanes[lane as usize].inn;
         for &c in &self.net.lane_in[st as usize..(st + n) as usize] {
             let cn = &self.net.connections[c as usize];
@@ -335,10 +346,7 @@ impl Simulation {
                 },
             };
             let gap = back + extra - self.v.pos[f] - self.v.min_gap[f];
-            if gap < 0.0
-                || krauss::safe_speed(gap, s, self.v.decel[f], self.v.tau[f], self.dt)
-                    < self.v.speed[f] - self.v.decel[f] * self.dt - 1e-9
-            {
+            if !self.follower_ok(f, gap, s, b_l) {
                 return false;
             }
         }
@@ -346,7 +354,10 @@ impl Simulation {
     }
 
     /// Whether vehicle `v` (of length `len`, speed `s`) fits at front position `p` on
-    /// `lane`: leader gap (Krauss safe speed >= `min_speed`), blockages, follower gap.
+    /// `lane`: leader gap (Krauss safe speed >= `min_speed`; with `secure_leader` also
+    /// SUMO's secure gap to a leading vehicle, as for a lane change), blockages, and the
+    /// follower's secure gap ([`Self::follower_ok`]). `Err(true)`: the leader side
+    /// fails, `Err(false)`: the follower side.
     pub(crate) fn fits_at(
         &self,
         v: usize,
@@ -354,7 +365,7 @@ impl Simulation {
         p: f64,
         s: f64,
         min_speed: f64,
-        skip_follower_upstream: bool,
+        secure_leader: bool,
     ) -> Result<(), bool> {
         let (len, mg, b, tau, dt) = (
             self.v.length[v],
@@ -378,25 +389,34 @@ impl Simulation {
         } else {
             i
         };
+        let secure = |l: usize, gap: f64| {
+            !secure_leader
+                || gap >= krauss::secure_gap(s, self.v.speed[l], b, self.v.decel[l], tau, dt) - 1e-9
+        };
         let mut vs;
         if i > 0 {
             let l = q[i - 1] as usize;
             let d = self.v.pos[l] - self.v.length[l] - p;
-            if d - mg < 0.0 {
+            if d - mg < 0.0 || !secure(l, d - mg) {
                 return Err(true);
             }
-            vs = krauss::safe_speed(d - mg, self.v.speed[l], b, tau, dt);
+            vs = krauss::safe_speed(d - mg, self.v.speed[l], b, self.v.decel[l], tau, dt);
         } else {
             let nc = self.nc_for(v, lane, self.v.ridx[v]);
             let hz = krauss::horizon(s.max(min_speed) + self.v.accel[v] * dt, b, tau, dt, mg);
-            let (x, hard, _) = self.look_ahead(v, lane, p, nc, hz, f64::INFINITY);
-            if hard < 0.0 {
+            let hz = if secure_leader {
+                hz.max(krauss::brake_gap(s, b, tau, dt) + mg)
+            } else {
+                hz
+            };
+            let ah = self.look_ahead(v, lane, p, nc, hz, f64::INFINITY);
+            if ah.hard < 0.0 || (ah.leader != NONE && !secure(ah.leader as usize, ah.hard - mg)) {
                 return Err(true);
             }
-            vs = x;
+            vs = ah.vs;
         }
         if let Some(st) = self.blockage_ahead(lane, p, t) {
-            vs = vs.min(krauss::safe_speed(st - p - mg, 0.0, b, tau, dt));
+            vs = vs.min(krauss::stop_speed(st - p - mg, b, dt));
         }
         if vs < min_speed - 1e-9 {
             return Err(true);
@@ -409,13 +429,10 @@ impl Simulation {
         if let Some(&f) = q.get(j) {
             let f = f as usize;
             let gap = back - self.v.pos[f] - self.v.min_gap[f];
-            if gap < 0.0
-                || krauss::safe_speed(gap, s, self.v.decel[f], self.v.tau[f], dt)
-                    < self.v.speed[f] - self.v.decel[f] * dt - 1e-9
-            {
+            if !self.follower_ok(f, gap, s, b) {
                 return Err(false);
             }
-        } else if !skip_follower_upstream && !self.upstream_ok(lane, back, s) {
+        } else if !self.upstream_ok(lane, back, s, b) {
             return Err(false);
         }
         Ok(())

@@ -265,7 +265,7 @@ impl Simulation {
         if cmd == JunctionCommand::Yield {
             let d = self.net.lanes[self.v.lane[v] as usize].length - self.v.pos[v];
             let (s, b) = (self.v.speed[v], self.v.decel[v]);
-            if krauss::safe_speed(d, 0.0, b, self.v.tau[v], self.dt) < s - b * self.dt - 1e-9 {
+            if krauss::stop_speed(d, b, self.dt) < s - b * self.dt - 1e-9 {
                 return Err(JunctionRefused::CannotStopComfortably);
             }
         }

@@ -1,17 +1,25 @@
 //! Krauss car-following (SUMO's default model), as pure functions.
 //!
-//! Equations (SUMO `MSCFModel_KraussOrig1::vsafe` and `MSCFModel_Krauss::dawdle2` /
+//! Equations (SUMO `MSCFModel_Krauss::followSpeed` / `stopSpeed` / `dawdle2` /
 //! `patchSpeedBeforeLC`, with the semi-implicit Euler update that SUMO uses by default):
 //!
-//! 1. Safe speed (Krauss 1998, eq. in §2.2; SUMO `vsafe`):
-//!    `v_safe = v_l + (g − v_l·τ) / ((v̄ + v_l)/(2b) + τ)`, which with `v̄ = v_safe`
-//!    (SUMO's choice) has the closed form
-//!    `v_safe = −b·τ + sqrt((b·τ)² + v_l² + 2·b·g)`,
-//!    where `g` is the net gap (leader back − own front − own `min_gap`), `v_l` the
-//!    leader's speed, `b` the own comfortable deceleration, `τ` the reaction time.
-//!    For a standing obstacle (`v_l = 0`) with `g < 0.01` it is 0, and with
-//!    `g <= b·Δt` it is `min(b·Δt, g/Δt)` (SUMO workaround #2310, so that a vehicle
-//!    reaches a stop line instead of creeping towards it forever).
+//! 1. Safe speed (SUMO `MSCFModel::maximumSafeFollowSpeed`): the largest speed from which
+//!    the vehicle can still stop behind a leader that starts braking now, braking in
+//!    discrete steps of `b·Δt` after a reaction time `τ`:
+//!    `v_safe = stop(g + brake_gap(v_l, max(b, b_l), 0), τ)`, where `g` is the net gap
+//!    (leader back − own front − own `min_gap`), `v_l`, `b_l` the leader's speed and
+//!    comfortable deceleration, and `stop(h, t)` SUMO's `maximumSafeStopSpeedEuler`:
+//!    with `n = ⌊½ − (t − ½·sqrt(Δt² + 4·(Δt·(2h/(bΔt) − t) + t²)))/Δt⌋` full braking
+//!    steps covering `n(n−1)/2·bΔt² + n·bΔt·t`, the rest `r` is spread over
+//!    `n·Δt + t`: `stop = n·b·Δt + r`. For a standing obstacle (stop line, blockage) SUMO's
+//!    `stopSpeed` uses the headway `t = Δt` (so a vehicle reaches a stop line instead of
+//!    creeping towards it). This replaced KraussOrig1's closed form
+//!    `−bτ + sqrt((bτ)² + v_l² + 2bg)`, which assumes the leader brakes at the
+//!    follower's own `b`: with a leader braking harder, it let followers into gaps that
+//!    then demanded more than `b` (measured: the built-in driver's property test).
+//!    A reaction time below the step is raised to `Δt` here and in the secure gap: the
+//!    discrete scheme holds a speed for a whole step before braking (SUMO warns about
+//!    `tau < step-length` and resolves the consequences with its emergency deceleration).
 //! 2. Desired speed: `v_des = min(v_safe, v + a·Δt, v_max)` with `v_max` the smaller of
 //!    the vehicle's and the lane's maximum speed (SUMO `maxNextSpeed`, `finalizeSpeed`).
 //! 3. Dawdling (SUMO `dawdle2`, `r ~ U[0, 1)`):
@@ -22,28 +30,62 @@
 //!    harder than `b`, safety always wins.
 //! 5. Position (semi-implicit Euler, SUMO default): `x_new = x + v_new·Δt`.
 //!
-//! On top of Krauss the simulator applies a hard cap `v_new <= d/Δt` (`d` the bumper
-//! distance to the nearest obstacle) so that no overlap is possible even after an
-//! obstacle appears suddenly (a blockage switching on). Whenever `v_new < v − b·Δt` the
-//! step is counted as an *emergency brake* (documented exception to the decel bound).
+//! On top of Krauss the simulator applies a hard cap so that no overlap is possible:
+//! `v_new·Δt <= d + v_l,new·Δt` for a leader (`d` the bumper distance, `v_l,new` the
+//! leader's speed planned for the same step: the leader moves too), `v_new·Δt <= d` for a
+//! standing obstacle (stop line, blockage). Whenever `v_new < v − b·Δt` the step is
+//! counted as an *emergency brake*; the built-in driver never needs one (lane changes and
+//! insertions keep SUMO's secure gaps, [`secure_gap`]), so it is a safety net, not the
+//! normal way of slowing down.
+//!
+//! 6. Braking distance (SUMO `MSCFModel::brakeGapEuler`, semi-implicit Euler): braking
+//!    at `b` from `v` in steps of `b·Δt` covers `Δt·(n·v − b·Δt·n(n+1)/2)` with
+//!    `n = ⌊v/(b·Δt)⌋`, plus `v·τ` for the reaction time.
+//! 7. Secure gap (SUMO `MSCFModel::getSecureGap`): the net gap a follower at `v` needs
+//!    behind a leader at `v_l` that may brake at `b_l`:
+//!    `max(0, brake_gap(v, b, τ) − brake_gap(v_l, max(b, b_l), 0))` — about `v·τ` at
+//!    equal speeds. SUMO's lane changer (`MSLaneChanger::checkChange`) requires it on
+//!    both sides of a change (LC2013's safety factor is 1), and insertion
+//!    (`MSLane::isInsertionSuccess`) behind a new follower.
 
-/// Krauss safe speed for net gap `gap` to an obstacle moving at `v_l` (see module doc, eq. 1).
+/// SUMO's `maximumSafeStopSpeedEuler`: the speed from which braking at `b` in steps of
+/// `b·Δt` after the headway `t` stops within `gap` (module doc, eq. 1).
 #[inline]
-pub fn safe_speed(gap: f64, v_l: f64, b: f64, tau: f64, dt: f64) -> f64 {
-    if v_l == 0.0 {
-        if gap < 0.01 {
-            return 0.0;
-        }
-        if gap <= b * dt {
-            return (b * dt).min(gap / dt);
-        }
-    }
-    let bt = b * tau;
-    let arg = bt * bt + v_l * v_l + 2.0 * b * gap;
-    if arg <= bt * bt {
+pub fn max_safe_stop_speed(gap: f64, b: f64, t: f64, dt: f64) -> f64 {
+    let g = gap - 1e-6;
+    if g < 0.0 {
         return 0.0;
     }
-    (arg.sqrt() - bt).max(0.0)
+    let bs = b * dt;
+    let n = (0.5 - (t - 0.5 * (dt * dt + 4.0 * (dt * (2.0 * g / bs - t) + t * t)).sqrt()) / dt)
+        .floor()
+        .max(0.0);
+    let h = 0.5 * n * (n - 1.0) * bs * dt + n * bs * t;
+    let r = (g - h) / (n * dt + t);
+    (n * bs + r).max(0.0)
+}
+
+/// Safe speed for net gap `gap` behind a leader at `v_l` that brakes at `b_l`, for a
+/// vehicle with deceleration `b` and reaction time `tau` (SUMO
+/// `maximumSafeFollowSpeed`, module doc, eq. 1).
+#[inline]
+pub fn safe_speed(gap: f64, v_l: f64, b: f64, b_l: f64, tau: f64, dt: f64) -> f64 {
+    if gap < 0.0 {
+        return 0.0;
+    }
+    max_safe_stop_speed(
+        gap + brake_gap(v_l, b.max(b_l), 0.0, dt),
+        b,
+        tau.max(dt),
+        dt,
+    )
+}
+
+/// Safe speed for a standing obstacle `gap` m ahead (SUMO `MSCFModel_Krauss::stopSpeed`:
+/// headway Δt).
+#[inline]
+pub fn stop_speed(gap: f64, b: f64, dt: f64) -> f64 {
+    max_safe_stop_speed(gap, b, dt, dt)
 }
 
 /// Desired speed (eq. 2): `min(v_safe, v + a·Δt, v_max)`.
@@ -69,10 +111,29 @@ pub fn finalize(v_dawdle: f64, v_des: f64, v: f64, b: f64, dt: f64) -> f64 {
 }
 
 /// Distance (m) beyond which no obstacle can constrain a vehicle whose next speed is at
-/// most `v_next` (`v_safe(g, 0) >= v_next` for every `g` beyond it).
+/// most `v_next` (`safe_speed(g, 0) >= v_next` and `stop_speed(g) >= v_next` for every
+/// `g` beyond it).
 #[inline]
 pub fn horizon(v_next: f64, b: f64, tau: f64, dt: f64, min_gap: f64) -> f64 {
     v_next * v_next / (2.0 * b) + v_next * (tau + dt) + min_gap + 1.0
+}
+
+/// Braking distance from `v` at deceleration `b` plus `v·τ` (module doc, eq. 6).
+#[inline]
+pub fn brake_gap(v: f64, b: f64, tau: f64, dt: f64) -> f64 {
+    if v <= 0.0 {
+        return 0.0;
+    }
+    let red = b * dt;
+    let n = (v / red).floor();
+    dt * (n * v - red * n * (n + 1.0) / 2.0) + v * tau
+}
+
+/// Secure net gap of a follower (`v`, `b`, `τ`) behind a leader (`v_l`, `b_l`) (module
+/// doc, eq. 7).
+#[inline]
+pub fn secure_gap(v: f64, v_l: f64, b: f64, b_l: f64, tau: f64, dt: f64) -> f64 {
+    (brake_gap(v, b, tau.max(dt), dt) - brake_gap(v_l, b.max(b_l), 0.0, dt)).max(0.0)
 }
 
 #[cfg(test)]
@@ -80,21 +141,44 @@ mod tests {
     use super::*;
 
     #[test]
-    fn closed_form_matches_krauss_fixed_point() {
-        // v_safe = v_l + (g - v_l τ)/((v_safe + v_l)/(2b) + τ) must hold.
-        for &(g, vl) in &[(10.0, 5.0), (50.0, 20.0), (3.0, 0.5), (100.0, 0.0)] {
-            let (b, tau) = (4.0, 1.0);
-            let vs = safe_speed(g, vl, b, tau, 1.0);
-            let rhs = vl + (g - vl * tau) / ((vs + vl) / (2.0 * b) + tau);
-            assert!((vs - rhs).abs() < 1e-9, "{vs} vs {rhs}");
+    fn safe_speed_by_hand() {
+        // 20 m behind a leader at 20 m/s: g + 40 = 60 m = 5 steps of braking
+        // (16+12+8+4+0 = 40 m... from 20: 0.5·5·4·4 + 5·4·1 = 60): exactly 20 m/s.
+        assert!((safe_speed(20.0, 20.0, 4.0, 4.0, 1.0, 1.0) - 20.0).abs() < 1e-5);
+        // A leader braking at 8 m/s² stops within brake_gap(20, 8) = 12 + 4 = 16 m:
+        // h = 36 m; from 15 m/s: 15 (reaction) + 11 + 7 + 3 = 36.
+        assert!((safe_speed(20.0, 20.0, 4.0, 8.0, 1.0, 1.0) - 15.0).abs() < 1e-5);
+        assert_eq!(safe_speed(-0.1, 20.0, 4.0, 4.0, 1.0, 1.0), 0.0);
+        // Each result stops within the gap plus the leader's braking distance: reaction
+        // τ at x, then steps of b·Δt.
+        for &(g, vl, b, bl) in &[
+            (10.0, 5.0, 4.0, 4.0),
+            (3.0, 0.5, 4.5, 7.5),
+            (100.0, 0.0, 4.0, 4.0),
+        ] {
+            let x = safe_speed(g, vl, b, bl, 1.0, 1.0);
+            let (mut v, mut d) = (x - b, x);
+            while v > 0.0 {
+                d += v;
+                v -= b;
+            }
+            assert!(
+                d <= g + brake_gap(vl, b.max(bl), 0.0, 1.0) + 1e-6,
+                "{g} {vl}"
+            );
+            assert!(x > 0.0);
         }
     }
 
     #[test]
-    fn stop_workaround_reaches_line() {
-        assert_eq!(safe_speed(0.005, 0.0, 4.0, 1.0, 1.0), 0.0);
-        assert_eq!(safe_speed(2.0, 0.0, 4.0, 1.0, 1.0), 2.0);
-        assert!((safe_speed(0.2, 0.0, 4.0, 1.0, 0.1) - 0.4).abs() < 1e-12);
+    fn stop_speed_reaches_line() {
+        assert_eq!(stop_speed(0.0, 4.0, 1.0), 0.0);
+        assert!((stop_speed(2.0, 4.0, 1.0) - 2.0).abs() < 1e-5);
+        // Δt = 0.1: n = 2 full steps of 0.4 m/s (0.12 m), r = 0.08/0.3: 1.0667 m/s, and
+        // 1.0667·0.1 + 0.6667·0.1 + 0.2667·0.1 = 0.2 m.
+        assert!((stop_speed(0.2, 4.0, 0.1) - (0.8 + 0.08 / 0.3)).abs() < 1e-4);
+        // 12 m: 0.5·n(n−1)·4 + 4n ≤ 12 → n = 2 (4 + 8 = 12), r = 0: 8 m/s.
+        assert!((stop_speed(12.0, 4.0, 1.0) - 8.0).abs() < 1e-5);
     }
 
     #[test]
@@ -102,7 +186,30 @@ mod tests {
         let (b, tau, dt) = (4.0, 1.0, 1.0);
         for v in [0.0, 5.0, 20.0, 40.0] {
             let h = horizon(v, b, tau, dt, 2.5);
-            assert!(safe_speed(h - 2.5, 0.0, b, tau, dt) >= v);
+            assert!(safe_speed(h - 2.5, 0.0, b, b, tau, dt) >= v);
+            assert!(stop_speed(h - 2.5, b, dt) >= v);
+        }
+    }
+
+    #[test]
+    fn brake_and_secure_gaps() {
+        // 20 m/s at 4 m/s² and Δt = 1: 16 + 12 + 8 + 4 = 40 m, plus 20 m reaction.
+        assert!((brake_gap(20.0, 4.0, 1.0, 1.0) - 60.0).abs() < 1e-12);
+        assert!((brake_gap(20.0, 4.0, 0.0, 1.0) - 40.0).abs() < 1e-12);
+        // 18 m/s: 14 + 10 + 6 + 2 = 32 m.
+        assert!((brake_gap(18.0, 4.0, 0.0, 1.0) - 32.0).abs() < 1e-12);
+        assert_eq!(brake_gap(0.0, 4.0, 1.0, 1.0), 0.0);
+        // Equal speeds: v·τ; a slower follower needs nothing.
+        assert!((secure_gap(20.0, 20.0, 4.0, 4.0, 1.0, 1.0) - 20.0).abs() < 1e-12);
+        assert!((secure_gap(20.0, 18.0, 4.0, 4.0, 1.0, 1.0) - 28.0).abs() < 1e-12);
+        assert_eq!(secure_gap(5.0, 20.0, 4.0, 4.0, 1.0, 1.0), 0.0);
+        // A follower at its secure gap need not brake (Krauss keeps its speed).
+        for &(v, vl) in &[(20.0, 20.0), (20.0, 15.0), (12.0, 8.0)] {
+            let g = secure_gap(v, vl, 4.0, 4.0, 1.0, 1.0);
+            assert!(
+                safe_speed(g, vl, 4.0, 4.0, 1.0, 1.0) >= v - 1e-5,
+                "{v} {vl}"
+            );
         }
     }
 

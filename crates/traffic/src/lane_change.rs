@@ -77,7 +77,7 @@ impl Simulation {
         }
         let s = self.v.speed[v];
         let min_speed = s - self.v.decel[v] * self.dt;
-        match self.fits_at(v, tl, self.v.pos[v], s, min_speed, false) {
+        match self.fits_at(v, tl, self.v.pos[v], s, min_speed, true) {
             Ok(()) => Ok(()),
             Err(true) => {
                 let (p, back) = (self.v.pos[v], self.v.pos[v] - self.v.length[v]);
@@ -180,6 +180,7 @@ impl Simulation {
             g,
             self.v.speed[l],
             self.v.decel[v],
+            self.v.decel[l],
             self.v.tau[v],
             self.dt,
         ))

@@ -159,6 +159,20 @@ pub struct JunctionApproach {
 /// Range (m) within which [`JunctionApproach::nearest_foe`] looks for foes.
 pub const FOE_RANGE: f64 = 100.0;
 
+/// What lies beyond the end of a vehicle's lane ([`Simulation::look_ahead`]).
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Ahead {
+    /// Krauss safe speed against it.
+    pub vs: f64,
+    /// Bumper distance to the nearest obstacle (infinite if none within the horizon).
+    pub hard: f64,
+    /// The vehicle whose back is that obstacle, `NONE` for a standing one (stop line,
+    /// blockage) or none.
+    pub leader: u32,
+    /// `(d, limit)`: entering a slower lane `d` m ahead requires a speed of at most `limit`.
+    pub gate: Option<(f64, f64)>,
+}
+
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct Request {
     pub key: f64,
@@ -202,6 +216,10 @@ pub struct Simulation {
     // scratch
     pub(crate) next_speed: Vec<f64>,
     pub(crate) scratch: Vec<u32>,
+    /// Followers planned before their leader on a later lane: (follower, leader, bumper distance).
+    pub(crate) deferred: Vec<(u32, u32, f64)>,
+    /// Longest vehicle of the demand (m).
+    pub(crate) max_len: f64,
     // counters
     pub(crate) inserted: usize,
     pub(crate) arrived: usize,
@@ -326,6 +344,8 @@ impl Simulation {
             dep_speed: demand.departures.iter().map(|d| d.speed).collect(),
             next_speed: vec![0.0; n],
             scratch: Vec::with_capacity(n),
+            deferred: Vec::with_capacity(nl),
+            max_len: demand.types.iter().map(|t| t.length).fold(0.0, f64::max),
             inserted: 0,
             arrived: 0,
             stats: StepStats::default(),
@@ -413,10 +433,49 @@ impl Simulation {
             .find(|&s| s >= pos - 1e-9)
     }
 
+    /// Like [`Self::blockage_ahead`] for vehicle `v`, skipping the blockage it may pass
+    /// (one that switched on when it could no longer stop comfortably before it).
+    #[inline]
+    pub(crate) fn blockage_ahead_for(&self, v: usize, lane: u32, pos: f64) -> Option<f64> {
+        let (s, n) = self.lane_blk[lane as usize];
+        let t = self.time;
+        let pass = self.v.pass_blk[v];
+        self.blk_sorted[s as usize..(s + n) as usize]
+            .iter()
+            .filter(|&&b| b != pass)
+            .map(|&b| &self.cfg.blockages[b as usize])
+            .filter(|b| b.active_at(t) && b.start >= pos - 1e-9)
+            .map(|b| b.start)
+            .next()
+    }
+
+    /// Blockages switching on in this step: vehicles on their lane that can no longer
+    /// stop comfortably before them may pass them (like those already inside).
+    fn blockages_switching_on(&mut self) {
+        let (t, dt) = (self.time, self.dt);
+        for bi in 0..self.cfg.blockages.len() {
+            let bl = self.cfg.blockages[bi];
+            if !(bl.active_at(t) && !bl.active_at(t - dt)) {
+                continue;
+            }
+            let q = &self.lane_q[bl.lane.0 as usize];
+            for &w in q {
+                let v = w as usize;
+                let d = bl.start - self.v.pos[v];
+                if d < -1e-9 {
+                    continue;
+                }
+                let (s, b) = (self.v.speed[v], self.v.decel[v]);
+                let vs = krauss::stop_speed(d - self.v.min_gap[v], b, self.dt);
+                if vs < s - b * dt - 1e-9 {
+                    self.v.pass_blk[v] = bi as u32;
+                }
+            }
+        }
+    }
+
     /// Constraint from everything beyond the end of `lane` for vehicle `v` standing at
-    /// `pos` there, where `nc_here` is its next connection from that lane: returns
-    /// `(v_safe, bumper distance, speed gate)`; the gate `(d, limit)` says that entering a
-    /// slower lane `d` m ahead requires a speed of at most `limit`.
+    /// `pos` there, where `nc_here` is its next connection from that lane (see [`Ahead`]).
     pub(crate) fn look_ahead(
         &self,
         v: usize,
@@ -425,17 +484,19 @@ impl Simulation {
         nc_here: u32,
         hz: f64,
         vmax_here: f64,
-    ) -> (f64, f64, Option<(f64, f64)>) {
+    ) -> Ahead {
         let (b, tau, mg, dt) = (self.v.decel[v], self.v.tau[v], self.v.min_gap[v], self.dt);
         let mut vs = f64::INFINITY;
         let mut hard = f64::INFINITY;
+        let mut leader = NONE;
         let mut gate = None;
         let mut cur = lane;
         let mut ridx = self.v.ridx[v];
         let mut dist = self.net.lanes[lane as usize].length - pos;
         let t = self.time;
         loop {
-            if dist >= hz {
+            // A leader on a later lane may reach back onto this one by its length.
+            if dist - self.max_len >= hz {
                 break;
             }
             let next = if self.is_internal(cur) {
@@ -452,8 +513,30 @@ impl Simulation {
                     break;
                 }
                 if nc == DEAD || self.v.res[v] != nc || cur != self.v.lane[v] {
-                    vs = vs.min(krauss::safe_speed(dist, 0.0, b, tau, dt));
+                    vs = vs.min(krauss::stop_speed(dist, b, dt));
                     hard = hard.min(dist);
+                    // A vehicle still leaving the movement it will take is its leader
+                    // too, even while it waits at the line: it must keep its gap, so
+                    // that being granted right of way never demands hard braking.
+                    if nc != DEAD {
+                        let via = self.net.connections[nc as usize].via.0 as usize;
+                        if let Some(&last) = self.lane_q[via].back() {
+                            let l = last as usize;
+                            let d = dist + self.v.pos[l] - self.v.length[l];
+                            vs = vs.min(krauss::safe_speed(
+                                d - mg,
+                                self.v.speed[l],
+                                b,
+                                self.v.decel[l],
+                                tau,
+                                dt,
+                            ));
+                            if d < hard {
+                                hard = d;
+                                leader = last;
+                            }
+                        }
+                    }
                     break;
                 }
                 self.net.connections[nc as usize].via.0
@@ -466,14 +549,24 @@ impl Simulation {
             if let Some(&last) = self.lane_q[next as usize].back() {
                 let l = last as usize;
                 let d = dist + self.v.pos[l] - self.v.length[l];
-                vs = vs.min(krauss::safe_speed(d - mg, self.v.speed[l], b, tau, dt));
-                hard = hard.min(d);
+                vs = vs.min(krauss::safe_speed(
+                    d - mg,
+                    self.v.speed[l],
+                    b,
+                    self.v.decel[l],
+                    tau,
+                    dt,
+                ));
+                if d < hard {
+                    hard = d;
+                    leader = last;
+                }
                 break;
             }
             if !self.is_internal(next) {
                 if let Some(s) = self.blockage_ahead(next, 0.0, t) {
                     let d = dist + s;
-                    vs = vs.min(krauss::safe_speed(d - mg, 0.0, b, tau, dt));
+                    vs = vs.min(krauss::stop_speed(d - mg, b, dt));
                     hard = hard.min(d);
                     break;
                 }
@@ -481,7 +574,12 @@ impl Simulation {
             dist += nl.length;
             cur = next;
         }
-        (vs, hard, gate)
+        Ahead {
+            vs,
+            hard,
+            leader,
+            gate,
+        }
     }
 
     // ---------------------------------------------------------------- the step
@@ -493,6 +591,9 @@ impl Simulation {
             ..StepStats::default()
         };
         self.conflicts.clear();
+        if !self.cfg.blockages.is_empty() {
+            self.blockages_switching_on();
+        }
         self.insertion_phase();
         self.junction_phase();
         self.plan_phase();
@@ -516,10 +617,11 @@ impl Simulation {
 
     fn plan_phase(&mut self) {
         let mut ns = std::mem::take(&mut self.next_speed);
+        let mut deferred = std::mem::take(&mut self.deferred);
+        deferred.clear();
         let mut rng = std::mem::replace(&mut self.rng, ChaCha8Rng::seed_from_u64(0));
         let dt = self.dt;
-        let t = self.time;
-        let mut emergencies = 0usize;
+        let mark = self.steps + 1;
         for lane in 0..self.lane_q.len() as u32 {
             let q = &self.lane_q[lane as usize];
             if q.is_empty() {
@@ -544,34 +646,54 @@ impl Simulation {
                 let v_next = (s + a * dt).min(vmax);
                 let hz = krauss::horizon(v_next, b, tau, dt, mg);
                 let mut vs = f64::INFINITY;
-                let mut hard;
+                // `obst`: bumper distance to the nearest obstacle (it shields what lies
+                // beyond); `cap`: the farthest the front may move this step (no overlap).
+                let mut obst;
+                let mut cap;
                 let mut gate = None;
                 if k > 0 {
                     let l = q[k - 1] as usize;
                     let d = vv.pos[l] - vv.length[l] - p;
-                    hard = d;
+                    obst = d;
+                    // The leader was planned first (front first): it moves by ns[l]·Δt.
+                    cap = d + ns[l] * dt;
                     if d < hz {
-                        vs = krauss::safe_speed(d - mg, vv.speed[l], b, tau, dt);
+                        vs = krauss::safe_speed(d - mg, vv.speed[l], b, vv.decel[l], tau, dt);
                     }
                     if !internal {
                         let nc = vv.nc[vi];
                         if nc == DEAD || (nc != EXIT && vv.res[vi] != nc) {
                             let d = llen - p;
                             if d < hz {
-                                vs = vs.min(krauss::safe_speed(d, 0.0, b, tau, dt));
-                                hard = hard.min(d);
+                                vs = vs.min(krauss::stop_speed(d, b, dt));
+                                obst = obst.min(d);
+                                cap = cap.min(d);
                             }
                         }
                     }
                 } else {
-                    (vs, hard, gate) = self.look_ahead(vi, lane, p, vv.nc[vi], hz, vmax);
+                    let ah = self.look_ahead(vi, lane, p, vv.nc[vi], hz, vmax);
+                    (vs, obst, gate) = (ah.vs, ah.hard, ah.gate);
+                    cap = obst;
+                    if ah.leader != NONE {
+                        let l = ah.leader as usize;
+                        if vv.planned[l] == mark {
+                            cap += ns[l] * dt;
+                        } else {
+                            // Not planned yet: assume it brakes comfortably at most, and
+                            // check again once every vehicle is planned.
+                            cap += (vv.speed[l] - vv.decel[l] * dt).max(0.0) * dt;
+                            deferred.push((vi as u32, ah.leader, obst));
+                        }
+                    }
                 }
                 if has_blk {
-                    if let Some(st) = self.blockage_ahead(lane, p, t) {
+                    // Not shielded by the leader: that one may be passing the blockage.
+                    if let Some(st) = self.blockage_ahead_for(vi, lane, p) {
                         let d = st - p;
-                        if d < hard {
-                            vs = vs.min(krauss::safe_speed(d - mg, 0.0, b, tau, dt));
-                            hard = d;
+                        if d < hz.max(obst) {
+                            vs = vs.min(krauss::stop_speed(d - mg, b, dt));
+                            cap = cap.min(d);
                         }
                     }
                 }
@@ -583,22 +705,48 @@ impl Simulation {
                     v_des
                 };
                 let mut vn = krauss::finalize(v_d, v_des, s, b, dt);
-                if vn * dt > hard {
-                    vn = (hard / dt).max(0.0);
+                if vn * dt > cap {
+                    vn = (cap / dt).max(0.0);
                 }
                 if let Some((gd, gl)) = gate {
                     if vn > gl && vn * dt > gd {
                         vn = gl.max(gd / dt);
                     }
                 }
-                if vn < s - b * dt - 1e-9 {
-                    emergencies += 1;
-                }
                 ns[vi] = vn;
+                self.v.planned[vi] = mark;
             }
         }
-        self.stats.emergency_brakes = emergencies;
+        // Leaders on a later lane were planned after their followers: enforce the
+        // no-overlap cap against their actual plans, down each affected lane, until no
+        // plan changes (plans only decrease, so this terminates).
+        let mut changed = !deferred.is_empty();
+        let mut rounds = 0;
+        while changed && rounds <= deferred.len() {
+            changed = false;
+            rounds += 1;
+            for &(f, l, d) in &deferred {
+                let (f, l) = (f as usize, l as usize);
+                let c = (d / dt + ns[l]).max(0.0);
+                if ns[f] <= c {
+                    continue;
+                }
+                ns[f] = c;
+                changed = true;
+                let q = &self.lane_q[self.v.lane[f] as usize];
+                for k in 1..q.len() {
+                    let (a, x) = (q[k - 1] as usize, q[k] as usize);
+                    let c =
+                        ((self.v.pos[a] - self.v.length[a] - self.v.pos[x]) / dt + ns[a]).max(0.0);
+                    if ns[x] <= c {
+                        break;
+                    }
+                    ns[x] = c;
+                }
+            }
+        }
         self.next_speed = ns;
+        self.deferred = deferred;
         self.rng = rng;
     }
 
@@ -610,7 +758,9 @@ impl Simulation {
                 let v = v as usize;
                 let (s, vn) = (self.v.speed[v], self.next_speed[v]);
                 self.v.acc[v] = (vn - s) / dt;
-                self.v.emergency[v] = vn < s - self.v.decel[v] * dt - 1e-9;
+                let emergency = vn < s - self.v.decel[v] * dt - 1e-9;
+                self.v.emergency[v] = emergency;
+                self.stats.emergency_brakes += usize::from(emergency);
                 self.v.speed[v] = vn;
                 self.v.pos[v] += vn * dt;
             }

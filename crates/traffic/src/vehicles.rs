@@ -65,6 +65,10 @@ pub(crate) struct VehicleStore {
     pub speed: Vec<f64>,
     pub acc: Vec<f64>,
     pub emergency: Vec<bool>,
+    /// Step mark (`steps + 1`) of the step whose speed plan is in `next_speed`.
+    pub planned: Vec<u64>,
+    /// Blockage the vehicle may pass (it switched on too close ahead), `NONE` if none.
+    pub pass_blk: Vec<u32>,
     // junction control
     pub res: Vec<u32>,
     pub pend: Vec<bool>,
@@ -107,6 +111,8 @@ impl VehicleStore {
             speed: vec![0.0; n],
             acc: vec![0.0; n],
             emergency: vec![false; n],
+            planned: vec![0; n],
+            pass_blk: vec![NONE; n],
             res: vec![NONE; n],
             pend: vec![false; n],
             jcmd: vec![None; n],

@@ -328,12 +328,44 @@ fn type_bounds(_sim: &Simulation, id: VehicleId) -> (f64, f64, f64, f64) {
     }
 }
 
+/// Runs a case under the built-in driver only (built-in lane changing and right of way,
+/// no commands) and returns the emergency brakes of the run, checking no overlap on
+/// the way (the full invariants are `drive`'s).
+fn drive_builtin(c: &Case, seconds: f64) -> u32 {
+    let c = Case {
+        lc: 0,
+        jc: c.jc % 2,
+        ..c.clone()
+    };
+    let mut sim = build(&c);
+    let net = sim.network().clone();
+    while sim.time() < seconds && !sim.all_arrived() {
+        sim.step();
+        for l in 0..net.lane_count_total() {
+            let ids: Vec<VehicleId> = sim.lane_vehicles(LaneId(l as u32)).collect();
+            for w in ids.windows(2) {
+                let (a, b) = (sim.vehicle(w[0]).unwrap(), sim.vehicle(w[1]).unwrap());
+                assert!(a.position - length_of(&sim, w[0]) - b.position >= -1e-9);
+            }
+        }
+    }
+    sim.trip_records().map(|t| t.emergency_brakes).sum()
+}
+
 proptest! {
     #![proptest_config(ProptestConfig { cases: std::env::var("TRAFFIC_CASES").ok().and_then(|s| s.parse().ok()).unwrap_or(48), failure_persistence: None, ..ProptestConfig::default() })]
 
     #[test]
     fn invariants_hold(c in case()) {
         drive(&c, 150.0);
+    }
+
+    /// The built-in driver never brakes harder than `decel`: lane changes and insertions
+    /// keep secure gaps, the hard no-overlap cap accounts for the leader's own move, and
+    /// a blockage switching on too close ahead is passed.
+    #[test]
+    fn builtin_driver_never_brakes_beyond_decel(c in case()) {
+        prop_assert_eq!(drive_builtin(&c, 150.0), 0);
     }
 
     #[test]
