@@ -32,8 +32,8 @@
 
 use pherl_pheromone::Field;
 use pherl_traffic::{
-    ConnectionId, Demand, Departure, JunctionCommand, JunctionControl, JunctionId, Network,
-    RightOfWay, SimConfig, Simulation, VehicleId, records::HALTING_SPEED,
+    ConnectionId, Demand, Departure, FoeFilter, JunctionCommand, JunctionControl, JunctionId,
+    Network, RightOfWay, SimConfig, Simulation, VehicleId, records::HALTING_SPEED,
 };
 
 use crate::agents::{AgentSlots, Event, Slot, agent_slot_accessors};
@@ -373,7 +373,7 @@ impl JunctionEnv {
                 if let Some(a) = self.sim.junction_approach(id) {
                     f.at_intersection = a.inside;
                     f.decided_to_yield = !a.inside && a.command == Some(JunctionCommand::Yield);
-                    if let Some((w, cmd)) = self.nearest_foe(a.connection) {
+                    if let Some((w, cmd)) = self.nearest_foe(id) {
                         f.has_foes = true;
                         f.foe_yielded = cmd == Some(JunctionCommand::Yield);
                         self.foe[s] = w.0;
@@ -411,38 +411,12 @@ impl JunctionEnv {
         }
     }
 
-    /// The nearest foe of a vehicle on connection `c` within `foe_range`, with its
-    /// standing junction command: a vehicle inside a conflicting movement (distance 0),
-    /// else the first vehicle approaching one — including one that already holds right
-    /// of way (the simulator's `JunctionApproach::nearest_foe` skips those).
-    fn nearest_foe(&self, c: ConnectionId) -> Option<(VehicleId, Option<JunctionCommand>)> {
-        let net = self.sim.network();
-        let mut best: Option<(VehicleId, f64)> = None;
-        for f in net.foes(c) {
-            let fc = net.connection(f);
-            let cand = match self.sim.lane_vehicles(fc.via).next() {
-                Some(w) => Some((w, 0.0)),
-                None => {
-                    let single = net.lane_connections(fc.from_lane).nth(1).is_none();
-                    let len = net.lane(fc.from_lane).length;
-                    self.sim.lane_vehicles(fc.from_lane).find_map(|w| {
-                        let heads_to_f = single
-                            || self
-                                .sim
-                                .junction_approach(w)
-                                .is_some_and(|a| a.connection == f);
-                        let v = self.sim.vehicle(w)?;
-                        heads_to_f.then_some((w, len - v.position))
-                    })
-                }
-            };
-            if let Some((w, d)) = cand {
-                if d <= self.foe_range && best.is_none_or(|(_, bd)| d < bd) {
-                    best = Some((w, d));
-                }
-            }
-        }
-        let (w, _) = best?;
+    /// The nearest foe of vehicle `id` within `foe_range`, with its standing junction
+    /// command: a vehicle inside a conflicting movement (distance 0), else the first
+    /// vehicle approaching one — including one that already holds right of way
+    /// ([`FoeFilter::Any`]; the simulator's `JunctionApproach::nearest_foe` skips those).
+    fn nearest_foe(&self, id: VehicleId) -> Option<(VehicleId, Option<JunctionCommand>)> {
+        let (w, _) = self.sim.nearest_foe(id, self.foe_range, FoeFilter::Any)?;
         Some((w, self.sim.junction_approach(w).and_then(|a| a.command)))
     }
 

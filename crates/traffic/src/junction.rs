@@ -32,6 +32,15 @@ use crate::network::{ConnectionId, EdgeId, JunctionId};
 use crate::sim::{ConflictEvent, FOE_RANGE, JunctionApproach, Request, Simulation, VehicleId};
 use crate::vehicles::{DEAD, EXIT, JunctionCommand, NONE, VehicleStatus};
 
+/// Which approaching vehicles [`Simulation::nearest_foe`] counts.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum FoeFilter {
+    /// Every vehicle heading for a conflicting movement.
+    Any,
+    /// Only those not yet holding right of way for it (those inside always count).
+    NotGranted,
+}
+
 /// Extra distance (m) added to the decision distance.
 pub const DECISION_MARGIN: f64 = 2.0;
 /// Extra time (s) a minor vehicle demands beyond its clearing time (gap acceptance).
@@ -314,26 +323,7 @@ impl Simulation {
         } else {
             self.net.lanes[self.v.lane[v] as usize].length - self.v.pos[v]
         };
-        let mut nearest: Option<(VehicleId, f64)> = None;
-        let (s, n) = cn.foes;
-        for &f in &self.net.foe_list[s as usize..(s + n) as usize] {
-            let fc = &self.net.connections[f as usize];
-            let cand = if let Some(&w) = self.lane_q[fc.via.0 as usize].back() {
-                Some((w as usize, 0.0))
-            } else {
-                self.first_approaching(f as usize).map(|w| {
-                    (
-                        w,
-                        self.net.lanes[fc.from_lane.0 as usize].length - self.v.pos[w],
-                    )
-                })
-            };
-            if let Some((w, d)) = cand {
-                if d <= FOE_RANGE && nearest.is_none_or(|(_, nd)| d < nd) {
-                    nearest = Some((VehicleId(w as u32), d));
-                }
-            }
-        }
+        let nearest = self.nearest_foe(id, FOE_RANGE, FoeFilter::NotGranted);
         Some(JunctionApproach {
             junction: cn.junction,
             incoming_edge: self.net.lanes[cn.from_lane.0 as usize].edge.expect("road"),
@@ -345,6 +335,44 @@ impl Simulation {
             nearest_foe: nearest,
             foe_command: nearest.and_then(|(w, _)| self.v.jcmd[w.0 as usize]),
         })
+    }
+
+    /// The nearest vehicle inside or approaching a movement that conflicts with the one
+    /// vehicle `id` approaches (or crosses), with its distance to its stop line (0
+    /// inside), if any within `range` m. A vehicle inside a conflicting movement counts at
+    /// distance 0; otherwise the first vehicle on the foe movement's incoming lane that
+    /// heads for it, filtered by `filter`. `None` if `id` is not running or has no
+    /// junction ahead.
+    pub fn nearest_foe(
+        &self,
+        id: VehicleId,
+        range: f64,
+        filter: FoeFilter,
+    ) -> Option<(VehicleId, f64)> {
+        let (c, _) = self.approach_conn(id.0 as usize).ok()?;
+        let mut nearest: Option<(VehicleId, f64)> = None;
+        let (s, n) = self.net.connections[c].foes;
+        for &f in &self.net.foe_list[s as usize..(s + n) as usize] {
+            let fc = &self.net.connections[f as usize];
+            let cand = if let Some(&w) = self.lane_q[fc.via.0 as usize].back() {
+                Some((w as usize, 0.0))
+            } else {
+                let from = fc.from_lane.0 as usize;
+                self.lane_q[from]
+                    .iter()
+                    .map(|&w| w as usize)
+                    .find(|&w| {
+                        self.v.nc[w] == f && (filter == FoeFilter::Any || self.v.res[w] != f)
+                    })
+                    .map(|w| (w, self.net.lanes[from].length - self.v.pos[w]))
+            };
+            if let Some((w, d)) = cand {
+                if d <= range && nearest.is_none_or(|(_, nd)| d < nd) {
+                    nearest = Some((VehicleId(w as u32), d));
+                }
+            }
+        }
+        nearest
     }
 
     /// Number of vehicles holding right of way on a connection (inside or committed).

@@ -63,6 +63,7 @@ mod vehicles;
 pub use blockage::Blockage;
 pub use error::{JunctionRefused, LaneChangeRefused, TrafficError};
 pub use insertion::{Demand, Departure, RouteId, VehicleType, VehicleTypeId};
+pub use junction::FoeFilter;
 pub use lane_change::LaneChange;
 pub use network::{
     Connection, ConnectionDesc, ConnectionId, Edge, EdgeDesc, EdgeId, JunctionId, Lane, LaneId,
@@ -70,6 +71,7 @@ pub use network::{
 };
 pub use records::{StepStats, TripRecord};
 pub use sim::{
-    ConflictEvent, JunctionApproach, JunctionControl, SimConfig, Simulation, VehicleId, VehicleView,
+    ConflictEvent, DEFAULT_FOE_VISIBILITY, JunctionApproach, JunctionControl, SimConfig,
+    Simulation, VehicleId, VehicleView,
 };
 pub use vehicles::{JunctionCommand, LaneChangeModel, VehicleStatus};

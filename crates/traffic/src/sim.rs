@@ -13,7 +13,7 @@
 //! order; no hash map is iterated; every random draw comes from the simulation's
 //! ChaCha8Rng. After construction a step allocates nothing (buffers are sized up front).
 
-use std::collections::VecDeque;
+use std::collections::{BTreeMap, VecDeque};
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -72,6 +72,13 @@ pub struct SimConfig {
     pub junction_control: JunctionControl,
     /// Lane closures.
     pub blockages: Vec<Blockage>,
+    /// Foe visibility distance (m, >= 0) of minor movements (default 4.5, netconvert's
+    /// default): a vehicle deciding by the built-in rule on a movement that yields to
+    /// another approaches as if to stop at the line until it is this close to it, so that
+    /// it can always stop (SUMO `MSVehicle::planMoveInternal`, `MSLink::getFoeVisibilityDistance`).
+    pub foe_visibility: f64,
+    /// Per-junction foe visibility (m), by node name; overrides `foe_visibility`.
+    pub junction_visibility: BTreeMap<String, f64>,
 }
 
 impl Default for SimConfig {
@@ -83,9 +90,14 @@ impl Default for SimConfig {
             lane_change_model: LaneChangeModel::Builtin,
             junction_control: JunctionControl::Builtin(RightOfWay::Priority),
             blockages: vec![],
+            foe_visibility: DEFAULT_FOE_VISIBILITY,
+            junction_visibility: BTreeMap::new(),
         }
     }
 }
+
+/// SUMO's default foe visibility distance of a minor link (m, netconvert's `visibility`).
+pub const DEFAULT_FOE_VISIBILITY: f64 = 4.5;
 
 /// A right-of-way conflict the safety layer resolved: `vehicle` (wanting to enter by
 /// `connection`) was held because `foe_vehicle` occupies the conflicting `foe_connection`.
@@ -220,6 +232,8 @@ pub struct Simulation {
     pub(crate) deferred: Vec<(u32, u32, f64)>,
     /// Longest vehicle of the demand (m).
     pub(crate) max_len: f64,
+    /// Per connection: foe visibility (m) if it is a minor movement, else negative.
+    pub(crate) minor_vis: Vec<f64>,
     // counters
     pub(crate) inserted: usize,
     pub(crate) arrived: usize,
@@ -249,6 +263,47 @@ impl Simulation {
             });
         }
         demand.validate(&network)?;
+        let vis_ok = |v: f64| v.is_finite() && v >= 0.0;
+        if !vis_ok(config.foe_visibility) {
+            return Err(TrafficError::InvalidValue {
+                field: "foe_visibility".into(),
+                value: config.foe_visibility,
+                expected: "a finite distance >= 0 m",
+            });
+        }
+        let mut node_vis = vec![config.foe_visibility; network.nodes.len()];
+        for (name, &v) in &config.junction_visibility {
+            let node = network
+                .node_by_name(name)
+                .ok_or_else(|| TrafficError::UnknownNode {
+                    context: "junction_visibility".into(),
+                    node: name.clone(),
+                })?;
+            if !vis_ok(v) {
+                return Err(TrafficError::InvalidValue {
+                    field: format!("junction_visibility.{name}"),
+                    value: v,
+                    expected: "a finite distance >= 0 m",
+                });
+            }
+            node_vis[node.0 as usize] = v;
+        }
+        // Minor movements (SUMO: a link without priority): those that yield to another
+        // under the rule; under right-before-left every movement with a foe.
+        let rule = config.junction_control.rule();
+        let minor_vis = network
+            .connections
+            .iter()
+            .map(|c| {
+                let minor = c.yields[rule as usize].1 > 0
+                    || (rule == RightOfWay::RightBeforeLeft && c.foes.1 > 0);
+                if minor {
+                    node_vis[c.junction.0 as usize]
+                } else {
+                    -1.0
+                }
+            })
+            .collect();
         for (i, b) in config.blockages.iter().enumerate() {
             b.validate(i, &network)?;
         }
@@ -346,6 +401,7 @@ impl Simulation {
             scratch: Vec::with_capacity(n),
             deferred: Vec::with_capacity(nl),
             max_len: demand.types.iter().map(|t| t.length).fold(0.0, f64::max),
+            minor_vis,
             inserted: 0,
             arrived: 0,
             stats: StepStats::default(),
@@ -694,6 +750,23 @@ impl Simulation {
                         if d < hz.max(obst) {
                             vs = vs.min(krauss::stop_speed(d - mg, b, dt));
                             cap = cap.min(d);
+                        }
+                    }
+                }
+                if !internal {
+                    let nc = vv.nc[vi];
+                    if nc < DEAD {
+                        let vis = self.minor_vis[nc as usize];
+                        let d = llen - p;
+                        // Approach a minor movement slowly until within visibility of
+                        // the line, unless commanded to go or unable to stop anyway.
+                        if vis >= 0.0
+                            && d > vis
+                            && d < hz
+                            && !(vv.jcommanded[vi] && vv.jcmd[vi] == Some(JunctionCommand::Go))
+                            && krauss::brake_gap(s, b, 0.0, dt) < d
+                        {
+                            vs = vs.min(krauss::stop_speed(d, b, dt));
                         }
                     }
                 }

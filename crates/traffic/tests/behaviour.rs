@@ -174,6 +174,10 @@ fn builtin_lane_change_leaves_blocked_lane_before_blockage() {
 }
 
 fn junction_sim(control: JunctionControl, majors: u32) -> Simulation {
+    junction_sim_vis(control, majors, DEFAULT_FOE_VISIBILITY)
+}
+
+fn junction_sim_vis(control: JunctionControl, majors: u32, foe_visibility: f64) -> Simulation {
     let net = Network::intersection(100.0, 20.0).unwrap();
     let routes = net.builtin_routes().to_vec();
     let mut d = Demand::new();
@@ -195,6 +199,7 @@ fn junction_sim(control: JunctionControl, majors: u32) -> Simulation {
     let cfg = SimConfig {
         sigma: 0.0,
         junction_control: control,
+        foe_visibility,
         ..SimConfig::default()
     };
     Simulation::new(net, d, cfg).unwrap()
@@ -293,14 +298,51 @@ fn commanded_go_go_is_resolved_by_the_safety_layer() {
 }
 
 #[test]
-fn yield_is_refused_when_stopping_is_not_comfortable() {
+fn minor_vehicle_approaches_slowly_and_can_always_stop() {
+    // SUMO's foe visibility (4.5 m): alone on the minor road, vehicle 0 approaches as if
+    // to stop at the line until within 4.5 m of it, so a yield is never refused, and it
+    // crosses slowly: the speed that brought it to its last position d farther than
+    // 4.5 m from the line was planned from d + v, so v <= sqrt(2·4·(d + v)), and the
+    // stop speed from at most ~14 m keeps it below 12 m/s (it could drive 20).
     let mut sim = junction_sim(
         JunctionControl::Commanded {
             fallback: RightOfWay::Priority,
         },
         0,
     );
-    // The minor vehicle drives at up to 20 m/s towards the stop line 100 m ahead.
+    let id = VehicleId(0);
+    let mut approach = vec![];
+    while !sim.all_arrived() && sim.time() < 100.0 {
+        sim.step();
+        let Some(a) = sim.junction_approach(id) else {
+            continue;
+        };
+        if a.inside {
+            break;
+        }
+        assert_eq!(
+            sim.check_junction_command(id, JunctionCommand::Yield),
+            Ok(())
+        );
+        approach.push((a.distance, sim.vehicle(id).unwrap().speed));
+    }
+    let &(d, v) = approach.iter().rev().find(|(d, _)| *d > 4.5).unwrap();
+    assert!(v <= (2.0 * 4.0 * (d + v)).sqrt() + 1e-9, "{v} m/s at {d} m");
+    assert!(v < 12.0, "{v} m/s at {d} m");
+    assert!(approach.iter().any(|&(_, v)| v > 15.0));
+}
+
+#[test]
+fn yield_is_refused_when_stopping_is_not_comfortable() {
+    // Without the slow approach (visibility beyond the leg), the minor vehicle drives at up
+    // to 20 m/s towards the stop line 100 m ahead.
+    let mut sim = junction_sim_vis(
+        JunctionControl::Commanded {
+            fallback: RightOfWay::Priority,
+        },
+        0,
+        1e9,
+    );
     let id = VehicleId(0);
     let mut refused = false;
     let mut accepted = false;

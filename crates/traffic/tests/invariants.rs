@@ -139,6 +139,7 @@ fn build(c: &Case) -> Simulation {
             },
         ][c.jc as usize],
         blockages,
+        ..SimConfig::default()
     };
     Simulation::new(net, d, cfg).unwrap()
 }

@@ -201,6 +201,40 @@ fn bad_blockages_and_config() {
         let (d, _) = demand_on(&net);
         assert!(Simulation::new(net.clone(), d, cfg).is_err());
     }
+    // Foe visibility: a distance >= 0, per junction by an existing node name.
+    let (d, _) = demand_on(&net);
+    let e = Simulation::new(
+        net.clone(),
+        d,
+        SimConfig {
+            foe_visibility: -1.0,
+            ..SimConfig::default()
+        },
+    )
+    .unwrap_err();
+    assert!(e.to_string().contains("foe_visibility"), "{e}");
+    let (d, _) = demand_on(&net);
+    let e = Simulation::new(
+        net.clone(),
+        d,
+        SimConfig {
+            junction_visibility: [("nowhere".to_string(), 10.0)].into_iter().collect(),
+            ..SimConfig::default()
+        },
+    )
+    .unwrap_err();
+    assert!(matches!(e, TrafficError::UnknownNode { .. }), "{e}");
+    let (d, _) = demand_on(&net);
+    let e = Simulation::new(
+        net.clone(),
+        d,
+        SimConfig {
+            junction_visibility: [("end".to_string(), f64::NAN)].into_iter().collect(),
+            ..SimConfig::default()
+        },
+    )
+    .unwrap_err();
+    assert!(e.to_string().contains("junction_visibility.end"), "{e}");
     let (d, _) = demand_on(&net);
     assert!(
         Simulation::new(
