@@ -9,17 +9,47 @@
 //! its comfortable `b` (`v_safe(g − min_gap, v_l) >= v − b·Δt`), and the new follower
 //! could do the same behind it. A lane change is instantaneous (no sublane dynamics).
 //!
-//! Built-in decision per vehicle and step, after movement, in lane then position order:
-//! 1. *strategic*: if its lane is blocked ahead within [`STRATEGIC_LOOKAHEAD`] m (an active
-//!    blockage, or the lane does not connect to the route's next edge), change to an
-//!    adjacent lane that is not blocked (the faster first) when safe; no cooldown;
-//! 2. *speed gain*: after [`LC_COOLDOWN`] s since its last change, move left if the
-//!    achievable speed there (`min(v_max, v_safe to the leader there)`) exceeds the
-//!    current lane's by more than `max(1, 0.1·v_max)` m/s;
-//! 3. *keep right*: after [`KEEP_RIGHT_DELAY`] s since its last change, move right if the
-//!    achievable speed there is at least the current one minus 0.5 m/s.
+//! Safety follows SUMO's lane changer (`MSLaneChanger::checkChange`): the net gap to the
+//! new leader must be at least the changer's secure gap (`MSCFModel::getSecureGap`,
+//! [`krauss::secure_gap`]) and the net gap behind it at least the new follower's; on
+//! top, the Krauss checks above stay as the hard layer (no change may force anyone to
+//! brake harder than `decel`).
 //!
-//! Never into a lane that is itself blocked ahead within the strategic look-ahead.
+//! Built-in decision per vehicle and step, after movement, in lane then position order:
+//! the structure of SUMO's LC2013 (`MSLCM_LC2013::_wantsChange`) where it matters for
+//! straight multi-lane roads with closures (the constants are LC2013's):
+//! 1. *strategic*: a lane's usable distance is measured from the start of its edge to its
+//!    first closure (an active blockage not yet passed, or the end of a lane that does
+//!    not continue the route), else to the end of the route (at most 3000 m, SUMO's
+//!    best-lanes look-ahead). If a neighbour lane is better, the change is *urgent* once
+//!    `(usable − pos − occupation of the target lane) / lanes to cross < laDist`, where
+//!    `laDist = lookAheadSpeed · 10 s · (2 to the left) + 2 · (length + min gap)` and the
+//!    look-ahead speed follows the speed up at once and down with memory 0.9/s
+//!    (`LOOK_AHEAD_SPEED_MEMORY`). An urgent changer that is blocked slows down to fall in
+//!    behind the new leader (`informLeader`: at least 7/3.6 m/s², at most `decel`, spread
+//!    over the remaining seconds `(usable − pos) / lookAheadSpeed / lanes / 2`) and asks
+//!    the new follower to brake by its `decel` when that opens the gap now or in time,
+//!    else (on a lane longer than 200 m) to slow down to the changer's speed + 10 km/h,
+//!    so that a later follower is slow enough to let it in, or lets it pass
+//!    (`informFollower`, cooperative). These speed advices apply in the
+//!    next step, never below `v − decel·Δt`. Non-urgent: a change towards the best lane is
+//!    taken when it does not cost speed.
+//! 2. *speed gain*: `speedGainProbability` accumulates `Δt · relGain` with
+//!    `relGain = (v_neigh − v_this) / max(v_neigh, 10)` from the anticipated safe speeds on
+//!    both lanes, decays by `0.5^Δt` (`0.8^Δt` at equal speeds) while this lane is
+//!    better; left when it exceeds 0.2, right when below −2 (`myChangeProbThreshold*`),
+//!    and only with `usable_neigh / max(v, 0.1) > 20 s`.
+//! 3. *keep right*: `keepRightProbability` decreases by
+//!    `Δt · 2 · (fullSpeedDrivingSeconds / acceptanceTime) / 5` with
+//!    `acceptanceTime = 7 · max(1, v)` and the seconds it could drive at full speed on the
+//!    right lane (up to its end, or up to a slower leader there keeping its secure gap);
+//!    right when below −2.
+//! 4. never into a lane from which the best lane could not be regained in time
+//!    (`currentDistDisallows`), and both probabilities reset after a change.
+//!
+//! Not modelled: sublane dynamics, the cooperative "make room" changes of a blocking
+//! follower, overtaking-on-the-right rules (LC2013 applies them only above 80 km/h or
+//! with slower vehicle types), `patchSpeed`'s acceleration of a blocked strategic changer.
 
 use crate::error::LaneChangeRefused;
 use crate::krauss;
@@ -38,12 +68,28 @@ pub enum LaneChange {
     Stay,
 }
 
-/// Distance (m) within which a blocked lane ahead triggers a strategic change.
-pub const STRATEGIC_LOOKAHEAD: f64 = 200.0;
-/// Minimum time (s) between two speed-gain changes of a vehicle.
-pub const LC_COOLDOWN: f64 = 3.0;
-/// Minimum time (s) after a change before a keep-right change.
-pub const KEEP_RIGHT_DELAY: f64 = 5.0;
+/// LC2013 `LOOK_FORWARD` (s): strategic look-ahead time at the look-ahead speed.
+pub const LOOK_FORWARD: f64 = 10.0;
+/// LC2013 `LOOK_AHEAD_SPEED_MEMORY` (per s).
+pub const LOOK_AHEAD_SPEED_MEMORY: f64 = 0.9;
+/// LC2013 `myChangeProbThresholdLeft` (`0.2 / lcSpeedGain`, lcSpeedGain = 1).
+pub const SPEED_GAIN_THRESHOLD_LEFT: f64 = 0.2;
+/// LC2013 `myChangeProbThresholdRight` (`0.2 / lcSpeedGainRight / lcSpeedGain`, 0.1, 1).
+pub const SPEED_GAIN_THRESHOLD_RIGHT: f64 = 2.0;
+/// LC2013 `KEEP_RIGHT_TIME` (s).
+pub const KEEP_RIGHT_TIME: f64 = 5.0;
+/// LC2013 `URGENCY`.
+pub const URGENCY: f64 = 2.0;
+/// LC2013 `MIN_FALLBEHIND` (m/s²): least deceleration to fall in behind a new leader.
+pub const MIN_FALLBEHIND: f64 = 7.0 / 3.6;
+/// LC2013 `RELGAIN_NORMALIZATION_MIN_SPEED` (m/s).
+pub const RELGAIN_NORMALIZATION_MIN_SPEED: f64 = 10.0;
+/// LC2013 `HELP_OVERTAKE` (m/s).
+pub const HELP_OVERTAKE: f64 = 10.0 / 3.6;
+/// LC2013 `MAX_ONRAMP_LENGTH` (m).
+pub const MAX_ONRAMP_LENGTH: f64 = 200.0;
+/// SUMO's best-lanes look-ahead (m): usable distance of a lane that continues the route.
+pub const BEST_LANES_LOOKAHEAD: f64 = 3000.0;
 
 impl Simulation {
     fn target_lane(&self, v: usize, dir: LaneChange) -> Result<u32, LaneChangeRefused> {
@@ -101,6 +147,10 @@ impl Simulation {
         self.insert_sorted(tl, v as u32);
         self.v.lane_changes[v] += 1;
         self.v.last_lc[v] = self.time;
+        // LC2013 `changed()`.
+        self.v.spg[v] = 0.0;
+        self.v.krp[v] = 0.0;
+        self.v.la_speed[v] = 0.0;
         self.stats.lane_changes += 1;
     }
 
@@ -149,49 +199,167 @@ impl Simulation {
         Ok(())
     }
 
-    fn lane_blocked_ahead(&self, v: usize, lane: u32) -> bool {
+    /// Usable distance (m) of road lane `lane` for vehicle `v`, from the start of the
+    /// lane: to the first active blockage it has not passed, to the end of the lane if it
+    /// does not continue the route, else to the end of the route (capped).
+    fn usable(&self, v: usize, lane: u32) -> f64 {
         let p = self.v.pos[v];
-        if self
-            .blockage_ahead(lane, p, self.time)
-            .is_some_and(|s| s - p < STRATEGIC_LOOKAHEAD)
-        {
-            return true;
+        let pass = self.v.pass_blk[v];
+        let (s, n) = self.lane_blk[lane as usize];
+        let t = self.time;
+        let blk = self.blk_sorted[s as usize..(s + n) as usize]
+            .iter()
+            .filter(|&&b| b != pass)
+            .map(|&b| &self.cfg.blockages[b as usize])
+            .find(|b| b.active_at(t) && b.end() > p - self.v.length[v]);
+        if let Some(b) = blk {
+            if b.start >= p - 1e-9 {
+                return b.start;
+            }
         }
-        self.nc_for(v, lane, self.v.ridx[v]) == DEAD
-            && self.net.lanes[lane as usize].length - p < STRATEGIC_LOOKAHEAD
+        let llen = self.net.lanes[lane as usize].length;
+        match self.nc_for(v, lane, self.v.ridx[v]) {
+            DEAD => llen,
+            _ => {
+                let mut d = llen;
+                let mut k = self.v.ridx[v] + 1;
+                while let Some(e) = self.route_edge(v, k) {
+                    if d >= BEST_LANES_LOOKAHEAD {
+                        break;
+                    }
+                    d += self.net.edges[e as usize].length;
+                    k += 1;
+                }
+                d.min(BEST_LANES_LOOKAHEAD.max(llen))
+            }
+        }
     }
 
-    fn achievable(&self, v: usize, lane: u32) -> f64 {
+    /// Brutto occupation (m) of a lane: the vehicles on it with their min gaps.
+    fn occupation(&self, lane: u32) -> f64 {
+        self.lane_q[lane as usize]
+            .iter()
+            .map(|&w| self.v.length[w as usize] + self.v.min_gap[w as usize])
+            .sum()
+    }
+
+    /// Leader and follower of `v` on `lane` (as if it were there): indices into the store.
+    fn neighbours(&self, v: usize, lane: u32) -> (Option<usize>, Option<usize>) {
         let p = self.v.pos[v];
         let q = &self.lane_q[lane as usize];
-        let vmax = self.v.vmax[v].min(self.net.lanes[lane as usize].speed);
         let i = self.split_index(lane, p);
-        let i = if i > 0 && q[i - 1] as usize == v {
-            i - 1
-        } else {
-            i
-        };
-        if i == 0 {
-            return vmax;
-        }
-        let l = q[i - 1] as usize;
-        let g = self.v.pos[l] - self.v.length[l] - p - self.v.min_gap[v];
-        vmax.min(krauss::safe_speed(
-            g,
-            self.v.speed[l],
-            self.v.decel[v],
-            self.v.decel[l],
-            self.v.tau[v],
-            self.dt,
-        ))
+        let lead = (0..i).rev().map(|k| q[k] as usize).find(|&w| w != v);
+        let follow = (i..q.len()).map(|k| q[k] as usize).find(|&w| w != v);
+        (lead, follow)
     }
 
-    fn try_change(&mut self, v: usize, tl: u32) -> bool {
-        if self.lc_safe(v, tl).is_ok() {
-            self.execute_lc(v, tl);
-            true
-        } else {
-            false
+    /// Anticipated safe speed of `v` on `lane` (LC2013 `anticipateFollowSpeed`, not
+    /// accelerating leaders): against the leader there, or the lane's usable end.
+    fn achievable(&self, v: usize, lane: u32, usable: f64) -> f64 {
+        let p = self.v.pos[v];
+        let (b, tau, dt) = (self.v.decel[v], self.v.tau[v], self.dt);
+        let vmax = self.v.vmax[v].min(self.net.lanes[lane as usize].speed);
+        let mut x = vmax.min(krauss::stop_speed(usable - p, b, dt).max(0.0));
+        if let (Some(l), _) = self.neighbours(v, lane) {
+            let g = self.v.pos[l] - self.v.length[l] - p - self.v.min_gap[v];
+            x = x.min(krauss::safe_speed(
+                g,
+                self.v.speed[l],
+                b,
+                self.v.decel[l],
+                tau,
+                dt,
+            ));
+        }
+        x
+    }
+
+    fn try_change(&mut self, v: usize, tl: u32) -> Result<(), LaneChangeRefused> {
+        self.lc_safe(v, tl)?;
+        self.execute_lc(v, tl);
+        Ok(())
+    }
+
+    /// Speed advice for vehicle `w` in the next step (the lowest one wins).
+    fn advise(&mut self, w: usize, speed: f64) {
+        let a = &mut self.v.lc_advice[w];
+        *a = a.min(speed.max(0.0));
+    }
+
+    /// LC2013's `informLeader` / `informFollower` for an urgent change of `v` to `tl`
+    /// that was refused, with `remaining` seconds left for it.
+    fn cooperate(&mut self, v: usize, tl: u32, refused: LaneChangeRefused, remaining: f64) {
+        let (s, b, dt) = (self.v.speed[v], self.v.decel[v], self.dt);
+        let (lead, follow) = self.neighbours(v, tl);
+        let mut planned = s;
+        if let Some(l) = lead {
+            let gap = self.v.pos[l] - self.v.length[l] - self.v.pos[v] - self.v.min_gap[v];
+            let vl = self.v.speed[l];
+            if refused == LaneChangeRefused::UnsafeLeader {
+                // Fall in behind the new leader (it is not overtaken: slower or as fast).
+                let vl_next = (vl - self.v.decel[l].min(1.0) * dt).max(0.0);
+                let target = krauss::safe_speed(
+                    gap + (vl_next - s) * dt,
+                    vl_next,
+                    b,
+                    self.v.decel[l],
+                    self.v.tau[v],
+                    dt,
+                );
+                if target < s {
+                    let decel = b.min(MIN_FALLBEHIND.max((s - target) / remaining));
+                    planned = (s - decel * dt).max(0.0);
+                    self.advise(v, planned);
+                }
+            }
+        }
+        if let Some(f) = follow {
+            if refused == LaneChangeRefused::UnsafeFollower {
+                let (vf, bf, tf) = (self.v.speed[f], self.v.decel[f], self.v.tau[f]);
+                let gap = self.v.pos[v] - self.v.length[v] - self.v.pos[f] - self.v.min_gap[f];
+                let planned = planned.max(0.0);
+                if planned - vf >= HELP_OVERTAKE {
+                    let need = krauss::secure_gap(vf, planned, bf, b, tf, dt);
+                    if (need - gap) / remaining < planned - vf {
+                        // Fast enough to cut in: the follower need not accelerate.
+                        self.advise(f, planned - HELP_OVERTAKE);
+                        return;
+                    }
+                }
+                let new_speed = (vf - bf * dt).max(0.0);
+                let new_speed_1s = (vf - bf).max(0.0);
+                let dv = planned - new_speed_1s;
+                let decel_gap = gap + dv;
+                let secure = krauss::secure_gap(new_speed_1s, planned, bf, b, tf, dt);
+                let left = tl > self.v.lane[v];
+                if (decel_gap > 0.0 && decel_gap >= secure)
+                    || (dv > 0.0 && dv * remaining > secure - decel_gap + 0.1)
+                {
+                    // Braking by its decel opens the gap (now or in time): it helps.
+                    self.advise(f, new_speed);
+                } else {
+                    let mut vhelp = vf.max(s + HELP_OVERTAKE);
+                    let long_lane =
+                        self.net.lanes[self.v.lane[v] as usize].length > MAX_ONRAMP_LENGTH;
+                    if vf > s && (!left || long_lane) {
+                        // Let the follower slow down so that a later one may be slow
+                        // enough to help.
+                        vhelp = new_speed.max(s + HELP_OVERTAKE);
+                        if (vf - s) / bf < remaining {
+                            self.advise(f, vhelp);
+                            return;
+                        }
+                    }
+                    self.advise(f, vhelp);
+                    // It is supposed to overtake: slow down smoothly to allow it.
+                    let over = gap
+                        + self.v.length[v]
+                        + self.v.min_gap[v]
+                        + self.v.length[f]
+                        + krauss::secure_gap(s, vhelp, b, bf, self.v.tau[v], dt);
+                    self.advise(v, (vhelp - over / remaining).max(s - b * dt));
+                }
+            }
         }
     }
 
@@ -200,43 +368,131 @@ impl Simulation {
         if self.is_internal(lane) || self.v.res[v] != NONE {
             return;
         }
+        let dt = self.dt;
+        let s = self.v.speed[v];
+        // Look-ahead speed: up at once, down with memory.
+        let la = &mut self.v.la_speed[v];
+        if s > *la {
+            *la = s;
+        } else {
+            let m = 1.0 - (1.0 - LOOK_AHEAD_SPEED_MEMORY) * dt;
+            *la = (m * *la + (1.0 - m) * s).max(0.0);
+        }
+        let la_speed = self.v.la_speed[v];
         let l = &self.net.lanes[lane as usize];
         let e = &self.net.edges[l.edge.expect("road").0 as usize];
         let (idx, first, n) = (l.index, e.first_lane, e.lane_count);
-        let right = (idx > 0).then(|| first + idx - 1);
-        let left = (idx + 1 < n).then(|| first + idx + 1);
-        let ok = |t: Option<u32>| t.filter(|&t| !self.lane_blocked_ahead(v, t));
-        let (right_ok, left_ok) = (ok(right), ok(left));
-        if self.lane_blocked_ahead(v, lane) {
-            let mut c = [right_ok, left_ok];
-            if let [Some(r), Some(lf)] = c {
-                if self.achievable(v, lf) > self.achievable(v, r) {
-                    c = [Some(lf), Some(r)];
+        let p = self.v.pos[v];
+        let lwg = self.v.length[v] + self.v.min_gap[v];
+        let cur_d = self.usable(v, lane);
+        // Best lane: the farthest usable one, the nearest of those.
+        let mut best = idx;
+        let mut best_d = cur_d;
+        for k in 0..n {
+            let d = self.usable(v, first + k);
+            if d > best_d + 1e-9 || (d >= best_d - 1e-9 && k.abs_diff(idx) < best.abs_diff(idx)) {
+                best = k;
+                best_d = d;
+            }
+        }
+        let best_off = best as i64 - idx as i64;
+        for dir in [LaneChange::Right, LaneChange::Left] {
+            let right = dir == LaneChange::Right;
+            let nk = if right {
+                match idx.checked_sub(1) {
+                    Some(k) => k,
+                    None => continue,
+                }
+            } else if idx + 1 < n {
+                idx + 1
+            } else {
+                continue;
+            };
+            let tl = first + nk;
+            let neigh_d = self.usable(v, tl);
+            let la_dist = la_speed * LOOK_FORWARD * if right { 1.0 } else { 2.0 } + 2.0 * lwg;
+            let to_best = (right && best_off < 0) || (!right && best_off > 0);
+            if to_best {
+                let usable = cur_d - p - self.occupation(first + best);
+                let lanes = best_off.unsigned_abs() as f64;
+                if usable / lanes < la_dist {
+                    // Urgent strategic change.
+                    match self.try_change(v, tl) {
+                        Ok(()) => return,
+                        Err(r) => {
+                            let remaining =
+                                ((cur_d - p) / la_speed.max(1e-6) / lanes / URGENCY).max(dt);
+                            self.cooperate(v, tl, r, remaining);
+                            return;
+                        }
+                    }
+                }
+            } else {
+                // Could it come back in time? (`currentDistDisallows`)
+                let max_jam = self.occupation(tl).max(self.occupation(lane));
+                let left_place = (neigh_d - p - max_jam).max(0.0);
+                let need = (best_off.unsigned_abs() + 2) as f64;
+                if (best_off != 0 && left_place / need < la_dist)
+                    || (best_off == 0 && left_place * 2.0 < la_dist)
+                {
+                    continue;
                 }
             }
-            for t in c.into_iter().flatten() {
-                if self.try_change(v, t) {
-                    return;
+            let this_v = self.achievable(v, lane, cur_d);
+            let neigh_v = self.achievable(v, tl, neigh_d);
+            let rel = (neigh_v - this_v) / neigh_v.max(RELGAIN_NORMALIZATION_MIN_SPEED);
+            let vmax = self.v.vmax[v].min(self.net.lanes[lane as usize].speed);
+            let spg = &mut self.v.spg[v];
+            let mut want = false;
+            if right {
+                if this_v - 5.0 / 3.6 > neigh_v {
+                    if *spg < 0.0 {
+                        *spg *= 0.5f64.powf(dt);
+                    }
+                } else {
+                    if *spg < 0.0 || rel > 0.0 {
+                        *spg -= dt * rel;
+                    }
+                    // Keep right.
+                    let (b, tau) = (self.v.decel[v], self.v.tau[v]);
+                    let road_factor = vmax / self.net.lanes[lane as usize].speed;
+                    let acceptance = 7.0 * road_factor * s.max(1.0);
+                    let mut gap = (neigh_d - krauss::brake_gap(vmax, b, tau, dt)).max(0.0);
+                    let mut secs = acceptance.min(gap / vmax);
+                    if let (Some(nl), _) = self.neighbours(v, tl) {
+                        let vl = self.v.speed[nl];
+                        if vl < vmax {
+                            let g = self.v.pos[nl] - self.v.length[nl] - p - self.v.min_gap[v];
+                            let sg = krauss::secure_gap(vmax, vl, b, self.v.decel[nl], tau, dt);
+                            gap = gap.min(g - sg).max(0.0);
+                            secs = secs.min(gap / (vmax - vl));
+                        }
+                    }
+                    let dp = SPEED_GAIN_THRESHOLD_RIGHT * (secs / acceptance) / KEEP_RIGHT_TIME;
+                    self.v.krp[v] -= dt * dp;
+                    want = self.v.krp[v] < -SPEED_GAIN_THRESHOLD_RIGHT;
                 }
+                let spg = self.v.spg[v];
+                want |= spg < -SPEED_GAIN_THRESHOLD_RIGHT && neigh_d / s.max(0.1) > 20.0;
+                want |= to_best && rel >= 0.0 && spg < 0.0;
+            } else {
+                if this_v > neigh_v {
+                    if *spg > 0.0 {
+                        *spg *= 0.5f64.powf(dt);
+                    }
+                } else if this_v == neigh_v {
+                    if *spg > 0.0 {
+                        *spg *= 0.8f64.powf(dt);
+                    }
+                } else {
+                    *spg += dt * rel;
+                }
+                let spg = *spg;
+                want = spg > SPEED_GAIN_THRESHOLD_LEFT && rel > 1e-9 && neigh_d / s.max(0.1) > 20.0;
+                want |= to_best && rel >= 0.0 && spg > 0.0;
             }
-            return;
-        }
-        let since = self.time - self.v.last_lc[v];
-        if since < LC_COOLDOWN {
-            return;
-        }
-        let cur = self.achievable(v, lane);
-        if let Some(t) = left_ok {
-            let gain = (0.1 * self.v.vmax[v]).max(1.0);
-            if self.achievable(v, t) > cur + gain && self.try_change(v, t) {
+            if want && self.try_change(v, tl).is_ok() {
                 return;
-            }
-        }
-        if since >= KEEP_RIGHT_DELAY {
-            if let Some(t) = right_ok {
-                if self.achievable(v, t) >= cur - 0.5 {
-                    self.try_change(v, t);
-                }
             }
         }
     }

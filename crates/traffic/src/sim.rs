@@ -772,6 +772,12 @@ impl Simulation {
                         }
                     }
                 }
+                // Lane-change speed advice (LC2013 `patchSpeed`), never below the
+                // comfortable minimum.
+                let adv = vv.lc_advice[vi];
+                if adv.is_finite() {
+                    vs = vs.min(adv.max(s - b * dt));
+                }
                 let v_des = krauss::desired_speed(vs, s, a, vmax, dt);
                 let sigma = vv.sigma[vi];
                 let v_d = if sigma > 0.0 {
@@ -790,6 +796,7 @@ impl Simulation {
                 }
                 ns[vi] = vn;
                 self.v.planned[vi] = mark;
+                self.v.lc_advice[vi] = f64::INFINITY;
             }
         }
         // Leaders on a later lane were planned after their followers: enforce the

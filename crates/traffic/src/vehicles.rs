@@ -77,6 +77,14 @@ pub(crate) struct VehicleStore {
     // lane changing
     pub lc_model: Vec<LaneChangeModel>,
     pub last_lc: Vec<f64>,
+    /// LC2013 `mySpeedGainProbability`.
+    pub spg: Vec<f64>,
+    /// LC2013 `myKeepRightProbability`.
+    pub krp: Vec<f64>,
+    /// LC2013 `myLookAheadSpeed` (m/s).
+    pub la_speed: Vec<f64>,
+    /// Speed advice from lane changing for the next step (`INFINITY`: none).
+    pub lc_advice: Vec<f64>,
     // records
     pub depart: Vec<f64>,
     pub arrival: Vec<f64>,
@@ -119,6 +127,10 @@ impl VehicleStore {
             jcommanded: vec![jcommanded; n],
             lc_model: vec![lc; n],
             last_lc: vec![f64::NEG_INFINITY; n],
+            spg: vec![0.0; n],
+            krp: vec![0.0; n],
+            la_speed: vec![0.0; n],
+            lc_advice: vec![f64::INFINITY; n],
             depart: vec![f64::NAN; n],
             arrival: vec![f64::NAN; n],
             wait_total: vec![0.0; n],
