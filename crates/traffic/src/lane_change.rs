@@ -235,12 +235,10 @@ impl Simulation {
         }
     }
 
-    /// Brutto occupation (m) of a lane: the vehicles on it with their min gaps.
+    /// Brutto occupation (m) of a lane at the start of the lane-change phase: the
+    /// vehicles on it with their min gaps (SUMO's best-lanes `occupation`).
     fn occupation(&self, lane: u32) -> f64 {
-        self.lane_q[lane as usize]
-            .iter()
-            .map(|&w| self.v.length[w as usize] + self.v.min_gap[w as usize])
-            .sum()
+        self.lane_occ[lane as usize]
     }
 
     /// Leader and follower of `v` on `lane` (as if it were there): indices into the store.
@@ -384,12 +382,16 @@ impl Simulation {
         let (idx, first, n) = (l.index, e.first_lane, e.lane_count);
         let p = self.v.pos[v];
         let lwg = self.v.length[v] + self.v.min_gap[v];
-        let cur_d = self.usable(v, lane);
+        let mut usable = [0.0f64; 64];
+        for k in 0..n {
+            usable[k as usize] = self.usable(v, first + k);
+        }
+        let cur_d = usable[idx as usize];
         // Best lane: the farthest usable one, the nearest of those.
         let mut best = idx;
         let mut best_d = cur_d;
         for k in 0..n {
-            let d = self.usable(v, first + k);
+            let d = usable[k as usize];
             if d > best_d + 1e-9 || (d >= best_d - 1e-9 && k.abs_diff(idx) < best.abs_diff(idx)) {
                 best = k;
                 best_d = d;
@@ -409,7 +411,7 @@ impl Simulation {
                 continue;
             };
             let tl = first + nk;
-            let neigh_d = self.usable(v, tl);
+            let neigh_d = usable[nk as usize];
             let la_dist = la_speed * LOOK_FORWARD * if right { 1.0 } else { 2.0 } + 2.0 * lwg;
             let to_best = (right && best_off < 0) || (!right && best_off > 0);
             if to_best {
@@ -506,6 +508,10 @@ impl Simulation {
             }
             scratch.clear();
             for l in e.first_lane..e.first_lane + e.lane_count {
+                self.lane_occ[l as usize] = self.lane_q[l as usize]
+                    .iter()
+                    .map(|&w| self.v.length[w as usize] + self.v.min_gap[w as usize])
+                    .sum();
                 scratch.extend(
                     self.lane_q[l as usize]
                         .iter()

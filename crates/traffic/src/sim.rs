@@ -232,6 +232,8 @@ pub struct Simulation {
     pub(crate) deferred: Vec<(u32, u32, f64)>,
     /// Longest vehicle of the demand (m).
     pub(crate) max_len: f64,
+    /// Per lane: brutto occupation (m) at the start of the lane-change phase.
+    pub(crate) lane_occ: Vec<f64>,
     /// Per connection: foe visibility (m) if it is a minor movement, else negative.
     pub(crate) minor_vis: Vec<f64>,
     // counters
@@ -403,6 +405,7 @@ impl Simulation {
             deferred: Vec::with_capacity(nl),
             max_len: demand.types.iter().map(|t| t.length).fold(0.0, f64::max),
             minor_vis,
+            lane_occ: vec![0.0; nl],
             inserted: 0,
             arrived: 0,
             stats: StepStats::default(),
