@@ -57,9 +57,9 @@ pub fn max_safe_stop_speed(gap: f64, b: f64, t: f64, dt: f64) -> f64 {
         return 0.0;
     }
     let bs = b * dt;
-    let n = (0.5 - (t - 0.5 * (dt * dt + 4.0 * (dt * (2.0 * g / bs - t) + t * t)).sqrt()) / dt)
-        .floor()
-        .max(0.0);
+    // ⌊x⌋ for x >= 0 by truncation (a cast, not a libm call: this is the hot path).
+    let n = ((0.5 - (t - 0.5 * (dt * dt + 4.0 * (dt * (2.0 * g / bs - t) + t * t)).sqrt()) / dt)
+        .max(0.0) as u64) as f64;
     let h = 0.5 * n * (n - 1.0) * bs * dt + n * bs * t;
     let r = (g - h) / (n * dt + t);
     (n * bs + r).max(0.0)
@@ -125,7 +125,7 @@ pub fn brake_gap(v: f64, b: f64, tau: f64, dt: f64) -> f64 {
         return 0.0;
     }
     let red = b * dt;
-    let n = (v / red).floor();
+    let n = ((v / red) as u64) as f64;
     dt * (n * v - red * n * (n + 1.0) / 2.0) + v * tau
 }
 

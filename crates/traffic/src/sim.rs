@@ -678,6 +678,9 @@ impl Simulation {
 
     fn plan_phase(&mut self) {
         let mut ns = std::mem::take(&mut self.next_speed);
+        // Owned for the loop, so that the loop writes only locals.
+        let mut planned = std::mem::take(&mut self.v.planned);
+        let mut advice = std::mem::take(&mut self.v.lc_advice);
         let mut deferred = std::mem::take(&mut self.deferred);
         deferred.clear();
         let mut rng = std::mem::replace(&mut self.rng, ChaCha8Rng::seed_from_u64(0));
@@ -738,7 +741,7 @@ impl Simulation {
                     cap = obst;
                     if ah.leader != NONE {
                         let l = ah.leader as usize;
-                        if vv.planned[l] == mark {
+                        if planned[l] == mark {
                             cap += ns[l] * dt;
                         } else {
                             // Not planned yet: assume it brakes comfortably at most, and
@@ -777,7 +780,7 @@ impl Simulation {
                 }
                 // Lane-change speed advice (LC2013 `patchSpeed`), never below the
                 // comfortable minimum.
-                let adv = vv.lc_advice[vi];
+                let adv = advice[vi];
                 if adv.is_finite() {
                     vs = vs.min(adv.max(s - b * dt));
                 }
@@ -798,8 +801,8 @@ impl Simulation {
                     }
                 }
                 ns[vi] = vn;
-                self.v.planned[vi] = mark;
-                self.v.lc_advice[vi] = f64::INFINITY;
+                planned[vi] = mark;
+                advice[vi] = f64::INFINITY;
             }
         }
         // Leaders on a later lane were planned after their followers: enforce the
@@ -831,6 +834,8 @@ impl Simulation {
             }
         }
         self.next_speed = ns;
+        self.v.planned = planned;
+        self.v.lc_advice = advice;
         self.deferred = deferred;
         self.rng = rng;
     }
@@ -838,6 +843,7 @@ impl Simulation {
     fn move_phase(&mut self) {
         let dt = self.dt;
         let mut updates = 0usize;
+        let mut emergencies = 0usize;
         for lane in 0..self.lane_q.len() {
             for &v in &self.lane_q[lane] {
                 let v = v as usize;
@@ -845,13 +851,14 @@ impl Simulation {
                 self.v.acc[v] = (vn - s) / dt;
                 let emergency = vn < s - self.v.decel[v] * dt - 1e-9;
                 self.v.emergency[v] = emergency;
-                self.stats.emergency_brakes += usize::from(emergency);
+                emergencies += usize::from(emergency);
                 self.v.speed[v] = vn;
                 self.v.pos[v] += vn * dt;
             }
             updates += self.lane_q[lane].len();
         }
         self.stats.vehicle_updates = updates;
+        self.stats.emergency_brakes = emergencies;
         for lane in 0..self.lane_q.len() as u32 {
             let llen = self.net.lanes[lane as usize].length;
             let internal = self.is_internal(lane);
