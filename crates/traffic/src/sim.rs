@@ -516,7 +516,7 @@ impl Simulation {
         let (t, dt) = (self.time, self.dt);
         for bi in 0..self.cfg.blockages.len() {
             let bl = self.cfg.blockages[bi];
-            if !(bl.active_at(t) && !bl.active_at(t - dt)) {
+            if !bl.active_at(t) || bl.active_at(t - dt) {
                 continue;
             }
             let q = &self.lane_q[bl.lane.0 as usize];
