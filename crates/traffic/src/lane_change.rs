@@ -257,9 +257,17 @@ impl Simulation {
         let p = self.v.pos[v];
         let (b, tau, dt) = (self.v.decel[v], self.v.tau[v], self.dt);
         let vmax = self.v.vmax[v].min(self.net.lanes[lane as usize].speed);
-        let mut x = vmax.min(krauss::stop_speed(usable - p, b, dt).max(0.0));
+        // Nothing beyond the horizon of vmax can constrain it.
+        let hz = krauss::horizon(vmax, b, tau, dt, 0.0);
+        let mut x = vmax;
+        if usable - p < hz {
+            x = x.min(krauss::stop_speed(usable - p, b, dt).max(0.0));
+        }
         if let (Some(l), _) = self.neighbours(v, lane) {
             let g = self.v.pos[l] - self.v.length[l] - p - self.v.min_gap[v];
+            if g >= hz {
+                return x;
+            }
             x = x.min(krauss::safe_speed(
                 g,
                 self.v.speed[l],
@@ -449,7 +457,7 @@ impl Simulation {
             if right {
                 if this_v - 5.0 / 3.6 > neigh_v {
                     if *spg < 0.0 {
-                        *spg *= 0.5f64.powf(dt);
+                        *spg *= self.decay[0];
                     }
                 } else {
                     if *spg < 0.0 || rel > 0.0 {
@@ -480,11 +488,11 @@ impl Simulation {
             } else {
                 if this_v > neigh_v {
                     if *spg > 0.0 {
-                        *spg *= 0.5f64.powf(dt);
+                        *spg *= self.decay[0];
                     }
                 } else if this_v == neigh_v {
                     if *spg > 0.0 {
-                        *spg *= 0.8f64.powf(dt);
+                        *spg *= self.decay[1];
                     }
                 } else {
                     *spg += dt * rel;

@@ -234,6 +234,8 @@ pub struct Simulation {
     pub(crate) max_len: f64,
     /// Per lane: brutto occupation (m) at the start of the lane-change phase.
     pub(crate) lane_occ: Vec<f64>,
+    /// LC2013's per-step decay factors `0.5^Δt`, `0.8^Δt`.
+    pub(crate) decay: [f64; 2],
     /// Per connection: foe visibility (m) if it is a minor movement, else negative.
     pub(crate) minor_vis: Vec<f64>,
     // counters
@@ -406,6 +408,7 @@ impl Simulation {
             max_len: demand.types.iter().map(|t| t.length).fold(0.0, f64::max),
             minor_vis,
             lane_occ: vec![0.0; nl],
+            decay: [0.5f64.powf(dt), 0.8f64.powf(dt)],
             inserted: 0,
             arrived: 0,
             stats: StepStats::default(),
