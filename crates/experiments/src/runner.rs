@@ -89,6 +89,7 @@ pub fn record_episode(
             waiting_time: t.waiting_time,
             stops: t.stops,
             lane_changes: t.lane_changes,
+            emergency_brakes: t.emergency_brakes,
         })
         .collect();
     EpisodeRecord {

@@ -65,6 +65,7 @@ pub use blockage::Blockage;
 pub use error::{JunctionRefused, LaneChangeRefused, TrafficError};
 pub use geometry::{Geometry, LANE_WIDTH, Pose};
 pub use insertion::{Demand, Departure, RouteId, VehicleType, VehicleTypeId};
+pub use junction::FoeFilter;
 pub use lane_change::LaneChange;
 pub use network::{
     Connection, ConnectionDesc, ConnectionId, Edge, EdgeDesc, EdgeId, JunctionId, Lane, LaneId,
@@ -72,6 +73,7 @@ pub use network::{
 };
 pub use records::{StepStats, TripRecord};
 pub use sim::{
-    ConflictEvent, JunctionApproach, JunctionControl, SimConfig, Simulation, VehicleId, VehicleView,
+    ConflictEvent, DEFAULT_FOE_VISIBILITY, JunctionApproach, JunctionControl, SimConfig,
+    Simulation, VehicleId, VehicleView,
 };
 pub use vehicles::{JunctionCommand, LaneChangeModel, VehicleStatus};
