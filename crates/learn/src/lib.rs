@@ -47,6 +47,6 @@ pub use error::{ConfigError, LearnError};
 pub use learner::{Learner, new_learner};
 pub use policy::{ActionRule, Policy};
 pub use train::{
-    EpisodeResult, Evaluation, Progress, TrainOptions, TrainSummary, eval_seed, run_episode,
-    run_episode_with, train,
+    EpisodeResult, Evaluation, Progress, TrainOptions, TrainSummary, eval_seed, evaluate_episode,
+    evaluate_episode_with, train,
 };

@@ -4,7 +4,7 @@ mod common;
 use common::*;
 use pherl_env_api::{MultiAgentEnv, StepOut};
 use pherl_learn::toy::{Bandit, Corridor, Crossing};
-use pherl_learn::{LearnConfig, Policy, load_policy, run_episode, train};
+use pherl_learn::{LearnConfig, Policy, evaluate_episode, load_policy, train};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
@@ -13,7 +13,7 @@ use rand_chacha::ChaCha8Rng;
 fn untrained_reward<E: MultiAgentEnv>(env: &mut E, cfg: &LearnConfig) -> f64 {
     let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed);
     let mut policy: Policy = pherl_learn::new_learner::<E>(env.spec(), cfg, &mut rng).policy();
-    run_episode(env, &mut policy, pherl_learn::eval_seed(cfg.seed, 0)).reward
+    evaluate_episode(env, &mut policy, pherl_learn::eval_seed(cfg.seed, 0)).reward
 }
 
 /// The greedy policy in `dir` pulls arm 1 for every agent of a bandit.
