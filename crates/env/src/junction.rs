@@ -18,13 +18,20 @@
 //! approach the junction (not inside) and both had a real choice (yield legal for both).
 //! If both choose `go`, or both choose `yield` while no vehicle occupies or is committed
 //! to any movement of that junction (an empty junction, i.e. a deadlock), both actions
-//! are illegal: both are penalised and both are executed as the neutral `go` — the
-//! simulator's safety layer then lets them pass one at a time in order of arrival.
+//! are illegal: both are penalised and neither is executed.
 //!
 //! Executing `go` commands the simulator's `Go` (take right of way; held only while a
 //! conflicting movement is occupied), `yield` commands `Yield` (stop at the stop line,
 //! release right of way already granted). Commands persist until the vehicle enters the
-//! junction; each step re-commands every approaching agent.
+//! junction; each step re-commands every approaching agent. An **illegal** action (masked,
+//! or one of a clashing pair) is masked as §5.4.3 and §6.4.1 define it: "the prevention of
+//! execution of such actions ... executing a neutral action (no-action)". At a junction
+//! the thesis's no-action is calling neither of its `yield_way()` / `right_of_way()`
+//! helpers (§5.4.4), i.e. SUMO's own right of way; here that is clearing the vehicle's
+//! command, so the simulator's built-in rule (`priority`) decides for it this step.
+//! (Executing the clash as `go`, as before, carried out the illegal both-`go` unchanged
+//! and turned a both-`yield` into a both-`go`.) The neutral *action index* stays `go`:
+//! it is what inactive slots send and what an agent without a choice takes.
 //!
 //! Owns the junction networks and flows, the booleans, foes, masks, joint rules,
 //! observations, rewards and junction commands; the slot / event / deposit / field
@@ -333,6 +340,11 @@ impl JunctionEnv {
         }
         for s in 0..n {
             if self.core.slot[s] != Slot::Active || self.ahead[s] == NONE {
+                continue;
+            }
+            if self.core.illegal[s] {
+                // Masked: no action, the built-in right of way decides (module doc).
+                self.sim.clear_junction_command(VehicleId(s as u32));
                 continue;
             }
             let cmd = if self.chosen[s] == YIELD {

@@ -101,7 +101,7 @@ fn hand_built_state_gives_hand_derived_observation_and_reward() {
                 "own leg, padded with own"
             );
             assert_eq!(&out.obs[13..18], &[0.0; 5]);
-            // A yield there is illegal: executed as go, penalised (MAD term is 1).
+            // A yield there is illegal: not executed, penalised (MAD term is 1).
             actions[1] = YIELD;
             env.step(&actions, &mut out);
             assert!(close(out.reward[1], 1.0 - 0.1 - 0.5), "{}", out.reward[1]);
@@ -151,9 +151,14 @@ fn both_go_and_both_yield_at_an_empty_junction_are_illegal() {
             env.stats().joint_illegal_actions,
             if illegal { 2 } else { 0 }
         );
-        if illegal && a0 == YIELD {
-            // Executed as go: one of them now holds right of way, nobody is yielding.
+        if illegal {
+            // Not executed: neither holds a command (the built-in rule decides), so
+            // nobody has decided to yield.
             assert_eq!(out.obs[5] + out.obs[9 + 5], 0.0);
+            for v in 0..2 {
+                let a = env.sim().junction_approach(pherl_traffic::VehicleId(v)).unwrap();
+                assert_eq!(a.command, None, "{a0} {a1}: vehicle {v}");
+            }
         }
     }
 }
