@@ -38,6 +38,7 @@ def main():
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--iterations", type=int, default=20)
     p.add_argument("--runners", type=int, default=0, help="env-runner processes (0: in the driver)")
+    p.add_argument("--batch", type=int, default=1000, help="env steps per training batch")
     args = p.parse_args()
 
     ray.init(num_cpus=2, include_dashboard=False, _node_ip_address="127.0.0.1")
@@ -47,8 +48,9 @@ def main():
         .environment("pherl", env_config={"config": CONFIG})
         .multi_agent(policies={"shared"}, policy_mapping_fn=lambda aid, ep, **kw: "shared")
         .env_runners(num_env_runners=args.runners)
-        .training(train_batch_size_per_learner=4000, minibatch_size=256, num_epochs=4, lr=1e-3,
-                  gamma=0.99)
+        # the batch counts env steps; each holds about 10 vehicles' agent-steps here
+        .training(train_batch_size_per_learner=args.batch, minibatch_size=256, num_epochs=2,
+                  lr=1e-3, gamma=0.99)
     )
     algo = config.build_algo() if hasattr(config, "build_algo") else config.build()
     t0 = time.time()
