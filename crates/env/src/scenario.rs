@@ -6,14 +6,14 @@
 use pherl_pheromone::Field;
 use pherl_traffic::{Blockage, Simulation, TripRecord};
 
-use crate::api::{EnvSpec, MultiAgentEnv, StepOut};
+use crate::api::{BoxSpace, EnvSpec, MultiAgentEnv, StepOut};
 use crate::common::EpisodeStats;
 use crate::config::{Control, ScenarioConfig};
 use crate::error::EnvError;
 use crate::highway::HighwayEnv;
 use crate::junction::JunctionEnv;
 use crate::vec_env::VecEnv;
-use crate::zones::ZoneInfo;
+use crate::zones::{ZoneInfo, ZoneKind};
 
 /// Any scenario of the thesis.
 #[derive(Debug, Clone)]
@@ -27,12 +27,9 @@ pub enum ScenarioEnv {
 
 /// Builds the scenario `cfg` describes (validating it first), reset with seed 0.
 pub fn make_env(cfg: &ScenarioConfig) -> Result<ScenarioEnv, EnvError> {
-    cfg.validate()?;
-    Ok(match cfg {
-        ScenarioConfig::Highway(c) => ScenarioEnv::Highway(HighwayEnv::new(c)?),
-        ScenarioConfig::Intersection(c) => ScenarioEnv::Junction(JunctionEnv::intersection(c)?),
-        ScenarioConfig::Grid(c) => ScenarioEnv::Junction(JunctionEnv::grid(c)?),
-    })
+    let s = cfg.scenario();
+    s.validate()?;
+    s.build()
 }
 
 /// `copies` independent copies of `cfg` stepped on `threads` threads, with base seed
@@ -119,6 +116,27 @@ impl ScenarioEnv {
     pub fn slot_zone(&self, slot: usize) -> Option<u32> {
         both!(self, e => e.slot_zone(slot))
     }
+    /// Where a slot's running vehicle is after the last step: its zone and how far along
+    /// the zone (0 at its start, 1 at its end; 1 while crossing the junction a leg
+    /// enters). `None` for a slot without a running vehicle.
+    pub fn slot_zone_along(&self, slot: usize) -> Option<(u32, f32)> {
+        let zone = self.slot_zone(slot)?;
+        let sim = self.sim();
+        let v = sim.vehicle(pherl_traffic::VehicleId(slot as u32))?;
+        let along = match &self.zones().get(zone as usize)?.kind {
+            ZoneKind::LaneSegment { start, end, .. } => {
+                (v.position - start) / (end - start).max(1e-9)
+            }
+            ZoneKind::Leg { edge, .. } => {
+                if v.in_junction {
+                    1.0
+                } else {
+                    v.position / sim.network().edge_length(*edge).max(1e-9)
+                }
+            }
+        };
+        Some((zone, (along as f32).clamp(0.0, 1.0)))
+    }
     /// The vehicle of a slot (slot `i` is vehicle `i` of the demand).
     pub fn slot_vehicle(&self, slot: usize) -> pherl_traffic::VehicleId {
         pherl_traffic::VehicleId(slot as u32)
@@ -134,5 +152,11 @@ impl MultiAgentEnv for ScenarioEnv {
     }
     fn step(&mut self, actions: &[u32], out: &mut StepOut) {
         both!(self, e => e.step(actions, out))
+    }
+    fn state_space(&self) -> Option<&BoxSpace> {
+        both!(self, e => e.state_space())
+    }
+    fn state(&self, out: &mut [f32]) {
+        both!(self, e => e.state(out))
     }
 }

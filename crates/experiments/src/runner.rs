@@ -3,12 +3,10 @@
 //! (§6.3.1, §6.3.2), the simulator's trip records, blockage onsets and field snapshots.
 //! Deterministic per `(seed, trial)`: the episode seed is derived from both only.
 
-use crate::policies::Policy;
+use crate::policies::EvalPolicy;
 use crate::record::{AgentMark, EpisodeRecord, Series, Snapshot, Trip};
-use pherl_env::zones::ZoneKind;
 use pherl_env::{MultiAgentEnv, ScenarioEnv, StepOut, episode_seed};
 use pherl_pheromone::{field_entropy, field_gini, gini, shannon_entropy};
-use pherl_traffic::VehicleId;
 
 /// Episode seed of evaluation run `(seed, trial)`: the same for every method, so methods
 /// meet the same blockages, dawdling draws and initial fields (paired comparison).
@@ -34,39 +32,17 @@ fn push_sample(env: &ScenarioEnv, s: &mut Series) {
 
 /// Where each active agent is, with its chosen action (Figures 6.11–6.13, 6.16–6.18).
 fn snapshot(env: &ScenarioEnv, out: &StepOut, actions: &[u32]) -> Snapshot {
-    let zones = env.zones();
-    let sim = env.sim();
-    let net = sim.network();
-    let mut agents = Vec::new();
-    for (s, &active) in out.active.iter().enumerate() {
-        if !active {
-            continue;
-        }
-        let Some(v) = sim.vehicle(VehicleId(s as u32)) else {
-            continue;
-        };
-        let found = zones.iter().find_map(|z| match &z.kind {
-            ZoneKind::LaneSegment {
-                lane, start, end, ..
-            } if *lane == v.lane_index && v.position >= *start && v.position <= *end => Some((
-                z.id.0,
-                ((v.position - start) / (end - start).max(1e-9)) as f32,
-            )),
-            ZoneKind::Leg { edge, .. } if *edge == v.edge => {
-                let len = net.edge_length(*edge).max(1e-9);
-                let along = if v.in_junction { 1.0 } else { v.position / len };
-                Some((z.id.0, along as f32))
-            }
-            _ => None,
-        });
-        if let Some((zone, along)) = found {
-            agents.push(AgentMark {
+    let agents = (0..out.active.len())
+        .filter(|&s| out.active[s])
+        .filter_map(|s| {
+            let (zone, along) = env.slot_zone_along(s)?;
+            Some(AgentMark {
                 zone,
-                along: along.clamp(0.0, 1.0),
+                along,
                 action: actions[s],
-            });
-        }
-    }
+            })
+        })
+        .collect();
     Snapshot {
         step: out.step,
         field: env.field().values().to_vec(),
@@ -77,9 +53,9 @@ fn snapshot(env: &ScenarioEnv, out: &StepOut, actions: &[u32]) -> Snapshot {
 /// Runs one episode of `env` from `seed` under `policy`, recording every step; stores a
 /// snapshot at each step in `snapshot_steps` (the field after that many steps and the
 /// actions chosen then).
-pub fn run_episode(
+pub fn record_episode(
     env: &mut ScenarioEnv,
-    policy: &mut dyn Policy,
+    policy: &mut dyn EvalPolicy,
     seed: u64,
     snapshot_steps: &[u32],
 ) -> EpisodeRecord {
@@ -91,7 +67,7 @@ pub fn run_episode(
     push_sample(env, &mut series);
     let mut snapshots = Vec::new();
     while !out.episode_done && out.step < spec.max_steps {
-        policy.act(env, &out, &mut actions);
+        policy.act(&spec, &out, &mut actions);
         if snapshot_steps.contains(&out.step) {
             snapshots.push(snapshot(env, &out, &actions));
         }
@@ -113,6 +89,7 @@ pub fn run_episode(
             waiting_time: t.waiting_time,
             stops: t.stops,
             lane_changes: t.lane_changes,
+            emergency_brakes: t.emergency_brakes,
         })
         .collect();
     EpisodeRecord {

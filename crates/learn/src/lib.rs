@@ -1,5 +1,6 @@
 //! pherl-learn: PPO and TD3 with parameters shared by all agents, generic over
-//! [`pherl_env::MultiAgentEnv`]; it knows no traffic.
+//! [`pherl_env_api::MultiAgentEnv`]; it knows no traffic (it depends on `pherl-env-api` only,
+//! so the compiler enforces it).
 //!
 //! - [`config`]: the YAML [`LearnConfig`] with the thesis's defaults (Tables 6.6, 6.10,
 //!   6.14) and [`LearnConfig::validate`].
@@ -30,10 +31,10 @@ pub mod toy;
 pub mod train;
 
 pub use checkpoint::{FileContents, load_policy, load_policy_file, read_contents};
-pub use config::{Algorithm, LearnConfig, PheromoneIntegration, PpoConfig, Td3Config};
+pub use config::{Algorithm, LearnConfig, PheromoneIntegration, PpoConfig, Td3Config, Td3Discrete};
 pub use error::{ConfigError, LearnError};
 pub use policy::Policy;
 pub use train::{
-    EpisodeResult, Evaluation, Progress, TrainOptions, TrainSummary, eval_seed, run_episode,
-    run_episode_with, train,
+    EpisodeResult, Evaluation, Progress, TrainOptions, TrainSummary, eval_seed, evaluate_episode,
+    evaluate_episode_with, train,
 };

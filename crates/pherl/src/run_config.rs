@@ -1,8 +1,9 @@
 //! The run config of `pherl train` / `pherl eval`: a `scenario:` section (pherl-env) and
 //! an optional `learn:` section (pherl-learn). Unknown top-level keys are errors.
 //!
-//! Without `learn:`, the thesis's learner for the scenario is used: PPO on the highway
-//! (Table 6.6), TD3 at junctions (Tables 6.10, 6.14).
+//! Without `learn:`, the thesis's learner for the scenario is used
+//! ([`pherl_experiments::thesis::default_learn`]: PPO on the highway, Table 6.6; TD3 at
+//! junctions, Tables 6.10, 6.14; PPO for a scenario the thesis does not evaluate).
 
 use anyhow::{Context, Result};
 use pherl_env::ScenarioConfig;
@@ -55,7 +56,14 @@ impl Default for EvalSection {
 impl RunConfig {
     /// Reads, parses and validates `path`.
     pub fn read(path: &Path) -> Result<Self> {
-        let cfg: RunConfig = crate::config_file::read_yaml(path)?;
+        Self::from_text(&crate::config_file::read_config_text(path)?, path)
+    }
+
+    /// Parses and validates `text`, read from `path`: the scenario, the learner (both
+    /// algorithm sections, the unused one too, so a typo there is not silently kept) and
+    /// the `eval:` protocol (so `train` never records a `run.yaml` that `eval` refuses).
+    pub fn from_text(text: &str, path: &Path) -> Result<Self> {
+        let cfg: RunConfig = crate::config_file::parse_yaml(text, path)?;
         cfg.scenario
             .validate()
             .with_context(|| format!("{}: scenario", path.display()))?;
@@ -63,18 +71,36 @@ impl RunConfig {
             learn
                 .validate()
                 .with_context(|| format!("{}: learn", path.display()))?;
+            let unused = match learn.algorithm {
+                Algorithm::Ppo => Algorithm::Td3,
+                Algorithm::Td3 => Algorithm::Ppo,
+            };
+            LearnConfig {
+                algorithm: unused,
+                ..learn.clone()
+            }
+            .validate()
+            .with_context(|| {
+                format!(
+                    "{}: learn (the {} section, unused with algorithm {})",
+                    path.display(),
+                    algorithm_name(unused),
+                    algorithm_name(learn.algorithm)
+                )
+            })?;
+        }
+        if cfg.eval.is_some() {
+            cfg.to_protocol()
+                .with_context(|| format!("{}: eval", path.display()))?;
         }
         Ok(cfg)
     }
 
     /// The learner config, resolved: the file's, or the thesis's for the scenario kind.
     pub fn learn_resolved(&self) -> LearnConfig {
-        self.learn.clone().unwrap_or_else(|| {
-            LearnConfig::new(match self.scenario {
-                ScenarioConfig::Highway(_) => Algorithm::Ppo,
-                ScenarioConfig::Intersection(_) | ScenarioConfig::Grid(_) => Algorithm::Td3,
-            })
-        })
+        self.learn
+            .clone()
+            .unwrap_or_else(|| pherl_experiments::thesis::default_learn(self.scenario.kind()))
     }
 
     /// The run as a one-scenario evaluation protocol (what `pherl eval` runs).
@@ -96,5 +122,13 @@ impl RunConfig {
         };
         cfg.validate().context("eval")?;
         Ok(cfg)
+    }
+}
+
+/// `ppo` or `td3`, as the config spells it.
+fn algorithm_name(a: Algorithm) -> &'static str {
+    match a {
+        Algorithm::Ppo => "ppo",
+        Algorithm::Td3 => "td3",
     }
 }

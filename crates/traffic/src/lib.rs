@@ -51,6 +51,7 @@ pub mod bench;
 pub mod blockage;
 pub mod builders;
 pub mod error;
+pub mod geometry;
 pub mod insertion;
 pub mod junction;
 pub mod krauss;
@@ -62,7 +63,9 @@ mod vehicles;
 
 pub use blockage::Blockage;
 pub use error::{JunctionRefused, LaneChangeRefused, TrafficError};
+pub use geometry::{Geometry, LANE_WIDTH, Pose};
 pub use insertion::{Demand, Departure, RouteId, VehicleType, VehicleTypeId};
+pub use junction::FoeFilter;
 pub use lane_change::LaneChange;
 pub use network::{
     Connection, ConnectionDesc, ConnectionId, Edge, EdgeDesc, EdgeId, JunctionId, Lane, LaneId,
@@ -70,6 +73,7 @@ pub use network::{
 };
 pub use records::{StepStats, TripRecord};
 pub use sim::{
-    ConflictEvent, JunctionApproach, JunctionControl, SimConfig, Simulation, VehicleId, VehicleView,
+    ConflictEvent, DEFAULT_FOE_VISIBILITY, JunctionApproach, JunctionControl, SimConfig,
+    Simulation, VehicleId, VehicleView,
 };
 pub use vehicles::{JunctionCommand, LaneChangeModel, VehicleStatus};

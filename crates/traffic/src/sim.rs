@@ -13,7 +13,7 @@
 //! order; no hash map is iterated; every random draw comes from the simulation's
 //! ChaCha8Rng. After construction a step allocates nothing (buffers are sized up front).
 
-use std::collections::VecDeque;
+use std::collections::{BTreeMap, VecDeque};
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -72,6 +72,13 @@ pub struct SimConfig {
     pub junction_control: JunctionControl,
     /// Lane closures.
     pub blockages: Vec<Blockage>,
+    /// Foe visibility distance (m, >= 0) of minor movements (default 4.5, netconvert's
+    /// default): a vehicle deciding by the built-in rule on a movement that yields to
+    /// another approaches as if to stop at the line until it is this close to it, so that
+    /// it can always stop (SUMO `MSVehicle::planMoveInternal`, `MSLink::getFoeVisibilityDistance`).
+    pub foe_visibility: f64,
+    /// Per-junction foe visibility (m), by node name; overrides `foe_visibility`.
+    pub junction_visibility: BTreeMap<String, f64>,
 }
 
 impl Default for SimConfig {
@@ -83,9 +90,14 @@ impl Default for SimConfig {
             lane_change_model: LaneChangeModel::Builtin,
             junction_control: JunctionControl::Builtin(RightOfWay::Priority),
             blockages: vec![],
+            foe_visibility: DEFAULT_FOE_VISIBILITY,
+            junction_visibility: BTreeMap::new(),
         }
     }
 }
+
+/// SUMO's default foe visibility distance of a minor link (m, netconvert's `visibility`).
+pub const DEFAULT_FOE_VISIBILITY: f64 = 4.5;
 
 /// A right-of-way conflict the safety layer resolved: `vehicle` (wanting to enter by
 /// `connection`) was held because `foe_vehicle` occupies the conflicting `foe_connection`.
@@ -159,6 +171,20 @@ pub struct JunctionApproach {
 /// Range (m) within which [`JunctionApproach::nearest_foe`] looks for foes.
 pub const FOE_RANGE: f64 = 100.0;
 
+/// What lies beyond the end of a vehicle's lane ([`Simulation::look_ahead`]).
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Ahead {
+    /// Krauss safe speed against it.
+    pub vs: f64,
+    /// Bumper distance to the nearest obstacle (infinite if none within the horizon).
+    pub hard: f64,
+    /// The vehicle whose back is that obstacle, `NONE` for a standing one (stop line,
+    /// blockage) or none.
+    pub leader: u32,
+    /// `(d, limit)`: entering a slower lane `d` m ahead requires a speed of at most `limit`.
+    pub gate: Option<(f64, f64)>,
+}
+
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct Request {
     pub key: f64,
@@ -202,10 +228,21 @@ pub struct Simulation {
     // scratch
     pub(crate) next_speed: Vec<f64>,
     pub(crate) scratch: Vec<u32>,
+    /// Followers planned before their leader on a later lane: (follower, leader, bumper distance).
+    pub(crate) deferred: Vec<(u32, u32, f64)>,
+    /// Longest vehicle of the demand (m).
+    pub(crate) max_len: f64,
+    /// Per lane: brutto occupation (m) at the start of the lane-change phase.
+    pub(crate) lane_occ: Vec<f64>,
+    /// LC2013's per-step decay factors `0.5^Δt`, `0.8^Δt`.
+    pub(crate) decay: [f64; 2],
+    /// Per connection: foe visibility (m) if it is a minor movement, else negative.
+    pub(crate) minor_vis: Vec<f64>,
     // counters
     pub(crate) inserted: usize,
     pub(crate) arrived: usize,
     pub(crate) stats: StepStats,
+    pub(crate) demand: Demand,
 }
 
 impl Simulation {
@@ -231,6 +268,47 @@ impl Simulation {
             });
         }
         demand.validate(&network)?;
+        let vis_ok = |v: f64| v.is_finite() && v >= 0.0;
+        if !vis_ok(config.foe_visibility) {
+            return Err(TrafficError::InvalidValue {
+                field: "foe_visibility".into(),
+                value: config.foe_visibility,
+                expected: "a finite distance >= 0 m",
+            });
+        }
+        let mut node_vis = vec![config.foe_visibility; network.nodes.len()];
+        for (name, &v) in &config.junction_visibility {
+            let node = network
+                .node_by_name(name)
+                .ok_or_else(|| TrafficError::UnknownNode {
+                    context: "junction_visibility".into(),
+                    node: name.clone(),
+                })?;
+            if !vis_ok(v) {
+                return Err(TrafficError::InvalidValue {
+                    field: format!("junction_visibility.{name}"),
+                    value: v,
+                    expected: "a finite distance >= 0 m",
+                });
+            }
+            node_vis[node.0 as usize] = v;
+        }
+        // Minor movements (SUMO: a link without priority): those that yield to another
+        // under the rule; under right-before-left every movement with a foe.
+        let rule = config.junction_control.rule();
+        let minor_vis = network
+            .connections
+            .iter()
+            .map(|c| {
+                let minor = c.yields[rule as usize].1 > 0
+                    || (rule == RightOfWay::RightBeforeLeft && c.foes.1 > 0);
+                if minor {
+                    node_vis[c.junction.0 as usize]
+                } else {
+                    -1.0
+                }
+            })
+            .collect();
         for (i, b) in config.blockages.iter().enumerate() {
             b.validate(i, &network)?;
         }
@@ -326,9 +404,15 @@ impl Simulation {
             dep_speed: demand.departures.iter().map(|d| d.speed).collect(),
             next_speed: vec![0.0; n],
             scratch: Vec::with_capacity(n),
+            deferred: Vec::with_capacity(nl),
+            max_len: demand.types.iter().map(|t| t.length).fold(0.0, f64::max),
+            minor_vis,
+            lane_occ: vec![0.0; nl],
+            decay: [0.5f64.powf(dt), 0.8f64.powf(dt)],
             inserted: 0,
             arrived: 0,
             stats: StepStats::default(),
+            demand,
             net: network,
             cfg: config,
         })
@@ -413,10 +497,49 @@ impl Simulation {
             .find(|&s| s >= pos - 1e-9)
     }
 
+    /// Like [`Self::blockage_ahead`] for vehicle `v`, skipping the blockage it may pass
+    /// (one that switched on when it could no longer stop comfortably before it).
+    #[inline]
+    pub(crate) fn blockage_ahead_for(&self, v: usize, lane: u32, pos: f64) -> Option<f64> {
+        let (s, n) = self.lane_blk[lane as usize];
+        let t = self.time;
+        let pass = self.v.pass_blk[v];
+        self.blk_sorted[s as usize..(s + n) as usize]
+            .iter()
+            .filter(|&&b| b != pass)
+            .map(|&b| &self.cfg.blockages[b as usize])
+            .filter(|b| b.active_at(t) && b.start >= pos - 1e-9)
+            .map(|b| b.start)
+            .next()
+    }
+
+    /// Blockages switching on in this step: vehicles on their lane that can no longer
+    /// stop comfortably before them may pass them (like those already inside).
+    fn blockages_switching_on(&mut self) {
+        let (t, dt) = (self.time, self.dt);
+        for bi in 0..self.cfg.blockages.len() {
+            let bl = self.cfg.blockages[bi];
+            if !bl.active_at(t) || bl.active_at(t - dt) {
+                continue;
+            }
+            let q = &self.lane_q[bl.lane.0 as usize];
+            for &w in q {
+                let v = w as usize;
+                let d = bl.start - self.v.pos[v];
+                if d < -1e-9 {
+                    continue;
+                }
+                let (s, b) = (self.v.speed[v], self.v.decel[v]);
+                let vs = krauss::stop_speed(d - self.v.min_gap[v], b, self.dt);
+                if vs < s - b * dt - 1e-9 {
+                    self.v.pass_blk[v] = bi as u32;
+                }
+            }
+        }
+    }
+
     /// Constraint from everything beyond the end of `lane` for vehicle `v` standing at
-    /// `pos` there, where `nc_here` is its next connection from that lane: returns
-    /// `(v_safe, bumper distance, speed gate)`; the gate `(d, limit)` says that entering a
-    /// slower lane `d` m ahead requires a speed of at most `limit`.
+    /// `pos` there, where `nc_here` is its next connection from that lane (see [`Ahead`]).
     pub(crate) fn look_ahead(
         &self,
         v: usize,
@@ -425,17 +548,19 @@ impl Simulation {
         nc_here: u32,
         hz: f64,
         vmax_here: f64,
-    ) -> (f64, f64, Option<(f64, f64)>) {
+    ) -> Ahead {
         let (b, tau, mg, dt) = (self.v.decel[v], self.v.tau[v], self.v.min_gap[v], self.dt);
         let mut vs = f64::INFINITY;
         let mut hard = f64::INFINITY;
+        let mut leader = NONE;
         let mut gate = None;
         let mut cur = lane;
         let mut ridx = self.v.ridx[v];
         let mut dist = self.net.lanes[lane as usize].length - pos;
         let t = self.time;
         loop {
-            if dist >= hz {
+            // A leader on a later lane may reach back onto this one by its length.
+            if dist - self.max_len >= hz {
                 break;
             }
             let next = if self.is_internal(cur) {
@@ -452,8 +577,30 @@ impl Simulation {
                     break;
                 }
                 if nc == DEAD || self.v.res[v] != nc || cur != self.v.lane[v] {
-                    vs = vs.min(krauss::safe_speed(dist, 0.0, b, tau, dt));
+                    vs = vs.min(krauss::stop_speed(dist, b, dt));
                     hard = hard.min(dist);
+                    // A vehicle still leaving the movement it will take is its leader
+                    // too, even while it waits at the line: it must keep its gap, so
+                    // that being granted right of way never demands hard braking.
+                    if nc != DEAD {
+                        let via = self.net.connections[nc as usize].via.0 as usize;
+                        if let Some(&last) = self.lane_q[via].back() {
+                            let l = last as usize;
+                            let d = dist + self.v.pos[l] - self.v.length[l];
+                            vs = vs.min(krauss::safe_speed(
+                                d - mg,
+                                self.v.speed[l],
+                                b,
+                                self.v.decel[l],
+                                tau,
+                                dt,
+                            ));
+                            if d < hard {
+                                hard = d;
+                                leader = last;
+                            }
+                        }
+                    }
                     break;
                 }
                 self.net.connections[nc as usize].via.0
@@ -466,14 +613,24 @@ impl Simulation {
             if let Some(&last) = self.lane_q[next as usize].back() {
                 let l = last as usize;
                 let d = dist + self.v.pos[l] - self.v.length[l];
-                vs = vs.min(krauss::safe_speed(d - mg, self.v.speed[l], b, tau, dt));
-                hard = hard.min(d);
+                vs = vs.min(krauss::safe_speed(
+                    d - mg,
+                    self.v.speed[l],
+                    b,
+                    self.v.decel[l],
+                    tau,
+                    dt,
+                ));
+                if d < hard {
+                    hard = d;
+                    leader = last;
+                }
                 break;
             }
             if !self.is_internal(next) {
                 if let Some(s) = self.blockage_ahead(next, 0.0, t) {
                     let d = dist + s;
-                    vs = vs.min(krauss::safe_speed(d - mg, 0.0, b, tau, dt));
+                    vs = vs.min(krauss::stop_speed(d - mg, b, dt));
                     hard = hard.min(d);
                     break;
                 }
@@ -481,7 +638,12 @@ impl Simulation {
             dist += nl.length;
             cur = next;
         }
-        (vs, hard, gate)
+        Ahead {
+            vs,
+            hard,
+            leader,
+            gate,
+        }
     }
 
     // ---------------------------------------------------------------- the step
@@ -493,6 +655,9 @@ impl Simulation {
             ..StepStats::default()
         };
         self.conflicts.clear();
+        if !self.cfg.blockages.is_empty() {
+            self.blockages_switching_on();
+        }
         self.insertion_phase();
         self.junction_phase();
         self.plan_phase();
@@ -516,10 +681,14 @@ impl Simulation {
 
     fn plan_phase(&mut self) {
         let mut ns = std::mem::take(&mut self.next_speed);
+        // Owned for the loop, so that the loop writes only locals.
+        let mut planned = std::mem::take(&mut self.v.planned);
+        let mut advice = std::mem::take(&mut self.v.lc_advice);
+        let mut deferred = std::mem::take(&mut self.deferred);
+        deferred.clear();
         let mut rng = std::mem::replace(&mut self.rng, ChaCha8Rng::seed_from_u64(0));
         let dt = self.dt;
-        let t = self.time;
-        let mut emergencies = 0usize;
+        let mark = self.steps + 1;
         for lane in 0..self.lane_q.len() as u32 {
             let q = &self.lane_q[lane as usize];
             if q.is_empty() {
@@ -544,36 +713,79 @@ impl Simulation {
                 let v_next = (s + a * dt).min(vmax);
                 let hz = krauss::horizon(v_next, b, tau, dt, mg);
                 let mut vs = f64::INFINITY;
-                let mut hard;
+                // `obst`: bumper distance to the nearest obstacle (it shields what lies
+                // beyond); `cap`: the farthest the front may move this step (no overlap).
+                let mut obst;
+                let mut cap;
                 let mut gate = None;
                 if k > 0 {
                     let l = q[k - 1] as usize;
                     let d = vv.pos[l] - vv.length[l] - p;
-                    hard = d;
+                    obst = d;
+                    // The leader was planned first (front first): it moves by ns[l]·Δt.
+                    cap = d + ns[l] * dt;
                     if d < hz {
-                        vs = krauss::safe_speed(d - mg, vv.speed[l], b, tau, dt);
+                        vs = krauss::safe_speed(d - mg, vv.speed[l], b, vv.decel[l], tau, dt);
                     }
                     if !internal {
                         let nc = vv.nc[vi];
                         if nc == DEAD || (nc != EXIT && vv.res[vi] != nc) {
                             let d = llen - p;
                             if d < hz {
-                                vs = vs.min(krauss::safe_speed(d, 0.0, b, tau, dt));
-                                hard = hard.min(d);
+                                vs = vs.min(krauss::stop_speed(d, b, dt));
+                                obst = obst.min(d);
+                                cap = cap.min(d);
                             }
                         }
                     }
                 } else {
-                    (vs, hard, gate) = self.look_ahead(vi, lane, p, vv.nc[vi], hz, vmax);
-                }
-                if has_blk {
-                    if let Some(st) = self.blockage_ahead(lane, p, t) {
-                        let d = st - p;
-                        if d < hard {
-                            vs = vs.min(krauss::safe_speed(d - mg, 0.0, b, tau, dt));
-                            hard = d;
+                    let ah = self.look_ahead(vi, lane, p, vv.nc[vi], hz, vmax);
+                    (vs, obst, gate) = (ah.vs, ah.hard, ah.gate);
+                    cap = obst;
+                    if ah.leader != NONE {
+                        let l = ah.leader as usize;
+                        if planned[l] == mark {
+                            cap += ns[l] * dt;
+                        } else {
+                            // Not planned yet: assume it brakes comfortably at most, and
+                            // check again once every vehicle is planned.
+                            cap += (vv.speed[l] - vv.decel[l] * dt).max(0.0) * dt;
+                            deferred.push((vi as u32, ah.leader, obst));
                         }
                     }
+                }
+                if has_blk {
+                    // Not shielded by the leader: that one may be passing the blockage.
+                    if let Some(st) = self.blockage_ahead_for(vi, lane, p) {
+                        let d = st - p;
+                        if d < hz.max(obst) {
+                            vs = vs.min(krauss::stop_speed(d - mg, b, dt));
+                            cap = cap.min(d);
+                        }
+                    }
+                }
+                if !internal {
+                    let nc = vv.nc[vi];
+                    if nc < DEAD {
+                        let vis = self.minor_vis[nc as usize];
+                        let d = llen - p;
+                        // Approach a minor movement slowly until within visibility of
+                        // the line, unless commanded to go or unable to stop anyway.
+                        if vis >= 0.0
+                            && d > vis
+                            && d < hz
+                            && !(vv.jcommanded[vi] && vv.jcmd[vi] == Some(JunctionCommand::Go))
+                            && krauss::brake_gap(s, b, 0.0, dt) < d
+                        {
+                            vs = vs.min(krauss::stop_speed(d, b, dt));
+                        }
+                    }
+                }
+                // Lane-change speed advice (LC2013 `patchSpeed`), never below the
+                // comfortable minimum.
+                let adv = advice[vi];
+                if adv.is_finite() {
+                    vs = vs.min(adv.max(s - b * dt));
                 }
                 let v_des = krauss::desired_speed(vs, s, a, vmax, dt);
                 let sigma = vv.sigma[vi];
@@ -583,40 +795,73 @@ impl Simulation {
                     v_des
                 };
                 let mut vn = krauss::finalize(v_d, v_des, s, b, dt);
-                if vn * dt > hard {
-                    vn = (hard / dt).max(0.0);
+                if vn * dt > cap {
+                    vn = (cap / dt).max(0.0);
                 }
                 if let Some((gd, gl)) = gate {
                     if vn > gl && vn * dt > gd {
                         vn = gl.max(gd / dt);
                     }
                 }
-                if vn < s - b * dt - 1e-9 {
-                    emergencies += 1;
-                }
                 ns[vi] = vn;
+                planned[vi] = mark;
+                advice[vi] = f64::INFINITY;
             }
         }
-        self.stats.emergency_brakes = emergencies;
+        // Leaders on a later lane were planned after their followers: enforce the
+        // no-overlap cap against their actual plans, down each affected lane, until no
+        // plan changes (plans only decrease, so this terminates).
+        let mut changed = !deferred.is_empty();
+        let mut rounds = 0;
+        while changed && rounds <= deferred.len() {
+            changed = false;
+            rounds += 1;
+            for &(f, l, d) in &deferred {
+                let (f, l) = (f as usize, l as usize);
+                let c = (d / dt + ns[l]).max(0.0);
+                if ns[f] <= c {
+                    continue;
+                }
+                ns[f] = c;
+                changed = true;
+                let q = &self.lane_q[self.v.lane[f] as usize];
+                for k in 1..q.len() {
+                    let (a, x) = (q[k - 1] as usize, q[k] as usize);
+                    let c =
+                        ((self.v.pos[a] - self.v.length[a] - self.v.pos[x]) / dt + ns[a]).max(0.0);
+                    if ns[x] <= c {
+                        break;
+                    }
+                    ns[x] = c;
+                }
+            }
+        }
         self.next_speed = ns;
+        self.v.planned = planned;
+        self.v.lc_advice = advice;
+        self.deferred = deferred;
         self.rng = rng;
     }
 
     fn move_phase(&mut self) {
         let dt = self.dt;
         let mut updates = 0usize;
+        let mut emergencies = 0usize;
         for lane in 0..self.lane_q.len() {
             for &v in &self.lane_q[lane] {
                 let v = v as usize;
                 let (s, vn) = (self.v.speed[v], self.next_speed[v]);
                 self.v.acc[v] = (vn - s) / dt;
-                self.v.emergency[v] = vn < s - self.v.decel[v] * dt - 1e-9;
+                let emergency = vn < s - self.v.decel[v] * dt - 1e-9;
+                self.v.emergency[v] = emergency;
+                emergencies += usize::from(emergency);
                 self.v.speed[v] = vn;
                 self.v.pos[v] += vn * dt;
             }
             updates += self.lane_q[lane].len();
         }
         self.stats.vehicle_updates = updates;
+        self.stats.emergency_brakes = emergencies;
         for lane in 0..self.lane_q.len() as u32 {
             let llen = self.net.lanes[lane as usize].length;
             let internal = self.is_internal(lane);
@@ -778,6 +1023,10 @@ impl Simulation {
     /// The configuration.
     pub fn config(&self) -> &SimConfig {
         &self.cfg
+    }
+    /// The demand the simulation was built with (types, routes, departure schedule).
+    pub fn demand(&self) -> &Demand {
+        &self.demand
     }
     /// Number of vehicles in the demand.
     pub fn vehicle_count(&self) -> usize {

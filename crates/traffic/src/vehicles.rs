@@ -65,6 +65,10 @@ pub(crate) struct VehicleStore {
     pub speed: Vec<f64>,
     pub acc: Vec<f64>,
     pub emergency: Vec<bool>,
+    /// Step mark (`steps + 1`) of the step whose speed plan is in `next_speed`.
+    pub planned: Vec<u64>,
+    /// Blockage the vehicle may pass (it switched on too close ahead), `NONE` if none.
+    pub pass_blk: Vec<u32>,
     // junction control
     pub res: Vec<u32>,
     pub pend: Vec<bool>,
@@ -73,6 +77,14 @@ pub(crate) struct VehicleStore {
     // lane changing
     pub lc_model: Vec<LaneChangeModel>,
     pub last_lc: Vec<f64>,
+    /// LC2013 `mySpeedGainProbability`.
+    pub spg: Vec<f64>,
+    /// LC2013 `myKeepRightProbability`.
+    pub krp: Vec<f64>,
+    /// LC2013 `myLookAheadSpeed` (m/s).
+    pub la_speed: Vec<f64>,
+    /// Speed advice from lane changing for the next step (`INFINITY`: none).
+    pub lc_advice: Vec<f64>,
     // records
     pub depart: Vec<f64>,
     pub arrival: Vec<f64>,
@@ -107,12 +119,18 @@ impl VehicleStore {
             speed: vec![0.0; n],
             acc: vec![0.0; n],
             emergency: vec![false; n],
+            planned: vec![0; n],
+            pass_blk: vec![NONE; n],
             res: vec![NONE; n],
             pend: vec![false; n],
             jcmd: vec![None; n],
             jcommanded: vec![jcommanded; n],
             lc_model: vec![lc; n],
             last_lc: vec![f64::NEG_INFINITY; n],
+            spg: vec![0.0; n],
+            krp: vec![0.0; n],
+            la_speed: vec![0.0; n],
+            lc_advice: vec![f64::INFINITY; n],
             depart: vec![f64::NAN; n],
             arrival: vec![f64::NAN; n],
             wait_total: vec![0.0; n],
