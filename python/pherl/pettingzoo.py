@@ -77,8 +77,11 @@ class PherlParallelEnv(ParallelEnv):
 
         self.observation_spaces = {a: obs_space() for a in self.possible_agents}
         self.action_spaces = {a: spaces.Discrete(n_act) for a in self.possible_agents}
-        z = spec["num_zones"]
-        self.state_space = spaces.Box(-1.0, 1.0, shape=(z,), dtype=np.float32)
+        self.state_space = spaces.Box(
+            np.asarray(spec["state_low"], np.float32),
+            np.asarray(spec["state_high"], np.float32),
+            dtype=np.float32,
+        )
 
     # -- PettingZoo API ----------------------------------------------------------------
     def observation_space(self, agent):
@@ -102,7 +105,8 @@ class PherlParallelEnv(ParallelEnv):
         return out
 
     def state(self):
-        """The pheromone field: float32 ``[num_zones]`` in [-1, 1] (a copy)."""
+        """The global state, the pheromone field: float32 ``[state_dim]`` (one value per
+        zone, in ``state_space``; a copy)."""
         return self._core.env.state()
 
     def render(self):

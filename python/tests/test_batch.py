@@ -158,6 +158,11 @@ def test_spec():
     assert np.all(spec["obs_low"] <= 0) and np.all(spec["obs_high"] >= 0)
     assert spec["max_steps"] == 3600 and spec["num_zones"] == len(spec["zone_labels"]) == 12
     assert env.state().shape == (12,) and env.state().dtype == np.float32
+    assert spec["state_dim"] == 12 and spec["state_names"][0].startswith("pheromone_")
+    assert np.all(spec["state_low"] == -1) and np.all(spec["state_high"] == 1)
+    v = pherl.VecEnv(SMALL["grid"], 3)
+    v.reset()
+    assert v.state().shape == (3, v.spec()["state_dim"])
     for kind in ("intersection", "grid"):
         s = pherl.Env(SCENARIOS[kind]).spec()
         assert s["kind"] == kind and s["action_names"] == ["yield", "go"]

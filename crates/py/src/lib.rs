@@ -13,7 +13,7 @@ mod buffers;
 mod config;
 
 use buffers::{Arrays, read_actions};
-use numpy::{PyArray1, PyArray2, PyArrayDyn};
+use numpy::{PyArray1, PyArray2, PyArrayDyn, PyArrayMethods};
 use pherl_env::{EnvSpec, MultiAgentEnv, ScenarioConfig, ScenarioEnv, StepOut};
 use pyo3::exceptions::{PyIndexError, PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
@@ -58,6 +58,15 @@ fn spec_dict<'py>(
         zones.iter().map(|z| z.label.clone()).collect::<Vec<_>>(),
     )?;
     d.set_item("step_length", env.sim().step_length())?;
+    // The global state (PettingZoo's `state()`): the pheromone field, one value per zone.
+    let (lo, hi, names) = match env.state_space() {
+        Some(b) => (b.low.clone(), b.high.clone(), b.names.clone()),
+        None => (Vec::new(), Vec::new(), Vec::new()),
+    };
+    d.set_item("state_dim", env.state_dim())?;
+    d.set_item("state_low", PyArray1::from_vec(py, lo))?;
+    d.set_item("state_high", PyArray1::from_vec(py, hi))?;
+    d.set_item("state_names", names)?;
     Ok(d)
 }
 
@@ -216,9 +225,12 @@ impl Env {
         spec_dict(py, &self.spec, &self.env, &self.name, self.kind)
     }
 
-    /// The pheromone field's value per zone (a new float32 array, in [-1, 1]).
+    /// The global state: the pheromone field, one value per zone (a new float32 array
+    /// `[state_dim]`, within `spec()["state_low"]` / `["state_high"]`).
     fn state<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f32>> {
-        PyArray1::from_slice(py, self.env.field().values())
+        let mut buf = vec![0.0; self.env.state_dim()];
+        self.env.state(&mut buf);
+        PyArray1::from_vec(py, buf)
     }
 
     /// Trip records of every vehicle of the episode (dict of arrays).
@@ -470,15 +482,15 @@ impl VecEnv {
         Ok(d)
     }
 
-    /// The pheromone field of every copy: a new float32 array `[K, num_zones]`.
+    /// The global state of every copy (the pheromone field): a new float32 array
+    /// `[K, state_dim]`; a copy whose episode just ended gives its final state.
     fn state<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f32>>> {
-        let rows: Vec<Vec<f32>> = self
-            .venv
-            .envs()
-            .iter()
-            .map(|e| e.field().values().to_vec())
-            .collect();
-        PyArray2::from_vec2(py, &rows).map_err(|e| PyRuntimeError::new_err(e.to_string()))
+        let n = self.venv.state_dim();
+        let mut buf = vec![0.0; n * self.copies];
+        self.venv.batched_state(&mut buf);
+        PyArray1::from_vec(py, buf)
+            .reshape([self.copies, n])
+            .map_err(|e| PyRuntimeError::new_err(e.to_string()))
     }
 
     /// Trip records of copy `copy`'s current episode.
