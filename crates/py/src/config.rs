@@ -140,7 +140,7 @@ fn parse(text: &str, scenario: Option<&str>) -> Result<Loaded, String> {
         );
     };
     if let Some(n) = scenario
-        && n != cfg.kind()
+        && n != cfg.kind().name()
     {
         return Err(format!(
             "scenario=`{n}`: this config holds one scenario, of kind `{}` (scenario= picks \
@@ -149,7 +149,7 @@ fn parse(text: &str, scenario: Option<&str>) -> Result<Loaded, String> {
         ));
     }
     Ok(Loaded {
-        name: cfg.kind().to_string(),
+        name: cfg.kind().name().to_string(),
         cfg,
     })
 }

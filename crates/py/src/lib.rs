@@ -160,7 +160,7 @@ impl Env {
             live: vec![false; spec.num_slots],
             yaml: to_yaml(&loaded.cfg)?,
             name: name.unwrap_or(loaded.name),
-            kind: loaded.cfg.kind(),
+            kind: loaded.cfg.kind().name(),
             spec,
             env,
             started: false,
@@ -392,7 +392,7 @@ impl VecEnv {
         let nthreads = resolve_threads(threads, copies);
         let venv = pherl_env::make_vec_env(&loaded.cfg, copies, seed, nthreads).map_err(env_err)?;
         let spec = venv.spec().clone();
-        let kind = loaded.cfg.kind();
+        let kind = loaded.cfg.kind().name();
         Ok(VecEnv {
             actions: vec![spec.neutral_action; spec.num_slots * copies],
             arrays: Arrays::new(py, &spec, &[copies]),
