@@ -4,8 +4,9 @@
 One policy shared by every vehicle (parameter sharing, thesis §5.2), trained on K copies
 of the small highway of `crates/learn/tests/scenario_learning.rs` (2 lanes, 20 vehicles,
 one blockage from 10 s at most): the lane choice matters, since a vehicle that stays in
-the blocked lane waits until the blockage ends (always `stay` scores about -1600 per
-vehicle, uniform random about -98).
+the blocked lane waits until the blockage ends (on 8 held-out seeds, always `stay`
+returns -87 per vehicle with a mean travel time of 1025 s; uniform random over legal
+actions -3.3 and 63.3 s).
 
 Slots are agents: a slot holds one vehicle from the step it enters until it arrives, so
 each (copy, slot) row of the batch arrays is one agent's trajectory, and GAE runs along
