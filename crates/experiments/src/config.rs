@@ -13,6 +13,8 @@
 //!       - {vehicles: 20, depart_speed: 10}
 //!     snapshot_steps: [1, 100, 150]  # Figures 6.11–6.13
 //!     learn: {algorithm: ppo, total_steps: 1000000}          # pherl-learn LearnConfig
+//! record:                            # runs to record for the replay viewer (replays/)
+//!   - {scenario: highway, method: perl, seed: 0, trial: 0}
 //! ```
 //!
 //! Every struct denies unknown keys; [`ReproduceConfig::validate`] names the key path and
@@ -270,6 +272,27 @@ pub struct ReproduceConfig {
     pub metrics: MetricConfig,
     /// The scenarios.
     pub scenarios: Vec<ScenarioPlan>,
+    /// Runs to record step by step for the replay viewer (`replays/` in the output
+    /// folder, beside `plots/`; see [`crate::replay`]).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub record: Vec<RecordSpec>,
+}
+
+/// One evaluation run of the protocol to record for the replay viewer:
+/// `{scenario: highway, method: perl, seed: 0, trial: 2}`.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RecordSpec {
+    /// Scenario plan name.
+    pub scenario: String,
+    /// Method (one of the config's `methods`).
+    pub method: PolicyKind,
+    /// Evaluation seed (one of `seeds`; default the first).
+    #[serde(default)]
+    pub seed: Option<u64>,
+    /// Trial index in the scenario's `trials` (default 0).
+    #[serde(default)]
+    pub trial: usize,
 }
 
 fn d_output() -> PathBuf {
@@ -387,7 +410,71 @@ impl ReproduceConfig {
         for (i, p) in self.scenarios.iter().enumerate() {
             p.validate(&format!("scenarios[{i}]"))?;
         }
+        if self.record.len() > 100 {
+            return Err(ExperimentError::invalid(
+                "record",
+                format!("{} runs", self.record.len()),
+                "at most 100 recorded runs",
+            ));
+        }
+        for (i, r) in self.record.iter().enumerate() {
+            let key = format!("record[{i}]");
+            let Some(plan) = self.scenarios.iter().find(|p| p.name == r.scenario) else {
+                return Err(ExperimentError::invalid(
+                    format!("{key}.scenario"),
+                    &r.scenario,
+                    format!("one of: {}", names.join(", ")),
+                ));
+            };
+            if !self.methods.contains(&r.method) {
+                return Err(ExperimentError::invalid(
+                    format!("{key}.method"),
+                    r.method.name(),
+                    "one of the config's methods",
+                ));
+            }
+            if let Some(seed) = r.seed
+                && !self.seeds.contains(&seed)
+            {
+                return Err(ExperimentError::invalid(
+                    format!("{key}.seed"),
+                    seed,
+                    "one of the config's seeds",
+                ));
+            }
+            if r.trial >= plan.trials.len() {
+                return Err(ExperimentError::invalid(
+                    format!("{key}.trial"),
+                    r.trial,
+                    format!("0..{} (the scenario's trials)", plan.trials.len()),
+                ));
+            }
+        }
+        if let Some(d) = first_duplicate(&self.record) {
+            return Err(ExperimentError::invalid(
+                "record",
+                format!("{}/{}", d.scenario, d.method.name()),
+                "distinct runs",
+            ));
+        }
         Ok(())
+    }
+}
+
+impl RecordSpec {
+    /// The evaluation seed: the spec's, or the config's first.
+    pub fn seed_in(&self, cfg: &ReproduceConfig) -> u64 {
+        self.seed.unwrap_or(cfg.seeds[0])
+    }
+
+    /// File stem of the recording: `{method}-s{seed}-t{trial}`.
+    pub fn file_stem(&self, cfg: &ReproduceConfig) -> String {
+        format!(
+            "{}-s{}-t{}",
+            self.method.name(),
+            self.seed_in(cfg),
+            self.trial
+        )
     }
 }
 
@@ -505,6 +592,32 @@ scenarios:
         assert!(e.contains("snapshot_steps") && e.contains("3600"), "{e}");
         let e = bad(&OK.replace("name: hw", "name: Hw!"));
         assert!(e.contains("scenarios[0].name"), "{e}");
+    }
+
+    #[test]
+    fn record_entries_are_checked_against_the_protocol() {
+        let rec = |e: &str| format!("{OK}record:\n  - {e}\n");
+        let c = ReproduceConfig::from_yaml_str(&rec("{scenario: hw, method: perl, trial: 1}"), "t")
+            .unwrap();
+        assert_eq!(c.record[0].seed_in(&c), 0);
+        assert_eq!(c.record[0].file_stem(&c), "perl-s0-t1");
+        let bad = |e: &str| {
+            ReproduceConfig::from_yaml_str(&rec(e), "t")
+                .unwrap_err()
+                .to_string()
+        };
+        assert!(bad("{scenario: nope, method: perl}").contains("record[0].scenario"));
+        assert!(bad("{scenario: hw, method: perl, seed: 7}").contains("record[0].seed"));
+        assert!(bad("{scenario: hw, method: perl, trial: 2}").contains("record[0].trial"));
+        assert!(bad("{scenario: hw, method: perl, bogus: 1}").contains("bogus"));
+        let e = ReproduceConfig::from_yaml_str(
+            &rec("{scenario: hw, method: perl}")
+                .replace("seeds: [0, 1]", "seeds: [0, 1]\nmethods: [builtin]"),
+            "t",
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(e.contains("record[0].method"), "{e}");
     }
 
     #[test]

@@ -4,7 +4,8 @@
 //! - [`config`]: the protocol as YAML ([`ReproduceConfig`]: seeds × trials, methods,
 //!   training budgets), with validation naming the key and the allowed range.
 //! - [`policies`]: the four methods of §6.2 behind one [`Policy`] trait.
-//! - [`runner`]: one recorded evaluation episode; [`record`]: what it records.
+//! - [`runner`]: one recorded evaluation episode; [`record`]: what it records;
+//!   [`replay`]: the episode step by step for the browser viewer (`pherl-replay` NDJSON).
 //! - [`metrics`]: Table 6.1's metrics from the records (§6.3), mean ± std over runs.
 //! - [`thesis`]: the thesis's Tables 6.15–6.17 and the findings of §6.5.
 //! - [`reproduce()`] and [`eval()`]: the protocol end to end, with resume;
@@ -22,12 +23,13 @@ pub mod output;
 pub mod plots;
 pub mod policies;
 pub mod record;
+pub mod replay;
 pub mod report;
 pub mod reproduce;
 pub mod runner;
 pub mod thesis;
 
-pub use config::{PolicyKind, ReproduceConfig, ScenarioKind, ScenarioPlan, Trial};
+pub use config::{PolicyKind, RecordSpec, ReproduceConfig, ScenarioKind, ScenarioPlan, Trial};
 pub use error::{ExperimentError, Result};
 pub use metrics::{Metric, RunMetrics, Stat};
 pub use policies::Policy;

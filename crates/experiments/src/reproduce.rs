@@ -201,6 +201,9 @@ pub struct ReproduceSummary {
     pub scenarios: Vec<ScenarioResults>,
     /// Wall-clock seconds of this call.
     pub wall_s: f64,
+    /// The recordings of the config's `record:` runs (`replays/`), each with its
+    /// self-contained viewer page beside it (`.html`).
+    pub replays: Vec<crate::replay::RecordSummary>,
 }
 
 /// The result of `pherl eval`: one method on one scenario, mean ± std per metric.
@@ -245,7 +248,7 @@ impl std::fmt::Display for EvalSummary {
 }
 
 /// FNV-1a 64 of bytes, as hex.
-fn fnv(s: impl AsRef<[u8]>) -> String {
+pub(crate) fn fnv(s: impl AsRef<[u8]>) -> String {
     let mut h: u64 = 0xcbf2_9ce4_8422_2325;
     for &b in s.as_ref() {
         h ^= u64::from(b);
@@ -309,9 +312,9 @@ impl Progress {
 }
 
 /// A policy ready to evaluate, with the tag that identifies it in fingerprints.
-struct Prepared {
-    policy: AnyPolicy,
-    tag: String,
+pub(crate) struct Prepared {
+    pub(crate) policy: AnyPolicy,
+    pub(crate) tag: String,
 }
 
 fn env_error(scenario: &str, e: impl std::fmt::Display) -> ExperimentError {
@@ -321,7 +324,7 @@ fn env_error(scenario: &str, e: impl std::fmt::Display) -> ExperimentError {
     }
 }
 
-fn build_env(
+pub(crate) fn build_env(
     plan: &ScenarioPlan,
     method: PolicyKind,
     trial: Option<&Trial>,
@@ -381,7 +384,11 @@ fn train_method(
     })
 }
 
-fn prepare(plan: &ScenarioPlan, method: PolicyKind, checkpoint: Option<&Path>) -> Result<Prepared> {
+pub(crate) fn prepare(
+    plan: &ScenarioPlan,
+    method: PolicyKind,
+    checkpoint: Option<&Path>,
+) -> Result<Prepared> {
     Ok(match method {
         PolicyKind::Builtin => Prepared {
             policy: AnyPolicy::Builtin(BuiltinPolicy),
@@ -659,9 +666,10 @@ pub fn reproduce(
     }
     write_tables(out_dir, &scenarios)?;
     crate::plots::write_all(&out_dir.join("plots"), &scenarios)?;
+    let replays = record_runs(cfg, out_dir)?;
     let wall_s = t0.elapsed().as_secs_f64();
     let report = out_dir.join("report.md");
-    let text = crate::report::render(
+    let mut text = crate::report::render(
         cfg,
         &scenarios,
         &crate::report::RunInfo {
@@ -670,6 +678,18 @@ pub fn reproduce(
             runs_computed: computed,
         },
     );
+    if !replays.is_empty() {
+        text.push_str("\n## Replays\n\nRuns recorded step by step (`record:` in the config); open the `.html` page in a browser.\n\n");
+        for r in &replays {
+            let rel = r.path.strip_prefix(out_dir).unwrap_or(&r.path);
+            text.push_str(&format!(
+                "- `{}` ({} steps): `{}`\n",
+                rel.display(),
+                r.steps,
+                rel.with_extension("html").display()
+            ));
+        }
+    }
     crate::output::atomic_write(&report, text.as_bytes())?;
     Ok(ReproduceSummary {
         out_dir: out_dir.to_path_buf(),
@@ -678,7 +698,40 @@ pub fn reproduce(
         runs_computed: computed,
         scenarios,
         wall_s,
+        replays,
     })
+}
+
+/// Records the config's `record:` runs into `{out_dir}/replays/{scenario}/`, with the
+/// viewer page beside each; a complete recording of the same run is kept (resume).
+fn record_runs(cfg: &ReproduceConfig, out_dir: &Path) -> Result<Vec<crate::replay::RecordSummary>> {
+    let mut done = Vec::with_capacity(cfg.record.len());
+    for spec in &cfg.record {
+        let ckpt = out_dir
+            .join("checkpoints")
+            .join(&spec.scenario)
+            .join(spec.method.name());
+        let path = out_dir
+            .join("replays")
+            .join(&spec.scenario)
+            .join(format!("{}.ndjson", spec.file_stem(cfg)));
+        let req = crate::replay::RecordRequest {
+            scenario: Some(&spec.scenario),
+            method: spec.method,
+            checkpoint: Some(&ckpt),
+            seed: spec.seed_in(cfg),
+            trial: crate::replay::TrialChoice::Index(spec.trial),
+            reuse: true,
+        };
+        let s = crate::replay::record(cfg, &req, &path)?;
+        let html = path.with_extension("html");
+        if !s.reused || !html.exists() {
+            let text = std::fs::read_to_string(&path).map_err(|e| ExperimentError::io(&path, e))?;
+            crate::output::atomic_write(&html, crate::replay::inline_html(&text).as_bytes())?;
+        }
+        done.push(s);
+    }
+    Ok(done)
 }
 
 /// Columns of `results.csv` after the run's identity.

@@ -74,6 +74,28 @@ fn snapshot(env: &ScenarioEnv, out: &StepOut, actions: &[u32]) -> Snapshot {
     }
 }
 
+/// Sees every recorded step of an episode as [`run_episode_observed`] runs it (the replay
+/// recorder of [`crate::replay`] is one).
+pub trait StepObserver {
+    /// Called once per recorded step, `out.step` = 0 right after reset: after the policy
+    /// chose `actions` for that step, or with `None` at the last step (the episode is
+    /// over; nothing is chosen). `series` holds the samples up to and including this step.
+    fn observe(
+        &mut self,
+        env: &ScenarioEnv,
+        out: &StepOut,
+        actions: Option<&[u32]>,
+        series: &Series,
+    );
+}
+
+/// Observes nothing.
+struct NoObserver;
+
+impl StepObserver for NoObserver {
+    fn observe(&mut self, _: &ScenarioEnv, _: &StepOut, _: Option<&[u32]>, _: &Series) {}
+}
+
 /// Runs one episode of `env` from `seed` under `policy`, recording every step; stores a
 /// snapshot at each step in `snapshot_steps` (the field after that many steps and the
 /// actions chosen then).
@@ -83,6 +105,17 @@ pub fn run_episode(
     seed: u64,
     snapshot_steps: &[u32],
 ) -> EpisodeRecord {
+    run_episode_observed(env, policy, seed, snapshot_steps, &mut NoObserver)
+}
+
+/// [`run_episode`], showing every step to `observer` as well (same episode, same record).
+pub fn run_episode_observed(
+    env: &mut ScenarioEnv,
+    policy: &mut dyn Policy,
+    seed: u64,
+    snapshot_steps: &[u32],
+    observer: &mut dyn StepObserver,
+) -> EpisodeRecord {
     let spec = env.spec().clone();
     let mut out = StepOut::new(&spec);
     let mut actions = vec![spec.neutral_action; spec.num_slots];
@@ -90,8 +123,13 @@ pub fn run_episode(
     let mut series = Series::default();
     push_sample(env, &mut series);
     let mut snapshots = Vec::new();
-    while !out.episode_done && out.step < spec.max_steps {
+    loop {
+        if out.episode_done || out.step >= spec.max_steps {
+            observer.observe(env, &out, None, &series);
+            break;
+        }
         policy.act(env, &out, &mut actions);
+        observer.observe(env, &out, Some(&actions), &series);
         if snapshot_steps.contains(&out.step) {
             snapshots.push(snapshot(env, &out, &actions));
         }

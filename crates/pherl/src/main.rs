@@ -66,6 +66,43 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Record one evaluation episode step by step for the replay viewer (NDJSON,
+    /// `pherl-replay/1`): vehicles, actions, the field, blockages, per-step metrics.
+    Record {
+        /// A run config (`scenario:` ...) or a reproduce config (`scenarios:` ...).
+        config: PathBuf,
+        /// The method, as for `pherl eval` (builtin | heuristic | irl | perl).
+        #[arg(long)]
+        policy: String,
+        /// Folder written by `pherl train` (needed for irl / perl with a run config).
+        #[arg(long)]
+        checkpoint: Option<PathBuf>,
+        /// Scenario name, when a reproduce config holds several.
+        #[arg(long)]
+        scenario: Option<String>,
+        /// Evaluation seed (the episode seed derives from it and the trial, as in eval).
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// A trial index of the protocol's grid, or `vehicles=N,depart_speed=V`
+        /// (default: the scenario's own demand).
+        #[arg(long)]
+        trial: Option<String>,
+        /// The recording (NDJSON).
+        #[arg(long)]
+        out: PathBuf,
+        /// Also write the self-contained viewer page (as `pherl replay --html`).
+        #[arg(long)]
+        html: Option<PathBuf>,
+    },
+    /// Turn a recording into one self-contained HTML page (the viewer with the data
+    /// inlined) that opens from file://; rejects a malformed file naming the line.
+    Replay {
+        /// A recording written by `pherl record`.
+        input: PathBuf,
+        /// The page to write.
+        #[arg(long)]
+        html: PathBuf,
+    },
     /// Reproduce the thesis's evaluation (chapter 6): train, evaluate the four methods on
     /// every scenario, write report.md, raw results and plots.
     Reproduce {
@@ -113,6 +150,26 @@ fn main() -> ExitCode {
             scenario: scenario.as_deref(),
             json,
         }),
+        Command::Record {
+            config,
+            policy,
+            checkpoint,
+            scenario,
+            seed,
+            trial,
+            out,
+            html,
+        } => cmd::record::run(cmd::record::RecordArgs {
+            config: &config,
+            policy: &policy,
+            checkpoint: checkpoint.as_deref(),
+            scenario: scenario.as_deref(),
+            seed,
+            trial: trial.as_deref(),
+            out: &out,
+            html: html.as_deref(),
+        }),
+        Command::Replay { input, html } => cmd::replay::run(&input, &html),
         Command::Reproduce { config, out } => cmd::reproduce::run(&config, out.as_deref()),
         Command::Bench { what } => cmd::bench::run(what),
     };

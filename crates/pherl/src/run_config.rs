@@ -93,6 +93,7 @@ impl RunConfig {
             methods: PolicyKind::ALL.to_vec(),
             threads: 0,
             metrics: MetricConfig::default(),
+            record: Vec::new(),
         };
         cfg.validate().context("eval")?;
         Ok(cfg)

@@ -61,7 +61,7 @@ pub fn run(args: EvalArgs<'_>) -> Result<()> {
 
 /// Whether `path` is a run config rather than a reproduce config (which has a top-level
 /// `scenarios:`); a file that is not YAML is left for the real parser to report.
-fn is_run_config(path: &Path) -> Result<bool> {
+pub(crate) fn is_run_config(path: &Path) -> Result<bool> {
     #[derive(serde::Deserialize)]
     struct TopLevel {
         scenarios: Option<serde::de::IgnoredAny>,

@@ -3,5 +3,7 @@
 pub mod bench;
 pub mod demo;
 pub mod eval;
+pub mod record;
+pub mod replay;
 pub mod reproduce;
 pub mod train;

@@ -1,0 +1,166 @@
+//! `pherl record CONFIG --policy P [--seed S] [--trial T] --out RUN.ndjson`: one
+//! evaluation episode, step by step, for the replay viewer (`pherl-replay` NDJSON; see
+//! `pherl_experiments::replay`). The episode is the one `pherl eval` runs for that seed
+//! and trial.
+//!
+//! CONFIG is a run config or a reproduce config, as for `pherl eval`. `--trial K` picks
+//! trial K of the protocol's grid (the very run eval measures for `(seed, K)`);
+//! `--trial vehicles=N,depart_speed=V` sets the demand; without `--trial` the scenario
+//! runs its own demand.
+
+use crate::cmd::eval::is_run_config;
+use crate::run_config::{EvalSection, RunConfig};
+use anyhow::{Context, Result, bail};
+use pherl_env::ScenarioConfig;
+use pherl_experiments::replay::{RecordRequest, TrialChoice, inline_html, record};
+use pherl_experiments::{PolicyKind, ReproduceConfig, Trial};
+use std::path::Path;
+
+/// Arguments of `pherl record`.
+pub struct RecordArgs<'a> {
+    pub config: &'a Path,
+    pub policy: &'a str,
+    pub checkpoint: Option<&'a Path>,
+    pub scenario: Option<&'a str>,
+    pub seed: u64,
+    pub trial: Option<&'a str>,
+    pub out: &'a Path,
+    pub html: Option<&'a Path>,
+}
+
+/// Parses `--policy` against every method `pherl eval` accepts.
+pub fn parse_policy(name: &str) -> Result<PolicyKind> {
+    PolicyKind::from_name(name).ok_or_else(|| {
+        let names: Vec<&str> = PolicyKind::ALL.iter().map(|p| p.name()).collect();
+        anyhow::anyhow!("--policy must be one of {}; got `{name}`", names.join(", "))
+    })
+}
+
+/// Parses `--trial`: an index into the protocol's grid, or `vehicles=N,depart_speed=V`.
+pub fn parse_trial(text: &str) -> Result<TrialChoice> {
+    if let Ok(k) = text.trim().parse::<usize>() {
+        return Ok(TrialChoice::Index(k));
+    }
+    let (mut vehicles, mut speed) = (None, None);
+    for part in text.split(',').map(str::trim).filter(|p| !p.is_empty()) {
+        let Some((key, value)) = part.split_once('=') else {
+            bail!("--trial: expected KEY=VALUE in `{part}` (or a trial index)");
+        };
+        match key.trim() {
+            "vehicles" => {
+                vehicles = Some(value.trim().parse::<u32>().with_context(|| {
+                    format!("--trial vehicles: `{value}` is not a vehicle count")
+                })?)
+            }
+            "depart_speed" => {
+                let v = value.trim().parse::<f64>().with_context(|| {
+                    format!("--trial depart_speed: `{value}` is not a speed in m/s")
+                })?;
+                if !v.is_finite() {
+                    bail!("--trial depart_speed: `{value}` is not a finite speed");
+                }
+                speed = Some(v)
+            }
+            other => bail!("--trial: unknown key `{other}` (vehicles, depart_speed)"),
+        }
+    }
+    match (vehicles, speed) {
+        (Some(vehicles), Some(depart_speed)) => Ok(TrialChoice::Params(Trial {
+            vehicles,
+            depart_speed,
+        })),
+        _ => bail!(
+            "--trial needs both vehicles=N and depart_speed=V (e.g. vehicles=100,depart_speed=20), or a trial index"
+        ),
+    }
+}
+
+/// The protocol of a run config, as for `pherl eval`; a config without `eval:` whose
+/// scenario cannot take the default trial grid (e.g. fewer agent slots than its largest
+/// demand) gets one trial, its own demand, since a recording needs no grid.
+fn run_protocol(run: &RunConfig) -> Result<ReproduceConfig> {
+    match run.to_protocol() {
+        Ok(p) => Ok(p),
+        Err(e) if run.eval.is_some() => Err(e),
+        Err(_) => {
+            let mut own = run.clone();
+            let trial = match &run.scenario {
+                ScenarioConfig::Highway(c) => (c.demand.vehicles, c.demand.depart_speed),
+                ScenarioConfig::Intersection(c) => {
+                    (c.demand.vehicles_per_flow, c.demand.depart_speed)
+                }
+                ScenarioConfig::Grid(c) => (c.demand.vehicles_per_flow, c.demand.depart_speed),
+            };
+            own.eval = Some(EvalSection {
+                trials: vec![Trial {
+                    vehicles: trial.0,
+                    depart_speed: trial.1,
+                }],
+                ..EvalSection::default()
+            });
+            own.to_protocol()
+        }
+    }
+}
+
+pub fn run(args: RecordArgs<'_>) -> Result<()> {
+    let policy = parse_policy(args.policy)?;
+    let trial = match args.trial {
+        Some(t) => parse_trial(t)?,
+        None => TrialChoice::AsConfigured,
+    };
+    let run_config = is_run_config(args.config)?;
+    let protocol = if run_config {
+        run_protocol(&RunConfig::read(args.config)?)?
+    } else {
+        ReproduceConfig::from_file(args.config)?
+    };
+    if policy.is_learned() && args.checkpoint.is_none() && run_config {
+        bail!(
+            "--policy {} needs --checkpoint DIR (a folder written by `pherl train`)",
+            policy.name()
+        );
+    }
+    if let Some(dir) = args.checkpoint
+        && !dir.is_dir()
+    {
+        bail!("--checkpoint {}: no such folder", dir.display());
+    }
+    let req = RecordRequest {
+        scenario: args.scenario,
+        method: policy,
+        checkpoint: args.checkpoint,
+        seed: args.seed,
+        trial,
+        reuse: false,
+    };
+    let s = record(&protocol, &req, args.out)?;
+    println!(
+        "recorded {} frames ({} steps{}) of {} under {}, seed {}: {} ({:.2} MB) in {:.3} s",
+        s.frames,
+        s.steps,
+        if s.all_arrived {
+            ", every vehicle arrived"
+        } else {
+            ", step limit"
+        },
+        protocol.plan(args.scenario)?.name,
+        policy.name(),
+        args.seed,
+        s.path.display(),
+        s.bytes as f64 / 1e6,
+        s.record_s
+    );
+    if let Some(html) = args.html {
+        let text = std::fs::read_to_string(args.out)
+            .with_context(|| format!("cannot read {}", args.out.display()))?;
+        pherl_experiments::output::atomic_write(html, inline_html(&text).as_bytes())?;
+        println!("viewer: {}", html.display());
+    } else {
+        println!(
+            "watch it: pherl replay {} --html run.html, then open run.html in a browser",
+            args.out.display()
+        );
+    }
+    Ok(())
+}
