@@ -4,7 +4,6 @@ seeks, plays and draws; `?src=` over http and the file picker load the same data
 malformed or truncated recording shows a readable error instead of a blank canvas."""
 
 import http.server
-import json
 import math
 import re
 import shutil
@@ -16,7 +15,7 @@ from pathlib import Path
 
 import pytest
 
-from conftest import HIGHWAY, ROOT, VIEWER, record, run_pherl, wait_loaded
+from replay_helpers import ROOT, VIEWER, record, run_pherl, wait_loaded
 
 
 def signature(pg):
