@@ -3,6 +3,8 @@
 pub mod bench;
 pub mod demo;
 pub mod eval;
+pub mod record;
+pub mod replay;
 pub mod reproduce;
 pub mod sim;
 pub mod sumo;
