@@ -74,7 +74,7 @@ pub fn run(args: EvalArgs<'_>) -> Result<()> {
 /// `scenarios:`). The probe tolerates what the real parser refuses (NaN, duplicate keys),
 /// so that parser, of the right kind, reports it; text that is not YAML at all is left
 /// to the run-config parser.
-fn is_run_config(text: &str) -> bool {
+pub(crate) fn is_run_config(text: &str) -> bool {
     #[derive(serde::Deserialize)]
     struct TopLevel {
         scenarios: Option<serde::de::IgnoredAny>,
