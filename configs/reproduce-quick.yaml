@@ -75,3 +75,7 @@ scenarios:
       eval_episodes: 2
       seed: 1
       td3: {buffer_size: 30000, learning_starts: 2000, batch_size: 128}
+# Runs recorded step by step for the replay viewer: replays/<scenario>/<method>-s<seed>-t<trial>.{ndjson,html}
+record:
+  - {scenario: highway, method: perl, seed: 0, trial: 2}
+  - {scenario: intersection, method: heuristic}

@@ -156,9 +156,28 @@ fn quick_profile_report_is_complete_finite_and_matches_the_raw_csv() {
         }
     }
 
+    // The `record:` runs: complete recordings with their pages, listed in the report.
+    assert_eq!(s.replays.len(), cfg.record.len());
+    for r in &s.replays {
+        let text = std::fs::read_to_string(&r.path).unwrap();
+        let info = pherl_experiments::replay::validate(&text).unwrap();
+        assert_eq!(info.frames as u32, r.frames);
+        assert!(r.path.with_extension("html").is_file());
+        let rel = r.path.strip_prefix(&out).unwrap();
+        assert!(
+            report.contains(&rel.display().to_string()),
+            "report lacks {rel:?}"
+        );
+    }
+    assert!(out.join("replays/highway/perl-s0-t2.ndjson").is_file());
+
     // Resume: nothing is recomputed; a deleted run file is.
     let again = reproduce(&cfg, &out, false).unwrap();
     assert_eq!(again.runs_computed, 0);
+    assert!(
+        again.replays.iter().all(|r| r.reused),
+        "recordings are kept"
+    );
     let report2 = std::fs::read_to_string(out.join("report.md")).unwrap();
     let tables = |r: &str| r.split("## Tables").nth(1).unwrap().to_string();
     assert_eq!(tables(&report), tables(&report2), "resumed report differs");

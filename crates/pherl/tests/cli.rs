@@ -277,3 +277,97 @@ fn eval_refuses_unknown_policies_and_learned_ones_without_a_checkpoint() {
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("needs --checkpoint"));
 }
+
+#[test]
+fn record_then_replay_writes_a_self_contained_page_and_rejects_a_truncated_file() {
+    let cfg = write_temp(
+        "rec.yaml",
+        "scenario: {kind: highway, lanes: 2, length: 500, max_agents: 10, max_steps: 300, demand: {vehicles: 10}, blockage: {position_min: 300, position_max: 500}}\n",
+    );
+    let dir = cfg.parent().unwrap();
+    let (nd, html) = (dir.join("rec.ndjson"), dir.join("rec.html"));
+    let out = pherl(&[
+        "record",
+        cfg.to_str().unwrap(),
+        "--policy",
+        "builtin",
+        "--seed",
+        "3",
+        "--out",
+        nd.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = std::fs::read_to_string(&nd).unwrap();
+    let lines: Vec<serde_json::Value> = text
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert_eq!(lines[0]["format"], "pherl-replay");
+    assert_eq!(lines[0]["seed"], 3);
+    let steps = lines.iter().filter(|l| l["type"] == "step").count();
+    assert_eq!(lines.last().unwrap()["frames"], steps);
+    let out = pherl(&[
+        "replay",
+        nd.to_str().unwrap(),
+        "--html",
+        html.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let page = std::fs::read_to_string(&html).unwrap();
+    assert!(page.contains("window.pherl") && page.contains("\"format\":\"pherl-replay\""));
+    // Cut in the middle of line 5: refused, naming line 5; no page written.
+    let cut: usize = text.lines().take(4).map(|l| l.len() + 1).sum::<usize>() + 10;
+    let bad = dir.join("bad.ndjson");
+    std::fs::write(&bad, &text[..cut]).unwrap();
+    let bad_html = dir.join("bad.html");
+    let out = pherl(&[
+        "replay",
+        bad.to_str().unwrap(),
+        "--html",
+        bad_html.to_str().unwrap(),
+    ]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("line 5:") && err.contains("truncated"),
+        "{err}"
+    );
+    assert!(!bad_html.exists());
+}
+
+#[test]
+fn record_rejects_bad_policies_and_trials_clearly() {
+    let cfg = "configs/highway.yaml";
+    for (args, want) in [
+        (vec!["--policy", "nope"], "--policy must be one of builtin"),
+        (vec!["--policy", "perl"], "--checkpoint"),
+        (
+            vec!["--policy", "heuristic", "--trial", "vehicles=10"],
+            "depart_speed",
+        ),
+        (
+            vec!["--policy", "heuristic", "--trial", "speed=3,vehicles=2"],
+            "unknown key `speed`",
+        ),
+        (vec!["--policy", "heuristic", "--trial", "99"], "trial"),
+    ] {
+        let mut a = vec!["record", cfg];
+        a.extend(args);
+        a.extend(["--out", "/nonexistent-dir/x.ndjson"]);
+        let out = pherl(&a);
+        assert!(!out.status.success(), "{a:?}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(
+            err.contains(want) && !err.contains("panicked"),
+            "{a:?}: {err}"
+        );
+    }
+}
