@@ -7,7 +7,7 @@
 # 1e6 / 5e6). Its numbers exercise the code; configs/reproduce.yaml is the protocol.
 output: results/reproduce-quick
 seeds: [0, 1]
-methods: [builtin, heuristic, irl, perl]
+methods: [builtin, heuristic, irl, perl, neutral]
 threads: 0
 metrics:
   recovery_tolerance: 0.1   # §6.3.4: back within ±0.1 of the pre-blockage Gini

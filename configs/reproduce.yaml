@@ -10,7 +10,7 @@
 # (Tables 6.7, 6.11: up to 100 on each incoming leg).
 output: results/reproduce
 seeds: [0, 1, 2, 3, 4]
-methods: [builtin, heuristic, irl, perl]
+methods: [builtin, heuristic, irl, perl, neutral]
 threads: 0
 metrics:
   recovery_tolerance: 0.1   # §6.3.4

@@ -156,7 +156,10 @@ fn both_go_and_both_yield_at_an_empty_junction_are_illegal() {
             // nobody has decided to yield.
             assert_eq!(out.obs[5] + out.obs[9 + 5], 0.0);
             for v in 0..2 {
-                let a = env.sim().junction_approach(pherl_traffic::VehicleId(v)).unwrap();
+                let a = env
+                    .sim()
+                    .junction_approach(pherl_traffic::VehicleId(v))
+                    .unwrap();
                 assert_eq!(a.command, None, "{a0} {a1}: vehicle {v}");
             }
         }

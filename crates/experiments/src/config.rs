@@ -33,7 +33,7 @@ use std::path::PathBuf;
 /// with what the report needs to know of it ([`pherl_env::KindInfo`]).
 pub use pherl_env::ScenarioKind;
 
-/// The four evaluated methods of §6.2.
+/// The evaluated methods: the four of §6.2 and a constant baseline.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum PolicyKind {
@@ -45,24 +45,38 @@ pub enum PolicyKind {
     Irl,
     /// The learner with pheromone observation and reward (PERL).
     Perl,
+    /// Not in the thesis: every agent always takes the env's neutral action (`stay` on
+    /// the highway, `go` at junctions) — what doing nothing clever scores, and the
+    /// constant policy a collapsed learner equals.
+    Neutral,
 }
 
 impl PolicyKind {
-    /// Every method, in the thesis's column order.
-    pub const ALL: [PolicyKind; 4] = [
+    /// Every method: the thesis's four in its column order, then `neutral`.
+    pub const ALL: [PolicyKind; 5] = [
+        PolicyKind::Builtin,
+        PolicyKind::Heuristic,
+        PolicyKind::Irl,
+        PolicyKind::Perl,
+        PolicyKind::Neutral,
+    ];
+
+    /// The thesis's four methods (§6.2), in its column order.
+    pub const THESIS: [PolicyKind; 4] = [
         PolicyKind::Builtin,
         PolicyKind::Heuristic,
         PolicyKind::Irl,
         PolicyKind::Perl,
     ];
 
-    /// snake_case name (`builtin`, `heuristic`, `irl`, `perl`).
+    /// snake_case name (`builtin`, `heuristic`, `irl`, `perl`, `neutral`).
     pub fn name(self) -> &'static str {
         match self {
             PolicyKind::Builtin => "builtin",
             PolicyKind::Heuristic => "heuristic",
             PolicyKind::Irl => "irl",
             PolicyKind::Perl => "perl",
+            PolicyKind::Neutral => "neutral",
         }
     }
 
@@ -71,8 +85,14 @@ impl PolicyKind {
         PolicyKind::ALL.into_iter().find(|p| p.name() == s)
     }
 
-    /// Column of the method in the thesis's tables.
-    pub fn column(self) -> usize {
+    /// Column of the method in the thesis's tables (`None` for `neutral`, which the
+    /// thesis does not have).
+    pub fn thesis_column(self) -> Option<usize> {
+        PolicyKind::THESIS.iter().position(|&m| m == self)
+    }
+
+    /// Index of the method in [`PolicyKind::ALL`] (plot colours).
+    pub fn index(self) -> usize {
         self as usize
     }
 
@@ -92,6 +112,7 @@ impl PolicyKind {
             PolicyKind::Heuristic => "HP".into(),
             PolicyKind::Irl => format!("{alg}-IRL"),
             PolicyKind::Perl => format!("{alg}-PERL"),
+            PolicyKind::Neutral => "neutral".into(),
         }
     }
 
@@ -102,7 +123,9 @@ impl PolicyKind {
         let mut c = base.clone();
         match self {
             PolicyKind::Builtin => c.set_control(Control::Builtin),
-            PolicyKind::Heuristic | PolicyKind::Perl => c.set_control(Control::Agents),
+            PolicyKind::Heuristic | PolicyKind::Perl | PolicyKind::Neutral => {
+                c.set_control(Control::Agents)
+            }
             PolicyKind::Irl => {
                 c.set_control(Control::Agents);
                 let p = c.pheromone_mut();

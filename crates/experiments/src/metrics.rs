@@ -6,7 +6,17 @@
 //!   length; an episode cut at the step limit reports the limit.
 //! - **Mean travel / waiting time, stops, lane changes** (§6.3.3–6.3.6): means over the
 //!   vehicles of the episode (travel time over arrived vehicles; the others over every
-//!   inserted vehicle).
+//!   inserted vehicle). The waiting time is SUMO's on-road `waitingTime` (time at
+//!   < 0.1 m/s after insertion), so it can never exceed the trip's duration.
+//! - **Mean depart delay** (SUMO's `departDelay`): the time a vehicle queued before it
+//!   could be inserted, `depart − scheduled departure`, over every vehicle scheduled
+//!   before the episode ended (one still queued at the end counts with its wait so far, a
+//!   lower bound). **Mean total wait**: depart delay plus on-road waiting, over the same
+//!   vehicles — the reading of the thesis's junction "waiting time", which exceeds its
+//!   travel time (Table 6.16: 147.25 s vs 32.45 s) and so cannot be on-road waiting.
+//! - **Policy diagnostics** (not in the thesis): per run, the agent decisions with more
+//!   than one legal action and how often each action was chosen at them
+//!   ([`RunMetrics::decisions`], [`RunMetrics::choices`]); none under `control: builtin`.
 //! - **Cumulative-mean Gini / entropy** (§6.3.1, §6.3.2, the tables' "Mean ... Gini"):
 //!   the running mean ([`RunningMean`]) of the per-step value; the table reports its
 //!   final value, i.e. the mean over the episode. The agent distribution is averaged only
@@ -122,6 +132,12 @@ pub struct RunMetrics {
     pub mean_travel_time: Option<f64>,
     /// Mean waiting (standstill) time per vehicle (s).
     pub mean_waiting_time: Option<f64>,
+    /// Mean time queued before insertion per scheduled vehicle (s).
+    #[serde(default)]
+    pub mean_depart_delay: Option<f64>,
+    /// Mean of depart delay plus on-road waiting per scheduled vehicle (s).
+    #[serde(default)]
+    pub mean_total_wait: Option<f64>,
     /// Mean number of stops (halts) per vehicle.
     pub mean_stops: Option<f64>,
     /// Mean number of lane changes per vehicle.
@@ -154,6 +170,20 @@ pub struct RunMetrics {
     /// the built-in driver.
     #[serde(default)]
     pub emergency_brakes: u32,
+    /// Agent decisions with more than one legal action (0 under `control: builtin`).
+    #[serde(default)]
+    pub decisions: u64,
+    /// Per action (name, in the env's order): how often it was chosen at those decisions.
+    #[serde(default)]
+    pub choices: Vec<(String, u64)>,
+}
+
+impl RunMetrics {
+    /// Share of `action` among the decisions (`None` without decisions or action).
+    pub fn share(&self, action: &str) -> Option<f64> {
+        let c = self.choices.iter().find(|(n, _)| n == action)?.1;
+        (self.decisions > 0).then(|| c as f64 / self.decisions as f64)
+    }
 }
 
 /// Options of the metric computation.
@@ -186,6 +216,7 @@ fn mean_of(xs: impl Iterator<Item = f64>) -> Option<f64> {
 /// Computes the metrics of one run from its records.
 pub fn run_metrics(rec: &EpisodeRecord, opts: &MetricOptions) -> RunMetrics {
     let dt = rec.step_length;
+    let end = f64::from(rec.steps) * dt;
     let s = &rec.series;
     let inserted: Vec<_> = rec.trips.iter().filter(|t| t.depart.is_some()).collect();
     let arrived = rec.trips.iter().filter(|t| t.arrival.is_some()).count() as u32;
@@ -234,6 +265,19 @@ pub fn run_metrics(rec: &EpisodeRecord, opts: &MetricOptions) -> RunMetrics {
         vehicles_arrived: arrived,
         all_arrived: rec.all_arrived,
         emergency_brakes: rec.trips.iter().map(|t| t.emergency_brakes).sum(),
+        mean_depart_delay: mean_of(rec.trips.iter().filter_map(|t| t.depart_delay(end))),
+        mean_total_wait: mean_of(
+            rec.trips
+                .iter()
+                .filter_map(|t| Some(t.depart_delay(end)? + t.waiting_time)),
+        ),
+        decisions: rec.decisions,
+        choices: rec
+            .action_names
+            .iter()
+            .zip(&rec.choices)
+            .map(|(n, &c)| (n.clone(), c))
+            .collect(),
     }
 }
 
@@ -248,6 +292,10 @@ pub enum Metric {
     MeanRecoveryTime,
     /// Mean waiting time (s).
     MeanWaitingTime,
+    /// Mean depart (insertion) delay (s).
+    MeanDepartDelay,
+    /// Mean depart delay plus on-road waiting (s).
+    MeanTotalWait,
     /// Mean travel time (s).
     MeanTravelTime,
     /// Mean number of stops.
@@ -268,10 +316,12 @@ pub enum Metric {
 
 impl Metric {
     /// Every metric, in report order.
-    pub const ALL: [Metric; 11] = [
+    pub const ALL: [Metric; 13] = [
         Metric::SimulationTime,
         Metric::MeanRecoveryTime,
         Metric::MeanWaitingTime,
+        Metric::MeanDepartDelay,
+        Metric::MeanTotalWait,
         Metric::MeanTravelTime,
         Metric::MeanStops,
         Metric::MeanLaneChanges,
@@ -288,6 +338,8 @@ impl Metric {
             Metric::SimulationTime => "simulation_time",
             Metric::MeanRecoveryTime => "mean_recovery_time",
             Metric::MeanWaitingTime => "mean_waiting_time",
+            Metric::MeanDepartDelay => "mean_depart_delay",
+            Metric::MeanTotalWait => "mean_total_wait",
             Metric::MeanTravelTime => "mean_travel_time",
             Metric::MeanStops => "mean_stops",
             Metric::MeanLaneChanges => "mean_lane_changes",
@@ -305,6 +357,8 @@ impl Metric {
             Metric::SimulationTime => "Simulation time (s)",
             Metric::MeanRecoveryTime => "Mean recovery time (s)",
             Metric::MeanWaitingTime => "Mean waiting time (s)",
+            Metric::MeanDepartDelay => "Mean depart delay (s)",
+            Metric::MeanTotalWait => "Mean total wait: depart delay + waiting (s)",
             Metric::MeanTravelTime => "Mean travel time (s)",
             Metric::MeanStops => "Mean number of stops",
             Metric::MeanLaneChanges => "Mean number of lane changes",
@@ -327,6 +381,8 @@ impl Metric {
             Metric::SimulationTime => Some(m.simulation_time),
             Metric::MeanRecoveryTime => m.mean_recovery_time,
             Metric::MeanWaitingTime => m.mean_waiting_time,
+            Metric::MeanDepartDelay => m.mean_depart_delay,
+            Metric::MeanTotalWait => m.mean_total_wait,
             Metric::MeanTravelTime => m.mean_travel_time,
             Metric::MeanStops => m.mean_stops,
             Metric::MeanLaneChanges => m.mean_lane_changes,
@@ -455,6 +511,7 @@ mod tests {
 
     fn record() -> EpisodeRecord {
         let trip = |depart: f64, arrival: Option<f64>, w: f64, stops: u32, lc: u32| Trip {
+            scheduled_depart: depart,
             depart: Some(depart),
             arrival,
             waiting_time: w,
@@ -478,6 +535,7 @@ mod tests {
                 trip(1.0, Some(3.0), 0.0, 0, 0),
                 trip(2.0, None, 2.0, 2, 1),
                 Trip {
+                    scheduled_depart: 9.0,
                     depart: None,
                     arrival: None,
                     waiting_time: 0.0,
@@ -518,6 +576,84 @@ mod tests {
         // Cumulative Gini 0.2, 0.2, 0.3, 0.2875, ... peaks at step 2.
         assert_eq!(m.time_to_equilibrium, Some(2.0));
         assert_eq!((m.vehicles_inserted, m.vehicles_arrived), (3, 2));
+        // Inserted on schedule (delay 0); the fourth, scheduled at 9 s, was not yet due
+        // when the episode ended at 5 s: no delay, not counted.
+        assert_eq!(m.mean_depart_delay, Some(0.0));
+        assert_eq!(m.mean_total_wait, Some(1.0));
+        assert_eq!((m.decisions, m.choices.len()), (0, 0));
+    }
+
+    #[test]
+    fn depart_delay_and_total_wait_by_hand() {
+        // A vehicle scheduled at 3 s waits 7 s to be inserted (10 s), then waits 4 s on
+        // the road: depart delay 7, total wait 11. A second, scheduled at 20 s, is still
+        // queued when the episode ends at 30 s: 10 s so far, no on-road waiting. A third
+        // is inserted on time and never stops. One scheduled after the end is not counted.
+        let t = |sched: f64, depart: Option<f64>, w: f64| Trip {
+            scheduled_depart: sched,
+            depart,
+            arrival: depart.map(|d| d + 20.0),
+            waiting_time: w,
+            stops: 0,
+            lane_changes: 0,
+            emergency_brakes: 0,
+        };
+        let seven = t(3.0, Some(10.0), 4.0);
+        assert_eq!(seven.depart_delay(30.0), Some(7.0));
+        let rec = EpisodeRecord {
+            step_length: 0.5,
+            steps: 60,
+            trips: vec![
+                seven,
+                t(20.0, None, 0.0),
+                t(0.0, Some(0.0), 0.0),
+                t(31.0, None, 0.0),
+            ],
+            ..EpisodeRecord::default()
+        };
+        let m = run_metrics(&rec, &MetricOptions::default());
+        assert_eq!(m.simulation_time, 30.0);
+        assert_eq!(m.mean_depart_delay, Some((7.0 + 10.0 + 0.0) / 3.0));
+        assert_eq!(m.mean_total_wait, Some((11.0 + 10.0 + 0.0) / 3.0));
+        // On-road waiting stays over the inserted vehicles only: (4 + 0) / 2.
+        assert_eq!(m.mean_waiting_time, Some(2.0));
+    }
+
+    #[test]
+    fn policy_diagnostics_count_decisions_with_a_choice() {
+        use pherl_env::{BoxSpace, EnvSpec, StepOut};
+        let spec = EnvSpec {
+            observation: BoxSpace {
+                low: vec![0.0],
+                high: vec![1.0],
+                names: vec!["x".into()],
+            },
+            action_count: 2,
+            action_names: vec!["yield".into(), "go".into()],
+            neutral_action: 1,
+            num_slots: 3,
+            max_steps: 10,
+        };
+        let mut out = StepOut::new(&spec);
+        // Slot 0: both legal; slot 1: only go legal (no choice); slot 2: inactive.
+        out.active = vec![true, true, false];
+        out.action_mask = vec![true, true, false, true, true, true];
+        let (mut d, mut c) = (0, vec![0; 2]);
+        crate::runner::count_choices(&out, &[0, 1, 0], 2, &mut d, &mut c);
+        crate::runner::count_choices(&out, &[1, 1, 0], 2, &mut d, &mut c);
+        crate::runner::count_choices(&out, &[1, 0, 0], 2, &mut d, &mut c);
+        assert_eq!((d, c.clone()), (3, vec![1, 2]));
+        let rec = EpisodeRecord {
+            decisions: d,
+            choices: c,
+            action_names: spec.action_names.clone(),
+            ..EpisodeRecord::default()
+        };
+        let m = run_metrics(&rec, &MetricOptions::default());
+        assert_eq!(m.decisions, 3);
+        assert_eq!(m.share("go"), Some(2.0 / 3.0));
+        assert_eq!(m.share("yield"), Some(1.0 / 3.0));
+        assert_eq!(m.share("left"), None);
     }
 
     #[test]

@@ -30,14 +30,15 @@ fn register_font() {
     });
 }
 
-/// Line colour of the i-th method (builtin, HP, IRL, PERL).
+/// Line colour of the i-th method (builtin, HP, IRL, PERL, neutral).
 fn method_color(i: usize) -> RGBColor {
     [
         RGBColor(90, 90, 90),
         RGBColor(230, 140, 20),
         RGBColor(40, 110, 200),
         RGBColor(200, 30, 40),
-    ][i % 4]
+        RGBColor(120, 170, 60),
+    ][i % 5]
 }
 
 fn action_color(a: u32) -> RGBColor {
@@ -437,7 +438,7 @@ pub fn write_all(dir: &Path, scenarios: &[ScenarioResults]) -> Result<Vec<PathBu
             let series: Vec<(String, usize, Vec<f64>)> = s
                 .methods
                 .iter()
-                .map(|m| (m.label.clone(), m.method.column(), pick(&m.curves).clone()))
+                .map(|m| (m.label.clone(), m.method.index(), pick(&m.curves).clone()))
                 .collect();
             let title = format!("{title} — {}", s.name);
             files.extend(both(
@@ -454,7 +455,7 @@ pub fn write_all(dir: &Path, scenarios: &[ScenarioResults]) -> Result<Vec<PathBu
                 .filter_map(|m| {
                     m.summary
                         .get(&metric)
-                        .map(|st| (m.label.clone(), m.method.column(), st.mean, st.std))
+                        .map(|st| (m.label.clone(), m.method.index(), st.mean, st.std))
                 })
                 .collect();
             let title = format!("{title} — {}", s.name);

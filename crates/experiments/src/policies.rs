@@ -1,6 +1,7 @@
-//! The four evaluated policies of §6.2 behind one [`EvalPolicy`] trait: the simulator's
-//! built-in models, the pheromone heuristic (eq. 6.1, eq. 6.2) and learned PPO / TD3
-//! policies (IRL and PERL) loaded from pherl-learn checkpoints.
+//! The evaluated policies behind one [`EvalPolicy`] trait: the four of §6.2 (the
+//! simulator's built-in models, the pheromone heuristic, eq. 6.1, eq. 6.2, and learned
+//! PPO / TD3 policies, IRL and PERL, loaded from pherl-learn checkpoints) and the constant
+//! `neutral` baseline.
 
 use crate::config::PolicyKind;
 use crate::error::{ExperimentError, Result};
@@ -21,6 +22,17 @@ pub trait EvalPolicy: Send {
 pub struct BuiltinPolicy;
 
 impl EvalPolicy for BuiltinPolicy {
+    fn act(&mut self, spec: &EnvSpec, _out: &StepOut, actions: &mut [u32]) {
+        actions.fill(spec.neutral_action);
+    }
+}
+
+/// The constant baseline: every agent always takes the env's neutral action (`stay` on
+/// the highway, `go` at junctions) under agent control.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct NeutralPolicy;
+
+impl EvalPolicy for NeutralPolicy {
     fn act(&mut self, spec: &EnvSpec, _out: &StepOut, actions: &mut [u32]) {
         actions.fill(spec.neutral_action);
     }
@@ -88,6 +100,8 @@ pub enum AnyPolicy {
     Heuristic(HeuristicPolicy),
     /// Learned (IRL / PERL).
     Learned(Box<LearnedPolicy>),
+    /// Always the neutral action.
+    Neutral(NeutralPolicy),
 }
 
 impl EvalPolicy for AnyPolicy {
@@ -96,6 +110,7 @@ impl EvalPolicy for AnyPolicy {
             AnyPolicy::Builtin(p) => p.act(spec, out, actions),
             AnyPolicy::Heuristic(p) => p.act(spec, out, actions),
             AnyPolicy::Learned(p) => p.act(spec, out, actions),
+            AnyPolicy::Neutral(p) => p.act(spec, out, actions),
         }
     }
 }

@@ -8,6 +8,9 @@ use serde::{Deserialize, Serialize};
 /// One vehicle's trip, as the simulator recorded it (SUMO tripinfo-like).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Trip {
+    /// Scheduled departure time (s): when the vehicle asked to be inserted.
+    #[serde(default)]
+    pub scheduled_depart: f64,
     /// Insertion time (s); `None` if it never entered.
     pub depart: Option<f64>,
     /// Arrival time (s); `None` if it had not arrived when the episode ended.
@@ -27,6 +30,18 @@ impl Trip {
     /// Travel time `arrival − depart` (s), for an arrived trip.
     pub fn travel_time(&self) -> Option<f64> {
         Some(self.arrival? - self.depart?)
+    }
+
+    /// Time (s) queued before insertion by an episode ending at `end`: `depart −
+    /// scheduled_depart` (SUMO's `departDelay`) for an inserted vehicle, `end −
+    /// scheduled_depart` (a lower bound) for one still waiting; `None` for one not yet
+    /// scheduled when the episode ended.
+    pub fn depart_delay(&self, end: f64) -> Option<f64> {
+        match self.depart {
+            Some(d) => Some((d - self.scheduled_depart).max(0.0)),
+            None if self.scheduled_depart <= end => Some(end - self.scheduled_depart),
+            None => None,
+        }
     }
 }
 
@@ -103,4 +118,11 @@ pub struct EpisodeRecord {
     pub zone_labels: Vec<String>,
     /// Action names (for snapshot legends).
     pub action_names: Vec<String>,
+    /// Policy diagnostics: agent decisions with more than one legal action (0 when the
+    /// simulator drives, `control: builtin`: its actions are not the policy's).
+    #[serde(default)]
+    pub decisions: u64,
+    /// How often each action (by index) was chosen at those decisions.
+    #[serde(default)]
+    pub choices: Vec<u64>,
 }

@@ -224,6 +224,146 @@ fn extra_rows(info: &KindInfo) -> &'static [Metric] {
     }
 }
 
+/// The table's method columns: the thesis's four, then `neutral` when it was evaluated.
+fn table_methods(s: &ScenarioResults) -> Vec<PolicyKind> {
+    let mut v = PolicyKind::THESIS.to_vec();
+    if s.method(PolicyKind::Neutral).is_some() {
+        v.push(PolicyKind::Neutral);
+    }
+    v
+}
+
+/// A learned policy is flagged **constant** when its most frequent action exceeds this
+/// share of the decisions with a choice.
+pub const CONSTANT_SHARE: f64 = 0.98;
+
+/// A method's pooled policy diagnostics over its runs: decisions with more than one legal
+/// action, and per action (in the scenario's order) its share of them.
+pub fn pooled_shares(m: &MethodResults, actions: &[String]) -> (u64, Vec<f64>) {
+    let decisions: u64 = m.runs.iter().map(|r| r.metrics.decisions).sum();
+    let shares = actions
+        .iter()
+        .map(|a| {
+            let c: u64 = m
+                .runs
+                .iter()
+                .flat_map(|r| r.metrics.choices.iter())
+                .filter(|(n, _)| n == a)
+                .map(|(_, c)| *c)
+                .sum();
+            if decisions > 0 {
+                c as f64 / decisions as f64
+            } else {
+                f64::NAN
+            }
+        })
+        .collect();
+    (decisions, shares)
+}
+
+/// `## Policy diagnostics`: per scenario and method, the decisions with a choice and each
+/// action's share of them; a learned method whose most frequent action exceeds
+/// [`CONSTANT_SHARE`] is flagged **constant**, with the constant policy it equals.
+fn diagnostics(out: &mut String, scenarios: &[ScenarioResults]) {
+    let _ = writeln!(
+        out,
+        "## Policy diagnostics
+"
+    );
+    let _ = writeln!(
+        out,
+        "Per method, over all its runs: the agent decisions with more than one legal action (`decisions` in \
+         `results.csv`, per run) and the share of each action among them (`share_<action>`). A learned method \
+         whose most frequent action exceeds {:.0} % of them is flagged **constant**: it is (nearly) a constant \
+         policy, whatever its inputs. Under `builtin` the simulator decides, so there are no policy decisions.\n",
+        100.0 * CONSTANT_SHARE
+    );
+    for s in scenarios {
+        let actions = &s.action_names;
+        let _ = writeln!(
+            out,
+            "### `{}`
+",
+            s.name
+        );
+        let mut header = String::from("| Method | decisions |");
+        let mut rule = String::from("|---|---:|");
+        for a in actions {
+            let _ = write!(header, " `{a}` |");
+            rule.push_str("---:|");
+        }
+        let _ = writeln!(
+            out,
+            "{header} Verdict |
+{rule}---|"
+        );
+        let neutral_name = actions.get(s.neutral_action).cloned().unwrap_or_default();
+        for m in &s.methods {
+            let (decisions, shares) = pooled_shares(m, actions);
+            let mut line = format!("| {} | {decisions} |", m.label);
+            for sh in &shares {
+                if sh.is_finite() {
+                    let _ = write!(line, " {:.1} % |", 100.0 * sh);
+                } else {
+                    line.push_str(" — |");
+                }
+            }
+            let verdict = verdict(s, m, &shares, &neutral_name);
+            let _ = writeln!(out, "{line} {verdict} |");
+        }
+        let _ = writeln!(out);
+    }
+}
+
+/// The diagnostics verdict of one method.
+fn verdict(s: &ScenarioResults, m: &MethodResults, shares: &[f64], neutral: &str) -> String {
+    if m.method == PolicyKind::Builtin {
+        return "the simulator decides".into();
+    }
+    let top = shares
+        .iter()
+        .enumerate()
+        .filter(|(_, v)| v.is_finite())
+        .max_by(|a, b| a.1.total_cmp(b.1));
+    let Some((k, &share)) = top else {
+        return "no decisions".into();
+    };
+    let action = &s.action_names[k];
+    if m.method == PolicyKind::Neutral {
+        return format!("constant by construction (always `{action}`)");
+    }
+    if !m.method.is_learned() || share <= CONSTANT_SHARE {
+        return String::new();
+    }
+    let mut v = format!(
+        "**constant**: `{action}` in {:.1} % of decisions, i.e. the constant policy always `{action}`",
+        100.0 * share
+    );
+    if *action == neutral {
+        let _ = write!(v, " (= `neutral`)");
+        if let Some(n) = s.method(PolicyKind::Neutral) {
+            let same = m
+                .runs
+                .iter()
+                .filter(|r| {
+                    n.runs.iter().any(|q| {
+                        q.seed == r.seed
+                            && q.trial == r.trial
+                            && q.metrics.simulation_time == r.metrics.simulation_time
+                            && q.metrics.mean_travel_time == r.metrics.mean_travel_time
+                    })
+                })
+                .count();
+            let _ = write!(
+                v,
+                "; same simulation and travel time as `neutral` in {same} of {} paired runs",
+                m.runs.len()
+            );
+        }
+    }
+    v
+}
+
 fn table(out: &mut String, s: &ScenarioResults) {
     let t = thesis::table(s.kind);
     let info = s.kind.info();
@@ -246,18 +386,19 @@ fn table(out: &mut String, s: &ScenarioResults) {
     }
     let mut header = String::from("| Metric |");
     let mut rule = String::from("|---|");
-    for m in PolicyKind::ALL {
-        match t {
-            Some(t) => {
+    let columns = table_methods(s);
+    for &m in &columns {
+        match (t, m.thesis_column()) {
+            (Some(t), Some(c)) => {
                 let _ = write!(
                     header,
                     " {} (ours) | {} (thesis) |",
                     m.label(s.algorithm),
-                    t.columns[m.column()]
+                    t.columns[c]
                 );
                 rule.push_str("---:|---:|");
             }
-            None => {
+            _ => {
                 let _ = write!(header, " {} (ours) |", m.label(s.algorithm));
                 rule.push_str("---:|");
             }
@@ -273,23 +414,19 @@ fn table(out: &mut String, s: &ScenarioResults) {
     let mut notes = Vec::new();
     for metric in rows {
         let mut line = format!("| {} |", metric.label());
-        for m in PolicyKind::ALL {
+        for &m in &columns {
             let ours = s
                 .method(m)
                 .and_then(|r| r.summary.get(&metric))
                 .map_or("—".to_string(), |st| cell(st.mean, st.std));
-            let Some(t) = t else {
+            let (Some(t), Some(col)) = (t, m.thesis_column()) else {
                 let _ = write!(line, " {ours} |");
                 continue;
             };
             let th = match t.cell(metric, m) {
                 Some(c) => {
                     if let Some(n) = c.note {
-                        notes.push(format!(
-                            "{} / {}: {n}",
-                            metric.label(),
-                            t.columns[m.column()]
-                        ));
+                        notes.push(format!("{} / {}: {n}", metric.label(), t.columns[col]));
                         format!("{}\\*", c.text)
                     } else {
                         c.text.to_string()
@@ -411,6 +548,8 @@ pub fn render(cfg: &ReproduceConfig, scenarios: &[ScenarioResults], info: &RunIn
     for s in scenarios {
         table(&mut out, s);
     }
+
+    diagnostics(&mut out, scenarios);
 
     let _ = writeln!(out, "## Findings of §6.5: which reproduce\n");
     let _ = writeln!(

@@ -17,7 +17,7 @@ use crate::metrics::{
     Metric, RunMetrics, Stat, cumulative_mean, cumulative_mean_where, run_metrics, summarize,
 };
 use crate::output::{Csv, num, read_json, write_json};
-use crate::policies::{AnyPolicy, BuiltinPolicy, HeuristicPolicy, load_learned};
+use crate::policies::{AnyPolicy, BuiltinPolicy, HeuristicPolicy, NeutralPolicy, load_learned};
 use crate::record::Snapshot;
 use crate::runner::{record_episode, run_seed};
 use pherl_env::{MultiAgentEnv, ScenarioEnv, make_env};
@@ -31,7 +31,7 @@ use std::sync::Mutex;
 use std::time::Instant;
 
 /// Version of the per-run result files; a different version is recomputed.
-const RUN_FORMAT: u32 = 2;
+const RUN_FORMAT: u32 = 3;
 
 /// Cumulative-mean curves of one run or averaged over runs (Figures 6.5, 6.6, 6.9, 6.14).
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
@@ -160,6 +160,10 @@ pub struct ScenarioResults {
     pub methods: Vec<MethodResults>,
     /// Training summaries of the learned methods.
     pub training: Vec<TrainingInfo>,
+    /// The scenario's action names, in index order.
+    pub action_names: Vec<String>,
+    /// Index of its neutral action (what `neutral` always takes).
+    pub neutral_action: usize,
 }
 
 impl ScenarioResults {
@@ -393,6 +397,10 @@ pub(crate) fn prepare(
         PolicyKind::Builtin => Prepared {
             policy: AnyPolicy::Builtin(BuiltinPolicy),
             tag: "builtin".into(),
+        },
+        PolicyKind::Neutral => Prepared {
+            policy: AnyPolicy::Neutral(NeutralPolicy),
+            tag: "neutral".into(),
         },
         PolicyKind::Heuristic => Prepared {
             policy: AnyPolicy::Heuristic(HeuristicPolicy),
@@ -656,12 +664,15 @@ pub fn reproduce(
             computed += c;
             methods.push(method_results(plan, method, runs));
         }
+        let spec = build_env(plan, PolicyKind::Neutral, None)?.spec().clone();
         scenarios.push(ScenarioResults {
             name: plan.name.clone(),
             kind: plan.kind(),
             algorithm: plan.learn.algorithm,
             methods,
             training,
+            action_names: spec.action_names,
+            neutral_action: spec.neutral_action as usize,
         });
     }
     write_tables(out_dir, &scenarios)?;
@@ -759,6 +770,18 @@ fn write_tables(out_dir: &Path, scenarios: &[ScenarioResults]) -> Result<()> {
         ]
         .map(String::from),
     );
+    // Policy diagnostics: decisions with a choice, then one share column per action name
+    // of any scenario (empty where the scenario has no such action or no decisions).
+    header.push("decisions".into());
+    let mut actions: Vec<String> = Vec::new();
+    for s in scenarios {
+        for a in &s.action_names {
+            if !actions.contains(a) {
+                actions.push(a.clone());
+            }
+        }
+    }
+    header.extend(actions.iter().map(|a| format!("share_{a}")));
     let mut runs_csv = Csv::new(&header);
     let mut summary_csv = Csv::new(&[
         "scenario", "method", "metric", "mean", "std", "n", "seed_std",
@@ -793,6 +816,8 @@ fn write_tables(out_dir: &Path, scenarios: &[ScenarioResults]) -> Result<()> {
                 row.push(r.metrics.vehicles_inserted.to_string());
                 row.push(r.metrics.vehicles_arrived.to_string());
                 row.push(r.metrics.all_arrived.to_string());
+                row.push(r.metrics.decisions.to_string());
+                row.extend(actions.iter().map(|a| num(r.metrics.share(a))));
                 runs_csv.row(&row);
                 json_runs.push(serde_json::json!({
                     "scenario": r.scenario, "method": r.method, "seed": r.seed,

@@ -5,7 +5,7 @@
 
 use crate::policies::EvalPolicy;
 use crate::record::{AgentMark, EpisodeRecord, Series, Snapshot, Trip};
-use pherl_env::{MultiAgentEnv, ScenarioEnv, StepOut, episode_seed};
+use pherl_env::{Control, MultiAgentEnv, ScenarioEnv, StepOut, episode_seed};
 use pherl_pheromone::{field_entropy, field_gini, gini, shannon_entropy};
 
 /// Episode seed of evaluation run `(seed, trial)`: the same for every method, so methods
@@ -100,12 +100,23 @@ pub fn record_episode_observed(
     let mut series = Series::default();
     push_sample(env, &mut series);
     let mut snapshots = Vec::new();
+    let counting = env.control() == Control::Agents;
+    let (mut decisions, mut choices) = (0u64, vec![0u64; spec.action_count]);
     loop {
         if out.episode_done || out.step >= spec.max_steps {
             observer.observe(env, &out, None, &series);
             break;
         }
         policy.act(&spec, &out, &mut actions);
+        if counting {
+            count_choices(
+                &out,
+                &actions,
+                spec.action_count,
+                &mut decisions,
+                &mut choices,
+            );
+        }
         observer.observe(env, &out, Some(&actions), &series);
         if snapshot_steps.contains(&out.step) {
             snapshots.push(snapshot(env, &out, &actions));
@@ -123,6 +134,7 @@ pub fn record_episode_observed(
     let trips = env
         .trip_records()
         .map(|t| Trip {
+            scheduled_depart: t.scheduled_depart,
             depart: t.depart,
             arrival: t.arrival,
             waiting_time: t.waiting_time,
@@ -141,5 +153,32 @@ pub fn record_episode_observed(
         snapshots,
         zone_labels: env.zones().iter().map(|z| z.label.clone()).collect(),
         action_names: spec.action_names.clone(),
+        decisions,
+        choices,
+    }
+}
+
+/// Counts the actions chosen at the decisions of `out` with more than one legal action
+/// (the policy diagnostics: a policy that always picks the same one is a constant).
+pub fn count_choices(
+    out: &StepOut,
+    actions: &[u32],
+    action_count: usize,
+    decisions: &mut u64,
+    choices: &mut [u64],
+) {
+    let a = action_count;
+    for (s, &act) in actions.iter().enumerate() {
+        if !out.active[s] || act as usize >= a {
+            continue;
+        }
+        let legal = out.action_mask[s * a..(s + 1) * a]
+            .iter()
+            .filter(|&&m| m)
+            .count();
+        if legal > 1 {
+            *decisions += 1;
+            choices[act as usize] += 1;
+        }
     }
 }

@@ -59,7 +59,7 @@ impl ThesisTable {
         self.rows
             .iter()
             .find(|(m, _)| *m == metric)
-            .map(|(_, cells)| cells[method.column()])
+            .and_then(|(_, cells)| method.thesis_column().map(|c| cells[c]))
     }
 
     /// The table's row metrics, in order.

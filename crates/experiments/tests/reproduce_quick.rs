@@ -106,12 +106,21 @@ fn quick_profile_report_is_complete_finite_and_matches_the_raw_csv() {
             continue;
         }
         let cells: Vec<&str> = line.split('|').map(str::trim).collect();
-        if cells.len() != 11 || !labels.contains_key(cells[1]) {
+        // The thesis's four methods (ours, thesis) and, with `neutral` run, its column.
+        if !(cells.len() == 11 || cells.len() == 12) || !labels.contains_key(cells[1]) {
             continue;
         }
         let metric = labels[cells[1]];
-        for (k, method) in PolicyKind::ALL.iter().enumerate() {
-            let ours = cells[2 + 2 * k];
+        let mut columns: Vec<(PolicyKind, usize)> = PolicyKind::THESIS
+            .iter()
+            .enumerate()
+            .map(|(k, &m)| (m, 2 + 2 * k))
+            .collect();
+        if cells.len() == 12 {
+            columns.push((PolicyKind::Neutral, 10));
+        }
+        for (method, at) in columns {
+            let ours = cells[at];
             let vals: Vec<f64> = rows
                 .iter()
                 .filter(|r| r[col("scenario")] == scenario && r[col("method")] == method.name())
@@ -146,7 +155,105 @@ fn quick_profile_report_is_complete_finite_and_matches_the_raw_csv() {
             assert_eq!(parse_cell(cells[9]).unwrap().0, t.mean);
         }
     }
-    assert!(checked >= 3 * 4 * 7, "checked only {checked} cells");
+    assert!(
+        checked >= 3 * cfg.methods.len() * 7,
+        "checked only {checked} cells"
+    );
+
+    // Policy diagnostics: every decisions count and share equals results.csv, pooled.
+    for name in [
+        "decisions",
+        "share_stay",
+        "share_left",
+        "share_right",
+        "share_yield",
+        "share_go",
+    ] {
+        assert!(header.iter().any(|h| h == name), "results.csv lacks {name}");
+    }
+    let diag = report
+        .split("## Policy diagnostics")
+        .nth(1)
+        .unwrap()
+        .split("\n## ")
+        .next()
+        .unwrap();
+    let mut diag_checked = 0;
+    let mut sc: Option<&pherl_experiments::reproduce::ScenarioResults> = None;
+    let mut actions: Vec<String> = Vec::new();
+    for line in diag.lines() {
+        if let Some(rest) = line.strip_prefix("### `") {
+            sc = s
+                .scenarios
+                .iter()
+                .find(|x| x.name == rest.trim_end_matches('`'));
+            continue;
+        }
+        let cells: Vec<&str> = line.split('|').map(str::trim).collect();
+        if cells.len() > 2 && cells[1] == "Method" {
+            actions = cells[3..cells.len() - 2]
+                .iter()
+                .map(|c| c.trim_matches('`').to_string())
+                .collect();
+            continue;
+        }
+        let Some(scen) = sc else { continue };
+        let Some(m) = scen
+            .methods
+            .iter()
+            .find(|m| cells.len() > 2 && m.label == cells[1])
+        else {
+            continue;
+        };
+        let csv: Vec<&Vec<String>> = rows
+            .iter()
+            .filter(|r| r[col("scenario")] == scen.name && r[col("method")] == m.method.name())
+            .collect();
+        let dec: Vec<f64> = csv
+            .iter()
+            .map(|r| r[col("decisions")].parse().unwrap())
+            .collect();
+        let total: f64 = dec.iter().sum();
+        assert_eq!(
+            cells[2].parse::<f64>().unwrap(),
+            total,
+            "{}/{}",
+            scen.name,
+            m.label
+        );
+        for (k, a) in actions.iter().enumerate() {
+            let shown = cells[3 + k];
+            if total == 0.0 {
+                assert_eq!(shown, "—");
+                continue;
+            }
+            let pooled: f64 = csv
+                .iter()
+                .zip(&dec)
+                .map(|(r, d)| r[col(&format!("share_{a}"))].parse::<f64>().unwrap_or(0.0) * d)
+                .sum::<f64>()
+                / total;
+            let v: f64 = shown.trim_end_matches(" %").parse().unwrap();
+            assert!(
+                (v - 100.0 * pooled).abs() <= 0.051,
+                "{}/{}/{a}: {shown} vs {pooled}",
+                scen.name,
+                m.label
+            );
+            diag_checked += 1;
+        }
+        let constant = cells[cells.len() - 2].contains("**constant**");
+        let max = (0..actions.len())
+            .filter_map(|k| cells[3 + k].trim_end_matches(" %").parse::<f64>().ok())
+            .fold(0.0, f64::max);
+        if m.method.is_learned() && (max - 98.0).abs() > 0.05 {
+            assert_eq!(constant, max > 98.0, "{}/{}: {line}", scen.name, m.label);
+        }
+    }
+    assert!(
+        diag_checked >= 3 * 4 * 2,
+        "checked only {diag_checked} shares"
+    );
     // Raw CSV numbers are finite.
     for r in &rows {
         for m in Metric::ALL {

@@ -61,7 +61,7 @@ enum Command {
     Eval {
         /// A run config (`scenario:` ...) or a reproduce config (`scenarios:` ...).
         config: PathBuf,
-        /// builtin | heuristic | irl | perl.
+        /// builtin | heuristic | irl | perl | neutral.
         #[arg(long)]
         policy: String,
         /// Folder written by `pherl train` (needed for irl / perl with a run config).
@@ -83,7 +83,7 @@ enum Command {
     Record {
         /// A run config (`scenario:` ...) or a reproduce config (`scenarios:` ...).
         config: PathBuf,
-        /// The method, as for `pherl eval` (builtin | heuristic | irl | perl).
+        /// The method, as for `pherl eval` (builtin | heuristic | irl | perl | neutral).
         #[arg(long)]
         policy: String,
         /// Folder written by `pherl train` (needed for irl / perl with a run config).

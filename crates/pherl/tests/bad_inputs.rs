@@ -230,7 +230,7 @@ const CASES: &[Case] = &[
     case(
         "reproduce",
         REP,
-        "methods: [builtin, heuristic, irl, perl]",
+        "methods: [builtin, heuristic, irl, perl, neutral]",
         "methods: [builtin, greedy]",
         &["greedy"],
     ),

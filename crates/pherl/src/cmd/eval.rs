@@ -1,4 +1,4 @@
-//! `pherl eval CONFIG.yaml --policy builtin|heuristic|irl|perl`: one method on one
+//! `pherl eval CONFIG.yaml --policy builtin|heuristic|irl|perl|neutral`: one method on one
 //! scenario under the evaluation protocol (seeds × trials, thesis §6.4), printed as a
 //! table or, with `--json`, as one JSON object of `{metric: {mean, std, ...}}`.
 //!
@@ -24,7 +24,7 @@ pub struct EvalArgs<'a> {
 pub fn run(args: EvalArgs<'_>) -> Result<()> {
     let Some(policy) = PolicyKind::from_name(args.policy) else {
         bail!(
-            "--policy must be one of builtin, heuristic, irl, perl; got `{}`",
+            "--policy must be one of builtin, heuristic, irl, perl, neutral; got `{}`",
             args.policy
         );
     };

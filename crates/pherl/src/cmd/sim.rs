@@ -136,6 +136,7 @@ pub fn eval_fcd(
     let mut pol: AnyPolicy = match policy {
         PolicyKind::Builtin => AnyPolicy::Builtin(BuiltinPolicy),
         PolicyKind::Heuristic => AnyPolicy::Heuristic(HeuristicPolicy),
+        PolicyKind::Neutral => AnyPolicy::Neutral(pherl_experiments::policies::NeutralPolicy),
         PolicyKind::Irl | PolicyKind::Perl => {
             let Some(dir) = checkpoint else {
                 bail!("--fcd with --policy {} needs --checkpoint", policy.name());
