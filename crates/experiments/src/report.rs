@@ -84,8 +84,19 @@ pub fn judge(f: &Finding, s: &ScenarioResults) -> Verdict {
             .map(|st| st.mean)
     };
     let label = |m: PolicyKind| m.label(s.algorithm);
+    // The thesis's metric read as ours (its junction "waiting" is `mean_total_wait`).
+    let t = thesis::table(s.kind);
+    let read = |m: Metric| matched_metric(t, m);
+    let as_ours = |m: Metric| {
+        if read(m) == m {
+            String::new()
+        } else {
+            format!(" (its {} read as our `{}`)", m.name(), read(m).name())
+        }
+    };
     match f.claim {
         Claim::Relative { metric, a, b, .. } | Claim::Higher { metric, a, b } => {
+            let (note, metric) = (as_ours(metric), read(metric));
             let (Some(ma), Some(mb)) = (mean(a, metric), mean(b, metric)) else {
                 return none(format!(
                     "not evaluated ({} or {} lacks `{}`)",
@@ -118,7 +129,7 @@ pub fn judge(f: &Finding, s: &ScenarioResults) -> Verdict {
                 format!("{:+.2}", ma - mb)
             };
             let ours = format!(
-                "{} {:.2} vs {} {:.2}: {change}{}",
+                "{} {:.2} vs {} {:.2}: {change}{}{note}",
                 label(a),
                 ma,
                 label(b),
@@ -133,6 +144,7 @@ pub fn judge(f: &Finding, s: &ScenarioResults) -> Verdict {
             }
         }
         Claim::Best { metric, method } | Claim::Largest { metric, method } => {
+            let (note, metric) = (as_ours(metric), read(metric));
             let vals: Vec<(PolicyKind, f64)> = s
                 .methods
                 .iter()
@@ -174,7 +186,7 @@ pub fn judge(f: &Finding, s: &ScenarioResults) -> Verdict {
             let clear = is_clear(&d);
             let mv = vals.iter().find(|v| v.0 == method).expect("has").1;
             let ours = format!(
-                "{} {:.2}; {} {} {:.2}{}",
+                "{} {:.2}; {} {} {:.2}{}{note}",
                 label(method),
                 mv,
                 if reproduces { "next" } else { "best" },
@@ -217,10 +229,43 @@ fn extra_rows(info: &KindInfo) -> &'static [Metric] {
         &[
             Metric::MeanLaneChanges,
             Metric::MeanWaitingTime,
+            Metric::MeanDepartDelay,
+            Metric::MeanTotalWait,
             Metric::TimeToEquilibrium,
         ]
     } else {
-        &[Metric::MeanStops, Metric::TimeToEquilibrium]
+        &[
+            Metric::MeanWaitingTime,
+            Metric::MeanDepartDelay,
+            Metric::MeanStops,
+            Metric::TimeToEquilibrium,
+        ]
+    }
+}
+
+/// Our metric that matches a thesis row's definition best. The thesis's "mean waiting
+/// time" is ours (SUMO's on-road `waitingTime`) unless its table reports a waiting time
+/// above the travel time in some column — impossible for on-road waiting, which never
+/// exceeds the trip — in which case it must include the time queued before insertion:
+/// ours is then `mean_total_wait` (depart delay + on-road waiting).
+pub fn matched_metric(t: Option<&thesis::ThesisTable>, metric: Metric) -> Metric {
+    let Some(t) = t else { return metric };
+    if metric != Metric::MeanWaitingTime {
+        return metric;
+    }
+    let waits_exceed_travel = PolicyKind::THESIS.iter().any(|&m| {
+        match (
+            t.cell(Metric::MeanWaitingTime, m),
+            t.cell(Metric::MeanTravelTime, m),
+        ) {
+            (Some(w), Some(tr)) => w.mean > tr.mean,
+            _ => false,
+        }
+    });
+    if waits_exceed_travel {
+        Metric::MeanTotalWait
+    } else {
+        metric
     }
 }
 
@@ -405,15 +450,37 @@ fn table(out: &mut String, s: &ScenarioResults) {
         }
     }
     let _ = writeln!(out, "{header}\n{rule}");
-    let mut rows: Vec<Metric> = t.map_or_else(|| base_rows(info), |t| t.metrics().collect());
+    // (our metric, the thesis's row it stands beside, if any)
+    let mut rows: Vec<(Metric, Option<Metric>)> = t.map_or_else(
+        || base_rows(info).into_iter().map(|m| (m, None)).collect(),
+        |t| {
+            t.metrics()
+                .map(|m| (matched_metric(Some(t), m), Some(m)))
+                .collect()
+        },
+    );
     for &m in extra_rows(info) {
-        if !rows.contains(&m) {
-            rows.push(m);
+        if !rows.iter().any(|r| r.0 == m) {
+            rows.push((m, None));
         }
     }
     let mut notes = Vec::new();
-    for metric in rows {
+    for (metric, thesis_row) in rows {
         let mut line = format!("| {} |", metric.label());
+        if let Some(tr) = thesis_row.filter(|&tr| tr != metric) {
+            line = format!("| {} † |", metric.label());
+            notes.push(format!(
+                "† {}: the thesis's cells are its *{}* row, which exceeds its travel time, so it cannot be \
+                 on-road waiting (which never exceeds the trip); the reading that fits is ours `{}` (the time \
+                 queued before insertion plus on-road waiting). Our on-road `{}` is the row *{}* below",
+                metric.label(),
+                tr.label(),
+                metric.name(),
+                tr.name(),
+                tr.label()
+            ));
+        }
+        let thesis_metric = thesis_row.unwrap_or(metric);
         for &m in &columns {
             let ours = s
                 .method(m)
@@ -423,10 +490,14 @@ fn table(out: &mut String, s: &ScenarioResults) {
                 let _ = write!(line, " {ours} |");
                 continue;
             };
-            let th = match t.cell(metric, m) {
+            let th = match thesis_row.and(t.cell(thesis_metric, m)) {
                 Some(c) => {
                     if let Some(n) = c.note {
-                        notes.push(format!("{} / {}: {n}", metric.label(), t.columns[col]));
+                        notes.push(format!(
+                            "{} / {}: {n}",
+                            thesis_metric.label(),
+                            t.columns[col]
+                        ));
                         format!("{}\\*", c.text)
                     } else {
                         c.text.to_string()
@@ -440,7 +511,11 @@ fn table(out: &mut String, s: &ScenarioResults) {
     }
     let _ = writeln!(out);
     for n in notes {
-        let _ = writeln!(out, "\\* {n}.");
+        if n.starts_with('†') {
+            let _ = writeln!(out, "{n}.");
+        } else {
+            let _ = writeln!(out, "\\* {n}.");
+        }
     }
     let runs: Vec<String> = s
         .methods
@@ -473,6 +548,95 @@ fn table(out: &mut String, s: &ScenarioResults) {
         })
         .collect();
     let _ = writeln!(out, "\nRuns: {}.\n", runs.join("; "));
+}
+
+/// `## The thesis's internal inconsistencies`: what its own numbers and text contradict,
+/// with the arithmetic (computed from [`thesis::TABLES`] where it is a table's).
+fn inconsistencies(out: &mut String) {
+    let _ = writeln!(out, "## The thesis's internal inconsistencies\n");
+    let _ = writeln!(
+        out,
+        "Numbers of the thesis that cannot all be what its text says they are; each shapes how we compare.\n"
+    );
+    // 1. Waiting above travel.
+    for t in thesis::TABLES {
+        let pairs: Vec<String> = PolicyKind::THESIS
+            .iter()
+            .filter_map(|&m| {
+                let w = t.cell(Metric::MeanWaitingTime, m)?;
+                let tr = t.cell(Metric::MeanTravelTime, m)?;
+                let c = t.columns[m.thesis_column()?];
+                (w.mean > tr.mean).then(|| format!("{c} {} s > {} s", w.mean, tr.mean))
+            })
+            .collect();
+        if !pairs.is_empty() {
+            let _ = writeln!(
+                out,
+                "- **Waiting above travel (Table {})**: mean waiting time exceeds mean travel time in {} of 4 \
+                 columns ({}). SUMO's on-road `waitingTime` is time spent within the trip, so it can never exceed \
+                 the trip's duration: the thesis's waiting must include the time vehicles queue before insertion. \
+                 Our tables print its waiting row beside our `mean_total_wait` (depart delay + on-road waiting, \
+                 marked †) and our on-road `mean_waiting_time` separately.",
+                t.number,
+                pairs.len(),
+                pairs.join("; ")
+            );
+        }
+    }
+    // 2. Highway travel below the physical minimum.
+    let (road, vehicle, vmax) = (1000.0_f64, 5.0_f64, 20.0_f64);
+    let min = (road - vehicle) / vmax;
+    let t = &thesis::TABLE_6_15;
+    let below: Vec<String> = PolicyKind::THESIS
+        .iter()
+        .filter_map(|&m| {
+            let tr = t.cell(Metric::MeanTravelTime, m)?;
+            let c = t.columns[m.thesis_column()?];
+            (tr.mean < min).then(|| format!("{c} {} s", tr.mean))
+        })
+        .collect();
+    let _ = writeln!(
+        out,
+        "- **Highway travel below the shortest possible trip (Table 6.15)**: on the {road} m road of §6.5.1 \
+         (Table 6.2) at the maximum speed of {vmax} m/s, a {vehicle} m vehicle inserted with its front at {vehicle} m \
+         needs at least ({road} − {vehicle}) / {vmax} = {min:.2} s; the table reports {} — so whatever it measured \
+         was not the trip's duration.",
+        below.join(", ")
+    );
+    // 3. The grid's evaluation interval.
+    let (total, tenth, stated) = (5_000_000_u64, 5_000_000_u64 / 10, 100_000_u64);
+    let _ = writeln!(
+        out,
+        "- **The grid's evaluation interval (§6.4.3, after Table 6.14)**: \"evaluations occur every 1/10th of \
+         the total training steps, resulting in an evaluation frequency of every {stated} training steps\" with \
+         {total} total steps: 1/10 of {total} is {tenth}, not {stated} (the sentence is copied from §6.4.2's \
+         1,000,000-step budget). `configs/reproduce.yaml` takes the 1/10 rule ({tenth})."
+    );
+    // 4. Stray ±.
+    let stray: Vec<String> = thesis::TABLES
+        .iter()
+        .flat_map(|t| {
+            t.rows.iter().flat_map(move |(metric, cells)| {
+                cells.iter().enumerate().filter_map(move |(k, c)| {
+                    c.note.map(|_| {
+                        format!(
+                            "Table {}, {} / {}: \"{} ±\"",
+                            t.number,
+                            metric.label(),
+                            t.columns[k],
+                            c.text
+                        )
+                    })
+                })
+            })
+        })
+        .collect();
+    let _ = writeln!(
+        out,
+        "- **{} stray `±`**: {} — a trailing `±` with no number after it; we read the cell without it.\n",
+        stray.len(),
+        stray.join("; ")
+    );
 }
 
 /// Renders `report.md`.
@@ -550,6 +714,7 @@ pub fn render(cfg: &ReproduceConfig, scenarios: &[ScenarioResults], info: &RunIn
     }
 
     diagnostics(&mut out, scenarios);
+    inconsistencies(&mut out);
 
     let _ = writeln!(out, "## Findings of §6.5: which reproduce\n");
     let _ = writeln!(

@@ -107,10 +107,22 @@ fn quick_profile_report_is_complete_finite_and_matches_the_raw_csv() {
         }
         let cells: Vec<&str> = line.split('|').map(str::trim).collect();
         // The thesis's four methods (ours, thesis) and, with `neutral` run, its column.
-        if !(cells.len() == 11 || cells.len() == 12) || !labels.contains_key(cells[1]) {
+        // A row marked † shows our metric beside the thesis's row of another name (its
+        // junction waiting time beside our total wait).
+        let (label, matched) = match cells.get(1).and_then(|c| c.strip_suffix(" †")) {
+            Some(l) => (l, true),
+            None => (cells.get(1).copied().unwrap_or(""), false),
+        };
+        if !(cells.len() == 11 || cells.len() == 12) || !labels.contains_key(label) {
             continue;
         }
-        let metric = labels[cells[1]];
+        let metric = labels[label];
+        let thesis_metric = if matched {
+            assert_eq!(metric, Metric::MeanTotalWait, "{line}");
+            Metric::MeanWaitingTime
+        } else {
+            metric
+        };
         let mut columns: Vec<(PolicyKind, usize)> = PolicyKind::THESIS
             .iter()
             .enumerate()
@@ -150,7 +162,11 @@ fn quick_profile_report_is_complete_finite_and_matches_the_raw_csv() {
                 .unwrap()
                 .kind,
         )
-        .and_then(|t| t.cell(metric, PolicyKind::Perl))
+        .filter(|&t| {
+            // Our on-road waiting is not the thesis's row where it reads as total wait.
+            matched || pherl_experiments::report::matched_metric(Some(t), metric) == metric
+        })
+        .and_then(|t| t.cell(thesis_metric, PolicyKind::Perl))
         {
             assert_eq!(parse_cell(cells[9]).unwrap().0, t.mean);
         }

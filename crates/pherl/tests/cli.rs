@@ -272,7 +272,9 @@ fn eval_builtin_json_gives_mean_and_std_per_metric() {
 fn eval_refuses_unknown_policies_and_learned_ones_without_a_checkpoint() {
     let out = pherl(&["eval", "configs/highway.yaml", "--policy", "greedy"]);
     assert!(!out.status.success());
-    assert!(String::from_utf8_lossy(&out.stderr).contains("builtin, heuristic, irl, perl, neutral"));
+    assert!(
+        String::from_utf8_lossy(&out.stderr).contains("builtin, heuristic, irl, perl, neutral")
+    );
     let out = pherl(&["eval", "configs/highway.yaml", "--policy", "perl"]);
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("needs --checkpoint"));
