@@ -15,6 +15,10 @@ threads: 0
 metrics:
   recovery_tolerance: 0.1   # §6.3.4
   equilibrium_warmup: 10
+  # §6.3.1 "we normalize our pheromone values in the range 0 to 1 (from -1 to +1)": shift
+  # reads v as (v + 1)/2 (the text's map); per_step_minmax (each step's range over the
+  # zones) and clip0 (max(v, 0)) are the other readings. Gini, entropy and recovery time follow it.
+  pheromone_scale: shift
 scenarios:
   - name: highway           # §6.4.1, Table 6.15: 3 lanes, 1000 m, 4 zones per lane
     scenario:

@@ -194,6 +194,10 @@ pub struct MetricConfig {
     pub recovery_tolerance: f64,
     /// Steps skipped before looking for the time to equilibrium, in [0, 100000].
     pub equilibrium_warmup: u32,
+    /// How pheromone values in `[-1, 1]` are read as the non-negative values Gini and
+    /// entropy need (§6.3.1); see [`crate::metrics::PheromoneScale`]. Default `shift`,
+    /// the map the thesis's text states.
+    pub pheromone_scale: crate::metrics::PheromoneScale,
 }
 
 impl Default for MetricConfig {
@@ -201,6 +205,7 @@ impl Default for MetricConfig {
         MetricConfig {
             recovery_tolerance: crate::metrics::RECOVERY_TOLERANCE,
             equilibrium_warmup: 10,
+            pheromone_scale: crate::metrics::PheromoneScale::default(),
         }
     }
 }
@@ -211,6 +216,7 @@ impl MetricConfig {
         crate::metrics::MetricOptions {
             recovery_tolerance: self.recovery_tolerance,
             equilibrium_warmup: self.equilibrium_warmup as usize,
+            pheromone_scale: self.pheromone_scale,
         }
     }
 }

@@ -21,6 +21,13 @@
 //!   the running mean ([`RunningMean`]) of the per-step value; the table reports its
 //!   final value, i.e. the mean over the episode. The agent distribution is averaged only
 //!   over steps with at least one agent on the road (an empty road has no distribution).
+//! - **Pheromone scale** (§6.3.1: "we normalize our pheromone values in the range 0 to 1
+//!   (from -1 to +1)"): Gini and entropy need non-negative values; [`PheromoneScale`]
+//!   says how field values are read (default `shift`, `(v + 1)/2`, the text's map). The
+//!   pheromone Gini, entropy and recovery time follow the chosen reading. On `[0, 1]` a
+//!   distribution of mean `μ` has Gini at most `1 − μ` (the mass `nμ` concentrated on as
+//!   few zones as possible), reported per run as the cumulative mean of `1 − μ_t`
+//!   ([`Metric::PheromoneGiniBound`]): a Gini above it is not reachable.
 //! - **Recovery time** (§6.3.4): see [`recovery_time`].
 //! - **Time to equilibrium** (§6.5.2): see [`time_to_equilibrium`].
 //! - **std** is the population standard deviation (numpy's default, `ddof = 0`) over the
@@ -152,6 +159,9 @@ pub struct RunMetrics {
     pub recoveries_never_left: u32,
     /// Cumulative-mean pheromone Gini at the end of the episode.
     pub pheromone_gini: f64,
+    /// Cumulative mean of the per-step bound `1 − mean` on that Gini (see the module doc).
+    #[serde(default)]
+    pub pheromone_gini_bound: Option<f64>,
     /// Cumulative-mean pheromone entropy (bits) at the end of the episode.
     pub pheromone_entropy: f64,
     /// Cumulative-mean agent-distribution Gini at the end of the episode.
@@ -186,6 +196,91 @@ impl RunMetrics {
     }
 }
 
+/// How pheromone values in `[-1, 1]` are read as the non-negative values the Gini index
+/// and the entropy need (§6.3.1).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PheromoneScale {
+    /// `(v + 1)/2`: the fixed map from `[-1, 1]` to `[0, 1]` the thesis's text states.
+    #[default]
+    Shift,
+    /// `(v − min_t)/(max_t − min_t)` over the zones at each step (all 1 when the zones are
+    /// equal): each step's own range.
+    PerStepMinmax,
+    /// `max(v, 0)`: negative (congested) values count as no pheromone.
+    Clip0,
+}
+
+impl PheromoneScale {
+    /// snake_case name.
+    pub fn name(self) -> &'static str {
+        match self {
+            PheromoneScale::Shift => "shift",
+            PheromoneScale::PerStepMinmax => "per_step_minmax",
+            PheromoneScale::Clip0 => "clip0",
+        }
+    }
+
+    /// `values` read under this scale, each in `[0, 1]`.
+    pub fn apply(self, values: &[f32]) -> Vec<f64> {
+        let v = values.iter().map(|&x| f64::from(x).clamp(-1.0, 1.0));
+        match self {
+            PheromoneScale::Shift => v.map(|x| (x + 1.0) / 2.0).collect(),
+            PheromoneScale::Clip0 => v.map(|x| x.max(0.0)).collect(),
+            PheromoneScale::PerStepMinmax => {
+                let xs: Vec<f64> = v.collect();
+                let lo = xs.iter().copied().fold(f64::INFINITY, f64::min);
+                let hi = xs.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+                if hi > lo {
+                    xs.iter().map(|x| (x - lo) / (hi - lo)).collect()
+                } else {
+                    vec![1.0; xs.len()]
+                }
+            }
+        }
+    }
+}
+
+/// Per-step pheromone Gini, entropy and Gini bound `1 − mean` of `rec` under `scale`.
+/// Under `shift` the Gini and entropy are the recorded series; the others are computed
+/// from the recorded field (a record without it gives the recorded series and no bound).
+pub fn pheromone_series(rec: &EpisodeRecord, scale: PheromoneScale) -> PheromoneSeries {
+    let s = &rec.series;
+    if rec.field.len() != s.len() {
+        return PheromoneSeries {
+            gini: s.pheromone_gini.clone(),
+            entropy: s.pheromone_entropy.clone(),
+            bound: Vec::new(),
+        };
+    }
+    let mut out = PheromoneSeries::default();
+    for (t, f) in rec.field.iter().enumerate() {
+        let u = scale.apply(f);
+        let mean = u.iter().sum::<f64>() / u.len().max(1) as f64;
+        out.bound.push(1.0 - mean);
+        if scale == PheromoneScale::Shift {
+            out.gini.push(s.pheromone_gini[t]);
+            out.entropy.push(s.pheromone_entropy[t]);
+        } else {
+            out.gini.push(pherl_pheromone::gini(&u).unwrap_or(f64::NAN));
+            out.entropy
+                .push(pherl_pheromone::shannon_entropy(&u).unwrap_or(f64::NAN));
+        }
+    }
+    out
+}
+
+/// What [`pheromone_series`] gives.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct PheromoneSeries {
+    /// Gini index per step.
+    pub gini: Vec<f64>,
+    /// Entropy (bits) per step.
+    pub entropy: Vec<f64>,
+    /// `1 − mean` of the read values per step: the largest Gini that step allows.
+    pub bound: Vec<f64>,
+}
+
 /// Options of the metric computation.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct MetricOptions {
@@ -193,6 +288,8 @@ pub struct MetricOptions {
     pub recovery_tolerance: f64,
     /// Steps ignored when looking for the time to equilibrium.
     pub equilibrium_warmup: usize,
+    /// How pheromone values are read for Gini and entropy.
+    pub pheromone_scale: PheromoneScale,
 }
 
 impl Default for MetricOptions {
@@ -200,6 +297,7 @@ impl Default for MetricOptions {
         MetricOptions {
             recovery_tolerance: RECOVERY_TOLERANCE,
             equilibrium_warmup: 10,
+            pheromone_scale: PheromoneScale::Shift,
         }
     }
 }
@@ -221,8 +319,9 @@ pub fn run_metrics(rec: &EpisodeRecord, opts: &MetricOptions) -> RunMetrics {
     let inserted: Vec<_> = rec.trips.iter().filter(|t| t.depart.is_some()).collect();
     let arrived = rec.trips.iter().filter(|t| t.arrival.is_some()).count() as u32;
 
-    let cum_pg = cumulative_mean(&s.pheromone_gini);
-    let cum_pe = cumulative_mean(&s.pheromone_entropy);
+    let ph = pheromone_series(rec, opts.pheromone_scale);
+    let cum_pg = cumulative_mean(&ph.gini);
+    let cum_pe = cumulative_mean(&ph.entropy);
     let occupied = |i: usize| s.agents.get(i).is_some_and(|&a| a > 0);
     let agent_gini = mean_of(
         (0..s.len())
@@ -238,7 +337,7 @@ pub fn run_metrics(rec: &EpisodeRecord, opts: &MetricOptions) -> RunMetrics {
     let recoveries: Vec<Recovery> = rec
         .disturbance_steps
         .iter()
-        .filter_map(|&b| recovery_time(&s.pheromone_gini, b as usize, opts.recovery_tolerance))
+        .filter_map(|&b| recovery_time(&ph.gini, b as usize, opts.recovery_tolerance))
         .collect();
 
     RunMetrics {
@@ -257,6 +356,7 @@ pub fn run_metrics(rec: &EpisodeRecord, opts: &MetricOptions) -> RunMetrics {
             .filter(|r| **r == Recovery::Recovered(0))
             .count() as u32,
         pheromone_gini: cum_pg.last().copied().unwrap_or(0.0),
+        pheromone_gini_bound: cumulative_mean(&ph.bound).last().copied(),
         pheromone_entropy: cum_pe.last().copied().unwrap_or(0.0),
         agent_gini,
         agent_entropy,
@@ -304,6 +404,8 @@ pub enum Metric {
     MeanLaneChanges,
     /// Cumulative-mean pheromone Gini.
     PheromoneGini,
+    /// Cumulative mean of the largest Gini each step allows, `1 − mean`.
+    PheromoneGiniBound,
     /// Cumulative-mean pheromone entropy (bits).
     PheromoneEntropy,
     /// Cumulative-mean agent-distribution Gini.
@@ -316,7 +418,7 @@ pub enum Metric {
 
 impl Metric {
     /// Every metric, in report order.
-    pub const ALL: [Metric; 13] = [
+    pub const ALL: [Metric; 14] = [
         Metric::SimulationTime,
         Metric::MeanRecoveryTime,
         Metric::MeanWaitingTime,
@@ -326,6 +428,7 @@ impl Metric {
         Metric::MeanStops,
         Metric::MeanLaneChanges,
         Metric::PheromoneGini,
+        Metric::PheromoneGiniBound,
         Metric::PheromoneEntropy,
         Metric::AgentGini,
         Metric::AgentEntropy,
@@ -344,6 +447,7 @@ impl Metric {
             Metric::MeanStops => "mean_stops",
             Metric::MeanLaneChanges => "mean_lane_changes",
             Metric::PheromoneGini => "pheromone_gini",
+            Metric::PheromoneGiniBound => "pheromone_gini_bound",
             Metric::PheromoneEntropy => "pheromone_entropy",
             Metric::AgentGini => "agent_gini",
             Metric::AgentEntropy => "agent_entropy",
@@ -363,6 +467,7 @@ impl Metric {
             Metric::MeanStops => "Mean number of stops",
             Metric::MeanLaneChanges => "Mean number of lane changes",
             Metric::PheromoneGini => "Mean pheromone distribution Gini",
+            Metric::PheromoneGiniBound => "Largest Gini the field allows (1 − mean)",
             Metric::PheromoneEntropy => "Mean pheromone distribution entropy (bits)",
             Metric::AgentGini => "Mean agent distribution Gini",
             Metric::AgentEntropy => "Mean agent distribution entropy (bits)",
@@ -387,6 +492,7 @@ impl Metric {
             Metric::MeanStops => m.mean_stops,
             Metric::MeanLaneChanges => m.mean_lane_changes,
             Metric::PheromoneGini => Some(m.pheromone_gini),
+            Metric::PheromoneGiniBound => m.pheromone_gini_bound,
             Metric::PheromoneEntropy => Some(m.pheromone_entropy),
             Metric::AgentGini => m.agent_gini,
             Metric::AgentEntropy => m.agent_entropy,
@@ -556,6 +662,7 @@ mod tests {
             &MetricOptions {
                 recovery_tolerance: 0.1,
                 equilibrium_warmup: 0,
+                pheromone_scale: PheromoneScale::Shift,
             },
         );
         assert_eq!(m.simulation_time, 5.0);
@@ -581,6 +688,56 @@ mod tests {
         assert_eq!(m.mean_depart_delay, Some(0.0));
         assert_eq!(m.mean_total_wait, Some(1.0));
         assert_eq!((m.decisions, m.choices.len()), (0, 0));
+    }
+
+    #[test]
+    fn pheromone_scales_and_the_gini_bound_by_hand() {
+        let f = [-1.0f32, 0.0, 0.5, 1.0];
+        assert_eq!(PheromoneScale::Shift.apply(&f), vec![0.0, 0.5, 0.75, 1.0]);
+        assert_eq!(PheromoneScale::Clip0.apply(&f), vec![0.0, 0.0, 0.5, 1.0]);
+        assert_eq!(PheromoneScale::PerStepMinmax.apply(&[0.2, 0.4, 0.6]), {
+            let v: Vec<f64> = [0.2f32, 0.4, 0.6].iter().map(|&x| f64::from(x)).collect();
+            v.iter()
+                .map(|x| (x - v[0]) / (v[2] - v[0]))
+                .collect::<Vec<_>>()
+        });
+        assert_eq!(
+            PheromoneScale::PerStepMinmax.apply(&[0.3, 0.3]),
+            vec![1.0, 1.0]
+        );
+        // A field of 4 zones at +0.5 except one at -1: shift reads 0.75, 0.75, 0.75, 0;
+        // mean 0.5625, so no Gini above 0.4375; its Gini is 0.25 (by eq. 6.4:
+        // Σ|xi − xj| = 6·0.75 over 2·16·0.5625).
+        let rec = EpisodeRecord {
+            step_length: 1.0,
+            steps: 1,
+            series: Series {
+                pheromone_gini: vec![0.25, 0.25],
+                pheromone_entropy: vec![0.0, 0.0],
+                agent_gini: vec![0.0, 0.0],
+                agent_entropy: vec![0.0, 0.0],
+                agents: vec![0, 0],
+            },
+            field: vec![vec![0.5, 0.5, 0.5, -1.0]; 2],
+            ..EpisodeRecord::default()
+        };
+        let s = pheromone_series(&rec, PheromoneScale::Shift);
+        assert_eq!(s.bound, vec![1.0 - 0.5625; 2]);
+        let g = pherl_pheromone::gini(&PheromoneScale::Shift.apply(&rec.field[0])).unwrap();
+        assert!((g - 6.0 * 0.75 / (2.0 * 16.0 * 0.5625)).abs() < 1e-12 && g <= s.bound[0]);
+        // Per-step min-max reads 1, 1, 1, 0: mean 0.75, Gini 0.25 = its bound.
+        let m = pheromone_series(&rec, PheromoneScale::PerStepMinmax);
+        assert!((m.gini[0] - 0.25).abs() < 1e-12 && (m.bound[0] - 0.25).abs() < 1e-12);
+        // Clip0 reads 0.5, 0.5, 0.5, 0: the same shape, Gini 0.25, mean 0.375.
+        let c = pheromone_series(&rec, PheromoneScale::Clip0);
+        assert!((c.gini[0] - 0.25).abs() < 1e-12 && (c.bound[0] - 0.625).abs() < 1e-12);
+        let opts = MetricOptions {
+            pheromone_scale: PheromoneScale::Clip0,
+            ..MetricOptions::default()
+        };
+        let r = run_metrics(&rec, &opts);
+        assert!((r.pheromone_gini - 0.25).abs() < 1e-12);
+        assert_eq!(r.pheromone_gini_bound, Some(0.625));
     }
 
     #[test]

@@ -125,4 +125,8 @@ pub struct EpisodeRecord {
     /// How often each action (by index) was chosen at those decisions.
     #[serde(default)]
     pub choices: Vec<u64>,
+    /// The pheromone field after each recorded step (one entry per series entry), for
+    /// the readings of [`crate::metrics::PheromoneScale`] other than the series' `shift`.
+    #[serde(skip)]
+    pub field: Vec<Vec<f32>>,
 }

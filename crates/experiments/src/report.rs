@@ -464,6 +464,10 @@ fn table(out: &mut String, s: &ScenarioResults) {
             rows.push((m, None));
         }
     }
+    // The Gini's feasibility bound right below the Gini.
+    if let Some(i) = rows.iter().position(|r| r.0 == Metric::PheromoneGini) {
+        rows.insert(i + 1, (Metric::PheromoneGiniBound, None));
+    }
     let mut notes = Vec::new();
     for (metric, thesis_row) in rows {
         let mut line = format!("| {} |", metric.label());
@@ -509,9 +513,31 @@ fn table(out: &mut String, s: &ScenarioResults) {
         }
         let _ = writeln!(out, "{line}");
     }
+    if let Some(t) = t {
+        let g: Vec<f64> = PolicyKind::THESIS
+            .iter()
+            .filter_map(|&m| t.cell(Metric::PheromoneGini, m).map(|c| c.mean))
+            .collect();
+        if let (Some(lo), Some(hi)) = (
+            g.iter().copied().reduce(f64::min),
+            g.iter().copied().reduce(f64::max),
+        ) {
+            notes.push(format!(
+                "‡ Feasibility: values in [0, 1] with mean μ have a Gini of at most 1 − μ. The thesis's pheromone \
+                 Gini of {lo}–{hi} needs a mean read value of at most {:.2}–{:.2}, i.e. under `shift` a mean \
+                 pheromone of at most {:.2}–{:.2} in [−1, 1]; the row *{}* is that bound for our fields under \
+                 the configured reading (`metrics.pheromone_scale`)",
+                1.0 - hi,
+                1.0 - lo,
+                1.0 - 2.0 * hi,
+                1.0 - 2.0 * lo,
+                Metric::PheromoneGiniBound.label()
+            ));
+        }
+    }
     let _ = writeln!(out);
     for n in notes {
-        if n.starts_with('†') {
+        if n.starts_with('†') || n.starts_with('‡') {
             let _ = writeln!(out, "{n}.");
         } else {
             let _ = writeln!(out, "\\* {n}.");
@@ -703,9 +729,17 @@ pub fn render(cfg: &ReproduceConfig, scenarios: &[ScenarioResults], info: &RunIn
     }
     let _ = writeln!(
         out,
-        "- Metrics (§6.3): recovery band ±{} around the Gini just before the blockage; time to equilibrium = \
-         first step (after {} warm-up steps) of the maximum of the cumulative-mean pheromone Gini.\n",
-        cfg.metrics.recovery_tolerance, cfg.metrics.equilibrium_warmup
+        "- Metrics (§6.3): pheromone values read for Gini, entropy and recovery as `{}` ({}); recovery band ±{} \
+         around the Gini just before the blockage; time to equilibrium = first step (after {} warm-up steps) of \
+         the maximum of the cumulative-mean pheromone Gini.\n",
+        cfg.metrics.pheromone_scale.name(),
+        match cfg.metrics.pheromone_scale {
+            crate::metrics::PheromoneScale::Shift => "(v + 1)/2, the map §6.3.1 states",
+            crate::metrics::PheromoneScale::PerStepMinmax => "each step's min–max over the zones",
+            crate::metrics::PheromoneScale::Clip0 => "max(v, 0)",
+        },
+        cfg.metrics.recovery_tolerance,
+        cfg.metrics.equilibrium_warmup
     );
 
     let _ = writeln!(out, "## Tables\n");

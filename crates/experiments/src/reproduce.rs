@@ -14,7 +14,8 @@
 use crate::config::{PolicyKind, ReproduceConfig, ScenarioKind, ScenarioPlan, Trial};
 use crate::error::{ExperimentError, Result};
 use crate::metrics::{
-    Metric, RunMetrics, Stat, cumulative_mean, cumulative_mean_where, run_metrics, summarize,
+    Metric, RunMetrics, Stat, cumulative_mean, cumulative_mean_where, pheromone_series,
+    run_metrics, summarize,
 };
 use crate::output::{Csv, num, read_json, write_json};
 use crate::policies::{AnyPolicy, BuiltinPolicy, HeuristicPolicy, NeutralPolicy, load_learned};
@@ -456,10 +457,12 @@ fn evaluate_one(
     let rec = record_episode(&mut env, &mut policy, ep_seed, steps);
     let metrics = run_metrics(&rec, &metric_cfg.options());
     let s = &rec.series;
+    // The pheromone measures under the configured reading (`metrics.pheromone_scale`).
+    let ph = pheromone_series(&rec, metric_cfg.pheromone_scale);
     let occupied = |i: usize| s.agents.get(i).is_some_and(|&a| a > 0);
     let curves = Curves {
-        pheromone_gini: cumulative_mean(&s.pheromone_gini),
-        pheromone_entropy: cumulative_mean(&s.pheromone_entropy),
+        pheromone_gini: cumulative_mean(&ph.gini),
+        pheromone_entropy: cumulative_mean(&ph.entropy),
         agent_gini: backfill(cumulative_mean_where(&s.agent_gini, occupied)),
         agent_entropy: backfill(cumulative_mean_where(&s.agent_entropy, occupied)),
     };
@@ -475,7 +478,7 @@ fn evaluate_one(
         fingerprint,
         metrics,
         curves,
-        pheromone_gini: rec.series.pheromone_gini.clone(),
+        pheromone_gini: ph.gini,
         disturbance_steps: rec.disturbance_steps,
         snapshots: rec.snapshots,
         zone_labels: rec.zone_labels,

@@ -14,8 +14,9 @@ pub fn run_seed(seed: u64, trial: usize) -> u64 {
     episode_seed(seed ^ 0x5045_524C_4556_414C, trial, 0)
 }
 
-fn push_sample(env: &ScenarioEnv, s: &mut Series) {
+fn push_sample(env: &ScenarioEnv, s: &mut Series, field: &mut Vec<Vec<f32>>) {
     let values = env.field().values();
+    field.push(values.to_vec());
     // The field stays in [-1, 1] and finite (pherl-pheromone's invariant), so these
     // cannot fail; a failure would be a bug upstream, recorded as NaN and caught by the
     // report's finiteness check rather than a panic here.
@@ -98,7 +99,8 @@ pub fn record_episode_observed(
     let mut actions = vec![spec.neutral_action; spec.num_slots];
     env.reset(seed, &mut out);
     let mut series = Series::default();
-    push_sample(env, &mut series);
+    let mut field = Vec::new();
+    push_sample(env, &mut series, &mut field);
     let mut snapshots = Vec::new();
     let counting = env.control() == Control::Agents;
     let (mut decisions, mut choices) = (0u64, vec![0u64; spec.action_count]);
@@ -122,7 +124,7 @@ pub fn record_episode_observed(
             snapshots.push(snapshot(env, &out, &actions));
         }
         env.step(&actions, &mut out);
-        push_sample(env, &mut series);
+        push_sample(env, &mut series, &mut field);
     }
     let dt = env.sim().step_length();
     let disturbance_steps = env
@@ -155,6 +157,7 @@ pub fn record_episode_observed(
         action_names: spec.action_names.clone(),
         decisions,
         choices,
+        field,
     }
 }
 
