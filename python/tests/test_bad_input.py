@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import pherl
-from conftest import SMALL
+from pherl_cases import SMALL
 
 
 @pytest.fixture
@@ -125,7 +125,7 @@ def test_config_file_errors(tmp_path):
 
 
 def test_scenario_selection_errors():
-    from conftest import CONFIGS
+    from pherl_cases import CONFIGS
 
     with pytest.raises(pherl.ConfigError, match="several scenarios .*highway, intersection, grid"):
         pherl.Env(CONFIGS / "reproduce-quick.yaml")

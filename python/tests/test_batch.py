@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 import pherl
-from conftest import SCENARIOS, SMALL
+from pherl_cases import SCENARIOS, SMALL
 
 
 def random_episode(env: pherl.Env, seed: int, policy_seed: int = 0):

@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 
 import pherl
-from conftest import SMALL
+from pherl_cases import SMALL
 
 # pherl_experiments::runner::run_seed: the episode seed of evaluation run (seed, trial).
 RUN_SEED_XOR = 0x5045_524C_4556_414C

@@ -10,7 +10,7 @@ import pytest
 gymnasium = pytest.importorskip("gymnasium")
 
 import pherl  # noqa: E402
-from conftest import SCENARIOS, SMALL  # noqa: E402
+from pherl_cases import SCENARIOS, SMALL  # noqa: E402
 from pherl.gymnasium import SlotVectorEnv  # noqa: E402
 
 

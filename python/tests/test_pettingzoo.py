@@ -13,7 +13,7 @@ pettingzoo = pytest.importorskip("pettingzoo")
 from pettingzoo.test import parallel_api_test, parallel_seed_test  # noqa: E402
 
 import pherl  # noqa: E402
-from conftest import SCENARIOS, SMALL  # noqa: E402
+from pherl_cases import SCENARIOS, SMALL  # noqa: E402
 from pherl.pettingzoo import PherlParallelEnv, parallel_env  # noqa: E402
 
 # The one warning filtered: a scenario with slots that no vehicle fills in an episode

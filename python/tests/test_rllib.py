@@ -12,7 +12,7 @@ import types
 import numpy as np
 import pytest
 
-from conftest import SMALL
+from pherl_cases import SMALL
 
 
 @pytest.fixture
