@@ -1,5 +1,19 @@
 //! Runs `reproduce` on a config file: `cargo run --release -p pherl-experiments
 //! --example reproduce -- CONFIG.yaml [OUT_DIR]` (what `pherl reproduce` calls).
+//!
+//! Progress is a callback (`pherl_util::Progress`); this one prints each job as it
+//! starts (`pherl` draws bars instead).
+
+struct JobLines;
+
+impl pherl_util::Progress for JobLines {
+    fn start(&self, what: &str, unit: &str, total: u64, done: u64) {
+        eprintln!("{what}: {total} {unit} ({done} done)");
+    }
+    fn message(&self, line: &str) {
+        eprintln!("{line}");
+    }
+}
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();
@@ -13,7 +27,7 @@ fn main() {
             .get(2)
             .map(std::path::PathBuf::from)
             .unwrap_or_else(|| cfg.output.clone());
-        let s = pherl_experiments::reproduce(&cfg, &out, true)?;
+        let s = pherl_experiments::reproduce(&cfg, &out, &JobLines)?;
         println!(
             "{} runs ({} computed) in {:.1} s; report: {}",
             s.runs_total,

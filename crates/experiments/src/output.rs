@@ -1,34 +1,21 @@
-//! Writing results: every file is written atomically (a temp file beside it, then a
-//! rename), so a killed run leaves the old file or the new one, never half of one.
+//! Writing results: every file is written atomically and durably (`pherl_util::fs`: a
+//! temp file beside it, fsync, rename, fsync of the folder), so a killed run leaves the
+//! old file or the new one, never half of one.
 //! Also a minimal CSV writer (RFC 4180 quoting) and JSON helpers.
 
 use crate::error::{ExperimentError, Result};
 use serde::Serialize;
 use serde::de::DeserializeOwned;
-use std::io::Write;
 use std::path::Path;
 
-/// Writes `bytes` to `path` atomically, creating parent folders.
+/// Writes `bytes` to `path` atomically and durably (`pherl_util::atomic_write`),
+/// creating parent folders.
 pub fn atomic_write(path: &Path, bytes: &[u8]) -> Result<()> {
     let dir = path.parent().filter(|p| !p.as_os_str().is_empty());
     if let Some(d) = dir {
         std::fs::create_dir_all(d).map_err(|e| ExperimentError::io(d, e))?;
     }
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    let tmp = path.with_file_name(format!(".{name}.tmp-{}", std::process::id()));
-    let write = || -> std::io::Result<()> {
-        let mut f = std::fs::File::create(&tmp)?;
-        f.write_all(bytes)?;
-        f.sync_all()?;
-        std::fs::rename(&tmp, path)
-    };
-    write().map_err(|e| {
-        let _ = std::fs::remove_file(&tmp);
-        ExperimentError::io(path, e)
-    })
+    pherl_util::atomic_write(path, bytes).map_err(|e| ExperimentError::io(path, e))
 }
 
 /// Writes `value` as pretty JSON, atomically.

@@ -75,21 +75,22 @@ fn both(
     let svg = dir.join(format!("{stem}.svg"));
     let png = dir.join(format!("{stem}.png"));
     for (path, is_svg) in [(&svg, true), (&png, false)] {
-        let tmp = path.with_file_name(format!(
-            ".{stem}.tmp-{}.{}",
-            std::process::id(),
-            if is_svg { "svg" } else { "png" }
-        ));
-        let r = if is_svg {
-            f_svg(SVGBackend::new(&tmp, SIZE).into_drawing_area())
-        } else {
-            f_png(BitMapBackend::new(&tmp, SIZE).into_drawing_area())
-        };
-        r.map_err(|message| ExperimentError::Plot {
-            path: path.clone(),
-            message,
-        })?;
-        std::fs::rename(&tmp, path).map_err(|e| ExperimentError::io(path, e))?;
+        // The backend writes the temporary file; the durability policy is pherl_util's.
+        pherl_util::atomic_write_with(
+            path,
+            |tmp| {
+                let r = if is_svg {
+                    f_svg(SVGBackend::new(tmp, SIZE).into_drawing_area())
+                } else {
+                    f_png(BitMapBackend::new(tmp, SIZE).into_drawing_area())
+                };
+                r.map_err(|message| ExperimentError::Plot {
+                    path: path.clone(),
+                    message,
+                })
+            },
+            |e| ExperimentError::io(path, e),
+        )?;
     }
     Ok(vec![svg, png])
 }

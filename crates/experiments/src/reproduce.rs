@@ -22,12 +22,11 @@ use crate::record::Snapshot;
 use crate::runner::{run_episode, run_seed};
 use pherl_env::{ScenarioEnv, make_env};
 use pherl_learn::{Algorithm, LearnConfig, TrainOptions};
+use pherl_util::Progress;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
-use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
-use std::sync::Mutex;
 use std::time::Instant;
 
 /// Version of the per-run result files; a different version is recomputed.
@@ -254,60 +253,6 @@ fn fnv(s: impl AsRef<[u8]>) -> String {
     format!("{h:016x}")
 }
 
-/// Progress on stderr: a bar on a terminal, plain lines (at most every 5 s) otherwise.
-struct Progress {
-    bar: Option<indicatif::ProgressBar>,
-    lines: Option<Mutex<(Instant, usize)>>,
-    total: usize,
-    what: String,
-}
-
-impl Progress {
-    fn new(enabled: bool, total: usize, what: &str) -> Self {
-        let tty = std::io::stderr().is_terminal();
-        let bar = (enabled && tty).then(|| {
-            let b = indicatif::ProgressBar::new(total as u64);
-            if let Ok(style) = indicatif::ProgressStyle::with_template(
-                "{msg} [{bar:30}] {pos}/{len} runs, {elapsed} elapsed, eta {eta}",
-            ) {
-                b.set_style(style.progress_chars("=> "));
-            }
-            b.set_message(what.to_string());
-            b
-        });
-        let lines = (enabled && !tty).then(|| Mutex::new((Instant::now(), 0)));
-        if lines.is_some() {
-            eprintln!("{what}: {total} runs");
-        }
-        Progress {
-            bar,
-            lines,
-            total,
-            what: what.to_string(),
-        }
-    }
-
-    fn inc(&self) {
-        if let Some(b) = &self.bar {
-            b.inc(1);
-        }
-        if let Some(l) = &self.lines {
-            let mut g = l.lock().unwrap_or_else(|e| e.into_inner());
-            g.1 += 1;
-            if g.0.elapsed().as_secs_f64() >= 5.0 || g.1 == self.total {
-                eprintln!("{}: {}/{} runs", self.what, g.1, self.total);
-                g.0 = Instant::now();
-            }
-        }
-    }
-
-    fn finish(&self) {
-        if let Some(b) = &self.bar {
-            b.finish();
-        }
-    }
-}
-
 /// A policy ready to evaluate, with the tag that identifies it in fingerprints.
 struct Prepared {
     policy: AnyPolicy,
@@ -340,26 +285,18 @@ fn train_method(
     method: PolicyKind,
     learn: &LearnConfig,
     dir: &Path,
-    progress: bool,
+    progress: &dyn Progress,
 ) -> Result<TrainingInfo> {
     let proto = build_env(plan, method, None)?;
     let scenario_id = method.scenario_config(&plan.scenario).scenario_id();
-    if progress {
-        eprintln!(
-            "train {} on `{}`: {} agent-steps → {}",
-            method.name(),
-            plan.name,
-            learn.total_steps,
-            dir.display()
-        );
-    }
-    let opts = TrainOptions {
-        progress: if progress {
-            pherl_learn::Progress::Auto
-        } else {
-            pherl_learn::Progress::Off
-        },
-    };
+    progress.message(&format!(
+        "train {} on `{}`: {} agent-steps → {}",
+        method.name(),
+        plan.name,
+        learn.total_steps,
+        dir.display()
+    ));
+    let opts = TrainOptions { progress };
     let s = pherl_learn::train(|_| proto.clone(), learn, dir, &scenario_id, opts).map_err(
         |source| ExperimentError::Learn {
             scenario: plan.name.clone(),
@@ -513,7 +450,7 @@ fn evaluate_method(
     prepared: &Prepared,
     runs_dir: Option<&Path>,
     pool: &rayon::ThreadPool,
-    progress: &Progress,
+    progress: &dyn Progress,
 ) -> Result<(Vec<RunResult>, usize)> {
     let jobs: Vec<(u64, usize)> = cfg
         .seeds
@@ -531,7 +468,7 @@ fn evaluate_method(
                 if let Some(f) = file.as_ref().filter(|f| f.exists()) {
                     if let Ok(r) = read_json::<RunResult>(f) {
                         if r.fingerprint == fp && r.format == RUN_FORMAT {
-                            progress.inc();
+                            progress.advance(1);
                             return Ok(r);
                         }
                     }
@@ -550,7 +487,7 @@ fn evaluate_method(
                     write_json(f, &r)?;
                 }
                 computed.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-                progress.inc();
+                progress.advance(1);
                 Ok(r)
             })
             .collect()
@@ -573,13 +510,14 @@ fn method_results(plan: &ScenarioPlan, method: PolicyKind, runs: Vec<RunResult>)
 
 /// Evaluates one method on one scenario under the protocol (seeds × trials, §6.4) and
 /// returns mean ± std per metric. Learned methods load from `checkpoint` (default
-/// `{output}/checkpoints/{scenario}/{method}`); nothing is written.
+/// `{output}/checkpoints/{scenario}/{method}`); nothing is written. Progress (one
+/// `runs` job) goes to `progress` (`&pherl_learn::NoProgress` for none).
 pub fn eval(
     cfg: &ReproduceConfig,
     scenario: Option<&str>,
     policy: PolicyKind,
     checkpoint: Option<&Path>,
-    progress: bool,
+    progress: &dyn Progress,
 ) -> Result<EvalSummary> {
     cfg.validate()?;
     let plan = cfg.plan(scenario)?;
@@ -592,13 +530,10 @@ pub fn eval(
     let prepared = prepare(plan, policy, Some(dir))?;
     let pool = thread_pool(cfg.threads)?;
     let total = cfg.seeds.len() * plan.trials.len();
-    let bar = Progress::new(
-        progress,
-        total,
-        &format!("eval {} on {}", policy.name(), plan.name),
-    );
-    let (runs, _) = evaluate_method(cfg, plan, policy, &prepared, None, &pool, &bar)?;
-    bar.finish();
+    let what = format!("eval {} on {}", policy.name(), plan.name);
+    progress.start(&what, "runs", total as u64, 0);
+    let (runs, _) = evaluate_method(cfg, plan, policy, &prepared, None, &pool, progress)?;
+    progress.finish();
     let r = method_results(plan, policy, runs);
     Ok(EvalSummary {
         scenario: plan.name.clone(),
@@ -611,11 +546,12 @@ pub fn eval(
 /// Reproduces chapter 6 into `out_dir`: trains the learned methods (resuming or reusing
 /// checkpoints), evaluates every method on every scenario (reusing finished runs), and
 /// writes `results.csv`, `results.json`, `summary.csv`, `curves.csv`, `plots/` and
-/// `report.md`.
+/// `report.md`. Progress (a `train` job per learned method, a `runs` job per
+/// evaluation) goes to `progress`.
 pub fn reproduce(
     cfg: &ReproduceConfig,
     out_dir: &Path,
-    progress: bool,
+    progress: &dyn Progress,
 ) -> Result<ReproduceSummary> {
     let t0 = Instant::now();
     cfg.validate()?;
@@ -636,15 +572,19 @@ pub fn reproduce(
             }
             let prepared = prepare(plan, method, Some(&ckpt))?;
             let n = cfg.seeds.len() * plan.trials.len();
-            let bar = Progress::new(
-                progress,
-                n,
-                &format!("eval {} on {}", method.name(), plan.name),
-            );
+            let what = format!("eval {} on {}", method.name(), plan.name);
+            progress.start(&what, "runs", n as u64, 0);
             let runs_dir = out_dir.join("runs").join(&plan.name).join(method.name());
-            let (runs, c) =
-                evaluate_method(cfg, plan, method, &prepared, Some(&runs_dir), &pool, &bar)?;
-            bar.finish();
+            let (runs, c) = evaluate_method(
+                cfg,
+                plan,
+                method,
+                &prepared,
+                Some(&runs_dir),
+                &pool,
+                progress,
+            )?;
+            progress.finish();
             total += runs.len();
             computed += c;
             methods.push(method_results(plan, method, runs));

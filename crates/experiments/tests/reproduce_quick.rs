@@ -6,6 +6,7 @@
 use pherl_experiments::config::PolicyKind;
 use pherl_experiments::metrics::{Metric, mean_std};
 use pherl_experiments::{ReproduceConfig, eval, reproduce};
+use pherl_util::NoProgress;
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
@@ -41,7 +42,7 @@ fn parse_cell(c: &str) -> Option<(f64, f64)> {
 fn quick_profile_report_is_complete_finite_and_matches_the_raw_csv() {
     let cfg = quick_config();
     let out = out_dir("quick");
-    let s = reproduce(&cfg, &out, false).expect("reproduce runs");
+    let s = reproduce(&cfg, &out, &NoProgress).expect("reproduce runs");
     let runs_expected: usize = cfg
         .scenarios
         .iter()
@@ -157,13 +158,13 @@ fn quick_profile_report_is_complete_finite_and_matches_the_raw_csv() {
     }
 
     // Resume: nothing is recomputed; a deleted run file is.
-    let again = reproduce(&cfg, &out, false).unwrap();
+    let again = reproduce(&cfg, &out, &NoProgress).unwrap();
     assert_eq!(again.runs_computed, 0);
     let report2 = std::fs::read_to_string(out.join("report.md")).unwrap();
     let tables = |r: &str| r.split("## Tables").nth(1).unwrap().to_string();
     assert_eq!(tables(&report), tables(&report2), "resumed report differs");
     std::fs::remove_file(out.join("runs/highway/perl/s1-t2.json")).unwrap();
-    assert_eq!(reproduce(&cfg, &out, false).unwrap().runs_computed, 1);
+    assert_eq!(reproduce(&cfg, &out, &NoProgress).unwrap().runs_computed, 1);
     assert_eq!(
         tables(&report),
         tables(&std::fs::read_to_string(out.join("report.md")).unwrap())
@@ -172,7 +173,14 @@ fn quick_profile_report_is_complete_finite_and_matches_the_raw_csv() {
     // `eval` of one method agrees with the report's numbers and has the --json shape.
     let mut eval_cfg = cfg.clone();
     eval_cfg.output = out.clone();
-    let e = eval(&eval_cfg, Some("highway"), PolicyKind::Perl, None, false).unwrap();
+    let e = eval(
+        &eval_cfg,
+        Some("highway"),
+        PolicyKind::Perl,
+        None,
+        &NoProgress,
+    )
+    .unwrap();
     let hw = s.scenarios.iter().find(|x| x.name == "highway").unwrap();
     let perl = hw.method(PolicyKind::Perl).unwrap();
     assert_eq!(
@@ -193,11 +201,17 @@ fn quick_profile_report_is_complete_finite_and_matches_the_raw_csv() {
 fn eval_without_a_checkpoint_is_a_clear_error() {
     let mut cfg = quick_config();
     cfg.output = out_dir("nockpt");
-    let e = eval(&cfg, Some("intersection"), PolicyKind::Irl, None, false)
-        .unwrap_err()
-        .to_string();
+    let e = eval(
+        &cfg,
+        Some("intersection"),
+        PolicyKind::Irl,
+        None,
+        &NoProgress,
+    )
+    .unwrap_err()
+    .to_string();
     assert!(e.contains("irl") && e.contains("intersection"), "{e}");
-    let e = eval(&cfg, None, PolicyKind::Builtin, None, false)
+    let e = eval(&cfg, None, PolicyKind::Builtin, None, &NoProgress)
         .unwrap_err()
         .to_string();
     assert!(e.contains("scenario") && e.contains("highway"), "{e}");
@@ -206,7 +220,7 @@ fn eval_without_a_checkpoint_is_a_clear_error() {
         Some("intersection"),
         PolicyKind::Heuristic,
         None,
-        false,
+        &NoProgress,
     )
     .unwrap();
     assert_eq!(ok.runs, cfg.seeds.len() * cfg.scenarios[1].trials.len());

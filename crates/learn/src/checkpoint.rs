@@ -20,7 +20,6 @@ use crate::policy::Policy;
 use safetensors::{Dtype, SafeTensors, tensor::TensorView};
 use serde::{Deserialize, Serialize};
 use std::collections::{BTreeMap, HashMap};
-use std::io::Write;
 use std::path::Path;
 
 /// `format` of the files this version writes.
@@ -156,21 +155,10 @@ pub(crate) fn write_file(
     atomic_write(path, &file)
 }
 
-/// Writes `bytes` to `path` via a temp file in the same directory, fsync and rename.
+/// Writes `bytes` to `path` atomically and durably (`pherl_util::atomic_write`: temp
+/// file beside it, fsync, rename, fsync of the folder).
 pub(crate) fn atomic_write(path: &Path, bytes: &[u8]) -> Result<(), LearnError> {
-    let tmp = path.with_extension("tmp");
-    let io = |e| LearnError::io(&tmp, e);
-    let mut f = std::fs::File::create(&tmp).map_err(io)?;
-    f.write_all(bytes).map_err(io)?;
-    f.sync_all().map_err(io)?;
-    drop(f);
-    std::fs::rename(&tmp, path).map_err(|e| LearnError::io(path, e))?;
-    if let Some(dir) = path.parent()
-        && let Ok(d) = std::fs::File::open(dir)
-    {
-        let _ = d.sync_all(); // best effort: makes the rename durable on Linux
-    }
-    Ok(())
+    pherl_util::atomic_write(path, bytes).map_err(|e| LearnError::io(path, e))
 }
 
 /// Reads a file written by [`write_file`]: its kind, tensors and state JSON.

@@ -33,8 +33,9 @@ pub mod train;
 pub use checkpoint::{FileContents, load_policy, load_policy_file, read_contents};
 pub use config::{Algorithm, LearnConfig, PheromoneIntegration, PpoConfig, Td3Config};
 pub use error::{ConfigError, LearnError};
+pub use pherl_util::{NoProgress, Progress};
 pub use policy::Policy;
 pub use train::{
-    EpisodeResult, Evaluation, Progress, TrainOptions, TrainSummary, eval_seed, run_episode,
+    EpisodeResult, Evaluation, TrainOptions, TrainSummary, eval_seed, run_episode,
     run_episode_with, train,
 };

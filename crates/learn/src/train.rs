@@ -29,38 +29,39 @@ use crate::error::LearnError;
 use crate::policy::Policy;
 use crate::ppo::Ppo;
 use crate::td3::Td3;
-use indicatif::{ProgressBar, ProgressStyle};
 use pherl_env_api::{EnvSpec, MultiAgentEnv, StepOut, VecEnv, episode_seed};
+use pherl_util::{NoProgress, Progress};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
-use std::io::{IsTerminal, Write};
+use std::io::Write;
 use std::path::Path;
 use std::time::Instant;
 
 /// Named values of one logged iteration.
 pub(crate) type Metrics = Vec<(&'static str, f64)>;
 
-/// How training reports progress on stderr.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub enum Progress {
-    /// A bar on a terminal, plain lines otherwise.
-    #[default]
-    Auto,
-    /// Always an indicatif bar.
-    Bar,
-    /// Plain lines (at most one every 5 s, and one per evaluation).
-    Lines,
-    /// Nothing.
-    Off,
+/// Options of a training call that never change its results.
+#[derive(Clone, Copy)]
+pub struct TrainOptions<'a> {
+    /// Where progress goes (the `pherl` command line shows a bar or lines; the default,
+    /// [`NoProgress`], shows nothing). One job, `train`, counted in agent-steps.
+    pub progress: &'a dyn Progress,
 }
 
-/// Options of a training call that never change its results.
-#[derive(Debug, Clone, Default)]
-pub struct TrainOptions {
-    /// Progress display.
-    pub progress: Progress,
+impl Default for TrainOptions<'_> {
+    fn default() -> Self {
+        TrainOptions {
+            progress: &NoProgress,
+        }
+    }
+}
+
+impl std::fmt::Debug for TrainOptions<'_> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("TrainOptions").finish_non_exhaustive()
+    }
 }
 
 /// One evaluation during training.
@@ -479,62 +480,35 @@ fn row_iteration(line: &str, is_csv: bool) -> Option<u64> {
     }
 }
 
-/// Progress on stderr: a bar, plain lines or nothing.
-struct Reporter {
-    bar: Option<ProgressBar>,
-    lines: bool,
+/// Training's progress reports: rate, rewards and evaluations as the status line of one
+/// `train` job of the caller's [`Progress`].
+struct Reporter<'a> {
+    progress: &'a dyn Progress,
     start: Instant,
     start_steps: u64,
-    last_line: Instant,
 }
 
-impl Reporter {
-    fn new(mode: Progress, total: u64, steps: u64) -> Self {
-        let mode = match mode {
-            Progress::Auto if std::io::stderr().is_terminal() => Progress::Bar,
-            Progress::Auto => Progress::Lines,
-            m => m,
-        };
-        let bar = (mode == Progress::Bar).then(|| {
-            let b = ProgressBar::new(total);
-            b.set_style(
-                ProgressStyle::with_template(
-                    "{elapsed_precise} [{bar:30}] {human_pos}/{human_len} agent-steps  {msg}",
-                )
-                .unwrap_or_else(|_| ProgressStyle::default_bar())
-                .progress_chars("=> "),
-            );
-            b.set_position(steps);
-            b
-        });
+impl<'a> Reporter<'a> {
+    fn new(progress: &'a dyn Progress, total: u64, steps: u64) -> Self {
+        progress.start("train", "agent-steps", total, steps);
         Reporter {
-            bar,
-            lines: mode == Progress::Lines,
+            progress,
             start: Instant::now(),
             start_steps: steps,
-            last_line: Instant::now(),
         }
     }
 
-    fn update(&mut self, steps: u64, total: u64, train_reward: f64, eval: Option<f64>) {
+    fn update(&mut self, steps: u64, _total: u64, train_reward: f64, eval: Option<f64>) {
         let rate = (steps - self.start_steps) as f64 / self.start.elapsed().as_secs_f64().max(1e-9);
         let mut msg = format!("{rate:.0} steps/s  mean reward {train_reward:.3}");
         if let Some(e) = eval {
             msg.push_str(&format!("  eval {e:.3}"));
         }
-        if let Some(b) = &self.bar {
-            b.set_position(steps);
-            b.set_message(msg);
-        } else if self.lines && (eval.is_some() || self.last_line.elapsed().as_secs_f64() >= 5.0) {
-            eprintln!("train: {steps}/{total} agent-steps  {msg}");
-            self.last_line = Instant::now();
-        }
+        self.progress.update(steps, &msg, eval.is_some());
     }
 
     fn finish(&self) {
-        if let Some(b) = &self.bar {
-            b.finish();
-        }
+        self.progress.finish();
     }
 }
 
@@ -564,7 +538,7 @@ pub fn train<E, F>(
     cfg: &LearnConfig,
     out_dir: &Path,
     scenario_id: &str,
-    opts: TrainOptions,
+    opts: TrainOptions<'_>,
 ) -> Result<TrainSummary, LearnError>
 where
     E: MultiAgentEnv,

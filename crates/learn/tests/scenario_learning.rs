@@ -21,7 +21,7 @@
 
 use pherl_env::config::{HighwayConfig, IntersectionConfig, ScenarioConfig};
 use pherl_env::{MultiAgentEnv, ScenarioEnv, StepOut, make_env};
-use pherl_learn::{Algorithm, LearnConfig, Policy, Progress, TrainOptions, load_policy, train};
+use pherl_learn::{Algorithm, LearnConfig, NoProgress, Policy, TrainOptions, load_policy, train};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -96,9 +96,9 @@ fn held_out(n: u64) -> Vec<u64> {
     (0..n).map(|e| 7_000_001 + 104_729 * e).collect()
 }
 
-fn quiet() -> TrainOptions {
+fn quiet() -> TrainOptions<'static> {
     TrainOptions {
-        progress: Progress::Off,
+        progress: &NoProgress,
     }
 }
 

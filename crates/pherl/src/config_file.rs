@@ -11,12 +11,12 @@ pub fn read_yaml<T: DeserializeOwned>(path: &Path) -> Result<T> {
     serde_saphyr::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))
 }
 
-/// Writes `value` as YAML to `path` atomically (a temporary file in the same folder, then
-/// a rename), so a crash leaves the old file or the new one, never half of one.
+/// Writes `value` as YAML to `path` atomically and durably (`pherl_util::atomic_write`:
+/// temp file beside it, fsync, rename, fsync of the folder), so a crash leaves the old
+/// file or the new one, never half of one.
 pub fn write_yaml_atomic<T: serde::Serialize>(path: &Path, value: &T) -> Result<()> {
     let text = serde_saphyr::to_string(value)
         .map_err(|e| anyhow::anyhow!("cannot serialise {}: {e}", path.display()))?;
-    let tmp = path.with_extension("yaml.tmp");
-    std::fs::write(&tmp, text).with_context(|| format!("cannot write {}", tmp.display()))?;
-    std::fs::rename(&tmp, path).with_context(|| format!("cannot write {}", path.display()))
+    pherl_util::atomic_write(path, text.as_bytes())
+        .with_context(|| format!("cannot write {}", path.display()))
 }

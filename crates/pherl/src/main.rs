@@ -6,6 +6,7 @@
 
 mod cmd;
 mod config_file;
+mod progress;
 mod run_config;
 
 use clap::{Parser, Subcommand};

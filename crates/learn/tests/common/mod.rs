@@ -1,7 +1,7 @@
 //! Shared helpers of the integration tests.
 #![allow(dead_code)]
 
-use pherl_learn::{Algorithm, LearnConfig, Progress, TrainOptions};
+use pherl_learn::{Algorithm, LearnConfig, NoProgress, TrainOptions};
 use std::path::PathBuf;
 
 /// A fresh, empty directory under the system temp dir.
@@ -13,9 +13,9 @@ pub fn tmp_dir(name: &str) -> PathBuf {
 }
 
 /// Quiet options.
-pub fn quiet() -> TrainOptions {
+pub fn quiet() -> TrainOptions<'static> {
     TrainOptions {
-        progress: Progress::Off,
+        progress: &NoProgress,
     }
 }
 

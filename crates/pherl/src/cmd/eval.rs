@@ -6,6 +6,7 @@
 //! protocol defaults to 5 seeds × the 10-trial grid) or a reproduce config
 //! (`scenarios:`; pick one with `--scenario` when it holds several).
 
+use crate::progress::TermProgress;
 use crate::run_config::RunConfig;
 use anyhow::{Context, Result, bail};
 use pherl_experiments::{PolicyKind, ReproduceConfig, eval};
@@ -49,7 +50,7 @@ pub fn run(args: EvalArgs<'_>) -> Result<()> {
         args.scenario,
         policy,
         args.checkpoint,
-        !args.json,
+        &TermProgress::new(!args.json),
     )?;
     if args.json {
         println!("{}", serde_json::to_string(&summary)?);

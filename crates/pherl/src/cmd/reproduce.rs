@@ -3,16 +3,16 @@
 //! on every scenario of the config, and writes `report.md`, raw CSV/JSON and plots.
 //! An interrupted run resumes without redoing finished work.
 
+use crate::progress::TermProgress;
 use anyhow::Result;
 use pherl_experiments::{ReproduceConfig, reproduce};
-use std::io::IsTerminal;
 use std::path::Path;
 
 pub fn run(config: &Path, out: Option<&Path>) -> Result<()> {
     let cfg = ReproduceConfig::from_file(config)?;
     let out = out.map_or_else(|| cfg.output.clone(), Path::to_path_buf);
-    let progress = std::io::stderr().is_terminal();
-    let s = reproduce(&cfg, &out, progress)?;
+    // A bar on a terminal; nothing in logs (the summary below says what ran).
+    let s = reproduce(&cfg, &out, &TermProgress::bar_on_terminal())?;
     println!("{}", std::fs::read_to_string(&s.report).unwrap_or_default());
     println!(
         "{} runs ({} computed now, {} reused) in {:.1} s",

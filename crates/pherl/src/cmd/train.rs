@@ -1,6 +1,7 @@
 //! `pherl train CONFIG.yaml --out DIR`: trains the shared policy of a scenario with the
 //! config's learner, resuming from `DIR`'s checkpoint when there is one.
 
+use crate::progress::TermProgress;
 use crate::run_config::RunConfig;
 use anyhow::{Context, Result, bail};
 use pherl_env::make_env;
@@ -69,7 +70,9 @@ pub fn run(args: TrainArgs<'_>) -> Result<()> {
         &learn,
         args.out,
         &scenario_id,
-        TrainOptions::default(),
+        TrainOptions {
+            progress: &TermProgress::new(true),
+        },
     )?;
     crate::config_file::write_yaml_atomic(&run_yaml, &resolved)?;
     if let Some(from) = summary.resumed_from {
