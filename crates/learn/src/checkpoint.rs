@@ -25,7 +25,6 @@ pub(crate) use crate::tensors::Tensors;
 use safetensors::{Dtype, SafeTensors, tensor::TensorView};
 use serde::{Deserialize, Serialize};
 use std::collections::{BTreeMap, HashMap};
-use std::io::Write;
 use std::path::Path;
 
 /// `format` of the files this version writes.
@@ -150,29 +149,10 @@ fn sort_value(v: serde_json::Value) -> serde_json::Value {
     }
 }
 
-/// Writes `bytes` to `path` via a temp file in the same directory, fsync and rename.
-/// A failed write (disk full) removes its partial temp file, so it never lingers.
+/// Writes `bytes` to `path` atomically and durably (`pherl_util::atomic_write`: temp
+/// file beside it, fsync, rename, fsync of the folder).
 pub(crate) fn atomic_write(path: &Path, bytes: &[u8]) -> Result<(), LearnError> {
-    let tmp = path.with_extension("tmp");
-    let written = (|| {
-        let mut f = std::fs::File::create(&tmp)?;
-        f.write_all(bytes)?;
-        f.sync_all()
-    })();
-    if let Err(e) = written {
-        let _ = std::fs::remove_file(&tmp);
-        return Err(LearnError::io(&tmp, e));
-    }
-    std::fs::rename(&tmp, path).map_err(|e| {
-        let _ = std::fs::remove_file(&tmp);
-        LearnError::io(path, e)
-    })?;
-    if let Some(dir) = path.parent()
-        && let Ok(d) = std::fs::File::open(dir)
-    {
-        let _ = d.sync_all(); // best effort: makes the rename durable on Linux
-    }
-    Ok(())
+    pherl_util::atomic_write(path, bytes).map_err(|e| LearnError::io(path, e))
 }
 
 /// Reads a file written by [`write_file`]: its kind, tensors and state JSON.
