@@ -45,8 +45,9 @@ pub use config::{
 };
 pub use error::{ConfigError, LearnError};
 pub use learner::{Learner, new_learner};
+pub use pherl_util::{NoProgress, Progress};
 pub use policy::{ActionRule, Policy};
 pub use train::{
-    EpisodeResult, Evaluation, Progress, TrainOptions, TrainSummary, eval_seed, evaluate_episode,
+    EpisodeResult, Evaluation, TrainOptions, TrainSummary, eval_seed, evaluate_episode,
     evaluate_episode_with, train,
 };

@@ -7,6 +7,7 @@
 mod cmd;
 mod config_file;
 mod out_lock;
+mod progress;
 mod run_config;
 
 use clap::{Parser, Subcommand};

@@ -4,9 +4,9 @@
 //! An interrupted run resumes without redoing finished work; the output folder is locked
 //! while it runs (one process per folder).
 
+use crate::progress::TermProgress;
 use anyhow::Result;
 use pherl_experiments::{ReproduceConfig, reproduce};
-use std::io::IsTerminal;
 use std::path::Path;
 
 /// Parses and validates a reproduce config's `text`, read from `path`.
@@ -21,8 +21,8 @@ pub fn run(config: &Path, out: Option<&Path>) -> Result<()> {
     let cfg = parse(&crate::config_file::read_config_text(config)?, config)?;
     let out = out.map_or_else(|| cfg.output.clone(), Path::to_path_buf);
     let _lock = crate::out_lock::lock_out_dir(&out, "reproduce")?;
-    let progress = std::io::stderr().is_terminal();
-    let s = reproduce(&cfg, &out, progress)?;
+    // A bar on a terminal; nothing in logs (the summary below says what ran).
+    let s = reproduce(&cfg, &out, &TermProgress::bar_on_terminal())?;
     println!("{}", std::fs::read_to_string(&s.report).unwrap_or_default());
     println!(
         "{} runs ({} computed now, {} reused) in {:.1} s",

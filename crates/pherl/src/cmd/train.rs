@@ -11,6 +11,7 @@
 //! `--out`. Before resuming, both `checkpoint.safetensors` and `best.safetensors` are
 //! verified, so a damaged best policy is reported now rather than by a later `eval`.
 
+use crate::progress::TermProgress;
 use crate::run_config::RunConfig;
 use anyhow::{Context, Result, bail};
 use pherl_env::make_env;
@@ -83,7 +84,9 @@ pub fn run(args: TrainArgs<'_>) -> Result<()> {
         &learn,
         args.out,
         &scenario_id,
-        TrainOptions::default(),
+        TrainOptions {
+            progress: &TermProgress::new(true),
+        },
     )?;
     crate::config_file::write_yaml_atomic(&run_yaml, &resolved)?;
     if let Some(from) = summary.resumed_from {
