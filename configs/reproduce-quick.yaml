@@ -8,6 +8,8 @@
 output: results/reproduce-quick
 seeds: [0, 1]
 methods: [builtin, heuristic, irl, perl, neutral]
+# Both reward profiles (as_printed, aligned; see configs/reproduce.yaml).
+reward_profiles: [as_printed, aligned]
 threads: 0
 metrics:
   recovery_tolerance: 0.1   # §6.3.4: back within ±0.1 of the pre-blockage Gini
@@ -57,7 +59,7 @@ scenarios:
       eval_every: 10000
       eval_episodes: 2
       seed: 1
-      td3: {buffer_size: 30000, learning_starts: 2000, batch_size: 128}
+      td3: {buffer_size: 30000, learning_starts: 2000, batch_size: 128, epsilon_decay_steps: 15000}
   - name: grid
     scenario:
       kind: grid
@@ -78,7 +80,7 @@ scenarios:
       eval_every: 10000
       eval_episodes: 2
       seed: 1
-      td3: {buffer_size: 30000, learning_starts: 2000, batch_size: 128}
+      td3: {buffer_size: 30000, learning_starts: 2000, batch_size: 128, epsilon_decay_steps: 15000}
 # Runs recorded step by step for the replay viewer: replays/<scenario>/<method>-s<seed>-t<trial>.{ndjson,html}
 record:
   - {scenario: highway, method: perl, seed: 0, trial: 2}

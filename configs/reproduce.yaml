@@ -11,6 +11,10 @@
 output: results/reproduce
 seeds: [0, 1, 2, 3, 4]
 methods: [builtin, heuristic, irl, perl, neutral]
+# Both reward profiles (pherl_env::RewardProfile): as_printed (eq. 6.6-6.8 as printed)
+# and aligned (every step costs: junction step penalty -1 as eq. 6.6, highway MAD term
+# weighted 0.5); aligned trains and evaluates under profiles/aligned/.
+reward_profiles: [as_printed, aligned]
 threads: 0
 metrics:
   recovery_tolerance: 0.1   # §6.3.4
@@ -87,4 +91,4 @@ scenarios:
       total_steps: 5000000
       eval_every: 500000
       early_stop_patience: 5
-      td3: {buffer_size: 5000000, learning_starts: 180000}
+      td3: {buffer_size: 5000000, learning_starts: 180000, epsilon_decay_steps: 500000}   # epsilon over 1/10 of the budget, as the 1e6-step default

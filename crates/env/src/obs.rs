@@ -128,7 +128,8 @@ pub fn junction_action_pheromone(perceived: &[f32; 4], enters_junction: bool) ->
     }
 }
 
-/// Highway reward, eq. 6.6: `exp(−β·MAD)` (if pheromones are in the reward) + `step_penalty`
+/// Highway reward, eq. 6.6: `mad_weight · exp(−β·MAD)` (if pheromones are in the reward;
+/// weight 1 as printed) + `step_penalty`
 /// unless the agent arrived in this step + `illegal_penalty` for an intended illegal action.
 #[inline]
 pub fn highway_reward(
@@ -140,7 +141,7 @@ pub fn highway_reward(
     w: &HighwayRewardConfig,
 ) -> f32 {
     let mut r = if mad_term {
-        mad_reward(perceived, beta)
+        w.mad_weight * mad_reward(perceived, beta)
     } else {
         0.0
     };
@@ -153,7 +154,8 @@ pub fn highway_reward(
     r
 }
 
-/// Junction reward, eq. 6.7, eq. 6.8: `exp(−β·MAD)` (if in the reward) + `arrival_bonus` in
+/// Junction reward, eq. 6.7, eq. 6.8: `mad_weight · exp(−β·MAD)` (if in the reward; weight 1
+/// as printed) + `arrival_bonus` in
 /// the step the agent arrives, else `step_penalty` + `at_rest_penalty` if it is at rest
 /// (speed < `rest_speed`) after the step; + `illegal_penalty` for an intended illegal
 /// action.
@@ -169,7 +171,7 @@ pub fn junction_reward(
     w: &JunctionRewardConfig,
 ) -> f32 {
     let mut r = if mad_term {
-        mad_reward(perceived, beta)
+        w.mad_weight * mad_reward(perceived, beta)
     } else {
         0.0
     };
@@ -219,6 +221,49 @@ mod tests {
             highway_reward(&[0.0, 0.3, 0.6], 1.0, false, false, false, &w),
             -1.0
         );
+    }
+
+    #[test]
+    fn aligned_profile_makes_every_step_cost() {
+        use crate::config::{RewardProfile, ScenarioConfig};
+        let reward_of = |yaml: &str, p: RewardProfile| {
+            let mut c = ScenarioConfig::from_yaml_str(yaml).unwrap();
+            c.apply_reward_profile(p);
+            c.validate().unwrap();
+            c
+        };
+        // Highway: MAD term weighted 1/2, so a step costs at least 0.5 even at MAD 0.
+        let ScenarioConfig::Highway(h) = reward_of("kind: highway\n", RewardProfile::Aligned)
+        else {
+            panic!()
+        };
+        assert_eq!(h.reward.mad_weight, 0.5);
+        let r = highway_reward(&[0.2; 3], 1.0, true, false, false, &h.reward);
+        assert!((r - (0.5 - 1.0)).abs() < 1e-6, "{r}");
+        let printed = HighwayRewardConfig::default();
+        let r = highway_reward(&[0.2; 3], 1.0, true, false, false, &printed);
+        assert!(
+            r.abs() < 1e-6,
+            "as printed, MAD 0 cancels the step penalty: {r}"
+        );
+        // Junctions: step penalty -1 (eq. 6.6), so a moving agent at MAD 0 earns 0, not 0.9.
+        for kind in ["intersection", "grid"] {
+            let c = reward_of(&format!("kind: {kind}\n"), RewardProfile::Aligned);
+            let w = match c {
+                ScenarioConfig::Intersection(c) => c.reward,
+                ScenarioConfig::Grid(c) => c.reward,
+                _ => panic!(),
+            };
+            assert_eq!(w.step_penalty, -1.0);
+            let r = junction_reward(&[0.1; 4], 1.0, true, false, 20.0, false, &w);
+            assert!(r.abs() < 1e-6, "{kind}: {r}");
+            let p = JunctionRewardConfig::default();
+            let r = junction_reward(&[0.1; 4], 1.0, true, false, 20.0, false, &p);
+            assert!((r - 0.9).abs() < 1e-6, "{kind} as printed: {r}");
+        }
+        // as_printed changes nothing.
+        let a = ScenarioConfig::from_yaml_str("kind: grid\n").unwrap();
+        assert_eq!(reward_of("kind: grid\n", RewardProfile::AsPrinted), a);
     }
 
     #[test]

@@ -23,6 +23,7 @@
 //! on each leg").
 
 use crate::error::{ExperimentError, Result};
+use pherl_env::RewardProfile;
 use pherl_env::ScenarioConfig;
 use pherl_env::config::Control;
 use pherl_learn::{Algorithm, LearnConfig};
@@ -258,6 +259,12 @@ pub struct ReproduceConfig {
     /// Metric options.
     #[serde(default)]
     pub metrics: MetricConfig,
+    /// Reward profiles to run the whole protocol under ([`RewardProfile`]: `as_printed`,
+    /// the default, and `aligned`); each trains and evaluates separately. `as_printed`
+    /// writes to the output folder's top level, another profile under
+    /// `profiles/{profile}/`.
+    #[serde(default = "d_profiles")]
+    pub reward_profiles: Vec<RewardProfile>,
     /// The scenarios.
     pub scenarios: Vec<ScenarioPlan>,
     /// Runs to record step by step for the replay viewer (`replays/` in the output
@@ -287,8 +294,30 @@ fn d_output() -> PathBuf {
     PathBuf::from("results/reproduce")
 }
 
+fn d_profiles() -> Vec<RewardProfile> {
+    vec![RewardProfile::AsPrinted]
+}
+
 fn d_methods() -> Vec<PolicyKind> {
     PolicyKind::ALL.to_vec()
+}
+
+impl ScenarioPlan {
+    /// This plan with its scenario's reward weights set to `profile`'s.
+    pub fn under(&self, profile: RewardProfile) -> ScenarioPlan {
+        let mut p = self.clone();
+        p.scenario.apply_reward_profile(profile);
+        p
+    }
+}
+
+/// Where a profile's checkpoints and runs live inside the output folder: the folder
+/// itself for `as_printed`, `profiles/{profile}/` otherwise.
+pub fn profile_root(out_dir: &std::path::Path, profile: RewardProfile) -> PathBuf {
+    match profile {
+        RewardProfile::AsPrinted => out_dir.to_path_buf(),
+        p => out_dir.join("profiles").join(p.name()),
+    }
 }
 
 impl ReproduceConfig {
@@ -353,7 +382,21 @@ impl ReproduceConfig {
             return Err(ExperimentError::invalid(
                 "methods",
                 "[]",
-                "a non-empty subset of [builtin, heuristic, irl, perl]",
+                "a non-empty subset of [builtin, heuristic, irl, perl, neutral]",
+            ));
+        }
+        if self.reward_profiles.is_empty() {
+            return Err(ExperimentError::invalid(
+                "reward_profiles",
+                "[]",
+                "a non-empty subset of [as_printed, aligned]",
+            ));
+        }
+        if let Some(d) = first_duplicate(&self.reward_profiles) {
+            return Err(ExperimentError::invalid(
+                "reward_profiles",
+                d.name(),
+                "distinct profiles",
             ));
         }
         if let Some(d) = first_duplicate(&self.methods) {

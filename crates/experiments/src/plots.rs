@@ -408,18 +408,18 @@ fn bar_metrics(info: &KindInfo) -> Vec<(Metric, &'static str, &'static str)> {
 pub fn file_names(s: &ScenarioResults) -> Vec<String> {
     let mut v: Vec<String> = curve_sets()
         .iter()
-        .map(|c| format!("{}-{}", s.name, c.0))
+        .map(|c| format!("{}-{}", s.tag(), c.0))
         .collect();
     v.extend(
         bar_metrics(s.kind.info())
             .iter()
-            .map(|b| format!("{}-{}", s.name, b.1)),
+            .map(|b| format!("{}-{}", s.tag(), b.1)),
     );
     for m in &s.methods {
         for snap in m.runs.iter().flat_map(|r| &r.snapshots) {
             v.push(format!(
                 "{}-snapshot-{}-step{}",
-                s.name,
+                s.tag(),
                 m.method.name(),
                 snap.step
             ));
@@ -441,10 +441,10 @@ pub fn write_all(dir: &Path, scenarios: &[ScenarioResults]) -> Result<Vec<PathBu
                 .iter()
                 .map(|m| (m.label.clone(), m.method.index(), pick(&m.curves).clone()))
                 .collect();
-            let title = format!("{title} — {}", s.name);
+            let title = format!("{title} — {}", s.tag());
             files.extend(both(
                 dir,
-                &format!("{}-{stem}", s.name),
+                &format!("{}-{stem}", s.tag()),
                 |a| lines(a, &title, y, &series),
                 |a| lines(a, &title, y, &series),
             )?);
@@ -459,10 +459,10 @@ pub fn write_all(dir: &Path, scenarios: &[ScenarioResults]) -> Result<Vec<PathBu
                         .map(|st| (m.label.clone(), m.method.index(), st.mean, st.std))
                 })
                 .collect();
-            let title = format!("{title} — {}", s.name);
+            let title = format!("{title} — {}", s.tag());
             files.extend(both(
                 dir,
-                &format!("{}-{stem}", s.name),
+                &format!("{}-{stem}", s.tag()),
                 |a| bars(a, &title, metric.name(), &data),
                 |a| bars(a, &title, metric.name(), &data),
             )?);
@@ -474,7 +474,8 @@ pub fn write_all(dir: &Path, scenarios: &[ScenarioResults]) -> Result<Vec<PathBu
                         "{} — {} — step {} (seed {}, trial {})",
                         s.name, m.label, snap.step, r.seed, r.trial
                     );
-                    let stem = format!("{}-snapshot-{}-step{}", s.name, m.method.name(), snap.step);
+                    let stem =
+                        format!("{}-snapshot-{}-step{}", s.tag(), m.method.name(), snap.step);
                     files.extend(both(
                         dir,
                         &stem,

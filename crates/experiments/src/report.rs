@@ -5,8 +5,10 @@
 //! Every cell is `mean ± std` with two decimals, computed from the runs in
 //! `results.csv` (population std over seeds × trials). Findings compare methods on the
 //! **paired** runs (same seed and trial, hence the same blockage, demand and initial
-//! field): a difference is called *clear* when the mean paired difference exceeds twice
-//! its standard error, else *within noise*.
+//! field): a difference is called *clear* when the 95 % confidence interval of the mean
+//! paired difference (Student's t) excludes 0, else *within noise*. With several reward
+//! profiles (`reward_profiles`), tables and diagnostics come once per profile and the
+//! findings table has one column pair per profile.
 
 use crate::config::{PolicyKind, ReproduceConfig};
 use crate::metrics::{Metric, mean_std};
@@ -59,14 +61,48 @@ fn paired(a: &MethodResults, b: &MethodResults, metric: Metric) -> Vec<f64> {
         .collect()
 }
 
+/// Two-sided 97.5 % quantile of Student's t with `df` degrees of freedom (table for
+/// df ≤ 30, then `1.96 + 2.4/df`, within 0.003 of the exact value).
+pub fn t975(df: usize) -> f64 {
+    const T: [f64; 30] = [
+        12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179, 2.160,
+        2.145, 2.131, 2.120, 2.110, 2.101, 2.093, 2.086, 2.080, 2.074, 2.069, 2.064, 2.060, 2.056,
+        2.052, 2.048, 2.045, 2.042,
+    ];
+    match df {
+        0 => f64::INFINITY,
+        d if d <= 30 => T[d - 1],
+        d => 1.96 + 2.4 / d as f64,
+    }
+}
+
+/// The paired 95 % confidence interval of the mean difference: `(mean, lo, hi, n)`, from
+/// the sample standard deviation (`n − 1`) and Student's t; `None` for fewer than two
+/// pairs.
+pub fn paired_ci(d: &[f64]) -> Option<(f64, f64, f64, usize)> {
+    let n = d.len();
+    if n < 2 {
+        return None;
+    }
+    let (m, pop_sd) = mean_std(d)?;
+    let sd = pop_sd * (n as f64 / (n - 1) as f64).sqrt();
+    let h = t975(n - 1) * sd / (n as f64).sqrt();
+    Some((m, m - h, m + h, n))
+}
+
+/// Clear: the paired 95 % interval excludes 0 (a single pair: any non-zero difference).
 fn is_clear(d: &[f64]) -> bool {
-    match mean_std(d) {
-        Some((m, s)) if d.len() > 1 => {
-            let se = s / ((d.len() - 1) as f64).sqrt();
-            m.abs() > 2.0 * se && m != 0.0
-        }
-        Some((m, _)) => m != 0.0,
-        None => false,
+    match paired_ci(d) {
+        Some((m, lo, hi, _)) => m != 0.0 && (lo > 0.0 || hi < 0.0),
+        None => d.len() == 1 && d[0] != 0.0,
+    }
+}
+
+/// `; paired Δ = m [lo, hi] (95 %, n = k)` for the differences `d`.
+fn ci_text(d: &[f64]) -> String {
+    match paired_ci(d) {
+        Some((m, lo, hi, n)) => format!("; paired Δ {m:+.2} [{lo:+.2}, {hi:+.2}] (95 %, n = {n})"),
+        None => String::new(),
     }
 }
 
@@ -129,11 +165,12 @@ pub fn judge(f: &Finding, s: &ScenarioResults) -> Verdict {
                 format!("{:+.2}", ma - mb)
             };
             let ours = format!(
-                "{} {:.2} vs {} {:.2}: {change}{}{note}",
+                "{} {:.2} vs {} {:.2}: {change}{}{}{note}",
                 label(a),
                 ma,
                 label(b),
                 mb,
+                ci_text(&d),
                 if clear { "" } else { " (within noise)" }
             );
             Verdict {
@@ -145,9 +182,11 @@ pub fn judge(f: &Finding, s: &ScenarioResults) -> Verdict {
         }
         Claim::Best { metric, method } | Claim::Largest { metric, method } => {
             let (note, metric) = (as_ours(metric), read(metric));
+            // Among the thesis's four methods (not the `neutral` baseline it lacks).
             let vals: Vec<(PolicyKind, f64)> = s
                 .methods
                 .iter()
+                .filter(|m| m.method.thesis_column().is_some())
                 .filter_map(|m| m.summary.get(&metric).map(|st| (m.method, st.mean)))
                 .collect();
             if vals.len() < 2 || !vals.iter().any(|v| v.0 == method) {
@@ -186,12 +225,13 @@ pub fn judge(f: &Finding, s: &ScenarioResults) -> Verdict {
             let clear = is_clear(&d);
             let mv = vals.iter().find(|v| v.0 == method).expect("has").1;
             let ours = format!(
-                "{} {:.2}; {} {} {:.2}{}{note}",
+                "{} {:.2}; {} {} {:.2}{}{}{note}",
                 label(method),
                 mv,
                 if reproduces { "next" } else { "best" },
                 label(other.0),
                 other.1,
+                ci_text(&d),
                 if clear { "" } else { " (within noise)" }
             );
             Verdict {
@@ -327,9 +367,9 @@ fn diagnostics(out: &mut String, scenarios: &[ScenarioResults]) {
         let actions = &s.action_names;
         let _ = writeln!(
             out,
-            "### `{}`
-",
-            s.name
+            "### `{}`, reward profile `{}`\n",
+            s.name,
+            s.profile.name()
         );
         let mut header = String::from("| Method | decisions |");
         let mut rule = String::from("|---|---:|");
@@ -416,16 +456,20 @@ fn table(out: &mut String, s: &ScenarioResults) {
         Some(t) => {
             let _ = writeln!(
                 out,
-                "### Table {} — {} (scenario `{}`)\n",
-                t.number, t.caption, s.name
+                "### Table {} — {} (scenario `{}`, reward profile `{}`)\n",
+                t.number,
+                t.caption,
+                s.name,
+                s.profile.name()
             );
         }
         None => {
             let _ = writeln!(
                 out,
-                "### Scenario `{}` ({}; the thesis has no table for it)\n",
+                "### Scenario `{}` ({}; reward profile `{}`; the thesis has no table for it)\n",
                 s.name,
-                s.kind.name()
+                s.kind.name(),
+                s.profile.name()
             );
         }
     }
@@ -683,6 +727,17 @@ pub fn render(cfg: &ReproduceConfig, scenarios: &[ScenarioResults], info: &RunIn
         info.runs_total - info.runs_computed
     );
     let _ = writeln!(out, "## Protocol (§6.4)\n");
+    let profiles: Vec<String> = cfg
+        .reward_profiles
+        .iter()
+        .map(|p| format!("`{}`", p.name()))
+        .collect();
+    let _ = writeln!(
+        out,
+        "- Reward profiles: {} (`as_printed`: eq. 6.6–6.8 as printed; `aligned`: junction step penalty −1 as \
+         eq. 6.6, highway MAD term weighted 0.5, so that every step costs; see `pherl_env::RewardProfile`).",
+        profiles.join(", ")
+    );
     let seeds: Vec<String> = cfg.seeds.iter().map(|s| s.to_string()).collect();
     let _ = writeln!(
         out,
@@ -710,11 +765,16 @@ pub fn render(cfg: &ReproduceConfig, scenarios: &[ScenarioResults], info: &RunIn
             plan.trials.len(),
             trials.join(", ")
         );
-        for t in &s.training {
+        for (s, t) in scenarios
+            .iter()
+            .filter(|x| x.name == s.name)
+            .flat_map(|x| x.training.iter().map(move |t| (x, t)))
+        {
             let _ = writeln!(
                 out,
-                "  - {} trained {} agent-steps{}{}.",
+                "  - {} (`{}`) trained {} agent-steps{}{}.",
                 t.method.label(s.algorithm),
+                s.profile.name(),
                 t.steps,
                 if t.stopped_early {
                     " (stopped early: 5 evaluations without improvement)"
@@ -753,58 +813,86 @@ pub fn render(cfg: &ReproduceConfig, scenarios: &[ScenarioResults], info: &RunIn
     let _ = writeln!(out, "## Findings of §6.5: which reproduce\n");
     let _ = writeln!(
         out,
-        "Directions compare our means; *within noise* means the paired difference over runs with the same seed \
-         and trial is under twice its standard error.\n"
+        "Directions compare our means, one column pair per reward profile. Δ is the mean paired difference \
+         (first method minus second, over runs with the same seed and trial) with its 95 % confidence interval \
+         (Student's t); *within noise* means the interval contains 0.\n"
     );
-    let _ = writeln!(
-        out,
-        "| Scenario | The thesis says | Source | Ours | Reproduces? |\n|---|---|---|---|---|"
-    );
-    let (mut yes, mut no, mut na) = (0, 0, 0);
+    let profiles = &cfg.reward_profiles;
+    let mut head = String::from("| Scenario | The thesis says | Source |");
+    let mut rule = String::from("|---|---|---|");
+    for p in profiles {
+        let _ = write!(
+            head,
+            " Ours (`{}`) | Reproduces? (`{}`) |",
+            p.name(),
+            p.name()
+        );
+        rule.push_str("---|---|");
+    }
+    let _ = writeln!(out, "{head}\n{rule}");
+    let mut counts = vec![(0, 0, 0); profiles.len()];
     for f in thesis::FINDINGS {
-        let Some(s) = scenarios.iter().find(|s| s.kind == f.scenario) else {
+        let per: Vec<Option<&ScenarioResults>> = profiles
+            .iter()
+            .map(|&p| {
+                scenarios
+                    .iter()
+                    .find(|s| s.kind == f.scenario && s.profile == p)
+            })
+            .collect();
+        let Some(first) = per.iter().flatten().next() else {
             continue;
         };
-        let v = judge(f, s);
-        let verdict = match (v.reproduces, v.clear) {
-            (Some(true), true) => {
-                yes += 1;
-                "yes"
-            }
-            (Some(true), false) => {
-                yes += 1;
-                "yes, within noise"
-            }
-            (Some(false), true) => {
-                no += 1;
-                "**no**"
-            }
-            (Some(false), false) => {
-                no += 1;
-                "**no**, within noise"
-            }
-            (None, _) => {
-                na += 1;
-                "not evaluated"
-            }
-        };
+        let mut line = format!("| {} | {} | {} |", first.name, f.statement, f.source);
+        for (k, s) in per.iter().enumerate() {
+            let Some(s) = s else {
+                line.push_str(" — | — |");
+                continue;
+            };
+            let v = judge(f, s);
+            let c = &mut counts[k];
+            let verdict = match (v.reproduces, v.clear) {
+                (Some(true), true) => {
+                    c.0 += 1;
+                    "yes"
+                }
+                (Some(true), false) => {
+                    c.0 += 1;
+                    "yes, within noise"
+                }
+                (Some(false), true) => {
+                    c.1 += 1;
+                    "**no**"
+                }
+                (Some(false), false) => {
+                    c.1 += 1;
+                    "**no**, within noise"
+                }
+                (None, _) => {
+                    c.2 += 1;
+                    "not evaluated"
+                }
+            };
+            let _ = write!(line, " {} | {verdict} |", v.ours);
+        }
+        let _ = writeln!(out, "{line}");
+    }
+    let _ = writeln!(out);
+    for (p, (yes, no, na)) in profiles.iter().zip(&counts) {
         let _ = writeln!(
             out,
-            "| {} | {} | {} | {} | {verdict} |",
-            s.name, f.statement, f.source, v.ours
+            "Under `{}`: {yes} of the thesis's findings reproduce in direction, {no} do not, {na} could not be evaluated with this config.\n",
+            p.name()
         );
     }
-    let _ = writeln!(
-        out,
-        "\n{yes} of the thesis's findings reproduce in direction, {no} do not, {na} could not be evaluated with this config.\n"
-    );
 
     let _ = writeln!(out, "## Plots\n");
     for s in scenarios {
         let _ = writeln!(
             out,
-            "- `{}`: {}",
+            "- `{}` (`{}`): {}",
             s.name,
+            s.profile.name(),
             crate::plots::file_names(s).join(", ")
         );
     }

@@ -11,7 +11,7 @@
 //! - `results.csv`, `results.json`: every run's metrics; `summary.csv`: mean ± std;
 //!   `curves.csv`: mean cumulative-mean curves; `plots/`; `report.md`.
 
-use crate::config::{PolicyKind, ReproduceConfig, ScenarioKind, ScenarioPlan, Trial};
+use crate::config::{PolicyKind, ReproduceConfig, ScenarioKind, ScenarioPlan, Trial, profile_root};
 use crate::error::{ExperimentError, Result};
 use crate::metrics::{
     Metric, RunMetrics, Stat, cumulative_mean, cumulative_mean_where, pheromone_series,
@@ -21,6 +21,7 @@ use crate::output::{Csv, num, read_json, write_json};
 use crate::policies::{AnyPolicy, BuiltinPolicy, HeuristicPolicy, NeutralPolicy, load_learned};
 use crate::record::Snapshot;
 use crate::runner::{record_episode, run_seed};
+use pherl_env::RewardProfile;
 use pherl_env::{MultiAgentEnv, ScenarioEnv, make_env};
 use pherl_learn::{Algorithm, LearnConfig, TrainOptions};
 use pherl_util::Progress;
@@ -160,6 +161,8 @@ pub struct ScenarioResults {
     pub methods: Vec<MethodResults>,
     /// Training summaries of the learned methods.
     pub training: Vec<TrainingInfo>,
+    /// The reward profile it ran under.
+    pub profile: RewardProfile,
     /// The scenario's action names, in index order.
     pub action_names: Vec<String>,
     /// Index of its neutral action (what `neutral` always takes).
@@ -167,6 +170,15 @@ pub struct ScenarioResults {
 }
 
 impl ScenarioResults {
+    /// The plan name, suffixed `-{profile}` for a profile other than `as_printed` (plot
+    /// file names).
+    pub fn tag(&self) -> String {
+        match self.profile {
+            RewardProfile::AsPrinted => self.name.clone(),
+            p => format!("{}-{}", self.name, p.name()),
+        }
+    }
+
     /// The results of `method`, if evaluated.
     pub fn method(&self, method: PolicyKind) -> Option<&MethodResults> {
         self.methods.iter().find(|m| m.method == method)
@@ -538,9 +550,10 @@ pub fn eval(
     progress: &dyn Progress,
 ) -> Result<EvalSummary> {
     cfg.validate()?;
-    let plan = cfg.plan(scenario)?;
-    let default_dir = cfg
-        .output
+    // The first reward profile of the protocol (its checkpoints, its reward weights).
+    let profile = cfg.reward_profiles[0];
+    let plan = &cfg.plan(scenario)?.under(profile);
+    let default_dir = profile_root(&cfg.output, profile)
         .join("checkpoints")
         .join(&plan.name)
         .join(policy.name());
@@ -577,46 +590,51 @@ pub fn reproduce(
     let pool = thread_pool(cfg.threads)?;
     let mut scenarios = Vec::new();
     let (mut total, mut computed) = (0, 0);
-    for plan in &cfg.scenarios {
-        let mut training = Vec::new();
-        let mut methods = Vec::new();
-        for &method in &cfg.methods {
-            let ckpt = out_dir
-                .join("checkpoints")
-                .join(&plan.name)
-                .join(method.name());
-            if method.is_learned() {
-                training.push(train_method(plan, method, &plan.learn, &ckpt, progress)?);
+    for &profile in &cfg.reward_profiles {
+        let root = profile_root(out_dir, profile);
+        for plan in &cfg.scenarios {
+            let plan = &plan.under(profile);
+            let mut training = Vec::new();
+            let mut methods = Vec::new();
+            for &method in &cfg.methods {
+                let ckpt = root
+                    .join("checkpoints")
+                    .join(&plan.name)
+                    .join(method.name());
+                if method.is_learned() {
+                    training.push(train_method(plan, method, &plan.learn, &ckpt, progress)?);
+                }
+                let prepared = prepare(plan, method, Some(&ckpt))?;
+                let n = cfg.seeds.len() * plan.trials.len();
+                let what = format!("eval {} on {}", method.name(), plan.name);
+                progress.start(&what, "runs", n as u64, 0);
+                let runs_dir = root.join("runs").join(&plan.name).join(method.name());
+                let (runs, c) = evaluate_method(
+                    cfg,
+                    plan,
+                    method,
+                    &prepared,
+                    Some(&runs_dir),
+                    &pool,
+                    progress,
+                )?;
+                progress.finish();
+                total += runs.len();
+                computed += c;
+                methods.push(method_results(plan, method, runs));
             }
-            let prepared = prepare(plan, method, Some(&ckpt))?;
-            let n = cfg.seeds.len() * plan.trials.len();
-            let what = format!("eval {} on {}", method.name(), plan.name);
-            progress.start(&what, "runs", n as u64, 0);
-            let runs_dir = out_dir.join("runs").join(&plan.name).join(method.name());
-            let (runs, c) = evaluate_method(
-                cfg,
-                plan,
-                method,
-                &prepared,
-                Some(&runs_dir),
-                &pool,
-                progress,
-            )?;
-            progress.finish();
-            total += runs.len();
-            computed += c;
-            methods.push(method_results(plan, method, runs));
+            let spec = build_env(plan, PolicyKind::Neutral, None)?.spec().clone();
+            scenarios.push(ScenarioResults {
+                name: plan.name.clone(),
+                kind: plan.kind(),
+                algorithm: plan.learn.algorithm,
+                methods,
+                training,
+                profile,
+                action_names: spec.action_names,
+                neutral_action: spec.neutral_action as usize,
+            });
         }
-        let spec = build_env(plan, PolicyKind::Neutral, None)?.spec().clone();
-        scenarios.push(ScenarioResults {
-            name: plan.name.clone(),
-            kind: plan.kind(),
-            algorithm: plan.learn.algorithm,
-            methods,
-            training,
-            action_names: spec.action_names,
-            neutral_action: spec.neutral_action as usize,
-        });
     }
     write_tables(out_dir, &scenarios)?;
     crate::plots::write_all(&out_dir.join("plots"), &scenarios)?;
@@ -689,8 +707,9 @@ fn record_runs(cfg: &ReproduceConfig, out_dir: &Path) -> Result<Vec<crate::repla
 }
 
 /// Columns of `results.csv` after the run's identity.
-pub const RUN_COLUMNS: [&str; 7] = [
+pub const RUN_COLUMNS: [&str; 8] = [
     "scenario",
+    "profile",
     "method",
     "seed",
     "trial",
@@ -727,10 +746,11 @@ fn write_tables(out_dir: &Path, scenarios: &[ScenarioResults]) -> Result<()> {
     header.extend(actions.iter().map(|a| format!("share_{a}")));
     let mut runs_csv = Csv::new(&header);
     let mut summary_csv = Csv::new(&[
-        "scenario", "method", "metric", "mean", "std", "n", "seed_std",
+        "scenario", "profile", "method", "metric", "mean", "std", "n", "seed_std",
     ]);
     let mut curves_csv = Csv::new(&[
         "scenario",
+        "profile",
         "method",
         "step",
         "pheromone_gini",
@@ -746,6 +766,7 @@ fn write_tables(out_dir: &Path, scenarios: &[ScenarioResults]) -> Result<()> {
             for r in &m.runs {
                 let mut row = vec![
                     r.scenario.clone(),
+                    s.profile.name().to_string(),
                     r.method.name().to_string(),
                     r.seed.to_string(),
                     r.trial.to_string(),
@@ -763,7 +784,7 @@ fn write_tables(out_dir: &Path, scenarios: &[ScenarioResults]) -> Result<()> {
                 row.extend(actions.iter().map(|a| num(r.metrics.share(a))));
                 runs_csv.row(&row);
                 json_runs.push(serde_json::json!({
-                    "scenario": r.scenario, "method": r.method, "seed": r.seed,
+                    "scenario": r.scenario, "profile": s.profile, "method": r.method, "seed": r.seed,
                     "trial": r.trial, "vehicles": r.params.vehicles,
                     "depart_speed": r.params.depart_speed, "episode_seed": r.episode_seed,
                     "metrics": r.metrics,
@@ -772,6 +793,7 @@ fn write_tables(out_dir: &Path, scenarios: &[ScenarioResults]) -> Result<()> {
             for (metric, st) in &m.summary {
                 summary_csv.row(&[
                     s.name.clone(),
+                    s.profile.name().to_string(),
                     m.method.name().to_string(),
                     metric.name().to_string(),
                     st.mean.to_string(),
@@ -786,12 +808,17 @@ fn write_tables(out_dir: &Path, scenarios: &[ScenarioResults]) -> Result<()> {
             );
             let c = &m.curves;
             for t in 0..c.pheromone_gini.len() {
-                let mut row = vec![s.name.clone(), m.method.name().to_string(), t.to_string()];
+                let mut row = vec![
+                    s.name.clone(),
+                    s.profile.name().to_string(),
+                    m.method.name().to_string(),
+                    t.to_string(),
+                ];
                 row.extend(c.all().iter().map(|v| num(v.get(t).copied())));
                 curves_csv.row(&row);
             }
         }
-        json_summary.insert(s.name.clone(), serde_json::Value::Object(per_method));
+        json_summary.insert(s.tag(), serde_json::Value::Object(per_method));
     }
     runs_csv.write(&out_dir.join("results.csv"))?;
     summary_csv.write(&out_dir.join("summary.csv"))?;

@@ -47,7 +47,8 @@ fn quick_profile_report_is_complete_finite_and_matches_the_raw_csv() {
         .scenarios
         .iter()
         .map(|p| p.trials.len() * cfg.seeds.len() * cfg.methods.len())
-        .sum();
+        .sum::<usize>()
+        * cfg.reward_profiles.len();
     assert_eq!(s.runs_total, runs_expected);
     assert_eq!(s.runs_computed, runs_expected);
 
@@ -100,10 +101,12 @@ fn quick_profile_report_is_complete_finite_and_matches_the_raw_csv() {
     let col = |name: &str| header.iter().position(|h| h == name).unwrap();
     let labels: HashMap<&str, Metric> = Metric::ALL.iter().map(|m| (m.label(), *m)).collect();
     let mut scenario = String::new();
+    let mut profile = String::new();
     let mut checked = 0;
     for line in report.lines() {
         if let Some(rest) = line.strip_prefix("### Table ") {
             scenario = rest.split('`').nth(1).unwrap().to_string();
+            profile = rest.split('`').nth(3).unwrap().to_string();
             continue;
         }
         let cells: Vec<&str> = line.split('|').map(str::trim).collect();
@@ -136,7 +139,11 @@ fn quick_profile_report_is_complete_finite_and_matches_the_raw_csv() {
             let ours = cells[at];
             let vals: Vec<f64> = rows
                 .iter()
-                .filter(|r| r[col("scenario")] == scenario && r[col("method")] == method.name())
+                .filter(|r| {
+                    r[col("scenario")] == scenario
+                        && r[col("profile")] == profile
+                        && r[col("method")] == method.name()
+                })
                 .filter_map(|r| r[col(metric.name())].parse::<f64>().ok())
                 .collect();
             if ours == "—" {
@@ -173,7 +180,7 @@ fn quick_profile_report_is_complete_finite_and_matches_the_raw_csv() {
         }
     }
     assert!(
-        checked >= 3 * cfg.methods.len() * 7,
+        checked >= 3 * cfg.methods.len() * 7 * cfg.reward_profiles.len(),
         "checked only {checked} cells"
     );
 
@@ -200,10 +207,12 @@ fn quick_profile_report_is_complete_finite_and_matches_the_raw_csv() {
     let mut actions: Vec<String> = Vec::new();
     for line in diag.lines() {
         if let Some(rest) = line.strip_prefix("### `") {
+            let mut parts = rest.split('`');
+            let (name, prof) = (parts.next().unwrap(), parts.nth(1).unwrap());
             sc = s
                 .scenarios
                 .iter()
-                .find(|x| x.name == rest.trim_end_matches('`'));
+                .find(|x| x.name == name && x.profile.name() == prof);
             continue;
         }
         let cells: Vec<&str> = line.split('|').map(str::trim).collect();
@@ -224,7 +233,11 @@ fn quick_profile_report_is_complete_finite_and_matches_the_raw_csv() {
         };
         let csv: Vec<&Vec<String>> = rows
             .iter()
-            .filter(|r| r[col("scenario")] == scen.name && r[col("method")] == m.method.name())
+            .filter(|r| {
+                r[col("scenario")] == scen.name
+                    && r[col("profile")] == scen.profile.name()
+                    && r[col("method")] == m.method.name()
+            })
             .collect();
         let dec: Vec<f64> = csv
             .iter()

@@ -119,6 +119,7 @@ impl RunConfig {
             methods: PolicyKind::ALL.to_vec(),
             threads: 0,
             metrics: MetricConfig::default(),
+            reward_profiles: vec![pherl_env::RewardProfile::AsPrinted],
             record: Vec::new(),
         };
         cfg.validate().context("eval")?;

@@ -193,6 +193,52 @@ impl PheromoneConfig {
     }
 }
 
+/// A named set of reward weights (a documented alternative, never a silent change):
+/// applied to a scenario config by [`ScenarioConfig::apply_reward_profile`]
+/// (crate::ScenarioConfig).
+///
+/// - `as_printed` (default): the weights as the thesis prints them (eq. 6.6 on the
+///   highway, eq. 6.7 / eq. 6.8 at junctions); the config is left as it is.
+/// - `aligned`: every step costs. At junctions the step penalty is −1, eq. 6.6's value,
+///   instead of eq. 6.7's −0.1: as printed, `exp(−β·MAD) − 0.1 > 0` for every MAD below
+///   2.3, so a moving junction agent earns reward for every step it lingers (measured:
+///   TD3-PERL learns to yield until the step limit). On the highway the MAD term is
+///   weighted ½: as printed, `exp(−β·MAD) − 1` is −0.06 to −0.08 per step at the usual
+///   MADs, so PERL's time signal is 12–18× weaker than IRL's −1; weighted ½, a step costs
+///   at least 0.5 whatever the field (finishing earlier is always better, PERL's time
+///   signal is at least half IRL's) while equalising the field still earns up to 0.5 per
+///   step — the largest weight that keeps the time penalty dominant by a margin equal to
+///   the MAD term's own range.
+#[derive(
+    Debug, Clone, Copy, Default, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize,
+)]
+#[serde(rename_all = "snake_case")]
+pub enum RewardProfile {
+    /// The thesis's weights as printed.
+    #[default]
+    AsPrinted,
+    /// Junction step penalty −1 (eq. 6.6); highway MAD term weighted ½.
+    Aligned,
+}
+
+impl RewardProfile {
+    /// Every profile.
+    pub const ALL: [RewardProfile; 2] = [RewardProfile::AsPrinted, RewardProfile::Aligned];
+
+    /// snake_case name.
+    pub fn name(self) -> &'static str {
+        match self {
+            RewardProfile::AsPrinted => "as_printed",
+            RewardProfile::Aligned => "aligned",
+        }
+    }
+
+    /// The junction step penalty under `aligned` (eq. 6.6's).
+    pub const ALIGNED_JUNCTION_STEP_PENALTY: f32 = -1.0;
+    /// The highway MAD weight under `aligned`.
+    pub const ALIGNED_HIGHWAY_MAD_WEIGHT: f32 = 0.5;
+}
+
 pub(crate) fn check_reward_value(c: &Check, key: &str, v: f32) -> Result<(), EnvError> {
     c.f64(key, f64::from(v), Range::closed(-1e6, 1e6))
 }

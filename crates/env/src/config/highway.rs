@@ -4,7 +4,9 @@
 use serde::{Deserialize, Serialize};
 
 use super::check::{Check, Range, fmt_num};
-use super::common::{Control, PheromoneConfig, VehicleConfig, check_common, check_reward_value};
+use super::common::{
+    Control, PheromoneConfig, RewardProfile, VehicleConfig, check_common, check_reward_value,
+};
 use super::{KindInfo, Scenario};
 use crate::error::EnvError;
 
@@ -16,6 +18,8 @@ pub struct HighwayRewardConfig {
     pub step_penalty: f32,
     /// Added for each intended illegal action. Default −0.1.
     pub illegal_penalty: f32,
+    /// Weight of the `exp(−β·MAD)` term, in [0, 100]. Default 1 (as printed).
+    pub mad_weight: f32,
 }
 
 impl Default for HighwayRewardConfig {
@@ -23,6 +27,7 @@ impl Default for HighwayRewardConfig {
         HighwayRewardConfig {
             step_penalty: -1.0,
             illegal_penalty: -0.1,
+            mad_weight: 1.0,
         }
     }
 }
@@ -190,7 +195,12 @@ impl Default for HighwayConfig {
 impl HighwayRewardConfig {
     pub(crate) fn validate(&self, c: &Check) -> Result<(), EnvError> {
         check_reward_value(c, "step_penalty", self.step_penalty)?;
-        check_reward_value(c, "illegal_penalty", self.illegal_penalty)
+        check_reward_value(c, "illegal_penalty", self.illegal_penalty)?;
+        c.f64(
+            "mad_weight",
+            f64::from(self.mad_weight),
+            Range::closed(0.0, 100.0),
+        )
     }
 }
 
@@ -346,6 +356,11 @@ impl Scenario for HighwayConfig {
     }
     fn build(&self) -> Result<crate::ScenarioEnv, EnvError> {
         Ok(crate::ScenarioEnv::Highway(crate::HighwayEnv::new(self)?))
+    }
+    fn apply_reward_profile(&mut self, profile: RewardProfile) {
+        if profile == RewardProfile::Aligned {
+            self.reward.mad_weight = RewardProfile::ALIGNED_HIGHWAY_MAD_WEIGHT;
+        }
     }
 }
 

@@ -10,7 +10,9 @@
 use serde::{Deserialize, Serialize};
 
 use super::check::{Check, Range, fmt_num};
-use super::common::{Control, PheromoneConfig, VehicleConfig, check_common, check_reward_value};
+use super::common::{
+    Control, PheromoneConfig, RewardProfile, VehicleConfig, check_common, check_reward_value,
+};
 use super::{KindInfo, Scenario};
 use crate::error::EnvError;
 
@@ -29,6 +31,8 @@ pub struct JunctionRewardConfig {
     pub step_penalty: f32,
     /// Added for each intended illegal action. Default −0.5.
     pub illegal_penalty: f32,
+    /// Weight of the `exp(−β·MAD)` term, in [0, 100]. Default 1 (as printed).
+    pub mad_weight: f32,
 }
 
 impl Default for JunctionRewardConfig {
@@ -39,6 +43,7 @@ impl Default for JunctionRewardConfig {
             rest_speed: 0.1,
             step_penalty: -0.1,
             illegal_penalty: -0.5,
+            mad_weight: 1.0,
         }
     }
 }
@@ -181,6 +186,11 @@ impl JunctionRewardConfig {
         check_reward_value(c, "at_rest_penalty", self.at_rest_penalty)?;
         check_reward_value(c, "step_penalty", self.step_penalty)?;
         check_reward_value(c, "illegal_penalty", self.illegal_penalty)?;
+        c.f64(
+            "mad_weight",
+            f64::from(self.mad_weight),
+            Range::closed(0.0, 100.0),
+        )?;
         c.f64(
             "rest_speed",
             f64::from(self.rest_speed),
@@ -351,6 +361,11 @@ macro_rules! impl_junction_scenario {
             }
             fn build(&self) -> Result<crate::ScenarioEnv, EnvError> {
                 Ok(crate::ScenarioEnv::Junction($build(self)?))
+            }
+            fn apply_reward_profile(&mut self, profile: RewardProfile) {
+                if profile == RewardProfile::Aligned {
+                    self.reward.step_penalty = RewardProfile::ALIGNED_JUNCTION_STEP_PENALTY;
+                }
             }
         }
     };

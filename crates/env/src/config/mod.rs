@@ -28,7 +28,7 @@ mod common;
 mod highway;
 mod junction;
 
-pub use common::{Control, FeatureKind, PheromoneConfig, VehicleConfig};
+pub use common::{Control, FeatureKind, PheromoneConfig, RewardProfile, VehicleConfig};
 pub use highway::{
     BlockageAnchor, BlockageConfig, DepartLanes, HighwayConfig, HighwayDemandConfig,
     HighwayRewardConfig,
@@ -170,6 +170,8 @@ pub trait Scenario: std::fmt::Debug {
     /// Builds the environment (called by [`make_env`](crate::make_env) after
     /// [`validate`](Self::validate)).
     fn build(&self) -> Result<crate::ScenarioEnv, EnvError>;
+    /// Sets the reward weights `profile` names (see [`RewardProfile`]).
+    fn apply_reward_profile(&mut self, profile: RewardProfile);
 }
 
 impl<'de> Deserialize<'de> for ScenarioConfig {
@@ -310,6 +312,12 @@ impl ScenarioConfig {
     /// Sets who drives.
     pub fn set_control(&mut self, control: Control) {
         self.scenario_mut().set_control(control);
+    }
+
+    /// Sets the reward weights of a named profile ([`RewardProfile`]); `as_printed`
+    /// leaves the config as it is.
+    pub fn apply_reward_profile(&mut self, profile: RewardProfile) {
+        self.scenario_mut().apply_reward_profile(profile);
     }
 
     /// A stable identifier of what a policy trained on this scenario depends on
