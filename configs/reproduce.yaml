@@ -10,11 +10,19 @@
 # (Tables 6.7, 6.11: up to 100 on each incoming leg).
 output: results/reproduce
 seeds: [0, 1, 2, 3, 4]
-methods: [builtin, heuristic, irl, perl]
+methods: [builtin, heuristic, irl, perl, neutral]
+# Both reward profiles (pherl_env::RewardProfile): as_printed (eq. 6.6-6.8 as printed)
+# and aligned (every step costs: junction step penalty -1 as eq. 6.6, highway MAD term
+# weighted 0.5); aligned trains and evaluates under profiles/aligned/.
+reward_profiles: [as_printed, aligned]
 threads: 0
 metrics:
   recovery_tolerance: 0.1   # §6.3.4
   equilibrium_warmup: 10
+  # §6.3.1 "we normalize our pheromone values in the range 0 to 1 (from -1 to +1)": shift
+  # reads v as (v + 1)/2 (the text's map); per_step_minmax (each step's range over the
+  # zones) and clip0 (max(v, 0)) are the other readings. Gini, entropy and recovery time follow it.
+  pheromone_scale: shift
 scenarios:
   - name: highway           # §6.4.1, Table 6.15: 3 lanes, 1000 m, 4 zones per lane
     scenario:
@@ -83,4 +91,4 @@ scenarios:
       total_steps: 5000000
       eval_every: 500000
       early_stop_patience: 5
-      td3: {buffer_size: 5000000, learning_starts: 180000}
+      td3: {buffer_size: 5000000, learning_starts: 180000, epsilon_decay_steps: 500000}   # epsilon over 1/10 of the budget, as the 1e6-step default

@@ -23,6 +23,7 @@
 //! on each leg").
 
 use crate::error::{ExperimentError, Result};
+use pherl_env::RewardProfile;
 use pherl_env::ScenarioConfig;
 use pherl_env::config::Control;
 use pherl_learn::{Algorithm, LearnConfig};
@@ -33,7 +34,7 @@ use std::path::PathBuf;
 /// with what the report needs to know of it ([`pherl_env::KindInfo`]).
 pub use pherl_env::ScenarioKind;
 
-/// The four evaluated methods of §6.2.
+/// The evaluated methods: the four of §6.2 and a constant baseline.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum PolicyKind {
@@ -45,24 +46,38 @@ pub enum PolicyKind {
     Irl,
     /// The learner with pheromone observation and reward (PERL).
     Perl,
+    /// Not in the thesis: every agent always takes the env's neutral action (`stay` on
+    /// the highway, `go` at junctions) — what doing nothing clever scores, and the
+    /// constant policy a collapsed learner equals.
+    Neutral,
 }
 
 impl PolicyKind {
-    /// Every method, in the thesis's column order.
-    pub const ALL: [PolicyKind; 4] = [
+    /// Every method: the thesis's four in its column order, then `neutral`.
+    pub const ALL: [PolicyKind; 5] = [
+        PolicyKind::Builtin,
+        PolicyKind::Heuristic,
+        PolicyKind::Irl,
+        PolicyKind::Perl,
+        PolicyKind::Neutral,
+    ];
+
+    /// The thesis's four methods (§6.2), in its column order.
+    pub const THESIS: [PolicyKind; 4] = [
         PolicyKind::Builtin,
         PolicyKind::Heuristic,
         PolicyKind::Irl,
         PolicyKind::Perl,
     ];
 
-    /// snake_case name (`builtin`, `heuristic`, `irl`, `perl`).
+    /// snake_case name (`builtin`, `heuristic`, `irl`, `perl`, `neutral`).
     pub fn name(self) -> &'static str {
         match self {
             PolicyKind::Builtin => "builtin",
             PolicyKind::Heuristic => "heuristic",
             PolicyKind::Irl => "irl",
             PolicyKind::Perl => "perl",
+            PolicyKind::Neutral => "neutral",
         }
     }
 
@@ -71,8 +86,14 @@ impl PolicyKind {
         PolicyKind::ALL.into_iter().find(|p| p.name() == s)
     }
 
-    /// Column of the method in the thesis's tables.
-    pub fn column(self) -> usize {
+    /// Column of the method in the thesis's tables (`None` for `neutral`, which the
+    /// thesis does not have).
+    pub fn thesis_column(self) -> Option<usize> {
+        PolicyKind::THESIS.iter().position(|&m| m == self)
+    }
+
+    /// Index of the method in [`PolicyKind::ALL`] (plot colours).
+    pub fn index(self) -> usize {
         self as usize
     }
 
@@ -92,6 +113,7 @@ impl PolicyKind {
             PolicyKind::Heuristic => "HP".into(),
             PolicyKind::Irl => format!("{alg}-IRL"),
             PolicyKind::Perl => format!("{alg}-PERL"),
+            PolicyKind::Neutral => "neutral".into(),
         }
     }
 
@@ -102,7 +124,9 @@ impl PolicyKind {
         let mut c = base.clone();
         match self {
             PolicyKind::Builtin => c.set_control(Control::Builtin),
-            PolicyKind::Heuristic | PolicyKind::Perl => c.set_control(Control::Agents),
+            PolicyKind::Heuristic | PolicyKind::Perl | PolicyKind::Neutral => {
+                c.set_control(Control::Agents)
+            }
             PolicyKind::Irl => {
                 c.set_control(Control::Agents);
                 let p = c.pheromone_mut();
@@ -171,6 +195,10 @@ pub struct MetricConfig {
     pub recovery_tolerance: f64,
     /// Steps skipped before looking for the time to equilibrium, in [0, 100000].
     pub equilibrium_warmup: u32,
+    /// How pheromone values in `[-1, 1]` are read as the non-negative values Gini and
+    /// entropy need (§6.3.1); see [`crate::metrics::PheromoneScale`]. Default `shift`,
+    /// the map the thesis's text states.
+    pub pheromone_scale: crate::metrics::PheromoneScale,
 }
 
 impl Default for MetricConfig {
@@ -178,6 +206,7 @@ impl Default for MetricConfig {
         MetricConfig {
             recovery_tolerance: crate::metrics::RECOVERY_TOLERANCE,
             equilibrium_warmup: 10,
+            pheromone_scale: crate::metrics::PheromoneScale::default(),
         }
     }
 }
@@ -188,6 +217,7 @@ impl MetricConfig {
         crate::metrics::MetricOptions {
             recovery_tolerance: self.recovery_tolerance,
             equilibrium_warmup: self.equilibrium_warmup as usize,
+            pheromone_scale: self.pheromone_scale,
         }
     }
 }
@@ -229,6 +259,12 @@ pub struct ReproduceConfig {
     /// Metric options.
     #[serde(default)]
     pub metrics: MetricConfig,
+    /// Reward profiles to run the whole protocol under ([`RewardProfile`]: `as_printed`,
+    /// the default, and `aligned`); each trains and evaluates separately. `as_printed`
+    /// writes to the output folder's top level, another profile under
+    /// `profiles/{profile}/`.
+    #[serde(default = "d_profiles")]
+    pub reward_profiles: Vec<RewardProfile>,
     /// The scenarios.
     pub scenarios: Vec<ScenarioPlan>,
     /// Runs to record step by step for the replay viewer (`replays/` in the output
@@ -258,8 +294,30 @@ fn d_output() -> PathBuf {
     PathBuf::from("results/reproduce")
 }
 
+fn d_profiles() -> Vec<RewardProfile> {
+    vec![RewardProfile::AsPrinted]
+}
+
 fn d_methods() -> Vec<PolicyKind> {
     PolicyKind::ALL.to_vec()
+}
+
+impl ScenarioPlan {
+    /// This plan with its scenario's reward weights set to `profile`'s.
+    pub fn under(&self, profile: RewardProfile) -> ScenarioPlan {
+        let mut p = self.clone();
+        p.scenario.apply_reward_profile(profile);
+        p
+    }
+}
+
+/// Where a profile's checkpoints and runs live inside the output folder: the folder
+/// itself for `as_printed`, `profiles/{profile}/` otherwise.
+pub fn profile_root(out_dir: &std::path::Path, profile: RewardProfile) -> PathBuf {
+    match profile {
+        RewardProfile::AsPrinted => out_dir.to_path_buf(),
+        p => out_dir.join("profiles").join(p.name()),
+    }
 }
 
 impl ReproduceConfig {
@@ -324,7 +382,21 @@ impl ReproduceConfig {
             return Err(ExperimentError::invalid(
                 "methods",
                 "[]",
-                "a non-empty subset of [builtin, heuristic, irl, perl]",
+                "a non-empty subset of [builtin, heuristic, irl, perl, neutral]",
+            ));
+        }
+        if self.reward_profiles.is_empty() {
+            return Err(ExperimentError::invalid(
+                "reward_profiles",
+                "[]",
+                "a non-empty subset of [as_printed, aligned]",
+            ));
+        }
+        if let Some(d) = first_duplicate(&self.reward_profiles) {
+            return Err(ExperimentError::invalid(
+                "reward_profiles",
+                d.name(),
+                "distinct profiles",
             ));
         }
         if let Some(d) = first_duplicate(&self.methods) {

@@ -30,14 +30,15 @@ fn register_font() {
     });
 }
 
-/// Line colour of the i-th method (builtin, HP, IRL, PERL).
+/// Line colour of the i-th method (builtin, HP, IRL, PERL, neutral).
 fn method_color(i: usize) -> RGBColor {
     [
         RGBColor(90, 90, 90),
         RGBColor(230, 140, 20),
         RGBColor(40, 110, 200),
         RGBColor(200, 30, 40),
-    ][i % 4]
+        RGBColor(120, 170, 60),
+    ][i % 5]
 }
 
 fn action_color(a: u32) -> RGBColor {
@@ -407,18 +408,18 @@ fn bar_metrics(info: &KindInfo) -> Vec<(Metric, &'static str, &'static str)> {
 pub fn file_names(s: &ScenarioResults) -> Vec<String> {
     let mut v: Vec<String> = curve_sets()
         .iter()
-        .map(|c| format!("{}-{}", s.name, c.0))
+        .map(|c| format!("{}-{}", s.tag(), c.0))
         .collect();
     v.extend(
         bar_metrics(s.kind.info())
             .iter()
-            .map(|b| format!("{}-{}", s.name, b.1)),
+            .map(|b| format!("{}-{}", s.tag(), b.1)),
     );
     for m in &s.methods {
         for snap in m.runs.iter().flat_map(|r| &r.snapshots) {
             v.push(format!(
                 "{}-snapshot-{}-step{}",
-                s.name,
+                s.tag(),
                 m.method.name(),
                 snap.step
             ));
@@ -438,12 +439,12 @@ pub fn write_all(dir: &Path, scenarios: &[ScenarioResults]) -> Result<Vec<PathBu
             let series: Vec<(String, usize, Vec<f64>)> = s
                 .methods
                 .iter()
-                .map(|m| (m.label.clone(), m.method.column(), pick(&m.curves).clone()))
+                .map(|m| (m.label.clone(), m.method.index(), pick(&m.curves).clone()))
                 .collect();
-            let title = format!("{title} — {}", s.name);
+            let title = format!("{title} — {}", s.tag());
             files.extend(both(
                 dir,
-                &format!("{}-{stem}", s.name),
+                &format!("{}-{stem}", s.tag()),
                 |a| lines(a, &title, y, &series),
                 |a| lines(a, &title, y, &series),
             )?);
@@ -455,13 +456,13 @@ pub fn write_all(dir: &Path, scenarios: &[ScenarioResults]) -> Result<Vec<PathBu
                 .filter_map(|m| {
                     m.summary
                         .get(&metric)
-                        .map(|st| (m.label.clone(), m.method.column(), st.mean, st.std))
+                        .map(|st| (m.label.clone(), m.method.index(), st.mean, st.std))
                 })
                 .collect();
-            let title = format!("{title} — {}", s.name);
+            let title = format!("{title} — {}", s.tag());
             files.extend(both(
                 dir,
-                &format!("{}-{stem}", s.name),
+                &format!("{}-{stem}", s.tag()),
                 |a| bars(a, &title, metric.name(), &data),
                 |a| bars(a, &title, metric.name(), &data),
             )?);
@@ -473,7 +474,8 @@ pub fn write_all(dir: &Path, scenarios: &[ScenarioResults]) -> Result<Vec<PathBu
                         "{} — {} — step {} (seed {}, trial {})",
                         s.name, m.label, snap.step, r.seed, r.trial
                     );
-                    let stem = format!("{}-snapshot-{}-step{}", s.name, m.method.name(), snap.step);
+                    let stem =
+                        format!("{}-snapshot-{}-step{}", s.tag(), m.method.name(), snap.step);
                     files.extend(both(
                         dir,
                         &stem,
