@@ -32,8 +32,8 @@
 
 use pherl_pheromone::Field;
 use pherl_traffic::{
-    ConnectionId, Demand, Departure, FoeFilter, JunctionCommand, JunctionControl, JunctionId,
-    Network, RightOfWay, SimConfig, Simulation, VehicleId, records::HALTING_SPEED,
+    ConnectionId, Demand, Departure, EdgeId, FoeFilter, JunctionCommand, JunctionControl,
+    JunctionId, Network, RightOfWay, SimConfig, Simulation, VehicleId, records::HALTING_SPEED,
 };
 
 use crate::agents::{AgentSlots, Event, Slot, agent_slot_accessors};
@@ -41,7 +41,7 @@ use crate::api::{BoxSpace, EnvSpec, MultiAgentEnv, StepOut};
 use crate::common::{SEED_SIM, feature_set, sub_seed, vehicle_type};
 use crate::config::{
     Control, FeatureKind, GridConfig, IntersectionConfig, JunctionDemandConfig, JunctionParts,
-    JunctionRewardConfig,
+    JunctionRewardConfig, ScenarioConfig,
 };
 use crate::error::EnvError;
 use crate::obs::{
@@ -57,21 +57,14 @@ pub const JUNCTION_FEATURES: [FeatureKind; 3] = [
     FeatureKind::WaitingTime,
 ];
 
-/// Which junction scenario.
-#[derive(Debug, Clone, PartialEq)]
-pub enum JunctionLayout {
-    /// The single intersection.
-    Intersection(IntersectionConfig),
-    /// A grid.
-    Grid(GridConfig),
-}
-
 /// A junction scenario as a [`MultiAgentEnv`].
 #[derive(Debug, Clone)]
 pub struct JunctionEnv {
-    layout: JunctionLayout,
+    config: ScenarioConfig,
     spec: EnvSpec,
     net: Network,
+    /// One route per flow, in flow order.
+    routes: Vec<Vec<EdgeId>>,
     zones: LegZones,
     /// Per zone: whether the leg enters a junction.
     enters: Vec<bool>,
@@ -107,9 +100,11 @@ impl JunctionEnv {
     pub fn intersection(cfg: &IntersectionConfig) -> Result<Self, EnvError> {
         cfg.validate()?;
         let net = Network::intersection(cfg.leg_length, cfg.vehicle.max_speed)?;
+        let routes = net.builtin_routes().to_vec();
         Self::build(
-            JunctionLayout::Intersection(cfg.clone()),
+            ScenarioConfig::Intersection(cfg.clone()),
             net,
+            routes,
             &cfg.parts(),
             cfg.control,
             LegDiffusion::IncomingToOutgoing,
@@ -120,18 +115,25 @@ impl JunctionEnv {
     pub fn grid(cfg: &GridConfig) -> Result<Self, EnvError> {
         cfg.validate()?;
         let net = Network::grid(cfg.rows, cfg.cols, cfg.leg_length, cfg.vehicle.max_speed)?;
+        let routes = net.builtin_routes().to_vec();
         Self::build(
-            JunctionLayout::Grid(cfg.clone()),
+            ScenarioConfig::Grid(cfg.clone()),
             net,
+            routes,
             &cfg.parts(),
             cfg.control,
             LegDiffusion::OthersToIncoming,
         )
     }
 
-    fn build(
-        layout: JunctionLayout,
+    /// A junction scenario on `net` (unilane legs, one flow per route of `routes`) with
+    /// the parameters `p` of `config` (validated by the caller), reset with seed 0. The
+    /// intersection, the grid and any scenario on other junction networks (`merge`) are
+    /// built by it.
+    pub(crate) fn build(
+        config: ScenarioConfig,
         net: Network,
+        routes: Vec<Vec<EdgeId>>,
         p: &JunctionParts,
         control: Control,
         mode: LegDiffusion,
@@ -174,7 +176,7 @@ impl JunctionEnv {
             names.push(n.into());
         }
         debug_assert_eq!(names.len(), junction_obs_dim(with_ph));
-        let flows = net.builtin_routes().len();
+        let flows = routes.len();
         let spec = EnvSpec {
             observation: BoxSpace { low, high, names },
             action_count: 2,
@@ -192,7 +194,15 @@ impl JunctionEnv {
         let enters = (0..zones.len() as u32)
             .map(|z| zones.enters_junction(z))
             .collect();
-        let sim = Self::build_sim(&net, p.demand, p.vehicle, p.step_length, control, 0)?;
+        let sim = Self::build_sim(
+            &net,
+            &routes,
+            p.demand,
+            p.vehicle,
+            p.step_length,
+            control,
+            0,
+        )?;
         let core = AgentSlots::new(
             &spec,
             nv,
@@ -203,7 +213,8 @@ impl JunctionEnv {
             control,
         );
         let mut env = JunctionEnv {
-            layout,
+            config,
+            routes,
             spec,
             zones,
             enters,
@@ -233,6 +244,7 @@ impl JunctionEnv {
 
     fn build_sim(
         net: &Network,
+        routes: &[Vec<EdgeId>],
         demand: &JunctionDemandConfig,
         vehicle: &crate::config::VehicleConfig,
         step_length: f64,
@@ -241,7 +253,7 @@ impl JunctionEnv {
     ) -> Result<Simulation, EnvError> {
         let mut d = Demand::new();
         d.types[0] = vehicle_type(vehicle);
-        for r in net.builtin_routes() {
+        for r in routes {
             let route = d.add_route(r.clone());
             d.add_flow(
                 Departure {
@@ -269,9 +281,9 @@ impl JunctionEnv {
 
     agent_slot_accessors!();
 
-    /// Which scenario and its configuration.
-    pub fn layout(&self) -> &JunctionLayout {
-        &self.layout
+    /// The scenario's configuration.
+    pub fn config(&self) -> &ScenarioConfig {
+        &self.config
     }
     /// The zones (legs): ids, labels, edges, junctions entered / left.
     pub fn zones(&self) -> &[ZoneInfo] {
@@ -436,6 +448,7 @@ impl MultiAgentEnv for JunctionEnv {
     fn reset(&mut self, seed: u64, out: &mut StepOut) {
         self.sim = Self::build_sim(
             &self.net,
+            &self.routes,
             &self.demand_cfg,
             &self.vehicle,
             self.step_length,

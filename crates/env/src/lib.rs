@@ -74,6 +74,7 @@ pub mod config;
 pub mod error;
 pub mod highway;
 pub mod junction;
+pub mod merge;
 pub mod obs;
 pub mod scenario;
 pub mod zones;

@@ -226,7 +226,11 @@ macro_rules! impl_junction_parts {
 
 impl_junction_parts!(IntersectionConfig, GridConfig);
 
-fn validate_junction(prefix: &str, p: &JunctionParts, n_zones: usize) -> Result<(), EnvError> {
+pub(crate) fn validate_junction(
+    prefix: &str,
+    p: &JunctionParts,
+    n_zones: usize,
+) -> Result<(), EnvError> {
     let c = Check::new(prefix);
     c.f64(
         "leg_length",
@@ -293,7 +297,7 @@ impl GridConfig {
 }
 
 /// How the experiments report a junction scenario.
-const JUNCTION_INFO: KindInfo = KindInfo {
+pub(crate) const JUNCTION_INFO: KindInfo = KindInfo {
     demand_unit: "vehicles per flow",
     lane_changes: false,
     disturbances: false,

@@ -28,15 +28,16 @@ mod common;
 mod highway;
 mod junction;
 
+pub(crate) use check::fmt_num;
 pub use common::{Control, FeatureKind, PheromoneConfig, VehicleConfig};
 pub use highway::{
     BlockageAnchor, BlockageConfig, DepartLanes, HighwayConfig, HighwayDemandConfig,
     HighwayRewardConfig,
 };
-pub(crate) use junction::JunctionParts;
 pub use junction::{
     GridConfig, IntersectionConfig, JunctionDemandConfig, JunctionRewardConfig, JunctionRulesConfig,
 };
+pub(crate) use junction::{JUNCTION_INFO, JunctionParts, validate_junction};
 
 /// Registers the scenarios, one line each: `Variant(ConfigType) = "kind"`. Generates
 /// [`ScenarioConfig`] (one variant per scenario, tagged by `kind`), [`ScenarioKind`]
@@ -117,6 +118,8 @@ scenarios! {
     Intersection(IntersectionConfig) = "intersection",
     /// N×M grid of unsignalized intersections (§6.4.3; 2×2 by default).
     Grid(GridConfig) = "grid",
+    /// Two single-lane roads merging into one (not in the thesis; `docs/EXTENDING.md`).
+    Merge(crate::merge::MergeConfig) = "merge",
 }
 
 /// What the experiments need to know about a scenario kind to report it (rows of the
