@@ -121,6 +121,9 @@ impl Scenario for MergeConfig {
     fn reserve_slots(&mut self, vehicles: u32) {
         self.0.reserve_slots(vehicles);
     }
+    fn vehicle(&self) -> &VehicleConfig {
+        self.0.vehicle()
+    }
     fn vehicle_mut(&mut self) -> &mut VehicleConfig {
         self.0.vehicle_mut()
     }

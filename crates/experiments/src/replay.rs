@@ -529,11 +529,7 @@ fn write_frame(s: &mut Vec<u8>, f: &Frame) {
 }
 
 fn vehicle_length(cfg: &ScenarioConfig) -> f64 {
-    match cfg {
-        ScenarioConfig::Highway(c) => c.vehicle.length,
-        ScenarioConfig::Intersection(c) => c.vehicle.length,
-        ScenarioConfig::Grid(c) => c.vehicle.length,
-    }
+    cfg.scenario().vehicle().length
 }
 
 /// The header's fields after `type`, `format` and `version`, which [`Recorder::new`]

@@ -332,6 +332,9 @@ impl Scenario for HighwayConfig {
     fn reserve_slots(&mut self, vehicles: u32) {
         self.max_agents = self.max_agents.max(vehicles);
     }
+    fn vehicle(&self) -> &VehicleConfig {
+        &self.vehicle
+    }
     fn vehicle_mut(&mut self) -> &mut VehicleConfig {
         &mut self.vehicle
     }

@@ -346,6 +346,9 @@ macro_rules! impl_junction_scenario {
             fn reserve_slots(&mut self, vehicles: u32) {
                 self.max_agents_per_flow = self.max_agents_per_flow.max(vehicles);
             }
+            fn vehicle(&self) -> &VehicleConfig {
+                &self.vehicle
+            }
             fn vehicle_mut(&mut self) -> &mut VehicleConfig {
                 &mut self.vehicle
             }

@@ -166,6 +166,8 @@ pub trait Scenario: std::fmt::Debug {
     /// Raises the agent-slot cap (`max_agents`, `max_agents_per_flow`) to at least
     /// `vehicles` (counted as in [`set_demand`](Self::set_demand)).
     fn reserve_slots(&mut self, vehicles: u32);
+    /// Vehicle parameters.
+    fn vehicle(&self) -> &VehicleConfig;
     /// Vehicle parameters, mutably.
     fn vehicle_mut(&mut self) -> &mut VehicleConfig;
     /// The layout part of [`ScenarioConfig::scenario_id`], e.g. `highway-3l-1000m-4z-100a`.

@@ -11,7 +11,6 @@
 use crate::cmd::eval::is_run_config;
 use crate::run_config::{EvalSection, RunConfig};
 use anyhow::{Context, Result, bail};
-use pherl_env::ScenarioConfig;
 use pherl_experiments::replay::{RecordRequest, TrialChoice, inline_html, record};
 use pherl_experiments::{PolicyKind, ReproduceConfig, Trial};
 use std::path::Path;
@@ -84,13 +83,7 @@ fn run_protocol(run: &RunConfig) -> Result<ReproduceConfig> {
         Err(e) if run.eval.is_some() => Err(e),
         Err(_) => {
             let mut own = run.clone();
-            let trial = match &run.scenario {
-                ScenarioConfig::Highway(c) => (c.demand.vehicles, c.demand.depart_speed),
-                ScenarioConfig::Intersection(c) => {
-                    (c.demand.vehicles_per_flow, c.demand.depart_speed)
-                }
-                ScenarioConfig::Grid(c) => (c.demand.vehicles_per_flow, c.demand.depart_speed),
-            };
+            let trial = run.scenario.scenario().demand();
             own.eval = Some(EvalSection {
                 trials: vec![Trial {
                     vehicles: trial.0,
