@@ -236,7 +236,11 @@ macro_rules! impl_junction_parts {
 
 impl_junction_parts!(IntersectionConfig, GridConfig);
 
-fn validate_junction(prefix: &str, p: &JunctionParts, n_zones: usize) -> Result<(), EnvError> {
+pub(crate) fn validate_junction(
+    prefix: &str,
+    p: &JunctionParts,
+    n_zones: usize,
+) -> Result<(), EnvError> {
     let c = Check::new(prefix);
     c.f64(
         "leg_length",
@@ -303,7 +307,7 @@ impl GridConfig {
 }
 
 /// How the experiments report a junction scenario.
-const JUNCTION_INFO: KindInfo = KindInfo {
+pub(crate) const JUNCTION_INFO: KindInfo = KindInfo {
     demand_unit: "vehicles per flow",
     lane_changes: false,
     disturbances: false,
@@ -351,6 +355,9 @@ macro_rules! impl_junction_scenario {
             }
             fn reserve_slots(&mut self, vehicles: u32) {
                 self.max_agents_per_flow = self.max_agents_per_flow.max(vehicles);
+            }
+            fn vehicle(&self) -> &VehicleConfig {
+                &self.vehicle
             }
             fn vehicle_mut(&mut self) -> &mut VehicleConfig {
                 &mut self.vehicle

@@ -28,15 +28,16 @@ mod common;
 mod highway;
 mod junction;
 
+pub(crate) use check::fmt_num;
 pub use common::{Control, FeatureKind, PheromoneConfig, RewardProfile, VehicleConfig};
 pub use highway::{
     BlockageAnchor, BlockageConfig, DepartLanes, HighwayConfig, HighwayDemandConfig,
     HighwayRewardConfig,
 };
-pub(crate) use junction::JunctionParts;
 pub use junction::{
     GridConfig, IntersectionConfig, JunctionDemandConfig, JunctionRewardConfig, JunctionRulesConfig,
 };
+pub(crate) use junction::{JUNCTION_INFO, JunctionParts, validate_junction};
 
 /// Registers the scenarios, one line each: `Variant(ConfigType) = "kind"`. Generates
 /// [`ScenarioConfig`] (one variant per scenario, tagged by `kind`), [`ScenarioKind`]
@@ -117,6 +118,8 @@ scenarios! {
     Intersection(IntersectionConfig) = "intersection",
     /// N×M grid of unsignalized intersections (§6.4.3; 2×2 by default).
     Grid(GridConfig) = "grid",
+    /// Two single-lane roads merging into one (not in the thesis; `docs/EXTENDING.md`).
+    Merge(crate::merge::MergeConfig) = "merge",
 }
 
 /// What the experiments need to know about a scenario kind to report it (rows of the
@@ -163,6 +166,8 @@ pub trait Scenario: std::fmt::Debug {
     /// Raises the agent-slot cap (`max_agents`, `max_agents_per_flow`) to at least
     /// `vehicles` (counted as in [`set_demand`](Self::set_demand)).
     fn reserve_slots(&mut self, vehicles: u32);
+    /// Vehicle parameters.
+    fn vehicle(&self) -> &VehicleConfig;
     /// Vehicle parameters, mutably.
     fn vehicle_mut(&mut self) -> &mut VehicleConfig;
     /// The layout part of [`ScenarioConfig::scenario_id`], e.g. `highway-3l-1000m-4z-100a`.
