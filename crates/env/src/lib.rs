@@ -6,8 +6,7 @@
 //! crates — the highway, single-intersection and grid scenarios: their YAML
 //! configuration ([`config`]), zones, perception and diffusion graphs ([`zones`]),
 //! observations, action masks and rewards ([`obs`], [`highway`], [`junction`]), one type
-//! over all of them ([`ScenarioEnv`], built by [`make_env`]) and benchmarks
-//! ([`mod@bench`]). It does not learn (that is `pherl-learn`) and does not simulate
+//! over all of them ([`ScenarioEnv`], built by [`make_env`]). It does not learn (that is `pherl-learn`) and does not simulate
 //! vehicles itself (that is `pherl-traffic`).
 //!
 //! # Example
@@ -68,7 +67,6 @@
 #![warn(missing_docs)]
 
 mod agents;
-pub mod bench;
 mod common;
 pub mod config;
 pub mod error;

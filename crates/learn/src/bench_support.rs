@@ -1,5 +1,7 @@
-//! Hooks for `benches/learn.rs`: learners on synthetic data at a scenario's shapes, so
-//! the SGD hot paths can be timed without an environment. Not a stable API.
+//! Hooks for `pherl-bench`'s `benches/learn.rs` (and the `learning_diag` example):
+//! learners on synthetic data at a scenario's shapes, so the SGD hot paths can be timed
+//! without an environment. They reach into the learners' internals, so they stay in this
+//! crate, compiled only with the `bench` feature. Not a stable API.
 
 use crate::config::{Algorithm, LearnConfig};
 use crate::ppo::Ppo;

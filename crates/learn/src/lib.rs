@@ -16,6 +16,7 @@
 //! Table 4.1's methods 3 and 4 (pheromones in the observation and the reward) are env
 //! switches; methods 1 and 2 are [`PheromoneIntegration`] here.
 
+#[cfg(feature = "bench")]
 #[doc(hidden)]
 pub mod bench_support;
 pub mod buffer;

@@ -47,7 +47,6 @@
 
 #![warn(missing_docs)]
 
-pub mod bench;
 pub mod blockage;
 pub mod builders;
 pub mod error;

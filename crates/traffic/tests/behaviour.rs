@@ -1,5 +1,7 @@
 //! Behavioural tests with numbers derived by hand.
 
+mod common;
+
 use pherl_traffic::*;
 
 fn lone(dt: f64, road: f64) -> Simulation {
@@ -444,14 +446,14 @@ fn insertion_waits_for_room() {
 #[test]
 fn same_seed_same_trajectories_other_seed_differs() {
     let run = |seed| {
-        let mut s = pherl_traffic::bench::highway_case().unwrap();
+        let mut s = common::highway_with_blockage();
         s.step();
         let mut sim = {
             let mut c = s.config().clone();
             c.seed = seed;
             let net = s.network().clone();
             let _ = &mut s;
-            let hw = pherl_traffic::bench::highway_case().unwrap();
+            let hw = common::highway_with_blockage();
             let _ = hw;
             let mut d = Demand::new();
             let r = d.add_route(net.builtin_routes()[0].clone());

@@ -3,6 +3,8 @@
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicUsize, Ordering};
 
+mod common;
+
 use pherl_traffic::*;
 
 struct Counting;
@@ -39,7 +41,7 @@ fn step_does_not_allocate_after_warm_up() {
         "allocator not counting"
     );
     // Highway with blockage and built-in lane changes, including commanded queries.
-    let mut hw = pherl_traffic::bench::highway_case().unwrap();
+    let mut hw = common::highway_with_blockage();
     for _ in 0..5 {
         hw.step();
     }
@@ -55,7 +57,7 @@ fn step_does_not_allocate_after_warm_up() {
     assert_eq!(n, 0, "highway: {n} allocations in 120 steps");
 
     // Grid with 4,000 vehicles and junction conflicts.
-    let mut grid = pherl_traffic::bench::grid_case_sized(5, 5, 400.0, 4000).unwrap();
+    let mut grid = common::filled_grid(5, 5, 400.0, 4000);
     for _ in 0..5 {
         grid.step();
     }

@@ -1,7 +1,7 @@
 //! `pherl bench`: throughput of the hot paths, as a table or as JSON lines.
 //!
-//! The measurements live in the library crates (`pherl_traffic::bench`, ...) so that the
-//! criterion benches and this command time the same cases.
+//! The measurements live in `pherl-bench` (`pherl_bench::sim`, `pherl_bench::env`), beside
+//! the criterion benches, so that both time the same cases.
 
 use anyhow::{Result, bail};
 use clap::Subcommand;
@@ -36,7 +36,7 @@ pub fn run(what: BenchWhat) -> Result<()> {
     match what {
         BenchWhat::Sim { json, seconds } => {
             check_seconds(seconds)?;
-            let results = pherl_traffic::bench::run_sim_benchmarks(seconds)?;
+            let results = pherl_bench::sim::run_sim_benchmarks(seconds)?;
             if !json {
                 println!("{:<36} {:>24} {:>10}", "case", "vehicle-updates/s", "steps");
             }
@@ -63,7 +63,7 @@ pub fn run(what: BenchWhat) -> Result<()> {
         }
         BenchWhat::Env { json, seconds } => {
             check_seconds(seconds)?;
-            let results = pherl_env::bench::run_env_benchmarks(seconds)?;
+            let results = pherl_bench::env::run_env_benchmarks(seconds)?;
             if !json {
                 println!(
                     "{:<36} {:>8} {:>18} {:>22}",

@@ -4,7 +4,7 @@
 use std::hint::black_box;
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
-use pherl_env::bench::{FastRng, cases, run_episode};
+use pherl_bench::env::{FastRng, cases, run_episode};
 use pherl_env::{MultiAgentEnv, StepOut, make_env};
 
 fn bench_episodes(c: &mut Criterion) {

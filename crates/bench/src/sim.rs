@@ -1,5 +1,6 @@
 //! Simulator benchmark cases and a timing harness, shared by the criterion bench
-//! (`benches/sim_step.rs`) and the `pherl bench sim` command.
+//! (`benches/sim_step.rs`) and the `pherl bench sim` command (moved here from
+//! `pherl_traffic::bench`, so the simulator's public API holds no timing code).
 //!
 //! A *vehicle update* is one running vehicle advanced by one step (plan + move + lane
 //! change + counters); the rate is vehicle updates / wall-clock seconds of `step()` calls
@@ -19,12 +20,10 @@
 
 use std::time::Instant;
 
-use crate::Blockage;
-use crate::error::TrafficError;
-use crate::insertion::{Demand, Departure};
-use crate::network::{Network, RightOfWay};
-use crate::sim::{JunctionControl, SimConfig, Simulation};
-use crate::vehicles::LaneChangeModel;
+use pherl_traffic::{
+    Blockage, Demand, Departure, JunctionControl, LaneChangeModel, Network, RightOfWay, SimConfig,
+    Simulation, TrafficError,
+};
 
 /// Timed steps per repetition of the grid case.
 pub const GRID_STEPS: u64 = 100;

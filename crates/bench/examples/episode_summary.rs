@@ -1,7 +1,7 @@
 //! One episode per scenario and control (random policy for the agents), summarised:
-//! `cargo run --release -p pherl-env --example episode_summary`.
+//! `cargo run --release -p pherl-bench --example episode_summary`.
 
-use pherl_env::bench::{FastRng, run_episode};
+use pherl_bench::env::{FastRng, run_episode};
 use pherl_env::config::{GridConfig, HighwayConfig, IntersectionConfig};
 use pherl_env::{Control, MultiAgentEnv, ScenarioConfig, StepOut, make_env};
 

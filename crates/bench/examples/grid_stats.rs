@@ -1,6 +1,6 @@
 //! Prints how the benchmark grid evolves (vehicles present, mean speed, conflicts).
 fn main() {
-    let mut sim = pherl_traffic::bench::grid_case().expect("grid");
+    let mut sim = pherl_bench::sim::grid_case().expect("grid");
     for k in 0..=300u32 {
         if k % 50 == 0 {
             let s = sim.last_step_stats();

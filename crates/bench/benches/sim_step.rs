@@ -1,7 +1,7 @@
-//! Criterion bench of the simulator step on the two cases of `pherl_traffic::bench`.
+//! Criterion bench of the simulator step on the two cases of `pherl_bench::sim`.
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
-use pherl_traffic::bench::{GRID_STEPS, grid_case, highway_case};
+use pherl_bench::sim::{GRID_STEPS, grid_case, highway_case};
 
 fn bench(c: &mut Criterion) {
     let mut g = c.benchmark_group("sim_step");

@@ -4,7 +4,7 @@ fn main() {
         .nth(1)
         .and_then(|s| s.parse().ok())
         .unwrap_or(3.0);
-    for r in pherl_traffic::bench::run_sim_benchmarks(secs).expect("bench cases") {
+    for r in pherl_bench::sim::run_sim_benchmarks(secs).expect("bench cases") {
         println!(
             "{{\"case\":\"{}\",\"vehicle_updates_per_sec\":{:.0},\"steps\":{},\"vehicle_updates\":{},\"seconds\":{:.4}}}",
             r.case, r.vehicle_updates_per_sec, r.steps, r.vehicle_updates, r.seconds

@@ -1,15 +1,13 @@
 //! Agent-steps per second of a random policy on each scenario, single environment and
 //! vectorised over 2 threads (`pherl bench env`; the criterion bench `env_step` shares
-//! the case builders). An agent-step is one action of one active agent; the time
+//! the case builders; moved here from `pherl_env::bench`). An agent-step is one action of one active agent; the time
 //! includes the simulator step, the field update, observation, mask and reward
 //! building, and episode resets.
 
 use std::time::Instant;
 
-use crate::api::{MultiAgentEnv, StepOut};
-use crate::config::{GridConfig, HighwayConfig, IntersectionConfig, ScenarioConfig};
-use crate::error::EnvError;
-use crate::scenario::{ScenarioEnv, make_env, make_vec_env};
+use pherl_env::config::{GridConfig, HighwayConfig, IntersectionConfig, ScenarioConfig};
+use pherl_env::{EnvError, MultiAgentEnv, ScenarioEnv, StepOut, VecEnv, make_env, make_vec_env};
 
 /// One benchmark case.
 #[derive(Debug, Clone)]
@@ -185,9 +183,7 @@ pub fn run_case(case: &BenchCase, min_seconds: f64) -> Result<EnvBenchResult, En
         let n = spec.num_slots;
         let mut actions = vec![0u32; n * v.len()];
         v.reset();
-        let step = |v: &mut crate::vec_env::VecEnv<ScenarioEnv>,
-                    actions: &mut [u32],
-                    rng: &mut FastRng| {
+        let step = |v: &mut VecEnv<ScenarioEnv>, actions: &mut [u32], rng: &mut FastRng| {
             let mut k = 0;
             for (i, o) in v.outs().iter().enumerate() {
                 if !o.episode_done {

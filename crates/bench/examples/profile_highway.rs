@@ -1,6 +1,6 @@
 //! Runs the highway benchmark case for a fixed number of episodes (for `perf stat` /
 //! `perf record`): `profile_highway [EPISODES]`.
-use pherl_env::bench::{FastRng, highway_case_config, run_episode};
+use pherl_bench::env::{FastRng, highway_case_config, run_episode};
 use pherl_env::{MultiAgentEnv, StepOut, make_env};
 
 fn main() {
