@@ -85,7 +85,9 @@ pub use pherl_env_api::vec_env;
 
 pub use api::{BoxSpace, EnvSpec, MultiAgentEnv, StepOut, masked_argmax};
 pub use common::EpisodeStats;
-pub use config::{Control, KindInfo, RewardProfile, Scenario, ScenarioConfig, ScenarioKind};
+pub use config::{
+    Control, KindInfo, RewardProfile, Scenario, ScenarioConfig, ScenarioKind, yaml_options,
+};
 pub use error::EnvError;
 pub use highway::HighwayEnv;
 pub use junction::JunctionEnv;

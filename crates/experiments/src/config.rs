@@ -325,10 +325,8 @@ impl ReproduceConfig {
     /// messages.
     pub fn from_yaml_str(text: &str, origin: &str) -> Result<Self> {
         // YAML 1.2 booleans only: `yes`/`off` for a boolean is an error, not a guess.
-        let mut options = serde_saphyr::Options::default();
-        options.strict_booleans = true;
         let cfg: ReproduceConfig =
-            serde_saphyr::from_str_with_options(text, options).map_err(|e| {
+            serde_saphyr::from_str_with_options(text, pherl_env::yaml_options()).map_err(|e| {
                 ExperimentError::Parse {
                     path: origin.to_string(),
                     message: e.to_string(),

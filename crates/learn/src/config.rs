@@ -131,8 +131,12 @@ impl LearnConfig {
 
     /// Parses YAML (unknown keys are errors) and validates.
     pub fn from_yaml_str(text: &str) -> Result<Self, ConfigError> {
-        let cfg: LearnConfig =
-            serde_saphyr::from_str(text).map_err(|e| ConfigError::Parse(e.to_string()))?;
+        // YAML 1.2 booleans only, as every pherl config reader (`pherl_env::yaml_options`;
+        // learn does not depend on the env crate): `yes`/`off` for a boolean is an error.
+        let mut options = serde_saphyr::Options::default();
+        options.strict_booleans = true;
+        let cfg: LearnConfig = serde_saphyr::from_str_with_options(text, options)
+            .map_err(|e| ConfigError::Parse(e.to_string()))?;
         cfg.validate()?;
         Ok(cfg)
     }

@@ -20,12 +20,9 @@ use std::path::Path;
 /// The largest config file read (bytes); shipped configs are a few KiB.
 pub const MAX_CONFIG_BYTES: u64 = 8 * 1024 * 1024;
 
-/// The YAML options every config is parsed with (see the module doc).
-pub fn yaml_options() -> serde_saphyr::Options {
-    let mut options = serde_saphyr::Options::default();
-    options.strict_booleans = true;
-    options
-}
+/// The YAML options every config is parsed with (see the module doc): the env's, so that
+/// every reader of pherl's configs agrees.
+pub use pherl_env::yaml_options;
 
 /// Reads `path` as UTF-8 text, once: a regular file of at most [`MAX_CONFIG_BYTES`] or a
 /// pipe yielding at most that much; anything else is refused.

@@ -203,9 +203,11 @@ pub struct Built {
 impl NetworkFile {
     /// Parses the YAML text of `file`.
     pub fn from_yaml(file: &str, text: &str) -> Result<Self> {
-        serde_saphyr::from_str(text).map_err(|e| SumoError::Yaml {
-            file: file.into(),
-            message: e.to_string(),
+        serde_saphyr::from_str_with_options(text, pherl_env::yaml_options()).map_err(|e| {
+            SumoError::Yaml {
+                file: file.into(),
+                message: e.to_string(),
+            }
         })
     }
 

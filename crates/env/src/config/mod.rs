@@ -235,11 +235,22 @@ impl Default for ScenarioConfig {
     }
 }
 
+/// The YAML options every pherl config is parsed with, by every reader (the env's loaders,
+/// the CLI, `pherl reproduce`, the SUMO bridge's network files, the Python binding): YAML
+/// 1.2 booleans only. YAML 1.1's `yes`/`no`/`on`/`off`/`y`/`n` are refused for a boolean
+/// key (serde-saphyr's `strict_booleans`), so `in_reward: off` is an error naming the key,
+/// never a silent `false`.
+pub fn yaml_options() -> serde_saphyr::Options {
+    let mut options = serde_saphyr::Options::default();
+    options.strict_booleans = true;
+    options
+}
+
 impl ScenarioConfig {
     /// Parses a scenario section from YAML (unknown keys are errors) and validates it.
     pub fn from_yaml_str(text: &str) -> Result<Self, EnvError> {
-        let cfg: ScenarioConfig =
-            serde_saphyr::from_str(text).map_err(|e| EnvError::Yaml(e.to_string()))?;
+        let cfg: ScenarioConfig = serde_saphyr::from_str_with_options(text, yaml_options())
+            .map_err(|e| EnvError::Yaml(e.to_string()))?;
         cfg.validate()?;
         Ok(cfg)
     }
@@ -262,7 +273,8 @@ impl ScenarioConfig {
         struct Run {
             scenario: ScenarioConfig,
         }
-        let run: Run = serde_saphyr::from_str(text).map_err(|e| EnvError::Yaml(e.to_string()))?;
+        let run: Run = serde_saphyr::from_str_with_options(text, yaml_options())
+            .map_err(|e| EnvError::Yaml(e.to_string()))?;
         run.scenario.validate()?;
         Ok(run.scenario)
     }
@@ -452,6 +464,26 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("line 3") && e.contains("headwai"), "{e}");
+    }
+
+    #[test]
+    fn yaml_1_1_booleans_are_refused_by_every_env_loader() {
+        for word in ["off", "on", "yes", "no", "y", "n"] {
+            let section = format!("kind: highway\npheromone: {{in_reward: {word}}}\n");
+            let e = ScenarioConfig::from_yaml_str(&section)
+                .unwrap_err()
+                .to_string();
+            assert!(e.contains("in_reward"), "{word}: {e}");
+            let run = format!("scenario:\n  kind: highway\n  pheromone: {{in_reward: {word}}}\n");
+            let e = ScenarioConfig::from_run_config_str(&run)
+                .unwrap_err()
+                .to_string();
+            assert!(e.contains("in_reward"), "{word}: {e}");
+        }
+        // YAML 1.2's booleans still are.
+        let c = ScenarioConfig::from_yaml_str("kind: highway\npheromone: {in_reward: False}\n")
+            .unwrap();
+        assert!(!c.pheromone().in_reward);
     }
 
     #[test]
