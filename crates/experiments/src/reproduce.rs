@@ -316,7 +316,10 @@ fn train_method(
         learn.total_steps,
         dir.display()
     ));
-    let opts = TrainOptions { progress };
+    let opts = TrainOptions {
+        progress,
+        ..TrainOptions::default()
+    };
     let s = pherl_learn::train(|_| proto.clone(), learn, dir, &scenario_id, opts).map_err(
         |source| ExperimentError::Learn {
             scenario: plan.name.clone(),

@@ -527,6 +527,7 @@ impl Ppo {
     }
 
     /// Policy and value forward of the first `rows` buffer rows (benches).
+    #[cfg(feature = "bench")]
     pub(crate) fn forward_rows(&mut self, rows: usize) -> f32 {
         let d = self.obs_dim;
         self.act_actor

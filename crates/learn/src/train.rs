@@ -47,12 +47,31 @@ pub struct TrainOptions<'a> {
     /// Where progress goes (the `pherl` command line shows a bar or lines; the default,
     /// [`NoProgress`], shows nothing). One job, `train`, counted in agent-steps.
     pub progress: &'a dyn Progress,
+    /// On resume, accept a config that differs from the checkpoint's in any key but the
+    /// [`STRUCTURAL_KEYS`] (the user asked for it: `pherl train --force`, which records the
+    /// change). Off by default: any difference but `total_steps` and `threads` is refused.
+    pub accept_config_changes: bool,
 }
+
+/// Learner keys that cannot change on resume, even with
+/// [`TrainOptions::accept_config_changes`]: they fix the algorithm, the method, the
+/// networks' shapes and the replay buffer the checkpoint holds.
+pub const STRUCTURAL_KEYS: [&str; 8] = [
+    "algorithm",
+    "pheromone_integration",
+    "ppo.hidden",
+    "ppo.activation",
+    "td3.hidden",
+    "td3.activation",
+    "td3.discrete",
+    "td3.buffer_size",
+];
 
 impl Default for TrainOptions<'_> {
     fn default() -> Self {
         TrainOptions {
             progress: &NoProgress,
+            accept_config_changes: false,
         }
     }
 }
@@ -234,16 +253,22 @@ fn evaluate<E: MultiAgentEnv>(
 }
 
 /// First field (dotted path) where two configs differ, ignoring `total_steps` and
-/// `threads` (which may change on resume), with both values as JSON.
+/// `threads` (which may change on resume), with both values as JSON; with `structural_only`,
+/// only a difference in one of the [`STRUCTURAL_KEYS`] counts.
 fn config_difference(
     given: &LearnConfig,
     recorded: &LearnConfig,
+    structural_only: bool,
 ) -> Option<(String, String, String)> {
     fn diff(
         path: &str,
         a: &serde_json::Value,
         b: &serde_json::Value,
+        structural_only: bool,
     ) -> Option<(String, String, String)> {
+        if structural_only && !path.is_empty() && STRUCTURAL_KEYS.contains(&path) {
+            return (a != b).then(|| (path.to_string(), a.to_string(), b.to_string()));
+        }
         match (a, b) {
             (serde_json::Value::Object(x), serde_json::Value::Object(y)) => {
                 for (k, va) in x {
@@ -257,22 +282,27 @@ fn config_difference(
                     }
                     match y.get(k) {
                         Some(vb) => {
-                            if let Some(d) = diff(&p, va, vb) {
+                            if let Some(d) = diff(&p, va, vb, structural_only) {
                                 return Some(d);
                             }
                         }
-                        None => return Some((p, va.to_string(), "(absent)".into())),
+                        None if !structural_only => {
+                            return Some((p, va.to_string(), "(absent)".into()));
+                        }
+                        None => {}
                     }
                 }
                 None
             }
-            _ if a != b => Some((path.to_string(), a.to_string(), b.to_string())),
+            _ if a != b && !structural_only => {
+                Some((path.to_string(), a.to_string(), b.to_string()))
+            }
             _ => None,
         }
     }
     let a = serde_json::to_value(given).ok()?;
     let b = serde_json::to_value(recorded).ok()?;
-    diff("", &a, &b)
+    diff("", &a, &b, structural_only)
 }
 
 /// Appends metric rows to `metrics.csv` and `metrics.jsonl`.
@@ -473,7 +503,9 @@ where
         let st: RunState = serde_json::from_str(&state)
             .map_err(|e| LearnError::corrupt(&ckpt_path, format!("state: {e}")))?;
         st.policy.check(&ckpt_path, scenario_id, &spec)?;
-        if let Some((field, given, recorded)) = config_difference(cfg, &st.config) {
+        if let Some((field, given, recorded)) =
+            config_difference(cfg, &st.config, opts.accept_config_changes)
+        {
             return Err(LearnError::ConfigMismatch {
                 path: ckpt_path,
                 field,

@@ -99,6 +99,7 @@ fn held_out(n: u64) -> Vec<u64> {
 fn quiet() -> TrainOptions<'static> {
     TrainOptions {
         progress: &NoProgress,
+        ..TrainOptions::default()
     }
 }
 

@@ -534,24 +534,66 @@ fn resume_refuses_changed_settings_naming_them_unless_forced() {
     assert!(log.contains("scenario.pheromone.evaporation"), "log: {log}");
     assert!(log.contains("at agent-step 6"), "log: {log}");
 
-    // A learner setting cannot change mid-run, even forced.
-    let lr = write(
+    // A learner hyperparameter is refused without --force and accepted (and recorded)
+    // with it.
+    let batch = write(
         &dir,
-        "lr.yaml",
+        "batch.yaml",
         &std::fs::read_to_string(&changed)
             .unwrap()
             .replace("batch_size: 32", "batch_size: 64"),
     );
-    let out_lr = pherl(&[
+    let batch_args = |steps: &'static str, force: bool| {
+        let mut a = vec![
+            "train".to_string(),
+            batch.to_str().unwrap().to_string(),
+            "--out".into(),
+            out_s.to_string(),
+            "--steps".into(),
+            steps.into(),
+        ];
+        if force {
+            a.push("--force".into());
+        }
+        a
+    };
+    fn refs(a: &[String]) -> Vec<&str> {
+        a.iter().map(String::as_str).collect()
+    }
+    let unforced = batch_args("1200", false);
+    assert_refused(
+        &pherl(&refs(&unforced)),
+        &["learn.td3.batch_size", "--force"],
+        "learner change without --force",
+    );
+    let forced = batch_args("1200", true);
+    assert_ok(&pherl(&refs(&forced)), "forced learner change");
+    let log = std::fs::read_to_string(out.join("config-changes.log")).unwrap();
+    assert!(log.contains("learn.td3.batch_size"), "log: {log}");
+    assert!(
+        std::fs::read_to_string(out.join("run.yaml"))
+            .unwrap()
+            .contains("batch_size: 64")
+    );
+
+    // What the checkpoint's tensors depend on cannot change, even forced.
+    let hidden = write(
+        &dir,
+        "hidden.yaml",
+        &std::fs::read_to_string(&batch)
+            .unwrap()
+            .replace("batch_size: 64}", "batch_size: 64, hidden: [8, 8]}"),
+    );
+    let out_hidden = pherl(&[
         "train",
-        lr.to_str().unwrap(),
+        hidden.to_str().unwrap(),
         "--out",
         out_s,
         "--steps",
-        "1200",
+        "1500",
         "--force",
     ]);
-    assert_refused(&out_lr, &["learn.td3.batch_size"], "learner change");
+    assert_refused(&out_hidden, &["learn.td3.hidden"], "structural change");
 }
 
 // ---------------------------------------------------------------------------------------

@@ -16,6 +16,7 @@ pub fn tmp_dir(name: &str) -> PathBuf {
 pub fn quiet() -> TrainOptions<'static> {
     TrainOptions {
         progress: &NoProgress,
+        accept_config_changes: false,
     }
 }
 

@@ -6,9 +6,10 @@
 //! the run, threads never change results). A difference is refused, naming every key,
 //! unless `--force` is given; then scenario and eval changes are accepted and recorded in
 //! `DIR/config-changes.log` (the agent-step they took effect at, old and new values) and
-//! the new `run.yaml`. Learner settings cannot change mid-run even with `--force` (the
-//! optimiser state and the learner's own resume check depend on them): start a new
-//! `--out`. Before resuming, both `checkpoint.safetensors` and `best.safetensors` are
+//! the new `run.yaml`. With `--force` learner hyperparameters may change too (a learning
+//! rate, an entropy coefficient, the exploration schedule), but not the
+//! [`pherl_learn::STRUCTURAL_KEYS`] (algorithm, method, network shapes, replay buffer),
+//! which the checkpoint's tensors depend on: for those, start a new `--out`. Before resuming, both `checkpoint.safetensors` and `best.safetensors` are
 //! verified, so a damaged best policy is reported now rather than by a later `eval`.
 
 use crate::progress::TermProgress;
@@ -86,6 +87,7 @@ pub fn run(args: TrainArgs<'_>) -> Result<()> {
         &scenario_id,
         TrainOptions {
             progress: &TermProgress::new(true),
+            accept_config_changes: args.force,
         },
     )?;
     crate::config_file::write_yaml_atomic(&run_yaml, &resolved)?;
@@ -181,22 +183,27 @@ fn check_resume(
     if !args.force {
         bail!(
             "{} holds a run with other settings; refusing to resume with {} changed key(s):\n{listing}\n\
-             (use --force to continue the run with the new scenario/eval settings, recorded in \
+             (use --force to continue the run with the new settings, recorded in \
              config-changes.log, or choose another --out)",
             args.out.display(),
             differences.len()
         );
     }
-    let learner: Vec<&str> = differences
+    let structural: Vec<&str> = differences
         .iter()
         .map(|d| d.key.as_str())
-        .filter(|k| k.starts_with("learn."))
+        .filter(|k| {
+            k.strip_prefix("learn.")
+                .is_some_and(|k| pherl_learn::STRUCTURAL_KEYS.contains(&k))
+        })
         .collect();
-    if !learner.is_empty() {
+    if !structural.is_empty() {
         bail!(
-            "{}: learner settings cannot change mid-run, even with --force ({}); start a new --out",
+            "{}: {} cannot change mid-run, even with --force (they fix the algorithm, the \
+             method, the networks' shapes and the replay buffer of the checkpoint); start a \
+             new --out",
             args.out.display(),
-            learner.join(", ")
+            structural.join(", ")
         );
     }
     let steps = serde_json::from_str::<serde_json::Value>(&state.state_json)
