@@ -75,6 +75,7 @@ pub mod junction;
 pub mod merge;
 pub mod obs;
 pub mod scenario;
+pub mod scene;
 pub mod zones;
 
 /// The environment API (moved to the leaf crate `pherl-env-api`; re-exported so that

@@ -79,6 +79,14 @@ impl ScenarioEnv {
     pub fn sim_time(&self) -> f64 {
         self.sim().time()
     }
+    /// The simulation step Δt (s).
+    pub fn step_length(&self) -> f64 {
+        self.sim().step_length()
+    }
+    /// Vehicles in the episode's demand; vehicle ids are below it.
+    pub fn vehicle_count(&self) -> usize {
+        self.sim().vehicle_count()
+    }
     /// Whether every vehicle of the episode has arrived.
     pub fn all_arrived(&self) -> bool {
         self.sim().all_arrived()

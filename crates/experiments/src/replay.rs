@@ -8,7 +8,7 @@
 //! # Format `pherl-replay/1`
 //!
 //! One JSON object per line; numbers in SI units (m, s, m/s), positions in the network's
-//! x/y plane (y up; `pherl_traffic::geometry`: SUMO's lane layout), vehicle angles in
+//! x/y plane (y up; the env's `scene`: SUMO's lane layout), vehicle angles in
 //! SUMO's convention (degrees, 0 = north, clockwise).
 //!
 //! 1. A header, `{"type": "header", "format": "pherl-replay", "version": 1, ...}`: the
@@ -45,10 +45,8 @@ use crate::record::{EpisodeRecord, Series};
 use crate::reproduce::{build_env, fnv, prepare};
 use crate::runner::{StepObserver, record_episode_observed, run_seed};
 use pherl_env::config::Control;
-use pherl_env::zones::ZoneKind;
+use pherl_env::scene::{LANE_WIDTH, Scene, SceneZoneKind, VehiclePose};
 use pherl_env::{MultiAgentEnv, ScenarioConfig, ScenarioEnv, StepOut};
-use pherl_traffic::geometry::{Geometry, LANE_WIDTH};
-use pherl_traffic::{LaneId, Network};
 use serde_json::{Value, json};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -82,27 +80,6 @@ pub const VEHICLE_WIDTH: f64 = 1.8;
 pub const VIEWER_HTML: &str = include_str!("../../../viewer/index.html");
 /// The viewer's (empty) inline-data block.
 const DATA_BLOCK: &str = r#"<script id="pherl-data" type="application/x-ndjson"></script>"#;
-
-/// Points along `lane` from `start` to `end` m: the two ends for a straight lane, nine
-/// points along a curved (turning) one.
-fn lane_polyline(
-    geom: &Geometry,
-    lane: LaneId,
-    length: f64,
-    start: f64,
-    end: f64,
-) -> Vec<[f64; 2]> {
-    let sh = geom.shape(lane);
-    let mid = ((sh.p0.0 + sh.p2.0) / 2.0, (sh.p0.1 + sh.p2.1) / 2.0);
-    let straight = (sh.p1.0 - mid.0).hypot(sh.p1.1 - mid.1) < 1e-6;
-    let n = if straight || length <= 0.0 { 1 } else { 8 };
-    (0..=n)
-        .map(|k| {
-            let p = geom.pose(lane, start + (end - start) * f64::from(k) / f64::from(n));
-            [p.x, p.y]
-        })
-        .collect()
-}
 
 /// Appends the decimal digits of `n`.
 fn push_uint(s: &mut Vec<u8>, mut n: u64) {
@@ -246,13 +223,15 @@ impl ActionSource {
 /// once the next one is known, for arrivals and executed lane changes).
 pub struct Recorder {
     text: Vec<u8>,
-    geom: Geometry,
+    scene: Scene,
     meta: RecordMeta,
     source: ActionSource,
     pending: Option<Frame>,
     /// Per vehicle: index of its row in `pending`.
     pending_row: Vec<Option<usize>>,
     spare: Frame,
+    poses: Vec<VehiclePose>,
+    active_blockages: Vec<u32>,
     frames: u32,
 }
 
@@ -269,26 +248,27 @@ impl Recorder {
         };
         Recorder {
             text: Vec::with_capacity(1 << 20),
-            geom: Geometry::new(env.sim().network()),
+            scene: Scene::of(env),
             meta: meta.clone(),
             source,
             pending: None,
             pending_row: Vec::new(),
             spare: Frame::default(),
+            poses: Vec::new(),
+            active_blockages: Vec::new(),
             frames: 0,
         }
     }
 
     fn write_header(&mut self, env: &ScenarioEnv) {
         // The format's name and version first, so `head -c 80` tells what a file is.
-        let net = env.sim().network();
-        let header = header_json(env, net, &self.geom, &self.meta, self.source).to_string();
+        let header = header_json(env, &self.scene, &self.meta, self.source).to_string();
         let lead = format!(r#"{{"type":"header","format":"{FORMAT}","version":{VERSION},"#);
         self.text.extend_from_slice(lead.as_bytes());
         self.text
             .extend_from_slice(header.strip_prefix('{').unwrap_or(&header).as_bytes());
         self.text.push(b'\n');
-        self.pending_row = vec![None; env.spec().num_slots.max(env.sim().vehicle_count())];
+        self.pending_row = vec![None; env.spec().num_slots.max(env.vehicle_count())];
     }
 
     fn frame_of(
@@ -298,24 +278,17 @@ impl Recorder {
         actions: Option<&[u32]>,
         series: &Series,
     ) -> Frame {
-        let sim = env.sim();
         let spec = env.spec();
         let a_n = spec.action_count;
         let mut f = std::mem::take(&mut self.spare);
         f.rows.clear();
         f.t = out.step;
-        f.time = sim.time();
+        f.time = env.sim_time();
         f.field.clear();
         f.field.extend_from_slice(env.field().values());
+        self.scene.active_blockages(env, &mut self.active_blockages);
         f.blocked.clear();
-        let active_blockages: Vec<_> = sim
-            .blockages()
-            .iter()
-            .enumerate()
-            .filter(|(_, b)| b.active_at(f.time))
-            .collect();
-        f.blocked
-            .extend(active_blockages.iter().map(|(i, _)| *i as u32));
+        f.blocked.extend_from_slice(&self.active_blockages);
         let last = |v: &Vec<f64>| v.last().copied().unwrap_or(f64::NAN);
         f.metrics = [
             last(&series.pheromone_gini),
@@ -336,17 +309,12 @@ impl Recorder {
                 f.rows.push(row);
             }
         }
-        for id in sim.running_vehicles() {
-            let Some(v) = sim.vehicle(id) else { continue };
-            let s = id.0 as usize;
-            let p = self.geom.pose(v.lane, v.position);
-            let (x, y, angle) = (p.x, p.y, p.angle);
+        self.scene.vehicle_poses(env, &mut self.poses);
+        for v in &self.poses {
+            let s = v.id as usize;
             let active = out.active.get(s).copied().unwrap_or(false);
             let mut flags = 0;
-            if active_blockages
-                .iter()
-                .any(|(_, b)| b.lane == v.lane && v.position < b.start)
-            {
+            if v.blocked {
                 flags |= FLAG_BLOCKED;
             }
             let action = match (self.source, actions) {
@@ -365,13 +333,13 @@ impl Recorder {
                 }
             }
             f.rows.push(Row {
-                id: id.0,
-                x,
-                y,
-                angle,
-                lane: v.lane.0,
+                id: v.id,
+                x: v.x,
+                y: v.y,
+                angle: v.angle,
+                lane: v.lane,
                 lane_index: v.lane_index,
-                pos: v.position,
+                pos: v.pos,
                 speed: v.speed,
                 action,
                 flags,
@@ -534,111 +502,67 @@ fn vehicle_length(cfg: &ScenarioConfig) -> f64 {
 
 /// The header's fields after `type`, `format` and `version`, which [`Recorder::new`]
 /// writes first.
-fn header_json(
-    env: &ScenarioEnv,
-    net: &Network,
-    geom: &Geometry,
-    meta: &RecordMeta,
-    source: ActionSource,
-) -> Value {
+fn header_json(env: &ScenarioEnv, scene: &Scene, meta: &RecordMeta, source: ActionSource) -> Value {
     let spec = env.spec();
-    let nodes: Vec<Value> = net
-        .nodes()
+    let nodes: Vec<Value> = scene
+        .nodes
         .iter()
-        .map(|n| {
-            json!({"id": n.name, "x": r(n.x, 2), "y": r(n.y, 2),
-                   "junction": !n.connections.is_empty()})
+        .map(|n| json!({"id": n.name, "x": r(n.x, 2), "y": r(n.y, 2), "junction": n.junction}))
+        .collect();
+    let lanes: Vec<Value> = scene
+        .lanes
+        .iter()
+        .map(|l| {
+            json!({
+                "id": l.id,
+                "edge": l.edge,
+                "index": l.index,
+                "length": r(l.length, 3),
+                "speed": r(l.speed, 3),
+                "internal": l.internal(),
+                "connection": l.connection,
+                "shape": shape_json(&l.shape),
+            })
         })
         .collect();
-    let mut edge_lanes: Vec<Vec<u32>> = vec![Vec::new(); net.edge_count()];
-    let mut lanes = Vec::with_capacity(net.lanes().len());
-    let (mut x0, mut y0, mut x1, mut y1) = (f64::MAX, f64::MAX, f64::MIN, f64::MIN);
-    for (i, l) in net.lanes().iter().enumerate() {
-        let id = LaneId(i as u32);
-        let shape = lane_polyline(geom, id, l.length, 0.0, l.length);
-        for p in &shape {
-            x0 = x0.min(p[0]);
-            y0 = y0.min(p[1]);
-            x1 = x1.max(p[0]);
-            y1 = y1.max(p[1]);
-        }
-        if let Some(e) = l.edge {
-            edge_lanes[e.0 as usize].push(i as u32);
-        }
-        lanes.push(json!({
-            "id": i,
-            "edge": l.edge.map(|e| e.0),
-            "index": l.index,
-            "length": r(l.length, 3),
-            "speed": r(l.speed, 3),
-            "internal": l.edge.is_none(),
-            "connection": l.connection.map(|c| c.0),
-            "shape": shape_json(&shape),
-        }));
-    }
-    let half = LANE_WIDTH / 2.0;
-    let bounds = if x0 <= x1 {
-        [x0 - half, y0 - half, x1 + half, y1 + half]
-    } else {
-        [0.0, 0.0, 1.0, 1.0]
-    };
-    let edges: Vec<Value> = net
-        .edges()
+    let edges: Vec<Value> = scene
+        .edges
         .iter()
-        .enumerate()
-        .map(|(i, e)| {
-            json!({"id": e.name, "from": net.nodes()[e.from.0 as usize].name,
-                   "to": net.nodes()[e.to.0 as usize].name, "length": r(e.length, 3),
-                   "speed": r(e.speed, 3), "lanes": edge_lanes[i]})
+        .map(|e| {
+            json!({"id": e.name, "from": e.from, "to": e.to, "length": r(e.length, 3),
+                   "speed": r(e.speed, 3), "lanes": e.lanes})
         })
         .collect();
-    let zones: Vec<Value> = env
-        .zones()
+    let zones: Vec<Value> = scene
+        .zones
         .iter()
         .map(|z| match &z.kind {
-            ZoneKind::LaneSegment {
+            SceneZoneKind::LaneSegment {
                 lane,
+                lane_index,
                 segment,
                 start,
                 end,
-            } => {
-                let road = net.builtin_routes()[0][0];
-                let lid = net.lane_id(road, *lane).unwrap_or(LaneId(0));
-                json!({"id": z.id.0, "label": z.label, "kind": "lane_segment",
-                       "lane": lid.0, "lane_index": lane, "segment": segment,
+            } => json!({"id": z.id, "label": z.label, "kind": "lane_segment",
+                       "lane": lane, "lane_index": lane_index, "segment": segment,
                        "start": r(*start, 3), "end": r(*end, 3),
-                       "shape": shape_json(&lane_polyline(geom, lid, 1.0, *start, *end)),
-                       "width": LANE_WIDTH})
-            }
-            ZoneKind::Leg { edge, .. } => {
-                // The strip covering all of the leg's lanes, along their middle.
-                let n = net.lane_count(*edge);
-                let first = net.lane_id(*edge, 0).unwrap_or(LaneId(0));
-                let last = net.lane_id(*edge, n - 1).unwrap_or(first);
-                let len = net.edge_length(*edge);
-                let (a, b) = (
-                    lane_polyline(geom, first, len, 0.0, len),
-                    lane_polyline(geom, last, len, 0.0, len),
-                );
-                let mid: Vec<[f64; 2]> = a
-                    .iter()
-                    .zip(&b)
-                    .map(|(p, q)| [(p[0] + q[0]) / 2.0, (p[1] + q[1]) / 2.0])
-                    .collect();
-                json!({"id": z.id.0, "label": z.label, "kind": "leg", "edge": edge.0,
-                       "shape": shape_json(&mid), "width": f64::from(n) * LANE_WIDTH})
+                       "shape": shape_json(&z.shape), "width": z.width}),
+            SceneZoneKind::Leg { edge } => {
+                json!({"id": z.id, "label": z.label, "kind": "leg", "edge": edge,
+                       "shape": shape_json(&z.shape), "width": z.width})
             }
         })
         .collect();
-    let blockages: Vec<Value> = env
-        .blockages()
+    let blockages: Vec<Value> = scene
+        .blockages(env)
         .iter()
         .map(|b| {
-            json!({"lane": b.lane.0, "start": r(b.start, 3), "length": r(b.length, 3),
+            json!({"lane": b.lane, "start": r(b.start, 3), "length": r(b.length, 3),
                    "from": r(b.from, 3), "until": b.until.map(|u| r(u, 3)),
-                   "shape": shape_json(&lane_polyline(geom, b.lane, b.length, b.start, b.end()))})
+                   "shape": shape_json(&b.shape)})
         })
         .collect();
+    let bounds = scene.bounds;
     json!({
         "created_by": format!("pherl {}", env!("CARGO_PKG_VERSION")),
         "scenario": {
@@ -657,7 +581,7 @@ fn header_json(
             "vehicles": t.vehicles, "depart_speed": t.depart_speed})),
         "episode_seed": meta.episode_seed,
         "fingerprint": meta.fingerprint,
-        "step_length": env.sim().step_length(),
+        "step_length": env.step_length(),
         "max_steps": spec.max_steps,
         "network": {
             "lane_width": LANE_WIDTH,

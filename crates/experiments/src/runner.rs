@@ -126,7 +126,7 @@ pub fn record_episode_observed(
         env.step(&actions, &mut out);
         push_sample(env, &mut series, &mut field);
     }
-    let dt = env.sim().step_length();
+    let dt = env.step_length();
     let disturbance_steps = env
         .blockages()
         .iter()
