@@ -32,7 +32,13 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
+# NumPy's OpenBLAS starts a pool of threads at import; the benchmark does no linear
+# algebra, but their idle spinning counts against the process's CPU time, the second
+# rate below. One BLAS thread keeps the CPU-time rate pherl's (set before the import;
+# a value already in the environment wins).
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import numpy as np  # noqa: E402
 
 import pherl
 

@@ -137,20 +137,36 @@ impl Views<'_> {
         let obs = &mut self.obs[i * s * d..(i + 1) * s * d];
         let mask = &mut self.action_mask[i * s * a..(i + 1) * s * a];
         let aph = &mut self.action_pheromone[i * s * a..(i + 1) * s * a];
-        for j in 0..s {
-            let now = out.active[j] || out.terminated[j] || out.truncated[j];
-            if now || live[j] || full {
-                // rows of slots that are not live are zero in `out`
-                obs[j * d..(j + 1) * d].copy_from_slice(&out.obs[j * d..(j + 1) * d]);
-                for (m, &b) in mask[j * a..(j + 1) * a]
-                    .iter_mut()
-                    .zip(&out.action_mask[j * a..(j + 1) * a])
-                {
-                    *m = i8::from(b);
+        // Slots in blocks of 8: a block where no slot is live now or was live at the last
+        // step is skipped with four word tests (an episode's live slots are few and
+        // clustered: vehicles get slots in insertion order).
+        let mut j0 = 0;
+        while j0 < s {
+            let j1 = (j0 + 8).min(s);
+            let busy = full
+                || any_set(&out.active[j0..j1])
+                || any_set(&out.terminated[j0..j1])
+                || any_set(&out.truncated[j0..j1])
+                || any_set(&live[j0..j1]);
+            if busy {
+                for j in j0..j1 {
+                    let now = out.active[j] || out.terminated[j] || out.truncated[j];
+                    if now || live[j] || full {
+                        // rows of slots that are not live are zero in `out`
+                        obs[j * d..(j + 1) * d].copy_from_slice(&out.obs[j * d..(j + 1) * d]);
+                        for (m, &b) in mask[j * a..(j + 1) * a]
+                            .iter_mut()
+                            .zip(&out.action_mask[j * a..(j + 1) * a])
+                        {
+                            *m = i8::from(b);
+                        }
+                        aph[j * a..(j + 1) * a]
+                            .copy_from_slice(&out.action_pheromone[j * a..(j + 1) * a]);
+                    }
+                    live[j] = now;
                 }
-                aph[j * a..(j + 1) * a].copy_from_slice(&out.action_pheromone[j * a..(j + 1) * a]);
             }
-            live[j] = now;
+            j0 = j1;
         }
         self.active[i * s..(i + 1) * s].copy_from_slice(&out.active);
         self.reward[i * s..(i + 1) * s].copy_from_slice(&out.reward);
@@ -165,6 +181,17 @@ impl Views<'_> {
 /// Reads `obj` (any integer array-like of one of `shapes`) into `buf`, checking every
 /// entry against `0..action_count`. `slots` is the number of slots per copy (for the
 /// error message's copy/slot position).
+/// Whether any of (at most 8) flags is set, as one word test.
+#[inline]
+fn any_set(flags: &[bool]) -> bool {
+    debug_assert!(flags.len() <= 8);
+    let mut word = [0u8; 8];
+    for (w, &f) in word.iter_mut().zip(flags) {
+        *w = u8::from(f);
+    }
+    u64::from_ne_bytes(word) != 0
+}
+
 pub fn read_actions(
     obj: &Bound<'_, PyAny>,
     shapes: &[&[usize]],

@@ -91,11 +91,11 @@ struct Plan {
 }
 
 fn parse(text: &str, scenario: Option<&str>) -> Result<Loaded, String> {
-    let top: TopLevel =
-        serde_saphyr::from_str_with_options(text, pherl_env::yaml_options()).map_err(|e| format!("scenario config: {e}"))?;
+    let top: TopLevel = serde_saphyr::from_str_with_options(text, pherl_env::yaml_options())
+        .map_err(|e| format!("scenario config: {e}"))?;
     if top.scenarios.is_some() {
-        let r: Reproduce =
-            serde_saphyr::from_str_with_options(text, pherl_env::yaml_options()).map_err(|e| format!("scenario config: {e}"))?;
+        let r: Reproduce = serde_saphyr::from_str_with_options(text, pherl_env::yaml_options())
+            .map_err(|e| format!("scenario config: {e}"))?;
         let names = || {
             r.scenarios
                 .iter()
