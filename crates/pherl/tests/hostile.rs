@@ -834,3 +834,81 @@ fn a_write_that_runs_out_of_space_leaves_no_temp_file_and_resume_works() {
         "train after",
     );
 }
+
+// ---------------------------------------------------------------------------------------
+// Finding 6: `--steps` says what a step is and is honoured to the iteration.
+
+/// The agent-steps of the `done:` line.
+fn done_steps(out: &Output) -> u64 {
+    let text = String::from_utf8_lossy(&out.stdout);
+    let line = text
+        .lines()
+        .find(|l| l.starts_with("done: "))
+        .unwrap_or_else(|| panic!("no done line: {text}"));
+    line["done: ".len()..]
+        .split(' ')
+        .next()
+        .and_then(|n| n.parse().ok())
+        .unwrap_or_else(|| panic!("{line}"))
+}
+
+#[test]
+fn steps_are_agent_steps_and_honoured_to_the_iteration() {
+    let dir = scratch("steps");
+    // TD3 stops at the budget: its last iteration collects only what is left (one env
+    // step may hold several agents' actions, at most the 10 slots here).
+    let td3 = write(&dir, "td3.yaml", SMALL_TRAIN);
+    let out = pherl(&[
+        "train",
+        td3.to_str().unwrap(),
+        "--out",
+        dir.join("td3").to_str().unwrap(),
+        "--steps",
+        "333",
+    ]);
+    assert_ok(&out, "td3 --steps");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        stdout.contains("an agent-step is one action of one agent; TD3 stops at it"),
+        "{stdout}"
+    );
+    let n = done_steps(&out);
+    assert!((333..333 + 10).contains(&n), "{stdout}");
+
+    // PPO trains whole batches: it stops at the end of the batch that reaches the budget,
+    // and says so, and by how much it ran past.
+    let ppo = write(
+        &dir,
+        "ppo.yaml",
+        &SMALL_TRAIN
+            .replace("algorithm: td3", "algorithm: ppo")
+            .replace(
+                "  td3: {buffer_size: 2000, learning_starts: 200, batch_size: 32}\n",
+                "  ppo: {train_batch_size: 128, minibatch_size: 64, sgd_iters: 2}\n",
+            ),
+    );
+    let out = pherl(&[
+        "train",
+        ppo.to_str().unwrap(),
+        "--out",
+        dir.join("ppo").to_str().unwrap(),
+        "--steps",
+        "300",
+    ]);
+    assert_ok(&out, "ppo --steps");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        stdout.contains("PPO stops at the end of the iteration (at least ppo.train_batch_size = 128 agent-steps) that reaches it"),
+        "{stdout}"
+    );
+    let n = done_steps(&out);
+    // Three batches of at least 128 (each may run past by one env step's agents).
+    assert!((384..384 + 3 * 10).contains(&n), "{stdout}");
+    assert!(
+        stdout.contains(&format!(
+            "(300 asked; the last iteration ran {} past it)",
+            n - 300
+        )),
+        "{stdout}"
+    );
+}

@@ -72,11 +72,24 @@ pub fn run(args: TrainArgs<'_>) -> Result<()> {
     } else {
         crate::config_file::write_yaml_atomic(&run_yaml, &resolved)?;
     }
+    // What a step is and where training stops (issue 13): TD3 stops at the agent-step
+    // (its last iteration collects only what is left), PPO at the end of the train batch
+    // that reaches the budget (an iteration is one whole batch, as RLlib and SB3 do).
+    let granularity = match learn.algorithm {
+        pherl_learn::Algorithm::Ppo => format!(
+            "PPO stops at the end of the iteration (at least ppo.train_batch_size = {} \
+             agent-steps) that reaches it",
+            learn.ppo.train_batch_size
+        ),
+        pherl_learn::Algorithm::Td3 => "TD3 stops at it".to_string(),
+    };
     println!(
-        "training {} ({:?}) for {} agent-steps, seed {}, into {}",
+        "training {} ({:?}) for {} agent-steps (an agent-step is one action of one agent; {}), \
+         seed {}, into {}",
         scenario_id,
         learn.algorithm,
         learn.total_steps,
+        granularity,
         learn.seed,
         args.out.display()
     );
@@ -114,9 +127,12 @@ pub fn run(args: TrainArgs<'_>) -> Result<()> {
             .best_eval_reward
             .map_or("-".to_string(), |r| format!("{r:.2}")),
         if summary.stopped_early {
-            " (stopped early: no improvement in 5 evaluations)"
+            format!(
+                " (stopped early: no improvement in {} evaluations)",
+                learn.early_stop_patience
+            )
         } else {
-            ""
+            String::new()
         },
         summary.wall_s
     );
