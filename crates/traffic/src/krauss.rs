@@ -52,6 +52,15 @@
 /// `b·Δt` after the headway `t` stops within `gap` (module doc, eq. 1).
 #[inline]
 pub fn max_safe_stop_speed(gap: f64, b: f64, t: f64, dt: f64) -> f64 {
+    if dt == 1.0 {
+        return max_safe_stop_speed_dt1(gap, b, t);
+    }
+    max_safe_stop_speed_any(gap, b, t, dt)
+}
+
+/// [`max_safe_stop_speed`] for any `Δt`.
+#[inline(always)]
+fn max_safe_stop_speed_any(gap: f64, b: f64, t: f64, dt: f64) -> f64 {
     let g = gap - 1e-6;
     if g < 0.0 {
         return 0.0;
@@ -63,6 +72,100 @@ pub fn max_safe_stop_speed(gap: f64, b: f64, t: f64, dt: f64) -> f64 {
     let h = 0.5 * n * (n - 1.0) * bs * dt + n * bs * t;
     let r = (g - h) / (n * dt + t);
     (n * bs + r).max(0.0)
+}
+
+/// [`max_safe_stop_speed`] at `Δt = 1` with the factors and divisors `Δt` left out
+/// (`x·1 = x / 1 = x` exactly in IEEE arithmetic, so the result is bit-identical; a
+/// division and several products fewer on the hot path).
+#[inline(always)]
+fn max_safe_stop_speed_dt1(gap: f64, b: f64, t: f64) -> f64 {
+    let g = gap - 1e-6;
+    if g < 0.0 {
+        return 0.0;
+    }
+    let n = ((0.5 - (t - 0.5 * (1.0 + 4.0 * ((2.0 * g / b - t) + t * t)).sqrt())).max(0.0) as u64)
+        as f64;
+    let h = 0.5 * n * (n - 1.0) * b + n * b * t;
+    let r = (g - h) / (n + t);
+    (n * b + r).max(0.0)
+}
+
+/// `⌊x⌋` for the result of a computation that approximates `x` to far better than
+/// `1e-9`: `None` when `approx` lies within `1e-9` of an integer, where the exact
+/// computation must decide.
+#[inline(always)]
+fn floor_if_clear(approx: f64) -> Option<f64> {
+    if approx < -1e-9 {
+        return Some(0.0);
+    }
+    let n = (approx.max(0.0) as i64) as f64; // a saturated cast leaves `frac` huge: exact path
+    let frac = approx - n;
+    (frac > 1e-9 && frac < 1.0 - 1e-9).then_some(n)
+}
+
+/// [`max_safe_stop_speed_dt1`] given `inv_b = 1/b`: the step count `n` is an integer
+/// found through a square root; it is taken from the product with the reciprocal unless
+/// that lies within `1e-9` of an integer, where the exact division decides. The result
+/// is bit-identical (only `n` could differ, and it cannot); one division fewer.
+#[inline(always)]
+fn max_safe_stop_speed_dt1_r(gap: f64, b: f64, inv_b: f64, t: f64) -> f64 {
+    let g = gap - 1e-6;
+    if g < 0.0 {
+        return 0.0;
+    }
+    let y = |q: f64| 0.5 - (t - 0.5 * (1.0 + 4.0 * ((q - t) + t * t)).sqrt());
+    let n = match floor_if_clear(y(2.0 * g * inv_b)) {
+        Some(n) => n,
+        None => (y(2.0 * g / b).max(0.0) as u64) as f64,
+    };
+    let h = 0.5 * n * (n - 1.0) * b + n * b * t;
+    let r = (g - h) / (n + t);
+    (n * b + r).max(0.0)
+}
+
+/// [`safe_speed`] for a vehicle whose reciprocal deceleration `inv_b = 1/b` (and the
+/// leader's `inv_b_l = 1/b_l`) is known: bit-identical, with two divisions fewer at
+/// `Δt = 1` (the hot path of the plan and lane-change phases).
+#[inline]
+#[allow(clippy::too_many_arguments)]
+pub fn safe_speed_r(
+    gap: f64,
+    v_l: f64,
+    b: f64,
+    b_l: f64,
+    inv_b: f64,
+    inv_b_l: f64,
+    tau: f64,
+    dt: f64,
+) -> f64 {
+    if dt != 1.0 {
+        return safe_speed(gap, v_l, b, b_l, tau, dt);
+    }
+    if gap < 0.0 {
+        return 0.0;
+    }
+    // brake_gap(v_l, max(b, b_l), 0, 1); 1/max(b, b_l) = min(1/b, 1/b_l) (rounding is
+    // monotone).
+    let bl = b.max(b_l);
+    let bg = if v_l <= 0.0 {
+        0.0
+    } else {
+        let n = match floor_if_clear(v_l * inv_b.min(inv_b_l)) {
+            Some(n) => n,
+            None => ((v_l / bl) as u64) as f64,
+        };
+        (n * v_l - bl * n * (n + 1.0) / 2.0) + v_l * 0.0
+    };
+    max_safe_stop_speed_dt1_r(gap + bg, b, inv_b, tau.max(1.0))
+}
+
+/// [`stop_speed`] given `inv_b = 1/b` (bit-identical, see [`safe_speed_r`]).
+#[inline]
+pub fn stop_speed_r(gap: f64, b: f64, inv_b: f64, dt: f64) -> f64 {
+    if dt != 1.0 {
+        return stop_speed(gap, b, dt);
+    }
+    max_safe_stop_speed_dt1_r(gap, b, inv_b, 1.0)
 }
 
 /// Safe speed for net gap `gap` behind a leader at `v_l` that brakes at `b_l`, for a
@@ -79,6 +182,27 @@ pub fn safe_speed(gap: f64, v_l: f64, b: f64, b_l: f64, tau: f64, dt: f64) -> f6
         tau.max(dt),
         dt,
     )
+}
+
+/// Whether `safe_speed(gap, v_l, b, b_l, tau, dt) >= v` holds for certain, decided by
+/// bounds without a division or a root (the hot paths skip the safe speed when it
+/// cannot constrain): the stopping distance from `v` that `max_safe_stop_speed` inverts
+/// is at most `v·t + v²/(2b)`, and the leader's `brake_gap(v_l, b')` at least
+/// `v_l²/(2b') − v_l·Δt/2`; so `gap + v_l²/(2b') − v_l·Δt/2 >= v·t + v²/(2b) + 0.01` m
+/// suffices (multiplied through by `2·b·b'`). A `false` says nothing.
+#[inline]
+pub fn safe_speed_at_least(
+    v: f64,
+    gap: f64,
+    v_l: f64,
+    b: f64,
+    b_l: f64,
+    tau: f64,
+    dt: f64,
+) -> bool {
+    let bl = b.max(b_l);
+    let t = tau.max(dt);
+    gap >= 0.0 && 2.0 * b * bl * (gap - 0.5 * v_l * dt - v * t - 0.01) + b * v_l * v_l >= bl * v * v
 }
 
 /// Safe speed for a standing obstacle `gap` m ahead (SUMO `MSCFModel_Krauss::stopSpeed`:
@@ -124,6 +248,17 @@ pub fn brake_gap(v: f64, b: f64, tau: f64, dt: f64) -> f64 {
     if v <= 0.0 {
         return 0.0;
     }
+    if dt == 1.0 {
+        // Δt = 1 without the identities (bit-identical, see `max_safe_stop_speed_dt1`).
+        let n = ((v / b) as u64) as f64;
+        return (n * v - b * n * (n + 1.0) / 2.0) + v * tau;
+    }
+    brake_gap_any(v, b, tau, dt)
+}
+
+/// [`brake_gap`] for any `Δt` (and `v > 0`).
+#[inline(always)]
+fn brake_gap_any(v: f64, b: f64, tau: f64, dt: f64) -> f64 {
     let red = b * dt;
     let n = ((v / red) as u64) as f64;
     dt * (n * v - red * n * (n + 1.0) / 2.0) + v * tau
@@ -211,6 +346,123 @@ mod tests {
                 "{v} {vl}"
             );
         }
+    }
+
+    #[test]
+    fn dt1_paths_are_bit_identical() {
+        // A small deterministic generator (no dependency): gaps, speeds, decelerations
+        // and headways over the ranges the simulator uses.
+        let mut x = 0x9e37_79b9_7f4a_7c15u64;
+        let mut u = || {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            (x >> 11) as f64 / (1u64 << 53) as f64
+        };
+        for _ in 0..200_000 {
+            let (g, v, b, t) = (u() * 200.0 - 1.0, u() * 40.0, 0.5 + u() * 9.0, u() * 3.0);
+            assert_eq!(
+                max_safe_stop_speed(g, b, t, 1.0).to_bits(),
+                max_safe_stop_speed_any(g, b, t, 1.0).to_bits(),
+                "{g} {b} {t}"
+            );
+            assert_eq!(
+                brake_gap(v, b, t, 1.0).to_bits(),
+                brake_gap_any(v, b, t, 1.0).to_bits(),
+                "{v} {b} {t}"
+            );
+        }
+    }
+
+    #[test]
+    fn reciprocal_paths_are_bit_identical() {
+        let mut x = 0x1234_5678_9abc_def1u64;
+        let mut u = || {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            (x >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let decels: [f64; 10] = [4.5, 4.0, 7.5, 3.0, 9.0, 2.6, 1.0, 0.7, 5.5, 6.1];
+        for i in 0..3_000_000u32 {
+            let b = if i % 2 == 0 {
+                decels[(u() * 10.0) as usize]
+            } else {
+                0.5 + u() * 9.0
+            };
+            let b_l = if i % 3 == 0 {
+                b
+            } else {
+                decels[(u() * 10.0) as usize]
+            };
+            let tau: f64 = [1.0, 0.5, 1.5, 2.0][(u() * 4.0) as usize];
+            let bl = b.max(b_l);
+            // Leader speeds on and near the integer boundaries of brake_gap's count.
+            let v_l = match i % 4 {
+                0 => (u() * 10.0).floor() * bl,
+                1 => (u() * 10.0).floor() * bl * (1.0 + (u() - 0.5) * 1e-12),
+                2 => 0.0,
+                _ => u() * 40.0,
+            };
+            // Gaps on and near the boundaries of the step count n.
+            let t = tau.max(1.0);
+            let n = (u() * 12.0).floor();
+            let bg = brake_gap(v_l, bl, 0.0, 1.0);
+            let h = 0.5 * n * (n - 1.0) * b + n * b * t + 1e-6 - bg;
+            let gap = match i % 5 {
+                0 => h,
+                1 => h * (1.0 + (u() - 0.5) * 1e-12),
+                2 => h + (u() - 0.5) * 1e-6,
+                3 => u() * 200.0 - 1.0,
+                _ => u() * 5.0,
+            };
+            let (ib, ibl) = (1.0 / b, 1.0 / b_l);
+            assert_eq!(
+                safe_speed_r(gap, v_l, b, b_l, ib, ibl, tau, 1.0).to_bits(),
+                safe_speed(gap, v_l, b, b_l, tau, 1.0).to_bits(),
+                "{gap} {v_l} {b} {b_l} {tau}"
+            );
+            assert_eq!(
+                stop_speed_r(gap, b, ib, 1.0).to_bits(),
+                stop_speed(gap, b, 1.0).to_bits(),
+                "{gap} {b}"
+            );
+            if i % 16 == 0 {
+                assert_eq!(
+                    safe_speed_r(gap, v_l, b, b_l, ib, ibl, tau, 0.5).to_bits(),
+                    safe_speed(gap, v_l, b, b_l, tau, 0.5).to_bits()
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn safe_speed_bound_is_sound() {
+        let mut x = 0x2545_f491_4f6c_dd1du64;
+        let mut u = || {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            (x >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let mut hits = 0;
+        for _ in 0..1_000_000 {
+            let (vl, b, bl, tau) = (u() * 40.0, 0.5 + u() * 9.0, 0.5 + u() * 9.0, u() * 3.0);
+            let v = u() * 40.0;
+            let dt = [1.0, 0.5, 0.1, 2.0][(u() * 4.0) as usize];
+            // Gaps around the bound's threshold.
+            let t = tau.max(dt);
+            let thr = v * t + v * v / (2.0 * b) - vl * vl / (2.0 * b.max(bl)) + 0.5 * vl * dt;
+            let g = thr + (u() - 0.5) * 2.0;
+            if safe_speed_at_least(v, g, vl, b, bl, tau, dt) {
+                hits += 1;
+                assert!(
+                    safe_speed(g, vl, b, bl, tau, dt) >= v,
+                    "{v} {g} {vl} {b} {bl} {tau} {dt}"
+                );
+            }
+        }
+        assert!(hits > 100_000);
     }
 
     #[test]

@@ -251,6 +251,15 @@ impl Simulation {
         (lead, follow)
     }
 
+    /// Leader of `v` on `lane` (as if it were there): [`Self::neighbours`]'s first half,
+    /// without the scan for the follower.
+    #[inline]
+    fn leader_on(&self, v: usize, lane: u32) -> Option<usize> {
+        let q = &self.lane_q[lane as usize];
+        let i = self.split_index(lane, self.v.pos[v]);
+        (0..i).rev().map(|k| q[k] as usize).find(|&w| w != v)
+    }
+
     /// Anticipated safe speed of `v` on `lane` (LC2013 `anticipateFollowSpeed`, not
     /// accelerating leaders): against the leader there, or the lane's usable end.
     fn achievable(&self, v: usize, lane: u32, usable: f64) -> f64 {
@@ -261,18 +270,22 @@ impl Simulation {
         let hz = krauss::horizon(vmax, b, tau, dt, 0.0);
         let mut x = vmax;
         if usable - p < hz {
-            x = x.min(krauss::stop_speed(usable - p, b, dt).max(0.0));
+            x = x.min(krauss::stop_speed_r(usable - p, b, self.v.inv_decel[v], dt).max(0.0));
         }
-        if let (Some(l), _) = self.neighbours(v, lane) {
+        if let Some(l) = self.leader_on(v, lane) {
             let g = self.v.pos[l] - self.v.length[l] - p - self.v.min_gap[v];
-            if g >= hz {
+            if g >= hz
+                || krauss::safe_speed_at_least(x, g, self.v.speed[l], b, self.v.decel[l], tau, dt)
+            {
                 return x;
             }
-            x = x.min(krauss::safe_speed(
+            x = x.min(krauss::safe_speed_r(
                 g,
                 self.v.speed[l],
                 b,
                 self.v.decel[l],
+                self.v.inv_decel[v],
+                self.v.inv_decel[l],
                 tau,
                 dt,
             ));
@@ -394,18 +407,20 @@ impl Simulation {
         for k in 0..n {
             usable[k as usize] = self.usable(v, first + k);
         }
-        let cur_d = usable[idx as usize];
+        let usable = |k: u32| usable[k as usize];
+        let cur_d = usable(idx);
         // Best lane: the farthest usable one, the nearest of those.
         let mut best = idx;
         let mut best_d = cur_d;
         for k in 0..n {
-            let d = usable[k as usize];
+            let d = usable(k);
             if d > best_d + 1e-9 || (d >= best_d - 1e-9 && k.abs_diff(idx) < best.abs_diff(idx)) {
                 best = k;
                 best_d = d;
             }
         }
         let best_off = best as i64 - idx as i64;
+        let mut this_v: Option<f64> = None;
         for dir in [LaneChange::Right, LaneChange::Left] {
             let right = dir == LaneChange::Right;
             let nk = if right {
@@ -419,7 +434,7 @@ impl Simulation {
                 continue;
             };
             let tl = first + nk;
-            let neigh_d = usable[nk as usize];
+            let neigh_d = usable(nk);
             let la_dist = la_speed * LOOK_FORWARD * if right { 1.0 } else { 2.0 } + 2.0 * lwg;
             let to_best = (right && best_off < 0) || (!right && best_off > 0);
             if to_best {
@@ -448,7 +463,8 @@ impl Simulation {
                     continue;
                 }
             }
-            let this_v = self.achievable(v, lane, cur_d);
+            // The same for both directions (nothing it reads changes in between).
+            let this_v = *this_v.get_or_insert_with(|| self.achievable(v, lane, cur_d));
             let neigh_v = self.achievable(v, tl, neigh_d);
             let rel = (neigh_v - this_v) / neigh_v.max(RELGAIN_NORMALIZATION_MIN_SPEED);
             let vmax = self.v.vmax[v].min(self.net.lanes[lane as usize].speed);
@@ -469,7 +485,7 @@ impl Simulation {
                     let acceptance = 7.0 * road_factor * s.max(1.0);
                     let mut gap = (neigh_d - krauss::brake_gap(vmax, b, tau, dt)).max(0.0);
                     let mut secs = acceptance.min(gap / vmax);
-                    if let (Some(nl), _) = self.neighbours(v, tl) {
+                    if let Some(nl) = self.leader_on(v, tl) {
                         let vl = self.v.speed[nl];
                         if vl < vmax {
                             let g = self.v.pos[nl] - self.v.length[nl] - p - self.v.min_gap[v];

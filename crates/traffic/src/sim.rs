@@ -550,6 +550,7 @@ impl Simulation {
         vmax_here: f64,
     ) -> Ahead {
         let (b, tau, mg, dt) = (self.v.decel[v], self.v.tau[v], self.v.min_gap[v], self.dt);
+        let ib = self.v.inv_decel[v];
         let mut vs = f64::INFINITY;
         let mut hard = f64::INFINITY;
         let mut leader = NONE;
@@ -577,7 +578,7 @@ impl Simulation {
                     break;
                 }
                 if nc == DEAD || self.v.res[v] != nc || cur != self.v.lane[v] {
-                    vs = vs.min(krauss::stop_speed(dist, b, dt));
+                    vs = vs.min(krauss::stop_speed_r(dist, b, ib, dt));
                     hard = hard.min(dist);
                     // A vehicle still leaving the movement it will take is its leader
                     // too, even while it waits at the line: it must keep its gap, so
@@ -587,11 +588,13 @@ impl Simulation {
                         if let Some(&last) = self.lane_q[via].back() {
                             let l = last as usize;
                             let d = dist + self.v.pos[l] - self.v.length[l];
-                            vs = vs.min(krauss::safe_speed(
+                            vs = vs.min(krauss::safe_speed_r(
                                 d - mg,
                                 self.v.speed[l],
                                 b,
                                 self.v.decel[l],
+                                ib,
+                                self.v.inv_decel[l],
                                 tau,
                                 dt,
                             ));
@@ -613,11 +616,13 @@ impl Simulation {
             if let Some(&last) = self.lane_q[next as usize].back() {
                 let l = last as usize;
                 let d = dist + self.v.pos[l] - self.v.length[l];
-                vs = vs.min(krauss::safe_speed(
+                vs = vs.min(krauss::safe_speed_r(
                     d - mg,
                     self.v.speed[l],
                     b,
                     self.v.decel[l],
+                    ib,
+                    self.v.inv_decel[l],
                     tau,
                     dt,
                 ));
@@ -630,7 +635,7 @@ impl Simulation {
             if !self.is_internal(next) {
                 if let Some(s) = self.blockage_ahead(next, 0.0, t) {
                     let d = dist + s;
-                    vs = vs.min(krauss::stop_speed(d - mg, b, dt));
+                    vs = vs.min(krauss::stop_speed_r(d - mg, b, ib, dt));
                     hard = hard.min(d);
                     break;
                 }
@@ -725,14 +730,23 @@ impl Simulation {
                     // The leader was planned first (front first): it moves by ns[l]·Δt.
                     cap = d + ns[l] * dt;
                     if d < hz {
-                        vs = krauss::safe_speed(d - mg, vv.speed[l], b, vv.decel[l], tau, dt);
+                        vs = krauss::safe_speed_r(
+                            d - mg,
+                            vv.speed[l],
+                            b,
+                            vv.decel[l],
+                            vv.inv_decel[vi],
+                            vv.inv_decel[l],
+                            tau,
+                            dt,
+                        );
                     }
                     if !internal {
                         let nc = vv.nc[vi];
                         if nc == DEAD || (nc != EXIT && vv.res[vi] != nc) {
                             let d = llen - p;
                             if d < hz {
-                                vs = vs.min(krauss::stop_speed(d, b, dt));
+                                vs = vs.min(krauss::stop_speed_r(d, b, vv.inv_decel[vi], dt));
                                 obst = obst.min(d);
                                 cap = cap.min(d);
                             }
@@ -759,7 +773,7 @@ impl Simulation {
                     if let Some(st) = self.blockage_ahead_for(vi, lane, p) {
                         let d = st - p;
                         if d < hz.max(obst) {
-                            vs = vs.min(krauss::stop_speed(d - mg, b, dt));
+                            vs = vs.min(krauss::stop_speed_r(d - mg, b, self.v.inv_decel[vi], dt));
                             cap = cap.min(d);
                         }
                     }

@@ -54,6 +54,8 @@ pub(crate) struct VehicleStore {
     pub vmax: Vec<f64>,
     pub accel: Vec<f64>,
     pub decel: Vec<f64>,
+    /// `1 / decel` (for [`crate::krauss::safe_speed_r`]).
+    pub inv_decel: Vec<f64>,
     pub tau: Vec<f64>,
     pub sigma: Vec<f64>,
     // dynamic
@@ -109,6 +111,7 @@ impl VehicleStore {
             vmax: col(&|i| ty(i).max_speed),
             accel: col(&|i| ty(i).accel),
             decel: col(&|i| ty(i).decel),
+            inv_decel: col(&|i| 1.0 / ty(i).decel),
             tau: col(&|i| ty(i).tau),
             sigma: col(&|i| ty(i).sigma.unwrap_or(default_sigma)),
             status: vec![VehicleStatus::Pending; n],
