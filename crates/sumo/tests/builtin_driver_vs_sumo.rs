@@ -97,9 +97,10 @@ fn highway_matches_sumo() {
     within(&c, "mean_depart_delay", 0.20);
 }
 
-/// Highway with one lane closed over 450–750 m from t = 10 s: trip duration, lane
-/// changes within a factor 2 and no emergency brakes. Not reached (measured: last
-/// arrival 1.06× SUMO's, depart delay 1.5×, waiting 0.45 s vs 0.02 s): not asserted.
+/// Highway with one lane closed over 450–750 m from t = 10 s: last arrival, trip
+/// duration, depart delay, lane changes within a factor 2 and no emergency brakes. Not
+/// reached: waiting (measured 0.78 s per vehicle vs SUMO's 0.03 s: merging vehicles
+/// stop briefly upstream of the closure where SUMO's keep rolling), not asserted.
 #[test]
 fn highway_with_blockage_changes_lanes_like_sumo() {
     let c = run(
@@ -109,6 +110,8 @@ fn highway_with_blockage_changes_lanes_like_sumo() {
          start_time_max: 10, duration_min: 10, duration_max: null}\n",
     );
     no_emergency_brakes(&c);
+    within(&c, "last_arrival", 0.05);
     within(&c, "mean_trip_duration", 0.05);
+    within(&c, "mean_depart_delay", 0.20);
     within_factor(&c, "lane_changes_per_run", 2.0);
 }

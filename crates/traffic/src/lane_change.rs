@@ -27,13 +27,19 @@
 //!    look-ahead speed follows the speed up at once and down with memory 0.9/s
 //!    (`LOOK_AHEAD_SPEED_MEMORY`). An urgent changer that is blocked slows down to fall in
 //!    behind the new leader (`informLeader`: at least 7/3.6 m/s², at most `decel`, spread
-//!    over the remaining seconds `(usable − pos) / lookAheadSpeed / lanes / 2`) and asks
-//!    the new follower to brake by its `decel` when that opens the gap now or in time,
-//!    else (on a lane longer than 200 m) to slow down to the changer's speed + 10 km/h,
-//!    so that a later follower is slow enough to let it in, or lets it pass
-//!    (`informFollower`, cooperative). These speed advices apply in the
-//!    next step, never below `v − decel·Δt`. Non-urgent: a change towards the best lane is
-//!    taken when it does not cost speed.
+//!    over the remaining seconds `(usable − pos) / lookAheadSpeed / lanes / 2`, towards
+//!    `max(v − decel·Δt, followSpeed)`), while that leader speeds up (`LCA_AMBLOCKINGLEADER`),
+//!    and asks the new follower to brake just enough to be safe behind it in the next
+//!    step when braking opens the gap now (SUMO's `vsafe`, computed twice), by its
+//!    `decel` when that opens it in time, else (on a lane longer than 200 m) to slow down
+//!    to the changer's speed + 10 km/h, so that a later follower is slow enough to let it
+//!    in, or lets it pass (`informFollower`, cooperative). These speed advices apply in
+//!    the next step to the dawdled speed, within `[v − decel·Δt, safe speed]`; without an
+//!    advice a blocked strategic changer and a blocking leader speed up to
+//!    `(max + dawdled) / 2` (`MSLCM_LC2013::_patchSpeed`). The best lane off a closed
+//!    one is SUMO's (`MSVehicle::updateBestLanes`): the nearest best lane when all lie to
+//!    the left, else the leftmost. Non-urgent: a change towards the best lane is taken
+//!    when it does not cost speed.
 //! 2. *speed gain*: `speedGainProbability` accumulates `Δt · relGain` with
 //!    `relGain = (v_neigh − v_this) / max(v_neigh, 10)` from the anticipated safe speeds on
 //!    both lanes, decays by `0.5^Δt` (`0.8^Δt` at equal speeds) while this lane is
@@ -49,7 +55,9 @@
 //!
 //! Not modelled: sublane dynamics, the cooperative "make room" changes of a blocking
 //! follower, overtaking-on-the-right rules (LC2013 applies them only above 80 km/h or
-//! with slower vehicle types), `patchSpeed`'s acceleration of a blocked strategic changer.
+//! with slower vehicle types), informLeader's decision to overtake the new leader
+//! instead of falling in behind it (measured: without LC2013's other help it carries
+//! changers to the closure, where they stop).
 
 use crate::error::LaneChangeRefused;
 use crate::krauss;
@@ -306,29 +314,42 @@ impl Simulation {
     }
 
     /// LC2013's `informLeader` / `informFollower` for an urgent change of `v` to `tl`
-    /// that was refused, with `remaining` seconds left for it.
-    fn cooperate(&mut self, v: usize, tl: u32, refused: LaneChangeRefused, remaining: f64) {
+    /// that was refused, with `remaining` seconds and `left_space` m left for it.
+    fn cooperate(
+        &mut self,
+        v: usize,
+        tl: u32,
+        refused: LaneChangeRefused,
+        remaining: f64,
+        left_space: f64,
+    ) {
         let (s, b, dt) = (self.v.speed[v], self.v.decel[v], self.dt);
         let (lead, follow) = self.neighbours(v, tl);
-        let mut planned = s;
+        // Blocked and strategic: speed up unless advised otherwise (`_patchSpeed`).
+        self.v.lc_hurry[v] = true;
+        // `informLeader`: the planned speed stops before the end of the usable space.
+        let mut planned = s.min(krauss::stop_speed(left_space, b, dt));
         if let Some(l) = lead {
             let gap = self.v.pos[l] - self.v.length[l] - self.v.pos[v] - self.v.min_gap[v];
-            let vl = self.v.speed[l];
+            let (vl, bl) = (self.v.speed[l], self.v.decel[l]);
             if refused == LaneChangeRefused::UnsafeLeader {
-                // Fall in behind the new leader (it is not overtaken: slower or as fast).
-                let vl_next = (vl - self.v.decel[l].min(1.0) * dt).max(0.0);
-                let target = krauss::safe_speed(
-                    gap + (vl_next - s) * dt,
-                    vl_next,
-                    b,
-                    self.v.decel[l],
-                    self.v.tau[v],
-                    dt,
-                );
+                // Fall in behind the new leader, which speeds up to let `v` in
+                // (`LCA_AMBLOCKINGLEADER`: half its dawdling), slowing down smoothly
+                // towards the speed that follows it (never below the comfortable
+                // minimum). LC2013 would instead overtake the leader when fast enough to
+                // pass it within the remaining time and space; measured on the highway
+                // with a closed lane, overtaking without LC2013's other help (speed-gain
+                // changes out of the target lane) carries the changers to the closure,
+                // where they stop: not modelled.
+                self.v.lc_hurry[l] = true;
+                let follow_speed = krauss::safe_speed(gap, vl, b, bl, self.v.tau[v], dt);
+                let target = (s - b * dt).max(0.0).max(follow_speed);
                 if target < s {
                     let decel = b.min(MIN_FALLBEHIND.max((s - target) / remaining));
-                    planned = (s - decel * dt).max(0.0);
+                    planned = planned.min((s - decel * dt).max(0.0));
                     self.advise(v, planned);
+                } else {
+                    self.advise(v, target);
                 }
             }
         }
@@ -351,10 +372,16 @@ impl Simulation {
                 let decel_gap = gap + dv;
                 let secure = krauss::secure_gap(new_speed_1s, planned, bf, b, tf, dt);
                 let left = tl > self.v.lane[v];
-                if (decel_gap > 0.0 && decel_gap >= secure)
-                    || (dv > 0.0 && dv * remaining > secure - decel_gap + 0.1)
-                {
-                    // Braking by its decel opens the gap (now or in time): it helps.
+                if decel_gap > 0.0 && decel_gap >= secure {
+                    // Braking could open the gap: only as hard as needed to be safe
+                    // behind the changer in the next step (an upper bound on that
+                    // speed, computed twice, as SUMO does).
+                    let follow = |g: f64| krauss::safe_speed(g, planned, bf, b, tf, dt);
+                    let vsafe1 = new_speed.max(follow(gap + planned * dt));
+                    let vsafe = new_speed.max(follow(gap + (planned - vsafe1) * dt));
+                    self.advise(f, vsafe);
+                } else if dv > 0.0 && dv * remaining > secure - decel_gap + 0.1 {
+                    // Braking by its decel once opens the gap in time: it helps.
                     self.advise(f, new_speed);
                 } else {
                     let mut vhelp = vf.max(s + HELP_OVERTAKE);
@@ -409,16 +436,18 @@ impl Simulation {
         }
         let usable = |k: u32| usable[k as usize];
         let cur_d = usable(idx);
-        // Best lane: the farthest usable one, the nearest of those.
-        let mut best = idx;
-        let mut best_d = cur_d;
-        for k in 0..n {
-            let d = usable(k);
-            if d > best_d + 1e-9 || (d >= best_d - 1e-9 && k.abs_diff(idx) < best.abs_diff(idx)) {
-                best = k;
-                best_d = d;
-            }
-        }
+        // Best lanes: the farthest usable ones. Off them, SUMO's choice
+        // (`MSVehicle::updateBestLanes`): the nearest best lane when all lie to the left,
+        // else the leftmost one (a closed middle lane is left to the left).
+        let best_d = (0..n).map(usable).fold(cur_d, f64::max);
+        let is_best = |k: u32| usable(k) >= best_d - 1e-9;
+        let best = if is_best(idx) {
+            idx
+        } else {
+            let lo = (0..n).find(|&k| is_best(k)).unwrap_or(idx);
+            let hi = (0..n).rev().find(|&k| is_best(k)).unwrap_or(idx);
+            if lo > idx { lo } else { hi }
+        };
         let best_off = best as i64 - idx as i64;
         let mut this_v: Option<f64> = None;
         for dir in [LaneChange::Right, LaneChange::Left] {
@@ -447,7 +476,7 @@ impl Simulation {
                         Err(r) => {
                             let remaining =
                                 ((cur_d - p) / la_speed.max(1e-6) / lanes / URGENCY).max(dt);
-                            self.cooperate(v, tl, r, remaining);
+                            self.cooperate(v, tl, r, remaining, cur_d - p);
                             return;
                         }
                     }

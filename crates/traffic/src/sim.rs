@@ -689,6 +689,7 @@ impl Simulation {
         // Owned for the loop, so that the loop writes only locals.
         let mut planned = std::mem::take(&mut self.v.planned);
         let mut advice = std::mem::take(&mut self.v.lc_advice);
+        let mut hurry = std::mem::take(&mut self.v.lc_hurry);
         let mut deferred = std::mem::take(&mut self.deferred);
         deferred.clear();
         let mut rng = std::mem::replace(&mut self.rng, ChaCha8Rng::seed_from_u64(0));
@@ -795,19 +796,24 @@ impl Simulation {
                         }
                     }
                 }
-                // Lane-change speed advice (LC2013 `patchSpeed`), never below the
-                // comfortable minimum.
-                let adv = advice[vi];
-                if adv.is_finite() {
-                    vs = vs.min(adv.max(s - b * dt));
-                }
                 let v_des = krauss::desired_speed(vs, s, a, vmax, dt);
                 let sigma = vv.sigma[vi];
-                let v_d = if sigma > 0.0 {
+                let mut v_d = if sigma > 0.0 {
                     krauss::dawdle(v_des, sigma, a, rng.random::<f64>(), dt)
                 } else {
                     v_des
                 };
+                // Lane-change speed advice after dawdling, within [comfortable minimum,
+                // safe maximum] (LC2013 `_patchSpeed`, which SUMO's `finalizeSpeed`
+                // applies to the dawdled speed): an advised vehicle goes no faster than
+                // the advice; else a blocked strategic changer or a blocking leader
+                // speeds up (`(max + wanted) / 2`).
+                let adv = advice[vi];
+                if adv.is_finite() {
+                    v_d = v_d.min(adv.max((s - b * dt).max(0.0)).min(v_des));
+                } else if hurry[vi] {
+                    v_d = 0.5 * (v_des + v_d);
+                }
                 let mut vn = krauss::finalize(v_d, v_des, s, b, dt);
                 if vn * dt > cap {
                     vn = (cap / dt).max(0.0);
@@ -820,6 +826,7 @@ impl Simulation {
                 ns[vi] = vn;
                 planned[vi] = mark;
                 advice[vi] = f64::INFINITY;
+                hurry[vi] = false;
             }
         }
         // Leaders on a later lane were planned after their followers: enforce the
@@ -853,6 +860,7 @@ impl Simulation {
         self.next_speed = ns;
         self.v.planned = planned;
         self.v.lc_advice = advice;
+        self.v.lc_hurry = hurry;
         self.deferred = deferred;
         self.rng = rng;
     }

@@ -87,6 +87,9 @@ pub(crate) struct VehicleStore {
     pub la_speed: Vec<f64>,
     /// Speed advice from lane changing for the next step (`INFINITY`: none).
     pub lc_advice: Vec<f64>,
+    /// LC2013 `LCA_AMBLOCKINGLEADER` for the next step: speed up (halve the dawdling)
+    /// to let a blocked changer fall in behind.
+    pub lc_hurry: Vec<bool>,
     // records
     pub depart: Vec<f64>,
     pub arrival: Vec<f64>,
@@ -134,6 +137,7 @@ impl VehicleStore {
             krp: vec![0.0; n],
             la_speed: vec![0.0; n],
             lc_advice: vec![f64::INFINITY; n],
+            lc_hurry: vec![false; n],
             depart: vec![f64::NAN; n],
             arrival: vec![f64::NAN; n],
             wait_total: vec![0.0; n],
