@@ -550,6 +550,7 @@ impl Simulation {
         vmax_here: f64,
     ) -> Ahead {
         let (b, tau, mg, dt) = (self.v.decel[v], self.v.tau[v], self.v.min_gap[v], self.dt);
+        let ib = self.v.inv_decel[v];
         let mut vs = f64::INFINITY;
         let mut hard = f64::INFINITY;
         let mut leader = NONE;
@@ -577,7 +578,7 @@ impl Simulation {
                     break;
                 }
                 if nc == DEAD || self.v.res[v] != nc || cur != self.v.lane[v] {
-                    vs = vs.min(krauss::stop_speed(dist, b, dt));
+                    vs = vs.min(krauss::stop_speed_r(dist, b, ib, dt));
                     hard = hard.min(dist);
                     // A vehicle still leaving the movement it will take is its leader
                     // too, even while it waits at the line: it must keep its gap, so
@@ -587,11 +588,13 @@ impl Simulation {
                         if let Some(&last) = self.lane_q[via].back() {
                             let l = last as usize;
                             let d = dist + self.v.pos[l] - self.v.length[l];
-                            vs = vs.min(krauss::safe_speed(
+                            vs = vs.min(krauss::safe_speed_r(
                                 d - mg,
                                 self.v.speed[l],
                                 b,
                                 self.v.decel[l],
+                                ib,
+                                self.v.inv_decel[l],
                                 tau,
                                 dt,
                             ));
@@ -613,11 +616,13 @@ impl Simulation {
             if let Some(&last) = self.lane_q[next as usize].back() {
                 let l = last as usize;
                 let d = dist + self.v.pos[l] - self.v.length[l];
-                vs = vs.min(krauss::safe_speed(
+                vs = vs.min(krauss::safe_speed_r(
                     d - mg,
                     self.v.speed[l],
                     b,
                     self.v.decel[l],
+                    ib,
+                    self.v.inv_decel[l],
                     tau,
                     dt,
                 ));
@@ -630,7 +635,7 @@ impl Simulation {
             if !self.is_internal(next) {
                 if let Some(s) = self.blockage_ahead(next, 0.0, t) {
                     let d = dist + s;
-                    vs = vs.min(krauss::stop_speed(d - mg, b, dt));
+                    vs = vs.min(krauss::stop_speed_r(d - mg, b, ib, dt));
                     hard = hard.min(d);
                     break;
                 }
@@ -684,6 +689,7 @@ impl Simulation {
         // Owned for the loop, so that the loop writes only locals.
         let mut planned = std::mem::take(&mut self.v.planned);
         let mut advice = std::mem::take(&mut self.v.lc_advice);
+        let mut hurry = std::mem::take(&mut self.v.lc_hurry);
         let mut deferred = std::mem::take(&mut self.deferred);
         deferred.clear();
         let mut rng = std::mem::replace(&mut self.rng, ChaCha8Rng::seed_from_u64(0));
@@ -725,14 +731,23 @@ impl Simulation {
                     // The leader was planned first (front first): it moves by ns[l]·Δt.
                     cap = d + ns[l] * dt;
                     if d < hz {
-                        vs = krauss::safe_speed(d - mg, vv.speed[l], b, vv.decel[l], tau, dt);
+                        vs = krauss::safe_speed_r(
+                            d - mg,
+                            vv.speed[l],
+                            b,
+                            vv.decel[l],
+                            vv.inv_decel[vi],
+                            vv.inv_decel[l],
+                            tau,
+                            dt,
+                        );
                     }
                     if !internal {
                         let nc = vv.nc[vi];
                         if nc == DEAD || (nc != EXIT && vv.res[vi] != nc) {
                             let d = llen - p;
                             if d < hz {
-                                vs = vs.min(krauss::stop_speed(d, b, dt));
+                                vs = vs.min(krauss::stop_speed_r(d, b, vv.inv_decel[vi], dt));
                                 obst = obst.min(d);
                                 cap = cap.min(d);
                             }
@@ -759,7 +774,7 @@ impl Simulation {
                     if let Some(st) = self.blockage_ahead_for(vi, lane, p) {
                         let d = st - p;
                         if d < hz.max(obst) {
-                            vs = vs.min(krauss::stop_speed(d - mg, b, dt));
+                            vs = vs.min(krauss::stop_speed_r(d - mg, b, self.v.inv_decel[vi], dt));
                             cap = cap.min(d);
                         }
                     }
@@ -781,19 +796,24 @@ impl Simulation {
                         }
                     }
                 }
-                // Lane-change speed advice (LC2013 `patchSpeed`), never below the
-                // comfortable minimum.
-                let adv = advice[vi];
-                if adv.is_finite() {
-                    vs = vs.min(adv.max(s - b * dt));
-                }
                 let v_des = krauss::desired_speed(vs, s, a, vmax, dt);
                 let sigma = vv.sigma[vi];
-                let v_d = if sigma > 0.0 {
+                let mut v_d = if sigma > 0.0 {
                     krauss::dawdle(v_des, sigma, a, rng.random::<f64>(), dt)
                 } else {
                     v_des
                 };
+                // Lane-change speed advice after dawdling, within [comfortable minimum,
+                // safe maximum] (LC2013 `_patchSpeed`, which SUMO's `finalizeSpeed`
+                // applies to the dawdled speed): an advised vehicle goes no faster than
+                // the advice; else a blocked strategic changer or a blocking leader
+                // speeds up (`(max + wanted) / 2`).
+                let adv = advice[vi];
+                if adv.is_finite() {
+                    v_d = v_d.min(adv.max((s - b * dt).max(0.0)).min(v_des));
+                } else if hurry[vi] {
+                    v_d = 0.5 * (v_des + v_d);
+                }
                 let mut vn = krauss::finalize(v_d, v_des, s, b, dt);
                 if vn * dt > cap {
                     vn = (cap / dt).max(0.0);
@@ -806,6 +826,7 @@ impl Simulation {
                 ns[vi] = vn;
                 planned[vi] = mark;
                 advice[vi] = f64::INFINITY;
+                hurry[vi] = false;
             }
         }
         // Leaders on a later lane were planned after their followers: enforce the
@@ -839,6 +860,7 @@ impl Simulation {
         self.next_speed = ns;
         self.v.planned = planned;
         self.v.lc_advice = advice;
+        self.v.lc_hurry = hurry;
         self.deferred = deferred;
         self.rng = rng;
     }
