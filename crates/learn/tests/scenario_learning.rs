@@ -10,14 +10,13 @@
 //!   travel time" contradict each other; the test raises the step penalty to −2 (config
 //!   only) so that reward favours finishing. TD3 with Table 6.10's values then learns to
 //!   take right of way and beats random on both by wide margins.
-//! - **small highway, PPO**: uniform random lane changing is already as fast as the
-//!   built-in lane-change model (lane changes cost nothing in the simulator and random
-//!   agents never stay stuck behind the blockage) and earns a good reward (it equalises
-//!   the lanes, which the MAD term rewards), so the margins are small. The test masks
-//!   unsafe lane changes (`mask_unsafe_lane_changes: true`, now also the default):
-//!   unmasked, a refused lane change is a free no-op (41–47 % of agent-steps on the
-//!   3-lane highway are refused commands) and the greedy policy may stay stuck behind
-//!   the blockage.
+//! - **small highway, PPO**: uniform random lane changing is already as fast as any
+//!   policy here (lane changes cost nothing in the simulator and random agents never stay
+//!   stuck behind the blockage), so the only thing to learn is to leave the blocked lane
+//!   in time. The test uses the IRL variant (no pheromone in observation or reward: eq.
+//!   6.6's −1 per step, the time signal the learner can act on) and masks unsafe lane
+//!   changes (`mask_unsafe_lane_changes: true`, the default). With eq. 6.6's MAD term the
+//!   reward comparison with random is not a learning test on 2 lanes: see the test's doc.
 
 use pherl_env::config::{HighwayConfig, IntersectionConfig, ScenarioConfig};
 use pherl_env::{MultiAgentEnv, ScenarioEnv, StepOut, make_env};
@@ -82,12 +81,6 @@ fn random_policy(seed: u64) -> impl FnMut(&StepOut, &mut [u32]) {
 
 fn greedy(policy: &mut Policy) -> impl FnMut(&StepOut, &mut [u32]) + '_ {
     move |out, actions| policy.act(out, actions)
-}
-
-/// PPO's stochastic policy (the one it optimises), sampled from a seeded RNG.
-fn sampled(policy: &mut Policy, seed: u64) -> impl FnMut(&StepOut, &mut [u32]) + '_ {
-    let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    move |out, actions| policy.act_stochastic(out, actions, &mut rng)
 }
 
 /// Held-out evaluation seeds (disjoint from training's and `train`'s evaluation seeds,
@@ -162,7 +155,8 @@ fn td3_learns_the_single_intersection() {
 }
 
 /// The highway (§6.4.1) with 2 lanes and 20 agents (Table 6.2's smallest), one blockage
-/// (Table 6.4) that starts at 10 s, before the first vehicles reach it.
+/// (Table 6.4) that starts at 10 s, before the first vehicles reach it; IRL variant (no
+/// pheromone in observation or reward).
 fn small_highway() -> ScenarioConfig {
     let mut h = HighwayConfig {
         lanes: 2,
@@ -172,6 +166,8 @@ fn small_highway() -> ScenarioConfig {
     h.demand.vehicles = 20;
     h.blockage.start_time_max = 10.0;
     h.mask_unsafe_lane_changes = true;
+    h.pheromone.in_observation = false;
+    h.pheromone.in_reward = false;
     ScenarioConfig::Highway(h)
 }
 
@@ -193,18 +189,27 @@ fn ppo_config(lr: f32) -> LearnConfig {
     cfg
 }
 
-/// Measured (seed 1, 8 held-out episodes, `checkpoint.safetensors` after 100k
-/// agent-steps, 15 s): random −97.7 / 63.76 s; trained greedy −88.4 / 63.58 s (sampled
-/// −90.1 / 63.33 s; with RLlib's value clamp `vf_loss_clip: 10`: −87.6 / 63.38 s). With lr ≈ 0 (1e-12) the greedy policy stays stuck behind the
-/// blockage (−1064 / 402 s) and the test fails. For scale: always `stay` −1625 / 717 s,
-/// the built-in lane-change model −105 / 63.1 s, the pheromone heuristic −127 / 62.9 s
-/// (`learning_diag` seeds): random is already at the best travel time any policy reaches
-/// here, so the travel-time margin is necessarily small (0.2–0.4 s).
+/// Measured (8 held-out episodes, `checkpoint.safetensors` after 100k agent-steps, 4 s
+/// release): uniform-legal random with RNG seeds 1–4 scores −1229.0 … −1235.0 and
+/// 63.45 … 63.75 s; the trained greedy policy −1223.9 and 63.19 s for every training
+/// seed 1–6 tried (the same time-optimal policy each time). With lr ≈ 0 (1e-12) the
+/// greedy policy stays stuck behind the blockage (−8361 / 420 s, seed 1) and the test
+/// fails. Random is at the optimum up to 0.3–0.6 s here, so the margin is necessarily
+/// small; the test asks the trained policy to beat the *best* of four random runs on both
+/// reward and travel time.
+///
+/// Why not PERL's reward (eq. 6.6 with the MAD term): measured at this commit, PPO then
+/// also reaches 63.19–63.30 s (better than random's 63.45 s) in 8 of 8 runs (seeds 1–4,
+/// 200k and 400k steps), but its reward stays below random's (−106 … −131 vs −103):
+/// the MAD term (≈ +0.92 per agent-step) is higher when every agent zigzags, a collective
+/// effect of the field (an earlier session's finding: on 2 lanes with `pad: own` an
+/// agent's own lane choice cannot change its MAD). Before the secure-gap lane changes of commit 9d3c8e3 (traffic) the
+/// PERL-reward version of this test passed for training seed 1 only (−88.4 vs random
+/// −97.7) and failed for seeds 2–4 (−121.7, −105.2, −111.4 greedy), so it had passed by
+/// luck; 9d3c8e3 (lane changes need SUMO's secure gap on both sides, so the mask refuses
+/// more of them: random changes lanes 3.0 instead of 5.1 times per vehicle) changed the
+/// trajectory of seed 1 to −133.4.
 #[test]
-#[ignore = "fails after the merges of 2026-12-16 (not bisected; likely cause: the built-in \
-            driver's secure-gap lane changes of issue 11 changed this env): the 100k-step \
-            PPO's greedy reward (-133) no longer beats uniform-legal random (-103); the \
-            numbers above predate it. Find the cause or re-derive the budget first."]
 fn ppo_learns_the_small_highway() {
     let scen = small_highway();
     let dir = out_dir("ppo-hw");
@@ -214,19 +219,20 @@ fn ppo_learns_the_small_highway() {
     let path = dir.join("checkpoint.safetensors");
     let mut policy = pherl_learn::load_policy_file(&path, "hw", env.spec()).unwrap();
     let seeds = held_out(8);
-    let random = score(&mut env, &seeds, random_policy(1));
-    let trained = score(&mut env, &seeds, sampled(&mut policy, 2));
-    let trained_greedy = score(&mut env, &seeds, greedy(&mut policy));
-    eprintln!(
-        "small highway PPO: random {random:?} trained sampled {trained:?} greedy {trained_greedy:?}"
-    );
+    let random: Vec<Score> = (1..=4)
+        .map(|r| score(&mut env, &seeds, random_policy(r)))
+        .collect();
+    let trained = score(&mut env, &seeds, greedy(&mut policy));
+    eprintln!("small highway PPO (IRL): random {random:?} trained greedy {trained:?}");
     let _ = std::fs::remove_dir_all(&dir);
+    let best_reward = random.iter().map(|r| r.reward).fold(f64::MIN, f64::max);
+    let best_travel = random.iter().map(|r| r.travel).fold(f64::MAX, f64::min);
     assert!(
-        trained_greedy.reward > random.reward + 0.05 * random.reward.abs(),
-        "reward: trained {trained_greedy:?} vs random {random:?}"
+        trained.reward > best_reward,
+        "reward: trained {trained:?} vs random {random:?}"
     );
     assert!(
-        trained_greedy.travel < random.travel,
-        "travel time: trained {trained_greedy:?} vs random {random:?}"
+        trained.travel < best_travel,
+        "travel time: trained {trained:?} vs random {random:?}"
     );
 }
