@@ -38,6 +38,155 @@ fn parse_cell(c: &str) -> Option<(f64, f64)> {
     Some((a.parse().ok()?, b.trim_end_matches("\\*").parse().ok()?))
 }
 
+/// Learned junction policies of the quick profile that are **constant** (most frequent
+/// action above 98 % of the decisions with a choice), as (scenario, profile, method).
+/// Issue 12's bar asks for none; this list records, measured, where it is not met, so
+/// that CI notices both a new collapse and a fix (then empty the list). All three are
+/// TD3-IRL choosing `go` in 100 % of decisions, while better non-constant rules of the
+/// same five booleans exist (`cargo run --release -p pherl-env --example
+/// junction_rules -- intersection aligned`: always-`go` −6168, the best rule found
+/// −5583 and faster; see the report of branch `lq`): a learner defect
+/// (`learn/src/td3.rs`), not an optimum. Config changes tried without a robust fix: γ 0.9
+/// and 0.95, `train_every: 4`, 60k steps, ε_end 0.2, longer ε decay,
+/// `actor_temperature: 0.1`, `action_l2: 0.01`.
+const KNOWN_CONSTANT: &[(&str, &str, &str)] = &[
+    ("grid", "as_printed", "irl"),
+    ("intersection", "aligned", "irl"),
+    ("intersection", "as_printed", "irl"),
+];
+
+/// Issue 12's quality bar on the quick profile, from the raw `results.csv`.
+fn quality_bar(cfg: &ReproduceConfig, header: &[String], rows: &[Vec<String>]) {
+    let col = |name: &str| {
+        header
+            .iter()
+            .position(|h| h == name)
+            .unwrap_or_else(|| panic!("results.csv lacks {name}"))
+    };
+    // The columns the bar names.
+    for name in [
+        "decisions",
+        "mean_depart_delay",
+        "mean_total_wait",
+        "profile",
+    ] {
+        col(name);
+    }
+    // Both reward profiles ran every scenario, method, seed and trial.
+    assert!(
+        cfg.reward_profiles.len() >= 2,
+        "the quick profile runs both profiles"
+    );
+    for prof in &cfg.reward_profiles {
+        for sc in &cfg.scenarios {
+            for m in &cfg.methods {
+                let n = rows
+                    .iter()
+                    .filter(|r| {
+                        r[col("profile")] == prof.name()
+                            && r[col("scenario")] == sc.name
+                            && r[col("method")] == m.name()
+                    })
+                    .count();
+                assert_eq!(
+                    n,
+                    sc.trials.len() * cfg.seeds.len(),
+                    "{}/{}/{}",
+                    sc.name,
+                    prof.name(),
+                    m.name()
+                );
+            }
+        }
+    }
+    // Total wait = depart delay + on-road waiting where both average over the same
+    // vehicles (every vehicle inserted and arrived).
+    for r in rows.iter().filter(|r| r[col("all_arrived")] == "true") {
+        let v = |c: &str| r[col(c)].parse::<f64>().unwrap();
+        let (t, d, w) = (
+            v("mean_total_wait"),
+            v("mean_depart_delay"),
+            v("mean_waiting_time"),
+        );
+        assert!(
+            (t - (d + w)).abs() < 1e-6,
+            "total wait {t} != {d} + {w}: {r:?}"
+        );
+    }
+    let junction = |r: &Vec<String>| r[col("share_yield")].parse::<f64>().is_ok();
+    let mut constant: Vec<(String, String, String)> = Vec::new();
+    for prof in &cfg.reward_profiles {
+        for sc in &cfg.scenarios {
+            let of = |m: &str| -> Vec<&Vec<String>> {
+                rows.iter()
+                    .filter(|r| {
+                        r[col("profile")] == prof.name()
+                            && r[col("scenario")] == sc.name
+                            && r[col("method")] == m
+                    })
+                    .collect()
+            };
+            let (irl, perl) = (of("irl"), of("perl"));
+            if irl.is_empty() || !irl.iter().all(|r| junction(r)) {
+                continue;
+            }
+            // TD3-IRL and TD3-PERL differ in at least one paired run.
+            let key = |r: &Vec<String>| (r[col("seed")].clone(), r[col("trial")].clone());
+            let differs = irl.iter().any(|a| {
+                perl.iter().filter(|b| key(b) == key(a)).any(|b| {
+                    [
+                        "simulation_time",
+                        "mean_travel_time",
+                        "decisions",
+                        "share_yield",
+                    ]
+                    .iter()
+                    .any(|c| a[col(c)] != b[col(c)])
+                })
+            });
+            assert!(
+                differs,
+                "{}/{}: TD3-IRL and TD3-PERL equal in every run",
+                sc.name,
+                prof.name()
+            );
+            // Constant learned policies, pooled over runs as the report pools them.
+            for (m, runs) in [("irl", &irl), ("perl", &perl)] {
+                let dec: Vec<f64> = runs
+                    .iter()
+                    .map(|r| r[col("decisions")].parse().unwrap())
+                    .collect();
+                let total: f64 = dec.iter().sum();
+                if total == 0.0 {
+                    continue;
+                }
+                let max = ["share_yield", "share_go"]
+                    .iter()
+                    .map(|a| {
+                        runs.iter()
+                            .zip(&dec)
+                            .map(|(r, d)| r[col(a)].parse::<f64>().unwrap() * d)
+                            .sum::<f64>()
+                            / total
+                    })
+                    .fold(0.0, f64::max);
+                if max > 0.98 {
+                    constant.push((sc.name.clone(), prof.name().to_string(), m.to_string()));
+                }
+            }
+        }
+    }
+    constant.sort();
+    let known: Vec<(String, String, String)> = KNOWN_CONSTANT
+        .iter()
+        .map(|&(a, b, c)| (a.to_string(), b.to_string(), c.to_string()))
+        .collect();
+    assert_eq!(
+        constant, known,
+        "constant learned junction policies changed (issue 12's bar: none); update KNOWN_CONSTANT"
+    );
+}
+
 #[test]
 fn quick_profile_report_is_complete_finite_and_matches_the_raw_csv() {
     let cfg = quick_config();
@@ -292,6 +441,8 @@ fn quick_profile_report_is_complete_finite_and_matches_the_raw_csv() {
             }
         }
     }
+
+    quality_bar(&cfg, &header, &rows);
 
     // The `record:` runs: complete recordings with their pages, listed in the report.
     assert_eq!(s.replays.len(), cfg.record.len());

@@ -1,0 +1,154 @@
+//! Is a constant junction policy optimal? Local search over deterministic rules of the IRL
+//! observation (Table 6.8's five booleans, no pheromone): a rule maps each of the 32
+//! boolean patterns to `yield` or `go` (applied where `yield` is legal; elsewhere `go`,
+//! the neutral action). Starting from always-`go`, single-pattern flips are kept while the
+//! summed episode reward rises. Prints always-`go`, always-`yield` and the best rule found
+//! with their reward, simulation time and the share of `yield` among decisions.
+//!
+//! `cargo run --release -p pherl-env --example junction_rules -- intersection|grid
+//! as_printed|aligned` (the quick profile's scenarios and trials, episode seeds 0–3).
+
+use pherl_env::config::{GridConfig, IntersectionConfig, RewardProfile, ScenarioConfig};
+use pherl_env::obs::{GO, YIELD};
+use pherl_env::{MultiAgentEnv, StepOut, make_env};
+
+#[derive(Debug, Clone, Copy, Default)]
+struct Score {
+    reward: f64,
+    sim_time: f64,
+    yields: f64,
+    decisions: f64,
+}
+
+fn scenarios(kind: &str, profile: RewardProfile) -> Vec<ScenarioConfig> {
+    let trials: &[(u32, f64)] = if kind == "grid" {
+        &[(8, 10.0), (12, 15.0), (15, 20.0)]
+    } else {
+        &[(10, 10.0), (15, 15.0), (20, 20.0)]
+    };
+    trials
+        .iter()
+        .map(|&(v, s)| {
+            let mut c = if kind == "grid" {
+                let mut g = GridConfig {
+                    rows: 2,
+                    cols: 2,
+                    max_agents_per_flow: 15,
+                    max_steps: 600,
+                    ..GridConfig::default()
+                };
+                g.demand.vehicles_per_flow = v;
+                g.demand.depart_speed = s;
+                g.pheromone.in_observation = false;
+                g.pheromone.in_reward = false;
+                ScenarioConfig::Grid(g)
+            } else {
+                let mut i = IntersectionConfig {
+                    max_agents_per_flow: 20,
+                    max_steps: 600,
+                    ..IntersectionConfig::default()
+                };
+                i.demand.vehicles_per_flow = v;
+                i.demand.depart_speed = s;
+                i.pheromone.in_observation = false;
+                i.pheromone.in_reward = false;
+                ScenarioConfig::Intersection(i)
+            };
+            c.apply_reward_profile(profile);
+            c
+        })
+        .collect()
+}
+
+fn evaluate(cfgs: &[ScenarioConfig], rule: u32) -> Score {
+    let mut sc = Score::default();
+    for cfg in cfgs {
+        let mut env = make_env(cfg).unwrap();
+        let spec = env.spec().clone();
+        let (n, d, a) = (spec.num_slots, spec.observation.dim(), spec.action_count);
+        let mut out = StepOut::new(&spec);
+        let mut actions = vec![spec.neutral_action; n];
+        for seed in 0..4 {
+            env.reset(seed, &mut out);
+            while !out.episode_done {
+                for (s, act) in actions.iter_mut().enumerate() {
+                    *act = GO;
+                    if !out.active[s] || !out.action_mask[s * a + YIELD as usize] {
+                        continue;
+                    }
+                    let o = &out.obs[s * d..s * d + 5];
+                    let key = o
+                        .iter()
+                        .enumerate()
+                        .map(|(i, &x)| ((x > 0.5) as u32) << i)
+                        .sum::<u32>();
+                    sc.decisions += 1.0;
+                    if rule >> key & 1 == 1 {
+                        *act = YIELD;
+                        sc.yields += 1.0;
+                    }
+                }
+                env.step(&actions, &mut out);
+                sc.reward += out.reward.iter().map(|&r| r as f64).sum::<f64>();
+            }
+            sc.sim_time += env.sim_time();
+        }
+    }
+    sc.sim_time /= cfgs.len() as f64 * 4.0;
+    sc
+}
+
+fn show(name: &str, s: Score) {
+    println!(
+        "{name:>14}: reward {:10.1}  sim time {:6.1} s  yield {:5.1} % of {} decisions",
+        s.reward,
+        s.sim_time,
+        100.0 * s.yields / s.decisions.max(1.0),
+        s.decisions
+    );
+}
+
+fn main() {
+    let mut args = std::env::args().skip(1);
+    let kind = args.next().unwrap_or_else(|| "intersection".into());
+    let profile = match args.next().as_deref() {
+        Some("aligned") => RewardProfile::Aligned,
+        _ => RewardProfile::AsPrinted,
+    };
+    let cfgs = scenarios(&kind, profile);
+    let go = evaluate(&cfgs, 0);
+    show("always go", go);
+    show("always yield", evaluate(&cfgs, u32::MAX));
+    let (mut best, mut best_rule) = (go, 0u32);
+    loop {
+        let mut improved = false;
+        for key in 0..32 {
+            let r = best_rule ^ (1 << key);
+            let s = evaluate(&cfgs, r);
+            if s.reward > best.reward + 1e-6 {
+                (best, best_rule) = (s, r);
+                improved = true;
+            }
+        }
+        if !improved {
+            break;
+        }
+    }
+    show("best rule", best);
+    let names = [
+        "at_intersection",
+        "decided_to_yield",
+        "has_foes",
+        "is_stopped",
+        "foe_yielded",
+    ];
+    for key in 0..32u32 {
+        if best_rule >> key & 1 == 1 {
+            let on: Vec<&str> = (0..5)
+                .filter(|i| key >> i & 1 == 1)
+                .map(|i| names[i])
+                .collect();
+            println!("  yield when exactly {{{}}}", on.join(", "));
+        }
+    }
+}
