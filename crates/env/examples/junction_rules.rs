@@ -7,6 +7,19 @@
 //!
 //! `cargo run --release -p pherl-env --example junction_rules -- intersection|grid
 //! as_printed|aligned` (the quick profile's scenarios and trials, episode seeds 0–3).
+//!
+//! Measured 2026-12-16 (reward summed over agents and episodes; simulation time):
+//!
+//! | scenario, profile | always `go` | best rule found | its `yield` share |
+//! |---|---:|---:|---:|
+//! | intersection, as_printed | 3.8, 76.2 s | 547.2, 95.9 s | 48.5 % |
+//! | intersection, aligned | −6167.5, 76.2 s | −5582.5, 74.8 s | 32.7 % |
+//! | grid, as_printed | −1426.0, 81.8 s | 288.3, 87.9 s | 44.8 % |
+//! | grid, aligned | −17149.0, 81.8 s | −12670.5, 70.1 s | 33.1 % |
+//!
+//! So a constant `go` is not the optimum of the IRL reward at the quick profile's
+//! junctions (under `aligned` the best rule found — yield when a foe is near and the
+//! agent is stopped — is also faster). Always `yield` deadlocks (600 s).
 
 use pherl_env::config::{GridConfig, IntersectionConfig, RewardProfile, ScenarioConfig};
 use pherl_env::obs::{GO, YIELD};

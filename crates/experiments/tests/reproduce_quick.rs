@@ -44,9 +44,11 @@ fn parse_cell(c: &str) -> Option<(f64, f64)> {
 /// that CI notices both a new collapse and a fix (then empty the list). All three are
 /// TD3-IRL choosing `go` in 100 % of decisions, while better non-constant rules of the
 /// same five booleans exist (`cargo run --release -p pherl-env --example
-/// junction_rules -- intersection aligned`: always-`go` −6168, the best rule found
-/// −5583 and faster; see the report of branch `lq`): a learner defect
-/// (`learn/src/td3.rs`), not an optimum. Config changes tried without a robust fix: γ 0.9
+/// junction_rules`; e.g. at the intersection under `aligned` always-`go` earns −6168 and
+/// the best rule found −5583, 74.8 s instead of 76.2 s): a learner defect
+/// (`learn/src/td3.rs`), not an optimum. The greedy TD3-IRL is always-`go` at each of its
+/// three evaluations (identical evaluation reward), although it yields in 15–30 % of its
+/// training decisions (ε and noise). Config changes tried without a robust fix: γ 0.9
 /// and 0.95, `train_every: 4`, 60k steps, ε_end 0.2, longer ε decay,
 /// `actor_temperature: 0.1`, `action_l2: 0.01`.
 const KNOWN_CONSTANT: &[(&str, &str, &str)] = &[
