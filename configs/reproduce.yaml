@@ -16,8 +16,7 @@
 # agent-steps/s after its 180000, ~975 s per run. 2 learned methods x 3 scenarios x 2
 # profiles = 12 training runs, ~6000 s (1 h 40 min) in all without early stops, two thirds
 # of it the grid; the 1500 evaluation runs add little (600 took 5 s in the 2026-12-13
-# run). An idle machine, early
-# stopping and the pending SGD threading shorten it.
+# run). An idle machine, early stopping and the pending SGD threading shorten it.
 output: results/reproduce
 seeds: [0, 1, 2, 3, 4]
 methods: [builtin, heuristic, irl, perl, neutral]
