@@ -48,7 +48,11 @@ fn parse_cell(c: &str) -> Option<(f64, f64)> {
 /// the best rule found −5583, 74.8 s instead of 76.2 s): a learner defect
 /// (`learn/src/td3.rs`), not an optimum. The greedy TD3-IRL is always-`go` at each of its
 /// three evaluations (identical evaluation reward), although it yields in 15–30 % of its
-/// training decisions (ε and noise). Config changes tried without a robust fix: γ 0.9
+/// training decisions (ε and noise). It depends on the training seed: at the intersection
+/// learn seeds 1–4 × both profiles end always-`go` in 6 of 8 runs; the other two (seed 2
+/// `aligned`, seed 3 `as_printed`) yield in 34.5 % of decisions and beat always-`go`
+/// (74.3 vs 77.3 s simulation, 21.0 vs 23.0 s travel). Changing the seed to pass would
+/// be picking luck, so the shipped seed stays. Config changes tried without a robust fix: γ 0.9
 /// and 0.95, `train_every: 4`, 60k steps, ε_end 0.2, longer ε decay,
 /// `actor_temperature: 0.1`, `action_l2: 0.01`.
 const KNOWN_CONSTANT: &[(&str, &str, &str)] = &[
