@@ -49,7 +49,9 @@ fn merge_reproduces_without_a_thesis_table() {
     assert!(rows.iter().all(|r| r.starts_with("merge,")));
     let report = std::fs::read_to_string(out_dir.join("report.md")).unwrap();
     assert!(
-        report.contains("### Scenario `merge` (merge; the thesis has no table for it)"),
+        report.contains(
+            "### Scenario `merge` (merge; reward profile `as_printed`; the thesis has no table for it)"
+        ),
         "{report}"
     );
     assert!(report.contains("trials of (vehicles per flow, insertion speed)"));
