@@ -193,6 +193,134 @@ fn quality_bar(cfg: &ReproduceConfig, header: &[String], rows: &[Vec<String>]) {
     );
 }
 
+/// Every number of the findings table equals the raw CSV: in each of our cells
+/// (`A a vs B b: …; paired Δ d [lo, hi] (95 %, n = k)` or `A a; best B b; paired Δ …`)
+/// some metric of `results.csv` has mean `a` for method A and `b` for method B in that
+/// scenario and profile, and its paired differences over (seed, trial) have mean `d`, `k`
+/// pairs and the Student's t interval `[lo, hi]`.
+fn findings_match_the_csv(
+    report: &str,
+    s: &pherl_experiments::reproduce::ReproduceSummary,
+    header: &[String],
+    rows: &[Vec<String>],
+) {
+    let col = |name: &str| header.iter().position(|h| h == name).unwrap();
+    let section = report
+        .split("## Findings of §6.5")
+        .nth(1)
+        .unwrap()
+        .split("\n## ")
+        .next()
+        .unwrap();
+    let num = |t: &str| -> f64 {
+        t.trim()
+            .trim_end_matches(':')
+            .parse()
+            .unwrap_or_else(|_| panic!("not a number: `{t}`"))
+    };
+    let mut profiles: Vec<(usize, String)> = Vec::new();
+    let mut checked = 0;
+    for line in section.lines() {
+        let cells: Vec<&str> = line.split('|').map(str::trim).collect();
+        if cells.len() > 2 && cells[1] == "Scenario" {
+            profiles = cells
+                .iter()
+                .enumerate()
+                .filter_map(|(i, c)| {
+                    let p = c.strip_prefix("Ours (`")?.strip_suffix("`)")?;
+                    Some((i, p.to_string()))
+                })
+                .collect();
+            continue;
+        }
+        if profiles.is_empty() || cells.len() < 4 || cells[1].starts_with("---") {
+            continue;
+        }
+        let scenario = cells[1];
+        for (at, profile) in &profiles {
+            let cell = cells[*at];
+            let Some((means, ci)) = cell.split_once("; paired Δ ") else {
+                continue;
+            };
+            let sc = s
+                .scenarios
+                .iter()
+                .find(|x| x.name == scenario && x.profile.name() == profile)
+                .unwrap_or_else(|| panic!("{scenario}/{profile}"));
+            let method = |label: &str| {
+                sc.methods
+                    .iter()
+                    .find(|m| m.label == label)
+                    .unwrap_or_else(|| panic!("{scenario}: no method {label}"))
+                    .method
+                    .name()
+            };
+            // "A a vs B b: …" or "A a; best B b".
+            let (left, right) = means
+                .split_once(" vs ")
+                .or_else(|| means.split_once("; best "))
+                .unwrap_or_else(|| panic!("{cell}"));
+            let (la, va) = left.rsplit_once(' ').unwrap();
+            let right = right.split(": ").next().unwrap();
+            let (lb, vb) = right.rsplit_once(' ').unwrap();
+            let (a, b) = (num(va), num(vb));
+            let (ma, mb) = (method(la), method(lb));
+            // "d [lo, hi] (95 %, n = k)…"
+            let (d, rest) = ci.split_once(" [").unwrap();
+            let (lo, rest) = rest.split_once(", ").unwrap();
+            let (hi, rest) = rest.split_once("] (95 %, n = ").unwrap();
+            let k: usize = rest.split(')').next().unwrap().parse().unwrap();
+            let (d, lo, hi) = (num(d), num(lo), num(hi));
+            let of = |m: &str| -> Vec<&Vec<String>> {
+                rows.iter()
+                    .filter(|r| {
+                        r[col("scenario")] == scenario
+                            && r[col("profile")] == profile.as_str()
+                            && r[col("method")] == m
+                    })
+                    .collect()
+            };
+            let (ra, rb) = (of(ma), of(mb));
+            let close = |x: f64, y: f64| (x - y).abs() <= 0.0051;
+            let matches = Metric::ALL.iter().any(|metric| {
+                let c = col(metric.name());
+                let vals = |rs: &[&Vec<String>]| -> Vec<f64> {
+                    rs.iter().filter_map(|r| r[c].parse().ok()).collect()
+                };
+                let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len().max(1) as f64;
+                let (xa, xb) = (vals(&ra), vals(&rb));
+                if xa.is_empty() || xb.is_empty() || !close(mean(&xa), a) || !close(mean(&xb), b) {
+                    return false;
+                }
+                let diffs: Vec<f64> = ra
+                    .iter()
+                    .filter_map(|x| {
+                        let y = rb.iter().find(|y| {
+                            y[col("seed")] == x[col("seed")] && y[col("trial")] == x[col("trial")]
+                        })?;
+                        Some(x[c].parse::<f64>().ok()? - y[c].parse::<f64>().ok()?)
+                    })
+                    .collect();
+                let n = diffs.len();
+                if n != k || n < 2 {
+                    return false;
+                }
+                let m = mean(&diffs);
+                let sd =
+                    (diffs.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (n - 1) as f64).sqrt();
+                let h = pherl_experiments::report::t975(n - 1) * sd / (n as f64).sqrt();
+                close(m, d) && close(m - h, lo) && close(m + h, hi)
+            });
+            assert!(
+                matches,
+                "{scenario}/{profile}: no metric of results.csv gives `{cell}`"
+            );
+            checked += 1;
+        }
+    }
+    assert!(checked >= 40, "checked only {checked} findings cells");
+}
+
 #[test]
 fn quick_profile_report_is_complete_finite_and_matches_the_raw_csv() {
     let cfg = quick_config();
@@ -449,6 +577,7 @@ fn quick_profile_report_is_complete_finite_and_matches_the_raw_csv() {
     }
 
     quality_bar(&cfg, &header, &rows);
+    findings_match_the_csv(&report, &s, &header, &rows);
 
     // The `record:` runs: complete recordings with their pages, listed in the report.
     assert_eq!(s.replays.len(), cfg.record.len());
