@@ -38,6 +38,289 @@ fn parse_cell(c: &str) -> Option<(f64, f64)> {
     Some((a.parse().ok()?, b.trim_end_matches("\\*").parse().ok()?))
 }
 
+/// Learned junction policies of the quick profile that are **constant** (most frequent
+/// action above 98 % of the decisions with a choice), as (scenario, profile, method).
+/// Issue 12's bar asks for none; this list records, measured, where it is not met, so
+/// that CI notices both a new collapse and a fix (then empty the list). All three are
+/// TD3-IRL choosing `go` in 100 % of decisions, while better non-constant rules of the
+/// same five booleans exist (`cargo run --release -p pherl-env --example
+/// junction_rules`; e.g. at the intersection under `aligned` always-`go` earns −6168 and
+/// the best rule found −5583, 74.8 s instead of 76.2 s): a learner defect
+/// (`learn/src/td3.rs`), not an optimum. The greedy TD3-IRL is always-`go` at each of its
+/// three evaluations (identical evaluation reward), although it yields in 15–30 % of its
+/// training decisions (ε and noise). It depends on the training seed: at the intersection
+/// learn seeds 1–4 × both profiles end always-`go` in 6 of 8 runs; the other two (seed 2
+/// `aligned`, seed 3 `as_printed`) yield in 34.5 % of decisions and beat always-`go`
+/// (74.3 vs 77.3 s simulation, 21.0 vs 23.0 s travel). Changing the seed to pass would
+/// be picking luck, so the shipped seed stays. Config changes tried without a robust fix: γ 0.9
+/// and 0.95, `train_every: 4`, 60k steps, ε_end 0.2, longer ε decay,
+/// `actor_temperature: 0.1`, `action_l2: 0.01`.
+const KNOWN_CONSTANT: &[(&str, &str, &str)] = &[
+    ("grid", "as_printed", "irl"),
+    ("intersection", "aligned", "irl"),
+    ("intersection", "as_printed", "irl"),
+];
+
+/// Issue 12's quality bar on the quick profile, from the raw `results.csv`.
+fn quality_bar(cfg: &ReproduceConfig, header: &[String], rows: &[Vec<String>]) {
+    let col = |name: &str| {
+        header
+            .iter()
+            .position(|h| h == name)
+            .unwrap_or_else(|| panic!("results.csv lacks {name}"))
+    };
+    // The columns the bar names.
+    for name in [
+        "decisions",
+        "mean_depart_delay",
+        "mean_total_wait",
+        "profile",
+    ] {
+        col(name);
+    }
+    // Both reward profiles ran every scenario, method, seed and trial.
+    assert!(
+        cfg.reward_profiles.len() >= 2,
+        "the quick profile runs both profiles"
+    );
+    for prof in &cfg.reward_profiles {
+        for sc in &cfg.scenarios {
+            for m in &cfg.methods {
+                let n = rows
+                    .iter()
+                    .filter(|r| {
+                        r[col("profile")] == prof.name()
+                            && r[col("scenario")] == sc.name
+                            && r[col("method")] == m.name()
+                    })
+                    .count();
+                assert_eq!(
+                    n,
+                    sc.trials.len() * cfg.seeds.len(),
+                    "{}/{}/{}",
+                    sc.name,
+                    prof.name(),
+                    m.name()
+                );
+            }
+        }
+    }
+    // Total wait = depart delay + on-road waiting where both average over the same
+    // vehicles (every vehicle inserted and arrived).
+    for r in rows.iter().filter(|r| r[col("all_arrived")] == "true") {
+        let v = |c: &str| r[col(c)].parse::<f64>().unwrap();
+        let (t, d, w) = (
+            v("mean_total_wait"),
+            v("mean_depart_delay"),
+            v("mean_waiting_time"),
+        );
+        assert!(
+            (t - (d + w)).abs() < 1e-6,
+            "total wait {t} != {d} + {w}: {r:?}"
+        );
+    }
+    let junction = |r: &Vec<String>| r[col("share_yield")].parse::<f64>().is_ok();
+    let mut constant: Vec<(String, String, String)> = Vec::new();
+    for prof in &cfg.reward_profiles {
+        for sc in &cfg.scenarios {
+            let of = |m: &str| -> Vec<&Vec<String>> {
+                rows.iter()
+                    .filter(|r| {
+                        r[col("profile")] == prof.name()
+                            && r[col("scenario")] == sc.name
+                            && r[col("method")] == m
+                    })
+                    .collect()
+            };
+            let (irl, perl) = (of("irl"), of("perl"));
+            if irl.is_empty() || !irl.iter().all(|r| junction(r)) {
+                continue;
+            }
+            // TD3-IRL and TD3-PERL differ in at least one paired run.
+            let key = |r: &Vec<String>| (r[col("seed")].clone(), r[col("trial")].clone());
+            let differs = irl.iter().any(|a| {
+                perl.iter().filter(|b| key(b) == key(a)).any(|b| {
+                    [
+                        "simulation_time",
+                        "mean_travel_time",
+                        "decisions",
+                        "share_yield",
+                    ]
+                    .iter()
+                    .any(|c| a[col(c)] != b[col(c)])
+                })
+            });
+            assert!(
+                differs,
+                "{}/{}: TD3-IRL and TD3-PERL equal in every run",
+                sc.name,
+                prof.name()
+            );
+            // Constant learned policies, pooled over runs as the report pools them.
+            for (m, runs) in [("irl", &irl), ("perl", &perl)] {
+                let dec: Vec<f64> = runs
+                    .iter()
+                    .map(|r| r[col("decisions")].parse().unwrap())
+                    .collect();
+                let total: f64 = dec.iter().sum();
+                if total == 0.0 {
+                    continue;
+                }
+                let max = ["share_yield", "share_go"]
+                    .iter()
+                    .map(|a| {
+                        runs.iter()
+                            .zip(&dec)
+                            .map(|(r, d)| r[col(a)].parse::<f64>().unwrap() * d)
+                            .sum::<f64>()
+                            / total
+                    })
+                    .fold(0.0, f64::max);
+                if max > 0.98 {
+                    constant.push((sc.name.clone(), prof.name().to_string(), m.to_string()));
+                }
+            }
+        }
+    }
+    constant.sort();
+    let known: Vec<(String, String, String)> = KNOWN_CONSTANT
+        .iter()
+        .map(|&(a, b, c)| (a.to_string(), b.to_string(), c.to_string()))
+        .collect();
+    assert_eq!(
+        constant, known,
+        "constant learned junction policies changed (issue 12's bar: none); update KNOWN_CONSTANT"
+    );
+}
+
+/// Every number of the findings table equals the raw CSV: in each of our cells
+/// (`A a vs B b: …; paired Δ d [lo, hi] (95 %, n = k)` or `A a; best B b; paired Δ …`)
+/// some metric of `results.csv` has mean `a` for method A and `b` for method B in that
+/// scenario and profile, and its paired differences over (seed, trial) have mean `d`, `k`
+/// pairs and the Student's t interval `[lo, hi]`.
+fn findings_match_the_csv(
+    report: &str,
+    s: &pherl_experiments::reproduce::ReproduceSummary,
+    header: &[String],
+    rows: &[Vec<String>],
+) {
+    let col = |name: &str| header.iter().position(|h| h == name).unwrap();
+    let section = report
+        .split("## Findings of §6.5")
+        .nth(1)
+        .unwrap()
+        .split("\n## ")
+        .next()
+        .unwrap();
+    let num = |t: &str| -> f64 {
+        t.trim()
+            .trim_end_matches(':')
+            .parse()
+            .unwrap_or_else(|_| panic!("not a number: `{t}`"))
+    };
+    let mut profiles: Vec<(usize, String)> = Vec::new();
+    let mut checked = 0;
+    for line in section.lines() {
+        let cells: Vec<&str> = line.split('|').map(str::trim).collect();
+        if cells.len() > 2 && cells[1] == "Scenario" {
+            profiles = cells
+                .iter()
+                .enumerate()
+                .filter_map(|(i, c)| {
+                    let p = c.strip_prefix("Ours (`")?.strip_suffix("`)")?;
+                    Some((i, p.to_string()))
+                })
+                .collect();
+            continue;
+        }
+        if profiles.is_empty() || cells.len() < 4 || cells[1].starts_with("---") {
+            continue;
+        }
+        let scenario = cells[1];
+        for (at, profile) in &profiles {
+            let cell = cells[*at];
+            let Some((means, ci)) = cell.split_once("; paired Δ ") else {
+                continue;
+            };
+            let sc = s
+                .scenarios
+                .iter()
+                .find(|x| x.name == scenario && x.profile.name() == profile)
+                .unwrap_or_else(|| panic!("{scenario}/{profile}"));
+            let method = |label: &str| {
+                sc.methods
+                    .iter()
+                    .find(|m| m.label == label)
+                    .unwrap_or_else(|| panic!("{scenario}: no method {label}"))
+                    .method
+                    .name()
+            };
+            // "A a vs B b: …" or "A a; best B b".
+            let (left, right) = means
+                .split_once(" vs ")
+                .or_else(|| means.split_once("; best "))
+                .unwrap_or_else(|| panic!("{cell}"));
+            let (la, va) = left.rsplit_once(' ').unwrap();
+            let right = right.split(": ").next().unwrap();
+            let (lb, vb) = right.rsplit_once(' ').unwrap();
+            let (a, b) = (num(va), num(vb));
+            let (ma, mb) = (method(la), method(lb));
+            // "d [lo, hi] (95 %, n = k)…"
+            let (d, rest) = ci.split_once(" [").unwrap();
+            let (lo, rest) = rest.split_once(", ").unwrap();
+            let (hi, rest) = rest.split_once("] (95 %, n = ").unwrap();
+            let k: usize = rest.split(')').next().unwrap().parse().unwrap();
+            let (d, lo, hi) = (num(d), num(lo), num(hi));
+            let of = |m: &str| -> Vec<&Vec<String>> {
+                rows.iter()
+                    .filter(|r| {
+                        r[col("scenario")] == scenario
+                            && r[col("profile")] == profile.as_str()
+                            && r[col("method")] == m
+                    })
+                    .collect()
+            };
+            let (ra, rb) = (of(ma), of(mb));
+            let close = |x: f64, y: f64| (x - y).abs() <= 0.0051;
+            let matches = Metric::ALL.iter().any(|metric| {
+                let c = col(metric.name());
+                let vals = |rs: &[&Vec<String>]| -> Vec<f64> {
+                    rs.iter().filter_map(|r| r[c].parse().ok()).collect()
+                };
+                let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len().max(1) as f64;
+                let (xa, xb) = (vals(&ra), vals(&rb));
+                if xa.is_empty() || xb.is_empty() || !close(mean(&xa), a) || !close(mean(&xb), b) {
+                    return false;
+                }
+                let diffs: Vec<f64> = ra
+                    .iter()
+                    .filter_map(|x| {
+                        let y = rb.iter().find(|y| {
+                            y[col("seed")] == x[col("seed")] && y[col("trial")] == x[col("trial")]
+                        })?;
+                        Some(x[c].parse::<f64>().ok()? - y[c].parse::<f64>().ok()?)
+                    })
+                    .collect();
+                let n = diffs.len();
+                if n != k || n < 2 {
+                    return false;
+                }
+                let m = mean(&diffs);
+                let sd =
+                    (diffs.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (n - 1) as f64).sqrt();
+                let h = pherl_experiments::report::t975(n - 1) * sd / (n as f64).sqrt();
+                close(m, d) && close(m - h, lo) && close(m + h, hi)
+            });
+            assert!(
+                matches,
+                "{scenario}/{profile}: no metric of results.csv gives `{cell}`"
+            );
+            checked += 1;
+        }
+    }
+    assert!(checked >= 40, "checked only {checked} findings cells");
+}
+
 #[test]
 fn quick_profile_report_is_complete_finite_and_matches_the_raw_csv() {
     let cfg = quick_config();
@@ -292,6 +575,9 @@ fn quick_profile_report_is_complete_finite_and_matches_the_raw_csv() {
             }
         }
     }
+
+    quality_bar(&cfg, &header, &rows);
+    findings_match_the_csv(&report, &s, &header, &rows);
 
     // The `record:` runs: complete recordings with their pages, listed in the report.
     assert_eq!(s.replays.len(), cfg.record.len());
