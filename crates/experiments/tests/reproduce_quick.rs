@@ -255,10 +255,11 @@ fn findings_match_the_csv(
                     .method
                     .name()
             };
-            // "A a vs B b: …" or "A a; best B b".
+            // "A a vs B b: …", "A a; best B b" or (A is best) "A a; next B b".
             let (left, right) = means
                 .split_once(" vs ")
                 .or_else(|| means.split_once("; best "))
+                .or_else(|| means.split_once("; next "))
                 .unwrap_or_else(|| panic!("{cell}"));
             let (la, va) = left.rsplit_once(' ').unwrap();
             let right = right.split(": ").next().unwrap();
