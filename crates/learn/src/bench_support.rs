@@ -1,4 +1,4 @@
-//! Hooks for `pherl-bench`'s `benches/learn.rs` (and the `learning_diag` example):
+//! Hooks for `pherl-bench`'s `benches/learn.rs` (and its `learning_diag` example):
 //! learners on synthetic data at a scenario's shapes, so the SGD hot paths can be timed
 //! without an environment. They reach into the learners' internals, so they stay in this
 //! crate, compiled only with the `bench` feature. Not a stable API.

@@ -11,7 +11,7 @@
 //! - **no value-error clamp** (`vf_loss_clip: null`, SB3's `clip_range_vf=None`; RLlib
 //!   clamps the squared error at `vf_clip_param = 10`). The clamp zeroes the value
 //!   gradient of every row with `|V − R| > √10 ≈ 3.2`, which at the thesis's reward
-//!   scales is most rows: measured on the 3-lane highway (`examples/learning_diag`),
+//!   scales is most rows: measured on the 3-lane highway (`pherl-bench`'s `examples/learning_diag`),
 //!   64–81 % of rows with the IRL reward (−1 per step, returns ≈ −36) and up to 11 %
 //!   with eq. 6.6 (the stuck-behind-the-blockage rows), and the clamped critic's mean
 //!   drifted to −97 while the returns averaged −36. Set `vf_loss_clip: 10` for RLlib's
@@ -53,7 +53,7 @@ pub struct LearnConfig {
     pub eval_episodes: usize,
     /// Evaluate PPO by **sampling** its policy (RLlib's default, `explore: true`) instead
     /// of acting greedily (SB3's `EvalCallback` default, the thesis's framework §5.2.2).
-    /// Measured on the highway (`examples/learning_diag`): the greedy version of a PPO
+    /// Measured on the highway (`pherl-bench`'s `examples/learning_diag`): the greedy version of a PPO
     /// policy can leave a vehicle stuck behind the blockage for the whole episode (one
     /// seed costs thousands), while the sampled policy PPO optimises never is, so greedy
     /// evaluation scores swing by ±5000 between evaluations of similar policies. TD3 is

@@ -4,7 +4,7 @@
 //! episode reward and on the mean travel time from the simulator's trip records.
 //!
 //! What each scenario can show is limited by its reward and physics (measured with
-//! `examples/learning_diag`; numbers in the doc of each test):
+//! `pherl-bench`'s `examples/learning_diag`; numbers in the doc of each test):
 //! - **single intersection, TD3**: with eq. 6.7's weights a slower policy earns *more*
 //!   reward (every step pays `exp(−βMAD) − 0.1 ≈ +0.8`), so "higher reward" and "lower
 //!   travel time" contradict each other; the test raises the step penalty to −2 (config

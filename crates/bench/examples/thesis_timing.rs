@@ -1,7 +1,7 @@
 //! End-to-end timing of the thesis's learners on the default scenarios (64×64 nets):
 //! highway + PPO (Table 6.6) or intersection + TD3 (Table 6.10).
 //!
-//! `cargo run --release -p pherl-learn --example thesis_timing -- highway|intersection
+//! `cargo run --release -p pherl-bench --example thesis_timing -- highway|intersection
 //! [AGENT_STEPS] [OUT_DIR] [EVAL_EPISODES] [unmasked]` (default 100000 steps, a temp
 //! dir, 2 evaluation episodes; `unmasked` clears the highway's
 //! `mask_unsafe_lane_changes`, on by default). Prints the summary, the SGD and collection seconds summed from

@@ -3,7 +3,7 @@
 //! time, illegal-action rate and lane changes per vehicle — next to the random
 //! (uniform over legal actions), always-neutral and built-in-model baselines.
 //!
-//! `cargo run --release -p pherl-learn --example learning_diag -- SCENARIO ALGO ITERS
+//! `cargo run --release -p pherl-bench --example learning_diag -- SCENARIO ALGO ITERS
 //! [key=value ...]` with SCENARIO `highway` (configs/highway.yaml defaults),
 //! `small-highway` (2 lanes, 20 agents, one blockage) or `intersection`, ALGO `ppo` or
 //! `td3`. Keys: `lr`, `vf_clip` (`none` or a number), `kl`, `ent`, `lambda`, `sgd`,
