@@ -17,9 +17,28 @@
 //! | grid, as_printed | −1426.0, 81.8 s | 288.3, 87.9 s | 44.8 % |
 //! | grid, aligned | −17149.0, 81.8 s | −12670.5, 70.1 s | 33.1 % |
 //!
-//! So a constant `go` is not the optimum of the IRL reward at the quick profile's
-//! junctions (under `aligned` the best rule found — yield when a foe is near and the
-//! agent is stopped — is also faster). Always `yield` deadlocks (600 s).
+//! So a constant `go` is not the optimum of the IRL reward *summed over agents* at the
+//! quick profile's junctions (under `aligned` the best rule found — yield when a foe is
+//! near and the agent is stopped — is also faster). Always `yield` deadlocks (600 s).
+//!
+//! But IRL's agents are independent learners, each paid its own reward. Where do they
+//! settle? The example also measures unilateral deviations: one agent's own return when
+//! it alone switches, against its return when it does what everyone does (mean over the
+//! agents of every trial and seed; measured 2026-12-16):
+//!
+//! | scenario, profile | one always-`go` among best-rule agents | one best-rule agent among always-`go` agents |
+//! |---|---:|---:|
+//! | intersection, as_printed | pays for 37.2 %, +0.04 | pays for 3.6 %, −32.46 |
+//! | intersection, aligned | pays for 0.3 %, +0.03 | pays for 1.7 %, −0.00 |
+//! | grid, as_printed | pays for 40.5 %, +0.14 | pays for 7.9 %, −39.28 |
+//! | grid, aligned | pays for 13.2 %, +1.68 | pays for 8.0 %, −33.40 |
+//!
+//! Always-`go` is stable against one agent's deviation (yielding alone costs the yielder
+//! up to 39 of its own reward, and pays for under 8 % of agents), while the better rule is
+//! not (going alone pays on average). A shared policy trained on individual rewards
+//! follows each agent's own gradient, so a TD3-IRL that ends at always-`go` has found the
+//! selfish equilibrium, not failed to explore; only a reward that carries the others'
+//! state (PERL's MAD term) makes the better rule each agent's own interest.
 
 use pherl_env::config::{GridConfig, IntersectionConfig, RewardProfile, ScenarioConfig};
 use pherl_env::obs::{GO, YIELD};
@@ -111,6 +130,73 @@ fn evaluate(cfgs: &[ScenarioConfig], rule: u32) -> Score {
     sc
 }
 
+/// Per-slot returns of one episode where every agent follows `rule`, except `deviator`
+/// (if any), which follows `deviation`.
+fn slot_returns(
+    cfg: &ScenarioConfig,
+    seed: u64,
+    rule: u32,
+    deviator: Option<(usize, u32)>,
+) -> Vec<f64> {
+    let mut env = make_env(cfg).unwrap();
+    let spec = env.spec().clone();
+    let (n, d, a) = (spec.num_slots, spec.observation.dim(), spec.action_count);
+    let mut out = StepOut::new(&spec);
+    let mut actions = vec![spec.neutral_action; n];
+    let mut ret = vec![0.0; n];
+    env.reset(seed, &mut out);
+    while !out.episode_done {
+        for (s, act) in actions.iter_mut().enumerate() {
+            *act = GO;
+            if !out.active[s] || !out.action_mask[s * a + YIELD as usize] {
+                continue;
+            }
+            let key = out.obs[s * d..s * d + 5]
+                .iter()
+                .enumerate()
+                .map(|(i, &x)| ((x > 0.5) as u32) << i)
+                .sum::<u32>();
+            let r = match deviator {
+                Some((k, dev)) if k == s => dev,
+                _ => rule,
+            };
+            if r >> key & 1 == 1 {
+                *act = YIELD;
+            }
+        }
+        env.step(&actions, &mut out);
+        for (r, &x) in ret.iter_mut().zip(&out.reward) {
+            *r += f64::from(x);
+        }
+    }
+    ret
+}
+
+/// What one agent gains by following `deviation` while every other follows `rule`, its own
+/// return against its return when it follows `rule` too: (share of agents for which the
+/// deviation pays, mean gain per agent). Independent learners each maximise their own
+/// return, so a rule from which deviating pays is not where they settle.
+fn unilateral_gain(cfgs: &[ScenarioConfig], rule: u32, deviation: u32) -> (f64, f64) {
+    let (mut pays, mut gain, mut agents) = (0.0f64, 0.0f64, 0.0f64);
+    for cfg in cfgs {
+        for seed in 0..4 {
+            let base = slot_returns(cfg, seed, rule, None);
+            for (k, &b) in base.iter().enumerate() {
+                if b == 0.0 {
+                    continue; // a slot never used in this episode
+                }
+                let dev = slot_returns(cfg, seed, rule, Some((k, deviation)))[k];
+                agents += 1.0;
+                gain += dev - b;
+                if dev > b + 1e-9 {
+                    pays += 1.0;
+                }
+            }
+        }
+    }
+    (pays / agents.max(1.0), gain / agents.max(1.0))
+}
+
 fn show(name: &str, s: Score) {
     println!(
         "{name:>14}: reward {:10.1}  sim time {:6.1} s  yield {:5.1} % of {} decisions",
@@ -148,6 +234,20 @@ fn main() {
         }
     }
     show("best rule", best);
+    // Independent learners with individual rewards (IRL) settle where no agent gains by
+    // deviating alone: is always-`go` such a point, and is the best rule?
+    let (p, g) = unilateral_gain(&cfgs, best_rule, 0);
+    println!(
+        "  one agent always-go among best-rule agents: pays for {:.1} % of agents, own return {:+.2}",
+        100.0 * p,
+        g
+    );
+    let (p, g) = unilateral_gain(&cfgs, 0, best_rule);
+    println!(
+        "  one agent on the best rule among always-go agents: pays for {:.1} % of agents, own return {:+.2}",
+        100.0 * p,
+        g
+    );
     let names = [
         "at_intersection",
         "decided_to_yield",

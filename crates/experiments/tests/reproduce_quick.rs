@@ -45,8 +45,12 @@ fn parse_cell(c: &str) -> Option<(f64, f64)> {
 /// TD3-IRL choosing `go` in 100 % of decisions, while better non-constant rules of the
 /// same five booleans exist (`cargo run --release -p pherl-env --example
 /// junction_rules`; e.g. at the intersection under `aligned` always-`go` earns −6168 and
-/// the best rule found −5583, 74.8 s instead of 76.2 s): a learner defect
-/// (`learn/src/td3.rs`), not an optimum. The greedy TD3-IRL is always-`go` at each of its
+/// the best rule found −5583, 74.8 s instead of 76.2 s) — better *summed over agents*. The
+/// same example measures unilateral deviations: always-`go` is stable against one
+/// agent's switch (yielding alone costs the yielder up to 39 of its own reward) while the
+/// better rule is not (going alone pays on average), so for independent learners paid
+/// individually (IRL), always-`go` is the selfish equilibrium rather than an exploration
+/// failure of `learn/src/td3.rs`. The greedy TD3-IRL is always-`go` at each of its
 /// three evaluations (identical evaluation reward), although it yields in 15–30 % of its
 /// training decisions (ε and noise). It depends on the training seed: at the intersection
 /// learn seeds 1–4 × both profiles end always-`go` in 6 of 8 runs; the other two (seed 2
