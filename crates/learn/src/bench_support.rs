@@ -89,6 +89,11 @@ impl PpoBench {
         s
     }
 
+    /// Threads each minibatch update runs on (actor ‖ critic: 1 or 2).
+    pub fn sgd_threads(&self) -> usize {
+        self.ppo.sgd_threads()
+    }
+
     /// One batched forward of policy and value for `rows` agents (acting).
     pub fn act_forward(&mut self, rows: usize) -> f32 {
         self.ppo.forward_rows(rows)
@@ -129,6 +134,11 @@ impl Td3Bench {
     /// One TD3 gradient step (both critics; actor and targets every `policy_delay`).
     pub fn update(&mut self) {
         self.td3.update(&mut self.rng);
+    }
+
+    /// Threads each update runs on (critic 1 ‖ critic 2: 1 or 2).
+    pub fn sgd_threads(&self) -> usize {
+        self.td3.sgd_threads()
     }
 }
 

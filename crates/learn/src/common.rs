@@ -44,6 +44,9 @@ pub struct LearnerContext {
     pub pheromone_scale: f32,
     /// Method 1 with PPO: the pheromone term is part of the policy in the loss too.
     pub pheromone_in_loss: bool,
+    /// Threads of the learner's SGD (0: all cores; at most 2 are used). Results are
+    /// bit-identical for every value (see `par.rs`).
+    pub threads: usize,
 }
 
 pub(crate) fn int(field: &str, v: u64, lo: u64, hi: u64) -> Result<(), ConfigError> {

@@ -39,7 +39,8 @@ pub struct LearnConfig {
     /// Environment copies stepped together.
     #[serde(default = "d_num_envs")]
     pub num_envs: usize,
-    /// Threads stepping environments and evaluating (0 = all cores). Never changes results.
+    /// Threads stepping environments, evaluating and splitting each SGD update (actor ‖
+    /// critic, critic 1 ‖ critic 2; at most 2 there) (0 = all cores). Never changes results.
     #[serde(default)]
     pub threads: usize,
     /// Seed of every random draw of the run.
@@ -149,6 +150,7 @@ impl LearnConfig {
             integration: self.pheromone_integration,
             pheromone_scale: self.pheromone_scale,
             pheromone_in_loss: self.pheromone_in_loss,
+            threads: self.threads,
         }
     }
 

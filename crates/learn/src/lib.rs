@@ -32,6 +32,7 @@ pub mod error;
 pub mod gae;
 pub mod learner;
 pub mod nn;
+mod par;
 pub mod policy;
 pub mod ppo;
 pub mod rollout;

@@ -24,6 +24,7 @@ use crate::error::{ConfigError, LearnError};
 use crate::gae::NO_NEXT;
 use crate::learner::Learner;
 use crate::nn::{Activation, Adam, LayerInit, Mlp, MlpScratch, clip_scale};
+use crate::par::Par;
 use crate::policy::{
     ActionRule, Policy, effective_mask, masked_log_softmax, pheromone_temperature,
     sample_categorical,
@@ -197,6 +198,8 @@ pub struct Ppo {
     actor_grads: Vec<f32>,
     critic_grads: Vec<f32>,
     perm: Vec<usize>,
+    /// The SGD threads (actor ‖ critic).
+    par: Par,
 }
 
 impl Ppo {
@@ -260,6 +263,7 @@ impl Ppo {
             actor_grads: vec![0.0; actor.num_params()],
             critic_grads: vec![0.0; critic.num_params()],
             perm: Vec::with_capacity(p.train_batch_size + rows),
+            par: Par::new(cfg.threads),
             actor,
             critic,
             actor_params,
@@ -460,6 +464,11 @@ impl Ppo {
 
     /// `sgd_iters` epochs of shuffled minibatches; returns the mean minibatch stats.
     fn update(&mut self, rng: &mut ChaCha8Rng) -> MinibatchStats {
+        let par = self.par.clone();
+        par.install(|| self.update_epochs(rng))
+    }
+
+    fn update_epochs(&mut self, rng: &mut ChaCha8Rng) -> MinibatchStats {
         let n = self.buf.len();
         let mb = self.cfg.minibatch_size;
         let n_mb = n / mb; // the remainder rows sit out this epoch (a different set each epoch)
@@ -499,6 +508,12 @@ impl Ppo {
             clip_frac: sum.clip_frac / k,
             vf_clip_frac: sum.vf_clip_frac / k,
         }
+    }
+
+    /// Threads the SGD runs on (1 or 2).
+    #[cfg_attr(not(feature = "bench"), allow(dead_code))]
+    pub(crate) fn sgd_threads(&self) -> usize {
+        self.par.threads()
     }
 
     /// Minibatch size.
@@ -544,120 +559,204 @@ impl Ppo {
     }
 
     /// Loss of the minibatch `perm[start .. start + minibatch_size]` and, when `grads`,
-    /// its gradients in `actor_grads` / `critic_grads`.
+    /// its gradients in `actor_grads` / `critic_grads`: the policy half and the value
+    /// half are independent and run on the two SGD threads (see `par.rs`).
     pub(crate) fn minibatch(&mut self, start: usize, grads: bool) -> MinibatchStats {
-        let (d, a) = (self.obs_dim, self.n_actions);
         let mb = self.cfg.minibatch_size;
-        let idx = &self.perm[start..start + mb];
-        let input = self.mb_actor.input_mut(mb);
-        for (j, &t) in idx.iter().enumerate() {
-            input[j * d..(j + 1) * d].copy_from_slice(&self.buf.obs[t * d..(t + 1) * d]);
-        }
-        self.mb_critic
-            .input_mut(mb)
-            .copy_from_slice(self.mb_actor.input(mb));
-        self.actor
-            .forward(&self.actor_params, mb, &mut self.mb_actor);
-        self.critic
-            .forward(&self.critic_params, mb, &mut self.mb_critic);
-        let logits = self.mb_actor.output(mb);
-        let values = self.mb_critic.output(mb);
-
-        let (eps, ent_coef, kl_coef, vf_coef) = (
-            self.cfg.clip,
-            self.cfg.ent_coef,
-            self.kl_coef,
-            self.cfg.vf_coef,
+        let rows = Rows {
+            buf: &self.buf,
+            idx: &self.perm[start..start + mb],
+            d: self.obs_dim,
+            a: self.n_actions,
+        };
+        let coefs = PolicyCoefs {
+            eps: self.cfg.clip,
+            ent_coef: self.cfg.ent_coef,
+            kl_coef: self.kl_coef,
+            c_loss: self.c_loss,
+        };
+        let (vf_coef, vf_clip) = (self.cfg.vf_coef, self.cfg.vf_loss_clip);
+        let (actor, actor_params, mb_actor) = (&self.actor, &self.actor_params, &mut self.mb_actor);
+        let (u_tmp, logp_tmp, d_logits) = (&mut self.u_tmp, &mut self.logp_tmp, &mut self.d_logits);
+        let actor_grads = grads.then_some(&mut self.actor_grads[..]);
+        let (critic, critic_params, mb_critic) =
+            (&self.critic, &self.critic_params, &mut self.mb_critic);
+        let d_values = &mut self.d_values;
+        let critic_grads = grads.then_some(&mut self.critic_grads[..]);
+        let (mut st, (value_loss, vf_clip_frac)) = self.par.join(
+            || {
+                policy_half(
+                    actor,
+                    actor_params,
+                    mb_actor,
+                    &rows,
+                    &coefs,
+                    u_tmp,
+                    logp_tmp,
+                    d_logits,
+                    actor_grads,
+                )
+            },
+            || {
+                value_half(
+                    critic,
+                    critic_params,
+                    mb_critic,
+                    &rows,
+                    (vf_coef, vf_clip),
+                    d_values,
+                    critic_grads,
+                )
+            },
         );
-        let inv_m = 1.0 / mb as f32;
-        let mut st = MinibatchStats::default();
-        for (j, &t) in idx.iter().enumerate() {
-            let mask = &self.buf.mask[t * a..(t + 1) * a];
-            let pher = &self.buf.pheromone[t * a..(t + 1) * a];
-            let old = &self.buf.logp_all[t * a..(t + 1) * a];
-            let temp = self.buf.temperature[t];
-            for k in 0..a {
-                self.u_tmp[k] = (logits[j * a + k] + self.c_loss * pher[k]) / temp;
-            }
-            masked_log_softmax(&self.u_tmp, mask, &mut self.logp_tmp);
-            let act = self.buf.actions[t] as usize;
-            let adv = self.buf.advantages[t];
-            // Clipped surrogate: −min(r·A, clip(r)·A); its gradient w.r.t. log π(a).
-            let ratio = (self.logp_tmp[act] - self.buf.logp[t]).exp();
-            let surr1 = ratio * adv;
-            let surr2 = ratio.clamp(1.0 - eps, 1.0 + eps) * adv;
-            let g_logp = if surr1 <= surr2 { -adv * ratio } else { 0.0 };
-            st.policy_loss += -(surr1.min(surr2)) as f64;
-            st.clip_frac += ((ratio - 1.0).abs() > eps) as u8 as f64;
-            // Entropy H = −Σ π log π and KL(old ‖ new) = Σ π_old (log π_old − log π).
-            let mut h = 0.0f32;
-            let mut kl = 0.0f32;
-            for k in 0..a {
-                if mask[k] {
-                    let p = self.logp_tmp[k].exp();
-                    h -= p * self.logp_tmp[k];
-                    kl += old[k].exp() * (old[k] - self.logp_tmp[k]);
-                }
-            }
-            st.entropy += h as f64;
-            st.kl += kl as f64;
-            // ∂L/∂u_k = g·(δ_ka − π_k) + c_H·π_k(log π_k + H) + β·(π_k − π_old,k); ∂u/∂z = 1/τ.
-            for k in 0..a {
-                self.d_logits[j * a + k] = if mask[k] {
-                    let p = self.logp_tmp[k].exp();
-                    let dlogp = if k == act { 1.0 - p } else { -p };
-                    let du = g_logp * dlogp
-                        + ent_coef * p * (self.logp_tmp[k] + h)
-                        + kl_coef * (p - old[k].exp());
-                    du * inv_m / temp
-                } else {
-                    0.0
-                };
-            }
-            // Value loss c_V · min((V − R)², vf_loss_clip).
-            let e = values[j] - self.buf.returns[t];
-            let (vl, dv) = match self.cfg.vf_loss_clip {
-                Some(c) if e * e > c => {
-                    st.vf_clip_frac += 1.0;
-                    (c, 0.0)
-                }
-                _ => (e * e, 2.0 * e),
-            };
-            st.value_loss += vl as f64;
-            self.d_values[j] = vf_coef * dv * inv_m;
-        }
         let m = mb as f64;
-        st.policy_loss /= m;
-        st.value_loss /= m;
-        st.entropy /= m;
-        st.kl /= m;
-        st.clip_frac /= m;
-        st.vf_clip_frac /= m;
-        st.loss = st.policy_loss - ent_coef as f64 * st.entropy
-            + kl_coef as f64 * st.kl
+        st.value_loss = value_loss / m;
+        st.vf_clip_frac = vf_clip_frac / m;
+        st.loss = st.policy_loss - self.cfg.ent_coef as f64 * st.entropy
+            + self.kl_coef as f64 * st.kl
             + vf_coef as f64 * st.value_loss;
-        if grads {
-            self.actor_grads.fill(0.0);
-            self.critic_grads.fill(0.0);
-            self.actor.backward(
-                &self.actor_params,
-                mb,
-                &mut self.mb_actor,
-                &self.d_logits,
-                Some(&mut self.actor_grads),
-                None,
-            );
-            self.critic.backward(
-                &self.critic_params,
-                mb,
-                &mut self.mb_critic,
-                &self.d_values,
-                Some(&mut self.critic_grads),
-                None,
-            );
-        }
         st
     }
+}
+
+/// The minibatch rows of the rollout buffer.
+struct Rows<'a> {
+    buf: &'a RolloutBuffer,
+    idx: &'a [usize],
+    d: usize,
+    a: usize,
+}
+
+impl Rows<'_> {
+    /// Writes the rows' observations into `scratch`'s input.
+    fn gather(&self, scratch: &mut MlpScratch) {
+        let d = self.d;
+        let input = scratch.input_mut(self.idx.len());
+        for (j, &t) in self.idx.iter().enumerate() {
+            input[j * d..(j + 1) * d].copy_from_slice(&self.buf.obs[t * d..(t + 1) * d]);
+        }
+    }
+}
+
+/// Coefficients of the policy half of the loss.
+struct PolicyCoefs {
+    eps: f32,
+    ent_coef: f32,
+    kl_coef: f32,
+    c_loss: f32,
+}
+
+/// Policy half of a minibatch: forward, clipped surrogate, entropy and KL terms (means
+/// in the returned stats; value fields left 0) and, with `grads`, backward into it.
+#[allow(clippy::too_many_arguments)]
+fn policy_half(
+    actor: &Mlp,
+    params: &[f32],
+    scratch: &mut MlpScratch,
+    rows: &Rows<'_>,
+    k: &PolicyCoefs,
+    u_tmp: &mut [f32],
+    logp_tmp: &mut [f32],
+    d_logits: &mut [f32],
+    grads: Option<&mut [f32]>,
+) -> MinibatchStats {
+    let (a, mb, buf) = (rows.a, rows.idx.len(), rows.buf);
+    rows.gather(scratch);
+    actor.forward(params, mb, scratch);
+    let logits = scratch.output(mb);
+    let (eps, ent_coef, kl_coef) = (k.eps, k.ent_coef, k.kl_coef);
+    let inv_m = 1.0 / mb as f32;
+    let mut st = MinibatchStats::default();
+    for (j, &t) in rows.idx.iter().enumerate() {
+        let mask = &buf.mask[t * a..(t + 1) * a];
+        let pher = &buf.pheromone[t * a..(t + 1) * a];
+        let old = &buf.logp_all[t * a..(t + 1) * a];
+        let temp = buf.temperature[t];
+        for kk in 0..a {
+            u_tmp[kk] = (logits[j * a + kk] + k.c_loss * pher[kk]) / temp;
+        }
+        masked_log_softmax(u_tmp, mask, logp_tmp);
+        let act = buf.actions[t] as usize;
+        let adv = buf.advantages[t];
+        // Clipped surrogate: −min(r·A, clip(r)·A); its gradient w.r.t. log π(a).
+        let ratio = (logp_tmp[act] - buf.logp[t]).exp();
+        let surr1 = ratio * adv;
+        let surr2 = ratio.clamp(1.0 - eps, 1.0 + eps) * adv;
+        let g_logp = if surr1 <= surr2 { -adv * ratio } else { 0.0 };
+        st.policy_loss += -(surr1.min(surr2)) as f64;
+        st.clip_frac += ((ratio - 1.0).abs() > eps) as u8 as f64;
+        // Entropy H = −Σ π log π and KL(old ‖ new) = Σ π_old (log π_old − log π).
+        let mut h = 0.0f32;
+        let mut kl = 0.0f32;
+        for kk in 0..a {
+            if mask[kk] {
+                let p = logp_tmp[kk].exp();
+                h -= p * logp_tmp[kk];
+                kl += old[kk].exp() * (old[kk] - logp_tmp[kk]);
+            }
+        }
+        st.entropy += h as f64;
+        st.kl += kl as f64;
+        // ∂L/∂u_k = g·(δ_ka − π_k) + c_H·π_k(log π_k + H) + β·(π_k − π_old,k); ∂u/∂z = 1/τ.
+        for kk in 0..a {
+            d_logits[j * a + kk] = if mask[kk] {
+                let p = logp_tmp[kk].exp();
+                let dlogp = if kk == act { 1.0 - p } else { -p };
+                let du = g_logp * dlogp
+                    + ent_coef * p * (logp_tmp[kk] + h)
+                    + kl_coef * (p - old[kk].exp());
+                du * inv_m / temp
+            } else {
+                0.0
+            };
+        }
+    }
+    let m = mb as f64;
+    st.policy_loss /= m;
+    st.entropy /= m;
+    st.kl /= m;
+    st.clip_frac /= m;
+    if let Some(g) = grads {
+        g.fill(0.0);
+        actor.backward(params, mb, scratch, &d_logits[..mb * a], Some(g), None);
+    }
+    st
+}
+
+/// Value half of a minibatch: forward, `c_V · min((V − R)², vf_loss_clip)` and, with
+/// `grads`, backward into it. Returns the sums (not means) of the value loss and of the
+/// clamped rows.
+fn value_half(
+    critic: &Mlp,
+    params: &[f32],
+    scratch: &mut MlpScratch,
+    rows: &Rows<'_>,
+    (vf_coef, vf_clip): (f32, Option<f32>),
+    d_values: &mut [f32],
+    grads: Option<&mut [f32]>,
+) -> (f64, f64) {
+    let (mb, buf) = (rows.idx.len(), rows.buf);
+    rows.gather(scratch);
+    let values = critic.forward(params, mb, scratch);
+    let inv_m = 1.0 / mb as f32;
+    let (mut loss, mut clipped) = (0.0f64, 0.0f64);
+    for (j, &t) in rows.idx.iter().enumerate() {
+        let e = values[j] - buf.returns[t];
+        let (vl, dv) = match vf_clip {
+            Some(c) if e * e > c => {
+                clipped += 1.0;
+                (c, 0.0)
+            }
+            _ => (e * e, 2.0 * e),
+        };
+        loss += vl as f64;
+        d_values[j] = vf_coef * dv * inv_m;
+    }
+    if let Some(g) = grads {
+        g.fill(0.0);
+        critic.backward(params, mb, scratch, &d_values[..mb], Some(g), None);
+    }
+    (loss, clipped)
 }
 
 impl<E: MultiAgentEnv> Learner<E> for Ppo {

@@ -71,6 +71,7 @@ use crate::common::{LearnerContext, PheromoneIntegration, hidden, int, positive,
 use crate::error::{ConfigError, LearnError};
 use crate::learner::Learner;
 use crate::nn::{Activation, Adam, LayerInit, Mlp, MlpScratch, clip_scale};
+use crate::par::Par;
 use crate::policy::{ActionRule, Policy, argmax_with, effective_mask, pheromone_temperature};
 use crate::rollout::{EpisodeTracker, Metrics};
 use crate::tensors::{Scalars, Tensors, load_adam, save_adam};
@@ -283,7 +284,13 @@ pub struct Td3 {
     d_in: Vec<f32>,
     d_a: Vec<f32>,
     actor_grads: Vec<f32>,
+    /// Critic 1's gradients.
     q_grads: Vec<f32>,
+    /// Critic 2's output gradient and gradients (the twin critics step in parallel).
+    d_q2: Vec<f32>,
+    q2_grads: Vec<f32>,
+    /// The SGD threads (critic 1 ‖ critic 2).
+    par: Par,
     // Running sums for the iteration's metrics.
     sum_q_loss: f64,
     sum_actor_loss: f64,
@@ -347,6 +354,9 @@ impl Td3 {
             d_a: vec![0.0; b * a],
             actor_grads: vec![0.0; actor.num_params()],
             q_grads: vec![0.0; critic.num_params()],
+            d_q2: vec![0.0; b],
+            q2_grads: vec![0.0; critic.num_params()],
+            par: Par::new(cfg.threads),
             sum_q_loss: 0.0,
             sum_actor_loss: 0.0,
             sum_q: 0.0,
@@ -362,6 +372,12 @@ impl Td3 {
             critic,
             cfg: p,
         }
+    }
+
+    /// Threads the SGD runs on (1 or 2).
+    #[cfg_attr(not(feature = "bench"), allow(dead_code))]
+    pub(crate) fn sgd_threads(&self) -> usize {
+        self.par.threads()
     }
 
     /// ε of the exploration schedule at the current step count (see the module doc).
@@ -415,10 +431,13 @@ impl Td3 {
             if self.steps > self.cfg.learning_starts && !self.replay.is_empty() {
                 self.credit += n;
                 let ts = std::time::Instant::now();
-                while self.credit >= self.cfg.train_every {
-                    self.credit -= self.cfg.train_every;
-                    self.update(rng);
-                }
+                let par = self.par.clone();
+                par.install(|| {
+                    while self.credit >= self.cfg.train_every {
+                        self.credit -= self.cfg.train_every;
+                        self.update(rng);
+                    }
+                });
                 sgd_s += ts.elapsed().as_secs_f64();
             }
         }
@@ -560,8 +579,13 @@ impl Td3 {
             }
         }
         self.mb_q2.input_mut(b).copy_from_slice(self.mb_q1.input(b));
-        let q1 = self.critic.forward(&self.q1_target, b, &mut self.mb_q1);
-        let q2 = self.critic.forward(&self.q2_target, b, &mut self.mb_q2);
+        // The twin target critics in one pass over the shared input, one per thread.
+        let critic = &self.critic;
+        let (q1t, q2t) = (&self.q1_target, &self.q2_target);
+        let (s1, s2) = (&mut self.mb_q1, &mut self.mb_q2);
+        let (q1, q2) = self
+            .par
+            .join(|| critic.forward(q1t, b, s1), || critic.forward(q2t, b, s2));
         let g = self.cfg.gamma;
         for j in 0..b {
             let t = self.idx[j];
@@ -571,35 +595,99 @@ impl Td3 {
     }
 
     /// Mean squared TD error of critic `which` (1 or 2) on the sampled batch and, when
-    /// `grads`, its gradient in `q_grads`.
-    #[allow(clippy::needless_range_loop)]
+    /// `grads`, its gradient in `q_grads` (critic 1) or `q2_grads` (critic 2).
+    #[cfg(test)]
     pub(crate) fn critic_loss(&mut self, which: u8, grads: bool) -> f64 {
+        let b = self.cfg.batch_size;
+        self.fill_critic_input(which);
+        let (params, scratch, d_q, g) = if which == 1 {
+            (
+                &self.q1_params,
+                &mut self.mb_q1,
+                &mut self.d_q,
+                &mut self.q_grads,
+            )
+        } else {
+            (
+                &self.q2_params,
+                &mut self.mb_q2,
+                &mut self.d_q2,
+                &mut self.q2_grads,
+            )
+        };
+        let loss = critic_half(
+            &self.critic,
+            params,
+            scratch,
+            &self.y,
+            d_q,
+            grads.then_some(g),
+        );
+        let q = scratch.output(b);
+        for &v in q {
+            self.sum_q += v as f64 / b as f64 / 2.0;
+        }
+        loss
+    }
+
+    /// Writes the sampled `[s | a]` rows into critic `which`'s minibatch input.
+    fn fill_critic_input(&mut self, which: u8) {
         let (d, a, b) = (self.obs_dim, self.n_actions, self.cfg.batch_size);
         let w = d + a;
-        let (params, scratch) = if which == 1 {
-            (&self.q1_params, &mut self.mb_q1)
+        let scratch = if which == 1 {
+            &mut self.mb_q1
         } else {
-            (&self.q2_params, &mut self.mb_q2)
+            &mut self.mb_q2
         };
         let input = scratch.input_mut(b);
         for (j, &t) in self.idx.iter().enumerate() {
             input[j * w..j * w + d].copy_from_slice(&self.replay.obs[t * d..(t + 1) * d]);
             input[j * w + d..(j + 1) * w].copy_from_slice(&self.replay.actions[t * a..(t + 1) * a]);
         }
-        let q = self.critic.forward(params, b, scratch);
-        let mut loss = 0.0f64;
-        for j in 0..b {
-            let e = q[j] - self.y[j];
-            loss += (e * e) as f64;
-            self.d_q[j] = 2.0 * e / b as f32;
-            self.sum_q += q[j] as f64 / b as f64 / 2.0;
+    }
+
+    /// One gradient step of both critics on the sampled batch, fused: the `[s | a]`
+    /// input is built once and the twin critics' forward, backward and Adam steps run as
+    /// one pass, one critic per SGD thread (they share nothing but the input and the
+    /// target `y`; each clips its own gradient norm). Returns both losses.
+    fn critics_step(&mut self) -> (f64, f64) {
+        let b = self.cfg.batch_size;
+        self.fill_critic_input(1);
+        self.mb_q2.input_mut(b).copy_from_slice(self.mb_q1.input(b));
+        let clip = self.cfg.max_grad_norm;
+        let (critic, y) = (&self.critic, &self.y);
+        let (p1, s1, d1, g1, o1) = (
+            &mut self.q1_params,
+            &mut self.mb_q1,
+            &mut self.d_q,
+            &mut self.q_grads,
+            &mut self.q1_opt,
+        );
+        let (p2, s2, d2, g2, o2) = (
+            &mut self.q2_params,
+            &mut self.mb_q2,
+            &mut self.d_q2,
+            &mut self.q2_grads,
+            &mut self.q2_opt,
+        );
+        let step = |p: &mut Vec<f32>,
+                    s: &mut MlpScratch,
+                    d: &mut Vec<f32>,
+                    g: &mut Vec<f32>,
+                    o: &mut Adam| {
+            let loss = critic_half(critic, p, s, y, d, Some(g));
+            let scale = clip_scale(&[g], clip);
+            o.step(p, g, scale);
+            loss
+        };
+        let (l1, l2) = self
+            .par
+            .join(|| step(p1, s1, d1, g1, o1), || step(p2, s2, d2, g2, o2));
+        // Q means in the order of the sequential critic steps (critic 1's rows, then 2's).
+        for &v in self.mb_q1.output(b).iter().chain(self.mb_q2.output(b)) {
+            self.sum_q += v as f64 / b as f64 / 2.0;
         }
-        if grads {
-            self.q_grads.fill(0.0);
-            self.critic
-                .backward(params, b, scratch, &self.d_q, Some(&mut self.q_grads), None);
-        }
-        loss / b as f64
+        (l1, l2)
     }
 
     /// Actor loss on the sampled batch and, when `grads`, its gradient in `actor_grads`:
@@ -732,12 +820,7 @@ impl Td3 {
     pub(crate) fn update(&mut self, rng: &mut ChaCha8Rng) {
         self.sample_batch(rng);
         let clip = self.cfg.max_grad_norm;
-        let l1 = self.critic_loss(1, true);
-        let s = clip_scale(&[&self.q_grads], clip);
-        self.q1_opt.step(&mut self.q1_params, &self.q_grads, s);
-        let l2 = self.critic_loss(2, true);
-        let s = clip_scale(&[&self.q_grads], clip);
-        self.q2_opt.step(&mut self.q2_params, &self.q_grads, s);
+        let (l1, l2) = self.critics_step();
         self.sum_q_loss += l1 + l2;
         self.n_q += 1;
         self.updates += 1;
@@ -832,6 +915,31 @@ impl<E: MultiAgentEnv> Learner<E> for Td3 {
 }
 
 /// A uniform draw among the legal entries of `mask` (which has one).
+/// Forward of one critic on the `[s | a]` rows already in `scratch`, the mean squared
+/// error to `y`, its output gradient in `d_q` and, with `grads`, backward into it.
+fn critic_half(
+    critic: &Mlp,
+    params: &[f32],
+    scratch: &mut MlpScratch,
+    y: &[f32],
+    d_q: &mut [f32],
+    grads: Option<&mut [f32]>,
+) -> f64 {
+    let b = y.len();
+    let q = critic.forward(params, b, scratch);
+    let mut loss = 0.0f64;
+    for j in 0..b {
+        let e = q[j] - y[j];
+        loss += (e * e) as f64;
+        d_q[j] = 2.0 * e / b as f32;
+    }
+    if let Some(g) = grads {
+        g.fill(0.0);
+        critic.backward(params, b, scratch, &d_q[..b], Some(g), None);
+    }
+    loss / b as f64
+}
+
 fn legal_draw(mask: &[bool], rng: &mut ChaCha8Rng) -> usize {
     let legal = mask.iter().filter(|&&m| m).count();
     let pick = rng.random_range(0..legal);
