@@ -4,8 +4,9 @@
 //! - [`sim`]: simulator vehicle-updates per second (`pherl bench sim`, `benches/sim_step.rs`).
 //! - [`env`]: environment agent-steps per second of a random policy, single and
 //!   vectorised (`pherl bench env`, `benches/env_step.rs`).
-//! - `benches/learn.rs`: the learners' SGD hot paths, through the hooks that
-//!   `pherl-learn` exposes under its `bench` feature.
+//! - [`learn`]: the learners' SGD updates per second on 1 and 2 threads (`pherl bench
+//!   learn`, `benches/learn.rs`), through the hooks that `pherl-learn` exposes under its
+//!   `bench` feature.
 //!
 //! The command line and the criterion benches use the same cases, so their numbers
 //! describe the same work.
@@ -13,4 +14,5 @@
 #![warn(missing_docs)]
 
 pub mod env;
+pub mod learn;
 pub mod sim;

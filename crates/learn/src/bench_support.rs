@@ -89,6 +89,13 @@ impl PpoBench {
         s
     }
 
+    /// `n` minibatch updates inside the SGD pool, as the training loop runs them; the sum
+    /// of their losses.
+    pub fn minibatch_updates(&mut self, n: usize) -> f64 {
+        let par = self.ppo.par.clone();
+        par.install(|| (0..n).map(|_| self.minibatch_update()).sum())
+    }
+
     /// Threads each minibatch update runs on (actor ‖ critic: 1 or 2).
     pub fn sgd_threads(&self) -> usize {
         self.ppo.sgd_threads()
@@ -134,6 +141,12 @@ impl Td3Bench {
     /// One TD3 gradient step (both critics; actor and targets every `policy_delay`).
     pub fn update(&mut self) {
         self.td3.update(&mut self.rng);
+    }
+
+    /// `n` gradient steps inside the SGD pool, as the training loop runs them.
+    pub fn updates(&mut self, n: usize) {
+        let par = self.td3.par.clone();
+        par.install(|| (0..n).for_each(|_| self.update()));
     }
 
     /// Threads each update runs on (critic 1 ‖ critic 2: 1 or 2).

@@ -199,7 +199,7 @@ pub struct Ppo {
     critic_grads: Vec<f32>,
     perm: Vec<usize>,
     /// The SGD threads (actor ‖ critic).
-    par: Par,
+    pub(crate) par: Par,
 }
 
 impl Ppo {

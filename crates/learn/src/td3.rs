@@ -290,7 +290,7 @@ pub struct Td3 {
     d_q2: Vec<f32>,
     q2_grads: Vec<f32>,
     /// The SGD threads (critic 1 ‖ critic 2).
-    par: Par,
+    pub(crate) par: Par,
     // Running sums for the iteration's metrics.
     sum_q_loss: f64,
     sum_actor_loss: f64,
@@ -824,7 +824,7 @@ impl Td3 {
         self.sum_q_loss += l1 + l2;
         self.n_q += 1;
         self.updates += 1;
-        if self.updates % self.cfg.policy_delay as u64 == 0 {
+        if self.updates.is_multiple_of(self.cfg.policy_delay as u64) {
             self.sum_actor_loss += self.actor_loss(true);
             self.n_actor += 1;
             let s = clip_scale(&[&self.actor_grads], clip);

@@ -8,7 +8,7 @@
 
 use super::activation::Activation;
 use super::init::{LayerInit, init_layer};
-use super::kernel::{Init, gemm, transpose};
+use super::kernel::{Init, gemm, gemm_at, transpose};
 use rand::Rng;
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -249,9 +249,13 @@ impl Mlp {
             let d = &delta[..batch * n_out];
             if let Some(g) = grads.as_deref_mut() {
                 let (gw, gb) = g[layer.w..layer.b + n_out].split_at_mut(n_in * n_out);
-                // gw += xᵀ·d, gb += Σ_rows d.
-                transpose(x, &mut scratch.x_t, batch, n_in);
-                gemm(&scratch.x_t, d, gw, n_in, batch, n_out, Init::Accumulate);
+                // gw += xᵀ·d, gb += Σ_rows d (the same bits either way; see kernel.rs).
+                if n_out < 16 {
+                    gemm_at(x, d, gw, n_in, batch, n_out, Init::Accumulate);
+                } else {
+                    transpose(x, &mut scratch.x_t, batch, n_in);
+                    gemm(&scratch.x_t, d, gw, n_in, batch, n_out, Init::Accumulate);
+                }
                 for dr in d.chunks_exact(n_out) {
                     gb.iter_mut().zip(dr).for_each(|(g, &v)| *g += v);
                 }

@@ -1,7 +1,7 @@
 //! `pherl bench`: throughput of the hot paths, as a table or as JSON lines.
 //!
-//! The measurements live in `pherl-bench` (`pherl_bench::sim`, `pherl_bench::env`), beside
-//! the criterion benches, so that both time the same cases.
+//! The measurements live in `pherl-bench` (`pherl_bench::sim`, `pherl_bench::env`,
+//! `pherl_bench::learn`), beside the criterion benches, so that both time the same cases.
 
 use anyhow::{Result, bail};
 use clap::Subcommand;
@@ -24,6 +24,18 @@ pub enum BenchWhat {
     /// env and vectorised over 2 threads (observations and field update included).
     Env {
         /// One JSON object per line per case (keys `case`, `agent_steps_per_sec`, ...).
+        #[arg(long)]
+        json: bool,
+        /// Minimum seconds spent timing each case.
+        #[arg(long, default_value_t = 2.0)]
+        seconds: f64,
+    },
+    /// Each learner's SGD updates per second (per core, on 1 and 2 threads) at the
+    /// thesis's shapes, next to its scenario's env agent-steps per second (single env),
+    /// with the seconds each takes in a run of 1M agent-steps.
+    Learn {
+        /// One JSON object per line per case (keys `case`, `threads`, `updates_per_sec`,
+        /// `updates_per_sec_per_core`, `env_agent_steps_per_sec`, ...).
         #[arg(long)]
         json: bool,
         /// Minimum seconds spent timing each case.
@@ -81,6 +93,61 @@ pub fn run(what: BenchWhat) -> Result<()> {
                         r.agent_steps_per_sec,
                         r.agent_steps_per_cpu_sec
                             .map_or("-".to_string(), |x| format!("{x:.0}"))
+                    );
+                }
+            }
+            Ok(())
+        }
+        BenchWhat::Learn { json, seconds } => {
+            check_seconds(seconds)?;
+            let results = pherl_bench::learn::run_learn_benchmarks(seconds);
+            let mut env_rates = std::collections::BTreeMap::new();
+            for case in pherl_bench::env::cases() {
+                if results.iter().any(|r| r.env_case == case.name) {
+                    let r = pherl_bench::env::run_case(&case, seconds)?;
+                    env_rates.insert(case.name.clone(), r.agent_steps_per_sec);
+                }
+            }
+            if !json {
+                println!(
+                    "{:<24} {:>7} {:>12} {:>16} {:>14} {:>16} {:>14}",
+                    "case",
+                    "threads",
+                    "updates/s",
+                    "updates/s/core",
+                    "SGD s per 1M",
+                    "env steps/s",
+                    "env s per 1M"
+                );
+            }
+            for r in results {
+                let env = env_rates.get(r.env_case).copied().unwrap_or(f64::NAN);
+                if json {
+                    println!(
+                        "{}",
+                        json!({
+                            "case": r.case,
+                            "threads": r.threads,
+                            "updates_per_sec": r.updates_per_sec,
+                            "updates_per_sec_per_core": r.updates_per_sec_per_core,
+                            "updates_per_cpu_sec": r.updates_per_cpu_sec,
+                            "updates_per_million_agent_steps": r.updates_per_million_agent_steps,
+                            "sgd_seconds_per_million": r.sgd_seconds_per_million,
+                            "env_case": r.env_case,
+                            "env_agent_steps_per_sec": env,
+                            "env_seconds_per_million": 1e6 / env,
+                        })
+                    );
+                } else {
+                    println!(
+                        "{:<24} {:>7} {:>12.0} {:>16.0} {:>14.1} {:>16.0} {:>14.2}",
+                        r.case,
+                        r.threads,
+                        r.updates_per_sec,
+                        r.updates_per_sec_per_core,
+                        r.sgd_seconds_per_million,
+                        env,
+                        1e6 / env
                     );
                 }
             }
