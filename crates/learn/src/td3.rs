@@ -562,7 +562,7 @@ impl Td3 {
             input[j * d..(j + 1) * d].copy_from_slice(&self.replay.next_obs[t * d..(t + 1) * d]);
         }
         self.actor
-            .forward(&self.actor_target, b, &mut self.mb_actor);
+            .forward_par(&self.par, &self.actor_target, b, &mut self.mb_actor);
         let (sn, nc) = (self.cfg.target_noise, self.cfg.target_noise_clip);
         for j in 0..b {
             let next = &self.replay.next_obs[self.idx[j] * d..(self.idx[j] + 1) * d];
@@ -701,7 +701,7 @@ impl Td3 {
             input[j * d..(j + 1) * d].copy_from_slice(&self.replay.obs[t * d..(t + 1) * d]);
         }
         self.actor
-            .forward(&self.actor_params, b, &mut self.mb_actor);
+            .forward_par(&self.par, &self.actor_params, b, &mut self.mb_actor);
         if self.cfg.discrete == Td3Discrete::Expected {
             return self.expected_actor_loss(grads);
         }
@@ -711,7 +711,9 @@ impl Td3 {
             qin[j * w + d..(j + 1) * w]
                 .copy_from_slice(&self.mb_actor.output(b)[j * a..(j + 1) * a]);
         }
-        let q = self.critic.forward(&self.q1_params, b, &mut self.mb_q1);
+        let q = self
+            .critic
+            .forward_par(&self.par, &self.q1_params, b, &mut self.mb_q1);
         let l2 = self.cfg.action_l2;
         let mut loss = -q.iter().map(|&v| v as f64).sum::<f64>() / b as f64;
         if l2 > 0.0 {
@@ -720,7 +722,8 @@ impl Td3 {
         }
         if grads {
             self.d_q.fill(-1.0 / b as f32);
-            self.critic.backward(
+            self.critic.backward_par(
+                &self.par,
                 &self.q1_params,
                 b,
                 &mut self.mb_q1,
@@ -738,7 +741,8 @@ impl Td3 {
                 }
             }
             self.actor_grads.fill(0.0);
-            self.actor.backward(
+            self.actor.backward_par(
+                &self.par,
                 &self.actor_params,
                 b,
                 &mut self.mb_actor,
@@ -770,7 +774,7 @@ impl Td3 {
         }
         let q = self
             .critic
-            .forward(&self.q1_params, b * a, &mut self.mb_qall);
+            .forward_par(&self.par, &self.q1_params, b * a, &mut self.mb_qall);
         let (tau, l2) = (self.cfg.actor_temperature, self.cfg.action_l2);
         let mu = self.mb_actor.output(b);
         let mut loss = 0.0f64;
@@ -803,7 +807,8 @@ impl Td3 {
         }
         if grads {
             self.actor_grads.fill(0.0);
-            self.actor.backward(
+            self.actor.backward_par(
+                &self.par,
                 &self.actor_params,
                 b,
                 &mut self.mb_actor,

@@ -9,6 +9,7 @@
 use super::activation::Activation;
 use super::init::{LayerInit, init_layer};
 use super::kernel::{Init, gemm, gemm_at, transpose};
+use crate::par::Par;
 use rand::Rng;
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -220,11 +221,96 @@ impl Mlp {
         scratch.output(batch)
     }
 
+    /// [`Mlp::forward`] with the batch split in two row blocks run on `par`'s two
+    /// threads: every row is computed by the same operations, so the output is
+    /// bit-identical to [`Mlp::forward`]'s.
+    pub(crate) fn forward_par<'s>(
+        &self,
+        par: &Par,
+        params: &[f32],
+        batch: usize,
+        scratch: &'s mut MlpScratch,
+    ) -> &'s [f32] {
+        if par.threads() < 2 || batch < 64 {
+            return self.forward(params, batch, scratch);
+        }
+        assert!(
+            batch <= scratch.capacity,
+            "batch {batch} exceeds scratch capacity"
+        );
+        let h = batch / 2 / 8 * 8;
+        let widths = std::iter::once(self.input_dim()).chain(self.layers.iter().map(|l| l.n_out));
+        let (mut lo, mut hi): (Vec<&mut [f32]>, Vec<&mut [f32]>) = scratch
+            .acts
+            .iter_mut()
+            .zip(widths)
+            .map(|(buf, w)| buf[..batch * w].split_at_mut(h * w))
+            .unzip();
+        par.join(
+            || self.forward_rows(params, h, &mut lo),
+            || self.forward_rows(params, batch - h, &mut hi),
+        );
+        scratch.output(batch)
+    }
+
+    /// The layers of a forward pass over `rows` rows whose activations are `acts`.
+    fn forward_rows(&self, params: &[f32], rows: usize, acts: &mut [&mut [f32]]) {
+        let last = self.layers.len() - 1;
+        for (l, layer) in self.layers.iter().enumerate() {
+            let (before, after) = acts.split_at_mut(l + 1);
+            let y = &mut after[0][..rows * layer.n_out];
+            let bias = &params[layer.b..layer.b + layer.n_out];
+            let wt = &params[layer.w..layer.b];
+            gemm(
+                &before[l][..rows * layer.n_in],
+                wt,
+                y,
+                rows,
+                layer.n_in,
+                layer.n_out,
+                Init::Bias(bias),
+            );
+            let act = if l == last { self.output } else { self.hidden };
+            act.apply(y);
+        }
+    }
+
     /// Backward pass of the last `forward` (same `params`, `batch`, `scratch`):
     /// `d_out` is ∂loss/∂output (`batch × output_dim`). Adds ∂loss/∂params into `grads`
     /// (when given) and writes ∂loss/∂input into `d_input` (when given).
     pub fn backward(
         &self,
+        params: &[f32],
+        batch: usize,
+        scratch: &mut MlpScratch,
+        d_out: &[f32],
+        grads: Option<&mut [f32]>,
+        d_input: Option<&mut [f32]>,
+    ) {
+        self.backward_with(None, params, batch, scratch, d_out, grads, d_input);
+    }
+
+    /// [`Mlp::backward`] with each layer's weight gradient and input gradient (which
+    /// are independent) on `par`'s two threads; bit-identical to [`Mlp::backward`].
+    #[allow(clippy::too_many_arguments)]
+    pub(crate) fn backward_par(
+        &self,
+        par: &Par,
+        params: &[f32],
+        batch: usize,
+        scratch: &mut MlpScratch,
+        d_out: &[f32],
+        grads: Option<&mut [f32]>,
+        d_input: Option<&mut [f32]>,
+    ) {
+        let par = (par.threads() > 1).then_some(par);
+        self.backward_with(par, params, batch, scratch, d_out, grads, d_input);
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn backward_with(
+        &self,
+        par: Option<&Par>,
         params: &[f32],
         batch: usize,
         scratch: &mut MlpScratch,
@@ -245,22 +331,26 @@ impl Mlp {
         for l in (0..=last).rev() {
             let layer = self.layers[l];
             let (n_in, n_out) = (layer.n_in, layer.n_out);
-            let x = &scratch.acts[l][..batch * n_in];
+            let MlpScratch { acts, x_t, w_t, .. } = &mut *scratch;
+            let x = &acts[l][..batch * n_in];
             let d = &delta[..batch * n_out];
-            if let Some(g) = grads.as_deref_mut() {
+            let mut grad_part = |g: &mut [f32]| {
                 let (gw, gb) = g[layer.w..layer.b + n_out].split_at_mut(n_in * n_out);
                 // gw += xᵀ·d, gb += Σ_rows d (the same bits either way; see kernel.rs).
                 if n_out < 16 {
                     gemm_at(x, d, gw, n_in, batch, n_out, Init::Accumulate);
                 } else {
-                    transpose(x, &mut scratch.x_t, batch, n_in);
-                    gemm(&scratch.x_t, d, gw, n_in, batch, n_out, Init::Accumulate);
+                    transpose(x, x_t, batch, n_in);
+                    gemm(x_t, d, gw, n_in, batch, n_out, Init::Accumulate);
                 }
                 for dr in d.chunks_exact(n_out) {
                     gb.iter_mut().zip(dr).for_each(|(g, &v)| *g += v);
                 }
-            }
+            };
             if l == 0 && d_input.is_none() {
+                if let Some(g) = grads.as_deref_mut() {
+                    grad_part(g);
+                }
                 break;
             }
             let wt = &params[layer.w..layer.b];
@@ -269,19 +359,34 @@ impl Mlp {
             } else {
                 &mut delta_prev[..batch * n_in]
             };
-            // dx = d·W (W = wtᵀ, PyTorch's n_out × n_in).
-            transpose(wt, &mut scratch.w_t, n_in, n_out);
-            gemm(
-                d,
-                &scratch.w_t,
-                &mut dx[..batch * n_in],
-                batch,
-                n_out,
-                n_in,
-                Init::Zero,
-            );
+            let hidden = self.hidden;
+            let mut input_part = || {
+                // dx = d·W (W = wtᵀ, PyTorch's n_out × n_in).
+                transpose(wt, w_t, n_in, n_out);
+                gemm(
+                    d,
+                    w_t,
+                    &mut dx[..batch * n_in],
+                    batch,
+                    n_out,
+                    n_in,
+                    Init::Zero,
+                );
+                if l > 0 {
+                    hidden.backprop(&acts[l][..batch * n_in], dx);
+                }
+            };
+            match (par, grads.as_deref_mut()) {
+                (Some(par), Some(g)) => {
+                    par.join(|| grad_part(g), input_part);
+                }
+                (None, Some(g)) => {
+                    grad_part(g);
+                    input_part();
+                }
+                (_, None) => input_part(),
+            }
             if l > 0 {
-                self.hidden.backprop(&scratch.acts[l][..batch * n_in], dx);
                 std::mem::swap(&mut delta, &mut delta_prev);
             }
         }
@@ -362,6 +467,37 @@ mod tests {
                 );
             }
         }
+    }
+
+    #[test]
+    fn two_thread_passes_are_bit_identical_to_the_serial_ones() {
+        let par = Par::new(2);
+        assert_eq!(par.threads(), 2);
+        let mut rng = ChaCha8Rng::seed_from_u64(9);
+        let mlp = Mlp::new(&[7, 64, 33, 3], Activation::Tanh, Activation::Tanh);
+        let p = mlp.init(LayerInit::TorchDefault, LayerInit::TorchDefault, &mut rng);
+        let batch = 203;
+        let x: Vec<f32> = (0..batch * 7).map(|i| ((i as f32) * 0.37).sin()).collect();
+        let d_out: Vec<f32> = (0..batch * 3).map(|i| ((i as f32) * 0.11).cos()).collect();
+        let run = |parallel: bool| {
+            let mut s = MlpScratch::new(&mlp, 256);
+            s.input_mut(batch).copy_from_slice(&x);
+            let y = if parallel {
+                mlp.forward_par(&par, &p, batch, &mut s).to_vec()
+            } else {
+                mlp.forward(&p, batch, &mut s).to_vec()
+            };
+            let mut g = vec![0.5; mlp.num_params()];
+            let mut dx = vec![0.0; batch * 7];
+            if parallel {
+                mlp.backward_par(&par, &p, batch, &mut s, &d_out, Some(&mut g), Some(&mut dx));
+            } else {
+                mlp.backward(&p, batch, &mut s, &d_out, Some(&mut g), Some(&mut dx));
+            }
+            let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            (bits(&y), bits(&g), bits(&dx))
+        };
+        assert_eq!(run(false), run(true));
     }
 
     #[test]
