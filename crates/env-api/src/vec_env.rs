@@ -1,5 +1,10 @@
 //! K independent copies of an environment stepped together, in parallel across threads.
 //!
+//! With `threads > 1` the copies are split into contiguous blocks, one per thread: the
+//! calling thread steps the first block and persistent helper threads the others. The
+//! helpers block on a condition variable between steps (they never spin), so an idle
+//! `VecEnv` costs no CPU while the learner's SGD runs on the same cores.
+//!
 //! Each copy keeps its own [`StepOut`]; actions for all copies are one flat array
 //! (`K × num_slots`, copy-major). Episode seeds are derived from the base seed, the copy's
 //! index and its episode counter only, so results are identical whatever the number of
@@ -12,7 +17,7 @@
 
 use crate::api::{BoxSpace, EnvSpec, MultiAgentEnv, StepOut};
 pub use crate::seed::episode_seed;
-use rayon::prelude::*;
+use std::sync::{Arc, Condvar, Mutex};
 
 /// Errors building a [`VecEnv`].
 #[derive(Debug, thiserror::Error)]
@@ -26,8 +31,8 @@ pub enum VecEnvError {
         /// Index of the offending copy.
         index: usize,
     },
-    /// The thread pool could not be built.
-    #[error("could not build a thread pool of {threads} threads: {message}")]
+    /// The helper threads could not be started.
+    #[error("could not start {threads} stepping threads: {message}")]
     ThreadPool {
         /// Requested threads.
         threads: usize,
@@ -43,7 +48,7 @@ pub struct VecEnv<E: MultiAgentEnv> {
     episodes: Vec<u64>,
     just_reset: Vec<bool>,
     base_seed: u64,
-    pool: Option<rayon::ThreadPool>,
+    workers: Option<Workers>,
     spec: EnvSpec,
 }
 
@@ -58,27 +63,24 @@ impl<E: MultiAgentEnv> VecEnv<E> {
         {
             return Err(VecEnvError::SpecMismatch { index });
         }
-        let pool = if threads > 1 {
+        let k = envs.len();
+        let workers = if threads > 1 && k > 1 {
             Some(
-                rayon::ThreadPoolBuilder::new()
-                    .num_threads(threads)
-                    .build()
-                    .map_err(|e| VecEnvError::ThreadPool {
-                        threads,
-                        message: e.to_string(),
-                    })?,
+                Workers::new(threads.min(k) - 1).map_err(|e| VecEnvError::ThreadPool {
+                    threads,
+                    message: e.to_string(),
+                })?,
             )
         } else {
             None
         };
-        let k = envs.len();
         Ok(VecEnv {
             outs: (0..k).map(|_| StepOut::new(&spec)).collect(),
             episodes: vec![0; k],
             just_reset: vec![false; k],
             envs,
             base_seed,
-            pool,
+            workers,
             spec,
         })
     }
@@ -205,45 +207,208 @@ impl<E: MultiAgentEnv> VecEnv<E> {
     }
 
     /// Resets (all copies when `actions` is `None`, else those whose episode ended) or
-    /// steps each copy, in parallel when a pool exists.
-    #[allow(clippy::type_complexity)]
+    /// steps each copy, in parallel when helper threads exist.
     fn advance(&mut self, actions: Option<&[u32]>) {
         let n = self.spec.num_slots;
         let base = self.base_seed;
-        let work = |(i, ((env, out), (ep, jr))): (
-            usize,
-            ((&mut E, &mut StepOut), (&mut u64, &mut bool)),
-        )| match actions {
-            Some(a) if !out.episode_done => {
-                env.step(&a[i * n..(i + 1) * n], out);
-                *jr = false;
+        let work =
+            |i: usize, env: &mut E, out: &mut StepOut, ep: &mut u64, jr: &mut bool| match actions {
+                Some(a) if !out.episode_done => {
+                    env.step(&a[i * n..(i + 1) * n], out);
+                    *jr = false;
+                }
+                _ => {
+                    env.reset(episode_seed(base, i, *ep), out);
+                    *ep += 1;
+                    *jr = true;
+                }
+            };
+        let k = self.envs.len();
+        match &self.workers {
+            None => {
+                for i in 0..k {
+                    work(
+                        i,
+                        &mut self.envs[i],
+                        &mut self.outs[i],
+                        &mut self.episodes[i],
+                        &mut self.just_reset[i],
+                    );
+                }
             }
-            _ => {
-                env.reset(episode_seed(base, i, *ep), out);
-                *ep += 1;
-                *jr = true;
+            Some(w) => {
+                let parts = w.helpers() + 1;
+                let ptrs = (
+                    SyncPtr(self.envs.as_mut_ptr()),
+                    SyncPtr(self.outs.as_mut_ptr()),
+                    SyncPtr(self.episodes.as_mut_ptr()),
+                    SyncPtr(self.just_reset.as_mut_ptr()),
+                );
+                let block = |t: usize| {
+                    let p = &ptrs;
+                    for i in t * k / parts..(t + 1) * k / parts {
+                        // SAFETY: the blocks `t·k/parts .. (t+1)·k/parts` are disjoint, so
+                        // each copy is touched by one thread only, and `Workers::run`
+                        // returns only after every block is done, while `self` is
+                        // mutably borrowed here.
+                        unsafe {
+                            work(
+                                i,
+                                &mut *p.0.0.add(i),
+                                &mut *p.1.0.add(i),
+                                &mut *p.2.0.add(i),
+                                &mut *p.3.0.add(i),
+                            );
+                        }
+                    }
+                };
+                w.run(&block);
             }
-        };
-        match &self.pool {
-            None => self
-                .envs
-                .iter_mut()
-                .zip(self.outs.iter_mut())
-                .zip(self.episodes.iter_mut().zip(self.just_reset.iter_mut()))
-                .enumerate()
-                .for_each(work),
-            Some(pool) => pool.install(|| {
-                self.envs
-                    .par_iter_mut()
-                    .zip(self.outs.par_iter_mut())
-                    .zip(
-                        self.episodes
-                            .par_iter_mut()
-                            .zip(self.just_reset.par_iter_mut()),
-                    )
-                    .enumerate()
-                    .for_each(work)
+        }
+    }
+}
+
+/// A raw pointer that may cross threads (each thread uses disjoint elements).
+struct SyncPtr<T>(*mut T);
+// SAFETY: only used by `VecEnv::advance`, whose threads touch disjoint elements of `T:
+// Send` values while the owner is mutably borrowed.
+unsafe impl<T: Send> Sync for SyncPtr<T> {}
+unsafe impl<T: Send> Send for SyncPtr<T> {}
+
+/// The job of one step: `f(t)` for block `t`. The lifetime is erased; [`Workers::run`]
+/// waits for every helper before its borrow ends.
+#[derive(Clone, Copy)]
+struct Job(*const (dyn Fn(usize) + Sync + 'static));
+// SAFETY: the closure is `Sync` and outlives every use (see `Workers::run`).
+unsafe impl Send for Job {}
+
+struct State {
+    /// Bumped for every job; a helper runs each generation once.
+    generation: u64,
+    job: Option<Job>,
+    /// Helpers still running the current job.
+    pending: usize,
+    /// The first panic of a helper in the current job.
+    panic: Option<Box<dyn std::any::Any + Send>>,
+    stop: bool,
+}
+
+struct Shared {
+    state: Mutex<State>,
+    work: Condvar,
+    done: Condvar,
+}
+
+/// Persistent helper threads, parked on a condition variable between jobs.
+struct Workers {
+    shared: Arc<Shared>,
+    handles: Vec<std::thread::JoinHandle<()>>,
+}
+
+impl Workers {
+    fn new(helpers: usize) -> std::io::Result<Self> {
+        let shared = Arc::new(Shared {
+            state: Mutex::new(State {
+                generation: 0,
+                job: None,
+                pending: 0,
+                panic: None,
+                stop: false,
             }),
+            work: Condvar::new(),
+            done: Condvar::new(),
+        });
+        let mut w = Workers {
+            shared,
+            handles: Vec::with_capacity(helpers),
+        };
+        for t in 1..=helpers {
+            let sh = Arc::clone(&w.shared);
+            let h = std::thread::Builder::new()
+                .name(format!("pherl-vecenv-{t}"))
+                .spawn(move || helper(&sh, t))?;
+            w.handles.push(h);
+        }
+        Ok(w)
+    }
+
+    fn helpers(&self) -> usize {
+        self.handles.len()
+    }
+
+    /// Runs `f(0)` on the calling thread and `f(t)` on helper `t`, and returns when all
+    /// are done (re-raising the first panic).
+    fn run(&self, f: &(dyn Fn(usize) + Sync)) {
+        // SAFETY: the `'static` is a lie that holds: this function does not return (nor
+        // unwind) before every helper has finished with the job and it is cleared.
+        let job = Job(unsafe {
+            std::mem::transmute::<
+                *const (dyn Fn(usize) + Sync + '_),
+                *const (dyn Fn(usize) + Sync + 'static),
+            >(f)
+        });
+        {
+            let mut st = self.shared.state.lock().unwrap_or_else(|e| e.into_inner());
+            st.job = Some(job);
+            st.pending = self.handles.len();
+            st.generation += 1;
+        }
+        self.shared.work.notify_all();
+        let mine = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| f(0)));
+        let theirs = {
+            let mut st = self.shared.state.lock().unwrap_or_else(|e| e.into_inner());
+            while st.pending > 0 {
+                st = self.shared.done.wait(st).unwrap_or_else(|e| e.into_inner());
+            }
+            st.job = None;
+            st.panic.take()
+        };
+        if let Err(p) = mine {
+            std::panic::resume_unwind(p);
+        }
+        if let Some(p) = theirs {
+            std::panic::resume_unwind(p);
+        }
+    }
+}
+
+fn helper(sh: &Shared, t: usize) {
+    let mut seen = 0;
+    loop {
+        let job = {
+            let mut st = sh.state.lock().unwrap_or_else(|e| e.into_inner());
+            while st.generation == seen && !st.stop {
+                st = sh.work.wait(st).unwrap_or_else(|e| e.into_inner());
+            }
+            if st.stop {
+                return;
+            }
+            seen = st.generation;
+            st.job.expect("a job comes with its generation")
+        };
+        // SAFETY: `Workers::run` keeps the closure alive until `pending` reaches 0.
+        let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| unsafe { (*job.0)(t) }));
+        let mut st = sh.state.lock().unwrap_or_else(|e| e.into_inner());
+        if let Err(p) = r {
+            st.panic.get_or_insert(p);
+        }
+        st.pending -= 1;
+        if st.pending == 0 {
+            sh.done.notify_one();
+        }
+    }
+}
+
+impl Drop for Workers {
+    fn drop(&mut self) {
+        self.shared
+            .state
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .stop = true;
+        self.shared.work.notify_all();
+        for h in self.handles.drain(..) {
+            let _ = h.join();
         }
     }
 }
