@@ -75,6 +75,7 @@ pub mod junction;
 pub mod merge;
 pub mod obs;
 pub mod scenario;
+pub mod scene;
 pub mod zones;
 
 /// The environment API (moved to the leaf crate `pherl-env-api`; re-exported so that
@@ -85,7 +86,9 @@ pub use pherl_env_api::vec_env;
 
 pub use api::{BoxSpace, EnvSpec, MultiAgentEnv, StepOut, masked_argmax};
 pub use common::EpisodeStats;
-pub use config::{Control, KindInfo, RewardProfile, Scenario, ScenarioConfig, ScenarioKind};
+pub use config::{
+    Control, KindInfo, RewardProfile, Scenario, ScenarioConfig, ScenarioKind, yaml_options,
+};
 pub use error::EnvError;
 pub use highway::HighwayEnv;
 pub use junction::JunctionEnv;

@@ -534,24 +534,66 @@ fn resume_refuses_changed_settings_naming_them_unless_forced() {
     assert!(log.contains("scenario.pheromone.evaporation"), "log: {log}");
     assert!(log.contains("at agent-step 6"), "log: {log}");
 
-    // A learner setting cannot change mid-run, even forced.
-    let lr = write(
+    // A learner hyperparameter is refused without --force and accepted (and recorded)
+    // with it.
+    let batch = write(
         &dir,
-        "lr.yaml",
+        "batch.yaml",
         &std::fs::read_to_string(&changed)
             .unwrap()
             .replace("batch_size: 32", "batch_size: 64"),
     );
-    let out_lr = pherl(&[
+    let batch_args = |steps: &'static str, force: bool| {
+        let mut a = vec![
+            "train".to_string(),
+            batch.to_str().unwrap().to_string(),
+            "--out".into(),
+            out_s.to_string(),
+            "--steps".into(),
+            steps.into(),
+        ];
+        if force {
+            a.push("--force".into());
+        }
+        a
+    };
+    fn refs(a: &[String]) -> Vec<&str> {
+        a.iter().map(String::as_str).collect()
+    }
+    let unforced = batch_args("1200", false);
+    assert_refused(
+        &pherl(&refs(&unforced)),
+        &["learn.td3.batch_size", "--force"],
+        "learner change without --force",
+    );
+    let forced = batch_args("1200", true);
+    assert_ok(&pherl(&refs(&forced)), "forced learner change");
+    let log = std::fs::read_to_string(out.join("config-changes.log")).unwrap();
+    assert!(log.contains("learn.td3.batch_size"), "log: {log}");
+    assert!(
+        std::fs::read_to_string(out.join("run.yaml"))
+            .unwrap()
+            .contains("batch_size: 64")
+    );
+
+    // What the checkpoint's tensors depend on cannot change, even forced.
+    let hidden = write(
+        &dir,
+        "hidden.yaml",
+        &std::fs::read_to_string(&batch)
+            .unwrap()
+            .replace("batch_size: 64}", "batch_size: 64, hidden: [8, 8]}"),
+    );
+    let out_hidden = pherl(&[
         "train",
-        lr.to_str().unwrap(),
+        hidden.to_str().unwrap(),
         "--out",
         out_s,
         "--steps",
-        "1200",
+        "1500",
         "--force",
     ]);
-    assert_refused(&out_lr, &["learn.td3.batch_size"], "learner change");
+    assert_refused(&out_hidden, &["learn.td3.hidden"], "structural change");
 }
 
 // ---------------------------------------------------------------------------------------
@@ -790,5 +832,83 @@ fn a_write_that_runs_out_of_space_leaves_no_temp_file_and_resume_works() {
             "600",
         ]),
         "train after",
+    );
+}
+
+// ---------------------------------------------------------------------------------------
+// Finding 6: `--steps` says what a step is and is honoured to the iteration.
+
+/// The agent-steps of the `done:` line.
+fn done_steps(out: &Output) -> u64 {
+    let text = String::from_utf8_lossy(&out.stdout);
+    let line = text
+        .lines()
+        .find(|l| l.starts_with("done: "))
+        .unwrap_or_else(|| panic!("no done line: {text}"));
+    line["done: ".len()..]
+        .split(' ')
+        .next()
+        .and_then(|n| n.parse().ok())
+        .unwrap_or_else(|| panic!("{line}"))
+}
+
+#[test]
+fn steps_are_agent_steps_and_honoured_to_the_iteration() {
+    let dir = scratch("steps");
+    // TD3 stops at the budget: its last iteration collects only what is left (one env
+    // step may hold several agents' actions, at most the 10 slots here).
+    let td3 = write(&dir, "td3.yaml", SMALL_TRAIN);
+    let out = pherl(&[
+        "train",
+        td3.to_str().unwrap(),
+        "--out",
+        dir.join("td3").to_str().unwrap(),
+        "--steps",
+        "333",
+    ]);
+    assert_ok(&out, "td3 --steps");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        stdout.contains("an agent-step is one action of one agent; TD3 stops at it"),
+        "{stdout}"
+    );
+    let n = done_steps(&out);
+    assert!((333..333 + 10).contains(&n), "{stdout}");
+
+    // PPO trains whole batches: it stops at the end of the batch that reaches the budget,
+    // and says so, and by how much it ran past.
+    let ppo = write(
+        &dir,
+        "ppo.yaml",
+        &SMALL_TRAIN
+            .replace("algorithm: td3", "algorithm: ppo")
+            .replace(
+                "  td3: {buffer_size: 2000, learning_starts: 200, batch_size: 32}\n",
+                "  ppo: {train_batch_size: 128, minibatch_size: 64, sgd_iters: 2}\n",
+            ),
+    );
+    let out = pherl(&[
+        "train",
+        ppo.to_str().unwrap(),
+        "--out",
+        dir.join("ppo").to_str().unwrap(),
+        "--steps",
+        "300",
+    ]);
+    assert_ok(&out, "ppo --steps");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        stdout.contains("PPO stops at the end of the iteration (at least ppo.train_batch_size = 128 agent-steps) that reaches it"),
+        "{stdout}"
+    );
+    let n = done_steps(&out);
+    // Three batches of at least 128 (each may run past by one env step's agents).
+    assert!((384..384 + 3 * 10).contains(&n), "{stdout}");
+    assert!(
+        stdout.contains(&format!(
+            "(300 asked; the last iteration ran {} past it)",
+            n - 300
+        )),
+        "{stdout}"
     );
 }

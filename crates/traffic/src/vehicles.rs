@@ -54,6 +54,8 @@ pub(crate) struct VehicleStore {
     pub vmax: Vec<f64>,
     pub accel: Vec<f64>,
     pub decel: Vec<f64>,
+    /// `1 / decel` (for [`crate::krauss::safe_speed_r`]).
+    pub inv_decel: Vec<f64>,
     pub tau: Vec<f64>,
     pub sigma: Vec<f64>,
     // dynamic
@@ -85,6 +87,9 @@ pub(crate) struct VehicleStore {
     pub la_speed: Vec<f64>,
     /// Speed advice from lane changing for the next step (`INFINITY`: none).
     pub lc_advice: Vec<f64>,
+    /// LC2013 `LCA_AMBLOCKINGLEADER` for the next step: speed up (halve the dawdling)
+    /// to let a blocked changer fall in behind.
+    pub lc_hurry: Vec<bool>,
     // records
     pub depart: Vec<f64>,
     pub arrival: Vec<f64>,
@@ -109,6 +114,7 @@ impl VehicleStore {
             vmax: col(&|i| ty(i).max_speed),
             accel: col(&|i| ty(i).accel),
             decel: col(&|i| ty(i).decel),
+            inv_decel: col(&|i| 1.0 / ty(i).decel),
             tau: col(&|i| ty(i).tau),
             sigma: col(&|i| ty(i).sigma.unwrap_or(default_sigma)),
             status: vec![VehicleStatus::Pending; n],
@@ -131,6 +137,7 @@ impl VehicleStore {
             krp: vec![0.0; n],
             la_speed: vec![0.0; n],
             lc_advice: vec![f64::INFINITY; n],
+            lc_hurry: vec![false; n],
             depart: vec![f64::NAN; n],
             arrival: vec![f64::NAN; n],
             wait_total: vec![0.0; n],

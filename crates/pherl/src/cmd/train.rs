@@ -6,9 +6,10 @@
 //! the run, threads never change results). A difference is refused, naming every key,
 //! unless `--force` is given; then scenario and eval changes are accepted and recorded in
 //! `DIR/config-changes.log` (the agent-step they took effect at, old and new values) and
-//! the new `run.yaml`. Learner settings cannot change mid-run even with `--force` (the
-//! optimiser state and the learner's own resume check depend on them): start a new
-//! `--out`. Before resuming, both `checkpoint.safetensors` and `best.safetensors` are
+//! the new `run.yaml`. With `--force` learner hyperparameters may change too (a learning
+//! rate, an entropy coefficient, the exploration schedule), but not the
+//! [`pherl_learn::STRUCTURAL_KEYS`] (algorithm, method, network shapes, replay buffer),
+//! which the checkpoint's tensors depend on: for those, start a new `--out`. Before resuming, both `checkpoint.safetensors` and `best.safetensors` are
 //! verified, so a damaged best policy is reported now rather than by a later `eval`.
 
 use crate::progress::TermProgress;
@@ -71,11 +72,24 @@ pub fn run(args: TrainArgs<'_>) -> Result<()> {
     } else {
         crate::config_file::write_yaml_atomic(&run_yaml, &resolved)?;
     }
+    // What a step is and where training stops (issue 13): TD3 stops at the agent-step
+    // (its last iteration collects only what is left), PPO at the end of the train batch
+    // that reaches the budget (an iteration is one whole batch, as RLlib and SB3 do).
+    let granularity = match learn.algorithm {
+        pherl_learn::Algorithm::Ppo => format!(
+            "PPO stops at the end of the iteration (at least ppo.train_batch_size = {} \
+             agent-steps) that reaches it",
+            learn.ppo.train_batch_size
+        ),
+        pherl_learn::Algorithm::Td3 => "TD3 stops at it".to_string(),
+    };
     println!(
-        "training {} ({:?}) for {} agent-steps, seed {}, into {}",
+        "training {} ({:?}) for {} agent-steps (an agent-step is one action of one agent; {}), \
+         seed {}, into {}",
         scenario_id,
         learn.algorithm,
         learn.total_steps,
+        granularity,
         learn.seed,
         args.out.display()
     );
@@ -86,6 +100,7 @@ pub fn run(args: TrainArgs<'_>) -> Result<()> {
         &scenario_id,
         TrainOptions {
             progress: &TermProgress::new(true),
+            accept_config_changes: args.force,
         },
     )?;
     crate::config_file::write_yaml_atomic(&run_yaml, &resolved)?;
@@ -112,9 +127,12 @@ pub fn run(args: TrainArgs<'_>) -> Result<()> {
             .best_eval_reward
             .map_or("-".to_string(), |r| format!("{r:.2}")),
         if summary.stopped_early {
-            " (stopped early: no improvement in 5 evaluations)"
+            format!(
+                " (stopped early: no improvement in {} evaluations)",
+                learn.early_stop_patience
+            )
         } else {
-            ""
+            String::new()
         },
         summary.wall_s
     );
@@ -181,22 +199,27 @@ fn check_resume(
     if !args.force {
         bail!(
             "{} holds a run with other settings; refusing to resume with {} changed key(s):\n{listing}\n\
-             (use --force to continue the run with the new scenario/eval settings, recorded in \
+             (use --force to continue the run with the new settings, recorded in \
              config-changes.log, or choose another --out)",
             args.out.display(),
             differences.len()
         );
     }
-    let learner: Vec<&str> = differences
+    let structural: Vec<&str> = differences
         .iter()
         .map(|d| d.key.as_str())
-        .filter(|k| k.starts_with("learn."))
+        .filter(|k| {
+            k.strip_prefix("learn.")
+                .is_some_and(|k| pherl_learn::STRUCTURAL_KEYS.contains(&k))
+        })
         .collect();
-    if !learner.is_empty() {
+    if !structural.is_empty() {
         bail!(
-            "{}: learner settings cannot change mid-run, even with --force ({}); start a new --out",
+            "{}: {} cannot change mid-run, even with --force (they fix the algorithm, the \
+             method, the networks' shapes and the replay buffer of the checkpoint); start a \
+             new --out",
             args.out.display(),
-            learner.join(", ")
+            structural.join(", ")
         );
     }
     let steps = serde_json::from_str::<serde_json::Value>(&state.state_json)
