@@ -9,14 +9,11 @@
 # the cap crossed with insertion speeds 5–20 m/s. `vehicles` is per flow at junctions
 # (Tables 6.7, 6.11: up to 100 on each incoming leg).
 #
-# Wall time, estimated 2026-12-16 from per-run timings on the 2-core development machine
-# under load (load average 8, nice 10; `pherl train` of each scenario's learn block for
-# 1e5 / 6e4 / 2.4e5 agent-steps): PPO highway ~147 s per 1e6-step run; TD3 intersection
-# ~2630 agent-steps/s after its 18000 warm-up steps, ~375 s per run; TD3 grid ~4950
-# agent-steps/s after its 180000, ~975 s per run. 2 learned methods x 3 scenarios x 2
-# profiles = 12 training runs, ~6000 s (1 h 40 min) in all without early stops, two thirds
-# of it the grid; the 1500 evaluation runs add little (600 took 5 s in the 2026-12-13
-# run). An idle machine, early stopping and the pending SGD threading shorten it.
+# Wall time, measured 2026-12-16 (docs/results/reproduce-full.md): 2191 s (36.5 min) on
+# the 2-core development machine with other work beside it (load average 1.4-4), for the
+# 12 training runs (2 learned methods x 3 scenarios x 2 profiles, seven of them stopped
+# early) and the 1500 evaluation runs. The two TD3 grid runs of each profile (4e6-5e6
+# agent-steps) are most of it.
 output: results/reproduce
 seeds: [0, 1, 2, 3, 4]
 methods: [builtin, heuristic, irl, perl, neutral]
