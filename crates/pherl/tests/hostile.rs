@@ -869,7 +869,9 @@ fn steps_are_agent_steps_and_honoured_to_the_iteration() {
     assert_ok(&out, "td3 --steps");
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert!(
-        stdout.contains("an agent-step is one action of one agent; TD3 stops at it"),
+        stdout.contains(
+            "an agent-step is one action of one agent; TD3 stops at the environment step that reaches it"
+        ),
         "{stdout}"
     );
     let n = done_steps(&out);
