@@ -5,6 +5,13 @@
 //! helpers block on a condition variable between steps (they never spin), so an idle
 //! `VecEnv` costs no CPU while the learner's SGD runs on the same cores.
 //!
+//! Waking a parked helper costs tens of microseconds, more than a whole step of small
+//! copies takes (8 intersections: ~25 µs). So the copies are stepped on the calling thread
+//! alone when that is faster: every [`PROBE_EVERY`] steps `VecEnv` times one step inline
+//! and the next one on the threads, and keeps the faster way until the next probe. Which
+//! way a step runs never changes its results (each copy is stepped by one thread, from
+//! its own state and seeds).
+//!
 //! Each copy keeps its own [`StepOut`]; actions for all copies are one flat array
 //! (`K × num_slots`, copy-major). Episode seeds are derived from the base seed, the copy's
 //! index and its episode counter only, so results are identical whatever the number of
@@ -18,6 +25,10 @@
 use crate::api::{BoxSpace, EnvSpec, MultiAgentEnv, StepOut};
 pub use crate::seed::episode_seed;
 use std::sync::{Arc, Condvar, Mutex};
+use std::time::{Duration, Instant};
+
+/// Steps between two timings of inline against threaded stepping (see the module doc).
+pub const PROBE_EVERY: u32 = 256;
 
 /// Errors building a [`VecEnv`].
 #[derive(Debug, thiserror::Error)]
@@ -49,6 +60,12 @@ pub struct VecEnv<E: MultiAgentEnv> {
     just_reset: Vec<bool>,
     base_seed: u64,
     workers: Option<Workers>,
+    /// With helpers: step inline (true) or on the threads until the next probe.
+    inline: bool,
+    /// Steps left before the next probe; at 1 and 0 the two probe steps run.
+    until_probe: u32,
+    /// The inline probe's time.
+    inline_probe: Duration,
     spec: EnvSpec,
 }
 
@@ -81,6 +98,9 @@ impl<E: MultiAgentEnv> VecEnv<E> {
             envs,
             base_seed,
             workers,
+            inline: false,
+            until_probe: 1,
+            inline_probe: Duration::ZERO,
             spec,
         })
     }
@@ -224,7 +244,15 @@ impl<E: MultiAgentEnv> VecEnv<E> {
                 }
             };
         let k = self.envs.len();
-        match &self.workers {
+        // With helpers: the two probe steps (inline, then threaded), else the faster way.
+        let (inline, probe) = match (&self.workers, self.until_probe) {
+            (None, _) => (true, false),
+            (Some(_), 1) => (true, true),
+            (Some(_), 0) => (false, true),
+            (Some(_), _) => (self.inline, false),
+        };
+        let t0 = Instant::now();
+        match self.workers.as_ref().filter(|_| !inline) {
             None => {
                 for i in 0..k {
                     work(
@@ -263,6 +291,19 @@ impl<E: MultiAgentEnv> VecEnv<E> {
                     }
                 };
                 w.run(&block);
+            }
+        }
+        if self.workers.is_some() {
+            match (probe, inline) {
+                (true, true) => {
+                    self.inline_probe = t0.elapsed();
+                    self.until_probe = 0;
+                }
+                (true, false) => {
+                    self.inline = self.inline_probe <= t0.elapsed();
+                    self.until_probe = PROBE_EVERY;
+                }
+                _ => self.until_probe -= 1,
             }
         }
     }
