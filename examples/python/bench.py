@@ -26,9 +26,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import shutil
 import subprocess
-import sys
 import time
 from pathlib import Path
 
@@ -138,11 +136,13 @@ def pherl_bench(binary, seconds):
 
 
 def find_pherl(arg):
+    """--pherl, else this checkout's target/release/pherl, built first (cargo build
+    --release -p pherl): the comparison always has its Rust side."""
     if arg:
         return arg
+    subprocess.run(["cargo", "build", "--release", "--quiet", "-p", "pherl"], cwd=ROOT, check=True)
     target = Path(os.environ.get("CARGO_TARGET_DIR", ROOT / "target"))
-    p = target / "release" / "pherl"
-    return str(p) if p.is_file() else shutil.which("pherl")
+    return str(target / "release" / "pherl")
 
 
 def main():
@@ -158,9 +158,6 @@ def main():
     binary = None if args.no_rust else find_pherl(args.pherl)
     if binary and not Path(binary).is_file():
         ap.error(f"--pherl {binary}: no such file")
-    if not binary and not args.no_rust:
-        print("no pherl binary found (cargo build --release -p pherl): Python rates only",
-              file=sys.stderr)
     cases = [
         (f"{name}/{kind}", label, fn, config)
         for name, config in CASES.items()

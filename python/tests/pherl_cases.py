@@ -5,7 +5,7 @@ its own, not `conftest` (imported by name, that could be the viewer tests' conft
 from __future__ import annotations
 
 import os
-import shutil
+import subprocess
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -42,15 +42,14 @@ scenario:
 }
 
 
-def pherl_cli() -> str | None:
-    """The `pherl` binary: $PHERL_BIN, else target/{release,debug}/pherl (under
-    $CARGO_TARGET_DIR when set), else `pherl` on PATH."""
+def pherl_cli() -> str:
+    """The `pherl` binary of this checkout: $PHERL_BIN (scripts/test sets it), else
+    target/debug/pherl (under $CARGO_TARGET_DIR when set), built with `cargo build -p
+    pherl` first, so that the determinism tests always have the CLI they compare with
+    (never a skip, never an unrelated `pherl` on PATH)."""
     env = os.environ.get("PHERL_BIN")
     if env:
         return env
+    subprocess.run(["cargo", "build", "--quiet", "-p", "pherl"], cwd=ROOT, check=True)
     target = Path(os.environ.get("CARGO_TARGET_DIR", ROOT / "target"))
-    for profile in ("release", "debug"):
-        p = target / profile / "pherl"
-        if p.is_file():
-            return str(p)
-    return shutil.which("pherl")
+    return str(target / "debug" / "pherl")
