@@ -9,7 +9,7 @@
 use crate::progress::TermProgress;
 use crate::run_config::RunConfig;
 use anyhow::{Result, bail};
-use pherl_experiments::{PolicyKind, eval};
+use pherl_experiments::{PolicyKind, ReproduceConfig, eval};
 use std::path::Path;
 
 /// Arguments of `pherl eval`.
@@ -29,25 +29,7 @@ pub fn run(args: EvalArgs<'_>) -> Result<()> {
             args.policy
         );
     };
-    // Read once: the config may be a pipe (`pherl eval <(cat f.yaml) ...`).
-    let text = crate::config_file::read_config_text(args.config)?;
-    let run_config = is_run_config(&text);
-    let protocol = if run_config {
-        RunConfig::from_text(&text, args.config)?.to_protocol()?
-    } else {
-        crate::cmd::reproduce::parse(&text, args.config)?
-    };
-    if policy.is_learned() && args.checkpoint.is_none() && run_config {
-        bail!(
-            "--policy {} needs --checkpoint DIR (a folder written by `pherl train`)",
-            policy.name()
-        );
-    }
-    if let Some(dir) = args.checkpoint
-        && !dir.is_dir()
-    {
-        bail!("--checkpoint {}: no such folder", dir.display());
-    }
+    let protocol = read_protocol(args.config, policy, args.checkpoint, RunConfig::to_protocol)?;
     if let Some(path) = args.fcd {
         let (seed, steps) =
             crate::cmd::sim::eval_fcd(&protocol, args.scenario, policy, args.checkpoint, path)?;
@@ -75,7 +57,38 @@ pub fn run(args: EvalArgs<'_>) -> Result<()> {
 /// `scenarios:`). The probe tolerates what the real parser refuses (NaN, duplicate keys),
 /// so that parser, of the right kind, reports it; text that is not YAML at all is left
 /// to the run-config parser.
-pub(crate) fn is_run_config(text: &str) -> bool {
+/// Reads `config` once (it may be a pipe: `pherl eval <(cat f.yaml) ...`) as a run config,
+/// whose protocol `run_protocol` gives, or a reproduce config; checks that a learned
+/// `policy` of a run config has its `checkpoint` and that the folder exists. Shared by
+/// `eval` and `record`.
+pub(crate) fn read_protocol(
+    config: &Path,
+    policy: PolicyKind,
+    checkpoint: Option<&Path>,
+    run_protocol: impl Fn(&RunConfig) -> Result<ReproduceConfig>,
+) -> Result<ReproduceConfig> {
+    let text = crate::config_file::read_config_text(config)?;
+    let run_config = is_run_config(&text);
+    let protocol = if run_config {
+        run_protocol(&RunConfig::from_text(&text, config)?)?
+    } else {
+        crate::cmd::reproduce::parse(&text, config)?
+    };
+    if policy.is_learned() && checkpoint.is_none() && run_config {
+        bail!(
+            "--policy {} needs --checkpoint DIR (a folder written by `pherl train`)",
+            policy.name()
+        );
+    }
+    if let Some(dir) = checkpoint
+        && !dir.is_dir()
+    {
+        bail!("--checkpoint {}: no such folder", dir.display());
+    }
+    Ok(protocol)
+}
+
+fn is_run_config(text: &str) -> bool {
     #[derive(serde::Deserialize)]
     struct TopLevel {
         scenarios: Option<serde::de::IgnoredAny>,

@@ -8,7 +8,7 @@
 //! `--trial vehicles=N,depart_speed=V` sets the demand; without `--trial` the scenario
 //! runs its own demand.
 
-use crate::cmd::eval::is_run_config;
+use crate::cmd::eval::read_protocol;
 use crate::run_config::{EvalSection, RunConfig};
 use anyhow::{Context, Result, bail};
 use pherl_experiments::replay::{RecordRequest, TrialChoice, inline_html, record};
@@ -102,25 +102,7 @@ pub fn run(args: RecordArgs<'_>) -> Result<()> {
         Some(t) => parse_trial(t)?,
         None => TrialChoice::AsConfigured,
     };
-    // Read once: the config may be a pipe.
-    let text = crate::config_file::read_config_text(args.config)?;
-    let run_config = is_run_config(&text);
-    let protocol = if run_config {
-        run_protocol(&RunConfig::from_text(&text, args.config)?)?
-    } else {
-        crate::cmd::reproduce::parse(&text, args.config)?
-    };
-    if policy.is_learned() && args.checkpoint.is_none() && run_config {
-        bail!(
-            "--policy {} needs --checkpoint DIR (a folder written by `pherl train`)",
-            policy.name()
-        );
-    }
-    if let Some(dir) = args.checkpoint
-        && !dir.is_dir()
-    {
-        bail!("--checkpoint {}: no such folder", dir.display());
-    }
+    let protocol = read_protocol(args.config, policy, args.checkpoint, run_protocol)?;
     let req = RecordRequest {
         scenario: args.scenario,
         method: policy,
