@@ -42,7 +42,7 @@
 
 use pherl_env::config::{GridConfig, IntersectionConfig, RewardProfile, ScenarioConfig};
 use pherl_env::obs::{GO, YIELD};
-use pherl_env::{MultiAgentEnv, StepOut, make_env};
+use pherl_env::{EnvSpec, MultiAgentEnv, StepOut, make_env};
 
 #[derive(Debug, Clone, Copy, Default)]
 struct Score {
@@ -92,34 +92,49 @@ fn scenarios(kind: &str, profile: RewardProfile) -> Vec<ScenarioConfig> {
         .collect()
 }
 
+/// Writes each slot's action for this step: `yield` where it is legal and the slot's rule
+/// (`rule_of(slot)`) says so for the slot's boolean pattern, else `go`. Returns the
+/// decisions (slots where `yield` was legal) and the yields among them.
+fn choose(
+    out: &StepOut,
+    spec: &EnvSpec,
+    rule_of: impl Fn(usize) -> u32,
+    actions: &mut [u32],
+) -> (f64, f64) {
+    let (d, a) = (spec.observation.dim(), spec.action_count);
+    let (mut decisions, mut yields) = (0.0, 0.0);
+    for (s, act) in actions.iter_mut().enumerate() {
+        *act = GO;
+        if !out.active[s] || !out.action_mask[s * a + YIELD as usize] {
+            continue;
+        }
+        let key = out.obs[s * d..s * d + 5]
+            .iter()
+            .enumerate()
+            .map(|(i, &x)| ((x > 0.5) as u32) << i)
+            .sum::<u32>();
+        decisions += 1.0;
+        if rule_of(s) >> key & 1 == 1 {
+            *act = YIELD;
+            yields += 1.0;
+        }
+    }
+    (decisions, yields)
+}
+
 fn evaluate(cfgs: &[ScenarioConfig], rule: u32) -> Score {
     let mut sc = Score::default();
     for cfg in cfgs {
         let mut env = make_env(cfg).unwrap();
         let spec = env.spec().clone();
-        let (n, d, a) = (spec.num_slots, spec.observation.dim(), spec.action_count);
         let mut out = StepOut::new(&spec);
-        let mut actions = vec![spec.neutral_action; n];
+        let mut actions = vec![spec.neutral_action; spec.num_slots];
         for seed in 0..4 {
             env.reset(seed, &mut out);
             while !out.episode_done {
-                for (s, act) in actions.iter_mut().enumerate() {
-                    *act = GO;
-                    if !out.active[s] || !out.action_mask[s * a + YIELD as usize] {
-                        continue;
-                    }
-                    let o = &out.obs[s * d..s * d + 5];
-                    let key = o
-                        .iter()
-                        .enumerate()
-                        .map(|(i, &x)| ((x > 0.5) as u32) << i)
-                        .sum::<u32>();
-                    sc.decisions += 1.0;
-                    if rule >> key & 1 == 1 {
-                        *act = YIELD;
-                        sc.yields += 1.0;
-                    }
-                }
+                let (decisions, yields) = choose(&out, &spec, |_| rule, &mut actions);
+                sc.decisions += decisions;
+                sc.yields += yields;
                 env.step(&actions, &mut out);
                 sc.reward += out.reward.iter().map(|&r| r as f64).sum::<f64>();
             }
@@ -140,30 +155,16 @@ fn slot_returns(
 ) -> Vec<f64> {
     let mut env = make_env(cfg).unwrap();
     let spec = env.spec().clone();
-    let (n, d, a) = (spec.num_slots, spec.observation.dim(), spec.action_count);
     let mut out = StepOut::new(&spec);
-    let mut actions = vec![spec.neutral_action; n];
-    let mut ret = vec![0.0; n];
+    let mut actions = vec![spec.neutral_action; spec.num_slots];
+    let mut ret = vec![0.0; spec.num_slots];
+    let rule_of = |s: usize| match deviator {
+        Some((k, dev)) if k == s => dev,
+        _ => rule,
+    };
     env.reset(seed, &mut out);
     while !out.episode_done {
-        for (s, act) in actions.iter_mut().enumerate() {
-            *act = GO;
-            if !out.active[s] || !out.action_mask[s * a + YIELD as usize] {
-                continue;
-            }
-            let key = out.obs[s * d..s * d + 5]
-                .iter()
-                .enumerate()
-                .map(|(i, &x)| ((x > 0.5) as u32) << i)
-                .sum::<u32>();
-            let r = match deviator {
-                Some((k, dev)) if k == s => dev,
-                _ => rule,
-            };
-            if r >> key & 1 == 1 {
-                *act = YIELD;
-            }
-        }
+        choose(&out, &spec, rule_of, &mut actions);
         env.step(&actions, &mut out);
         for (r, &x) in ret.iter_mut().zip(&out.reward) {
             *r += f64::from(x);
