@@ -295,18 +295,19 @@ impl Scene {
     }
 
     /// Appends the pose of every running vehicle of `env` to `out` (cleared first), in
-    /// id order.
-    pub fn vehicle_poses(&self, env: &ScenarioEnv, out: &mut Vec<VehiclePose>) {
+    /// id order; `active` are the blockages active now, as [`Scene::active_blockages`]
+    /// gives them.
+    pub fn vehicle_poses(&self, env: &ScenarioEnv, active: &[u32], out: &mut Vec<VehiclePose>) {
         out.clear();
         let sim = env.sim();
-        let t = sim.time();
+        let blockages = sim.blockages();
         for id in sim.running_vehicles() {
             let Some(v) = sim.vehicle(id) else { continue };
             let p = self.geom.pose(v.lane, v.position);
-            let blocked = sim
-                .blockages()
-                .iter()
-                .any(|b| b.active_at(t) && b.lane == v.lane && v.position < b.start);
+            let blocked = active.iter().any(|&i| {
+                let b = &blockages[i as usize];
+                b.lane == v.lane && v.position < b.start
+            });
             out.push(VehiclePose {
                 id: id.0,
                 x: p.x,
@@ -400,12 +401,13 @@ mod tests {
 
         let mut out = StepOut::new(env.spec());
         env.reset(3, &mut out);
-        let mut poses = Vec::new();
+        let (mut poses, mut active) = (Vec::new(), Vec::new());
         let neutral = vec![env.spec().neutral_action; env.spec().num_slots];
         for _ in 0..20 {
             env.step(&neutral, &mut out);
         }
-        scene.vehicle_poses(&env, &mut poses);
+        scene.active_blockages(&env, &mut active);
+        scene.vehicle_poses(&env, &active, &mut poses);
         assert!(!poses.is_empty());
         for p in &poses {
             let lane = &scene.lanes[p.lane as usize];

@@ -309,7 +309,8 @@ impl Recorder {
                 f.rows.push(row);
             }
         }
-        self.scene.vehicle_poses(env, &mut self.poses);
+        self.scene
+            .vehicle_poses(env, &self.active_blockages, &mut self.poses);
         for v in &self.poses {
             let s = v.id as usize;
             let active = out.active.get(s).copied().unwrap_or(false);
