@@ -141,7 +141,22 @@ pub struct Td3Config {
     pub target_noise: f32,
     /// Clip of the target-policy smoothing noise.
     pub target_noise_clip: f32,
-    /// Agent-steps collected per gradient step (replay ratio).
+    /// Agent-steps collected per gradient step (replay ratio; default 16).
+    ///
+    /// Tables 6.10 / 6.14 give no update-to-data ratio. The stack the thesis names
+    /// (§5.2.2: SB3 with PettingZoo) does SB3's default of one gradient step per step of
+    /// its vectorised env, that is one update per step of *all* agents of all copies
+    /// together (through SuperSuit's padding, of every slot, active or not): fewer
+    /// updates per agent-step than 1 per 16 wherever more than 16 agents share a step, so
+    /// 16 is not a saving against the thesis. It is
+    /// not free either: measured on the intersection's full protocol (`configs/
+    /// reproduce.yaml`'s intersection alone, both profiles, 5 seeds × 10 trials,
+    /// 2026-12-21, both runs at load ≈ 10), `train_every: 64` took 6.9 min instead of
+    /// 19.7 min (training and the 500 evaluation runs), but changes the
+    /// results beyond noise: `as_printed` TD3-PERL 1038 s simulation time instead of
+    /// 1812 s, and `aligned` TD3-IRL becomes the constant always-`go` (254.2 s, the
+    /// `neutral` runs) instead of 252.6 s. So the default stays at 16, the ratio the
+    /// committed results were trained with.
     pub train_every: u64,
     /// Agent-steps per logged iteration.
     pub steps_per_iteration: u64,
