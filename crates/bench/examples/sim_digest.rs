@@ -146,12 +146,8 @@ fn main() {
             env.reset(seed, &mut out);
             let max_steps = u64::from(env.spec().max_steps);
             let s = env.sim();
-            let sim = Simulation::new(
-                s.network().clone(),
-                s.demand().clone(),
-                s.config().clone(),
-            )
-            .expect("sim");
+            let sim = Simulation::new(s.network().clone(), s.demand().clone(), s.config().clone())
+                .expect("sim");
             run_sim(&format!("builtin/{name}/seed{seed}"), sim, max_steps);
             // Agents with a random policy: commanded lane changes and yield/go.
             let mut env = make_env(&cfg).expect("env");

@@ -21,8 +21,8 @@
 use std::time::Instant;
 
 use pherl_traffic::{
-    Blockage, Demand, Departure, JunctionControl, LaneChangeModel, Network, RightOfWay, SimConfig,
-    Simulation, TrafficError,
+    Blockage, Demand, Departure, JunctionControl, LaneChangeModel, Network, PhaseTimes, RightOfWay,
+    SimConfig, Simulation, TrafficError,
 };
 
 /// Timed steps per repetition of the grid case.
@@ -41,6 +41,9 @@ pub struct SimBenchResult {
     pub vehicle_updates: u64,
     /// Seconds of the median repetition.
     pub seconds: f64,
+    /// Seconds of each phase of the step summed over the median repetition
+    /// (`StepStats::phase_seconds`; their sum is a little below `seconds`).
+    pub phase_seconds: PhaseTimes,
 }
 
 /// The highway case, ready to step.
@@ -117,33 +120,37 @@ pub fn grid_case_sized(
     Ok(sim)
 }
 
-fn time_rep(sim: &mut Simulation, max_steps: u64) -> (u64, u64, f64) {
+fn time_rep(sim: &mut Simulation, max_steps: u64) -> (u64, u64, f64, PhaseTimes) {
     let mut updates = 0u64;
     let mut steps = 0u64;
+    let mut phases = PhaseTimes::default();
     let t0 = Instant::now();
     while steps < max_steps && !sim.all_arrived() {
         sim.step();
-        updates += sim.last_step_stats().vehicle_updates as u64;
+        let st = sim.last_step_stats();
+        updates += st.vehicle_updates as u64;
+        phases.add(&st.phase_seconds);
         steps += 1;
     }
-    (steps, updates, t0.elapsed().as_secs_f64())
+    (steps, updates, t0.elapsed().as_secs_f64(), phases)
 }
 
 fn measure(case: &str, base: &Simulation, max_steps: u64, min_seconds: f64) -> SimBenchResult {
-    let mut reps: Vec<(u64, u64, f64)> = Vec::new();
+    let mut reps: Vec<(u64, u64, f64, PhaseTimes)> = Vec::new();
     let start = Instant::now();
     while reps.len() < 3 || (start.elapsed().as_secs_f64() < min_seconds && reps.len() < 10_000) {
         let mut sim = base.clone();
         reps.push(time_rep(&mut sim, max_steps));
     }
     reps.sort_by(|a, b| (a.1 as f64 / a.2).total_cmp(&(b.1 as f64 / b.2)));
-    let (steps, vehicle_updates, seconds) = reps[reps.len() / 2];
+    let (steps, vehicle_updates, seconds, phase_seconds) = reps[reps.len() / 2];
     SimBenchResult {
         case: case.into(),
         vehicle_updates_per_sec: vehicle_updates as f64 / seconds,
         steps,
         vehicle_updates,
         seconds,
+        phase_seconds,
     }
 }
 

@@ -1,6 +1,8 @@
 //! Unsignalized junctions: built-in right of way (`priority` with gap acceptance,
 //! `right_before_left`), per-vehicle `Yield`/`Go` commands, and the rule-based safety
 //! layer (thesis §4.5) that guarantees no two vehicles occupy conflicting movements.
+//! This file holds the model and the public API; the step's phase that serves the
+//! requests is `sim/right_of_way.rs`.
 //!
 //! Model. A vehicle may cross a stop line only while it holds a *reservation* of its
 //! connection. It requests one when it is within its decision distance
@@ -18,7 +20,7 @@
 //! 2. the outgoing lane has room for the vehicle behind its last vehicle and the
 //!    vehicles already committed to it (no blocking of the junction box);
 //! 3. safety layer: no conflicting connection is occupied. If 1–2 hold and 3 fails, the
-//!    vehicle is held and a [`ConflictEvent`] is reported.
+//!    vehicle is held and a [`ConflictEvent`](crate::sim::ConflictEvent) is reported.
 //!
 //! Once a vehicle of a lane is refused, the vehicles behind it on that lane are not
 //! served in that step. A reservation is released when the vehicle's rear has left the
@@ -29,8 +31,8 @@
 use crate::error::JunctionRefused;
 use crate::krauss;
 use crate::network::{ConnectionId, EdgeId, JunctionId};
-use crate::sim::{ConflictEvent, FOE_RANGE, JunctionApproach, Request, Simulation, VehicleId};
-use crate::vehicles::{DEAD, EXIT, JunctionCommand, NONE, VehicleStatus};
+use crate::sim::{FOE_RANGE, JunctionApproach, Simulation, VehicleId};
+use crate::vehicles::{DEAD, EXIT, JunctionCommand, VehicleStatus};
 
 /// Which approaching vehicles [`Simulation::nearest_foe`] counts.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -47,193 +49,6 @@ pub const DECISION_MARGIN: f64 = 2.0;
 pub const GAP_MARGIN: f64 = 1.0;
 
 impl Simulation {
-    #[inline]
-    pub(crate) fn decision_distance(&self, v: usize) -> f64 {
-        let s = self.v.speed[v];
-        s * s / (2.0 * self.v.decel[v]) + s * (self.v.tau[v] + self.dt) + DECISION_MARGIN
-    }
-
-    fn clear_time(&self, v: usize, c: usize) -> f64 {
-        let lane = self.v.lane[v] as usize;
-        let d = self.net.lanes[lane].length - self.v.pos[v]
-            + self.net.connections[c].length
-            + self.v.length[v];
-        let (s, a) = (self.v.speed[v], self.v.accel[v]);
-        let vmax = self.v.vmax[v].min(self.net.lanes[lane].speed).max(s);
-        let t_acc = (vmax - s) / a;
-        let d_acc = s * t_acc + 0.5 * a * t_acc * t_acc;
-        if d <= d_acc {
-            ((s * s + 2.0 * a * d).sqrt() - s) / a
-        } else {
-            t_acc + (d - d_acc) / vmax
-        }
-    }
-
-    /// First vehicle approaching connection `f` without holding it (front first), if any.
-    fn first_approaching(&self, f: usize) -> Option<usize> {
-        let from = self.net.connections[f].from_lane.0 as usize;
-        self.lane_q[from]
-            .iter()
-            .map(|&w| w as usize)
-            .find(|&w| self.v.nc[w] == f as u32 && self.v.res[w] != f as u32)
-    }
-
-    fn rule_allows(&self, v: usize, c: usize) -> bool {
-        let rule = self.cfg.junction_control.rule() as usize;
-        let (s, n) = self.net.connections[c].yields[rule];
-        for &f in &self.net.yield_list[s as usize..(s + n) as usize] {
-            let f = f as usize;
-            if self.occ[f] > 0 {
-                return false;
-            }
-            let Some(w) = self.first_approaching(f) else {
-                continue;
-            };
-            if self.v.jcommanded[w] && self.v.jcmd[w] == Some(JunctionCommand::Yield) {
-                continue;
-            }
-            let fl = self.net.connections[f].from_lane.0 as usize;
-            let dw = self.net.lanes[fl].length - self.v.pos[w];
-            let ddw = self.decision_distance(w);
-            let threatening = dw <= ddw
-                || (dw - ddw) / self.v.speed[w].max(0.1) < self.clear_time(v, c) + GAP_MARGIN;
-            if !threatening {
-                continue;
-            }
-            let standing = |x: usize| self.v.speed[x] < crate::records::HALTING_SPEED;
-            let breaks_tie = standing(v)
-                && standing(w)
-                && (self.v.wait_cur[v] > self.v.wait_cur[w] + 1e-9
-                    || (self.v.wait_cur[v] == self.v.wait_cur[w] && v < w));
-            if !breaks_tie {
-                return false;
-            }
-        }
-        true
-    }
-
-    fn room_after(&self, v: usize, c: usize) -> bool {
-        let to = self.net.connections[c].to_lane.0 as usize;
-        let ll = self.net.lanes[to].length;
-        let free = match self.lane_q[to].back() {
-            Some(&l) => self.v.pos[l as usize] - self.v.length[l as usize],
-            None => ll,
-        } - self.pending_in[to].1;
-        free >= (self.v.length[v] + self.v.min_gap[v]).min(ll)
-    }
-
-    fn grant(&mut self, v: usize, c: usize) {
-        self.v.res[v] = c as u32;
-        self.occ[c] += 1;
-        self.occ_holder[c] = v as u32;
-        let to = self.net.connections[c].to_lane.0 as usize;
-        self.pending_in[to].0 += 1;
-        self.pending_in[to].1 += self.v.length[v] + self.v.min_gap[v];
-        self.v.pend[v] = true;
-    }
-
-    /// Releases the vehicle's reservation (if any).
-    pub(crate) fn release(&mut self, v: usize) {
-        let c = self.v.res[v];
-        if c == NONE {
-            return;
-        }
-        self.v.res[v] = NONE;
-        self.occ[c as usize] -= 1;
-        if self.v.pend[v] {
-            self.v.pend[v] = false;
-            let to = self.net.connections[c as usize].to_lane.0 as usize;
-            let pi = &mut self.pending_in[to];
-            pi.0 -= 1;
-            pi.1 = if pi.0 == 0 {
-                0.0
-            } else {
-                pi.1 - (self.v.length[v] + self.v.min_gap[v])
-            };
-        }
-    }
-
-    pub(crate) fn junction_phase(&mut self) {
-        if self.net.connections.is_empty() {
-            return;
-        }
-        let mut reqs = std::mem::take(&mut self.requests);
-        reqs.clear();
-        for &lane in &self.approach_lanes {
-            let q = &self.lane_q[lane as usize];
-            let ll = self.net.lanes[lane as usize].length;
-            let mut floor = 0.0f64;
-            for &w in q {
-                let v = w as usize;
-                let d = ll - self.v.pos[v];
-                if d > 250.0 {
-                    break;
-                }
-                if d > self.decision_distance(v) {
-                    continue;
-                }
-                let nc = self.v.nc[v];
-                if nc == EXIT {
-                    continue;
-                }
-                if nc == DEAD || (self.v.res[v] != NONE && self.v.res[v] != nc) {
-                    break;
-                }
-                if self.v.res[v] == nc {
-                    continue;
-                }
-                if self.v.jcommanded[v] && self.v.jcmd[v] == Some(JunctionCommand::Yield) {
-                    break;
-                }
-                let key = (d / self.v.speed[v].max(0.1)).max(floor);
-                floor = key;
-                reqs.push(Request {
-                    key,
-                    v: w,
-                    lane,
-                    conn: nc,
-                });
-            }
-        }
-        reqs.sort_unstable_by(|a, b| a.key.total_cmp(&b.key).then(a.v.cmp(&b.v)));
-        for r in &reqs {
-            if self.lane_held[r.lane as usize] {
-                continue;
-            }
-            let (v, c) = (r.v as usize, r.conn as usize);
-            let go = self.v.jcommanded[v] && self.v.jcmd[v] == Some(JunctionCommand::Go);
-            let ok = (go || self.rule_allows(v, c)) && self.room_after(v, c) && {
-                let (s, n) = self.net.connections[c].foes;
-                match self.net.foe_list[s as usize..(s + n) as usize]
-                    .iter()
-                    .find(|&&f| self.occ[f as usize] > 0)
-                {
-                    None => true,
-                    Some(&f) => {
-                        self.conflicts.push(ConflictEvent {
-                            time: self.time,
-                            junction: self.net.connections[c].junction,
-                            vehicle: VehicleId(r.v),
-                            connection: ConnectionId(r.conn),
-                            foe_vehicle: VehicleId(self.occ_holder[f as usize]),
-                            foe_connection: ConnectionId(f),
-                        });
-                        false
-                    }
-                }
-            };
-            if ok {
-                self.grant(v, c);
-            } else {
-                self.lane_held[r.lane as usize] = true;
-            }
-        }
-        for r in &reqs {
-            self.lane_held[r.lane as usize] = false;
-        }
-        self.requests = reqs;
-    }
-
     // ---------------------------------------------------------------- public API
 
     fn approach_conn(&self, v: usize) -> Result<(usize, bool), JunctionRefused> {
@@ -377,7 +192,7 @@ impl Simulation {
 
     /// Number of vehicles holding right of way on a connection (inside or committed).
     pub fn connection_occupancy(&self, c: ConnectionId) -> u32 {
-        self.occ[c.0 as usize]
+        self.jn.occ[c.0 as usize]
     }
 
     /// The junction at the end of the vehicle's current road lane, if any.

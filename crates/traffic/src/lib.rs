@@ -70,7 +70,7 @@ pub use network::{
     Connection, ConnectionDesc, ConnectionId, Edge, EdgeDesc, EdgeId, JunctionId, Lane, LaneId,
     Network, NetworkDesc, Node, NodeDesc, NodeId, RightOfWay,
 };
-pub use records::{StepStats, TripRecord};
+pub use records::{PhaseTimes, StepStats, TripRecord};
 pub use sim::{
     ConflictEvent, DEFAULT_FOE_VISIBILITY, JunctionApproach, JunctionControl, SimConfig,
     Simulation, VehicleId, VehicleView,

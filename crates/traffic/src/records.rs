@@ -62,4 +62,70 @@ pub struct StepStats {
     pub conflicts: usize,
     /// Vehicle updates performed (running vehicles moved) in the step.
     pub vehicle_updates: usize,
+    /// Wall time of each phase of the step (all 0 with phase timing off,
+    /// `Simulation::set_phase_timing`). Not serialized: it differs between identical runs.
+    #[serde(skip)]
+    pub phase_seconds: PhaseTimes,
+}
+
+/// Wall time (s) of each phase of one step, in pipeline order (`sim/` has one file per
+/// phase).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct PhaseTimes {
+    /// Blockages switching on.
+    pub blockage_onset: f64,
+    /// Insertion of due vehicles.
+    pub insertion: f64,
+    /// Junction requests (right of way).
+    pub right_of_way: f64,
+    /// Speed planning.
+    pub plan: f64,
+    /// Movement, lane transfers, arrivals.
+    pub movement: f64,
+    /// Built-in lane changes.
+    pub lane_changes: f64,
+    /// Counters, release of reservations, statistics.
+    pub update: f64,
+}
+
+impl PhaseTimes {
+    /// Phase names, in pipeline order (as [`Self::as_array`]).
+    pub const NAMES: [&'static str; 7] = [
+        "blockage_onset",
+        "insertion",
+        "right_of_way",
+        "plan",
+        "movement",
+        "lane_changes",
+        "update",
+    ];
+
+    /// The times in pipeline order.
+    pub fn as_array(&self) -> [f64; 7] {
+        [
+            self.blockage_onset,
+            self.insertion,
+            self.right_of_way,
+            self.plan,
+            self.movement,
+            self.lane_changes,
+            self.update,
+        ]
+    }
+
+    /// Adds `other` phase by phase.
+    pub fn add(&mut self, other: &PhaseTimes) {
+        self.blockage_onset += other.blockage_onset;
+        self.insertion += other.insertion;
+        self.right_of_way += other.right_of_way;
+        self.plan += other.plan;
+        self.movement += other.movement;
+        self.lane_changes += other.lane_changes;
+        self.update += other.update;
+    }
+
+    /// Sum over the phases.
+    pub fn total(&self) -> f64 {
+        self.as_array().iter().sum()
+    }
 }

@@ -1,0 +1,237 @@
+//! Phase 1, insertion: due departures join the waiting list, and those that find room
+//! are inserted, first-come first-served per depart lane (rules: [`crate::insertion`]).
+//! Owns the departure queue ([`DepartQueue`]) and the fit test shared with lane
+//! changing ([`fits_at`]: leader, blockage and follower gaps at a position).
+
+use std::collections::VecDeque;
+
+use super::road::{self, Road, look_ahead};
+use crate::krauss;
+use crate::vehicles::{NONE, VehicleStatus, VehicleStore};
+
+/// Departures not yet inserted.
+#[derive(Clone, Debug)]
+pub(crate) struct DepartQueue {
+    /// Vehicles by departure time (ties by id).
+    pub order: Vec<u32>,
+    /// Index into `order` of the next departure not yet due.
+    pub next: usize,
+    /// Due vehicles that found no room yet, in order of their due time.
+    pub waiting: Vec<u32>,
+    /// Per lane: an insertion failed there in this step (scratch, all false between steps).
+    pub lane_fail: Vec<bool>,
+    /// Per vehicle: depart lane, position (`NaN`: the vehicle's length) and speed.
+    pub lane: Vec<u32>,
+    pub pos: Vec<f64>,
+    pub speed: Vec<f64>,
+}
+
+/// Inserts the due vehicles that fit; returns how many were inserted.
+pub(crate) fn run(
+    road: &Road,
+    dq: &mut DepartQueue,
+    v: &mut VehicleStore,
+    lanes: &mut [VecDeque<u32>],
+) -> usize {
+    let t = road.time;
+    while dq.next < dq.order.len() {
+        let w = dq.order[dq.next];
+        if v.depart_time[w as usize] > t + 1e-9 {
+            break;
+        }
+        dq.waiting.push(w);
+        dq.next += 1;
+    }
+    if dq.waiting.is_empty() {
+        return 0;
+    }
+    let mut inserted = 0;
+    let DepartQueue {
+        waiting,
+        lane_fail,
+        lane: dep_lane,
+        pos: dep_pos,
+        speed: dep_speed,
+        ..
+    } = dq;
+    waiting.retain(|&w| {
+        let w = w as usize;
+        let lane = dep_lane[w] as usize;
+        if lane_fail[lane] {
+            return true;
+        }
+        if try_insert(road, v, lanes, w, dep_lane[w], dep_pos[w], dep_speed[w]) {
+            inserted += 1;
+            false
+        } else {
+            lane_fail[lane] = true;
+            true
+        }
+    });
+    for &w in waiting.iter() {
+        lane_fail[dep_lane[w as usize] as usize] = false;
+    }
+    inserted
+}
+
+fn try_insert(
+    road: &Road,
+    v: &mut VehicleStore,
+    lanes: &mut [VecDeque<u32>],
+    w: usize,
+    lane: u32,
+    dep_pos: f64,
+    s: f64,
+) -> bool {
+    let p = if dep_pos.is_nan() {
+        v.length[w]
+    } else {
+        dep_pos
+    };
+    if fits_at(road, v, lanes, w, lane, p, s, s, false).is_err() {
+        return false;
+    }
+    v.status[w] = VehicleStatus::Running;
+    v.lane[w] = lane;
+    v.ridx[w] = 0;
+    v.nc[w] = road.nc_for(v, w, lane, 0);
+    v.pos[w] = p;
+    v.speed[w] = s;
+    v.acc[w] = 0.0;
+    v.depart[w] = road.time;
+    road::insert_sorted(&mut lanes[lane as usize], &v.pos, w as u32);
+    true
+}
+
+/// Whether follower `f` may have a vehicle at speed `s` (comfortable deceleration
+/// `b_l`) `gap` m (net of `f`'s min gap) ahead: the gap is SUMO's secure gap
+/// ([`krauss::secure_gap`]) and `f` need not brake harder than its `decel` (Krauss).
+pub(crate) fn follower_ok(
+    vs: &VehicleStore,
+    dt: f64,
+    f: usize,
+    gap: f64,
+    s: f64,
+    b_l: f64,
+) -> bool {
+    let (vf, bf, tf) = (vs.speed[f], vs.decel[f], vs.tau[f]);
+    gap >= 0.0
+        && gap >= krauss::secure_gap(vf, s, bf, b_l, tf, dt) - 1e-9
+        && krauss::safe_speed(gap, s, bf, b_l, tf, dt) >= vf - bf * dt - 1e-9
+}
+
+/// Whether a vehicle standing on `lane` with its back at `back`, speed `s` and
+/// deceleration `b_l` leaves the vehicles coming from the internal lanes feeding
+/// `lane` their secure gap ([`follower_ok`]).
+pub(crate) fn upstream_ok(
+    road: &Road,
+    vs: &VehicleStore,
+    lanes: &[VecDeque<u32>],
+    lane: u32,
+    back: f64,
+    s: f64,
+    b_l: f64,
+) -> bool {
+    let net = road.net;
+    let (st, n) = net.lanes[lane as usize].inn;
+    for &c in &net.lane_in[st as usize..(st + n) as usize] {
+        let cn = &net.connections[c as usize];
+        let via = cn.via.0 as usize;
+        let (f, extra) = match lanes[via].front() {
+            Some(&f) => (f as usize, net.lanes[via].length),
+            None => match lanes[cn.from_lane.0 as usize].front() {
+                Some(&f) if vs.res[f as usize] == c => (
+                    f as usize,
+                    net.lanes[via].length + net.lanes[cn.from_lane.0 as usize].length,
+                ),
+                _ => continue,
+            },
+        };
+        let gap = back + extra - vs.pos[f] - vs.min_gap[f];
+        if !follower_ok(vs, road.dt, f, gap, s, b_l) {
+            return false;
+        }
+    }
+    true
+}
+
+/// Whether vehicle `v` (of length `len`, speed `s`) fits at front position `p` on
+/// `lane`: leader gap (Krauss safe speed >= `min_speed`; with `secure_leader` also
+/// SUMO's secure gap to a leading vehicle, as for a lane change), blockages, and the
+/// follower's secure gap ([`follower_ok`]). `Err(true)`: the leader side fails,
+/// `Err(false)`: the follower side.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn fits_at(
+    road: &Road,
+    vs: &VehicleStore,
+    lanes: &[VecDeque<u32>],
+    v: usize,
+    lane: u32,
+    p: f64,
+    s: f64,
+    min_speed: f64,
+    secure_leader: bool,
+) -> Result<(), bool> {
+    let (len, mg, b, tau, dt) = (vs.length[v], vs.min_gap[v], vs.decel[v], vs.tau[v], road.dt);
+    let t = road.time;
+    let back = p - len;
+    if road
+        .active_blockages_on(lane, t)
+        .any(|bl| bl.start < p + mg && bl.end() > back)
+    {
+        return Err(true);
+    }
+    let q = &lanes[lane as usize];
+    let i = road::split_index(q, &vs.pos, p);
+    let i = if i > 0 && q[i - 1] as usize == v {
+        i - 1
+    } else {
+        i
+    };
+    let secure = |l: usize, gap: f64| {
+        !secure_leader || gap >= krauss::secure_gap(s, vs.speed[l], b, vs.decel[l], tau, dt) - 1e-9
+    };
+    let mut vsafe;
+    if i > 0 {
+        let l = q[i - 1] as usize;
+        let d = vs.pos[l] - vs.length[l] - p;
+        if d - mg < 0.0 || !secure(l, d - mg) {
+            return Err(true);
+        }
+        vsafe = krauss::safe_speed(d - mg, vs.speed[l], b, vs.decel[l], tau, dt);
+    } else {
+        let nc = road.nc_for(vs, v, lane, vs.ridx[v]);
+        let hz = krauss::horizon(s.max(min_speed) + vs.accel[v] * dt, b, tau, dt, mg);
+        let hz = if secure_leader {
+            hz.max(krauss::brake_gap(s, b, tau, dt) + mg)
+        } else {
+            hz
+        };
+        let ah = look_ahead(road, vs, lanes, v, lane, p, nc, hz, f64::INFINITY);
+        if ah.hard < 0.0 || (ah.leader != NONE && !secure(ah.leader as usize, ah.hard - mg)) {
+            return Err(true);
+        }
+        vsafe = ah.vs;
+    }
+    if let Some(st) = road.blockage_ahead(lane, p, t) {
+        vsafe = vsafe.min(krauss::stop_speed(st - p - mg, b, dt));
+    }
+    if vsafe < min_speed - 1e-9 {
+        return Err(true);
+    }
+    let j = if q.get(i).is_some_and(|&x| x as usize == v) {
+        i + 1
+    } else {
+        i
+    };
+    if let Some(&f) = q.get(j) {
+        let f = f as usize;
+        let gap = back - vs.pos[f] - vs.min_gap[f];
+        if !follower_ok(vs, dt, f, gap, s, b) {
+            return Err(false);
+        }
+    } else if !upstream_ok(road, vs, lanes, lane, back, s, b) {
+        return Err(false);
+    }
+    Ok(())
+}

@@ -1,0 +1,637 @@
+//! The simulation: owns the network, the vehicle store, per-lane vehicle order, the
+//! junction state of the safety layer, the departure queue and the RNG, and advances
+//! them by a fixed pipeline of phases per step ([`Simulation::step`]), one file each,
+//! each a function whose parameters name the state it reads and writes:
+//!
+//! 0. `blockage_onset`: vehicles that can no longer stop before a blockage switching on
+//!    may pass it (reads `Road`, `LaneQueues`; writes `VehicleStore::pass_blk`);
+//! 1. `insert`: insertion of due vehicles (reads `Road`; writes `DepartQueue`,
+//!    `VehicleStore`, `LaneQueues`);
+//! 2. `right_of_way`: junction requests granted or held (reads `Road`, `LaneQueues`;
+//!    writes the vehicles' reservations and `JunctionState`);
+//! 3. `plan`: speed planning, Krauss against leaders, blockages, stop lines (reads
+//!    `Road`, `LaneQueues`; writes `Plans`, the RNG, the vehicles' plan marks and
+//!    lane-change advice);
+//! 4. `movement`: movement, lane transfers, arrivals (reads `Road`, `Plans`; writes
+//!    `VehicleStore`, `LaneQueues`, `JunctionState`);
+//! 5. `lane_changes`: built-in lane changes (`lane_change.rs`; still the whole
+//!    simulation, see there);
+//! 6. `update`: per-vehicle counters, release of junction reservations, step
+//!    statistics (reads `Road`, `LaneQueues`; writes `VehicleStore`, `JunctionState`).
+//!
+//! `road` holds what they share read-only (`Road`: network, routes, blockages, clock)
+//! and the look-ahead beyond a lane's end; `queries` the read API. Each phase's wall
+//! time is in [`StepStats::phase_seconds`] (see [`Simulation::set_phase_timing`]).
+//!
+//! Every loop runs in lane order then in position order (front first) or in vehicle id
+//! order; no hash map is iterated; every random draw comes from the simulation's
+//! ChaCha8Rng. After construction a step allocates nothing (buffers are sized up front).
+
+mod blockage_onset;
+mod insert;
+mod lane_changes;
+mod movement;
+mod plan;
+mod queries;
+mod right_of_way;
+pub(crate) mod road;
+mod update;
+
+use std::collections::{BTreeMap, VecDeque};
+use std::time::Instant;
+
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+use crate::blockage::Blockage;
+use crate::error::TrafficError;
+use crate::insertion::Demand;
+use crate::network::{ConnectionId, EdgeId, JunctionId, LaneId, Network, RightOfWay};
+use crate::records::{PhaseTimes, StepStats};
+use crate::vehicles::{JunctionCommand, LaneChangeModel, NONE, VehicleStore};
+
+use insert::DepartQueue;
+use plan::Plans;
+pub(crate) use right_of_way::JunctionState;
+pub(crate) use road::{LaneQueues, Road, Routes};
+
+/// A vehicle: the index of its departure in the [`Demand`] (stable for the whole run).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(transparent)]
+pub struct VehicleId(pub u32);
+
+/// How vehicles behave at junctions.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum JunctionControl {
+    /// Built-in right of way with gap acceptance, by the given rule.
+    Builtin(RightOfWay),
+    /// Vehicles follow `Yield`/`Go` commands; a vehicle without a command for the
+    /// junction ahead uses the built-in `fallback` rule.
+    Commanded {
+        /// Rule for vehicles without a command.
+        fallback: RightOfWay,
+    },
+}
+
+impl JunctionControl {
+    pub(crate) fn rule(self) -> RightOfWay {
+        match self {
+            JunctionControl::Builtin(r) | JunctionControl::Commanded { fallback: r } => r,
+        }
+    }
+}
+
+/// Simulation configuration.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SimConfig {
+    /// Step length Δt (s), in (0, 10] (default 1).
+    pub step_length: f64,
+    /// Krauss dawdling σ in [0, 1] for types without their own (default 0.5; 0 = deterministic).
+    pub sigma: f64,
+    /// RNG seed.
+    pub seed: u64,
+    /// Lane-change model of every vehicle (per-vehicle override: [`Simulation::set_lane_change_model`]).
+    pub lane_change_model: LaneChangeModel,
+    /// Junction behaviour (per-vehicle override: [`Simulation::set_junction_commanded`]).
+    pub junction_control: JunctionControl,
+    /// Lane closures.
+    pub blockages: Vec<Blockage>,
+    /// Foe visibility distance (m, >= 0) of minor movements (default 4.5, netconvert's
+    /// default): a vehicle deciding by the built-in rule on a movement that yields to
+    /// another approaches as if to stop at the line until it is this close to it, so that
+    /// it can always stop (SUMO `MSVehicle::planMoveInternal`, `MSLink::getFoeVisibilityDistance`).
+    pub foe_visibility: f64,
+    /// Per-junction foe visibility (m), by node name; overrides `foe_visibility`.
+    pub junction_visibility: BTreeMap<String, f64>,
+}
+
+impl Default for SimConfig {
+    fn default() -> Self {
+        SimConfig {
+            step_length: 1.0,
+            sigma: 0.5,
+            seed: 0,
+            lane_change_model: LaneChangeModel::Builtin,
+            junction_control: JunctionControl::Builtin(RightOfWay::Priority),
+            blockages: vec![],
+            foe_visibility: DEFAULT_FOE_VISIBILITY,
+            junction_visibility: BTreeMap::new(),
+        }
+    }
+}
+
+/// SUMO's default foe visibility distance of a minor link (m, netconvert's `visibility`).
+pub const DEFAULT_FOE_VISIBILITY: f64 = 4.5;
+
+/// A right-of-way conflict the safety layer resolved: `vehicle` (wanting to enter by
+/// `connection`) was held because `foe_vehicle` occupies the conflicting `foe_connection`.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ConflictEvent {
+    /// Simulation time at the start of the step (s).
+    pub time: f64,
+    /// Junction.
+    pub junction: JunctionId,
+    /// The held vehicle.
+    pub vehicle: VehicleId,
+    /// Its movement.
+    pub connection: ConnectionId,
+    /// A vehicle occupying (or committed to) a conflicting movement.
+    pub foe_vehicle: VehicleId,
+    /// The conflicting movement.
+    pub foe_connection: ConnectionId,
+}
+
+/// A snapshot of one running vehicle.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct VehicleView {
+    /// The vehicle.
+    pub id: VehicleId,
+    /// Current lane (road or internal).
+    pub lane: LaneId,
+    /// Edge of the lane; for an internal lane the edge it came from.
+    pub edge: EdgeId,
+    /// Lane index within the edge (0 = rightmost; 0 inside a junction).
+    pub lane_index: u32,
+    /// Whether the vehicle is inside a junction (on an internal lane).
+    pub in_junction: bool,
+    /// Front position on the lane (m).
+    pub position: f64,
+    /// Speed (m/s).
+    pub speed: f64,
+    /// Acceleration in the last step (m/s²).
+    pub acceleration: f64,
+    /// Accumulated waiting time (s at speed < 0.1 m/s).
+    pub waiting_time: f64,
+    /// Current continuous waiting time (s).
+    pub current_waiting_time: f64,
+    /// Index of the current edge in the route.
+    pub route_index: u32,
+}
+
+/// A vehicle's relation to the junction ahead of it (or the one it is crossing).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct JunctionApproach {
+    /// The junction.
+    pub junction: JunctionId,
+    /// The incoming leg (edge) used.
+    pub incoming_edge: EdgeId,
+    /// The movement.
+    pub connection: ConnectionId,
+    /// Distance from the front to the stop line (m); 0 inside the junction.
+    pub distance: f64,
+    /// Whether the vehicle is inside the junction.
+    pub inside: bool,
+    /// Whether it holds right of way (a reservation of the safety layer).
+    pub has_right_of_way: bool,
+    /// Its current command, if any.
+    pub command: Option<JunctionCommand>,
+    /// The nearest vehicle approaching or inside a conflicting movement, with its
+    /// distance to its stop line (0 inside), if any within `FOE_RANGE` m.
+    pub nearest_foe: Option<(VehicleId, f64)>,
+    /// That foe's current command.
+    pub foe_command: Option<JunctionCommand>,
+}
+
+/// Range (m) within which [`JunctionApproach::nearest_foe`] looks for foes.
+pub const FOE_RANGE: f64 = 100.0;
+
+/// Running totals of the run.
+#[derive(Clone, Copy, Debug, Default)]
+pub(crate) struct Counts {
+    pub inserted: usize,
+    pub arrived: usize,
+}
+
+/// The microscopic traffic simulation.
+#[derive(Clone, Debug)]
+pub struct Simulation {
+    pub(crate) net: Network,
+    pub(crate) cfg: SimConfig,
+    pub(crate) dt: f64,
+    pub(crate) time: f64,
+    pub(crate) steps: u64,
+    pub(crate) rng: ChaCha8Rng,
+    pub(crate) v: VehicleStore,
+    pub(crate) routes: Routes,
+    /// Per lane: running vehicles, front (largest position) first.
+    pub(crate) lane_q: LaneQueues,
+    /// Per lane: `(start, count)` into `blk_sorted`.
+    pub(crate) lane_blk: Vec<(u32, u32)>,
+    /// Blockage indices grouped by lane, each group by start.
+    pub(crate) blk_sorted: Vec<u32>,
+    /// The junction safety layer.
+    pub(crate) jn: JunctionState,
+    /// Departures not yet inserted.
+    pub(crate) departs: DepartQueue,
+    /// The speed plans of the step.
+    pub(crate) plans: Plans,
+    /// Scratch of the lane-change phase.
+    pub(crate) scratch: Vec<u32>,
+    /// Longest vehicle of the demand (m).
+    pub(crate) max_len: f64,
+    /// Per lane: brutto occupation (m) at the start of the lane-change phase.
+    pub(crate) lane_occ: Vec<f64>,
+    /// LC2013's per-step decay factors `0.5^Δt`, `0.8^Δt`.
+    pub(crate) decay: [f64; 2],
+    /// Per connection: foe visibility (m) if it is a minor movement, else negative.
+    pub(crate) minor_vis: Vec<f64>,
+    pub(crate) counts: Counts,
+    pub(crate) stats: StepStats,
+    /// Whether [`Simulation::step`] measures its phases' wall time.
+    pub(crate) phase_timing: bool,
+    pub(crate) demand: Demand,
+}
+
+/// The [`Road`] of a simulation, borrowing only the fields it names (so that a phase can
+/// take it next to `&mut` borrows of other fields).
+macro_rules! road {
+    ($s:expr) => {
+        Road {
+            net: &$s.net,
+            routes: &$s.routes,
+            blockages: &$s.cfg.blockages,
+            lane_blk: &$s.lane_blk,
+            blk_sorted: &$s.blk_sorted,
+            minor_vis: &$s.minor_vis,
+            dt: $s.dt,
+            time: $s.time,
+            max_len: $s.max_len,
+        }
+    };
+}
+
+/// Lap timer of the phases (a no-op unless on).
+struct Laps(Option<Instant>);
+
+impl Laps {
+    #[inline]
+    fn start(on: bool) -> Self {
+        Laps(on.then(Instant::now))
+    }
+    /// Seconds since the last lap (0 when off).
+    #[inline]
+    fn lap(&mut self) -> f64 {
+        match &mut self.0 {
+            None => 0.0,
+            Some(t) => {
+                let now = Instant::now();
+                let d = now.duration_since(*t).as_secs_f64();
+                *t = now;
+                d
+            }
+        }
+    }
+}
+
+impl Simulation {
+    /// Validates `demand` and `config` against `network` and builds the simulation at time 0.
+    pub fn new(
+        network: Network,
+        demand: Demand,
+        config: SimConfig,
+    ) -> Result<Simulation, TrafficError> {
+        let dt = config.step_length;
+        if !(dt.is_finite() && dt > 0.0 && dt <= 10.0) {
+            return Err(TrafficError::InvalidValue {
+                field: "step_length".into(),
+                value: dt,
+                expected: "in (0, 10] s",
+            });
+        }
+        if !(0.0..=1.0).contains(&config.sigma) {
+            return Err(TrafficError::InvalidValue {
+                field: "sigma".into(),
+                value: config.sigma,
+                expected: "in [0, 1]",
+            });
+        }
+        demand.validate(&network)?;
+        let vis_ok = |v: f64| v.is_finite() && v >= 0.0;
+        if !vis_ok(config.foe_visibility) {
+            return Err(TrafficError::InvalidValue {
+                field: "foe_visibility".into(),
+                value: config.foe_visibility,
+                expected: "a finite distance >= 0 m",
+            });
+        }
+        let mut node_vis = vec![config.foe_visibility; network.nodes.len()];
+        for (name, &v) in &config.junction_visibility {
+            let node = network
+                .node_by_name(name)
+                .ok_or_else(|| TrafficError::UnknownNode {
+                    context: "junction_visibility".into(),
+                    node: name.clone(),
+                })?;
+            if !vis_ok(v) {
+                return Err(TrafficError::InvalidValue {
+                    field: format!("junction_visibility.{name}"),
+                    value: v,
+                    expected: "a finite distance >= 0 m",
+                });
+            }
+            node_vis[node.0 as usize] = v;
+        }
+        // Minor movements (SUMO: a link without priority): those that yield to another
+        // under the rule; under right-before-left every movement with a foe.
+        let rule = config.junction_control.rule();
+        let minor_vis = network
+            .connections
+            .iter()
+            .map(|c| {
+                let minor = c.yields[rule as usize].1 > 0
+                    || (rule == RightOfWay::RightBeforeLeft && c.foes.1 > 0);
+                if minor {
+                    node_vis[c.junction.0 as usize]
+                } else {
+                    -1.0
+                }
+            })
+            .collect();
+        for (i, b) in config.blockages.iter().enumerate() {
+            b.validate(i, &network)?;
+        }
+        let n = demand.departures.len();
+        let nl = network.lanes.len();
+        let jcommanded = matches!(config.junction_control, JunctionControl::Commanded { .. });
+        let v = VehicleStore::new(&demand, config.sigma, config.lane_change_model, jcommanded);
+        let mut route_flat = Vec::new();
+        let mut route_range = Vec::new();
+        for r in &demand.routes {
+            route_range.push((route_flat.len() as u32, r.len() as u32));
+            route_flat.extend(r.iter().map(|e| e.0));
+        }
+        // Lane capacities: no lane can hold more vehicles than fit bumper to bumper.
+        let min_len = demand
+            .types
+            .iter()
+            .map(|t| t.length)
+            .fold(f64::INFINITY, f64::min)
+            .max(0.1);
+        let lane_q = network
+            .lanes
+            .iter()
+            .map(|l| {
+                VecDeque::with_capacity(((l.length / min_len).ceil() as usize + 2).min(n.max(1)))
+            })
+            .collect();
+        let mut lane_blk = vec![(0u32, 0u32); nl];
+        let mut blk_sorted = Vec::new();
+        for (l, slot) in lane_blk.iter_mut().enumerate() {
+            let s = blk_sorted.len() as u32;
+            let mut ix: Vec<u32> = (0..config.blockages.len() as u32)
+                .filter(|&b| config.blockages[b as usize].lane.0 as usize == l)
+                .collect();
+            ix.sort_by(|a, b| {
+                config.blockages[*a as usize]
+                    .start
+                    .total_cmp(&config.blockages[*b as usize].start)
+                    .then(a.cmp(b))
+            });
+            blk_sorted.extend(ix);
+            *slot = (s, blk_sorted.len() as u32 - s);
+        }
+        let mut depart_order: Vec<u32> = (0..n as u32).collect();
+        depart_order.sort_by(|a, b| {
+            demand.departures[*a as usize]
+                .time
+                .total_cmp(&demand.departures[*b as usize].time)
+                .then(a.cmp(b))
+        });
+        let approach_lanes = (0..network.road_lanes)
+            .filter(|&l| network.lanes[l as usize].out.1 > 0)
+            .collect();
+        let nc = network.connections.len();
+        let rng = ChaCha8Rng::seed_from_u64(config.seed);
+        Ok(Simulation {
+            dt,
+            time: 0.0,
+            steps: 0,
+            rng,
+            v,
+            routes: Routes {
+                flat: route_flat,
+                range: route_range,
+            },
+            lane_q,
+            lane_blk,
+            blk_sorted,
+            jn: JunctionState {
+                occ: vec![0; nc],
+                occ_holder: vec![NONE; nc],
+                pending_in: vec![(0, 0.0); nl],
+                approach_lanes,
+                lane_held: vec![false; nl],
+                requests: Vec::with_capacity(n.min(1 << 16)),
+                conflicts: Vec::with_capacity(nc.max(16)),
+            },
+            departs: DepartQueue {
+                order: depart_order,
+                next: 0,
+                waiting: Vec::with_capacity(n),
+                lane_fail: vec![false; nl],
+                lane: demand
+                    .departures
+                    .iter()
+                    .map(|d| {
+                        network
+                            .lane_id(demand.routes[d.route.0 as usize][0], d.lane)
+                            .expect("validated")
+                            .0
+                    })
+                    .collect(),
+                pos: demand
+                    .departures
+                    .iter()
+                    .map(|d| d.pos.unwrap_or(f64::NAN))
+                    .collect(),
+                speed: demand.departures.iter().map(|d| d.speed).collect(),
+            },
+            plans: Plans {
+                next_speed: vec![0.0; n],
+                deferred: Vec::with_capacity(nl),
+            },
+            scratch: Vec::with_capacity(n),
+            max_len: demand.types.iter().map(|t| t.length).fold(0.0, f64::max),
+            minor_vis,
+            lane_occ: vec![0.0; nl],
+            decay: [0.5f64.powf(dt), 0.8f64.powf(dt)],
+            counts: Counts::default(),
+            stats: StepStats::default(),
+            phase_timing: true,
+            demand,
+            net: network,
+            cfg: config,
+        })
+    }
+
+    // ---------------------------------------------------------------- small helpers
+
+    /// The static world and the clock, borrowed ([`Road`]).
+    #[inline]
+    pub(crate) fn road(&self) -> Road<'_> {
+        road!(self)
+    }
+
+    #[inline]
+    pub(crate) fn route_edge(&self, v: usize, k: u32) -> Option<u32> {
+        self.routes.edge(self.v.route[v], k)
+    }
+
+    /// Next connection for vehicle `v` if it were on road lane `lane` at route index `ridx`.
+    #[inline]
+    pub(crate) fn nc_for(&self, v: usize, lane: u32, ridx: u32) -> u32 {
+        road::nc_for(&self.net, &self.routes, self.v.route[v], lane, ridx)
+    }
+
+    #[inline]
+    pub(crate) fn is_internal(&self, lane: u32) -> bool {
+        lane >= self.net.road_lanes
+    }
+
+    /// Index in `lane_q[lane]` of the first vehicle whose position is `< pos` (vehicles
+    /// before it are at or ahead of `pos`).
+    #[inline]
+    pub(crate) fn split_index(&self, lane: u32, pos: f64) -> usize {
+        road::split_index(&self.lane_q[lane as usize], &self.v.pos, pos)
+    }
+
+    pub(crate) fn insert_sorted(&mut self, lane: u32, v: u32) {
+        road::insert_sorted(&mut self.lane_q[lane as usize], &self.v.pos, v);
+    }
+
+    pub(crate) fn remove_from_lane(&mut self, v: u32) {
+        let lane = self.v.lane[v as usize];
+        road::remove_from_lane(&mut self.lane_q[lane as usize], &self.v.pos, v);
+    }
+
+    /// Blockages of `lane` active at `t`, by start.
+    #[inline]
+    pub(crate) fn active_blockages_on(
+        &self,
+        lane: u32,
+        t: f64,
+    ) -> impl Iterator<Item = &Blockage> + '_ {
+        let (s, n) = self.lane_blk[lane as usize];
+        self.blk_sorted[s as usize..(s + n) as usize]
+            .iter()
+            .map(|&b| &self.cfg.blockages[b as usize])
+            .filter(move |b| b.active_at(t))
+    }
+
+    /// Releases the vehicle's junction reservation (if any).
+    pub(crate) fn release(&mut self, v: usize) {
+        self.jn.release(&self.net, &mut self.v, v);
+    }
+
+    /// Whether vehicle `v` fits at front position `p` on `lane` at speed `s`
+    /// (`insert::fits_at`).
+    pub(crate) fn fits_at(
+        &self,
+        v: usize,
+        lane: u32,
+        p: f64,
+        s: f64,
+        min_speed: f64,
+        secure_leader: bool,
+    ) -> Result<(), bool> {
+        insert::fits_at(
+            &self.road(),
+            &self.v,
+            &self.lane_q,
+            v,
+            lane,
+            p,
+            s,
+            min_speed,
+            secure_leader,
+        )
+    }
+
+    // ---------------------------------------------------------------- the step
+
+    /// Advances the simulation by one step (Δt): the pipeline of the module doc.
+    /// Allocation-free after construction.
+    pub fn step(&mut self) {
+        let mut laps = Laps::start(self.phase_timing);
+        let mut t = PhaseTimes::default();
+        self.stats = StepStats {
+            time: self.time,
+            ..StepStats::default()
+        };
+        self.jn.conflicts.clear();
+        if !self.cfg.blockages.is_empty() {
+            blockage_onset::run(&road!(self), &self.lane_q, &mut self.v);
+        }
+        t.blockage_onset = laps.lap();
+        let inserted = insert::run(
+            &road!(self),
+            &mut self.departs,
+            &mut self.v,
+            &mut self.lane_q,
+        );
+        self.counts.inserted += inserted;
+        self.stats.inserted += inserted;
+        t.insertion = laps.lap();
+        right_of_way::run(
+            &road!(self),
+            self.cfg.junction_control.rule(),
+            &mut self.v,
+            &self.lane_q,
+            &mut self.jn,
+        );
+        t.right_of_way = laps.lap();
+        plan::run(
+            &road!(self),
+            &mut self.v,
+            &self.lane_q,
+            &mut self.plans,
+            &mut self.rng,
+            self.steps + 1,
+        );
+        t.plan = laps.lap();
+        self.counts.arrived += movement::run(
+            &road!(self),
+            &self.plans,
+            &mut self.v,
+            &mut self.lane_q,
+            &mut self.jn,
+            &mut self.stats,
+        );
+        t.movement = laps.lap();
+        self.time = (self.steps + 1) as f64 * self.dt;
+        self.steps += 1;
+        lane_changes::run(self);
+        t.lane_changes = laps.lap();
+        update::run(
+            &road!(self),
+            &mut self.v,
+            &self.lane_q,
+            &mut self.jn,
+            &mut self.stats,
+        );
+        self.stats.waiting_to_depart = self.departs.waiting.len();
+        self.stats.conflicts = self.jn.conflicts.len();
+        t.update = laps.lap();
+        self.stats.phase_seconds = t;
+    }
+
+    /// Whether [`Self::step`] measures the wall time of each phase into
+    /// [`StepStats::phase_seconds`] (on by default; off leaves them 0).
+    pub fn set_phase_timing(&mut self, on: bool) {
+        self.phase_timing = on;
+    }
+
+    /// Runs steps until every vehicle has arrived or `max_steps` steps were made; returns
+    /// the number of steps made.
+    pub fn run_until_all_arrived(&mut self, max_steps: u64) -> u64 {
+        let mut k = 0;
+        while k < max_steps && !self.all_arrived() {
+            self.step();
+            k += 1;
+        }
+        k
+    }
+}

@@ -1,0 +1,265 @@
+//! Phase 2, right of way: the requests of vehicles within their decision distance of a
+//! stop line are served in order of estimated arrival; each is granted a reservation of
+//! its connection or held (rules: [`crate::junction`]). Owns the junction state of the
+//! safety layer ([`JunctionState`]: occupancy of each connection, vehicles committed to
+//! each outgoing lane, the requests and the conflicts of the step).
+
+use std::collections::VecDeque;
+
+use super::road::Road;
+use super::{ConflictEvent, VehicleId};
+use crate::junction::GAP_MARGIN;
+use crate::network::{ConnectionId, Network, RightOfWay};
+use crate::vehicles::{DEAD, EXIT, JunctionCommand, NONE, VehicleStore};
+
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Request {
+    pub key: f64,
+    pub v: u32,
+    pub lane: u32,
+    pub conn: u32,
+}
+
+/// The junction safety layer's state.
+#[derive(Clone, Debug)]
+pub(crate) struct JunctionState {
+    /// Per connection: vehicles holding a reservation (inside or committed).
+    pub occ: Vec<u32>,
+    /// Per connection: the last vehicle granted it.
+    pub occ_holder: Vec<u32>,
+    /// Per lane: vehicles committed to enter it from a junction, and their length with
+    /// min gaps (m).
+    pub pending_in: Vec<(u32, f64)>,
+    /// Road lanes that end at a junction.
+    pub approach_lanes: Vec<u32>,
+    /// Per lane: a request was refused in this step (scratch, all false between steps).
+    pub lane_held: Vec<bool>,
+    /// The requests of the step (scratch).
+    pub requests: Vec<Request>,
+    /// Conflicts the safety layer resolved in the step.
+    pub conflicts: Vec<ConflictEvent>,
+}
+
+impl JunctionState {
+    fn grant(&mut self, net: &Network, vs: &mut VehicleStore, v: usize, c: usize) {
+        vs.res[v] = c as u32;
+        self.occ[c] += 1;
+        self.occ_holder[c] = v as u32;
+        let to = net.connections[c].to_lane.0 as usize;
+        self.pending_in[to].0 += 1;
+        self.pending_in[to].1 += vs.length[v] + vs.min_gap[v];
+        vs.pend[v] = true;
+    }
+
+    /// Releases the vehicle's reservation (if any).
+    pub fn release(&mut self, net: &Network, vs: &mut VehicleStore, v: usize) {
+        let c = vs.res[v];
+        if c == NONE {
+            return;
+        }
+        vs.res[v] = NONE;
+        self.occ[c as usize] -= 1;
+        if vs.pend[v] {
+            vs.pend[v] = false;
+            let to = net.connections[c as usize].to_lane.0 as usize;
+            self.entered(to, vs.length[v] + vs.min_gap[v]);
+        }
+    }
+
+    /// A committed vehicle occupying `space` m entered (or no longer heads for) lane `to`.
+    #[inline]
+    pub fn entered(&mut self, to: usize, space: f64) {
+        let pi = &mut self.pending_in[to];
+        pi.0 -= 1;
+        pi.1 = if pi.0 == 0 { 0.0 } else { pi.1 - space };
+    }
+}
+
+/// Decision distance of vehicle `v`: `v²/(2b) + v·(τ + Δt) + DECISION_MARGIN`.
+#[inline]
+pub(crate) fn decision_distance(vs: &VehicleStore, dt: f64, v: usize) -> f64 {
+    let s = vs.speed[v];
+    s * s / (2.0 * vs.decel[v]) + s * (vs.tau[v] + dt) + crate::junction::DECISION_MARGIN
+}
+
+/// Time for `v` to clear the junction by connection `c` from its speed at full
+/// acceleration.
+fn clear_time(road: &Road, vs: &VehicleStore, v: usize, c: usize) -> f64 {
+    let net = road.net;
+    let lane = vs.lane[v] as usize;
+    let d = net.lanes[lane].length - vs.pos[v] + net.connections[c].length + vs.length[v];
+    let (s, a) = (vs.speed[v], vs.accel[v]);
+    let vmax = vs.vmax[v].min(net.lanes[lane].speed).max(s);
+    let t_acc = (vmax - s) / a;
+    let d_acc = s * t_acc + 0.5 * a * t_acc * t_acc;
+    if d <= d_acc {
+        ((s * s + 2.0 * a * d).sqrt() - s) / a
+    } else {
+        t_acc + (d - d_acc) / vmax
+    }
+}
+
+/// First vehicle approaching connection `f` without holding it (front first), if any.
+fn first_approaching(
+    net: &Network,
+    vs: &VehicleStore,
+    lanes: &[VecDeque<u32>],
+    f: usize,
+) -> Option<usize> {
+    let from = net.connections[f].from_lane.0 as usize;
+    lanes[from]
+        .iter()
+        .map(|&w| w as usize)
+        .find(|&w| vs.nc[w] == f as u32 && vs.res[w] != f as u32)
+}
+
+fn rule_allows(
+    road: &Road,
+    rule: RightOfWay,
+    vs: &VehicleStore,
+    lanes: &[VecDeque<u32>],
+    jn: &JunctionState,
+    v: usize,
+    c: usize,
+) -> bool {
+    let net = road.net;
+    let (s, n) = net.connections[c].yields[rule as usize];
+    for &f in &net.yield_list[s as usize..(s + n) as usize] {
+        let f = f as usize;
+        if jn.occ[f] > 0 {
+            return false;
+        }
+        let Some(w) = first_approaching(net, vs, lanes, f) else {
+            continue;
+        };
+        if vs.jcommanded[w] && vs.jcmd[w] == Some(JunctionCommand::Yield) {
+            continue;
+        }
+        let fl = net.connections[f].from_lane.0 as usize;
+        let dw = net.lanes[fl].length - vs.pos[w];
+        let ddw = decision_distance(vs, road.dt, w);
+        let threatening = dw <= ddw
+            || (dw - ddw) / vs.speed[w].max(0.1) < clear_time(road, vs, v, c) + GAP_MARGIN;
+        if !threatening {
+            continue;
+        }
+        let standing = |x: usize| vs.speed[x] < crate::records::HALTING_SPEED;
+        let breaks_tie = standing(v)
+            && standing(w)
+            && (vs.wait_cur[v] > vs.wait_cur[w] + 1e-9
+                || (vs.wait_cur[v] == vs.wait_cur[w] && v < w));
+        if !breaks_tie {
+            return false;
+        }
+    }
+    true
+}
+
+fn room_after(
+    net: &Network,
+    vs: &VehicleStore,
+    lanes: &[VecDeque<u32>],
+    jn: &JunctionState,
+    v: usize,
+    c: usize,
+) -> bool {
+    let to = net.connections[c].to_lane.0 as usize;
+    let ll = net.lanes[to].length;
+    let free = match lanes[to].back() {
+        Some(&l) => vs.pos[l as usize] - vs.length[l as usize],
+        None => ll,
+    } - jn.pending_in[to].1;
+    free >= (vs.length[v] + vs.min_gap[v]).min(ll)
+}
+
+/// Serves the step's requests: grants reservations (`v.res`, `v.pend`, `jn`) or holds
+/// the requesting lane, reporting conflicts in `jn.conflicts`.
+pub(crate) fn run(
+    road: &Road,
+    rule: RightOfWay,
+    vs: &mut VehicleStore,
+    lanes: &[VecDeque<u32>],
+    jn: &mut JunctionState,
+) {
+    let net = road.net;
+    if net.connections.is_empty() {
+        return;
+    }
+    let mut reqs = std::mem::take(&mut jn.requests);
+    reqs.clear();
+    for &lane in &jn.approach_lanes {
+        let q = &lanes[lane as usize];
+        let ll = net.lanes[lane as usize].length;
+        let mut floor = 0.0f64;
+        for &w in q {
+            let v = w as usize;
+            let d = ll - vs.pos[v];
+            if d > 250.0 {
+                break;
+            }
+            if d > decision_distance(vs, road.dt, v) {
+                continue;
+            }
+            let nc = vs.nc[v];
+            if nc == EXIT {
+                continue;
+            }
+            if nc == DEAD || (vs.res[v] != NONE && vs.res[v] != nc) {
+                break;
+            }
+            if vs.res[v] == nc {
+                continue;
+            }
+            if vs.jcommanded[v] && vs.jcmd[v] == Some(JunctionCommand::Yield) {
+                break;
+            }
+            let key = (d / vs.speed[v].max(0.1)).max(floor);
+            floor = key;
+            reqs.push(Request {
+                key,
+                v: w,
+                lane,
+                conn: nc,
+            });
+        }
+    }
+    reqs.sort_unstable_by(|a, b| a.key.total_cmp(&b.key).then(a.v.cmp(&b.v)));
+    for r in &reqs {
+        if jn.lane_held[r.lane as usize] {
+            continue;
+        }
+        let (v, c) = (r.v as usize, r.conn as usize);
+        let go = vs.jcommanded[v] && vs.jcmd[v] == Some(JunctionCommand::Go);
+        let ok = (go || rule_allows(road, rule, vs, lanes, jn, v, c))
+            && room_after(net, vs, lanes, jn, v, c)
+            && {
+                let (s, n) = net.connections[c].foes;
+                match net.foe_list[s as usize..(s + n) as usize]
+                    .iter()
+                    .find(|&&f| jn.occ[f as usize] > 0)
+                {
+                    None => true,
+                    Some(&f) => {
+                        jn.conflicts.push(ConflictEvent {
+                            time: road.time,
+                            junction: net.connections[c].junction,
+                            vehicle: VehicleId(r.v),
+                            connection: ConnectionId(r.conn),
+                            foe_vehicle: VehicleId(jn.occ_holder[f as usize]),
+                            foe_connection: ConnectionId(f),
+                        });
+                        false
+                    }
+                }
+            };
+        if ok {
+            jn.grant(net, vs, v, c);
+        } else {
+            jn.lane_held[r.lane as usize] = true;
+        }
+    }
+    for r in &reqs {
+        jn.lane_held[r.lane as usize] = false;
+    }
+    jn.requests = reqs;
+}

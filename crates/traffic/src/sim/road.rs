@@ -1,0 +1,276 @@
+//! What every phase reads and no phase writes during a step: the network, the routes,
+//! the blockages with their per-lane index and the clock ([`Road`]); the per-lane vehicle
+//! order ([`LaneQueues`]) and its sorted-insert helpers; and the look-ahead beyond the
+//! end of a vehicle's lane ([`look_ahead`]), shared by planning and insertion.
+
+use std::collections::VecDeque;
+
+use crate::blockage::Blockage;
+use crate::krauss;
+use crate::network::Network;
+use crate::vehicles::{DEAD, EXIT, NONE, VehicleStore};
+
+/// Per lane: the running vehicles, front (largest position) first.
+pub(crate) type LaneQueues = Vec<VecDeque<u32>>;
+
+/// The demand's routes, flattened: route `r` is `flat[range[r].0..][..range[r].1]`.
+#[derive(Clone, Debug, Default)]
+pub(crate) struct Routes {
+    pub flat: Vec<u32>,
+    pub range: Vec<(u32, u32)>,
+}
+
+impl Routes {
+    /// Edge `k` of route `route`, if the route is that long.
+    #[inline]
+    pub fn edge(&self, route: u32, k: u32) -> Option<u32> {
+        let (s, n) = self.range[route as usize];
+        (k < n).then(|| self.flat[(s + k) as usize])
+    }
+}
+
+/// The static world of a step and its clock, borrowed from the simulation.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Road<'a> {
+    pub net: &'a Network,
+    pub routes: &'a Routes,
+    /// All blockages of the run.
+    pub blockages: &'a [Blockage],
+    /// Per lane: `(start, count)` into `blk_sorted`.
+    pub lane_blk: &'a [(u32, u32)],
+    /// Blockage indices grouped by lane, each group by start.
+    pub blk_sorted: &'a [u32],
+    /// Per connection: foe visibility (m) if it is a minor movement, else negative.
+    pub minor_vis: &'a [f64],
+    /// Step length Δt (s).
+    pub dt: f64,
+    /// Simulation time (s).
+    pub time: f64,
+    /// Longest vehicle of the demand (m).
+    pub max_len: f64,
+}
+
+impl Road<'_> {
+    #[inline]
+    pub fn is_internal(&self, lane: u32) -> bool {
+        lane >= self.net.road_lanes
+    }
+
+    /// Next connection of vehicle `v` if it were on road lane `lane` at route index `ridx`.
+    #[inline]
+    pub fn nc_for(&self, vs: &VehicleStore, v: usize, lane: u32, ridx: u32) -> u32 {
+        nc_for(self.net, self.routes, vs.route[v], lane, ridx)
+    }
+
+    /// Blockages of `lane` active at `t`, by start.
+    #[inline]
+    pub fn active_blockages_on(&self, lane: u32, t: f64) -> impl Iterator<Item = &Blockage> + '_ {
+        let (s, n) = self.lane_blk[lane as usize];
+        self.blk_sorted[s as usize..(s + n) as usize]
+            .iter()
+            .map(|&b| &self.blockages[b as usize])
+            .filter(move |b| b.active_at(t))
+    }
+
+    /// Nearest active blockage start ahead of `pos` on `lane` (front not yet past its start).
+    #[inline]
+    pub fn blockage_ahead(&self, lane: u32, pos: f64, t: f64) -> Option<f64> {
+        self.active_blockages_on(lane, t)
+            .map(|b| b.start)
+            .find(|&s| s >= pos - 1e-9)
+    }
+
+    /// Like [`Self::blockage_ahead`] at the current time for a vehicle that may pass
+    /// blockage `pass` (one that switched on when it could no longer stop comfortably
+    /// before it).
+    #[inline]
+    pub fn blockage_ahead_for(&self, pass: u32, lane: u32, pos: f64) -> Option<f64> {
+        let (s, n) = self.lane_blk[lane as usize];
+        let t = self.time;
+        self.blk_sorted[s as usize..(s + n) as usize]
+            .iter()
+            .filter(|&&b| b != pass)
+            .map(|&b| &self.blockages[b as usize])
+            .filter(|b| b.active_at(t) && b.start >= pos - 1e-9)
+            .map(|b| b.start)
+            .next()
+    }
+}
+
+/// Next connection on route `route` from road lane `lane` at route index `ridx`.
+#[inline]
+pub(crate) fn nc_for(net: &Network, routes: &Routes, route: u32, lane: u32, ridx: u32) -> u32 {
+    match routes.edge(route, ridx + 1) {
+        None => EXIT,
+        Some(e) => net.find_conn(lane, e).unwrap_or(DEAD),
+    }
+}
+
+/// Index in `q` of the first vehicle whose position is `< p` (vehicles before it are at
+/// or ahead of `p`).
+#[inline]
+pub(crate) fn split_index(q: &VecDeque<u32>, pos: &[f64], p: f64) -> usize {
+    q.partition_point(|&x| pos[x as usize] >= p)
+}
+
+/// Inserts `v` into `q` by its position.
+#[inline]
+pub(crate) fn insert_sorted(q: &mut VecDeque<u32>, pos: &[f64], v: u32) {
+    let p = pos[v as usize];
+    match q.back() {
+        None => q.push_back(v),
+        Some(&b) if pos[b as usize] >= p => q.push_back(v),
+        _ => {
+            let i = split_index(q, pos, p);
+            q.insert(i, v);
+        }
+    }
+}
+
+/// Removes `v` (at its position) from `q`.
+pub(crate) fn remove_from_lane(q: &mut VecDeque<u32>, pos: &[f64], v: u32) {
+    let i = split_index(q, pos, pos[v as usize]);
+    // The vehicle sits just before the split point (ties: scan a little around it).
+    let k = (0..q.len())
+        .map(|d| i.saturating_sub(1 + d))
+        .chain(i..q.len())
+        .find(|&k| q[k] == v)
+        .or_else(|| q.iter().position(|&x| x == v));
+    if let Some(k) = k {
+        q.remove(k);
+    }
+}
+
+/// What lies beyond the end of a vehicle's lane ([`look_ahead`]).
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Ahead {
+    /// Krauss safe speed against it.
+    pub vs: f64,
+    /// Bumper distance to the nearest obstacle (infinite if none within the horizon).
+    pub hard: f64,
+    /// The vehicle whose back is that obstacle, `NONE` for a standing one (stop line,
+    /// blockage) or none.
+    pub leader: u32,
+    /// `(d, limit)`: entering a slower lane `d` m ahead requires a speed of at most `limit`.
+    pub gate: Option<(f64, f64)>,
+}
+
+/// Constraint from everything beyond the end of `lane` for vehicle `v` standing at
+/// `pos` there, where `nc_here` is its next connection from that lane (see [`Ahead`]):
+/// stop lines without right of way, vehicles on the internal and following lanes,
+/// blockages at the start of a following lane, slower following lanes, up to the
+/// horizon `hz`.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn look_ahead(
+    road: &Road,
+    vs_: &VehicleStore,
+    lanes: &[VecDeque<u32>],
+    v: usize,
+    lane: u32,
+    pos: f64,
+    nc_here: u32,
+    hz: f64,
+    vmax_here: f64,
+) -> Ahead {
+    let net = road.net;
+    let (b, tau, mg, dt) = (vs_.decel[v], vs_.tau[v], vs_.min_gap[v], road.dt);
+    let ib = vs_.inv_decel[v];
+    let mut vs = f64::INFINITY;
+    let mut hard = f64::INFINITY;
+    let mut leader = NONE;
+    let mut gate = None;
+    let mut cur = lane;
+    let mut ridx = vs_.ridx[v];
+    let mut dist = net.lanes[lane as usize].length - pos;
+    let t = road.time;
+    loop {
+        // A leader on a later lane may reach back onto this one by its length.
+        if dist - road.max_len >= hz {
+            break;
+        }
+        let next = if road.is_internal(cur) {
+            let c = net.lanes[cur as usize].connection.expect("internal").0;
+            ridx += 1;
+            net.connections[c as usize].to_lane.0
+        } else {
+            let nc = if cur == lane {
+                nc_here
+            } else {
+                road.nc_for(vs_, v, cur, ridx)
+            };
+            if nc == EXIT {
+                break;
+            }
+            if nc == DEAD || vs_.res[v] != nc || cur != vs_.lane[v] {
+                vs = vs.min(krauss::stop_speed_r(dist, b, ib, dt));
+                hard = hard.min(dist);
+                // A vehicle still leaving the movement it will take is its leader
+                // too, even while it waits at the line: it must keep its gap, so
+                // that being granted right of way never demands hard braking.
+                if nc != DEAD {
+                    let via = net.connections[nc as usize].via.0 as usize;
+                    if let Some(&last) = lanes[via].back() {
+                        let l = last as usize;
+                        let d = dist + vs_.pos[l] - vs_.length[l];
+                        vs = vs.min(krauss::safe_speed_r(
+                            d - mg,
+                            vs_.speed[l],
+                            b,
+                            vs_.decel[l],
+                            ib,
+                            vs_.inv_decel[l],
+                            tau,
+                            dt,
+                        ));
+                        if d < hard {
+                            hard = d;
+                            leader = last;
+                        }
+                    }
+                }
+                break;
+            }
+            net.connections[nc as usize].via.0
+        };
+        let nl = &net.lanes[next as usize];
+        if nl.speed < vmax_here && gate.is_none() {
+            gate = Some((dist, nl.speed));
+            vs = vs.min((nl.speed * nl.speed + 2.0 * b * dist).sqrt());
+        }
+        if let Some(&last) = lanes[next as usize].back() {
+            let l = last as usize;
+            let d = dist + vs_.pos[l] - vs_.length[l];
+            vs = vs.min(krauss::safe_speed_r(
+                d - mg,
+                vs_.speed[l],
+                b,
+                vs_.decel[l],
+                ib,
+                vs_.inv_decel[l],
+                tau,
+                dt,
+            ));
+            if d < hard {
+                hard = d;
+                leader = last;
+            }
+            break;
+        }
+        if !road.is_internal(next) {
+            if let Some(s) = road.blockage_ahead(next, 0.0, t) {
+                let d = dist + s;
+                vs = vs.min(krauss::stop_speed_r(d - mg, b, ib, dt));
+                hard = hard.min(d);
+                break;
+            }
+        }
+        dist += nl.length;
+        cur = next;
+    }
+    Ahead {
+        vs,
+        hard,
+        leader,
+        gate,
+    }
+}

@@ -1,0 +1,74 @@
+//! Phase 6, update: per-vehicle counters (waiting time, stops, emergency brakes), the
+//! release of junction reservations whose vehicle has left the conflict area, and the
+//! step's statistics. Owns nothing.
+
+use std::collections::VecDeque;
+
+use super::right_of_way::JunctionState;
+use super::road::Road;
+use crate::records::{HALTING_SPEED, StepStats};
+use crate::vehicles::{NONE, VehicleStore};
+
+/// Updates the counters of every running vehicle, releases passed reservations and
+/// fills `stats` (running vehicles, mean speed).
+pub(crate) fn run(
+    road: &Road,
+    v: &mut VehicleStore,
+    lanes: &[VecDeque<u32>],
+    jn: &mut JunctionState,
+    stats: &mut StepStats,
+) {
+    let dt = road.dt;
+    let mut running = 0usize;
+    let mut vsum = 0.0;
+    for q in lanes {
+        running += q.len();
+        for &w in q {
+            let w = w as usize;
+            let s = v.speed[w];
+            vsum += s;
+            if s < HALTING_SPEED {
+                v.wait_total[w] += dt;
+                v.wait_cur[w] += dt;
+                if !v.halting[w] {
+                    v.stops[w] += 1;
+                    v.halting[w] = true;
+                }
+            } else {
+                v.wait_cur[w] = 0.0;
+                v.halting[w] = false;
+            }
+            if v.emergency[w] {
+                v.emergencies[w] += 1;
+            }
+        }
+    }
+    // Release reservations whose vehicle has left the conflict area.
+    let net = road.net;
+    for q in &lanes[..net.road_lanes as usize] {
+        for &w in q {
+            let w = w as usize;
+            let c = v.res[w];
+            if c == NONE {
+                continue;
+            }
+            let cn = &net.connections[c as usize];
+            let here = v.lane[w];
+            let passed = if here == cn.to_lane.0 {
+                v.pos[w] - v.length[w] >= 0.0
+            } else {
+                here != cn.from_lane.0 && here != cn.via.0
+            };
+            if passed {
+                jn.release(net, v, w);
+            }
+        }
+    }
+    stats.time = road.time;
+    stats.running = running;
+    stats.mean_speed = if running > 0 {
+        vsum / running as f64
+    } else {
+        0.0
+    };
+}
