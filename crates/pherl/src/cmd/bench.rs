@@ -50,10 +50,20 @@ pub fn run(what: BenchWhat) -> Result<()> {
             check_seconds(seconds)?;
             let results = pherl_bench::sim::run_sim_benchmarks(seconds)?;
             if !json {
-                println!("{:<36} {:>24} {:>10}", "case", "vehicle-updates/s", "steps");
+                println!(
+                    "{:<36} {:>24} {:>10}  share of step time per phase",
+                    "case", "vehicle-updates/s", "steps"
+                );
             }
             for r in results {
+                let phases = r.phase_seconds.as_array();
                 if json {
+                    let shares: serde_json::Map<String, serde_json::Value> =
+                        pherl_traffic::PhaseTimes::NAMES
+                            .iter()
+                            .zip(phases)
+                            .map(|(n, s)| (n.to_string(), json!(s)))
+                            .collect();
                     println!(
                         "{}",
                         json!({
@@ -62,12 +72,23 @@ pub fn run(what: BenchWhat) -> Result<()> {
                             "steps": r.steps,
                             "vehicle_updates": r.vehicle_updates,
                             "seconds": r.seconds,
+                            "phase_seconds": shares,
                         })
                     );
                 } else {
+                    let total = r.phase_seconds.total().max(1e-12);
+                    let shares: Vec<String> = pherl_traffic::PhaseTimes::NAMES
+                        .iter()
+                        .zip(phases)
+                        .filter(|(_, s)| *s / total >= 0.005)
+                        .map(|(n, s)| format!("{n} {:.0}%", 100.0 * s / total))
+                        .collect();
                     println!(
-                        "{:<36} {:>24.0} {:>10}",
-                        r.case, r.vehicle_updates_per_sec, r.steps
+                        "{:<36} {:>24.0} {:>10}  {}",
+                        r.case,
+                        r.vehicle_updates_per_sec,
+                        r.steps,
+                        shares.join(", ")
                     );
                 }
             }
