@@ -44,8 +44,25 @@ pub enum JunctionCommand {
     Go,
 }
 
+/// A vehicle's static parameters in one place (a copy of the columns of the same name
+/// in [`VehicleStore`]; `sigma` lives only here), for the planning loop: one bounds
+/// check and one cache line per vehicle instead of eight.
+#[derive(Clone, Copy, Debug, Default)]
+pub(crate) struct Params {
+    pub length: f64,
+    pub min_gap: f64,
+    pub vmax: f64,
+    pub accel: f64,
+    pub decel: f64,
+    pub inv_decel: f64,
+    pub tau: f64,
+    pub sigma: f64,
+}
+
 #[derive(Clone, Debug)]
 pub(crate) struct VehicleStore {
+    /// Static parameters, packed (the same values as the columns below).
+    pub params: Vec<Params>,
     // static
     pub route: Vec<u32>,
     pub depart_time: Vec<f64>,
@@ -57,7 +74,6 @@ pub(crate) struct VehicleStore {
     /// `1 / decel` (for [`crate::krauss::safe_speed_r`]).
     pub inv_decel: Vec<f64>,
     pub tau: Vec<f64>,
-    pub sigma: Vec<f64>,
     // dynamic
     pub status: Vec<VehicleStatus>,
     pub lane: Vec<u32>,
@@ -106,17 +122,43 @@ impl VehicleStore {
         let n = d.departures.len();
         let ty = |i: usize| &d.types[d.departures[i].vtype.0 as usize];
         let col = |f: &dyn Fn(usize) -> f64| (0..n).map(f).collect::<Vec<f64>>();
+        let (length, min_gap, vmax) = (
+            col(&|i| ty(i).length),
+            col(&|i| ty(i).min_gap),
+            col(&|i| ty(i).max_speed),
+        );
+        let (accel, decel, inv_decel) = (
+            col(&|i| ty(i).accel),
+            col(&|i| ty(i).decel),
+            col(&|i| 1.0 / ty(i).decel),
+        );
+        let (tau, sigma) = (
+            col(&|i| ty(i).tau),
+            col(&|i| ty(i).sigma.unwrap_or(default_sigma)),
+        );
+        let params = (0..n)
+            .map(|i| Params {
+                length: length[i],
+                min_gap: min_gap[i],
+                vmax: vmax[i],
+                accel: accel[i],
+                decel: decel[i],
+                inv_decel: inv_decel[i],
+                tau: tau[i],
+                sigma: sigma[i],
+            })
+            .collect();
         VehicleStore {
+            params,
             route: d.departures.iter().map(|x| x.route.0).collect(),
             depart_time: col(&|i| d.departures[i].time),
-            length: col(&|i| ty(i).length),
-            min_gap: col(&|i| ty(i).min_gap),
-            vmax: col(&|i| ty(i).max_speed),
-            accel: col(&|i| ty(i).accel),
-            decel: col(&|i| ty(i).decel),
-            inv_decel: col(&|i| 1.0 / ty(i).decel),
-            tau: col(&|i| ty(i).tau),
-            sigma: col(&|i| ty(i).sigma.unwrap_or(default_sigma)),
+            length,
+            min_gap,
+            vmax,
+            accel,
+            decel,
+            inv_decel,
+            tau,
             status: vec![VehicleStatus::Pending; n],
             lane: vec![NONE; n],
             ridx: vec![0; n],

@@ -26,18 +26,30 @@ pub(crate) fn run(
     let ns = &plans.next_speed;
     let mut updates = 0usize;
     let mut emergencies = 0usize;
-    for q in lanes.iter() {
-        for &w in q {
-            let w = w as usize;
-            let (s, vn) = (v.speed[w], ns[w]);
-            v.acc[w] = (vn - s) / dt;
-            let emergency = vn < s - v.decel[w] * dt - 1e-9;
-            v.emergency[w] = emergency;
-            emergencies += usize::from(emergency);
-            v.speed[w] = vn;
-            v.pos[w] += vn * dt;
+    {
+        // Slices of one length: one check of an index covers them all.
+        let n = v.params.len();
+        let (par, ns) = (&v.params[..n], &ns[..n]);
+        let (acc, emg, speed, pos) = (
+            &mut v.acc[..n],
+            &mut v.emergency[..n],
+            &mut v.speed[..n],
+            &mut v.pos[..n],
+        );
+        for q in lanes.iter() {
+            for &w in q {
+                let w = w as usize;
+                assert!(w < n);
+                let (s, vn) = (speed[w], ns[w]);
+                acc[w] = (vn - s) / dt;
+                let emergency = vn < s - par[w].decel * dt - 1e-9;
+                emg[w] = emergency;
+                emergencies += usize::from(emergency);
+                speed[w] = vn;
+                pos[w] += vn * dt;
+            }
+            updates += q.len();
         }
-        updates += q.len();
     }
     stats.vehicle_updates = updates;
     stats.emergency_brakes = emergencies;

@@ -44,139 +44,156 @@ pub(crate) fn run(
     let mut hurry = std::mem::take(&mut v.lc_hurry);
     deferred.clear();
     let vv: &VehicleStore = v;
+    let par = &vv.params;
     let net = road.net;
     let dt = road.dt;
-    for lane in 0..lanes.len() as u32 {
-        let q = &lanes[lane as usize];
-        if q.is_empty() {
-            continue;
-        }
-        let ln = &net.lanes[lane as usize];
-        let (llen, lspeed) = (ln.length, ln.speed);
-        let internal = road.is_internal(lane);
-        let has_blk = road.lane_blk[lane as usize].1 > 0;
-        for k in 0..q.len() {
-            let vi = q[k] as usize;
-            let (s, a, b, tau, mg) = (
-                vv.speed[vi],
-                vv.accel[vi],
-                vv.decel[vi],
-                vv.tau[vi],
-                vv.min_gap[vi],
-            );
-            let p = vv.pos[vi];
-            let vmax = vv.vmax[vi].min(lspeed);
-            let v_next = (s + a * dt).min(vmax);
-            let hz = krauss::horizon(v_next, b, tau, dt, mg);
-            let mut vs = f64::INFINITY;
-            // `obst`: bumper distance to the nearest obstacle (it shields what lies
-            // beyond); `cap`: the farthest the front may move this step (no overlap).
-            let mut obst;
-            let mut cap;
-            let mut gate = None;
-            if k > 0 {
-                let l = q[k - 1] as usize;
-                let d = vv.pos[l] - vv.length[l] - p;
-                obst = d;
-                // The leader was planned first (front first): it moves by ns[l]·Δt.
-                cap = d + ns[l] * dt;
-                if d < hz {
-                    vs = krauss::safe_speed_r(
-                        d - mg,
-                        vv.speed[l],
-                        b,
-                        vv.decel[l],
-                        vv.inv_decel[vi],
-                        vv.inv_decel[l],
-                        tau,
-                        dt,
-                    );
+    {
+        // Slices of one length: one check of an index covers them all.
+        let n = par.len();
+        let (par, sp, ps, ncs, rs) = (
+            &par[..n],
+            &vv.speed[..n],
+            &vv.pos[..n],
+            &vv.nc[..n],
+            &vv.res[..n],
+        );
+        let (ns, planned, advice, hurry) = (
+            &mut ns[..n],
+            &mut planned[..n],
+            &mut advice[..n],
+            &mut hurry[..n],
+        );
+        for lane in 0..lanes.len() as u32 {
+            let q = &lanes[lane as usize];
+            if q.is_empty() {
+                continue;
+            }
+            let ln = &net.lanes[lane as usize];
+            let (llen, lspeed) = (ln.length, ln.speed);
+            let internal = road.is_internal(lane);
+            let has_blk = road.lane_blk[lane as usize].1 > 0;
+            for k in 0..q.len() {
+                let vi = q[k] as usize;
+                assert!(vi < n);
+                let pv = &par[vi];
+                let (s, a, b, tau, mg) = (sp[vi], pv.accel, pv.decel, pv.tau, pv.min_gap);
+                let ib = pv.inv_decel;
+                let p = ps[vi];
+                let vmax = pv.vmax.min(lspeed);
+                let v_next = (s + a * dt).min(vmax);
+                let hz = krauss::horizon(v_next, b, tau, dt, mg);
+                let mut vs = f64::INFINITY;
+                // `obst`: bumper distance to the nearest obstacle (it shields what lies
+                // beyond); `cap`: the farthest the front may move this step (no overlap).
+                let mut obst;
+                let mut cap;
+                let mut gate = None;
+                if k > 0 {
+                    let l = q[k - 1] as usize;
+                    assert!(l < n);
+                    let pl = &par[l];
+                    let d = ps[l] - pl.length - p;
+                    obst = d;
+                    // The leader was planned first (front first): it moves by ns[l]·Δt.
+                    cap = d + ns[l] * dt;
+                    if d < hz {
+                        vs = krauss::safe_speed_r(
+                            d - mg,
+                            sp[l],
+                            b,
+                            pl.decel,
+                            ib,
+                            pl.inv_decel,
+                            tau,
+                            dt,
+                        );
+                    }
+                    if !internal {
+                        let nc = ncs[vi];
+                        if nc == DEAD || (nc != EXIT && rs[vi] != nc) {
+                            let d = llen - p;
+                            if d < hz {
+                                vs = vs.min(krauss::stop_speed_r(d, b, ib, dt));
+                                obst = obst.min(d);
+                                cap = cap.min(d);
+                            }
+                        }
+                    }
+                } else {
+                    let ah = look_ahead(road, vv, lanes, vi, lane, p, ncs[vi], hz, vmax);
+                    (vs, obst, gate) = (ah.vs, ah.hard, ah.gate);
+                    cap = obst;
+                    if ah.leader != NONE {
+                        let l = ah.leader as usize;
+                        if planned[l] == mark {
+                            cap += ns[l] * dt;
+                        } else {
+                            // Not planned yet: assume it brakes comfortably at most, and
+                            // check again once every vehicle is planned.
+                            cap += (sp[l] - par[l].decel * dt).max(0.0) * dt;
+                            deferred.push((vi as u32, ah.leader, obst));
+                        }
+                    }
                 }
-                if !internal {
-                    let nc = vv.nc[vi];
-                    if nc == DEAD || (nc != EXIT && vv.res[vi] != nc) {
-                        let d = llen - p;
-                        if d < hz {
-                            vs = vs.min(krauss::stop_speed_r(d, b, vv.inv_decel[vi], dt));
-                            obst = obst.min(d);
+                if has_blk {
+                    // Not shielded by the leader: that one may be passing the blockage.
+                    if let Some(st) = road.blockage_ahead_for(vv.pass_blk[vi], lane, p) {
+                        let d = st - p;
+                        if d < hz.max(obst) {
+                            vs = vs.min(krauss::stop_speed_r(d - mg, b, ib, dt));
                             cap = cap.min(d);
                         }
                     }
                 }
-            } else {
-                let ah = look_ahead(road, vv, lanes, vi, lane, p, vv.nc[vi], hz, vmax);
-                (vs, obst, gate) = (ah.vs, ah.hard, ah.gate);
-                cap = obst;
-                if ah.leader != NONE {
-                    let l = ah.leader as usize;
-                    if planned[l] == mark {
-                        cap += ns[l] * dt;
-                    } else {
-                        // Not planned yet: assume it brakes comfortably at most, and
-                        // check again once every vehicle is planned.
-                        cap += (vv.speed[l] - vv.decel[l] * dt).max(0.0) * dt;
-                        deferred.push((vi as u32, ah.leader, obst));
+                if !internal {
+                    let nc = ncs[vi];
+                    if nc < DEAD {
+                        let vis = road.minor_vis[nc as usize];
+                        let d = llen - p;
+                        // Approach a minor movement slowly until within visibility of
+                        // the line, unless commanded to go or unable to stop anyway.
+                        if vis >= 0.0
+                            && d > vis
+                            && d < hz
+                            && !(vv.jcommanded[vi] && vv.jcmd[vi] == Some(JunctionCommand::Go))
+                            && krauss::brake_gap(s, b, 0.0, dt) < d
+                        {
+                            vs = vs.min(krauss::stop_speed(d, b, dt));
+                        }
                     }
                 }
-            }
-            if has_blk {
-                // Not shielded by the leader: that one may be passing the blockage.
-                if let Some(st) = road.blockage_ahead_for(vv.pass_blk[vi], lane, p) {
-                    let d = st - p;
-                    if d < hz.max(obst) {
-                        vs = vs.min(krauss::stop_speed_r(d - mg, b, vv.inv_decel[vi], dt));
-                        cap = cap.min(d);
+                let v_des = krauss::desired_speed(vs, s, a, vmax, dt);
+                let sigma = pv.sigma;
+                let mut v_d = if sigma > 0.0 {
+                    krauss::dawdle(v_des, sigma, a, rng.random::<f64>(), dt)
+                } else {
+                    v_des
+                };
+                // Lane-change speed advice after dawdling, within [comfortable minimum,
+                // safe maximum] (LC2013 `_patchSpeed`, which SUMO's `finalizeSpeed`
+                // applies to the dawdled speed): an advised vehicle goes no faster than
+                // the advice; else a blocked strategic changer or a blocking leader
+                // speeds up (`(max + wanted) / 2`).
+                let adv = advice[vi];
+                if adv.is_finite() {
+                    v_d = v_d.min(adv.max((s - b * dt).max(0.0)).min(v_des));
+                } else if hurry[vi] {
+                    v_d = 0.5 * (v_des + v_d);
+                }
+                let mut vn = krauss::finalize(v_d, v_des, s, b, dt);
+                if vn * dt > cap {
+                    vn = (cap / dt).max(0.0);
+                }
+                if let Some((gd, gl)) = gate {
+                    if vn > gl && vn * dt > gd {
+                        vn = gl.max(gd / dt);
                     }
                 }
+                ns[vi] = vn;
+                planned[vi] = mark;
+                advice[vi] = f64::INFINITY;
+                hurry[vi] = false;
             }
-            if !internal {
-                let nc = vv.nc[vi];
-                if nc < DEAD {
-                    let vis = road.minor_vis[nc as usize];
-                    let d = llen - p;
-                    // Approach a minor movement slowly until within visibility of
-                    // the line, unless commanded to go or unable to stop anyway.
-                    if vis >= 0.0
-                        && d > vis
-                        && d < hz
-                        && !(vv.jcommanded[vi] && vv.jcmd[vi] == Some(JunctionCommand::Go))
-                        && krauss::brake_gap(s, b, 0.0, dt) < d
-                    {
-                        vs = vs.min(krauss::stop_speed(d, b, dt));
-                    }
-                }
-            }
-            let v_des = krauss::desired_speed(vs, s, a, vmax, dt);
-            let sigma = vv.sigma[vi];
-            let mut v_d = if sigma > 0.0 {
-                krauss::dawdle(v_des, sigma, a, rng.random::<f64>(), dt)
-            } else {
-                v_des
-            };
-            // Lane-change speed advice after dawdling, within [comfortable minimum,
-            // safe maximum] (LC2013 `_patchSpeed`, which SUMO's `finalizeSpeed`
-            // applies to the dawdled speed): an advised vehicle goes no faster than
-            // the advice; else a blocked strategic changer or a blocking leader
-            // speeds up (`(max + wanted) / 2`).
-            let adv = advice[vi];
-            if adv.is_finite() {
-                v_d = v_d.min(adv.max((s - b * dt).max(0.0)).min(v_des));
-            } else if hurry[vi] {
-                v_d = 0.5 * (v_des + v_d);
-            }
-            let mut vn = krauss::finalize(v_d, v_des, s, b, dt);
-            if vn * dt > cap {
-                vn = (cap / dt).max(0.0);
-            }
-            if let Some((gd, gl)) = gate {
-                if vn > gl && vn * dt > gd {
-                    vn = gl.max(gd / dt);
-                }
-            }
-            ns[vi] = vn;
-            planned[vi] = mark;
-            advice[vi] = f64::INFINITY;
-            hurry[vi] = false;
         }
     }
     // Leaders on a later lane were planned after their followers: enforce the
@@ -198,7 +215,7 @@ pub(crate) fn run(
             let q = &lanes[vv.lane[f] as usize];
             for k in 1..q.len() {
                 let (a, x) = (q[k - 1] as usize, q[k] as usize);
-                let c = ((vv.pos[a] - vv.length[a] - vv.pos[x]) / dt + ns[a]).max(0.0);
+                let c = ((vv.pos[a] - par[a].length - vv.pos[x]) / dt + ns[a]).max(0.0);
                 if ns[x] <= c {
                     break;
                 }

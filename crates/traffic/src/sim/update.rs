@@ -21,25 +21,38 @@ pub(crate) fn run(
     let dt = road.dt;
     let mut running = 0usize;
     let mut vsum = 0.0;
-    for q in lanes {
-        running += q.len();
-        for &w in q {
-            let w = w as usize;
-            let s = v.speed[w];
-            vsum += s;
-            if s < HALTING_SPEED {
-                v.wait_total[w] += dt;
-                v.wait_cur[w] += dt;
-                if !v.halting[w] {
-                    v.stops[w] += 1;
-                    v.halting[w] = true;
+    {
+        // Slices of one length: one check of an index covers them all.
+        let n = v.speed.len();
+        let (speed, emergency) = (&v.speed[..n], &v.emergency[..n]);
+        let (wait_total, wait_cur, halting, stops, emergencies) = (
+            &mut v.wait_total[..n],
+            &mut v.wait_cur[..n],
+            &mut v.halting[..n],
+            &mut v.stops[..n],
+            &mut v.emergencies[..n],
+        );
+        for q in lanes {
+            running += q.len();
+            for &w in q {
+                let w = w as usize;
+                assert!(w < n);
+                let s = speed[w];
+                vsum += s;
+                if s < HALTING_SPEED {
+                    wait_total[w] += dt;
+                    wait_cur[w] += dt;
+                    if !halting[w] {
+                        stops[w] += 1;
+                        halting[w] = true;
+                    }
+                } else {
+                    wait_cur[w] = 0.0;
+                    halting[w] = false;
                 }
-            } else {
-                v.wait_cur[w] = 0.0;
-                v.halting[w] = false;
-            }
-            if v.emergency[w] {
-                v.emergencies[w] += 1;
+                if emergency[w] {
+                    emergencies[w] += 1;
+                }
             }
         }
     }
