@@ -48,6 +48,20 @@
 //!    both sides of a change (LC2013's safety factor is 1), and insertion
 //!    (`MSLane::isInsertionSuccess`) behind a new follower.
 
+/// `a.min(b)` for a non-NaN `a`, bit-identical to it (signed zeros included: both keep
+/// `a` unless `b < a`) without `f64::min`'s NaN test of `a` (one `minsd` instead of
+/// five instructions). Every `a` the simulator passes is finite or infinite, never NaN.
+#[inline(always)]
+pub(crate) fn min_nn(a: f64, b: f64) -> f64 {
+    if b < a { b } else { a }
+}
+
+/// `a.max(b)` for a non-NaN `a`, bit-identical to it (see [`min_nn`]).
+#[inline(always)]
+pub(crate) fn max_nn(a: f64, b: f64) -> f64 {
+    if b > a { b } else { a }
+}
+
 /// SUMO's `maximumSafeStopSpeedEuler`: the speed from which braking at `b` in steps of
 /// `b·Δt` after the headway `t` stops within `gap` (module doc, eq. 1).
 #[inline]
@@ -146,11 +160,11 @@ pub fn safe_speed_r(
     }
     // brake_gap(v_l, max(b, b_l), 0, 1); 1/max(b, b_l) = min(1/b, 1/b_l) (rounding is
     // monotone).
-    let bl = b.max(b_l);
+    let bl = max_nn(b, b_l);
     let bg = if v_l <= 0.0 {
         0.0
     } else {
-        let n = match floor_if_clear(v_l * inv_b.min(inv_b_l)) {
+        let n = match floor_if_clear(v_l * min_nn(inv_b, inv_b_l)) {
             Some(n) => n,
             None => ((v_l / bl) as u64) as f64,
         };
@@ -177,9 +191,9 @@ pub fn safe_speed(gap: f64, v_l: f64, b: f64, b_l: f64, tau: f64, dt: f64) -> f6
         return 0.0;
     }
     max_safe_stop_speed(
-        gap + brake_gap(v_l, b.max(b_l), 0.0, dt),
+        gap + brake_gap(v_l, max_nn(b, b_l), 0.0, dt),
         b,
-        tau.max(dt),
+        max_nn(tau, dt),
         dt,
     )
 }
@@ -200,8 +214,8 @@ pub fn safe_speed_at_least(
     tau: f64,
     dt: f64,
 ) -> bool {
-    let bl = b.max(b_l);
-    let t = tau.max(dt);
+    let bl = max_nn(b, b_l);
+    let t = max_nn(tau, dt);
     gap >= 0.0 && 2.0 * b * bl * (gap - 0.5 * v_l * dt - v * t - 0.01) + b * v_l * v_l >= bl * v * v
 }
 
@@ -215,7 +229,7 @@ pub fn stop_speed(gap: f64, b: f64, dt: f64) -> f64 {
 /// Desired speed (eq. 2): `min(v_safe, v + a·Δt, v_max)`.
 #[inline]
 pub fn desired_speed(v_safe: f64, v: f64, a: f64, v_max: f64, dt: f64) -> f64 {
-    v_safe.min(v + a * dt).min(v_max)
+    min_nn(min_nn(v_safe, v + a * dt), v_max)
 }
 
 /// Dawdled speed (eq. 3) for a uniform draw `r` in [0, 1).
@@ -231,7 +245,7 @@ pub fn dawdle(v_des: f64, sigma: f64, a: f64, r: f64, dt: f64) -> f64 {
 /// Final speed (eq. 4): dawdling bounded below by the comfortable deceleration.
 #[inline]
 pub fn finalize(v_dawdle: f64, v_des: f64, v: f64, b: f64, dt: f64) -> f64 {
-    v_dawdle.max((v - b * dt).max(0.0).min(v_des))
+    max_nn(v_dawdle, min_nn((v - b * dt).max(0.0), v_des))
 }
 
 /// Distance (m) beyond which no obstacle can constrain a vehicle whose next speed is at
@@ -268,7 +282,7 @@ fn brake_gap_any(v: f64, b: f64, tau: f64, dt: f64) -> f64 {
 /// doc, eq. 7).
 #[inline]
 pub fn secure_gap(v: f64, v_l: f64, b: f64, b_l: f64, tau: f64, dt: f64) -> f64 {
-    (brake_gap(v, b, tau.max(dt), dt) - brake_gap(v_l, b.max(b_l), 0.0, dt)).max(0.0)
+    (brake_gap(v, b, max_nn(tau, dt), dt) - brake_gap(v_l, max_nn(b, b_l), 0.0, dt)).max(0.0)
 }
 
 #[cfg(test)]
@@ -302,6 +316,27 @@ mod tests {
                 "{g} {vl}"
             );
             assert!(x > 0.0);
+        }
+    }
+
+    #[test]
+    fn min_nn_and_max_nn_are_bit_identical_to_min_and_max() {
+        let xs = [
+            0.0,
+            -0.0,
+            1.0,
+            -1.0,
+            1e-300,
+            4.5,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::NAN,
+        ];
+        for &a in xs.iter().filter(|a| !a.is_nan()) {
+            for &b in &xs {
+                assert_eq!(min_nn(a, b).to_bits(), a.min(b).to_bits(), "min {a} {b}");
+                assert_eq!(max_nn(a, b).to_bits(), a.max(b).to_bits(), "max {a} {b}");
+            }
         }
     }
 

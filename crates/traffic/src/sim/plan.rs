@@ -10,7 +10,7 @@ use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 
 use super::road::{Road, look_ahead};
-use crate::krauss;
+use crate::krauss::{self, max_nn, min_nn};
 use crate::vehicles::{DEAD, EXIT, JunctionCommand, NONE, VehicleStore};
 
 /// The speed plans of a step.
@@ -79,8 +79,8 @@ pub(crate) fn run(
                 let (s, a, b, tau, mg) = (sp[vi], pv.accel, pv.decel, pv.tau, pv.min_gap);
                 let ib = pv.inv_decel;
                 let p = ps[vi];
-                let vmax = pv.vmax.min(lspeed);
-                let v_next = (s + a * dt).min(vmax);
+                let vmax = min_nn(pv.vmax, lspeed);
+                let v_next = min_nn(s + a * dt, vmax);
                 let hz = krauss::horizon(v_next, b, tau, dt, mg);
                 let mut vs = f64::INFINITY;
                 // `obst`: bumper distance to the nearest obstacle (it shields what lies
@@ -113,9 +113,9 @@ pub(crate) fn run(
                         if nc == DEAD || (nc != EXIT && rs[vi] != nc) {
                             let d = llen - p;
                             if d < hz {
-                                vs = vs.min(krauss::stop_speed_r(d, b, ib, dt));
-                                obst = obst.min(d);
-                                cap = cap.min(d);
+                                vs = min_nn(vs, krauss::stop_speed_r(d, b, ib, dt));
+                                obst = min_nn(obst, d);
+                                cap = min_nn(cap, d);
                             }
                         }
                     }
@@ -139,9 +139,9 @@ pub(crate) fn run(
                     // Not shielded by the leader: that one may be passing the blockage.
                     if let Some(st) = road.blockage_ahead_for(vv.pass_blk[vi], lane, p) {
                         let d = st - p;
-                        if d < hz.max(obst) {
-                            vs = vs.min(krauss::stop_speed_r(d - mg, b, ib, dt));
-                            cap = cap.min(d);
+                        if d < max_nn(hz, obst) {
+                            vs = min_nn(vs, krauss::stop_speed_r(d - mg, b, ib, dt));
+                            cap = min_nn(cap, d);
                         }
                     }
                 }
@@ -158,7 +158,7 @@ pub(crate) fn run(
                             && !(vv.jcommanded[vi] && vv.jcmd[vi] == Some(JunctionCommand::Go))
                             && krauss::brake_gap(s, b, 0.0, dt) < d
                         {
-                            vs = vs.min(krauss::stop_speed(d, b, dt));
+                            vs = min_nn(vs, krauss::stop_speed(d, b, dt));
                         }
                     }
                 }
@@ -176,7 +176,7 @@ pub(crate) fn run(
                 // speeds up (`(max + wanted) / 2`).
                 let adv = advice[vi];
                 if adv.is_finite() {
-                    v_d = v_d.min(adv.max((s - b * dt).max(0.0)).min(v_des));
+                    v_d = min_nn(v_d, min_nn(max_nn(adv, (s - b * dt).max(0.0)), v_des));
                 } else if hurry[vi] {
                     v_d = 0.5 * (v_des + v_d);
                 }
@@ -186,7 +186,7 @@ pub(crate) fn run(
                 }
                 if let Some((gd, gl)) = gate {
                     if vn > gl && vn * dt > gd {
-                        vn = gl.max(gd / dt);
+                        vn = max_nn(gl, gd / dt);
                     }
                 }
                 ns[vi] = vn;

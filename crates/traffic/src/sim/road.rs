@@ -6,7 +6,7 @@
 use std::collections::VecDeque;
 
 use crate::blockage::Blockage;
-use crate::krauss;
+use crate::krauss::{self, min_nn};
 use crate::network::Network;
 use crate::vehicles::{DEAD, EXIT, NONE, VehicleStore};
 
@@ -202,8 +202,8 @@ pub(crate) fn look_ahead(
                 break;
             }
             if nc == DEAD || vs_.res[v] != nc || cur != vs_.lane[v] {
-                vs = vs.min(krauss::stop_speed_r(dist, b, ib, dt));
-                hard = hard.min(dist);
+                vs = min_nn(vs, krauss::stop_speed_r(dist, b, ib, dt));
+                hard = min_nn(hard, dist);
                 // A vehicle still leaving the movement it will take is its leader
                 // too, even while it waits at the line: it must keep its gap, so
                 // that being granted right of way never demands hard braking.
@@ -212,16 +212,19 @@ pub(crate) fn look_ahead(
                     if let Some(&last) = lanes[via].back() {
                         let l = last as usize;
                         let d = dist + vs_.pos[l] - vs_.length[l];
-                        vs = vs.min(krauss::safe_speed_r(
-                            d - mg,
-                            vs_.speed[l],
-                            b,
-                            vs_.decel[l],
-                            ib,
-                            vs_.inv_decel[l],
-                            tau,
-                            dt,
-                        ));
+                        vs = min_nn(
+                            vs,
+                            krauss::safe_speed_r(
+                                d - mg,
+                                vs_.speed[l],
+                                b,
+                                vs_.decel[l],
+                                ib,
+                                vs_.inv_decel[l],
+                                tau,
+                                dt,
+                            ),
+                        );
                         if d < hard {
                             hard = d;
                             leader = last;
@@ -235,21 +238,24 @@ pub(crate) fn look_ahead(
         let nl = &net.lanes[next as usize];
         if nl.speed < vmax_here && gate.is_none() {
             gate = Some((dist, nl.speed));
-            vs = vs.min((nl.speed * nl.speed + 2.0 * b * dist).sqrt());
+            vs = min_nn(vs, (nl.speed * nl.speed + 2.0 * b * dist).sqrt());
         }
         if let Some(&last) = lanes[next as usize].back() {
             let l = last as usize;
             let d = dist + vs_.pos[l] - vs_.length[l];
-            vs = vs.min(krauss::safe_speed_r(
-                d - mg,
-                vs_.speed[l],
-                b,
-                vs_.decel[l],
-                ib,
-                vs_.inv_decel[l],
-                tau,
-                dt,
-            ));
+            vs = min_nn(
+                vs,
+                krauss::safe_speed_r(
+                    d - mg,
+                    vs_.speed[l],
+                    b,
+                    vs_.decel[l],
+                    ib,
+                    vs_.inv_decel[l],
+                    tau,
+                    dt,
+                ),
+            );
             if d < hard {
                 hard = d;
                 leader = last;
@@ -259,8 +265,8 @@ pub(crate) fn look_ahead(
         if !road.is_internal(next) {
             if let Some(s) = road.blockage_ahead(next, 0.0, t) {
                 let d = dist + s;
-                vs = vs.min(krauss::stop_speed_r(d - mg, b, ib, dt));
-                hard = hard.min(d);
+                vs = min_nn(vs, krauss::stop_speed_r(d - mg, b, ib, dt));
+                hard = min_nn(hard, d);
                 break;
             }
         }
