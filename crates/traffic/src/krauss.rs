@@ -256,6 +256,14 @@ pub fn horizon(v_next: f64, b: f64, tau: f64, dt: f64, min_gap: f64) -> f64 {
     v_next * v_next / (2.0 * b) + v_next * (tau + dt) + min_gap + 1.0
 }
 
+/// [`horizon`] given `inv_b = 1/b` (no division). It may differ from [`horizon`] in the
+/// last bit; both lie a metre beyond the distance where an obstacle stops constraining,
+/// so either gives the same plans.
+#[inline]
+pub fn horizon_r(v_next: f64, inv_b: f64, tau: f64, dt: f64, min_gap: f64) -> f64 {
+    v_next * v_next * (0.5 * inv_b) + v_next * (tau + dt) + min_gap + 1.0
+}
+
 /// Braking distance from `v` at deceleration `b` plus `v·τ` (module doc, eq. 6).
 #[inline]
 pub fn brake_gap(v: f64, b: f64, tau: f64, dt: f64) -> f64 {
@@ -268,6 +276,43 @@ pub fn brake_gap(v: f64, b: f64, tau: f64, dt: f64) -> f64 {
         return (n * v - b * n * (n + 1.0) / 2.0) + v * tau;
     }
     brake_gap_any(v, b, tau, dt)
+}
+
+/// [`brake_gap`] given `inv_b = 1/b`: at `Δt = 1` the step count comes from the product
+/// with the reciprocal unless that lies within `1e-9` of an integer (bit-identical, one
+/// division fewer; see [`safe_speed_r`]).
+#[inline]
+pub fn brake_gap_r(v: f64, b: f64, inv_b: f64, tau: f64, dt: f64) -> f64 {
+    if dt != 1.0 {
+        return brake_gap(v, b, tau, dt);
+    }
+    if v <= 0.0 {
+        return 0.0;
+    }
+    let n = match floor_if_clear(v * inv_b) {
+        Some(n) => n,
+        None => ((v / b) as u64) as f64,
+    };
+    (n * v - b * n * (n + 1.0) / 2.0) + v * tau
+}
+
+/// [`secure_gap`] given the reciprocal decelerations (bit-identical, see [`brake_gap_r`];
+/// `1/max(b, b_l) = min(1/b, 1/b_l)`, rounding being monotone).
+#[inline]
+#[allow(clippy::too_many_arguments)]
+pub fn secure_gap_r(
+    v: f64,
+    v_l: f64,
+    b: f64,
+    b_l: f64,
+    inv_b: f64,
+    inv_b_l: f64,
+    tau: f64,
+    dt: f64,
+) -> f64 {
+    (brake_gap_r(v, b, inv_b, max_nn(tau, dt), dt)
+        - brake_gap_r(v_l, max_nn(b, b_l), min_nn(inv_b, inv_b_l), 0.0, dt))
+    .max(0.0)
 }
 
 /// [`brake_gap`] for any `Δt` (and `v > 0`).
@@ -358,6 +403,16 @@ mod tests {
             let h = horizon(v, b, tau, dt, 2.5);
             assert!(safe_speed(h - 2.5, 0.0, b, b, tau, dt) >= v);
             assert!(stop_speed(h - 2.5, b, dt) >= v);
+            let hr = horizon_r(v, 1.0 / b, tau, dt, 2.5);
+            assert!((hr - h).abs() <= 1e-12 * h.max(1.0));
+        }
+        // Just inside the horizon's metre of margin nothing constrains either.
+        for b in [0.7, 2.6, 4.0, 4.5, 7.5, 9.0] {
+            for v in [0.0, 0.3, 5.0, 13.9, 20.0, 40.0] {
+                let h = horizon_r(v, 1.0 / b, tau, dt, 2.5) - 0.9;
+                assert!(safe_speed(h - 2.5, 0.0, b, b, tau, dt) >= v, "{b} {v}");
+                assert!(stop_speed(h - 2.5, b, dt) >= v, "{b} {v}");
+            }
         }
     }
 
@@ -462,7 +517,22 @@ mod tests {
                 stop_speed(gap, b, 1.0).to_bits(),
                 "{gap} {b}"
             );
+            // Follower speeds on and near the integer boundaries too.
+            let v = match i % 3 {
+                0 => (u() * 10.0).floor() * b * (1.0 + (u() - 0.5) * 1e-12),
+                1 => (u() * 10.0).floor() * b,
+                _ => u() * 40.0,
+            };
+            assert_eq!(
+                secure_gap_r(v, v_l, b, b_l, ib, ibl, tau, 1.0).to_bits(),
+                secure_gap(v, v_l, b, b_l, tau, 1.0).to_bits(),
+                "{v} {v_l} {b} {b_l} {tau}"
+            );
             if i % 16 == 0 {
+                assert_eq!(
+                    secure_gap_r(v, v_l, b, b_l, ib, ibl, tau, 0.5).to_bits(),
+                    secure_gap(v, v_l, b, b_l, tau, 0.5).to_bits()
+                );
                 assert_eq!(
                     safe_speed_r(gap, v_l, b, b_l, ib, ibl, tau, 0.5).to_bits(),
                     safe_speed(gap, v_l, b, b_l, tau, 0.5).to_bits()

@@ -6,7 +6,7 @@
 use std::collections::VecDeque;
 
 use super::road::{self, Road, look_ahead};
-use crate::krauss;
+use crate::krauss::{self, min_nn};
 use crate::vehicles::{NONE, VehicleStatus, VehicleStore};
 
 /// Departures not yet inserted.
@@ -106,6 +106,8 @@ fn try_insert(
 /// Whether follower `f` may have a vehicle at speed `s` (comfortable deceleration
 /// `b_l`) `gap` m (net of `f`'s min gap) ahead: the gap is SUMO's secure gap
 /// ([`krauss::secure_gap`]) and `f` need not brake harder than its `decel` (Krauss).
+/// `inv_b_l` is `1 / b_l`.
+#[allow(clippy::too_many_arguments)]
 pub(crate) fn follower_ok(
     vs: &VehicleStore,
     dt: f64,
@@ -113,16 +115,19 @@ pub(crate) fn follower_ok(
     gap: f64,
     s: f64,
     b_l: f64,
+    inv_b_l: f64,
 ) -> bool {
-    let (vf, bf, tf) = (vs.speed[f], vs.decel[f], vs.tau[f]);
+    let p = &vs.params[f];
+    let (vf, bf, tf, ibf) = (vs.speed[f], p.decel, p.tau, p.inv_decel);
     gap >= 0.0
-        && gap >= krauss::secure_gap(vf, s, bf, b_l, tf, dt) - 1e-9
-        && krauss::safe_speed(gap, s, bf, b_l, tf, dt) >= vf - bf * dt - 1e-9
+        && gap >= krauss::secure_gap_r(vf, s, bf, b_l, ibf, inv_b_l, tf, dt) - 1e-9
+        && krauss::safe_speed_r(gap, s, bf, b_l, ibf, inv_b_l, tf, dt) >= vf - bf * dt - 1e-9
 }
 
 /// Whether a vehicle standing on `lane` with its back at `back`, speed `s` and
 /// deceleration `b_l` leaves the vehicles coming from the internal lanes feeding
-/// `lane` their secure gap ([`follower_ok`]).
+/// `lane` their secure gap ([`follower_ok`]; `inv_b_l = 1 / b_l`).
+#[allow(clippy::too_many_arguments)]
 pub(crate) fn upstream_ok(
     road: &Road,
     vs: &VehicleStore,
@@ -131,6 +136,7 @@ pub(crate) fn upstream_ok(
     back: f64,
     s: f64,
     b_l: f64,
+    inv_b_l: f64,
 ) -> bool {
     let net = road.net;
     let (st, n) = net.lanes[lane as usize].inn;
@@ -148,7 +154,7 @@ pub(crate) fn upstream_ok(
             },
         };
         let gap = back + extra - vs.pos[f] - vs.min_gap[f];
-        if !follower_ok(vs, road.dt, f, gap, s, b_l) {
+        if !follower_ok(vs, road.dt, f, gap, s, b_l, inv_b_l) {
             return false;
         }
     }
@@ -172,7 +178,9 @@ pub(crate) fn fits_at(
     min_speed: f64,
     secure_leader: bool,
 ) -> Result<(), bool> {
-    let (len, mg, b, tau, dt) = (vs.length[v], vs.min_gap[v], vs.decel[v], vs.tau[v], road.dt);
+    let pv = &vs.params[v];
+    let (len, mg, b, tau, dt) = (pv.length, pv.min_gap, pv.decel, pv.tau, road.dt);
+    let ib = pv.inv_decel;
     let t = road.time;
     let back = p - len;
     if road
@@ -189,21 +197,26 @@ pub(crate) fn fits_at(
         i
     };
     let secure = |l: usize, gap: f64| {
-        !secure_leader || gap >= krauss::secure_gap(s, vs.speed[l], b, vs.decel[l], tau, dt) - 1e-9
+        let pl = &vs.params[l];
+        !secure_leader
+            || gap
+                >= krauss::secure_gap_r(s, vs.speed[l], b, pl.decel, ib, pl.inv_decel, tau, dt)
+                    - 1e-9
     };
     let mut vsafe;
     if i > 0 {
         let l = q[i - 1] as usize;
-        let d = vs.pos[l] - vs.length[l] - p;
+        let pl = &vs.params[l];
+        let d = vs.pos[l] - pl.length - p;
         if d - mg < 0.0 || !secure(l, d - mg) {
             return Err(true);
         }
-        vsafe = krauss::safe_speed(d - mg, vs.speed[l], b, vs.decel[l], tau, dt);
+        vsafe = krauss::safe_speed_r(d - mg, vs.speed[l], b, pl.decel, ib, pl.inv_decel, tau, dt);
     } else {
         let nc = road.nc_for(vs, v, lane, vs.ridx[v]);
         let hz = krauss::horizon(s.max(min_speed) + vs.accel[v] * dt, b, tau, dt, mg);
         let hz = if secure_leader {
-            hz.max(krauss::brake_gap(s, b, tau, dt) + mg)
+            hz.max(krauss::brake_gap_r(s, b, ib, tau, dt) + mg)
         } else {
             hz
         };
@@ -214,7 +227,7 @@ pub(crate) fn fits_at(
         vsafe = ah.vs;
     }
     if let Some(st) = road.blockage_ahead(lane, p, t) {
-        vsafe = vsafe.min(krauss::stop_speed(st - p - mg, b, dt));
+        vsafe = min_nn(vsafe, krauss::stop_speed_r(st - p - mg, b, ib, dt));
     }
     if vsafe < min_speed - 1e-9 {
         return Err(true);
@@ -227,10 +240,10 @@ pub(crate) fn fits_at(
     if let Some(&f) = q.get(j) {
         let f = f as usize;
         let gap = back - vs.pos[f] - vs.min_gap[f];
-        if !follower_ok(vs, dt, f, gap, s, b) {
+        if !follower_ok(vs, dt, f, gap, s, b, ib) {
             return Err(false);
         }
-    } else if !upstream_ok(road, vs, lanes, lane, back, s, b) {
+    } else if !upstream_ok(road, vs, lanes, lane, back, s, b, ib) {
         return Err(false);
     }
     Ok(())

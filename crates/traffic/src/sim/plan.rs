@@ -81,7 +81,7 @@ pub(crate) fn run(
                 let p = ps[vi];
                 let vmax = min_nn(pv.vmax, lspeed);
                 let v_next = min_nn(s + a * dt, vmax);
-                let hz = krauss::horizon(v_next, b, tau, dt, mg);
+                let hz = krauss::horizon_r(v_next, ib, tau, dt, mg);
                 let mut vs = f64::INFINITY;
                 // `obst`: bumper distance to the nearest obstacle (it shields what lies
                 // beyond); `cap`: the farthest the front may move this step (no overlap).
