@@ -41,8 +41,8 @@ pub struct SimBenchResult {
     pub vehicle_updates: u64,
     /// Seconds of the median repetition.
     pub seconds: f64,
-    /// Seconds of each phase of the step summed over the median repetition
-    /// (`StepStats::phase_seconds`; their sum is a little below `seconds`).
+    /// Seconds of each phase of the step summed over one more repetition with phase
+    /// timing on (`StepStats::phase_seconds`; the timed repetitions run without it).
     pub phase_seconds: PhaseTimes,
 }
 
@@ -143,7 +143,10 @@ fn measure(case: &str, base: &Simulation, max_steps: u64, min_seconds: f64) -> S
         reps.push(time_rep(&mut sim, max_steps));
     }
     reps.sort_by(|a, b| (a.1 as f64 / a.2).total_cmp(&(b.1 as f64 / b.2)));
-    let (steps, vehicle_updates, seconds, phase_seconds) = reps[reps.len() / 2];
+    let (steps, vehicle_updates, seconds, _) = reps[reps.len() / 2];
+    let mut sim = base.clone();
+    sim.set_phase_timing(true);
+    let phase_seconds = time_rep(&mut sim, max_steps).3;
     SimBenchResult {
         case: case.into(),
         vehicle_updates_per_sec: vehicle_updates as f64 / seconds,

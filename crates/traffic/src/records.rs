@@ -62,7 +62,7 @@ pub struct StepStats {
     pub conflicts: usize,
     /// Vehicle updates performed (running vehicles moved) in the step.
     pub vehicle_updates: usize,
-    /// Wall time of each phase of the step (all 0 with phase timing off,
+    /// Wall time of each phase of the step (all 0 unless phase timing is on,
     /// `Simulation::set_phase_timing`). Not serialized: it differs between identical runs.
     #[serde(skip)]
     pub phase_seconds: PhaseTimes,

@@ -460,7 +460,7 @@ impl Simulation {
             decay: [0.5f64.powf(dt), 0.8f64.powf(dt)],
             counts: Counts::default(),
             stats: StepStats::default(),
-            phase_timing: true,
+            phase_timing: false,
             demand,
             net: network,
             cfg: config,
@@ -619,7 +619,8 @@ impl Simulation {
     }
 
     /// Whether [`Self::step`] measures the wall time of each phase into
-    /// [`StepStats::phase_seconds`] (on by default; off leaves them 0).
+    /// [`StepStats::phase_seconds`] (off by default, leaving them 0: the eight clock reads
+    /// per step cost about 1 % of the highway case's instructions).
     pub fn set_phase_timing(&mut self, on: bool) {
         self.phase_timing = on;
     }
