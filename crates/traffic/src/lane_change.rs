@@ -96,6 +96,8 @@ pub const RELGAIN_NORMALIZATION_MIN_SPEED: f64 = 10.0;
 pub const HELP_OVERTAKE: f64 = 10.0 / 3.6;
 /// LC2013 `MAX_ONRAMP_LENGTH` (m).
 pub const MAX_ONRAMP_LENGTH: f64 = 200.0;
+/// LC2013 `myCooperativeParam` (lcCooperative, default 1).
+pub const COOPERATIVE_PARAM: f64 = 1.0;
 /// SUMO's best-lanes look-ahead (m): usable distance of a lane that continues the route.
 pub const BEST_LANES_LOOKAHEAD: f64 = 3000.0;
 
@@ -313,6 +315,12 @@ impl Simulation {
         *a = a.min(speed.max(0.0));
     }
 
+    /// `MSVehicle::congested`: below 60 km/h, or on a road limited below 60.1 km/h, where
+    /// overtaking on the right is allowed (SUMO's `lanechange.overtake-right` is false).
+    fn congested(&self, v: usize) -> bool {
+        self.v.speed[v] < 60.0 / 3.6 || self.net.lanes[self.v.lane[v] as usize].speed < 60.1 / 3.6
+    }
+
     /// LC2013's `informLeader` / `informFollower` for an urgent change of `v` to `tl`
     /// that was refused, with `remaining` seconds and `left_space` m left for it.
     fn cooperate(
@@ -323,89 +331,144 @@ impl Simulation {
         remaining: f64,
         left_space: f64,
     ) {
-        let (s, b, dt) = (self.v.speed[v], self.v.decel[v], self.dt);
+        let (s, b, tau, dt) = (self.v.speed[v], self.v.decel[v], self.v.tau[v], self.dt);
+        let left = tl > self.v.lane[v];
         let (lead, follow) = self.neighbours(v, tl);
+        // The blocked flags of `MSLaneChanger::checkChange`: both sides are checked (the
+        // safety check stops at the first failing one).
+        let by_leader = refused == LaneChangeRefused::UnsafeLeader;
+        let by_follower = refused == LaneChangeRefused::UnsafeFollower
+            || (by_leader
+                && follow.is_some_and(|f| {
+                    let gap = self.v.pos[v] - self.v.length[v] - self.v.pos[f] - self.v.min_gap[f];
+                    !self.follower_ok(f, gap, s, b)
+                }));
         // Blocked and strategic: speed up unless advised otherwise (`_patchSpeed`).
         self.v.lc_hurry[v] = true;
-        // `informLeader`: the planned speed stops before the end of the usable space.
+        // `informLeader`: the planned speed stops before the end of the usable space and
+        // keeps to the advices `v` already got in this phase (those it can follow).
         let mut planned = s.min(krauss::stop_speed(left_space, b, dt));
+        let adv = self.v.lc_advice[v];
+        if adv.is_finite() && adv >= s - b * dt {
+            planned = planned.min(adv);
+        }
         if let Some(l) = lead {
             let gap = self.v.pos[l] - self.v.length[l] - self.v.pos[v] - self.v.min_gap[v];
             let (vl, bl) = (self.v.speed[l], self.v.decel[l]);
-            if refused == LaneChangeRefused::UnsafeLeader {
-                // Fall in behind the new leader, which speeds up to let `v` in
-                // (`LCA_AMBLOCKINGLEADER`: half its dawdling), slowing down smoothly
-                // towards the speed that follows it (never below the comfortable
-                // minimum). LC2013 would instead overtake the leader when fast enough to
-                // pass it within the remaining time and space; measured on the highway
-                // with a closed lane, overtaking without LC2013's other help (speed-gain
-                // changes out of the target lane) carries the changers to the closure,
-                // where they stop: not modelled.
+            // The leader's speed next step, assuming it brakes by at least 1 m/s².
+            let next_vl = (vl - (-self.v.acc[l]).max(1.0) * dt).max(0.0);
+            let next_gap = gap + (next_vl - planned) * dt;
+            let target =
+                ((s - b * dt).max(0.0)).max(krauss::safe_speed(next_gap, next_vl, b, bl, tau, dt));
+            if by_leader {
+                // Overtake the new leader or fall in behind it? (`overtakeDistance`: to
+                // its front, then its secure gap behind `v`.)
+                let overtake_dist = (gap
+                    + self.v.length[l]
+                    + self.v.min_gap[l]
+                    + self.v.length[v]
+                    + krauss::secure_gap(vl, s, bl, b, self.v.tau[l], dt))
+                .max(0.0);
+                let dv = planned - vl;
+                let overtake_time = if dv > 0.0 {
+                    overtake_dist / dv
+                } else {
+                    remaining + 1.0
+                };
+                let cannot = dv < 0.0
+                    // No overtaking on the right on an uncongested road
+                    // (`avoidOvertakeRight`, noOvertakeLCLeft).
+                    || (left && !self.congested(v))
+                    || left_space - krauss::brake_gap(s, b, tau, dt) < overtake_dist
+                    || remaining < overtake_time;
+                if !cannot {
+                    // Overtaking: the leader should not accelerate; `v` speeds up
+                    // (`_patchSpeed`) and does not inform its follower.
+                    self.advise(l, vl);
+                    return;
+                }
+                // Fall in behind it: it speeds up to let `v` in (`LCA_AMBLOCKINGLEADER`),
+                // `v` slows down smoothly towards the speed that follows it next step
+                // (never below the comfortable minimum).
                 self.v.lc_hurry[l] = true;
-                let follow_speed = krauss::safe_speed(gap, vl, b, bl, self.v.tau[v], dt);
-                let target = (s - b * dt).max(0.0).max(follow_speed);
                 if target < s {
                     let decel = b.min(MIN_FALLBEHIND.max((s - target) / remaining));
                     planned = planned.min((s - decel * dt).max(0.0));
                     self.advise(v, planned);
                 } else {
+                    // The leader is fast enough anyway.
                     self.advise(v, target);
                 }
+            } else {
+                // Not blocked by it: stay far enough behind it.
+                self.advise(v, target);
+                planned = planned.min(target);
             }
         }
-        if let Some(f) = follow {
-            if refused == LaneChangeRefused::UnsafeFollower {
-                let (vf, bf, tf) = (self.v.speed[f], self.v.decel[f], self.v.tau[f]);
-                let gap = self.v.pos[v] - self.v.length[v] - self.v.pos[f] - self.v.min_gap[f];
-                let planned = planned.max(0.0);
-                if planned - vf >= HELP_OVERTAKE {
-                    let need = krauss::secure_gap(vf, planned, bf, b, tf, dt);
-                    if (need - gap) / remaining < planned - vf {
-                        // Fast enough to cut in: the follower need not accelerate.
-                        self.advise(f, planned - HELP_OVERTAKE);
-                        return;
-                    }
-                }
-                let new_speed = (vf - bf * dt).max(0.0);
-                let new_speed_1s = (vf - bf).max(0.0);
-                let dv = planned - new_speed_1s;
-                let decel_gap = gap + dv;
-                let secure = krauss::secure_gap(new_speed_1s, planned, bf, b, tf, dt);
-                let left = tl > self.v.lane[v];
-                if decel_gap > 0.0 && decel_gap >= secure {
-                    // Braking could open the gap: only as hard as needed to be safe
-                    // behind the changer in the next step (an upper bound on that
-                    // speed, computed twice, as SUMO does).
-                    let follow = |g: f64| krauss::safe_speed(g, planned, bf, b, tf, dt);
-                    let vsafe1 = new_speed.max(follow(gap + planned * dt));
-                    let vsafe = new_speed.max(follow(gap + (planned - vsafe1) * dt));
-                    self.advise(f, vsafe);
-                } else if dv > 0.0 && dv * remaining > secure - decel_gap + 0.1 {
-                    // Braking by its decel once opens the gap in time: it helps.
-                    self.advise(f, new_speed);
-                } else {
-                    let mut vhelp = vf.max(s + HELP_OVERTAKE);
-                    let long_lane =
-                        self.net.lanes[self.v.lane[v] as usize].length > MAX_ONRAMP_LENGTH;
-                    if vf > s && (!left || long_lane) {
-                        // Let the follower slow down so that a later one may be slow
-                        // enough to help.
-                        vhelp = new_speed.max(s + HELP_OVERTAKE);
-                        if (vf - s) / bf < remaining {
-                            self.advise(f, vhelp);
-                            return;
-                        }
-                    }
+        // `informFollower`.
+        let Some(f) = follow else {
+            return;
+        };
+        let (vf, bf, tf) = (self.v.speed[f], self.v.decel[f], self.v.tau[f]);
+        let gap = self.v.pos[v] - self.v.length[v] - self.v.pos[f] - self.v.min_gap[f];
+        let planned = planned.max(0.0);
+        let follow_speed = |g: f64| krauss::safe_speed(g, planned, bf, b, tf, dt);
+        if !by_follower {
+            // Blocked by the leader only: keep the follower from closing the gap.
+            let vsafe1 = follow_speed(gap + planned * dt);
+            self.advise(f, follow_speed(gap + (planned - vsafe1) * dt));
+            return;
+        }
+        // The follower is asked to help (`LCA_AMBLOCKINGFOLLOWER`): it may also make
+        // room by changing away in the same direction (`_wantsChange`, cooperative).
+        self.v.lc_coop[f] = if left { 1 } else { -1 };
+        if planned - vf >= HELP_OVERTAKE {
+            let need = krauss::secure_gap(vf, planned, bf, b, tf, dt);
+            if (need - gap) / remaining < planned - vf {
+                // Fast enough to cut in: the follower need not accelerate.
+                self.advise(f, planned - HELP_OVERTAKE);
+                return;
+            }
+        }
+        let new_speed = (vf - bf * dt).max(0.0);
+        let new_speed_1s = (vf - bf).max(0.0);
+        let dv = planned - new_speed_1s;
+        let decel_gap = gap + dv;
+        let secure = krauss::secure_gap(new_speed_1s, planned, bf, b, tf, dt);
+        if decel_gap > 0.0 && decel_gap >= secure {
+            // Braking could open the gap: only as hard as needed to be safe behind the
+            // changer in the next step (an upper bound on that speed, computed twice, as
+            // SUMO does).
+            let vsafe1 = new_speed.max(follow_speed(gap + planned * dt));
+            let vsafe = new_speed.max(follow_speed(gap + (planned - vsafe1) * dt));
+            self.advise(f, vsafe);
+        } else if dv > 0.0 && dv * remaining > secure - decel_gap + 0.1 {
+            // Braking by its decel once opens the gap in time: it helps.
+            self.advise(f, new_speed);
+        } else if !left && !self.congested(f) {
+            // The follower may not overtake `v` on the right (`avoidOvertakeRight`): it
+            // slows down behind it.
+            self.advise(f, new_speed.max(HELP_OVERTAKE));
+        } else {
+            let mut vhelp = vf.max(s + HELP_OVERTAKE);
+            let long_lane = self.net.lanes[self.v.lane[v] as usize].length > MAX_ONRAMP_LENGTH;
+            if vf > s && (!left || long_lane) {
+                // Let the follower slow down so that a later one may be slow enough to
+                // help.
+                vhelp = new_speed.max(s + HELP_OVERTAKE);
+                if (vf - s) / bf < remaining {
                     self.advise(f, vhelp);
-                    // It is supposed to overtake: slow down smoothly to allow it.
-                    let over = gap
-                        + self.v.length[v]
-                        + self.v.min_gap[v]
-                        + self.v.length[f]
-                        + krauss::secure_gap(s, vhelp, b, bf, self.v.tau[v], dt);
-                    self.advise(v, (vhelp - over / remaining).max(s - b * dt));
+                    return;
                 }
             }
+            self.advise(f, vhelp);
+            // It is supposed to overtake: slow down smoothly to allow it.
+            let over = gap
+                + self.v.length[v]
+                + self.v.min_gap[v]
+                + self.v.length[f]
+                + krauss::secure_gap(planned, vhelp, b, bf, tau, dt);
+            self.advise(v, (vhelp - over / remaining).max(s - b * dt));
         }
     }
 
@@ -481,7 +544,43 @@ impl Simulation {
                         }
                     }
                 }
-            } else {
+            }
+            // Not urgent. No overtaking on the right of an uncongested road (VARIANT_20,
+            // noOvertakeRight): a slower leader on the left lane caps the speed (advice)
+            // and, shortly before it would have to brake for it, adds an impulse to
+            // change left behind it.
+            let mut this_cap = f64::INFINITY;
+            let mut avoid_overtake_right = false;
+            if !right && !self.congested(v) {
+                if let Some(nl) = self.leader_on(v, tl) {
+                    let (b, tau) = (self.v.decel[v], self.v.tau[v]);
+                    let vmax = self.v.vmax[v].min(self.net.lanes[lane as usize].speed);
+                    let nl_vmax = self.v.vmax[nl].min(self.net.lanes[tl as usize].speed);
+                    let (vl, bl) = (self.v.speed[nl], self.v.decel[nl]);
+                    let dv = (vmax - nl_vmax).max(s - vl);
+                    if dv > 0.0 {
+                        let g = self.v.pos[nl] - self.v.length[nl] - p - self.v.min_gap[v];
+                        let v_max_decel = (s - b * dt).max(0.0);
+                        let v_follow = krauss::safe_speed(g, vl, b, bl, tau, dt);
+                        let mut v_safe = if v_follow >= v_max_decel {
+                            v_follow
+                        } else {
+                            v_max_decel.max(vl - HELP_OVERTAKE)
+                        };
+                        if self.v.spg[v] < SPEED_GAIN_THRESHOLD_LEFT {
+                            v_safe = v_safe.max(vl);
+                        }
+                        this_cap = v_safe;
+                        self.advise(v, v_safe);
+                        let v_future = krauss::safe_speed(g - dv * 8.0, vl, b, bl, tau, dt);
+                        if v_future < v_safe {
+                            self.v.spg[v] += dt * dv / vmax.max(RELGAIN_NORMALIZATION_MIN_SPEED);
+                            avoid_overtake_right = true;
+                        }
+                    }
+                }
+            }
+            if !to_best {
                 // Could it come back in time? (`currentDistDisallows`)
                 let max_jam = self.occupation(tl).max(self.occupation(lane));
                 let left_place = (neigh_d - p - max_jam).max(0.0);
@@ -493,8 +592,37 @@ impl Simulation {
                 }
             }
             // The same for both directions (nothing it reads changes in between).
-            let this_v = *this_v.get_or_insert_with(|| self.achievable(v, lane, cur_d));
+            let this_v = this_v
+                .get_or_insert_with(|| self.achievable(v, lane, cur_d))
+                .min(this_cap);
             let neigh_v = self.achievable(v, tl, neigh_d);
+            // Make room for a blocked strategic changer behind which `v` is the blocking
+            // follower, by changing away in the changer's direction, unless inconvenient
+            // (`amBlockingFollowerPlusNB`, cooperative; inconvenience from the opposite
+            // speed-gain wish or a slower neighbour lane).
+            if self.v.lc_coop[v] == if right { -1 } else { 1 } {
+                let spg = self.v.spg[v];
+                let wish = if right {
+                    spg / SPEED_GAIN_THRESHOLD_RIGHT
+                } else {
+                    -spg / SPEED_GAIN_THRESHOLD_LEFT
+                };
+                let slower = if this_v == 0.0 {
+                    0.0
+                } else {
+                    (this_v - neigh_v) / this_v.max(neigh_v)
+                };
+                let inconvenient = wish.max(slower).min(1.0) > COOPERATIVE_PARAM;
+                let lanes = (best_off.unsigned_abs() + 1) as f64;
+                // SUMO counts a change between two best lanes as towards the best lane.
+                let both_best = best_off == 0 && is_best(nk);
+                if !inconvenient && (to_best || both_best || neigh_d / lanes > la_dist) {
+                    if self.try_change(v, tl).is_ok() {
+                        return;
+                    }
+                    continue;
+                }
+            }
             let rel = (neigh_v - this_v) / neigh_v.max(RELGAIN_NORMALIZATION_MIN_SPEED);
             let vmax = self.v.vmax[v].min(self.net.lanes[lane as usize].speed);
             let spg = &mut self.v.spg[v];
@@ -543,7 +671,9 @@ impl Simulation {
                     *spg += dt * rel;
                 }
                 let spg = *spg;
-                want = spg > SPEED_GAIN_THRESHOLD_LEFT && rel > 1e-9 && neigh_d / s.max(0.1) > 20.0;
+                want = spg > SPEED_GAIN_THRESHOLD_LEFT
+                    && (rel > 1e-9 || avoid_overtake_right)
+                    && neigh_d / s.max(0.1) > 20.0;
                 want |= to_best && rel >= 0.0 && spg > 0.0;
             }
             if want && self.try_change(v, tl).is_ok() {
@@ -571,6 +701,17 @@ impl Simulation {
                         .copied()
                         .filter(|&v| self.v.lc_model[v as usize] == LaneChangeModel::Builtin),
                 );
+            }
+            // SUMO's changer takes the vehicles front to back over all lanes of the edge
+            // (`MSLaneChanger::findCandidate`; ties: the rightmost lane first), so that
+            // a blocking follower hears of the changer ahead in the same phase.
+            let (pos, lanes) = (&self.v.pos, &self.v.lane);
+            scratch.sort_unstable_by(|&a, &b| {
+                let (a, b) = (a as usize, b as usize);
+                pos[b].total_cmp(&pos[a]).then(lanes[a].cmp(&lanes[b]))
+            });
+            for &v in &scratch {
+                self.v.lc_coop[v as usize] = 0;
             }
             for &v in &scratch {
                 self.builtin_decide(v as usize);

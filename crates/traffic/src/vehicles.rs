@@ -90,6 +90,10 @@ pub(crate) struct VehicleStore {
     /// LC2013 `LCA_AMBLOCKINGLEADER` for the next step: speed up (halve the dawdling)
     /// to let a blocked changer fall in behind.
     pub lc_hurry: Vec<bool>,
+    /// LC2013 `LCA_AMBLOCKINGFOLLOWER` with the direction of the blocked change
+    /// (−1 right, +1 left, 0 none): set in this lane-change phase, read by the vehicle's
+    /// own decision later in it (`amBlockingFollowerPlusNB`).
+    pub lc_coop: Vec<i8>,
     // records
     pub depart: Vec<f64>,
     pub arrival: Vec<f64>,
@@ -138,6 +142,7 @@ impl VehicleStore {
             la_speed: vec![0.0; n],
             lc_advice: vec![f64::INFINITY; n],
             lc_hurry: vec![false; n],
+            lc_coop: vec![0; n],
             depart: vec![f64::NAN; n],
             arrival: vec![f64::NAN; n],
             wait_total: vec![0.0; n],
