@@ -315,6 +315,12 @@ impl Simulation {
         *a = a.min(speed.max(0.0));
     }
 
+    /// Whether an active blockage on `lane` covers front position `p`.
+    fn closed_beside(&self, lane: u32, p: f64) -> bool {
+        self.active_blockages_on(lane, self.time)
+            .any(|b| b.start <= p && p < b.end())
+    }
+
     /// `MSVehicle::congested`: below 60 km/h, or on a road limited below 60.1 km/h, where
     /// overtaking on the right is allowed (SUMO's `lanechange.overtake-right` is false).
     fn congested(&self, v: usize) -> bool {
@@ -526,6 +532,12 @@ impl Simulation {
                 continue;
             };
             let tl = first + nk;
+            // A lane closed beside the vehicle is not considered at all (SUMO closes the
+            // lane's edge piece: `MSLaneChanger::change` asks the model only about lanes
+            // that allow the vehicle).
+            if self.closed_beside(tl, p) {
+                continue;
+            }
             let neigh_d = usable(nk);
             let la_dist = la_speed * LOOK_FORWARD * if right { 1.0 } else { 2.0 } + 2.0 * lwg;
             let to_best = (right && best_off < 0) || (!right && best_off > 0);
@@ -690,26 +702,38 @@ impl Simulation {
                 continue;
             }
             scratch.clear();
-            for l in e.first_lane..e.first_lane + e.lane_count {
+            let (first, n) = (e.first_lane, e.lane_count);
+            for l in first..first + n {
                 self.lane_occ[l as usize] = self.lane_q[l as usize]
                     .iter()
                     .map(|&w| self.v.length[w as usize] + self.v.min_gap[w as usize])
                     .sum();
-                scratch.extend(
-                    self.lane_q[l as usize]
-                        .iter()
-                        .copied()
-                        .filter(|&v| self.v.lc_model[v as usize] == LaneChangeModel::Builtin),
-                );
             }
             // SUMO's changer takes the vehicles front to back over all lanes of the edge
-            // (`MSLaneChanger::findCandidate`; ties: the rightmost lane first), so that
-            // a blocking follower hears of the changer ahead in the same phase.
-            let (pos, lanes) = (&self.v.pos, &self.v.lane);
-            scratch.sort_unstable_by(|&a, &b| {
-                let (a, b) = (a as usize, b as usize);
-                pos[b].total_cmp(&pos[a]).then(lanes[a].cmp(&lanes[b]))
-            });
+            // (`MSLaneChanger::findCandidate`: the frontmost next vehicle of any lane;
+            // ties: the rightmost lane), so that a blocking follower hears of the changer
+            // ahead in the same phase. A merge of the lanes' queues (front first).
+            let mut next = [0usize; 64];
+            loop {
+                let mut pick: Option<(u32, f64)> = None;
+                for k in 0..n {
+                    let q = &self.lane_q[(first + k) as usize];
+                    if let Some(&w) = q.get(next[k as usize]) {
+                        let pw = self.v.pos[w as usize];
+                        if pick.is_none_or(|(_, pp)| pw > pp) {
+                            pick = Some((k, pw));
+                        }
+                    }
+                }
+                let Some((k, _)) = pick else {
+                    break;
+                };
+                let w = self.lane_q[(first + k) as usize][next[k as usize]];
+                next[k as usize] += 1;
+                if self.v.lc_model[w as usize] == LaneChangeModel::Builtin {
+                    scratch.push(w);
+                }
+            }
             for &v in &scratch {
                 self.v.lc_coop[v as usize] = 0;
             }
