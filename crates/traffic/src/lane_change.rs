@@ -15,7 +15,7 @@
 //! top, the Krauss checks above stay as the hard layer (no change may force anyone to
 //! brake harder than `decel`).
 //!
-//! Built-in decision per vehicle and step, after movement, in lane then position order:
+//! Built-in decision per vehicle and step, after movement, front to back over the edge:
 //! the structure of SUMO's LC2013 (`MSLCM_LC2013::_wantsChange`) where it matters for
 //! straight multi-lane roads with closures (the constants are LC2013's):
 //! 1. *strategic*: a lane's usable distance is measured from the start of its edge to its
@@ -25,21 +25,40 @@
 //!    `(usable − pos − occupation of the target lane) / lanes to cross < laDist`, where
 //!    `laDist = lookAheadSpeed · 10 s · (2 to the left) + 2 · (length + min gap)` and the
 //!    look-ahead speed follows the speed up at once and down with memory 0.9/s
-//!    (`LOOK_AHEAD_SPEED_MEMORY`). An urgent changer that is blocked slows down to fall in
-//!    behind the new leader (`informLeader`: at least 7/3.6 m/s², at most `decel`, spread
-//!    over the remaining seconds `(usable − pos) / lookAheadSpeed / lanes / 2`, towards
-//!    `max(v − decel·Δt, followSpeed)`), while that leader speeds up (`LCA_AMBLOCKINGLEADER`),
-//!    and asks the new follower to brake just enough to be safe behind it in the next
-//!    step when braking opens the gap now (SUMO's `vsafe`, computed twice), by its
-//!    `decel` when that opens it in time, else (on a lane longer than 200 m) to slow down
-//!    to the changer's speed + 10 km/h, so that a later follower is slow enough to let it
-//!    in, or lets it pass (`informFollower`, cooperative). These speed advices apply in
-//!    the next step to the dawdled speed, within `[v − decel·Δt, safe speed]`; without an
-//!    advice a blocked strategic changer and a blocking leader speed up to
-//!    `(max + dawdled) / 2` (`MSLCM_LC2013::_patchSpeed`). The best lane off a closed
-//!    one is SUMO's (`MSVehicle::updateBestLanes`): the nearest best lane when all lie to
-//!    the left, else the leftmost. Non-urgent: a change towards the best lane is taken
-//!    when it does not cost speed.
+//!    (`LOOK_AHEAD_SPEED_MEMORY`). An urgent changer that is blocked (both sides checked,
+//!    as `MSLaneChanger::checkChange` flags them) plans a speed that stops before the end
+//!    of the usable space and keeps to the advices it already got (`informLeader`). Blocked
+//!    by the new leader, it *overtakes* it when faster, with the time and the space
+//!    (`overtakeDistance`: to its front plus its secure gap) before the end, and not on
+//!    the right of an uncongested road (`avoidOvertakeRight`, `MSVehicle::congested`:
+//!    60 km/h): the leader is asked not to speed up, the changer speeds up and does not
+//!    inform its follower. Else it falls in behind: at least 7/3.6 m/s², at most `decel`,
+//!    spread over the remaining seconds `(usable − pos) / lookAheadSpeed / lanes / 2`,
+//!    towards `max(v − decel·Δt, followSpeed)` against the leader's next gap and speed
+//!    (braking by at least 1 m/s²), while that leader speeds up (`LCA_AMBLOCKINGLEADER`).
+//!    Not blocked by the leader, it keeps the follow speed behind it. The new follower,
+//!    when it blocks (`informFollower`, `LCA_AMBLOCKINGFOLLOWER`), brakes just enough to
+//!    be safe behind the changer in the next step when braking opens the gap now (SUMO's
+//!    `vsafe`, computed twice), by its `decel` when that opens it in time, slows down
+//!    towards `HELP_OVERTAKE` when it may not overtake a right-changer on the right, else
+//!    (on a lane longer than 200 m) slows down to the changer's speed + 10 km/h, so that a
+//!    later follower is slow enough to let it in, or lets it pass; a follower that does
+//!    not block is kept from closing the gap. A blocking follower also changes away in
+//!    the changer's direction when that is not inconvenient (`amBlockingFollowerPlusNB`,
+//!    cooperative), and a slow vehicle (below `decel` m/s) keeps a gap behind a vehicle
+//!    blocked from changing into its lane (`slowDownForBlocked`, `lastBlocked` /
+//!    `firstBlocked`). These speed advices apply in the next step to the dawdled speed,
+//!    within `[v − decel·Δt, safe speed]`; without an advice a blocked strategic changer
+//!    and a blocking leader speed up to `(max + dawdled) / 2` (`MSLCM_LC2013::_patchSpeed`).
+//!    The vehicles of an edge are taken front to back over all its lanes
+//!    (`MSLaneChanger::findCandidate`), so that followers hear of changers ahead in the
+//!    same phase. The best lane off a closed one is SUMO's (`MSVehicle::updateBestLanes`):
+//!    the nearest best lane when all lie to the left, else the leftmost. Non-urgent: a
+//!    change towards the best lane is taken when it does not cost speed; a lane closed
+//!    beside the vehicle is not considered at all (SUMO asks the model only about allowed
+//!    lanes); no overtaking on the right of an uncongested road (VARIANT_20): a slower
+//!    leader on the left caps the speed and, shortly before it would force braking, adds
+//!    to the wish to change left.
 //! 2. *speed gain*: `speedGainProbability` accumulates `Δt · relGain` with
 //!    `relGain = (v_neigh − v_this) / max(v_neigh, 10)` from the anticipated safe speeds on
 //!    both lanes, decays by `0.5^Δt` (`0.8^Δt` at equal speeds) while this lane is
@@ -53,11 +72,11 @@
 //! 4. never into a lane from which the best lane could not be regained in time
 //!    (`currentDistDisallows`), and both probabilities reset after a change.
 //!
-//! Not modelled: sublane dynamics, the cooperative "make room" changes of a blocking
-//! follower, overtaking-on-the-right rules (LC2013 applies them only above 80 km/h or
-//! with slower vehicle types), informLeader's decision to overtake the new leader
-//! instead of falling in behind it (measured: without LC2013's other help it carries
-//! changers to the closure, where they stop).
+//! Not modelled: sublane dynamics, the speed adjustments of a blocked cooperative change
+//! (`_patchSpeed`'s `LCA_COOPERATIVE` branch), SUMO's occupation of the best lanes
+//! counting only the vehicles ahead (here: the whole lane), the reservation for unseen
+//! blockers when crossing several lanes (`myLeadingBlockerLength`), the keep-right rule
+//! against slower vehicle types, overtaking a blocker that has been standing for long.
 
 use crate::error::LaneChangeRefused;
 use crate::krauss;
@@ -96,6 +115,8 @@ pub const RELGAIN_NORMALIZATION_MIN_SPEED: f64 = 10.0;
 pub const HELP_OVERTAKE: f64 = 10.0 / 3.6;
 /// LC2013 `MAX_ONRAMP_LENGTH` (m).
 pub const MAX_ONRAMP_LENGTH: f64 = 200.0;
+/// SUMO's `POSITION_EPS` (m).
+pub const POSITION_EPS: f64 = 0.1;
 /// LC2013 `myCooperativeParam` (lcCooperative, default 1).
 pub const COOPERATIVE_PARAM: f64 = 1.0;
 /// SUMO's best-lanes look-ahead (m): usable distance of a lane that continues the route.
@@ -478,7 +499,33 @@ impl Simulation {
         }
     }
 
-    fn builtin_decide(&mut self, v: usize) {
+    /// LC2013 `slowDownForBlocked`: a slow vehicle (below `decel` m/s) behind a vehicle
+    /// `w` that is blocked from an urgent change (on the lane it would change to) keeps
+    /// a gap behind it, to let it in.
+    fn slow_down_for_blocked(&mut self, v: usize, w: u32) {
+        if w == NONE || w as usize == v {
+            return;
+        }
+        let w = w as usize;
+        let gap = self.v.pos[w] - self.v.length[w] - self.v.pos[v] - self.v.min_gap[v];
+        if gap > POSITION_EPS && self.v.speed[v] < self.v.decel[v] {
+            let (b, tau, dt) = (self.v.decel[v], self.v.tau[v], self.dt);
+            let vs = krauss::safe_speed(
+                gap - POSITION_EPS,
+                self.v.speed[w],
+                b,
+                self.v.decel[w],
+                tau,
+                dt,
+            );
+            self.advise(v, vs);
+        }
+    }
+
+    /// `blocked`: per lane of the edge (index), the last and the first vehicle blocked
+    /// from an urgent change in this phase (`MSLaneChanger`'s `lastBlocked`,
+    /// `firstBlocked`).
+    fn builtin_decide(&mut self, v: usize, blocked: &mut [(u32, u32); 64]) {
         let lane = self.v.lane[v];
         if self.is_internal(lane) || self.v.res[v] != NONE {
             return;
@@ -538,6 +585,11 @@ impl Simulation {
             if self.closed_beside(tl, p) {
                 continue;
             }
+            let (last_b, first_b) = blocked[nk as usize];
+            self.slow_down_for_blocked(v, last_b);
+            if first_b != last_b {
+                self.slow_down_for_blocked(v, first_b);
+            }
             let neigh_d = usable(nk);
             let la_dist = la_speed * LOOK_FORWARD * if right { 1.0 } else { 2.0 } + 2.0 * lwg;
             let to_best = (right && best_off < 0) || (!right && best_off > 0);
@@ -552,6 +604,11 @@ impl Simulation {
                             let remaining =
                                 ((cur_d - p) / la_speed.max(1e-6) / lanes / URGENCY).max(dt);
                             self.cooperate(v, tl, r, remaining, cur_d - p);
+                            let bl = &mut blocked[idx as usize];
+                            bl.0 = v as u32;
+                            if bl.1 == NONE {
+                                bl.1 = v as u32;
+                            }
                             return;
                         }
                     }
@@ -737,8 +794,9 @@ impl Simulation {
             for &v in &scratch {
                 self.v.lc_coop[v as usize] = 0;
             }
+            let mut blocked = [(NONE, NONE); 64];
             for &v in &scratch {
-                self.builtin_decide(v as usize);
+                self.builtin_decide(v as usize, &mut blocked);
             }
         }
         self.scratch = scratch;
