@@ -22,7 +22,7 @@
 //!    first closure (an active blockage not yet passed, or the end of a lane that does
 //!    not continue the route), else to the end of the route (at most 3000 m, SUMO's
 //!    best-lanes look-ahead). If a neighbour lane is better, the change is *urgent* once
-//!    `(usable − pos − occupation of the target lane) / lanes to cross < laDist`, where
+//!    `(usable − pos − occupation ahead on the best lane) / lanes to cross < laDist`, where
 //!    `laDist = lookAheadSpeed · 10 s · (2 to the left) + 2 · (length + min gap)` and the
 //!    look-ahead speed follows the speed up at once and down with memory 0.9/s
 //!    (`LOOK_AHEAD_SPEED_MEMORY`). An urgent changer that is blocked (both sides checked,
@@ -73,9 +73,8 @@
 //!    (`currentDistDisallows`), and both probabilities reset after a change.
 //!
 //! Not modelled: sublane dynamics, the speed adjustments of a blocked cooperative change
-//! (`_patchSpeed`'s `LCA_COOPERATIVE` branch), SUMO's occupation of the best lanes
-//! counting only the vehicles ahead (here: the whole lane), the reservation for unseen
-//! blockers when crossing several lanes (`myLeadingBlockerLength`), the keep-right rule
+//! (`_patchSpeed`'s `LCA_COOPERATIVE` branch), the occupation of lanes beyond the edge,
+//! the reservation for unseen blockers when crossing several lanes (`myLeadingBlockerLength`), the keep-right rule
 //! against slower vehicle types, overtaking a blocker that has been standing for long.
 
 use crate::error::LaneChangeRefused;
@@ -266,10 +265,16 @@ impl Simulation {
         }
     }
 
-    /// Brutto occupation (m) of a lane at the start of the lane-change phase: the
-    /// vehicles on it with their min gaps (SUMO's best-lanes `occupation`).
-    fn occupation(&self, lane: u32) -> f64 {
-        self.lane_occ[lane as usize]
+    /// Brutto occupation (m) of `lane` ahead of front position `p`: the vehicles there
+    /// with their min gaps (SUMO's best-lanes `occupation` as the lane changer sees it:
+    /// `dens`, accumulated over the vehicles already taken front to back, plus the
+    /// continuation's `nextOccupation`; on one edge, the vehicles ahead).
+    fn occupation(&self, lane: u32, p: f64) -> f64 {
+        self.lane_q[lane as usize]
+            .iter()
+            .take_while(|&&w| self.v.pos[w as usize] > p)
+            .map(|&w| self.v.length[w as usize] + self.v.min_gap[w as usize])
+            .sum()
     }
 
     /// Leader and follower of `v` on `lane` (as if it were there): indices into the store.
@@ -594,7 +599,7 @@ impl Simulation {
             let la_dist = la_speed * LOOK_FORWARD * if right { 1.0 } else { 2.0 } + 2.0 * lwg;
             let to_best = (right && best_off < 0) || (!right && best_off > 0);
             if to_best {
-                let usable = cur_d - p - self.occupation(first + best);
+                let usable = cur_d - p - self.occupation(first + best, p);
                 let lanes = best_off.unsigned_abs() as f64;
                 if usable / lanes < la_dist {
                     // Urgent strategic change.
@@ -651,7 +656,7 @@ impl Simulation {
             }
             if !to_best {
                 // Could it come back in time? (`currentDistDisallows`)
-                let max_jam = self.occupation(tl).max(self.occupation(lane));
+                let max_jam = self.occupation(tl, p).max(self.occupation(lane, p));
                 let left_place = (neigh_d - p - max_jam).max(0.0);
                 let need = (best_off.unsigned_abs() + 2) as f64;
                 if (best_off != 0 && left_place / need < la_dist)
@@ -760,12 +765,6 @@ impl Simulation {
             }
             scratch.clear();
             let (first, n) = (e.first_lane, e.lane_count);
-            for l in first..first + n {
-                self.lane_occ[l as usize] = self.lane_q[l as usize]
-                    .iter()
-                    .map(|&w| self.v.length[w as usize] + self.v.min_gap[w as usize])
-                    .sum();
-            }
             // SUMO's changer takes the vehicles front to back over all lanes of the edge
             // (`MSLaneChanger::findCandidate`: the frontmost next vehicle of any lane;
             // ties: the rightmost lane), so that a blocking follower hears of the changer

@@ -232,8 +232,6 @@ pub struct Simulation {
     pub(crate) deferred: Vec<(u32, u32, f64)>,
     /// Longest vehicle of the demand (m).
     pub(crate) max_len: f64,
-    /// Per lane: brutto occupation (m) at the start of the lane-change phase.
-    pub(crate) lane_occ: Vec<f64>,
     /// LC2013's per-step decay factors `0.5^Δt`, `0.8^Δt`.
     pub(crate) decay: [f64; 2],
     /// Per connection: foe visibility (m) if it is a minor movement, else negative.
@@ -407,7 +405,6 @@ impl Simulation {
             deferred: Vec::with_capacity(nl),
             max_len: demand.types.iter().map(|t| t.length).fold(0.0, f64::max),
             minor_vis,
-            lane_occ: vec![0.0; nl],
             decay: [0.5f64.powf(dt), 0.8f64.powf(dt)],
             inserted: 0,
             arrived: 0,
