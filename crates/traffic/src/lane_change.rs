@@ -15,31 +15,50 @@
 //! top, the Krauss checks above stay as the hard layer (no change may force anyone to
 //! brake harder than `decel`).
 //!
-//! Built-in decision per vehicle and step, after movement, in lane then position order:
+//! Built-in decision per vehicle and step, after movement, front to back over the edge:
 //! the structure of SUMO's LC2013 (`MSLCM_LC2013::_wantsChange`) where it matters for
 //! straight multi-lane roads with closures (the constants are LC2013's):
 //! 1. *strategic*: a lane's usable distance is measured from the start of its edge to its
 //!    first closure (an active blockage not yet passed, or the end of a lane that does
 //!    not continue the route), else to the end of the route (at most 3000 m, SUMO's
 //!    best-lanes look-ahead). If a neighbour lane is better, the change is *urgent* once
-//!    `(usable − pos − occupation of the target lane) / lanes to cross < laDist`, where
+//!    `(usable − pos − occupation ahead on the best lane) / lanes to cross < laDist`, where
 //!    `laDist = lookAheadSpeed · 10 s · (2 to the left) + 2 · (length + min gap)` and the
 //!    look-ahead speed follows the speed up at once and down with memory 0.9/s
-//!    (`LOOK_AHEAD_SPEED_MEMORY`). An urgent changer that is blocked slows down to fall in
-//!    behind the new leader (`informLeader`: at least 7/3.6 m/s², at most `decel`, spread
-//!    over the remaining seconds `(usable − pos) / lookAheadSpeed / lanes / 2`, towards
-//!    `max(v − decel·Δt, followSpeed)`), while that leader speeds up (`LCA_AMBLOCKINGLEADER`),
-//!    and asks the new follower to brake just enough to be safe behind it in the next
-//!    step when braking opens the gap now (SUMO's `vsafe`, computed twice), by its
-//!    `decel` when that opens it in time, else (on a lane longer than 200 m) to slow down
-//!    to the changer's speed + 10 km/h, so that a later follower is slow enough to let it
-//!    in, or lets it pass (`informFollower`, cooperative). These speed advices apply in
-//!    the next step to the dawdled speed, within `[v − decel·Δt, safe speed]`; without an
-//!    advice a blocked strategic changer and a blocking leader speed up to
-//!    `(max + dawdled) / 2` (`MSLCM_LC2013::_patchSpeed`). The best lane off a closed
-//!    one is SUMO's (`MSVehicle::updateBestLanes`): the nearest best lane when all lie to
-//!    the left, else the leftmost. Non-urgent: a change towards the best lane is taken
-//!    when it does not cost speed.
+//!    (`LOOK_AHEAD_SPEED_MEMORY`). An urgent changer that is blocked (both sides checked,
+//!    as `MSLaneChanger::checkChange` flags them) plans a speed that stops before the end
+//!    of the usable space and keeps to the advices it already got (`informLeader`). Blocked
+//!    by the new leader, it *overtakes* it when faster, with the time and the space
+//!    (`overtakeDistance`: to its front plus its secure gap) before the end, and not on
+//!    the right of an uncongested road (`avoidOvertakeRight`, `MSVehicle::congested`:
+//!    60 km/h): the leader is asked not to speed up, the changer speeds up and does not
+//!    inform its follower. Else it falls in behind: at least 7/3.6 m/s², at most `decel`,
+//!    spread over the remaining seconds `(usable − pos) / lookAheadSpeed / lanes / 2`,
+//!    towards `max(v − decel·Δt, followSpeed)` against the leader's next gap and speed
+//!    (braking by at least 1 m/s²), while that leader speeds up (`LCA_AMBLOCKINGLEADER`).
+//!    Not blocked by the leader, it keeps the follow speed behind it. The new follower,
+//!    when it blocks (`informFollower`, `LCA_AMBLOCKINGFOLLOWER`), brakes just enough to
+//!    be safe behind the changer in the next step when braking opens the gap now (SUMO's
+//!    `vsafe`, computed twice), by its `decel` when that opens it in time, slows down
+//!    towards `HELP_OVERTAKE` when it may not overtake a right-changer on the right, else
+//!    (on a lane longer than 200 m) slows down to the changer's speed + 10 km/h, so that a
+//!    later follower is slow enough to let it in, or lets it pass; a follower that does
+//!    not block is kept from closing the gap. A blocking follower also changes away in
+//!    the changer's direction when that is not inconvenient (`amBlockingFollowerPlusNB`,
+//!    cooperative), and a slow vehicle (below `decel` m/s) keeps a gap behind a vehicle
+//!    blocked from changing into its lane (`slowDownForBlocked`, `lastBlocked` /
+//!    `firstBlocked`). These speed advices apply in the next step to the dawdled speed,
+//!    within `[v − decel·Δt, safe speed]`; without an advice a blocked strategic changer
+//!    and a blocking leader speed up to `(max + dawdled) / 2` (`MSLCM_LC2013::_patchSpeed`).
+//!    The vehicles of an edge are taken front to back over all its lanes
+//!    (`MSLaneChanger::findCandidate`), so that followers hear of changers ahead in the
+//!    same phase. The best lane off a closed one is SUMO's (`MSVehicle::updateBestLanes`):
+//!    the nearest best lane when all lie to the left, else the leftmost. Non-urgent: a
+//!    change towards the best lane is taken when it does not cost speed; a lane closed
+//!    beside the vehicle is not considered at all (SUMO asks the model only about allowed
+//!    lanes); no overtaking on the right of an uncongested road (VARIANT_20): a slower
+//!    leader on the left caps the speed and, shortly before it would force braking, adds
+//!    to the wish to change left.
 //! 2. *speed gain*: `speedGainProbability` accumulates `Δt · relGain` with
 //!    `relGain = (v_neigh − v_this) / max(v_neigh, 10)` from the anticipated safe speeds on
 //!    both lanes, decays by `0.5^Δt` (`0.8^Δt` at equal speeds) while this lane is
@@ -53,11 +72,10 @@
 //! 4. never into a lane from which the best lane could not be regained in time
 //!    (`currentDistDisallows`), and both probabilities reset after a change.
 //!
-//! Not modelled: sublane dynamics, the cooperative "make room" changes of a blocking
-//! follower, overtaking-on-the-right rules (LC2013 applies them only above 80 km/h or
-//! with slower vehicle types), informLeader's decision to overtake the new leader
-//! instead of falling in behind it (measured: without LC2013's other help it carries
-//! changers to the closure, where they stop).
+//! Not modelled: sublane dynamics, the speed adjustments of a blocked cooperative change
+//! (`_patchSpeed`'s `LCA_COOPERATIVE` branch), the occupation of lanes beyond the edge,
+//! the reservation for unseen blockers when crossing several lanes (`myLeadingBlockerLength`), the keep-right rule
+//! against slower vehicle types, overtaking a blocker that has been standing for long.
 
 use crate::error::LaneChangeRefused;
 use crate::krauss;
@@ -96,6 +114,10 @@ pub const RELGAIN_NORMALIZATION_MIN_SPEED: f64 = 10.0;
 pub const HELP_OVERTAKE: f64 = 10.0 / 3.6;
 /// LC2013 `MAX_ONRAMP_LENGTH` (m).
 pub const MAX_ONRAMP_LENGTH: f64 = 200.0;
+/// SUMO's `POSITION_EPS` (m).
+pub const POSITION_EPS: f64 = 0.1;
+/// LC2013 `myCooperativeParam` (lcCooperative, default 1).
+pub const COOPERATIVE_PARAM: f64 = 1.0;
 /// SUMO's best-lanes look-ahead (m): usable distance of a lane that continues the route.
 pub const BEST_LANES_LOOKAHEAD: f64 = 3000.0;
 
@@ -243,10 +265,16 @@ impl Simulation {
         }
     }
 
-    /// Brutto occupation (m) of a lane at the start of the lane-change phase: the
-    /// vehicles on it with their min gaps (SUMO's best-lanes `occupation`).
-    fn occupation(&self, lane: u32) -> f64 {
-        self.lane_occ[lane as usize]
+    /// Brutto occupation (m) of `lane` ahead of front position `p`: the vehicles there
+    /// with their min gaps (SUMO's best-lanes `occupation` as the lane changer sees it:
+    /// `dens`, accumulated over the vehicles already taken front to back, plus the
+    /// continuation's `nextOccupation`; on one edge, the vehicles ahead).
+    fn occupation(&self, lane: u32, p: f64) -> f64 {
+        self.lane_q[lane as usize]
+            .iter()
+            .take_while(|&&w| self.v.pos[w as usize] > p)
+            .map(|&w| self.v.length[w as usize] + self.v.min_gap[w as usize])
+            .sum()
     }
 
     /// Leader and follower of `v` on `lane` (as if it were there): indices into the store.
@@ -313,6 +341,18 @@ impl Simulation {
         *a = a.min(speed.max(0.0));
     }
 
+    /// Whether an active blockage on `lane` covers front position `p`.
+    fn closed_beside(&self, lane: u32, p: f64) -> bool {
+        self.active_blockages_on(lane, self.time)
+            .any(|b| b.start <= p && p < b.end())
+    }
+
+    /// `MSVehicle::congested`: below 60 km/h, or on a road limited below 60.1 km/h, where
+    /// overtaking on the right is allowed (SUMO's `lanechange.overtake-right` is false).
+    fn congested(&self, v: usize) -> bool {
+        self.v.speed[v] < 60.0 / 3.6 || self.net.lanes[self.v.lane[v] as usize].speed < 60.1 / 3.6
+    }
+
     /// LC2013's `informLeader` / `informFollower` for an urgent change of `v` to `tl`
     /// that was refused, with `remaining` seconds and `left_space` m left for it.
     fn cooperate(
@@ -323,93 +363,174 @@ impl Simulation {
         remaining: f64,
         left_space: f64,
     ) {
-        let (s, b, dt) = (self.v.speed[v], self.v.decel[v], self.dt);
+        let (s, b, tau, dt) = (self.v.speed[v], self.v.decel[v], self.v.tau[v], self.dt);
+        let left = tl > self.v.lane[v];
         let (lead, follow) = self.neighbours(v, tl);
+        // The blocked flags of `MSLaneChanger::checkChange`: both sides are checked (the
+        // safety check stops at the first failing one).
+        let by_leader = refused == LaneChangeRefused::UnsafeLeader;
+        let by_follower = refused == LaneChangeRefused::UnsafeFollower
+            || (by_leader
+                && follow.is_some_and(|f| {
+                    let gap = self.v.pos[v] - self.v.length[v] - self.v.pos[f] - self.v.min_gap[f];
+                    !self.follower_ok(f, gap, s, b)
+                }));
         // Blocked and strategic: speed up unless advised otherwise (`_patchSpeed`).
         self.v.lc_hurry[v] = true;
-        // `informLeader`: the planned speed stops before the end of the usable space.
+        // `informLeader`: the planned speed stops before the end of the usable space and
+        // keeps to the advices `v` already got in this phase (those it can follow).
         let mut planned = s.min(krauss::stop_speed(left_space, b, dt));
+        let adv = self.v.lc_advice[v];
+        if adv.is_finite() && adv >= s - b * dt {
+            planned = planned.min(adv);
+        }
         if let Some(l) = lead {
             let gap = self.v.pos[l] - self.v.length[l] - self.v.pos[v] - self.v.min_gap[v];
             let (vl, bl) = (self.v.speed[l], self.v.decel[l]);
-            if refused == LaneChangeRefused::UnsafeLeader {
-                // Fall in behind the new leader, which speeds up to let `v` in
-                // (`LCA_AMBLOCKINGLEADER`: half its dawdling), slowing down smoothly
-                // towards the speed that follows it (never below the comfortable
-                // minimum). LC2013 would instead overtake the leader when fast enough to
-                // pass it within the remaining time and space; measured on the highway
-                // with a closed lane, overtaking without LC2013's other help (speed-gain
-                // changes out of the target lane) carries the changers to the closure,
-                // where they stop: not modelled.
+            // The leader's speed next step, assuming it brakes by at least 1 m/s².
+            let next_vl = (vl - (-self.v.acc[l]).max(1.0) * dt).max(0.0);
+            let next_gap = gap + (next_vl - planned) * dt;
+            let target =
+                ((s - b * dt).max(0.0)).max(krauss::safe_speed(next_gap, next_vl, b, bl, tau, dt));
+            if by_leader {
+                // Overtake the new leader or fall in behind it? (`overtakeDistance`: to
+                // its front, then its secure gap behind `v`.)
+                let overtake_dist = (gap
+                    + self.v.length[l]
+                    + self.v.min_gap[l]
+                    + self.v.length[v]
+                    + krauss::secure_gap(vl, s, bl, b, self.v.tau[l], dt))
+                .max(0.0);
+                let dv = planned - vl;
+                let overtake_time = if dv > 0.0 {
+                    overtake_dist / dv
+                } else {
+                    remaining + 1.0
+                };
+                let cannot = dv < 0.0
+                    // No overtaking on the right on an uncongested road
+                    // (`avoidOvertakeRight`, noOvertakeLCLeft).
+                    || (left && !self.congested(v))
+                    || left_space - krauss::brake_gap(s, b, tau, dt) < overtake_dist
+                    || remaining < overtake_time;
+                if !cannot {
+                    // Overtaking: the leader should not accelerate; `v` speeds up
+                    // (`_patchSpeed`) and does not inform its follower.
+                    self.advise(l, vl);
+                    return;
+                }
+                // Fall in behind it: it speeds up to let `v` in (`LCA_AMBLOCKINGLEADER`),
+                // `v` slows down smoothly towards the speed that follows it next step
+                // (never below the comfortable minimum).
                 self.v.lc_hurry[l] = true;
-                let follow_speed = krauss::safe_speed(gap, vl, b, bl, self.v.tau[v], dt);
-                let target = (s - b * dt).max(0.0).max(follow_speed);
                 if target < s {
                     let decel = b.min(MIN_FALLBEHIND.max((s - target) / remaining));
                     planned = planned.min((s - decel * dt).max(0.0));
                     self.advise(v, planned);
                 } else {
+                    // The leader is fast enough anyway.
                     self.advise(v, target);
                 }
+            } else {
+                // Not blocked by it: stay far enough behind it.
+                self.advise(v, target);
+                planned = planned.min(target);
             }
         }
-        if let Some(f) = follow {
-            if refused == LaneChangeRefused::UnsafeFollower {
-                let (vf, bf, tf) = (self.v.speed[f], self.v.decel[f], self.v.tau[f]);
-                let gap = self.v.pos[v] - self.v.length[v] - self.v.pos[f] - self.v.min_gap[f];
-                let planned = planned.max(0.0);
-                if planned - vf >= HELP_OVERTAKE {
-                    let need = krauss::secure_gap(vf, planned, bf, b, tf, dt);
-                    if (need - gap) / remaining < planned - vf {
-                        // Fast enough to cut in: the follower need not accelerate.
-                        self.advise(f, planned - HELP_OVERTAKE);
-                        return;
-                    }
-                }
-                let new_speed = (vf - bf * dt).max(0.0);
-                let new_speed_1s = (vf - bf).max(0.0);
-                let dv = planned - new_speed_1s;
-                let decel_gap = gap + dv;
-                let secure = krauss::secure_gap(new_speed_1s, planned, bf, b, tf, dt);
-                let left = tl > self.v.lane[v];
-                if decel_gap > 0.0 && decel_gap >= secure {
-                    // Braking could open the gap: only as hard as needed to be safe
-                    // behind the changer in the next step (an upper bound on that
-                    // speed, computed twice, as SUMO does).
-                    let follow = |g: f64| krauss::safe_speed(g, planned, bf, b, tf, dt);
-                    let vsafe1 = new_speed.max(follow(gap + planned * dt));
-                    let vsafe = new_speed.max(follow(gap + (planned - vsafe1) * dt));
-                    self.advise(f, vsafe);
-                } else if dv > 0.0 && dv * remaining > secure - decel_gap + 0.1 {
-                    // Braking by its decel once opens the gap in time: it helps.
-                    self.advise(f, new_speed);
-                } else {
-                    let mut vhelp = vf.max(s + HELP_OVERTAKE);
-                    let long_lane =
-                        self.net.lanes[self.v.lane[v] as usize].length > MAX_ONRAMP_LENGTH;
-                    if vf > s && (!left || long_lane) {
-                        // Let the follower slow down so that a later one may be slow
-                        // enough to help.
-                        vhelp = new_speed.max(s + HELP_OVERTAKE);
-                        if (vf - s) / bf < remaining {
-                            self.advise(f, vhelp);
-                            return;
-                        }
-                    }
+        // `informFollower`.
+        let Some(f) = follow else {
+            return;
+        };
+        let (vf, bf, tf) = (self.v.speed[f], self.v.decel[f], self.v.tau[f]);
+        let gap = self.v.pos[v] - self.v.length[v] - self.v.pos[f] - self.v.min_gap[f];
+        let planned = planned.max(0.0);
+        let follow_speed = |g: f64| krauss::safe_speed(g, planned, bf, b, tf, dt);
+        if !by_follower {
+            // Blocked by the leader only: keep the follower from closing the gap.
+            let vsafe1 = follow_speed(gap + planned * dt);
+            self.advise(f, follow_speed(gap + (planned - vsafe1) * dt));
+            return;
+        }
+        // The follower is asked to help (`LCA_AMBLOCKINGFOLLOWER`): it may also make
+        // room by changing away in the same direction (`_wantsChange`, cooperative).
+        self.v.lc_coop[f] = if left { 1 } else { -1 };
+        if planned - vf >= HELP_OVERTAKE {
+            let need = krauss::secure_gap(vf, planned, bf, b, tf, dt);
+            if (need - gap) / remaining < planned - vf {
+                // Fast enough to cut in: the follower need not accelerate.
+                self.advise(f, planned - HELP_OVERTAKE);
+                return;
+            }
+        }
+        let new_speed = (vf - bf * dt).max(0.0);
+        let new_speed_1s = (vf - bf).max(0.0);
+        let dv = planned - new_speed_1s;
+        let decel_gap = gap + dv;
+        let secure = krauss::secure_gap(new_speed_1s, planned, bf, b, tf, dt);
+        if decel_gap > 0.0 && decel_gap >= secure {
+            // Braking could open the gap: only as hard as needed to be safe behind the
+            // changer in the next step (an upper bound on that speed, computed twice, as
+            // SUMO does).
+            let vsafe1 = new_speed.max(follow_speed(gap + planned * dt));
+            let vsafe = new_speed.max(follow_speed(gap + (planned - vsafe1) * dt));
+            self.advise(f, vsafe);
+        } else if dv > 0.0 && dv * remaining > secure - decel_gap + 0.1 {
+            // Braking by its decel once opens the gap in time: it helps.
+            self.advise(f, new_speed);
+        } else if !left && !self.congested(f) {
+            // The follower may not overtake `v` on the right (`avoidOvertakeRight`): it
+            // slows down behind it.
+            self.advise(f, new_speed.max(HELP_OVERTAKE));
+        } else {
+            let mut vhelp = vf.max(s + HELP_OVERTAKE);
+            let long_lane = self.net.lanes[self.v.lane[v] as usize].length > MAX_ONRAMP_LENGTH;
+            if vf > s && (!left || long_lane) {
+                // Let the follower slow down so that a later one may be slow enough to
+                // help.
+                vhelp = new_speed.max(s + HELP_OVERTAKE);
+                if (vf - s) / bf < remaining {
                     self.advise(f, vhelp);
-                    // It is supposed to overtake: slow down smoothly to allow it.
-                    let over = gap
-                        + self.v.length[v]
-                        + self.v.min_gap[v]
-                        + self.v.length[f]
-                        + krauss::secure_gap(s, vhelp, b, bf, self.v.tau[v], dt);
-                    self.advise(v, (vhelp - over / remaining).max(s - b * dt));
+                    return;
                 }
             }
+            self.advise(f, vhelp);
+            // It is supposed to overtake: slow down smoothly to allow it.
+            let over = gap
+                + self.v.length[v]
+                + self.v.min_gap[v]
+                + self.v.length[f]
+                + krauss::secure_gap(planned, vhelp, b, bf, tau, dt);
+            self.advise(v, (vhelp - over / remaining).max(s - b * dt));
         }
     }
 
-    fn builtin_decide(&mut self, v: usize) {
+    /// LC2013 `slowDownForBlocked`: a slow vehicle (below `decel` m/s) behind a vehicle
+    /// `w` that is blocked from an urgent change (on the lane it would change to) keeps
+    /// a gap behind it, to let it in.
+    fn slow_down_for_blocked(&mut self, v: usize, w: u32) {
+        if w == NONE || w as usize == v {
+            return;
+        }
+        let w = w as usize;
+        let gap = self.v.pos[w] - self.v.length[w] - self.v.pos[v] - self.v.min_gap[v];
+        if gap > POSITION_EPS && self.v.speed[v] < self.v.decel[v] {
+            let (b, tau, dt) = (self.v.decel[v], self.v.tau[v], self.dt);
+            let vs = krauss::safe_speed(
+                gap - POSITION_EPS,
+                self.v.speed[w],
+                b,
+                self.v.decel[w],
+                tau,
+                dt,
+            );
+            self.advise(v, vs);
+        }
+    }
+
+    /// `blocked`: per lane of the edge (index), the last and the first vehicle blocked
+    /// from an urgent change in this phase (`MSLaneChanger`'s `lastBlocked`,
+    /// `firstBlocked`).
+    fn builtin_decide(&mut self, v: usize, blocked: &mut [(u32, u32); 64]) {
         let lane = self.v.lane[v];
         if self.is_internal(lane) || self.v.res[v] != NONE {
             return;
@@ -463,11 +584,22 @@ impl Simulation {
                 continue;
             };
             let tl = first + nk;
+            // A lane closed beside the vehicle is not considered at all (SUMO closes the
+            // lane's edge piece: `MSLaneChanger::change` asks the model only about lanes
+            // that allow the vehicle).
+            if self.closed_beside(tl, p) {
+                continue;
+            }
+            let (last_b, first_b) = blocked[nk as usize];
+            self.slow_down_for_blocked(v, last_b);
+            if first_b != last_b {
+                self.slow_down_for_blocked(v, first_b);
+            }
             let neigh_d = usable(nk);
             let la_dist = la_speed * LOOK_FORWARD * if right { 1.0 } else { 2.0 } + 2.0 * lwg;
             let to_best = (right && best_off < 0) || (!right && best_off > 0);
             if to_best {
-                let usable = cur_d - p - self.occupation(first + best);
+                let usable = cur_d - p - self.occupation(first + best, p);
                 let lanes = best_off.unsigned_abs() as f64;
                 if usable / lanes < la_dist {
                     // Urgent strategic change.
@@ -477,13 +609,54 @@ impl Simulation {
                             let remaining =
                                 ((cur_d - p) / la_speed.max(1e-6) / lanes / URGENCY).max(dt);
                             self.cooperate(v, tl, r, remaining, cur_d - p);
+                            let bl = &mut blocked[idx as usize];
+                            bl.0 = v as u32;
+                            if bl.1 == NONE {
+                                bl.1 = v as u32;
+                            }
                             return;
                         }
                     }
                 }
-            } else {
+            }
+            // Not urgent. No overtaking on the right of an uncongested road (VARIANT_20,
+            // noOvertakeRight): a slower leader on the left lane caps the speed (advice)
+            // and, shortly before it would have to brake for it, adds an impulse to
+            // change left behind it.
+            let mut this_cap = f64::INFINITY;
+            let mut avoid_overtake_right = false;
+            if !right && !self.congested(v) {
+                if let Some(nl) = self.leader_on(v, tl) {
+                    let (b, tau) = (self.v.decel[v], self.v.tau[v]);
+                    let vmax = self.v.vmax[v].min(self.net.lanes[lane as usize].speed);
+                    let nl_vmax = self.v.vmax[nl].min(self.net.lanes[tl as usize].speed);
+                    let (vl, bl) = (self.v.speed[nl], self.v.decel[nl]);
+                    let dv = (vmax - nl_vmax).max(s - vl);
+                    if dv > 0.0 {
+                        let g = self.v.pos[nl] - self.v.length[nl] - p - self.v.min_gap[v];
+                        let v_max_decel = (s - b * dt).max(0.0);
+                        let v_follow = krauss::safe_speed(g, vl, b, bl, tau, dt);
+                        let mut v_safe = if v_follow >= v_max_decel {
+                            v_follow
+                        } else {
+                            v_max_decel.max(vl - HELP_OVERTAKE)
+                        };
+                        if self.v.spg[v] < SPEED_GAIN_THRESHOLD_LEFT {
+                            v_safe = v_safe.max(vl);
+                        }
+                        this_cap = v_safe;
+                        self.advise(v, v_safe);
+                        let v_future = krauss::safe_speed(g - dv * 8.0, vl, b, bl, tau, dt);
+                        if v_future < v_safe {
+                            self.v.spg[v] += dt * dv / vmax.max(RELGAIN_NORMALIZATION_MIN_SPEED);
+                            avoid_overtake_right = true;
+                        }
+                    }
+                }
+            }
+            if !to_best {
                 // Could it come back in time? (`currentDistDisallows`)
-                let max_jam = self.occupation(tl).max(self.occupation(lane));
+                let max_jam = self.occupation(tl, p).max(self.occupation(lane, p));
                 let left_place = (neigh_d - p - max_jam).max(0.0);
                 let need = (best_off.unsigned_abs() + 2) as f64;
                 if (best_off != 0 && left_place / need < la_dist)
@@ -493,8 +666,37 @@ impl Simulation {
                 }
             }
             // The same for both directions (nothing it reads changes in between).
-            let this_v = *this_v.get_or_insert_with(|| self.achievable(v, lane, cur_d));
+            let this_v = this_v
+                .get_or_insert_with(|| self.achievable(v, lane, cur_d))
+                .min(this_cap);
             let neigh_v = self.achievable(v, tl, neigh_d);
+            // Make room for a blocked strategic changer behind which `v` is the blocking
+            // follower, by changing away in the changer's direction, unless inconvenient
+            // (`amBlockingFollowerPlusNB`, cooperative; inconvenience from the opposite
+            // speed-gain wish or a slower neighbour lane).
+            if self.v.lc_coop[v] == if right { -1 } else { 1 } {
+                let spg = self.v.spg[v];
+                let wish = if right {
+                    spg / SPEED_GAIN_THRESHOLD_RIGHT
+                } else {
+                    -spg / SPEED_GAIN_THRESHOLD_LEFT
+                };
+                let slower = if this_v == 0.0 {
+                    0.0
+                } else {
+                    (this_v - neigh_v) / this_v.max(neigh_v)
+                };
+                let inconvenient = wish.max(slower).min(1.0) > COOPERATIVE_PARAM;
+                let lanes = (best_off.unsigned_abs() + 1) as f64;
+                // SUMO counts a change between two best lanes as towards the best lane.
+                let both_best = best_off == 0 && is_best(nk);
+                if !inconvenient && (to_best || both_best || neigh_d / lanes > la_dist) {
+                    if self.try_change(v, tl).is_ok() {
+                        return;
+                    }
+                    continue;
+                }
+            }
             let rel = (neigh_v - this_v) / neigh_v.max(RELGAIN_NORMALIZATION_MIN_SPEED);
             let vmax = self.v.vmax[v].min(self.net.lanes[lane as usize].speed);
             let spg = &mut self.v.spg[v];
@@ -543,7 +745,9 @@ impl Simulation {
                     *spg += dt * rel;
                 }
                 let spg = *spg;
-                want = spg > SPEED_GAIN_THRESHOLD_LEFT && rel > 1e-9 && neigh_d / s.max(0.1) > 20.0;
+                want = spg > SPEED_GAIN_THRESHOLD_LEFT
+                    && (rel > 1e-9 || avoid_overtake_right)
+                    && neigh_d / s.max(0.1) > 20.0;
                 want |= to_best && rel >= 0.0 && spg > 0.0;
             }
             if want && self.try_change(v, tl).is_ok() {
@@ -560,20 +764,38 @@ impl Simulation {
                 continue;
             }
             scratch.clear();
-            for l in e.first_lane..e.first_lane + e.lane_count {
-                self.lane_occ[l as usize] = self.lane_q[l as usize]
-                    .iter()
-                    .map(|&w| self.v.length[w as usize] + self.v.min_gap[w as usize])
-                    .sum();
-                scratch.extend(
-                    self.lane_q[l as usize]
-                        .iter()
-                        .copied()
-                        .filter(|&v| self.v.lc_model[v as usize] == LaneChangeModel::Builtin),
-                );
+            let (first, n) = (e.first_lane, e.lane_count);
+            // SUMO's changer takes the vehicles front to back over all lanes of the edge
+            // (`MSLaneChanger::findCandidate`: the frontmost next vehicle of any lane;
+            // ties: the rightmost lane), so that a blocking follower hears of the changer
+            // ahead in the same phase. A merge of the lanes' queues (front first).
+            let mut next = [0usize; 64];
+            loop {
+                let mut pick: Option<(u32, f64)> = None;
+                for k in 0..n {
+                    let q = &self.lane_q[(first + k) as usize];
+                    if let Some(&w) = q.get(next[k as usize]) {
+                        let pw = self.v.pos[w as usize];
+                        if pick.is_none_or(|(_, pp)| pw > pp) {
+                            pick = Some((k, pw));
+                        }
+                    }
+                }
+                let Some((k, _)) = pick else {
+                    break;
+                };
+                let w = self.lane_q[(first + k) as usize][next[k as usize]];
+                next[k as usize] += 1;
+                if self.v.lc_model[w as usize] == LaneChangeModel::Builtin {
+                    scratch.push(w);
+                }
             }
             for &v in &scratch {
-                self.builtin_decide(v as usize);
+                self.v.lc_coop[v as usize] = 0;
+            }
+            let mut blocked = [(NONE, NONE); 64];
+            for &v in &scratch {
+                self.builtin_decide(v as usize, &mut blocked);
             }
         }
         self.scratch = scratch;
