@@ -523,6 +523,12 @@ impl Simulation {
         self.jn.release(&self.net, &mut self.v, v);
     }
 
+    /// Whether follower `f` may have a vehicle at speed `s` (comfortable deceleration
+    /// `b_l`) `gap` m ahead (`insert::follower_ok`).
+    pub(crate) fn follower_ok(&self, f: usize, gap: f64, s: f64, b_l: f64) -> bool {
+        insert::follower_ok(&self.v, self.dt, f, gap, s, b_l, 1.0 / b_l)
+    }
+
     /// Whether vehicle `v` fits at front position `p` on `lane` at speed `s`
     /// (`insert::fits_at`).
     pub(crate) fn fits_at(
