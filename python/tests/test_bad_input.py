@@ -64,10 +64,54 @@ def test_action_out_of_range(env, bad):
     assert env.step_count == 0
 
 
+INTS = [np.int8, np.int16, np.int32, np.int64, np.uint8, np.uint16, np.uint32, np.uint64]
+
+
+@pytest.mark.parametrize("dtype", INTS)
+@pytest.mark.parametrize("layout", ["contiguous", "strided", "byteswapped", "unaligned"])
+def test_out_of_range_in_every_dtype_and_layout(env, dtype, layout):
+    """Every integer width is range-checked in place (contiguous, aligned, native byte
+    order) or through a conversion (the other layouts), with the same message: the first
+    bad entry's value, copy and slot."""
+    info = np.iinfo(dtype)
+    bads = [3, info.max] + ([-1, info.min] if info.min < 0 else [])
+    for bad in bads:
+        a = np.zeros(30, dtype)
+        a[7] = 2  # in range: fine
+        a[9] = bad
+        a[20] = 3  # a later bad entry: the message names the first
+        a = relayout(a, layout)
+        with pytest.raises(ValueError, match=rf"^action {bad} of copy 0 slot 9 is out of range: actions are 0\.\.3 "):
+            env.step(a)
+    assert env.step_count == 0  # refused steps leave the env untouched
+    good = relayout(np.arange(30, dtype=dtype) % 3, layout)
+    env.step(good)
+    assert env.step_count == 1
+
+
+def relayout(a, layout):
+    """`a` (1-D) as an array of the same values in another memory layout."""
+    if layout == "strided":
+        b = np.zeros(2 * len(a), a.dtype)
+        b[::2] = a
+        return b[::2]
+    if layout == "byteswapped":
+        return a.astype(a.dtype.newbyteorder())
+    if layout == "unaligned":
+        if a.dtype.itemsize == 1:
+            return a
+        raw = np.zeros(a.nbytes + 1, np.uint8)[1:]
+        b = raw.view(a.dtype)
+        b[:] = a
+        assert not b.flags.aligned
+        return b
+    return a
+
+
 def test_uint64_beyond_int64(env):
     a = np.zeros(30, np.uint64)
     a[0] = 2**63 + 5
-    with pytest.raises(ValueError, match="out of range"):
+    with pytest.raises(ValueError, match=f"action {2**63 + 5} of copy 0 slot 0 is out of range"):
         env.step(a)
 
 

@@ -126,6 +126,28 @@ def test_vec_env_reset_seed_restarts_the_seed_stream():
     assert np.array_equal(a.obs, b.obs) and a.obs.shape == (2, a.num_slots, a.obs_dim)
 
 
+@pytest.mark.parametrize("dtype", [np.int64, np.uint32, np.int8])
+def test_actions_in_any_memory_order(dtype):
+    """[K, S] actions are read by position whatever their memory layout: Fortran order,
+    a transposed view and a strided view drive the same episode as a C-ordered copy."""
+    cfg = SMALL["intersection"]
+    envs = [pherl.VecEnv(cfg, 3, seed=2) for _ in range(4)]
+    for v in envs:
+        v.reset()
+    rng = np.random.default_rng(3)
+    for _ in range(200):
+        a = rng.integers(0, envs[0].action_count, (3, envs[0].num_slots)).astype(dtype)
+        wide = np.zeros((3, 2 * a.shape[1]), dtype)
+        wide[:, ::2] = a
+        layouts = [a, np.asfortranarray(a), np.ascontiguousarray(a.T).T, wide[:, ::2]]
+        for v, x in zip(envs, layouts):
+            assert np.array_equal(x, a)
+            v.step(x)
+        for v in envs[1:]:
+            assert np.array_equal(v.obs, envs[0].obs)
+            assert np.array_equal(v.reward, envs[0].reward)
+
+
 def test_step_releases_the_gil():
     """A Python thread keeps running while another thread is inside VecEnv.step."""
     v = pherl.VecEnv(SCENARIOS["grid"], 4, threads=2)

@@ -7,11 +7,12 @@
 //! previous one (zeroed). Every other row is zero in pherl's `StepOut` and stays zero.
 
 use numpy::{
-    Element, PyArrayDescrMethods, PyArrayDyn, PyArrayMethods, PyUntypedArray, PyUntypedArrayMethods,
+    Element, PyArrayDescrMethods, PyArrayDyn, PyUntypedArray, PyUntypedArrayMethods, npyffi,
 };
 use pherl_env::{EnvSpec, StepOut};
 use pyo3::exceptions::{PyRuntimeError, PyTypeError, PyValueError};
 use pyo3::prelude::*;
+use pyo3::types::IntoPyDict;
 
 /// The output arrays of an `Env` (`lead = []`) or a `VecEnv` (`lead = [K]`).
 pub struct Arrays {
@@ -77,44 +78,58 @@ pub struct Views<'a> {
 /// Not through rust-numpy's borrow tracking, which costs about as much per step as a
 /// small scenario's whole step: the arrays belong to the env, are read-only to Python,
 /// and only this crate writes them, only while it holds `&mut` of the env (so never twice
-/// at once). What Python could still change in place is checked: contiguity and the
-/// element count (a reshape or retype in place).
+/// at once). What Python could still change in place is checked, from the array's own
+/// fields every call (a few loads): contiguity and the element count (a reshape or
+/// retype in place; `resize`, which can move the data, changes the count or is refused
+/// by NumPy while the env holds a reference).
 #[allow(clippy::mut_from_ref)] // the data is the NumPy array's, not the `Py` handle's
 fn slice<'a, T: Element>(
-    py: Python<'_>,
     a: &'a Py<PyArrayDyn<T>>,
     len: usize,
     what: &str,
 ) -> PyResult<&'a mut [T]> {
-    let b = a.bind_borrowed(py);
-    // SAFETY: see above; the slice lives no longer than our reference to the array, and
-    // Rust holds no other reference into its data while it is used.
-    match unsafe { b.as_slice_mut() } {
-        Ok(s) if s.len() == len => Ok(unsafe { &mut *(s as *mut [T]) }),
-        _ => Err(PyRuntimeError::new_err(format!(
+    // SAFETY: `a` is a live NumPy array (we hold a reference); its struct is read while
+    // attached (`views` takes `Python`), and nothing else runs meanwhile.
+    let raw = unsafe { &*npyffi::_PyArray_GET_ITEM_DATA(a.as_ptr().cast()) };
+    let contiguous = raw.flags & (npyffi::NPY_ARRAY_C_CONTIGUOUS | npyffi::NPY_ARRAY_F_CONTIGUOUS);
+    let nd = usize::try_from(raw.nd).unwrap_or(0);
+    // SAFETY: `dimensions` holds `nd` entries (NumPy's invariant).
+    let dims: &[npyffi::npy_intp] = if nd == 0 {
+        &[]
+    } else {
+        unsafe { std::slice::from_raw_parts(raw.dimensions, nd) }
+    };
+    let count = dims.iter().map(|&d| d as usize).product::<usize>();
+    if contiguous == 0 || count != len || raw.data.is_null() {
+        return Err(PyRuntimeError::new_err(format!(
             "cannot write the `{what}` array: it was changed (reshaped or retyped in \
              place); it must stay as the env made it"
-        ))),
+        )));
     }
+    // SAFETY: see above: `len` contiguous elements of `T` (the dtype the env made it
+    // with; a retype in place to another size changes the count), and Rust holds no
+    // other reference into the data while the slice is used.
+    Ok(unsafe { std::slice::from_raw_parts_mut(raw.data.cast::<T>(), len) })
 }
 
 impl Arrays {
-    /// Views for `copies` copies of `spec`.
-    pub fn views(&self, py: Python<'_>, spec: &EnvSpec, copies: usize) -> PyResult<Views<'_>> {
+    /// Views for `copies` copies of `spec` (`_py`: the arrays' fields are read while
+    /// attached).
+    pub fn views(&self, _py: Python<'_>, spec: &EnvSpec, copies: usize) -> PyResult<Views<'_>> {
         let s = spec.num_slots * copies;
         let d = spec.observation.dim();
         let a = spec.action_count;
         Ok(Views {
-            obs: slice(py, &self.obs, s * d, "obs")?,
-            action_mask: slice(py, &self.action_mask, s * a, "action_mask")?,
-            action_pheromone: slice(py, &self.action_pheromone, s * a, "action_pheromone")?,
-            active: slice(py, &self.active, s, "active")?,
-            reward: slice(py, &self.reward, s, "reward")?,
-            terminated: slice(py, &self.terminated, s, "terminated")?,
-            truncated: slice(py, &self.truncated, s, "truncated")?,
-            episode_done: slice(py, &self.episode_done, copies, "episode_done")?,
-            just_reset: slice(py, &self.just_reset, copies, "just_reset")?,
-            step_count: slice(py, &self.step_count, copies, "step_count")?,
+            obs: slice(&self.obs, s * d, "obs")?,
+            action_mask: slice(&self.action_mask, s * a, "action_mask")?,
+            action_pheromone: slice(&self.action_pheromone, s * a, "action_pheromone")?,
+            active: slice(&self.active, s, "active")?,
+            reward: slice(&self.reward, s, "reward")?,
+            terminated: slice(&self.terminated, s, "terminated")?,
+            truncated: slice(&self.truncated, s, "truncated")?,
+            episode_done: slice(&self.episode_done, copies, "episode_done")?,
+            just_reset: slice(&self.just_reset, copies, "just_reset")?,
+            step_count: slice(&self.step_count, copies, "step_count")?,
         })
     }
 }
@@ -137,36 +152,52 @@ impl Views<'_> {
         let obs = &mut self.obs[i * s * d..(i + 1) * s * d];
         let mask = &mut self.action_mask[i * s * a..(i + 1) * s * a];
         let aph = &mut self.action_pheromone[i * s * a..(i + 1) * s * a];
-        // Slots in blocks of 8: a block where no slot is live now or was live at the last
-        // step is skipped with four word tests (an episode's live slots are few and
-        // clustered: vehicles get slots in insertion order).
-        let mut j0 = 0;
-        while j0 < s {
-            let j1 = (j0 + 8).min(s);
-            let busy = full
-                || any_set(&out.active[j0..j1])
-                || any_set(&out.terminated[j0..j1])
-                || any_set(&out.truncated[j0..j1])
-                || any_set(&live[j0..j1]);
-            if busy {
-                for j in j0..j1 {
-                    let now = out.active[j] || out.terminated[j] || out.truncated[j];
-                    if now || live[j] || full {
-                        // rows of slots that are not live are zero in `out`
-                        obs[j * d..(j + 1) * d].copy_from_slice(&out.obs[j * d..(j + 1) * d]);
-                        for (m, &b) in mask[j * a..(j + 1) * a]
-                            .iter_mut()
-                            .zip(&out.action_mask[j * a..(j + 1) * a])
-                        {
-                            *m = i8::from(b);
-                        }
-                        aph[j * a..(j + 1) * a]
-                            .copy_from_slice(&out.action_pheromone[j * a..(j + 1) * a]);
+        // Copies the rows of slots `lo..hi` (rows of slots that are not live are zero in
+        // `out`, so a run of slots is copied whole whatever its slots' state).
+        let mut rows = |lo: usize, hi: usize| {
+            obs[lo * d..hi * d].copy_from_slice(&out.obs[lo * d..hi * d]);
+            mask[lo * a..hi * a].copy_from_slice(as_i8(&out.action_mask[lo * a..hi * a]));
+            aph[lo * a..hi * a].copy_from_slice(&out.action_pheromone[lo * a..hi * a]);
+        };
+        let (act, term, trunc) = (
+            as_u8(&out.active),
+            as_u8(&out.terminated),
+            as_u8(&out.truncated),
+        );
+        // SAFETY: as in `as_u8`; only 0 or 1 (an OR of flags) is stored below.
+        let live = unsafe { std::slice::from_raw_parts_mut(live.as_mut_ptr().cast::<u8>(), s) };
+        if full {
+            rows(0, s);
+            for (j, l) in live.iter_mut().enumerate() {
+                *l = act[j] | term[j] | trunc[j];
+            }
+        } else {
+            // Slots in blocks of 8, one word per flag array: a block where no slot is
+            // live now or was live at the last step is skipped with four loads (an
+            // episode's live slots are few and clustered: vehicles get slots in
+            // insertion order), and each run of busy blocks is copied in one go.
+            let blocks = s.div_ceil(8);
+            let mut run = None;
+            for k in 0..=blocks {
+                let busy = k < blocks && {
+                    let r = k * 8..(k * 8 + 8).min(s);
+                    let now =
+                        word(&act[r.clone()]) | word(&term[r.clone()]) | word(&trunc[r.clone()]);
+                    let busy = now | word(&live[r.clone()]) != 0;
+                    if busy {
+                        set_word(&mut live[r], now);
                     }
-                    live[j] = now;
+                    busy
+                };
+                match (busy, run) {
+                    (true, None) => run = Some(k * 8),
+                    (false, Some(lo)) => {
+                        rows(lo, (k * 8).min(s));
+                        run = None;
+                    }
+                    _ => {}
                 }
             }
-            j0 = j1;
         }
         self.active[i * s..(i + 1) * s].copy_from_slice(&out.active);
         self.reward[i * s..(i + 1) * s].copy_from_slice(&out.reward);
@@ -178,20 +209,45 @@ impl Views<'_> {
     }
 }
 
-/// Reads `obj` (any integer array-like of one of `shapes`) into `buf`, checking every
-/// entry against `0..action_count`. `slots` is the number of slots per copy (for the
-/// error message's copy/slot position).
-/// Whether any of (at most 8) flags is set, as one word test.
-#[inline]
-fn any_set(flags: &[bool]) -> bool {
-    debug_assert!(flags.len() <= 8);
-    let mut word = [0u8; 8];
-    for (w, &f) in word.iter_mut().zip(flags) {
-        *w = u8::from(f);
-    }
-    u64::from_ne_bytes(word) != 0
+/// The mask's bools as `i8` (the array's dtype): the same bytes, 0 or 1.
+fn as_i8(b: &[bool]) -> &[i8] {
+    // SAFETY: `bool` and `i8` have the same size and alignment, and 0 and 1 are `i8`s.
+    unsafe { std::slice::from_raw_parts(b.as_ptr().cast::<i8>(), b.len()) }
 }
 
+/// The flags as bytes (0 or 1).
+fn as_u8(b: &[bool]) -> &[u8] {
+    // SAFETY: as in `as_i8`.
+    unsafe { std::slice::from_raw_parts(b.as_ptr().cast::<u8>(), b.len()) }
+}
+
+/// Up to 8 flag bytes as one little-endian word (byte `j` is flag `j`).
+#[inline(always)]
+fn word(x: &[u8]) -> u64 {
+    match <[u8; 8]>::try_from(x) {
+        Ok(w) => u64::from_le_bytes(w),
+        Err(_) => x
+            .iter()
+            .enumerate()
+            .fold(0, |w, (j, &b)| w | u64::from(b) << (8 * j)),
+    }
+}
+
+/// Stores the first `x.len()` (at most 8) bytes of `w` into `x` (the inverse of `word`).
+#[inline(always)]
+fn set_word(x: &mut [u8], w: u64) {
+    match <&mut [u8; 8]>::try_from(&mut *x) {
+        Ok(x) => *x = w.to_le_bytes(),
+        Err(_) => {
+            for (j, b) in x.iter_mut().enumerate() {
+                *b = (w >> (8 * j)) as u8;
+            }
+        }
+    }
+}
+
+/// Reads `obj` (any integer array-like of one of `shapes`) into `buf`, checking every
+/// entry against `0..spec.action_count` (the error names the entry's copy and slot).
 pub fn read_actions(
     obj: &Bound<'_, PyAny>,
     shapes: &[&[usize]],
@@ -229,9 +285,9 @@ pub fn read_actions(
             arr.shape()
         )));
     }
-    let n = spec.action_count as i64;
-    let slots = spec.num_slots.max(1);
-    let bad = |j: usize, v: i64| {
+    let n = spec.action_count as u64;
+    let bad = |j: usize, v: &dyn std::fmt::Display| {
+        let slots = spec.num_slots.max(1);
         let names = spec.action_names.join(", ");
         PyValueError::new_err(format!(
             "action {v} of copy {} slot {} is out of range: actions are 0..{} ({names}); \
@@ -242,33 +298,124 @@ pub fn read_actions(
             spec.neutral_action
         ))
     };
-    if arr.is_contiguous() && dtype.is_equiv_to(&numpy::dtype::<u32>(py)) {
-        let a = arr.cast::<PyArrayDyn<u32>>()?;
-        // SAFETY: read while holding the GIL, into our own buffer, before anything else
-        // runs; nothing in Rust writes this array.
-        let src = unsafe { a.as_slice() }.map_err(|e| PyValueError::new_err(e.to_string()))?;
-        for (j, (b, &v)) in buf.iter_mut().zip(src).enumerate() {
-            if i64::from(v) >= n {
-                return Err(bad(j, i64::from(v)));
+    if let Some(r) = read_in_place(&arr, n, buf, &bad) {
+        return r;
+    }
+    // Anything else (strided, Fortran order, byte-swapped, unaligned): a C-ordered copy of
+    // native byte order, same width (NumPy's fresh arrays are aligned), read in place.
+    let native = dtype.call_method1("newbyteorder", ("=",))?;
+    let kwargs = [
+        ("dtype", native.into_any()),
+        ("order", "C".into_pyobject(py)?.into_any()),
+    ]
+    .into_py_dict(py)?;
+    let copy = py
+        .import("numpy")?
+        .getattr("array")?
+        .call((&arr,), Some(&kwargs))?
+        .cast_into::<PyUntypedArray>()
+        .map_err(|_| PyTypeError::new_err("actions: numpy.array did not give an array"))?;
+    read_in_place(&copy, n, buf, &bad).unwrap_or_else(|| {
+        Err(PyRuntimeError::new_err(
+            "actions: a C-ordered native copy of the array could not be read",
+        ))
+    })
+}
+
+/// Reads `arr` (an integer array of `buf.len()` elements) into `buf`, range-checked
+/// against `0..n`, if it can be read in place: C-contiguous, aligned, of native byte
+/// order (as NumPy makes arrays); `None` otherwise. One branch-free pass converts and
+/// checks every entry (a negative value is out of range too); only the error path looks
+/// for the first bad entry, for its message.
+fn read_in_place(
+    arr: &Bound<'_, PyUntypedArray>,
+    n: u64,
+    buf: &mut [u32],
+    bad: &dyn Fn(usize, &dyn std::fmt::Display) -> PyErr,
+) -> Option<PyResult<()>> {
+    // SAFETY: `arr` is a live NumPy array; its fields are read while attached.
+    let raw = unsafe { &*npyffi::_PyArray_GET_ITEM_DATA(arr.as_array_ptr()) };
+    let dtype = arr.dtype();
+    let aligned = npyffi::NPY_ARRAY_C_CONTIGUOUS | npyffi::NPY_ARRAY_ALIGNED;
+    if raw.flags & aligned != aligned
+        || dtype.is_native_byteorder() == Some(false)
+        || arr.len() != buf.len()
+    {
+        return None;
+    }
+    let data = raw.data as *const u8;
+    let len = buf.len();
+    // SAFETY: the array holds `len` elements of the width matched below, contiguous and
+    // aligned (checked above); read while attached, before anything else runs, into our
+    // own buffer; nothing in Rust writes this array.
+    macro_rules! read {
+        ($t:ty) => {{
+            let src = unsafe { std::slice::from_raw_parts(data as *const $t, len) };
+            if copy_checked(src, buf, n) {
+                return Some(Ok(()));
             }
-            *b = v;
-        }
-        return Ok(());
+            let j = src
+                .iter()
+                .position(|&v| !(0..n as i128).contains(&(v as i128)))
+                .unwrap_or(0);
+            Some(Err(bad(j, &src[j])))
+        }};
     }
-    let a64 = if arr.is_contiguous() && dtype.is_equiv_to(&numpy::dtype::<i64>(py)) {
-        arr.clone().into_any()
-    } else {
-        py.import("numpy")?
-            .call_method1("ascontiguousarray", (&arr, "int64"))?
-    };
-    let a = a64.cast::<PyArrayDyn<i64>>()?;
-    // SAFETY: as above.
-    let src = unsafe { a.as_slice() }.map_err(|e| PyValueError::new_err(e.to_string()))?;
-    for (j, (b, &v)) in buf.iter_mut().zip(src).enumerate() {
-        if v < 0 || v >= n {
-            return Err(bad(j, v));
-        }
-        *b = v as u32;
+    match (dtype.kind(), dtype.itemsize()) {
+        (b'u', 1) => read!(u8),
+        (b'u', 2) => read!(u16),
+        (b'u', 4) => read!(u32),
+        (b'u', 8) => read!(u64),
+        (b'i', 1) => read!(i8),
+        (b'i', 2) => read!(i16),
+        (b'i', 4) => read!(i32),
+        (b'i', 8) => read!(i64),
+        _ => None,
     }
-    Ok(())
+}
+
+/// An integer element type of an actions array.
+trait ActionInt: Copy {
+    /// The value's high and low 32 bits as unsigned (two's complement: a negative value
+    /// has high bits set, or a low part of at least 2^31 for the narrow types), so that
+    /// `v` is in `0..n` (`n` < 2^31) exactly when `high == 0 && low < n`: 32-bit
+    /// operations only, which vectorise on every x86-64.
+    fn split(self) -> (u32, u32);
+}
+macro_rules! narrow_int {
+    ($($t:ty),*) => {$(
+        impl ActionInt for $t {
+            #[inline(always)]
+            fn split(self) -> (u32, u32) {
+                (0, self as i64 as u32)
+            }
+        }
+    )*};
+}
+narrow_int!(u8, u16, u32, i8, i16, i32);
+impl ActionInt for u64 {
+    #[inline(always)]
+    fn split(self) -> (u32, u32) {
+        ((self >> 32) as u32, self as u32)
+    }
+}
+impl ActionInt for i64 {
+    #[inline(always)]
+    fn split(self) -> (u32, u32) {
+        (self as u64).split()
+    }
+}
+
+/// Copies `src` into `buf` as `u32`; whether every entry was in `0..n` (`n` < 2^31).
+/// Branch-free, so that the loop vectorises; `buf` holds garbage where it returns false.
+#[inline]
+fn copy_checked<T: ActionInt>(src: &[T], buf: &mut [u32], n: u64) -> bool {
+    let n = n.min(i32::MAX as u64) as u32;
+    let mut bad = 0u32;
+    for (b, &v) in buf.iter_mut().zip(src) {
+        let (high, low) = v.split();
+        bad |= high | u32::from(low >= n);
+        *b = low;
+    }
+    bad == 0
 }
