@@ -33,8 +33,10 @@ keep** (``env.obs.copy()``). Do not resize or retype them, and do not read them 
 another thread while ``step`` runs (it releases the GIL).
 
 Actions are an integer array of shape ``[K, S]`` (or ``[K * S]``; ``[S]`` for ``Env``),
-any integer dtype; every entry must be in ``0..A`` (give empty slots
-``spec()["neutral_action"]``). An illegal action (mask 0) is executed as the neutral
+any integer dtype, read by position whatever their memory layout; every entry must be in
+``0..A`` (give empty slots ``spec()["neutral_action"]``). A C-contiguous array of native
+byte order (what NumPy makes) is read in place, without a copy; any other array-like is
+converted first. An illegal action (mask 0) is executed as the neutral
 action and penalised (thesis §5.4.3).
 
 Slots: slot ``s`` is vehicle ``s`` of the demand. An agent exists from the step its

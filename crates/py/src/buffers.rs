@@ -176,19 +176,33 @@ impl Views<'_> {
             // live now or was live at the last step is skipped with four loads (an
             // episode's live slots are few and clustered: vehicles get slots in
             // insertion order), and each run of busy blocks is copied in one go.
-            let blocks = s.div_ceil(8);
-            let mut run = None;
-            for k in 0..=blocks {
-                let busy = k < blocks && {
-                    let r = k * 8..(k * 8 + 8).min(s);
-                    let now =
-                        word(&act[r.clone()]) | word(&term[r.clone()]) | word(&trunc[r.clone()]);
-                    let busy = now | word(&live[r.clone()]) != 0;
+            let n8 = s / 8 * 8;
+            let (live8, live_tail) = live.split_at_mut(n8);
+            let blocks = act[..n8]
+                .chunks_exact(8)
+                .zip(term[..n8].chunks_exact(8))
+                .zip(trunc[..n8].chunks_exact(8))
+                .zip(live8.chunks_exact_mut(8))
+                .map(|(((a, t), r), l)| {
+                    let now = word(a) | word(t) | word(r);
+                    let busy = now | word(l) != 0;
                     if busy {
-                        set_word(&mut live[r], now);
+                        set_word(l, now);
                     }
                     busy
-                };
+                });
+            // the last, partial block (when `s` is not a multiple of 8)
+            let tail = (n8 < s).then(|| {
+                let now = word(&act[n8..]) | word(&term[n8..]) | word(&trunc[n8..]);
+                let busy = now | word(live_tail) != 0;
+                if busy {
+                    set_word(live_tail, now);
+                }
+                busy
+            });
+            let mut run = None;
+            // a final `false` closes a run that reaches the last block
+            for (k, busy) in blocks.chain(tail).chain([false]).enumerate() {
                 match (busy, run) {
                     (true, None) => run = Some(k * 8),
                     (false, Some(lo)) => {
