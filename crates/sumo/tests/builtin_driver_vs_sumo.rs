@@ -99,11 +99,11 @@ fn highway_matches_sumo() {
 
 /// Highway with one lane closed over 450–750 m from t = 10 s: last arrival, trip
 /// duration, depart delay, lane changes within a factor 2 and no emergency brakes. Not
-/// reached: waiting (measured 0.10 s per vehicle vs SUMO's 0.03 s, 50 vs 17
-/// vehicle-seconds over the 5 seeds; was 0.78 s before LC2013's overtaking decision,
-/// cooperative changes and no-overtaking-on-the-right rule: then the merging pairs
-/// braked side by side to a halt near the insertion point). Both now queue briefly in
-/// the last 100 m before the closure; pherl's queues there are longer. Not asserted.
+/// reached: waiting (measured 0.07 s per vehicle vs SUMO's 0.03 s; was 0.78 s before
+/// LC2013's overtaking decision, cooperative changes, no-overtaking-on-the-right rule and
+/// ahead-only occupation: then the merging pairs braked side by side to a halt near the
+/// insertion point). Both now queue briefly in the last 100 m before the closure;
+/// pherl's queues there are longer. Not asserted.
 #[test]
 fn highway_with_blockage_changes_lanes_like_sumo() {
     let c = run(
