@@ -175,6 +175,23 @@ pub(crate) fn look_ahead(
     let net = road.net;
     let (b, tau, mg, dt) = (vs_.decel[v], vs_.tau[v], vs_.min_gap[v], road.dt);
     let ib = vs_.inv_decel[v];
+    // The last vehicle `last` of a lane starting `dist` m ahead: the distance to its
+    // back and the safe speed behind it.
+    let behind = |last: u32, dist: f64| {
+        let l = last as usize;
+        let d = dist + vs_.pos[l] - vs_.length[l];
+        let cap = krauss::safe_speed_r(
+            d - mg,
+            vs_.speed[l],
+            b,
+            vs_.decel[l],
+            ib,
+            vs_.inv_decel[l],
+            tau,
+            dt,
+        );
+        (d, cap)
+    };
     let mut vs = f64::INFINITY;
     let mut hard = f64::INFINITY;
     let mut leader = NONE;
@@ -210,21 +227,8 @@ pub(crate) fn look_ahead(
                 if nc != DEAD {
                     let via = net.connections[nc as usize].via.0 as usize;
                     if let Some(&last) = lanes[via].back() {
-                        let l = last as usize;
-                        let d = dist + vs_.pos[l] - vs_.length[l];
-                        vs = min_nn(
-                            vs,
-                            krauss::safe_speed_r(
-                                d - mg,
-                                vs_.speed[l],
-                                b,
-                                vs_.decel[l],
-                                ib,
-                                vs_.inv_decel[l],
-                                tau,
-                                dt,
-                            ),
-                        );
+                        let (d, cap) = behind(last, dist);
+                        vs = min_nn(vs, cap);
                         if d < hard {
                             hard = d;
                             leader = last;
@@ -241,21 +245,8 @@ pub(crate) fn look_ahead(
             vs = min_nn(vs, (nl.speed * nl.speed + 2.0 * b * dist).sqrt());
         }
         if let Some(&last) = lanes[next as usize].back() {
-            let l = last as usize;
-            let d = dist + vs_.pos[l] - vs_.length[l];
-            vs = min_nn(
-                vs,
-                krauss::safe_speed_r(
-                    d - mg,
-                    vs_.speed[l],
-                    b,
-                    vs_.decel[l],
-                    ib,
-                    vs_.inv_decel[l],
-                    tau,
-                    dt,
-                ),
-            );
+            let (d, cap) = behind(last, dist);
+            vs = min_nn(vs, cap);
             if d < hard {
                 hard = d;
                 leader = last;
