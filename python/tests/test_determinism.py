@@ -106,7 +106,6 @@ def test_python_matches_pherl_eval(pherl_bin, tmp_path, kind, policy):
 def test_dict_api_runs_the_same_episode(kind):
     """The heuristic through PettingZoo's dicts drives the same episode as through the
     batch arrays (the empty steps the dict API runs inside reset/step included)."""
-    pytest.importorskip("pettingzoo")
     from pherl.pettingzoo import parallel_env
 
     seed = run_seed(1, 0)

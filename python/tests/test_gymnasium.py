@@ -7,7 +7,8 @@ import pickle
 import numpy as np
 import pytest
 
-gymnasium = pytest.importorskip("gymnasium")
+# gymnasium is a test requirement (requirements-test.txt): a missing one fails here.
+import gymnasium  # noqa: E402
 
 import pherl  # noqa: E402
 from pherl_cases import SCENARIOS, SMALL  # noqa: E402

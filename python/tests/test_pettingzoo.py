@@ -9,7 +9,7 @@ import warnings
 import numpy as np
 import pytest
 
-pettingzoo = pytest.importorskip("pettingzoo")
+# pettingzoo is a test requirement (requirements-test.txt): a missing one fails here.
 from pettingzoo.test import parallel_api_test, parallel_seed_test  # noqa: E402
 
 import pherl  # noqa: E402
