@@ -265,50 +265,71 @@ impl Simulation {
         }
     }
 
+    /// Rebuilds `occ_prefix` of road lane `lane` from its queue (for
+    /// [`Self::occupation`]): at the start of an edge's decisions and after a change,
+    /// the only events in the phase that move a vehicle in a queue.
+    fn rebuild_occupation(&mut self, lane: u32) {
+        let pre = &mut self.occ_prefix[lane as usize];
+        pre.clear();
+        // The partial sums of `Iterator::sum` over the queue front to back, from its
+        // neutral element (so that each one is bit-identical to that sum).
+        let mut acc: f64 = std::iter::empty::<f64>().sum();
+        pre.push(acc);
+        for &w in &self.lane_q[lane as usize] {
+            acc += self.v.length[w as usize] + self.v.min_gap[w as usize];
+            pre.push(acc);
+        }
+    }
+
     /// Brutto occupation (m) of `lane` ahead of front position `p`: the vehicles there
     /// with their min gaps (SUMO's best-lanes `occupation` as the lane changer sees it:
     /// `dens`, accumulated over the vehicles already taken front to back, plus the
-    /// continuation's `nextOccupation`; on one edge, the vehicles ahead).
-    fn occupation(&self, lane: u32, p: f64) -> f64 {
-        self.lane_q[lane as usize]
-            .iter()
-            .take_while(|&&w| self.v.pos[w as usize] > p)
-            .map(|&w| self.v.length[w as usize] + self.v.min_gap[w as usize])
-            .sum()
+    /// continuation's `nextOccupation`; on one edge, the vehicles ahead). `split` is
+    /// `split_index(lane, p)`; the sum over the vehicles strictly ahead comes from the
+    /// lane's prefix sums (`occ_prefix`, valid during the edge's decisions).
+    fn occupation(&self, lane: u32, p: f64, split: usize) -> f64 {
+        let q = &self.lane_q[lane as usize];
+        // Those at `p` itself (the vehicle, ties) are not ahead: the queue is sorted.
+        let mut i = split;
+        while i > 0 && self.v.pos[q[i - 1] as usize] <= p {
+            i -= 1;
+        }
+        self.occ_prefix[lane as usize][i]
     }
 
-    /// Leader and follower of `v` on `lane` (as if it were there): indices into the store.
-    fn neighbours(&self, v: usize, lane: u32) -> (Option<usize>, Option<usize>) {
-        let p = self.v.pos[v];
+    /// Leader and follower of `v` on `lane` (as if it were there): indices into the
+    /// store; `split` is `split_index(lane, pos of v)`.
+    fn neighbours(&self, v: usize, lane: u32, split: usize) -> (Option<usize>, Option<usize>) {
         let q = &self.lane_q[lane as usize];
-        let i = self.split_index(lane, p);
+        let i = split;
         let lead = (0..i).rev().map(|k| q[k] as usize).find(|&w| w != v);
         let follow = (i..q.len()).map(|k| q[k] as usize).find(|&w| w != v);
         (lead, follow)
     }
 
     /// Leader of `v` on `lane` (as if it were there): [`Self::neighbours`]'s first half,
-    /// without the scan for the follower.
+    /// without the scan for the follower; `split` as there.
     #[inline]
-    fn leader_on(&self, v: usize, lane: u32) -> Option<usize> {
+    fn leader_on(&self, v: usize, lane: u32, split: usize) -> Option<usize> {
         let q = &self.lane_q[lane as usize];
-        let i = self.split_index(lane, self.v.pos[v]);
-        (0..i).rev().map(|k| q[k] as usize).find(|&w| w != v)
+        (0..split).rev().map(|k| q[k] as usize).find(|&w| w != v)
     }
 
     /// Anticipated safe speed of `v` on `lane` (LC2013 `anticipateFollowSpeed`, not
-    /// accelerating leaders): against the leader there, or the lane's usable end.
-    fn achievable(&self, v: usize, lane: u32, usable: f64) -> f64 {
+    /// accelerating leaders): against the leader there, or the lane's usable end;
+    /// `split` as in [`Self::neighbours`].
+    fn achievable(&self, v: usize, lane: u32, usable: f64, split: usize) -> f64 {
         let p = self.v.pos[v];
         let (b, tau, dt) = (self.v.decel[v], self.v.tau[v], self.dt);
         let vmax = self.v.vmax[v].min(self.net.lanes[lane as usize].speed);
-        // Nothing beyond the horizon of vmax can constrain it.
-        let hz = krauss::horizon(vmax, b, tau, dt, 0.0);
+        // Nothing beyond the horizon of vmax can constrain it (either horizon: both lie
+        // a metre beyond, see `krauss::horizon_r`; this one without a division).
+        let hz = krauss::horizon_r(vmax, self.v.inv_decel[v], tau, dt, 0.0);
         let mut x = vmax;
         if usable - p < hz {
             x = x.min(krauss::stop_speed_r(usable - p, b, self.v.inv_decel[v], dt).max(0.0));
         }
-        if let Some(l) = self.leader_on(v, lane) {
+        if let Some(l) = self.leader_on(v, lane, split) {
             let g = self.v.pos[l] - self.v.length[l] - p - self.v.min_gap[v];
             if g >= hz
                 || krauss::safe_speed_at_least(x, g, self.v.speed[l], b, self.v.decel[l], tau, dt)
@@ -330,8 +351,11 @@ impl Simulation {
     }
 
     fn try_change(&mut self, v: usize, tl: u32) -> Result<(), LaneChangeRefused> {
+        let from = self.v.lane[v];
         self.lc_safe(v, tl)?;
         self.execute_lc(v, tl);
+        self.rebuild_occupation(from);
+        self.rebuild_occupation(tl);
         Ok(())
     }
 
@@ -354,18 +378,21 @@ impl Simulation {
     }
 
     /// LC2013's `informLeader` / `informFollower` for an urgent change of `v` to `tl`
-    /// that was refused, with `remaining` seconds and `left_space` m left for it.
+    /// that was refused, with `remaining` seconds and `left_space` m left for it
+    /// (`split`: `v`'s split index on `tl`).
+    #[allow(clippy::too_many_arguments)]
     fn cooperate(
         &mut self,
         v: usize,
         tl: u32,
+        split: usize,
         refused: LaneChangeRefused,
         remaining: f64,
         left_space: f64,
     ) {
         let (s, b, tau, dt) = (self.v.speed[v], self.v.decel[v], self.v.tau[v], self.dt);
         let left = tl > self.v.lane[v];
-        let (lead, follow) = self.neighbours(v, tl);
+        let (lead, follow) = self.neighbours(v, tl, split);
         // The blocked flags of `MSLaneChanger::checkChange`: both sides are checked (the
         // safety check stops at the first failing one).
         let by_leader = refused == LaneChangeRefused::UnsafeLeader;
@@ -535,6 +562,20 @@ impl Simulation {
         if self.is_internal(lane) || self.v.res[v] != NONE {
             return;
         }
+        let l = &self.net.lanes[lane as usize];
+        let e = &self.net.edges[l.edge.expect("road").0 as usize];
+        let (first, n) = (e.first_lane, e.lane_count);
+        // The usable distances of the edge's lanes, into the phase's scratch.
+        let mut usable = std::mem::take(&mut self.lc_usable);
+        usable.clear();
+        usable.extend((0..n).map(|k| self.usable(v, first + k)));
+        self.builtin_decide_with(v, blocked, &usable);
+        self.lc_usable = usable;
+    }
+
+    /// [`Self::builtin_decide`] given the usable distance of each lane of the edge.
+    fn builtin_decide_with(&mut self, v: usize, blocked: &mut [(u32, u32); 64], usable: &[f64]) {
+        let lane = self.v.lane[v];
         let dt = self.dt;
         let s = self.v.speed[v];
         // Look-ahead speed: up at once, down with memory.
@@ -551,11 +592,10 @@ impl Simulation {
         let (idx, first, n) = (l.index, e.first_lane, e.lane_count);
         let p = self.v.pos[v];
         let lwg = self.v.length[v] + self.v.min_gap[v];
-        let mut usable = [0.0f64; 64];
-        for k in 0..n {
-            usable[k as usize] = self.usable(v, first + k);
-        }
         let usable = |k: u32| usable[k as usize];
+        // `v`'s split index on its lane: nothing moves in the queues before a change,
+        // after which `v` decides no more.
+        let own_split = self.split_index(lane, p);
         let cur_d = usable(idx);
         // Best lanes: the farthest usable ones. Off them, SUMO's choice
         // (`MSVehicle::updateBestLanes`): the nearest best lane when all lie to the left,
@@ -590,6 +630,7 @@ impl Simulation {
             if self.closed_beside(tl, p) {
                 continue;
             }
+            let tl_split = self.split_index(tl, p);
             let (last_b, first_b) = blocked[nk as usize];
             self.slow_down_for_blocked(v, last_b);
             if first_b != last_b {
@@ -599,7 +640,13 @@ impl Simulation {
             let la_dist = la_speed * LOOK_FORWARD * if right { 1.0 } else { 2.0 } + 2.0 * lwg;
             let to_best = (right && best_off < 0) || (!right && best_off > 0);
             if to_best {
-                let usable = cur_d - p - self.occupation(first + best, p);
+                let bl = first + best;
+                let bl_split = if bl == tl {
+                    tl_split
+                } else {
+                    self.split_index(bl, p)
+                };
+                let usable = cur_d - p - self.occupation(bl, p, bl_split);
                 let lanes = best_off.unsigned_abs() as f64;
                 if usable / lanes < la_dist {
                     // Urgent strategic change.
@@ -608,7 +655,7 @@ impl Simulation {
                         Err(r) => {
                             let remaining =
                                 ((cur_d - p) / la_speed.max(1e-6) / lanes / URGENCY).max(dt);
-                            self.cooperate(v, tl, r, remaining, cur_d - p);
+                            self.cooperate(v, tl, tl_split, r, remaining, cur_d - p);
                             let bl = &mut blocked[idx as usize];
                             bl.0 = v as u32;
                             if bl.1 == NONE {
@@ -626,7 +673,7 @@ impl Simulation {
             let mut this_cap = f64::INFINITY;
             let mut avoid_overtake_right = false;
             if !right && !self.congested(v) {
-                if let Some(nl) = self.leader_on(v, tl) {
+                if let Some(nl) = self.leader_on(v, tl, tl_split) {
                     let (b, tau) = (self.v.decel[v], self.v.tau[v]);
                     let vmax = self.v.vmax[v].min(self.net.lanes[lane as usize].speed);
                     let nl_vmax = self.v.vmax[nl].min(self.net.lanes[tl as usize].speed);
@@ -656,7 +703,9 @@ impl Simulation {
             }
             if !to_best {
                 // Could it come back in time? (`currentDistDisallows`)
-                let max_jam = self.occupation(tl, p).max(self.occupation(lane, p));
+                let max_jam = self
+                    .occupation(tl, p, tl_split)
+                    .max(self.occupation(lane, p, own_split));
                 let left_place = (neigh_d - p - max_jam).max(0.0);
                 let need = (best_off.unsigned_abs() + 2) as f64;
                 if (best_off != 0 && left_place / need < la_dist)
@@ -667,9 +716,9 @@ impl Simulation {
             }
             // The same for both directions (nothing it reads changes in between).
             let this_v = this_v
-                .get_or_insert_with(|| self.achievable(v, lane, cur_d))
+                .get_or_insert_with(|| self.achievable(v, lane, cur_d, own_split))
                 .min(this_cap);
-            let neigh_v = self.achievable(v, tl, neigh_d);
+            let neigh_v = self.achievable(v, tl, neigh_d, tl_split);
             // Make room for a blocked strategic changer behind which `v` is the blocking
             // follower, by changing away in the changer's direction, unless inconvenient
             // (`amBlockingFollowerPlusNB`, cooperative; inconvenience from the opposite
@@ -716,7 +765,7 @@ impl Simulation {
                     let acceptance = 7.0 * road_factor * s.max(1.0);
                     let mut gap = (neigh_d - krauss::brake_gap(vmax, b, tau, dt)).max(0.0);
                     let mut secs = acceptance.min(gap / vmax);
-                    if let Some(nl) = self.leader_on(v, tl) {
+                    if let Some(nl) = self.leader_on(v, tl, tl_split) {
                         let vl = self.v.speed[nl];
                         if vl < vmax {
                             let g = self.v.pos[nl] - self.v.length[nl] - p - self.v.min_gap[v];
@@ -792,6 +841,9 @@ impl Simulation {
             }
             for &v in &scratch {
                 self.v.lc_coop[v as usize] = 0;
+            }
+            for k in 0..n {
+                self.rebuild_occupation(first + k);
             }
             let mut blocked = [(NONE, NONE); 64];
             for &v in &scratch {

@@ -230,6 +230,13 @@ pub struct Simulation {
     pub(crate) plans: Plans,
     /// Scratch of the lane-change phase.
     pub(crate) scratch: Vec<u32>,
+    /// Scratch of the lane-change phase: per lane of the deciding vehicle's edge, its
+    /// usable distance (`lane_change.rs`).
+    pub(crate) lc_usable: Vec<f64>,
+    /// Per road lane of a multi-lane edge, valid in the lane-change phase for the edge
+    /// being decided: `occ_prefix[l][i]` is the summed length + min gap of the first `i`
+    /// vehicles of `lane_q[l]` (the lane-change model's occupation ahead, `lane_change.rs`).
+    pub(crate) occ_prefix: Vec<Vec<f64>>,
     /// Longest vehicle of the demand (m).
     pub(crate) max_len: f64,
     /// LC2013's per-step decay factors `0.5^Δt`, `0.8^Δt`.
@@ -368,11 +375,27 @@ impl Simulation {
             .map(|t| t.length)
             .fold(f64::INFINITY, f64::min)
             .max(0.1);
-        let lane_q = network
+        let lane_q: LaneQueues = network
             .lanes
             .iter()
             .map(|l| {
                 VecDeque::with_capacity(((l.length / min_len).ceil() as usize + 2).min(n.max(1)))
+            })
+            .collect();
+        // Only the lanes of multi-lane road edges are decided by the lane-change model.
+        let occ_prefix = network
+            .lanes
+            .iter()
+            .zip(&lane_q)
+            .map(|(l, q)| {
+                let multi = l
+                    .edge
+                    .is_some_and(|e| network.edges[e.0 as usize].lane_count >= 2);
+                if multi {
+                    Vec::with_capacity(q.capacity() + 1)
+                } else {
+                    Vec::new()
+                }
             })
             .collect();
         let mut lane_blk = vec![(0u32, 0u32); nl];
@@ -452,6 +475,8 @@ impl Simulation {
                 deferred: Vec::with_capacity(nl),
             },
             scratch: Vec::with_capacity(n),
+            lc_usable: Vec::with_capacity(64),
+            occ_prefix,
             max_len: demand.types.iter().map(|t| t.length).fold(0.0, f64::max),
             minor_vis,
             decay: [0.5f64.powf(dt), 0.8f64.powf(dt)],
