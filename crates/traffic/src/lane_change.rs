@@ -79,7 +79,7 @@
 
 use crate::error::LaneChangeRefused;
 use crate::krauss;
-use crate::sim::{Simulation, VehicleId};
+use crate::sim::{Simulation, VehicleId, road};
 use crate::vehicles::{DEAD, LaneChangeModel, NONE, VehicleStatus};
 
 /// Direction of a lane change.
@@ -295,6 +295,27 @@ impl Simulation {
             i -= 1;
         }
         self.occ_prefix[lane as usize][i]
+    }
+
+    /// `split_index(lane, p)` found from the cursor `hint` into the lane's queue (and
+    /// left there): the phase takes the vehicles front to back, so the split of the next
+    /// one lies at or a little behind the last. Exact for any `hint` (the queue is
+    /// sorted): when the vehicle before it is not ahead of `p`, it falls back to the
+    /// binary search.
+    #[inline]
+    fn split_from(&self, lane: u32, p: f64, hint: &mut usize) -> usize {
+        let q = &self.lane_q[lane as usize];
+        let pos = &self.v.pos;
+        let mut i = (*hint).min(q.len());
+        if i > 0 && pos[q[i - 1] as usize] < p {
+            i = road::split_index(q, pos, p);
+        } else {
+            while i < q.len() && pos[q[i] as usize] >= p {
+                i += 1;
+            }
+        }
+        *hint = i;
+        i
     }
 
     /// Leader and follower of `v` on `lane` (as if it were there): indices into the
@@ -557,7 +578,14 @@ impl Simulation {
     /// `blocked`: per lane of the edge (index), the last and the first vehicle blocked
     /// from an urgent change in this phase (`MSLaneChanger`'s `lastBlocked`,
     /// `firstBlocked`).
-    fn builtin_decide(&mut self, v: usize, blocked: &mut [(u32, u32); 64]) {
+    ///
+    /// `hints`: per lane of the edge (index), the cursor of [`Self::split_from`].
+    fn builtin_decide(
+        &mut self,
+        v: usize,
+        blocked: &mut [(u32, u32); 64],
+        hints: &mut [usize; 64],
+    ) {
         let lane = self.v.lane[v];
         if self.is_internal(lane) || self.v.res[v] != NONE {
             return;
@@ -569,12 +597,18 @@ impl Simulation {
         let mut usable = std::mem::take(&mut self.lc_usable);
         usable.clear();
         usable.extend((0..n).map(|k| self.usable(v, first + k)));
-        self.builtin_decide_with(v, blocked, &usable);
+        self.builtin_decide_with(v, blocked, hints, &usable);
         self.lc_usable = usable;
     }
 
     /// [`Self::builtin_decide`] given the usable distance of each lane of the edge.
-    fn builtin_decide_with(&mut self, v: usize, blocked: &mut [(u32, u32); 64], usable: &[f64]) {
+    fn builtin_decide_with(
+        &mut self,
+        v: usize,
+        blocked: &mut [(u32, u32); 64],
+        hints: &mut [usize; 64],
+        usable: &[f64],
+    ) {
         let lane = self.v.lane[v];
         let dt = self.dt;
         let s = self.v.speed[v];
@@ -595,7 +629,7 @@ impl Simulation {
         let usable = |k: u32| usable[k as usize];
         // `v`'s split index on its lane: nothing moves in the queues before a change,
         // after which `v` decides no more.
-        let own_split = self.split_index(lane, p);
+        let own_split = self.split_from(lane, p, &mut hints[idx as usize]);
         let cur_d = usable(idx);
         // Best lanes: the farthest usable ones. Off them, SUMO's choice
         // (`MSVehicle::updateBestLanes`): the nearest best lane when all lie to the left,
@@ -630,7 +664,7 @@ impl Simulation {
             if self.closed_beside(tl, p) {
                 continue;
             }
-            let tl_split = self.split_index(tl, p);
+            let tl_split = self.split_from(tl, p, &mut hints[nk as usize]);
             let (last_b, first_b) = blocked[nk as usize];
             self.slow_down_for_blocked(v, last_b);
             if first_b != last_b {
@@ -846,8 +880,9 @@ impl Simulation {
                 self.rebuild_occupation(first + k);
             }
             let mut blocked = [(NONE, NONE); 64];
+            let mut hints = [0usize; 64];
             for &v in &scratch {
-                self.builtin_decide(v as usize, &mut blocked);
+                self.builtin_decide(v as usize, &mut blocked, &mut hints);
             }
         }
         self.scratch = scratch;
