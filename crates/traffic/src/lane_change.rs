@@ -888,3 +888,78 @@ impl Simulation {
         self.scratch = scratch;
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use crate::blockage::Blockage;
+    use crate::insertion::{Demand, Departure};
+    use crate::network::Network;
+    use crate::sim::{SimConfig, Simulation};
+
+    /// The phase's shortcuts against their definitions on a busy 3-lane road: the
+    /// occupation from the prefix sums equals the walk over the vehicles ahead (bit for
+    /// bit), and the split index from any cursor equals the binary search.
+    #[test]
+    fn occupation_and_split_shortcuts_are_exact() {
+        let net = Network::straight_road(3, 1000.0, 20.0).unwrap();
+        let road = net.builtin_routes()[0].clone();
+        let lane1 = net.lane_id(road[0], 1).unwrap();
+        let mut d = Demand::new();
+        let r = d.add_route(road);
+        for k in 0..90u32 {
+            d.add_departure(Departure {
+                lane: k % 3,
+                speed: 10.0,
+                ..Departure::new(0.5 * k as f64, r)
+            });
+        }
+        let cfg = SimConfig {
+            seed: 3,
+            blockages: vec![Blockage {
+                lane: lane1,
+                start: 700.0,
+                length: 300.0,
+                from: 5.0,
+                until: None,
+            }],
+            ..SimConfig::default()
+        };
+        let mut sim = Simulation::new(net, d, cfg).unwrap();
+        let lanes: Vec<u32> = (0..3).map(|k| sim.net.edges[0].first_lane + k).collect();
+        let mut checked = 0;
+        for _ in 0..80 {
+            sim.step();
+            for &l in &lanes {
+                sim.rebuild_occupation(l);
+            }
+            let ps: Vec<f64> = lanes
+                .iter()
+                .flat_map(|&l| {
+                    sim.lane_q[l as usize]
+                        .iter()
+                        .map(|&w| sim.v.pos[w as usize])
+                })
+                .chain([0.0, 2000.0])
+                .collect();
+            for &l in &lanes {
+                let q = &sim.lane_q[l as usize];
+                for &p in &ps {
+                    let walk: f64 = q
+                        .iter()
+                        .take_while(|&&w| sim.v.pos[w as usize] > p)
+                        .map(|&w| sim.v.length[w as usize] + sim.v.min_gap[w as usize])
+                        .sum();
+                    let split = sim.split_index(l, p);
+                    assert_eq!(sim.occupation(l, p, split).to_bits(), walk.to_bits());
+                    for h in 0..=q.len() + 1 {
+                        let mut hint = h;
+                        assert_eq!(sim.split_from(l, p, &mut hint), split);
+                        assert_eq!(hint, split);
+                    }
+                    checked += 1;
+                }
+            }
+        }
+        assert!(checked > 1000, "{checked}");
+    }
+}
