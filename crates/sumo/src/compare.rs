@@ -119,9 +119,28 @@ impl SideRun {
 pub struct CompareOptions {
     /// `sumo` binary (or its folder); default: PATH, then `$SUMO_HOME/bin`.
     pub sumo: Option<PathBuf>,
-    /// Keep the exported files and SUMO's outputs here (one folder per seed); default: a
-    /// temporary folder, removed afterwards.
+    /// Keep the exported files and SUMO's outputs here (one folder per seed), with the
+    /// built-in driver's run of the same episode beside them (`pherl.tripinfo.xml`,
+    /// `pherl.fcd.xml`); default: a temporary folder, removed afterwards.
     pub keep: Option<PathBuf>,
+}
+
+/// Runs pherl's built-in driver on `ep` and keeps its outputs beside SUMO's in `dir`,
+/// in SUMO's layouts and with SUMO's vehicle ids (the demand index), so that the two can
+/// be compared vehicle by vehicle: `pherl.tripinfo.xml` and `pherl.fcd.xml`.
+fn keep_pherl_run(ep: &Episode, dir: &Path) -> Result<SideRun> {
+    let mut fcd = Vec::new();
+    let r = run_episode(ep, None, Some(&mut fcd))?;
+    let write = |name: &str, bytes: &[u8]| {
+        let path = dir.join(name);
+        std::fs::write(&path, bytes).map_err(|e| SumoError::io(path.clone(), e))
+    };
+    write("pherl.fcd.xml", &fcd)?;
+    write(
+        "pherl.tripinfo.xml",
+        crate::tripinfo::write(&r.trips, "pherl").as_bytes(),
+    )?;
+    Ok(r.into())
 }
 
 /// Runs SUMO on an exported episode in `dir`.
@@ -242,7 +261,11 @@ pub fn compare(cfg: &ScenarioConfig, seeds: &[u64], opts: &CompareOptions) -> Re
             }
             let dir = base.join(format!("seed{seed}"));
             let s = run_sumo(&ep, &dir, &sumo, &netconvert)?;
-            let p: SideRun = run_episode(&ep, None, None)?.into();
+            let p: SideRun = if opts.keep.is_some() {
+                keep_pherl_run(&ep, &dir)?
+            } else {
+                run_episode(&ep, None, None)?.into()
+            };
             runs.push((p, s));
         }
         Ok(())

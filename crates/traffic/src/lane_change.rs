@@ -70,7 +70,11 @@
 //!    right lane (up to its end, or up to a slower leader there keeping its secure gap);
 //!    right when below −2.
 //! 4. never into a lane from which the best lane could not be regained in time
-//!    (`currentDistDisallows`), and both probabilities reset after a change.
+//!    (`currentDistDisallows(neighLeftPlace, |bestLaneOffset| + 2, laDist)`), also from
+//!    a best lane into a worse one (so not into a lane that closes within about
+//!    2 · laDist); a change between two best lanes counts as one towards the best lane
+//!    (SUMO sets `bestLaneOffset` to its direction) and is exempt; both probabilities
+//!    reset after a change.
 //!
 //! Not modelled: sublane dynamics, the speed adjustments of a blocked cooperative change
 //! (`_patchSpeed`'s `LCA_COOPERATIVE` branch), the occupation of lanes beyond the edge,
@@ -654,14 +658,20 @@ impl Simulation {
                     }
                 }
             }
-            if !to_best {
-                // Could it come back in time? (`currentDistDisallows`)
+            // SUMO counts a change between two best lanes as one towards the best lane
+            // (`_wantsChange`: `bestLaneOffset = prebOffset` when both offsets are 0): it
+            // is never urgent, but the return checks below do not apply to it.
+            let both_best = best_off == 0 && is_best(nk);
+            if !to_best && !both_best {
+                // Could it come back in time? (`currentDistDisallows(neighLeftPlace,
+                // |bestLaneOffset| + 2, laDist)`, and on a best lane `neighLeftPlace · 2 <
+                // laDist`.) From a best lane (offset 0) that is the first test with 2: no
+                // change into a lane that closes within 2 · laDist (to the left at 20 m/s,
+                // 830 m) plus the jam.
                 let max_jam = self.occupation(tl, p).max(self.occupation(lane, p));
                 let left_place = (neigh_d - p - max_jam).max(0.0);
                 let need = (best_off.unsigned_abs() + 2) as f64;
-                if (best_off != 0 && left_place / need < la_dist)
-                    || (best_off == 0 && left_place * 2.0 < la_dist)
-                {
+                if left_place / need < la_dist || (best_off == 0 && left_place * 2.0 < la_dist) {
                     continue;
                 }
             }
@@ -688,8 +698,6 @@ impl Simulation {
                 };
                 let inconvenient = wish.max(slower).min(1.0) > COOPERATIVE_PARAM;
                 let lanes = (best_off.unsigned_abs() + 1) as f64;
-                // SUMO counts a change between two best lanes as towards the best lane.
-                let both_best = best_off == 0 && is_best(nk);
                 if !inconvenient && (to_best || both_best || neigh_d / lanes > la_dist) {
                     if self.try_change(v, tl).is_ok() {
                         return;

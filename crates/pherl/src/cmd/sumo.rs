@@ -66,7 +66,8 @@ pub enum SumoWhat {
         /// The `sumo` binary or its folder (default: PATH, then $SUMO_HOME/bin).
         #[arg(long)]
         sumo: Option<PathBuf>,
-        /// Keep the exported files and SUMO's outputs in this folder (one per seed).
+        /// Keep the exported files and SUMO's outputs in this folder (one per seed), with
+        /// pherl's run of the same episode beside them (pherl.tripinfo.xml, pherl.fcd.xml).
         #[arg(long)]
         keep: Option<PathBuf>,
         /// One JSON object per metric per line: {"metric","pherl","sumo","ratio"}.
