@@ -11,6 +11,10 @@ use pherl_env::ScenarioConfig;
 use pherl_sumo::compare::{CompareOptions, Comparison, compare};
 
 fn run(name: &str, yaml: &str) -> Comparison {
+    run_seeds(name, yaml, 5)
+}
+
+fn run_seeds(name: &str, yaml: &str, seeds: u64) -> Comparison {
     let cfg = ScenarioConfig::from_yaml_str(yaml).expect("scenario");
     // One folder per test: the tests run in parallel in one process.
     let dir = std::env::temp_dir().join(format!("pherl-driver-{name}-{}", std::process::id()));
@@ -18,7 +22,8 @@ fn run(name: &str, yaml: &str) -> Comparison {
         keep: Some(dir.clone()),
         ..CompareOptions::default()
     };
-    let c = compare(&cfg, &[0, 1, 2, 3, 4], &opts);
+    let seeds: Vec<u64> = (0..seeds).collect();
+    let c = compare(&cfg, &seeds, &opts);
     let _ = std::fs::remove_dir_all(&dir);
     c.expect("SUMO must be installed (scripts/test puts sumo and netconvert on PATH)")
 }
@@ -83,7 +88,8 @@ fn grid_2x2_matches_sumo() {
 }
 
 /// Highway without blockage: arrival, trip duration, waiting and depart delay. Not
-/// asserted: lane changes (SUMO makes 0.6 per run, pherl 0 to 2: noise around zero).
+/// asserted: lane changes (about one per run on both sides, 2026-12-21: 5 seeds pherl 1.2
+/// vs SUMO 0.8, 30 seeds 1.00 vs 1.03; noise around zero).
 #[test]
 fn highway_matches_sumo() {
     let c = run(
@@ -97,24 +103,26 @@ fn highway_matches_sumo() {
     within(&c, "mean_depart_delay", 0.20);
 }
 
-/// Highway with one lane closed over 450–750 m from t = 10 s: last arrival, trip
-/// duration, depart delay, lane changes within a factor 2 and no emergency brakes. Not
-/// reached: waiting (measured 0.07 s per vehicle vs SUMO's 0.03 s; was 0.78 s before
-/// LC2013's overtaking decision, cooperative changes, no-overtaking-on-the-right rule and
-/// ahead-only occupation: then the merging pairs braked side by side to a halt near the
-/// insertion point). Both now queue briefly in the last 100 m before the closure;
-/// pherl's queues there are longer. Not asserted.
+/// Highway with one lane closed over 450–750 m from t = 10 s (the closed lane is drawn
+/// per seed: right, middle or left): every metric of the quality bar, over 30 seeds.
+/// Why 30, not 5: the waiting time here is a few vehicle-seconds per run, and heavy-tailed.
+/// SUMO against itself, seeds 0–4 vs 5–9 vs 10–14 ... vs 25–29 (SUMO 1.28, 2026-12-21),
+/// gives 17, 37, 19, 69, 0 and 6 vehicle-seconds: no 5-seed sample of it can be held to
+/// ±20 %. Over 30 seeds pherl/SUMO was 1.01 last arrival, 1.01 trip duration, 1.07 depart
+/// delay, 0.99 waiting, 1.42 lane changes.
 #[test]
-fn highway_with_blockage_changes_lanes_like_sumo() {
-    let c = run(
+fn highway_with_blockage_matches_sumo() {
+    let c = run_seeds(
         "highway-blockage",
         "kind: highway\ncontrol: builtin\nblockage: {count: 1, length_min: 300, length_max: 300, \
          position_min: 750, position_max: 750, anchor: end, start_time_min: 10, \
          start_time_max: 10, duration_min: 10, duration_max: null}\n",
+        30,
     );
     no_emergency_brakes(&c);
     within(&c, "last_arrival", 0.05);
     within(&c, "mean_trip_duration", 0.05);
+    within(&c, "mean_waiting_time", 0.20);
     within(&c, "mean_depart_delay", 0.20);
     within_factor(&c, "lane_changes_per_run", 2.0);
 }
