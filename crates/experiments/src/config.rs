@@ -256,6 +256,13 @@ pub struct ReproduceConfig {
     /// Threads for evaluation runs and training (0 = all cores). Never changes results.
     #[serde(default)]
     pub threads: usize,
+    /// How many trainings `reproduce` runs at the same time (0 = one per thread of
+    /// `threads`, as many as there are trainings); each gets `threads / parallel_trainings`
+    /// threads (at least 1) for env stepping and SGD, and the longest expected run
+    /// starts first. 1 trains one after the other on all threads. Never changes results:
+    /// a training computes the same bits on any thread count.
+    #[serde(default)]
+    pub parallel_trainings: usize,
     /// Metric options.
     #[serde(default)]
     pub metrics: MetricConfig,
@@ -321,6 +328,26 @@ pub fn profile_root(out_dir: &std::path::Path, profile: RewardProfile) -> PathBu
 }
 
 impl ReproduceConfig {
+    /// The threads `threads` stands for: the machine's available parallelism for 0.
+    pub fn thread_count(&self) -> usize {
+        match self.threads {
+            0 => std::thread::available_parallelism().map_or(1, |n| n.get()),
+            n => n,
+        }
+    }
+
+    /// `(trainings at once, threads each)` for `jobs` trainings: `parallel_trainings`
+    /// (0: one per thread) capped at `jobs`, and the threads shared out among them.
+    pub fn training_schedule(&self, jobs: usize) -> (usize, usize) {
+        let threads = self.thread_count();
+        let want = match self.parallel_trainings {
+            0 => threads,
+            n => n,
+        };
+        let workers = want.min(jobs).max(1);
+        (workers, (threads / workers).max(1))
+    }
+
     /// Parses YAML (unknown keys are errors) and validates; `origin` names the source in
     /// messages.
     pub fn from_yaml_str(text: &str, origin: &str) -> Result<Self> {
@@ -409,6 +436,23 @@ impl ReproduceConfig {
                 "threads",
                 self.threads,
                 "[0, 1024]",
+            ));
+        }
+        if self.parallel_trainings > 1024 {
+            return Err(ExperimentError::invalid(
+                "parallel_trainings",
+                self.parallel_trainings,
+                "[0, 1024] (0: one training per thread)",
+            ));
+        }
+        if self.threads > 0 && self.parallel_trainings > self.threads {
+            return Err(ExperimentError::invalid(
+                "parallel_trainings",
+                self.parallel_trainings,
+                format!(
+                    "[0, {}] (at most `threads`, {}: each training needs a thread of its own; 0: one per thread)",
+                    self.threads, self.threads
+                ),
             ));
         }
         let m = &self.metrics;
@@ -617,6 +661,56 @@ scenarios:
         assert!(e.contains("snapshot_steps") && e.contains("3600"), "{e}");
         let e = bad(&OK.replace("name: hw", "name: Hw!"));
         assert!(e.contains("scenarios[0].name"), "{e}");
+    }
+
+    #[test]
+    fn parallel_trainings_is_checked_and_shares_the_threads() {
+        let with = |extra: &str| format!("{OK}{extra}");
+        let c = ReproduceConfig::from_yaml_str(&with("threads: 4\nparallel_trainings: 2\n"), "t")
+            .unwrap();
+        assert_eq!(c.training_schedule(12), (2, 2));
+        assert_eq!(
+            c.training_schedule(1),
+            (1, 4),
+            "one training gets every thread"
+        );
+        let c = ReproduceConfig::from_yaml_str(&with("threads: 2\n"), "t").unwrap();
+        assert_eq!(c.parallel_trainings, 0, "default: auto");
+        assert_eq!(
+            c.training_schedule(12),
+            (2, 1),
+            "auto: one training per thread"
+        );
+        assert_eq!(c.training_schedule(0), (1, 2));
+        let c = ReproduceConfig::from_yaml_str(&with("threads: 3\nparallel_trainings: 1\n"), "t")
+            .unwrap();
+        assert_eq!(
+            c.training_schedule(12),
+            (1, 3),
+            "1: sequential, on all threads"
+        );
+        let c = ReproduceConfig::from_yaml_str(&with("threads: 5\nparallel_trainings: 2\n"), "t")
+            .unwrap();
+        assert_eq!(c.training_schedule(12), (2, 2));
+        let bad = |extra: &str| {
+            ReproduceConfig::from_yaml_str(&with(extra), "t")
+                .unwrap_err()
+                .to_string()
+        };
+        let e = bad("threads: 2\nparallel_trainings: 3\n");
+        assert!(
+            e.contains("parallel_trainings = 3") && e.contains("[0, 2]") && e.contains("threads"),
+            "{e}"
+        );
+        let e = bad("parallel_trainings: 5000\n");
+        assert!(
+            e.contains("parallel_trainings = 5000") && e.contains("[0, 1024]"),
+            "{e}"
+        );
+        for v in ["-1", "1.5", "auto"] {
+            let e = bad(&format!("parallel_trainings: {v}\n"));
+            assert!(e.contains("parallel_trainings"), "{v}: {e}");
+        }
     }
 
     #[test]

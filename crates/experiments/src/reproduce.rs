@@ -23,12 +23,14 @@ use crate::record::Snapshot;
 use crate::runner::{record_episode, run_seed};
 use pherl_env::RewardProfile;
 use pherl_env::{MultiAgentEnv, ScenarioEnv, make_env};
-use pherl_learn::{Algorithm, LearnConfig, TrainOptions};
+use pherl_learn::{Algorithm, LearnConfig, RunControl, TrainOptions};
 use pherl_util::Progress;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::time::Instant;
 
 /// Version of the per-run result files; a different version is recomputed.
@@ -299,13 +301,15 @@ pub(crate) fn build_env(
     make_env(&cfg).map_err(|e| env_error(&plan.name, e))
 }
 
-/// Trains (or resumes, or reuses when complete) the learned `method` on `plan` in `dir`.
+/// Trains (or resumes, or reuses when complete) the learned `method` on `plan` in `dir`,
+/// on `ctl.threads` threads (0: the plan's `learn.threads`).
 fn train_method(
     plan: &ScenarioPlan,
     method: PolicyKind,
     learn: &LearnConfig,
     dir: &Path,
     progress: &dyn Progress,
+    ctl: RunControl<'_>,
 ) -> Result<TrainingInfo> {
     let proto = build_env(plan, method, None)?;
     let scenario_id = method.scenario_config(&plan.scenario).scenario_id();
@@ -320,13 +324,12 @@ fn train_method(
         progress,
         ..TrainOptions::default()
     };
-    let s = pherl_learn::train(|_| proto.clone(), learn, dir, &scenario_id, opts).map_err(
-        |source| ExperimentError::Learn {
+    let s = pherl_learn::train_with(|_| proto.clone(), learn, dir, &scenario_id, opts, ctl)
+        .map_err(|source| ExperimentError::Learn {
             scenario: plan.name.clone(),
             method: method.name().to_string(),
             source: Box::new(source),
-        },
-    )?;
+        })?;
     Ok(TrainingInfo {
         method,
         steps: s.steps,
@@ -339,6 +342,208 @@ fn train_method(
         },
         dir: dir.to_path_buf(),
     })
+}
+
+/// One training of the protocol: a learned method on a scenario under a reward profile.
+struct TrainJob {
+    profile: RewardProfile,
+    /// The plan under `profile`.
+    plan: ScenarioPlan,
+    method: PolicyKind,
+    /// Its checkpoint folder (each job has its own).
+    dir: PathBuf,
+}
+
+impl TrainJob {
+    /// `{scenario}/{method}`, with `@{profile}` for a profile other than `as_printed`.
+    fn label(&self) -> String {
+        match self.profile {
+            RewardProfile::AsPrinted => format!("{}/{}", self.plan.name, self.method.name()),
+            p => format!("{}/{}@{}", self.plan.name, self.method.name(), p.name()),
+        }
+    }
+
+    /// `e` naming the job's reward profile too (`grid@aligned`) where it is not the first
+    /// one, `as_printed`.
+    fn name_error(&self, e: ExperimentError) -> ExperimentError {
+        match (e, self.profile) {
+            (
+                ExperimentError::Learn {
+                    scenario,
+                    method,
+                    source,
+                },
+                p,
+            ) if p != RewardProfile::AsPrinted => ExperimentError::Learn {
+                scenario: format!("{scenario}@{}", p.name()),
+                method,
+                source,
+            },
+            (e, _) => e,
+        }
+    }
+
+    /// Relative expected cost, to start the longest first: the step budget, TD3's
+    /// weighted by its per-step SGD (an update per env step; PPO's is per batch).
+    fn expected_cost(&self) -> u64 {
+        let weight = match self.plan.learn.algorithm {
+            Algorithm::Td3 => 4,
+            Algorithm::Ppo => 1,
+        };
+        self.plan.learn.total_steps.saturating_mul(weight)
+    }
+}
+
+/// Every training of the protocol, in config order (profile, scenario, method).
+fn plan_trainings(cfg: &ReproduceConfig, out_dir: &Path) -> Vec<TrainJob> {
+    let mut jobs = Vec::new();
+    for &profile in &cfg.reward_profiles {
+        let root = profile_root(out_dir, profile);
+        for plan in &cfg.scenarios {
+            for &method in cfg.methods.iter().filter(|m| m.is_learned()) {
+                jobs.push(TrainJob {
+                    profile,
+                    plan: plan.under(profile),
+                    method,
+                    dir: root
+                        .join("checkpoints")
+                        .join(&plan.name)
+                        .join(method.name()),
+                });
+            }
+        }
+    }
+    jobs
+}
+
+/// The order trainings start in: the longest expected first, config order among equals.
+fn start_order(jobs: &[TrainJob]) -> Vec<usize> {
+    let mut order: Vec<usize> = (0..jobs.len()).collect();
+    order.sort_by_key(|&i| std::cmp::Reverse(jobs[i].expected_cost()));
+    order
+}
+
+/// Sets the flag when the thread it lives on unwinds (a panicking training stops the
+/// others at their next iteration instead of leaving them to run on).
+struct CancelOnPanic<'a>(&'a AtomicBool);
+
+impl Drop for CancelOnPanic<'_> {
+    fn drop(&mut self) {
+        if std::thread::panicking() {
+            self.0.store(true, Ordering::Relaxed);
+        }
+    }
+}
+
+/// Runs every training of `jobs` (resuming or reusing checkpoints) on the schedule of
+/// [`ReproduceConfig::training_schedule`]: `workers` at once, each on `threads` threads,
+/// the longest expected first; results in `jobs`' order. Training is bit-identical on
+/// any thread count, so the schedule changes timings only. The first failure cancels
+/// the others at their next iteration (their last checkpoints stay) and is returned,
+/// naming its scenario and method.
+fn run_trainings(
+    cfg: &ReproduceConfig,
+    jobs: &[TrainJob],
+    progress: &dyn Progress,
+) -> Result<Vec<TrainingInfo>> {
+    let (workers, threads) = cfg.training_schedule(jobs.len());
+    let order = start_order(jobs);
+    if workers > 1 {
+        progress.message(&format!(
+            "{} trainings, {workers} at a time on {threads} thread{} each, longest first",
+            jobs.len(),
+            if threads == 1 { "" } else { "s" }
+        ));
+    }
+    let next = AtomicUsize::new(0);
+    let cancel = AtomicBool::new(false);
+    let slots: Vec<Mutex<Option<Result<TrainingInfo>>>> =
+        jobs.iter().map(|_| Mutex::new(None)).collect();
+    let work = || {
+        let _guard = CancelOnPanic(&cancel);
+        while !cancel.load(Ordering::Relaxed) {
+            let Some(&i) = order.get(next.fetch_add(1, Ordering::Relaxed)) else {
+                break;
+            };
+            let job = &jobs[i];
+            let ctl = RunControl {
+                threads,
+                cancel: Some(&cancel),
+            };
+            let r = if workers > 1 {
+                let p = progress.concurrent(&job.label());
+                train_method(&job.plan, job.method, &job.plan.learn, &job.dir, &*p, ctl)
+            } else {
+                train_method(
+                    &job.plan,
+                    job.method,
+                    &job.plan.learn,
+                    &job.dir,
+                    progress,
+                    ctl,
+                )
+            };
+            if r.is_err() {
+                cancel.store(true, Ordering::Relaxed);
+            }
+            *slots[i].lock().unwrap_or_else(|e| e.into_inner()) = Some(r);
+        }
+    };
+    if workers > 1 {
+        std::thread::scope(|s| {
+            for w in 0..workers {
+                std::thread::Builder::new()
+                    .name(format!("pherl-train-{w}"))
+                    .spawn_scoped(s, work)
+                    .map_err(|e| {
+                        cancel.store(true, Ordering::Relaxed);
+                        ExperimentError::invalid(
+                            "parallel_trainings",
+                            workers,
+                            format!("a number of threads the system can start ({e})"),
+                        )
+                    })?;
+            }
+            Ok::<(), ExperimentError>(())
+        })?;
+    } else {
+        work();
+    }
+    let results: Vec<Option<Result<TrainingInfo>>> = slots
+        .into_iter()
+        .map(|m| m.into_inner().unwrap_or_else(|e| e.into_inner()))
+        .collect();
+    // The failures that cancelled the rest (not the cancellations they caused), in job
+    // order; the first is returned, any other is shown.
+    let mut done = Vec::with_capacity(jobs.len());
+    let mut failures = Vec::new();
+    for (job, r) in jobs.iter().zip(results) {
+        match r {
+            Some(Ok(info)) => done.push(info),
+            Some(Err(e)) if !is_cancellation(&e) => failures.push(job.name_error(e)),
+            _ => {}
+        }
+    }
+    if failures.is_empty() && done.len() < jobs.len() {
+        // Cancelled without a failure: only a panic does that, and it propagates above.
+        unreachable!("trainings cancelled without a failure");
+    }
+    let mut failures = failures.into_iter();
+    match failures.next() {
+        Some(first) => {
+            for other in failures {
+                progress.message(&format!("also failed: {other}"));
+            }
+            Err(first)
+        }
+        None => Ok(done),
+    }
+}
+
+/// A training stopped because another failed.
+fn is_cancellation(e: &ExperimentError) -> bool {
+    matches!(e, ExperimentError::Learn { source, .. }
+        if matches!(**source, pherl_learn::LearnError::Cancelled { .. }))
 }
 
 pub(crate) fn prepare(
@@ -580,8 +785,11 @@ pub fn eval(
 /// Reproduces chapter 6 into `out_dir`: trains the learned methods (resuming or reusing
 /// checkpoints), evaluates every method on every scenario (reusing finished runs), and
 /// writes `results.csv`, `results.json`, `summary.csv`, `curves.csv`, `plots/` and
-/// `report.md`. Progress (a `train` job per learned method, a `runs` job per
-/// evaluation) goes to `progress`.
+/// `report.md`. All trainings run first, `parallel_trainings` at a time (see
+/// [`ReproduceConfig::parallel_trainings`]; the results are the same bits for any
+/// value), then the evaluations. Progress goes to `progress`: a `train` job per learned
+/// method (on a [`Progress::concurrent`] handle of its own when several run at once)
+/// and a `runs` job per evaluation.
 pub fn reproduce(
     cfg: &ReproduceConfig,
     out_dir: &Path,
@@ -591,6 +799,9 @@ pub fn reproduce(
     cfg.validate()?;
     std::fs::create_dir_all(out_dir).map_err(|e| ExperimentError::io(out_dir, e))?;
     let pool = thread_pool(cfg.threads)?;
+    // Every training first (concurrently, see `run_trainings`), then every evaluation.
+    let jobs = plan_trainings(cfg, out_dir);
+    let mut trained = run_trainings(cfg, &jobs, progress)?.into_iter();
     let mut scenarios = Vec::new();
     let (mut total, mut computed) = (0, 0);
     for &profile in &cfg.reward_profiles {
@@ -605,7 +816,10 @@ pub fn reproduce(
                     .join(&plan.name)
                     .join(method.name());
                 if method.is_learned() {
-                    training.push(train_method(plan, method, &plan.learn, &ckpt, progress)?);
+                    // `plan_trainings`' order is this loop's.
+                    let info = trained.next().expect("one training per learned method");
+                    debug_assert!(info.method == method && info.dir == ckpt);
+                    training.push(info);
                 }
                 let prepared = prepare(plan, method, Some(&ckpt))?;
                 let n = cfg.seeds.len() * plan.trials.len();
@@ -830,4 +1044,149 @@ fn write_tables(out_dir: &Path, scenarios: &[ScenarioResults]) -> Result<()> {
         &out_dir.join("results.json"),
         &serde_json::json!({"runs": json_runs, "summary": json_summary}),
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use pherl_util::NoProgress;
+
+    /// Two scenarios (PPO and TD3) × two profiles × IRL and PERL: 8 short trainings.
+    const TINY: &str = "
+seeds: [0]
+methods: [builtin, irl, perl]
+reward_profiles: [as_printed, aligned]
+threads: 2
+scenarios:
+  - name: hw
+    scenario: {kind: highway, lanes: 2, max_agents: 10, max_steps: 200, demand: {vehicles: 10}}
+    trials: [{vehicles: 6, depart_speed: 10}]
+    learn:
+      algorithm: ppo
+      total_steps: 1200
+      num_envs: 2
+      eval_every: 400
+      eval_episodes: 2
+      seed: 1
+      ppo: {train_batch_size: 400, minibatch_size: 64, sgd_iters: 2}
+  - name: ix
+    scenario: {kind: intersection, max_agents_per_flow: 8, max_steps: 200, demand: {vehicles_per_flow: 8}}
+    trials: [{vehicles: 6, depart_speed: 10}]
+    learn:
+      algorithm: td3
+      total_steps: 1200
+      num_envs: 2
+      eval_every: 400
+      eval_episodes: 2
+      seed: 1
+      td3: {buffer_size: 2000, learning_starts: 200, batch_size: 64, epsilon_decay_steps: 600}
+";
+
+    fn tiny(parallel: usize) -> ReproduceConfig {
+        let mut c = ReproduceConfig::from_yaml_str(TINY, "tiny").unwrap();
+        c.parallel_trainings = parallel;
+        c
+    }
+
+    fn out(tag: &str) -> PathBuf {
+        let d = std::env::temp_dir().join(format!("pherl-partrain-{tag}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&d);
+        d
+    }
+
+    /// Every file whose bytes must not depend on the schedule: the tables and each
+    /// checkpoint folder's files but the timing logs (`metrics.*` hold wall times).
+    fn deterministic_files(dir: &Path) -> BTreeMap<PathBuf, Vec<u8>> {
+        let mut files = BTreeMap::new();
+        for f in ["results.csv", "results.json", "summary.csv", "curves.csv"] {
+            files.insert(PathBuf::from(f), std::fs::read(dir.join(f)).unwrap());
+        }
+        let jobs = plan_trainings(&tiny(1), dir);
+        assert_eq!(jobs.len(), 8);
+        for job in jobs {
+            for f in [
+                "checkpoint.safetensors",
+                "best.safetensors",
+                "config.resolved.yaml",
+            ] {
+                let p = job.dir.join(f);
+                let bytes = std::fs::read(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
+                files.insert(p.strip_prefix(dir).unwrap().to_path_buf(), bytes);
+            }
+        }
+        files
+    }
+
+    fn assert_same(a: &Path, b: &Path) {
+        let (fa, fb) = (deterministic_files(a), deterministic_files(b));
+        assert_eq!(fa.len(), fb.len());
+        for ((pa, xa), (pb, xb)) in fa.iter().zip(&fb) {
+            assert_eq!(pa, pb);
+            assert!(xa == xb, "{} differs", pa.display());
+        }
+    }
+
+    #[test]
+    fn concurrent_trainings_give_the_sequential_bytes_and_resume_after_a_failure() {
+        let (seq, par) = (out("seq"), out("par"));
+        let s1 = reproduce(&tiny(1), &seq, &NoProgress).unwrap();
+        let s2 = reproduce(&tiny(2), &par, &NoProgress).unwrap();
+        assert_eq!(s1.runs_total, s2.runs_total);
+        for (a, b) in s1.scenarios.iter().zip(&s2.scenarios) {
+            let steps = |s: &ScenarioResults| {
+                s.training
+                    .iter()
+                    .map(|t| (t.method, t.steps, t.stopped_early, t.best_eval_reward))
+                    .collect::<Vec<_>>()
+            };
+            assert_eq!(steps(a), steps(b), "{}", a.tag());
+        }
+        assert_same(&seq, &par);
+
+        // A failing training (a corrupt checkpoint of the aligned profile's `ix/perl`)
+        // names its scenario, profile and method, and cancels the other running one;
+        // once repaired, the run resumes to the same bytes.
+        let broken = out("broken");
+        let jobs = plan_trainings(&tiny(2), &broken);
+        let bad = jobs
+            .iter()
+            .find(|j| j.label() == "ix/perl@aligned")
+            .expect("the job exists");
+        std::fs::create_dir_all(&bad.dir).unwrap();
+        let ckpt = bad.dir.join(pherl_learn::checkpoint::CHECKPOINT_FILE);
+        std::fs::write(&ckpt, b"not a checkpoint").unwrap();
+        let e = reproduce(&tiny(2), &broken, &NoProgress)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("perl on `ix@aligned`"), "{e}");
+        assert!(e.contains("not a valid pherl checkpoint"), "{e}");
+        std::fs::remove_file(&ckpt).unwrap();
+        reproduce(&tiny(2), &broken, &NoProgress).unwrap();
+        assert_same(&seq, &broken);
+        for d in [seq, par, broken] {
+            let _ = std::fs::remove_dir_all(d);
+        }
+    }
+
+    #[test]
+    fn the_longest_expected_training_starts_first() {
+        let mut cfg = tiny(2);
+        cfg.scenarios[1].learn.total_steps = 5000;
+        let jobs = plan_trainings(&cfg, Path::new("o"));
+        let labels: Vec<String> = jobs.iter().map(TrainJob::label).collect();
+        assert_eq!(
+            labels,
+            [
+                "hw/irl",
+                "hw/perl",
+                "ix/irl",
+                "ix/perl",
+                "hw/irl@aligned",
+                "hw/perl@aligned",
+                "ix/irl@aligned",
+                "ix/perl@aligned"
+            ]
+        );
+        assert_eq!(start_order(&jobs), [2, 3, 6, 7, 0, 1, 4, 5]);
+    }
 }

@@ -97,6 +97,13 @@ pub enum LearnError {
         /// Which quantity.
         what: String,
     },
+    /// The caller cancelled training ([`crate::train::RunControl::cancel`]); the last
+    /// checkpoint stays, and training again resumes from it.
+    #[error("training cancelled at step {step} (resumes from the last checkpoint)")]
+    Cancelled {
+        /// Agent-steps done when it stopped.
+        step: u64,
+    },
 }
 
 impl LearnError {

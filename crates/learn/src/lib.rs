@@ -50,6 +50,6 @@ pub use learner::{Learner, new_learner};
 pub use pherl_util::{NoProgress, Progress};
 pub use policy::{ActionRule, Policy};
 pub use train::{
-    EpisodeResult, Evaluation, STRUCTURAL_KEYS, TrainOptions, TrainSummary, eval_seed,
-    evaluate_episode, evaluate_episode_with, train,
+    EpisodeResult, Evaluation, RunControl, STRUCTURAL_KEYS, TrainOptions, TrainSummary, eval_seed,
+    evaluate_episode, evaluate_episode_with, train, train_with,
 };

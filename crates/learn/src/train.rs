@@ -76,6 +76,20 @@ impl Default for TrainOptions<'_> {
     }
 }
 
+/// How a training call shares the machine with others: never changes its results (see
+/// [`train_with`]). The default uses `cfg.threads` and cannot be cancelled.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct RunControl<'a> {
+    /// Threads for env stepping, evaluation episodes and SGD, in place of the config's
+    /// `threads` (0: the config's). Not recorded: the checkpoint and
+    /// `config.resolved.yaml` keep the config's value, so a run is byte-identical
+    /// whichever thread count it ran on.
+    pub threads: usize,
+    /// Checked after every learner iteration: once it is set, training returns
+    /// [`LearnError::Cancelled`]. The last checkpoint stays; a later call resumes from it.
+    pub cancel: Option<&'a std::sync::atomic::AtomicBool>,
+}
+
 impl std::fmt::Debug for TrainOptions<'_> {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("TrainOptions").finish_non_exhaustive()
@@ -478,16 +492,47 @@ where
     E: MultiAgentEnv,
     F: Fn(usize) -> E + Sync,
 {
+    train_with(
+        make_env,
+        cfg,
+        out_dir,
+        scenario_id,
+        opts,
+        RunControl::default(),
+    )
+}
+
+/// [`train()`] under `ctl`: on `ctl.threads` threads instead of `cfg.threads`, and
+/// cancellable (for several trainings at once, as `pherl reproduce` runs them). The files
+/// it writes are the same bytes [`train()`] writes (but the timings in `metrics.*`).
+pub fn train_with<E, F>(
+    make_env: F,
+    cfg: &LearnConfig,
+    out_dir: &Path,
+    scenario_id: &str,
+    opts: TrainOptions<'_>,
+    ctl: RunControl<'_>,
+) -> Result<TrainSummary, LearnError>
+where
+    E: MultiAgentEnv,
+    F: Fn(usize) -> E + Sync,
+{
     let t_start = Instant::now();
     cfg.validate()?;
     std::fs::create_dir_all(out_dir).map_err(|e| LearnError::io(out_dir, e))?;
     let probe = make_env(0);
     let spec = probe.spec().clone();
     check_spec(&spec)?;
-    let threads = if cfg.threads == 0 {
+    // The config the learner is built from: `cfg` on `ctl.threads` threads. `cfg` itself
+    // is what gets recorded.
+    let mut run_cfg = cfg.clone();
+    if ctl.threads > 0 {
+        run_cfg.threads = ctl.threads;
+    }
+    let threads = if run_cfg.threads == 0 {
         std::thread::available_parallelism().map_or(1, |n| n.get())
     } else {
-        cfg.threads
+        run_cfg.threads
     };
     let ckpt_path = out_dir.join(CHECKPOINT_FILE);
 
@@ -514,13 +559,13 @@ where
             });
         }
         let rng = st.rng.restore(&ckpt_path)?;
-        let mut learner = new_learner::<E>(&spec, cfg, &mut ChaCha8Rng::seed_from_u64(0));
+        let mut learner = new_learner::<E>(&spec, &run_cfg, &mut ChaCha8Rng::seed_from_u64(0));
         learner.load(&mut tensors, &st.learner, &ckpt_path)?;
         let from = st.steps;
         (rng, learner, st, Some(from))
     } else {
         let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed);
-        let learner = new_learner::<E>(&spec, cfg, &mut rng);
+        let learner = new_learner::<E>(&spec, &run_cfg, &mut rng);
         let st = RunState {
             policy: PolicyHeader::for_run(cfg, scenario_id, &spec, 0),
             config: cfg.clone(),
@@ -597,6 +642,12 @@ where
                 .map_or(0.0, |x| x.1) as u64;
             st.steps += n;
             st.iterations += 1;
+            if ctl
+                .cancel
+                .is_some_and(|c| c.load(std::sync::atomic::Ordering::Relaxed))
+            {
+                return Err(LearnError::Cancelled { step: st.steps });
+            }
             for (k, v) in &m {
                 if k.ends_with("loss") && v.is_infinite()
                     || (k.ends_with("loss") && v.is_nan() && *k != "actor_loss")

@@ -118,6 +118,7 @@ impl RunConfig {
             output: "results/eval".into(),
             methods: PolicyKind::ALL.to_vec(),
             threads: 0,
+            parallel_trainings: 0,
             metrics: MetricConfig::default(),
             reward_profiles: vec![pherl_env::RewardProfile::AsPrinted],
             record: Vec::new(),

@@ -21,8 +21,9 @@ pub fn run(config: &Path, out: Option<&Path>) -> Result<()> {
     let cfg = parse(&crate::config_file::read_config_text(config)?, config)?;
     let out = out.map_or_else(|| cfg.output.clone(), Path::to_path_buf);
     let _lock = crate::out_lock::lock_out_dir(&out, "reproduce")?;
-    // A bar on a terminal; nothing in logs (the summary below says what ran).
-    let s = reproduce(&cfg, &out, &TermProgress::bar_on_terminal())?;
+    // Bars on a terminal (one per concurrent training); in logs, plain lines (each
+    // concurrent training's prefixed `[scenario/method]`), throttled.
+    let s = reproduce(&cfg, &out, &TermProgress::new(true))?;
     println!("{}", std::fs::read_to_string(&s.report).unwrap_or_default());
     println!(
         "{} runs ({} computed now, {} reused) in {:.1} s",
