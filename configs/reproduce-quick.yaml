@@ -10,7 +10,8 @@ seeds: [0, 1]
 methods: [builtin, heuristic, irl, perl, neutral]
 # Both reward profiles (as_printed, aligned; see configs/reproduce.yaml).
 reward_profiles: [as_printed, aligned]
-threads: 0
+threads: 0                # evaluation and training threads; 0 = every core
+parallel_trainings: 0     # trainings at once, each on threads/parallel_trainings threads; 0 = one per thread, 1 = one after the other
 metrics:
   recovery_tolerance: 0.1   # §6.3.4: back within ±0.1 of the pre-blockage Gini
   equilibrium_warmup: 10

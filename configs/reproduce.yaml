@@ -21,7 +21,8 @@ methods: [builtin, heuristic, irl, perl, neutral]
 # and aligned (every step costs: junction step penalty -1 as eq. 6.6, highway MAD term
 # weighted 0.5); aligned trains and evaluates under profiles/aligned/.
 reward_profiles: [as_printed, aligned]
-threads: 0
+threads: 0                # evaluation and training threads; 0 = every core
+parallel_trainings: 0     # trainings at once, each on threads/parallel_trainings threads; 0 = one per thread, 1 = one after the other
 metrics:
   recovery_tolerance: 0.1   # §6.3.4
   equilibrium_warmup: 10

@@ -260,7 +260,8 @@ pub struct ReproduceConfig {
     /// `threads`, as many as there are trainings); each gets `threads / parallel_trainings`
     /// threads (at least 1) for env stepping and SGD, and the longest expected run
     /// starts first. 1 trains one after the other on all threads. Never changes results:
-    /// a training computes the same bits on any thread count.
+    /// a training computes the same bits on any thread count. (`reproduce` sets each
+    /// training's threads so; a scenario's `learn.threads` is for `pherl train`.)
     #[serde(default)]
     pub parallel_trainings: usize,
     /// Metric options.
