@@ -823,7 +823,10 @@ pub fn reproduce(
                 }
                 let prepared = prepare(plan, method, Some(&ckpt))?;
                 let n = cfg.seeds.len() * plan.trials.len();
-                let what = format!("eval {} on {}", method.name(), plan.name);
+                let what = match profile {
+                    RewardProfile::AsPrinted => format!("eval {} on {}", method.name(), plan.name),
+                    p => format!("eval {} on {}@{}", method.name(), plan.name, p.name()),
+                };
                 progress.start(&what, "runs", n as u64, 0);
                 let runs_dir = root.join("runs").join(&plan.name).join(method.name());
                 let (runs, c) = evaluate_method(
