@@ -1,7 +1,7 @@
 //! Same seed, same episode, bit for bit — single env, and vectorised with 1 and 2
 //! threads; next-step auto-reset.
 
-mod common;
+use crate::common;
 
 use common::*;
 use pherl_env::{MultiAgentEnv, StepOut, make_env, make_vec_env};

@@ -1,7 +1,7 @@
 //! The highway scenario: hand-derived observations and rewards, masking, arrival,
 //! the pheromone-free variant, built-in control, random episodes.
 
-mod common;
+use crate::common;
 
 use common::*;
 use pherl_env::obs::{LEFT, RIGHT, STAY};

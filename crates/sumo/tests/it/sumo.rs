@@ -3,7 +3,7 @@
 //! agreement with SUMO, import refusals on networks netconvert builds, FCD replay with
 //! SUMO's own tool. These tests fail (never skip) when SUMO is missing.
 
-mod common;
+use crate::common;
 
 use std::collections::{BTreeMap, BTreeSet};
 

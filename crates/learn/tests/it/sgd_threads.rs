@@ -3,7 +3,7 @@
 //! both learners and both TD3 action forms, with KL penalty, entropy bonus, value clip
 //! and gradient clipping switched on (each couples the halves' arithmetic differently).
 
-mod common;
+use crate::common;
 use common::*;
 use pherl_learn::checkpoint::CHECKPOINT_FILE;
 use pherl_learn::toy::Corridor;

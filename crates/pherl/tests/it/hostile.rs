@@ -4,7 +4,7 @@
 //! Every refusal must be a non-zero exit with one message naming the key, never a panic,
 //! within a time and memory bound.
 //!
-//! `PHERL_BIN=/path/to/pherl cargo test -p pherl --test hostile` runs these against another
+//! `PHERL_BIN=/path/to/pherl cargo test -p pherl --test it hostile::` runs these against another
 //! build (how they were seen to fail before the fixes).
 
 use std::io::{Read, Write};

@@ -2,7 +2,7 @@
 //! shapes, masks, active / terminated / truncated semantics, determinism under a seed),
 //! at the thesis's defaults and in the variants that change what an episode looks like.
 
-mod common;
+use crate::common;
 
 use common::*;
 use pherl_env::make_env;

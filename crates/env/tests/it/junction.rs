@@ -1,7 +1,7 @@
 //! The junction scenarios: hand-derived observations and rewards, the §5.4.4 joint
 //! illegal-action rules, exit-leg masks, the pheromone-free variant, random episodes.
 
-mod common;
+use crate::common;
 
 use common::*;
 use pherl_env::obs::{GO, YIELD};

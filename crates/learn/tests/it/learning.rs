@@ -1,6 +1,6 @@
 //! Learners reach the known optimum of tiny toy envs within a few thousand agent-steps.
 
-mod common;
+use crate::common;
 use common::*;
 use pherl_env_api::{MultiAgentEnv, StepOut};
 use pherl_learn::toy::{Bandit, Corridor, Crossing};

@@ -1,6 +1,6 @@
 //! Behavioural tests with numbers derived by hand.
 
-mod common;
+use crate::common;
 
 use pherl_traffic::*;
 

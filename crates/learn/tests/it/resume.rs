@@ -1,7 +1,7 @@
 //! Resume after a kill equals the uninterrupted run bit for bit, whatever the thread
 //! count; bad checkpoints and configs are clear errors.
 
-mod common;
+use crate::common;
 use common::*;
 use pherl_env_api::MultiAgentEnv;
 use pherl_learn::checkpoint::CHECKPOINT_FILE;

@@ -1,0 +1,11 @@
+//! The integration tests of `pherl-experiments`, one module per former test file, in one test
+//! binary (`it`): each test binary re-instantiates the generic code it uses at the test
+//! profile's opt-level and links the whole dependency tree, so one binary pays that once
+//! instead of once per file. A test that installs a `#[global_allocator]` keeps its own
+//! binary (`tests/*.rs`).
+//!
+//! One file's tests: `cargo test -p pherl-experiments --test it <file>::`.
+
+mod full_protocol_config;
+mod reproduce_quick;
+mod scenario_learning;
