@@ -2,7 +2,7 @@
 """CleanRL-style single-file PPO over pherl's batch API, in NumPy only (no torch).
 
 One policy shared by every vehicle (parameter sharing, thesis §5.2), trained on K copies
-of the small highway of `crates/learn/tests/scenario_learning.rs` (2 lanes, 20 vehicles,
+of the small highway of `crates/experiments/tests/it/scenario_learning.rs` (2 lanes, 20 vehicles,
 one blockage from 10 s at most): the lane choice matters, since a vehicle that stays in
 the blocked lane waits until the blockage ends (on 8 held-out seeds, always `stay`
 returns -87 per vehicle with a mean travel time of 1025 s; uniform random over legal
