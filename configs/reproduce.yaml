@@ -9,18 +9,13 @@
 # the cap crossed with insertion speeds 5–20 m/s. `vehicles` is per flow at junctions
 # (Tables 6.7, 6.11: up to 100 on each incoming leg).
 #
-# Wall time, measured 2026-12-16 (docs/results/reproduce-full.md): 2191 s (36.5 min) on
-# the 2-core development machine with other work beside it (load average 1.4-4), for the
-# 12 training runs (2 learned methods x 3 scenarios x 2 profiles, seven of them stopped
-# early) and the 1500 evaluation runs. The two TD3 grid runs of each profile (4e6-5e6
-# agent-steps) are most of it.
-#
-# Since 2026-12-21 the trainings run two at a time on one core each (`parallel_trainings:
-# 0`, longest first), with tables and checkpoints byte-identical to training one after the
-# other. Measured then on the same machine (load average 7-12 from other builds): the
-# intersection block alone at 2e5 agent-steps, both profiles (4 TD3 trainings, 500
-# evaluation runs), took 286 s one after the other (2 threads each) and 190 s two at a
-# time (1.51x); the whole protocol has not been re-timed yet.
+# Wall time, measured 2026-12-21 (docs/results/reproduce-full.md): 1193 s (19.9 min) on
+# the idle 2-core development machine, for the 12 training runs (2 learned methods x 3
+# scenarios x 2 profiles, seven of them stopped early) and the 1500 evaluation runs. The
+# trainings run two at a time on one core each (`parallel_trainings: 0`, longest first),
+# with tables and checkpoints byte-identical to training one after the other; the four
+# TD3 grid runs (3e6-5e6 agent-steps each) are most of it. (2026-12-16, one after the
+# other on both cores, at load 1.4-4: 2191 s.)
 output: results/reproduce
 seeds: [0, 1, 2, 3, 4]
 methods: [builtin, heuristic, irl, perl, neutral]
