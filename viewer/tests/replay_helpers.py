@@ -10,7 +10,6 @@ one built now with `cargo build --release -p pherl`. The browser is `$CHROMIUM`,
 
 import json
 import os
-import shutil
 import subprocess
 from pathlib import Path
 
@@ -77,9 +76,8 @@ def pherl_bin(tmp_path_factory) -> Path:
     for p in found:
         if _embedded_viewer_is_current(p, tmp):
             return p
-    # None, or all built before viewer/index.html changed (it is compiled in): build one.
-    if shutil.which("cargo") is None:
-        pytest.fail("no current pherl binary and no cargo to build one (set PHERL_BIN)")
+    # None, or all built before viewer/index.html changed (it is compiled in): build one
+    # (cargo is part of the README's test set-up; without it this raises, never skips).
     subprocess.run(["cargo", "build", "--release", "-p", "pherl", "--quiet"], cwd=ROOT, check=True, timeout=3600)
     built = _candidates()[1]
     assert _embedded_viewer_is_current(built, tmp), "the freshly built pherl does not inline viewer/index.html"
