@@ -354,32 +354,35 @@ struct TrainJob {
     dir: PathBuf,
 }
 
+/// How progress lines and errors name a reward profile after a scenario: `@{profile}`
+/// (`grid@aligned`), nothing for the first one, `as_printed`.
+fn profile_suffix(profile: RewardProfile) -> String {
+    match profile {
+        RewardProfile::AsPrinted => String::new(),
+        p => format!("@{}", p.name()),
+    }
+}
+
 impl TrainJob {
-    /// `{scenario}/{method}`, with `@{profile}` for a profile other than `as_printed`.
+    /// `{scenario}/{method}`, with [`profile_suffix`].
     fn label(&self) -> String {
-        match self.profile {
-            RewardProfile::AsPrinted => format!("{}/{}", self.plan.name, self.method.name()),
-            p => format!("{}/{}@{}", self.plan.name, self.method.name(), p.name()),
-        }
+        let suffix = profile_suffix(self.profile);
+        format!("{}/{}{suffix}", self.plan.name, self.method.name())
     }
 
-    /// `e` naming the job's reward profile too (`grid@aligned`) where it is not the first
-    /// one, `as_printed`.
+    /// `e` naming the job's reward profile too ([`profile_suffix`]).
     fn name_error(&self, e: ExperimentError) -> ExperimentError {
-        match (e, self.profile) {
-            (
-                ExperimentError::Learn {
-                    scenario,
-                    method,
-                    source,
-                },
-                p,
-            ) if p != RewardProfile::AsPrinted => ExperimentError::Learn {
-                scenario: format!("{scenario}@{}", p.name()),
+        match e {
+            ExperimentError::Learn {
+                scenario,
+                method,
+                source,
+            } => ExperimentError::Learn {
+                scenario: format!("{scenario}{}", profile_suffix(self.profile)),
                 method,
                 source,
             },
-            (e, _) => e,
+            e => e,
         }
     }
 
@@ -823,10 +826,12 @@ pub fn reproduce(
                 }
                 let prepared = prepare(plan, method, Some(&ckpt))?;
                 let n = cfg.seeds.len() * plan.trials.len();
-                let what = match profile {
-                    RewardProfile::AsPrinted => format!("eval {} on {}", method.name(), plan.name),
-                    p => format!("eval {} on {}@{}", method.name(), plan.name, p.name()),
-                };
+                let what = format!(
+                    "eval {} on {}{}",
+                    method.name(),
+                    plan.name,
+                    profile_suffix(profile)
+                );
                 progress.start(&what, "runs", n as u64, 0);
                 let runs_dir = root.join("runs").join(&plan.name).join(method.name());
                 let (runs, c) = evaluate_method(
