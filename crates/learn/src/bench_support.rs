@@ -211,3 +211,58 @@ impl<E: pherl_env_api::MultiAgentEnv> Stepper<E> {
         &self.venv
     }
 }
+
+/// The matrix kernel's speed at each product a TD3 update runs at the thesis's shapes
+/// (batch 512, 64 × 64 hidden layers, the intersection's 9 + 2 inputs): microseconds
+/// and GMAC/s per call, the best of `reps` repetitions (the least disturbed on a shared
+/// machine), plus the backward pass's 512 × 64 transpose. One line each on stdout.
+pub fn kernel_shapes(reps: usize) {
+    use crate::nn::kernel::{Init, gemm, gemm_at, transpose};
+    use std::time::Instant;
+    // (name, rows, k, n, Aᵀ form): C (rows × n) = A (rows × k) · B (k × n).
+    let shapes: [(&str, usize, usize, usize, bool); 9] = [
+        ("forward, first layer 512x11x64", 512, 11, 64, false),
+        ("forward, hidden layer 512x64x64", 512, 64, 64, false),
+        ("forward, critic output 512x64x1", 512, 64, 1, false),
+        ("forward, actor output 512x64x2", 512, 64, 2, false),
+        ("weight grad, hidden 64x512x64", 64, 512, 64, false),
+        ("weight grad, first 11x512x64", 11, 512, 64, false),
+        ("weight grad, output 64x512x1 (Aᵀ)", 64, 512, 1, true),
+        ("input grad, hidden 512x64x64", 512, 64, 64, false),
+        ("input grad, output 512x1x64", 512, 1, 64, false),
+    ];
+    for (name, rows, k, n, at) in shapes {
+        let a: Vec<f32> = (0..rows * k).map(|i| (i % 7) as f32 * 0.1).collect();
+        let b: Vec<f32> = (0..k * n).map(|i| (i % 5) as f32 * 0.1).collect();
+        let mut c = vec![0.0f32; rows * n];
+        let bias = vec![0.5f32; n];
+        let calls = (20_000_000 / (rows * k * n)).max(1);
+        let mut best = f64::INFINITY;
+        for _ in 0..reps {
+            let t = Instant::now();
+            for _ in 0..calls {
+                if at {
+                    gemm_at(&a, &b, &mut c, rows, k, n, Init::Accumulate);
+                } else {
+                    gemm(&a, &b, &mut c, rows, k, n, Init::Bias(&bias));
+                }
+                std::hint::black_box(&mut c);
+            }
+            best = best.min(t.elapsed().as_secs_f64() / calls as f64);
+        }
+        let gmac = (rows * k * n) as f64 / best / 1e9;
+        println!("{name:36} {:9.2} us {gmac:7.1} GMAC/s", best * 1e6);
+    }
+    let x: Vec<f32> = (0..512 * 64).map(|i| i as f32).collect();
+    let mut xt = vec![0.0f32; 512 * 64];
+    let mut best = f64::INFINITY;
+    for _ in 0..reps {
+        let t = Instant::now();
+        for _ in 0..100 {
+            transpose(&x, &mut xt, 512, 64);
+            std::hint::black_box(&mut xt);
+        }
+        best = best.min(t.elapsed().as_secs_f64() / 100.0);
+    }
+    println!("{:36} {:9.2} us", "transpose 512x64", best * 1e6);
+}

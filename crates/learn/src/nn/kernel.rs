@@ -137,8 +137,8 @@ fn gemm_body<const RB: usize, const NB: usize>(
     if st.cs == 1 {
         rows_block::<RB, NB, false>(a, st, b, c, 0, full, k, n, init);
         rows_block::<1, NB, false>(a, st, b, c, full, rows, k, n, init);
-        rem_cols::<RB, false>(a, st, b, c, 0, full, o, k, n, init);
-        rem_cols::<1, false>(a, st, b, c, full, rows, o, k, n, init);
+        rem_cols_tiled(a, st.rs, b, c, full16, o, k, n, init);
+        rem_cols::<1, false>(a, st, b, c, full16, rows, o, k, n, init);
     } else {
         rows_block::<RB, NB, true>(a, st, b, c, 0, full, k, n, init);
         rows_block::<1, NB, true>(a, st, b, c, full, rows, k, n, init);
@@ -176,10 +176,21 @@ fn rows_block<const RB: usize, const NB: usize, const T: bool>(
     while r + RB <= r1 {
         let mut o = 0;
         while o + NB <= n {
+            // The block's start, a row at a time (one vector copy per row, not a
+            // per-element `match`: that was about half the time of a first layer's
+            // k = 9-11 product, and nearly all of a k = 1 one).
             let mut acc = [[0.0f32; NB]; RB];
-            for rr in 0..RB {
-                for j in 0..NB {
-                    acc[rr][j] = start(init, c, (r + rr) * n + o + j, o + j);
+            match init {
+                Init::Bias(bias) => {
+                    let bv: [f32; NB] = bias[o..o + NB].try_into().expect("NB columns");
+                    acc.iter_mut().for_each(|row| *row = bv);
+                }
+                Init::Zero => {}
+                Init::Accumulate => {
+                    for (rr, row) in acc.iter_mut().enumerate() {
+                        let at = (r + rr) * n + o;
+                        row.copy_from_slice(&c[at..at + NB]);
+                    }
                 }
             }
             for i in 0..k {
@@ -200,6 +211,54 @@ fn rows_block<const RB: usize, const NB: usize, const T: bool>(
             o += NB;
         }
         r += RB;
+    }
+}
+
+/// Columns `o..n` of rows `0..rows16` (a multiple of 16) of `C = init + A·B` for `A`
+/// with row stride `rs`: each 16-row block of `A` is transposed, `KC` columns at a
+/// time, into a tile where the 16 rows' values of each `i` are contiguous, and
+/// [`rem_cols`]' `Aᵀ` form runs the 16 rows' chains side by side in one vector. Each
+/// chain still accumulates `init + Σ_i A[r, i] · B[i, col]` in `i` order (a later `KC`
+/// chunk continues from the stored partial sum, which is the same `f32`), so the bits
+/// equal the row-by-row chains'. An output layer's 1-3 columns were 8 scalar chains at
+/// a time, as long per output layer as the 64 × 64 layer before it at batch 512.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn rem_cols_tiled(
+    a: &[f32],
+    rs: usize,
+    b: &[f32],
+    c: &mut [f32],
+    rows16: usize,
+    o: usize,
+    k: usize,
+    n: usize,
+    init: Init<'_>,
+) {
+    const KC: usize = 64;
+    if o >= n || k == 0 {
+        return;
+    }
+    let mut tile = [0.0f32; 16 * KC];
+    for r in (0..rows16).step_by(16) {
+        for i0 in (0..k).step_by(KC) {
+            let kc = KC.min(k - i0);
+            transpose_strided(&a[r * rs + i0..], rs, &mut tile, 16, kc);
+            let at = if i0 == 0 { init } else { Init::Accumulate };
+            let st = Strides { rs: 1, cs: 16 };
+            rem_cols::<16, true>(
+                &tile,
+                st,
+                &b[i0 * n..],
+                &mut c[r * n..],
+                0,
+                16,
+                o,
+                kc,
+                n,
+                at,
+            );
+        }
     }
 }
 
@@ -247,11 +306,109 @@ fn rem_cols<const R: usize, const T: bool>(
     }
 }
 
-/// `dst` (`cols × rows`) = transpose of `src` (`rows × cols`).
+/// `dst` (`cols × rows`) = transpose of `src` (`rows × cols`): full 16 × 16 tiles in
+/// AVX-512 registers where the CPU has it, the edges (and other CPUs) element by
+/// element in 16 × 16 tiles. A pure copy, so every path gives the same bits.
+///
+/// The backward pass transposes its 512 × 64 activations for each weight gradient. The
+/// plain row-by-row loop wrote 64 lines 2 KiB apart per source row, which fall into two
+/// L1 sets and evict each other: about 3 ns an element, as long as the 512 × 64 × 64
+/// product the transpose feeds (measured by `examples/kernel_shapes`).
 pub(crate) fn transpose(src: &[f32], dst: &mut [f32], rows: usize, cols: usize) {
-    for r in 0..rows {
-        for c in 0..cols {
-            dst[c * rows + r] = src[r * cols + c];
+    transpose_strided(src, cols, dst, rows, cols);
+}
+
+/// [`transpose`] of the `rows × cols` block of `src` whose rows start `ss` floats
+/// apart (`ss >= cols`) into `dst` (`cols × rows`, contiguous).
+fn transpose_strided(src: &[f32], ss: usize, dst: &mut [f32], rows: usize, cols: usize) {
+    if rows == 0 || cols == 0 {
+        return;
+    }
+    assert!(ss >= cols && src.len() >= (rows - 1) * ss + cols && dst.len() >= rows * cols);
+    const T: usize = 16;
+    #[cfg(target_arch = "x86_64")]
+    let simd = std::is_x86_feature_detected!("avx512f");
+    #[cfg(not(target_arch = "x86_64"))]
+    let simd = false;
+    for r0 in (0..rows).step_by(T) {
+        let r1 = (r0 + T).min(rows);
+        for c0 in (0..cols).step_by(T) {
+            let c1 = (c0 + T).min(cols);
+            #[cfg(target_arch = "x86_64")]
+            if simd && r1 - r0 == T && c1 - c0 == T {
+                // SAFETY: AVX-512F is present (checked above); the tile's 16 source rows
+                // `r0..r1` at columns `c0..c1` and destination rows `c0..c1` at columns
+                // `r0..r1` lie within the lengths asserted above.
+                unsafe {
+                    tile16_avx512(
+                        src.as_ptr().add(r0 * ss + c0),
+                        ss,
+                        dst.as_mut_ptr().add(c0 * rows + r0),
+                        rows,
+                    )
+                };
+                continue;
+            }
+            let _ = simd;
+            for c in c0..c1 {
+                let out = &mut dst[c * rows + r0..c * rows + r1];
+                for (k, o) in out.iter_mut().enumerate() {
+                    *o = src[(r0 + k) * ss + c];
+                }
+            }
+        }
+    }
+}
+
+/// Transposes the 16 × 16 tile at `src` (row stride `ss` floats) into `dst` (row stride
+/// `ds`): 32-bit then 64-bit interleaves give, per group of 4 rows, 4 registers whose
+/// 128-bit lane `l` holds column `4l + c` of those rows; two rounds of 128-bit lane
+/// shuffles then transpose the 4 × 4 grid of lanes.
+///
+/// # Safety
+/// AVX-512F must be available; `src + k·ss .. + 16` and `dst + j·ds .. + 16` must be
+/// valid for `k, j < 16`.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+unsafe fn tile16_avx512(src: *const f32, ss: usize, dst: *mut f32, ds: usize) {
+    use std::arch::x86_64::*;
+    // SAFETY: the caller guarantees the 16 rows of 16 floats at `src` and `dst`.
+    unsafe {
+        let r: [__m512; 16] = std::array::from_fn(|k| _mm512_loadu_ps(src.add(k * ss)));
+        // t[2p] lane l = [M(2p, 4l), M(2p+1, 4l), M(2p, 4l+1), M(2p+1, 4l+1)], t[2p+1]
+        // the same for columns 4l+2, 4l+3.
+        let t: [__m512; 16] = std::array::from_fn(|k| {
+            let (a, b) = (r[k & !1], r[k | 1]);
+            if k & 1 == 0 {
+                _mm512_unpacklo_ps(a, b)
+            } else {
+                _mm512_unpackhi_ps(a, b)
+            }
+        });
+        // u[4g + c] lane l = rows 4g..4g+4 of column 4l + c.
+        let u: [__m512; 16] = std::array::from_fn(|k| {
+            let (g, c) = (k / 4, k % 4);
+            let (a, b) = (
+                _mm512_castps_pd(t[4 * g + c / 2]),
+                _mm512_castps_pd(t[4 * g + 2 + c / 2]),
+            );
+            _mm512_castpd_ps(if c % 2 == 0 {
+                _mm512_unpacklo_pd(a, b)
+            } else {
+                _mm512_unpackhi_pd(a, b)
+            })
+        });
+        for c in 0..4 {
+            let (u0, u1, u2, u3) = (u[c], u[4 + c], u[8 + c], u[12 + c]);
+            let v0 = _mm512_shuffle_f32x4::<0x44>(u0, u1);
+            let v1 = _mm512_shuffle_f32x4::<0xEE>(u0, u1);
+            let v2 = _mm512_shuffle_f32x4::<0x44>(u2, u3);
+            let v3 = _mm512_shuffle_f32x4::<0xEE>(u2, u3);
+            // Output row (column of the tile) 4l + c.
+            _mm512_storeu_ps(dst.add(c * ds), _mm512_shuffle_f32x4::<0x88>(v0, v2));
+            _mm512_storeu_ps(dst.add((4 + c) * ds), _mm512_shuffle_f32x4::<0xDD>(v0, v2));
+            _mm512_storeu_ps(dst.add((8 + c) * ds), _mm512_shuffle_f32x4::<0x88>(v1, v3));
+            _mm512_storeu_ps(dst.add((12 + c) * ds), _mm512_shuffle_f32x4::<0xDD>(v1, v3));
         }
     }
 }
@@ -273,6 +430,33 @@ mod tests {
     }
 
     #[test]
+    fn transpose_moves_every_element_to_its_place() {
+        // Full tiles (the AVX-512 path), edges, and shapes smaller than a tile.
+        for (rows, cols) in [
+            (512, 64),
+            (64, 64),
+            (37, 50),
+            (16, 16),
+            (5, 3),
+            (1, 17),
+            (48, 11),
+        ] {
+            let src: Vec<f32> = (0..rows * cols).map(|i| i as f32 * 0.5 - 7.0).collect();
+            let mut dst = vec![f32::NAN; rows * cols];
+            transpose(&src, &mut dst, rows, cols);
+            for r in 0..rows {
+                for c in 0..cols {
+                    assert_eq!(
+                        dst[c * rows + r].to_bits(),
+                        src[r * cols + c].to_bits(),
+                        "{rows}x{cols} at ({r}, {c})"
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
     fn all_paths_agree_bit_for_bit_with_the_naive_loop() {
         for (rows, k, n) in [
             (7, 5, 3),
@@ -281,6 +465,9 @@ mod tests {
             (1, 1, 1),
             (130, 6, 64),
             (19, 70, 97),
+            // Output layers: 1-2 columns over many rows, k across two tile chunks.
+            (512, 64, 1),
+            (48, 130, 2),
         ] {
             let a: Vec<f32> = (0..rows * k)
                 .map(|i| ((i * 37 % 101) as f32 - 50.0) / 7.0)

@@ -14,7 +14,7 @@
 pub mod activation;
 pub mod adam;
 pub mod init;
-mod kernel;
+pub(crate) mod kernel;
 pub mod mlp;
 
 pub use activation::{Activation, fast_tanh};
