@@ -59,6 +59,11 @@ impl Activation {
                 unsafe { tanh_avx2(xs) };
                 return;
             }
+            if self == Activation::Relu && std::is_x86_feature_detected!("avx512f") {
+                // SAFETY: the CPU supports AVX-512F (checked just above).
+                unsafe { relu_avx512(xs) };
+                return;
+            }
         }
         match self {
             Activation::Tanh => xs.iter_mut().for_each(|x| *x = fast_tanh(*x)),
@@ -71,6 +76,14 @@ impl Activation {
     /// expressed through the output: `1 - y²` for tanh, `[y > 0]` for ReLU.
     #[inline]
     pub fn backprop(self, y: &[f32], d: &mut [f32]) {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if self == Activation::Relu && std::is_x86_feature_detected!("avx512f") {
+                // SAFETY: the CPU supports AVX-512F (checked just above).
+                unsafe { relu_backprop_avx512(y, d) };
+                return;
+            }
+        }
         match self {
             Activation::Tanh => d.iter_mut().zip(y).for_each(|(d, &y)| *d *= 1.0 - y * y),
             Activation::Relu => d
@@ -87,6 +100,22 @@ impl Activation {
 #[target_feature(enable = "avx2")]
 unsafe fn tanh_avx2(xs: &mut [f32]) {
     xs.iter_mut().for_each(|x| *x = fast_tanh(*x));
+}
+
+/// The ReLU loop, vectorised 16-wide (same operation, same bits).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+unsafe fn relu_avx512(xs: &mut [f32]) {
+    xs.iter_mut().for_each(|x| *x = x.max(0.0));
+}
+
+/// The ReLU derivative mask, vectorised 16-wide (same selection, same bits).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+unsafe fn relu_backprop_avx512(y: &[f32], d: &mut [f32]) {
+    d.iter_mut()
+        .zip(y)
+        .for_each(|(d, &y)| *d = if y > 0.0 { *d } else { 0.0 });
 }
 
 #[cfg(test)]
@@ -127,5 +156,32 @@ mod tests {
         let mut d = [2.0f32; 3];
         Activation::Relu.backprop(&y, &mut d);
         assert_eq!(d, [2.0, 0.0, 0.0]);
+    }
+
+    #[test]
+    fn relu_paths_give_the_scalar_loops_bits() {
+        // 37 values (two full vectors and a tail), with NaN, infinities and zeros.
+        let xs: Vec<f32> = (0..37)
+            .map(|i| match i {
+                3 => f32::NAN,
+                5 => f32::INFINITY,
+                7 => f32::NEG_INFINITY,
+                11 => 0.0,
+                13 => -1e-30,
+                _ => (i as f32 - 18.0) * 0.37,
+            })
+            .collect();
+        let mut got = xs.clone();
+        Activation::Relu.apply(&mut got);
+        let want: Vec<u32> = xs.iter().map(|x| x.max(0.0).to_bits()).collect();
+        assert_eq!(got.iter().map(|x| x.to_bits()).collect::<Vec<_>>(), want);
+        let mut d: Vec<f32> = (0..37).map(|i| i as f32 + 0.5).collect();
+        let want: Vec<f32> = d
+            .iter()
+            .zip(&got)
+            .map(|(&d, &y)| if y > 0.0 { d } else { 0.0 })
+            .collect();
+        Activation::Relu.backprop(&got, &mut d);
+        assert_eq!(d, want);
     }
 }

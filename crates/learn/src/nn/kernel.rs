@@ -38,7 +38,24 @@ pub(crate) fn gemm(
     init: Init<'_>,
 ) {
     assert!(a.len() >= rows * k && b.len() >= k * n && c.len() >= rows * n);
-    dispatch(a, Strides { rs: k, cs: 1 }, b, c, rows, k, n, init);
+    dispatch::<false>(a, Strides { rs: k, cs: 1 }, b, c, rows, k, n, init);
+}
+
+/// [`gemm`] followed by ReLU (`max(x, 0)`, as `Activation::Relu`), applied to each
+/// block as it is stored, while it is still in registers (a hidden layer's forward
+/// pass without a second sweep over its activations). The same bits as [`gemm`] and
+/// then `Activation::Relu.apply`.
+pub(crate) fn gemm_relu(
+    a: &[f32],
+    b: &[f32],
+    c: &mut [f32],
+    rows: usize,
+    k: usize,
+    n: usize,
+    init: Init<'_>,
+) {
+    assert!(a.len() >= rows * k && b.len() >= k * n && c.len() >= rows * n);
+    dispatch::<true>(a, Strides { rs: k, cs: 1 }, b, c, rows, k, n, init);
 }
 
 /// `C = init + Aᵀ·B` for `A` stored `k × rows` (so `C[r, :] = init + Σ_i A[i, r] · B[i, :]`),
@@ -55,11 +72,11 @@ pub(crate) fn gemm_at(
     init: Init<'_>,
 ) {
     assert!(a.len() >= rows * k && b.len() >= k * n && c.len() >= rows * n);
-    dispatch(a, Strides { rs: 1, cs: rows }, b, c, rows, k, n, init);
+    dispatch::<false>(a, Strides { rs: 1, cs: rows }, b, c, rows, k, n, init);
 }
 
 #[allow(clippy::too_many_arguments)]
-fn dispatch(
+fn dispatch<const RELU: bool>(
     a: &[f32],
     st: Strides,
     b: &[f32],
@@ -73,22 +90,22 @@ fn dispatch(
     {
         if std::is_x86_feature_detected!("avx512f") {
             // SAFETY: the CPU supports AVX-512F (checked just above).
-            unsafe { gemm_avx512(a, st, b, c, rows, k, n, init) };
+            unsafe { gemm_avx512::<RELU>(a, st, b, c, rows, k, n, init) };
             return;
         }
         if std::is_x86_feature_detected!("avx2") {
             // SAFETY: the CPU supports AVX2 (checked just above).
-            unsafe { gemm_avx2(a, st, b, c, rows, k, n, init) };
+            unsafe { gemm_avx2::<RELU>(a, st, b, c, rows, k, n, init) };
             return;
         }
     }
-    gemm_body::<2, 16>(a, st, b, c, rows, k, n, init);
+    gemm_body::<2, 16, RELU>(a, st, b, c, rows, k, n, init);
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
 #[allow(clippy::too_many_arguments)]
-unsafe fn gemm_avx512(
+unsafe fn gemm_avx512<const RELU: bool>(
     a: &[f32],
     st: Strides,
     b: &[f32],
@@ -100,13 +117,13 @@ unsafe fn gemm_avx512(
 ) {
     // 8 rows × 32 columns: 16 zmm accumulators (measured 42-46 GMAC/s at 64×64 layers
     // against 20-36 for the AVX2 4 × 16 block, on the 2-core Xeon).
-    gemm_body::<8, 32>(a, st, b, c, rows, k, n, init);
+    gemm_body::<8, 32, RELU>(a, st, b, c, rows, k, n, init);
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 #[allow(clippy::too_many_arguments)]
-unsafe fn gemm_avx2(
+unsafe fn gemm_avx2<const RELU: bool>(
     a: &[f32],
     st: Strides,
     b: &[f32],
@@ -116,12 +133,12 @@ unsafe fn gemm_avx2(
     n: usize,
     init: Init<'_>,
 ) {
-    gemm_body::<4, 16>(a, st, b, c, rows, k, n, init);
+    gemm_body::<4, 16, RELU>(a, st, b, c, rows, k, n, init);
 }
 
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn gemm_body<const RB: usize, const NB: usize>(
+fn gemm_body<const RB: usize, const NB: usize, const RELU: bool>(
     a: &[f32],
     st: Strides,
     b: &[f32],
@@ -135,15 +152,21 @@ fn gemm_body<const RB: usize, const NB: usize>(
     let o = n / NB * NB;
     let full16 = rows / 16 * 16;
     if st.cs == 1 {
-        rows_block::<RB, NB, false>(a, st, b, c, 0, full, k, n, init);
-        rows_block::<1, NB, false>(a, st, b, c, full, rows, k, n, init);
+        rows_block::<RB, NB, false, RELU>(a, st, b, c, 0, full, k, n, init);
+        rows_block::<1, NB, false, RELU>(a, st, b, c, full, rows, k, n, init);
         rem_cols_tiled(a, st.rs, b, c, full16, o, k, n, init);
         rem_cols::<1, false>(a, st, b, c, full16, rows, o, k, n, init);
     } else {
-        rows_block::<RB, NB, true>(a, st, b, c, 0, full, k, n, init);
-        rows_block::<1, NB, true>(a, st, b, c, full, rows, k, n, init);
+        rows_block::<RB, NB, true, RELU>(a, st, b, c, 0, full, k, n, init);
+        rows_block::<1, NB, true, RELU>(a, st, b, c, full, rows, k, n, init);
         rem_cols::<16, true>(a, st, b, c, 0, full16, o, k, n, init);
         rem_cols::<1, true>(a, st, b, c, full16, rows, o, k, n, init);
+    }
+    if RELU && o < n {
+        // The columns past the last full block, which `rows_block` did not store.
+        for row in c[..rows * n].chunks_exact_mut(n) {
+            row[o..].iter_mut().for_each(|x| *x = x.max(0.0));
+        }
     }
 }
 
@@ -159,7 +182,7 @@ fn start(init: Init<'_>, c: &[f32], idx: usize, col: usize) -> f32 {
 /// Full `NB`-column blocks of rows `r0..r1` (`r1 - r0` a multiple of `RB`).
 #[inline(always)]
 #[allow(clippy::too_many_arguments, clippy::needless_range_loop)]
-fn rows_block<const RB: usize, const NB: usize, const T: bool>(
+fn rows_block<const RB: usize, const NB: usize, const T: bool, const RELU: bool>(
     a: &[f32],
     st: Strides,
     b: &[f32],
@@ -206,6 +229,9 @@ fn rows_block<const RB: usize, const NB: usize, const T: bool>(
                 }
             }
             for rr in 0..RB {
+                if RELU {
+                    acc[rr].iter_mut().for_each(|x| *x = x.max(0.0));
+                }
                 c[(r + rr) * n + o..(r + rr) * n + o + NB].copy_from_slice(&acc[rr]);
             }
             o += NB;
@@ -485,13 +511,36 @@ mod tests {
             for (rb, nb) in [(2, 16), (4, 16), (8, 32)] {
                 let mut base = vec![0.0; rows * n];
                 match (rb, nb) {
-                    (2, 16) => {
-                        gemm_body::<2, 16>(&a, st, &b, &mut base, rows, k, n, Init::Bias(&bias))
-                    }
-                    (4, 16) => {
-                        gemm_body::<4, 16>(&a, st, &b, &mut base, rows, k, n, Init::Bias(&bias))
-                    }
-                    _ => gemm_body::<8, 32>(&a, st, &b, &mut base, rows, k, n, Init::Bias(&bias)),
+                    (2, 16) => gemm_body::<2, 16, false>(
+                        &a,
+                        st,
+                        &b,
+                        &mut base,
+                        rows,
+                        k,
+                        n,
+                        Init::Bias(&bias),
+                    ),
+                    (4, 16) => gemm_body::<4, 16, false>(
+                        &a,
+                        st,
+                        &b,
+                        &mut base,
+                        rows,
+                        k,
+                        n,
+                        Init::Bias(&bias),
+                    ),
+                    _ => gemm_body::<8, 32, false>(
+                        &a,
+                        st,
+                        &b,
+                        &mut base,
+                        rows,
+                        k,
+                        n,
+                        Init::Bias(&bias),
+                    ),
                 }
                 assert_eq!(base, want, "{rows}x{k}x{n} block {rb}x{nb}");
             }
@@ -501,6 +550,11 @@ mod tests {
             let mut got_t = vec![0.0; rows * n];
             gemm_at(&a_t, &b, &mut got_t, rows, k, n, Init::Bias(&bias));
             assert_eq!(got_t, want, "Aᵀ {rows}x{k}x{n}");
+            // ReLU fused into the stores: the same bits as the product, then ReLU.
+            let mut fused = vec![0.0; rows * n];
+            gemm_relu(&a, &b, &mut fused, rows, k, n, Init::Bias(&bias));
+            let relu: Vec<u32> = want.iter().map(|x| x.max(0.0).to_bits()).collect();
+            assert_eq!(fused.iter().map(|x| x.to_bits()).collect::<Vec<_>>(), relu);
             // Accumulating onto a copy of the bias gives the same bits.
             let mut acc: Vec<f32> = (0..rows * n).map(|i| bias[i % n]).collect();
             gemm(&a, &b, &mut acc, rows, k, n, Init::Accumulate);

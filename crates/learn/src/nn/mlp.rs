@@ -8,7 +8,7 @@
 
 use super::activation::Activation;
 use super::init::{LayerInit, init_layer};
-use super::kernel::{Init, gemm, gemm_at, transpose};
+use super::kernel::{Init, gemm, gemm_at, gemm_relu, transpose};
 use crate::par::Par;
 use rand::Rng;
 
@@ -214,9 +214,17 @@ impl Mlp {
             let y = &mut after[0][..batch * layer.n_out];
             let wt = &params[layer.w..layer.b];
             let bias = &params[layer.b..layer.b + layer.n_out];
-            gemm(x, wt, y, batch, layer.n_in, layer.n_out, Init::Bias(bias));
             let act = if l == last { self.output } else { self.hidden };
-            act.apply(y);
+            gemm_act(
+                act,
+                x,
+                wt,
+                y,
+                batch,
+                layer.n_in,
+                layer.n_out,
+                Init::Bias(bias),
+            );
         }
         scratch.output(batch)
     }
@@ -261,7 +269,9 @@ impl Mlp {
             let y = &mut after[0][..rows * layer.n_out];
             let bias = &params[layer.b..layer.b + layer.n_out];
             let wt = &params[layer.w..layer.b];
-            gemm(
+            let act = if l == last { self.output } else { self.hidden };
+            gemm_act(
+                act,
                 &before[l][..rows * layer.n_in],
                 wt,
                 y,
@@ -270,8 +280,6 @@ impl Mlp {
                 layer.n_out,
                 Init::Bias(bias),
             );
-            let act = if l == last { self.output } else { self.hidden };
-            act.apply(y);
         }
     }
 
@@ -392,6 +400,27 @@ impl Mlp {
         }
         scratch.delta = delta;
         scratch.delta_prev = delta_prev;
+    }
+}
+
+/// One layer's `y = act(x·wt + init)`: ReLU fused into the product's stores
+/// ([`gemm_relu`], the same bits), any other activation applied after it.
+#[allow(clippy::too_many_arguments)]
+fn gemm_act(
+    act: Activation,
+    x: &[f32],
+    wt: &[f32],
+    y: &mut [f32],
+    rows: usize,
+    n_in: usize,
+    n_out: usize,
+    init: Init<'_>,
+) {
+    if act == Activation::Relu {
+        gemm_relu(x, wt, y, rows, n_in, n_out, init);
+    } else {
+        gemm(x, wt, y, rows, n_in, n_out, init);
+        act.apply(y);
     }
 }
 
