@@ -289,6 +289,11 @@ pub struct Td3 {
     zeros: Vec<f32>,
     // Minibatch scratch.
     idx: Vec<usize>,
+    /// The sampled transitions' observations and actions, gathered once per batch from
+    /// the replay buffer (random rows of up to 5e6: each row read once, not once per
+    /// network input built from it).
+    batch_obs: Vec<f32>,
+    batch_act: Vec<f32>,
     mb_actor: MlpScratch,
     mb_q1: MlpScratch,
     mb_q2: MlpScratch,
@@ -359,6 +364,8 @@ impl Td3 {
             mask_tmp: vec![false; a],
             zeros: vec![0.0; d],
             idx: vec![0; b],
+            batch_obs: vec![0.0; b * d],
+            batch_act: vec![0.0; b * a],
             mb_actor: MlpScratch::new(&actor, b),
             mb_q1: MlpScratch::new(&critic, b),
             mb_q2: MlpScratch::new(&critic, b),
@@ -571,16 +578,21 @@ impl Td3 {
         let (d, a, b) = (self.obs_dim, self.n_actions, self.cfg.batch_size);
         let w = d + a;
         self.replay.sample_indices(rng, &mut self.idx);
+        let r = &self.replay;
+        for (j, &t) in self.idx.iter().enumerate() {
+            self.batch_obs[j * d..(j + 1) * d].copy_from_slice(&r.obs[t * d..(t + 1) * d]);
+            self.batch_act[j * a..(j + 1) * a].copy_from_slice(&r.actions[t * a..(t + 1) * a]);
+        }
         // Target actions ã = clip(μ'(s') + clip(N(0, σ̃), ±c̃), −1, 1).
         let input = self.mb_actor.input_mut(b);
         for (j, &t) in self.idx.iter().enumerate() {
-            input[j * d..(j + 1) * d].copy_from_slice(&self.replay.next_obs[t * d..(t + 1) * d]);
+            input[j * d..(j + 1) * d].copy_from_slice(&r.next_obs[t * d..(t + 1) * d]);
         }
         self.actor
             .forward_par(&self.par, &self.actor_target, b, &mut self.mb_actor);
         let (sn, nc) = (self.cfg.target_noise, self.cfg.target_noise_clip);
         for j in 0..b {
-            let next = &self.replay.next_obs[self.idx[j] * d..(self.idx[j] + 1) * d];
+            let next = &self.mb_actor.input(b)[j * d..(j + 1) * d];
             let mu = &self.mb_actor.output(b)[j * a..(j + 1) * a];
             let row1 = &mut self.mb_q1.input_mut(b)[j * w..(j + 1) * w];
             row1[..d].copy_from_slice(next);
@@ -655,9 +667,9 @@ impl Td3 {
             &mut self.mb_q2
         };
         let input = scratch.input_mut(b);
-        for (j, &t) in self.idx.iter().enumerate() {
-            input[j * w..j * w + d].copy_from_slice(&self.replay.obs[t * d..(t + 1) * d]);
-            input[j * w + d..(j + 1) * w].copy_from_slice(&self.replay.actions[t * a..(t + 1) * a]);
+        for j in 0..b {
+            input[j * w..j * w + d].copy_from_slice(&self.batch_obs[j * d..(j + 1) * d]);
+            input[j * w + d..(j + 1) * w].copy_from_slice(&self.batch_act[j * a..(j + 1) * a]);
         }
     }
 
@@ -711,10 +723,9 @@ impl Td3 {
     pub(crate) fn actor_loss(&mut self, grads: bool) -> f64 {
         let (d, a, b) = (self.obs_dim, self.n_actions, self.cfg.batch_size);
         let w = d + a;
-        let input = self.mb_actor.input_mut(b);
-        for (j, &t) in self.idx.iter().enumerate() {
-            input[j * d..(j + 1) * d].copy_from_slice(&self.replay.obs[t * d..(t + 1) * d]);
-        }
+        self.mb_actor
+            .input_mut(b)
+            .copy_from_slice(&self.batch_obs[..b * d]);
         self.actor
             .forward_par(&self.par, &self.actor_params, b, &mut self.mb_actor);
         if self.cfg.discrete == Td3Discrete::Expected {

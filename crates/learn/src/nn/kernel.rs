@@ -75,6 +75,86 @@ pub(crate) fn gemm_at(
     dispatch::<false>(a, Strides { rs: 1, cs: rows }, b, c, rows, k, n, init);
 }
 
+/// `C += Aᵀ·B` for `A` stored `k × rows` (row stride `rows`), `B` `k × n`, `C` `rows ×
+/// n`: [`gemm_at`] for a hidden layer's weight gradient `xᵀ·δ` (`rows` the layer's
+/// inputs, `k` the batch, `n` its outputs), without transposing `x` first. Returns
+/// false (and does nothing) unless the CPU has AVX-512F and `rows` is a multiple of 8
+/// and `n` of 32; the caller then transposes and calls [`gemm`].
+///
+/// The same 8 × 32 register block and the same `i`-ordered chains as [`gemm`]'s AVX-512
+/// path, with the 8 values of `A` that a step broadcasts read from one row of `x`
+/// (contiguous) instead of 8 rows of its transpose: the same bits. Written with
+/// intrinsics because the generic loop's `Aᵀ` form is vectorised by the compiler across
+/// the 8 rows and then runs out of registers (measured 0.6 GMAC/s).
+pub(crate) fn gemm_at_acc_wide(
+    a: &[f32],
+    b: &[f32],
+    c: &mut [f32],
+    rows: usize,
+    k: usize,
+    n: usize,
+) -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if rows.is_multiple_of(8)
+            && n.is_multiple_of(32)
+            && std::is_x86_feature_detected!("avx512f")
+        {
+            assert!(a.len() >= rows * k && b.len() >= k * n && c.len() >= rows * n);
+            // SAFETY: AVX-512F is present (checked above); the lengths are asserted.
+            unsafe { gemm_at_acc_wide_avx512(a, b, c, rows, k, n) };
+            return true;
+        }
+    }
+    let _ = (a, b, c, rows, k, n);
+    false
+}
+
+/// # Safety
+/// AVX-512F must be available; `a.len() >= rows·k`, `b.len() >= k·n`,
+/// `c.len() >= rows·n`, `rows % 8 == 0`, `n % 32 == 0`.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+unsafe fn gemm_at_acc_wide_avx512(
+    a: &[f32],
+    b: &[f32],
+    c: &mut [f32],
+    rows: usize,
+    k: usize,
+    n: usize,
+) {
+    use std::arch::x86_64::*;
+    let (ap, bp, cp) = (a.as_ptr(), b.as_ptr(), c.as_mut_ptr());
+    // SAFETY (all pointer reads and writes below): row `r + rr < rows`, column
+    // `o + 32 <= n` and `i < k` stay within the lengths the caller guarantees.
+    unsafe {
+        for r in (0..rows).step_by(8) {
+            for o in (0..n).step_by(32) {
+                let mut acc = [[_mm512_setzero_ps(); 2]; 8];
+                for (rr, row) in acc.iter_mut().enumerate() {
+                    let at = cp.add((r + rr) * n + o);
+                    *row = [_mm512_loadu_ps(at), _mm512_loadu_ps(at.add(16))];
+                }
+                for i in 0..k {
+                    let brow = bp.add(i * n + o);
+                    let (b0, b1) = (_mm512_loadu_ps(brow), _mm512_loadu_ps(brow.add(16)));
+                    let arow = ap.add(i * rows + r);
+                    for (rr, row) in acc.iter_mut().enumerate() {
+                        let x = _mm512_set1_ps(*arow.add(rr));
+                        row[0] = _mm512_add_ps(row[0], _mm512_mul_ps(x, b0));
+                        row[1] = _mm512_add_ps(row[1], _mm512_mul_ps(x, b1));
+                    }
+                }
+                for (rr, row) in acc.iter().enumerate() {
+                    let at = cp.add((r + rr) * n + o);
+                    _mm512_storeu_ps(at, row[0]);
+                    _mm512_storeu_ps(at.add(16), row[1]);
+                }
+            }
+        }
+    }
+}
+
 #[allow(clippy::too_many_arguments)]
 fn dispatch<const RELU: bool>(
     a: &[f32],
@@ -494,6 +574,9 @@ mod tests {
             // Output layers: 1-2 columns over many rows, k across two tile chunks.
             (512, 64, 1),
             (48, 130, 2),
+            // Hidden-layer weight gradients (the wide Aᵀ kernel).
+            (64, 512, 64),
+            (16, 7, 32),
         ] {
             let a: Vec<f32> = (0..rows * k)
                 .map(|i| ((i * 37 % 101) as f32 - 50.0) / 7.0)
@@ -550,6 +633,22 @@ mod tests {
             let mut got_t = vec![0.0; rows * n];
             gemm_at(&a_t, &b, &mut got_t, rows, k, n, Init::Bias(&bias));
             assert_eq!(got_t, want, "Aᵀ {rows}x{k}x{n}");
+            // The wide Aᵀ weight-gradient kernel (where it applies) accumulates the
+            // same bits as gemm onto the same start.
+            let mut start: Vec<f32> = (0..rows * n).map(|i| (i % 13) as f32 - 6.0).collect();
+            let mut want_acc = start.clone();
+            gemm(&a, &b, &mut want_acc, rows, k, n, Init::Accumulate);
+            let handled = gemm_at_acc_wide(&a_t, &b, &mut start, rows, k, n);
+            #[cfg(target_arch = "x86_64")]
+            let applies = rows.is_multiple_of(8)
+                && n.is_multiple_of(32)
+                && std::is_x86_feature_detected!("avx512f");
+            #[cfg(not(target_arch = "x86_64"))]
+            let applies = false;
+            assert_eq!(handled, applies, "wide Aᵀ kernel taken for {rows}x{k}x{n}");
+            if handled {
+                assert_eq!(start, want_acc, "wide Aᵀ {rows}x{k}x{n}");
+            }
             // ReLU fused into the stores: the same bits as the product, then ReLU.
             let mut fused = vec![0.0; rows * n];
             gemm_relu(&a, &b, &mut fused, rows, k, n, Init::Bias(&bias));

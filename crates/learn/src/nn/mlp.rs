@@ -8,7 +8,7 @@
 
 use super::activation::Activation;
 use super::init::{LayerInit, init_layer};
-use super::kernel::{Init, gemm, gemm_at, gemm_relu, transpose};
+use super::kernel::{Init, gemm, gemm_at, gemm_at_acc_wide, gemm_relu, transpose};
 use crate::par::Par;
 use rand::Rng;
 
@@ -347,7 +347,7 @@ impl Mlp {
                 // gw += xᵀ·d, gb += Σ_rows d (the same bits either way; see kernel.rs).
                 if n_out < 16 {
                     gemm_at(x, d, gw, n_in, batch, n_out, Init::Accumulate);
-                } else {
+                } else if !gemm_at_acc_wide(x, d, gw, n_in, batch, n_out) {
                     transpose(x, x_t, batch, n_in);
                     gemm(x_t, d, gw, n_in, batch, n_out, Init::Accumulate);
                 }
