@@ -45,19 +45,60 @@ impl Adam {
         let bc2 = 1.0 - (self.beta2 as f64).powi(t);
         let step_size = (self.lr as f64 / bc1) as f32;
         let inv_sqrt_bc2 = (1.0 / bc2.sqrt()) as f32;
-        let (b1, b2, eps) = (self.beta1, self.beta2, self.eps);
-        for (((p, &g), m), v) in params
-            .iter_mut()
-            .zip(grads)
-            .zip(self.m.iter_mut())
-            .zip(self.v.iter_mut())
+        let k = StepConsts {
+            b1: self.beta1,
+            b2: self.beta2,
+            eps: self.eps,
+            step_size,
+            inv_sqrt_bc2,
+            grad_scale,
+        };
+        #[cfg(target_arch = "x86_64")]
         {
-            let g = g * grad_scale;
-            *m = b1 * *m + (1.0 - b1) * g;
-            *v = b2 * *v + (1.0 - b2) * g * g;
-            *p -= step_size * *m / (v.sqrt() * inv_sqrt_bc2 + eps);
+            if std::is_x86_feature_detected!("avx512f") {
+                // SAFETY: the CPU supports AVX-512F (checked just above).
+                unsafe { update_avx512(params, grads, &mut self.m, &mut self.v, k) };
+                return;
+            }
         }
+        update(params, grads, &mut self.m, &mut self.v, k);
     }
+}
+
+/// The constants of one Adam step.
+#[derive(Clone, Copy)]
+struct StepConsts {
+    b1: f32,
+    b2: f32,
+    eps: f32,
+    step_size: f32,
+    inv_sqrt_bc2: f32,
+    grad_scale: f32,
+}
+
+/// The element-wise Adam update (every operation IEEE-exact, so vectorising it at any
+/// width gives the same bits).
+#[inline(always)]
+fn update(params: &mut [f32], grads: &[f32], m: &mut [f32], v: &mut [f32], k: StepConsts) {
+    for (((p, &g), m), v) in params.iter_mut().zip(grads).zip(m).zip(v) {
+        let g = g * k.grad_scale;
+        *m = k.b1 * *m + (1.0 - k.b1) * g;
+        *v = k.b2 * *v + (1.0 - k.b2) * g * g;
+        *p -= k.step_size * *m / (v.sqrt() * k.inv_sqrt_bc2 + k.eps);
+    }
+}
+
+/// [`update`] compiled for AVX-512 (16 lanes of the same operations).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+unsafe fn update_avx512(
+    params: &mut [f32],
+    grads: &[f32],
+    m: &mut [f32],
+    v: &mut [f32],
+    k: StepConsts,
+) {
+    update(params, grads, m, v, k);
 }
 
 /// Scale that clips the global L2 norm of the concatenated `grads` to `max_norm`
