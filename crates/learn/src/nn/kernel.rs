@@ -1,10 +1,15 @@
 //! The one matrix kernel of the MLP: `C (+)= A·B` (or `Aᵀ·B`) with register blocking,
-//! compiled three times (baseline x86-64, AVX2 and AVX-512F, picked at run time).
+//! compiled three times (baseline x86-64, AVX2 and AVX-512F, picked at run time), with
+//! ReLU optionally fused into its stores ([`gemm_relu`]); an AVX-512 `Aᵀ·B` for the
+//! hidden layers' weight gradients ([`gemm_at_acc_wide`]); and the tiled [`transpose`].
 //!
 //! Every output element is accumulated in the same order (`init`, then `i = 0..k`), with
 //! separate multiplies and adds (no FMA) in every code path, so results are
 //! bit-identical across the AVX-512, AVX2 and baseline paths, block shapes, the `A` /
-//! `Aᵀ` forms and machines.
+//! `Aᵀ` forms and machines. (FMA would not raise the peak either: on the development
+//! machine's Zen 4 a 512-bit multiply and a 512-bit add issue in the same cycle on
+//! separate pipes, the throughput of one 512-bit FMA.) `examples/kernel_shapes` in
+//! `pherl-bench` times each product of a TD3 update.
 
 /// What `C` starts from.
 #[derive(Clone, Copy)]
