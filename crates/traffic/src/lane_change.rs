@@ -83,7 +83,7 @@
 
 use crate::error::LaneChangeRefused;
 use crate::krauss;
-use crate::sim::{Simulation, VehicleId, road};
+use crate::sim::{Simulation, VehicleId};
 use crate::vehicles::{DEAD, LaneChangeModel, NONE, VehicleStatus};
 
 /// Direction of a lane change.
@@ -124,6 +124,50 @@ pub const POSITION_EPS: f64 = 0.1;
 pub const COOPERATIVE_PARAM: f64 = 1.0;
 /// SUMO's best-lanes look-ahead (m): usable distance of a lane that continues the route.
 pub const BEST_LANES_LOOKAHEAD: f64 = 3000.0;
+
+/// The lane changer's per-edge cache (valid during the decisions of one edge).
+#[derive(Clone, Debug)]
+pub(crate) struct LcCache {
+    /// `(route, route index)` that `route_d` holds the distances for.
+    route_key: (u32, u32),
+    /// Per lane of the edge: [`Simulation::usable_route`] for `route_key`.
+    route_d: [f64; 64],
+}
+
+impl Default for LcCache {
+    fn default() -> Self {
+        LcCache {
+            route_key: (NONE, NONE),
+            route_d: [0.0; 64],
+        }
+    }
+}
+
+/// The lane changer's snapshot of one road lane of a multi-lane edge, valid during the
+/// decisions of its edge (rebuilt at their start and after each change on the lane,
+/// [`Simulation::rebuild_lane`]): the hot loops read it instead of the ring buffer of
+/// the lane's queue and the scattered positions of the vehicle store.
+#[derive(Clone, Debug, Default)]
+pub(crate) struct LcLane {
+    /// The lane's queue (front first).
+    ids: Vec<u32>,
+    /// The positions of `ids`.
+    pos: Vec<f64>,
+    /// `occ[i]`: the summed length + min gap of the first `i` vehicles of the queue
+    /// (the occupation ahead, [`Simulation::occupation`]).
+    occ: Vec<f64>,
+}
+
+impl LcLane {
+    /// A snapshot for queues of up to `cap` vehicles (no allocation in the phase).
+    pub(crate) fn with_capacity(cap: usize) -> Self {
+        LcLane {
+            ids: Vec::with_capacity(cap),
+            pos: Vec::with_capacity(cap),
+            occ: Vec::with_capacity(cap + 1),
+        }
+    }
+}
 
 impl Simulation {
     fn target_lane(&self, v: usize, dir: LaneChange) -> Result<u32, LaneChangeRefused> {
@@ -235,22 +279,32 @@ impl Simulation {
 
     /// Usable distance (m) of road lane `lane` for vehicle `v`, from the start of the
     /// lane: to the first active blockage it has not passed, to the end of the lane if it
-    /// does not continue the route, else to the end of the route (capped).
-    fn usable(&self, v: usize, lane: u32) -> f64 {
+    /// does not continue the route, else to the end of the route (capped). This is the
+    /// first case: the start of the first active blockage of `lane` that `v` has not
+    /// passed when it lies ahead of its front; `None` otherwise (at once on a lane
+    /// without blockages). The others: [`Self::usable_route`].
+    #[inline]
+    fn usable_blockage(&self, v: usize, lane: u32) -> Option<f64> {
+        let (s, n) = self.lane_blk[lane as usize];
+        if n == 0 {
+            return None;
+        }
         let p = self.v.pos[v];
         let pass = self.v.pass_blk[v];
-        let (s, n) = self.lane_blk[lane as usize];
         let t = self.time;
-        let blk = self.blk_sorted[s as usize..(s + n) as usize]
+        let back = p - self.v.length[v];
+        let b = self.blk_sorted[s as usize..(s + n) as usize]
             .iter()
             .filter(|&&b| b != pass)
             .map(|&b| &self.cfg.blockages[b as usize])
-            .find(|b| b.active_at(t) && b.end() > p - self.v.length[v]);
-        if let Some(b) = blk {
-            if b.start >= p - 1e-9 {
-                return b.start;
-            }
-        }
+            .find(|b| b.active_at(t) && b.end() > back)?;
+        (b.start >= p - 1e-9).then_some(b.start)
+    }
+
+    /// Usable distance of `lane` for `v` when no blockage ends it
+    /// ([`Self::usable_blockage`]): a function of the lane, `v`'s route and its
+    /// route index only (so the phase caches it per edge, [`LcCache`]).
+    fn usable_route(&self, v: usize, lane: u32) -> f64 {
         let llen = self.net.lanes[lane as usize].length;
         match self.nc_for(v, lane, self.v.ridx[v]) {
             DEAD => llen,
@@ -269,17 +323,23 @@ impl Simulation {
         }
     }
 
-    /// Rebuilds `occ_prefix` of road lane `lane` from its queue (for
-    /// [`Self::occupation`]): at the start of an edge's decisions and after a change,
-    /// the only events in the phase that move a vehicle in a queue.
-    fn rebuild_occupation(&mut self, lane: u32) {
-        let pre = &mut self.occ_prefix[lane as usize];
+    /// Rebuilds the phase's snapshot of road lane `lane` ([`LcLane`]) from its queue: at
+    /// the start of an edge's decisions and after a change, the only events in the
+    /// phase that move a vehicle in a queue (positions do not change in the phase).
+    fn rebuild_lane(&mut self, lane: u32) {
+        let snap = &mut self.lc_lanes[lane as usize];
+        let q = &self.lane_q[lane as usize];
+        snap.ids.clear();
+        snap.ids.extend(q.iter().copied());
+        snap.pos.clear();
+        snap.pos.extend(q.iter().map(|&w| self.v.pos[w as usize]));
+        let pre = &mut snap.occ;
         pre.clear();
         // The partial sums of `Iterator::sum` over the queue front to back, from its
         // neutral element (so that each one is bit-identical to that sum).
         let mut acc: f64 = std::iter::empty::<f64>().sum();
         pre.push(acc);
-        for &w in &self.lane_q[lane as usize] {
+        for &w in q {
             acc += self.v.length[w as usize] + self.v.min_gap[w as usize];
             pre.push(acc);
         }
@@ -290,15 +350,15 @@ impl Simulation {
     /// `dens`, accumulated over the vehicles already taken front to back, plus the
     /// continuation's `nextOccupation`; on one edge, the vehicles ahead). `split` is
     /// `split_index(lane, p)`; the sum over the vehicles strictly ahead comes from the
-    /// lane's prefix sums (`occ_prefix`, valid during the edge's decisions).
+    /// lane's prefix sums ([`LcLane::occ`], valid during the edge's decisions).
     fn occupation(&self, lane: u32, p: f64, split: usize) -> f64 {
-        let q = &self.lane_q[lane as usize];
+        let snap = &self.lc_lanes[lane as usize];
         // Those at `p` itself (the vehicle, ties) are not ahead: the queue is sorted.
         let mut i = split;
-        while i > 0 && self.v.pos[q[i - 1] as usize] <= p {
+        while i > 0 && snap.pos[i - 1] <= p {
             i -= 1;
         }
-        self.occ_prefix[lane as usize][i]
+        snap.occ[i]
     }
 
     /// `split_index(lane, p)` found from the cursor `hint` into the lane's queue (and
@@ -308,13 +368,14 @@ impl Simulation {
     /// binary search.
     #[inline]
     fn split_from(&self, lane: u32, p: f64, hint: &mut usize) -> usize {
-        let q = &self.lane_q[lane as usize];
-        let pos = &self.v.pos;
-        let mut i = (*hint).min(q.len());
-        if i > 0 && pos[q[i - 1] as usize] < p {
-            i = road::split_index(q, pos, p);
+        // The snapshot's positions are those of the queue's vehicles, in its order.
+        let pos = &self.lc_lanes[lane as usize].pos[..];
+        let mut i = (*hint).min(pos.len());
+        if i > 0 && pos[i - 1] < p {
+            // `road::split_index`, on the snapshot.
+            i = pos.partition_point(|&x| x >= p);
         } else {
-            while i < q.len() && pos[q[i] as usize] >= p {
+            while i < pos.len() && pos[i] >= p {
                 i += 1;
             }
         }
@@ -325,7 +386,7 @@ impl Simulation {
     /// Leader and follower of `v` on `lane` (as if it were there): indices into the
     /// store; `split` is `split_index(lane, pos of v)`.
     fn neighbours(&self, v: usize, lane: u32, split: usize) -> (Option<usize>, Option<usize>) {
-        let q = &self.lane_q[lane as usize];
+        let q = &self.lc_lanes[lane as usize].ids[..];
         let i = split;
         let lead = (0..i).rev().map(|k| q[k] as usize).find(|&w| w != v);
         let follow = (i..q.len()).map(|k| q[k] as usize).find(|&w| w != v);
@@ -336,7 +397,7 @@ impl Simulation {
     /// without the scan for the follower; `split` as there.
     #[inline]
     fn leader_on(&self, v: usize, lane: u32, split: usize) -> Option<usize> {
-        let q = &self.lane_q[lane as usize];
+        let q = &self.lc_lanes[lane as usize].ids[..];
         (0..split).rev().map(|k| q[k] as usize).find(|&w| w != v)
     }
 
@@ -379,8 +440,8 @@ impl Simulation {
         let from = self.v.lane[v];
         self.lc_safe(v, tl)?;
         self.execute_lc(v, tl);
-        self.rebuild_occupation(from);
-        self.rebuild_occupation(tl);
+        self.rebuild_lane(from);
+        self.rebuild_lane(tl);
         Ok(())
     }
 
@@ -597,12 +658,35 @@ impl Simulation {
         let l = &self.net.lanes[lane as usize];
         let e = &self.net.edges[l.edge.expect("road").0 as usize];
         let (first, n) = (e.first_lane, e.lane_count);
-        // The usable distances of the edge's lanes, into the phase's scratch.
-        let mut usable = std::mem::take(&mut self.lc_usable);
-        usable.clear();
-        usable.extend((0..n).map(|k| self.usable(v, first + k)));
-        self.builtin_decide_with(v, blocked, hints, &usable);
-        self.lc_usable = usable;
+        // The usable distances of the edge's lanes; those without a blockage ahead from
+        // the cache of the edge's route distances (valid for one route and route index:
+        // `usable_route` depends on nothing else).
+        let key = (self.v.route[v], self.v.ridx[v]);
+        if self.lc.route_key != key {
+            for k in 0..n {
+                self.lc.route_d[k as usize] = self.usable_route(v, first + k);
+            }
+            self.lc.route_key = key;
+        }
+        let usable_of = |sim: &Self, k: u32| {
+            sim.usable_blockage(v, first + k)
+                .unwrap_or(sim.lc.route_d[k as usize])
+        };
+        // On the stack; a small array for the usual few lanes (zeroing 64 would cost more
+        // than the rest of the set-up).
+        if n <= 8 {
+            let mut usable = [0.0; 8];
+            for k in 0..n {
+                usable[k as usize] = usable_of(self, k);
+            }
+            self.builtin_decide_with(v, blocked, hints, &usable[..n as usize]);
+        } else {
+            let mut usable = [0.0; 64];
+            for k in 0..n {
+                usable[k as usize] = usable_of(self, k);
+            }
+            self.builtin_decide_with(v, blocked, hints, &usable[..n as usize]);
+        }
     }
 
     /// [`Self::builtin_decide`] given the usable distance of each lane of the edge.
@@ -855,18 +939,22 @@ impl Simulation {
                 continue;
             }
             scratch.clear();
+            self.lc.route_key = (NONE, NONE);
             let (first, n) = (e.first_lane, e.lane_count);
+            for k in 0..n {
+                self.rebuild_lane(first + k);
+            }
             // SUMO's changer takes the vehicles front to back over all lanes of the edge
             // (`MSLaneChanger::findCandidate`: the frontmost next vehicle of any lane;
             // ties: the rightmost lane), so that a blocking follower hears of the changer
             // ahead in the same phase. A merge of the lanes' queues (front first).
+            // (Over the lanes' snapshots, just rebuilt: the same vehicles and positions.)
+            let lanes = &self.lc_lanes[first as usize..(first + n) as usize];
             let mut next = [0usize; 64];
             loop {
-                let mut pick: Option<(u32, f64)> = None;
-                for k in 0..n {
-                    let q = &self.lane_q[(first + k) as usize];
-                    if let Some(&w) = q.get(next[k as usize]) {
-                        let pw = self.v.pos[w as usize];
+                let mut pick: Option<(usize, f64)> = None;
+                for (k, snap) in lanes.iter().enumerate() {
+                    if let Some(&pw) = snap.pos.get(next[k]) {
                         if pick.is_none_or(|(_, pp)| pw > pp) {
                             pick = Some((k, pw));
                         }
@@ -875,17 +963,14 @@ impl Simulation {
                 let Some((k, _)) = pick else {
                     break;
                 };
-                let w = self.lane_q[(first + k) as usize][next[k as usize]];
-                next[k as usize] += 1;
+                let w = lanes[k].ids[next[k]];
+                next[k] += 1;
                 if self.v.lc_model[w as usize] == LaneChangeModel::Builtin {
                     scratch.push(w);
                 }
             }
             for &v in &scratch {
                 self.v.lc_coop[v as usize] = 0;
-            }
-            for k in 0..n {
-                self.rebuild_occupation(first + k);
             }
             let mut blocked = [(NONE, NONE); 64];
             let mut hints = [0usize; 64];
@@ -938,7 +1023,7 @@ mod tests {
         for _ in 0..80 {
             sim.step();
             for &l in &lanes {
-                sim.rebuild_occupation(l);
+                sim.rebuild_lane(l);
             }
             let ps: Vec<f64> = lanes
                 .iter()

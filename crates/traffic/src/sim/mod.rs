@@ -47,6 +47,7 @@ use serde::{Deserialize, Serialize};
 use crate::blockage::Blockage;
 use crate::error::TrafficError;
 use crate::insertion::Demand;
+use crate::lane_change::{LcCache, LcLane};
 use crate::network::{ConnectionId, EdgeId, JunctionId, LaneId, Network, RightOfWay};
 use crate::records::{PhaseTimes, StepStats};
 use crate::vehicles::{JunctionCommand, LaneChangeModel, NONE, VehicleStore};
@@ -230,13 +231,12 @@ pub struct Simulation {
     pub(crate) plans: Plans,
     /// Scratch of the lane-change phase.
     pub(crate) scratch: Vec<u32>,
-    /// Scratch of the lane-change phase: per lane of the deciding vehicle's edge, its
-    /// usable distance (`lane_change.rs`).
-    pub(crate) lc_usable: Vec<f64>,
+    /// The lane-change phase's per-edge cache and scratch (`lane_change.rs`).
+    pub(crate) lc: LcCache,
     /// Per road lane of a multi-lane edge, valid in the lane-change phase for the edge
-    /// being decided: `occ_prefix[l][i]` is the summed length + min gap of the first `i`
-    /// vehicles of `lane_q[l]` (the lane-change model's occupation ahead, `lane_change.rs`).
-    pub(crate) occ_prefix: Vec<Vec<f64>>,
+    /// being decided: the lane-change model's snapshot of its queue, positions and
+    /// occupation prefix sums (`lane_change.rs`); empty for other lanes.
+    pub(crate) lc_lanes: Vec<LcLane>,
     /// Longest vehicle of the demand (m).
     pub(crate) max_len: f64,
     /// LC2013's per-step decay factors `0.5^Δt`, `0.8^Δt`.
@@ -383,7 +383,7 @@ impl Simulation {
             })
             .collect();
         // Only the lanes of multi-lane road edges are decided by the lane-change model.
-        let occ_prefix = network
+        let lc_lanes = network
             .lanes
             .iter()
             .zip(&lane_q)
@@ -392,9 +392,9 @@ impl Simulation {
                     .edge
                     .is_some_and(|e| network.edges[e.0 as usize].lane_count >= 2);
                 if multi {
-                    Vec::with_capacity(q.capacity() + 1)
+                    LcLane::with_capacity(q.capacity())
                 } else {
-                    Vec::new()
+                    LcLane::default()
                 }
             })
             .collect();
@@ -475,8 +475,8 @@ impl Simulation {
                 deferred: Vec::with_capacity(nl),
             },
             scratch: Vec::with_capacity(n),
-            lc_usable: Vec::with_capacity(64),
-            occ_prefix,
+            lc: LcCache::default(),
+            lc_lanes,
             max_len: demand.types.iter().map(|t| t.length).fold(0.0, f64::max),
             minor_vis,
             decay: [0.5f64.powf(dt), 0.8f64.powf(dt)],
