@@ -130,6 +130,8 @@ pub const BEST_LANES_LOOKAHEAD: f64 = 3000.0;
 pub(crate) struct LcCache {
     /// `(route, route index)` that `route_d` holds the distances for.
     route_key: (u32, u32),
+    /// Bit `k`: lane `k` of the edge has blockages (of any time).
+    blk_lanes: u64,
     /// Per lane of the edge: [`Simulation::usable_route`] for `route_key`.
     route_d: [f64; 64],
 }
@@ -138,6 +140,7 @@ impl Default for LcCache {
     fn default() -> Self {
         LcCache {
             route_key: (NONE, NONE),
+            blk_lanes: 0,
             route_d: [0.0; 64],
         }
     }
@@ -293,12 +296,17 @@ impl Simulation {
         let pass = self.v.pass_blk[v];
         let t = self.time;
         let back = p - self.v.length[v];
-        let b = self.blk_sorted[s as usize..(s + n) as usize]
-            .iter()
-            .filter(|&&b| b != pass)
-            .map(|&b| &self.cfg.blockages[b as usize])
-            .find(|b| b.active_at(t) && b.end() > back)?;
-        (b.start >= p - 1e-9).then_some(b.start)
+        // The first active one not passed that ends ahead of the back, by start.
+        for &bi in &self.blk_sorted[s as usize..(s + n) as usize] {
+            if bi == pass {
+                continue;
+            }
+            let b = &self.cfg.blockages[bi as usize];
+            if b.active_at(t) && b.end() > back {
+                return (b.start >= p - 1e-9).then_some(b.start);
+            }
+        }
+        None
     }
 
     /// Usable distance of `lane` for `v` when no blockage ends it
@@ -330,18 +338,19 @@ impl Simulation {
         let snap = &mut self.lc_lanes[lane as usize];
         let q = &self.lane_q[lane as usize];
         snap.ids.clear();
-        snap.ids.extend(q.iter().copied());
         snap.pos.clear();
-        snap.pos.extend(q.iter().map(|&w| self.v.pos[w as usize]));
-        let pre = &mut snap.occ;
-        pre.clear();
+        snap.occ.clear();
         // The partial sums of `Iterator::sum` over the queue front to back, from its
         // neutral element (so that each one is bit-identical to that sum).
         let mut acc: f64 = std::iter::empty::<f64>().sum();
-        pre.push(acc);
-        for &w in q {
-            acc += self.v.length[w as usize] + self.v.min_gap[w as usize];
-            pre.push(acc);
+        snap.occ.push(acc);
+        let (a, b) = q.as_slices();
+        for &w in a.iter().chain(b) {
+            let w = w as usize;
+            snap.ids.push(w as u32);
+            snap.pos.push(self.v.pos[w]);
+            acc += self.v.length[w] + self.v.min_gap[w];
+            snap.occ.push(acc);
         }
     }
 
@@ -452,9 +461,12 @@ impl Simulation {
     }
 
     /// Whether an active blockage on `lane` covers front position `p`.
+    #[inline]
     fn closed_beside(&self, lane: u32, p: f64) -> bool {
-        self.active_blockages_on(lane, self.time)
-            .any(|b| b.start <= p && p < b.end())
+        self.lane_blk[lane as usize].1 != 0
+            && self
+                .active_blockages_on(lane, self.time)
+                .any(|b| b.start <= p && p < b.end())
     }
 
     /// `MSVehicle::congested`: below 60 km/h, or on a road limited below 60.1 km/h, where
@@ -477,6 +489,9 @@ impl Simulation {
         left_space: f64,
     ) {
         let (s, b, tau, dt) = (self.v.speed[v], self.v.decel[v], self.v.tau[v], self.dt);
+        // The reciprocal decelerations for krauss' `_r` forms, bit-identical to the plain
+        // ones (one or two divisions fewer each).
+        let ib = self.v.inv_decel[v];
         let left = tl > self.v.lane[v];
         let (lead, follow) = self.neighbours(v, tl, split);
         // The blocked flags of `MSLaneChanger::checkChange`: both sides are checked (the
@@ -492,7 +507,7 @@ impl Simulation {
         self.v.lc_hurry[v] = true;
         // `informLeader`: the planned speed stops before the end of the usable space and
         // keeps to the advices `v` already got in this phase (those it can follow).
-        let mut planned = s.min(krauss::stop_speed(left_space, b, dt));
+        let mut planned = s.min(krauss::stop_speed_r(left_space, b, ib, dt));
         let adv = self.v.lc_advice[v];
         if adv.is_finite() && adv >= s - b * dt {
             planned = planned.min(adv);
@@ -503,8 +518,10 @@ impl Simulation {
             // The leader's speed next step, assuming it brakes by at least 1 m/s².
             let next_vl = (vl - (-self.v.acc[l]).max(1.0) * dt).max(0.0);
             let next_gap = gap + (next_vl - planned) * dt;
-            let target =
-                ((s - b * dt).max(0.0)).max(krauss::safe_speed(next_gap, next_vl, b, bl, tau, dt));
+            let ibl = self.v.inv_decel[l];
+            let target = ((s - b * dt).max(0.0)).max(krauss::safe_speed_r(
+                next_gap, next_vl, b, bl, ib, ibl, tau, dt,
+            ));
             if by_leader {
                 // Overtake the new leader or fall in behind it? (`overtakeDistance`: to
                 // its front, then its secure gap behind `v`.)
@@ -512,7 +529,7 @@ impl Simulation {
                     + self.v.length[l]
                     + self.v.min_gap[l]
                     + self.v.length[v]
-                    + krauss::secure_gap(vl, s, bl, b, self.v.tau[l], dt))
+                    + krauss::secure_gap_r(vl, s, bl, b, ibl, ib, self.v.tau[l], dt))
                 .max(0.0);
                 let dv = planned - vl;
                 let overtake_time = if dv > 0.0 {
@@ -524,7 +541,7 @@ impl Simulation {
                     // No overtaking on the right on an uncongested road
                     // (`avoidOvertakeRight`, noOvertakeLCLeft).
                     || (left && !self.congested(v))
-                    || left_space - krauss::brake_gap(s, b, tau, dt) < overtake_dist
+                    || left_space - krauss::brake_gap_r(s, b, ib, tau, dt) < overtake_dist
                     || remaining < overtake_time;
                 if !cannot {
                     // Overtaking: the leader should not accelerate; `v` speeds up
@@ -555,9 +572,10 @@ impl Simulation {
             return;
         };
         let (vf, bf, tf) = (self.v.speed[f], self.v.decel[f], self.v.tau[f]);
+        let ibf = self.v.inv_decel[f];
         let gap = self.v.pos[v] - self.v.length[v] - self.v.pos[f] - self.v.min_gap[f];
         let planned = planned.max(0.0);
-        let follow_speed = |g: f64| krauss::safe_speed(g, planned, bf, b, tf, dt);
+        let follow_speed = |g: f64| krauss::safe_speed_r(g, planned, bf, b, ibf, ib, tf, dt);
         if !by_follower {
             // Blocked by the leader only: keep the follower from closing the gap.
             let vsafe1 = follow_speed(gap + planned * dt);
@@ -568,7 +586,7 @@ impl Simulation {
         // room by changing away in the same direction (`_wantsChange`, cooperative).
         self.v.lc_coop[f] = if left { 1 } else { -1 };
         if planned - vf >= HELP_OVERTAKE {
-            let need = krauss::secure_gap(vf, planned, bf, b, tf, dt);
+            let need = krauss::secure_gap_r(vf, planned, bf, b, ibf, ib, tf, dt);
             if (need - gap) / remaining < planned - vf {
                 // Fast enough to cut in: the follower need not accelerate.
                 self.advise(f, planned - HELP_OVERTAKE);
@@ -579,7 +597,7 @@ impl Simulation {
         let new_speed_1s = (vf - bf).max(0.0);
         let dv = planned - new_speed_1s;
         let decel_gap = gap + dv;
-        let secure = krauss::secure_gap(new_speed_1s, planned, bf, b, tf, dt);
+        let secure = krauss::secure_gap_r(new_speed_1s, planned, bf, b, ibf, ib, tf, dt);
         if decel_gap > 0.0 && decel_gap >= secure {
             // Braking could open the gap: only as hard as needed to be safe behind the
             // changer in the next step (an upper bound on that speed, computed twice, as
@@ -612,7 +630,7 @@ impl Simulation {
                 + self.v.length[v]
                 + self.v.min_gap[v]
                 + self.v.length[f]
-                + krauss::secure_gap(planned, vhelp, b, bf, tau, dt);
+                + krauss::secure_gap_r(planned, vhelp, b, bf, ib, ibf, tau, dt);
             self.advise(v, (vhelp - over / remaining).max(s - b * dt));
         }
     }
@@ -628,11 +646,13 @@ impl Simulation {
         let gap = self.v.pos[w] - self.v.length[w] - self.v.pos[v] - self.v.min_gap[v];
         if gap > POSITION_EPS && self.v.speed[v] < self.v.decel[v] {
             let (b, tau, dt) = (self.v.decel[v], self.v.tau[v], self.dt);
-            let vs = krauss::safe_speed(
+            let vs = krauss::safe_speed_r(
                 gap - POSITION_EPS,
                 self.v.speed[w],
                 b,
                 self.v.decel[w],
+                self.v.inv_decel[v],
+                self.v.inv_decel[w],
                 tau,
                 dt,
             );
@@ -669,7 +689,10 @@ impl Simulation {
             self.lc.route_key = key;
         }
         let usable_of = |sim: &Self, k: u32| {
-            sim.usable_blockage(v, first + k)
+            let blocked = sim.lc.blk_lanes & 1 << k != 0;
+            blocked
+                .then(|| sim.usable_blockage(v, first + k))
+                .flatten()
                 .unwrap_or(sim.lc.route_d[k as usize])
         };
         // On the stack; a small array for the usual few lanes (zeroing 64 would cost more
@@ -733,6 +756,8 @@ impl Simulation {
         };
         let best_off = best as i64 - idx as i64;
         let mut this_v: Option<f64> = None;
+        // The occupation ahead on `v`'s lane, the same for both directions.
+        let mut own_occ: Option<f64> = None;
         for dir in [LaneChange::Right, LaneChange::Left] {
             let right = dir == LaneChange::Right;
             let nk = if right {
@@ -754,9 +779,12 @@ impl Simulation {
             }
             let tl_split = self.split_from(tl, p, &mut hints[nk as usize]);
             let (last_b, first_b) = blocked[nk as usize];
-            self.slow_down_for_blocked(v, last_b);
-            if first_b != last_b {
-                self.slow_down_for_blocked(v, first_b);
+            // (Both are `NONE` until a vehicle on that lane is blocked.)
+            if last_b != NONE {
+                self.slow_down_for_blocked(v, last_b);
+                if first_b != last_b {
+                    self.slow_down_for_blocked(v, first_b);
+                }
             }
             let neigh_d = usable(nk);
             let la_dist = la_speed * LOOK_FORWARD * if right { 1.0 } else { 2.0 } + 2.0 * lwg;
@@ -804,7 +832,8 @@ impl Simulation {
                     if dv > 0.0 {
                         let g = self.v.pos[nl] - self.v.length[nl] - p - self.v.min_gap[v];
                         let v_max_decel = (s - b * dt).max(0.0);
-                        let v_follow = krauss::safe_speed(g, vl, b, bl, tau, dt);
+                        let (ib, ibl) = (self.v.inv_decel[v], self.v.inv_decel[nl]);
+                        let v_follow = krauss::safe_speed_r(g, vl, b, bl, ib, ibl, tau, dt);
                         let mut v_safe = if v_follow >= v_max_decel {
                             v_follow
                         } else {
@@ -815,7 +844,8 @@ impl Simulation {
                         }
                         this_cap = v_safe;
                         self.advise(v, v_safe);
-                        let v_future = krauss::safe_speed(g - dv * 8.0, vl, b, bl, tau, dt);
+                        let v_future =
+                            krauss::safe_speed_r(g - dv * 8.0, vl, b, bl, ib, ibl, tau, dt);
                         if v_future < v_safe {
                             self.v.spg[v] += dt * dv / vmax.max(RELGAIN_NORMALIZATION_MIN_SPEED);
                             avoid_overtake_right = true;
@@ -835,7 +865,7 @@ impl Simulation {
                 // 830 m) plus the jam.
                 let max_jam = self
                     .occupation(tl, p, tl_split)
-                    .max(self.occupation(lane, p, own_split));
+                    .max(*own_occ.get_or_insert_with(|| self.occupation(lane, p, own_split)));
                 let left_place = (neigh_d - p - max_jam).max(0.0);
                 let need = (best_off.unsigned_abs() + 2) as f64;
                 if left_place / need < la_dist || (best_off == 0 && left_place * 2.0 < la_dist) {
@@ -889,13 +919,15 @@ impl Simulation {
                     let (b, tau) = (self.v.decel[v], self.v.tau[v]);
                     let road_factor = vmax / self.net.lanes[lane as usize].speed;
                     let acceptance = 7.0 * road_factor * s.max(1.0);
-                    let mut gap = (neigh_d - krauss::brake_gap(vmax, b, tau, dt)).max(0.0);
+                    let ib = self.v.inv_decel[v];
+                    let mut gap = (neigh_d - krauss::brake_gap_r(vmax, b, ib, tau, dt)).max(0.0);
                     let mut secs = acceptance.min(gap / vmax);
                     if let Some(nl) = self.leader_on(v, tl, tl_split) {
                         let vl = self.v.speed[nl];
                         if vl < vmax {
                             let g = self.v.pos[nl] - self.v.length[nl] - p - self.v.min_gap[v];
-                            let sg = krauss::secure_gap(vmax, vl, b, self.v.decel[nl], tau, dt);
+                            let (bl, ibl) = (self.v.decel[nl], self.v.inv_decel[nl]);
+                            let sg = krauss::secure_gap_r(vmax, vl, b, bl, ib, ibl, tau, dt);
                             gap = gap.min(g - sg).max(0.0);
                             secs = secs.min(gap / (vmax - vl));
                         }
@@ -941,6 +973,9 @@ impl Simulation {
             scratch.clear();
             self.lc.route_key = (NONE, NONE);
             let (first, n) = (e.first_lane, e.lane_count);
+            self.lc.blk_lanes = (0..n)
+                .filter(|&k| self.lane_blk[(first + k) as usize].1 != 0)
+                .fold(0, |m, k| m | 1 << k);
             for k in 0..n {
                 self.rebuild_lane(first + k);
             }
@@ -948,23 +983,36 @@ impl Simulation {
             // (`MSLaneChanger::findCandidate`: the frontmost next vehicle of any lane;
             // ties: the rightmost lane), so that a blocking follower hears of the changer
             // ahead in the same phase. A merge of the lanes' queues (front first).
-            // (Over the lanes' snapshots, just rebuilt: the same vehicles and positions.)
+            // Over the lanes' snapshots, just rebuilt (the same vehicles and positions),
+            // with the position of each lane's next vehicle in `head` and −∞ for a lane
+            // taken in full: positions are finite, so the first lane with the largest
+            // head is the frontmost next vehicle of a lane not yet taken in full, ties to
+            // the rightmost, as in the merge over the queues (without a branch on the
+            // data: a select per lane).
             let lanes = &self.lc_lanes[first as usize..(first + n) as usize];
             let mut next = [0usize; 64];
-            loop {
-                let mut pick: Option<(usize, f64)> = None;
-                for (k, snap) in lanes.iter().enumerate() {
-                    if let Some(&pw) = snap.pos.get(next[k]) {
-                        if pick.is_none_or(|(_, pp)| pw > pp) {
-                            pick = Some((k, pw));
-                        }
+            let mut head = [f64::NEG_INFINITY; 64];
+            let mut left = 0;
+            for (k, snap) in lanes.iter().enumerate() {
+                if let Some(&p) = snap.pos.first() {
+                    head[k] = p;
+                }
+                left += snap.pos.len();
+            }
+            let head = &mut head[..n as usize];
+            for _ in 0..left {
+                let mut k = 0;
+                let mut hk = head[0];
+                for (j, &h) in head.iter().enumerate().skip(1) {
+                    if h > hk {
+                        k = j;
+                        hk = h;
                     }
                 }
-                let Some((k, _)) = pick else {
-                    break;
-                };
-                let w = lanes[k].ids[next[k]];
+                let snap = &lanes[k];
+                let w = snap.ids[next[k]];
                 next[k] += 1;
+                head[k] = snap.pos.get(next[k]).copied().unwrap_or(f64::NEG_INFINITY);
                 if self.v.lc_model[w as usize] == LaneChangeModel::Builtin {
                     scratch.push(w);
                 }
