@@ -206,18 +206,22 @@ impl Simulation {
         let min_speed = s - self.v.decel[v] * self.dt;
         match self.fits_at(v, tl, self.v.pos[v], s, min_speed, true) {
             Ok(()) => Ok(()),
-            Err(true) => {
-                let (p, back) = (self.v.pos[v], self.v.pos[v] - self.v.length[v]);
-                if self
-                    .active_blockages_on(tl, self.time)
-                    .any(|b| b.start < p + self.v.min_gap[v] && b.end() > back)
-                {
-                    Err(LaneChangeRefused::Blocked)
-                } else {
-                    Err(LaneChangeRefused::UnsafeLeader)
-                }
-            }
+            Err(true) => Err(self.leader_side_refusal(v, tl)),
             Err(false) => Err(LaneChangeRefused::UnsafeFollower),
+        }
+    }
+
+    /// [`Self::lc_safe`]'s refusal when the leader side of `fits_at` fails: a blockage
+    /// beside the vehicle, else the leader.
+    fn leader_side_refusal(&self, v: usize, tl: u32) -> LaneChangeRefused {
+        let (p, back) = (self.v.pos[v], self.v.pos[v] - self.v.length[v]);
+        if self
+            .active_blockages_on(tl, self.time)
+            .any(|b| b.start < p + self.v.min_gap[v] && b.end() > back)
+        {
+            LaneChangeRefused::Blocked
+        } else {
+            LaneChangeRefused::UnsafeLeader
         }
     }
 
@@ -345,13 +349,14 @@ impl Simulation {
         let mut acc: f64 = std::iter::empty::<f64>().sum();
         snap.occ.push(acc);
         let (a, b) = q.as_slices();
-        for &w in a.iter().chain(b) {
-            let w = w as usize;
-            snap.ids.push(w as u32);
-            snap.pos.push(self.v.pos[w]);
-            acc += self.v.length[w] + self.v.min_gap[w];
-            snap.occ.push(acc);
-        }
+        snap.ids.extend_from_slice(a);
+        snap.ids.extend_from_slice(b);
+        let v = &self.v;
+        snap.pos.extend(snap.ids.iter().map(|&w| v.pos[w as usize]));
+        snap.occ.extend(snap.ids.iter().map(|&w| {
+            acc += v.length[w as usize] + v.min_gap[w as usize];
+            acc
+        }));
     }
 
     /// Brutto occupation (m) of `lane` ahead of front position `p`: the vehicles there
@@ -445,13 +450,48 @@ impl Simulation {
         x
     }
 
-    fn try_change(&mut self, v: usize, tl: u32) -> Result<(), LaneChangeRefused> {
+    /// A change of `v` to `tl` when [`Self::lc_safe`] (`split`: `v`'s split index on
+    /// `tl`).
+    fn try_change(&mut self, v: usize, tl: u32, split: usize) -> Result<(), LaneChangeRefused> {
+        if self.v.res[v] == NONE && self.leader_gap_fails(v, tl, split) {
+            // `lc_safe`'s answer without the rest of `fits_at`.
+            return Err(self.leader_side_refusal(v, tl));
+        }
         let from = self.v.lane[v];
         self.lc_safe(v, tl)?;
         self.execute_lc(v, tl);
         self.rebuild_lane(from);
         self.rebuild_lane(tl);
         Ok(())
+    }
+
+    /// Whether the new leader's gap fails `fits_at`'s test of it in [`Self::lc_safe`]
+    /// (the same expressions of the same operands, from the phase's snapshot of `tl`,
+    /// whose split index `split` is the one `fits_at` finds): then `fits_at` answers
+    /// `Err(true)` (every failure it finds before the follower's is that answer), and
+    /// most refused changes are refused here, without the rest of the check.
+    fn leader_gap_fails(&self, v: usize, tl: u32, split: usize) -> bool {
+        if split == 0 {
+            return false;
+        }
+        let l = self.lc_lanes[tl as usize].ids[split - 1] as usize;
+        let (pv, pl) = (&self.v.params[v], &self.v.params[l]);
+        let d = self.v.pos[l] - pl.length - self.v.pos[v];
+        let gap = d - pv.min_gap;
+        let (s, vl) = (self.v.speed[v], self.v.speed[l]);
+        let secure = || {
+            gap >= krauss::secure_gap_r(
+                s,
+                vl,
+                pv.decel,
+                pl.decel,
+                pv.inv_decel,
+                pl.inv_decel,
+                pv.tau,
+                self.dt,
+            ) - 1e-9
+        };
+        gap < 0.0 || !secure()
     }
 
     /// Speed advice for vehicle `w` in the next step (the lowest one wins).
@@ -688,27 +728,30 @@ impl Simulation {
             }
             self.lc.route_key = key;
         }
-        let usable_of = |sim: &Self, k: u32| {
-            let blocked = sim.lc.blk_lanes & 1 << k != 0;
-            blocked
-                .then(|| sim.usable_blockage(v, first + k))
-                .flatten()
-                .unwrap_or(sim.lc.route_d[k as usize])
-        };
         // On the stack; a small array for the usual few lanes (zeroing 64 would cost more
         // than the rest of the set-up).
         if n <= 8 {
             let mut usable = [0.0; 8];
-            for k in 0..n {
-                usable[k as usize] = usable_of(self, k);
-            }
+            self.fill_usable(v, first, &mut usable[..n as usize]);
             self.builtin_decide_with(v, blocked, hints, &usable[..n as usize]);
         } else {
             let mut usable = [0.0; 64];
-            for k in 0..n {
-                usable[k as usize] = usable_of(self, k);
-            }
+            self.fill_usable(v, first, &mut usable[..n as usize]);
             self.builtin_decide_with(v, blocked, hints, &usable[..n as usize]);
+        }
+    }
+
+    /// The usable distances of `v` on the lanes of its edge (from `first`) into `out`:
+    /// the route part from the cache, unless a lane with blockages has one ahead.
+    #[inline(always)]
+    fn fill_usable(&self, v: usize, first: u32, out: &mut [f64]) {
+        for (k, d) in out.iter_mut().enumerate() {
+            *d = self.lc.route_d[k];
+            if self.lc.blk_lanes & 1 << k != 0 {
+                if let Some(b) = self.usable_blockage(v, first + k as u32) {
+                    *d = b;
+                }
+            }
         }
     }
 
@@ -800,7 +843,7 @@ impl Simulation {
                 let lanes = best_off.unsigned_abs() as f64;
                 if usable / lanes < la_dist {
                     // Urgent strategic change.
-                    match self.try_change(v, tl) {
+                    match self.try_change(v, tl, tl_split) {
                         Ok(()) => return,
                         Err(r) => {
                             let remaining =
@@ -896,7 +939,7 @@ impl Simulation {
                 let inconvenient = wish.max(slower).min(1.0) > COOPERATIVE_PARAM;
                 let lanes = (best_off.unsigned_abs() + 1) as f64;
                 if !inconvenient && (to_best || both_best || neigh_d / lanes > la_dist) {
-                    if self.try_change(v, tl).is_ok() {
+                    if self.try_change(v, tl, tl_split).is_ok() {
                         return;
                     }
                     continue;
@@ -957,7 +1000,7 @@ impl Simulation {
                     && neigh_d / s.max(0.1) > 20.0;
                 want |= to_best && rel >= 0.0 && spg > 0.0;
             }
-            if want && self.try_change(v, tl).is_ok() {
+            if want && self.try_change(v, tl, tl_split).is_ok() {
                 return;
             }
         }
