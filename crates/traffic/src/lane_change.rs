@@ -290,7 +290,7 @@ impl Simulation {
     /// first case: the start of the first active blockage of `lane` that `v` has not
     /// passed when it lies ahead of its front; `None` otherwise (at once on a lane
     /// without blockages). The others: [`Self::usable_route`].
-    #[inline]
+    #[inline(always)]
     fn usable_blockage(&self, v: usize, lane: u32) -> Option<f64> {
         let (s, n) = self.lane_blk[lane as usize];
         if n == 0 {
@@ -683,8 +683,11 @@ impl Simulation {
             return;
         }
         let w = w as usize;
+        if self.v.speed[v] >= self.v.decel[v] {
+            return;
+        }
         let gap = self.v.pos[w] - self.v.length[w] - self.v.pos[v] - self.v.min_gap[v];
-        if gap > POSITION_EPS && self.v.speed[v] < self.v.decel[v] {
+        if gap > POSITION_EPS {
             let (b, tau, dt) = (self.v.decel[v], self.v.tau[v], self.dt);
             let vs = krauss::safe_speed_r(
                 gap - POSITION_EPS,
@@ -822,8 +825,9 @@ impl Simulation {
             }
             let tl_split = self.split_from(tl, p, &mut hints[nk as usize]);
             let (last_b, first_b) = blocked[nk as usize];
-            // (Both are `NONE` until a vehicle on that lane is blocked.)
-            if last_b != NONE {
+            // (Both are `NONE` until a vehicle on that lane is blocked, and only a slow
+            // vehicle slows down for them.)
+            if last_b != NONE && self.v.speed[v] < self.v.decel[v] {
                 self.slow_down_for_blocked(v, last_b);
                 if first_b != last_b {
                     self.slow_down_for_blocked(v, first_b);
