@@ -351,12 +351,15 @@ impl Simulation {
         let (a, b) = q.as_slices();
         snap.ids.extend_from_slice(a);
         snap.ids.extend_from_slice(b);
+        // One pass for the positions and the sums (sized first: no capacity checks).
         let v = &self.v;
-        snap.pos.extend(snap.ids.iter().map(|&w| v.pos[w as usize]));
-        snap.occ.extend(snap.ids.iter().map(|&w| {
+        snap.pos.resize(snap.ids.len(), 0.0);
+        snap.occ.resize(snap.ids.len() + 1, 0.0);
+        for ((&w, p), o) in snap.ids.iter().zip(&mut snap.pos).zip(&mut snap.occ[1..]) {
+            *p = v.pos[w as usize];
             acc += v.length[w as usize] + v.min_gap[w as usize];
-            acc
-        }));
+            *o = acc;
+        }
     }
 
     /// Brutto occupation (m) of `lane` ahead of front position `p`: the vehicles there
@@ -708,9 +711,12 @@ impl Simulation {
     /// `firstBlocked`).
     ///
     /// `hints`: per lane of the edge (index), the cursor of [`Self::split_from`].
+    ///
+    /// `first`, `n`: the first lane and the lane count of the edge being decided (`v`'s).
     fn builtin_decide(
         &mut self,
         v: usize,
+        (first, n): (u32, u32),
         blocked: &mut [(u32, u32); 64],
         hints: &mut [usize; 64],
     ) {
@@ -718,9 +724,7 @@ impl Simulation {
         if self.is_internal(lane) || self.v.res[v] != NONE {
             return;
         }
-        let l = &self.net.lanes[lane as usize];
-        let e = &self.net.edges[l.edge.expect("road").0 as usize];
-        let (first, n) = (e.first_lane, e.lane_count);
+        debug_assert!((first..first + n).contains(&lane));
         // The usable distances of the edge's lanes; those without a blockage ahead from
         // the cache of the edge's route distances (valid for one route and route index:
         // `usable_route` depends on nothing else).
@@ -736,11 +740,11 @@ impl Simulation {
         if n <= 8 {
             let mut usable = [0.0; 8];
             self.fill_usable(v, first, &mut usable[..n as usize]);
-            self.builtin_decide_with(v, blocked, hints, &usable[..n as usize]);
+            self.builtin_decide_with(v, first, blocked, hints, &usable[..n as usize]);
         } else {
             let mut usable = [0.0; 64];
             self.fill_usable(v, first, &mut usable[..n as usize]);
-            self.builtin_decide_with(v, blocked, hints, &usable[..n as usize]);
+            self.builtin_decide_with(v, first, blocked, hints, &usable[..n as usize]);
         }
     }
 
@@ -762,6 +766,7 @@ impl Simulation {
     fn builtin_decide_with(
         &mut self,
         v: usize,
+        first: u32,
         blocked: &mut [(u32, u32); 64],
         hints: &mut [usize; 64],
         usable: &[f64],
@@ -778,9 +783,8 @@ impl Simulation {
             *la = (m * *la + (1.0 - m) * s).max(0.0);
         }
         let la_speed = self.v.la_speed[v];
-        let l = &self.net.lanes[lane as usize];
-        let e = &self.net.edges[l.edge.expect("road").0 as usize];
-        let (idx, first, n) = (l.index, e.first_lane, e.lane_count);
+        // The lanes of an edge are numbered from its first one (`target_lane`).
+        let (idx, n) = (lane - first, usable.len() as u32);
         let p = self.v.pos[v];
         let lwg = self.v.length[v] + self.v.min_gap[v];
         let usable = |k: u32| usable[k as usize];
@@ -1070,7 +1074,7 @@ impl Simulation {
             let mut blocked = [(NONE, NONE); 64];
             let mut hints = [0usize; 64];
             for &v in &scratch {
-                self.builtin_decide(v as usize, &mut blocked, &mut hints);
+                self.builtin_decide(v as usize, (first, n), &mut blocked, &mut hints);
             }
         }
         self.scratch = scratch;
