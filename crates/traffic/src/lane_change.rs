@@ -808,210 +808,229 @@ impl Simulation {
         let mut this_v: Option<f64> = None;
         // The occupation ahead on `v`'s lane, the same for both directions.
         let mut own_occ: Option<f64> = None;
-        for dir in [LaneChange::Right, LaneChange::Left] {
-            let right = dir == LaneChange::Right;
-            let nk = if right {
-                match idx.checked_sub(1) {
-                    Some(k) => k,
-                    None => continue,
-                }
-            } else if idx + 1 < n {
-                idx + 1
-            } else {
-                continue;
-            };
-            let tl = first + nk;
-            // A lane closed beside the vehicle is not considered at all (SUMO closes the
-            // lane's edge piece: `MSLaneChanger::change` asks the model only about lanes
-            // that allow the vehicle).
-            if self.closed_beside(tl, p) {
-                continue;
-            }
-            let tl_split = self.split_from(tl, p, &mut hints[nk as usize]);
-            let (last_b, first_b) = blocked[nk as usize];
-            // (Both are `NONE` until a vehicle on that lane is blocked, and only a slow
-            // vehicle slows down for them.)
-            if last_b != NONE && self.v.speed[v] < self.v.decel[v] {
-                self.slow_down_for_blocked(v, last_b);
-                if first_b != last_b {
-                    self.slow_down_for_blocked(v, first_b);
-                }
-            }
-            let neigh_d = usable(nk);
-            let la_dist = la_speed * LOOK_FORWARD * if right { 1.0 } else { 2.0 } + 2.0 * lwg;
-            let to_best = (right && best_off < 0) || (!right && best_off > 0);
-            if to_best {
-                let bl = first + best;
-                let bl_split = if bl == tl {
-                    tl_split
-                } else {
-                    self.split_index(bl, p)
-                };
-                let usable = cur_d - p - self.occupation(bl, p, bl_split);
-                let lanes = best_off.unsigned_abs() as f64;
-                if usable / lanes < la_dist {
-                    // Urgent strategic change.
-                    match self.try_change(v, tl, tl_split) {
-                        Ok(()) => return,
-                        Err(r) => {
-                            let remaining =
-                                ((cur_d - p) / la_speed.max(1e-6) / lanes / URGENCY).max(dt);
-                            self.cooperate(v, tl, tl_split, r, remaining, cur_d - p);
-                            let bl = &mut blocked[idx as usize];
-                            bl.0 = v as u32;
-                            if bl.1 == NONE {
-                                bl.1 = v as u32;
-                            }
-                            return;
+        // The two directions, right first (`MSLaneChanger` asks the model about the
+        // right neighbour first), as one body expanded twice with a constant `right`: each
+        // copy is specialised (its branches on the direction fold away) and keeps fewer
+        // values alive than a loop over both would. `break 'dir` ends a direction.
+        macro_rules! decide_dir {
+            ($right:expr) => {
+                'dir: {
+                    let right: bool = $right;
+                    let nk = if right {
+                        match idx.checked_sub(1) {
+                            Some(k) => k,
+                            None => break 'dir,
+                        }
+                    } else if idx + 1 < n {
+                        idx + 1
+                    } else {
+                        break 'dir;
+                    };
+                    let tl = first + nk;
+                    // A lane closed beside the vehicle is not considered at all (SUMO closes the
+                    // lane's edge piece: `MSLaneChanger::change` asks the model only about lanes
+                    // that allow the vehicle).
+                    if self.closed_beside(tl, p) {
+                        break 'dir;
+                    }
+                    let tl_split = self.split_from(tl, p, &mut hints[nk as usize]);
+                    let (last_b, first_b) = blocked[nk as usize];
+                    // (Both are `NONE` until a vehicle on that lane is blocked, and only a slow
+                    // vehicle slows down for them.)
+                    if last_b != NONE && self.v.speed[v] < self.v.decel[v] {
+                        self.slow_down_for_blocked(v, last_b);
+                        if first_b != last_b {
+                            self.slow_down_for_blocked(v, first_b);
                         }
                     }
-                }
-            }
-            // Not urgent. No overtaking on the right of an uncongested road (VARIANT_20,
-            // noOvertakeRight): a slower leader on the left lane caps the speed (advice)
-            // and, shortly before it would have to brake for it, adds an impulse to
-            // change left behind it.
-            let mut this_cap = f64::INFINITY;
-            let mut avoid_overtake_right = false;
-            if !right && !self.congested(v) {
-                if let Some(nl) = self.leader_on(v, tl, tl_split) {
-                    let (b, tau) = (self.v.decel[v], self.v.tau[v]);
-                    let vmax = self.v.vmax[v].min(self.net.lanes[lane as usize].speed);
-                    let nl_vmax = self.v.vmax[nl].min(self.net.lanes[tl as usize].speed);
-                    let (vl, bl) = (self.v.speed[nl], self.v.decel[nl]);
-                    let dv = (vmax - nl_vmax).max(s - vl);
-                    if dv > 0.0 {
-                        let g = self.v.pos[nl] - self.v.length[nl] - p - self.v.min_gap[v];
-                        let v_max_decel = (s - b * dt).max(0.0);
-                        let (ib, ibl) = (self.v.inv_decel[v], self.v.inv_decel[nl]);
-                        let v_follow = krauss::safe_speed_r(g, vl, b, bl, ib, ibl, tau, dt);
-                        let mut v_safe = if v_follow >= v_max_decel {
-                            v_follow
+                    let neigh_d = usable(nk);
+                    let la_dist =
+                        la_speed * LOOK_FORWARD * if right { 1.0 } else { 2.0 } + 2.0 * lwg;
+                    let to_best = (right && best_off < 0) || (!right && best_off > 0);
+                    if to_best {
+                        let bl = first + best;
+                        let bl_split = if bl == tl {
+                            tl_split
                         } else {
-                            v_max_decel.max(vl - HELP_OVERTAKE)
+                            self.split_index(bl, p)
                         };
-                        if self.v.spg[v] < SPEED_GAIN_THRESHOLD_LEFT {
-                            v_safe = v_safe.max(vl);
-                        }
-                        this_cap = v_safe;
-                        self.advise(v, v_safe);
-                        let v_future =
-                            krauss::safe_speed_r(g - dv * 8.0, vl, b, bl, ib, ibl, tau, dt);
-                        if v_future < v_safe {
-                            self.v.spg[v] += dt * dv / vmax.max(RELGAIN_NORMALIZATION_MIN_SPEED);
-                            avoid_overtake_right = true;
+                        let usable = cur_d - p - self.occupation(bl, p, bl_split);
+                        let lanes = best_off.unsigned_abs() as f64;
+                        if usable / lanes < la_dist {
+                            // Urgent strategic change.
+                            match self.try_change(v, tl, tl_split) {
+                                Ok(()) => return,
+                                Err(r) => {
+                                    let remaining =
+                                        ((cur_d - p) / la_speed.max(1e-6) / lanes / URGENCY)
+                                            .max(dt);
+                                    self.cooperate(v, tl, tl_split, r, remaining, cur_d - p);
+                                    let bl = &mut blocked[idx as usize];
+                                    bl.0 = v as u32;
+                                    if bl.1 == NONE {
+                                        bl.1 = v as u32;
+                                    }
+                                    return;
+                                }
+                            }
                         }
                     }
-                }
-            }
-            // SUMO counts a change between two best lanes as one towards the best lane
-            // (`_wantsChange`: `bestLaneOffset = prebOffset` when both offsets are 0): it
-            // is never urgent, but the return checks below do not apply to it.
-            let both_best = best_off == 0 && is_best(nk);
-            if !to_best && !both_best {
-                // Could it come back in time? (`currentDistDisallows(neighLeftPlace,
-                // |bestLaneOffset| + 2, laDist)`, and on a best lane `neighLeftPlace · 2 <
-                // laDist`.) From a best lane (offset 0) that is the first test with 2: no
-                // change into a lane that closes within 2 · laDist (to the left at 20 m/s,
-                // 830 m) plus the jam.
-                let max_jam = self
-                    .occupation(tl, p, tl_split)
-                    .max(*own_occ.get_or_insert_with(|| self.occupation(lane, p, own_split)));
-                let left_place = (neigh_d - p - max_jam).max(0.0);
-                let need = (best_off.unsigned_abs() + 2) as f64;
-                if left_place / need < la_dist || (best_off == 0 && left_place * 2.0 < la_dist) {
-                    continue;
-                }
-            }
-            // The same for both directions (nothing it reads changes in between).
-            let this_v = this_v
-                .get_or_insert_with(|| self.achievable(v, lane, cur_d, own_split))
-                .min(this_cap);
-            let neigh_v = self.achievable(v, tl, neigh_d, tl_split);
-            // Make room for a blocked strategic changer behind which `v` is the blocking
-            // follower, by changing away in the changer's direction, unless inconvenient
-            // (`amBlockingFollowerPlusNB`, cooperative; inconvenience from the opposite
-            // speed-gain wish or a slower neighbour lane).
-            if self.v.lc_coop[v] == if right { -1 } else { 1 } {
-                let spg = self.v.spg[v];
-                let wish = if right {
-                    spg / SPEED_GAIN_THRESHOLD_RIGHT
-                } else {
-                    -spg / SPEED_GAIN_THRESHOLD_LEFT
-                };
-                let slower = if this_v == 0.0 {
-                    0.0
-                } else {
-                    (this_v - neigh_v) / this_v.max(neigh_v)
-                };
-                let inconvenient = wish.max(slower).min(1.0) > COOPERATIVE_PARAM;
-                let lanes = (best_off.unsigned_abs() + 1) as f64;
-                if !inconvenient && (to_best || both_best || neigh_d / lanes > la_dist) {
-                    if self.try_change(v, tl, tl_split).is_ok() {
+                    // Not urgent. No overtaking on the right of an uncongested road (VARIANT_20,
+                    // noOvertakeRight): a slower leader on the left lane caps the speed (advice)
+                    // and, shortly before it would have to brake for it, adds an impulse to
+                    // change left behind it.
+                    let mut this_cap = f64::INFINITY;
+                    let mut avoid_overtake_right = false;
+                    if !right && !self.congested(v) {
+                        if let Some(nl) = self.leader_on(v, tl, tl_split) {
+                            let (b, tau) = (self.v.decel[v], self.v.tau[v]);
+                            let vmax = self.v.vmax[v].min(self.net.lanes[lane as usize].speed);
+                            let nl_vmax = self.v.vmax[nl].min(self.net.lanes[tl as usize].speed);
+                            let (vl, bl) = (self.v.speed[nl], self.v.decel[nl]);
+                            let dv = (vmax - nl_vmax).max(s - vl);
+                            if dv > 0.0 {
+                                let g = self.v.pos[nl] - self.v.length[nl] - p - self.v.min_gap[v];
+                                let v_max_decel = (s - b * dt).max(0.0);
+                                let (ib, ibl) = (self.v.inv_decel[v], self.v.inv_decel[nl]);
+                                let v_follow = krauss::safe_speed_r(g, vl, b, bl, ib, ibl, tau, dt);
+                                let mut v_safe = if v_follow >= v_max_decel {
+                                    v_follow
+                                } else {
+                                    v_max_decel.max(vl - HELP_OVERTAKE)
+                                };
+                                if self.v.spg[v] < SPEED_GAIN_THRESHOLD_LEFT {
+                                    v_safe = v_safe.max(vl);
+                                }
+                                this_cap = v_safe;
+                                self.advise(v, v_safe);
+                                let v_future =
+                                    krauss::safe_speed_r(g - dv * 8.0, vl, b, bl, ib, ibl, tau, dt);
+                                if v_future < v_safe {
+                                    self.v.spg[v] +=
+                                        dt * dv / vmax.max(RELGAIN_NORMALIZATION_MIN_SPEED);
+                                    avoid_overtake_right = true;
+                                }
+                            }
+                        }
+                    }
+                    // SUMO counts a change between two best lanes as one towards the best lane
+                    // (`_wantsChange`: `bestLaneOffset = prebOffset` when both offsets are 0): it
+                    // is never urgent, but the return checks below do not apply to it.
+                    let both_best = best_off == 0 && is_best(nk);
+                    if !to_best && !both_best {
+                        // Could it come back in time? (`currentDistDisallows(neighLeftPlace,
+                        // |bestLaneOffset| + 2, laDist)`, and on a best lane `neighLeftPlace · 2 <
+                        // laDist`.) From a best lane (offset 0) that is the first test with 2: no
+                        // change into a lane that closes within 2 · laDist (to the left at 20 m/s,
+                        // 830 m) plus the jam.
+                        let max_jam = self.occupation(tl, p, tl_split).max(
+                            *own_occ.get_or_insert_with(|| self.occupation(lane, p, own_split)),
+                        );
+                        let left_place = (neigh_d - p - max_jam).max(0.0);
+                        let need = (best_off.unsigned_abs() + 2) as f64;
+                        if left_place / need < la_dist
+                            || (best_off == 0 && left_place * 2.0 < la_dist)
+                        {
+                            break 'dir;
+                        }
+                    }
+                    // The same for both directions (nothing it reads changes in between).
+                    let this_v = this_v
+                        .get_or_insert_with(|| self.achievable(v, lane, cur_d, own_split))
+                        .min(this_cap);
+                    let neigh_v = self.achievable(v, tl, neigh_d, tl_split);
+                    // Make room for a blocked strategic changer behind which `v` is the blocking
+                    // follower, by changing away in the changer's direction, unless inconvenient
+                    // (`amBlockingFollowerPlusNB`, cooperative; inconvenience from the opposite
+                    // speed-gain wish or a slower neighbour lane).
+                    if self.v.lc_coop[v] == if right { -1 } else { 1 } {
+                        let spg = self.v.spg[v];
+                        let wish = if right {
+                            spg / SPEED_GAIN_THRESHOLD_RIGHT
+                        } else {
+                            -spg / SPEED_GAIN_THRESHOLD_LEFT
+                        };
+                        let slower = if this_v == 0.0 {
+                            0.0
+                        } else {
+                            (this_v - neigh_v) / this_v.max(neigh_v)
+                        };
+                        let inconvenient = wish.max(slower).min(1.0) > COOPERATIVE_PARAM;
+                        let lanes = (best_off.unsigned_abs() + 1) as f64;
+                        if !inconvenient && (to_best || both_best || neigh_d / lanes > la_dist) {
+                            if self.try_change(v, tl, tl_split).is_ok() {
+                                return;
+                            }
+                            break 'dir;
+                        }
+                    }
+                    let rel = (neigh_v - this_v) / neigh_v.max(RELGAIN_NORMALIZATION_MIN_SPEED);
+                    let vmax = self.v.vmax[v].min(self.net.lanes[lane as usize].speed);
+                    let spg = &mut self.v.spg[v];
+                    let mut want = false;
+                    if right {
+                        if this_v - 5.0 / 3.6 > neigh_v {
+                            if *spg < 0.0 {
+                                *spg *= self.decay[0];
+                            }
+                        } else {
+                            if *spg < 0.0 || rel > 0.0 {
+                                *spg -= dt * rel;
+                            }
+                            // Keep right.
+                            let (b, tau) = (self.v.decel[v], self.v.tau[v]);
+                            let road_factor = vmax / self.net.lanes[lane as usize].speed;
+                            let acceptance = 7.0 * road_factor * s.max(1.0);
+                            let ib = self.v.inv_decel[v];
+                            let mut gap =
+                                (neigh_d - krauss::brake_gap_r(vmax, b, ib, tau, dt)).max(0.0);
+                            let mut secs = acceptance.min(gap / vmax);
+                            if let Some(nl) = self.leader_on(v, tl, tl_split) {
+                                let vl = self.v.speed[nl];
+                                if vl < vmax {
+                                    let g =
+                                        self.v.pos[nl] - self.v.length[nl] - p - self.v.min_gap[v];
+                                    let (bl, ibl) = (self.v.decel[nl], self.v.inv_decel[nl]);
+                                    let sg =
+                                        krauss::secure_gap_r(vmax, vl, b, bl, ib, ibl, tau, dt);
+                                    gap = gap.min(g - sg).max(0.0);
+                                    secs = secs.min(gap / (vmax - vl));
+                                }
+                            }
+                            let dp =
+                                SPEED_GAIN_THRESHOLD_RIGHT * (secs / acceptance) / KEEP_RIGHT_TIME;
+                            self.v.krp[v] -= dt * dp;
+                            want = self.v.krp[v] < -SPEED_GAIN_THRESHOLD_RIGHT;
+                        }
+                        let spg = self.v.spg[v];
+                        want |= spg < -SPEED_GAIN_THRESHOLD_RIGHT && neigh_d / s.max(0.1) > 20.0;
+                        want |= to_best && rel >= 0.0 && spg < 0.0;
+                    } else {
+                        if this_v > neigh_v {
+                            if *spg > 0.0 {
+                                *spg *= self.decay[0];
+                            }
+                        } else if this_v == neigh_v {
+                            if *spg > 0.0 {
+                                *spg *= self.decay[1];
+                            }
+                        } else {
+                            *spg += dt * rel;
+                        }
+                        let spg = *spg;
+                        want = spg > SPEED_GAIN_THRESHOLD_LEFT
+                            && (rel > 1e-9 || avoid_overtake_right)
+                            && neigh_d / s.max(0.1) > 20.0;
+                        want |= to_best && rel >= 0.0 && spg > 0.0;
+                    }
+                    if want && self.try_change(v, tl, tl_split).is_ok() {
                         return;
                     }
-                    continue;
                 }
-            }
-            let rel = (neigh_v - this_v) / neigh_v.max(RELGAIN_NORMALIZATION_MIN_SPEED);
-            let vmax = self.v.vmax[v].min(self.net.lanes[lane as usize].speed);
-            let spg = &mut self.v.spg[v];
-            let mut want = false;
-            if right {
-                if this_v - 5.0 / 3.6 > neigh_v {
-                    if *spg < 0.0 {
-                        *spg *= self.decay[0];
-                    }
-                } else {
-                    if *spg < 0.0 || rel > 0.0 {
-                        *spg -= dt * rel;
-                    }
-                    // Keep right.
-                    let (b, tau) = (self.v.decel[v], self.v.tau[v]);
-                    let road_factor = vmax / self.net.lanes[lane as usize].speed;
-                    let acceptance = 7.0 * road_factor * s.max(1.0);
-                    let ib = self.v.inv_decel[v];
-                    let mut gap = (neigh_d - krauss::brake_gap_r(vmax, b, ib, tau, dt)).max(0.0);
-                    let mut secs = acceptance.min(gap / vmax);
-                    if let Some(nl) = self.leader_on(v, tl, tl_split) {
-                        let vl = self.v.speed[nl];
-                        if vl < vmax {
-                            let g = self.v.pos[nl] - self.v.length[nl] - p - self.v.min_gap[v];
-                            let (bl, ibl) = (self.v.decel[nl], self.v.inv_decel[nl]);
-                            let sg = krauss::secure_gap_r(vmax, vl, b, bl, ib, ibl, tau, dt);
-                            gap = gap.min(g - sg).max(0.0);
-                            secs = secs.min(gap / (vmax - vl));
-                        }
-                    }
-                    let dp = SPEED_GAIN_THRESHOLD_RIGHT * (secs / acceptance) / KEEP_RIGHT_TIME;
-                    self.v.krp[v] -= dt * dp;
-                    want = self.v.krp[v] < -SPEED_GAIN_THRESHOLD_RIGHT;
-                }
-                let spg = self.v.spg[v];
-                want |= spg < -SPEED_GAIN_THRESHOLD_RIGHT && neigh_d / s.max(0.1) > 20.0;
-                want |= to_best && rel >= 0.0 && spg < 0.0;
-            } else {
-                if this_v > neigh_v {
-                    if *spg > 0.0 {
-                        *spg *= self.decay[0];
-                    }
-                } else if this_v == neigh_v {
-                    if *spg > 0.0 {
-                        *spg *= self.decay[1];
-                    }
-                } else {
-                    *spg += dt * rel;
-                }
-                let spg = *spg;
-                want = spg > SPEED_GAIN_THRESHOLD_LEFT
-                    && (rel > 1e-9 || avoid_overtake_right)
-                    && neigh_d / s.max(0.1) > 20.0;
-                want |= to_best && rel >= 0.0 && spg > 0.0;
-            }
-            if want && self.try_change(v, tl, tl_split).is_ok() {
-                return;
-            }
+            };
         }
+        decide_dir!(true);
+        decide_dir!(false);
     }
 
     pub(crate) fn lane_change_phase(&mut self) {
