@@ -134,14 +134,65 @@ pub(crate) struct LcCache {
     blk_lanes: u64,
     /// Per lane of the edge: [`Simulation::usable_route`] for `route_key`.
     route_d: [f64; 64],
+    /// The merge's buffers: the edge's lane snapshots' positions and vehicles one after
+    /// the other, each lane closed by −∞ and `NONE`.
+    mpos: Vec<f64>,
+    mids: Vec<u32>,
 }
 
-impl Default for LcCache {
-    fn default() -> Self {
+/// The merge of [`Simulation::lane_change_phase`] over the `lanes <= N` lanes of an
+/// edge: `mpos` / `mids` hold the lanes' positions and vehicles one after the other,
+/// each lane closed by −∞, lane `k` from `cur[k]` on. Emits the vehicles front to back,
+/// ties to the lowest lane. The state is fixed-size arrays updated by selects (no
+/// data-dependent branch, and for a few lanes all of it in registers); the slots beyond
+/// `lanes` stay at −∞ and are never taken (positions are finite).
+#[inline(always)]
+fn merge_lanes<const N: usize>(
+    mpos: &[f64],
+    mids: &[u32],
+    lanes: usize,
+    mut cur: [usize; N],
+    mut emit: impl FnMut(u32),
+) {
+    let mut head = [f64::NEG_INFINITY; N];
+    for j in 0..lanes {
+        head[j] = mpos[cur[j]];
+    }
+    for _ in 0..mpos.len() - lanes {
+        let mut k = 0;
+        let mut hk = head[0];
+        for (j, &h) in head.iter().enumerate().skip(1) {
+            if h > hk {
+                k = j;
+                hk = h;
+            }
+        }
+        let mut c = cur[0];
+        for (j, &cj) in cur.iter().enumerate().skip(1) {
+            if j == k {
+                c = cj;
+            }
+        }
+        emit(mids[c]);
+        let h = mpos[c + 1];
+        for j in 0..N {
+            if j == k {
+                cur[j] = c + 1;
+                head[j] = h;
+            }
+        }
+    }
+}
+
+impl LcCache {
+    /// A cache for up to `vehicles` vehicles on an edge (no allocation in the phase).
+    pub(crate) fn new(vehicles: usize) -> Self {
         LcCache {
             route_key: (NONE, NONE),
             blk_lanes: 0,
             route_d: [0.0; 64],
+            mpos: Vec::with_capacity(vehicles + 64),
+            mids: Vec::with_capacity(vehicles + 64),
         }
     }
 }
@@ -1054,38 +1105,37 @@ impl Simulation {
             // ties: the rightmost lane), so that a blocking follower hears of the changer
             // ahead in the same phase. A merge of the lanes' queues (front first).
             // Over the lanes' snapshots, just rebuilt (the same vehicles and positions),
-            // with the position of each lane's next vehicle in `head` and −∞ for a lane
-            // taken in full: positions are finite, so the first lane with the largest
+            // copied one after the other into `mpos` / `mids`, each lane closed by −∞:
+            // `head[k]` is the position at lane `k`'s cursor `cur[k]`, −∞ once the lane is
+            // taken in full. Positions are finite, so the first lane with the largest
             // head is the frontmost next vehicle of a lane not yet taken in full, ties to
             // the rightmost, as in the merge over the queues (without a branch on the
-            // data: a select per lane).
+            // data: a select per lane, and one buffer for all lanes).
             let lanes = &self.lc_lanes[first as usize..(first + n) as usize];
-            let mut next = [0usize; 64];
-            let mut head = [f64::NEG_INFINITY; 64];
-            let mut left = 0;
+            let (mpos, mids) = (&mut self.lc.mpos, &mut self.lc.mids);
+            mpos.clear();
+            mids.clear();
+            let mut cur = [0usize; 64];
             for (k, snap) in lanes.iter().enumerate() {
-                if let Some(&p) = snap.pos.first() {
-                    head[k] = p;
-                }
-                left += snap.pos.len();
+                cur[k] = mpos.len();
+                mpos.extend_from_slice(&snap.pos);
+                mpos.push(f64::NEG_INFINITY);
+                mids.extend_from_slice(&snap.ids);
+                mids.push(NONE);
             }
-            let head = &mut head[..n as usize];
-            for _ in 0..left {
-                let mut k = 0;
-                let mut hk = head[0];
-                for (j, &h) in head.iter().enumerate().skip(1) {
-                    if h > hk {
-                        k = j;
-                        hk = h;
-                    }
-                }
-                let snap = &lanes[k];
-                let w = snap.ids[next[k]];
-                next[k] += 1;
-                head[k] = snap.pos.get(next[k]).copied().unwrap_or(f64::NEG_INFINITY);
-                if self.v.lc_model[w as usize] == LaneChangeModel::Builtin {
+            let lc_model = &self.v.lc_model;
+            let emit = |w: u32| {
+                if lc_model[w as usize] == LaneChangeModel::Builtin {
                     scratch.push(w);
                 }
+            };
+            let (mpos, mids) = (&self.lc.mpos[..], &self.lc.mids[..]);
+            let c = cur;
+            match n {
+                2 => merge_lanes::<2>(mpos, mids, 2, [c[0], c[1]], emit),
+                3 => merge_lanes::<3>(mpos, mids, 3, [c[0], c[1], c[2]], emit),
+                4 => merge_lanes::<4>(mpos, mids, 4, [c[0], c[1], c[2], c[3]], emit),
+                _ => merge_lanes::<64>(mpos, mids, n as usize, c, emit),
             }
             for &v in &scratch {
                 self.v.lc_coop[v as usize] = 0;

@@ -475,7 +475,7 @@ impl Simulation {
                 deferred: Vec::with_capacity(nl),
             },
             scratch: Vec::with_capacity(n),
-            lc: LcCache::default(),
+            lc: LcCache::new(n),
             lc_lanes,
             max_len: demand.types.iter().map(|t| t.length).fold(0.0, f64::max),
             minor_vis,
