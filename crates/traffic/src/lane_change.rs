@@ -184,6 +184,20 @@ fn merge_lanes<const N: usize>(
     }
 }
 
+/// `x / d as f64`, bit for bit, without the division for `d` = 1, 2, 4 (the usual lane
+/// counts): dividing by 1 is the identity and by a power of two an exact scaling, the
+/// same correctly rounded value as the product with its reciprocal (the divisions sit
+/// on the hot path's critical chains).
+#[inline(always)]
+fn div_count(x: f64, d: u64) -> f64 {
+    match d {
+        1 => x,
+        2 => x * 0.5,
+        4 => x * 0.25,
+        _ => x / d as f64,
+    }
+}
+
 impl LcCache {
     /// A cache for up to `vehicles` vehicles on an edge (no allocation in the phase).
     pub(crate) fn new(vehicles: usize) -> Self {
@@ -906,14 +920,15 @@ impl Simulation {
                             self.split_index(bl, p)
                         };
                         let usable = cur_d - p - self.occupation(bl, p, bl_split);
-                        let lanes = best_off.unsigned_abs() as f64;
-                        if usable / lanes < la_dist {
+                        let lanes = best_off.unsigned_abs();
+                        if div_count(usable, lanes) < la_dist {
                             // Urgent strategic change.
                             match self.try_change(v, tl, tl_split) {
                                 Ok(()) => return,
                                 Err(r) => {
                                     let remaining =
-                                        ((cur_d - p) / la_speed.max(1e-6) / lanes / URGENCY)
+                                        (div_count((cur_d - p) / la_speed.max(1e-6), lanes)
+                                            / URGENCY)
                                             .max(dt);
                                     self.cooperate(v, tl, tl_split, r, remaining, cur_d - p);
                                     let bl = &mut blocked[idx as usize];
@@ -978,8 +993,7 @@ impl Simulation {
                             *own_occ.get_or_insert_with(|| self.occupation(lane, p, own_split)),
                         );
                         let left_place = (neigh_d - p - max_jam).max(0.0);
-                        let need = (best_off.unsigned_abs() + 2) as f64;
-                        if left_place / need < la_dist
+                        if div_count(left_place, best_off.unsigned_abs() + 2) < la_dist
                             || (best_off == 0 && left_place * 2.0 < la_dist)
                         {
                             break 'dir;
