@@ -76,6 +76,11 @@
 //!    (SUMO sets `bestLaneOffset` to its direction) and is exempt; both probabilities
 //!    reset after a change.
 //!
+//! The phase reads, per edge, snapshots of its lanes' queues (`LcLane`: vehicles,
+//! positions, occupation prefix sums, rebuilt after each change) and a cache of the
+//! route part of the usable distances (`LcCache`); each shortcut is exact (comments
+//! say why), so the decisions are those of the plain computation, bit for bit.
+//!
 //! Not modelled: sublane dynamics, the speed adjustments of a blocked cooperative change
 //! (`_patchSpeed`'s `LCA_COOPERATIVE` branch), the occupation of lanes beyond the edge,
 //! the reservation for unseen blockers when crossing several lanes (`myLeadingBlockerLength`), the keep-right rule
@@ -140,6 +145,19 @@ pub(crate) struct LcCache {
     mids: Vec<u32>,
 }
 
+impl LcCache {
+    /// A cache for up to `vehicles` vehicles on an edge (no allocation in the phase).
+    pub(crate) fn new(vehicles: usize) -> Self {
+        LcCache {
+            route_key: (NONE, NONE),
+            blk_lanes: 0,
+            route_d: [0.0; 64],
+            mpos: Vec::with_capacity(vehicles + 64),
+            mids: Vec::with_capacity(vehicles + 64),
+        }
+    }
+}
+
 /// The merge of [`Simulation::lane_change_phase`] over the `lanes <= N` lanes of an
 /// edge: `mpos` / `mids` hold the lanes' positions and vehicles one after the other,
 /// each lane closed by −∞, lane `k` from `cur[k]` on. Emits the vehicles front to back,
@@ -195,19 +213,6 @@ fn div_count(x: f64, d: u64) -> f64 {
         2 => x * 0.5,
         4 => x * 0.25,
         _ => x / d as f64,
-    }
-}
-
-impl LcCache {
-    /// A cache for up to `vehicles` vehicles on an edge (no allocation in the phase).
-    pub(crate) fn new(vehicles: usize) -> Self {
-        LcCache {
-            route_key: (NONE, NONE),
-            blk_lanes: 0,
-            route_d: [0.0; 64],
-            mpos: Vec::with_capacity(vehicles + 64),
-            mids: Vec::with_capacity(vehicles + 64),
-        }
     }
 }
 

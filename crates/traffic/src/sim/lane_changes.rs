@@ -1,7 +1,8 @@
 //! Phase 5, built-in lane changes: after movement, each vehicle under the built-in model
 //! decides (LC2013-like, rules and state in [`crate::lane_change`]) and changes at once
 //! when safe. Owns nothing here: the model's per-vehicle state lives in the vehicle
-//! store, its scratch (`scratch`) in the simulation.
+//! store, its scratch (`scratch`), per-edge cache (`lc`) and lane snapshots
+//! (`lc_lanes`) in the simulation.
 //!
 //! This is the one phase that still takes the whole [`Simulation`]: the model's code in
 //! `lane_change.rs` is written as methods on it (safety checks through
