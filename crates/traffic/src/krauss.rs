@@ -104,6 +104,28 @@ fn max_safe_stop_speed_dt1(gap: f64, b: f64, t: f64) -> f64 {
     (n * b + r).max(0.0)
 }
 
+/// `x` truncated towards zero, for `x` in `(−1, 2⁶³)`; `−2⁶³` for NaN and for values
+/// beyond the `i64` range. On x86-64 this is the single `cvttsd2si`, whose result for
+/// those is defined (`i64::MIN`), instead of Rust's saturating `as i64` (which adds the
+/// range and NaN tests, eight instructions more). [`floor_if_clear`] gives the same
+/// answer either way: for a NaN or an out-of-range `x` both leave `x − n` NaN or far
+/// outside `(1e-9, 1 − 1e-9)` (the exact path decides), and on `(−1e-9, 0)` both give
+/// `0` (where `x − 0 < 1e-9`, the exact path again).
+#[inline(always)]
+fn trunc_or_nan_sentinel(x: f64) -> f64 {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::x86_64::{_mm_cvttsd_si64, _mm_set_sd};
+        // SAFETY: SSE2 is part of the x86-64 baseline (always enabled on this target);
+        // the instruction is defined for every input.
+        unsafe { _mm_cvttsd_si64(_mm_set_sd(x)) as f64 }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        (x.max(0.0) as i64) as f64
+    }
+}
+
 /// `⌊x⌋` for the result of a computation that approximates `x` to far better than
 /// `1e-9`: `None` when `approx` lies within `1e-9` of an integer, where the exact
 /// computation must decide.
@@ -112,7 +134,7 @@ fn floor_if_clear(approx: f64) -> Option<f64> {
     if approx < -1e-9 {
         return Some(0.0);
     }
-    let n = (approx.max(0.0) as i64) as f64; // a saturated cast leaves `frac` huge: exact path
+    let n = trunc_or_nan_sentinel(approx);
     let frac = approx - n;
     (frac > 1e-9 && frac < 1.0 - 1e-9).then_some(n)
 }
@@ -143,6 +165,23 @@ fn max_safe_stop_speed_dt1_r(gap: f64, b: f64, inv_b: f64, t: f64) -> f64 {
 #[inline]
 #[allow(clippy::too_many_arguments)]
 pub fn safe_speed_r(
+    gap: f64,
+    v_l: f64,
+    b: f64,
+    b_l: f64,
+    inv_b: f64,
+    inv_b_l: f64,
+    tau: f64,
+    dt: f64,
+) -> f64 {
+    safe_speed_r_inline(gap, v_l, b, b_l, inv_b, inv_b_l, tau, dt)
+}
+
+/// [`safe_speed_r`], always inlined: for the planning loop, where a constant `Δt = 1`
+/// folds its test of `Δt` away (and a call would spill the loop's registers).
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn safe_speed_r_inline(
     gap: f64,
     v_l: f64,
     b: f64,

@@ -23,34 +23,13 @@ pub(crate) fn run(
     stats: &mut StepStats,
 ) -> usize {
     let dt = road.dt;
-    let ns = &plans.next_speed;
-    let mut updates = 0usize;
-    let mut emergencies = 0usize;
-    {
-        // Slices of one length: one check of an index covers them all.
-        let n = v.params.len();
-        let (par, ns) = (&v.params[..n], &ns[..n]);
-        let (acc, emg, speed, pos) = (
-            &mut v.acc[..n],
-            &mut v.emergency[..n],
-            &mut v.speed[..n],
-            &mut v.pos[..n],
-        );
-        for q in lanes.iter() {
-            for &w in q {
-                let w = w as usize;
-                assert!(w < n);
-                let (s, vn) = (speed[w], ns[w]);
-                acc[w] = (vn - s) / dt;
-                let emergency = vn < s - par[w].decel * dt - 1e-9;
-                emg[w] = emergency;
-                emergencies += usize::from(emergency);
-                speed[w] = vn;
-                pos[w] += vn * dt;
-            }
-            updates += q.len();
-        }
-    }
+    // Δt = 1 (the default) gets its own copy of the loop, where `·Δt` and `/Δt` fold
+    // away (`x·1 = x/1 = x` exactly: bit-identical).
+    let (updates, emergencies) = if dt == 1.0 {
+        move_all::<true>(dt, plans, v, lanes)
+    } else {
+        move_all::<false>(dt, plans, v, lanes)
+    };
     stats.vehicle_updates = updates;
     stats.emergency_brakes = emergencies;
     let mut arrived = 0;
@@ -81,6 +60,44 @@ pub(crate) fn run(
     }
     stats.arrived += arrived;
     arrived
+}
+
+/// Every running vehicle takes its plan and moves; returns the updates and the
+/// emergency brakes. `DT1`: `dt == 1`.
+#[inline(always)]
+fn move_all<const DT1: bool>(
+    dt: f64,
+    plans: &Plans,
+    v: &mut VehicleStore,
+    lanes: &[VecDeque<u32>],
+) -> (usize, usize) {
+    let dt = if DT1 { 1.0 } else { dt };
+    let mut updates = 0usize;
+    let mut emergencies = 0usize;
+    // Slices of one length: one check of an index covers them all.
+    let n = v.params.len();
+    let (par, ns) = (&v.params[..n], &plans.next_speed[..n]);
+    let (acc, emg, speed, pos) = (
+        &mut v.acc[..n],
+        &mut v.emergency[..n],
+        &mut v.speed[..n],
+        &mut v.pos[..n],
+    );
+    for q in lanes.iter() {
+        for &w in q {
+            let w = w as usize;
+            assert!(w < n);
+            let (s, vn) = (speed[w], ns[w]);
+            acc[w] = (vn - s) / dt;
+            let emergency = vn < s - par[w].decel * dt - 1e-9;
+            emg[w] = emergency;
+            emergencies += usize::from(emergency);
+            speed[w] = vn;
+            pos[w] += vn * dt;
+        }
+        updates += q.len();
+    }
+    (updates, emergencies)
 }
 
 /// Carries a vehicle that has passed the end of its lane onto the following lanes;

@@ -44,158 +44,25 @@ pub(crate) fn run(
     let mut hurry = std::mem::take(&mut v.lc_hurry);
     deferred.clear();
     let vv: &VehicleStore = v;
-    let par = &vv.params;
-    let net = road.net;
     let dt = road.dt;
     {
-        // Slices of one length: one check of an index covers them all.
-        let n = par.len();
-        let (par, sp, ps, ncs, rs) = (
-            &par[..n],
-            &vv.speed[..n],
-            &vv.pos[..n],
-            &vv.nc[..n],
-            &vv.res[..n],
-        );
-        let (ns, planned, advice, hurry) = (
-            &mut ns[..n],
-            &mut planned[..n],
-            &mut advice[..n],
-            &mut hurry[..n],
-        );
-        for lane in 0..lanes.len() as u32 {
-            let q = &lanes[lane as usize];
-            if q.is_empty() {
-                continue;
-            }
-            let ln = &net.lanes[lane as usize];
-            let (llen, lspeed) = (ln.length, ln.speed);
-            let internal = road.is_internal(lane);
-            let has_blk = road.lane_blk[lane as usize].1 > 0;
-            for k in 0..q.len() {
-                let vi = q[k] as usize;
-                assert!(vi < n);
-                let pv = &par[vi];
-                let (s, a, b, tau, mg) = (sp[vi], pv.accel, pv.decel, pv.tau, pv.min_gap);
-                let ib = pv.inv_decel;
-                let p = ps[vi];
-                let vmax = min_nn(pv.vmax, lspeed);
-                let v_next = min_nn(s + a * dt, vmax);
-                let hz = krauss::horizon_r(v_next, ib, tau, dt, mg);
-                let mut vs = f64::INFINITY;
-                // `obst`: bumper distance to the nearest obstacle (it shields what lies
-                // beyond); `cap`: the farthest the front may move this step (no overlap).
-                let mut obst;
-                let mut cap;
-                let mut gate = None;
-                if k > 0 {
-                    let l = q[k - 1] as usize;
-                    assert!(l < n);
-                    let pl = &par[l];
-                    let d = ps[l] - pl.length - p;
-                    obst = d;
-                    // The leader was planned first (front first): it moves by ns[l]·Δt.
-                    cap = d + ns[l] * dt;
-                    if d < hz {
-                        vs = krauss::safe_speed_r(
-                            d - mg,
-                            sp[l],
-                            b,
-                            pl.decel,
-                            ib,
-                            pl.inv_decel,
-                            tau,
-                            dt,
-                        );
-                    }
-                    if !internal {
-                        let nc = ncs[vi];
-                        if nc == DEAD || (nc != EXIT && rs[vi] != nc) {
-                            let d = llen - p;
-                            if d < hz {
-                                vs = min_nn(vs, krauss::stop_speed_r(d, b, ib, dt));
-                                obst = min_nn(obst, d);
-                                cap = min_nn(cap, d);
-                            }
-                        }
-                    }
-                } else {
-                    let ah = look_ahead(road, vv, lanes, vi, lane, p, ncs[vi], hz, vmax);
-                    (vs, obst, gate) = (ah.vs, ah.hard, ah.gate);
-                    cap = obst;
-                    if ah.leader != NONE {
-                        let l = ah.leader as usize;
-                        if planned[l] == mark {
-                            cap += ns[l] * dt;
-                        } else {
-                            // Not planned yet: assume it brakes comfortably at most, and
-                            // check again once every vehicle is planned.
-                            cap += (sp[l] - par[l].decel * dt).max(0.0) * dt;
-                            deferred.push((vi as u32, ah.leader, obst));
-                        }
-                    }
-                }
-                if has_blk {
-                    // Not shielded by the leader: that one may be passing the blockage.
-                    if let Some(st) = road.blockage_ahead_for(vv.pass_blk[vi], lane, p) {
-                        let d = st - p;
-                        if d < max_nn(hz, obst) {
-                            vs = min_nn(vs, krauss::stop_speed_r(d - mg, b, ib, dt));
-                            cap = min_nn(cap, d);
-                        }
-                    }
-                }
-                if !internal {
-                    let nc = ncs[vi];
-                    if nc < DEAD {
-                        let vis = road.minor_vis[nc as usize];
-                        let d = llen - p;
-                        // Approach a minor movement slowly until within visibility of
-                        // the line, unless commanded to go or unable to stop anyway.
-                        if vis >= 0.0
-                            && d > vis
-                            && d < hz
-                            && !(vv.jcommanded[vi] && vv.jcmd[vi] == Some(JunctionCommand::Go))
-                            && krauss::brake_gap(s, b, 0.0, dt) < d
-                        {
-                            vs = min_nn(vs, krauss::stop_speed(d, b, dt));
-                        }
-                    }
-                }
-                let v_des = krauss::desired_speed(vs, s, a, vmax, dt);
-                let sigma = pv.sigma;
-                let mut v_d = if sigma > 0.0 {
-                    krauss::dawdle(v_des, sigma, a, rng.random::<f64>(), dt)
-                } else {
-                    v_des
-                };
-                // Lane-change speed advice after dawdling, within [comfortable minimum,
-                // safe maximum] (LC2013 `_patchSpeed`, which SUMO's `finalizeSpeed`
-                // applies to the dawdled speed): an advised vehicle goes no faster than
-                // the advice; else a blocked strategic changer or a blocking leader
-                // speeds up (`(max + wanted) / 2`).
-                let adv = advice[vi];
-                if adv.is_finite() {
-                    v_d = min_nn(v_d, min_nn(max_nn(adv, (s - b * dt).max(0.0)), v_des));
-                } else if hurry[vi] {
-                    v_d = 0.5 * (v_des + v_d);
-                }
-                let mut vn = krauss::finalize(v_d, v_des, s, b, dt);
-                if vn * dt > cap {
-                    vn = (cap / dt).max(0.0);
-                }
-                if let Some((gd, gl)) = gate {
-                    if vn > gl && vn * dt > gd {
-                        vn = max_nn(gl, gd / dt);
-                    }
-                }
-                ns[vi] = vn;
-                planned[vi] = mark;
-                advice[vi] = f64::INFINITY;
-                hurry[vi] = false;
-            }
+        let mut out = Out {
+            ns,
+            planned: &mut planned,
+            advice: &mut advice,
+            hurry: &mut hurry,
+            deferred,
+        };
+        // Δt = 1 (the default) gets its own copy of the loop, where every `·Δt` and
+        // `/Δt` folds away (`x·1 = x/1 = x` exactly: bit-identical), and so do the tests
+        // of `Δt` inside the Krauss functions.
+        if dt == 1.0 {
+            plan_lanes::<true>(road, vv, lanes, &mut out, rng, mark);
+        } else {
+            plan_lanes::<false>(road, vv, lanes, &mut out, rng, mark);
         }
     }
+    let par = &vv.params;
     // Leaders on a later lane were planned after their followers: enforce the
     // no-overlap cap against their actual plans, down each affected lane, until no
     // plan changes (plans only decrease, so this terminates).
@@ -226,4 +93,194 @@ pub(crate) fn run(
     v.planned = planned;
     v.lc_advice = advice;
     v.lc_hurry = hurry;
+}
+
+/// What the planning loop writes.
+struct Out<'a> {
+    ns: &'a mut [f64],
+    planned: &'a mut [u64],
+    advice: &'a mut [f64],
+    hurry: &'a mut [bool],
+    deferred: &'a mut Vec<(u32, u32, f64)>,
+}
+
+/// The vehicle just planned, as the leader of the next one in its lane: what the
+/// follower reads of it, carried in registers instead of loaded again by index.
+#[derive(Clone, Copy)]
+struct Leader {
+    /// Position of its back (`pos − length`).
+    back: f64,
+    speed: f64,
+    decel: f64,
+    inv_decel: f64,
+    /// Its plan for this step.
+    next: f64,
+}
+
+/// The planning loop over every lane (see [`run`]); `DT1`: `road.dt == 1`.
+#[inline(always)]
+fn plan_lanes<const DT1: bool>(
+    road: &Road,
+    vv: &VehicleStore,
+    lanes: &[VecDeque<u32>],
+    out: &mut Out,
+    rng: &mut ChaCha8Rng,
+    mark: u64,
+) {
+    let net = road.net;
+    let dt = if DT1 { 1.0 } else { road.dt };
+    // Slices of one length: one check of an index covers them all.
+    let n = vv.params.len();
+    let (par, sp, ps, ncs, rs) = (
+        &vv.params[..n],
+        &vv.speed[..n],
+        &vv.pos[..n],
+        &vv.nc[..n],
+        &vv.res[..n],
+    );
+    let (ns, planned, advice, hurry) = (
+        &mut out.ns[..n],
+        &mut out.planned[..n],
+        &mut out.advice[..n],
+        &mut out.hurry[..n],
+    );
+    let deferred = &mut *out.deferred;
+    for lane in 0..lanes.len() as u32 {
+        let q = &lanes[lane as usize];
+        if q.is_empty() {
+            continue;
+        }
+        let ln = &net.lanes[lane as usize];
+        let (llen, lspeed) = (ln.length, ln.speed);
+        let internal = road.is_internal(lane);
+        let has_blk = road.lane_blk[lane as usize].1 > 0;
+        // The queue's two halves in order (cheaper than `q[k]`, which wraps each index).
+        let (front, back) = q.as_slices();
+        let mut lead: Option<Leader> = None;
+        for &w in front.iter().chain(back) {
+            let vi = w as usize;
+            assert!(vi < n);
+            let pv = &par[vi];
+            let (s, a, b, tau, mg) = (sp[vi], pv.accel, pv.decel, pv.tau, pv.min_gap);
+            let ib = pv.inv_decel;
+            let p = ps[vi];
+            let vmax = min_nn(pv.vmax, lspeed);
+            let v_next = min_nn(s + a * dt, vmax);
+            let hz = krauss::horizon_r(v_next, ib, tau, dt, mg);
+            // A road lane's end within the horizon: a stop line may constrain (the tests
+            // below that need it are pure, so testing the distance first changes nothing).
+            let d_end = llen - p;
+            let near_end = !internal && d_end < hz;
+            let mut vs = f64::INFINITY;
+            // `obst`: bumper distance to the nearest obstacle (it shields what lies
+            // beyond); `cap`: the farthest the front may move this step (no overlap).
+            let mut obst;
+            let mut cap;
+            let mut gate = None;
+            if let Some(ld) = lead {
+                let d = ld.back - p;
+                obst = d;
+                // The leader was planned first (front first): it moves by its plan·Δt.
+                cap = d + ld.next * dt;
+                if d < hz {
+                    vs = krauss::safe_speed_r_inline(
+                        d - mg,
+                        ld.speed,
+                        b,
+                        ld.decel,
+                        ib,
+                        ld.inv_decel,
+                        tau,
+                        dt,
+                    );
+                }
+                if near_end {
+                    let nc = ncs[vi];
+                    if nc == DEAD || (nc != EXIT && rs[vi] != nc) {
+                        vs = min_nn(vs, krauss::stop_speed_r(d_end, b, ib, dt));
+                        obst = min_nn(obst, d_end);
+                        cap = min_nn(cap, d_end);
+                    }
+                }
+            } else {
+                let ah = look_ahead(road, vv, lanes, vi, lane, p, ncs[vi], hz, vmax);
+                (vs, obst, gate) = (ah.vs, ah.hard, ah.gate);
+                cap = obst;
+                if ah.leader != NONE {
+                    let l = ah.leader as usize;
+                    if planned[l] == mark {
+                        cap += ns[l] * dt;
+                    } else {
+                        // Not planned yet: assume it brakes comfortably at most, and
+                        // check again once every vehicle is planned.
+                        cap += (sp[l] - par[l].decel * dt).max(0.0) * dt;
+                        deferred.push((vi as u32, ah.leader, obst));
+                    }
+                }
+            }
+            if has_blk {
+                // Not shielded by the leader: that one may be passing the blockage.
+                if let Some(st) = road.blockage_ahead_for(vv.pass_blk[vi], lane, p) {
+                    let d = st - p;
+                    if d < max_nn(hz, obst) {
+                        vs = min_nn(vs, krauss::stop_speed_r(d - mg, b, ib, dt));
+                        cap = min_nn(cap, d);
+                    }
+                }
+            }
+            if near_end {
+                let nc = ncs[vi];
+                if nc < DEAD {
+                    let vis = road.minor_vis[nc as usize];
+                    // Approach a minor movement slowly until within visibility of the
+                    // line, unless commanded to go or unable to stop anyway.
+                    if vis >= 0.0
+                        && d_end > vis
+                        && !(vv.jcommanded[vi] && vv.jcmd[vi] == Some(JunctionCommand::Go))
+                        && krauss::brake_gap(s, b, 0.0, dt) < d_end
+                    {
+                        vs = min_nn(vs, krauss::stop_speed(d_end, b, dt));
+                    }
+                }
+            }
+            let v_des = krauss::desired_speed(vs, s, a, vmax, dt);
+            let sigma = pv.sigma;
+            let mut v_d = if sigma > 0.0 {
+                krauss::dawdle(v_des, sigma, a, rng.random::<f64>(), dt)
+            } else {
+                v_des
+            };
+            // Lane-change speed advice after dawdling, within [comfortable minimum,
+            // safe maximum] (LC2013 `_patchSpeed`, which SUMO's `finalizeSpeed`
+            // applies to the dawdled speed): an advised vehicle goes no faster than
+            // the advice; else a blocked strategic changer or a blocking leader
+            // speeds up (`(max + wanted) / 2`).
+            let adv = advice[vi];
+            if adv.is_finite() {
+                v_d = min_nn(v_d, min_nn(max_nn(adv, (s - b * dt).max(0.0)), v_des));
+            } else if hurry[vi] {
+                v_d = 0.5 * (v_des + v_d);
+            }
+            let mut vn = krauss::finalize(v_d, v_des, s, b, dt);
+            if vn * dt > cap {
+                vn = (cap / dt).max(0.0);
+            }
+            if let Some((gd, gl)) = gate {
+                if vn > gl && vn * dt > gd {
+                    vn = max_nn(gl, gd / dt);
+                }
+            }
+            ns[vi] = vn;
+            planned[vi] = mark;
+            advice[vi] = f64::INFINITY;
+            hurry[vi] = false;
+            lead = Some(Leader {
+                back: p - pv.length,
+                speed: s,
+                decel: b,
+                inv_decel: ib,
+                next: vn,
+            });
+        }
+    }
 }
