@@ -139,6 +139,15 @@ fn floor_if_clear(approx: f64) -> Option<f64> {
     (frac > 1e-9 && frac < 1.0 - 1e-9).then_some(n)
 }
 
+/// `⌊x()⌋` (by truncation, `x() >= 0`) where [`floor_if_clear`] cannot decide: out of
+/// line and cold, so that the compiler does not compute `x()` (a division) ahead of
+/// the test on every call (it did: a division and twenty instructions per safe speed).
+#[cold]
+#[inline(never)]
+fn exact_floor(x: impl FnOnce() -> f64) -> f64 {
+    (x() as u64) as f64
+}
+
 /// [`max_safe_stop_speed_dt1`] given `inv_b = 1/b`: the step count `n` is an integer
 /// found through a square root; it is taken from the product with the reciprocal unless
 /// that lies within `1e-9` of an integer, where the exact division decides. The result
@@ -152,7 +161,7 @@ fn max_safe_stop_speed_dt1_r(gap: f64, b: f64, inv_b: f64, t: f64) -> f64 {
     let y = |q: f64| 0.5 - (t - 0.5 * (1.0 + 4.0 * ((q - t) + t * t)).sqrt());
     let n = match floor_if_clear(y(2.0 * g * inv_b)) {
         Some(n) => n,
-        None => (y(2.0 * g / b).max(0.0) as u64) as f64,
+        None => exact_floor(|| y(2.0 * g / b).max(0.0)),
     };
     let h = 0.5 * n * (n - 1.0) * b + n * b * t;
     let r = (g - h) / (n + t);
@@ -205,7 +214,7 @@ pub(crate) fn safe_speed_r_inline(
     } else {
         let n = match floor_if_clear(v_l * min_nn(inv_b, inv_b_l)) {
             Some(n) => n,
-            None => ((v_l / bl) as u64) as f64,
+            None => exact_floor(|| v_l / bl),
         };
         (n * v_l - bl * n * (n + 1.0) / 2.0) + v_l * 0.0
     };
@@ -330,7 +339,7 @@ pub fn brake_gap_r(v: f64, b: f64, inv_b: f64, tau: f64, dt: f64) -> f64 {
     }
     let n = match floor_if_clear(v * inv_b) {
         Some(n) => n,
-        None => ((v / b) as u64) as f64,
+        None => exact_floor(|| v / b),
     };
     (n * v - b * n * (n + 1.0) / 2.0) + v * tau
 }
