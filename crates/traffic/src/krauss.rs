@@ -128,10 +128,13 @@ fn trunc_or_nan_sentinel(x: f64) -> f64 {
 
 /// `⌊x⌋` for the result of a computation that approximates `x` to far better than
 /// `1e-9`: `None` when `approx` lies within `1e-9` of an integer, where the exact
-/// computation must decide.
+/// computation must decide; except near `0`: every caller's exact path truncates `x`
+/// towards zero (negative values to `0`), which gives `0` for any `x` in `(−1, 1)`, so
+/// `approx < 1e-9` answers `0` at once (a standing leader and a gap of about zero: the
+/// common case in a queue, which took the exact path before).
 #[inline(always)]
 fn floor_if_clear(approx: f64) -> Option<f64> {
-    if approx < -1e-9 {
+    if approx < 1e-9 {
         return Some(0.0);
     }
     let n = trunc_or_nan_sentinel(approx);
@@ -139,13 +142,28 @@ fn floor_if_clear(approx: f64) -> Option<f64> {
     (frac > 1e-9 && frac < 1.0 - 1e-9).then_some(n)
 }
 
-/// `⌊x()⌋` (by truncation, `x() >= 0`) where [`floor_if_clear`] cannot decide: out of
-/// line and cold, so that the compiler does not compute `x()` (a division) ahead of
-/// the test on every call (it did: a division and twenty instructions per safe speed).
+/// `⌊a/b⌋` (by truncation, `a/b >= 0`) where [`floor_if_clear`] cannot decide: out of
+/// line and cold, so that the compiler does not compute the division ahead of the test
+/// on every call (it did: a division and twenty instructions per safe speed).
 #[cold]
 #[inline(never)]
-fn exact_floor(x: impl FnOnce() -> f64) -> f64 {
-    (x() as u64) as f64
+fn exact_floor_div(a: f64, b: f64) -> f64 {
+    ((a / b) as u64) as f64
+}
+
+/// The real number whose floor is the count of full braking steps in
+/// [`max_safe_stop_speed_dt1`], given `q = 2·gap/b` (SUMO's expression, `Δt = 1`).
+#[inline(always)]
+fn stop_steps_y(q: f64, t: f64) -> f64 {
+    0.5 - (t - 0.5 * (1.0 + 4.0 * ((q - t) + t * t)).sqrt())
+}
+
+/// The step count of [`max_safe_stop_speed_dt1`] by SUMO's division, where
+/// [`floor_if_clear`] cannot decide (cold and out of line, see [`exact_floor_div`]).
+#[cold]
+#[inline(never)]
+fn exact_stop_steps(g: f64, b: f64, t: f64) -> f64 {
+    (stop_steps_y(2.0 * g / b, t).max(0.0) as u64) as f64
 }
 
 /// [`max_safe_stop_speed_dt1`] given `inv_b = 1/b`: the step count `n` is an integer
@@ -158,10 +176,9 @@ fn max_safe_stop_speed_dt1_r(gap: f64, b: f64, inv_b: f64, t: f64) -> f64 {
     if g < 0.0 {
         return 0.0;
     }
-    let y = |q: f64| 0.5 - (t - 0.5 * (1.0 + 4.0 * ((q - t) + t * t)).sqrt());
-    let n = match floor_if_clear(y(2.0 * g * inv_b)) {
+    let n = match floor_if_clear(stop_steps_y(2.0 * g * inv_b, t)) {
         Some(n) => n,
-        None => exact_floor(|| y(2.0 * g / b).max(0.0)),
+        None => exact_stop_steps(g, b, t),
     };
     let h = 0.5 * n * (n - 1.0) * b + n * b * t;
     let r = (g - h) / (n + t);
@@ -214,7 +231,7 @@ pub(crate) fn safe_speed_r_inline(
     } else {
         let n = match floor_if_clear(v_l * min_nn(inv_b, inv_b_l)) {
             Some(n) => n,
-            None => exact_floor(|| v_l / bl),
+            None => exact_floor_div(v_l, bl),
         };
         (n * v_l - bl * n * (n + 1.0) / 2.0) + v_l * 0.0
     };
@@ -339,7 +356,7 @@ pub fn brake_gap_r(v: f64, b: f64, inv_b: f64, tau: f64, dt: f64) -> f64 {
     }
     let n = match floor_if_clear(v * inv_b) {
         Some(n) => n,
-        None => exact_floor(|| v / b),
+        None => exact_floor_div(v, b),
     };
     (n * v - b * n * (n + 1.0) / 2.0) + v * tau
 }
