@@ -255,10 +255,18 @@ fn plan_lanes<const DT1: bool>(
             // applies to the dawdled speed): an advised vehicle goes no faster than
             // the advice; else a blocked strategic changer or a blocking leader
             // speeds up (`(max + wanted) / 2`).
-            let adv = advice[vi];
-            if adv.is_finite() {
+            // Both are consumed (reset) here; written only where set, the common case
+            // being neither.
+            let (adv, h) = (advice[vi], hurry[vi]);
+            if adv != f64::INFINITY {
+                advice[vi] = f64::INFINITY;
+            }
+            if h {
+                hurry[vi] = false;
+            }
+            if adv != f64::INFINITY && adv.is_finite() {
                 v_d = min_nn(v_d, min_nn(max_nn(adv, (s - b * dt).max(0.0)), v_des));
-            } else if hurry[vi] {
+            } else if h {
                 v_d = 0.5 * (v_des + v_d);
             }
             let mut vn = krauss::finalize(v_d, v_des, s, b, dt);
@@ -272,8 +280,6 @@ fn plan_lanes<const DT1: bool>(
             }
             ns[vi] = vn;
             planned[vi] = mark;
-            advice[vi] = f64::INFINITY;
-            hurry[vi] = false;
             lead = Some(Leader {
                 back: p - pv.length,
                 speed: s,
