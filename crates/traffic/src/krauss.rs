@@ -107,10 +107,10 @@ fn max_safe_stop_speed_dt1(gap: f64, b: f64, t: f64) -> f64 {
 /// `x` truncated towards zero, for `x` in `(−1, 2⁶³)`; `−2⁶³` for NaN and for values
 /// beyond the `i64` range. On x86-64 this is the single `cvttsd2si`, whose result for
 /// those is defined (`i64::MIN`), instead of Rust's saturating `as i64` (which adds the
-/// range and NaN tests, eight instructions more). [`floor_if_clear`] gives the same
-/// answer either way: for a NaN or an out-of-range `x` both leave `x − n` NaN or far
-/// outside `(1e-9, 1 − 1e-9)` (the exact path decides), and on `(−1e-9, 0)` both give
-/// `0` (where `x − 0 < 1e-9`, the exact path again).
+/// range and NaN tests, eight instructions more). [`floor_if_clear`] (which answers
+/// every `x < 1e-9` itself) gives the same answer either way: for a NaN or an
+/// out-of-range `x` both leave `x − n` NaN or far outside `(1e-9, 1 − 1e-9)`, where the
+/// exact path decides.
 #[inline(always)]
 fn trunc_or_nan_sentinel(x: f64) -> f64 {
     #[cfg(target_arch = "x86_64")]
@@ -602,6 +602,37 @@ mod tests {
                     safe_speed_r(gap, v_l, b, b_l, ib, ibl, tau, 0.5).to_bits(),
                     safe_speed(gap, v_l, b, b_l, tau, 0.5).to_bits()
                 );
+            }
+        }
+    }
+
+    #[test]
+    fn reciprocal_paths_are_bit_identical_near_zero() {
+        // Where `floor_if_clear` answers 0 below 1e-9: leaders all but standing, gaps
+        // of about the 1e-6 m that the stop speed leaves out.
+        let tiny = [0.0, 1e-300, 1e-15, 1e-12, 1e-10, 4e-9, 5e-9, 1e-8];
+        for b in [0.7, 2.6, 4.0, 4.5, 7.5, 9.0] {
+            for b_l in [0.7, 4.5, 9.0] {
+                for &vl in &tiny {
+                    for &e in &tiny {
+                        for gap in [1e-6 + e, 1e-6 - e, e, 1e-6 + e * 1e6] {
+                            let (ib, ibl) = (1.0 / b, 1.0 / b_l);
+                            assert_eq!(
+                                safe_speed_r(gap, vl, b, b_l, ib, ibl, 1.0, 1.0).to_bits(),
+                                safe_speed(gap, vl, b, b_l, 1.0, 1.0).to_bits(),
+                                "{gap} {vl} {b} {b_l}"
+                            );
+                            assert_eq!(
+                                stop_speed_r(gap, b, ib, 1.0).to_bits(),
+                                stop_speed(gap, b, 1.0).to_bits()
+                            );
+                        }
+                        assert_eq!(
+                            brake_gap_r(vl + e, b, 1.0 / b, 1.0, 1.0).to_bits(),
+                            brake_gap(vl + e, b, 1.0, 1.0).to_bits()
+                        );
+                    }
+                }
             }
         }
     }
