@@ -225,16 +225,36 @@ pub(crate) fn safe_speed_r_inline(
     }
     // brake_gap(v_l, max(b, b_l), 0, 1); 1/max(b, b_l) = min(1/b, 1/b_l) (rounding is
     // monotone).
-    let bl = max_nn(b, b_l);
-    let bg = if v_l <= 0.0 {
+    let bg = leader_brake_gap_dt1(v_l, max_nn(b, b_l), min_nn(inv_b, inv_b_l));
+    safe_speed_dt1_given_bg(gap, bg, b, inv_b, tau)
+}
+
+/// The leader's braking distance in [`safe_speed_r`] at `Δt = 1`:
+/// `brake_gap(v_l, bl, 0, 1)` given `inv_bl = 1/bl` (bit-identical to it, see
+/// [`brake_gap_r`]). It depends on the leader alone when `bl` is the leader's own
+/// deceleration (a follower braking no harder), so the planning loop computes it in
+/// the leader's own iteration, off the follower's chain of dependent operations.
+#[inline(always)]
+pub(crate) fn leader_brake_gap_dt1(v_l: f64, bl: f64, inv_bl: f64) -> f64 {
+    if v_l <= 0.0 {
         0.0
     } else {
-        let n = match floor_if_clear(v_l * min_nn(inv_b, inv_b_l)) {
+        let n = match floor_if_clear(v_l * inv_bl) {
             Some(n) => n,
             None => exact_floor_div(v_l, bl),
         };
         (n * v_l - bl * n * (n + 1.0) / 2.0) + v_l * 0.0
-    };
+    }
+}
+
+/// [`safe_speed_r`] at `Δt = 1` given the leader's braking distance `bg`
+/// ([`leader_brake_gap_dt1`] with `bl = max(b, b_l)`): the same operations in the same
+/// order.
+#[inline(always)]
+pub(crate) fn safe_speed_dt1_given_bg(gap: f64, bg: f64, b: f64, inv_b: f64, tau: f64) -> f64 {
+    if gap < 0.0 {
+        return 0.0;
+    }
     max_safe_stop_speed_dt1_r(gap + bg, b, inv_b, tau.max(1.0))
 }
 

@@ -115,6 +115,9 @@ struct Leader {
     inv_decel: f64,
     /// Its plan for this step.
     next: f64,
+    /// At `Δt = 1`: its braking distance at its own deceleration
+    /// (`krauss::leader_brake_gap_dt1`), the one a follower braking no harder needs.
+    bg: f64,
 }
 
 /// The planning loop over every lane (see [`run`]); `DT1`: `road.dt == 1`.
@@ -183,16 +186,23 @@ fn plan_lanes<const DT1: bool>(
                 // The leader was planned first (front first): it moves by its plan·Δt.
                 cap = d + ld.next * dt;
                 if d < hz {
-                    vs = krauss::safe_speed_r_inline(
-                        d - mg,
-                        ld.speed,
-                        b,
-                        ld.decel,
-                        ib,
-                        ld.inv_decel,
-                        tau,
-                        dt,
-                    );
+                    // A follower braking no harder than its leader: `max(b, b_l) = b_l`
+                    // and `min(1/b, 1/b_l) = 1/b_l` (equal values where `b = b_l`), so
+                    // the leader's braking distance is the one it computed for itself.
+                    vs = if DT1 && b <= ld.decel {
+                        krauss::safe_speed_dt1_given_bg(d - mg, ld.bg, b, ib, tau)
+                    } else {
+                        krauss::safe_speed_r_inline(
+                            d - mg,
+                            ld.speed,
+                            b,
+                            ld.decel,
+                            ib,
+                            ld.inv_decel,
+                            tau,
+                            dt,
+                        )
+                    };
                 }
                 if near_end {
                     let nc = ncs[vi];
@@ -286,6 +296,11 @@ fn plan_lanes<const DT1: bool>(
                 decel: b,
                 inv_decel: ib,
                 next: vn,
+                bg: if DT1 {
+                    krauss::leader_brake_gap_dt1(s, b, ib)
+                } else {
+                    0.0
+                },
             });
         }
     }
