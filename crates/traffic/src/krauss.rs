@@ -104,17 +104,66 @@ fn max_safe_stop_speed_dt1(gap: f64, b: f64, t: f64) -> f64 {
     (n * b + r).max(0.0)
 }
 
+/// `x` truncated towards zero, for `x` in `(−1, 2⁶³)`; `−2⁶³` for NaN and for values
+/// beyond the `i64` range. On x86-64 this is the single `cvttsd2si`, whose result for
+/// those is defined (`i64::MIN`), instead of Rust's saturating `as i64` (which adds the
+/// range and NaN tests, eight instructions more). [`floor_if_clear`] (which answers
+/// every `x < 1e-9` itself) gives the same answer either way: for a NaN or an
+/// out-of-range `x` both leave `x − n` NaN or far outside `(1e-9, 1 − 1e-9)`, where the
+/// exact path decides.
+#[inline(always)]
+fn trunc_or_nan_sentinel(x: f64) -> f64 {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::x86_64::{_mm_cvttsd_si64, _mm_set_sd};
+        // SAFETY: SSE2 is part of the x86-64 baseline (always enabled on this target);
+        // the instruction is defined for every input.
+        unsafe { _mm_cvttsd_si64(_mm_set_sd(x)) as f64 }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        (x.max(0.0) as i64) as f64
+    }
+}
+
 /// `⌊x⌋` for the result of a computation that approximates `x` to far better than
 /// `1e-9`: `None` when `approx` lies within `1e-9` of an integer, where the exact
-/// computation must decide.
+/// computation must decide; except near `0`: every caller's exact path truncates `x`
+/// towards zero (negative values to `0`), which gives `0` for any `x` in `(−1, 1)`, so
+/// `approx < 1e-9` answers `0` at once (a standing leader and a gap of about zero: the
+/// common case in a queue, which took the exact path before).
 #[inline(always)]
 fn floor_if_clear(approx: f64) -> Option<f64> {
-    if approx < -1e-9 {
+    if approx < 1e-9 {
         return Some(0.0);
     }
-    let n = (approx.max(0.0) as i64) as f64; // a saturated cast leaves `frac` huge: exact path
+    let n = trunc_or_nan_sentinel(approx);
     let frac = approx - n;
     (frac > 1e-9 && frac < 1.0 - 1e-9).then_some(n)
+}
+
+/// `⌊a/b⌋` (by truncation, `a/b >= 0`) where [`floor_if_clear`] cannot decide: out of
+/// line and cold, so that the compiler does not compute the division ahead of the test
+/// on every call (it did: a division and twenty instructions per safe speed).
+#[cold]
+#[inline(never)]
+fn exact_floor_div(a: f64, b: f64) -> f64 {
+    ((a / b) as u64) as f64
+}
+
+/// The real number whose floor is the count of full braking steps in
+/// [`max_safe_stop_speed_dt1`], given `q = 2·gap/b` (SUMO's expression, `Δt = 1`).
+#[inline(always)]
+fn stop_steps_y(q: f64, t: f64) -> f64 {
+    0.5 - (t - 0.5 * (1.0 + 4.0 * ((q - t) + t * t)).sqrt())
+}
+
+/// The step count of [`max_safe_stop_speed_dt1`] by SUMO's division, where
+/// [`floor_if_clear`] cannot decide (cold and out of line, see [`exact_floor_div`]).
+#[cold]
+#[inline(never)]
+fn exact_stop_steps(g: f64, b: f64, t: f64) -> f64 {
+    (stop_steps_y(2.0 * g / b, t).max(0.0) as u64) as f64
 }
 
 /// [`max_safe_stop_speed_dt1`] given `inv_b = 1/b`: the step count `n` is an integer
@@ -127,10 +176,9 @@ fn max_safe_stop_speed_dt1_r(gap: f64, b: f64, inv_b: f64, t: f64) -> f64 {
     if g < 0.0 {
         return 0.0;
     }
-    let y = |q: f64| 0.5 - (t - 0.5 * (1.0 + 4.0 * ((q - t) + t * t)).sqrt());
-    let n = match floor_if_clear(y(2.0 * g * inv_b)) {
+    let n = match floor_if_clear(stop_steps_y(2.0 * g * inv_b, t)) {
         Some(n) => n,
-        None => (y(2.0 * g / b).max(0.0) as u64) as f64,
+        None => exact_stop_steps(g, b, t),
     };
     let h = 0.5 * n * (n - 1.0) * b + n * b * t;
     let r = (g - h) / (n + t);
@@ -152,6 +200,23 @@ pub fn safe_speed_r(
     tau: f64,
     dt: f64,
 ) -> f64 {
+    safe_speed_r_inline(gap, v_l, b, b_l, inv_b, inv_b_l, tau, dt)
+}
+
+/// [`safe_speed_r`], always inlined: for the planning loop, where a constant `Δt = 1`
+/// folds its test of `Δt` away (and a call would spill the loop's registers).
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn safe_speed_r_inline(
+    gap: f64,
+    v_l: f64,
+    b: f64,
+    b_l: f64,
+    inv_b: f64,
+    inv_b_l: f64,
+    tau: f64,
+    dt: f64,
+) -> f64 {
     if dt != 1.0 {
         return safe_speed(gap, v_l, b, b_l, tau, dt);
     }
@@ -160,16 +225,36 @@ pub fn safe_speed_r(
     }
     // brake_gap(v_l, max(b, b_l), 0, 1); 1/max(b, b_l) = min(1/b, 1/b_l) (rounding is
     // monotone).
-    let bl = max_nn(b, b_l);
-    let bg = if v_l <= 0.0 {
+    let bg = leader_brake_gap_dt1(v_l, max_nn(b, b_l), min_nn(inv_b, inv_b_l));
+    safe_speed_dt1_given_bg(gap, bg, b, inv_b, tau)
+}
+
+/// The leader's braking distance in [`safe_speed_r`] at `Δt = 1`:
+/// `brake_gap(v_l, bl, 0, 1)` given `inv_bl = 1/bl` (bit-identical to it, see
+/// [`brake_gap_r`]). It depends on the leader alone when `bl` is the leader's own
+/// deceleration (a follower braking no harder), so the planning loop computes it in
+/// the leader's own iteration, off the follower's chain of dependent operations.
+#[inline(always)]
+pub(crate) fn leader_brake_gap_dt1(v_l: f64, bl: f64, inv_bl: f64) -> f64 {
+    if v_l <= 0.0 {
         0.0
     } else {
-        let n = match floor_if_clear(v_l * min_nn(inv_b, inv_b_l)) {
+        let n = match floor_if_clear(v_l * inv_bl) {
             Some(n) => n,
-            None => ((v_l / bl) as u64) as f64,
+            None => exact_floor_div(v_l, bl),
         };
         (n * v_l - bl * n * (n + 1.0) / 2.0) + v_l * 0.0
-    };
+    }
+}
+
+/// [`safe_speed_r`] at `Δt = 1` given the leader's braking distance `bg`
+/// ([`leader_brake_gap_dt1`] with `bl = max(b, b_l)`): the same operations in the same
+/// order.
+#[inline(always)]
+pub(crate) fn safe_speed_dt1_given_bg(gap: f64, bg: f64, b: f64, inv_b: f64, tau: f64) -> f64 {
+    if gap < 0.0 {
+        return 0.0;
+    }
     max_safe_stop_speed_dt1_r(gap + bg, b, inv_b, tau.max(1.0))
 }
 
@@ -291,7 +376,7 @@ pub fn brake_gap_r(v: f64, b: f64, inv_b: f64, tau: f64, dt: f64) -> f64 {
     }
     let n = match floor_if_clear(v * inv_b) {
         Some(n) => n,
-        None => ((v / b) as u64) as f64,
+        None => exact_floor_div(v, b),
     };
     (n * v - b * n * (n + 1.0) / 2.0) + v * tau
 }
@@ -537,6 +622,37 @@ mod tests {
                     safe_speed_r(gap, v_l, b, b_l, ib, ibl, tau, 0.5).to_bits(),
                     safe_speed(gap, v_l, b, b_l, tau, 0.5).to_bits()
                 );
+            }
+        }
+    }
+
+    #[test]
+    fn reciprocal_paths_are_bit_identical_near_zero() {
+        // Where `floor_if_clear` answers 0 below 1e-9: leaders all but standing, gaps
+        // of about the 1e-6 m that the stop speed leaves out.
+        let tiny = [0.0, 1e-300, 1e-15, 1e-12, 1e-10, 4e-9, 5e-9, 1e-8];
+        for b in [0.7, 2.6, 4.0, 4.5, 7.5, 9.0] {
+            for b_l in [0.7, 4.5, 9.0] {
+                for &vl in &tiny {
+                    for &e in &tiny {
+                        for gap in [1e-6 + e, 1e-6 - e, e, 1e-6 + e * 1e6] {
+                            let (ib, ibl) = (1.0 / b, 1.0 / b_l);
+                            assert_eq!(
+                                safe_speed_r(gap, vl, b, b_l, ib, ibl, 1.0, 1.0).to_bits(),
+                                safe_speed(gap, vl, b, b_l, 1.0, 1.0).to_bits(),
+                                "{gap} {vl} {b} {b_l}"
+                            );
+                            assert_eq!(
+                                stop_speed_r(gap, b, ib, 1.0).to_bits(),
+                                stop_speed(gap, b, 1.0).to_bits()
+                            );
+                        }
+                        assert_eq!(
+                            brake_gap_r(vl + e, b, 1.0 / b, 1.0, 1.0).to_bits(),
+                            brake_gap(vl + e, b, 1.0, 1.0).to_bits()
+                        );
+                    }
+                }
             }
         }
     }

@@ -76,6 +76,11 @@
 //!    (SUMO sets `bestLaneOffset` to its direction) and is exempt; both probabilities
 //!    reset after a change.
 //!
+//! The phase reads, per edge, snapshots of its lanes' queues (`LcLane`: vehicles,
+//! positions, occupation prefix sums, rebuilt after each change) and a cache of the
+//! route part of the usable distances (`LcCache`); each shortcut is exact (comments
+//! say why), so the decisions are those of the plain computation, bit for bit.
+//!
 //! Not modelled: sublane dynamics, the speed adjustments of a blocked cooperative change
 //! (`_patchSpeed`'s `LCA_COOPERATIVE` branch), the occupation of lanes beyond the edge,
 //! the reservation for unseen blockers when crossing several lanes (`myLeadingBlockerLength`), the keep-right rule
@@ -83,7 +88,7 @@
 
 use crate::error::LaneChangeRefused;
 use crate::krauss;
-use crate::sim::{Simulation, VehicleId, road};
+use crate::sim::{Simulation, VehicleId};
 use crate::vehicles::{DEAD, LaneChangeModel, NONE, VehicleStatus};
 
 /// Direction of a lane change.
@@ -125,6 +130,118 @@ pub const COOPERATIVE_PARAM: f64 = 1.0;
 /// SUMO's best-lanes look-ahead (m): usable distance of a lane that continues the route.
 pub const BEST_LANES_LOOKAHEAD: f64 = 3000.0;
 
+/// The lane changer's per-edge cache (valid during the decisions of one edge).
+#[derive(Clone, Debug)]
+pub(crate) struct LcCache {
+    /// `(route, route index)` that `route_d` holds the distances for.
+    route_key: (u32, u32),
+    /// Bit `k`: lane `k` of the edge has blockages (of any time).
+    blk_lanes: u64,
+    /// Per lane of the edge: [`Simulation::usable_route`] for `route_key`.
+    route_d: [f64; 64],
+    /// The merge's buffers: the edge's lane snapshots' positions and vehicles one after
+    /// the other, each lane closed by −∞ and `NONE`.
+    mpos: Vec<f64>,
+    mids: Vec<u32>,
+}
+
+impl LcCache {
+    /// A cache for up to `vehicles` vehicles on an edge (no allocation in the phase).
+    pub(crate) fn new(vehicles: usize) -> Self {
+        LcCache {
+            route_key: (NONE, NONE),
+            blk_lanes: 0,
+            route_d: [0.0; 64],
+            mpos: Vec::with_capacity(vehicles + 64),
+            mids: Vec::with_capacity(vehicles + 64),
+        }
+    }
+}
+
+/// The merge of [`Simulation::lane_change_phase`] over the `lanes <= N` lanes of an
+/// edge: `mpos` / `mids` hold the lanes' positions and vehicles one after the other,
+/// each lane closed by −∞, lane `k` from `cur[k]` on. Emits the vehicles front to back,
+/// ties to the lowest lane. The state is fixed-size arrays updated by selects (no
+/// data-dependent branch, and for a few lanes all of it in registers); the slots beyond
+/// `lanes` stay at −∞ and are never taken (positions are finite).
+#[inline(always)]
+fn merge_lanes<const N: usize>(
+    mpos: &[f64],
+    mids: &[u32],
+    lanes: usize,
+    mut cur: [usize; N],
+    mut emit: impl FnMut(u32),
+) {
+    let mut head = [f64::NEG_INFINITY; N];
+    for j in 0..lanes {
+        head[j] = mpos[cur[j]];
+    }
+    for _ in 0..mpos.len() - lanes {
+        let mut k = 0;
+        let mut hk = head[0];
+        for (j, &h) in head.iter().enumerate().skip(1) {
+            if h > hk {
+                k = j;
+                hk = h;
+            }
+        }
+        let mut c = cur[0];
+        for (j, &cj) in cur.iter().enumerate().skip(1) {
+            if j == k {
+                c = cj;
+            }
+        }
+        emit(mids[c]);
+        let h = mpos[c + 1];
+        for j in 0..N {
+            if j == k {
+                cur[j] = c + 1;
+                head[j] = h;
+            }
+        }
+    }
+}
+
+/// `x / d as f64`, bit for bit, without the division for `d` = 1, 2, 4 (the usual lane
+/// counts): dividing by 1 is the identity and by a power of two an exact scaling, the
+/// same correctly rounded value as the product with its reciprocal (the divisions sit
+/// on the hot path's critical chains).
+#[inline(always)]
+fn div_count(x: f64, d: u64) -> f64 {
+    match d {
+        1 => x,
+        2 => x * 0.5,
+        4 => x * 0.25,
+        _ => x / d as f64,
+    }
+}
+
+/// The lane changer's snapshot of one road lane of a multi-lane edge, valid during the
+/// decisions of its edge (rebuilt at their start and after each change on the lane,
+/// [`Simulation::rebuild_lane`]): the hot loops read it instead of the ring buffer of
+/// the lane's queue and the scattered positions of the vehicle store.
+#[derive(Clone, Debug, Default)]
+pub(crate) struct LcLane {
+    /// The lane's queue (front first).
+    ids: Vec<u32>,
+    /// The positions of `ids`.
+    pos: Vec<f64>,
+    /// `occ[i]`: the summed length + min gap of the first `i` vehicles of the queue
+    /// (the occupation ahead, [`Simulation::occupation`]).
+    occ: Vec<f64>,
+}
+
+impl LcLane {
+    /// A snapshot for queues of up to `cap` vehicles (no allocation in the phase).
+    pub(crate) fn with_capacity(cap: usize) -> Self {
+        LcLane {
+            ids: Vec::with_capacity(cap),
+            pos: Vec::with_capacity(cap),
+            occ: Vec::with_capacity(cap + 1),
+        }
+    }
+}
+
 impl Simulation {
     fn target_lane(&self, v: usize, dir: LaneChange) -> Result<u32, LaneChangeRefused> {
         if self.v.status.get(v) != Some(&VehicleStatus::Running) {
@@ -159,18 +276,22 @@ impl Simulation {
         let min_speed = s - self.v.decel[v] * self.dt;
         match self.fits_at(v, tl, self.v.pos[v], s, min_speed, true) {
             Ok(()) => Ok(()),
-            Err(true) => {
-                let (p, back) = (self.v.pos[v], self.v.pos[v] - self.v.length[v]);
-                if self
-                    .active_blockages_on(tl, self.time)
-                    .any(|b| b.start < p + self.v.min_gap[v] && b.end() > back)
-                {
-                    Err(LaneChangeRefused::Blocked)
-                } else {
-                    Err(LaneChangeRefused::UnsafeLeader)
-                }
-            }
+            Err(true) => Err(self.leader_side_refusal(v, tl)),
             Err(false) => Err(LaneChangeRefused::UnsafeFollower),
+        }
+    }
+
+    /// [`Self::lc_safe`]'s refusal when the leader side of `fits_at` fails: a blockage
+    /// beside the vehicle, else the leader.
+    fn leader_side_refusal(&self, v: usize, tl: u32) -> LaneChangeRefused {
+        let (p, back) = (self.v.pos[v], self.v.pos[v] - self.v.length[v]);
+        if self
+            .active_blockages_on(tl, self.time)
+            .any(|b| b.start < p + self.v.min_gap[v] && b.end() > back)
+        {
+            LaneChangeRefused::Blocked
+        } else {
+            LaneChangeRefused::UnsafeLeader
         }
     }
 
@@ -235,22 +356,37 @@ impl Simulation {
 
     /// Usable distance (m) of road lane `lane` for vehicle `v`, from the start of the
     /// lane: to the first active blockage it has not passed, to the end of the lane if it
-    /// does not continue the route, else to the end of the route (capped).
-    fn usable(&self, v: usize, lane: u32) -> f64 {
+    /// does not continue the route, else to the end of the route (capped). This is the
+    /// first case: the start of the first active blockage of `lane` that `v` has not
+    /// passed when it lies ahead of its front; `None` otherwise (at once on a lane
+    /// without blockages). The others: [`Self::usable_route`].
+    #[inline(always)]
+    fn usable_blockage(&self, v: usize, lane: u32) -> Option<f64> {
+        let (s, n) = self.lane_blk[lane as usize];
+        if n == 0 {
+            return None;
+        }
         let p = self.v.pos[v];
         let pass = self.v.pass_blk[v];
-        let (s, n) = self.lane_blk[lane as usize];
         let t = self.time;
-        let blk = self.blk_sorted[s as usize..(s + n) as usize]
-            .iter()
-            .filter(|&&b| b != pass)
-            .map(|&b| &self.cfg.blockages[b as usize])
-            .find(|b| b.active_at(t) && b.end() > p - self.v.length[v]);
-        if let Some(b) = blk {
-            if b.start >= p - 1e-9 {
-                return b.start;
+        let back = p - self.v.length[v];
+        // The first active one not passed that ends ahead of the back, by start.
+        for &bi in &self.blk_sorted[s as usize..(s + n) as usize] {
+            if bi == pass {
+                continue;
+            }
+            let b = &self.cfg.blockages[bi as usize];
+            if b.active_at(t) && b.end() > back {
+                return (b.start >= p - 1e-9).then_some(b.start);
             }
         }
+        None
+    }
+
+    /// Usable distance of `lane` for `v` when no blockage ends it
+    /// ([`Self::usable_blockage`]): a function of the lane, `v`'s route and its
+    /// route index only (so the phase caches it per edge, [`LcCache`]).
+    fn usable_route(&self, v: usize, lane: u32) -> f64 {
         let llen = self.net.lanes[lane as usize].length;
         match self.nc_for(v, lane, self.v.ridx[v]) {
             DEAD => llen,
@@ -269,19 +405,30 @@ impl Simulation {
         }
     }
 
-    /// Rebuilds `occ_prefix` of road lane `lane` from its queue (for
-    /// [`Self::occupation`]): at the start of an edge's decisions and after a change,
-    /// the only events in the phase that move a vehicle in a queue.
-    fn rebuild_occupation(&mut self, lane: u32) {
-        let pre = &mut self.occ_prefix[lane as usize];
-        pre.clear();
+    /// Rebuilds the phase's snapshot of road lane `lane` ([`LcLane`]) from its queue: at
+    /// the start of an edge's decisions and after a change, the only events in the
+    /// phase that move a vehicle in a queue (positions do not change in the phase).
+    fn rebuild_lane(&mut self, lane: u32) {
+        let snap = &mut self.lc_lanes[lane as usize];
+        let q = &self.lane_q[lane as usize];
+        snap.ids.clear();
+        snap.pos.clear();
+        snap.occ.clear();
         // The partial sums of `Iterator::sum` over the queue front to back, from its
         // neutral element (so that each one is bit-identical to that sum).
         let mut acc: f64 = std::iter::empty::<f64>().sum();
-        pre.push(acc);
-        for &w in &self.lane_q[lane as usize] {
-            acc += self.v.length[w as usize] + self.v.min_gap[w as usize];
-            pre.push(acc);
+        snap.occ.push(acc);
+        let (a, b) = q.as_slices();
+        snap.ids.extend_from_slice(a);
+        snap.ids.extend_from_slice(b);
+        // One pass for the positions and the sums (sized first: no capacity checks).
+        let v = &self.v;
+        snap.pos.resize(snap.ids.len(), 0.0);
+        snap.occ.resize(snap.ids.len() + 1, 0.0);
+        for ((&w, p), o) in snap.ids.iter().zip(&mut snap.pos).zip(&mut snap.occ[1..]) {
+            *p = v.pos[w as usize];
+            acc += v.length[w as usize] + v.min_gap[w as usize];
+            *o = acc;
         }
     }
 
@@ -290,15 +437,15 @@ impl Simulation {
     /// `dens`, accumulated over the vehicles already taken front to back, plus the
     /// continuation's `nextOccupation`; on one edge, the vehicles ahead). `split` is
     /// `split_index(lane, p)`; the sum over the vehicles strictly ahead comes from the
-    /// lane's prefix sums (`occ_prefix`, valid during the edge's decisions).
+    /// lane's prefix sums ([`LcLane::occ`], valid during the edge's decisions).
     fn occupation(&self, lane: u32, p: f64, split: usize) -> f64 {
-        let q = &self.lane_q[lane as usize];
+        let snap = &self.lc_lanes[lane as usize];
         // Those at `p` itself (the vehicle, ties) are not ahead: the queue is sorted.
         let mut i = split;
-        while i > 0 && self.v.pos[q[i - 1] as usize] <= p {
+        while i > 0 && snap.pos[i - 1] <= p {
             i -= 1;
         }
-        self.occ_prefix[lane as usize][i]
+        snap.occ[i]
     }
 
     /// `split_index(lane, p)` found from the cursor `hint` into the lane's queue (and
@@ -308,13 +455,14 @@ impl Simulation {
     /// binary search.
     #[inline]
     fn split_from(&self, lane: u32, p: f64, hint: &mut usize) -> usize {
-        let q = &self.lane_q[lane as usize];
-        let pos = &self.v.pos;
-        let mut i = (*hint).min(q.len());
-        if i > 0 && pos[q[i - 1] as usize] < p {
-            i = road::split_index(q, pos, p);
+        // The snapshot's positions are those of the queue's vehicles, in its order.
+        let pos = &self.lc_lanes[lane as usize].pos[..];
+        let mut i = (*hint).min(pos.len());
+        if i > 0 && pos[i - 1] < p {
+            // `road::split_index`, on the snapshot.
+            i = pos.partition_point(|&x| x >= p);
         } else {
-            while i < q.len() && pos[q[i] as usize] >= p {
+            while i < pos.len() && pos[i] >= p {
                 i += 1;
             }
         }
@@ -325,7 +473,7 @@ impl Simulation {
     /// Leader and follower of `v` on `lane` (as if it were there): indices into the
     /// store; `split` is `split_index(lane, pos of v)`.
     fn neighbours(&self, v: usize, lane: u32, split: usize) -> (Option<usize>, Option<usize>) {
-        let q = &self.lane_q[lane as usize];
+        let q = &self.lc_lanes[lane as usize].ids[..];
         let i = split;
         let lead = (0..i).rev().map(|k| q[k] as usize).find(|&w| w != v);
         let follow = (i..q.len()).map(|k| q[k] as usize).find(|&w| w != v);
@@ -336,7 +484,7 @@ impl Simulation {
     /// without the scan for the follower; `split` as there.
     #[inline]
     fn leader_on(&self, v: usize, lane: u32, split: usize) -> Option<usize> {
-        let q = &self.lane_q[lane as usize];
+        let q = &self.lc_lanes[lane as usize].ids[..];
         (0..split).rev().map(|k| q[k] as usize).find(|&w| w != v)
     }
 
@@ -375,13 +523,48 @@ impl Simulation {
         x
     }
 
-    fn try_change(&mut self, v: usize, tl: u32) -> Result<(), LaneChangeRefused> {
+    /// A change of `v` to `tl` when [`Self::lc_safe`] (`split`: `v`'s split index on
+    /// `tl`).
+    fn try_change(&mut self, v: usize, tl: u32, split: usize) -> Result<(), LaneChangeRefused> {
+        if self.v.res[v] == NONE && self.leader_gap_fails(v, tl, split) {
+            // `lc_safe`'s answer without the rest of `fits_at`.
+            return Err(self.leader_side_refusal(v, tl));
+        }
         let from = self.v.lane[v];
         self.lc_safe(v, tl)?;
         self.execute_lc(v, tl);
-        self.rebuild_occupation(from);
-        self.rebuild_occupation(tl);
+        self.rebuild_lane(from);
+        self.rebuild_lane(tl);
         Ok(())
+    }
+
+    /// Whether the new leader's gap fails `fits_at`'s test of it in [`Self::lc_safe`]
+    /// (the same expressions of the same operands, from the phase's snapshot of `tl`,
+    /// whose split index `split` is the one `fits_at` finds): then `fits_at` answers
+    /// `Err(true)` (every failure it finds before the follower's is that answer), and
+    /// most refused changes are refused here, without the rest of the check.
+    fn leader_gap_fails(&self, v: usize, tl: u32, split: usize) -> bool {
+        if split == 0 {
+            return false;
+        }
+        let l = self.lc_lanes[tl as usize].ids[split - 1] as usize;
+        let (pv, pl) = (&self.v.params[v], &self.v.params[l]);
+        let d = self.v.pos[l] - pl.length - self.v.pos[v];
+        let gap = d - pv.min_gap;
+        let (s, vl) = (self.v.speed[v], self.v.speed[l]);
+        let secure = || {
+            gap >= krauss::secure_gap_r(
+                s,
+                vl,
+                pv.decel,
+                pl.decel,
+                pv.inv_decel,
+                pl.inv_decel,
+                pv.tau,
+                self.dt,
+            ) - 1e-9
+        };
+        gap < 0.0 || !secure()
     }
 
     /// Speed advice for vehicle `w` in the next step (the lowest one wins).
@@ -391,9 +574,12 @@ impl Simulation {
     }
 
     /// Whether an active blockage on `lane` covers front position `p`.
+    #[inline]
     fn closed_beside(&self, lane: u32, p: f64) -> bool {
-        self.active_blockages_on(lane, self.time)
-            .any(|b| b.start <= p && p < b.end())
+        self.lane_blk[lane as usize].1 != 0
+            && self
+                .active_blockages_on(lane, self.time)
+                .any(|b| b.start <= p && p < b.end())
     }
 
     /// `MSVehicle::congested`: below 60 km/h, or on a road limited below 60.1 km/h, where
@@ -416,6 +602,9 @@ impl Simulation {
         left_space: f64,
     ) {
         let (s, b, tau, dt) = (self.v.speed[v], self.v.decel[v], self.v.tau[v], self.dt);
+        // The reciprocal decelerations for krauss' `_r` forms, bit-identical to the plain
+        // ones (one or two divisions fewer each).
+        let ib = self.v.inv_decel[v];
         let left = tl > self.v.lane[v];
         let (lead, follow) = self.neighbours(v, tl, split);
         // The blocked flags of `MSLaneChanger::checkChange`: both sides are checked (the
@@ -431,7 +620,7 @@ impl Simulation {
         self.v.lc_hurry[v] = true;
         // `informLeader`: the planned speed stops before the end of the usable space and
         // keeps to the advices `v` already got in this phase (those it can follow).
-        let mut planned = s.min(krauss::stop_speed(left_space, b, dt));
+        let mut planned = s.min(krauss::stop_speed_r(left_space, b, ib, dt));
         let adv = self.v.lc_advice[v];
         if adv.is_finite() && adv >= s - b * dt {
             planned = planned.min(adv);
@@ -442,8 +631,10 @@ impl Simulation {
             // The leader's speed next step, assuming it brakes by at least 1 m/s².
             let next_vl = (vl - (-self.v.acc[l]).max(1.0) * dt).max(0.0);
             let next_gap = gap + (next_vl - planned) * dt;
-            let target =
-                ((s - b * dt).max(0.0)).max(krauss::safe_speed(next_gap, next_vl, b, bl, tau, dt));
+            let ibl = self.v.inv_decel[l];
+            let target = ((s - b * dt).max(0.0)).max(krauss::safe_speed_r(
+                next_gap, next_vl, b, bl, ib, ibl, tau, dt,
+            ));
             if by_leader {
                 // Overtake the new leader or fall in behind it? (`overtakeDistance`: to
                 // its front, then its secure gap behind `v`.)
@@ -451,7 +642,7 @@ impl Simulation {
                     + self.v.length[l]
                     + self.v.min_gap[l]
                     + self.v.length[v]
-                    + krauss::secure_gap(vl, s, bl, b, self.v.tau[l], dt))
+                    + krauss::secure_gap_r(vl, s, bl, b, ibl, ib, self.v.tau[l], dt))
                 .max(0.0);
                 let dv = planned - vl;
                 let overtake_time = if dv > 0.0 {
@@ -463,7 +654,7 @@ impl Simulation {
                     // No overtaking on the right on an uncongested road
                     // (`avoidOvertakeRight`, noOvertakeLCLeft).
                     || (left && !self.congested(v))
-                    || left_space - krauss::brake_gap(s, b, tau, dt) < overtake_dist
+                    || left_space - krauss::brake_gap_r(s, b, ib, tau, dt) < overtake_dist
                     || remaining < overtake_time;
                 if !cannot {
                     // Overtaking: the leader should not accelerate; `v` speeds up
@@ -494,9 +685,10 @@ impl Simulation {
             return;
         };
         let (vf, bf, tf) = (self.v.speed[f], self.v.decel[f], self.v.tau[f]);
+        let ibf = self.v.inv_decel[f];
         let gap = self.v.pos[v] - self.v.length[v] - self.v.pos[f] - self.v.min_gap[f];
         let planned = planned.max(0.0);
-        let follow_speed = |g: f64| krauss::safe_speed(g, planned, bf, b, tf, dt);
+        let follow_speed = |g: f64| krauss::safe_speed_r(g, planned, bf, b, ibf, ib, tf, dt);
         if !by_follower {
             // Blocked by the leader only: keep the follower from closing the gap.
             let vsafe1 = follow_speed(gap + planned * dt);
@@ -507,7 +699,7 @@ impl Simulation {
         // room by changing away in the same direction (`_wantsChange`, cooperative).
         self.v.lc_coop[f] = if left { 1 } else { -1 };
         if planned - vf >= HELP_OVERTAKE {
-            let need = krauss::secure_gap(vf, planned, bf, b, tf, dt);
+            let need = krauss::secure_gap_r(vf, planned, bf, b, ibf, ib, tf, dt);
             if (need - gap) / remaining < planned - vf {
                 // Fast enough to cut in: the follower need not accelerate.
                 self.advise(f, planned - HELP_OVERTAKE);
@@ -518,7 +710,7 @@ impl Simulation {
         let new_speed_1s = (vf - bf).max(0.0);
         let dv = planned - new_speed_1s;
         let decel_gap = gap + dv;
-        let secure = krauss::secure_gap(new_speed_1s, planned, bf, b, tf, dt);
+        let secure = krauss::secure_gap_r(new_speed_1s, planned, bf, b, ibf, ib, tf, dt);
         if decel_gap > 0.0 && decel_gap >= secure {
             // Braking could open the gap: only as hard as needed to be safe behind the
             // changer in the next step (an upper bound on that speed, computed twice, as
@@ -551,7 +743,7 @@ impl Simulation {
                 + self.v.length[v]
                 + self.v.min_gap[v]
                 + self.v.length[f]
-                + krauss::secure_gap(planned, vhelp, b, bf, tau, dt);
+                + krauss::secure_gap_r(planned, vhelp, b, bf, ib, ibf, tau, dt);
             self.advise(v, (vhelp - over / remaining).max(s - b * dt));
         }
     }
@@ -564,14 +756,19 @@ impl Simulation {
             return;
         }
         let w = w as usize;
+        if self.v.speed[v] >= self.v.decel[v] {
+            return;
+        }
         let gap = self.v.pos[w] - self.v.length[w] - self.v.pos[v] - self.v.min_gap[v];
-        if gap > POSITION_EPS && self.v.speed[v] < self.v.decel[v] {
+        if gap > POSITION_EPS {
             let (b, tau, dt) = (self.v.decel[v], self.v.tau[v], self.dt);
-            let vs = krauss::safe_speed(
+            let vs = krauss::safe_speed_r(
                 gap - POSITION_EPS,
                 self.v.speed[w],
                 b,
                 self.v.decel[w],
+                self.v.inv_decel[v],
+                self.v.inv_decel[w],
                 tau,
                 dt,
             );
@@ -584,9 +781,12 @@ impl Simulation {
     /// `firstBlocked`).
     ///
     /// `hints`: per lane of the edge (index), the cursor of [`Self::split_from`].
+    ///
+    /// `first`, `n`: the first lane and the lane count of the edge being decided (`v`'s).
     fn builtin_decide(
         &mut self,
         v: usize,
+        (first, n): (u32, u32),
         blocked: &mut [(u32, u32); 64],
         hints: &mut [usize; 64],
     ) {
@@ -594,21 +794,49 @@ impl Simulation {
         if self.is_internal(lane) || self.v.res[v] != NONE {
             return;
         }
-        let l = &self.net.lanes[lane as usize];
-        let e = &self.net.edges[l.edge.expect("road").0 as usize];
-        let (first, n) = (e.first_lane, e.lane_count);
-        // The usable distances of the edge's lanes, into the phase's scratch.
-        let mut usable = std::mem::take(&mut self.lc_usable);
-        usable.clear();
-        usable.extend((0..n).map(|k| self.usable(v, first + k)));
-        self.builtin_decide_with(v, blocked, hints, &usable);
-        self.lc_usable = usable;
+        debug_assert!((first..first + n).contains(&lane));
+        // The usable distances of the edge's lanes; those without a blockage ahead from
+        // the cache of the edge's route distances (valid for one route and route index:
+        // `usable_route` depends on nothing else).
+        let key = (self.v.route[v], self.v.ridx[v]);
+        if self.lc.route_key != key {
+            for k in 0..n {
+                self.lc.route_d[k as usize] = self.usable_route(v, first + k);
+            }
+            self.lc.route_key = key;
+        }
+        // On the stack; a small array for the usual few lanes (zeroing 64 would cost more
+        // than the rest of the set-up).
+        if n <= 8 {
+            let mut usable = [0.0; 8];
+            self.fill_usable(v, first, &mut usable[..n as usize]);
+            self.builtin_decide_with(v, first, blocked, hints, &usable[..n as usize]);
+        } else {
+            let mut usable = [0.0; 64];
+            self.fill_usable(v, first, &mut usable[..n as usize]);
+            self.builtin_decide_with(v, first, blocked, hints, &usable[..n as usize]);
+        }
+    }
+
+    /// The usable distances of `v` on the lanes of its edge (from `first`) into `out`:
+    /// the route part from the cache, unless a lane with blockages has one ahead.
+    #[inline(always)]
+    fn fill_usable(&self, v: usize, first: u32, out: &mut [f64]) {
+        for (k, d) in out.iter_mut().enumerate() {
+            *d = self.lc.route_d[k];
+            if self.lc.blk_lanes & 1 << k != 0 {
+                if let Some(b) = self.usable_blockage(v, first + k as u32) {
+                    *d = b;
+                }
+            }
+        }
     }
 
     /// [`Self::builtin_decide`] given the usable distance of each lane of the edge.
     fn builtin_decide_with(
         &mut self,
         v: usize,
+        first: u32,
         blocked: &mut [(u32, u32); 64],
         hints: &mut [usize; 64],
         usable: &[f64],
@@ -625,9 +853,8 @@ impl Simulation {
             *la = (m * *la + (1.0 - m) * s).max(0.0);
         }
         let la_speed = self.v.la_speed[v];
-        let l = &self.net.lanes[lane as usize];
-        let e = &self.net.edges[l.edge.expect("road").0 as usize];
-        let (idx, first, n) = (l.index, e.first_lane, e.lane_count);
+        // The lanes of an edge are numbered from its first one (`target_lane`).
+        let (idx, n) = (lane - first, usable.len() as u32);
         let p = self.v.pos[v];
         let lwg = self.v.length[v] + self.v.min_gap[v];
         let usable = |k: u32| usable[k as usize];
@@ -649,202 +876,231 @@ impl Simulation {
         };
         let best_off = best as i64 - idx as i64;
         let mut this_v: Option<f64> = None;
-        for dir in [LaneChange::Right, LaneChange::Left] {
-            let right = dir == LaneChange::Right;
-            let nk = if right {
-                match idx.checked_sub(1) {
-                    Some(k) => k,
-                    None => continue,
-                }
-            } else if idx + 1 < n {
-                idx + 1
-            } else {
-                continue;
-            };
-            let tl = first + nk;
-            // A lane closed beside the vehicle is not considered at all (SUMO closes the
-            // lane's edge piece: `MSLaneChanger::change` asks the model only about lanes
-            // that allow the vehicle).
-            if self.closed_beside(tl, p) {
-                continue;
-            }
-            let tl_split = self.split_from(tl, p, &mut hints[nk as usize]);
-            let (last_b, first_b) = blocked[nk as usize];
-            self.slow_down_for_blocked(v, last_b);
-            if first_b != last_b {
-                self.slow_down_for_blocked(v, first_b);
-            }
-            let neigh_d = usable(nk);
-            let la_dist = la_speed * LOOK_FORWARD * if right { 1.0 } else { 2.0 } + 2.0 * lwg;
-            let to_best = (right && best_off < 0) || (!right && best_off > 0);
-            if to_best {
-                let bl = first + best;
-                let bl_split = if bl == tl {
-                    tl_split
-                } else {
-                    self.split_index(bl, p)
-                };
-                let usable = cur_d - p - self.occupation(bl, p, bl_split);
-                let lanes = best_off.unsigned_abs() as f64;
-                if usable / lanes < la_dist {
-                    // Urgent strategic change.
-                    match self.try_change(v, tl) {
-                        Ok(()) => return,
-                        Err(r) => {
-                            let remaining =
-                                ((cur_d - p) / la_speed.max(1e-6) / lanes / URGENCY).max(dt);
-                            self.cooperate(v, tl, tl_split, r, remaining, cur_d - p);
-                            let bl = &mut blocked[idx as usize];
-                            bl.0 = v as u32;
-                            if bl.1 == NONE {
-                                bl.1 = v as u32;
-                            }
-                            return;
+        // The occupation ahead on `v`'s lane, the same for both directions.
+        let mut own_occ: Option<f64> = None;
+        // The two directions, right first (`MSLaneChanger` asks the model about the
+        // right neighbour first), as one body expanded twice with a constant `right`: each
+        // copy is specialised (its branches on the direction fold away) and keeps fewer
+        // values alive than a loop over both would. `break 'dir` ends a direction.
+        macro_rules! decide_dir {
+            ($right:expr) => {
+                'dir: {
+                    let right: bool = $right;
+                    let nk = if right {
+                        match idx.checked_sub(1) {
+                            Some(k) => k,
+                            None => break 'dir,
+                        }
+                    } else if idx + 1 < n {
+                        idx + 1
+                    } else {
+                        break 'dir;
+                    };
+                    let tl = first + nk;
+                    // A lane closed beside the vehicle is not considered at all (SUMO closes the
+                    // lane's edge piece: `MSLaneChanger::change` asks the model only about lanes
+                    // that allow the vehicle).
+                    if self.closed_beside(tl, p) {
+                        break 'dir;
+                    }
+                    let tl_split = self.split_from(tl, p, &mut hints[nk as usize]);
+                    let (last_b, first_b) = blocked[nk as usize];
+                    // (Both are `NONE` until a vehicle on that lane is blocked, and only a slow
+                    // vehicle slows down for them.)
+                    if last_b != NONE && self.v.speed[v] < self.v.decel[v] {
+                        self.slow_down_for_blocked(v, last_b);
+                        if first_b != last_b {
+                            self.slow_down_for_blocked(v, first_b);
                         }
                     }
-                }
-            }
-            // Not urgent. No overtaking on the right of an uncongested road (VARIANT_20,
-            // noOvertakeRight): a slower leader on the left lane caps the speed (advice)
-            // and, shortly before it would have to brake for it, adds an impulse to
-            // change left behind it.
-            let mut this_cap = f64::INFINITY;
-            let mut avoid_overtake_right = false;
-            if !right && !self.congested(v) {
-                if let Some(nl) = self.leader_on(v, tl, tl_split) {
-                    let (b, tau) = (self.v.decel[v], self.v.tau[v]);
-                    let vmax = self.v.vmax[v].min(self.net.lanes[lane as usize].speed);
-                    let nl_vmax = self.v.vmax[nl].min(self.net.lanes[tl as usize].speed);
-                    let (vl, bl) = (self.v.speed[nl], self.v.decel[nl]);
-                    let dv = (vmax - nl_vmax).max(s - vl);
-                    if dv > 0.0 {
-                        let g = self.v.pos[nl] - self.v.length[nl] - p - self.v.min_gap[v];
-                        let v_max_decel = (s - b * dt).max(0.0);
-                        let v_follow = krauss::safe_speed(g, vl, b, bl, tau, dt);
-                        let mut v_safe = if v_follow >= v_max_decel {
-                            v_follow
+                    let neigh_d = usable(nk);
+                    let la_dist =
+                        la_speed * LOOK_FORWARD * if right { 1.0 } else { 2.0 } + 2.0 * lwg;
+                    let to_best = (right && best_off < 0) || (!right && best_off > 0);
+                    if to_best {
+                        let bl = first + best;
+                        let bl_split = if bl == tl {
+                            tl_split
                         } else {
-                            v_max_decel.max(vl - HELP_OVERTAKE)
+                            self.split_index(bl, p)
                         };
-                        if self.v.spg[v] < SPEED_GAIN_THRESHOLD_LEFT {
-                            v_safe = v_safe.max(vl);
-                        }
-                        this_cap = v_safe;
-                        self.advise(v, v_safe);
-                        let v_future = krauss::safe_speed(g - dv * 8.0, vl, b, bl, tau, dt);
-                        if v_future < v_safe {
-                            self.v.spg[v] += dt * dv / vmax.max(RELGAIN_NORMALIZATION_MIN_SPEED);
-                            avoid_overtake_right = true;
+                        let usable = cur_d - p - self.occupation(bl, p, bl_split);
+                        let lanes = best_off.unsigned_abs();
+                        if div_count(usable, lanes) < la_dist {
+                            // Urgent strategic change.
+                            match self.try_change(v, tl, tl_split) {
+                                Ok(()) => return,
+                                Err(r) => {
+                                    let remaining =
+                                        (div_count((cur_d - p) / la_speed.max(1e-6), lanes)
+                                            / URGENCY)
+                                            .max(dt);
+                                    self.cooperate(v, tl, tl_split, r, remaining, cur_d - p);
+                                    let bl = &mut blocked[idx as usize];
+                                    bl.0 = v as u32;
+                                    if bl.1 == NONE {
+                                        bl.1 = v as u32;
+                                    }
+                                    return;
+                                }
+                            }
                         }
                     }
-                }
-            }
-            // SUMO counts a change between two best lanes as one towards the best lane
-            // (`_wantsChange`: `bestLaneOffset = prebOffset` when both offsets are 0): it
-            // is never urgent, but the return checks below do not apply to it.
-            let both_best = best_off == 0 && is_best(nk);
-            if !to_best && !both_best {
-                // Could it come back in time? (`currentDistDisallows(neighLeftPlace,
-                // |bestLaneOffset| + 2, laDist)`, and on a best lane `neighLeftPlace · 2 <
-                // laDist`.) From a best lane (offset 0) that is the first test with 2: no
-                // change into a lane that closes within 2 · laDist (to the left at 20 m/s,
-                // 830 m) plus the jam.
-                let max_jam = self
-                    .occupation(tl, p, tl_split)
-                    .max(self.occupation(lane, p, own_split));
-                let left_place = (neigh_d - p - max_jam).max(0.0);
-                let need = (best_off.unsigned_abs() + 2) as f64;
-                if left_place / need < la_dist || (best_off == 0 && left_place * 2.0 < la_dist) {
-                    continue;
-                }
-            }
-            // The same for both directions (nothing it reads changes in between).
-            let this_v = this_v
-                .get_or_insert_with(|| self.achievable(v, lane, cur_d, own_split))
-                .min(this_cap);
-            let neigh_v = self.achievable(v, tl, neigh_d, tl_split);
-            // Make room for a blocked strategic changer behind which `v` is the blocking
-            // follower, by changing away in the changer's direction, unless inconvenient
-            // (`amBlockingFollowerPlusNB`, cooperative; inconvenience from the opposite
-            // speed-gain wish or a slower neighbour lane).
-            if self.v.lc_coop[v] == if right { -1 } else { 1 } {
-                let spg = self.v.spg[v];
-                let wish = if right {
-                    spg / SPEED_GAIN_THRESHOLD_RIGHT
-                } else {
-                    -spg / SPEED_GAIN_THRESHOLD_LEFT
-                };
-                let slower = if this_v == 0.0 {
-                    0.0
-                } else {
-                    (this_v - neigh_v) / this_v.max(neigh_v)
-                };
-                let inconvenient = wish.max(slower).min(1.0) > COOPERATIVE_PARAM;
-                let lanes = (best_off.unsigned_abs() + 1) as f64;
-                if !inconvenient && (to_best || both_best || neigh_d / lanes > la_dist) {
-                    if self.try_change(v, tl).is_ok() {
+                    // Not urgent. No overtaking on the right of an uncongested road (VARIANT_20,
+                    // noOvertakeRight): a slower leader on the left lane caps the speed (advice)
+                    // and, shortly before it would have to brake for it, adds an impulse to
+                    // change left behind it.
+                    let mut this_cap = f64::INFINITY;
+                    let mut avoid_overtake_right = false;
+                    if !right && !self.congested(v) {
+                        if let Some(nl) = self.leader_on(v, tl, tl_split) {
+                            let (b, tau) = (self.v.decel[v], self.v.tau[v]);
+                            let vmax = self.v.vmax[v].min(self.net.lanes[lane as usize].speed);
+                            let nl_vmax = self.v.vmax[nl].min(self.net.lanes[tl as usize].speed);
+                            let (vl, bl) = (self.v.speed[nl], self.v.decel[nl]);
+                            let dv = (vmax - nl_vmax).max(s - vl);
+                            if dv > 0.0 {
+                                let g = self.v.pos[nl] - self.v.length[nl] - p - self.v.min_gap[v];
+                                let v_max_decel = (s - b * dt).max(0.0);
+                                let (ib, ibl) = (self.v.inv_decel[v], self.v.inv_decel[nl]);
+                                let v_follow = krauss::safe_speed_r(g, vl, b, bl, ib, ibl, tau, dt);
+                                let mut v_safe = if v_follow >= v_max_decel {
+                                    v_follow
+                                } else {
+                                    v_max_decel.max(vl - HELP_OVERTAKE)
+                                };
+                                if self.v.spg[v] < SPEED_GAIN_THRESHOLD_LEFT {
+                                    v_safe = v_safe.max(vl);
+                                }
+                                this_cap = v_safe;
+                                self.advise(v, v_safe);
+                                let v_future =
+                                    krauss::safe_speed_r(g - dv * 8.0, vl, b, bl, ib, ibl, tau, dt);
+                                if v_future < v_safe {
+                                    self.v.spg[v] +=
+                                        dt * dv / vmax.max(RELGAIN_NORMALIZATION_MIN_SPEED);
+                                    avoid_overtake_right = true;
+                                }
+                            }
+                        }
+                    }
+                    // SUMO counts a change between two best lanes as one towards the best lane
+                    // (`_wantsChange`: `bestLaneOffset = prebOffset` when both offsets are 0): it
+                    // is never urgent, but the return checks below do not apply to it.
+                    let both_best = best_off == 0 && is_best(nk);
+                    if !to_best && !both_best {
+                        // Could it come back in time? (`currentDistDisallows(neighLeftPlace,
+                        // |bestLaneOffset| + 2, laDist)`, and on a best lane `neighLeftPlace · 2 <
+                        // laDist`.) From a best lane (offset 0) that is the first test with 2: no
+                        // change into a lane that closes within 2 · laDist (to the left at 20 m/s,
+                        // 830 m) plus the jam.
+                        let max_jam = self.occupation(tl, p, tl_split).max(
+                            *own_occ.get_or_insert_with(|| self.occupation(lane, p, own_split)),
+                        );
+                        let left_place = (neigh_d - p - max_jam).max(0.0);
+                        if div_count(left_place, best_off.unsigned_abs() + 2) < la_dist
+                            || (best_off == 0 && left_place * 2.0 < la_dist)
+                        {
+                            break 'dir;
+                        }
+                    }
+                    // The same for both directions (nothing it reads changes in between).
+                    let this_v = this_v
+                        .get_or_insert_with(|| self.achievable(v, lane, cur_d, own_split))
+                        .min(this_cap);
+                    let neigh_v = self.achievable(v, tl, neigh_d, tl_split);
+                    // Make room for a blocked strategic changer behind which `v` is the blocking
+                    // follower, by changing away in the changer's direction, unless inconvenient
+                    // (`amBlockingFollowerPlusNB`, cooperative; inconvenience from the opposite
+                    // speed-gain wish or a slower neighbour lane).
+                    if self.v.lc_coop[v] == if right { -1 } else { 1 } {
+                        let spg = self.v.spg[v];
+                        let wish = if right {
+                            spg / SPEED_GAIN_THRESHOLD_RIGHT
+                        } else {
+                            -spg / SPEED_GAIN_THRESHOLD_LEFT
+                        };
+                        let slower = if this_v == 0.0 {
+                            0.0
+                        } else {
+                            (this_v - neigh_v) / this_v.max(neigh_v)
+                        };
+                        let inconvenient = wish.max(slower).min(1.0) > COOPERATIVE_PARAM;
+                        let lanes = (best_off.unsigned_abs() + 1) as f64;
+                        if !inconvenient && (to_best || both_best || neigh_d / lanes > la_dist) {
+                            if self.try_change(v, tl, tl_split).is_ok() {
+                                return;
+                            }
+                            break 'dir;
+                        }
+                    }
+                    let rel = (neigh_v - this_v) / neigh_v.max(RELGAIN_NORMALIZATION_MIN_SPEED);
+                    let vmax = self.v.vmax[v].min(self.net.lanes[lane as usize].speed);
+                    let spg = &mut self.v.spg[v];
+                    let mut want = false;
+                    if right {
+                        if this_v - 5.0 / 3.6 > neigh_v {
+                            if *spg < 0.0 {
+                                *spg *= self.decay[0];
+                            }
+                        } else {
+                            if *spg < 0.0 || rel > 0.0 {
+                                *spg -= dt * rel;
+                            }
+                            // Keep right.
+                            let (b, tau) = (self.v.decel[v], self.v.tau[v]);
+                            let road_factor = vmax / self.net.lanes[lane as usize].speed;
+                            let acceptance = 7.0 * road_factor * s.max(1.0);
+                            let ib = self.v.inv_decel[v];
+                            let mut gap =
+                                (neigh_d - krauss::brake_gap_r(vmax, b, ib, tau, dt)).max(0.0);
+                            let mut secs = acceptance.min(gap / vmax);
+                            if let Some(nl) = self.leader_on(v, tl, tl_split) {
+                                let vl = self.v.speed[nl];
+                                if vl < vmax {
+                                    let g =
+                                        self.v.pos[nl] - self.v.length[nl] - p - self.v.min_gap[v];
+                                    let (bl, ibl) = (self.v.decel[nl], self.v.inv_decel[nl]);
+                                    let sg =
+                                        krauss::secure_gap_r(vmax, vl, b, bl, ib, ibl, tau, dt);
+                                    gap = gap.min(g - sg).max(0.0);
+                                    secs = secs.min(gap / (vmax - vl));
+                                }
+                            }
+                            let dp =
+                                SPEED_GAIN_THRESHOLD_RIGHT * (secs / acceptance) / KEEP_RIGHT_TIME;
+                            self.v.krp[v] -= dt * dp;
+                            want = self.v.krp[v] < -SPEED_GAIN_THRESHOLD_RIGHT;
+                        }
+                        let spg = self.v.spg[v];
+                        want |= spg < -SPEED_GAIN_THRESHOLD_RIGHT && neigh_d / s.max(0.1) > 20.0;
+                        want |= to_best && rel >= 0.0 && spg < 0.0;
+                    } else {
+                        if this_v > neigh_v {
+                            if *spg > 0.0 {
+                                *spg *= self.decay[0];
+                            }
+                        } else if this_v == neigh_v {
+                            if *spg > 0.0 {
+                                *spg *= self.decay[1];
+                            }
+                        } else {
+                            *spg += dt * rel;
+                        }
+                        let spg = *spg;
+                        want = spg > SPEED_GAIN_THRESHOLD_LEFT
+                            && (rel > 1e-9 || avoid_overtake_right)
+                            && neigh_d / s.max(0.1) > 20.0;
+                        want |= to_best && rel >= 0.0 && spg > 0.0;
+                    }
+                    if want && self.try_change(v, tl, tl_split).is_ok() {
                         return;
                     }
-                    continue;
                 }
-            }
-            let rel = (neigh_v - this_v) / neigh_v.max(RELGAIN_NORMALIZATION_MIN_SPEED);
-            let vmax = self.v.vmax[v].min(self.net.lanes[lane as usize].speed);
-            let spg = &mut self.v.spg[v];
-            let mut want = false;
-            if right {
-                if this_v - 5.0 / 3.6 > neigh_v {
-                    if *spg < 0.0 {
-                        *spg *= self.decay[0];
-                    }
-                } else {
-                    if *spg < 0.0 || rel > 0.0 {
-                        *spg -= dt * rel;
-                    }
-                    // Keep right.
-                    let (b, tau) = (self.v.decel[v], self.v.tau[v]);
-                    let road_factor = vmax / self.net.lanes[lane as usize].speed;
-                    let acceptance = 7.0 * road_factor * s.max(1.0);
-                    let mut gap = (neigh_d - krauss::brake_gap(vmax, b, tau, dt)).max(0.0);
-                    let mut secs = acceptance.min(gap / vmax);
-                    if let Some(nl) = self.leader_on(v, tl, tl_split) {
-                        let vl = self.v.speed[nl];
-                        if vl < vmax {
-                            let g = self.v.pos[nl] - self.v.length[nl] - p - self.v.min_gap[v];
-                            let sg = krauss::secure_gap(vmax, vl, b, self.v.decel[nl], tau, dt);
-                            gap = gap.min(g - sg).max(0.0);
-                            secs = secs.min(gap / (vmax - vl));
-                        }
-                    }
-                    let dp = SPEED_GAIN_THRESHOLD_RIGHT * (secs / acceptance) / KEEP_RIGHT_TIME;
-                    self.v.krp[v] -= dt * dp;
-                    want = self.v.krp[v] < -SPEED_GAIN_THRESHOLD_RIGHT;
-                }
-                let spg = self.v.spg[v];
-                want |= spg < -SPEED_GAIN_THRESHOLD_RIGHT && neigh_d / s.max(0.1) > 20.0;
-                want |= to_best && rel >= 0.0 && spg < 0.0;
-            } else {
-                if this_v > neigh_v {
-                    if *spg > 0.0 {
-                        *spg *= self.decay[0];
-                    }
-                } else if this_v == neigh_v {
-                    if *spg > 0.0 {
-                        *spg *= self.decay[1];
-                    }
-                } else {
-                    *spg += dt * rel;
-                }
-                let spg = *spg;
-                want = spg > SPEED_GAIN_THRESHOLD_LEFT
-                    && (rel > 1e-9 || avoid_overtake_right)
-                    && neigh_d / s.max(0.1) > 20.0;
-                want |= to_best && rel >= 0.0 && spg > 0.0;
-            }
-            if want && self.try_change(v, tl).is_ok() {
-                return;
-            }
+            };
         }
+        decide_dir!(true);
+        decide_dir!(false);
     }
 
     pub(crate) fn lane_change_phase(&mut self) {
@@ -855,42 +1111,58 @@ impl Simulation {
                 continue;
             }
             scratch.clear();
+            self.lc.route_key = (NONE, NONE);
             let (first, n) = (e.first_lane, e.lane_count);
+            self.lc.blk_lanes = (0..n)
+                .filter(|&k| self.lane_blk[(first + k) as usize].1 != 0)
+                .fold(0, |m, k| m | 1 << k);
+            for k in 0..n {
+                self.rebuild_lane(first + k);
+            }
             // SUMO's changer takes the vehicles front to back over all lanes of the edge
             // (`MSLaneChanger::findCandidate`: the frontmost next vehicle of any lane;
             // ties: the rightmost lane), so that a blocking follower hears of the changer
             // ahead in the same phase. A merge of the lanes' queues (front first).
-            let mut next = [0usize; 64];
-            loop {
-                let mut pick: Option<(u32, f64)> = None;
-                for k in 0..n {
-                    let q = &self.lane_q[(first + k) as usize];
-                    if let Some(&w) = q.get(next[k as usize]) {
-                        let pw = self.v.pos[w as usize];
-                        if pick.is_none_or(|(_, pp)| pw > pp) {
-                            pick = Some((k, pw));
-                        }
-                    }
-                }
-                let Some((k, _)) = pick else {
-                    break;
-                };
-                let w = self.lane_q[(first + k) as usize][next[k as usize]];
-                next[k as usize] += 1;
-                if self.v.lc_model[w as usize] == LaneChangeModel::Builtin {
+            // Over the lanes' snapshots, just rebuilt (the same vehicles and positions),
+            // copied one after the other into `mpos` / `mids`, each lane closed by −∞:
+            // `head[k]` is the position at lane `k`'s cursor `cur[k]`, −∞ once the lane is
+            // taken in full. Positions are finite, so the first lane with the largest
+            // head is the frontmost next vehicle of a lane not yet taken in full, ties to
+            // the rightmost, as in the merge over the queues (without a branch on the
+            // data: a select per lane, and one buffer for all lanes).
+            let lanes = &self.lc_lanes[first as usize..(first + n) as usize];
+            let (mpos, mids) = (&mut self.lc.mpos, &mut self.lc.mids);
+            mpos.clear();
+            mids.clear();
+            let mut cur = [0usize; 64];
+            for (k, snap) in lanes.iter().enumerate() {
+                cur[k] = mpos.len();
+                mpos.extend_from_slice(&snap.pos);
+                mpos.push(f64::NEG_INFINITY);
+                mids.extend_from_slice(&snap.ids);
+                mids.push(NONE);
+            }
+            let lc_model = &self.v.lc_model;
+            let emit = |w: u32| {
+                if lc_model[w as usize] == LaneChangeModel::Builtin {
                     scratch.push(w);
                 }
+            };
+            let (mpos, mids) = (&self.lc.mpos[..], &self.lc.mids[..]);
+            let c = cur;
+            match n {
+                2 => merge_lanes::<2>(mpos, mids, 2, [c[0], c[1]], emit),
+                3 => merge_lanes::<3>(mpos, mids, 3, [c[0], c[1], c[2]], emit),
+                4 => merge_lanes::<4>(mpos, mids, 4, [c[0], c[1], c[2], c[3]], emit),
+                _ => merge_lanes::<64>(mpos, mids, n as usize, c, emit),
             }
             for &v in &scratch {
                 self.v.lc_coop[v as usize] = 0;
             }
-            for k in 0..n {
-                self.rebuild_occupation(first + k);
-            }
             let mut blocked = [(NONE, NONE); 64];
             let mut hints = [0usize; 64];
             for &v in &scratch {
-                self.builtin_decide(v as usize, &mut blocked, &mut hints);
+                self.builtin_decide(v as usize, (first, n), &mut blocked, &mut hints);
             }
         }
         self.scratch = scratch;
@@ -938,7 +1210,7 @@ mod tests {
         for _ in 0..80 {
             sim.step();
             for &l in &lanes {
-                sim.rebuild_occupation(l);
+                sim.rebuild_lane(l);
             }
             let ps: Vec<f64> = lanes
                 .iter()
