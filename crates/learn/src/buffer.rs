@@ -234,6 +234,38 @@ impl ReplayBuffer {
         }
     }
 
+    /// Asks the CPU to start loading rows `idx` (observation, action, reward, termination,
+    /// next observation) into cache, so that the gather that follows finds them there.
+    /// A grid training's buffer holds up to 5e6 rows (about 400 MB), so a minibatch's
+    /// 512 rows are nearly all cache and TLB misses; issued together they overlap, where
+    /// the gather's own loads overlap only a few rows at a time. Changes no value.
+    pub fn prefetch(&self, idx: &[usize]) {
+        #[cfg(target_arch = "x86_64")]
+        {
+            use std::arch::x86_64::{_MM_HINT_T0, _mm_prefetch};
+            // The first and last element of a row (it may straddle two cache lines).
+            let touch = |v: &[f32], at: usize, len: usize| {
+                if len > 0 && at + len <= v.len() {
+                    for p in [at, at + len - 1] {
+                        // SAFETY: `p < v.len()`, so the pointer is within `v`; a prefetch
+                        // reads nothing into the program and cannot fault.
+                        unsafe { _mm_prefetch::<_MM_HINT_T0>(v.as_ptr().add(p).cast::<i8>()) };
+                    }
+                }
+            };
+            let (d, a) = (self.obs_dim, self.act_dim);
+            for &t in idx {
+                touch(&self.obs, t * d, d);
+                touch(&self.next_obs, t * d, d);
+                touch(&self.actions, t * a, a);
+                touch(&self.rewards, t, 1);
+                touch(&self.terminated, t, 1);
+            }
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        let _ = idx;
+    }
+
     /// Draws `idx.len()` rows uniformly with replacement into `idx`.
     pub fn sample_indices<R: Rng>(&self, rng: &mut R, idx: &mut [usize]) {
         let n = self.len();

@@ -71,11 +71,7 @@ pub(crate) fn write_file(
     tensors: &Tensors,
     state: &str,
 ) -> Result<(), LearnError> {
-    let bytes: Vec<Vec<u8>> = tensors
-        .0
-        .values()
-        .map(|(_, d)| d.iter().flat_map(|x| x.to_le_bytes()).collect())
-        .collect();
+    let bytes: Vec<Vec<u8>> = tensors.0.values().map(|(_, d)| le_bytes(d)).collect();
     let mut views: Vec<(String, TensorView<'_>)> = Vec::with_capacity(bytes.len() + 1);
     for ((name, (shape, _)), b) in tensors.0.iter().zip(&bytes) {
         let v = TensorView::new(Dtype::F32, shape.clone(), b)
@@ -108,6 +104,17 @@ pub(crate) fn write_file(
     )
     .map_err(|e| LearnError::corrupt(path, e.to_string()))?;
     atomic_write(path, &sorted_header(file))
+}
+
+/// `d` as little-endian bytes, into a buffer sized up front (a TD3 checkpoint's replay
+/// buffer is up to 5e6 rows, about 400 MB: `flat_map(to_le_bytes).collect()` grew its
+/// vector by doubling, element by element, and showed in training profiles).
+fn le_bytes(d: &[f32]) -> Vec<u8> {
+    let mut out = vec![0u8; d.len() * 4];
+    for (o, x) in out.chunks_exact_mut(4).zip(d) {
+        o.copy_from_slice(&x.to_le_bytes());
+    }
+    out
 }
 
 /// The same file with its JSON header's keys in sorted order: safetensors writes

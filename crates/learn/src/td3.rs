@@ -289,11 +289,14 @@ pub struct Td3 {
     zeros: Vec<f32>,
     // Minibatch scratch.
     idx: Vec<usize>,
-    /// The sampled transitions' observations and actions, gathered once per batch from
+    /// The sampled transitions' observations, actions, rewards and terminations,
+    /// gathered once per batch (after a prefetch of their rows) from
     /// the replay buffer (random rows of up to 5e6: each row read once, not once per
     /// network input built from it).
     batch_obs: Vec<f32>,
     batch_act: Vec<f32>,
+    batch_rew: Vec<f32>,
+    batch_term: Vec<f32>,
     mb_actor: MlpScratch,
     mb_q1: MlpScratch,
     mb_q2: MlpScratch,
@@ -366,6 +369,8 @@ impl Td3 {
             idx: vec![0; b],
             batch_obs: vec![0.0; b * d],
             batch_act: vec![0.0; b * a],
+            batch_rew: vec![0.0; b],
+            batch_term: vec![0.0; b],
             mb_actor: MlpScratch::new(&actor, b),
             mb_q1: MlpScratch::new(&critic, b),
             mb_q2: MlpScratch::new(&critic, b),
@@ -579,9 +584,12 @@ impl Td3 {
         let w = d + a;
         self.replay.sample_indices(rng, &mut self.idx);
         let r = &self.replay;
+        r.prefetch(&self.idx);
         for (j, &t) in self.idx.iter().enumerate() {
             self.batch_obs[j * d..(j + 1) * d].copy_from_slice(&r.obs[t * d..(t + 1) * d]);
             self.batch_act[j * a..(j + 1) * a].copy_from_slice(&r.actions[t * a..(t + 1) * a]);
+            self.batch_rew[j] = r.rewards[t];
+            self.batch_term[j] = r.terminated[t];
         }
         // Target actions ã = clip(μ'(s') + clip(N(0, σ̃), ±c̃), −1, 1).
         let input = self.mb_actor.input_mut(b);
@@ -615,9 +623,7 @@ impl Td3 {
             .join(|| critic.forward(q1t, b, s1), || critic.forward(q2t, b, s2));
         let g = self.cfg.gamma;
         for j in 0..b {
-            let t = self.idx[j];
-            self.y[j] =
-                self.replay.rewards[t] + g * (1.0 - self.replay.terminated[t]) * q1[j].min(q2[j]);
+            self.y[j] = self.batch_rew[j] + g * (1.0 - self.batch_term[j]) * q1[j].min(q2[j]);
         }
     }
 
