@@ -9,13 +9,15 @@
 # the cap crossed with insertion speeds 5–20 m/s. `vehicles` is per flow at junctions
 # (Tables 6.7, 6.11: up to 100 on each incoming leg).
 #
-# Wall time, measured 2026-12-21 (docs/results/reproduce-full.md): 1193 s (19.9 min) on
-# the idle 2-core development machine, for the 12 training runs (2 learned methods x 3
-# scenarios x 2 profiles, seven of them stopped early) and the 1500 evaluation runs. The
-# trainings run two at a time on one core each (`parallel_trainings: 0`, longest first),
-# with tables and checkpoints byte-identical to training one after the other; the four
-# TD3 grid runs (3e6-5e6 agent-steps each) are most of it. (2026-12-16, one after the
-# other on both cores, at load 1.4-4: 2191 s.)
+# Wall time, measured 2026-12-21 evening (docs/results/reproduce-full.md): 992 s
+# (16.5 min) on the idle 2-core development machine, for the 12 training runs (2 learned
+# methods x 3 scenarios x 2 profiles, seven of them stopped early) and the 1500
+# evaluation runs. The trainings run two at a time on one core each
+# (`parallel_trainings: 0`, longest first), with tables and checkpoints byte-identical to
+# training one after the other; the four TD3 grid runs (3e6-5e6 agent-steps each, 336-
+# 465 s apiece) are most of it. (Same day, afternoon, before the faster matrix kernel:
+# 1193 s, the same result rows byte for byte; 2026-12-16, trainings one after the other
+# on both cores, at load 1.4-4: 2191 s.)
 output: results/reproduce
 seeds: [0, 1, 2, 3, 4]
 methods: [builtin, heuristic, irl, perl, neutral]
