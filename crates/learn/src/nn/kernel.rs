@@ -66,7 +66,7 @@ pub(crate) fn gemm_relu(
 /// `C = init + Aᵀ·B` for `A` stored `k × rows` (so `C[r, :] = init + Σ_i A[i, r] · B[i, :]`),
 /// `B` `k × n`, `C` `rows × n`: the weight gradient `xᵀ·δ` without transposing `x`. Fast
 /// where `n` is small (an output layer's 1-3 columns: 16 rows per vector); for wide `n`,
-/// transposing `A` and calling [`gemm`] is faster.
+/// [`gemm_at_acc_wide`] (AVX-512), or transposing `A` and calling [`gemm`], is faster.
 pub(crate) fn gemm_at(
     a: &[f32],
     b: &[f32],
