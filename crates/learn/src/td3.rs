@@ -585,17 +585,17 @@ impl Td3 {
         self.replay.sample_indices(rng, &mut self.idx);
         let r = &self.replay;
         r.prefetch(&self.idx);
+        // One gather of the sampled rows: (s, a, r, done) into the batch, s' straight
+        // into the target actor's input.
+        let next_in = self.mb_actor.input_mut(b);
         for (j, &t) in self.idx.iter().enumerate() {
             self.batch_obs[j * d..(j + 1) * d].copy_from_slice(&r.obs[t * d..(t + 1) * d]);
             self.batch_act[j * a..(j + 1) * a].copy_from_slice(&r.actions[t * a..(t + 1) * a]);
             self.batch_rew[j] = r.rewards[t];
             self.batch_term[j] = r.terminated[t];
+            next_in[j * d..(j + 1) * d].copy_from_slice(&r.next_obs[t * d..(t + 1) * d]);
         }
         // Target actions ã = clip(μ'(s') + clip(N(0, σ̃), ±c̃), −1, 1).
-        let input = self.mb_actor.input_mut(b);
-        for (j, &t) in self.idx.iter().enumerate() {
-            input[j * d..(j + 1) * d].copy_from_slice(&r.next_obs[t * d..(t + 1) * d]);
-        }
         self.actor
             .forward_par(&self.par, &self.actor_target, b, &mut self.mb_actor);
         let (sn, nc) = (self.cfg.target_noise, self.cfg.target_noise_clip);

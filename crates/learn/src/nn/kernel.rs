@@ -439,8 +439,6 @@ fn transpose_strided(src: &[f32], ss: usize, dst: &mut [f32], rows: usize, cols:
     const T: usize = 16;
     #[cfg(target_arch = "x86_64")]
     let simd = std::is_x86_feature_detected!("avx512f");
-    #[cfg(not(target_arch = "x86_64"))]
-    let simd = false;
     for r0 in (0..rows).step_by(T) {
         let r1 = (r0 + T).min(rows);
         for c0 in (0..cols).step_by(T) {
@@ -460,7 +458,6 @@ fn transpose_strided(src: &[f32], ss: usize, dst: &mut [f32], rows: usize, cols:
                 };
                 continue;
             }
-            let _ = simd;
             for c in c0..c1 {
                 let out = &mut dst[c * rows + r0..c * rows + r1];
                 for (k, o) in out.iter_mut().enumerate() {
