@@ -22,9 +22,11 @@ use crate::learner::{actor_form, actor_hidden};
 use crate::nn::{Activation, Mlp};
 use crate::policy::Policy;
 pub(crate) use crate::tensors::Tensors;
-use safetensors::{Dtype, SafeTensors, tensor::TensorView};
+use safetensors::{Dtype, SafeTensors};
 use serde::{Deserialize, Serialize};
-use std::collections::{BTreeMap, HashMap};
+use std::borrow::Cow;
+use std::collections::BTreeMap;
+use std::io::Write;
 use std::path::Path;
 
 /// `format` of the files this version writes.
@@ -38,121 +40,93 @@ pub const CHECKPOINT_FILE: &str = "checkpoint.safetensors";
 /// File name of the best-evaluated policy in an output directory.
 pub const BEST_POLICY_FILE: &str = "best.safetensors";
 
-/// CRC-32 (IEEE 802.3, reflected, as zlib).
+/// CRC-32 (IEEE 802.3, reflected, as zlib): `crc32fast`, which uses the CPU's
+/// carry-less multiply (a 5e6-row replay buffer is about 400 MB per checkpoint).
 pub(crate) fn crc32(bytes: &[u8]) -> u32 {
-    static TABLE: std::sync::OnceLock<[u32; 256]> = std::sync::OnceLock::new();
-    let table = TABLE.get_or_init(|| {
-        let mut t = [0u32; 256];
-        for (i, e) in t.iter_mut().enumerate() {
-            let mut c = i as u32;
-            for _ in 0..8 {
-                c = if c & 1 != 0 {
-                    0xEDB8_8320 ^ (c >> 1)
-                } else {
-                    c >> 1
-                };
-            }
-            *e = c;
-        }
-        t
-    });
-    let mut c = !0u32;
-    for &b in bytes {
-        c = table[((c ^ b as u32) & 0xFF) as usize] ^ (c >> 8);
-    }
-    !c
+    crc32fast::hash(bytes)
 }
 
+/// One entry of a file's data section: name, dtype, shape, bytes.
+type Section<'a> = (&'a str, Dtype, Vec<usize>, Cow<'a, [u8]>);
+
 /// Writes `tensors` and `state` (JSON) to `path` atomically.
+///
+/// The file is what `safetensors::serialize` makes of the same tensors, with its JSON
+/// header's keys in sorted order (the crate writes `__metadata__` from a `HashMap`, so
+/// identical runs would otherwise give files that differ in byte order). It is streamed
+/// from the learner's own arrays: no copy of the data is made (the crate's `serialize`
+/// builds the whole file in memory, and the CRC had to be known before the header, so
+/// that took a draft, the file and a copy of each array: four copies of up to 400 MB,
+/// ten times per grid training). The unit test `streamed_file_equals_safetensors_own`
+/// holds it byte for byte to the crate's output.
 pub(crate) fn write_file(
     path: &Path,
     kind: &str,
     scenario_id: &str,
-    tensors: &Tensors,
+    tensors: &Tensors<'_>,
     state: &str,
 ) -> Result<(), LearnError> {
-    let bytes: Vec<Vec<u8>> = tensors.0.values().map(|(_, d)| le_bytes(d)).collect();
-    let mut views: Vec<(String, TensorView<'_>)> = Vec::with_capacity(bytes.len() + 1);
-    for ((name, (shape, _)), b) in tensors.0.iter().zip(&bytes) {
-        let v = TensorView::new(Dtype::F32, shape.clone(), b)
-            .map_err(|e| LearnError::corrupt(path, e.to_string()))?;
-        views.push((name.clone(), v));
-    }
-    let state_view = TensorView::new(Dtype::U8, vec![state.len()], state.as_bytes())
-        .map_err(|e| LearnError::corrupt(path, e.to_string()))?;
-    views.push(("__state__".into(), state_view));
-    // The CRC covers the data section, which safetensors lays out in a fixed order
-    // independent of the metadata: serialise once to learn it, then with the CRC.
-    let meta = |crc: &str| {
-        HashMap::from([
-            ("format".to_string(), FORMAT.to_string()),
-            ("kind".to_string(), kind.to_string()),
-            ("scenario_id".to_string(), scenario_id.to_string()),
-            ("crc32".to_string(), crc.to_string()),
-        ])
-    };
-    let draft = safetensors::serialize(
-        views.iter().map(|(n, v)| (n.as_str(), v.clone())),
-        Some(meta("00000000")),
-    )
-    .map_err(|e| LearnError::corrupt(path, e.to_string()))?;
-    let data_start = 8 + u64::from_le_bytes(draft[..8].try_into().expect("8 bytes")) as usize;
-    let crc = format!("{:08x}", crc32(&draft[data_start..]));
-    let file = safetensors::serialize(
-        views.iter().map(|(n, v)| (n.as_str(), v.clone())),
-        Some(meta(&crc)),
-    )
-    .map_err(|e| LearnError::corrupt(path, e.to_string()))?;
-    atomic_write(path, &sorted_header(file))
-}
-
-/// `d` as little-endian bytes, into a buffer sized up front (a TD3 checkpoint's replay
-/// buffer is up to 5e6 rows, about 400 MB: `flat_map(to_le_bytes).collect()` grew its
-/// vector by doubling, element by element, and showed in training profiles).
-fn le_bytes(d: &[f32]) -> Vec<u8> {
-    let mut out = vec![0u8; d.len() * 4];
-    for (o, x) in out.chunks_exact_mut(4).zip(d) {
-        o.copy_from_slice(&x.to_le_bytes());
-    }
-    out
-}
-
-/// The same file with its JSON header's keys in sorted order: safetensors writes
-/// `__metadata__` from a `HashMap`, so identical runs would otherwise give files that
-/// differ in byte order. The header keeps its length (same tokens, reordered; the space
-/// padding safetensors aligns the data with is kept), so data offsets are unchanged.
-fn sorted_header(mut file: Vec<u8>) -> Vec<u8> {
-    let n = u64::from_le_bytes(file[..8].try_into().expect("8 bytes")) as usize;
-    let header = &file[8..8 + n];
-    let Ok(parsed) =
-        serde_json::from_slice::<BTreeMap<String, serde_json::Value>>(header.trim_ascii_end())
-    else {
-        return file;
-    };
-    let sorted: BTreeMap<String, serde_json::Value> = parsed
-        .into_iter()
-        .map(|(k, v)| (k, sort_value(v)))
+    // safetensors' order: by dtype, descending (F32 before U8), then by name; the map
+    // iterates by name.
+    let mut sections: Vec<Section<'_>> = tensors
+        .0
+        .iter()
+        .map(|(name, (shape, d))| (name.as_str(), Dtype::F32, shape.clone(), f32_bytes(d)))
         .collect();
-    let Ok(text) = serde_json::to_vec(&sorted) else {
-        return file;
-    };
-    if text.len() > n {
-        return file; // cannot happen (same tokens); keep the valid unsorted file
+    sections.push((
+        "__state__",
+        Dtype::U8,
+        vec![state.len()],
+        Cow::Borrowed(state.as_bytes()),
+    ));
+    let mut crc = crc32fast::Hasher::new();
+    for (_, _, _, b) in &sections {
+        crc.update(b);
     }
-    file[8..8 + text.len()].copy_from_slice(&text);
-    file[8 + text.len()..8 + n].fill(b' ');
-    file
+    let meta = BTreeMap::from([
+        ("crc32", format!("{:08x}", crc.finalize())),
+        ("format", FORMAT.to_string()),
+        ("kind", kind.to_string()),
+        ("scenario_id", scenario_id.to_string()),
+    ]);
+    let mut header = BTreeMap::from([("__metadata__", serde_json::json!(meta))]);
+    let mut offset = 0usize;
+    for (name, dtype, shape, b) in &sections {
+        // Keys in sorted order (whether or not serde_json preserves insertion order).
+        let info = serde_json::json!({
+            "data_offsets": [offset, offset + b.len()],
+            "dtype": dtype,
+            "shape": shape,
+        });
+        offset += b.len();
+        header.insert(name, info);
+    }
+    let mut text = serde_json::to_vec(&header).expect("a map of JSON values serialises");
+    // safetensors pads the header with spaces to a multiple of 8 bytes.
+    text.resize(text.len().next_multiple_of(8), b' ');
+    pherl_util::atomic_write_with(
+        path,
+        |tmp| {
+            let mut f = std::io::BufWriter::with_capacity(1 << 16, std::fs::File::create(tmp)?);
+            f.write_all(&(text.len() as u64).to_le_bytes())?;
+            f.write_all(&text)?;
+            for (_, _, _, b) in &sections {
+                f.write_all(b)?;
+            }
+            f.flush()
+        },
+        |e| e,
+    )
+    .map_err(|e| LearnError::io(path, e))
 }
 
-/// `v` with every object's keys in sorted order.
-fn sort_value(v: serde_json::Value) -> serde_json::Value {
-    match v {
-        serde_json::Value::Object(m) => {
-            let sorted: BTreeMap<String, serde_json::Value> =
-                m.into_iter().map(|(k, v)| (k, sort_value(v))).collect();
-            serde_json::to_value(sorted).expect("a map of JSON values serialises")
-        }
-        other => other,
+/// `d` as the little-endian bytes a safetensors file holds: the array itself on a
+/// little-endian machine, a converted copy elsewhere.
+fn f32_bytes(d: &[f32]) -> Cow<'_, [u8]> {
+    if cfg!(target_endian = "little") {
+        Cow::Borrowed(bytemuck::cast_slice(d))
+    } else {
+        Cow::Owned(d.iter().flat_map(|x| x.to_le_bytes()).collect())
     }
 }
 
@@ -163,7 +137,7 @@ pub(crate) fn atomic_write(path: &Path, bytes: &[u8]) -> Result<(), LearnError> 
 }
 
 /// Reads a file written by [`write_file`]: its kind, tensors and state JSON.
-pub(crate) fn read_file(path: &Path) -> Result<(String, Tensors, String), LearnError> {
+pub(crate) fn read_file(path: &Path) -> Result<(String, Tensors<'static>, String), LearnError> {
     let bytes = std::fs::read(path).map_err(|e| LearnError::io(path, e))?;
     let bad = |r: String| LearnError::corrupt(path, r);
     let (n, meta) = SafeTensors::read_metadata(&bytes)
@@ -256,7 +230,11 @@ pub fn read_contents(path: &Path) -> Result<FileContents, LearnError> {
     let (kind, tensors, state_json) = read_file(path)?;
     Ok(FileContents {
         kind,
-        tensors: tensors.0,
+        tensors: tensors
+            .0
+            .into_iter()
+            .map(|(name, (shape, d))| (name, (shape, d.into_owned())))
+            .collect(),
         state_json,
     })
 }
@@ -422,6 +400,89 @@ mod tests {
     fn crc32_matches_zlib() {
         assert_eq!(crc32(b"123456789"), 0xCBF4_3926);
         assert_eq!(crc32(b""), 0);
+    }
+
+    /// What pherl wrote before checkpoints were streamed: `safetensors::serialize`, then
+    /// the JSON header's keys sorted in place (same length, same padding).
+    fn safetensors_own(kind: &str, scenario_id: &str, t: &Tensors<'_>, state: &str) -> Vec<u8> {
+        use safetensors::tensor::TensorView;
+        use std::collections::HashMap;
+        fn sort_value(v: serde_json::Value) -> serde_json::Value {
+            match v {
+                serde_json::Value::Object(m) => {
+                    let sorted: BTreeMap<String, serde_json::Value> =
+                        m.into_iter().map(|(k, v)| (k, sort_value(v))).collect();
+                    serde_json::to_value(sorted).unwrap()
+                }
+                other => other,
+            }
+        }
+        let bytes: Vec<Vec<u8>> =
+            t.0.values()
+                .map(|(_, d)| d.iter().flat_map(|x| x.to_le_bytes()).collect())
+                .collect();
+        let mut views: Vec<(String, TensorView<'_>)> =
+            t.0.iter()
+                .zip(&bytes)
+                .map(|((n, (shape, _)), b)| {
+                    (
+                        n.clone(),
+                        TensorView::new(Dtype::F32, shape.clone(), b).unwrap(),
+                    )
+                })
+                .collect();
+        views.push((
+            "__state__".into(),
+            TensorView::new(Dtype::U8, vec![state.len()], state.as_bytes()).unwrap(),
+        ));
+        let mut data = Vec::new();
+        for b in &bytes {
+            data.extend_from_slice(b);
+        }
+        data.extend_from_slice(state.as_bytes());
+        let meta = HashMap::from([
+            ("format".to_string(), FORMAT.to_string()),
+            ("kind".to_string(), kind.to_string()),
+            ("scenario_id".to_string(), scenario_id.to_string()),
+            ("crc32".to_string(), format!("{:08x}", crc32(&data))),
+        ]);
+        let mut file = safetensors::serialize(views, Some(meta)).unwrap();
+        let n = u64::from_le_bytes(file[..8].try_into().unwrap()) as usize;
+        let parsed: BTreeMap<String, serde_json::Value> =
+            serde_json::from_slice(file[8..8 + n].trim_ascii_end()).unwrap();
+        let sorted: BTreeMap<String, serde_json::Value> = parsed
+            .into_iter()
+            .map(|(k, v)| (k, sort_value(v)))
+            .collect();
+        let text = serde_json::to_vec(&sorted).unwrap();
+        file[8..8 + text.len()].copy_from_slice(&text);
+        file[8 + text.len()..8 + n].fill(b' ');
+        file
+    }
+
+    #[test]
+    fn streamed_file_equals_safetensors_own() {
+        let dir = std::env::temp_dir().join(format!("pherl-ckpt-st-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("x.safetensors");
+        // Header lengths over all residues mod 8 (the padding), empty and scalar-like
+        // tensors, names that sort around `__state__`, a borrowed and an owned array.
+        let big: Vec<f32> = (0..1000).map(|i| (i as f32).sin()).collect();
+        for extra in 0..9 {
+            let mut t = Tensors::default();
+            t.put("actor.layers.0.weight", vec![4, 250], &big[..]);
+            t.put("a".repeat(extra + 1), vec![0], Vec::new());
+            t.put("Z_upper", vec![1], vec![f32::MIN_POSITIVE]);
+            t.put("_x", vec![2, 1], vec![-0.0, f32::MAX]);
+            let state = format!("{{\"k\":{}}}", "1".repeat(extra));
+            write_file(&path, "checkpoint", "grid-2x2", &t, &state).unwrap();
+            let want = safetensors_own("checkpoint", "grid-2x2", &t, &state);
+            assert_eq!(std::fs::read(&path).unwrap(), want, "extra {extra}");
+            let (kind, back, st) = read_file(&path).unwrap();
+            assert_eq!((kind.as_str(), st.as_str()), ("checkpoint", state.as_str()));
+            assert_eq!(back, t);
+        }
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 
     #[test]

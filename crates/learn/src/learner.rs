@@ -42,13 +42,13 @@ pub trait Learner<E: MultiAgentEnv> {
     fn policy(&self) -> Policy;
 
     /// Everything needed to continue training: its named tensors and scalars.
-    fn save(&self, tensors: &mut Tensors, scalars: &mut Scalars);
+    fn save<'a>(&'a self, tensors: &mut Tensors<'a>, scalars: &mut Scalars);
 
     /// Restores what [`Learner::save`] wrote (into a learner built with the same config
     /// and spec); a missing or mis-sized entry is [`LearnError::Corrupt`] naming `path`.
     fn load(
         &mut self,
-        tensors: &mut Tensors,
+        tensors: &mut Tensors<'_>,
         scalars: &Scalars,
         path: &Path,
     ) -> Result<(), LearnError>;

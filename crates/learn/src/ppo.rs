@@ -777,7 +777,7 @@ impl<E: MultiAgentEnv> Learner<E> for Ppo {
     }
 
     /// Both networks, both optimisers and the adaptive KL coefficient.
-    fn save(&self, t: &mut Tensors, s: &mut Scalars) {
+    fn save<'a>(&'a self, t: &mut Tensors<'a>, s: &mut Scalars) {
         t.put_mlp("actor", &self.actor, &self.actor_params);
         t.put_mlp("critic", &self.critic, &self.critic_params);
         save_adam(t, s, "actor", &self.actor_opt);
@@ -785,7 +785,7 @@ impl<E: MultiAgentEnv> Learner<E> for Ppo {
         s.put_f32("kl_coef", self.kl_coef);
     }
 
-    fn load(&mut self, t: &mut Tensors, s: &Scalars, path: &Path) -> Result<(), LearnError> {
+    fn load(&mut self, t: &mut Tensors<'_>, s: &Scalars, path: &Path) -> Result<(), LearnError> {
         self.actor_params = t.take_mlp(path, "actor", &self.actor)?;
         self.critic_params = t.take_mlp(path, "critic", &self.critic)?;
         load_adam(t, s, path, "actor", &mut self.actor_opt)?;

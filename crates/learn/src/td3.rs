@@ -892,7 +892,7 @@ impl<E: MultiAgentEnv> Learner<E> for Td3 {
 
     /// Actor, critics, their targets, the three optimisers, the replay buffer and the
     /// step counters.
-    fn save(&self, t: &mut Tensors, s: &mut Scalars) {
+    fn save<'a>(&'a self, t: &mut Tensors<'a>, s: &mut Scalars) {
         t.put_mlp("actor", &self.actor, &self.actor_params);
         t.put_mlp("actor_target", &self.actor, &self.actor_target);
         t.put_mlp("q1", &self.critic, &self.q1_params);
@@ -904,11 +904,11 @@ impl<E: MultiAgentEnv> Learner<E> for Td3 {
         save_adam(t, s, "q2", &self.q2_opt);
         let r = &self.replay;
         let n = r.len();
-        t.put("replay.obs", vec![n, r.obs_dim], r.obs.clone());
-        t.put("replay.actions", vec![n, r.act_dim], r.actions.clone());
-        t.put("replay.rewards", vec![n], r.rewards.clone());
-        t.put("replay.next_obs", vec![n, r.obs_dim], r.next_obs.clone());
-        t.put("replay.terminated", vec![n], r.terminated.clone());
+        t.put("replay.obs", vec![n, r.obs_dim], &r.obs[..]);
+        t.put("replay.actions", vec![n, r.act_dim], &r.actions[..]);
+        t.put("replay.rewards", vec![n], &r.rewards[..]);
+        t.put("replay.next_obs", vec![n, r.obs_dim], &r.next_obs[..]);
+        t.put("replay.terminated", vec![n], &r.terminated[..]);
         s.put("replay.pos", r.pos as u64);
         s.put("replay.len", n as u64);
         s.put("steps", self.steps);
@@ -916,7 +916,7 @@ impl<E: MultiAgentEnv> Learner<E> for Td3 {
         s.put("credit", self.credit);
     }
 
-    fn load(&mut self, t: &mut Tensors, s: &Scalars, path: &Path) -> Result<(), LearnError> {
+    fn load(&mut self, t: &mut Tensors<'_>, s: &Scalars, path: &Path) -> Result<(), LearnError> {
         self.actor_params = t.take_mlp(path, "actor", &self.actor)?;
         self.actor_target = t.take_mlp(path, "actor_target", &self.actor)?;
         self.q1_params = t.take_mlp(path, "q1", &self.critic)?;

@@ -6,16 +6,25 @@
 use crate::error::LearnError;
 use crate::nn::{Adam, Mlp};
 use serde::{Deserialize, Serialize};
+use std::borrow::Cow;
 use std::collections::BTreeMap;
 use std::path::Path;
 
-/// Named tensors of one file (name → shape, f32 data).
+/// Named tensors of one file (name → shape, f32 data). A learner saving itself lends
+/// its large arrays (a TD3 replay buffer: up to 5e6 rows, about 400 MB) instead of
+/// copying them; tensors read from a file are owned.
 #[derive(Debug, Default, Clone, PartialEq)]
-pub struct Tensors(pub BTreeMap<String, (Vec<usize>, Vec<f32>)>);
+pub struct Tensors<'a>(pub BTreeMap<String, (Vec<usize>, Cow<'a, [f32]>)>);
 
-impl Tensors {
-    /// Adds a tensor.
-    pub fn put(&mut self, name: impl Into<String>, shape: Vec<usize>, data: Vec<f32>) {
+impl<'a> Tensors<'a> {
+    /// Adds a tensor (owned, or borrowed from the learner for the time of a save).
+    pub fn put(
+        &mut self,
+        name: impl Into<String>,
+        shape: Vec<usize>,
+        data: impl Into<Cow<'a, [f32]>>,
+    ) {
+        let data = data.into();
         debug_assert_eq!(shape.iter().product::<usize>(), data.len());
         self.0.insert(name.into(), (shape, data));
     }
@@ -32,7 +41,7 @@ impl Tensors {
                 format!("tensor `{name}` has {} values, expected {len}", data.len()),
             ));
         }
-        Ok(data)
+        Ok(data.into_owned())
     }
 
     /// Stores an MLP's layers under `prefix.layers.{l}.weight|bias` (PyTorch layout).
@@ -107,15 +116,15 @@ impl Scalars {
 
 /// Stores an Adam optimiser under `name`: moments as tensors `adam.{name}.m|v`, its step
 /// counter as the scalar `adam.{name}.t`.
-pub fn save_adam(t: &mut Tensors, s: &mut Scalars, name: &str, adam: &Adam) {
-    t.put(format!("adam.{name}.m"), vec![adam.m.len()], adam.m.clone());
-    t.put(format!("adam.{name}.v"), vec![adam.v.len()], adam.v.clone());
+pub fn save_adam<'a>(t: &mut Tensors<'a>, s: &mut Scalars, name: &str, adam: &'a Adam) {
+    t.put(format!("adam.{name}.m"), vec![adam.m.len()], &adam.m[..]);
+    t.put(format!("adam.{name}.v"), vec![adam.v.len()], &adam.v[..]);
     s.put(format!("adam.{name}.t"), adam.t);
 }
 
 /// Restores what [`save_adam`] stored.
 pub fn load_adam(
-    t: &mut Tensors,
+    t: &mut Tensors<'_>,
     s: &Scalars,
     path: &Path,
     name: &str,
