@@ -15,7 +15,12 @@ fn main() {
     };
     let mut cfg = intersection_td3();
     cfg.threads = 1;
-    let mut b = Td3Bench::new(&cfg, 9, 2, 20_000);
+    let fill: usize = std::env::args()
+        .nth(2)
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(20_000);
+    cfg.td3.buffer_size = cfg.td3.buffer_size.max(fill);
+    let mut b = Td3Bench::new(&cfg, 9, 2, fill);
     let t = std::time::Instant::now();
     for _ in 0..n {
         b.update();

@@ -158,6 +158,26 @@ impl RolloutBuffer {
     }
 }
 
+/// Advises the kernel to back `v`'s allocation with transparent huge pages (Linux; a
+/// hint: nothing changes but the page size, and nothing happens where it is refused).
+fn advise_huge_pages(v: &Vec<f32>) {
+    #[cfg(target_os = "linux")]
+    {
+        const PAGE: usize = 4096;
+        let start = (v.as_ptr() as usize).next_multiple_of(PAGE);
+        let end = (v.as_ptr() as usize + v.capacity() * 4) / PAGE * PAGE;
+        if end > start {
+            // SAFETY: [start, end) lies within `v`'s allocation, page-aligned; the advice
+            // changes no contents and its failure (EINVAL where THP is off) is ignored.
+            unsafe {
+                libc::madvise(start as *mut libc::c_void, end - start, libc::MADV_HUGEPAGE);
+            }
+        }
+    }
+    #[cfg(not(target_os = "linux"))]
+    let _ = v;
+}
+
 /// TD3 replay ring of `(obs, action vector, reward, next obs, terminated)`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ReplayBuffer {
@@ -182,7 +202,7 @@ pub struct ReplayBuffer {
 }
 
 impl ReplayBuffer {
-    /// An empty ring; memory grows with the fill up to `capacity`.
+    /// An empty ring; memory grows with the fill up to `capacity` ([`Self::reserve_ring`]).
     pub fn new(capacity: usize, obs_dim: usize, act_dim: usize) -> Self {
         ReplayBuffer {
             capacity,
@@ -194,6 +214,27 @@ impl ReplayBuffer {
             rewards: Vec::new(),
             next_obs: Vec::new(),
             terminated: Vec::new(),
+        }
+    }
+
+    /// Reserves the whole ring at once and, on Linux, asks for transparent huge pages
+    /// for it (`madvise(MADV_HUGEPAGE)`: minibatch rows are drawn uniformly from up to
+    /// 5e6 rows, 500 MB, where 4 KiB pages make nearly every row read a TLB miss).
+    /// Measured (`td3_updates 3000 5000000` against `… 20000`, three alternating rounds
+    /// at load 2): a full 5e6-row buffer made an update 13–20 % slower than a small one
+    /// with 4 KiB pages, 7–8 % with huge pages. The address space is reserved at the
+    /// first push (or on resume); resident memory still grows with the fill.
+    pub(crate) fn reserve_ring(&mut self) {
+        let (n, d, a) = (self.capacity, self.obs_dim, self.act_dim);
+        for (v, w) in [
+            (&mut self.obs, d),
+            (&mut self.actions, a),
+            (&mut self.rewards, 1),
+            (&mut self.next_obs, d),
+            (&mut self.terminated, 1),
+        ] {
+            v.reserve_exact((n * w).saturating_sub(v.len()));
+            advise_huge_pages(v);
         }
     }
 
@@ -218,6 +259,9 @@ impl ReplayBuffer {
     ) {
         let t = if terminated { 1.0 } else { 0.0 };
         if self.len() < self.capacity {
+            if self.rewards.capacity() < self.capacity {
+                self.reserve_ring();
+            }
             self.obs.extend_from_slice(obs);
             self.actions.extend_from_slice(action);
             self.rewards.push(reward);

@@ -944,6 +944,7 @@ impl<E: MultiAgentEnv> Learner<E> for Td3 {
         self.replay.next_obs = t.take(path, "replay.next_obs", n * d)?;
         self.replay.terminated = t.take(path, "replay.terminated", n)?;
         self.replay.pos = pos;
+        self.replay.reserve_ring();
         self.steps = s.get(path, "steps")?;
         self.updates = s.get(path, "updates")?;
         self.credit = s.get(path, "credit")?;
@@ -951,7 +952,6 @@ impl<E: MultiAgentEnv> Learner<E> for Td3 {
     }
 }
 
-/// A uniform draw among the legal entries of `mask` (which has one).
 /// Forward of one critic on the `[s | a]` rows already in `scratch`, the mean squared
 /// error to `y`, its output gradient in `d_q` and, with `grads`, backward into it.
 fn critic_half(
