@@ -83,14 +83,15 @@ pub(crate) fn gemm_at(
 /// `C += Aᵀ·B` for `A` stored `k × rows` (row stride `rows`), `B` `k × n`, `C` `rows ×
 /// n`: [`gemm_at`] for a hidden layer's weight gradient `xᵀ·δ` (`rows` the layer's
 /// inputs, `k` the batch, `n` its outputs), without transposing `x` first. Returns
-/// false (and does nothing) unless the CPU has AVX-512F and `rows` is a multiple of 8
-/// and `n` of 32; the caller then transposes and calls [`gemm`].
+/// false (and does nothing) unless the CPU has AVX-512F and either `rows` is a multiple
+/// of 4 and `n` of 64, or `rows` of 8 and `n` of 32; the caller then transposes and
+/// calls [`gemm`].
 ///
-/// The same 8 × 32 register block and the same `i`-ordered chains as [`gemm`]'s AVX-512
-/// path, with the 8 values of `A` that a step broadcasts read from one row of `x`
-/// (contiguous) instead of 8 rows of its transpose: the same bits. Written with
-/// intrinsics because the generic loop's `Aᵀ` form is vectorised by the compiler across
-/// the 8 rows and then runs out of registers (measured 0.6 GMAC/s).
+/// The same register blocks (4 × 64, else 8 × 32) and the same `i`-ordered chains as
+/// [`gemm`]'s AVX-512 path, with the values of `A` that a step broadcasts read from one
+/// row of `x` (contiguous) instead of rows of its transpose: the same bits. Written
+/// with intrinsics because the generic loop's `Aᵀ` form is vectorised by the compiler
+/// across the rows and then runs out of registers (measured 0.6 GMAC/s).
 pub(crate) fn gemm_at_acc_wide(
     a: &[f32],
     b: &[f32],
@@ -101,13 +102,19 @@ pub(crate) fn gemm_at_acc_wide(
 ) -> bool {
     #[cfg(target_arch = "x86_64")]
     {
-        if rows.is_multiple_of(8)
-            && n.is_multiple_of(32)
-            && std::is_x86_feature_detected!("avx512f")
-        {
+        let wide64 = rows.is_multiple_of(4) && n.is_multiple_of(64);
+        let wide32 = rows.is_multiple_of(8) && n.is_multiple_of(32);
+        if (wide64 || wide32) && std::is_x86_feature_detected!("avx512f") {
             assert!(a.len() >= rows * k && b.len() >= k * n && c.len() >= rows * n);
-            // SAFETY: AVX-512F is present (checked above); the lengths are asserted.
-            unsafe { gemm_at_acc_wide_avx512(a, b, c, rows, k, n) };
+            // SAFETY: AVX-512F is present (checked above); the lengths are asserted, and
+            // the block shape divides `rows` and `n`.
+            unsafe {
+                if wide64 {
+                    gemm_at_acc_wide_avx512::<4, 4>(a, b, c, rows, k, n);
+                } else {
+                    gemm_at_acc_wide_avx512::<8, 2>(a, b, c, rows, k, n);
+                }
+            }
             return true;
         }
     }
@@ -115,12 +122,14 @@ pub(crate) fn gemm_at_acc_wide(
     false
 }
 
+/// `RB` rows × `NV` vectors of 16 columns per register block.
+///
 /// # Safety
 /// AVX-512F must be available; `a.len() >= rows·k`, `b.len() >= k·n`,
-/// `c.len() >= rows·n`, `rows % 8 == 0`, `n % 32 == 0`.
+/// `c.len() >= rows·n`, `rows % RB == 0`, `n % (16·NV) == 0`.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
-unsafe fn gemm_at_acc_wide_avx512(
+unsafe fn gemm_at_acc_wide_avx512<const RB: usize, const NV: usize>(
     a: &[f32],
     b: &[f32],
     c: &mut [f32],
@@ -131,29 +140,36 @@ unsafe fn gemm_at_acc_wide_avx512(
     use std::arch::x86_64::*;
     let (ap, bp, cp) = (a.as_ptr(), b.as_ptr(), c.as_mut_ptr());
     // SAFETY (all pointer reads and writes below): row `r + rr < rows`, column
-    // `o + 32 <= n` and `i < k` stay within the lengths the caller guarantees.
+    // `o + 16·NV <= n` and `i < k` stay within the lengths the caller guarantees.
     unsafe {
-        for r in (0..rows).step_by(8) {
-            for o in (0..n).step_by(32) {
-                let mut acc = [[_mm512_setzero_ps(); 2]; 8];
+        for r in (0..rows).step_by(RB) {
+            for o in (0..n).step_by(16 * NV) {
+                let mut acc = [[_mm512_setzero_ps(); NV]; RB];
                 for (rr, row) in acc.iter_mut().enumerate() {
                     let at = cp.add((r + rr) * n + o);
-                    *row = [_mm512_loadu_ps(at), _mm512_loadu_ps(at.add(16))];
+                    for (v, x) in row.iter_mut().enumerate() {
+                        *x = _mm512_loadu_ps(at.add(16 * v));
+                    }
                 }
                 for i in 0..k {
                     let brow = bp.add(i * n + o);
-                    let (b0, b1) = (_mm512_loadu_ps(brow), _mm512_loadu_ps(brow.add(16)));
+                    let mut bv = [_mm512_setzero_ps(); NV];
+                    for (v, x) in bv.iter_mut().enumerate() {
+                        *x = _mm512_loadu_ps(brow.add(16 * v));
+                    }
                     let arow = ap.add(i * rows + r);
                     for (rr, row) in acc.iter_mut().enumerate() {
                         let x = _mm512_set1_ps(*arow.add(rr));
-                        row[0] = _mm512_add_ps(row[0], _mm512_mul_ps(x, b0));
-                        row[1] = _mm512_add_ps(row[1], _mm512_mul_ps(x, b1));
+                        for (acc_v, b_v) in row.iter_mut().zip(&bv) {
+                            *acc_v = _mm512_add_ps(*acc_v, _mm512_mul_ps(x, *b_v));
+                        }
                     }
                 }
                 for (rr, row) in acc.iter().enumerate() {
                     let at = cp.add((r + rr) * n + o);
-                    _mm512_storeu_ps(at, row[0]);
-                    _mm512_storeu_ps(at.add(16), row[1]);
+                    for (v, x) in row.iter().enumerate() {
+                        _mm512_storeu_ps(at.add(16 * v), *x);
+                    }
                 }
             }
         }
@@ -200,9 +216,18 @@ unsafe fn gemm_avx512<const RELU: bool>(
     n: usize,
     init: Init<'_>,
 ) {
-    // 8 rows × 32 columns: 16 zmm accumulators (measured 42-46 GMAC/s at 64×64 layers
-    // against 20-36 for the AVX2 4 × 16 block, on the 2-core Xeon).
-    gemm_body::<8, 32, RELU>(a, st, b, c, rows, k, n, init);
+    // 16 zmm accumulators: 4 rows × 64 columns where the width allows, else 8 × 32. A
+    // step broadcasts one value of `A` per row, and on Zen 4 those broadcasts take
+    // issue slots from the multiplies and adds: 4 per 16 multiply-add pairs instead of
+    // 8 measured 37-40 against 34-36 GMAC/s at the 64 × 64 layers (`kernel_shapes`,
+    // three alternating rounds; the peak without FMA is 16 MAC a cycle, 41 GMAC/s at
+    // this machine's 2.55 GHz). (8 × 32 measured 42-46 GMAC/s against 20-36 for the
+    // AVX2 4 × 16 block on the 2-core Xeon of earlier sessions.)
+    if n.is_multiple_of(64) {
+        gemm_body::<4, 64, RELU>(a, st, b, c, rows, k, n, init);
+    } else {
+        gemm_body::<8, 32, RELU>(a, st, b, c, rows, k, n, init);
+    }
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -576,9 +601,10 @@ mod tests {
             // Output layers: 1-2 columns over many rows, k across two tile chunks.
             (512, 64, 1),
             (48, 130, 2),
-            // Hidden-layer weight gradients (the wide Aᵀ kernel).
+            // Hidden-layer weight gradients (the wide Aᵀ kernel, both blocks).
             (64, 512, 64),
             (16, 7, 32),
+            (12, 5, 128),
         ] {
             let a: Vec<f32> = (0..rows * k)
                 .map(|i| ((i * 37 % 101) as f32 - 50.0) / 7.0)
@@ -593,7 +619,7 @@ mod tests {
             gemm(&a, &b, &mut got, rows, k, n, Init::Bias(&bias));
             assert_eq!(got, want, "{rows}x{k}x{n}");
             let st = Strides { rs: k, cs: 1 };
-            for (rb, nb) in [(2, 16), (4, 16), (8, 32)] {
+            for (rb, nb) in [(2, 16), (4, 16), (8, 32), (4, 64)] {
                 let mut base = vec![0.0; rows * n];
                 match (rb, nb) {
                     (2, 16) => gemm_body::<2, 16, false>(
@@ -607,6 +633,16 @@ mod tests {
                         Init::Bias(&bias),
                     ),
                     (4, 16) => gemm_body::<4, 16, false>(
+                        &a,
+                        st,
+                        &b,
+                        &mut base,
+                        rows,
+                        k,
+                        n,
+                        Init::Bias(&bias),
+                    ),
+                    (4, 64) => gemm_body::<4, 64, false>(
                         &a,
                         st,
                         &b,
@@ -642,8 +678,8 @@ mod tests {
             gemm(&a, &b, &mut want_acc, rows, k, n, Init::Accumulate);
             let handled = gemm_at_acc_wide(&a_t, &b, &mut start, rows, k, n);
             #[cfg(target_arch = "x86_64")]
-            let applies = rows.is_multiple_of(8)
-                && n.is_multiple_of(32)
+            let applies = (rows.is_multiple_of(8) && n.is_multiple_of(32)
+                || rows.is_multiple_of(4) && n.is_multiple_of(64))
                 && std::is_x86_feature_detected!("avx512f");
             #[cfg(not(target_arch = "x86_64"))]
             let applies = false;
