@@ -619,51 +619,16 @@ mod tests {
             gemm(&a, &b, &mut got, rows, k, n, Init::Bias(&bias));
             assert_eq!(got, want, "{rows}x{k}x{n}");
             let st = Strides { rs: k, cs: 1 };
-            for (rb, nb) in [(2, 16), (4, 16), (8, 32), (4, 64)] {
+            type Body = fn(&[f32], Strides, &[f32], &mut [f32], usize, usize, usize, Init<'_>);
+            for (block, body) in [
+                ("2x16", gemm_body::<2, 16, false> as Body),
+                ("4x16", gemm_body::<4, 16, false>),
+                ("8x32", gemm_body::<8, 32, false>),
+                ("4x64", gemm_body::<4, 64, false>),
+            ] {
                 let mut base = vec![0.0; rows * n];
-                match (rb, nb) {
-                    (2, 16) => gemm_body::<2, 16, false>(
-                        &a,
-                        st,
-                        &b,
-                        &mut base,
-                        rows,
-                        k,
-                        n,
-                        Init::Bias(&bias),
-                    ),
-                    (4, 16) => gemm_body::<4, 16, false>(
-                        &a,
-                        st,
-                        &b,
-                        &mut base,
-                        rows,
-                        k,
-                        n,
-                        Init::Bias(&bias),
-                    ),
-                    (4, 64) => gemm_body::<4, 64, false>(
-                        &a,
-                        st,
-                        &b,
-                        &mut base,
-                        rows,
-                        k,
-                        n,
-                        Init::Bias(&bias),
-                    ),
-                    _ => gemm_body::<8, 32, false>(
-                        &a,
-                        st,
-                        &b,
-                        &mut base,
-                        rows,
-                        k,
-                        n,
-                        Init::Bias(&bias),
-                    ),
-                }
-                assert_eq!(base, want, "{rows}x{k}x{n} block {rb}x{nb}");
+                body(&a, st, &b, &mut base, rows, k, n, Init::Bias(&bias));
+                assert_eq!(base, want, "{rows}x{k}x{n} block {block}");
             }
             // Aᵀ stored k × rows gives the same bits.
             let mut a_t = vec![0.0; rows * k];
