@@ -158,6 +158,51 @@ fn stop_steps_y(q: f64, t: f64) -> f64 {
     0.5 - (t - 0.5 * (1.0 + 4.0 * ((q - t) + t * t)).sqrt())
 }
 
+/// Twice [`stop_steps_y`]`(2·g·inv_b, t)`, bit for bit, in fewer dependent operations:
+/// the products by 2, 4 and ½ there are exact (powers of two: no rounding, and no
+/// overflow or underflow for the gaps, decelerations and headways `t >= 1` passed here),
+/// so they move onto the operands that do not depend on `g` (`8·inv_b`, `4·t`, `4·t²`,
+/// `2·t`) and out of the chain from `g` to the step count: with `s` the square root,
+/// `4·((2g·inv_b − t) + t²) = (g·8inv_b − 4t) + 4t²` and `2·(½ − (t − ½s)) = 1 − (2t − s)`,
+/// each rounding the same exact value as its original, scaled.
+#[inline(always)]
+fn stop_steps_2y(g: f64, inv_b: f64, t: f64) -> f64 {
+    let s = (((g * (8.0 * inv_b) - 4.0 * t) + 4.0 * (t * t)) + 1.0).sqrt();
+    1.0 - (2.0 * t - s)
+}
+
+/// [`floor_if_clear`]`(z / 2)` for `z` twice a step count's real number (as
+/// [`stop_steps_2y`] gives it), without the halving on the way to the count: `⌊z/2⌋ =
+/// ⌊⌊z⌋/2⌋` (a shift of the truncated integer) for `z >= 0`; the tests compare the
+/// halved values (exact), so they decide as [`floor_if_clear`] does. For a NaN or an
+/// out-of-range `z` the truncation's sentinel, halved, still leaves `z/2 − n` far
+/// outside `(1e-9, 1 − 1e-9)`: the exact path decides, as there.
+#[inline(always)]
+fn floor_half_if_clear(z: f64) -> Option<f64> {
+    if z < 2.0 * 1e-9 {
+        return Some(0.0);
+    }
+    let n = trunc_half_or_nan_sentinel(z);
+    let frac = 0.5 * z - n;
+    (frac > 1e-9 && frac < 1.0 - 1e-9).then_some(n)
+}
+
+/// `⌊z⌋ / 2` rounded down, as [`trunc_or_nan_sentinel`] truncates (its sentinel halved
+/// for a NaN or an out-of-range `z`).
+#[inline(always)]
+fn trunc_half_or_nan_sentinel(z: f64) -> f64 {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::x86_64::{_mm_cvttsd_si64, _mm_set_sd};
+        // SAFETY: as in `trunc_or_nan_sentinel`.
+        unsafe { (_mm_cvttsd_si64(_mm_set_sd(z)) >> 1) as f64 }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        ((z.max(0.0) as i64) >> 1) as f64
+    }
+}
+
 /// The step count of [`max_safe_stop_speed_dt1`] by SUMO's division, where
 /// [`floor_if_clear`] cannot decide (cold and out of line, see [`exact_floor_div`]).
 #[cold]
@@ -176,7 +221,7 @@ fn max_safe_stop_speed_dt1_r(gap: f64, b: f64, inv_b: f64, t: f64) -> f64 {
     if g < 0.0 {
         return 0.0;
     }
-    let n = match floor_if_clear(stop_steps_y(2.0 * g * inv_b, t)) {
+    let n = match floor_half_if_clear(stop_steps_2y(g, inv_b, t)) {
         Some(n) => n,
         None => exact_stop_steps(g, b, t),
     };
@@ -256,6 +301,80 @@ pub(crate) fn safe_speed_dt1_given_bg(gap: f64, bg: f64, b: f64, inv_b: f64, tau
         return 0.0;
     }
     max_safe_stop_speed_dt1_r(gap + bg, b, inv_b, tau.max(1.0))
+}
+
+/// Relative margin by which a gap must lie inside the range of a guessed step count
+/// ([`safe_speed_dt1_given_bg_guess`]).
+const GUESS_MARGIN: f64 = 1e-4;
+/// Bound on a guessed step count plus the headway, for which a guess is tried.
+const GUESS_MAX: f64 = 1000.0;
+
+/// The step count of [`max_safe_stop_speed_dt1_r`]`(g + 1e-6, b, 1/b, t)` where it is
+/// the guess `k` or next to it and certain, decided without its square root (`None`
+/// otherwise, and for a NaN `k`).
+///
+/// SUMO's real number `y = ½ − t + ½·sqrt(1 + 4·(2g/b − t + t²))`, whose floor is the
+/// count, is at least `x` exactly where `2g/b >= x·(x + 2t − 1)` (`x >= 0`, `t >= 1`).
+/// So `2g/b` in `[x₀·(x₀ + 2t − 1), x₁·(x₁ + 2t − 1)]` with `x₀ = n·(1 + 1e-4)`,
+/// `x₁ = n + 1 − 1e-4` puts `y` within `[n + 1e-4·n, n + 1 − 1e-4]` (for `n = 0` the
+/// lower end is `0`, and `y >= 0` holds anyway). Rounding moves these products,
+/// `2g·(1/b)` and the computed `y` by far less than `1e-9` for `n + t <= 1000`
+/// (relative errors of a few units in the last place against a relative margin of at
+/// least `1e-4/n`), so the computed `y` is then clear of the integers by more than
+/// `1e-9` below `n + 1` and at or above `n` (within `1e-9` of `0` only where `n = 0`,
+/// which answers `0` as well): the count is `n` by the reciprocal path and by the exact
+/// division alike. The candidate `n` is `k`, or `k ± 1` where `2g/b` lies beyond `k`'s
+/// range (chosen without a branch, so that the count is known a few operations after
+/// the gap).
+#[inline(always)]
+fn step_count_near(g: f64, inv_b: f64, t: f64, k: f64) -> Option<f64> {
+    let q = g * (2.0 * inv_b);
+    let c = 2.0 * t - 1.0;
+    let lo = |n: f64| {
+        let x = n + n * GUESS_MARGIN;
+        x * (x + c)
+    };
+    let hi = |n: f64| {
+        let x = n + (1.0 - GUESS_MARGIN);
+        x * (x + c)
+    };
+    let n = k + f64::from(i8::from(q > hi(k)) - i8::from(q < lo(k)));
+    (k + t <= GUESS_MAX - 1.0 && q >= lo(n) && q <= hi(n)).then_some(n)
+}
+
+/// [`safe_speed_dt1_given_bg`] given a guess `k` of its step count (the vehicle's count
+/// of the last step; NaN for none): bit-identical, and where the count is the guess or
+/// next to it ([`step_count_near`]) the square root, the truncation and their tests are left out of
+/// the chain from the gap to the speed (the count's products are then known ahead).
+/// Returns the safe speed and its step count (the next guess).
+#[inline(always)]
+pub(crate) fn safe_speed_dt1_given_bg_guess(
+    gap: f64,
+    bg: f64,
+    b: f64,
+    inv_b: f64,
+    tau: f64,
+    k: f64,
+) -> (f64, f64) {
+    if gap < 0.0 {
+        return (0.0, k);
+    }
+    let t = tau.max(1.0);
+    let g = (gap + bg) - 1e-6;
+    if g < 0.0 {
+        return (0.0, k);
+    }
+    let n = match step_count_near(g, inv_b, t, k) {
+        Some(n) => n,
+        None => match floor_half_if_clear(stop_steps_2y(g, inv_b, t)) {
+            Some(n) => n,
+            None => exact_stop_steps(g, b, t),
+        },
+    };
+    // The operations of `max_safe_stop_speed_dt1_r`, in its order.
+    let h = 0.5 * n * (n - 1.0) * b + n * b * t;
+    let r = (g - h) / (n + t);
+    ((n * b + r).max(0.0), n)
 }
 
 /// [`stop_speed`] given `inv_b = 1/b` (bit-identical, see [`safe_speed_r`]).
@@ -655,6 +774,90 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn guessed_step_counts_are_bit_identical() {
+        // `safe_speed_dt1_given_bg_guess` against `safe_speed` (SUMO's divisions) for a
+        // follower braking no harder than its leader, with guesses of the step count
+        // right, one and two off, far off, out of range and NaN, at gaps on, near and
+        // away from the count's boundaries, decelerations and headways of every kind.
+        let mut x = 0x9e37_79b9_7f4a_7c15u64;
+        let mut u = || {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            (x >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let decels: [f64; 10] = [4.5, 4.0, 7.5, 3.0, 9.0, 2.6, 1.0, 0.7, 5.5, 6.1];
+        let mut fast = 0u32;
+        for i in 0..2_000_000u32 {
+            let b = if i % 2 == 0 {
+                decels[(u() * 10.0) as usize]
+            } else {
+                0.3 + u() * 9.0
+            };
+            let b_l = if i % 3 == 0 { b } else { b + u() * 5.0 };
+            let tau: f64 = match i % 5 {
+                0 => 1.0,
+                1 => 0.5,
+                2 => 1.5,
+                3 => 1.0 + u() * 3.0,
+                _ => [2.0, 999.5, 1200.0][(u() * 3.0) as usize],
+            };
+            let v_l = match i % 4 {
+                0 => (u() * 10.0).floor() * b_l,
+                1 => u() * 40.0,
+                2 => 0.0,
+                _ => u() * 5.0,
+            };
+            let t = tau.max(1.0);
+            let n = (u() * 14.0).floor();
+            let bg = leader_brake_gap_dt1(v_l, b_l, 1.0 / b_l);
+            // The gap (before `min_gap`) whose `g` is the lower end of count `n`.
+            let h = 0.5 * n * (n - 1.0) * b + n * b * t + 1e-6 - bg;
+            let gap = match i % 6 {
+                0 => h,
+                1 => h * (1.0 + (u() - 0.5) * 1e-12),
+                2 => h + (u() - 0.5) * 1e-3,
+                3 => h * (1.0 + (u() - 0.5) * 4e-4),
+                4 => u() * 300.0 - 1.0,
+                _ => u() * 5.0,
+            };
+            let g = (gap + bg) - 1e-6;
+            // The true count (where there is one), and guesses around it.
+            let kt = if g >= 0.0 {
+                exact_stop_steps(g, b, t)
+            } else {
+                n
+            };
+            let k = match i % 7 {
+                0 | 1 => kt,
+                2 => kt + 1.0,
+                3 => (kt - 1.0).max(0.0),
+                4 => kt + 2.0,
+                5 => (u() * 1100.0).floor(),
+                _ => f64::NAN,
+            };
+            let want = safe_speed(gap, v_l, b, b_l, tau, 1.0);
+            let (got, kn) = safe_speed_dt1_given_bg_guess(gap, bg, b, 1.0 / b, tau, k);
+            assert_eq!(
+                got.to_bits(),
+                want.to_bits(),
+                "{gap} {v_l} {b} {b_l} {tau} {k}"
+            );
+            if gap >= 0.0 && g >= 0.0 {
+                // The count returned is the one the speed was computed with.
+                assert_eq!(
+                    kn.to_bits(),
+                    exact_stop_steps(g, b, t).to_bits(),
+                    "{gap} {b} {tau} {k}"
+                );
+                fast += u32::from(step_count_near(g, 1.0 / b, t, k).is_some());
+            }
+        }
+        // The guesses are taken often enough for the test to mean something.
+        assert!(fast > 300_000, "{fast}");
     }
 
     #[test]

@@ -362,6 +362,7 @@ impl Simulation {
         let nl = network.lanes.len();
         let jcommanded = matches!(config.junction_control, JunctionControl::Commanded { .. });
         let v = VehicleStore::new(&demand, config.sigma, config.lane_change_model, jcommanded);
+        let all_dawdle = v.params.iter().all(|p| p.sigma > 0.0);
         let mut route_flat = Vec::new();
         let mut route_range = Vec::new();
         for r in &demand.routes {
@@ -473,6 +474,9 @@ impl Simulation {
             plans: Plans {
                 next_speed: vec![0.0; n],
                 deferred: Vec::with_capacity(nl),
+                all_dawdle,
+                draws: Vec::with_capacity(n),
+                steps_guess: vec![f64::NAN; n],
             },
             scratch: Vec::with_capacity(n),
             lc: LcCache::new(n),

@@ -22,6 +22,15 @@ pub(crate) struct Plans {
     /// Followers planned before their leader on a later lane: (follower, leader, bumper
     /// distance).
     pub deferred: Vec<(u32, u32, f64)>,
+    /// Whether every vehicle dawdles (`σ > 0`): then each running vehicle takes one draw
+    /// in planning order, and the step's draws are made ahead of the loop into `draws`.
+    pub all_dawdle: bool,
+    /// The step's dawdling draws in planning order (where `all_dawdle`).
+    pub draws: Vec<f64>,
+    /// Per vehicle: the step count of its last safe speed behind a leader on its lane
+    /// (NaN for none), the guess that `krauss::safe_speed_dt1_given_bg_guess` tries
+    /// first. A hint only: the plans do not depend on it.
+    pub steps_guess: Vec<f64>,
 }
 
 /// Plans every running vehicle's speed (`plans`), marking it planned (`v.planned =
@@ -37,7 +46,19 @@ pub(crate) fn run(
     let Plans {
         next_speed: ns,
         deferred,
+        all_dawdle,
+        draws,
+        steps_guess,
     } = plans;
+    // Every vehicle dawdling, the loop draws once per running vehicle in its order: the
+    // same draws, in the same order, made here in one tight loop (the generator's state
+    // after planning is the same), out of the planning loop's body.
+    draws.clear();
+    if *all_dawdle {
+        let count: usize = lanes.iter().map(VecDeque::len).sum();
+        draws.extend((0..count).map(|_| rng.random::<f64>()));
+    }
+    let pre: &[f64] = draws;
     // Owned for the loop, so that the loop writes only locals.
     let mut planned = std::mem::take(&mut v.planned);
     let mut advice = std::mem::take(&mut v.lc_advice);
@@ -52,14 +73,16 @@ pub(crate) fn run(
             advice: &mut advice,
             hurry: &mut hurry,
             deferred,
+            guess: steps_guess,
         };
         // Δt = 1 (the default) gets its own copy of the loop, where every `·Δt` and
         // `/Δt` folds away (`x·1 = x/1 = x` exactly: bit-identical), and so do the tests
         // of `Δt` inside the Krauss functions.
-        if dt == 1.0 {
-            plan_lanes::<true>(road, vv, lanes, &mut out, rng, mark);
-        } else {
-            plan_lanes::<false>(road, vv, lanes, &mut out, rng, mark);
+        match (dt == 1.0, *all_dawdle) {
+            (true, true) => plan_lanes::<true, true>(road, vv, lanes, &mut out, rng, pre, mark),
+            (true, false) => plan_lanes::<true, false>(road, vv, lanes, &mut out, rng, pre, mark),
+            (false, true) => plan_lanes::<false, true>(road, vv, lanes, &mut out, rng, pre, mark),
+            (false, false) => plan_lanes::<false, false>(road, vv, lanes, &mut out, rng, pre, mark),
         }
     }
     let par = &vv.params;
@@ -102,6 +125,7 @@ struct Out<'a> {
     advice: &'a mut [f64],
     hurry: &'a mut [bool],
     deferred: &'a mut Vec<(u32, u32, f64)>,
+    guess: &'a mut [f64],
 }
 
 /// The vehicle just planned, as the leader of the next one in its lane: what the
@@ -120,188 +144,289 @@ struct Leader {
     bg: f64,
 }
 
-/// The planning loop over every lane (see [`run`]); `DT1`: `road.dt == 1`.
+/// What the planning loop reads and writes, for [`plan_vehicle`]: slices of one
+/// length `n` (one check of an index covers them all).
+struct Cx<'a, 'o> {
+    road: &'a Road<'a>,
+    vv: &'a VehicleStore,
+    lanes: &'a [VecDeque<u32>],
+    par: &'a [crate::vehicles::Params],
+    sp: &'a [f64],
+    ps: &'a [f64],
+    ncs: &'a [u32],
+    rs: &'a [u32],
+    ns: &'o mut [f64],
+    planned: &'o mut [u64],
+    advice: &'o mut [f64],
+    hurry: &'o mut [bool],
+    guess: &'o mut [f64],
+    deferred: &'o mut Vec<(u32, u32, f64)>,
+    rng: &'o mut ChaCha8Rng,
+    draw: std::slice::Iter<'a, f64>,
+    mark: u64,
+    dt: f64,
+    n: usize,
+}
+
+/// The lane being planned.
+#[derive(Clone, Copy)]
+struct LaneCx {
+    lane: u32,
+    llen: f64,
+    lspeed: f64,
+    internal: bool,
+    has_blk: bool,
+}
+
+/// The planning loop over every lane (see [`run`]); `DT1`: `road.dt == 1`; `PRE`: the
+/// dawdling draws were made ahead, in `pre` (else they are drawn from `rng` here).
 #[inline(always)]
-fn plan_lanes<const DT1: bool>(
+#[allow(clippy::too_many_arguments)]
+fn plan_lanes<const DT1: bool, const PRE: bool>(
     road: &Road,
     vv: &VehicleStore,
     lanes: &[VecDeque<u32>],
     out: &mut Out,
     rng: &mut ChaCha8Rng,
+    pre: &[f64],
     mark: u64,
 ) {
     let net = road.net;
     let dt = if DT1 { 1.0 } else { road.dt };
-    // Slices of one length: one check of an index covers them all.
     let n = vv.params.len();
-    let (par, sp, ps, ncs, rs) = (
-        &vv.params[..n],
-        &vv.speed[..n],
-        &vv.pos[..n],
-        &vv.nc[..n],
-        &vv.res[..n],
-    );
-    let (ns, planned, advice, hurry) = (
-        &mut out.ns[..n],
-        &mut out.planned[..n],
-        &mut out.advice[..n],
-        &mut out.hurry[..n],
-    );
-    let deferred = &mut *out.deferred;
+    let mut cx = Cx {
+        road,
+        vv,
+        lanes,
+        par: &vv.params[..n],
+        sp: &vv.speed[..n],
+        ps: &vv.pos[..n],
+        ncs: &vv.nc[..n],
+        rs: &vv.res[..n],
+        ns: &mut out.ns[..n],
+        planned: &mut out.planned[..n],
+        advice: &mut out.advice[..n],
+        hurry: &mut out.hurry[..n],
+        guess: &mut out.guess[..n],
+        deferred: &mut *out.deferred,
+        rng,
+        draw: pre.iter(),
+        mark,
+        dt,
+        n,
+    };
     for lane in 0..lanes.len() as u32 {
         let q = &lanes[lane as usize];
-        if q.is_empty() {
-            continue;
-        }
         let ln = &net.lanes[lane as usize];
-        let (llen, lspeed) = (ln.length, ln.speed);
-        let internal = road.is_internal(lane);
-        let has_blk = road.lane_blk[lane as usize].1 > 0;
+        let lx = LaneCx {
+            lane,
+            llen: ln.length,
+            lspeed: ln.speed,
+            internal: road.is_internal(lane),
+            has_blk: road.lane_blk[lane as usize].1 > 0,
+        };
         // The queue's two halves in order (cheaper than `q[k]`, which wraps each index).
         let (front, back) = q.as_slices();
-        let mut lead: Option<Leader> = None;
-        for &w in front.iter().chain(back) {
-            let vi = w as usize;
-            assert!(vi < n);
-            let pv = &par[vi];
-            let (s, a, b, tau, mg) = (sp[vi], pv.accel, pv.decel, pv.tau, pv.min_gap);
-            let ib = pv.inv_decel;
-            let p = ps[vi];
-            let vmax = min_nn(pv.vmax, lspeed);
-            let v_next = min_nn(s + a * dt, vmax);
-            let hz = krauss::horizon_r(v_next, ib, tau, dt, mg);
-            // A road lane's end within the horizon: a stop line may constrain (the tests
-            // below that need it are pure, so testing the distance first changes nothing).
-            let d_end = llen - p;
-            let near_end = !internal && d_end < hz;
-            let mut vs = f64::INFINITY;
-            // `obst`: bumper distance to the nearest obstacle (it shields what lies
-            // beyond); `cap`: the farthest the front may move this step (no overlap).
-            let mut obst;
-            let mut cap;
-            let mut gate = None;
-            if let Some(ld) = lead {
-                let d = ld.back - p;
-                obst = d;
-                // The leader was planned first (front first): it moves by its plan·Δt.
-                cap = d + ld.next * dt;
-                if d < hz {
-                    // A follower braking no harder than its leader: `max(b, b_l) = b_l`
-                    // and `min(1/b, 1/b_l) = 1/b_l` (equal values where `b = b_l`), so
-                    // the leader's braking distance is the one it computed for itself.
-                    vs = if DT1 && b <= ld.decel {
-                        krauss::safe_speed_dt1_given_bg(d - mg, ld.bg, b, ib, tau)
-                    } else {
-                        krauss::safe_speed_r_inline(
-                            d - mg,
-                            ld.speed,
-                            b,
-                            ld.decel,
-                            ib,
-                            ld.inv_decel,
-                            tau,
-                            dt,
-                        )
-                    };
-                }
-                if near_end {
-                    let nc = ncs[vi];
-                    if nc == DEAD || (nc != EXIT && rs[vi] != nc) {
-                        vs = min_nn(vs, krauss::stop_speed_r(d_end, b, ib, dt));
-                        obst = min_nn(obst, d_end);
-                        cap = min_nn(cap, d_end);
-                    }
-                }
-            } else {
-                let ah = look_ahead(road, vv, lanes, vi, lane, p, ncs[vi], hz, vmax);
-                (vs, obst, gate) = (ah.vs, ah.hard, ah.gate);
-                cap = obst;
-                if ah.leader != NONE {
-                    let l = ah.leader as usize;
-                    if planned[l] == mark {
-                        cap += ns[l] * dt;
-                    } else {
-                        // Not planned yet: assume it brakes comfortably at most, and
-                        // check again once every vehicle is planned.
-                        cap += (sp[l] - par[l].decel * dt).max(0.0) * dt;
-                        deferred.push((vi as u32, ah.leader, obst));
-                    }
-                }
-            }
-            if has_blk {
-                // Not shielded by the leader: that one may be passing the blockage.
-                if let Some(st) = road.blockage_ahead_for(vv.pass_blk[vi], lane, p) {
-                    let d = st - p;
-                    if d < max_nn(hz, obst) {
-                        vs = min_nn(vs, krauss::stop_speed_r(d - mg, b, ib, dt));
-                        cap = min_nn(cap, d);
-                    }
-                }
-            }
-            if near_end {
-                let nc = ncs[vi];
-                if nc < DEAD {
-                    let vis = road.minor_vis[nc as usize];
-                    // Approach a minor movement slowly until within visibility of the
-                    // line, unless commanded to go or unable to stop anyway.
-                    if vis >= 0.0
-                        && d_end > vis
-                        && !(vv.jcommanded[vi] && vv.jcmd[vi] == Some(JunctionCommand::Go))
-                        && krauss::brake_gap(s, b, 0.0, dt) < d_end
-                    {
-                        vs = min_nn(vs, krauss::stop_speed(d_end, b, dt));
-                    }
-                }
-            }
-            let v_des = krauss::desired_speed(vs, s, a, vmax, dt);
-            let sigma = pv.sigma;
-            let mut v_d = if sigma > 0.0 {
-                krauss::dawdle(v_des, sigma, a, rng.random::<f64>(), dt)
-            } else {
-                v_des
-            };
-            // Lane-change speed advice after dawdling, within [comfortable minimum,
-            // safe maximum] (LC2013 `_patchSpeed`, which SUMO's `finalizeSpeed`
-            // applies to the dawdled speed): an advised vehicle goes no faster than
-            // the advice; else a blocked strategic changer or a blocking leader
-            // speeds up (`(max + wanted) / 2`).
-            // Both are consumed (reset) here; written only where set, the common case
-            // being neither.
-            let (adv, h) = (advice[vi], hurry[vi]);
-            if adv != f64::INFINITY {
-                advice[vi] = f64::INFINITY;
-            }
-            if h {
-                hurry[vi] = false;
-            }
-            if adv != f64::INFINITY && adv.is_finite() {
-                v_d = min_nn(v_d, min_nn(max_nn(adv, (s - b * dt).max(0.0)), v_des));
-            } else if h {
-                v_d = 0.5 * (v_des + v_d);
-            }
-            let mut vn = krauss::finalize(v_d, v_des, s, b, dt);
-            if vn * dt > cap {
-                vn = (cap / dt).max(0.0);
-            }
-            if let Some((gd, gl)) = gate {
-                if vn > gl && vn * dt > gd {
-                    vn = max_nn(gl, gd / dt);
-                }
-            }
-            ns[vi] = vn;
-            planned[vi] = mark;
-            lead = Some(Leader {
-                back: p - pv.length,
-                speed: s,
-                decel: b,
-                inv_decel: ib,
-                next: vn,
-                bg: if DT1 {
-                    krauss::leader_brake_gap_dt1(s, b, ib)
-                } else {
-                    0.0
-                },
-            });
+        let mut it = front.iter().chain(back);
+        let Some(&first) = it.next() else {
+            continue;
+        };
+        // The front vehicle looks beyond the lane (its own copy of the body, so that
+        // the loop below holds no call of the look-ahead: its values stay in registers).
+        let mut lead = plan_vehicle::<DT1, PRE>(&mut cx, lx, first as usize, None);
+        for &w in it {
+            lead = plan_vehicle::<DT1, PRE>(&mut cx, lx, w as usize, Some(lead));
         }
+    }
+}
+
+/// Plans vehicle `vi` of lane `lx` behind `lead` (the vehicle planned just before it on
+/// its lane; `None` for the lane's front vehicle, which looks beyond the lane); returns
+/// it as the next one's leader.
+#[inline(always)]
+fn plan_vehicle<const DT1: bool, const PRE: bool>(
+    cx: &mut Cx,
+    lx: LaneCx,
+    vi: usize,
+    lead: Option<Leader>,
+) -> Leader {
+    let Cx {
+        road,
+        vv,
+        lanes,
+        par,
+        sp,
+        ps,
+        ncs,
+        rs,
+        ns,
+        planned,
+        advice,
+        hurry,
+        guess,
+        deferred,
+        rng,
+        draw,
+        mark,
+        dt,
+        n,
+    } = cx;
+    let (road, vv, lanes, par, sp, ps, ncs, rs) = (*road, *vv, *lanes, *par, *sp, *ps, *ncs, *rs);
+    let (mark, dt, n) = (*mark, if DT1 { 1.0 } else { *dt }, *n);
+    let LaneCx {
+        lane,
+        llen,
+        lspeed,
+        internal,
+        has_blk,
+    } = lx;
+    assert!(vi < n);
+    let pv = &par[vi];
+    let (s, a, b, tau, mg) = (sp[vi], pv.accel, pv.decel, pv.tau, pv.min_gap);
+    let ib = pv.inv_decel;
+    let p = ps[vi];
+    let vmax = min_nn(pv.vmax, lspeed);
+    let v_next = min_nn(s + a * dt, vmax);
+    let hz = krauss::horizon_r(v_next, ib, tau, dt, mg);
+    // A road lane's end within the horizon: a stop line may constrain (the tests
+    // below that need it are pure, so testing the distance first changes nothing).
+    let d_end = llen - p;
+    let near_end = !internal && d_end < hz;
+    let mut vs = f64::INFINITY;
+    // `obst`: bumper distance to the nearest obstacle (it shields what lies
+    // beyond); `cap`: the farthest the front may move this step (no overlap).
+    let mut obst;
+    let mut cap;
+    let mut gate = None;
+    if let Some(ld) = lead {
+        let d = ld.back - p;
+        obst = d;
+        // The leader was planned first (front first): it moves by its plan·Δt.
+        cap = d + ld.next * dt;
+        if d < hz {
+            // A follower braking no harder than its leader: `max(b, b_l) = b_l`
+            // and `min(1/b, 1/b_l) = 1/b_l` (equal values where `b = b_l`), so
+            // the leader's braking distance is the one it computed for itself.
+            vs = if DT1 && b <= ld.decel {
+                let (v, k) =
+                    krauss::safe_speed_dt1_given_bg_guess(d - mg, ld.bg, b, ib, tau, guess[vi]);
+                guess[vi] = k;
+                v
+            } else {
+                krauss::safe_speed_r_inline(
+                    d - mg,
+                    ld.speed,
+                    b,
+                    ld.decel,
+                    ib,
+                    ld.inv_decel,
+                    tau,
+                    dt,
+                )
+            };
+        }
+        if near_end {
+            let nc = ncs[vi];
+            if nc == DEAD || (nc != EXIT && rs[vi] != nc) {
+                vs = min_nn(vs, krauss::stop_speed_r(d_end, b, ib, dt));
+                obst = min_nn(obst, d_end);
+                cap = min_nn(cap, d_end);
+            }
+        }
+    } else {
+        let ah = look_ahead(road, vv, lanes, vi, lane, p, ncs[vi], hz, vmax);
+        (vs, obst, gate) = (ah.vs, ah.hard, ah.gate);
+        cap = obst;
+        if ah.leader != NONE {
+            let l = ah.leader as usize;
+            if planned[l] == mark {
+                cap += ns[l] * dt;
+            } else {
+                // Not planned yet: assume it brakes comfortably at most, and
+                // check again once every vehicle is planned.
+                cap += (sp[l] - par[l].decel * dt).max(0.0) * dt;
+                deferred.push((vi as u32, ah.leader, obst));
+            }
+        }
+    }
+    if has_blk {
+        // Not shielded by the leader: that one may be passing the blockage.
+        if let Some(st) = road.blockage_ahead_for(vv.pass_blk[vi], lane, p) {
+            let d = st - p;
+            if d < max_nn(hz, obst) {
+                vs = min_nn(vs, krauss::stop_speed_r(d - mg, b, ib, dt));
+                cap = min_nn(cap, d);
+            }
+        }
+    }
+    if near_end {
+        let nc = ncs[vi];
+        if nc < DEAD {
+            let vis = road.minor_vis[nc as usize];
+            // Approach a minor movement slowly until within visibility of the
+            // line, unless commanded to go or unable to stop anyway.
+            if vis >= 0.0
+                && d_end > vis
+                && !(vv.jcommanded[vi] && vv.jcmd[vi] == Some(JunctionCommand::Go))
+                && krauss::brake_gap(s, b, 0.0, dt) < d_end
+            {
+                vs = min_nn(vs, krauss::stop_speed(d_end, b, dt));
+            }
+        }
+    }
+    let v_des = krauss::desired_speed(vs, s, a, vmax, dt);
+    let sigma = pv.sigma;
+    let mut v_d = if sigma > 0.0 {
+        let r = if PRE {
+            // One draw per running vehicle was made.
+            *draw.next().expect("a draw per vehicle")
+        } else {
+            rng.random::<f64>()
+        };
+        krauss::dawdle(v_des, sigma, a, r, dt)
+    } else {
+        v_des
+    };
+    // Lane-change speed advice after dawdling, within [comfortable minimum,
+    // safe maximum] (LC2013 `_patchSpeed`, which SUMO's `finalizeSpeed`
+    // applies to the dawdled speed): an advised vehicle goes no faster than
+    // the advice; else a blocked strategic changer or a blocking leader
+    // speeds up (`(max + wanted) / 2`).
+    // Both are consumed (reset) here; written only where set, the common case
+    // being neither.
+    let (adv, h) = (advice[vi], hurry[vi]);
+    if adv != f64::INFINITY {
+        advice[vi] = f64::INFINITY;
+    }
+    if h {
+        hurry[vi] = false;
+    }
+    if adv != f64::INFINITY && adv.is_finite() {
+        v_d = min_nn(v_d, min_nn(max_nn(adv, (s - b * dt).max(0.0)), v_des));
+    } else if h {
+        v_d = 0.5 * (v_des + v_d);
+    }
+    let mut vn = krauss::finalize(v_d, v_des, s, b, dt);
+    if vn * dt > cap {
+        vn = (cap / dt).max(0.0);
+    }
+    if let Some((gd, gl)) = gate {
+        if vn > gl && vn * dt > gd {
+            vn = max_nn(gl, gd / dt);
+        }
+    }
+    ns[vi] = vn;
+    planned[vi] = mark;
+    Leader {
+        back: p - pv.length,
+        speed: s,
+        decel: b,
+        inv_decel: ib,
+        next: vn,
+        bg: if DT1 {
+            krauss::leader_brake_gap_dt1(s, b, ib)
+        } else {
+            0.0
+        },
     }
 }
