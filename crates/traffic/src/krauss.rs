@@ -338,7 +338,11 @@ fn step_count_near(g: f64, inv_b: f64, t: f64, k: f64) -> Option<f64> {
         let x = n + (1.0 - GUESS_MARGIN);
         x * (x + c)
     };
-    let n = k + f64::from(i8::from(q > hi(k)) - i8::from(q < lo(k)));
+    // `k + (up − down)`, exact; the selects compile to masks (no branch, no integer
+    // round trip).
+    let up = if q > hi(k) { 1.0 } else { 0.0 };
+    let down = if q < lo(k) { 1.0 } else { 0.0 };
+    let n = k + (up - down);
     (k + t <= GUESS_MAX - 1.0 && q >= lo(n) && q <= hi(n)).then_some(n)
 }
 
