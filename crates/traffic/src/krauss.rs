@@ -48,9 +48,10 @@
 //!    both sides of a change (LC2013's safety factor is 1), and insertion
 //!    (`MSLane::isInsertionSuccess`) behind a new follower.
 
-/// `a.min(b)` for a non-NaN `a`, bit-identical to it (signed zeros included: both keep
-/// `a` unless `b < a`) without `f64::min`'s NaN test of `a` (one `minsd` instead of
-/// five instructions). Every `a` the simulator passes is finite or infinite, never NaN.
+/// `a.min(b)` for a non-NaN `a`, bit-identical to it wherever `f64::min` is specified,
+/// and `a` for equal operands (signed zeros: `f64::min(0.0, -0.0)` may return either,
+/// this always returns `a`), without `f64::min`'s NaN test of `a` (one `minsd` instead
+/// of five instructions). Every `a` the simulator passes is finite or infinite, never NaN.
 #[inline(always)]
 pub(crate) fn min_nn(a: f64, b: f64) -> f64 {
     if b < a { b } else { a }
@@ -587,6 +588,14 @@ mod tests {
         ];
         for &a in xs.iter().filter(|a| !a.is_nan()) {
             for &b in &xs {
+                if a == b {
+                    // Equal operands, signed zeros included: both keep `a`. (`f64::min`
+                    // leaves the sign of a zero result for (0, −0) unspecified, and the
+                    // optimiser folds it either way: `cargo test --release` gave −0.)
+                    assert_eq!(min_nn(a, b).to_bits(), a.to_bits(), "min {a} {b}");
+                    assert_eq!(max_nn(a, b).to_bits(), a.to_bits(), "max {a} {b}");
+                    continue;
+                }
                 assert_eq!(min_nn(a, b).to_bits(), a.min(b).to_bits(), "min {a} {b}");
                 assert_eq!(max_nn(a, b).to_bits(), a.max(b).to_bits(), "max {a} {b}");
             }
