@@ -223,10 +223,97 @@ unsafe fn gemm_avx512<const RELU: bool>(
     // three alternating rounds; the peak without FMA is 16 MAC a cycle, 41 GMAC/s at
     // this machine's 2.55 GHz). (8 × 32 measured 42-46 GMAC/s against 20-36 for the
     // AVX2 4 × 16 block on the 2-core Xeon of earlier sessions.)
-    if n.is_multiple_of(64) {
-        gemm_body::<4, 64, RELU>(a, st, b, c, rows, k, n, init);
+    // The 4 × 64 block is written with intrinsics: the generic `rows_block::<4, 64>`
+    // made the crate's test-profile build take 58 s instead of 6 (LLVM on 4 × 64-element
+    // arrays), on the critical path of every build.
+    if st.cs == 1 && n.is_multiple_of(64) {
+        let full = rows / 4 * 4;
+        // SAFETY: AVX-512F is enabled here; `gemm` asserted the lengths, `full` is a
+        // multiple of 4 and `n` of 64.
+        unsafe { rows4x64_avx512::<RELU>(a, st.rs, b, c, full, k, n, init) };
+        rows_block::<1, 32, false, RELU>(a, st, b, c, full, rows, k, n, init);
     } else {
         gemm_body::<8, 32, RELU>(a, st, b, c, rows, k, n, init);
+    }
+}
+
+/// Rows `0..rows4` (a multiple of 4) of `C = init + A·B` (then ReLU if `RELU`) in 4 × 64
+/// register blocks, `A` with row stride `rs`: the same `i`-ordered chains of separate
+/// multiplies and adds as [`rows_block`], and ReLU by the same `f32::max` on the stored
+/// block, so the same bits.
+///
+/// # Safety
+/// AVX-512F must be available; `a.len() >= rows4·rs` (`rs >= k`), `b.len() >= k·n`,
+/// `c.len() >= rows4·n`, `n % 64 == 0`; under `Init::Bias` the bias has `n` values.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+#[allow(clippy::too_many_arguments)]
+unsafe fn rows4x64_avx512<const RELU: bool>(
+    a: &[f32],
+    rs: usize,
+    b: &[f32],
+    c: &mut [f32],
+    rows4: usize,
+    k: usize,
+    n: usize,
+    init: Init<'_>,
+) {
+    use std::arch::x86_64::*;
+    let (ap, bp) = (a.as_ptr(), b.as_ptr());
+    for r in (0..rows4).step_by(4) {
+        for o in (0..n).step_by(64) {
+            let mut acc = [[_mm512_setzero_ps(); 4]; 4];
+            match init {
+                Init::Bias(bias) => {
+                    let bv = &bias[o..o + 64];
+                    for row in acc.iter_mut() {
+                        for (v, x) in row.iter_mut().enumerate() {
+                            // SAFETY: `v·16 + 16 <= 64 = bv.len()`.
+                            *x = unsafe { _mm512_loadu_ps(bv.as_ptr().add(16 * v)) };
+                        }
+                    }
+                }
+                Init::Zero => {}
+                Init::Accumulate => {
+                    for (rr, row) in acc.iter_mut().enumerate() {
+                        let cv = &c[(r + rr) * n + o..(r + rr) * n + o + 64];
+                        for (v, x) in row.iter_mut().enumerate() {
+                            // SAFETY: `v·16 + 16 <= 64 = cv.len()`.
+                            *x = unsafe { _mm512_loadu_ps(cv.as_ptr().add(16 * v)) };
+                        }
+                    }
+                }
+            }
+            // SAFETY: row `r + rr < rows4`, `i < k <= rs` and column `o + 64 <= n` stay
+            // within the lengths the caller guarantees.
+            unsafe {
+                for i in 0..k {
+                    let brow = bp.add(i * n + o);
+                    let bv = [
+                        _mm512_loadu_ps(brow),
+                        _mm512_loadu_ps(brow.add(16)),
+                        _mm512_loadu_ps(brow.add(32)),
+                        _mm512_loadu_ps(brow.add(48)),
+                    ];
+                    for (rr, row) in acc.iter_mut().enumerate() {
+                        let x = _mm512_set1_ps(*ap.add((r + rr) * rs + i));
+                        for (acc_v, b_v) in row.iter_mut().zip(&bv) {
+                            *acc_v = _mm512_add_ps(*acc_v, _mm512_mul_ps(x, *b_v));
+                        }
+                    }
+                }
+            }
+            for (rr, row) in acc.iter().enumerate() {
+                let out = &mut c[(r + rr) * n + o..(r + rr) * n + o + 64];
+                for (v, x) in row.iter().enumerate() {
+                    // SAFETY: `v·16 + 16 <= 64 = out.len()`.
+                    unsafe { _mm512_storeu_ps(out.as_mut_ptr().add(16 * v), *x) };
+                }
+                if RELU {
+                    out.iter_mut().for_each(|x| *x = x.max(0.0));
+                }
+            }
+        }
     }
 }
 
@@ -624,7 +711,6 @@ mod tests {
                 ("2x16", gemm_body::<2, 16, false> as Body),
                 ("4x16", gemm_body::<4, 16, false>),
                 ("8x32", gemm_body::<8, 32, false>),
-                ("4x64", gemm_body::<4, 64, false>),
             ] {
                 let mut base = vec![0.0; rows * n];
                 body(&a, st, &b, &mut base, rows, k, n, Init::Bias(&bias));
@@ -657,6 +743,12 @@ mod tests {
             gemm_relu(&a, &b, &mut fused, rows, k, n, Init::Bias(&bias));
             let relu: Vec<u32> = want.iter().map(|x| x.max(0.0).to_bits()).collect();
             assert_eq!(fused.iter().map(|x| x.to_bits()).collect::<Vec<_>>(), relu);
+            // Starting from zero: the naive loop with a zero bias.
+            let mut want0 = vec![0.0; rows * n];
+            naive(&a, &b, &mut want0, rows, k, n, &vec![0.0; n]);
+            let mut got0 = vec![f32::NAN; rows * n];
+            gemm(&a, &b, &mut got0, rows, k, n, Init::Zero);
+            assert_eq!(got0, want0, "zero start {rows}x{k}x{n}");
             // Accumulating onto a copy of the bias gives the same bits.
             let mut acc: Vec<f32> = (0..rows * n).map(|i| bias[i % n]).collect();
             gemm(&a, &b, &mut acc, rows, k, n, Init::Accumulate);
