@@ -543,6 +543,16 @@ pub fn secure_gap(v: f64, v_l: f64, b: f64, b_l: f64, tau: f64, dt: f64) -> f64 
 mod tests {
     use super::*;
 
+    /// Uniform draws in [0, 1) from a xorshift64 generator seeded with `x`.
+    fn uniform(mut x: u64) -> impl FnMut() -> f64 {
+        move || {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            (x >> 11) as f64 / (1u64 << 53) as f64
+        }
+    }
+
     #[test]
     fn safe_speed_by_hand() {
         // 20 m behind a leader at 20 m/s: g + 40 = 60 m = 5 steps of braking
@@ -659,13 +669,7 @@ mod tests {
     fn dt1_paths_are_bit_identical() {
         // A small deterministic generator (no dependency): gaps, speeds, decelerations
         // and headways over the ranges the simulator uses.
-        let mut x = 0x9e37_79b9_7f4a_7c15u64;
-        let mut u = || {
-            x ^= x << 13;
-            x ^= x >> 7;
-            x ^= x << 17;
-            (x >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut u = uniform(0x9e37_79b9_7f4a_7c15);
         for _ in 0..200_000 {
             let (g, v, b, t) = (u() * 200.0 - 1.0, u() * 40.0, 0.5 + u() * 9.0, u() * 3.0);
             assert_eq!(
@@ -683,13 +687,7 @@ mod tests {
 
     #[test]
     fn reciprocal_paths_are_bit_identical() {
-        let mut x = 0x1234_5678_9abc_def1u64;
-        let mut u = || {
-            x ^= x << 13;
-            x ^= x >> 7;
-            x ^= x << 17;
-            (x >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut u = uniform(0x1234_5678_9abc_def1);
         let decels: [f64; 10] = [4.5, 4.0, 7.5, 3.0, 9.0, 2.6, 1.0, 0.7, 5.5, 6.1];
         for i in 0..3_000_000u32 {
             let b = if i % 2 == 0 {
@@ -795,13 +793,7 @@ mod tests {
         // follower braking no harder than its leader, with guesses of the step count
         // right, one and two off, far off, out of range and NaN, at gaps on, near and
         // away from the count's boundaries, decelerations and headways of every kind.
-        let mut x = 0x9e37_79b9_7f4a_7c15u64;
-        let mut u = || {
-            x ^= x << 13;
-            x ^= x >> 7;
-            x ^= x << 17;
-            (x >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut u = uniform(0x9e37_79b9_7f4a_7c15);
         let decels: [f64; 10] = [4.5, 4.0, 7.5, 3.0, 9.0, 2.6, 1.0, 0.7, 5.5, 6.1];
         let mut fast = 0u32;
         for i in 0..2_000_000u32 {
@@ -875,13 +867,7 @@ mod tests {
 
     #[test]
     fn safe_speed_bound_is_sound() {
-        let mut x = 0x2545_f491_4f6c_dd1du64;
-        let mut u = || {
-            x ^= x << 13;
-            x ^= x >> 7;
-            x ^= x << 17;
-            (x >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut u = uniform(0x2545_f491_4f6c_dd1d);
         let mut hits = 0;
         for _ in 0..1_000_000 {
             let (vl, b, bl, tau) = (u() * 40.0, 0.5 + u() * 9.0, 0.5 + u() * 9.0, u() * 3.0);
