@@ -223,7 +223,9 @@ impl ReplayBuffer {
     /// Measured (`td3_updates 3000 5000000` against `… 20000`, three alternating rounds
     /// at load 2): a full 5e6-row buffer made an update 13–20 % slower than a small one
     /// with 4 KiB pages, 7–8 % with huge pages. The address space is reserved at the
-    /// first push (or on resume); resident memory still grows with the fill.
+    /// first push (or on resume); resident memory still grows with the fill. Where the
+    /// reservation fails (a ring of 1e9 rows is tens of GB), the vectors grow as the
+    /// ring fills, as they did before.
     pub(crate) fn reserve_ring(&mut self) {
         let (n, d, a) = (self.capacity, self.obs_dim, self.act_dim);
         for (v, w) in [
@@ -233,8 +235,11 @@ impl ReplayBuffer {
             (&mut self.next_obs, d),
             (&mut self.terminated, 1),
         ] {
-            v.reserve_exact((n * w).saturating_sub(v.len()));
-            advise_huge_pages(v);
+            // Address space only; a ring too large to reserve (up to 2^30 rows are
+            // allowed) grows with its fill instead, without the advice.
+            if v.try_reserve_exact((n * w).saturating_sub(v.len())).is_ok() {
+                advise_huge_pages(v);
+            }
         }
     }
 
@@ -259,7 +264,8 @@ impl ReplayBuffer {
     ) {
         let t = if terminated { 1.0 } else { 0.0 };
         if self.len() < self.capacity {
-            if self.rewards.capacity() < self.capacity {
+            // At the first push, and where a reservation failed, at each growth.
+            if self.rewards.len() == self.rewards.capacity() {
                 self.reserve_ring();
             }
             self.obs.extend_from_slice(obs);
@@ -320,6 +326,24 @@ impl ReplayBuffer {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_ring_too_large_to_reserve_still_fills() {
+        // 2^30 rows (the most `td3.buffer_size` allows) of 64 + 64 floats: 512 GB of
+        // address space, more than this machine will reserve; pushes must still work
+        // (the vectors grow with the fill), never abort on the failed reservation.
+        let mut r = ReplayBuffer::new(1 << 30, 64, 4);
+        for i in 0..3 {
+            let o = vec![i as f32; 64];
+            r.push(&o, &[1.0, 0.0, 0.0, 0.0], i as f32, &o, i == 2);
+        }
+        assert_eq!(r.len(), 3);
+        assert_eq!((r.rewards[2], r.terminated[2], r.obs[64]), (2.0, 1.0, 1.0));
+        // A ring that fits is reserved whole at its first push.
+        let mut small = ReplayBuffer::new(1000, 3, 2);
+        small.push(&[0.0; 3], &[0.0; 2], 0.0, &[0.0; 3], false);
+        assert!(small.obs.capacity() >= 3000 && small.rewards.capacity() >= 1000);
+    }
 
     #[test]
     fn replay_ring_overwrites_oldest() {
