@@ -108,11 +108,12 @@ pub(crate) fn gemm_at_acc_wide(
             assert!(a.len() >= rows * k && b.len() >= k * n && c.len() >= rows * n);
             // SAFETY: AVX-512F is present (checked above); the lengths are asserted, and
             // the block shape divides `rows` and `n`.
+            let st = Strides { rs: 1, cs: rows };
             unsafe {
                 if wide64 {
-                    gemm_at_acc_wide_avx512::<4, 4>(a, b, c, rows, k, n);
+                    blocks_avx512::<4, 4, false>(a, st, b, c, rows, k, n, Init::Accumulate);
                 } else {
-                    gemm_at_acc_wide_avx512::<8, 2>(a, b, c, rows, k, n);
+                    blocks_avx512::<8, 2, false>(a, st, b, c, rows, k, n, Init::Accumulate);
                 }
             }
             return true;
@@ -120,60 +121,6 @@ pub(crate) fn gemm_at_acc_wide(
     }
     let _ = (a, b, c, rows, k, n);
     false
-}
-
-/// `RB` rows × `NV` vectors of 16 columns per register block.
-///
-/// # Safety
-/// AVX-512F must be available; `a.len() >= rows·k`, `b.len() >= k·n`,
-/// `c.len() >= rows·n`, `rows % RB == 0`, `n % (16·NV) == 0`.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f")]
-unsafe fn gemm_at_acc_wide_avx512<const RB: usize, const NV: usize>(
-    a: &[f32],
-    b: &[f32],
-    c: &mut [f32],
-    rows: usize,
-    k: usize,
-    n: usize,
-) {
-    use std::arch::x86_64::*;
-    let (ap, bp, cp) = (a.as_ptr(), b.as_ptr(), c.as_mut_ptr());
-    // SAFETY (all pointer reads and writes below): row `r + rr < rows`, column
-    // `o + 16·NV <= n` and `i < k` stay within the lengths the caller guarantees.
-    unsafe {
-        for r in (0..rows).step_by(RB) {
-            for o in (0..n).step_by(16 * NV) {
-                let mut acc = [[_mm512_setzero_ps(); NV]; RB];
-                for (rr, row) in acc.iter_mut().enumerate() {
-                    let at = cp.add((r + rr) * n + o);
-                    for (v, x) in row.iter_mut().enumerate() {
-                        *x = _mm512_loadu_ps(at.add(16 * v));
-                    }
-                }
-                for i in 0..k {
-                    let brow = bp.add(i * n + o);
-                    let mut bv = [_mm512_setzero_ps(); NV];
-                    for (v, x) in bv.iter_mut().enumerate() {
-                        *x = _mm512_loadu_ps(brow.add(16 * v));
-                    }
-                    let arow = ap.add(i * rows + r);
-                    for (rr, row) in acc.iter_mut().enumerate() {
-                        let x = _mm512_set1_ps(*arow.add(rr));
-                        for (acc_v, b_v) in row.iter_mut().zip(&bv) {
-                            *acc_v = _mm512_add_ps(*acc_v, _mm512_mul_ps(x, *b_v));
-                        }
-                    }
-                }
-                for (rr, row) in acc.iter().enumerate() {
-                    let at = cp.add((r + rr) * n + o);
-                    for (v, x) in row.iter().enumerate() {
-                        _mm512_storeu_ps(at.add(16 * v), *x);
-                    }
-                }
-            }
-        }
-    }
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -230,73 +177,66 @@ unsafe fn gemm_avx512<const RELU: bool>(
         let full = rows / 4 * 4;
         // SAFETY: AVX-512F is enabled here; `gemm` asserted the lengths, `full` is a
         // multiple of 4 and `n` of 64.
-        unsafe { rows4x64_avx512::<RELU>(a, st.rs, b, c, full, k, n, init) };
+        unsafe { blocks_avx512::<4, 4, RELU>(a, st, b, c, full, k, n, init) };
         rows_block::<1, 32, false, RELU>(a, st, b, c, full, rows, k, n, init);
     } else {
         gemm_body::<8, 32, RELU>(a, st, b, c, rows, k, n, init);
     }
 }
 
-/// Rows `0..rows4` (a multiple of 4) of `C = init + A·B` (then ReLU if `RELU`) in 4 × 64
-/// register blocks, `A` with row stride `rs`: the same `i`-ordered chains of separate
+/// Rows `0..rows_rb` (a multiple of `RB`) of `C = init + A·B` (then ReLU if `RELU`) in
+/// register blocks of `RB` rows × `NV` vectors of 16 columns, `A`'s element `(row, i)` at
+/// `a[row · rs + i · cs]` (see [`Strides`]): the same `i`-ordered chains of separate
 /// multiplies and adds as [`rows_block`], and ReLU by the same `f32::max` on the stored
-/// block, so the same bits.
+/// block, so the same bits. The AVX-512 path's 4 × 64 block of `A·B` and the wide `Aᵀ`
+/// kernel (4 × 64, else 8 × 32) are this function.
 ///
 /// # Safety
-/// AVX-512F must be available; `a.len() >= rows4·rs` (`rs >= k`), `b.len() >= k·n`,
-/// `c.len() >= rows4·n`, `n % 64 == 0`; under `Init::Bias` the bias has `n` values.
+/// AVX-512F must be available; every `(row, i)` with `row < rows_rb`, `i < k` maps
+/// inside `a`; `b.len() >= k·n`, `c.len() >= rows_rb·n`, `n % (16·NV) == 0`; under
+/// `Init::Bias` the bias has `n` values.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
 #[allow(clippy::too_many_arguments)]
-unsafe fn rows4x64_avx512<const RELU: bool>(
+unsafe fn blocks_avx512<const RB: usize, const NV: usize, const RELU: bool>(
     a: &[f32],
-    rs: usize,
+    st: Strides,
     b: &[f32],
     c: &mut [f32],
-    rows4: usize,
+    rows_rb: usize,
     k: usize,
     n: usize,
     init: Init<'_>,
 ) {
     use std::arch::x86_64::*;
     let (ap, bp) = (a.as_ptr(), b.as_ptr());
-    for r in (0..rows4).step_by(4) {
-        for o in (0..n).step_by(64) {
-            let mut acc = [[_mm512_setzero_ps(); 4]; 4];
-            match init {
-                Init::Bias(bias) => {
-                    let bv = &bias[o..o + 64];
-                    for row in acc.iter_mut() {
-                        for (v, x) in row.iter_mut().enumerate() {
-                            // SAFETY: `v·16 + 16 <= 64 = bv.len()`.
-                            *x = unsafe { _mm512_loadu_ps(bv.as_ptr().add(16 * v)) };
-                        }
-                    }
-                }
-                Init::Zero => {}
-                Init::Accumulate => {
-                    for (rr, row) in acc.iter_mut().enumerate() {
-                        let cv = &c[(r + rr) * n + o..(r + rr) * n + o + 64];
-                        for (v, x) in row.iter_mut().enumerate() {
-                            // SAFETY: `v·16 + 16 <= 64 = cv.len()`.
-                            *x = unsafe { _mm512_loadu_ps(cv.as_ptr().add(16 * v)) };
-                        }
-                    }
+    let w = 16 * NV;
+    for r in (0..rows_rb).step_by(RB) {
+        for o in (0..n).step_by(w) {
+            let mut acc = [[_mm512_setzero_ps(); NV]; RB];
+            for (rr, row) in acc.iter_mut().enumerate() {
+                let from = match init {
+                    Init::Bias(bias) => &bias[o..o + w],
+                    Init::Zero => continue,
+                    Init::Accumulate => &c[(r + rr) * n + o..(r + rr) * n + o + w],
+                };
+                for (v, x) in row.iter_mut().enumerate() {
+                    // SAFETY: `16·v + 16 <= w = from.len()`.
+                    *x = unsafe { _mm512_loadu_ps(from.as_ptr().add(16 * v)) };
                 }
             }
-            // SAFETY: row `r + rr < rows4`, `i < k <= rs` and column `o + 64 <= n` stay
-            // within the lengths the caller guarantees.
+            // SAFETY: row `r + rr < rows_rb`, `i < k` (mapped inside `a` by the caller)
+            // and column `o + w <= n` stay within the lengths the caller guarantees.
             unsafe {
                 for i in 0..k {
                     let brow = bp.add(i * n + o);
-                    let bv = [
-                        _mm512_loadu_ps(brow),
-                        _mm512_loadu_ps(brow.add(16)),
-                        _mm512_loadu_ps(brow.add(32)),
-                        _mm512_loadu_ps(brow.add(48)),
-                    ];
+                    let mut bv = [_mm512_setzero_ps(); NV];
+                    for (v, x) in bv.iter_mut().enumerate() {
+                        *x = _mm512_loadu_ps(brow.add(16 * v));
+                    }
+                    let acol = ap.add(r * st.rs + i * st.cs);
                     for (rr, row) in acc.iter_mut().enumerate() {
-                        let x = _mm512_set1_ps(*ap.add((r + rr) * rs + i));
+                        let x = _mm512_set1_ps(*acol.add(rr * st.rs));
                         for (acc_v, b_v) in row.iter_mut().zip(&bv) {
                             *acc_v = _mm512_add_ps(*acc_v, _mm512_mul_ps(x, *b_v));
                         }
@@ -304,9 +244,9 @@ unsafe fn rows4x64_avx512<const RELU: bool>(
                 }
             }
             for (rr, row) in acc.iter().enumerate() {
-                let out = &mut c[(r + rr) * n + o..(r + rr) * n + o + 64];
+                let out = &mut c[(r + rr) * n + o..(r + rr) * n + o + w];
                 for (v, x) in row.iter().enumerate() {
-                    // SAFETY: `v·16 + 16 <= 64 = out.len()`.
+                    // SAFETY: `16·v + 16 <= w = out.len()`.
                     unsafe { _mm512_storeu_ps(out.as_mut_ptr().add(16 * v), *x) };
                 }
                 if RELU {
