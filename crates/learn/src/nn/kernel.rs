@@ -1,7 +1,9 @@
 //! The one matrix kernel of the MLP: `C (+)= A·B` (or `Aᵀ·B`) with register blocking,
 //! compiled three times (baseline x86-64, AVX2 and AVX-512F, picked at run time), with
 //! ReLU optionally fused into its stores ([`gemm_relu`]); an AVX-512 `Aᵀ·B` for the
-//! hidden layers' weight gradients ([`gemm_at_acc_wide`]); and the tiled [`transpose`].
+//! hidden layers' weight gradients ([`gemm_at_acc_wide`]); an AVX-512 path for output
+//! layers of 1-4 columns that transposes `A`'s 16 × 16 tiles in registers
+//! (`narrow_avx512`); and the tiled [`transpose`].
 //!
 //! Every output element is accumulated in the same order (`init`, then `i = 0..k`), with
 //! separate multiplies and adds (no FMA) in every code path, so results are
@@ -179,8 +181,89 @@ unsafe fn gemm_avx512<const RELU: bool>(
         // multiple of 4 and `n` of 64.
         unsafe { blocks_avx512::<4, 4, RELU>(a, st, b, c, full, k, n, init) };
         rows_block::<1, 32, false, RELU>(a, st, b, c, full, rows, k, n, init);
+    } else if !RELU && st.cs == 1 && (1..=4).contains(&n) {
+        // An output layer's 1-4 columns.
+        let rows16 = rows / 16 * 16;
+        // SAFETY: AVX-512F is enabled here; `gemm` asserted the lengths, `rows16` is a
+        // multiple of 16 and `n` is `N`.
+        unsafe {
+            match n {
+                1 => narrow_avx512::<1>(a, st.rs, b, c, rows16, k, init),
+                2 => narrow_avx512::<2>(a, st.rs, b, c, rows16, k, init),
+                3 => narrow_avx512::<3>(a, st.rs, b, c, rows16, k, init),
+                _ => narrow_avx512::<4>(a, st.rs, b, c, rows16, k, init),
+            }
+        }
+        rem_cols::<1, false>(a, st, b, c, rows16, rows, 0, k, n, init);
     } else {
         gemm_body::<8, 32, RELU>(a, st, b, c, rows, k, n, init);
+    }
+}
+
+/// Rows `0..rows16` (a multiple of 16) of `C = init + A·B` for `C` of `N <= 4` columns
+/// (an output layer) and `A` with row stride `rs`: each 16 × 16 tile of `A` is
+/// transposed in registers ([`transpose16`]), so that the 16 rows' chains of a column
+/// run side by side in one vector, each `init`, then `i = 0..k` in order with separate
+/// multiplies and adds: the same bits as [`rem_cols`] (and the naive loop), without
+/// [`rem_cols_tiled`]'s round trip of the tile through memory (measured 9.8 µs for a
+/// 512 × 64 × 1 product, as long as the tile's transposes and stores).
+///
+/// # Safety
+/// AVX-512F must be available; `a.len() >= rows16 · rs` with `rs >= k`, `b.len() >=
+/// k·N`, `c.len() >= rows16·N`; under `Init::Bias` the bias has `N` values.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+unsafe fn narrow_avx512<const N: usize>(
+    a: &[f32],
+    rs: usize,
+    b: &[f32],
+    c: &mut [f32],
+    rows16: usize,
+    k: usize,
+    init: Init<'_>,
+) {
+    use std::arch::x86_64::*;
+    let step = |acc: &mut [__m512; N], t: __m512, i: usize| {
+        for (col, v) in acc.iter_mut().enumerate() {
+            // SAFETY: `i < k` and `col < N`, within `b.len() >= k·N`.
+            let bv = _mm512_set1_ps(unsafe { *b.get_unchecked(i * N + col) });
+            *v = _mm512_add_ps(*v, _mm512_mul_ps(t, bv));
+        }
+    };
+    for r in (0..rows16).step_by(16) {
+        let mut acc = [_mm512_setzero_ps(); N];
+        for (col, v) in acc.iter_mut().enumerate() {
+            let s: [f32; 16] = std::array::from_fn(|l| start(init, c, (r + l) * N + col, col));
+            // SAFETY: 16 floats.
+            *v = unsafe { _mm512_loadu_ps(s.as_ptr()) };
+        }
+        for i0 in (0..k).step_by(16) {
+            let kc = (k - i0).min(16);
+            let mask: __mmask16 = if kc == 16 { 0xFFFF } else { (1u16 << kc) - 1 };
+            // SAFETY: row `r + l < rows16`, columns `i0 .. i0 + kc <= k <= rs` (the
+            // masked lanes are not read).
+            let rows_v: [__m512; 16] = std::array::from_fn(|l| unsafe {
+                _mm512_maskz_loadu_ps(mask, a.as_ptr().add((r + l) * rs + i0))
+            });
+            let t = transpose16(rows_v);
+            if kc == 16 {
+                for (j, &tj) in t.iter().enumerate() {
+                    step(&mut acc, tj, i0 + j);
+                }
+            } else {
+                for (j, &tj) in t[..kc].iter().enumerate() {
+                    step(&mut acc, tj, i0 + j);
+                }
+            }
+        }
+        for (col, v) in acc.iter().enumerate() {
+            let mut s = [0.0f32; 16];
+            // SAFETY: 16 floats.
+            unsafe { _mm512_storeu_ps(s.as_mut_ptr(), *v) };
+            for (l, &x) in s.iter().enumerate() {
+                c[(r + l) * N + col] = x;
+            }
+        }
     }
 }
 
@@ -535,42 +618,56 @@ unsafe fn tile16_avx512(src: *const f32, ss: usize, dst: *mut f32, ds: usize) {
     // SAFETY: the caller guarantees the 16 rows of 16 floats at `src` and `dst`.
     unsafe {
         let r: [__m512; 16] = std::array::from_fn(|k| _mm512_loadu_ps(src.add(k * ss)));
-        // t[2p] lane l = [M(2p, 4l), M(2p+1, 4l), M(2p, 4l+1), M(2p+1, 4l+1)], t[2p+1]
-        // the same for columns 4l+2, 4l+3.
-        let t: [__m512; 16] = std::array::from_fn(|k| {
-            let (a, b) = (r[k & !1], r[k | 1]);
-            if k & 1 == 0 {
-                _mm512_unpacklo_ps(a, b)
-            } else {
-                _mm512_unpackhi_ps(a, b)
-            }
-        });
-        // u[4g + c] lane l = rows 4g..4g+4 of column 4l + c.
-        let u: [__m512; 16] = std::array::from_fn(|k| {
-            let (g, c) = (k / 4, k % 4);
-            let (a, b) = (
-                _mm512_castps_pd(t[4 * g + c / 2]),
-                _mm512_castps_pd(t[4 * g + 2 + c / 2]),
-            );
-            _mm512_castpd_ps(if c % 2 == 0 {
-                _mm512_unpacklo_pd(a, b)
-            } else {
-                _mm512_unpackhi_pd(a, b)
-            })
-        });
-        for c in 0..4 {
-            let (u0, u1, u2, u3) = (u[c], u[4 + c], u[8 + c], u[12 + c]);
-            let v0 = _mm512_shuffle_f32x4::<0x44>(u0, u1);
-            let v1 = _mm512_shuffle_f32x4::<0xEE>(u0, u1);
-            let v2 = _mm512_shuffle_f32x4::<0x44>(u2, u3);
-            let v3 = _mm512_shuffle_f32x4::<0xEE>(u2, u3);
-            // Output row (column of the tile) 4l + c.
-            _mm512_storeu_ps(dst.add(c * ds), _mm512_shuffle_f32x4::<0x88>(v0, v2));
-            _mm512_storeu_ps(dst.add((4 + c) * ds), _mm512_shuffle_f32x4::<0xDD>(v0, v2));
-            _mm512_storeu_ps(dst.add((8 + c) * ds), _mm512_shuffle_f32x4::<0x88>(v1, v3));
-            _mm512_storeu_ps(dst.add((12 + c) * ds), _mm512_shuffle_f32x4::<0xDD>(v1, v3));
+        for (j, v) in transpose16(r).iter().enumerate() {
+            _mm512_storeu_ps(dst.add(j * ds), *v);
         }
     }
+}
+
+/// The 16 × 16 transpose of [`tile16_avx512`] in registers: `r[k]` row `k` of the tile,
+/// the result's `j` its column `j`.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+#[inline]
+fn transpose16(r: [std::arch::x86_64::__m512; 16]) -> [std::arch::x86_64::__m512; 16] {
+    use std::arch::x86_64::*;
+    // t[2p] lane l = [M(2p, 4l), M(2p+1, 4l), M(2p, 4l+1), M(2p+1, 4l+1)], t[2p+1]
+    // the same for columns 4l+2, 4l+3.
+    let t: [__m512; 16] = std::array::from_fn(|k| {
+        let (a, b) = (r[k & !1], r[k | 1]);
+        if k & 1 == 0 {
+            _mm512_unpacklo_ps(a, b)
+        } else {
+            _mm512_unpackhi_ps(a, b)
+        }
+    });
+    // u[4g + c] lane l = rows 4g..4g+4 of column 4l + c.
+    let u: [__m512; 16] = std::array::from_fn(|k| {
+        let (g, c) = (k / 4, k % 4);
+        let (a, b) = (
+            _mm512_castps_pd(t[4 * g + c / 2]),
+            _mm512_castps_pd(t[4 * g + 2 + c / 2]),
+        );
+        _mm512_castpd_ps(if c % 2 == 0 {
+            _mm512_unpacklo_pd(a, b)
+        } else {
+            _mm512_unpackhi_pd(a, b)
+        })
+    });
+    let mut out = [_mm512_setzero_ps(); 16];
+    for c in 0..4 {
+        let (u0, u1, u2, u3) = (u[c], u[4 + c], u[8 + c], u[12 + c]);
+        let v0 = _mm512_shuffle_f32x4::<0x44>(u0, u1);
+        let v1 = _mm512_shuffle_f32x4::<0xEE>(u0, u1);
+        let v2 = _mm512_shuffle_f32x4::<0x44>(u2, u3);
+        let v3 = _mm512_shuffle_f32x4::<0xEE>(u2, u3);
+        // Column 4l + c of the tile.
+        out[c] = _mm512_shuffle_f32x4::<0x88>(v0, v2);
+        out[4 + c] = _mm512_shuffle_f32x4::<0xDD>(v0, v2);
+        out[8 + c] = _mm512_shuffle_f32x4::<0x88>(v1, v3);
+        out[12 + c] = _mm512_shuffle_f32x4::<0xDD>(v1, v3);
+    }
+    out
 }
 
 #[cfg(test)]
@@ -628,6 +725,10 @@ mod tests {
             // Output layers: 1-2 columns over many rows, k across two tile chunks.
             (512, 64, 1),
             (48, 130, 2),
+            (37, 11, 4),
+            (33, 64, 3),
+            (40, 17, 1),
+            (16, 3, 2),
             // Hidden-layer weight gradients (the wide Aᵀ kernel, both blocks).
             (64, 512, 64),
             (16, 7, 32),
