@@ -17,7 +17,8 @@
 # The trainings run two at a time on one core each (`parallel_trainings: 0`, longest
 # first), with tables and checkpoints byte-identical to training one after the other;
 # the four TD3 grid runs (3e6-5e6 agent-steps each) are most of it, 95 % of it SGD.
-# (Earlier the same day: 945, 992 and 1193 s, the same result rows byte for byte;
+# (Then 1035 s with a faster output layer; earlier that day 945, 992 and 1193 s, the
+# same result rows byte for byte;
 # 2026-12-16, trainings one after the other on both cores, at load 1.4-4: 2191 s.)
 output: results/reproduce
 seeds: [0, 1, 2, 3, 4]
