@@ -543,7 +543,8 @@ pub fn secure_gap(v: f64, v_l: f64, b: f64, b_l: f64, tau: f64, dt: f64) -> f64 
 mod tests {
     use super::*;
 
-    /// Uniform draws in [0, 1) from a xorshift64 generator seeded with `x`.
+    /// Uniform draws in [0, 1) from a xorshift64 generator seeded with `x` (small and
+    /// deterministic, no dependency).
     fn uniform(mut x: u64) -> impl FnMut() -> f64 {
         move || {
             x ^= x << 13;
@@ -667,8 +668,7 @@ mod tests {
 
     #[test]
     fn dt1_paths_are_bit_identical() {
-        // A small deterministic generator (no dependency): gaps, speeds, decelerations
-        // and headways over the ranges the simulator uses.
+        // Gaps, speeds, decelerations and headways over the ranges the simulator uses.
         let mut u = uniform(0x9e37_79b9_7f4a_7c15);
         for _ in 0..200_000 {
             let (g, v, b, t) = (u() * 200.0 - 1.0, u() * 40.0, 0.5 + u() * 9.0, u() * 3.0);

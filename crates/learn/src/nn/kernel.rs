@@ -239,13 +239,18 @@ unsafe fn narrow_avx512<const N: usize>(
         }
         for i0 in (0..k).step_by(16) {
             let kc = (k - i0).min(16);
-            let mask: __mmask16 = if kc == 16 { 0xFFFF } else { (1u16 << kc) - 1 };
+            let mask: __mmask16 = u16::MAX >> (16 - kc);
             // SAFETY: row `r + l < rows16`, columns `i0 .. i0 + kc <= k <= rs` (the
             // masked lanes are not read).
             let rows_v: [__m512; 16] = std::array::from_fn(|l| unsafe {
                 _mm512_maskz_loadu_ps(mask, a.as_ptr().add((r + l) * rs + i0))
             });
             let t = transpose16(rows_v);
+            // A full chunk by a loop of constant length, which the compiler unrolls with
+            // `t` in registers; a variable `kc` there puts `t` on the stack (measured:
+            // the 512 × 64 × 2 product 6.3–9.8 µs this way, 7.2–10.3 µs with one
+            // `t[..kc]` loop, six alternating rounds). The tail stops at `kc` (a zero
+            // term would not leave every sum's bits alone: −0 + 0 = +0).
             if kc == 16 {
                 for (j, &tj) in t.iter().enumerate() {
                     step(&mut acc, tj, i0 + j);
