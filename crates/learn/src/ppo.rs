@@ -516,18 +516,21 @@ impl Ppo {
         self.par.threads()
     }
 
-    /// Minibatch size.
+    /// Minibatch size (benches).
+    #[cfg(feature = "bench")]
     pub(crate) fn minibatch_size(&self) -> usize {
         self.cfg.minibatch_size
     }
 
     /// Minibatches in buffer order (benches).
+    #[cfg(feature = "bench")]
     pub(crate) fn set_identity_perm(&mut self) {
         self.perm.clear();
         self.perm.extend(0..self.buf.len());
     }
 
-    /// One SGD step on the minibatch at `start` of the current permutation; its loss.
+    /// One SGD step on the minibatch at `start` of the current permutation; its loss (benches).
+    #[cfg(feature = "bench")]
     pub(crate) fn sgd_step(&mut self, start: usize) -> f64 {
         let s = self.minibatch(start, true);
         let scale = clip_scale(
