@@ -9,17 +9,16 @@
 # the cap crossed with insertion speeds 5–20 m/s. `vehicles` is per flow at junctions
 # (Tables 6.7, 6.11: up to 100 on each incoming leg).
 #
-# Wall time (docs/results/reproduce-full.md): 12.3, 17.8 and 16.9 min in three runs of one
-# binary around midnight of 2026-12-21 on the 2-core development machine with nothing
-# else running (739, 1069 and 1015 s; the same work took 1428, 1985 and 1902 s of CPU:
-# the machine's own speed varies that much), for the 12 training runs (2 learned methods
-# x 3 scenarios x 2 profiles, seven of them stopped early) and the 1500 evaluation runs.
+# Wall time (docs/results/reproduce-full.md): 4.8, 4.9 and 5.1 min in three runs of one
+# binary on 2026-12-24 on the 2-core development machine (an AMD EPYC of family 26, Zen 5)
+# with nothing else running (289, 293 and 305 s, 544-576 s of CPU), for the 12 training
+# runs (2 learned methods x 3 scenarios x 2 profiles, seven of them stopped early) and
+# the 1500 evaluation runs. On the Zen 4 machine of 2026-12-21 the same code, with the
+# same result bytes, took 12.3-17.8 min (1428-1985 s of CPU; that machine's own speed
+# varied by 39 %).
 # The trainings run two at a time on one core each (`parallel_trainings: 0`, longest
 # first), with tables and checkpoints byte-identical to training one after the other;
 # the four TD3 grid runs (3e6-5e6 agent-steps each) are most of it, 95 % of it SGD.
-# (Then 1035 s with a faster output layer; earlier that day 945, 992 and 1193 s, the
-# same result rows byte for byte;
-# 2026-12-16, trainings one after the other on both cores, at load 1.4-4: 2191 s.)
 output: results/reproduce
 seeds: [0, 1, 2, 3, 4]
 methods: [builtin, heuristic, irl, perl, neutral]
