@@ -8,10 +8,11 @@
 //! Every output element is accumulated in the same order (`init`, then `i = 0..k`), with
 //! separate multiplies and adds (no FMA) in every code path, so results are
 //! bit-identical across the AVX-512, AVX2 and baseline paths, block shapes, the `A` /
-//! `Aᵀ` forms and machines. (FMA would not raise the peak either: on the development
-//! machine's Zen 4 a 512-bit multiply and a 512-bit add issue in the same cycle on
-//! separate pipes, the throughput of one 512-bit FMA.) `examples/kernel_shapes` in
-//! `pherl-bench` times each product of a TD3 update.
+//! `Aᵀ` forms and machines. (FMA would not raise the peak either: on Zen 4 a 512-bit
+//! multiply and a 512-bit add issue in the same cycle on separate pipes, the throughput
+//! of one 512-bit FMA; on Zen 5 two of each, the throughput of two. On a Zen 5 at
+//! 3.8 GHz the hidden 64-wide products run at 120–123 GMAC/s, that peak.)
+//! `examples/kernel_shapes` in `pherl-bench` times each product of a TD3 update.
 
 /// What `C` starts from.
 #[derive(Clone, Copy)]
@@ -170,7 +171,7 @@ unsafe fn gemm_avx512<const RELU: bool>(
     // issue slots from the multiplies and adds: 4 per 16 multiply-add pairs instead of
     // 8 measured 37-40 against 34-36 GMAC/s at the 64 × 64 layers (`kernel_shapes`,
     // three alternating rounds; the peak without FMA is 16 MAC a cycle, 41 GMAC/s at
-    // this machine's 2.55 GHz). (8 × 32 measured 42-46 GMAC/s against 20-36 for the
+    // that Zen 4's 2.55 GHz). (8 × 32 measured 42-46 GMAC/s against 20-36 for the
     // AVX2 4 × 16 block on the 2-core Xeon of earlier sessions.)
     // The 4 × 64 block is written with intrinsics: the generic `rows_block::<4, 64>`
     // made the crate's test-profile build take 58 s instead of 6 (LLVM on 4 × 64-element
