@@ -20,6 +20,7 @@ Semantics (PettingZoo's ``ParallelEnv`` contract, checked by its ``parallel_api_
 from __future__ import annotations
 
 import operator
+from collections.abc import Mapping
 
 import numpy as np
 
@@ -30,12 +31,15 @@ class SlotAgents:
     """One :class:`pherl.Env` seen as a dict of named agents."""
 
     def __init__(self, env: Env, mask_in_obs: bool = False):
+        if not isinstance(mask_in_obs, (bool, np.bool_)):
+            raise TypeError(f"mask_in_obs must be a bool, got {type(mask_in_obs).__name__}")
         self.env = env
         self.mask_in_obs = bool(mask_in_obs)
         spec = env.spec()
         self.spec = spec
         self.num_slots = spec["num_slots"]
         self.neutral = spec["neutral_action"]
+        self.action_count = spec["action_count"]
         self.ids = [f"{env.name}_{s}" for s in range(self.num_slots)]
         self.index = {a: s for s, a in enumerate(self.ids)}
         self.agents: list[str] = []
@@ -46,6 +50,7 @@ class SlotAgents:
         self._episode = 0
         self.episode_seed: int | None = None
         self.done = True
+        self.was_reset = False
 
     # -- episode seeds -----------------------------------------------------------------
     def next_seed(self, seed: int | None) -> int:
@@ -99,14 +104,21 @@ class SlotAgents:
         rows = np.flatnonzero(self.env.active)
         _, obs, infos = self._rows(rows)
         self._set_agents()
+        self.was_reset = True
         return obs, infos
 
     def step(self, actions: dict):
+        if not self.was_reset:
+            raise RuntimeError("step() before reset(): call reset() first")
         if self.done:
             raise RuntimeError("the episode is over (no agents left); call reset() first")
+        if not isinstance(actions, Mapping):
+            raise TypeError(
+                f"actions must be a dict of agent name to action, got {type(actions).__name__}"
+            )
         acts = self._acts
         acts[:] = self.neutral
-        index, live = self.index, self._live
+        index, live, n = self.index, self._live, self.action_count
         for a, act in actions.items():
             try:
                 s = index[a]
@@ -114,11 +126,14 @@ class SlotAgents:
                 raise ValueError(f"unknown agent {a!r}; agents are {self.ids[0]!r}..") from None
             if live[s]:  # actions of agents that are gone are ignored
                 try:
-                    acts[s] = operator.index(act)
+                    v = operator.index(act)
                 except TypeError:
                     raise TypeError(
                         f"the action of {a!r} must be an integer, got {type(act).__name__}"
                     ) from None
+                if not 0 <= v < n:
+                    raise ValueError(f"the action of {a!r} must be in 0..{n - 1}, got {v}")
+                acts[s] = v
         env = self.env
         env.step(acts)
         rows = np.flatnonzero(env.active | env.terminated | env.truncated)

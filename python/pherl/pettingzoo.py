@@ -32,6 +32,8 @@
 
 from __future__ import annotations
 
+import operator
+
 import numpy as np
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
@@ -91,6 +93,13 @@ class PherlParallelEnv(ParallelEnv):
         return self.action_spaces[agent]
 
     def reset(self, seed=None, options=None):
+        if seed is not None:
+            # Any integer (numpy's too), checked before the env resets; the spaces get
+            # Python ints.
+            try:
+                seed = operator.index(seed)
+            except TypeError:
+                raise TypeError(f"seed must be an integer or None, got {type(seed).__name__}") from None
         obs, infos = self._core.reset(seed)
         if seed is not None:
             for s, a in enumerate(self.possible_agents):

@@ -146,6 +146,19 @@ def test_step_before_reset_and_after_done():
         ("foo: 1\n", r"expected a run config"),
         ("kind: highway\ndemand: {vehicles: 200}\n", r"max_agents|vehicles"),
         ("[1, 2", r"scenario config"),
+        # Keys the CLI refuses are refused here too (the binding reads only the scenario).
+        ("scenario:\n  kind: highway\ndemand: {vehicles: 5}\n", r"unknown field `demand`"),
+        ("scenario: {kind: grid}\nkind: highway\n", r"has both `kind:` .* and `scenario:`"),
+        ("scenarios: []\n", r"scenarios: the list is empty"),
+        (
+            "scenarios:\n - {name: a, scenario: {kind: highway}, trails: [1]}\n",
+            r"unknown field `trails`",
+        ),
+        (
+            "scenarios:\n - {name: a, scenario: {kind: highway}}\n - {name: a, scenario: {kind: grid}}\n",
+            r"scenarios\[1\].name: `a` is already the name of scenarios\[0\]",
+        ),
+        ("seeds: [1]\nscenarios:\n - {name: a, scenario: {kind: highway}}\nbogus: 1\n", r"unknown field `bogus`"),
     ],
 )
 def test_config_errors(text, message):
@@ -166,6 +179,28 @@ def test_config_file_errors(tmp_path):
         pherl.Env(bad)
     with pytest.raises(TypeError, match="config must be YAML text, a path"):
         pherl.Env(42)
+    # A one-line str naming a path that is not a file is not read as YAML.
+    with pytest.raises(FileNotFoundError, match="config `configs/highway`: no such file"):
+        pherl.Env("configs/highway")
+    with pytest.raises(IsADirectoryError, match="is a directory"):
+        pherl.Env(str(tmp_path))
+
+
+def test_every_config_file_loads():
+    """Every scenario config of configs/ loads, every plan of every reproduce config
+    too: the binding's lists of the CLI's keys (crates/py/src/config.rs) stay in step
+    with the configs the CLI reads."""
+    import re
+
+    from pherl_cases import CONFIGS
+
+    files = sorted(p for p in CONFIGS.glob("*.yaml") if p.name != "field-demo.yaml")
+    assert len(files) >= 7
+    for path in files:
+        names = re.findall(r"^  - name: (\S+)", path.read_text(), re.M)
+        for name in names or [None]:
+            env = pherl.Env(path, name)
+            assert env.num_slots > 0, (path, name)
 
 
 def test_scenario_selection_errors():
@@ -184,6 +219,11 @@ def test_vec_env_arguments():
         pherl.VecEnv(SMALL["grid"], 0)
     with pytest.raises(OverflowError):
         pherl.VecEnv(SMALL["grid"], -1)
+    # Valid on their own, too many slots together: refused before anything is allocated
+    # (an allocation failure would abort the interpreter).
+    huge = "kind: highway\nmax_agents: 100000\ndemand: {vehicles: 1}\n"
+    with pytest.raises(pherl.ConfigError, match=r"4096 copies × 100000 agent slots each exceed"):
+        pherl.VecEnv(huge, 4096, threads=1)
     with pytest.raises(OverflowError):
         pherl.Env(SMALL["grid"]).reset(-1)
 

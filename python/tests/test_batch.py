@@ -233,3 +233,42 @@ def test_heuristic_actions_matches_masked_argmax():
     active = np.array([True, True, True])
     assert pherl.heuristic_actions(ph, mask, active, 0).tolist() == [1, 2, 0]
     assert pherl.heuristic_actions(ph, mask, ~active, 0).tolist() == [0, 0, 0]
+
+
+def test_vec_env_steps_in_a_forked_child():
+    """multiprocessing forks by default on Linux: a VecEnv with helper threads, inherited
+    by a child, steps there (on new helpers) exactly as in the parent and drops cleanly,
+    instead of waiting forever on the parent's threads."""
+    import hashlib
+    import os
+    import signal
+
+    v = pherl.VecEnv(SMALL["intersection"], 4, threads=2)
+    v.reset()
+    assert v.threads == 2
+    acts = np.zeros((4, v.num_slots), np.int64)
+
+    def run():
+        for _ in range(6):  # the inline and threaded probe steps, then the faster way
+            v.step(acts)
+        return hashlib.sha256(v.obs.tobytes() + v.reward.tobytes()).hexdigest().encode()
+
+    r, w = os.pipe()
+    pid = os.fork()
+    if pid == 0:  # the child: its digest, a reset, then the env dropped; exit 0
+        code = 1
+        try:
+            signal.alarm(30)  # a hang fails the test instead of stalling it
+            os.write(w, run())
+            v.reset(3)
+            v.step(acts)
+            v = None  # the parent's helpers are let go of, not joined
+            code = 0
+        finally:
+            os._exit(code)
+    os.close(w)
+    child = os.read(r, 200)
+    os.close(r)
+    _, status = os.waitpid(pid, 0)
+    assert os.WIFEXITED(status) and os.WEXITSTATUS(status) == 0, status
+    assert child == run()

@@ -149,9 +149,33 @@ def test_bad_actions():
     a = env.agents[0]
     with pytest.raises(TypeError, match="must be an integer"):
         env.step({a: 1.5})
-    with pytest.raises(ValueError, match="out of range"):
+    with pytest.raises(ValueError, match=rf"the action of '{a}' must be in 0..2, got 3"):
         env.step({a: 3})
+    with pytest.raises(ValueError, match=rf"the action of '{a}' must be in 0..2, got {2**70}"):
+        env.step({a: 2**70})
+    with pytest.raises(TypeError, match="actions must be a dict of agent name to action, got list"):
+        env.step([0, 1])
     env.step({a: np.int64(1)})
+
+
+def test_bad_adapter_arguments():
+    with pytest.raises(TypeError, match="mask_in_obs must be a bool, got str"):
+        parallel_env(SMALL["highway"], mask_in_obs="no")
+    env = parallel_env(SMALL["highway"])
+    with pytest.raises(RuntimeError, match=r"step\(\) before reset\(\)"):
+        env.step({})
+    with pytest.raises(TypeError, match="seed must be an integer or None, got float"):
+        env.reset(seed=1.5)
+
+
+def test_numpy_seed_resets_like_a_python_int():
+    a, b = parallel_env(SMALL["highway"]), parallel_env(SMALL["highway"])
+    oa, _ = a.reset(seed=np.int64(5))
+    ob, _ = b.reset(seed=5)
+    assert a.agents == b.agents and all((oa[k] == ob[k]).all() for k in ob)
+    assert a.episode_seed == 5 and a.action_space(a.possible_agents[0]).sample() == b.action_space(
+        b.possible_agents[0]
+    ).sample()
 
 
 def test_state():

@@ -12,6 +12,11 @@
 //! way a step runs never changes its results (each copy is stepped by one thread, from
 //! its own state and seeds).
 //!
+//! The helpers belong to the process that started them. In a child of `fork()` (Python's
+//! `multiprocessing` on Linux forks by default) they do not exist: the first step there
+//! starts new helpers (or steps inline where it cannot), and dropping the parent's
+//! leaves them alone instead of waiting on threads that are gone.
+//!
 //! Each copy keeps its own [`StepOut`]; actions for all copies are one flat array
 //! (`K × num_slots`, copy-major). Episode seeds are derived from the base seed, the copy's
 //! index and its episode counter only, so results are identical whatever the number of
@@ -30,9 +35,36 @@ use std::time::{Duration, Instant};
 /// Steps between two timings of inline against threaded stepping (see the module doc).
 pub const PROBE_EVERY: u32 = 256;
 
+/// The most agent slots a [`VecEnv`] holds over all its copies (2^24: about 2 GB of
+/// buffers at the thesis's observation sizes). Past it an allocation would fail and abort
+/// the process, so [`check_size`] refuses it first.
+pub const MAX_SLOTS: usize = 1 << 24;
+
+/// Refuses `copies` copies of `slots` agent slots each when they exceed [`MAX_SLOTS`]; to be
+/// called before the copies are built ([`VecEnv::new`] checks it again).
+pub fn check_size(copies: usize, slots: usize) -> Result<(), VecEnvError> {
+    if copies.saturating_mul(slots) > MAX_SLOTS {
+        return Err(VecEnvError::TooManySlots { copies, slots });
+    }
+    Ok(())
+}
+
 /// Errors building a [`VecEnv`].
 #[derive(Debug, thiserror::Error)]
 pub enum VecEnvError {
+    /// More agent slots over all copies than [`MAX_SLOTS`].
+    #[error(
+        "{copies} copies × {slots} agent slots each exceed the {} (2^24) allowed over all \
+         copies: fewer copies, or fewer slots per copy (the scenario's max_agents, \
+         max_agents_per_flow at junctions)",
+        MAX_SLOTS
+    )]
+    TooManySlots {
+        /// Copies asked for.
+        copies: usize,
+        /// Agent slots of one copy.
+        slots: usize,
+    },
     /// No environment was given.
     #[error("a vectorised environment needs at least one copy")]
     Empty,
@@ -81,6 +113,7 @@ impl<E: MultiAgentEnv> VecEnv<E> {
             return Err(VecEnvError::SpecMismatch { index });
         }
         let k = envs.len();
+        check_size(k, spec.num_slots)?;
         let workers = if threads > 1 && k > 1 {
             Some(
                 Workers::new(threads.min(k) - 1).map_err(|e| VecEnvError::ThreadPool {
@@ -229,6 +262,15 @@ impl<E: MultiAgentEnv> VecEnv<E> {
     /// Resets (all copies when `actions` is `None`, else those whose episode ended) or
     /// steps each copy, in parallel when helper threads exist.
     fn advance(&mut self, actions: Option<&[u32]>) {
+        if let Some(w) = &self.workers
+            && w.pid != std::process::id()
+        {
+            // A forked child: the helpers stayed in the parent (see the module doc); the
+            // old ones are dropped without being joined (`Workers::drop`).
+            let helpers = w.helpers();
+            self.workers = None;
+            self.workers = Workers::new(helpers).ok();
+        }
         let n = self.spec.num_slots;
         let base = self.base_seed;
         let work =
@@ -344,6 +386,8 @@ struct Shared {
 struct Workers {
     shared: Arc<Shared>,
     handles: Vec<std::thread::JoinHandle<()>>,
+    /// The process that started the helpers (a forked child has none of them).
+    pid: u32,
 }
 
 impl Workers {
@@ -362,6 +406,7 @@ impl Workers {
         let mut w = Workers {
             shared,
             handles: Vec::with_capacity(helpers),
+            pid: std::process::id(),
         };
         for t in 1..=helpers {
             let sh = Arc::clone(&w.shared);
@@ -442,6 +487,13 @@ fn helper(sh: &Shared, t: usize) {
 
 impl Drop for Workers {
     fn drop(&mut self) {
+        if self.pid != std::process::id() {
+            // A forked child's copy of the parent's helpers: their lock is not taken (a
+            // helper may have held it at the fork) nor their threads joined (they are
+            // gone here); their join handles are forgotten, not detached.
+            std::mem::forget(std::mem::take(&mut self.handles));
+            return;
+        }
         self.shared
             .state
             .lock()

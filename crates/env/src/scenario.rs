@@ -33,7 +33,8 @@ pub fn make_env(cfg: &ScenarioConfig) -> Result<ScenarioEnv, EnvError> {
 }
 
 /// `copies` independent copies of `cfg` stepped on `threads` threads, with base seed
-/// `base_seed` (see [`VecEnv`]).
+/// `base_seed` (see [`VecEnv`]); at most [`crate::vec_env::MAX_SLOTS`] agent slots in all,
+/// checked before any copy is made.
 pub fn make_vec_env(
     cfg: &ScenarioConfig,
     copies: usize,
@@ -41,6 +42,8 @@ pub fn make_vec_env(
     threads: usize,
 ) -> Result<VecEnv<ScenarioEnv>, EnvError> {
     let env = make_env(cfg)?;
+    let slots = env.spec().num_slots;
+    crate::vec_env::check_size(copies, slots)?;
     let envs = (0..copies.max(1)).map(|_| env.clone()).collect();
     Ok(VecEnv::new(envs, base_seed, threads)?)
 }

@@ -523,6 +523,10 @@ where
     let probe = make_env(0);
     let spec = probe.spec().clone();
     check_spec(&spec)?;
+    // `num_envs` copies of the probe's slots, refused before a learner's buffers or any
+    // copy are built where there are too many.
+    pherl_env_api::vec_env::check_size(cfg.num_envs, spec.num_slots)
+        .map_err(|e| LearnError::Env(format!("num_envs: {e}")))?;
     // The config the learner is built from: `cfg` on `ctl.threads` threads. `cfg` itself
     // is what gets recorded.
     let mut run_cfg = cfg.clone();

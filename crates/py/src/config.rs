@@ -3,7 +3,7 @@
 //! scenario section (`kind:`). Every failure is a [`ConfigError`] with pherl's message.
 
 use pherl_env::ScenarioConfig;
-use pyo3::exceptions::{PyFileNotFoundError, PyOSError, PyTypeError};
+use pyo3::exceptions::{PyFileNotFoundError, PyIsADirectoryError, PyOSError, PyTypeError};
 use pyo3::prelude::*;
 use pyo3::types::PyString;
 use serde::Deserialize;
@@ -33,6 +33,19 @@ fn read_source(config: &Bound<'_, PyAny>) -> PyResult<(String, Option<String>)> 
     let path: String = if let Ok(s) = config.cast::<PyString>() {
         let s: String = s.extract()?;
         if !looks_like_path(&s) {
+            let t = s.trim();
+            if !s.contains('\n') && std::path::Path::new(t).is_dir() {
+                return Err(PyIsADirectoryError::new_err(format!(
+                    "config `{t}` is a directory; pass a config file"
+                )));
+            }
+            if !s.contains('\n') && t.contains('/') && !t.contains([':', '[', '{']) {
+                // One line with a `/` and no mapping: a path to a file that is not there.
+                return Err(PyFileNotFoundError::new_err(format!(
+                    "config `{t}`: no such file, and not YAML text either (a mapping with \
+                     `scenario:`, `scenarios:` or `kind:`)"
+                )));
+            }
             return Ok((s, None));
         }
         s
@@ -63,7 +76,8 @@ fn read_source(config: &Bound<'_, PyAny>) -> PyResult<(String, Option<String>)> 
 }
 
 /// A one-line `str` naming an existing file, or ending in `.yaml` / `.yml`, is a path;
-/// anything else is YAML text.
+/// anything else is YAML text (but a directory, or one line with a `/` and no `:`, `[`
+/// or `{`, is refused as a path that is not a file).
 fn looks_like_path(s: &str) -> bool {
     if s.contains('\n') {
         return false;
@@ -79,23 +93,80 @@ struct TopLevel {
     scenarios: Option<IgnoredAny>,
 }
 
+/// A run config (`pherl train` / `eval`): the keys of `pherl`'s `RunConfig`. Only the
+/// scenario is read here; `learn:` and `eval:` are the CLI's to check.
 #[derive(Deserialize)]
-struct Reproduce {
-    scenarios: Vec<Plan>,
+#[serde(deny_unknown_fields)]
+#[allow(dead_code)]
+struct Run {
+    scenario: ScenarioConfig,
+    learn: Option<IgnoredAny>,
+    eval: Option<IgnoredAny>,
 }
 
+/// A reproduce config: the keys of `pherl_experiments::ReproduceConfig` (the same names;
+/// `every_config_file_loads` in python/tests keeps them in step with configs/). Only the
+/// plans' scenarios are read here.
 #[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+#[allow(dead_code)]
+struct Reproduce {
+    scenarios: Vec<Plan>,
+    output: Option<IgnoredAny>,
+    seeds: Option<IgnoredAny>,
+    methods: Option<IgnoredAny>,
+    threads: Option<IgnoredAny>,
+    parallel_trainings: Option<IgnoredAny>,
+    metrics: Option<IgnoredAny>,
+    reward_profiles: Option<IgnoredAny>,
+    record: Option<IgnoredAny>,
+}
+
+/// One plan of a reproduce config (`pherl_experiments::ScenarioPlan`'s keys).
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+#[allow(dead_code)]
 struct Plan {
     name: String,
     scenario: ScenarioConfig,
+    trials: Option<IgnoredAny>,
+    snapshot_steps: Option<IgnoredAny>,
+    learn: Option<IgnoredAny>,
 }
 
 fn parse(text: &str, scenario: Option<&str>) -> Result<Loaded, String> {
     let top: TopLevel = serde_saphyr::from_str_with_options(text, pherl_env::yaml_options())
         .map_err(|e| format!("scenario config: {e}"))?;
+    let forms: Vec<&str> = [
+        (top.kind.is_some(), "`kind:` (a scenario section)"),
+        (top.scenario.is_some(), "`scenario:` (a run config)"),
+        (top.scenarios.is_some(), "`scenarios:` (a reproduce config)"),
+    ]
+    .into_iter()
+    .filter_map(|(there, form)| there.then_some(form))
+    .collect();
+    if forms.len() > 1 {
+        return Err(format!(
+            "the config has both {}: keep the one it is",
+            forms.join(" and ")
+        ));
+    }
     if top.scenarios.is_some() {
         let r: Reproduce = serde_saphyr::from_str_with_options(text, pherl_env::yaml_options())
             .map_err(|e| format!("scenario config: {e}"))?;
+        if r.scenarios.is_empty() {
+            return Err(
+                "scenarios: the list is empty; a reproduce config needs at least one".into(),
+            );
+        }
+        for (i, p) in r.scenarios.iter().enumerate() {
+            if let Some(j) = r.scenarios[..i].iter().position(|q| q.name == p.name) {
+                return Err(format!(
+                    "scenarios[{i}].name: `{}` is already the name of scenarios[{j}]; names must differ",
+                    p.name
+                ));
+            }
+        }
         let names = || {
             r.scenarios
                 .iter()
@@ -129,13 +200,18 @@ fn parse(text: &str, scenario: Option<&str>) -> Result<Loaded, String> {
         });
     }
     let cfg = if top.scenario.is_some() {
-        ScenarioConfig::from_run_config_str(text).map_err(|e| format!("scenario: {e}"))?
+        let run: Run = serde_saphyr::from_str_with_options(text, pherl_env::yaml_options())
+            .map_err(|e| format!("run config: {e}"))?;
+        run.scenario
+            .validate()
+            .map_err(|e| format!("scenario: {e}"))?;
+        run.scenario
     } else if top.kind.is_some() {
         ScenarioConfig::from_yaml_str(text).map_err(|e| e.to_string())?
     } else {
         return Err(
             "expected a run config (`scenario:`), a reproduce config (`scenarios:`) \
-             or a scenario section (`kind: highway | intersection | grid`)"
+             or a scenario section (`kind: highway | intersection | grid | merge`)"
                 .into(),
         );
     };

@@ -28,7 +28,13 @@ pyo3::create_exception!(
 );
 
 fn env_err(e: pherl_env::EnvError) -> PyErr {
-    ConfigError::new_err(e.to_string())
+    match e {
+        // The system's refusal to start threads is not a config error.
+        pherl_env::EnvError::VecEnv(pherl_env::vec_env::VecEnvError::ThreadPool { .. }) => {
+            pyo3::exceptions::PyOSError::new_err(e.to_string())
+        }
+        e => ConfigError::new_err(e.to_string()),
+    }
 }
 
 /// Builds the spec dict shared by `Env.spec()` and `VecEnv.spec()`.
