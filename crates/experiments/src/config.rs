@@ -401,8 +401,21 @@ impl ReproduceConfig {
                 "1 to 1000 seeds",
             ));
         }
+        if self.output.as_os_str().is_empty() {
+            // An empty path is the current folder: the report and results would land
+            // among whatever files are there.
+            return Err(ExperimentError::invalid(
+                "output",
+                "\"\"",
+                "a folder path (e.g. results/reproduce)",
+            ));
+        }
         if let Some(d) = first_duplicate(&self.seeds) {
-            return Err(ExperimentError::invalid("seeds", d, "distinct seeds"));
+            return Err(ExperimentError::invalid(
+                "seeds",
+                format!("{d} twice"),
+                "distinct seeds",
+            ));
         }
         if self.methods.is_empty() {
             return Err(ExperimentError::invalid(
@@ -421,14 +434,14 @@ impl ReproduceConfig {
         if let Some(d) = first_duplicate(&self.reward_profiles) {
             return Err(ExperimentError::invalid(
                 "reward_profiles",
-                d.name(),
+                format!("{} twice", d.name()),
                 "distinct profiles",
             ));
         }
         if let Some(d) = first_duplicate(&self.methods) {
             return Err(ExperimentError::invalid(
                 "methods",
-                d.name(),
+                format!("{} twice", d.name()),
                 "distinct methods",
             ));
         }
@@ -482,7 +495,7 @@ impl ReproduceConfig {
         if let Some(d) = first_duplicate(&names) {
             return Err(ExperimentError::invalid(
                 "scenarios[].name",
-                d,
+                format!("`{d}` twice"),
                 "distinct names",
             ));
         }
@@ -532,7 +545,7 @@ impl ReproduceConfig {
         if let Some(d) = first_duplicate(&self.record) {
             return Err(ExperimentError::invalid(
                 "record",
-                format!("{}/{}", d.scenario, d.method.name()),
+                format!("{}/{} twice", d.scenario, d.method.name()),
                 "distinct runs",
             ));
         }
@@ -662,6 +675,13 @@ scenarios:
         assert!(e.contains("snapshot_steps") && e.contains("3600"), "{e}");
         let e = bad(&OK.replace("name: hw", "name: Hw!"));
         assert!(e.contains("scenarios[0].name"), "{e}");
+        let e = bad(&OK.replace("seeds: [0, 1]", "seeds: [0, 0]"));
+        assert_eq!(e, "seeds = 0 twice, but must be distinct seeds");
+        let e = bad(&format!("output: \"\"\n{OK}"));
+        assert!(
+            e.starts_with("output = \"\", but must be a folder path"),
+            "{e}"
+        );
     }
 
     #[test]

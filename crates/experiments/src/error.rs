@@ -15,8 +15,8 @@ pub enum ExperimentError {
         /// The parser's message, with line and allowed keys where it gives them.
         message: String,
     },
-    /// A config value is out of its allowed range.
-    #[error("{key} = {value} is outside the allowed range {allowed}")]
+    /// A config value is out of its allowed range or set.
+    #[error("{key} = {value}, but must be {allowed}")]
     Invalid {
         /// Dotted path of the key (e.g. `scenarios.highway.trials[3].vehicles`).
         key: String,

@@ -460,6 +460,34 @@ impl<'a> Reporter<'a> {
     }
 }
 
+/// Refuses a scenario whose first episode (base seed's first episode seed, every agent
+/// taking the neutral action) ends without any agent: training would wait forever for
+/// agent-steps (e.g. `max_steps: 1`, or a road shorter than one step of the insertion
+/// speed). Stops at the first agent, so a usual scenario costs a step or two.
+fn check_agents_appear<E: MultiAgentEnv>(
+    mut env: E,
+    spec: &EnvSpec,
+    seed: u64,
+) -> Result<(), LearnError> {
+    let mut out = StepOut::new(spec);
+    let neutral = vec![spec.neutral_action; spec.num_slots];
+    env.reset(episode_seed(seed, 0, 0), &mut out);
+    loop {
+        if out.active.iter().any(|&a| a) {
+            return Ok(());
+        }
+        if out.episode_done {
+            return Err(LearnError::Env(format!(
+                "no agent appears in a whole episode (the first of learn.seed {seed}, every \
+                 agent neutral, over after {} steps): training would collect no agent-steps; \
+                 give the scenario a longer max_steps, a longer road or more demand",
+                out.step
+            )));
+        }
+        env.step(&neutral, &mut out);
+    }
+}
+
 fn check_spec(spec: &EnvSpec) -> Result<(), LearnError> {
     let bad = |m: String| Err(LearnError::Env(m));
     if spec.observation.dim() == 0 {
@@ -527,6 +555,7 @@ where
     // copy are built where there are too many.
     pherl_env_api::vec_env::check_size(cfg.num_envs, spec.num_slots)
         .map_err(|e| LearnError::Env(format!("num_envs: {e}")))?;
+    check_agents_appear(make_env(0), &spec, cfg.seed)?;
     // The config the learner is built from: `cfg` on `ctl.threads` threads. `cfg` itself
     // is what gets recorded.
     let mut run_cfg = cfg.clone();

@@ -7,11 +7,12 @@
 mod cmd;
 mod config_file;
 mod out_lock;
+mod paths;
 mod progress;
 mod run_config;
 
 use clap::{Parser, Subcommand};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 /// Pheromone-Enhanced Reinforcement Learning: a native traffic simulator, the pheromone
@@ -168,6 +169,10 @@ enum Command {
 fn main() -> ExitCode {
     quiet_on_broken_pipe();
     let cli = Cli::parse();
+    if let Err(e) = refuse_overwriting_inputs(&cli.command) {
+        eprintln!("error: {}", error_text(&e));
+        return ExitCode::FAILURE;
+    }
     let result = match cli.command {
         Command::Demo { config } => cmd::demo::run(&config),
         Command::Train {
@@ -251,6 +256,58 @@ fn main() -> ExitCode {
             ExitCode::FAILURE
         }
     }
+}
+
+/// Refuses a command whose output file is one of its input files or another of its
+/// outputs ([`paths::refuse_overwriting`]).
+fn refuse_overwriting_inputs(command: &Command) -> anyhow::Result<()> {
+    use cmd::sumo::SumoWhat;
+    fn opt<'a>(flag: &'a str, p: &'a Option<PathBuf>) -> Option<(&'a str, &'a Path)> {
+        p.as_deref().map(|p| (flag, p))
+    }
+    let (inputs, outputs): (Vec<(&str, &Path)>, Vec<(&str, &Path)>) = match command {
+        Command::Eval { config, fcd, .. } => (
+            vec![("the config", config.as_path())],
+            opt("--fcd", fcd).into_iter().collect(),
+        ),
+        Command::Record {
+            config, out, html, ..
+        } => (
+            vec![("the config", config.as_path())],
+            std::iter::once(("--out", out.as_path()))
+                .chain(opt("--html", html))
+                .collect(),
+        ),
+        Command::Replay { input, html } => (
+            vec![("the recording", input.as_path())],
+            vec![("--html", html.as_path())],
+        ),
+        Command::Sim {
+            network,
+            routes,
+            tripinfo,
+            fcd,
+            ..
+        } => (
+            std::iter::once(("the network", network.as_path()))
+                .chain(opt("--routes", routes))
+                .collect(),
+            opt("--tripinfo", tripinfo)
+                .into_iter()
+                .chain(opt("--fcd", fcd))
+                .collect(),
+        ),
+        Command::Sumo {
+            what: SumoWhat::Import { net, routes, out },
+        } => (
+            std::iter::once(("the network", net.as_path()))
+                .chain(opt("--routes", routes))
+                .collect(),
+            vec![("--out", out.as_path())],
+        ),
+        _ => return Ok(()),
+    };
+    paths::refuse_overwriting(&inputs, &outputs)
 }
 
 /// The error and its causes on one line, `a: b: c`, skipping a cause whose text the

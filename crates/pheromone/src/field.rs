@@ -493,7 +493,8 @@ impl fmt::Display for Field {
             .filter_map(|z| self.graph.label(z).map(str::len))
             .max()
             .unwrap_or(0)
-            .max(5);
+            // Longer labels overflow their column (a width past u16::MAX would panic).
+            .clamp(5, 48);
         writeln!(
             f,
             "pheromone field: {} zones, j = {}, k = {}, {} updates",
@@ -556,6 +557,21 @@ mod tests {
         let mut f = example(config);
         f.update(Deposits::contributions(&ZONES, &CONTRIB)).unwrap();
         f.values().to_vec()
+    }
+
+    #[test]
+    fn display_survives_a_label_wider_than_any_format_width() {
+        // Format widths stop at u16::MAX; the column is capped, the label printed whole.
+        let long = "z".repeat(70_000);
+        let mut b = ZoneGraph::builder();
+        b.zone(&long);
+        let f = Field::new(b.build().unwrap(), FieldConfig::default(), 0).unwrap();
+        let text = f.to_string();
+        assert!(
+            text.contains(&long) && text.lines().count() == 3,
+            "{}",
+            &text[..200]
+        );
     }
 
     #[test]

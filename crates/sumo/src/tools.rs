@@ -18,7 +18,7 @@ pub fn find(tool: &str, explicit: Option<&Path>) -> Result<PathBuf> {
             p.to_path_buf()
         };
         if cand.is_file() {
-            return Ok(cand);
+            return Ok(absolute(cand));
         }
         return Err(SumoError::ToolMissing {
             tool: tool.into(),
@@ -29,7 +29,7 @@ pub fn find(tool: &str, explicit: Option<&Path>) -> Result<PathBuf> {
         for dir in std::env::split_paths(&path) {
             let cand = dir.join(tool);
             if cand.is_file() {
-                return Ok(cand);
+                return Ok(absolute(cand));
             }
         }
         tried.push("PATH".to_string());
@@ -37,7 +37,7 @@ pub fn find(tool: &str, explicit: Option<&Path>) -> Result<PathBuf> {
     if let Some(home) = std::env::var_os("SUMO_HOME") {
         let cand = PathBuf::from(home).join("bin").join(tool);
         if cand.is_file() {
-            return Ok(cand);
+            return Ok(absolute(cand));
         }
         tried.push(cand.display().to_string());
     }
@@ -51,6 +51,12 @@ pub fn find(tool: &str, explicit: Option<&Path>) -> Result<PathBuf> {
     })
 }
 
+/// `p` from the root: the programs run in per-seed folders ([`run`]'s `dir`), where a
+/// path relative to the caller's folder (`--sumo tools/sumo`) names nothing.
+fn absolute(p: PathBuf) -> PathBuf {
+    std::path::absolute(&p).unwrap_or(p)
+}
+
 /// `netconvert` next to a given `sumo` binary if there is one, else [`find`].
 pub fn find_netconvert(sumo: Option<&Path>) -> Result<PathBuf> {
     if let Some(s) = sumo {
@@ -58,7 +64,7 @@ pub fn find_netconvert(sumo: Option<&Path>) -> Result<PathBuf> {
         if let Some(d) = dir {
             let cand = d.join("netconvert");
             if cand.is_file() {
-                return Ok(cand);
+                return Ok(absolute(cand));
             }
         }
     }
@@ -91,4 +97,26 @@ pub fn run(program: &Path, args: &[&str], dir: &Path) -> Result<String> {
         });
     }
     Ok(text)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn an_explicit_relative_path_comes_back_absolute() {
+        // Tests run in the crate's folder, where `src/tools.rs` is a file: as `--sumo
+        // src/tools.rs` it must still name that file from a per-seed folder.
+        let p = find("sumo", Some(Path::new("src/tools.rs"))).unwrap();
+        assert!(
+            p.is_absolute() && p.ends_with("src/tools.rs"),
+            "{}",
+            p.display()
+        );
+        let dir = find_netconvert(Some(Path::new("src/tools.rs")));
+        // No netconvert beside it: PATH or SUMO_HOME decide, absolute either way.
+        if let Ok(n) = dir {
+            assert!(n.is_absolute(), "{}", n.display());
+        }
+    }
 }

@@ -56,6 +56,17 @@ pub fn run(a: SimArgs) -> Result<()> {
     if !(a.end.is_finite() && a.end > 0.0) {
         bail!("--end must be > 0 s, got {}", a.end);
     }
+    // A bound on the steps, not on either flag alone: `--step-length 1e-9` ran for hours
+    // without a word.
+    const MAX_STEPS: f64 = 1e8;
+    if a.end / a.step_length > MAX_STEPS {
+        bail!(
+            "--end / --step-length must be at most {MAX_STEPS:e} steps, got {} / {} = {:e}",
+            a.end,
+            a.step_length,
+            (a.end / a.step_length).ceil()
+        );
+    }
     let mut config = SimConfig {
         step_length: a.step_length,
         seed: a.seed,

@@ -88,6 +88,12 @@ pub fn run(what: SumoWhat) -> Result<()> {
             let cfg = scenario(&config, trial.as_deref(), &[])?;
             let ep = Episode::from_scenario(&cfg, seed)?;
             let stem = name.unwrap_or_else(|| ep.name.clone());
+            // The files are `--out/NAME.*`: a name with a path in it would write elsewhere.
+            if stem.is_empty() || stem.contains(['/', '\\']) || stem == "." || stem == ".." {
+                bail!(
+                    "--name must be a file name without `/` (the files are written into --out), got `{stem}`"
+                );
+            }
             let files = export::export(&ep, &out, &stem)?;
             println!(
                 "wrote {} ({} vehicles, seed {seed}):",
@@ -136,7 +142,7 @@ pub fn run(what: SumoWhat) -> Result<()> {
             // The description must build (and its demand validate) before it is written.
             imp.file.build()?;
             let yaml = imp.file.to_yaml(&comment)?;
-            std::fs::write(&out, yaml)
+            pherl_util::fs::atomic_write(&out, yaml.as_bytes())
                 .with_context(|| format!("cannot write {}", out.display()))?;
             let d = &imp.file;
             eprintln!(

@@ -690,6 +690,92 @@ fn train_validates_every_section_before_writing_anything() {
     }
 }
 
+#[test]
+fn a_scenario_whose_episodes_hold_no_agent_is_refused_instead_of_training_forever() {
+    // Valid key by key, but every episode ends before any vehicle becomes an agent: the
+    // learners would step forever waiting for agent-steps (PPO and TD3 both hung).
+    let dir = scratch("no-agents");
+    let cases = [
+        "scenario: {kind: highway, max_agents: 5, max_steps: 1, demand: {vehicles: 5, depart_speed: 20}, blockage: {count: 0}}\n",
+        "scenario: {kind: intersection, max_steps: 1}\n",
+    ];
+    for (i, text) in cases.iter().enumerate() {
+        let p = write(&dir, &format!("none-{i}.yaml"), text);
+        let out = dir.join(format!("out-{i}"));
+        refused_quickly(
+            &[
+                "train",
+                p.to_str().unwrap(),
+                "--out",
+                out.to_str().unwrap(),
+                "--steps",
+                "100",
+            ],
+            &["no agent appears in a whole episode", "max_steps"],
+        );
+    }
+}
+
+#[test]
+fn an_output_that_is_an_input_or_another_output_is_refused_and_the_file_kept() {
+    let dir = scratch("overwrite");
+    let rec = write(&dir, "run.ndjson", "a recording\n");
+    let cfg = write(&dir, "cfg.yaml", "scenario: {kind: highway}\n");
+    let d = dir.to_str().unwrap();
+    let same_rec = format!("{d}/./run.ndjson");
+    let x = format!("{d}/x.ndjson");
+    let cases: [(Vec<&str>, &str); 4] = [
+        (
+            vec!["replay", rec.to_str().unwrap(), "--html", &same_rec],
+            "--html",
+        ),
+        (
+            vec![
+                "eval",
+                cfg.to_str().unwrap(),
+                "--policy",
+                "builtin",
+                "--fcd",
+                cfg.to_str().unwrap(),
+            ],
+            "--fcd",
+        ),
+        (
+            vec![
+                "record",
+                cfg.to_str().unwrap(),
+                "--policy",
+                "builtin",
+                "--out",
+                cfg.to_str().unwrap(),
+            ],
+            "--out",
+        ),
+        (
+            vec![
+                "record",
+                cfg.to_str().unwrap(),
+                "--policy",
+                "builtin",
+                "--out",
+                &x,
+                "--html",
+                &x,
+            ],
+            "--html",
+        ),
+    ];
+    for (args, flag) in &cases {
+        refused_quickly(args, &[flag, "the same file as"]);
+    }
+    assert_eq!(std::fs::read_to_string(&rec).unwrap(), "a recording\n");
+    assert_eq!(
+        std::fs::read_to_string(&cfg).unwrap(),
+        "scenario: {kind: highway}\n"
+    );
+    assert!(!dir.join("x.ndjson").exists());
+}
+
 // ---------------------------------------------------------------------------------------
 // Finding 8: damaged or crafted policy files.
 

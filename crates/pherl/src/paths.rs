@@ -1,0 +1,82 @@
+//! Which files a command reads and which it writes: an output that is one of the inputs,
+//! or the same file as another output, is refused before anything runs (`replay run.ndjson
+//! --html run.ndjson` would replace the recording with its page).
+
+use anyhow::{Result, bail};
+use std::path::{Path, PathBuf};
+
+/// The file `p` names, as an absolute path with links resolved: itself where it exists,
+/// else its folder's resolved path joined with its name; `None` where even the folder
+/// cannot be resolved (the command's own error reports that path).
+fn identity(p: &Path) -> Option<PathBuf> {
+    if let Ok(c) = p.canonicalize() {
+        return Some(c);
+    }
+    let name = p.file_name()?;
+    let dir = match p.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => Path::new("."),
+    };
+    dir.canonicalize().ok().map(|d| d.join(name))
+}
+
+/// Refuses an output (`(flag, path)`) that is the same file as an input or as an earlier
+/// output, naming both flags.
+pub fn refuse_overwriting(inputs: &[(&str, &Path)], outputs: &[(&str, &Path)]) -> Result<()> {
+    let ins: Vec<_> = inputs.iter().map(|(f, p)| (*f, identity(p))).collect();
+    let mut outs: Vec<(&str, Option<PathBuf>)> = Vec::new();
+    for (flag, path) in outputs {
+        let id = identity(path);
+        if let Some(id) = &id {
+            for (what, other) in ins.iter().chain(&outs) {
+                if other.as_ref() == Some(id) {
+                    bail!(
+                        "{flag} {}: the same file as {what}; writing it would destroy that \
+                         file, so name another",
+                        path.display()
+                    );
+                }
+            }
+        }
+        outs.push((flag, id));
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_same_file_by_any_spelling_is_refused() {
+        let dir = std::env::temp_dir().join(format!("pherl-paths-{}", std::process::id()));
+        std::fs::create_dir_all(dir.join("sub")).unwrap();
+        let input = dir.join("run.ndjson");
+        std::fs::write(&input, "x").unwrap();
+        let other = dir.join("sub/../run.ndjson");
+        let e = refuse_overwriting(&[("the recording", &input)], &[("--html", &other)])
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("--html") && e.contains("the same file as the recording"),
+            "{e}"
+        );
+        // Two outputs that do not exist yet, spelled differently.
+        let (a, b) = (dir.join("out.xml"), dir.join("sub/../out.xml"));
+        let e = refuse_overwriting(&[], &[("--tripinfo", &a), ("--fcd", &b)])
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("--fcd") && e.contains("the same file as --tripinfo"),
+            "{e}"
+        );
+        // Distinct files pass.
+        let c = dir.join("page.html");
+        refuse_overwriting(
+            &[("the recording", &input)],
+            &[("--html", &c), ("--fcd", &a)],
+        )
+        .unwrap();
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}
