@@ -265,7 +265,9 @@ fn refuse_overwriting_inputs(command: &Command) -> anyhow::Result<()> {
     fn opt<'a>(flag: &'a str, p: &'a Option<PathBuf>) -> Option<(&'a str, &'a Path)> {
         p.as_deref().map(|p| (flag, p))
     }
-    let (inputs, outputs): (Vec<(&str, &Path)>, Vec<(&str, &Path)>) = match command {
+    /// `(flag or what it is, path)` of each file.
+    type Files<'a> = Vec<(&'a str, &'a Path)>;
+    let (inputs, outputs): (Files, Files) = match command {
         Command::Eval { config, fcd, .. } => (
             vec![("the config", config.as_path())],
             opt("--fcd", fcd).into_iter().collect(),
