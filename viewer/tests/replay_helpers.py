@@ -53,9 +53,10 @@ def _embedded_viewer_is_current(binary: Path, tmp: Path) -> bool:
     rec = tmp / "probe.ndjson"
     page = tmp / "probe.html"
     rec.write_text(
-        '{"type":"header","format":"pherl-replay","version":1,"zones":[],"actions":[],'
-        '"vehicle_columns":[],"blockages":[],"network":{"lanes":[],"bounds":[0,0,1,1]}}\n'
-        '{"type":"step","t":0,"veh":[],"field":[]}\n{"type":"end","frames":1}\n'
+        '{"type":"header","format":"pherl-replay","version":1,"zones":[],"actions":["stay"],'
+        '"vehicle_columns":["id","x","y","angle","lane","pos","speed","action","flags"],'
+        '"blockages":[],"network":{"lanes":[{"id":0}],"bounds":[0,0,1,1]}}\n'
+        '{"type":"step","t":0,"veh":[],"field":[],"blocked":[],"metrics":{}}\n{"type":"end","frames":1}\n'
     )
     r = subprocess.run([str(binary), "replay", str(rec), "--html", str(page)], capture_output=True)
     if r.returncode != 0:

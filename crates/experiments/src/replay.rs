@@ -782,6 +782,45 @@ pub struct ReplayError {
     pub message: String,
 }
 
+/// A JSON value as a message shows it: `none` where it is missing.
+fn shown<T: std::fmt::Display>(v: Option<T>) -> String {
+    v.map_or_else(|| "none".to_string(), |v| v.to_string())
+}
+
+/// One `veh` row (`VEHICLE_COLUMNS`): an id, finite coordinates, angle, position and
+/// speed, a lane of the header's network, an action of its list (or null) and known flags.
+fn check_row(row: &[Value], lanes: usize, actions: usize) -> std::result::Result<(), String> {
+    let int_below = |k: usize, below: u64| row[k].as_u64().filter(|&x| x < below);
+    if row[0].as_u64().is_none() {
+        return Err(format!("id must be a whole number, got {}", row[0]));
+    }
+    for k in [1, 2, 3, 5, 6] {
+        if !row[k].as_f64().is_some_and(f64::is_finite) {
+            return Err(format!(
+                "{} must be a number, got {}",
+                VEHICLE_COLUMNS[k], row[k]
+            ));
+        }
+    }
+    if int_below(4, lanes as u64).is_none() {
+        return Err(format!(
+            "lane must index one of the header's {lanes} network.lanes, got {}",
+            row[4]
+        ));
+    }
+    if !row[7].is_null() && int_below(7, actions as u64).is_none() {
+        return Err(format!(
+            "action must be null or index one of the header's {actions} actions, got {}",
+            row[7]
+        ));
+    }
+    let known = u64::from(FLAG_ARRIVED | FLAG_BLOCKED | FLAG_ILLEGAL);
+    if row[8].as_u64().is_none_or(|f| f & !known != 0) {
+        return Err(format!("flags must be a sum of 1, 2 and 4, got {}", row[8]));
+    }
+    Ok(())
+}
+
 /// What a valid replay file holds.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ReplayInfo {
@@ -819,7 +858,7 @@ pub fn validate(text: &str) -> std::result::Result<ReplayInfo, ReplayError> {
         other => {
             return Err(bad(
                 1,
-                format!("format is {other:?}, expected \"{FORMAT}\""),
+                format!("format is {}, expected \"{FORMAT}\"", shown(other)),
             ));
         }
     }
@@ -828,7 +867,10 @@ pub fn validate(text: &str) -> std::result::Result<ReplayInfo, ReplayError> {
         other => {
             return Err(bad(
                 1,
-                format!("version {other:?} is not supported (this pherl reads version {VERSION})"),
+                format!(
+                    "version {} is not supported (this pherl reads version {VERSION})",
+                    shown(other)
+                ),
             ));
         }
     }
@@ -836,13 +878,24 @@ pub fn validate(text: &str) -> std::result::Result<ReplayInfo, ReplayError> {
     let zones = count("zones").ok_or_else(|| bad(1, "the header has no zones".into()))?;
     let columns = count("vehicle_columns")
         .ok_or_else(|| bad(1, "the header has no vehicle_columns".into()))?;
-    if header
+    let lanes = header
         .pointer("/network/lanes")
         .and_then(Value::as_array)
-        .is_none()
-    {
+        .map_or(0, Vec::len);
+    if lanes == 0 {
         return Err(bad(1, "the header has no network.lanes".into()));
     }
+    let actions = count("actions").unwrap_or(0);
+    if actions == 0 {
+        return Err(bad(1, "the header has no actions".into()));
+    }
+    if columns != VEHICLE_COLUMNS.len() {
+        return Err(bad(
+            1,
+            format!("vehicle_columns must be {VEHICLE_COLUMNS:?}"),
+        ));
+    }
+    let blockages = count("blockages").unwrap_or(0);
     let mut frames = 0usize;
     let mut last_line = 1;
     let mut ended = false;
@@ -867,27 +920,57 @@ pub fn validate(text: &str) -> std::result::Result<ReplayInfo, ReplayError> {
             Some("step") => {
                 let t = v.get("t").and_then(Value::as_u64);
                 if t != Some(frames as u64) {
-                    return Err(bad(n, format!("expected step t = {frames}, found {t:?}")));
+                    return Err(bad(
+                        n,
+                        format!("expected step t = {frames}, found {}", shown(v.get("t"))),
+                    ));
                 }
                 let veh = v
                     .get("veh")
                     .and_then(Value::as_array)
                     .ok_or_else(|| bad(n, "step without a veh array".into()))?;
-                if let Some((i, _)) = veh
-                    .iter()
-                    .enumerate()
-                    .find(|(_, row)| row.as_array().map(Vec::len) != Some(columns))
-                {
-                    return Err(bad(
-                        n,
-                        format!("veh[{i}] is not a row of {columns} values (vehicle_columns)"),
-                    ));
+                for (i, row) in veh.iter().enumerate() {
+                    let row = row
+                        .as_array()
+                        .filter(|r| r.len() == columns)
+                        .ok_or_else(|| {
+                            bad(
+                                n,
+                                format!(
+                                    "veh[{i}] is not a row of {columns} values (vehicle_columns)"
+                                ),
+                            )
+                        })?;
+                    check_row(row, lanes, actions).map_err(|m| bad(n, format!("veh[{i}]: {m}")))?;
+                }
+                match v.get("blocked").and_then(Value::as_array) {
+                    Some(b) => {
+                        if let Some(x) = b
+                            .iter()
+                            .find(|x| x.as_u64().is_none_or(|k| k >= blockages as u64))
+                        {
+                            return Err(bad(
+                                n,
+                                format!(
+                                    "blocked holds {x}, not the index of one of the header's \
+                                     {blockages} blockages"
+                                ),
+                            ));
+                        }
+                    }
+                    None => return Err(bad(n, "step without a blocked array".into())),
+                }
+                if !v.get("metrics").is_some_and(Value::is_object) {
+                    return Err(bad(n, "step without a metrics object".into()));
                 }
                 let field = v.get("field").and_then(Value::as_array).map(Vec::len);
                 if field != Some(zones) {
                     return Err(bad(
                         n,
-                        format!("field has {field:?} values, expected one per zone ({zones})"),
+                        format!(
+                            "field has {} values, expected one per zone ({zones})",
+                            shown(field)
+                        ),
                     ));
                 }
                 frames += 1;
@@ -897,13 +980,16 @@ pub fn validate(text: &str) -> std::result::Result<ReplayInfo, ReplayError> {
                 if f != Some(frames as u64) {
                     return Err(bad(
                         n,
-                        format!("the end line counts {f:?} frames, the file holds {frames}"),
+                        format!(
+                            "the end line counts {} frames, the file holds {frames}",
+                            shown(v.get("frames"))
+                        ),
                     ));
                 }
                 ended = true;
                 all_arrived = v.get("all_arrived").and_then(Value::as_bool) == Some(true);
             }
-            other => return Err(bad(n, format!("unknown line type {other:?}"))),
+            other => return Err(bad(n, format!("unknown line type {}", shown(other)))),
         }
     }
     if !ended {
@@ -1222,6 +1308,42 @@ scenarios:
             validate(text.trim_end()).is_ok(),
             "the final newline is optional"
         );
+        // Well-formed lines with values the page cannot show: each named.
+        let at = body.iter().position(|l| l.contains("\"veh\":[[")).unwrap();
+        let step: Value = serde_json::from_str(body[at]).unwrap();
+        let with = |f: &dyn Fn(&mut Value)| {
+            let mut v = step.clone();
+            f(&mut v);
+            let mut lines = body.clone();
+            let line = v.to_string();
+            lines[at] = &line;
+            err(&(lines.join("\n") + "\n"))
+        };
+        for (col, value, says) in [
+            (4, json!(99), "lane must index one of the header's"),
+            (
+                7,
+                json!(99),
+                "action must be null or index one of the header's",
+            ),
+            (8, json!(255), "flags must be a sum of 1, 2 and 4"),
+            (1, json!("x"), "x must be a number, got \"x\""),
+            (0, json!(-1), "id must be a whole number"),
+        ] {
+            let e = with(&|v| v["veh"][0][col] = value.clone());
+            assert!(e.line == at + 1 && e.message.contains("veh[0]: "), "{e}");
+            assert!(e.message.contains(says), "{e}");
+        }
+        let e = with(&|v| v["blocked"] = json!([99]));
+        assert!(e.message.contains("blocked holds 99"), "{e}");
+        let e = with(&|v| {
+            v.as_object_mut().unwrap().remove("metrics");
+        });
+        assert!(e.message.contains("without a metrics object"), "{e}");
+        let e = with(&|v| v["t"] = json!("x"));
+        assert!(e.message.ends_with("found \"x\""), "no Debug form: {e}");
+        let e = err(&text.replacen("\"actions\":[", "\"actions\":[],\"was\":[", 1));
+        assert!(e.line == 1 && e.message.contains("no actions"), "{e}");
     }
 
     #[test]

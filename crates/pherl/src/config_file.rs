@@ -24,45 +24,58 @@ pub const MAX_CONFIG_BYTES: u64 = 8 * 1024 * 1024;
 /// every reader of pherl's configs agrees.
 pub use pherl_env::yaml_options;
 
+/// The largest recording or SUMO file read (bytes): a recording of a 100 km road over a
+/// whole episode is 17 MB, a city's `.net.xml` some hundred MB.
+pub const MAX_DATA_BYTES: u64 = 1 << 30;
+
 /// Reads `path` as UTF-8 text, once: a regular file of at most [`MAX_CONFIG_BYTES`] or a
 /// pipe yielding at most that much; anything else is refused.
 pub fn read_config_text(path: &Path) -> Result<String> {
-    let cannot = || format!("cannot read config file {}", path.display());
+    read_text_bounded(path, "config file", MAX_CONFIG_BYTES)
+}
+
+/// [`read_config_text`] for the other inputs (`what`: "recording", "network", ...), up to
+/// [`MAX_DATA_BYTES`]: `pherl replay /dev/zero` is refused at once instead of reading
+/// until the machine runs out of memory.
+pub fn read_data_text(path: &Path, what: &str) -> Result<String> {
+    read_text_bounded(path, what, MAX_DATA_BYTES)
+}
+
+fn read_text_bounded(path: &Path, what: &str, max: u64) -> Result<String> {
+    let cannot = || format!("cannot read {what} {}", path.display());
     let meta = std::fs::metadata(path).with_context(cannot)?;
     let kind = meta.file_type();
     let is_pipe = is_fifo(&kind);
     if !kind.is_file() && !is_pipe {
-        let what = if kind.is_dir() {
+        let is = if kind.is_dir() {
             "a folder"
         } else {
             "a device or socket"
         };
         bail!(
-            "cannot read config file {}: it is {what}, not a regular file",
+            "cannot read {what} {}: it is {is}, not a regular file",
             path.display()
         );
     }
-    if kind.is_file() && meta.len() > MAX_CONFIG_BYTES {
+    if kind.is_file() && meta.len() > max {
         bail!(
-            "config file {} is {} bytes; a config may be at most {} bytes",
+            "{what} {} is {} bytes; at most {max} bytes are read",
             path.display(),
             meta.len(),
-            MAX_CONFIG_BYTES
         );
     }
     let file = open(path, is_pipe).with_context(cannot)?;
     let mut bytes = Vec::new();
-    read_bounded(file, &mut bytes).with_context(cannot)?;
-    if bytes.len() as u64 > MAX_CONFIG_BYTES {
+    read_bounded(file, max, &mut bytes).with_context(cannot)?;
+    if bytes.len() as u64 > max {
         bail!(
-            "config file {} holds more than {} bytes, the most a config may hold",
+            "{what} {} holds more than {max} bytes, the most that is read",
             path.display(),
-            MAX_CONFIG_BYTES
         );
     }
     String::from_utf8(bytes).map_err(|e| {
         anyhow::anyhow!(
-            "config file {} is not UTF-8 text (invalid byte at offset {})",
+            "{what} {} is not UTF-8 text (invalid byte at offset {})",
             path.display(),
             e.utf8_error().valid_up_to()
         )
@@ -103,10 +116,10 @@ fn open(path: &Path, is_pipe: bool) -> std::io::Result<std::fs::File> {
     opts.open(path)
 }
 
-/// Reads at most `MAX_CONFIG_BYTES + 1` bytes; on a non-blocking pipe whose writer has not
-/// written yet, waits (the writer closing its end ends the read).
-fn read_bounded(file: std::fs::File, out: &mut Vec<u8>) -> std::io::Result<()> {
-    let mut limited = file.take(MAX_CONFIG_BYTES + 1);
+/// Reads at most `max + 1` bytes; on a non-blocking pipe whose writer has not written yet,
+/// waits (the writer closing its end ends the read).
+fn read_bounded(file: std::fs::File, max: u64, out: &mut Vec<u8>) -> std::io::Result<()> {
+    let mut limited = file.take(max + 1);
     let mut buf = [0u8; 64 * 1024];
     loop {
         match limited.read(&mut buf) {

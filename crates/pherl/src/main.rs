@@ -326,30 +326,64 @@ fn error_text(e: &anyhow::Error) -> String {
             "invalid boolean (strict mode expects true/false)",
             "invalid boolean: write true or false (YAML 1.1's yes/no/on/off/y/n are not booleans here)",
         ),
+        (
+            "invalid boolean\n",
+            "invalid boolean: write true or false, unquoted\n",
+        ),
+        (
+            "invalid u32\n",
+            "invalid u32: expected a whole number from 0 to 4294967295\n",
+        ),
+        (
+            "invalid u64\n",
+            "invalid u64: expected a whole number from 0 to 18446744073709551615\n",
+        ),
+        (
+            "invalid usize\n",
+            "invalid usize: expected a whole number from 0\n",
+        ),
+        (
+            "multiple YAML documents detected; use from_str_multiple or from_str_multiple_with_options",
+            "several YAML documents (a `---` line starts another); a config is one document",
+        ),
+        (
+            "cannot deserialize null into string; use Option<String>",
+            "a value is missing (null where text is expected)",
+        ),
+        (
+            "budget breached: ",
+            "over one of the YAML reader's limits (a guard against alias bombs): ",
+        ),
     ] {
         text = text.replace(from, to);
     }
     shorten_long_numbers(&text)
 }
 
-/// Rewrites every run of 22 or more digits (how `{}` prints an f64 of 1e21 or more, up to
-/// 309 digits for 1e308) in scientific notation, `1e300`: a message stays readable
-/// whatever the user typed.
+/// Rewrites every number of 22 or more digits (how `{}` prints an f64 of 1e21 or more, up
+/// to 309 digits for 1e308, or a tiny one as `0.000…0002`) in scientific notation, `1e300`,
+/// `2e-16`: a message stays readable whatever the user typed. A number is a run of digits
+/// with at most one `.` between digits; `1..=100000` is two numbers.
 fn shorten_long_numbers(text: &str) -> String {
     let mut out = String::with_capacity(text.len());
     let mut rest = text;
     while let Some(start) = rest.find(|c: char| c.is_ascii_digit()) {
         out.push_str(&rest[..start]);
-        let digits = &rest[start..];
-        let len = digits
-            .find(|c: char| !c.is_ascii_digit())
-            .unwrap_or(digits.len());
-        let run = &digits[..len];
-        match run.parse::<f64>() {
-            Ok(x) if len >= 22 => out.push_str(&format!("{x:e}")),
-            _ => out.push_str(run),
+        let num = &rest[start..];
+        let int = num.find(|c: char| !c.is_ascii_digit()).unwrap_or(num.len());
+        let frac = match num[int..].strip_prefix('.') {
+            Some(f) if f.starts_with(|c: char| c.is_ascii_digit()) => {
+                1 + f.find(|c: char| !c.is_ascii_digit()).unwrap_or(f.len())
+            }
+            _ => 0,
+        };
+        let token = &num[..int + frac];
+        let digits = token.len() - usize::from(frac > 0);
+        match token.parse::<f64>() {
+            Ok(x) if digits >= 22 => out.push_str(&format!("{x:e}")),
+            _ => out.push_str(token),
         }
-        rest = &digits[len..];
+        rest = &num[token.len()..];
     }
     out.push_str(rest);
     out
@@ -403,7 +437,30 @@ fn quiet_on_broken_pipe() {
 
 #[cfg(test)]
 mod tests {
-    use super::shorten_long_numbers;
+    use super::{error_text, shorten_long_numbers};
+
+    #[test]
+    fn parser_messages_meant_for_programmers_are_reworded() {
+        let say = |m: &str| error_text(&anyhow::anyhow!("{m}"));
+        assert_eq!(
+            say("line 1 column 39: invalid u32\n --> <input>:1:39"),
+            "line 1 column 39: invalid u32: expected a whole number from 0 to 4294967295\n --> <input>:1:39"
+        );
+        assert!(say("x: invalid boolean\n").contains("write true or false, unquoted"));
+        let strict = say("x: invalid boolean (strict mode expects true/false)\n");
+        assert!(
+            strict.contains("YAML 1.1") && !strict.contains("unquoted"),
+            "{strict}"
+        );
+        let docs = say(
+            "multiple YAML documents detected; use from_str_multiple or from_str_multiple_with_options",
+        );
+        assert!(
+            docs.contains("a config is one document") && !docs.contains("from_str"),
+            "{docs}"
+        );
+        assert!(!say("cannot deserialize null into string; use Option<String>").contains("Option"));
+    }
 
     #[test]
     fn long_numbers_are_shortened_and_short_ones_kept() {
@@ -415,6 +472,16 @@ mod tests {
         assert_eq!(
             shorten_long_numbers("x 1000000000000000000000000 y"),
             "x 1e24 y"
+        );
+        // A tiny bound: the whole number, not its digits after the point alone.
+        let tiny = format!("must be in [0, {}), got 10", 2e-16_f64 * 0.99999);
+        assert_eq!(
+            shorten_long_numbers(&tiny),
+            "must be in [0, 1.99998e-16), got 10"
+        );
+        assert_eq!(
+            shorten_long_numbers("in [0, 0.2), 1..=5"),
+            "in [0, 0.2), 1..=5"
         );
     }
 }

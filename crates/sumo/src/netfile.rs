@@ -315,6 +315,14 @@ impl NetworkFile {
                 names.push(format!("{}.{k}", f.id));
             }
         }
+        // Vehicle names are ids in tripinfo and FCD output: SUMO refuses a repeated one
+        // (a vehicle `f.0` beside a flow `f` included).
+        let mut seen = std::collections::HashSet::with_capacity(names.len());
+        if let Some(dup) = names.iter().find(|n| !seen.insert(n.as_str())) {
+            return Err(SumoError::Other(format!(
+                "duplicate vehicle id `{dup}` (each vehicle, and each flow's `ID.k`, needs its own)"
+            )));
+        }
         demand.validate(&network)?;
         Ok(Built {
             network,

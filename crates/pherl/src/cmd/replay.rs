@@ -2,13 +2,12 @@
 //! inlined, one self-contained page that opens from `file://`. A malformed or truncated
 //! recording is refused, naming its first bad line.
 
-use anyhow::{Context, Result, bail};
+use anyhow::{Result, bail};
 use pherl_experiments::replay::{inline_html, validate};
 use std::path::Path;
 
 pub fn run(input: &Path, html: &Path) -> Result<()> {
-    let text = std::fs::read_to_string(input)
-        .with_context(|| format!("cannot read {}", input.display()))?;
+    let text = crate::config_file::read_data_text(input, "recording")?;
     let info = match validate(&text) {
         Ok(info) => info,
         Err(e) => bail!("{}: {e}", input.display()),

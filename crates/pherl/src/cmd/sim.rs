@@ -35,13 +35,11 @@ fn create(p: &Path) -> Result<BufWriter<std::fs::File>> {
 }
 
 pub fn run(a: SimArgs) -> Result<()> {
-    let text = std::fs::read_to_string(&a.network)
-        .with_context(|| format!("cannot read {}", a.network.display()))?;
+    let text = crate::config_file::read_data_text(&a.network, "network")?;
     let name = a.network.display().to_string();
     let mut file = NetworkFile::from_yaml(&name, &text)?;
     if let Some(r) = &a.routes {
-        let t =
-            std::fs::read_to_string(r).with_context(|| format!("cannot read {}", r.display()))?;
+        let t = crate::config_file::read_data_text(r, "routes file")?;
         for w in import::import_routes(&r.display().to_string(), &t, &mut file)? {
             eprintln!("warning: {w}");
         }

@@ -187,7 +187,7 @@ pub fn run(what: SumoWhat) -> Result<()> {
 }
 
 fn read(p: &Path) -> Result<String> {
-    std::fs::read_to_string(p).with_context(|| format!("cannot read {}", p.display()))
+    crate::config_file::read_data_text(p, "SUMO file")
 }
 
 /// The scenario of a run config with the `--trial` and `--set` overrides applied.

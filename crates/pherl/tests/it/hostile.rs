@@ -316,6 +316,26 @@ fn config_paths_that_are_not_regular_files_are_refused_at_once() {
     let f = std::fs::File::create(&big).unwrap();
     f.set_len(50 * 1024 * 1024).unwrap();
     refused_quickly(&["demo", big.to_str().unwrap()], &["big.yaml", "at most"]);
+    // The other inputs (recordings, networks, SUMO files) likewise, at their own bound:
+    // `replay /dev/zero` read until the kernel killed it.
+    let o = dir.join("o.out");
+    let o = o.to_str().unwrap();
+    for args in [
+        vec!["replay", "/dev/zero", "--html", o],
+        vec!["sumo", "import", "/dev/zero", "--out", o],
+        vec!["sim", "/dev/zero"],
+    ] {
+        refused_quickly(&args, &["/dev/zero", "not a regular file"]);
+    }
+    let huge = dir.join("huge.ndjson");
+    std::fs::File::create(&huge)
+        .unwrap()
+        .set_len(2 << 30)
+        .unwrap();
+    refused_quickly(
+        &["replay", huge.to_str().unwrap(), "--html", o],
+        &["huge.ndjson", "at most 1073741824 bytes"],
+    );
 }
 
 // ---------------------------------------------------------------------------------------

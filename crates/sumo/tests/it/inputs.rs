@@ -36,6 +36,22 @@ fn the_fixture_imports_with_its_demand() {
 }
 
 #[test]
+fn repeated_vehicle_ids_are_refused_as_sumo_does() {
+    let build = |rou: &str| {
+        let mut imp = import_net("i.net.xml", NET).unwrap();
+        import_routes("i.rou.xml", rou, &mut imp.file).unwrap();
+        imp.file.build().map(|_| ()).unwrap_err().to_string()
+    };
+    // A vehicle given twice, and a vehicle named like a flow's first vehicle.
+    let twice = ROU.replace(r#"<vehicle id="v1""#, r#"<vehicle id="v0""#);
+    let e = build(&twice);
+    assert!(e.contains("duplicate vehicle id `v0`"), "{e}");
+    let clash = ROU.replace(r#"<vehicle id="v1""#, r#"<vehicle id="f.3""#);
+    let e = build(&clash);
+    assert!(e.contains("duplicate vehicle id `f.3`"), "{e}");
+}
+
+#[test]
 fn truncated_and_non_xml_files_are_clear_errors() {
     for cut in [NET.len() / 3, NET.len() / 2, NET.len() - 10] {
         let e = import_net("t.net.xml", &NET[..cut]).expect_err("refused");
