@@ -70,8 +70,31 @@ def heuristic_actions(action_pheromone, action_mask, active, neutral_action):
     lower index); the neutral action for empty slots and slots with no legal action.
     Works on ``Env`` (``[S, A]``) and ``VecEnv`` (``[K, S, A]``) arrays; returns int64.
     """
+    import operator
+
     import numpy as np
 
+    action_pheromone = np.asarray(action_pheromone)
+    action_mask = np.asarray(action_mask)
+    active = np.asarray(active)
+    # The same [.., S, A] shape for the two per-action arrays and [.., S] for `active`:
+    # numpy would otherwise broadcast one copy's values over all copies without a word.
+    if action_pheromone.ndim < 2 or action_pheromone.shape != action_mask.shape:
+        raise ValueError(
+            "action_pheromone and action_mask must have the same shape [S, A] or [K, S, A], "
+            f"got {list(action_pheromone.shape)} and {list(action_mask.shape)}"
+        )
+    if active.shape != action_mask.shape[:-1]:
+        raise ValueError(
+            f"active must have shape {list(action_mask.shape[:-1])} (the masks' without A), "
+            f"got {list(active.shape)}"
+        )
+    try:
+        neutral_action = operator.index(neutral_action)
+    except TypeError:
+        raise TypeError(f"neutral_action must be an integer, got {type(neutral_action).__name__}") from None
+    if not 0 <= neutral_action < action_mask.shape[-1]:
+        raise ValueError(f"neutral_action must be in 0..{action_mask.shape[-1] - 1}, got {neutral_action}")
     legal = action_mask.astype(bool)
     values = np.where(legal, action_pheromone, -np.inf)
     best = np.argmax(values, axis=-1)

@@ -235,6 +235,24 @@ def test_heuristic_actions_matches_masked_argmax():
     assert pherl.heuristic_actions(ph, mask, ~active, 0).tolist() == [0, 0, 0]
 
 
+def test_heuristic_actions_refuses_mismatched_arrays():
+    v = pherl.VecEnv(SMALL["intersection"], 2)
+    v.reset()
+    ok = pherl.heuristic_actions(v.action_pheromone, v.action_mask, v.active, v.neutral_action)
+    assert ok.shape == v.active.shape
+    # One copy's pheromone against both copies' masks: refused, not broadcast.
+    with pytest.raises(ValueError, match="the same shape"):
+        pherl.heuristic_actions(v.action_pheromone[0], v.action_mask, v.active, 1)
+    with pytest.raises(ValueError, match="active must have shape"):
+        pherl.heuristic_actions(v.action_pheromone, v.action_mask, v.active[0], 1)
+    with pytest.raises(TypeError, match="neutral_action must be an integer"):
+        pherl.heuristic_actions(v.action_pheromone, v.action_mask, v.active, None)
+    with pytest.raises(ValueError, match="neutral_action must be in"):
+        pherl.heuristic_actions(v.action_pheromone, v.action_mask, v.active, 7)
+    # Lists work like arrays.
+    assert pherl.heuristic_actions([[0.1, 0.5]], [[1, 1]], [True], 0).tolist() == [1]
+
+
 def test_vec_env_steps_in_a_forked_child():
     """multiprocessing forks by default on Linux: a VecEnv with helper threads, inherited
     by a child, steps there (on new helpers) exactly as in the parent and drops cleanly,
