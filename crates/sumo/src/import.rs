@@ -133,6 +133,12 @@ pub fn import_net(name: &str, text: &str) -> Result<Imported> {
                     }
                 };
                 let id = el.req("id")?.to_string();
+                warn_unmodelled(
+                    &el,
+                    &format!("junction `{id}`"),
+                    &[("rightOfWay", &["default"]), ("keepClear", &["1", "true"])],
+                    &mut warnings,
+                );
                 let has_int = el.opt("intLanes").is_some_and(|s| !s.trim().is_empty());
                 if let Some(r) = rule
                     && has_int
@@ -157,6 +163,19 @@ pub fn import_net(name: &str, text: &str) -> Result<Imported> {
                         );
                     }
                 } else {
+                    warn_unmodelled(
+                        &el,
+                        &format!("connection {from} -> {}", el.opt("to").unwrap_or("?")),
+                        &[
+                            ("pass", &["0", "false"]),
+                            ("keepClear", &["1", "true"]),
+                            ("contPos", &["-1"]),
+                            ("visibility", &["4.5"]),
+                            ("uncontrolled", &["0", "false"]),
+                            ("indirect", &["0", "false"]),
+                        ],
+                        &mut warnings,
+                    );
                     conns.push(el);
                 }
             }
@@ -334,6 +353,17 @@ fn read_edge(el: &El, warnings: &mut Vec<String>) -> Result<EdgeDesc> {
         match l.tag() {
             "lane" => {
                 check_lane_classes(&l)?;
+                warn_unmodelled(
+                    &l,
+                    &format!("lane `{}`", l.opt("id").unwrap_or("?")),
+                    &[
+                        ("changeLeft", &["all"]),
+                        ("changeRight", &["all"]),
+                        ("endOffset", &["0", "0.0", "0.00"]),
+                        ("acceleration", &["0", "false"]),
+                    ],
+                    warnings,
+                );
                 lanes.push((
                     l.opt_u32("index")?.unwrap_or(lanes.len() as u32),
                     l.req_f64("speed")?,
@@ -603,6 +633,40 @@ pub fn import_routes(name: &str, text: &str, file: &mut NetworkFile) -> Result<V
     Ok(warnings)
 }
 
+/// Warns of each attribute in `attrs` that `el` sets to other than SUMO's default (the
+/// `(name, defaults)` pairs; an empty list: any value): SUMO drives differently with it,
+/// pherl does not model it, and a silent drop would hide that.
+fn warn_unmodelled(el: &El, what: &str, attrs: &[(&str, &[&str])], warnings: &mut Vec<String>) {
+    for (name, defaults) in attrs {
+        if let Some(v) = el.opt(name)
+            && !defaults.contains(&v.trim())
+        {
+            warnings.push(format!(
+                "{what} (line {}): {name}=\"{v}\" is not modelled by pherl and is ignored",
+                el.line()
+            ));
+        }
+    }
+}
+
+/// vType attributes that change how SUMO drives and that pherl's models do not have:
+/// the action step, emergency braking, junction-model impatience and foe-ignoring, and
+/// LC2013's lane-change eagerness parameters.
+const VTYPE_UNMODELLED: [(&str, &[&str]); 12] = [
+    ("actionStepLength", &["1", "1.0", "1.00"]),
+    ("emergencyDecel", &[]),
+    ("apparentDecel", &[]),
+    ("impatience", &["0", "0.0", "0.00"]),
+    ("jmIgnoreFoeProb", &["0", "0.0", "0.00"]),
+    ("jmIgnoreFoeSpeed", &[]),
+    ("jmIgnoreKeepClearTime", &["-1"]),
+    ("jmDriveAfterRedTime", &["-1"]),
+    ("lcStrategic", &["1", "1.0", "1.00"]),
+    ("lcCooperative", &["1", "1.0", "1.00"]),
+    ("lcSpeedGain", &["1", "1.0", "1.00"]),
+    ("lcKeepRight", &["1", "1.0", "1.00"]),
+];
+
 fn read_vtype(el: &El, warnings: &mut Vec<String>) -> Result<TypeDesc> {
     let id = el.req("id")?.to_string();
     if let Some(c) = el.opt("vClass")
@@ -617,6 +681,7 @@ fn read_vtype(el: &El, warnings: &mut Vec<String>) -> Result<TypeDesc> {
             "carFollowModel=\"{m}\": pherl's car-following model is Krauss"
         )));
     }
+    warn_unmodelled(el, &format!("vType `{id}`"), &VTYPE_UNMODELLED, warnings);
     if let Some(m) = el.opt("laneChangeModel")
         && m != "LC2013"
     {

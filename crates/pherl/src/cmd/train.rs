@@ -224,10 +224,34 @@ fn check_resume(
             structural.join(", ")
         );
     }
-    let steps = serde_json::from_str::<serde_json::Value>(&state.state_json)
-        .ok()
-        .and_then(|v| v["steps"].as_u64())
-        .map_or("?".to_string(), |s| s.to_string());
+    let run_state = serde_json::from_str::<serde_json::Value>(&state.state_json).ok();
+    let done_steps = run_state.as_ref().and_then(|v| v["steps"].as_u64());
+    let stopped_early = run_state
+        .as_ref()
+        .is_some_and(|v| v["stopped_early"].as_bool() == Some(true));
+    let budget = resolved.learn.as_ref().map_or(0, |l| l.total_steps);
+    // A finished run trains no further iteration: accepting the change would record it in
+    // run.yaml while the checkpoint keeps the old settings, and both later resumes (with
+    // the old config or the new) would then be refused.
+    if stopped_early || done_steps.is_some_and(|s| s >= budget) {
+        bail!(
+            "{}: the run is finished ({}); nothing more would train, so the {} changed key(s) \
+             are not applied:\n{listing}\n({}start a new --out for the new settings)",
+            args.out.display(),
+            if stopped_early {
+                "it stopped early".to_string()
+            } else {
+                format!("{} of {budget} agent-steps", done_steps.unwrap_or(0))
+            },
+            differences.len(),
+            if stopped_early {
+                ""
+            } else {
+                "raise --steps to continue it with them, or "
+            }
+        );
+    }
+    let steps = done_steps.map_or("?".to_string(), |s| s.to_string());
     let record = format!(
         "resumed with --force at agent-step {steps} (checkpoint), {} changed key(s):\n{listing}\n",
         differences.len()

@@ -596,6 +596,53 @@ fn resume_refuses_changed_settings_naming_them_unless_forced() {
             .contains("batch_size: 64")
     );
 
+    // A forced change on a finished run (no new iteration would run) is refused, and
+    // run.yaml and the log stay as they were: accepting it left a folder that neither the
+    // old nor the new config could resume.
+    let (yaml_before, log_before) = (
+        std::fs::read_to_string(out.join("run.yaml")).unwrap(),
+        std::fs::read_to_string(out.join("config-changes.log")).unwrap(),
+    );
+    let late = write(
+        &dir,
+        "late.yaml",
+        &std::fs::read_to_string(&batch)
+            .unwrap()
+            .replace("evaporation: 0.9", "evaporation: 0.7"),
+    );
+    let late_s = late.to_str().unwrap();
+    let finished = pherl(&[
+        "train", late_s, "--out", out_s, "--steps", "1200", "--force",
+    ]);
+    assert_refused(
+        &finished,
+        &[
+            "the run is finished",
+            "scenario.pheromone.evaporation",
+            "--steps",
+        ],
+        "forced change on a finished run",
+    );
+    assert_eq!(
+        std::fs::read_to_string(out.join("run.yaml")).unwrap(),
+        yaml_before
+    );
+    assert_eq!(
+        std::fs::read_to_string(out.join("config-changes.log")).unwrap(),
+        log_before
+    );
+    assert_ok(
+        &pherl(&[
+            "train",
+            batch.to_str().unwrap(),
+            "--out",
+            out_s,
+            "--steps",
+            "1200",
+        ]),
+        "the recorded config still resumes",
+    );
+
     // What the checkpoint's tensors depend on cannot change, even forced.
     let hidden = write(
         &dir,

@@ -36,6 +36,41 @@ fn the_fixture_imports_with_its_demand() {
 }
 
 #[test]
+fn attributes_that_change_sumos_driving_are_warned_of_not_dropped() {
+    let net = NET.replace(
+        r#"<connection from="west_in" to="east_out" fromLane="0" toLane="0""#,
+        r#"<connection from="west_in" to="east_out" fromLane="0" toLane="0" pass="1""#,
+    );
+    let imp = import_net("i.net.xml", &net).unwrap();
+    assert!(
+        imp.warnings
+            .iter()
+            .any(|w| w.contains("connection west_in -> east_out") && w.contains("pass=\"1\"")),
+        "{:?}",
+        imp.warnings
+    );
+    // SUMO's default value is no change and no warning.
+    let same = NET.replace(
+        r#"<connection from="west_in" to="east_out" fromLane="0" toLane="0""#,
+        r#"<connection from="west_in" to="east_out" fromLane="0" toLane="0" pass="0""#,
+    );
+    assert!(import_net("i.net.xml", &same).unwrap().warnings.is_empty());
+    let mut imp = import_net("i.net.xml", NET).unwrap();
+    let rou = ROU.replace(
+        r#"speedDev="0"/>"#,
+        r#"speedDev="0" actionStepLength="2" lcStrategic="0"/>"#,
+    );
+    let w = import_routes("i.rou.xml", &rou, &mut imp.file).unwrap();
+    for attr in ["actionStepLength=\"2\"", "lcStrategic=\"0\""] {
+        assert!(
+            w.iter()
+                .any(|m| m.contains("vType `car`") && m.contains(attr) && m.contains("ignored")),
+            "{attr}: {w:?}"
+        );
+    }
+}
+
+#[test]
 fn repeated_vehicle_ids_are_refused_as_sumo_does() {
     let build = |rou: &str| {
         let mut imp = import_net("i.net.xml", NET).unwrap();
