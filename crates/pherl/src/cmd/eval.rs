@@ -80,6 +80,12 @@ pub(crate) fn read_protocol(
             policy.name()
         );
     }
+    if checkpoint.is_some() && !policy.is_learned() {
+        bail!(
+            "--checkpoint is for the learned policies (irl, perl); --policy {} takes none",
+            policy.name()
+        );
+    }
     if let Some(dir) = checkpoint
         && !dir.is_dir()
     {

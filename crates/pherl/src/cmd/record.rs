@@ -35,13 +35,36 @@ pub fn parse_policy(name: &str) -> Result<PolicyKind> {
     })
 }
 
+/// The `KEY=VALUE` parts of a `--trial` (a trailing comma allowed), each key at most once:
+/// `vehicles=5,vehicles=6` is an error, not the last one winning.
+pub fn trial_parts(text: &str) -> Result<Vec<&str>> {
+    let parts: Vec<&str> = text
+        .trim()
+        .trim_end_matches(',')
+        .split(',')
+        .map(str::trim)
+        .collect();
+    let mut seen = Vec::new();
+    for part in &parts {
+        if part.is_empty() {
+            bail!("--trial: an empty part in `{text}` (write KEY=VALUE,KEY=VALUE)");
+        }
+        let key = part.split_once('=').map_or(*part, |(k, _)| k.trim());
+        if seen.contains(&key) {
+            bail!("--trial: `{key}` is given twice in `{text}`");
+        }
+        seen.push(key);
+    }
+    Ok(parts)
+}
+
 /// Parses `--trial`: an index into the protocol's grid, or `vehicles=N,depart_speed=V`.
 pub fn parse_trial(text: &str) -> Result<TrialChoice> {
     if let Ok(k) = text.trim().parse::<usize>() {
         return Ok(TrialChoice::Index(k));
     }
     let (mut vehicles, mut speed) = (None, None);
-    for part in text.split(',').map(str::trim).filter(|p| !p.is_empty()) {
+    for part in trial_parts(text)? {
         let Some((key, value)) = part.split_once('=') else {
             bail!("--trial: expected KEY=VALUE in `{part}` (or a trial index)");
         };

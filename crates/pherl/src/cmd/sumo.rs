@@ -194,7 +194,7 @@ fn read(p: &Path) -> Result<String> {
 pub fn scenario(config: &Path, trial: Option<&str>, set: &[String]) -> Result<ScenarioConfig> {
     let mut cfg = RunConfig::read(config)?.scenario;
     if let Some(t) = trial {
-        for part in t.split(',').map(str::trim).filter(|s| !s.is_empty()) {
+        for part in crate::cmd::record::trial_parts(t)? {
             let Some((k, v)) = part.split_once('=') else {
                 bail!("--trial: expected KEY=VALUE, got `{part}`");
             };

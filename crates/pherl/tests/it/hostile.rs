@@ -843,6 +843,55 @@ fn an_output_that_is_an_input_or_another_output_is_refused_and_the_file_kept() {
     assert!(!dir.join("x.ndjson").exists());
 }
 
+#[test]
+fn flags_that_would_be_ignored_or_overridden_are_refused() {
+    let dir = scratch("flags");
+    let d = dir.to_str().unwrap();
+    let out = format!("{d}/r.ndjson");
+    for (args, says) in [
+        (
+            vec![
+                "eval",
+                "configs/highway.yaml",
+                "--policy",
+                "builtin",
+                "--checkpoint",
+                d,
+            ],
+            "--checkpoint is for the learned policies",
+        ),
+        (
+            vec![
+                "record",
+                "configs/highway.yaml",
+                "--policy",
+                "builtin",
+                "--out",
+                &out,
+                "--trial",
+                "vehicles=5,vehicles=6,depart_speed=3",
+            ],
+            "`vehicles` is given twice",
+        ),
+        (
+            vec![
+                "record",
+                "configs/highway.yaml",
+                "--policy",
+                "builtin",
+                "--out",
+                &out,
+                "--trial",
+                "vehicles=5,,depart_speed=3",
+            ],
+            "an empty part",
+        ),
+    ] {
+        refused_quickly(&args, &[says]);
+    }
+    assert!(!dir.join("r.ndjson").exists());
+}
+
 // ---------------------------------------------------------------------------------------
 // Finding 8: damaged or crafted policy files.
 
