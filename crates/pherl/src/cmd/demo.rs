@@ -115,6 +115,9 @@ pub fn run(path: &Path) -> Result<()> {
             .zone
             .resolve_in(&graph, &format!("deposits[{i}].zone"))
             .context("deposits")?;
+        if let Some((j, v)) = p.features.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+            bail!("deposits[{i}].features[{j}]: must be a finite number, got {v}");
+        }
         if p.features.len() != features.len() {
             bail!(
                 "deposits[{i}].features: expected {} values (one per feature), got {}",

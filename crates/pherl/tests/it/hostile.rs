@@ -272,6 +272,11 @@ fn demo_refuses_huge_sizes_before_allocating() {
             "graph: {zones: 2}\ndeposits: [{zone: 0, agents: 4000000000, features: [1]}]\n",
             "deposits[0].agents",
         ),
+        // Refused before the run starts (it failed after printing the first field).
+        (
+            "graph: {zones: 2}\ndeposits: [{zone: 0, agents: 1, features: [.nan]}]\n",
+            "deposits[0].features[0]: must be a finite number",
+        ),
     ]
     .iter()
     .enumerate()
