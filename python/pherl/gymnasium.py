@@ -105,7 +105,8 @@ class SlotVectorEnv(VectorEnv):
         return None
 
     def close_extras(self, **kwargs):
-        pass
+        # Ends the helper threads; `reset` / `step` raise afterwards.
+        self._venv.close()
 
     def __reduce__(self):
         v = self._venv

@@ -122,7 +122,8 @@ class PherlParallelEnv(ParallelEnv):
         return None
 
     def close(self):
-        pass
+        """Closes the underlying env: ``reset`` / ``step`` raise afterwards."""
+        self._core.env.close()
 
     # -- pherl extras ------------------------------------------------------------------
     @property

@@ -290,3 +290,51 @@ def test_vec_env_steps_in_a_forked_child():
     _, status = os.waitpid(pid, 0)
     assert os.WIFEXITED(status) and os.WEXITSTATUS(status) == 0, status
     assert child == run()
+
+
+def _vecenv_threads():
+    """The names of this process's helper threads of VecEnv (Linux's /proc)."""
+    import os
+
+    tasks = os.listdir("/proc/self/task")
+    names = []
+    for t in tasks:
+        try:
+            with open(f"/proc/self/task/{t}/comm") as f:
+                names.append(f.read().strip())
+        except FileNotFoundError:  # a thread that ended meanwhile
+            pass
+    return [n for n in names if n.startswith("pherl-vecenv")]
+
+
+def test_close_ends_the_threads_and_later_calls_raise():
+    before = len(_vecenv_threads())
+    with pherl.VecEnv(SMALL["intersection"], 4, threads=2) as v:
+        v.reset()
+        v.step(np.zeros((4, v.num_slots), np.int64))
+        assert not v.closed
+        assert len(_vecenv_threads()) == before + 1
+    assert v.closed
+    assert len(_vecenv_threads()) == before
+    for call in (lambda: v.reset(), lambda: v.step(np.zeros((4, v.num_slots), np.int64))):
+        with pytest.raises(RuntimeError, match="the env is closed"):
+            call()
+    v.close()  # twice is fine
+    e = pherl.Env(SMALL["highway"])
+    e.close()
+    with pytest.raises(RuntimeError, match="the env is closed"):
+        e.reset(0)
+    # The adapters close what they wrap.
+    from pherl.gymnasium import SlotVectorEnv
+    from pherl.pettingzoo import parallel_env
+
+    p = parallel_env(SMALL["highway"])
+    p.reset(seed=0)
+    p.close()
+    with pytest.raises(RuntimeError, match="the env is closed"):
+        p.reset(seed=0)
+    g = SlotVectorEnv(SMALL["intersection"], copies=2)
+    g.reset(seed=0)
+    g.close()
+    with pytest.raises(RuntimeError, match="the env is closed"):
+        g.reset(seed=0)

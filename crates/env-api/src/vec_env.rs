@@ -240,6 +240,12 @@ impl<E: MultiAgentEnv> VecEnv<E> {
         &mut self.envs
     }
 
+    /// Ends the helper threads (joining them); later steps run on the caller's thread, with
+    /// the same results. For bindings whose users release resources explicitly.
+    pub fn stop_threads(&mut self) {
+        self.workers = None;
+    }
+
     /// Resets every copy to a fresh episode.
     pub fn reset(&mut self) {
         self.advance(None);

@@ -144,6 +144,12 @@ pub struct Env {
     /// Per slot: whether its rows are non-zero in the arrays.
     live: Vec<bool>,
     started: bool,
+    closed: bool,
+}
+
+/// The error of a method called after `close()`.
+fn closed_err() -> PyErr {
+    PyRuntimeError::new_err("the env is closed (close() was called); make a new one")
 }
 
 #[pymethods]
@@ -170,11 +176,36 @@ impl Env {
             spec,
             env,
             started: false,
+            closed: false,
         })
+    }
+
+    /// Marks the env closed: `reset` and `step` raise afterwards (it holds no threads).
+    fn close(&mut self) {
+        self.closed = true;
+    }
+
+    /// Whether `close()` was called.
+    #[getter]
+    fn closed(&self) -> bool {
+        self.closed
+    }
+
+    fn __enter__(slf: Py<Self>) -> Py<Self> {
+        slf
+    }
+
+    #[pyo3(signature = (*_args))]
+    fn __exit__(&mut self, _args: &Bound<'_, pyo3::types::PyTuple>) -> bool {
+        self.close();
+        false
     }
 
     /// Starts an episode from `seed` and overwrites the arrays.
     fn reset(&mut self, py: Python<'_>, seed: u64) -> PyResult<()> {
+        if self.closed {
+            return Err(closed_err());
+        }
         let Env {
             env,
             out,
@@ -195,6 +226,9 @@ impl Env {
     /// Executes one action per slot (integers, shape `[num_slots]`; inactive slots'
     /// entries are ignored but must be in range) and overwrites the arrays.
     fn step(&mut self, py: Python<'_>, actions: &Bound<'_, PyAny>) -> PyResult<()> {
+        if self.closed {
+            return Err(closed_err());
+        }
         if !self.started {
             return Err(PyRuntimeError::new_err("call reset(seed) before step()"));
         }
@@ -360,6 +394,7 @@ pub struct VecEnv {
     /// Per copy and slot: whether its rows are non-zero in the arrays.
     live: Vec<bool>,
     started: bool,
+    closed: bool,
 }
 
 fn resolve_threads(threads: usize, copies: usize) -> usize {
@@ -414,6 +449,7 @@ impl VecEnv {
             spec,
             venv,
             started: false,
+            closed: false,
         })
     }
 
@@ -422,6 +458,9 @@ impl VecEnv {
     /// without, every copy starts its next episode under the current base seed.
     #[pyo3(signature = (seed=None))]
     fn reset(&mut self, py: Python<'_>, seed: Option<u64>) -> PyResult<()> {
+        if self.closed {
+            return Err(closed_err());
+        }
         if let Some(s) = seed {
             self.venv = pherl_env::make_vec_env(&self.cfg, self.copies, s, self.threads)
                 .map_err(env_err)?;
@@ -451,6 +490,9 @@ impl VecEnv {
     /// `[K * num_slots]`); a copy whose episode ended in the previous step is reset
     /// instead (its actions ignored, `just_reset[i]` true).
     fn step(&mut self, py: Python<'_>, actions: &Bound<'_, PyAny>) -> PyResult<()> {
+        if self.closed {
+            return Err(closed_err());
+        }
         if !self.started {
             return Err(PyRuntimeError::new_err("call reset() before step()"));
         }
@@ -556,6 +598,30 @@ impl VecEnv {
     #[getter]
     fn threads(&self) -> usize {
         self.threads
+    }
+
+    /// Ends the helper threads (joined here) and marks the env closed: `reset` and `step`
+    /// raise afterwards. Also on leaving a `with` block.
+    fn close(&mut self, py: Python<'_>) {
+        let venv = &mut self.venv;
+        py.detach(|| venv.stop_threads());
+        self.closed = true;
+    }
+
+    /// Whether `close()` was called.
+    #[getter]
+    fn closed(&self) -> bool {
+        self.closed
+    }
+
+    fn __enter__(slf: Py<Self>) -> Py<Self> {
+        slf
+    }
+
+    #[pyo3(signature = (*_args))]
+    fn __exit__(&mut self, py: Python<'_>, _args: &Bound<'_, pyo3::types::PyTuple>) -> bool {
+        self.close(py);
+        false
     }
     #[getter]
     fn seed(&self) -> u64 {
