@@ -163,6 +163,35 @@ pub struct FlowDesc {
     pub pos: Option<f64>,
 }
 
+/// `text` with each `PREFIX N` (`vehicle type 1`, `departure 2`, `route 0`: the
+/// simulator's indices) replaced by `WORD \`NAME\`` with the file's name of that index.
+fn name_indices(text: &str, kinds: &[(&str, &str, &[&str])]) -> String {
+    let mut out = text.to_string();
+    for (prefix, word, names) in kinds {
+        let mut done = String::with_capacity(out.len());
+        let mut rest = out.as_str();
+        while let Some(at) = rest.find(prefix) {
+            let after = &rest[at + prefix.len()..];
+            let digits = after
+                .find(|c: char| !c.is_ascii_digit())
+                .unwrap_or(after.len());
+            let named = after[..digits]
+                .parse::<usize>()
+                .ok()
+                .and_then(|i| names.get(i));
+            done.push_str(&rest[..at]);
+            match named {
+                Some(n) => done.push_str(&format!("{word} `{n}`")),
+                None => done.push_str(&rest[at..at + prefix.len() + digits]),
+            }
+            rest = &after[digits..];
+        }
+        done.push_str(rest);
+        out = done;
+    }
+    out
+}
+
 /// The whole file.
 #[derive(Clone, Debug, PartialEq, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -323,7 +352,27 @@ impl NetworkFile {
                 "duplicate vehicle id `{dup}` (each vehicle, and each flow's `ID.k`, needs its own)"
             )));
         }
-        demand.validate(&network)?;
+        if let Err(e) = demand.validate(&network) {
+            // The simulator counts types, routes and departures; this file names them.
+            let types: Vec<&str> = if self.vehicle_types.is_empty() {
+                vec!["DEFAULT_VEHTYPE"]
+            } else {
+                self.vehicle_types.iter().map(|t| t.id.as_str()).collect()
+            };
+            let routes: Vec<&str> = self.routes.iter().map(|r| r.id.as_str()).collect();
+            let vehicles: Vec<&str> = names.iter().map(String::as_str).collect();
+            return Err(SumoError::Other(format!(
+                "traffic simulator: {}",
+                name_indices(
+                    &e.to_string(),
+                    &[
+                        ("vehicle type ", "vehicle type", &types),
+                        ("departure ", "vehicle", &vehicles),
+                        ("route ", "route", &routes),
+                    ],
+                )
+            )));
+        }
         Ok(Built {
             network,
             demand,

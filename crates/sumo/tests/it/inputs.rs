@@ -71,6 +71,15 @@ fn attributes_that_change_sumos_driving_are_warned_of_not_dropped() {
 }
 
 #[test]
+fn simulator_errors_name_the_files_types_and_vehicles() {
+    let mut imp = import_net("i.net.xml", NET).unwrap();
+    let rou = ROU.replace(r#"sigma="0.5""#, r#"sigma="2""#);
+    import_routes("i.rou.xml", &rou, &mut imp.file).unwrap();
+    let e = imp.file.build().map(|_| ()).unwrap_err().to_string();
+    assert!(e.contains("vehicle type `car`.sigma = 2"), "{e}");
+}
+
+#[test]
 fn repeated_vehicle_ids_are_refused_as_sumo_does() {
     let build = |rou: &str| {
         let mut imp = import_net("i.net.xml", NET).unwrap();
