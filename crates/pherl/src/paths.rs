@@ -20,6 +20,30 @@ fn identity(p: &Path) -> Option<PathBuf> {
     dir.canonicalize().ok().map(|d| d.join(name))
 }
 
+/// Refuses an output file path that cannot be written: a folder, or a file in a folder
+/// that does not exist, naming the flag.
+pub fn check_output_file(flag: &str, path: &Path) -> Result<()> {
+    if path.is_dir() {
+        bail!(
+            "{flag} {}: a folder; name the file to write (e.g. {})",
+            path.display(),
+            path.join("run.ndjson").display()
+        );
+    }
+    let dir = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => Path::new("."),
+    };
+    if !dir.is_dir() {
+        bail!(
+            "{flag} {}: its folder {} does not exist",
+            path.display(),
+            dir.display()
+        );
+    }
+    Ok(())
+}
+
 /// Refuses an output (`(flag, path)`) that is the same file as an input or as an earlier
 /// output, naming both flags.
 pub fn refuse_overwriting(inputs: &[(&str, &Path)], outputs: &[(&str, &Path)]) -> Result<()> {

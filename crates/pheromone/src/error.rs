@@ -164,11 +164,14 @@ pub(crate) fn check_range(name: &str, value: f32, min: f32, max: f32) -> Result<
     if value >= min && value <= max {
         Ok(())
     } else {
+        // Through the f32's shortest decimal, so that the message shows `-0.1` as written,
+        // not the `-0.10000000149011612` a plain widening prints.
+        let shown = |x: f32| x.to_string().parse().unwrap_or(f64::from(x));
         Err(PheromoneError::OutOfRange {
             name: name.to_string(),
-            value: f64::from(value),
-            min: f64::from(min),
-            max: f64::from(max),
+            value: shown(value),
+            min: shown(min),
+            max: shown(max),
         })
     }
 }

@@ -107,9 +107,13 @@ impl<'a> Check<'a> {
         Err(EnvError::invalid(self.key(key), range, fmt_num(v)))
     }
 
-    /// `v` is finite and in `range`.
+    /// `v` is finite and in `range`; an error shows `v` as written (`-0.1`, not the
+    /// `-0.10000000149011612` it widens to).
     pub(crate) fn f32(&self, key: &str, v: f32, range: Range) -> Result<(), EnvError> {
-        self.f64(key, f64::from(v), range)
+        if range.contains(f64::from(v)) {
+            return Ok(());
+        }
+        Err(EnvError::invalid(self.key(key), range, v))
     }
 
     /// `lo <= v <= hi`; `note` (if not empty) is shown after the range in errors.

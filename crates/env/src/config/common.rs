@@ -240,7 +240,7 @@ impl RewardProfile {
 }
 
 pub(crate) fn check_reward_value(c: &Check, key: &str, v: f32) -> Result<(), EnvError> {
-    c.f64(key, f64::from(v), Range::closed(-1e6, 1e6))
+    c.f32(key, v, Range::closed(-1e6, 1e6))
 }
 
 pub(crate) fn check_common(c: &Check, max_steps: u32, step_length: f64) -> Result<(), EnvError> {

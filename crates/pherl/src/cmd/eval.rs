@@ -89,6 +89,12 @@ pub(crate) fn read_protocol(
     if let Some(dir) = checkpoint
         && !dir.is_dir()
     {
+        if dir.exists() {
+            bail!(
+                "--checkpoint {}: a file; give the folder `pherl train --out` wrote",
+                dir.display()
+            );
+        }
         bail!("--checkpoint {}: no such folder", dir.display());
     }
     Ok(protocol)

@@ -126,6 +126,12 @@ pub fn run(args: RecordArgs<'_>) -> Result<()> {
         None => TrialChoice::AsConfigured,
     };
     let protocol = read_protocol(args.config, policy, args.checkpoint, run_protocol)?;
+    // Both outputs must be writable files before the episode runs (a bad --html failed
+    // only after the recording was written).
+    for (flag, path) in std::iter::once(("--out", args.out)).chain(args.html.map(|h| ("--html", h)))
+    {
+        crate::paths::check_output_file(flag, path)?;
+    }
     let req = RecordRequest {
         scenario: args.scenario,
         method: policy,

@@ -361,9 +361,13 @@ fn record_rejects_bad_policies_and_trials_clearly() {
         ),
         (vec!["--policy", "heuristic", "--trial", "99"], "trial"),
     ] {
+        // A writable --out: every case is refused before anything is written.
+        let dir = std::env::temp_dir().join(format!("pherl-cli-record-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let out_path = dir.join("x.ndjson");
         let mut a = vec!["record", cfg];
         a.extend(args);
-        a.extend(["--out", "/nonexistent-dir/x.ndjson"]);
+        a.extend(["--out", out_path.to_str().unwrap()]);
         let out = pherl(&a);
         assert!(!out.status.success(), "{a:?}");
         let err = String::from_utf8_lossy(&out.stderr);
@@ -371,5 +375,6 @@ fn record_rejects_bad_policies_and_trials_clearly() {
             err.contains(want) && !err.contains("panicked"),
             "{a:?}: {err}"
         );
+        assert!(!out_path.exists(), "{a:?} wrote {}", out_path.display());
     }
 }

@@ -891,9 +891,45 @@ fn flags_that_would_be_ignored_or_overridden_are_refused() {
             ],
             "an empty part",
         ),
+        (
+            vec![
+                "record",
+                "configs/highway.yaml",
+                "--policy",
+                "builtin",
+                "--out",
+                d,
+            ],
+            "a folder; name the file to write",
+        ),
+        (
+            vec![
+                "record",
+                "configs/highway.yaml",
+                "--policy",
+                "builtin",
+                "--out",
+                &out,
+                "--html",
+                "/nonexistent-pherl-dir/p.html",
+            ],
+            "its folder /nonexistent-pherl-dir does not exist",
+        ),
+        (
+            vec![
+                "eval",
+                "configs/highway.yaml",
+                "--policy",
+                "perl",
+                "--checkpoint",
+                "configs/highway.yaml",
+            ],
+            "a file; give the folder",
+        ),
     ] {
         refused_quickly(&args, &[says]);
     }
+    // Refused before the episode ran: no recording was written.
     assert!(!dir.join("r.ndjson").exists());
 }
 

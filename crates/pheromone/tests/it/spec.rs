@@ -67,6 +67,13 @@ fn field_config_description() {
             .contains("diffusion (k) = 2 is outside the allowed range [0, 1]"),
         "{err}"
     );
+    // An f32 is shown as written, not widened (-0.10000000149011612).
+    let c: FieldConfig = from_map(vec![("diffusion", -0.1f32)]).unwrap();
+    let err = Field::new(from_map(vec![("zones", 1u32)]).unwrap(), c, 0).unwrap_err();
+    assert!(
+        err.to_string().contains("diffusion (k) = -0.1 is outside"),
+        "{err}"
+    );
 }
 
 #[test]
