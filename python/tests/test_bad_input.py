@@ -217,14 +217,24 @@ def test_scenario_selection_errors():
 def test_vec_env_arguments():
     with pytest.raises(ValueError, match="copies must be in 1..=4096"):
         pherl.VecEnv(SMALL["grid"], 0)
-    with pytest.raises(OverflowError):
+    with pytest.raises(ValueError, match="copies must be in 1..=4096, got -1"):
         pherl.VecEnv(SMALL["grid"], -1)
+    with pytest.raises(ValueError, match="threads must be in 0..=1024"):
+        pherl.VecEnv(SMALL["grid"], 2, threads=-1)
+    with pytest.raises(ValueError, match=r"seed must be a whole number in 0..=18446744073709551615 .*got -1"):
+        pherl.VecEnv(SMALL["grid"], 2, seed=-1)
+    with pytest.raises(ValueError, match=rf"seed must be a whole number .*got {2**64}"):
+        pherl.Env(SMALL["grid"]).reset(2**64)
+    with pytest.raises(ValueError, match="episode must be a whole number"):
+        pherl.episode_seed(0, 0, -1)
+    with pytest.raises(IndexError, match="copy -1 out of range 0..2"):
+        pherl.VecEnv(SMALL["grid"], 2).stats(-1)
     # Valid on their own, too many slots together: refused before anything is allocated
     # (an allocation failure would abort the interpreter).
     huge = "kind: highway\nmax_agents: 100000\ndemand: {vehicles: 1}\n"
     with pytest.raises(pherl.ConfigError, match=r"4096 copies × 100000 agent slots each exceed"):
         pherl.VecEnv(huge, 4096, threads=1)
-    with pytest.raises(OverflowError):
+    with pytest.raises(ValueError, match="seed must be a whole number"):
         pherl.Env(SMALL["grid"]).reset(-1)
 
 

@@ -147,6 +147,23 @@ pub struct Env {
     closed: bool,
 }
 
+/// `v` (any Python int: arguments are taken as `i128`, so that a negative one is a
+/// `ValueError` naming the argument and its range, not pyo3's bare `OverflowError`) as a
+/// `u64`.
+fn uint(name: &str, v: i128) -> PyResult<u64> {
+    u64::try_from(v).map_err(|_| {
+        PyValueError::new_err(format!(
+            "{name} must be a whole number in 0..=18446744073709551615 (2**64 - 1), got {v}"
+        ))
+    })
+}
+
+/// [`uint`] for counts and indices.
+fn index(name: &str, v: i128) -> PyResult<usize> {
+    usize::try_from(uint(name, v)?)
+        .map_err(|_| PyValueError::new_err(format!("{name} is too large, got {v}")))
+}
+
 /// The error of a method called after `close()`.
 fn closed_err() -> PyErr {
     PyRuntimeError::new_err("the env is closed (close() was called); make a new one")
@@ -202,7 +219,8 @@ impl Env {
     }
 
     /// Starts an episode from `seed` and overwrites the arrays.
-    fn reset(&mut self, py: Python<'_>, seed: u64) -> PyResult<()> {
+    fn reset(&mut self, py: Python<'_>, seed: i128) -> PyResult<()> {
+        let seed = uint("seed", seed)?;
         if self.closed {
             return Err(closed_err());
         }
@@ -413,22 +431,23 @@ impl VecEnv {
     fn new(
         py: Python<'_>,
         config: &Bound<'_, PyAny>,
-        copies: usize,
-        threads: usize,
-        seed: u64,
+        copies: i128,
+        threads: i128,
+        seed: i128,
         scenario: Option<&str>,
         name: Option<String>,
     ) -> PyResult<Self> {
-        if copies == 0 || copies > 4096 {
+        if !(1..=4096).contains(&copies) {
             return Err(PyValueError::new_err(format!(
                 "copies must be in 1..=4096, got {copies}"
             )));
         }
-        if threads > 1024 {
+        if !(0..=1024).contains(&threads) {
             return Err(PyValueError::new_err(format!(
                 "threads must be in 0..=1024 (0: one per core, at most one per copy), got {threads}"
             )));
         }
+        let (copies, threads, seed) = (copies as usize, threads as usize, uint("seed", seed)?);
         let loaded = config::load(config, scenario)?;
         let nthreads = resolve_threads(threads, copies);
         let venv = pherl_env::make_vec_env(&loaded.cfg, copies, seed, nthreads).map_err(env_err)?;
@@ -457,7 +476,8 @@ impl VecEnv {
     /// counters restart (copy `i`'s episode `e` runs on `episode_seed(seed, i, e)`);
     /// without, every copy starts its next episode under the current base seed.
     #[pyo3(signature = (seed=None))]
-    fn reset(&mut self, py: Python<'_>, seed: Option<u64>) -> PyResult<()> {
+    fn reset(&mut self, py: Python<'_>, seed: Option<i128>) -> PyResult<()> {
+        let seed = seed.map(|s| uint("seed", s)).transpose()?;
         if self.closed {
             return Err(closed_err());
         }
@@ -542,12 +562,12 @@ impl VecEnv {
     }
 
     /// Trip records of copy `copy`'s current episode.
-    fn trip_records<'py>(&self, py: Python<'py>, copy: usize) -> PyResult<Bound<'py, PyDict>> {
+    fn trip_records<'py>(&self, py: Python<'py>, copy: i128) -> PyResult<Bound<'py, PyDict>> {
         trips_dict(py, self.copy(copy)?)
     }
 
     /// Counters of copy `copy`'s current episode.
-    fn stats<'py>(&self, py: Python<'py>, copy: usize) -> PyResult<Bound<'py, PyDict>> {
+    fn stats<'py>(&self, py: Python<'py>, copy: i128) -> PyResult<Bound<'py, PyDict>> {
         stats_dict(py, self.copy(copy)?)
     }
 
@@ -690,17 +710,24 @@ impl VecEnv {
 }
 
 impl VecEnv {
-    fn copy(&self, i: usize) -> PyResult<&ScenarioEnv> {
-        self.venv.envs().get(i).ok_or_else(|| {
-            PyIndexError::new_err(format!("copy {i} out of range 0..{}", self.copies))
-        })
+    fn copy(&self, i: i128) -> PyResult<&ScenarioEnv> {
+        usize::try_from(i)
+            .ok()
+            .and_then(|i| self.venv.envs().get(i))
+            .ok_or_else(|| {
+                PyIndexError::new_err(format!("copy {i} out of range 0..{}", self.copies))
+            })
     }
 }
 
 /// Seed of episode `episode` of copy `index` under `base_seed` (what `VecEnv` uses).
 #[pyfunction]
-fn episode_seed(base_seed: u64, index: usize, episode: u64) -> u64 {
-    pherl_env::episode_seed(base_seed, index, episode)
+fn episode_seed(base_seed: i128, index: i128, episode: i128) -> PyResult<u64> {
+    Ok(pherl_env::episode_seed(
+        uint("base_seed", base_seed)?,
+        self::index("index", index)?,
+        uint("episode", episode)?,
+    ))
 }
 
 #[pymodule]
