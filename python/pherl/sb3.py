@@ -13,6 +13,8 @@ ignored), which costs samples but biases nothing the policy controls.
 
 from __future__ import annotations
 
+import operator
+
 import numpy as np
 
 try:
@@ -45,7 +47,12 @@ class SB3VecEnv(_SB3VecEnv):
         return obs
 
     def step_async(self, actions):
-        self._actions = np.asarray(actions).reshape(self.num_envs)
+        a = np.asarray(actions)
+        if a.size != self.num_envs:
+            raise ValueError(
+                f"actions must have one entry per sub-env ({self.num_envs}), got shape {list(a.shape)}"
+            )
+        self._actions = a.reshape(self.num_envs)
 
     def step_wait(self):
         obs, rew, term, trunc, info = self.venv.step(self._actions)
@@ -60,11 +67,21 @@ class SB3VecEnv(_SB3VecEnv):
         return obs, rew.astype(np.float32), dones, infos
 
     def action_masks(self):
+        if self._infos is None:
+            raise RuntimeError("call reset() before action_masks()")
         m = self._infos["action_mask"].astype(bool)
         m[~self._infos["active"]] = True
         return m
 
     def seed(self, seed=None):
+        if seed is not None:
+            # Checked now, not at the next reset (which would fail at every reset after).
+            try:
+                seed = operator.index(seed)
+            except TypeError:
+                raise TypeError(f"seed must be an integer or None, got {type(seed).__name__}") from None
+            if not 0 <= seed < 2**64:
+                raise ValueError(f"seed must be in 0..2**64, got {seed}")
         self._next_seed = seed
         return [seed] * self.num_envs
 

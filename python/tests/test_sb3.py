@@ -1,0 +1,81 @@
+"""pherl.sb3's VecEnv. Stable-Baselines3 is not a test dependency (it needs torch, several
+GB), so without it a stand-in base class is installed under SB3's module name, as
+test_rllib.py does for Ray: the wrapper's own logic (same-step auto-reset, terminal
+observations, masks, seeding, argument checks) is what is tested here."""
+
+from __future__ import annotations
+
+import importlib
+import sys
+import types
+
+import numpy as np
+import pytest
+
+from pherl_cases import SMALL
+
+
+@pytest.fixture
+def sb3():
+    stubbed = []
+    try:
+        importlib.import_module("stable_baselines3.common.vec_env.base_vec_env")
+    except ImportError:
+        class VecEnv:  # the part of SB3's base class the wrapper relies on
+            def __init__(self, num_envs, observation_space, action_space):
+                self.num_envs = num_envs
+                self.observation_space = observation_space
+                self.action_space = action_space
+
+            def step(self, actions):
+                self.step_async(actions)
+                return self.step_wait()
+
+        names = [
+            "stable_baselines3",
+            "stable_baselines3.common",
+            "stable_baselines3.common.vec_env",
+            "stable_baselines3.common.vec_env.base_vec_env",
+        ]
+        for n in names:
+            sys.modules[n] = types.ModuleType(n)
+            stubbed.append(n)
+        sys.modules["stable_baselines3.common.vec_env.base_vec_env"].VecEnv = VecEnv
+    sys.modules.pop("pherl.sb3", None)
+    mod = importlib.import_module("pherl.sb3")
+    yield mod
+    sys.modules.pop("pherl.sb3", None)
+    for n in stubbed:
+        sys.modules.pop(n, None)
+
+
+def test_done_slots_report_their_terminal_observation(sb3):
+    env = sb3.SB3VecEnv(SMALL["highway"], copies=2, seed=0)
+    env.seed(3)
+    obs = env.reset()
+    assert obs.shape == (env.num_envs, env.observation_space.shape[0])
+    finished = 0
+    for _ in range(400):
+        masks = env.action_masks()
+        assert masks.shape == (env.num_envs, env.action_space.n) and masks.any(axis=1).all()
+        obs, rew, dones, infos = env.step(np.zeros(env.num_envs, np.int64))
+        for n in np.flatnonzero(dones):
+            finished += 1
+            assert "terminal_observation" in infos[n] and (obs[n] == 0).all()
+        if finished > 5:
+            break
+    assert finished > 5 and rew.dtype == np.float32
+
+
+def test_bad_calls_are_clear_errors(sb3):
+    env = sb3.SB3VecEnv(SMALL["highway"], copies=1)
+    with pytest.raises(RuntimeError, match=r"call reset\(\) before action_masks\(\)"):
+        env.action_masks()
+    with pytest.raises(ValueError, match="seed must be in 0..2"):
+        env.seed(-1)
+    env.reset()  # the refused seed left nothing behind
+    with pytest.raises(ValueError, match=rf"one entry per sub-env \({env.num_envs}\)"):
+        env.step_async(np.zeros(env.num_envs + 1, np.int64))
+    env.close()
+    with pytest.raises(RuntimeError, match="the env is closed"):
+        env.reset()
