@@ -1,6 +1,7 @@
 //! The step allocates nothing after warm-up (counting global allocator).
 
 use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 mod common;
@@ -10,16 +11,32 @@ use pherl_traffic::*;
 struct Counting;
 static ALLOCS: AtomicUsize = AtomicUsize::new(0);
 
+thread_local! {
+    /// Counting is on for the measuring thread only (the simulator steps on the caller's
+    /// thread): the test harness's own threads allocate whenever they like, which made a
+    /// process-wide count fail now and then (4 allocations in 200 grid steps, once in a CI
+    /// run; the same binary passes otherwise), as `crates/env/tests/no_alloc.rs` found.
+    static ON: Cell<bool> = const { Cell::new(false) };
+}
+
+fn counting() -> bool {
+    ON.try_with(Cell::get).unwrap_or(false)
+}
+
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, l: Layout) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::Relaxed);
+        if counting() {
+            ALLOCS.fetch_add(1, Ordering::Relaxed);
+        }
         unsafe { System.alloc(l) }
     }
     unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
         unsafe { System.dealloc(p, l) }
     }
     unsafe fn realloc(&self, p: *mut u8, l: Layout, n: usize) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::Relaxed);
+        if counting() {
+            ALLOCS.fetch_add(1, Ordering::Relaxed);
+        }
         unsafe { System.realloc(p, l, n) }
     }
 }
@@ -27,13 +44,16 @@ unsafe impl GlobalAlloc for Counting {
 #[global_allocator]
 static A: Counting = Counting;
 
+/// Allocations made by this thread while `f` runs.
 fn count(f: impl FnOnce()) -> usize {
     let before = ALLOCS.load(Ordering::SeqCst);
+    ON.set(true);
     f();
+    ON.set(false);
     ALLOCS.load(Ordering::SeqCst) - before
 }
 
-// One test function so that no other test thread allocates while counting.
+// One test function, counting its own thread only (see `ON`).
 #[test]
 fn step_does_not_allocate_after_warm_up() {
     assert!(
