@@ -293,29 +293,33 @@ def test_vec_env_steps_in_a_forked_child():
 
 
 def _vecenv_threads():
-    """The names of this process's helper threads of VecEnv (Linux's /proc)."""
+    """The thread ids of this process's VecEnv helper threads (Linux's /proc)."""
     import os
 
-    tasks = os.listdir("/proc/self/task")
-    names = []
-    for t in tasks:
+    tids = set()
+    for t in os.listdir("/proc/self/task"):
         try:
             with open(f"/proc/self/task/{t}/comm") as f:
-                names.append(f.read().strip())
+                if f.read().startswith("pherl-vecenv"):
+                    tids.add(t)
         except FileNotFoundError:  # a thread that ended meanwhile
             pass
-    return [n for n in names if n.startswith("pherl-vecenv")]
+    return tids
 
 
 def test_close_ends_the_threads_and_later_calls_raise():
-    before = len(_vecenv_threads())
+    import gc
+
+    gc.collect()  # other tests' envs may end their threads any time; ids, not counts
+    before = _vecenv_threads()
     with pherl.VecEnv(SMALL["intersection"], 4, threads=2) as v:
         v.reset()
         v.step(np.zeros((4, v.num_slots), np.int64))
         assert not v.closed
-        assert len(_vecenv_threads()) == before + 1
+        mine = _vecenv_threads() - before
+        assert len(mine) == 1, mine
     assert v.closed
-    assert len(_vecenv_threads()) == before
+    assert not (mine & _vecenv_threads()), "the helper thread outlived close()"
     for call in (lambda: v.reset(), lambda: v.step(np.zeros((4, v.num_slots), np.int64))):
         with pytest.raises(RuntimeError, match="the env is closed"):
             call()
