@@ -27,6 +27,18 @@ import numpy as np
 from ._pherl import Env, episode_seed
 
 
+def check_seed(seed) -> int:
+    """``seed`` as a Python int in ``0..2**64`` (numpy integers too), or a clear error; the
+    one check of every adapter's seed argument."""
+    try:
+        seed = operator.index(seed)
+    except TypeError:
+        raise TypeError(f"seed must be an integer or None, got {type(seed).__name__}") from None
+    if not 0 <= seed < 2**64:
+        raise ValueError(f"seed must be in 0..2**64, got {seed}")
+    return seed
+
+
 class SlotAgents:
     """One :class:`pherl.Env` seen as a dict of named agents."""
 
@@ -50,16 +62,13 @@ class SlotAgents:
         self._episode = 0
         self.episode_seed: int | None = None
         self.done = True
-        self.was_reset = False
 
     # -- episode seeds -----------------------------------------------------------------
     def next_seed(self, seed: int | None) -> int:
         """``seed`` itself; without one, episode ``e`` after the last explicit seed ``b``
         runs on ``episode_seed(b, 0, e)`` (an OS-random ``b`` when never seeded)."""
         if seed is not None:
-            seed = operator.index(seed)
-            if not 0 <= seed < 2**64:
-                raise ValueError(f"seed must be in 0..2**64, got {seed}")
+            seed = check_seed(seed)
             self._base_seed, self._episode = seed, 1
             return seed
         if self._base_seed is None:
@@ -104,11 +113,10 @@ class SlotAgents:
         rows = np.flatnonzero(self.env.active)
         _, obs, infos = self._rows(rows)
         self._set_agents()
-        self.was_reset = True
         return obs, infos
 
     def step(self, actions: dict):
-        if not self.was_reset:
+        if self.episode_seed is None:  # set by every reset
             raise RuntimeError("step() before reset(): call reset() first")
         if self.done:
             raise RuntimeError("the episode is over (no agents left); call reset() first")

@@ -32,13 +32,11 @@
 
 from __future__ import annotations
 
-import operator
-
 import numpy as np
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
-from ._agents import SlotAgents
+from ._agents import SlotAgents, check_seed
 from ._pherl import Env
 
 __all__ = ["PherlParallelEnv", "parallel_env"]
@@ -96,10 +94,7 @@ class PherlParallelEnv(ParallelEnv):
         if seed is not None:
             # Any integer (numpy's too), checked before the env resets; the spaces get
             # Python ints.
-            try:
-                seed = operator.index(seed)
-            except TypeError:
-                raise TypeError(f"seed must be an integer or None, got {type(seed).__name__}") from None
+            seed = check_seed(seed)
         obs, infos = self._core.reset(seed)
         if seed is not None:
             for s, a in enumerate(self.possible_agents):

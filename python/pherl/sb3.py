@@ -13,8 +13,6 @@ ignored), which costs samples but biases nothing the policy controls.
 
 from __future__ import annotations
 
-import operator
-
 import numpy as np
 
 try:
@@ -22,6 +20,7 @@ try:
 except ImportError as e:  # pragma: no cover - exercised only without SB3
     raise ImportError("pherl.sb3 needs Stable-Baselines3: pip install stable-baselines3") from e
 
+from ._agents import check_seed
 from .gymnasium import SlotVectorEnv
 
 __all__ = ["SB3VecEnv"]
@@ -76,12 +75,7 @@ class SB3VecEnv(_SB3VecEnv):
     def seed(self, seed=None):
         if seed is not None:
             # Checked now, not at the next reset (which would fail at every reset after).
-            try:
-                seed = operator.index(seed)
-            except TypeError:
-                raise TypeError(f"seed must be an integer or None, got {type(seed).__name__}") from None
-            if not 0 <= seed < 2**64:
-                raise ValueError(f"seed must be in 0..2**64, got {seed}")
+            seed = check_seed(seed)
         self._next_seed = seed
         return [seed] * self.num_envs
 

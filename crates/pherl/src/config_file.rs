@@ -1,5 +1,7 @@
 //! Reading YAML config files: once, bounded in size, from a regular file or a pipe, parsed
 //! with YAML 1.2 booleans only, into typed configs with one clear error naming the file.
+//! The other text inputs (recordings, network and SUMO files) are read the same way, at
+//! their own bound ([`read_data_text`]).
 //!
 //! Every subcommand reads its config through [`read_config_text`], so a character device
 //! (`/dev/zero`), a directory or a socket is refused before a byte is read, a file over

@@ -13,11 +13,15 @@ fn identity(p: &Path) -> Option<PathBuf> {
         return Some(c);
     }
     let name = p.file_name()?;
-    let dir = match p.parent() {
+    folder_of(p).canonicalize().ok().map(|d| d.join(name))
+}
+
+/// The folder a file path lies in (`.` for a bare name).
+fn folder_of(p: &Path) -> &Path {
+    match p.parent() {
         Some(d) if !d.as_os_str().is_empty() => d,
         _ => Path::new("."),
-    };
-    dir.canonicalize().ok().map(|d| d.join(name))
+    }
 }
 
 /// Refuses an output file path that cannot be written: a folder, or a file in a folder
@@ -25,15 +29,11 @@ fn identity(p: &Path) -> Option<PathBuf> {
 pub fn check_output_file(flag: &str, path: &Path) -> Result<()> {
     if path.is_dir() {
         bail!(
-            "{flag} {}: a folder; name the file to write (e.g. {})",
-            path.display(),
-            path.join("run.ndjson").display()
+            "{flag} {}: a folder; name the file to write in it",
+            path.display()
         );
     }
-    let dir = match path.parent() {
-        Some(d) if !d.as_os_str().is_empty() => d,
-        _ => Path::new("."),
-    };
+    let dir = folder_of(path);
     if !dir.is_dir() {
         bail!(
             "{flag} {}: its folder {} does not exist",

@@ -150,7 +150,7 @@ pub struct Env {
 /// `v` (any Python int: arguments are taken as `i128`, so that a negative one is a
 /// `ValueError` naming the argument and its range, not pyo3's bare `OverflowError`) as a
 /// `u64`.
-fn uint(name: &str, v: i128) -> PyResult<u64> {
+fn u64_arg(name: &str, v: i128) -> PyResult<u64> {
     u64::try_from(v).map_err(|_| {
         PyValueError::new_err(format!(
             "{name} must be a whole number in 0..=18446744073709551615 (2**64 - 1), got {v}"
@@ -158,9 +158,9 @@ fn uint(name: &str, v: i128) -> PyResult<u64> {
     })
 }
 
-/// [`uint`] for counts and indices.
-fn index(name: &str, v: i128) -> PyResult<usize> {
-    usize::try_from(uint(name, v)?)
+/// [`u64_arg`] for counts and indices.
+fn usize_arg(name: &str, v: i128) -> PyResult<usize> {
+    usize::try_from(u64_arg(name, v)?)
         .map_err(|_| PyValueError::new_err(format!("{name} is too large, got {v}")))
 }
 
@@ -220,7 +220,7 @@ impl Env {
 
     /// Starts an episode from `seed` and overwrites the arrays.
     fn reset(&mut self, py: Python<'_>, seed: i128) -> PyResult<()> {
-        let seed = uint("seed", seed)?;
+        let seed = u64_arg("seed", seed)?;
         if self.closed {
             return Err(closed_err());
         }
@@ -447,7 +447,7 @@ impl VecEnv {
                 "threads must be in 0..=1024 (0: one per core, at most one per copy), got {threads}"
             )));
         }
-        let (copies, threads, seed) = (copies as usize, threads as usize, uint("seed", seed)?);
+        let (copies, threads, seed) = (copies as usize, threads as usize, u64_arg("seed", seed)?);
         let loaded = config::load(config, scenario)?;
         let nthreads = resolve_threads(threads, copies);
         let venv = pherl_env::make_vec_env(&loaded.cfg, copies, seed, nthreads).map_err(env_err)?;
@@ -477,7 +477,7 @@ impl VecEnv {
     /// without, every copy starts its next episode under the current base seed.
     #[pyo3(signature = (seed=None))]
     fn reset(&mut self, py: Python<'_>, seed: Option<i128>) -> PyResult<()> {
-        let seed = seed.map(|s| uint("seed", s)).transpose()?;
+        let seed = seed.map(|s| u64_arg("seed", s)).transpose()?;
         if self.closed {
             return Err(closed_err());
         }
@@ -724,9 +724,9 @@ impl VecEnv {
 #[pyfunction]
 fn episode_seed(base_seed: i128, index: i128, episode: i128) -> PyResult<u64> {
     Ok(pherl_env::episode_seed(
-        uint("base_seed", base_seed)?,
-        self::index("index", index)?,
-        uint("episode", episode)?,
+        u64_arg("base_seed", base_seed)?,
+        usize_arg("index", index)?,
+        u64_arg("episode", episode)?,
     ))
 }
 

@@ -502,8 +502,15 @@ pub fn notes(ep: &Episode) -> Vec<String> {
     n
 }
 
-/// Writes the export of `ep` to `dir` (created if missing) with file stem `stem`.
+/// Writes the export of `ep` to `dir` (created if missing) with file stem `stem`, a plain
+/// file name: the files are `dir/stem.*`, so a stem with a path in it (`../../x`) is
+/// refused rather than written outside `dir`.
 pub fn export(ep: &Episode, dir: &Path, stem: &str) -> Result<ExportFiles> {
+    if stem.is_empty() || stem.contains(['/', '\\']) || stem == "." || stem == ".." {
+        return Err(SumoError::Other(format!(
+            "the file stem must be a plain file name without `/` (the files are DIR/STEM.*), got `{stem}`"
+        )));
+    }
     std::fs::create_dir_all(dir).map_err(|e| SumoError::io(dir, e))?;
     let layout = Layout::of(ep);
     let plain = plain_xml(&ep.network, ep.right_of_way(), &layout);

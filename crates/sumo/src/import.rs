@@ -359,7 +359,7 @@ fn read_edge(el: &El, warnings: &mut Vec<String>) -> Result<EdgeDesc> {
                     &[
                         ("changeLeft", &["all"]),
                         ("changeRight", &["all"]),
-                        ("endOffset", &["0", "0.0", "0.00"]),
+                        ("endOffset", &["0"]),
                         ("acceleration", &["0", "false"]),
                     ],
                     warnings,
@@ -634,12 +634,16 @@ pub fn import_routes(name: &str, text: &str, file: &mut NetworkFile) -> Result<V
 }
 
 /// Warns of each attribute in `attrs` that `el` sets to other than SUMO's default (the
-/// `(name, defaults)` pairs; an empty list: any value): SUMO drives differently with it,
-/// pherl does not model it, and a silent drop would hide that.
+/// `(name, defaults)` pairs, numbers compared as numbers, so `1.00` is `1`; an empty
+/// list: any value): SUMO drives differently with it, pherl does not model it, and a
+/// silent drop would hide that.
 fn warn_unmodelled(el: &El, what: &str, attrs: &[(&str, &[&str])], warnings: &mut Vec<String>) {
+    let same = |v: &str, d: &str| {
+        v == d || matches!((v.parse::<f64>(), d.parse::<f64>()), (Ok(a), Ok(b)) if a == b)
+    };
     for (name, defaults) in attrs {
         if let Some(v) = el.opt(name)
-            && !defaults.contains(&v.trim())
+            && !defaults.iter().any(|d| same(v.trim(), d))
         {
             warnings.push(format!(
                 "{what} (line {}): {name}=\"{v}\" is not modelled by pherl and is ignored",
@@ -653,18 +657,18 @@ fn warn_unmodelled(el: &El, what: &str, attrs: &[(&str, &[&str])], warnings: &mu
 /// the action step, emergency braking, junction-model impatience and foe-ignoring, and
 /// LC2013's lane-change eagerness parameters.
 const VTYPE_UNMODELLED: [(&str, &[&str]); 12] = [
-    ("actionStepLength", &["1", "1.0", "1.00"]),
+    ("actionStepLength", &["1"]),
     ("emergencyDecel", &[]),
     ("apparentDecel", &[]),
-    ("impatience", &["0", "0.0", "0.00"]),
-    ("jmIgnoreFoeProb", &["0", "0.0", "0.00"]),
+    ("impatience", &["0"]),
+    ("jmIgnoreFoeProb", &["0"]),
     ("jmIgnoreFoeSpeed", &[]),
     ("jmIgnoreKeepClearTime", &["-1"]),
     ("jmDriveAfterRedTime", &["-1"]),
-    ("lcStrategic", &["1", "1.0", "1.00"]),
-    ("lcCooperative", &["1", "1.0", "1.00"]),
-    ("lcSpeedGain", &["1", "1.0", "1.00"]),
-    ("lcKeepRight", &["1", "1.0", "1.00"]),
+    ("lcStrategic", &["1"]),
+    ("lcCooperative", &["1"]),
+    ("lcSpeedGain", &["1"]),
+    ("lcKeepRight", &["1"]),
 ];
 
 fn read_vtype(el: &El, warnings: &mut Vec<String>) -> Result<TypeDesc> {

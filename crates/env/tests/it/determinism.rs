@@ -127,14 +127,12 @@ fn too_many_slots_over_all_copies_are_refused_before_any_copy_is_built() {
     // vec_env::MAX_SLOTS; refused with a message naming the sizes, not an aborted
     // allocation.
     let big = cfg("kind: highway\nmax_agents: 100000\ndemand: {vehicles: 1}\n");
+    use pherl_env::vec_env::{MAX_SLOTS, check_size};
     let e = make_vec_env(&big, 4096, 0, 1).err().expect("refused");
     let m = e.to_string();
-    assert!(
-        m.contains("4096 copies × 100000 agent slots each exceed the 16777216"),
-        "{m}"
-    );
-    // At the bound itself, accepted (the check is `>`), as the sizes show.
-    use pherl_env::vec_env::{MAX_SLOTS, check_size};
+    let says = format!("4096 copies × 100000 agent slots each exceed the {MAX_SLOTS}");
+    assert!(m.contains(&says), "{m}");
+    // At the bound itself, accepted (the check is `>`).
     assert!(check_size(MAX_SLOTS / 4096, 4096).is_ok());
     assert!(check_size(MAX_SLOTS / 4096 + 1, 4096).is_err());
     assert!(check_size(usize::MAX, 2).is_err());

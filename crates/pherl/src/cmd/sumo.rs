@@ -88,12 +88,6 @@ pub fn run(what: SumoWhat) -> Result<()> {
             let cfg = scenario(&config, trial.as_deref(), &[])?;
             let ep = Episode::from_scenario(&cfg, seed)?;
             let stem = name.unwrap_or_else(|| ep.name.clone());
-            // The files are `--out/NAME.*`: a name with a path in it would write elsewhere.
-            if stem.is_empty() || stem.contains(['/', '\\']) || stem == "." || stem == ".." {
-                bail!(
-                    "--name must be a file name without `/` (the files are written into --out), got `{stem}`"
-                );
-            }
             let files = export::export(&ep, &out, &stem)?;
             println!(
                 "wrote {} ({} vehicles, seed {seed}):",

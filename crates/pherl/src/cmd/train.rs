@@ -234,21 +234,20 @@ fn check_resume(
     // run.yaml while the checkpoint keeps the old settings, and both later resumes (with
     // the old config or the new) would then be refused.
     if stopped_early || done_steps.is_some_and(|s| s >= budget) {
+        let (why, remedy) = if stopped_early {
+            ("it stopped early".to_string(), "")
+        } else {
+            (
+                format!("{} of {budget} agent-steps", done_steps.unwrap_or(0)),
+                "raise --steps to continue it with them, or ",
+            )
+        };
         bail!(
-            "{}: the run is finished ({}); nothing more would train, so the {} changed key(s) \
-             are not applied:\n{listing}\n({}start a new --out for the new settings)",
+            "{}: the run is finished ({why}); nothing more would train, so the {} changed \
+             key(s) are not applied:\n{listing}\n({remedy}start a new --out for the new \
+             settings)",
             args.out.display(),
-            if stopped_early {
-                "it stopped early".to_string()
-            } else {
-                format!("{} of {budget} agent-steps", done_steps.unwrap_or(0))
-            },
             differences.len(),
-            if stopped_early {
-                ""
-            } else {
-                "raise --steps to continue it with them, or "
-            }
         );
     }
     let steps = done_steps.map_or("?".to_string(), |s| s.to_string());

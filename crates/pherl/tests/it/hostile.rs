@@ -900,7 +900,7 @@ fn flags_that_would_be_ignored_or_overridden_are_refused() {
                 "--out",
                 d,
             ],
-            "a folder; name the file to write",
+            "a folder; name the file to write in it",
         ),
         (
             vec![

@@ -328,6 +328,18 @@ fn expect_unsupported(
 }
 
 #[test]
+fn export_refuses_a_stem_that_is_a_path() {
+    let ep = episode(&config("intersection"), 0);
+    let dir = scratch("stems");
+    for stem in ["../../escaped", "a/b", "", ".."] {
+        let e = pherl_sumo::export::export(&ep, &dir.join("out"), stem).unwrap_err();
+        assert!(e.to_string().contains("plain file name"), "{stem}: {e}");
+    }
+    // Nothing was written, not even the folder.
+    assert!(!dir.join("out").exists() && !dir.parent().unwrap().join("escaped.sumocfg").exists());
+}
+
+#[test]
 fn import_refuses_what_pherl_does_not_model_with_element_and_line() {
     let nc = netconvert();
     let ep = episode(&config("intersection"), 0);
