@@ -67,6 +67,7 @@ pub fn network(leg_length: f64, speed: f64) -> Result<(Network, Vec<Vec<EdgeId>>
         to: "main_out".into(),
         to_lane: 0,
         length: Some(CROSSING_LENGTH),
+        ..ConnectionDesc::new(from, 0, "main_out", 0)
     };
     // The ramp comes in from the lower left at 30°.
     let (rx, ry) = (-l * 0.75_f64.sqrt(), -l * 0.5);
@@ -83,6 +84,7 @@ pub fn network(leg_length: f64, speed: f64) -> Result<(Network, Vec<Vec<EdgeId>>
             edge("main_out", "M", "E", MAJOR_PRIORITY),
         ],
         connections: vec![conn("main_in"), conn("ramp_in")],
+        traffic_lights: vec![],
     };
     let net = Network::from_desc(&desc)?;
     let id = |n: &str| net.edge_by_name(n).expect("declared above");

@@ -115,10 +115,11 @@ impl Layout {
     }
 }
 
-/// SUMO's junction type for a pherl right-of-way rule.
+/// SUMO's junction type for a pherl right-of-way rule (`Network`, per-link rows, has
+/// none: [`export`] refuses such networks; `priority` is netconvert's default).
 pub fn junction_type(rule: RightOfWay) -> &'static str {
     match rule {
-        RightOfWay::Priority => "priority",
+        RightOfWay::Priority | RightOfWay::Network => "priority",
         RightOfWay::RightBeforeLeft => "right_before_left",
     }
 }
@@ -510,6 +511,11 @@ pub fn export(ep: &Episode, dir: &Path, stem: &str) -> Result<ExportFiles> {
         return Err(SumoError::Other(format!(
             "the file stem must be a plain file name without `/` (the files are DIR/STEM.*), got `{stem}`"
         )));
+    }
+    if ep.right_of_way() == RightOfWay::Network || !ep.network.traffic_lights().is_empty() {
+        return Err(SumoError::Other(
+            "a network with per-link right of way or traffic lights (imported from SUMO) is not exported: run SUMO on its own files (`pherl sumo compare FILE.sumocfg`)".into(),
+        ));
     }
     std::fs::create_dir_all(dir).map_err(|e| SumoError::io(dir, e))?;
     let layout = Layout::of(ep);

@@ -285,6 +285,7 @@ pub fn import_net(name: &str, text: &str) -> Result<Imported> {
             to: to.to_string(),
             to_lane: tl,
             length: Some(length),
+            ..ConnectionDesc::new(from, fl, to, tl)
         });
     }
     let net = Network::from_desc(&desc).map_err(|e| crate::SumoError::Invalid {

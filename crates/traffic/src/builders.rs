@@ -46,6 +46,7 @@ fn conn(from: &str, to: &str) -> ConnectionDesc {
         to: to.into(),
         to_lane: 0,
         length: Some(CROSSING_LENGTH),
+        ..ConnectionDesc::new(from, 0, to, 0)
     }
 }
 
@@ -72,6 +73,7 @@ impl Network {
             nodes: vec![node("start", 0.0, 0.0), node("end", length, 0.0)],
             edges: vec![edge("road", "start", "end", length, speed, lanes, 0)],
             connections: vec![],
+            traffic_lights: vec![],
         }
     }
 
@@ -111,6 +113,7 @@ impl Network {
                 edge("north_out", "C", "N", l, speed, 1, MINOR_PRIORITY),
             ],
             connections: vec![conn("west_in", "east_out"), conn("south_in", "north_out")],
+            traffic_lights: vec![],
         }
     }
 

@@ -53,6 +53,14 @@ pub enum TrafficError {
         /// How many lanes the edge has.
         lanes: u32,
     },
+    /// A traffic light or per-link right-of-way entry that cannot be driven.
+    #[error("{field}: {message}")]
+    InvalidSignal {
+        /// Which field, e.g. `traffic light 'A'.phases[1].state`.
+        field: String,
+        /// What is wrong and what is allowed.
+        message: String,
+    },
     /// A connection whose lanes do not meet at one node.
     #[error("connection {index}: edge '{from}' does not end where edge '{to}' starts")]
     DisjointConnection {

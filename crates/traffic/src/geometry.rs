@@ -316,7 +316,9 @@ mod tests {
                 to: "out".into(),
                 to_lane: 0,
                 length: Some(10.0),
+                ..ConnectionDesc::new("in", 0, "out", 0)
             }],
+            ..NetworkDesc::default()
         };
         let net = Network::from_desc(&desc).unwrap();
         let g = Geometry::new(&net);
@@ -382,6 +384,7 @@ mod tests {
                 priority: 0,
             }],
             connections: vec![],
+            traffic_lights: vec![],
         };
         let net = Network::from_desc(&desc).unwrap();
         let g = Geometry::new(&net);

@@ -7,8 +7,10 @@
 //!    may pass it (reads `Road`, `LaneQueues`; writes `VehicleStore::pass_blk`);
 //! 1. `insert`: insertion of due vehicles (reads `Road`; writes `DepartQueue`,
 //!    `VehicleStore`, `LaneQueues`);
-//! 2. `right_of_way`: junction requests granted or held (reads `Road`, `LaneQueues`;
-//!    writes the vehicles' reservations and `JunctionState`);
+//! 2. `signals`: traffic lights set the state of their links (reads the network and
+//!    the clock; writes `SignalState`); then `right_of_way`: junction requests granted
+//!    or held by link state and rule (reads `Road`, `LaneQueues`; writes the vehicles'
+//!    reservations and `JunctionState`);
 //! 3. `plan`: speed planning, Krauss against leaders, blockages, stop lines (reads
 //!    `Road`, `LaneQueues`; writes `Plans`, the RNG, the vehicles' plan marks and
 //!    lane-change advice);
@@ -35,6 +37,7 @@ mod plan;
 mod queries;
 mod right_of_way;
 pub(crate) mod road;
+mod signals;
 mod update;
 
 use std::collections::{BTreeMap, VecDeque};
@@ -56,6 +59,7 @@ use insert::DepartQueue;
 use plan::Plans;
 pub(crate) use right_of_way::JunctionState;
 pub(crate) use road::{LaneQueues, Road, Routes};
+use signals::SignalState;
 
 /// A vehicle: the index of its departure in the [`Demand`] (stable for the whole run).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
@@ -243,6 +247,8 @@ pub struct Simulation {
     pub(crate) decay: [f64; 2],
     /// Per connection: foe visibility (m) if it is a minor movement, else negative.
     pub(crate) minor_vis: Vec<f64>,
+    /// Link states and traffic-light programs.
+    pub(crate) sig: SignalState,
     pub(crate) counts: Counts,
     pub(crate) stats: StepStats,
     /// Whether [`Simulation::step`] measures its phases' wall time.
@@ -261,6 +267,7 @@ macro_rules! road {
             lane_blk: &$s.lane_blk,
             blk_sorted: &$s.blk_sorted,
             minor_vis: &$s.minor_vis,
+            links: &$s.sig.link,
             dt: $s.dt,
             time: $s.time,
             max_len: $s.max_len,
@@ -340,14 +347,17 @@ impl Simulation {
             node_vis[node.0 as usize] = v;
         }
         // Minor movements (SUMO: a link without priority): those that yield to another
-        // under the rule; under right-before-left every movement with a foe.
+        // under the rule; under right-before-left every movement with a foe; under the
+        // network's rule every link not in a major state (signalized links: as their
+        // light says, set each step).
         let rule = config.junction_control.rule();
-        let minor_vis = network
+        let minor_vis: Vec<f64> = network
             .connections
             .iter()
             .map(|c| {
                 let minor = c.yields[rule as usize].1 > 0
-                    || (rule == RightOfWay::RightBeforeLeft && c.foes.1 > 0);
+                    || (rule == RightOfWay::RightBeforeLeft && c.foes.1 > 0)
+                    || (rule == RightOfWay::Network && !c.state.is_major());
                 if minor {
                     node_vis[c.junction.0 as usize]
                 } else {
@@ -482,6 +492,14 @@ impl Simulation {
             lc: LcCache::new(n),
             lc_lanes,
             max_len: demand.types.iter().map(|t| t.length).fold(0.0, f64::max),
+            sig: SignalState::new(
+                &network,
+                network
+                    .connections
+                    .iter()
+                    .map(|c| node_vis[c.junction.0 as usize])
+                    .collect(),
+            ),
             minor_vis,
             decay: [0.5f64.powf(dt), 0.8f64.powf(dt)],
             counts: Counts::default(),
@@ -607,6 +625,9 @@ impl Simulation {
         self.counts.inserted += inserted;
         self.stats.inserted += inserted;
         t.insertion = laps.lap();
+        if !self.net.programs.is_empty() {
+            signals::run(&self.net, self.time, &mut self.sig, &mut self.minor_vis);
+        }
         right_of_way::run(
             &road!(self),
             self.cfg.junction_control.rule(),

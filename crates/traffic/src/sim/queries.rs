@@ -27,6 +27,16 @@ impl Simulation {
     pub fn network(&self) -> &Network {
         &self.net
     }
+    /// The state of link (connection) `c` now: its traffic light's, or its static one.
+    /// Panics on an id not from this network.
+    pub fn link_state(&self, c: crate::network::ConnectionId) -> crate::signals::LinkState {
+        self.sig.link[c.0 as usize]
+    }
+    /// The current phase of traffic light `tl` (index in
+    /// [`Network::traffic_lights`]), if there is one; phases are set from the first step.
+    pub fn signal_phase(&self, tl: usize) -> Option<usize> {
+        self.sig.phase.get(tl).map(|&p| p as usize)
+    }
     /// The configuration.
     pub fn config(&self) -> &SimConfig {
         &self.cfg

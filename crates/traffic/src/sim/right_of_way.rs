@@ -1,6 +1,8 @@
 //! Phase 2, right of way: the requests of vehicles within their decision distance of a
 //! stop line are served in order of estimated arrival; each is granted a reservation of
-//! its connection or held (rules: [`crate::junction`]). Owns the junction state of the
+//! its connection or held (rules: [`crate::junction`]; link states and lights:
+//! [`crate::signals`]). A red or yellow light takes back the reservation of a vehicle
+//! that has not entered yet and can still stop before the line. Owns the junction state of the
 //! safety layer ([`JunctionState`]: occupancy of each connection, vehicles committed to
 //! each outgoing lane, the requests and the conflicts of the step).
 
@@ -10,6 +12,7 @@ use super::road::Road;
 use super::{ConflictEvent, VehicleId};
 use crate::junction::GAP_MARGIN;
 use crate::network::{ConnectionId, Network, RightOfWay};
+use crate::signals::LinkState;
 use crate::vehicles::{DEAD, EXIT, JunctionCommand, NONE, VehicleStore};
 
 #[derive(Clone, Copy, Debug)]
@@ -123,11 +126,14 @@ fn rule_allows(
     c: usize,
 ) -> bool {
     let net = road.net;
-    let (s, n) = net.connections[c].yields[rule as usize];
-    for &f in &net.yield_list[s as usize..(s + n) as usize] {
+    for &f in net.yield_slice(c, rule) {
         let f = f as usize;
         if jn.occ[f] > 0 {
             return false;
+        }
+        // Vehicles behind a red light will not pass (SUMO: no `willPass` approach).
+        if road.links[f] == LinkState::Red {
+            continue;
         }
         let Some(w) = first_approaching(net, vs, lanes, f) else {
             continue;
@@ -172,6 +178,42 @@ fn room_after(
     free >= (vs.length[v] + vs.min_gap[v]).min(ll)
 }
 
+/// Whether vehicle `v` can still brake to a stop `d` m ahead at its comfortable
+/// deceleration (SUMO's test at a yellow light: `brakeGap < seen`).
+#[inline]
+fn can_stop(vs: &VehicleStore, dt: f64, v: usize, d: f64) -> bool {
+    crate::krauss::brake_gap(vs.speed[v], vs.decel[v], 0.0, dt) < d
+}
+
+/// Distance (m) from the stop line within which a halted vehicle counts as having
+/// stopped at it (stop signs, all-way stops, right turns on red).
+const AT_LINE: f64 = 1.5;
+
+/// The link's state lets vehicle `v` (on road lane `lane`) enter connection `c` now:
+/// not red; yellow only when it can no longer stop; links that demand a stop (under
+/// the network's rule, or a light's `s`) only once it halted at the line.
+fn link_open(
+    road: &Road,
+    rule: RightOfWay,
+    vs: &VehicleStore,
+    v: usize,
+    c: usize,
+    lane: u32,
+) -> bool {
+    let state = road.links[c];
+    let d = road.net.lanes[lane as usize].length - vs.pos[v];
+    match state {
+        LinkState::Red => false,
+        LinkState::Yellow => !can_stop(vs, road.dt, v, d),
+        s if s.must_stop_first()
+            && (rule == RightOfWay::Network || road.net.connections[c].signal.is_some()) =>
+        {
+            d <= AT_LINE && vs.speed[v] < crate::records::HALTING_SPEED
+        }
+        _ => true,
+    }
+}
+
 /// Serves the step's requests: grants reservations (`v.res`, `v.pend`, `jn`) or holds
 /// the requesting lane, reporting conflicts in `jn.conflicts`.
 pub(crate) fn run(
@@ -187,7 +229,8 @@ pub(crate) fn run(
     }
     let mut reqs = std::mem::take(&mut jn.requests);
     reqs.clear();
-    for &lane in &jn.approach_lanes {
+    for li in 0..jn.approach_lanes.len() {
+        let lane = jn.approach_lanes[li];
         let q = &lanes[lane as usize];
         let ll = net.lanes[lane as usize].length;
         let mut floor = 0.0f64;
@@ -208,7 +251,13 @@ pub(crate) fn run(
                 break;
             }
             if vs.res[v] == nc {
-                continue;
+                // A light turned red or yellow: a vehicle that can still stop does.
+                if !matches!(road.links[nc as usize], LinkState::Red | LinkState::Yellow)
+                    || !can_stop(vs, road.dt, v, d)
+                {
+                    continue;
+                }
+                jn.release(net, vs, v);
             }
             if vs.jcommanded[v] && vs.jcmd[v] == Some(JunctionCommand::Yield) {
                 break;
@@ -230,7 +279,10 @@ pub(crate) fn run(
         }
         let (v, c) = (r.v as usize, r.conn as usize);
         let go = vs.jcommanded[v] && vs.jcmd[v] == Some(JunctionCommand::Go);
-        let ok = (go || rule_allows(road, rule, vs, lanes, jn, v, c))
+        let ok = link_open(road, rule, vs, v, c, r.lane)
+            && (go
+                || (rule == RightOfWay::Network && road.links[c].is_major())
+                || rule_allows(road, rule, vs, lanes, jn, v, c))
             && room_after(net, vs, lanes, jn, v, c)
             && {
                 let (s, n) = net.connections[c].foes;

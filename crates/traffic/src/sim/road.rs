@@ -42,6 +42,8 @@ pub(crate) struct Road<'a> {
     pub blk_sorted: &'a [u32],
     /// Per connection: foe visibility (m) if it is a minor movement, else negative.
     pub minor_vis: &'a [f64],
+    /// Per connection: its link state now (static, or its traffic light's).
+    pub links: &'a [crate::signals::LinkState],
     /// Step length Δt (s).
     pub dt: f64,
     /// Simulation time (s).

@@ -11,4 +11,5 @@ mod common;
 
 mod behaviour;
 mod invariants;
+mod signals;
 mod validation;

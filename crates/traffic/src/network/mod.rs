@@ -4,6 +4,10 @@
 //! ([`NetworkDesc`]) which is validated once; the builders in `builders.rs` produce such
 //! descriptions.
 //!
+//! Right of way per link (`links.rs`): the conflicts between connections come from the
+//! junction's geometry, or from SUMO's `<request>` rows where the description gives them
+//! (`foes`, `response`, `state`), as do traffic lights (`signals.rs`).
+//!
 //! Conventions (as in SUMO): lane index 0 is the rightmost lane; positions are metres
 //! from the start of a lane; a vehicle's position is that of its front bumper.
 
@@ -12,6 +16,9 @@ use std::collections::HashMap;
 use std::f64::consts::PI;
 
 use crate::error::TrafficError;
+use crate::signals::{LinkState, Program, SignalLink, TrafficLightDesc};
+
+mod links;
 
 /// A node of the network (junction or dead end), index into [`Network::nodes`] order.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
@@ -45,6 +52,18 @@ pub enum RightOfWay {
     Priority,
     /// Yield to every conflicting connection that approaches from the right.
     RightBeforeLeft,
+    /// As the network's links say: each connection's `state` and `response` (SUMO's
+    /// `<request>` rows) and its traffic light; connections without them as `Priority`.
+    Network,
+}
+
+impl RightOfWay {
+    /// Every rule, in index order.
+    pub const ALL: [RightOfWay; 3] = [
+        RightOfWay::Priority,
+        RightOfWay::RightBeforeLeft,
+        RightOfWay::Network,
+    ];
 }
 
 /// Default length of the internal lane of a connection (m) when the description omits it.
@@ -103,6 +122,40 @@ pub struct ConnectionDesc {
     /// Length of the movement through the junction (m), >= 0 (default 8 m).
     #[serde(default)]
     pub length: Option<f64>,
+    /// Link state at an unsignalized junction (SUMO's `state`: `M m = s w Z`); none:
+    /// major if it yields to nobody, else minor. Read under [`RightOfWay::Network`].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub state: Option<LinkState>,
+    /// Connections (indices in this description, at the same junction) it yields to:
+    /// SUMO's `<request response>` row. Read under [`RightOfWay::Network`].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub response: Option<Vec<u32>>,
+    /// Connections (indices, same junction) it conflicts with: SUMO's `<request foes>`
+    /// row. Given for one connection of a junction, the junction's geometric conflicts
+    /// are replaced by these rows (a connection without a row has no foes).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub foes: Option<Vec<u32>>,
+    /// The traffic light that controls it, if any.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub signal: Option<SignalLink>,
+}
+
+impl ConnectionDesc {
+    /// A connection from lane `from_lane` of `from` to lane `to_lane` of `to`, of the
+    /// default length, with right of way from the junction's geometry.
+    pub fn new(from: &str, from_lane: u32, to: &str, to_lane: u32) -> Self {
+        ConnectionDesc {
+            from: from.into(),
+            from_lane,
+            to: to.into(),
+            to_lane,
+            length: None,
+            state: None,
+            response: None,
+            foes: None,
+            signal: None,
+        }
+    }
 }
 
 /// Serde description of a whole network (`deny_unknown_fields`).
@@ -116,6 +169,9 @@ pub struct NetworkDesc {
     /// Connections through junctions.
     #[serde(default)]
     pub connections: Vec<ConnectionDesc>,
+    /// Static traffic-light programs (named by the connections' `signal`).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub traffic_lights: Vec<TrafficLightDesc>,
 }
 
 /// A node as built.
@@ -184,8 +240,12 @@ pub struct Connection {
     pub via: LaneId,
     /// Length of the internal lane (m).
     pub length: f64,
+    /// Its state when no traffic light controls it (under [`RightOfWay::Network`]).
+    pub state: LinkState,
+    /// `(program, link index)` of the traffic light that controls it, if any.
+    pub signal: Option<(u32, u32)>,
     pub(crate) foes: (u32, u32),
-    pub(crate) yields: [(u32, u32); 2],
+    pub(crate) yields: [(u32, u32); 3],
 }
 
 /// A validated road network. Immutable once built; cheap to share by reference.
@@ -201,6 +261,7 @@ pub struct Network {
     pub(crate) yield_list: Vec<u32>,
     pub(crate) routes: Vec<Vec<EdgeId>>,
     pub(crate) road_lanes: u32,
+    pub(crate) programs: Vec<Program>,
 }
 
 fn check(
@@ -220,7 +281,7 @@ fn check(
     }
 }
 
-fn wrap(a: f64) -> f64 {
+pub(crate) fn wrap(a: f64) -> f64 {
     let mut a = a % (2.0 * PI);
     if a < 0.0 {
         a += 2.0 * PI;
@@ -395,8 +456,10 @@ impl Network {
                 to_lane: LaneId(to_lane),
                 via: LaneId(via),
                 length: len,
+                state: LinkState::Major,
+                signal: None,
                 foes: (0, 0),
-                yields: [(0, 0); 2],
+                yields: [(0, 0); 3],
             });
         }
         if lanes.len() > (u32::MAX / 2) as usize {
@@ -432,95 +495,12 @@ impl Network {
             yield_list: vec![],
             routes: vec![],
             road_lanes,
+            programs: vec![],
         };
-        net.compute_conflicts();
+        let explicit = links::Explicit::read(desc, &net)?;
+        net.compute_conflicts(&explicit);
+        net.programs = links::programs(desc, &mut net.connections)?;
         Ok(net)
-    }
-
-    /// Angle (rad, [0, 2π)) at which a lane of `edge` meets its junction node, offset
-    /// slightly by side of the road (right-hand traffic) and lane index.
-    fn leg_angle(&self, node: NodeId, lane: LaneId, incoming: bool) -> f64 {
-        let l = &self.lanes[lane.0 as usize];
-        let e = &self.edges[l.edge.expect("road lane").0 as usize];
-        let other = if incoming { e.from } else { e.to };
-        let (n, o) = (&self.nodes[node.0 as usize], &self.nodes[other.0 as usize]);
-        let base = (o.y - n.y).atan2(o.x - n.x);
-        // Incoming lanes lie counter-clockwise of the leg's axis, outgoing lanes clockwise
-        // (right-hand traffic); the rightmost lane is farthest from the axis.
-        let off = 0.05 * (1.0 + (e.lane_count - 1 - l.index) as f64 / e.lane_count as f64);
-        wrap(if incoming { base + off } else { base - off })
-    }
-
-    fn compute_conflicts(&mut self) {
-        let n = self.connections.len();
-        let mut foes: Vec<Vec<u32>> = vec![vec![]; n];
-        let mut yields: [Vec<Vec<u32>>; 2] = [vec![vec![]; n], vec![vec![]; n]];
-        for node in 0..self.nodes.len() {
-            let conns = self.nodes[node].connections.clone();
-            let ang: Vec<(f64, f64)> = conns
-                .iter()
-                .map(|c| {
-                    let c = &self.connections[c.0 as usize];
-                    (
-                        self.leg_angle(NodeId(node as u32), c.from_lane, true),
-                        self.leg_angle(NodeId(node as u32), c.to_lane, false),
-                    )
-                })
-                .collect();
-            for i in 0..conns.len() {
-                for k in 0..conns.len() {
-                    if i == k {
-                        continue;
-                    }
-                    let (ci, ck) = (
-                        &self.connections[conns[i].0 as usize],
-                        &self.connections[conns[k].0 as usize],
-                    );
-                    if ci.from_lane == ck.from_lane {
-                        continue; // same lane: vehicles follow each other
-                    }
-                    let merge = ci.to_lane == ck.to_lane;
-                    let inside = |a0: f64, a1: f64, x: f64| {
-                        let span = wrap(a1 - a0);
-                        let d = wrap(x - a0);
-                        d > 1e-9 && d < span - 1e-9
-                    };
-                    let (a0, a1) = ang[i];
-                    let (b0, b1) = ang[k];
-                    let cross = inside(a0, a1, b0) != inside(a0, a1, b1);
-                    if !(merge || cross) {
-                        continue;
-                    }
-                    foes[conns[i].0 as usize].push(conns[k].0);
-                    // Does connection i yield to k?
-                    let d = wrap(b0 - a0); // ccw angle from i's approach to k's approach
-                    let tie = d < 0.3 || (d - PI).abs() < 0.3 || d > 2.0 * PI - 0.3;
-                    let rbl = if tie { conns[k].0 < conns[i].0 } else { d < PI };
-                    if rbl {
-                        yields[1][conns[i].0 as usize].push(conns[k].0);
-                    }
-                    let pi = self.edges
-                        [self.lanes[ci.from_lane.0 as usize].edge.unwrap().0 as usize]
-                        .priority;
-                    let pk = self.edges
-                        [self.lanes[ck.from_lane.0 as usize].edge.unwrap().0 as usize]
-                        .priority;
-                    if pk > pi || (pk == pi && rbl) {
-                        yields[0][conns[i].0 as usize].push(conns[k].0);
-                    }
-                }
-            }
-        }
-        for (c, f) in foes.iter().enumerate() {
-            let s = self.foe_list.len() as u32;
-            self.foe_list.extend_from_slice(f);
-            self.connections[c].foes = (s, f.len() as u32);
-            for (r, y) in yields.iter().enumerate() {
-                let s = self.yield_list.len() as u32;
-                self.yield_list.extend_from_slice(&y[c]);
-                self.connections[c].yields[r] = (s, y[c].len() as u32);
-            }
-        }
     }
 
     /// All nodes.
@@ -614,6 +594,10 @@ impl Network {
     /// Connections through a junction.
     pub fn junction_connections(&self, j: JunctionId) -> &[ConnectionId] {
         &self.nodes[j.0 as usize].connections
+    }
+    /// The static traffic-light programs.
+    pub fn traffic_lights(&self) -> &[Program] {
+        &self.programs
     }
     /// Connections that conflict with `c` (crossing or merging movements).
     pub fn foes(&self, c: ConnectionId) -> impl Iterator<Item = ConnectionId> + '_ {

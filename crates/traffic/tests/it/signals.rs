@@ -1,0 +1,192 @@
+//! Traffic lights and per-link right of way (`RightOfWay::Network`): vehicles enter a
+//! signalized link only while its light lets them (never at red; at yellow only when
+//! they could no longer stop), queues discharge at green, stop signs make vehicles halt.
+
+use pherl_traffic::*;
+
+/// The single intersection (west→east major, south→north minor) under a light that
+/// gives `green` s of green to each in turn with 3 s of yellow, and two flows.
+fn signalized(green: f64, per_flow: u32, period: f64) -> Simulation {
+    let mut desc = Network::intersection_desc(200.0, 13.9);
+    desc.traffic_lights = vec![TrafficLightDesc {
+        id: "C".into(),
+        offset: 0.0,
+        phases: [("Gr", green), ("yr", 3.0), ("rG", green), ("ry", 3.0)]
+            .into_iter()
+            .map(|(s, d)| PhaseDesc {
+                duration: d,
+                state: s.into(),
+            })
+            .collect(),
+    }];
+    for (k, c) in desc.connections.iter_mut().enumerate() {
+        c.signal = Some(SignalLink {
+            tl: "C".into(),
+            index: k as u32,
+        });
+    }
+    let net = Network::from_desc(&desc).unwrap();
+    let mut d = Demand::new();
+    for leg in ["west_in", "south_in"] {
+        let e = net.edge_by_name(leg).unwrap();
+        let to = if leg == "west_in" {
+            "east_out"
+        } else {
+            "north_out"
+        };
+        let r = d.add_route(vec![e, net.edge_by_name(to).unwrap()]);
+        d.add_flow(
+            Departure {
+                speed: 10.0,
+                ..Departure::new(0.0, r)
+            },
+            per_flow,
+            period,
+        );
+    }
+    let cfg = SimConfig {
+        seed: 3,
+        junction_control: JunctionControl::Builtin(RightOfWay::Network),
+        ..SimConfig::default()
+    };
+    Simulation::new(net, d, cfg).unwrap()
+}
+
+#[test]
+fn vehicles_enter_a_signalized_link_only_when_its_light_allows() {
+    let mut sim = signalized(20.0, 30, 2.0);
+    let legs: Vec<EdgeId> = ["west_in", "south_in"]
+        .iter()
+        .map(|l| sim.network().edge_by_name(l).unwrap())
+        .collect();
+    // Vehicles on each approach (not yet past the stop line) after the last step.
+    let mut approaching: Vec<Vec<VehicleId>> = vec![vec![]; 2];
+    let mut entered = [0usize; 2];
+    let mut yellow_entries = 0;
+    for _ in 0..1200 {
+        let t0 = sim.time();
+        sim.step();
+        // The states this step's right of way saw (set at its start).
+        let seen: Vec<LinkState> = (0..2).map(|k| sim.link_state(ConnectionId(k))).collect();
+        for k in 0..2 {
+            let on = |sim: &Simulation, v: VehicleId| {
+                sim.vehicle(v)
+                    .is_some_and(|x| !x.in_junction && x.edge == legs[k])
+            };
+            for &v in &approaching[k] {
+                if on(&sim, v) {
+                    continue;
+                }
+                entered[k] += 1;
+                // Granted in this step or before (a reservation is taken back at red
+                // from a vehicle that can stop): never across a red line.
+                let state = seen[k];
+                assert_ne!(
+                    state,
+                    LinkState::Red,
+                    "vehicle {v:?} crossed link {k} at red (t = {t0})"
+                );
+                if state == LinkState::Yellow {
+                    yellow_entries += 1;
+                }
+            }
+            approaching[k] = sim.running_vehicles().filter(|&v| on(&sim, v)).collect();
+        }
+        assert_eq!(sim.last_step_stats().conflicts, 0, "at t = {}", sim.time());
+        if sim.all_arrived() {
+            break;
+        }
+    }
+    assert!(sim.all_arrived(), "not all arrived by t = {}", sim.time());
+    assert_eq!(entered, [30, 30]);
+    assert!(yellow_entries <= 6, "{yellow_entries} entries at yellow");
+}
+
+#[test]
+fn a_red_light_holds_the_queue_and_green_discharges_it() {
+    // 60 s of green each way: the south flow waits through the first green.
+    let mut sim = signalized(60.0, 10, 1.5);
+    let south = sim.network().connection(ConnectionId(1)).via;
+    let mut first_south_entry = None;
+    for _ in 0..400 {
+        sim.step();
+        if first_south_entry.is_none()
+            && sim
+                .running_vehicles()
+                .any(|v| sim.vehicle(v).unwrap().lane == south)
+        {
+            first_south_entry = Some(sim.time());
+        }
+    }
+    let t = first_south_entry.expect("the south flow crossed");
+    // Red for south until 60 + 3 s; it enters within a few seconds of its green.
+    assert!((63.0..70.0).contains(&t), "first south entry at {t}");
+    assert!(sim.all_arrived());
+    assert!(sim.signal_phase(0).is_some());
+}
+
+#[test]
+fn a_stop_sign_makes_every_vehicle_halt_before_it_enters() {
+    let mut desc = Network::intersection_desc(200.0, 13.9);
+    desc.connections[1].state = Some(LinkState::Stop);
+    desc.connections[1].response = Some(vec![0]);
+    let net = Network::from_desc(&desc).unwrap();
+    let mut d = Demand::new();
+    let s_in = net.edge_by_name("south_in").unwrap();
+    let r = d.add_route(vec![s_in, net.edge_by_name("north_out").unwrap()]);
+    d.add_flow(
+        Departure {
+            speed: 13.0,
+            ..Departure::new(0.0, r)
+        },
+        5,
+        8.0,
+    );
+    let cfg = SimConfig {
+        seed: 1,
+        sigma: 0.0,
+        junction_control: JunctionControl::Builtin(RightOfWay::Network),
+        ..SimConfig::default()
+    };
+    let mut sim = Simulation::new(net, d, cfg).unwrap();
+    sim.run_until_all_arrived(600);
+    assert!(sim.all_arrived());
+    for k in 0..5 {
+        let trip = sim.trip(VehicleId(k)).unwrap();
+        assert!(
+            trip.stops >= 1,
+            "vehicle {k} crossed a stop sign without halting: {trip:?}"
+        );
+    }
+}
+
+#[test]
+fn explicit_rows_replace_the_geometric_conflicts() {
+    let mut desc = Network::intersection_desc(100.0, 13.9);
+    // Declared not to conflict (as SUMO's rows would for a separated crossing).
+    desc.connections[0].foes = Some(vec![]);
+    let net = Network::from_desc(&desc).unwrap();
+    assert_eq!(net.foes(ConnectionId(0)).count(), 0);
+    assert_eq!(net.foes(ConnectionId(1)).count(), 0);
+    // A row naming a connection of another junction or itself is refused by field.
+    let mut bad = Network::intersection_desc(100.0, 13.9);
+    bad.connections[0].response = Some(vec![0]);
+    let e = Network::from_desc(&bad).unwrap_err().to_string();
+    assert!(
+        e.contains("connection 0.response") && e.contains("itself"),
+        "{e}"
+    );
+    bad.connections[0].response = Some(vec![7]);
+    let e = Network::from_desc(&bad).unwrap_err().to_string();
+    assert!(e.contains("7 is not a connection index"), "{e}");
+    bad.connections[0].response = None;
+    bad.connections[0].signal = Some(SignalLink {
+        tl: "nope".into(),
+        index: 0,
+    });
+    let e = Network::from_desc(&bad).unwrap_err().to_string();
+    assert!(
+        e.contains("connection 0.signal.tl") && e.contains("nope"),
+        "{e}"
+    );
+}
