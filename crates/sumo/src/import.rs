@@ -1,35 +1,43 @@
 //! Import of a SUMO network (`.net.xml`) and demand (`.rou.xml`) into pherl's network
 //! description ([`NetworkFile`]).
 //!
-//! The subset read (everything else is refused with the element and its line, never
-//! dropped silently):
-//! - `<edge>` without `function` (or `function="normal"`): `id from to priority` and its
-//!   `<lane index speed length>` children (lanes from the children; the edge's length is
-//!   its lanes' length, which netconvert already cut at the junctions; one speed per
-//!   edge). `function="internal"` edges give the connections' lengths. Lanes closed to
-//!   passenger cars (sidewalks, bus or bike lanes), `crossing` and `walkingarea` edges
-//!   are refused.
-//! - `<junction>` of type `priority` or `right_before_left` (junctions, one rule for the
-//!   whole network, as pherl has), `dead_end` (a plain node); `internal` junctions are
-//!   skipped. `traffic_light*`, `zipper`, `allway_stop`, `priority_stop` and every other
-//!   type are refused, as is `<tlLogic>`.
-//! - `<connection>` between normal edges: `from to fromLane toLane`, its length from the
-//!   internal lane(s) of `via` (followed through internal junctions), and `state` (`M`
-//!   major, `m` minor, `=` equal) checked against pherl's own right of way: a difference
-//!   is reported as a warning.
+//! The network is read as SUMO drives it: right of way per link, under the rule
+//! [`RightOfWay::Network`] (everything not listed is refused with the element and its
+//! line, never dropped silently):
+//! - `<edge>` without `function` (or `normal`, `connector`): `id from to priority` and its
+//!   `<lane index speed length allow disallow>` children. Lanes closed to passenger cars
+//!   (sidewalks, bike and bus lanes) are left out and the lanes beside them re-indexed
+//!   (they are never entered; a closed lane between two open ones is refused, as pherl
+//!   would make its neighbours adjacent); an edge with no lane open to cars is left out
+//!   with its connections. `function="internal"` edges give the connections' lengths;
+//!   `crossing` and `walkingarea` edges are skipped with one warning (no pedestrians).
+//! - `<junction>` of every type SUMO writes for road traffic: `priority`,
+//!   `priority_stop`, `right_before_left`, `left_before_right`, `allway_stop`,
+//!   `unregulated`, `zipper`, `traffic_light`, `traffic_light_unregulated`,
+//!   `traffic_light_right_on_red`, `dead_end` (rail signals and crossings are refused).
+//!   Its `<request index response foes>` rows become each connection's `response` and
+//!   `foes`; a row's index is its link's position in the junction's `intLanes` (the
+//!   first internal lane of the connection's `via`), or, in a net without internal
+//!   links, the connection's order among the junction's `incLanes`. `internal`
+//!   junctions (the waiting positions of turning traffic, `cont="1"`) are not modelled:
+//!   a turning vehicle waits at the stop line until its whole movement is free.
+//! - `<connection>` between normal edges: `from to fromLane toLane`, its length from
+//!   the internal lane(s) of `via` (followed through internal junctions), its `state`
+//!   (`M m = s w Z`, or a light's link with `tl` and `linkIndex`).
+//! - `<tlLogic type="static">` with its `<phase duration state>` children and `offset`;
+//!   `actuated`, `delay_based` and `NEMA` programs and phases with `next` are refused.
 //! - `<location netOffset>` is undone (node coordinates come back as netconvert was
 //!   given them); `<type>`, `<roundabout>`, `<param>` carry nothing pherl uses and are
 //!   skipped.
 //!
-//! Demand: `<vType>` (Krauss, `vClass` passenger), `<route id edges>`, `<vehicle>` and
-//! `<flow>` with an explicit route (attribute or child), numeric `depart`/`begin`,
-//! `departLane` an index or `first`, `departSpeed` a number, `max`, `desired` or
-//! `speedLimit`, `departPos` a number or `base`. `<trip>`, persons, containers,
-//! distributions, stops and random flows are refused.
+//! Demand: see [`import_routes`].
 
 use std::collections::HashMap;
 
-use pherl_traffic::{ConnectionDesc, EdgeDesc, Network, NetworkDesc, NodeDesc, RightOfWay};
+use pherl_traffic::{
+    ConnectionDesc, EdgeDesc, LinkState, Network, NetworkDesc, NodeDesc, PhaseDesc, RightOfWay,
+    SignalLink, TrafficLightDesc,
+};
 
 use crate::error::Result;
 use crate::netfile::{FlowDesc, NetworkFile, RouteDesc, TypeDesc, VehicleDesc};
@@ -44,8 +52,21 @@ pub struct Imported {
     pub warnings: Vec<String>,
 }
 
-fn pedestrians() -> &'static str {
-    "pedestrians are not modelled by pherl (build the network without sidewalks and crossings, e.g. netconvert --sidewalks.guess false --crossings.guess false)"
+/// A junction's right-of-way data as read: its incoming and internal lanes, and its
+/// rows by index (`response`, `foes`, as bit strings, link 0 last).
+struct JunctionRows<'a> {
+    inc_lanes: Vec<&'a str>,
+    int_lanes: Vec<&'a str>,
+    rows: HashMap<u32, (&'a str, &'a str, u32)>,
+    line: u32,
+}
+
+/// An edge as read, before closed lanes are left out.
+struct ReadEdge {
+    desc: EdgeDesc,
+    /// Per SUMO lane index: pherl's index, if the lane is open to passenger cars.
+    lane_map: Vec<Option<u32>>,
+    line: u32,
 }
 
 /// Reads a `.net.xml` (`name` for messages).
@@ -62,10 +83,12 @@ pub fn import_net(name: &str, text: &str) -> Result<Imported> {
     // (internal edge, fromLane) -> via of the connection leaving it
     let mut internal_next: HashMap<(String, u32), String> = HashMap::new();
     let mut conns: Vec<El> = Vec::new();
-    let mut junction_rule: Vec<(RightOfWay, String, u32)> = Vec::new();
+    let mut junctions: HashMap<String, JunctionRows> = HashMap::new();
     let mut node_ids: HashMap<String, ()> = HashMap::new();
-    let mut edge_lanes: HashMap<String, u32> = HashMap::new();
-    let mut edge_lines: Vec<u32> = Vec::new();
+    let mut edges: HashMap<String, ReadEdge> = HashMap::new();
+    let mut edge_order: Vec<String> = Vec::new();
+    let mut skipped_edges: HashMap<String, &'static str> = HashMap::new();
+    let mut pedestrian_edges = 0usize;
     let mut offset = (0.0, 0.0);
     for el in root.children() {
         match el.tag() {
@@ -82,21 +105,36 @@ pub fn import_net(name: &str, text: &str) -> Result<Imported> {
             }
             "type" | "roundabout" | "param" => {}
             "tlLogic" => {
-                return Err(el.unsupported(
-                    "traffic lights are not modelled by pherl (its junctions are unsignalized: priority or right_before_left)",
-                ));
+                // SUMO runs the program loaded last of a light's programs.
+                let tl = read_tl_logic(&el, &mut warnings)?;
+                if let Some(old) = desc.traffic_lights.iter_mut().find(|t| t.id == tl.id) {
+                    warnings.push(format!(
+                        "tlLogic `{}` (line {}): a later program replaces the earlier one, as in SUMO",
+                        tl.id,
+                        el.line()
+                    ));
+                    *old = tl;
+                } else {
+                    desc.traffic_lights.push(tl);
+                }
             }
             "edge" => match el.opt("function").unwrap_or("normal") {
-                "normal" => {
+                "normal" | "connector" => {
                     let e = read_edge(&el, &mut warnings)?;
-                    edge_lanes.insert(e.id.clone(), e.lanes);
-                    edge_lines.push(el.line());
-                    desc.edges.push(e);
+                    let id = e.desc.id.clone();
+                    if e.desc.lanes == 0 {
+                        skipped_edges.insert(id, "has no lane open to passenger cars");
+                        continue;
+                    }
+                    if edges.contains_key(&id) {
+                        return Err(el.invalid(format!("edge `{id}` is defined twice")));
+                    }
+                    edge_order.push(id.clone());
+                    edges.insert(id, e);
                 }
                 "internal" => {
                     let id = el.req("id")?;
                     for l in el.children().filter(|l| l.tag() == "lane") {
-                        check_lane_classes(&l)?;
                         internal.insert(
                             l.req("id")?.to_string(),
                             (
@@ -107,7 +145,10 @@ pub fn import_net(name: &str, text: &str) -> Result<Imported> {
                         );
                     }
                 }
-                "crossing" | "walkingarea" => return Err(el.unsupported(pedestrians())),
+                "crossing" | "walkingarea" => {
+                    pedestrian_edges += 1;
+                    skipped_edges.insert(el.req("id")?.to_string(), "is for pedestrians");
+                }
                 other => {
                     return Err(
                         el.unsupported(format!("edge function `{other}` is not modelled by pherl"))
@@ -116,22 +157,26 @@ pub fn import_net(name: &str, text: &str) -> Result<Imported> {
             },
             "junction" => {
                 let ty = el.opt("type").unwrap_or("priority");
-                let rule = match ty {
+                match ty {
                     "internal" => continue,
-                    "dead_end" => None,
-                    "priority" => Some(RightOfWay::Priority),
-                    "right_before_left" => Some(RightOfWay::RightBeforeLeft),
-                    t if t.starts_with("traffic_light") => {
-                        return Err(el.unsupported(format!(
-                            "type=\"{t}\": traffic lights are not modelled by pherl (its junctions are unsignalized: priority or right_before_left)"
-                        )));
-                    }
+                    "dead_end"
+                    | "priority"
+                    | "priority_stop"
+                    | "right_before_left"
+                    | "left_before_right"
+                    | "allway_stop"
+                    | "unregulated"
+                    | "zipper"
+                    | "traffic_light"
+                    | "traffic_light_unregulated"
+                    | "traffic_light_right_on_red"
+                    | "district" => {}
                     t => {
                         return Err(el.unsupported(format!(
-                            "junction type=\"{t}\" is not modelled by pherl (supported: priority, right_before_left, dead_end)"
+                            "junction type=\"{t}\" is not modelled by pherl (road junctions only: priority, priority_stop, right_before_left, left_before_right, allway_stop, unregulated, zipper, traffic_light, traffic_light_unregulated, traffic_light_right_on_red, dead_end)"
                         )));
                     }
-                };
+                }
                 let id = el.req("id")?.to_string();
                 warn_unmodelled(
                     &el,
@@ -139,12 +184,50 @@ pub fn import_net(name: &str, text: &str) -> Result<Imported> {
                     &[("rightOfWay", &["default"]), ("keepClear", &["1", "true"])],
                     &mut warnings,
                 );
-                let has_int = el.opt("intLanes").is_some_and(|s| !s.trim().is_empty());
-                if let Some(r) = rule
-                    && has_int
-                {
-                    junction_rule.push((r, id.clone(), el.line()));
+                let split = |k: &str| {
+                    el.opt(k)
+                        .map(|s| s.split_whitespace().collect::<Vec<_>>())
+                        .unwrap_or_default()
+                };
+                let mut rows = HashMap::new();
+                for r in el.children() {
+                    match r.tag() {
+                        "request" => {
+                            let index = r
+                                .opt_u32("index")?
+                                .ok_or_else(|| r.invalid("a request needs `index`"))?;
+                            let (resp, foes) = (r.req("response")?, r.req("foes")?);
+                            if resp.len() != foes.len()
+                                || !resp
+                                    .bytes()
+                                    .chain(foes.bytes())
+                                    .all(|b| b == b'0' || b == b'1')
+                            {
+                                return Err(r.invalid(
+                                    "response and foes must be strings of 0 and 1 of one length",
+                                ));
+                            }
+                            if rows.insert(index, (resp, foes, r.line())).is_some() {
+                                return Err(r.invalid(format!("request index {index} twice")));
+                            }
+                        }
+                        "param" => {}
+                        other => {
+                            return Err(r.unsupported(format!(
+                                "element <{other}> inside a junction is not part of what pherl imports"
+                            )));
+                        }
+                    }
                 }
+                junctions.insert(
+                    id.clone(),
+                    JunctionRows {
+                        inc_lanes: split("incLanes"),
+                        int_lanes: split("intLanes"),
+                        rows,
+                        line: el.line(),
+                    },
+                );
                 node_ids.insert(id.clone(), ());
                 // Back to the coordinates netconvert was given (undo its normalization).
                 desc.nodes.push(NodeDesc {
@@ -163,19 +246,6 @@ pub fn import_net(name: &str, text: &str) -> Result<Imported> {
                         );
                     }
                 } else {
-                    warn_unmodelled(
-                        &el,
-                        &format!("connection {from} -> {}", el.opt("to").unwrap_or("?")),
-                        &[
-                            ("pass", &["0", "false"]),
-                            ("keepClear", &["1", "true"]),
-                            ("contPos", &["-1"]),
-                            ("visibility", &["4.5"]),
-                            ("uncontrolled", &["0", "false"]),
-                            ("indirect", &["0", "false"]),
-                        ],
-                        &mut warnings,
-                    );
                     conns.push(el);
                 }
             }
@@ -189,76 +259,98 @@ pub fn import_net(name: &str, text: &str) -> Result<Imported> {
             }
         }
     }
-    // One right-of-way rule for the network.
-    let rule = junction_rule
-        .first()
-        .map(|r| r.0)
-        .unwrap_or(RightOfWay::Priority);
-    if let Some((r, id, line)) = junction_rule.iter().find(|r| r.0 != rule) {
-        let (_, id0, line0) = &junction_rule[0];
-        return Err(crate::SumoError::Unsupported {
-            file: name.to_string(),
-            line: *line,
-            element: format!("junction id=\"{id}\""),
-            message: format!(
-                "type {} differs from junction `{id0}` (line {line0}, {}): pherl applies one right-of-way rule to every junction",
-                crate::export::junction_type(*r),
-                crate::export::junction_type(rule)
-            ),
-        });
+    if pedestrian_edges > 0 {
+        warnings.push(format!(
+            "{name}: {pedestrian_edges} crossing and walking-area edges skipped: pedestrians are not modelled by pherl"
+        ));
     }
-    for (e, &line) in desc.edges.iter().zip(&edge_lines) {
-        for (n, what) in [(&e.from, "from"), (&e.to, "to")] {
+    for id in &edge_order {
+        let e = &edges[id];
+        for (n, what) in [(&e.desc.from, "from"), (&e.desc.to, "to")] {
             if !node_ids.contains_key(n) {
                 return Err(crate::SumoError::Invalid {
                     file: name.into(),
-                    line,
-                    element: format!("edge id=\"{}\"", e.id),
+                    line: e.line,
+                    element: format!("edge id=\"{id}\""),
                     message: format!("`{what}` names an unknown junction `{n}`"),
                 });
             }
         }
+        desc.edges.push(e.desc.clone());
     }
-    let mut states = Vec::new();
+    // Connections between lanes open to cars, with their request index at their junction.
+    let mut links: Vec<(String, Option<u32>, usize)> = Vec::new(); // (junction, index, conn)
     for c in &conns {
         let from = c.req("from")?;
         let to = c.req("to")?;
-        if to.starts_with(':') {
-            continue; // into a crossing or walking area: refused above where it matters
+        if to.starts_with(':') || skipped_edges.contains_key(from) || skipped_edges.contains_key(to)
+        {
+            continue; // a pedestrian or closed edge: never driven
         }
         let fl = c.opt_u32("fromLane")?.unwrap_or(0);
         let tl = c.opt_u32("toLane")?.unwrap_or(0);
-        for (e, l, what) in [(from, fl, "fromLane"), (to, tl, "toLane")] {
-            match edge_lanes.get(e) {
+        let mut mapped = [0u32; 2];
+        let mut closed = false;
+        for (k, (e, l, what)) in [(from, fl, "fromLane"), (to, tl, "toLane")]
+            .into_iter()
+            .enumerate()
+        {
+            match edges.get(e) {
                 None => return Err(c.invalid(format!("unknown edge `{e}`"))),
-                Some(&n) if l >= n => {
-                    return Err(c.invalid(format!("{what}={l}: edge `{e}` has {n} lanes")));
+                Some(re) if l as usize >= re.lane_map.len() => {
+                    return Err(c.invalid(format!(
+                        "{what}={l}: edge `{e}` has {} lanes",
+                        re.lane_map.len()
+                    )));
                 }
-                _ => {}
+                Some(re) => match re.lane_map[l as usize] {
+                    Some(m) => mapped[k] = m,
+                    None => closed = true,
+                },
             }
         }
-        if c.opt("tl").is_some() {
-            return Err(c.unsupported(
-                "a connection controlled by a traffic light: traffic lights are not modelled by pherl",
-            ));
+        if closed {
+            continue; // from or to a lane closed to cars (a bus or bike lane)
         }
-        let state = c.opt("state").unwrap_or("M");
-        match state {
-            "M" | "m" | "=" => {}
-            "Z" => {
-                return Err(c.unsupported("state=\"Z\": zipper merging is not modelled by pherl"));
-            }
-            "w" => {
-                return Err(c.unsupported("state=\"w\": all-way stops are not modelled by pherl"));
-            }
-            "s" => return Err(c.unsupported("state=\"s\": stop signs are not modelled by pherl")),
+        warn_unmodelled(
+            c,
+            &format!("connection {from} -> {to}"),
+            &[
+                ("pass", &["0", "false"]),
+                ("keepClear", &["1", "true"]),
+                ("contPos", &["-1"]),
+                ("visibility", &["4.5"]),
+                ("uncontrolled", &["0", "false"]),
+                ("indirect", &["0", "false"]),
+            ],
+            &mut warnings,
+        );
+        let signal = match (c.opt("tl"), c.opt_u32("linkIndex")?) {
+            (Some(tl), Some(index)) => Some(SignalLink {
+                tl: tl.to_string(),
+                index,
+            }),
+            (Some(_), None) => return Err(c.invalid("`tl` without `linkIndex`")),
+            _ => None,
+        };
+        let state = match c.opt("state").unwrap_or("M") {
+            _ if signal.is_some() => None,
+            "M" => Some(LinkState::Major),
+            "m" => Some(LinkState::Minor),
+            "=" => Some(LinkState::Equal),
+            "s" => Some(LinkState::Stop),
+            "w" => Some(LinkState::AllwayStop),
+            "Z" => Some(LinkState::Zipper),
+            // Junctions of type unregulated (and lights switched off without signal).
+            "O" => Some(LinkState::Major),
             s => {
                 return Err(c.unsupported(format!(
-                    "state=\"{s}\" is not modelled by pherl (unsignalized links only: M, m, =)"
+                    "state=\"{s}\" without a traffic light (allowed: M m = s w Z O)"
                 )));
             }
-        }
-        let length = match c.opt("via") {
+        };
+        let via = c.opt("via");
+        let length = match via {
             Some(via) => {
                 let Some((ie, ii, mut len)) = internal.get(via).cloned() else {
                     return Err(c.invalid(format!("via=\"{via}\" names no internal lane")));
@@ -278,44 +370,31 @@ pub fn import_net(name: &str, text: &str) -> Result<Imported> {
             }
             None => c.opt_f64("length")?.unwrap_or(0.0),
         };
-        states.push((state, c.line(), desc.connections.len()));
+        let junction = edges[from].desc.to.clone();
+        let index = junctions.get(&junction).and_then(|j| {
+            let via = via?;
+            j.int_lanes.iter().position(|l| *l == via).map(|p| p as u32)
+        });
+        links.push((junction, index, desc.connections.len()));
         desc.connections.push(ConnectionDesc {
-            from: from.to_string(),
-            from_lane: fl,
-            to: to.to_string(),
-            to_lane: tl,
             length: Some(length),
-            ..ConnectionDesc::new(from, fl, to, tl)
+            state,
+            signal,
+            ..ConnectionDesc::new(from, mapped[0], to, mapped[1])
         });
     }
-    let net = Network::from_desc(&desc).map_err(|e| crate::SumoError::Invalid {
-        file: name.into(),
-        line: root.line(),
-        element: "net".into(),
-        message: format!("not a valid pherl network: {e}"),
-    })?;
-    for (state, line, ci) in states {
-        let c = pherl_traffic::ConnectionId(ci as u32);
-        let yields = net.yields_to(c, rule).next().is_some();
-        let has_foes = net.foes(c).next().is_some();
-        let sumo_yields = state != "M";
-        if yields != sumo_yields && (has_foes || sumo_yields) {
-            let cd = &desc.connections[ci];
-            warnings.push(format!(
-                "{name}:{line}: connection {}_{} -> {}_{}: SUMO's state=\"{state}\" {}, pherl's {} rule {}",
-                cd.from,
-                cd.from_lane,
-                cd.to,
-                cd.to_lane,
-                if sumo_yields { "yields" } else { "has right of way" },
-                crate::export::junction_type(rule),
-                if yields { "makes it yield" } else { "gives it right of way" },
-            ));
-        }
+    apply_requests(name, &mut desc, &links, &junctions, &edges)?;
+    if let Err(e) = Network::from_desc(&desc) {
+        return Err(crate::SumoError::Invalid {
+            file: name.into(),
+            line: root.line(),
+            element: "net".into(),
+            message: format!("not a valid pherl network: {e}"),
+        });
     }
     Ok(Imported {
         file: NetworkFile {
-            right_of_way: rule,
+            right_of_way: RightOfWay::Network,
             network: desc,
             ..NetworkFile::default()
         },
@@ -323,53 +402,207 @@ pub fn import_net(name: &str, text: &str) -> Result<Imported> {
     })
 }
 
-fn check_lane_classes(l: &El) -> Result<()> {
-    let allow = l.opt("allow");
-    let disallow = l.opt("disallow");
-    if let Some(a) = allow {
-        let set: Vec<&str> = a.split_whitespace().collect();
-        if !set.iter().any(|c| *c == "passenger" || *c == "all") {
-            if set.iter().all(|c| *c == "pedestrian") {
-                return Err(l.unsupported(pedestrians()));
-            }
-            return Err(l.unsupported(format!(
-                "allow=\"{a}\": lanes for vehicle classes other than passenger cars are not modelled by pherl"
-            )));
-        }
+/// Sets each connection's `response` and `foes` from its junction's request rows.
+/// Links without internal lanes are numbered in `incLanes` order (SUMO's order for
+/// nets built with `--no-internal-links`), in file order within a lane.
+fn apply_requests(
+    name: &str,
+    desc: &mut NetworkDesc,
+    links: &[(String, Option<u32>, usize)],
+    junctions: &HashMap<String, JunctionRows>,
+    edges: &HashMap<String, ReadEdge>,
+) -> Result<()> {
+    let mut by_junction: HashMap<&str, Vec<(Option<u32>, usize)>> = HashMap::new();
+    for (j, index, ci) in links {
+        by_junction
+            .entry(j.as_str())
+            .or_default()
+            .push((*index, *ci));
     }
-    if let Some(d) = disallow
-        && d.split_whitespace().any(|c| c == "passenger" || c == "all")
-    {
-        return Err(l.unsupported(format!(
-            "disallow=\"{d}\": lanes closed to passenger cars are not modelled by pherl"
-        )));
+    let mut order: Vec<&str> = by_junction.keys().copied().collect();
+    order.sort_unstable();
+    for j in order {
+        let list = &by_junction[j];
+        let Some(rows) = junctions.get(j) else {
+            continue;
+        };
+        if rows.rows.is_empty() {
+            continue; // no rows: the junction's geometry decides (as before)
+        }
+        // Index -> connection.
+        let mut at: HashMap<u32, usize> = HashMap::new();
+        if list.iter().all(|(i, _)| i.is_some()) {
+            for &(i, ci) in list {
+                at.insert(i.expect("checked"), ci);
+            }
+        } else {
+            let lane_pos = |ci: usize| {
+                let c = &desc.connections[ci];
+                let sumo_lane = edges[&c.from]
+                    .lane_map
+                    .iter()
+                    .position(|m| *m == Some(c.from_lane))
+                    .unwrap_or(0);
+                let id = format!("{}_{sumo_lane}", c.from);
+                rows.inc_lanes
+                    .iter()
+                    .position(|l| *l == id)
+                    .unwrap_or(usize::MAX)
+            };
+            let mut sorted: Vec<usize> = list.iter().map(|&(_, ci)| ci).collect();
+            sorted.sort_by_key(|&ci| (lane_pos(ci), ci));
+            for (k, ci) in sorted.into_iter().enumerate() {
+                at.insert(k as u32, ci);
+            }
+        }
+        for (&index, &ci) in &at {
+            let Some(&(resp, foes, line)) = rows.rows.get(&index) else {
+                return Err(crate::SumoError::Invalid {
+                    file: name.into(),
+                    line: rows.line,
+                    element: format!("junction id=\"{j}\""),
+                    message: format!(
+                        "no <request index=\"{index}\"> for the connection {} -> {}",
+                        desc.connections[ci].from, desc.connections[ci].to
+                    ),
+                });
+            };
+            let bits = |s: &str| -> Vec<u32> {
+                // Link k is the k-th character from the right.
+                s.bytes()
+                    .rev()
+                    .enumerate()
+                    .filter(|&(_, b)| b == b'1')
+                    .filter_map(|(k, _)| at.get(&(k as u32)).map(|&c| c as u32))
+                    .collect()
+            };
+            let (mut r, mut f) = (bits(resp), bits(foes));
+            r.sort_unstable();
+            f.sort_unstable();
+            // A link SUMO lets yield to a non-foe would make pherl wait for nothing.
+            if let Some(x) = r.iter().find(|x| !f.contains(x)) {
+                return Err(crate::SumoError::Invalid {
+                    file: name.into(),
+                    line,
+                    element: format!("request index=\"{index}\""),
+                    message: format!(
+                        "link {index} yields to connection {x}, which is not among its foes"
+                    ),
+                });
+            }
+            desc.connections[ci].response = Some(r);
+            desc.connections[ci].foes = Some(f);
+        }
     }
     Ok(())
 }
 
-fn read_edge(el: &El, warnings: &mut Vec<String>) -> Result<EdgeDesc> {
+fn read_tl_logic(el: &El, warnings: &mut Vec<String>) -> Result<TrafficLightDesc> {
     let id = el.req("id")?.to_string();
-    let mut lanes: Vec<(u32, f64, f64, u32)> = Vec::new();
+    match el.opt("type").unwrap_or("static") {
+        "static" => {}
+        t @ ("actuated" | "delay_based") => {
+            return Err(el.unsupported(format!(
+                "type=\"{t}\": pherl runs static programs only so far (give the program as type=\"static\", or convert it with netconvert --tls.default-type static)"
+            )));
+        }
+        t => {
+            return Err(el.unsupported(format!(
+                "type=\"{t}\" is not modelled by pherl (static programs only)"
+            )));
+        }
+    }
+    let offset = el.opt_f64("offset")?.unwrap_or(0.0);
+    let mut phases = Vec::new();
+    for p in el.children() {
+        match p.tag() {
+            "phase" => {
+                if p.opt("next").is_some() {
+                    return Err(
+                        p.unsupported("`next`: pherl runs the phases in their order, cyclically")
+                    );
+                }
+                let duration = p.req_f64("duration")?;
+                if !(duration.is_finite() && duration > 0.0) {
+                    return Err(p.invalid(format!("duration={duration}: must be > 0 s")));
+                }
+                let state = p.req("state")?.to_string();
+                if let Some(c) = state
+                    .chars()
+                    .find(|c| LinkState::from_signal_char(*c).is_none())
+                {
+                    return Err(p.invalid(format!(
+                        "state=\"{state}\": '{c}' is not a signal state (allowed: G g y Y r R u s o O)"
+                    )));
+                }
+                phases.push(PhaseDesc { duration, state });
+            }
+            "param" => {}
+            other => {
+                return Err(p.unsupported(format!(
+                    "element <{other}> inside a tlLogic is not part of what pherl imports"
+                )));
+            }
+        }
+    }
+    if phases.is_empty() {
+        return Err(el.invalid("a tlLogic needs at least one phase"));
+    }
+    let width = phases[0].state.chars().count();
+    if let Some(p) = phases.iter().find(|p| p.state.chars().count() != width) {
+        return Err(el.invalid(format!(
+            "phase state \"{}\" has {} links, the first phase {width}",
+            p.state,
+            p.state.chars().count()
+        )));
+    }
+    if el.opt("programID").is_some_and(|p| p != "0") {
+        warnings.push(format!(
+            "tlLogic `{id}` (line {}): program `{}` is run from the start",
+            el.line(),
+            el.opt("programID").unwrap_or_default()
+        ));
+    }
+    Ok(TrafficLightDesc { id, offset, phases })
+}
+
+/// Whether a lane with these `allow` / `disallow` lists is open to passenger cars.
+fn open_to_cars(allow: Option<&str>, disallow: Option<&str>) -> bool {
+    let has = |s: &str| s.split_whitespace().any(|c| c == "passenger" || c == "all");
+    match (allow, disallow) {
+        (Some(a), _) => has(a),
+        (None, Some(d)) => !has(d),
+        (None, None) => true,
+    }
+}
+
+fn read_edge(el: &El, warnings: &mut Vec<String>) -> Result<ReadEdge> {
+    let id = el.req("id")?.to_string();
+    // (index, speed, length, line, open to cars)
+    let mut lanes: Vec<(u32, f64, f64, u32, bool)> = Vec::new();
     for l in el.children() {
         match l.tag() {
             "lane" => {
-                check_lane_classes(&l)?;
-                warn_unmodelled(
-                    &l,
-                    &format!("lane `{}`", l.opt("id").unwrap_or("?")),
-                    &[
-                        ("changeLeft", &["all"]),
-                        ("changeRight", &["all"]),
-                        ("endOffset", &["0"]),
-                        ("acceleration", &["0", "false"]),
-                    ],
-                    warnings,
-                );
+                let open = open_to_cars(l.opt("allow"), l.opt("disallow"));
+                if open {
+                    warn_unmodelled(
+                        &l,
+                        &format!("lane `{}`", l.opt("id").unwrap_or("?")),
+                        &[
+                            ("changeLeft", &["all"]),
+                            ("changeRight", &["all"]),
+                            ("endOffset", &["0"]),
+                            ("acceleration", &["0", "false"]),
+                        ],
+                        warnings,
+                    );
+                }
                 lanes.push((
                     l.opt_u32("index")?.unwrap_or(lanes.len() as u32),
                     l.req_f64("speed")?,
                     l.req_f64("length")?,
                     l.line(),
+                    open,
                 ));
             }
             "param" | "stopOffset" | "neigh" => {}
@@ -389,16 +622,50 @@ fn read_edge(el: &El, warnings: &mut Vec<String>) -> Result<EdgeDesc> {
             return Err(el.invalid(format!("lane indices must be 0..{}", lanes.len())));
         }
     }
-    let speed = lanes.iter().map(|l| l.1).fold(0.0, f64::max);
-    let min_speed = lanes.iter().map(|l| l.1).fold(f64::INFINITY, f64::min);
+    // Closed lanes at either side are left out; one between open lanes cannot be.
+    let first = lanes.iter().position(|l| l.4);
+    let last = lanes.iter().rposition(|l| l.4);
+    let mut lane_map = vec![None; lanes.len()];
+    if let (Some(a), Some(b)) = (first, last) {
+        if let Some(l) = lanes[a..=b].iter().find(|l| !l.4) {
+            return Err(el.unsupported(format!(
+                "lane {} (line {}) is closed to passenger cars between two open lanes: pherl would make its neighbours adjacent",
+                l.0, l.3
+            )));
+        }
+        for (k, m) in lane_map.iter_mut().enumerate().take(b + 1).skip(a) {
+            *m = Some((k - a) as u32);
+        }
+    }
+    let open: Vec<_> = lanes.iter().filter(|l| l.4).collect();
+    let from = el.req("from")?.to_string();
+    let to = el.req("to")?.to_string();
+    let priority = el.opt_i32("priority")?.unwrap_or(-1);
+    if open.is_empty() {
+        return Ok(ReadEdge {
+            desc: EdgeDesc {
+                id,
+                from,
+                to,
+                length: 1.0,
+                speed: 1.0,
+                lanes: 0,
+                priority,
+            },
+            lane_map,
+            line: el.line(),
+        });
+    }
+    let speed = open.iter().map(|l| l.1).fold(0.0, f64::max);
+    let min_speed = open.iter().map(|l| l.1).fold(f64::INFINITY, f64::min);
     if speed - min_speed > 1e-6 {
         warnings.push(format!(
             "edge `{id}` (line {}): lanes have speeds {min_speed}..{speed} m/s; pherl uses one speed per edge: {speed}",
             el.line()
         ));
     }
-    let length = lanes.iter().map(|l| l.2).sum::<f64>() / lanes.len() as f64;
-    let (lo, hi) = lanes.iter().fold((f64::INFINITY, 0.0f64), |(a, b), l| {
+    let length = open.iter().map(|l| l.2).sum::<f64>() / open.len() as f64;
+    let (lo, hi) = open.iter().fold((f64::INFINITY, 0.0f64), |(a, b), l| {
         (a.min(l.2), b.max(l.2))
     });
     if hi - lo > 0.1 {
@@ -412,14 +679,18 @@ fn read_edge(el: &El, warnings: &mut Vec<String>) -> Result<EdgeDesc> {
     {
         return Err(el.invalid("lanes must have a positive length and speed"));
     }
-    Ok(EdgeDesc {
-        id,
-        from: el.req("from")?.to_string(),
-        to: el.req("to")?.to_string(),
-        length,
-        speed,
-        lanes: lanes.len() as u32,
-        priority: el.opt_i32("priority")?.unwrap_or(-1),
+    Ok(ReadEdge {
+        desc: EdgeDesc {
+            id,
+            from,
+            to,
+            length,
+            speed,
+            lanes: open.len() as u32,
+            priority,
+        },
+        lane_map,
+        line: el.line(),
     })
 }
 

@@ -139,16 +139,20 @@ pub fn run(what: SumoWhat) -> Result<()> {
             pherl_util::fs::atomic_write(&out, yaml.as_bytes())
                 .with_context(|| format!("cannot write {}", out.display()))?;
             let d = &imp.file;
+            let rule = match d.right_of_way {
+                pherl_traffic::RightOfWay::Network => "right of way per link".to_string(),
+                r => format!("{} junctions", pherl_sumo::export::junction_type(r)),
+            };
             eprintln!(
-                "wrote {}: {} nodes, {} edges, {} connections, {} routes, {} vehicles, {} flows ({} junctions)",
+                "wrote {}: {} nodes, {} edges, {} connections, {} traffic lights, {} routes, {} vehicles, {} flows ({rule})",
                 out.display(),
                 d.network.nodes.len(),
                 d.network.edges.len(),
                 d.network.connections.len(),
+                d.network.traffic_lights.len(),
                 d.routes.len(),
                 d.vehicles.len(),
                 d.flows.len(),
-                pherl_sumo::export::junction_type(d.right_of_way)
             );
             for w in &imp.warnings {
                 eprintln!("warning: {w}");

@@ -41,7 +41,8 @@ fn check_round_trip(ep: &Episode, case: &str) {
     let f = &imp.file;
     let net = &ep.network;
     let rule = ep.right_of_way();
-    assert_eq!(f.right_of_way, rule, "{case}");
+    // SUMO's own rows, per link.
+    assert_eq!(f.right_of_way, RightOfWay::Network, "{case}");
     // Junction types as netconvert built them.
     let types = junction_types(&text);
     for n in net.nodes() {
@@ -158,8 +159,9 @@ fn check_round_trip(ep: &Episode, case: &str) {
         let mine = net
             .yields_to(pherl_traffic::ConnectionId(i as u32), rule)
             .count();
+        // SUMO's response row (under the network's rule) yields where pherl's rule does.
         let theirs = back
-            .yields_to(pherl_traffic::ConnectionId(j as u32), rule)
+            .yields_to(pherl_traffic::ConnectionId(j as u32), RightOfWay::Network)
             .count();
         assert_eq!(
             mine > 0,
@@ -354,33 +356,55 @@ fn import_refuses_what_pherl_does_not_model_with_element_and_line() {
         pherl_sumo::tools::run(&nc, &a, &dir).unwrap();
         std::fs::read_to_string(files.path("net.xml")).unwrap()
     };
-    // Traffic lights: netconvert writes the <tlLogic> before the junctions.
+    // Traffic lights, all-way stops and zippers import with SUMO's rows.
     let tls = build(
         &nod.replace("type=\"priority\"", "type=\"traffic_light\""),
         &[],
     );
+    let imp = import_net("net.xml", &tls).unwrap();
+    assert_eq!(imp.file.network.traffic_lights.len(), 1);
+    assert!(
+        imp.file
+            .network
+            .connections
+            .iter()
+            .all(|c| c.signal.is_some())
+    );
+    for (ty, state) in [
+        ("allway_stop", pherl_traffic::LinkState::AllwayStop),
+        ("priority_stop", pherl_traffic::LinkState::Stop),
+    ] {
+        let text = build(
+            &nod.replace("type=\"priority\"", &format!("type=\"{ty}\"")),
+            &[],
+        );
+        let imp = import_net("net.xml", &text).unwrap();
+        assert!(
+            imp.file
+                .network
+                .connections
+                .iter()
+                .any(|c| c.state == Some(state)),
+            "{ty}: {:?}",
+            imp.file.network.connections
+        );
+        assert!(
+            imp.file
+                .network
+                .connections
+                .iter()
+                .all(|c| c.response.is_some()),
+            "{ty}"
+        );
+    }
+    // Actuated programs are refused with the element and its line.
+    let act = tls.replacen("type=\"static\"", "type=\"actuated\"", 1);
     expect_unsupported(
-        import_net("net.xml", &tls),
-        line_of(&tls, "<tlLogic"),
-        &["tlLogic", "traffic lights"],
+        import_net("net.xml", &act),
+        line_of(&act, "<tlLogic"),
+        &["tlLogic", "actuated"],
     );
-    // All-way stop and zipper junctions.
-    let aws = build(
-        &nod.replace("type=\"priority\"", "type=\"allway_stop\""),
-        &[],
-    );
-    expect_unsupported(
-        import_net("net.xml", &aws),
-        line_of(&aws, "<junction id=\"C\""),
-        &["junction id=\"C\"", "allway_stop"],
-    );
-    let zip = build(&nod.replace("type=\"priority\"", "type=\"zipper\""), &[]);
-    expect_unsupported(
-        import_net("net.xml", &zip),
-        line_of(&zip, "<junction id=\"C\""),
-        &["junction id=\"C\"", "zipper"],
-    );
-    // Pedestrians: sidewalks and crossings.
+    // Pedestrians: sidewalks and crossings stay out, with one warning.
     let ped = build(
         &nod,
         &[
@@ -390,28 +414,48 @@ fn import_refuses_what_pherl_does_not_model_with_element_and_line() {
             "--crossings.guess",
         ],
     );
-    let first_ped = [
-        "function=\"crossing\"",
-        "function=\"walkingarea\"",
-        " allow=\"pedestrian\"",
-    ]
-    .iter()
-    .filter_map(|n| ped.find(n))
-    .min()
-    .expect("netconvert built pedestrian elements");
-    let line = ped[..first_ped].matches('\n').count() as u32 + 1;
-    expect_unsupported(import_net("net.xml", &ped), line, &["pedestrians"]);
-    // A lane for another vehicle class, edited into a real net.
+    let imp = import_net("net.xml", &ped).unwrap();
+    assert!(
+        imp.warnings.iter().any(|w| w.contains("pedestrians")),
+        "{:?}",
+        imp.warnings
+    );
+    let plain_imp = import_net("net.xml", &build(&nod, &[])).unwrap();
+    assert_eq!(
+        imp.file
+            .network
+            .edges
+            .iter()
+            .map(|e| (&e.id, e.lanes))
+            .collect::<Vec<_>>(),
+        plain_imp
+            .file
+            .network
+            .edges
+            .iter()
+            .map(|e| (&e.id, e.lanes))
+            .collect::<Vec<_>>(),
+        "the sidewalks are left out of every edge"
+    );
+    // A bus lane at the side is left out; one between car lanes is refused.
     let plain = build(&nod, &[]);
     let bus = plain.replacen(
         "<lane id=\"west_in_0\"",
         "<lane allow=\"bus\" id=\"west_in_0\"",
         1,
     );
+    let imp = import_net("net.xml", &bus).unwrap();
+    let west = imp.file.network.edges.iter().find(|e| e.id == "west_in");
+    assert!(west.is_none(), "a one-lane edge closed to cars is left out");
+    let junk = plain.replacen(
+        "<junction id=\"C\" type=\"priority\"",
+        "<junction id=\"C\" type=\"rail_signal\"",
+        1,
+    );
     expect_unsupported(
-        import_net("net.xml", &bus),
-        line_of(&bus, "<lane allow=\"bus\""),
-        &["bus", "passenger"],
+        import_net("net.xml", &junk),
+        line_of(&junk, "<junction id=\"C\""),
+        &["rail_signal"],
     );
     // Unknown vehicle class and routes pherl cannot take in the demand.
     let mut f = import_net("net.xml", &plain).unwrap().file;
