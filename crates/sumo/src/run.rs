@@ -40,31 +40,28 @@ pub struct RunResult {
     pub end_time: f64,
 }
 
-/// Ideal time (s) and length (m) of `route` from front position `depart_pos` at speeds
-/// up to `vmax`.
-fn route_ideal(net: &Network, route: &[EdgeId], depart_pos: f64, vmax: f64) -> (f64, f64) {
-    let mut t = 0.0;
+/// The length (m) of `route` from the front at `depart_pos` on its first edge to the
+/// end of its last: its edges and the internal lanes between them.
+fn route_length(net: &Network, route: &[EdgeId], depart_pos: f64) -> f64 {
     let mut len = 0.0;
     for (k, &e) in route.iter().enumerate() {
         let ed = net.edge(e);
-        let v = vmax.min(ed.speed).max(1e-9);
-        let l = if k == 0 {
-            ed.length - depart_pos
+        len += if k == 0 {
+            (ed.length - depart_pos).max(0.0)
         } else {
             ed.length
         };
-        t += l.max(0.0) / v;
-        len += l.max(0.0);
-        if let Some(&next) = route.get(k + 1)
-            && let Some(c) = net.connections().iter().find(|c| {
-                net.lane(c.from_lane).edge == Some(e) && net.lane(c.to_lane).edge == Some(next)
-            })
-        {
-            t += c.length / vmax.min(net.lane(c.via).speed).max(1e-9);
-            len += c.length;
+        if let Some(&next) = route.get(k + 1) {
+            let through = (0..net.lane_count(e))
+                .filter_map(|i| net.lane_id(e, i))
+                .flat_map(|l| net.lane_connections(l))
+                .find(|&c| net.lane(net.connection(c).to_lane).edge == Some(next));
+            if let Some(c) = through {
+                len += net.connection(c).length;
+            }
         }
     }
-    (t, len)
+    len
 }
 
 /// Runs `ep` until every vehicle arrived or `max_steps`, writing FCD to `fcd` if given.
@@ -151,7 +148,7 @@ pub fn run_simulation(
         let t = ty(v);
         let route = &demand.routes[dep.route.0 as usize];
         let depart_pos = dep.pos.unwrap_or(t.length);
-        let (ideal, route_length) = route_ideal(net, route, depart_pos, t.max_speed);
+        let route_length = route_length(net, route, depart_pos);
         let (ll, lp, ls) = last[v];
         let lane_id = pherl_traffic::LaneId(ll);
         let duration = r.arrival.unwrap_or(end) - depart;
@@ -178,11 +175,7 @@ pub fn run_simulation(
             route_length,
             waiting_time: r.waiting_time,
             waiting_count: r.stops,
-            time_loss: if r.arrival.is_some() {
-                (duration - ideal).max(0.0)
-            } else {
-                0.0
-            },
+            time_loss: r.time_loss,
         });
     }
     Ok(RunResult {

@@ -7,8 +7,9 @@
 //! devices vType speedFactor vaporized`. An unfinished vehicle (still running at the end,
 //! SUMO's `tripinfo-output.write-unfinished`) has `arrival="-1"` and `vaporized="end"`.
 //! pherl fills `departPos` (front), `arrivalPos` (end of the last lane), `routeLength`
-//! (from the depart position to the end) and `timeLoss` (duration minus the time at the
-//! allowed speed over the route) from its network.
+//! (from the depart position to the end) from its network, and `timeLoss` as SUMO
+//! accumulates it (the simulator's `TripRecord::time_loss`, also for unfinished
+//! vehicles).
 
 use std::fmt::Write as _;
 

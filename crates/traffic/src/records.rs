@@ -22,6 +22,10 @@ pub struct TripRecord {
     pub waiting_time: f64,
     /// Number of transitions into standstill (speed < 0.1 m/s).
     pub stops: u32,
+    /// Time lost to driving below the vehicle's allowed speed (s): SUMO's `timeLoss`,
+    /// the sum over its steps of `Δt·(v_max − v)/v_max` with `v_max` the smaller of its
+    /// own and its lane's speed limit (`MSDevice_Tripinfo::notifyMove`).
+    pub time_loss: f64,
     /// Number of lane changes.
     pub lane_changes: u32,
     /// Number of steps with deceleration beyond the comfortable `decel` (emergency brakes).

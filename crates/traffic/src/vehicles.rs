@@ -114,6 +114,8 @@ pub(crate) struct VehicleStore {
     pub depart: Vec<f64>,
     pub arrival: Vec<f64>,
     pub wait_total: Vec<f64>,
+    /// SUMO's timeLoss: the sum over steps of `Δt·(v_max − v)/v_max` (s).
+    pub time_loss: Vec<f64>,
     pub wait_cur: Vec<f64>,
     pub halting: Vec<bool>,
     pub stops: Vec<u32>,
@@ -188,6 +190,7 @@ impl VehicleStore {
             depart: vec![f64::NAN; n],
             arrival: vec![f64::NAN; n],
             wait_total: vec![0.0; n],
+            time_loss: vec![0.0; n],
             wait_cur: vec![0.0; n],
             halting: vec![false; n],
             stops: vec![0; n],

@@ -159,6 +159,7 @@ impl Simulation {
             arrival: opt(self.v.arrival[v]),
             waiting_time: self.v.wait_total[v],
             stops: self.v.stops[v],
+            time_loss: self.v.time_loss[v],
             lane_changes: self.v.lane_changes[v],
             emergency_brakes: self.v.emergencies[v],
         })

@@ -1,4 +1,5 @@
-//! Phase 6, update: per-vehicle counters (waiting time, stops, emergency brakes), the
+//! Phase 6, update: per-vehicle counters (waiting time, time loss, stops, emergency
+//! brakes), the
 //! release of junction reservations whose vehicle has left the conflict area, and the
 //! step's statistics. Owns nothing.
 
@@ -24,7 +25,8 @@ pub(crate) fn run(
     {
         // Slices of one length: one check of an index covers them all.
         let n = v.speed.len();
-        let (speed, emergency) = (&v.speed[..n], &v.emergency[..n]);
+        let (speed, emergency, vmax) = (&v.speed[..n], &v.emergency[..n], &v.vmax[..n]);
+        let time_loss = &mut v.time_loss[..n];
         let (wait_total, wait_cur, halting, stops, emergencies) = (
             &mut v.wait_total[..n],
             &mut v.wait_cur[..n],
@@ -32,13 +34,17 @@ pub(crate) fn run(
             &mut v.stops[..n],
             &mut v.emergencies[..n],
         );
-        for q in lanes {
+        for (q, lane) in lanes.iter().zip(&road.net.lanes) {
             running += q.len();
             for &w in q {
                 let w = w as usize;
                 assert!(w < n);
                 let s = speed[w];
                 vsum += s;
+                let vm = vmax[w].min(lane.speed);
+                if vm > 0.0 {
+                    time_loss[w] += dt * (vm - s).max(0.0) / vm;
+                }
                 if s < HALTING_SPEED {
                     wait_total[w] += dt;
                     wait_cur[w] += dt;
