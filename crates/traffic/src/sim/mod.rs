@@ -457,6 +457,8 @@ impl Simulation {
                 approach_lanes,
                 lane_held: vec![false; nl],
                 requests: Vec::with_capacity(n.min(1 << 16)),
+                order: Vec::with_capacity(n.min(1 << 16)),
+                done: Vec::with_capacity(n.min(1 << 16)),
                 conflicts: Vec::with_capacity(nc.max(16)),
             },
             departs: DepartQueue {

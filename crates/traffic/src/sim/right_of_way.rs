@@ -37,8 +37,12 @@ pub(crate) struct JunctionState {
     pub approach_lanes: Vec<u32>,
     /// Per lane: a request was refused in this step (scratch, all false between steps).
     pub lane_held: Vec<bool>,
-    /// The requests of the step (scratch).
+    /// The requests of the step (scratch), lane by lane in lane order.
     pub requests: Vec<Request>,
+    /// The order in which they are served (scratch).
+    pub order: Vec<u32>,
+    /// Which were served (scratch).
+    pub done: Vec<bool>,
     /// Conflicts the safety layer resolved in the step.
     pub conflicts: Vec<ConflictEvent>,
 }
@@ -214,6 +218,54 @@ fn link_open(
     }
 }
 
+/// Serves one request: grants the reservation or holds the lane.
+fn serve(
+    road: &Road,
+    rule: RightOfWay,
+    vs: &mut VehicleStore,
+    lanes: &[VecDeque<u32>],
+    jn: &mut JunctionState,
+    r: &Request,
+) {
+    let net = road.net;
+
+    if jn.lane_held[r.lane as usize] {
+        return;
+    }
+    let (v, c) = (r.v as usize, r.conn as usize);
+    let go = vs.jcommanded[v] && vs.jcmd[v] == Some(JunctionCommand::Go);
+    let ok = link_open(road, rule, vs, v, c, r.lane)
+        && (go
+            || (rule == RightOfWay::Network && road.links[c].is_major())
+            || rule_allows(road, rule, vs, lanes, jn, v, c))
+        && room_after(net, vs, lanes, jn, v, c)
+        && {
+            let (s, n) = net.connections[c].foes;
+            match net.foe_list[s as usize..(s + n) as usize]
+                .iter()
+                .find(|&&f| jn.occ[f as usize] > 0)
+            {
+                None => true,
+                Some(&f) => {
+                    jn.conflicts.push(ConflictEvent {
+                        time: road.time,
+                        junction: net.connections[c].junction,
+                        vehicle: VehicleId(r.v),
+                        connection: ConnectionId(r.conn),
+                        foe_vehicle: VehicleId(jn.occ_holder[f as usize]),
+                        foe_connection: ConnectionId(f),
+                    });
+                    false
+                }
+            }
+        };
+    if ok {
+        jn.grant(net, vs, v, c);
+    } else {
+        jn.lane_held[r.lane as usize] = true;
+    }
+}
+
 /// Serves the step's requests: grants reservations (`v.res`, `v.pend`, `jn`) or holds
 /// the requesting lane, reporting conflicts in `jn.conflicts`.
 pub(crate) fn run(
@@ -234,16 +286,26 @@ pub(crate) fn run(
         let q = &lanes[lane as usize];
         let ll = net.lanes[lane as usize].length;
         let mut floor = 0.0f64;
+        // A vehicle ahead on this lane will stop at the line (it holds no reservation
+        // and asks for none in this step): none behind it may hold or take one.
+        let mut stopping_ahead = false;
         for &w in q {
             let v = w as usize;
             let d = ll - vs.pos[v];
             if d > 250.0 {
                 break;
             }
-            if d > decision_distance(vs, road.dt, v) {
+            let nc = vs.nc[v];
+            if stopping_ahead {
+                if vs.res[v] != NONE && vs.res[v] == nc {
+                    jn.release(net, vs, v);
+                }
                 continue;
             }
-            let nc = vs.nc[v];
+            if d > decision_distance(vs, road.dt, v) {
+                stopping_ahead |= nc != EXIT && vs.res[v] != nc;
+                continue;
+            }
             if nc == EXIT {
                 continue;
             }
@@ -272,44 +334,34 @@ pub(crate) fn run(
             });
         }
     }
-    reqs.sort_unstable_by(|a, b| a.key.total_cmp(&b.key).then(a.v.cmp(&b.v)));
-    for r in &reqs {
-        if jn.lane_held[r.lane as usize] {
+    // Served by estimated arrival, ties by vehicle id; the requests of one lane in its
+    // order (a tie may sort a vehicle before the one ahead of it: that one goes first).
+    let mut order = std::mem::take(&mut jn.order);
+    order.clear();
+    order.extend(0..reqs.len() as u32);
+    order.sort_unstable_by(|&a, &b| {
+        let (a, b) = (&reqs[a as usize], &reqs[b as usize]);
+        a.key.total_cmp(&b.key).then(a.v.cmp(&b.v))
+    });
+    let mut done = std::mem::take(&mut jn.done);
+    done.clear();
+    done.resize(reqs.len(), false);
+    for &i in &order {
+        let i = i as usize;
+        if done[i] {
             continue;
         }
-        let (v, c) = (r.v as usize, r.conn as usize);
-        let go = vs.jcommanded[v] && vs.jcmd[v] == Some(JunctionCommand::Go);
-        let ok = link_open(road, rule, vs, v, c, r.lane)
-            && (go
-                || (rule == RightOfWay::Network && road.links[c].is_major())
-                || rule_allows(road, rule, vs, lanes, jn, v, c))
-            && room_after(net, vs, lanes, jn, v, c)
-            && {
-                let (s, n) = net.connections[c].foes;
-                match net.foe_list[s as usize..(s + n) as usize]
-                    .iter()
-                    .find(|&&f| jn.occ[f as usize] > 0)
-                {
-                    None => true,
-                    Some(&f) => {
-                        jn.conflicts.push(ConflictEvent {
-                            time: road.time,
-                            junction: net.connections[c].junction,
-                            vehicle: VehicleId(r.v),
-                            connection: ConnectionId(r.conn),
-                            foe_vehicle: VehicleId(jn.occ_holder[f as usize]),
-                            foe_connection: ConnectionId(f),
-                        });
-                        false
-                    }
-                }
-            };
-        if ok {
-            jn.grant(net, vs, v, c);
-        } else {
-            jn.lane_held[r.lane as usize] = true;
+        let mut first = i;
+        while first > 0 && !done[first - 1] && reqs[first - 1].lane == reqs[i].lane {
+            first -= 1;
+        }
+        for k in first..=i {
+            done[k] = true;
+            serve(road, rule, vs, lanes, jn, &reqs[k]);
         }
     }
+    jn.order = order;
+    jn.done = done;
     for r in &reqs {
         jn.lane_held[r.lane as usize] = false;
     }
