@@ -5,6 +5,7 @@
 //!   closures (`.add.xml`) and a `.sumocfg`;
 //! - [`import`]: a SUMO `.net.xml` (and `.rou.xml`) as pherl's network description
 //!   ([`netfile::NetworkFile`], YAML);
+//! - [`routes`]: SUMO demand (`.rou.xml`) into that description;
 //! - [`fcd`]: SUMO's `fcd-export` XML written from a pherl run (and read back);
 //! - [`tripinfo`]: SUMO's `tripinfo` XML, written from a pherl run and read from SUMO's;
 //! - [`run`]: a pherl run of an [`Episode`] with those outputs and the counters the
@@ -22,6 +23,7 @@ pub mod export;
 pub mod fcd;
 pub mod import;
 pub mod netfile;
+pub mod routes;
 pub mod run;
 pub mod tools;
 pub mod tripinfo;
