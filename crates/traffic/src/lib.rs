@@ -57,6 +57,7 @@ pub mod krauss;
 pub mod lane_change;
 pub mod network;
 pub mod records;
+mod routing;
 pub mod sim;
 mod vehicles;
 
@@ -71,6 +72,7 @@ pub use network::{
     Network, NetworkDesc, Node, NodeDesc, NodeId, RightOfWay,
 };
 pub use records::{PhaseTimes, StepStats, TripRecord};
+pub use routing::{Router, fastest_route};
 pub use sim::{
     ConflictEvent, DEFAULT_FOE_VISIBILITY, JunctionApproach, JunctionControl, SimConfig,
     Simulation, VehicleId, VehicleView,
