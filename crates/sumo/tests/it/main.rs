@@ -7,6 +7,7 @@
 //! One file's tests: `cargo test -p pherl-sumo --test it <file>::`.
 
 mod common;
+mod demand;
 
 mod builtin_driver_vs_sumo;
 mod inputs;

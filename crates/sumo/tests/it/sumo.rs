@@ -413,18 +413,18 @@ fn import_refuses_what_pherl_does_not_model_with_element_and_line() {
         line_of(&bus, "<lane allow=\"bus\""),
         &["bus", "passenger"],
     );
-    // Unknown vehicle class and routes pherl cannot take in the demand.
+    // A vehicle class pherl does not drive, an unreachable trip, persons.
     let mut f = import_net("net.xml", &plain).unwrap().file;
     for (rou, needle, words) in [
         (
-            "<routes>\n  <vType id=\"b\" vClass=\"bus\"/>\n</routes>\n",
-            "<vType",
-            vec!["vType id=\"b\"", "vClass=\"bus\""],
+            "<routes>\n  <vType id=\"b\" vClass=\"ship\"/>\n  <trip id=\"s\" type=\"b\" depart=\"0\" from=\"west_in\" to=\"east_out\"/>\n</routes>\n",
+            "<trip",
+            vec!["trip id=\"s\"", "vClass=\"ship\""],
         ),
         (
-            "<routes>\n\n  <trip id=\"t\" depart=\"0\" from=\"west_in\" to=\"east_out\"/>\n</routes>\n",
+            "<routes>\n\n  <trip id=\"t\" depart=\"0\" from=\"west_in\" to=\"north_out\"/>\n</routes>\n",
             "<trip",
-            vec!["trip id=\"t\"", "duarouter"],
+            vec!["trip id=\"t\"", "No connection"],
         ),
         (
             "<routes>\n  <person id=\"p\" depart=\"0\"/>\n</routes>\n",
