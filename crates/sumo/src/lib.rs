@@ -6,6 +6,7 @@
 //! - [`import`]: a SUMO `.net.xml` (and `.rou.xml`) as pherl's network description
 //!   ([`netfile::NetworkFile`], YAML);
 //! - [`routes`]: SUMO demand (`.rou.xml`) into that description;
+//! - [`sumocfg`]: a `.sumocfg`'s input files and time frame;
 //! - [`fcd`]: SUMO's `fcd-export` XML written from a pherl run (and read back);
 //! - [`tripinfo`]: SUMO's `tripinfo` XML, written from a pherl run and read from SUMO's;
 //! - [`run`]: a pherl run of an [`Episode`] with those outputs and the counters the
@@ -25,6 +26,7 @@ pub mod import;
 pub mod netfile;
 pub mod routes;
 pub mod run;
+pub mod sumocfg;
 pub mod tools;
 pub mod tripinfo;
 pub mod xml;
