@@ -133,11 +133,12 @@ enum Command {
         what: cmd::sumo::SumoWhat,
     },
     /// Plain simulation (built-in driver) of a network description (`pherl sumo import`),
-    /// with SUMO's tripinfo and FCD outputs.
+    /// a SUMO .net.xml or a SUMO .sumocfg, with SUMO's tripinfo and FCD outputs.
     Sim {
-        /// Network description YAML.
+        /// Network description YAML, SUMO network (.net.xml) or SUMO configuration
+        /// (.sumocfg: its network, route and additional files, begin/end/step-length).
         network: PathBuf,
-        /// SUMO routes (.rou.xml) to run on it, added to the file's own demand.
+        /// SUMO routes (.rou.xml) to run on it, added to the input's own demand.
         #[arg(long)]
         routes: Option<PathBuf>,
         /// Write per-vehicle trips in SUMO's tripinfo layout.
@@ -152,12 +153,12 @@ enum Command {
         /// Krauss dawdling of every vehicle type (default: each type's own).
         #[arg(long)]
         sigma: Option<f64>,
-        /// End of the simulation (s).
-        #[arg(long, default_value_t = 3600.0)]
-        end: f64,
-        /// Step length (s).
-        #[arg(long, default_value_t = 1.0)]
-        step_length: f64,
+        /// End of the simulation (s) [default: the sumocfg's end, else 3600].
+        #[arg(long)]
+        end: Option<f64>,
+        /// Step length (s) [default: the sumocfg's step-length, else 1].
+        #[arg(long)]
+        step_length: Option<f64>,
     },
     /// Measure throughput of the hot paths.
     Bench {

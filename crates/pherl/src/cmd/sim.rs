@@ -1,7 +1,13 @@
-//! `pherl sim NETWORK.yaml [--routes ROU.rou.xml] [--tripinfo FILE] [--fcd FILE]`: a plain
-//! simulation (the built-in driver, no agents) of a network description written by
-//! `pherl sumo import` (or by hand), with SUMO's tripinfo and FCD outputs. Also the FCD of
-//! one `pherl eval` episode ([`eval_fcd`]).
+//! `pherl sim INPUT [--routes ROU.rou.xml] [--tripinfo FILE] [--fcd FILE]`: a plain
+//! simulation (the built-in driver, no agents) with SUMO's tripinfo and FCD outputs, of
+//! - a network description written by `pherl sumo import` (or by hand, YAML);
+//! - a SUMO network (`.net.xml`) with its demand from `--routes`;
+//! - a SUMO configuration (`.sumocfg`): its network, additional and route files (read in
+//!   that order, as SUMO loads them) and its `begin`/`end`/`step-length`, which
+//!   `--end`/`--step-length` given on the command line override. Vehicles departing
+//!   before `begin` are dropped, as SUMO drops them; the run goes from 0 to `end`.
+//!
+//! Also the FCD of one `pherl eval` episode ([`eval_fcd`]).
 
 use anyhow::{Context, Result, bail};
 use pherl_env::{MultiAgentEnv, StepOut, make_env};
@@ -11,7 +17,8 @@ use pherl_experiments::policies::{
 use pherl_experiments::{PolicyKind, ReproduceConfig};
 use pherl_sumo::fcd::FcdWriter;
 use pherl_sumo::netfile::NetworkFile;
-use pherl_sumo::{Episode, import, run, tripinfo};
+use pherl_sumo::routes::RouteReader;
+use pherl_sumo::{Episode, import, run, sumocfg, tripinfo};
 use pherl_traffic::{JunctionControl, LaneChangeModel, SimConfig};
 use std::io::BufWriter;
 use std::path::{Path, PathBuf};
@@ -24,8 +31,82 @@ pub struct SimArgs {
     pub fcd: Option<PathBuf>,
     pub seed: u64,
     pub sigma: Option<f64>,
+    /// End (s); default: the sumocfg's, else 3600.
+    pub end: Option<f64>,
+    /// Step length (s); default: the sumocfg's, else 1.
+    pub step_length: Option<f64>,
+}
+
+/// What `pherl sim` runs: the description with its demand, and the time frame.
+pub struct Loaded {
+    pub file: NetworkFile,
     pub end: f64,
     pub step_length: f64,
+    pub warnings: Vec<String>,
+}
+
+fn is_sumocfg(p: &Path) -> bool {
+    p.extension().is_some_and(|e| e == "sumocfg")
+}
+
+fn is_net_xml(p: &Path) -> bool {
+    p.file_name()
+        .is_some_and(|n| n.to_string_lossy().ends_with(".net.xml"))
+}
+
+/// Reads a YAML description, a `.net.xml` or a `.sumocfg` and its demand (`routes`:
+/// one more routes file), as [`SimArgs`] say; `seed` draws the random flows.
+pub fn load(
+    input: &Path,
+    routes: Option<&Path>,
+    seed: u64,
+    end: Option<f64>,
+    step_length: Option<f64>,
+) -> Result<Loaded> {
+    let name = input.display().to_string();
+    let mut warnings = Vec::new();
+    let mut demand: Vec<PathBuf> = Vec::new();
+    let (mut file, cfg) = if is_sumocfg(input) {
+        let text = crate::config_file::read_data_text(input, "SUMO configuration")?;
+        let dir = input.parent().unwrap_or(Path::new("."));
+        let cfg = sumocfg::read_sumocfg(&name, &text, dir)?;
+        warnings.extend(cfg.warnings.iter().cloned());
+        let t = crate::config_file::read_data_text(&cfg.net, "network")?;
+        let imp = import::import_net(&cfg.net.display().to_string(), &t)?;
+        warnings.extend(imp.warnings);
+        demand.extend(cfg.additional.iter().cloned());
+        demand.extend(cfg.routes.iter().cloned());
+        (imp.file, Some(cfg))
+    } else if is_net_xml(input) {
+        let t = crate::config_file::read_data_text(input, "network")?;
+        let imp = import::import_net(&name, &t)?;
+        warnings.extend(imp.warnings);
+        (imp.file, None)
+    } else {
+        let text = crate::config_file::read_data_text(input, "network")?;
+        (NetworkFile::from_yaml(&name, &text)?, None)
+    };
+    demand.extend(routes.map(Path::to_path_buf));
+    let end = end.or(cfg.as_ref().and_then(|c| c.end)).unwrap_or(3600.0);
+    let step_length = step_length
+        .or(cfg.as_ref().and_then(|c| c.step_length))
+        .unwrap_or(1.0);
+    if !demand.is_empty() {
+        let mut reader = RouteReader::new(&file)?.seed(seed).end(end);
+        for r in &demand {
+            let t = crate::config_file::read_data_text(r, "routes file")?;
+            warnings.extend(reader.read(&r.display().to_string(), &t, &mut file)?);
+        }
+    }
+    if let Some(b) = cfg.as_ref().and_then(|c| c.begin) {
+        file.vehicles.retain(|v| v.depart >= b);
+    }
+    Ok(Loaded {
+        file,
+        end,
+        step_length,
+        warnings,
+    })
 }
 
 fn create(p: &Path) -> Result<BufWriter<std::fs::File>> {
@@ -34,39 +115,43 @@ fn create(p: &Path) -> Result<BufWriter<std::fs::File>> {
     )?))
 }
 
-pub fn run(a: SimArgs) -> Result<()> {
-    let text = crate::config_file::read_data_text(&a.network, "network")?;
+/// The episode `pherl sim` runs for `a` (its outputs aside), the vehicles' names, and
+/// the warnings of the import.
+pub fn episode(a: &SimArgs) -> Result<(Episode, Vec<String>, Vec<String>)> {
     let name = a.network.display().to_string();
-    let mut file = NetworkFile::from_yaml(&name, &text)?;
-    if let Some(r) = &a.routes {
-        let t = crate::config_file::read_data_text(r, "routes file")?;
-        for w in import::import_routes(&r.display().to_string(), &t, &mut file)? {
-            eprintln!("warning: {w}");
-        }
-    }
+    let l = load(
+        &a.network,
+        a.routes.as_deref(),
+        a.seed,
+        a.end,
+        a.step_length,
+    )?;
+    let (file, end, step_length) = (l.file, l.end, l.step_length);
     let built = file.build()?;
     if built.demand.is_empty() {
-        bail!("{name} has no vehicles: add `vehicles:`/`flows:` or pass --routes ROU.rou.xml");
+        bail!(
+            "{name} has no vehicles: add `vehicles:`/`flows:` (YAML), route-files (.sumocfg) or pass --routes ROU.rou.xml"
+        );
     }
-    if !(a.step_length > 0.0 && a.step_length <= 10.0) {
-        bail!("--step-length must be in (0, 10] s, got {}", a.step_length);
+    if !(step_length > 0.0 && step_length <= 10.0) {
+        bail!("--step-length must be in (0, 10] s, got {}", step_length);
     }
-    if !(a.end.is_finite() && a.end > 0.0) {
-        bail!("--end must be > 0 s, got {}", a.end);
+    if !(end.is_finite() && end > 0.0) {
+        bail!("--end must be > 0 s, got {}", end);
     }
     // A bound on the steps, not on either flag alone: `--step-length 1e-9` ran for hours
     // without a word.
     const MAX_STEPS: f64 = 1e8;
-    if a.end / a.step_length > MAX_STEPS {
+    if end / step_length > MAX_STEPS {
         bail!(
             "--end / --step-length must be at most {MAX_STEPS:e} steps, got {} / {} = {:e}",
-            a.end,
-            a.step_length,
-            (a.end / a.step_length).ceil()
+            end,
+            step_length,
+            (end / step_length).ceil()
         );
     }
     let mut config = SimConfig {
-        step_length: a.step_length,
+        step_length,
         seed: a.seed,
         lane_change_model: LaneChangeModel::Builtin,
         junction_control: JunctionControl::Builtin(file.right_of_way),
@@ -82,23 +167,31 @@ pub fn run(a: SimArgs) -> Result<()> {
         }
     }
     let ep = Episode {
-        name: a
-            .network
-            .file_stem()
-            .map_or("network".into(), |s| s.to_string_lossy().into_owned()),
+        name: a.network.file_name().map_or("network".into(), |s| {
+            let s = s.to_string_lossy();
+            s.split('.').next().unwrap_or(&s).to_string()
+        }),
         seed: a.seed,
         network: built.network,
         demand,
         config,
-        max_steps: (a.end / a.step_length).ceil() as u64,
+        max_steps: (end / step_length).ceil() as u64,
     };
+    Ok((ep, built.vehicle_names, l.warnings))
+}
+
+pub fn run(a: SimArgs) -> Result<()> {
+    let (ep, names, warnings) = episode(&a)?;
+    for w in &warnings {
+        eprintln!("warning: {w}");
+    }
     let mut fcd = match &a.fcd {
         Some(p) => Some(create(p)?),
         None => None,
     };
     let r = run::run_episode(
         &ep,
-        Some(&built.vehicle_names),
+        Some(&names),
         fcd.as_mut().map(|w| w as &mut dyn std::io::Write),
     )?;
     if let Some(p) = &a.tripinfo {

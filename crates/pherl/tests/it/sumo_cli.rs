@@ -115,6 +115,77 @@ fn export_import_sim_round_trip_through_the_cli() {
     );
 }
 
+/// `pherl sumo export` of the intersection (40 vehicles) built by netconvert in `dir`:
+/// a .sumocfg with its .net.xml and .rou.xml.
+fn exported_sumocfg(dir: &Path) -> PathBuf {
+    ok(&[
+        "sumo",
+        "export",
+        "configs/intersection.yaml",
+        "--out",
+        s(dir),
+        "--trial",
+        "vehicles=20",
+    ]);
+    let st = Command::new(pherl_sumo_tool("netconvert"))
+        .args(["--node-files", "intersection.nod.xml"])
+        .args(["--edge-files", "intersection.edg.xml"])
+        .args(["--connection-files", "intersection.con.xml"])
+        .args(["-o", "intersection.net.xml"])
+        .current_dir(dir)
+        .output()
+        .unwrap();
+    assert!(
+        st.status.success(),
+        "{}",
+        String::from_utf8_lossy(&st.stderr)
+    );
+    dir.join("intersection.sumocfg")
+}
+
+#[test]
+fn sim_reads_a_sumocfg_and_a_net_xml_with_routes() {
+    let dir = scratch("sumocfg");
+    let cfg = exported_sumocfg(&dir);
+    let trip = dir.join("trip.xml");
+    let out = ok(&["sim", s(&cfg), "--tripinfo", s(&trip), "--sigma", "0"]);
+    assert!(
+        out.contains("40 vehicles, 40 inserted, 40 arrived"),
+        "{out}"
+    );
+    assert_eq!(
+        std::fs::read_to_string(&trip)
+            .unwrap()
+            .matches("<tripinfo ")
+            .count(),
+        40
+    );
+    // --end overrides the sumocfg's 3600 s.
+    let out = ok(&["sim", s(&cfg), "--end", "30"]);
+    assert!(out.contains("by t = 30 s (30 steps)"), "{out}");
+    let out = ok(&[
+        "sim",
+        s(&dir.join("intersection.net.xml")),
+        "--routes",
+        s(&dir.join("intersection.rou.xml")),
+    ]);
+    assert!(
+        out.contains("40 vehicles, 40 inserted, 40 arrived"),
+        "{out}"
+    );
+    // A sumocfg naming a missing route file: the error names it.
+    let bad = dir.join("bad.sumocfg");
+    std::fs::write(
+        &bad,
+        "<configuration>\n<input>\n<net-file value=\"intersection.net.xml\"/>\n<route-files value=\"nope.rou.xml\"/>\n</input>\n</configuration>\n",
+    )
+    .unwrap();
+    let e = pherl(&["sim", s(&bad)]);
+    assert!(!e.status.success());
+    let err = String::from_utf8_lossy(&e.stderr);
+    assert!(err.contains("nope.rou.xml"), "{err}");
+}
+
 fn pherl_sumo_tool(tool: &str) -> PathBuf {
     std::env::var_os("PATH")
         .and_then(|p| {
