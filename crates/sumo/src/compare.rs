@@ -20,6 +20,11 @@
 //!   (speed drop between consecutive FCD timesteps on SUMO's side);
 //! - `collisions`, `teleports` (SUMO's statistics; pherl: overlapping pairs, never teleports);
 //! - `arrived_fraction`: arrived / vehicles in the demand.
+//!
+//! On a SUMO configuration ([`compare_sumocfg`]) SUMO runs the `.sumocfg` itself and
+//! pherl the same network and demand files ([`SUMOCFG_METRICS`], from tripinfo and
+//! statistics): arrived vehicles, the means of duration, waitingTime, timeLoss and
+//! departDelay, and teleports.
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -55,6 +60,26 @@ pub const METRICS: [(&str, &str); 10] = [
     ("teleports", "teleports per run"),
     ("arrived_fraction", "arrived / vehicles"),
 ];
+
+/// The metrics of a comparison on a SUMO configuration ([`compare_sumocfg`]), in
+/// display order: (key, label). `arrived` counts vehicles arrived by the end; the
+/// means are over tripinfo's vehicles (duration: over arrived ones).
+pub const SUMOCFG_METRICS: [(&str, &str); 6] = [
+    ("arrived", "arrived vehicles"),
+    ("mean_trip_duration", "mean duration, arrived (s)"),
+    ("mean_waiting_time", "mean waitingTime (s)"),
+    ("mean_time_loss", "mean timeLoss (s)"),
+    ("mean_depart_delay", "mean departDelay (s)"),
+    ("teleports", "teleports per run"),
+];
+
+fn label(key: &str) -> &str {
+    METRICS
+        .iter()
+        .chain(SUMOCFG_METRICS.iter())
+        .find(|m| m.0 == key)
+        .map_or(key, |m| m.1)
+}
 
 /// One simulator's run, reduced to the counters the metrics need.
 #[derive(Clone, Debug)]
@@ -109,6 +134,8 @@ impl SideRun {
             "collisions" => self.collisions as f64,
             "teleports" => self.teleports as f64,
             "arrived_fraction" => arrived().count() as f64 / self.vehicles.max(1) as f64,
+            "arrived" => arrived().count() as f64,
+            "mean_time_loss" => mean(self.trips.iter().map(|t| t.time_loss)),
             _ => f64::NAN,
         }
     }
@@ -297,6 +324,121 @@ pub fn compare(cfg: &ScenarioConfig, seeds: &[u64], opts: &CompareOptions) -> Re
     })
 }
 
+/// Runs real SUMO on the configuration `cfg` with `--seed seed`, its tripinfo (with the
+/// unfinished vehicles) and statistics written into `dir`.
+pub fn run_sumocfg(sumo: &Path, cfg: &Path, seed: u64, dir: &Path) -> Result<SideRun> {
+    std::fs::create_dir_all(dir).map_err(|e| SumoError::io(dir, e))?;
+    let cfg = std::path::absolute(cfg).map_err(|e| SumoError::io(cfg, e))?;
+    let dir = std::path::absolute(dir).map_err(|e| SumoError::io(dir, e))?;
+    let trip = dir.join("tripinfo.xml");
+    let stats = dir.join("stats.xml");
+    let seed_s = seed.to_string();
+    crate::tools::run(
+        sumo,
+        &[
+            "-c",
+            &cfg.display().to_string(),
+            "--seed",
+            &seed_s,
+            "--tripinfo-output",
+            &trip.display().to_string(),
+            "--tripinfo-output.write-unfinished",
+            "--statistic-output",
+            &stats.display().to_string(),
+            "--no-step-log",
+        ],
+        &dir,
+    )?;
+    let read_file = |p: &Path| -> Result<(String, String)> {
+        let t = std::fs::read_to_string(p).map_err(|e| SumoError::io(p, e))?;
+        Ok((p.display().to_string(), t))
+    };
+    let (n, t) = read_file(&trip)?;
+    let trips = read(&n, &t)?;
+    let (n, t) = read_file(&stats)?;
+    let (collisions, teleports) = read_statistics(&n, &t)?;
+    let f = crate::xml::parse(&n, &t)?;
+    let loaded = f
+        .doc
+        .descendants()
+        .find(|x| x.is_element() && x.tag_name().name() == "vehicles")
+        .and_then(|x| x.attribute("loaded"))
+        .and_then(|v| v.parse::<usize>().ok())
+        .unwrap_or(trips.len());
+    Ok(SideRun {
+        trips,
+        vehicles: loaded,
+        lane_changes: 0,
+        hard_decelerations: 0,
+        worst_deceleration: 0.0,
+        collisions,
+        teleports,
+    })
+}
+
+/// Compares pherl and real SUMO on the SUMO configuration `cfg` for each of `seeds`:
+/// SUMO runs it as given (`sumo -c`, [`run_sumocfg`]); `pherl(seed, dir)` runs pherl on
+/// the same files (with `dir` set where `opts.keep` asks its outputs kept). Metrics:
+/// [`SUMOCFG_METRICS`].
+pub fn compare_sumocfg(
+    cfg: &Path,
+    seeds: &[u64],
+    opts: &CompareOptions,
+    pherl: &mut dyn FnMut(u64, Option<&Path>) -> Result<SideRun>,
+) -> Result<Comparison> {
+    if seeds.is_empty() {
+        return Err(SumoError::Other("no seeds to compare".into()));
+    }
+    let sumo = crate::tools::find("sumo", opts.sumo.as_deref())?;
+    let version = crate::tools::run(&sumo, &["--version"], Path::new("."))
+        .map(|v| v.lines().next().unwrap_or("").trim().to_string())
+        .unwrap_or_default();
+    let base = match &opts.keep {
+        Some(k) => k.clone(),
+        None => {
+            // Unique per call, as in compare().
+            static CALLS: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+            let k = CALLS.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+            std::env::temp_dir().join(format!("pherl-sumocfg-compare-{}-{k}", std::process::id()))
+        }
+    };
+    let mut runs = Vec::new();
+    let result = (|| -> Result<()> {
+        for &seed in seeds {
+            let dir = base.join(format!("seed{seed}"));
+            let s = run_sumocfg(&sumo, cfg, seed, &dir)?;
+            let p = pherl(seed, opts.keep.as_ref().map(|_| dir.as_path()))?;
+            runs.push((p, s));
+        }
+        Ok(())
+    })();
+    if opts.keep.is_none() {
+        let _ = std::fs::remove_dir_all(&base);
+    }
+    result?;
+    let rows = SUMOCFG_METRICS
+        .iter()
+        .map(|(k, _)| {
+            let p = mean(runs.iter().map(|r| r.0.metric(k)));
+            let s = mean(runs.iter().map(|r| r.1.metric(k)));
+            Row {
+                metric: k.to_string(),
+                pherl: finite(p),
+                sumo: finite(s),
+                ratio: ratio(p, s),
+            }
+        })
+        .collect();
+    Ok(Comparison {
+        scenario: cfg.display().to_string(),
+        seeds: seeds.to_vec(),
+        sumo_version: version,
+        runs,
+        rows,
+        notes: vec!["pherl never teleports; SUMO teleports vehicles stuck longer than time-to-teleport (300 s by default)".into()],
+    })
+}
+
 impl Comparison {
     /// One JSON object per metric, one per line.
     pub fn to_json_lines(&self) -> String {
@@ -330,11 +472,11 @@ impl std::fmt::Display for Comparison {
             "{:<42} {:>10} {:>10} {:>11}",
             "metric", "pherl", "SUMO", "pherl/SUMO"
         );
-        for (r, (_, label)) in self.rows.iter().zip(METRICS.iter()) {
+        for r in &self.rows {
             let _ = writeln!(
                 s,
                 "{:<42} {:>10} {:>10} {:>11}",
-                label,
+                label(&r.metric),
                 opt(r.pherl),
                 opt(r.sumo),
                 opt(r.ratio)

@@ -7,6 +7,9 @@
 //!   (and demand) as pherl's network description, for `pherl sim`.
 //! - `compare CONFIG [--seeds N] [--trial ...] [--sumo PATH] [--keep DIR] [--json]`:
 //!   real SUMO and pherl's built-in driver on the same episodes, side by side.
+//! - `compare FILE.sumocfg [--seeds N] [--sumo PATH] [--keep DIR] [--json]`: real SUMO
+//!   runs the configuration as given (`--seed S`), pherl the same files as `pherl sim
+//!   FILE.sumocfg --seed S` does, for S in 0..N.
 
 use anyhow::{Context, Result, bail};
 use clap::Subcommand;
@@ -52,7 +55,8 @@ pub enum SumoWhat {
     /// Run real SUMO and pherl's built-in driver on the same episodes and print the
     /// metrics side by side with ratios pherl/SUMO.
     Compare {
-        /// Run config with a `scenario:` section.
+        /// Run config with a `scenario:` section, or a SUMO configuration (.sumocfg) run
+        /// as given by SUMO and as `pherl sim` reads it by pherl.
         config: PathBuf,
         /// Episode seeds 0..N.
         #[arg(long, default_value_t = 5)]
@@ -166,6 +170,56 @@ pub fn run(what: SumoWhat) -> Result<()> {
         } => {
             if seeds == 0 || seeds > 1000 {
                 bail!("--seeds must be between 1 and 1000, got {seeds}");
+            }
+            if config.extension().is_some_and(|e| e == "sumocfg") {
+                if trial.is_some() || !set.is_empty() {
+                    bail!(
+                        "--trial and --set change a pherl scenario: a .sumocfg is compared as given"
+                    );
+                }
+                let seeds: Vec<u64> = (0..seeds).collect();
+                let mut warned = false;
+                let mut pherl = |seed: u64,
+                                 keep: Option<&Path>|
+                 -> pherl_sumo::Result<compare::SideRun> {
+                    let args = crate::cmd::sim::SimArgs {
+                        network: config.clone(),
+                        routes: None,
+                        tripinfo: None,
+                        fcd: None,
+                        seed,
+                        sigma: None,
+                        end: None,
+                        step_length: None,
+                    };
+                    let other = |e: anyhow::Error| pherl_sumo::SumoError::Other(format!("{e:#}"));
+                    let (ep, names, warnings) = crate::cmd::sim::episode(&args).map_err(other)?;
+                    if !warned {
+                        for w in &warnings {
+                            eprintln!("warning: {w}");
+                        }
+                        warned = true;
+                    }
+                    let r = pherl_sumo::run::run_episode(&ep, Some(&names), None)?;
+                    if let Some(dir) = keep {
+                        let p = dir.join("pherl.tripinfo.xml");
+                        std::fs::write(&p, pherl_sumo::tripinfo::write(&r.trips, "pherl"))
+                            .map_err(|e| pherl_sumo::SumoError::io(&p, e))?;
+                    }
+                    Ok(r.into())
+                };
+                let c = compare::compare_sumocfg(
+                    &config,
+                    &seeds,
+                    &compare::CompareOptions { sumo, keep },
+                    &mut pherl,
+                )?;
+                if json {
+                    print!("{}", c.to_json_lines());
+                } else {
+                    print!("{c}");
+                }
+                return Ok(());
             }
             let cfg = scenario(&config, trial.as_deref(), &set)?;
             let seeds: Vec<u64> = (0..seeds).collect();

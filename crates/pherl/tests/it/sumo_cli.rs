@@ -186,6 +186,51 @@ fn sim_reads_a_sumocfg_and_a_net_xml_with_routes() {
     assert!(err.contains("nope.rou.xml"), "{err}");
 }
 
+#[test]
+fn compare_runs_a_sumocfg_in_sumo_and_pherl() {
+    let dir = scratch("compare-sumocfg");
+    let cfg = exported_sumocfg(&dir);
+    let keep = dir.join("keep");
+    let out = ok(&[
+        "sumo",
+        "compare",
+        s(&cfg),
+        "--seeds",
+        "2",
+        "--json",
+        "--keep",
+        s(&keep),
+    ]);
+    let rows: Vec<serde_json::Value> = out
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    let keys: Vec<&str> = rows.iter().map(|r| r["metric"].as_str().unwrap()).collect();
+    assert_eq!(
+        keys,
+        [
+            "arrived",
+            "mean_trip_duration",
+            "mean_waiting_time",
+            "mean_time_loss",
+            "mean_depart_delay",
+            "teleports"
+        ]
+    );
+    // Both run the 40 vehicles to the end; the durations agree within 20 %.
+    assert_eq!(rows[0]["pherl"], 40.0);
+    assert_eq!(rows[0]["sumo"], 40.0);
+    let r = rows[1]["ratio"].as_f64().unwrap();
+    assert!((0.8..1.2).contains(&r), "{out}");
+    for seed in ["seed0", "seed1"] {
+        for f in ["tripinfo.xml", "stats.xml", "pherl.tripinfo.xml"] {
+            assert!(keep.join(seed).join(f).is_file(), "{seed}/{f}");
+        }
+    }
+    let e = pherl(&["sumo", "compare", s(&cfg), "--trial", "vehicles=3"]);
+    assert!(!e.status.success());
+}
+
 fn pherl_sumo_tool(tool: &str) -> PathBuf {
     std::env::var_os("PATH")
         .and_then(|p| {
