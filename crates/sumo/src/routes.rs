@@ -250,7 +250,10 @@ impl RouteReader {
     pub fn read(&mut self, name: &str, text: &str, file: &mut NetworkFile) -> Result<Vec<String>> {
         let f = parse(name, text)?;
         let root = El::new(&f, f.doc.root_element());
-        if !matches!(root.tag(), "routes" | "additional" | "tazs" | "flows") {
+        if !matches!(
+            root.tag(),
+            "routes" | "additional" | "additionals" | "tazs" | "flows"
+        ) {
             return Err(root.invalid(
                 "expected SUMO routes (<routes> root element) or additionals (<additional>)",
             ));
@@ -660,6 +663,15 @@ impl RouteReader {
         let edges = self.routes.get(&route).cloned().unwrap_or_default();
         if edges.is_empty() {
             return Err(el.invalid(format!("route `{route}` has no known edges")));
+        }
+        let first = self.net.edge(edges[0]);
+        if info.length > first.length {
+            // SUMO inserts such a vehicle sticking out backwards; pherl's insertion
+            // needs it on its depart lane.
+            return Err(el.unsupported(format!(
+                "type `{vtype}` is {} m long, longer than its depart edge `{}` ({:.2} m): pherl inserts a vehicle wholly on its depart lane",
+                info.length, first.name, first.length
+            )));
         }
         let d = self.depart(el, &id, &edges, &info)?;
         if let Some(a) = el.opt("arrivalPos")

@@ -174,3 +174,15 @@ fn depart_attributes_distributions_and_classes() {
         "{e}"
     );
 }
+
+#[test]
+fn a_vehicle_longer_than_its_depart_edge_is_named_and_additionals_read() {
+    let rou = "<additionals>\n  <vType id=\"long\" length=\"900\"/>\n  <trip id=\"x\" type=\"long\" depart=\"0\" from=\"west_in\" to=\"east_out\"/>\n</additionals>\n";
+    let e = import_routes("a.add.xml", rou, &mut net())
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.starts_with("a.add.xml:3:") && e.contains("trip id=\"x\"") && e.contains("west_in"),
+        "{e}"
+    );
+}
