@@ -2,9 +2,13 @@
 //! (and `sumo` itself, for a `<trip>` or a `<flow>` given by `from`/`to`) computes them
 //! with its default weights: each edge costs its length over its speed limit (capped at
 //! the vehicle's maximum speed), and each junction movement its internal lane's length
-//! over that lane's speed (SUMO routes over internal links by default). Dijkstra with a
-//! binary heap; ties are broken by edge index (the lower index is settled first and
-//! keeps its predecessor), so a route is the same on every run and platform.
+//! over that lane's speed (SUMO routes over internal links by default; pherl's internal
+//! lane has the lower limit of its two edges, where netconvert lowers a turn's speed by
+//! its radius, so where two routes are within a few seconds SUMO may take the other: on
+//! RESCO cologne8, 1946 of 2018 trips get SUMO's route, cologne1, ingolstadt1 and
+//! 4x4-Lucas all of theirs, the sumo-rl routes compared with SUMO 1.28's). Dijkstra
+//! with a binary heap; ties are broken by edge index (the lower index is settled first
+//! and keeps its predecessor), so a route is the same on every run and platform.
 //!
 //! [`Router::new`] reads the network once (successors of each edge, sorted by edge
 //! index, with the cheapest movement into each); [`Router::route`] then answers many
