@@ -4,7 +4,7 @@
 //!   episode of a scenario as SUMO plain XML, routes, lane closures and a `.sumocfg`;
 //!   runs nothing (prints the commands that do).
 //! - `import NET.net.xml [--routes ROU.rou.xml] --out network.yaml`: a SUMO network
-//!   (and demand) as pherl's network description, for `pherl sim`.
+//!   (and demand, trips routed) as pherl's network description, for `pherl sim`.
 //! - `compare CONFIG [--seeds N] [--trial ...] [--sumo PATH] [--keep DIR] [--json]`:
 //!   real SUMO and pherl's built-in driver on the same episodes, side by side.
 //! - `compare FILE.sumocfg [--seeds N] [--sumo PATH] [--keep DIR] [--json]`: real SUMO
@@ -45,7 +45,8 @@ pub enum SumoWhat {
     Import {
         /// The SUMO network.
         net: PathBuf,
-        /// SUMO routes with explicit routes (vTypes, routes, vehicles, flows).
+        /// SUMO routes: vTypes, routes, vehicles, trips and flows (trips and from/to
+        /// flows are routed here; random flows need a seed: `pherl sim --seed`).
         #[arg(long)]
         routes: Option<PathBuf>,
         /// Output YAML.
