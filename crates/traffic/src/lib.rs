@@ -57,6 +57,7 @@ pub mod krauss;
 pub mod lane_change;
 pub mod network;
 pub mod records;
+mod routing;
 pub mod signals;
 pub mod sim;
 mod vehicles;
@@ -72,6 +73,7 @@ pub use network::{
     Network, NetworkDesc, Node, NodeDesc, NodeId, RightOfWay,
 };
 pub use records::{PhaseTimes, StepStats, TripRecord};
+pub use routing::{Router, fastest_route};
 pub use signals::{LinkState, PhaseDesc, Program, SignalLink, TrafficLightDesc};
 pub use sim::{
     ConflictEvent, DEFAULT_FOE_VISIBILITY, JunctionApproach, JunctionControl, SimConfig,
