@@ -664,15 +664,6 @@ impl RouteReader {
         if edges.is_empty() {
             return Err(el.invalid(format!("route `{route}` has no known edges")));
         }
-        let first = self.net.edge(edges[0]);
-        if info.length > first.length {
-            // SUMO inserts such a vehicle sticking out backwards; pherl's insertion
-            // needs it on its depart lane.
-            return Err(el.unsupported(format!(
-                "type `{vtype}` is {} m long, longer than its depart edge `{}` ({:.2} m): pherl inserts a vehicle wholly on its depart lane",
-                info.length, first.name, first.length
-            )));
-        }
         let d = self.depart(el, &id, &edges, &info)?;
         if let Some(a) = el.opt("arrivalPos")
             && a != "max"

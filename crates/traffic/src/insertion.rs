@@ -106,7 +106,8 @@ pub struct Departure {
     /// Speed at insertion (m/s), at most the vehicle's and the lane's maximum.
     #[serde(default)]
     pub speed: f64,
-    /// Front position at insertion (m); `None` = back at the lane start (SUMO `base`).
+    /// Front position at insertion (m); `None` = back at the lane start, or on a lane
+    /// shorter than the vehicle the front at its end (SUMO `base`).
     #[serde(default)]
     pub pos: Option<f64>,
     /// Vehicle type.
@@ -266,12 +267,6 @@ impl Demand {
                         expected: "within [0, lane length]",
                     });
                 }
-            } else if t.length > l.length {
-                return Err(TrafficError::InvalidValue {
-                    field: format!("departure {i} vehicle length"),
-                    value: t.length,
-                    expected: "<= length of the depart lane",
-                });
             }
         }
         Ok(())

@@ -248,11 +248,8 @@ mod tests {
     }
     fn conn(from: &str, to: &str) -> ConnectionDesc {
         ConnectionDesc {
-            from: from.into(),
-            from_lane: 0,
-            to: to.into(),
-            to_lane: 0,
             length: Some(0.0),
+            ..ConnectionDesc::new(from, 0, to, 0)
         }
     }
 
@@ -294,6 +291,7 @@ mod tests {
                 conn("back", "long1"),
                 conn("back", "side"),
             ],
+            traffic_lights: vec![],
         };
         Network::from_desc(&desc).unwrap()
     }
@@ -365,6 +363,7 @@ mod tests {
                 conn("q", "z"),
                 conn("p", "z"),
             ],
+            traffic_lights: vec![],
         };
         let net = Network::from_desc(&desc).unwrap();
         let r = fastest_route(&net, id(&net, "a"), id(&net, "z"), &[]).unwrap();

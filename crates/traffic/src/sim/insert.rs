@@ -83,8 +83,10 @@ fn try_insert(
     dep_pos: f64,
     s: f64,
 ) -> bool {
+    // SUMO's `base`: the back at the lane's start, or on a lane shorter than the
+    // vehicle the front at its end (the back sticks out behind).
     let p = if dep_pos.is_nan() {
-        v.length[w]
+        v.length[w].min(road.net.lanes[lane as usize].length)
     } else {
         dep_pos
     };

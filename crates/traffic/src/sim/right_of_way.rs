@@ -287,7 +287,11 @@ pub(crate) fn run(
         let ll = net.lanes[lane as usize].length;
         let mut floor = 0.0f64;
         // A vehicle ahead on this lane will stop at the line (it holds no reservation
-        // and asks for none in this step): none behind it may hold or take one.
+        // and asks for none in this step): none behind it may hold or take one. Under
+        // the network's rule only: the thesis scenarios keep the rule their published
+        // results were made with (applied there, it moves their episode lengths by up
+        // to 5 %; see docs/decisions/2026-12-25-reservations-behind-a-stop.md).
+        let gate_behind = rule == RightOfWay::Network;
         let mut stopping_ahead = false;
         for &w in q {
             let v = w as usize;
@@ -303,7 +307,7 @@ pub(crate) fn run(
                 continue;
             }
             if d > decision_distance(vs, road.dt, v) {
-                stopping_ahead |= nc != EXIT && vs.res[v] != nc;
+                stopping_ahead |= gate_behind && nc != EXIT && vs.res[v] != nc;
                 continue;
             }
             if nc == EXIT {
