@@ -262,6 +262,15 @@ pub struct Network {
     pub(crate) routes: Vec<Vec<EdgeId>>,
     pub(crate) road_lanes: u32,
     pub(crate) programs: Vec<Program>,
+    /// Index of the names (a lookup per route edge of a city's demand).
+    pub(crate) names: Names,
+}
+
+/// Edge and node indices by name.
+#[derive(Clone, Debug, Default)]
+pub(crate) struct Names {
+    edges: HashMap<String, u32>,
+    nodes: HashMap<String, u32>,
 }
 
 fn check(
@@ -496,6 +505,10 @@ impl Network {
             routes: vec![],
             road_lanes,
             programs: vec![],
+            names: Names {
+                edges: edge_ix.iter().map(|(k, &v)| (k.to_string(), v)).collect(),
+                nodes: node_ix.iter().map(|(k, &v)| (k.to_string(), v)).collect(),
+            },
         };
         let explicit = links::Explicit::read(desc, &net)?;
         net.compute_conflicts(&explicit);
@@ -541,17 +554,11 @@ impl Network {
     }
     /// Edge id by name.
     pub fn edge_by_name(&self, name: &str) -> Option<EdgeId> {
-        self.edges
-            .iter()
-            .position(|e| e.name == name)
-            .map(|i| EdgeId(i as u32))
+        self.names.edges.get(name).map(|&i| EdgeId(i))
     }
     /// Node id by name.
     pub fn node_by_name(&self, name: &str) -> Option<NodeId> {
-        self.nodes
-            .iter()
-            .position(|n| n.name == name)
-            .map(|i| NodeId(i as u32))
+        self.names.nodes.get(name).map(|&i| NodeId(i))
     }
     /// Length of an edge (m).
     pub fn edge_length(&self, e: EdgeId) -> f64 {
