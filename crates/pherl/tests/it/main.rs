@@ -11,4 +11,5 @@ mod cli;
 mod hostile;
 mod kill_soak;
 mod merge;
+mod networks_vs_sumo;
 mod sumo_cli;

@@ -176,13 +176,23 @@ fn depart_attributes_distributions_and_classes() {
 }
 
 #[test]
-fn a_vehicle_longer_than_its_depart_edge_is_named_and_additionals_read() {
+fn a_vehicle_longer_than_its_depart_edge_departs_as_in_sumo_and_additionals_read() {
+    // SUMO's `base`: the front at the end of a lane shorter than the vehicle, the back
+    // sticking out behind (RESCO's ingolstadt nets depart cars on 0.2 m edges).
     let rou = "<additionals>\n  <vType id=\"long\" length=\"900\"/>\n  <trip id=\"x\" type=\"long\" depart=\"0\" from=\"west_in\" to=\"east_out\"/>\n</additionals>\n";
-    let e = import_routes("a.add.xml", rou, &mut net())
-        .unwrap_err()
-        .to_string();
-    assert!(
-        e.starts_with("a.add.xml:3:") && e.contains("trip id=\"x\"") && e.contains("west_in"),
-        "{e}"
-    );
+    let mut f = net();
+    import_routes("a.add.xml", rou, &mut f).unwrap();
+    let b = f.build().unwrap();
+    let west = b.network.edge_by_name("west_in").unwrap();
+    let len = b.network.edge_length(west);
+    assert!(len < 900.0);
+    let mut sim =
+        pherl_traffic::Simulation::new(b.network, b.demand, pherl_traffic::SimConfig::default())
+            .unwrap();
+    sim.step();
+    let v = sim.vehicle(pherl_traffic::VehicleId(0)).expect("inserted");
+    // Inserted with its front at the lane's end: after one step it is in the junction.
+    assert!(v.in_junction && v.edge == west, "{v:?} (lane {len} m)");
+    sim.run_until_all_arrived(3600);
+    assert!(sim.all_arrived());
 }
