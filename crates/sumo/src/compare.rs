@@ -18,7 +18,8 @@
 //! - `lane_changes_per_run`;
 //! - `hard_decelerations_per_run`: vehicle-steps braking harder than the type's `decel`
 //!   (speed drop between consecutive FCD timesteps on SUMO's side);
-//! - `collisions`, `teleports` (SUMO's statistics; pherl: overlapping pairs, never teleports);
+//! - `collisions`, `teleports` (SUMO's statistics; pherl: overlapping pairs, and its
+//!   teleports under `SimConfig::time_to_teleport`);
 //! - `arrived_fraction`: arrived / vehicles in the demand.
 //!
 //! On a SUMO configuration ([`compare_sumocfg`]) SUMO runs the `.sumocfg` itself and
@@ -109,7 +110,7 @@ impl From<RunResult> for SideRun {
             hard_decelerations: r.hard_decelerations,
             worst_deceleration: r.worst_deceleration,
             collisions: r.collisions,
-            teleports: 0,
+            teleports: r.teleports,
         }
     }
 }
@@ -435,7 +436,7 @@ pub fn compare_sumocfg(
         sumo_version: version,
         runs,
         rows,
-        notes: vec!["pherl never teleports; SUMO teleports vehicles stuck longer than time-to-teleport (300 s by default)".into()],
+        notes: vec!["both teleport a lane's front vehicle stuck longer than time-to-teleport (300 s unless the sumocfg sets it); SUMO also from inside junctions, pherl from road lanes only".into()],
     })
 }
 

@@ -34,6 +34,8 @@ pub struct RunResult {
     pub worst_deceleration: f64,
     /// Overlapping vehicle pairs.
     pub collisions: u64,
+    /// Teleports (SUMO's `time-to-teleport`).
+    pub teleports: u64,
     /// Steps made.
     pub steps: u64,
     /// Simulated time at the end (s).
@@ -185,6 +187,7 @@ pub fn run_simulation(
         hard_decelerations: hard,
         worst_deceleration: worst,
         collisions: pairs.len() as u64,
+        teleports: sim.teleports(),
         steps: sim.steps(),
         end_time: end,
     })

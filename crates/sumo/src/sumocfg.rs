@@ -7,7 +7,7 @@
 //!   spaces; relative paths from the sumocfg's folder);
 //! - `begin`, `end`, `step-length` (seconds), `seed`;
 //! - options that change no driving (outputs, logs, reports, the GUI, TraCI's port) are
-//!   skipped; `time-to-teleport` other than `-1` is warned of (pherl never teleports);
+//!   skipped; `time-to-teleport` (s; `-1` or `0`: never) is read;
 //!   every other option is warned of: SUMO's driving may differ with it.
 //!
 //! Errors name the file, the line and the element.
@@ -34,6 +34,9 @@ pub struct SumoConfig {
     pub step_length: Option<f64>,
     /// `seed`.
     pub seed: Option<u64>,
+    /// `time-to-teleport` as given (s; a value <= 0 turns teleports off); none: not
+    /// given (SUMO's default is 300 s).
+    pub time_to_teleport: Option<f64>,
     /// Options pherl does not follow that may change SUMO's driving, in words.
     pub warnings: Vec<String>,
 }
@@ -136,13 +139,9 @@ pub fn read_sumocfg(name: &str, text: &str, dir: &Path) -> Result<SumoConfig> {
                 })?)
             }
             "time-to-teleport" => {
-                if v.trim().parse::<f64>().map_or(true, |t| t > 0.0) {
-                    cfg.warnings.push(format!(
-                        "{}:{}: time-to-teleport=\"{v}\": SUMO teleports a vehicle stuck that long, pherl never does",
-                        f.name,
-                        el.line()
-                    ));
-                }
+                cfg.time_to_teleport = Some(v.trim().parse::<f64>().ok().filter(|t| t.is_finite()).ok_or_else(|| {
+                    el.invalid(format!("time-to-teleport=\"{v}\" is not a number of seconds"))
+                })?)
             }
             n if harmless(n) => {}
             n => cfg.warnings.push(format!(

@@ -54,6 +54,8 @@ pub struct StepStats {
     pub inserted: usize,
     /// Vehicles that arrived in the step.
     pub arrived: usize,
+    /// Vehicles teleported in the step (taken off the network, see `time_to_teleport`).
+    pub teleports: usize,
     /// Vehicles whose departure time has come but that found no room.
     pub waiting_to_depart: usize,
     /// Mean speed of running vehicles (m/s), 0 when none.

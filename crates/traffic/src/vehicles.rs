@@ -20,6 +20,9 @@ pub enum VehicleStatus {
     Running,
     /// Reached the end of its route.
     Arrived,
+    /// Taken off the network after standing still for `time_to_teleport` s, moving
+    /// along its route until it finds room (SUMO's teleport).
+    Teleporting,
 }
 
 /// Lane-change model of a vehicle.

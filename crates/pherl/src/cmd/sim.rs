@@ -40,10 +40,15 @@ pub struct SimArgs {
 /// What `pherl sim` runs: the description with its demand, and the time frame.
 pub struct Loaded {
     pub file: NetworkFile,
+    /// SUMO's `time-to-teleport`: the sumocfg's (off if <= 0), else SUMO's 300 s.
+    pub time_to_teleport: Option<f64>,
     pub end: f64,
     pub step_length: f64,
     pub warnings: Vec<String>,
 }
+
+/// SUMO's default `time-to-teleport` (s).
+pub const SUMO_TIME_TO_TELEPORT: f64 = 300.0;
 
 fn is_sumocfg(p: &Path) -> bool {
     p.extension().is_some_and(|e| e == "sumocfg")
@@ -101,8 +106,14 @@ pub fn load(
     if let Some(b) = cfg.as_ref().and_then(|c| c.begin) {
         file.vehicles.retain(|v| v.depart >= b);
     }
+    let time_to_teleport = match cfg.as_ref().and_then(|c| c.time_to_teleport) {
+        Some(t) if t <= 0.0 => None,
+        Some(t) => Some(t),
+        None => Some(SUMO_TIME_TO_TELEPORT),
+    };
     Ok(Loaded {
         file,
+        time_to_teleport,
         end,
         step_length,
         warnings,
@@ -126,7 +137,8 @@ pub fn episode(a: &SimArgs) -> Result<(Episode, Vec<String>, Vec<String>)> {
         a.end,
         a.step_length,
     )?;
-    let (file, end, step_length) = (l.file, l.end, l.step_length);
+    let (file, end, step_length, time_to_teleport) =
+        (l.file, l.end, l.step_length, l.time_to_teleport);
     let built = file.build()?;
     if built.demand.is_empty() {
         bail!(
@@ -155,6 +167,7 @@ pub fn episode(a: &SimArgs) -> Result<(Episode, Vec<String>, Vec<String>)> {
         seed: a.seed,
         lane_change_model: LaneChangeModel::Builtin,
         junction_control: JunctionControl::Builtin(file.right_of_way),
+        time_to_teleport,
         ..SimConfig::default()
     };
     if let Some(s) = a.sigma {

@@ -19,7 +19,9 @@
 //! 5. `lane_changes`: built-in lane changes (`lane_change.rs`; still the whole
 //!    simulation, see there);
 //! 6. `update`: per-vehicle counters, release of junction reservations, step
-//!    statistics (reads `Road`, `LaneQueues`; writes `VehicleStore`, `JunctionState`).
+//!    statistics (reads `Road`, `LaneQueues`; writes `VehicleStore`, `JunctionState`);
+//! 7. `teleport`: vehicles stuck for `time_to_teleport` s leave the network and come
+//!    back further along their route (off by default).
 //!
 //! `road` holds what they share read-only (`Road`: network, routes, blockages, clock)
 //! and the look-ahead beyond a lane's end; `queries` the read API. Each phase's wall
@@ -38,6 +40,7 @@ mod queries;
 mod right_of_way;
 pub(crate) mod road;
 mod signals;
+mod teleport;
 mod update;
 
 use std::collections::{BTreeMap, VecDeque};
@@ -60,6 +63,7 @@ use plan::Plans;
 pub(crate) use right_of_way::JunctionState;
 pub(crate) use road::{LaneQueues, Road, Routes};
 use signals::SignalState;
+use teleport::Teleports;
 
 /// A vehicle: the index of its departure in the [`Demand`] (stable for the whole run).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
@@ -111,6 +115,10 @@ pub struct SimConfig {
     pub foe_visibility: f64,
     /// Per-junction foe visibility (m), by node name; overrides `foe_visibility`.
     pub junction_visibility: BTreeMap<String, f64>,
+    /// Teleport a lane's front vehicle after it stood still this long (s, > 0; SUMO's
+    /// `time-to-teleport`, 300 s there by default); none: never (the default here, and
+    /// what the thesis scenarios' SUMO exports set).
+    pub time_to_teleport: Option<f64>,
 }
 
 impl Default for SimConfig {
@@ -124,6 +132,7 @@ impl Default for SimConfig {
             blockages: vec![],
             foe_visibility: DEFAULT_FOE_VISIBILITY,
             junction_visibility: BTreeMap::new(),
+            time_to_teleport: None,
         }
     }
 }
@@ -249,6 +258,8 @@ pub struct Simulation {
     pub(crate) minor_vis: Vec<f64>,
     /// Link states and traffic-light programs.
     pub(crate) sig: SignalState,
+    /// Vehicles in teleport.
+    pub(crate) tp: Teleports,
     pub(crate) counts: Counts,
     pub(crate) stats: StepStats,
     /// Whether [`Simulation::step`] measures its phases' wall time.
@@ -367,6 +378,15 @@ impl Simulation {
             .collect();
         for (i, b) in config.blockages.iter().enumerate() {
             b.validate(i, &network)?;
+        }
+        if let Some(t) = config.time_to_teleport
+            && !(t.is_finite() && t > 0.0)
+        {
+            return Err(TrafficError::InvalidValue {
+                field: "time_to_teleport".into(),
+                value: t,
+                expected: "> 0 s (or none: never)",
+            });
         }
         let n = demand.departures.len();
         let nl = network.lanes.len();
@@ -502,6 +522,12 @@ impl Simulation {
                     .map(|c| node_vis[c.junction.0 as usize])
                     .collect(),
             ),
+            tp: Teleports {
+                after: config.time_to_teleport,
+                moving: Vec::with_capacity(n.min(1 << 12)),
+                pass_at: vec![0.0; n],
+                count: 0,
+            },
             minor_vis,
             decay: [0.5f64.powf(dt), 0.8f64.powf(dt)],
             counts: Counts::default(),
@@ -667,6 +693,16 @@ impl Simulation {
             &mut self.jn,
             &mut self.stats,
         );
+        let (teleports, arrived) = teleport::run(
+            &road!(self),
+            &mut self.v,
+            &mut self.lane_q,
+            &mut self.jn,
+            &mut self.tp,
+        );
+        self.stats.teleports = teleports;
+        self.stats.arrived += arrived;
+        self.counts.arrived += arrived;
         self.stats.waiting_to_depart = self.departs.waiting.len();
         self.stats.conflicts = self.jn.conflicts.len();
         t.update = laps.lap();

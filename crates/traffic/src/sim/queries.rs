@@ -27,6 +27,10 @@ impl Simulation {
     pub fn network(&self) -> &Network {
         &self.net
     }
+    /// Teleports so far in the run (see [`SimConfig::time_to_teleport`]).
+    pub fn teleports(&self) -> u64 {
+        self.tp.count
+    }
     /// The state of link (connection) `c` now: its traffic light's, or its static one.
     /// Panics on an id not from this network.
     pub fn link_state(&self, c: crate::network::ConnectionId) -> crate::signals::LinkState {

@@ -1,6 +1,7 @@
-//! Traffic lights and per-link right of way (`RightOfWay::Network`): vehicles enter a
-//! signalized link only while its light lets them (never at red; at yellow only when
-//! they could no longer stop), queues discharge at green, stop signs make vehicles halt.
+//! Traffic lights, per-link right of way (`RightOfWay::Network`) and teleports:
+//! vehicles enter a signalized link only while its light lets them (never at red; at
+//! yellow only when they could no longer stop), queues discharge at green, stop signs
+//! make vehicles halt, stuck vehicles teleport along their route.
 
 use pherl_traffic::*;
 
@@ -189,4 +190,74 @@ fn explicit_rows_replace_the_geometric_conflicts() {
         e.contains("connection 0.signal.tl") && e.contains("nope"),
         "{e}"
     );
+}
+
+#[test]
+fn stuck_vehicles_teleport_along_their_route_and_arrive() {
+    // A lane closed for good in front of five vehicles: each in turn stands at the
+    // closure, is teleported after 30 s onto the next edge of its route, and arrives.
+    let net = Network::intersection(200.0, 13.9).unwrap();
+    let west = net.edge_by_name("west_in").unwrap();
+    let east = net.edge_by_name("east_out").unwrap();
+    let lane = net.lane_id(west, 0).unwrap();
+    let mut d = Demand::new();
+    let r = d.add_route(vec![west, east]);
+    d.add_flow(Departure::new(0.0, r), 5, 2.0);
+    let mut cfg = SimConfig {
+        seed: 1,
+        blockages: vec![Blockage {
+            lane,
+            start: 150.0,
+            length: 50.0,
+            from: 0.0,
+            until: None,
+        }],
+        ..SimConfig::default()
+    };
+    // Without teleports nobody arrives.
+    let mut stuck = Simulation::new(net.clone(), d.clone(), cfg.clone()).unwrap();
+    stuck.run_until_all_arrived(600);
+    assert_eq!((stuck.arrived(), stuck.teleports()), (0, 0));
+    cfg.time_to_teleport = Some(30.0);
+    let mut sim = Simulation::new(net, d, cfg).unwrap();
+    let mut on_east = 0;
+    for _ in 0..600 {
+        sim.step();
+        for v in sim.running_vehicles().collect::<Vec<_>>() {
+            let view = sim.vehicle(v).unwrap();
+            // Never past the closure on its own lane.
+            assert!(view.edge != west || view.in_junction || view.position <= 150.0 + 1e-9);
+            if view.edge == east {
+                on_east += 1;
+            }
+        }
+        if sim.all_arrived() {
+            break;
+        }
+    }
+    assert!(
+        sim.all_arrived(),
+        "arrived {} by t = {}",
+        sim.arrived(),
+        sim.time()
+    );
+    assert_eq!(sim.teleports(), 5);
+    assert!(on_east > 0, "they came back on the next edge and drove it");
+    // One vehicle teleports at a time: the front one, 30 s after it stopped.
+    let arrivals: Vec<f64> = (0..5)
+        .map(|k| sim.trip(VehicleId(k)).unwrap().arrival.unwrap())
+        .collect();
+    assert!(
+        arrivals.windows(2).all(|w| w[1] - w[0] >= 29.0),
+        "{arrivals:?}"
+    );
+    let bad = SimConfig {
+        time_to_teleport: Some(0.0),
+        ..SimConfig::default()
+    };
+    let net = Network::intersection(200.0, 13.9).unwrap();
+    let e = Simulation::new(net, Demand::new(), bad)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("time_to_teleport"), "{e}");
 }
