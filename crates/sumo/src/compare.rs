@@ -326,7 +326,8 @@ pub fn compare(cfg: &ScenarioConfig, seeds: &[u64], opts: &CompareOptions) -> Re
 }
 
 /// Runs real SUMO on the configuration `cfg` with `--seed seed`, its tripinfo (with the
-/// unfinished vehicles) and statistics written into `dir`.
+/// unfinished vehicles) and statistics written into `dir`. A TraCI port the file asks
+/// for is turned off (`--remote-port 0`): SUMO would wait for a client for ever.
 pub fn run_sumocfg(sumo: &Path, cfg: &Path, seed: u64, dir: &Path) -> Result<SideRun> {
     std::fs::create_dir_all(dir).map_err(|e| SumoError::io(dir, e))?;
     let cfg = std::path::absolute(cfg).map_err(|e| SumoError::io(cfg, e))?;
@@ -347,6 +348,8 @@ pub fn run_sumocfg(sumo: &Path, cfg: &Path, seed: u64, dir: &Path) -> Result<Sid
             "--statistic-output",
             &stats.display().to_string(),
             "--no-step-log",
+            "--remote-port",
+            "0",
         ],
         &dir,
     )?;
