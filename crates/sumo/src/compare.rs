@@ -142,6 +142,24 @@ impl SideRun {
     }
 }
 
+/// One row per metric of `metrics`: the means over the runs of each side and their
+/// ratio.
+fn rows_of(metrics: &[(&str, &str)], runs: &[(SideRun, SideRun)]) -> Vec<Row> {
+    metrics
+        .iter()
+        .map(|(k, _)| {
+            let p = mean(runs.iter().map(|r| r.0.metric(k)));
+            let s = mean(runs.iter().map(|r| r.1.metric(k)));
+            Row {
+                metric: k.to_string(),
+                pherl: finite(p),
+                sumo: finite(s),
+                ratio: ratio(p, s),
+            }
+        })
+        .collect()
+}
+
 /// Where and how to run SUMO.
 #[derive(Clone, Debug, Default)]
 pub struct CompareOptions {
@@ -302,19 +320,7 @@ pub fn compare(cfg: &ScenarioConfig, seeds: &[u64], opts: &CompareOptions) -> Re
         let _ = std::fs::remove_dir_all(&base);
     }
     result?;
-    let rows = METRICS
-        .iter()
-        .map(|(k, _)| {
-            let p = mean(runs.iter().map(|r| r.0.metric(k)));
-            let s = mean(runs.iter().map(|r| r.1.metric(k)));
-            Row {
-                metric: k.to_string(),
-                pherl: finite(p),
-                sumo: finite(s),
-                ratio: ratio(p, s),
-            }
-        })
-        .collect();
+    let rows = rows_of(&METRICS, &runs);
     Ok(Comparison {
         scenario,
         seeds: seeds.to_vec(),
@@ -420,19 +426,7 @@ pub fn compare_sumocfg(
         let _ = std::fs::remove_dir_all(&base);
     }
     result?;
-    let rows = SUMOCFG_METRICS
-        .iter()
-        .map(|(k, _)| {
-            let p = mean(runs.iter().map(|r| r.0.metric(k)));
-            let s = mean(runs.iter().map(|r| r.1.metric(k)));
-            Row {
-                metric: k.to_string(),
-                pherl: finite(p),
-                sumo: finite(s),
-                ratio: ratio(p, s),
-            }
-        })
-        .collect();
+    let rows = rows_of(&SUMOCFG_METRICS, &runs);
     Ok(Comparison {
         scenario: cfg.display().to_string(),
         seeds: seeds.to_vec(),
