@@ -1,10 +1,12 @@
 //! pherl-traffic: a native microscopic traffic simulator in the spirit of SUMO.
 //!
-//! Networks of edges, lanes and unsignalized junctions ([`Network`]); vehicles in a
-//! structure of arrays; Krauss car-following ([`krauss`]); commanded and built-in
-//! (LC2013-like) lane changing ([`lane_change`]); built-in right of way and commanded
-//! `Yield`/`Go` at junctions with a rule-based safety layer ([`junction`]); blockages;
-//! insertion; SUMO-tripinfo-like records. Deterministic: one seeded ChaCha8 RNG, explicit
+//! Networks of edges, lanes and junctions ([`Network`]) with right of way per link and
+//! static traffic lights as SUMO describes them ([`signals`]); vehicles in a structure
+//! of arrays; Krauss car-following ([`krauss`]); commanded and built-in (LC2013-like)
+//! lane changing ([`lane_change`]); built-in right of way and commanded `Yield`/`Go` at
+//! junctions with a rule-based safety layer ([`junction`]); routing by free-flow time
+//! ([`Router`]); teleports of stuck vehicles; blockages; insertion; SUMO-tripinfo-like
+//! records. Deterministic: one seeded ChaCha8 RNG, explicit
 //! iteration order, no allocation per step.
 //!
 //! It knows nothing of pheromones or reinforcement learning: the `env` crate drives it.
