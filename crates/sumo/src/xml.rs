@@ -46,6 +46,16 @@ pub struct XmlFile<'a> {
     pub name: String,
     /// The document.
     pub doc: roxmltree::Document<'a>,
+    /// Byte offset of the start of each line after the first (for [`El::line`]:
+    /// roxmltree's `text_pos_at` scans the text from its start, once per call).
+    line_starts: Vec<usize>,
+}
+
+impl XmlFile<'_> {
+    /// 1-based line of byte offset `pos`.
+    pub fn line_of(&self, pos: usize) -> u32 {
+        (self.line_starts.partition_point(|&s| s <= pos) + 1) as u32
+    }
 }
 
 /// Parses `text` (the contents of `name`); a file that is not well-formed XML is an
@@ -59,6 +69,12 @@ pub fn parse<'a>(name: &str, text: &'a str) -> Result<XmlFile<'a>> {
         Ok(doc) => Ok(XmlFile {
             name: name.to_string(),
             doc,
+            line_starts: text
+                .bytes()
+                .enumerate()
+                .filter(|&(_, b)| b == b'\n')
+                .map(|(i, _)| i + 1)
+                .collect(),
         }),
         Err(e) => {
             let p = e.pos();
@@ -91,7 +107,7 @@ impl<'a, 'input> El<'a, 'input> {
     }
     /// 1-based line of the element's start.
     pub fn line(&self) -> u32 {
-        self.file.doc.text_pos_at(self.node.range().start).row
+        self.file.line_of(self.node.range().start)
     }
     /// `tag id="…"` for messages.
     pub fn label(&self) -> String {
@@ -185,6 +201,19 @@ mod tests {
         assert_eq!(num(450.0), "450");
         assert_eq!(num(0.1), "0.1");
         assert_eq!(num(-2.5), "-2.5");
+    }
+
+    #[test]
+    fn element_lines_are_roxmltrees() {
+        let text = "<?xml version=\"1.0\"?>\n<net>\n\n  <edge id=\"a\"/>\n  <edge id=\"b\"><lane/>\n  </edge>\r\n<x/></net>\n";
+        let f = parse("x", text).unwrap();
+        let mut n = 0;
+        for node in f.doc.descendants().filter(|n| n.is_element()) {
+            let want = f.doc.text_pos_at(node.range().start).row;
+            assert_eq!(El::new(&f, node).line(), want, "{:?}", node.tag_name());
+            n += 1;
+        }
+        assert_eq!(n, 5);
     }
 
     #[test]
