@@ -5,22 +5,21 @@
 
 use std::f64::consts::PI;
 
-use super::{ConnectionId, LaneId, Network, NetworkDesc, NodeId, RightOfWay, wrap};
+use super::{LaneId, Network, NetworkDesc, NodeId, RightOfWay, wrap};
 use crate::error::TrafficError;
 use crate::signals::{LinkState, Program};
 
-/// The description's explicit per-link data, validated.
-pub(super) struct Explicit {
+/// The description's explicit per-link data (its connections' `foes`, `response` and
+/// `state`), validated.
+pub(super) struct Explicit<'d> {
     /// Per node: its conflicts come from the rows (some connection of it has `foes`).
     node_rows: Vec<bool>,
-    foes: Vec<Option<Vec<u32>>>,
-    response: Vec<Option<Vec<u32>>>,
-    state: Vec<Option<LinkState>>,
+    desc: &'d NetworkDesc,
 }
 
-impl Explicit {
+impl<'d> Explicit<'d> {
     /// Reads and checks the rows of `desc` against the connections `net` built from it.
-    pub(super) fn read(desc: &NetworkDesc, net: &Network) -> Result<Explicit, TrafficError> {
+    pub(super) fn read(desc: &'d NetworkDesc, net: &Network) -> Result<Explicit<'d>, TrafficError> {
         let n = net.connections.len();
         let mut node_rows = vec![false; net.nodes.len()];
         let check = |ci: usize, what: &str, list: &[u32]| -> Result<(), TrafficError> {
@@ -57,16 +56,7 @@ impl Explicit {
                 check(ci, "response", r)?;
             }
         }
-        Ok(Explicit {
-            node_rows,
-            foes: desc.connections.iter().map(|c| c.foes.clone()).collect(),
-            response: desc
-                .connections
-                .iter()
-                .map(|c| c.response.clone())
-                .collect(),
-            state: desc.connections.iter().map(|c| c.state).collect(),
-        })
+        Ok(Explicit { node_rows, desc })
     }
 }
 
@@ -159,7 +149,8 @@ impl Network {
                         &self.connections[conns[k].0 as usize],
                     );
                     let foe = if ex.node_rows[node] {
-                        ex.foes[conns[i].0 as usize]
+                        ex.desc.connections[conns[i].0 as usize]
+                            .foes
                             .as_ref()
                             .is_some_and(|f| f.contains(&conns[k].0))
                     } else {
@@ -206,7 +197,8 @@ impl Network {
             let s = self.foe_list.len() as u32;
             self.foe_list.extend_from_slice(f);
             self.connections[c].foes = (s, f.len() as u32);
-            let network = ex.response[c].as_deref().unwrap_or(&yields[0][c]);
+            let row = &ex.desc.connections[c];
+            let network = row.response.as_deref().unwrap_or(&yields[0][c]);
             for (r, y) in [&yields[0][c][..], &yields[1][c][..], network]
                 .into_iter()
                 .enumerate()
@@ -215,13 +207,12 @@ impl Network {
                 self.yield_list.extend_from_slice(y);
                 self.connections[c].yields[r] = (s, y.len() as u32);
             }
-            self.connections[c].state = ex.state[c].unwrap_or(if network.is_empty() {
+            self.connections[c].state = row.state.unwrap_or(if network.is_empty() {
                 LinkState::Major
             } else {
                 LinkState::Minor
             });
         }
-        debug_assert_eq!(RightOfWay::ALL.len(), 3);
     }
 
     /// The rule's yield list of connection `c`, as indices.
@@ -229,10 +220,5 @@ impl Network {
     pub(crate) fn yield_slice(&self, c: usize, rule: RightOfWay) -> &[u32] {
         let (s, n) = self.connections[c].yields[rule as usize];
         &self.yield_list[s as usize..(s + n) as usize]
-    }
-
-    /// Whether `c` is controlled by a traffic light.
-    pub fn is_signalized(&self, c: ConnectionId) -> bool {
-        self.connections[c.0 as usize].signal.is_some()
     }
 }

@@ -57,15 +57,6 @@ pub enum RightOfWay {
     Network,
 }
 
-impl RightOfWay {
-    /// Every rule, in index order.
-    pub const ALL: [RightOfWay; 3] = [
-        RightOfWay::Priority,
-        RightOfWay::RightBeforeLeft,
-        RightOfWay::Network,
-    ];
-}
-
 /// Default length of the internal lane of a connection (m) when the description omits it.
 pub const DEFAULT_CONNECTION_LENGTH: f64 = 8.0;
 
