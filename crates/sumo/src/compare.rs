@@ -274,6 +274,26 @@ pub fn ratio(a: f64, b: f64) -> Option<f64> {
     }
 }
 
+/// The first line of `sumo --version` (empty if it cannot be read).
+fn sumo_version(sumo: &Path) -> String {
+    crate::tools::run(sumo, &["--version"], Path::new("."))
+        .map(|v| v.lines().next().unwrap_or("").trim().to_string())
+        .unwrap_or_default()
+}
+
+/// The folder a comparison works in: `opts.keep`, else a temporary one unique per call
+/// (comparisons may run in parallel threads of one process), named `PREFIX-PID-K`.
+fn work_dir(opts: &CompareOptions, prefix: &str) -> PathBuf {
+    match &opts.keep {
+        Some(k) => k.clone(),
+        None => {
+            static CALLS: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+            let k = CALLS.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+            std::env::temp_dir().join(format!("{prefix}-{}-{k}", std::process::id()))
+        }
+    }
+}
+
 /// Compares pherl and SUMO on scenario `cfg` for each of `seeds`.
 pub fn compare(cfg: &ScenarioConfig, seeds: &[u64], opts: &CompareOptions) -> Result<Comparison> {
     if seeds.is_empty() {
@@ -281,18 +301,8 @@ pub fn compare(cfg: &ScenarioConfig, seeds: &[u64], opts: &CompareOptions) -> Re
     }
     let sumo = crate::tools::find("sumo", opts.sumo.as_deref())?;
     let netconvert = crate::tools::find_netconvert(opts.sumo.as_deref())?;
-    let version = crate::tools::run(&sumo, &["--version"], Path::new("."))
-        .map(|v| v.lines().next().unwrap_or("").trim().to_string())
-        .unwrap_or_default();
-    let base = match &opts.keep {
-        Some(k) => k.clone(),
-        None => {
-            // Unique per call: comparisons may run in parallel threads of one process.
-            static CALLS: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
-            let k = CALLS.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-            std::env::temp_dir().join(format!("pherl-sumo-compare-{}-{k}", std::process::id()))
-        }
-    };
+    let version = sumo_version(&sumo);
+    let base = work_dir(opts, "pherl-sumo-compare");
     let mut runs = Vec::new();
     let mut notes = Vec::new();
     let mut scenario = String::new();
@@ -400,18 +410,8 @@ pub fn compare_sumocfg(
         return Err(SumoError::Other("no seeds to compare".into()));
     }
     let sumo = crate::tools::find("sumo", opts.sumo.as_deref())?;
-    let version = crate::tools::run(&sumo, &["--version"], Path::new("."))
-        .map(|v| v.lines().next().unwrap_or("").trim().to_string())
-        .unwrap_or_default();
-    let base = match &opts.keep {
-        Some(k) => k.clone(),
-        None => {
-            // Unique per call, as in compare().
-            static CALLS: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
-            let k = CALLS.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-            std::env::temp_dir().join(format!("pherl-sumocfg-compare-{}-{k}", std::process::id()))
-        }
-    };
+    let version = sumo_version(&sumo);
+    let base = work_dir(opts, "pherl-sumocfg-compare");
     let mut runs = Vec::new();
     let result = (|| -> Result<()> {
         for &seed in seeds {
