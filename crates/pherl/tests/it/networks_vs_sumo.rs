@@ -145,7 +145,8 @@ fn a_one_lane_priority_grid_does_not_gridlock() {
         &m,
         &[("arrived", 0.02), ("mean_trip_duration", 0.10)],
     );
-    assert_eq!(m["teleports"].1, 0.0, "SUMO teleported: {m:?}");
+    // Neither side needs teleports to clear a jam.
+    assert_eq!(m["teleports"], (0.0, 0.0, 1.0), "{m:?}");
 }
 
 #[test]
