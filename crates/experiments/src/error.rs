@@ -67,6 +67,14 @@ pub enum ExperimentError {
         /// Why.
         message: String,
     },
+    /// A cell of a sweep failed.
+    #[error("sweep cell {cell}: {source}")]
+    Cell {
+        /// The cell's id and label.
+        cell: String,
+        /// What went wrong in it.
+        source: Box<ExperimentError>,
+    },
     /// A plot could not be drawn.
     #[error("plot {}: {message}", path.display())]
     Plot {

@@ -27,6 +27,7 @@ pub mod replay;
 pub mod report;
 pub mod reproduce;
 pub mod runner;
+pub mod sweep;
 pub mod thesis;
 
 pub use config::{PolicyKind, RecordSpec, ReproduceConfig, ScenarioKind, ScenarioPlan, Trial};

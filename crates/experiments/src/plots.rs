@@ -19,9 +19,9 @@ use std::path::{Path, PathBuf};
 use std::sync::Once;
 
 const SIZE: (u32, u32) = (800, 500);
-const FONT: &str = "sans-serif";
+pub(crate) const FONT: &str = "sans-serif";
 
-fn register_font() {
+pub(crate) fn register_font() {
     static ONCE: Once = Once::new();
     ONCE.call_once(|| {
         // The embedded font is valid; a failure would only lose text, never panic.
