@@ -127,6 +127,22 @@ enum Command {
         #[arg(long)]
         out: Option<PathBuf>,
     },
+    /// A sweep: many reproduce runs from a base config and axes of overrides (grid or
+    /// random), each cell in its own folder, then one table with CIs and plots.
+    /// Resumable; with --ray the cells run as Ray tasks (needs `pip install 'pherl[ray]'`).
+    Sweep {
+        /// The sweep file (see configs/sweep-quick.yaml).
+        file: PathBuf,
+        /// Output folder (default: the file's `output`).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Cells run at once, each on one thread (0: one per core).
+        #[arg(long, default_value_t = 0)]
+        jobs: usize,
+        /// Run the cells on the Ray cluster at this address (HOST:PORT of its head).
+        #[arg(long)]
+        ray: Option<String>,
+    },
     /// The bridge to SUMO: export a scenario, import a SUMO network, compare with SUMO.
     Sumo {
         #[command(subcommand)]
@@ -247,6 +263,17 @@ fn main() -> ExitCode {
         }),
         Command::Replay { input, html } => cmd::replay::run(&input, &html),
         Command::Reproduce { config, out } => cmd::reproduce::run(&config, out.as_deref()),
+        Command::Sweep {
+            file,
+            out,
+            jobs,
+            ray,
+        } => cmd::sweep::run(cmd::sweep::SweepArgs {
+            file,
+            out,
+            jobs,
+            ray,
+        }),
         Command::Bench { what } => cmd::bench::run(what),
     };
     match result {

@@ -8,4 +8,5 @@ pub mod replay;
 pub mod reproduce;
 pub mod sim;
 pub mod sumo;
+pub mod sweep;
 pub mod train;

@@ -13,3 +13,4 @@ mod kill_soak;
 mod merge;
 mod networks_vs_sumo;
 mod sumo_cli;
+mod sweep;
