@@ -11,6 +11,7 @@
 
 mod buffers;
 mod config;
+mod sweep;
 
 use buffers::{Arrays, read_actions};
 use numpy::{PyArray1, PyArray2, PyArrayDyn, PyArrayMethods};
@@ -736,6 +737,10 @@ fn _pherl(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<VecEnv>()?;
     m.add("ConfigError", m.py().get_type::<ConfigError>())?;
     m.add_function(wrap_pyfunction!(episode_seed, m)?)?;
+    m.add_function(wrap_pyfunction!(sweep::sweep_plan, m)?)?;
+    m.add_function(wrap_pyfunction!(sweep::sweep_run_cell, m)?)?;
+    m.add_function(wrap_pyfunction!(sweep::sweep_summarize, m)?)?;
+    m.add_function(wrap_pyfunction!(sweep::sweep_cell_record, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

@@ -1,0 +1,159 @@
+"""`pherl sweep` on a real Ray cluster: a head and a worker node started with `ray start`
+on 127.0.0.1 (as a user would on two machines), an 8-cell sweep run on it through
+`pherl sweep --ray` and on this machine with `pherl sweep`, and the two result tables
+byte-identical. The cluster is stopped afterwards whatever happens. Also: an address
+nobody answers at fails fast and clearly, and a killed cell is not half-stored.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from pherl import sweep as pherl_sweep
+
+# `ray start` on Linux replaces a loopback --node-ip-address by the machine's outward IP
+# (Ray's multi-machine default) and then binds every node there. Tests bind to loopback
+# only, so the nodes are started with that replacement turned off: the head and the
+# worker then listen on 127.0.0.1 alone and reach each other there.
+RAY_START = (
+    "import sys; import ray._private.services as s; "
+    "s.resolve_ip_for_localhost = lambda host: host; "
+    "from ray.scripts.scripts import main; sys.argv = ['ray'] + sys.argv[1:]; main()"
+)
+
+BASE = """\
+seeds: [0, 1]
+methods: [builtin, perl]
+reward_profiles: [aligned]
+scenarios:
+  - name: intersection
+    scenario:
+      kind: intersection
+      max_agents_per_flow: 6
+      max_steps: 200
+      demand: {vehicles_per_flow: 6}
+    trials:
+      - {vehicles: 4, depart_speed: 10}
+      - {vehicles: 6, depart_speed: 15}
+    snapshot_steps: [1]
+    learn:
+      algorithm: td3
+      total_steps: 1500
+      num_envs: 1
+      eval_every: 1500
+      eval_episodes: 1
+      td3: {buffer_size: 1500, learning_starts: 200, batch_size: 32}
+"""
+
+SWEEP = """\
+base: base.yaml
+axes:
+  - {key: scenarios.*.scenario.pheromone.evaporation, name: evaporation, values: [0.25, 0.75]}
+  - {key: scenarios.*.scenario.pheromone.diffusion, name: diffusion, values: [0.25, 0.75]}
+  - {key: scenarios.intersection.scenario.pheromone.beta, name: beta, values: [0.5, 1.0]}
+report: {metrics: [simulation_time, mean_travel_time, mean_waiting_time]}
+"""
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _ray(*args: str, timeout: float = 120) -> subprocess.CompletedProcess:
+    env = {**os.environ, "RAY_USAGE_STATS_ENABLED": "0"}
+    return subprocess.run(
+        [sys.executable, "-c", RAY_START, *args],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+    )
+
+
+def _ray_stop() -> None:
+    try:
+        _ray("stop", "--force", timeout=60)
+    except subprocess.TimeoutExpired:
+        subprocess.run(["pkill", "-9", "-f", "ray::|raylet|gcs_server"], check=False)
+
+
+@pytest.fixture(scope="module")
+def ray_cluster():
+    port = _free_port()
+    address = f"127.0.0.1:{port}"
+    common = ["--num-cpus", "1", "--object-store-memory", str(100 * 1024 * 1024), "--node-ip-address", "127.0.0.1"]
+    try:
+        head = _ray("start", "--head", "--port", str(port), "--include-dashboard", "false",
+                    "--disable-usage-stats", *common)
+        assert head.returncode == 0, head.stdout + head.stderr
+        worker = _ray("start", "--address", address, *common)
+        assert worker.returncode == 0, worker.stdout + worker.stderr
+        yield address
+    finally:
+        _ray_stop()
+
+
+def _write(dir: Path) -> Path:
+    (dir / "base.yaml").write_text(BASE)
+    f = dir / "sweep.yaml"
+    f.write_text(SWEEP)
+    return f
+
+
+def test_a_sweep_on_a_two_node_ray_cluster_matches_the_local_run(tmp_path, ray_cluster, pherl_bin):
+    f = _write(tmp_path)
+    local, on_ray = tmp_path / "local", tmp_path / "ray"
+    env = {**os.environ, "PHERL_PYTHON": sys.executable}
+    r = subprocess.run([pherl_bin, "sweep", str(f), "--out", str(local)], capture_output=True, text=True,
+                       timeout=600)
+    assert r.returncode == 0, r.stderr
+    r = subprocess.run([pherl_bin, "sweep", str(f), "--out", str(on_ray), "--ray", ray_cluster],
+                       capture_output=True, text=True, timeout=600, env=env)
+    assert r.returncode == 0, r.stdout + r.stderr
+    # Every cell ran on the cluster, over both of its nodes.
+    nodes = set(re.findall(r"on Ray node ([0-9a-f]+)", r.stdout))
+    assert len(re.findall(r"on Ray node", r.stdout)) == 8, r.stdout
+    assert len(nodes) == 2, f"the cells ran on {len(nodes)} node(s): {r.stdout}"
+    for name in ["sweep.csv", "sweep.md", "plan.json"]:
+        assert (on_ray / name).read_bytes() == (local / name).read_bytes(), name
+    assert sorted(p.name for p in (on_ray / "plots").iterdir()) == sorted(p.name for p in (local / "plots").iterdir())
+    cells = sorted(p.name for p in (local / "cells").iterdir())
+    assert len(cells) == 8 and sorted(p.name for p in (on_ray / "cells").iterdir()) == cells
+    for c in cells:
+        for name in ["results.csv", "summary.csv", "config.yaml", "cell.json"]:
+            assert (on_ray / "cells" / c / name).read_bytes() == (local / "cells" / c / name).read_bytes(), (c, name)
+    # Rerun on Ray: nothing is submitted again.
+    r = subprocess.run([pherl_bin, "sweep", str(f), "--out", str(on_ray), "--ray", ray_cluster],
+                       capture_output=True, text=True, timeout=600, env=env)
+    assert r.returncode == 0 and "8 cells (0 computed now, 8 finished before)" in r.stdout, r.stdout + r.stderr
+
+
+def test_an_address_nobody_answers_at_fails_fast_and_writes_nothing(tmp_path):
+    f = _write(tmp_path)
+    out = tmp_path / "out"
+    t0 = time.monotonic()
+    r = subprocess.run([sys.executable, "-m", "pherl.sweep", str(f), "--out", str(out), "--ray",
+                        f"127.0.0.1:{_free_port()}"], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 1
+    assert "no Ray cluster answers there" in r.stderr and r.stderr.count("\n") == 1, r.stderr
+    assert time.monotonic() - t0 < 30
+    assert not out.exists()
+    r = subprocess.run([sys.executable, "-m", "pherl.sweep", str(f), "--out", str(out), "--ray", "nowhere"],
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode == 1 and "give the head's HOST:PORT" in r.stderr, r.stderr
+
+
+def test_a_cell_without_its_marker_is_not_stored(tmp_path):
+    with pytest.raises(pherl_sweep.SweepError, match="did not finish"):
+        pherl_sweep.store_cell(tmp_path, "abc", {"results.csv": b"x"})
+    assert not (tmp_path / "cells" / "abc" / "cell.json").exists()
