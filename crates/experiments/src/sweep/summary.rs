@@ -318,6 +318,7 @@ fn markdown(sweep: &Sweep, groups: &[Group], cells: &[(&Cell, CellRuns)]) -> (St
                 ranked.push((mean, cell, rs));
             }
         }
+        marginals(&mut md, sweep, g, cells);
         let sign = if best_by.lower_is_better() { 1.0 } else { -1.0 };
         // Stable: ties keep plan order.
         ranked.sort_by(|a, b| (sign * a.0).total_cmp(&(sign * b.0)));
@@ -378,6 +379,48 @@ fn markdown(sweep: &Sweep, groups: &[Group], cells: &[(&Cell, CellRuns)]) -> (St
         best_lines.push(line);
     }
     (md, best_lines)
+}
+
+/// Each axis's marginal effect: per value, the mean and the range (min–max) of the cells'
+/// means over the other axes' values, for every metric.
+fn marginals(md: &mut String, sweep: &Sweep, g: &Group, cells: &[(&Cell, CellRuns)]) {
+    if sweep.axes.len() < 2 {
+        return;
+    }
+    let mut head = String::from("\nMean over the other axes (min–max of the cells):\n\n| axis = value |");
+    let mut rule = String::from("|---|");
+    for m in &sweep.report.metrics {
+        let _ = write!(head, " {} |", m.name());
+        rule.push_str("---|");
+    }
+    let _ = writeln!(md, "{head}\n{rule}");
+    for (k, axis) in sweep.axes.iter().enumerate() {
+        let mut seen: Vec<&Tree> = Vec::new();
+        for (c, _) in cells {
+            if !seen.contains(&&c.values[k]) {
+                seen.push(&c.values[k]);
+            }
+        }
+        for v in seen {
+            let mut line = format!("| {} = {v} |", axis.name);
+            for &m in &sweep.report.metrics {
+                let means: Vec<f64> = cells
+                    .iter()
+                    .filter(|(c, _)| &c.values[k] == v)
+                    .filter_map(|(_, runs)| Some(stat(&values_of(runs.get(g)?, m))?.0))
+                    .collect();
+                if means.is_empty() {
+                    line.push_str(" – |");
+                    continue;
+                }
+                let mean = means.iter().sum::<f64>() / means.len() as f64;
+                let lo = means.iter().copied().fold(f64::INFINITY, f64::min);
+                let hi = means.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+                let _ = write!(line, " {mean:.3} ({lo:.3}–{hi:.3}) |");
+            }
+            let _ = writeln!(md, "{line}");
+        }
+    }
 }
 
 /// Differences `a − b` of `metric` over the runs both have (same seed and trial).
