@@ -157,3 +157,15 @@ def test_a_cell_without_its_marker_is_not_stored(tmp_path):
     with pytest.raises(pherl_sweep.SweepError, match="did not finish"):
         pherl_sweep.store_cell(tmp_path, "abc", {"results.csv": b"x"})
     assert not (tmp_path / "cells" / "abc" / "cell.json").exists()
+
+
+def test_without_ray_installed_the_error_says_what_to_install(tmp_path):
+    f = _write(tmp_path)
+    code = (
+        "import sys; sys.modules['ray'] = None; from pherl.sweep import main; "
+        f"sys.exit(main([{str(f)!r}, '--out', {str(tmp_path / 'out')!r}, '--ray', '127.0.0.1:1']))"
+    )
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 1
+    assert "--ray needs Ray, an optional dependency of pherl: pip install 'pherl[ray]'" in r.stderr, r.stderr
+    assert not (tmp_path / "out").exists()
