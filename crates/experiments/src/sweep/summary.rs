@@ -387,7 +387,8 @@ fn marginals(md: &mut String, sweep: &Sweep, g: &Group, cells: &[(&Cell, CellRun
     if sweep.axes.len() < 2 {
         return;
     }
-    let mut head = String::from("\nMean over the other axes (min–max of the cells):\n\n| axis = value |");
+    let mut head =
+        String::from("\nMean over the other axes (min–max of the cells):\n\n| axis = value |");
     let mut rule = String::from("|---|");
     for m in &sweep.report.metrics {
         let _ = write!(head, " {} |", m.name());
