@@ -231,12 +231,21 @@ pub struct Built {
 
 impl NetworkFile {
     /// Parses the YAML text of `file`.
+    ///
+    /// A city's description holds millions of YAML nodes, over the parser's default budget
+    /// (250,000 nodes, 1,000,000 events: right for a config). Every node and event but an
+    /// alias's costs at least one byte of text, so a budget of the text's length in each
+    /// holds any network written out and still bounds the work; aliases (the way to blow
+    /// a small text up) keep the default budget.
     pub fn from_yaml(file: &str, text: &str) -> Result<Self> {
-        serde_saphyr::from_str_with_options(text, pherl_env::yaml_options()).map_err(|e| {
-            SumoError::Yaml {
-                file: file.into(),
-                message: e.to_string(),
-            }
+        let mut options = pherl_env::yaml_options();
+        let mut budget = options.budget.clone().unwrap_or_default();
+        budget.max_nodes = budget.max_nodes.max(text.len());
+        budget.max_events = budget.max_events.max(text.len());
+        options.budget = Some(budget);
+        serde_saphyr::from_str_with_options(text, options).map_err(|e| SumoError::Yaml {
+            file: file.into(),
+            message: e.to_string(),
         })
     }
 

@@ -251,3 +251,32 @@ proptest! {
         }
     }
 }
+
+/// A city-sized description (here a 30,000-edge road in a line: about 330,000 YAML nodes,
+/// over the YAML parser's default budget of 250,000 that once refused a 20x20 grid's
+/// import) reads back and builds.
+#[test]
+fn a_description_over_the_parsers_default_node_budget_reads() {
+    let n = 30_000;
+    let mut y = String::from("network:\n  nodes:\n");
+    for i in 0..=n {
+        y.push_str(&format!("  - {{id: n{i}, x: {}.0, \"y\": 0.0}}\n", i * 100));
+    }
+    y.push_str("  edges:\n");
+    for i in 0..n {
+        y.push_str(&format!(
+            "  - {{id: e{i}, from: n{i}, to: n{}, length: 100.0, speed: 13.89, lanes: 1}}\n",
+            i + 1
+        ));
+    }
+    y.push_str("  connections:\n");
+    for i in 0..n - 1 {
+        y.push_str(&format!(
+            "  - {{from: e{i}, from_lane: 0, to: e{}, to_lane: 0}}\n",
+            i + 1
+        ));
+    }
+    let f = NetworkFile::from_yaml("city.yaml", &y).expect("a big description reads");
+    let built = f.build().expect("and builds");
+    assert_eq!(built.network.edges().len(), n);
+}
