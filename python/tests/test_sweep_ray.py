@@ -29,29 +29,8 @@ RAY_START = (
     "from ray.scripts.scripts import main; sys.argv = ['ray'] + sys.argv[1:]; main()"
 )
 
-BASE = """\
-seeds: [0, 1]
-methods: [builtin, perl]
-reward_profiles: [aligned]
-scenarios:
-  - name: intersection
-    scenario:
-      kind: intersection
-      max_agents_per_flow: 6
-      max_steps: 200
-      demand: {vehicles_per_flow: 6}
-    trials:
-      - {vehicles: 4, depart_speed: 10}
-      - {vehicles: 6, depart_speed: 15}
-    snapshot_steps: [1]
-    learn:
-      algorithm: td3
-      total_steps: 1500
-      num_envs: 1
-      eval_every: 1500
-      eval_episodes: 1
-      td3: {buffer_size: 1500, learning_starts: 200, batch_size: 32}
-"""
+# The base config the Rust sweep tests use too (crates/pherl/tests/it/sweep.rs).
+BASE = (Path(__file__).resolve().parents[2] / "crates/pherl/tests/it/data/sweep-base.yaml").read_text()
 
 SWEEP = """\
 base: base.yaml
