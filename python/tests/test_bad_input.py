@@ -186,15 +186,21 @@ def test_config_file_errors(tmp_path):
         pherl.Env(str(tmp_path))
 
 
-def test_every_config_file_loads():
+def test_every_config_file_loads(tmp_path):
     """Every scenario config of configs/ loads, every plan of every reproduce config
     too: the binding's lists of the CLI's keys (crates/py/src/config.rs) stay in step
-    with the configs the CLI reads."""
+    with the configs the CLI reads. Every sweep file plans its cells."""
     import re
 
     from pherl_cases import CONFIGS
 
     files = sorted(p for p in CONFIGS.glob("*.yaml") if p.name != "field-demo.yaml")
+    sweeps = [p for p in files if p.name.startswith("sweep-")]
+    assert len(sweeps) >= 2
+    for path in sweeps:
+        plan = pherl._pherl.sweep_plan(str(path), str(tmp_path / path.stem))
+        assert plan["cells"] and not any(c["done"] for c in plan["cells"]), path
+    files = [p for p in files if p not in sweeps]
     assert len(files) >= 7
     for path in files:
         names = re.findall(r"^  - name: (\S+)", path.read_text(), re.M)

@@ -1,6 +1,6 @@
-"""pherl.rllib's MultiAgentEnv. Ray is not a test dependency (it pins its own Gymnasium
-and needs torch), so without Ray a stand-in base class is installed under Ray's module
-name: the env's own logic (agents coming and going, `__all__`) is what is tested here."""
+"""pherl.rllib's MultiAgentEnv. RLlib is not a test dependency (it pins its own Gymnasium
+and needs torch; plain Ray is, for the sweeps), so without RLlib a stand-in base class is
+installed under RLlib's module names: the env's own logic (agents coming and going, `__all__`) is what is tested here."""
 
 from __future__ import annotations
 
@@ -25,8 +25,10 @@ def rllib():
             def __init__(self):
                 pass
 
+        # Only what is missing: a real `ray` (installed for the sweep's cluster test, without
+        # RLlib's extras) stays, so its own exit hooks still find it.
         names = ["ray", "ray.rllib", "ray.rllib.env", "ray.rllib.env.multi_agent_env"]
-        for n in names:
+        for n in [n for n in names if n not in sys.modules]:
             sys.modules[n] = types.ModuleType(n)
             stubbed.append(n)
         sys.modules["ray.rllib.env.multi_agent_env"].MultiAgentEnv = MultiAgentEnv
