@@ -50,7 +50,7 @@ fn load(file: &str) -> PyResult<Sweep> {
 
 /// The plan of the sweep file `file` for the output folder `out` (or the file's
 /// `output` when `out` is None): `{"out": str, "cells": [{"id", "label", "config_yaml",
-/// "done"}]}`; also writes `out/plan.json`.
+/// "done"}]}`. Writes nothing (the caller locks the folder first).
 #[pyfunction]
 #[pyo3(signature = (file, out=None))]
 pub fn sweep_plan<'py>(
@@ -68,8 +68,6 @@ pub fn sweep_plan<'py>(
             )));
         }
     };
-    std::fs::create_dir_all(&out).map_err(|e| to_py(ExperimentError::io(&out, e)))?;
-    sweep::write_plan(&s, &out).map_err(to_py)?;
     let cells = pyo3::types::PyList::empty(py);
     for c in &s.cells {
         let d = PyDict::new(py);
@@ -103,8 +101,8 @@ pub fn sweep_run_cell(
         .map_err(to_py)
 }
 
-/// Writes the summary of the sweep `file` in `out` (every cell must be finished) and
-/// returns `{"csv", "markdown", "plots", "best"}`.
+/// Writes `out/plan.json` and the summary of the sweep `file` in `out` (every cell must
+/// be finished) and returns `{"csv", "markdown", "plots", "best"}`.
 #[pyfunction]
 pub fn sweep_summarize<'py>(
     py: Python<'py>,
@@ -114,7 +112,10 @@ pub fn sweep_summarize<'py>(
     let s = load(file)?;
     let out = PathBuf::from(out);
     let f = py
-        .detach(|| sweep::summary::write(&s, &out))
+        .detach(|| {
+            sweep::write_plan(&s, &out)?;
+            sweep::summary::write(&s, &out)
+        })
         .map_err(to_py)?;
     let d = PyDict::new(py);
     d.set_item("csv", f.csv.display().to_string())?;
