@@ -89,7 +89,7 @@
 use crate::error::LaneChangeRefused;
 use crate::krauss;
 use crate::sim::{Simulation, VehicleId};
-use crate::vehicles::{DEAD, LaneChangeModel, NONE, VehicleStatus};
+use crate::vehicles::{LaneChangeModel, NONE, VehicleStatus};
 
 /// Direction of a lane change.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
@@ -381,28 +381,6 @@ impl Simulation {
             }
         }
         None
-    }
-
-    /// Usable distance of `lane` for `v` when no blockage ends it
-    /// ([`Self::usable_blockage`]): a function of the lane, `v`'s route and its
-    /// route index only (so the phase caches it per edge, [`LcCache`]).
-    fn usable_route(&self, v: usize, lane: u32) -> f64 {
-        let llen = self.net.lanes[lane as usize].length;
-        match self.nc_for(v, lane, self.v.ridx[v]) {
-            DEAD => llen,
-            _ => {
-                let mut d = llen;
-                let mut k = self.v.ridx[v] + 1;
-                while let Some(e) = self.route_edge(v, k) {
-                    if d >= BEST_LANES_LOOKAHEAD {
-                        break;
-                    }
-                    d += self.net.edges[e as usize].length;
-                    k += 1;
-                }
-                d.min(BEST_LANES_LOOKAHEAD.max(llen))
-            }
-        }
     }
 
     /// Rebuilds the phase's snapshot of road lane `lane` ([`LcLane`]) from its queue: at

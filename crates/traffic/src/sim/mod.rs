@@ -31,6 +31,7 @@
 //! order; no hash map is iterated; every random draw comes from the simulation's
 //! ChaCha8Rng. After construction a step allocates nothing (buffers are sized up front).
 
+mod best_lanes;
 mod blockage_onset;
 mod insert;
 mod lane_changes;
@@ -393,12 +394,7 @@ impl Simulation {
         let jcommanded = matches!(config.junction_control, JunctionControl::Commanded { .. });
         let v = VehicleStore::new(&demand, config.sigma, config.lane_change_model, jcommanded);
         let all_dawdle = v.params.iter().all(|p| p.sigma > 0.0);
-        let mut route_flat = Vec::new();
-        let mut route_range = Vec::new();
-        for r in &demand.routes {
-            route_range.push((route_flat.len() as u32, r.len() as u32));
-            route_flat.extend(r.iter().map(|e| e.0));
-        }
+        let routes = Routes::new(&network, &demand.routes);
         // Lane capacities: no lane can hold more vehicles than fit bumper to bumper.
         let min_len = demand
             .types
@@ -463,10 +459,7 @@ impl Simulation {
             steps: 0,
             rng,
             v,
-            routes: Routes {
-                flat: route_flat,
-                range: route_range,
-            },
+            routes,
             lane_q,
             lane_blk,
             blk_sorted,

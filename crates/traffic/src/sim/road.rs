@@ -5,6 +5,7 @@
 
 use std::collections::VecDeque;
 
+use super::best_lanes::{BestLane, BestLanes};
 use crate::blockage::Blockage;
 use crate::krauss::{self, min_nn};
 use crate::network::Network;
@@ -13,19 +14,47 @@ use crate::vehicles::{DEAD, EXIT, NONE, VehicleStore};
 /// Per lane: the running vehicles, front (largest position) first.
 pub(crate) type LaneQueues = Vec<VecDeque<u32>>;
 
-/// The demand's routes, flattened: route `r` is `flat[range[r].0..][..range[r].1]`.
+/// The demand's routes, flattened: route `r` is `flat[range[r].0..][..range[r].1]`;
+/// with the best lanes of each route edge (`best`).
 #[derive(Clone, Debug, Default)]
 pub(crate) struct Routes {
     pub flat: Vec<u32>,
     pub range: Vec<(u32, u32)>,
+    pub best: BestLanes,
 }
 
 impl Routes {
+    /// The routes of a demand on `net`, with their best lanes.
+    pub fn new(net: &Network, routes: &[Vec<crate::network::EdgeId>]) -> Routes {
+        let mut flat = Vec::new();
+        let mut range = Vec::new();
+        for r in routes {
+            range.push((flat.len() as u32, r.len() as u32));
+            flat.extend(r.iter().map(|e| e.0));
+        }
+        let best = BestLanes::build(net, &flat, &range);
+        Routes { flat, range, best }
+    }
+
     /// Edge `k` of route `route`, if the route is that long.
     #[inline]
     pub fn edge(&self, route: u32, k: u32) -> Option<u32> {
         let (s, n) = self.range[route as usize];
         (k < n).then(|| self.flat[(s + k) as usize])
+    }
+
+    /// The best-lanes entry of road lane `lane` at index `k` of route `route`, if the
+    /// lane lies on that route edge.
+    #[inline]
+    pub fn best_lane(&self, net: &Network, route: u32, lane: u32, k: u32) -> Option<BestLane> {
+        let (s, n) = self.range[route as usize];
+        if k >= n {
+            return None;
+        }
+        let i = (s + k) as usize;
+        let e = &net.edges[self.flat[i] as usize];
+        let idx = lane.wrapping_sub(e.first_lane);
+        (idx < e.lane_count).then(|| self.best.lanes[(self.best.off[i] + idx) as usize])
     }
 }
 
@@ -99,9 +128,13 @@ impl Road<'_> {
     }
 }
 
-/// Next connection on route `route` from road lane `lane` at route index `ridx`.
+/// Next connection on route `route` from road lane `lane` at route index `ridx`: the
+/// one on the lane's farthest-reaching continuation ([`BestLanes`]).
 #[inline]
 pub(crate) fn nc_for(net: &Network, routes: &Routes, route: u32, lane: u32, ridx: u32) -> u32 {
+    if let Some(b) = routes.best_lane(net, route, lane, ridx) {
+        return b.conn;
+    }
     match routes.edge(route, ridx + 1) {
         None => EXIT,
         Some(e) => net.find_conn(lane, e).unwrap_or(DEAD),

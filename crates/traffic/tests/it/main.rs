@@ -11,5 +11,6 @@ mod common;
 
 mod behaviour;
 mod invariants;
+mod lanes;
 mod signals;
 mod validation;

@@ -1,0 +1,129 @@
+//! The best lanes of every route (SUMO's `MSVehicle::updateBestLanes`): per route edge
+//! and lane of that edge, how far along the route a vehicle gets from that lane without
+//! changing lanes, and the connection it takes into the next edge on the way. Owns the
+//! tables ([`BestLanes`]); [`super::road::nc_for`] reads the connection, the lane
+//! changer's usable distance (`Simulation::usable_route`) the reach.
+//!
+//! SUMO walks the route's edges backward: a lane's length is its own plus the longest
+//! of the lanes of the next edge it connects to (`bestConnectedNext`), so a lane that
+//! leads into a lane of the next edge that does not continue the route counts only as
+//! far as that lane's end, and the vehicle changes lanes early (on a long edge before a
+//! short one, the only place it can). Here the same walk keeps, per lane, the last route
+//! index it reaches; ties go to the first connection of the lane (the lowest target
+//! lane, `Network::find_conn`), so a network where every lane continues the route
+//! behaves as before.
+
+use super::Simulation;
+use crate::lane_change::BEST_LANES_LOOKAHEAD;
+use crate::network::Network;
+use crate::vehicles::{DEAD, EXIT};
+
+/// One lane of one route edge.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct BestLane {
+    /// The connection into the next route edge on the farthest-reaching continuation
+    /// (`EXIT` on the last edge, `DEAD` where the lane does not continue the route).
+    pub conn: u32,
+    /// The last route index reached from this lane without a lane change.
+    pub reach: u32,
+}
+
+/// The best lanes of every route edge: route edge `i` of the flat route list owns
+/// `lanes[off[i]..][..lane_count]`.
+#[derive(Clone, Debug, Default)]
+pub(crate) struct BestLanes {
+    pub off: Vec<u32>,
+    pub lanes: Vec<BestLane>,
+}
+
+impl BestLanes {
+    /// The tables of the routes `flat` / `range` (see [`super::road::Routes`]).
+    pub(crate) fn build(net: &Network, flat: &[u32], range: &[(u32, u32)]) -> BestLanes {
+        let mut off = vec![0u32; flat.len()];
+        let mut total = 0u32;
+        for (i, &e) in flat.iter().enumerate() {
+            off[i] = total;
+            total += net.edges[e as usize].lane_count;
+        }
+        let mut lanes = vec![
+            BestLane {
+                conn: DEAD,
+                reach: 0
+            };
+            total as usize
+        ];
+        for &(s, n) in range {
+            if n == 0 {
+                continue;
+            }
+            let last = (s + n - 1) as usize;
+            let e = &net.edges[flat[last] as usize];
+            for k in 0..e.lane_count {
+                lanes[(off[last] + k) as usize] = BestLane {
+                    conn: EXIT,
+                    reach: n - 1,
+                };
+            }
+            for i in (s as usize..last).rev() {
+                let e = &net.edges[flat[i] as usize];
+                let next = &net.edges[flat[i + 1] as usize];
+                for k in 0..e.lane_count {
+                    let lane = e.first_lane + k;
+                    let mut best = BestLane {
+                        conn: DEAD,
+                        reach: i as u32 - s,
+                    };
+                    let (cs, cn) = net.lanes[lane as usize].out;
+                    for &c in &net.lane_out[cs as usize..(cs + cn) as usize] {
+                        let to = net.connections[c as usize].to_lane.0;
+                        if net.lanes[to as usize].edge.map(|x| x.0) != Some(flat[i + 1]) {
+                            continue;
+                        }
+                        let r = lanes[(off[i + 1] + to - next.first_lane) as usize].reach;
+                        if best.conn == DEAD || r > best.reach {
+                            best = BestLane { conn: c, reach: r };
+                        }
+                    }
+                    lanes[(off[i] + k) as usize] = best;
+                }
+            }
+        }
+        BestLanes { off, lanes }
+    }
+}
+
+impl Simulation {
+    /// Usable distance of `lane` for `v` when no blockage ends it (the lane changer's
+    /// `usable_blockage`): a function of the lane, `v`'s route and its route index only
+    /// (so the lane changer caches it per edge, `LcCache`).
+    ///
+    /// The lane counts up to the end of the last route edge it reaches without a lane
+    /// change (SUMO's best-lanes `length`, `MSVehicle::updateBestLanes`), at most
+    /// [`BEST_LANES_LOOKAHEAD`]: a lane that leads into one that does not continue the
+    /// route ends with that one.
+    pub(crate) fn usable_route(&self, v: usize, lane: u32) -> f64 {
+        let llen = self.net.lanes[lane as usize].length;
+        let ridx = self.v.ridx[v];
+        let reach = match self
+            .routes
+            .best_lane(&self.net, self.v.route[v], lane, ridx)
+        {
+            Some(b) => b.reach,
+            None if self.nc_for(v, lane, ridx) == DEAD => ridx,
+            None => u32::MAX,
+        };
+        let mut d = llen;
+        let mut k = ridx + 1;
+        while k <= reach {
+            let Some(e) = self.route_edge(v, k) else {
+                break;
+            };
+            if d >= BEST_LANES_LOOKAHEAD {
+                break;
+            }
+            d += self.net.edges[e as usize].length;
+            k += 1;
+        }
+        d.min(BEST_LANES_LOOKAHEAD.max(llen))
+    }
+}

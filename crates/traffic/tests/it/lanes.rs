@@ -1,0 +1,92 @@
+//! Lane choice and short lanes on hand-built networks: vehicles take the lane their
+//! route needs before an edge too short to change lanes on (SUMO's best lanes over the
+//! route), and a vehicle longer than such an edge still crosses the junction after it.
+
+use pherl_traffic::*;
+
+fn node(id: &str, x: f64, y: f64) -> NodeDesc {
+    NodeDesc {
+        id: id.into(),
+        x,
+        y,
+    }
+}
+
+fn edge(id: &str, from: &str, to: &str, length: f64, lanes: u32) -> EdgeDesc {
+    EdgeDesc {
+        id: id.into(),
+        from: from.into(),
+        to: to.into(),
+        length,
+        speed: 13.9,
+        lanes,
+        priority: 0,
+    }
+}
+
+/// `a` (2 lanes, 150 m) → `b` (2 lanes, `b_len` m) → `left` from `b`'s lane 1 only,
+/// `right` from its lane 0 only; `a`'s lanes lead straight into `b`'s.
+fn fork(b_len: f64) -> Network {
+    let desc = NetworkDesc {
+        nodes: vec![
+            node("s", 0.0, 0.0),
+            node("m", 150.0, 0.0),
+            node("f", 150.0 + b_len, 0.0),
+            node("l", 150.0 + b_len, 200.0),
+            node("r", 150.0 + b_len, -200.0),
+        ],
+        edges: vec![
+            edge("a", "s", "m", 150.0, 2),
+            edge("b", "m", "f", b_len, 2),
+            edge("left", "f", "l", 200.0, 1),
+            edge("right", "f", "r", 200.0, 1),
+        ],
+        connections: vec![
+            ConnectionDesc::new("a", 0, "b", 0),
+            ConnectionDesc::new("a", 1, "b", 1),
+            ConnectionDesc::new("b", 1, "left", 0),
+            ConnectionDesc::new("b", 0, "right", 0),
+        ],
+        traffic_lights: vec![],
+    };
+    Network::from_desc(&desc).unwrap()
+}
+
+#[test]
+fn vehicles_change_to_the_lane_their_route_needs_before_a_short_edge() {
+    let net = fork(6.0);
+    let (a, b, left) = (
+        net.edge_by_name("a").unwrap(),
+        net.edge_by_name("b").unwrap(),
+        net.edge_by_name("left").unwrap(),
+    );
+    let mut d = Demand::new();
+    let r = d.add_route(vec![a, b, left]);
+    // Inserted on the right lane of `a`: only `a`'s left lane leads on to `left`.
+    d.add_flow(Departure::new(0.0, r), 10, 4.0);
+    let cfg = SimConfig {
+        sigma: 0.0,
+        junction_control: JunctionControl::Builtin(RightOfWay::Network),
+        ..SimConfig::default()
+    };
+    let mut sim = Simulation::new(net, d, cfg).unwrap();
+    let mut on_b = std::collections::BTreeMap::new();
+    for _ in 0..300 {
+        sim.step();
+        for v in sim.running_vehicles() {
+            let x = sim.vehicle(v).unwrap();
+            if x.edge == b && !x.in_junction {
+                on_b.entry(v).or_insert(x.lane_index);
+            }
+        }
+        if sim.all_arrived() {
+            break;
+        }
+    }
+    assert!(sim.all_arrived(), "not all arrived by t = {}", sim.time());
+    assert_eq!(on_b.len(), 10);
+    // Each came onto `b` on its lane 1: it changed lanes on `a`, where it could.
+    for (v, lane) in on_b {
+        assert_eq!(lane, 1, "vehicle {v:?} entered b on lane {lane}");
+    }
+}
