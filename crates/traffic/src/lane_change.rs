@@ -269,7 +269,7 @@ impl Simulation {
 
     /// Full safety check of moving `v` to road lane `tl` of its edge.
     pub(crate) fn lc_safe(&self, v: usize, tl: u32) -> Result<(), LaneChangeRefused> {
-        if self.v.res[v] != NONE {
+        if self.v.res[v] != NONE || self.v.res_tail[v] != NONE {
             return Err(LaneChangeRefused::CommittedToJunction);
         }
         let s = self.v.speed[v];
@@ -769,7 +769,7 @@ impl Simulation {
         hints: &mut [usize; 64],
     ) {
         let lane = self.v.lane[v];
-        if self.is_internal(lane) || self.v.res[v] != NONE {
+        if self.is_internal(lane) || self.v.res[v] != NONE || self.v.res_tail[v] != NONE {
             return;
         }
         debug_assert!((first..first + n).contains(&lane));

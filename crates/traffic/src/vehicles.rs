@@ -92,6 +92,10 @@ pub(crate) struct VehicleStore {
     pub pass_blk: Vec<u32>,
     // junction control
     pub res: Vec<u32>,
+    /// The reservation the vehicle's back still holds while its front asks for the next
+    /// junction (a lane shorter than the vehicle: its back is still in the junction
+    /// before), `NONE` if none.
+    pub res_tail: Vec<u32>,
     pub pend: Vec<bool>,
     pub jcmd: Vec<Option<JunctionCommand>>,
     pub jcommanded: Vec<bool>,
@@ -179,6 +183,7 @@ impl VehicleStore {
             planned: vec![0; n],
             pass_blk: vec![NONE; n],
             res: vec![NONE; n],
+            res_tail: vec![NONE; n],
             pend: vec![false; n],
             jcmd: vec![None; n],
             jcommanded: vec![jcommanded; n],

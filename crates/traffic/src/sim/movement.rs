@@ -152,4 +152,5 @@ fn arrive(road: &Road, vs: &mut VehicleStore, jn: &mut JunctionState, v: usize) 
     vs.status[v] = VehicleStatus::Arrived;
     vs.arrival[v] = road.time + road.dt;
     jn.release(road.net, vs, v);
+    jn.release_tail(vs, v);
 }

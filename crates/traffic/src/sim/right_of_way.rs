@@ -73,6 +73,15 @@ impl JunctionState {
         }
     }
 
+    /// Releases the reservation the vehicle's back holds (if any).
+    pub fn release_tail(&mut self, vs: &mut VehicleStore, v: usize) {
+        let c = vs.res_tail[v];
+        if c != NONE {
+            vs.res_tail[v] = NONE;
+            self.occ[c as usize] -= 1;
+        }
+    }
+
     /// A committed vehicle occupying `space` m entered (or no longer heads for) lane `to`.
     #[inline]
     pub fn entered(&mut self, to: usize, space: f64) {
@@ -312,6 +321,20 @@ pub(crate) fn run(
             }
             if nc == EXIT {
                 continue;
+            }
+            let r = vs.res[v];
+            if r != NONE
+                && r != nc
+                && vs.res_tail[v] == NONE
+                && net.connections[r as usize].to_lane.0 == lane
+            {
+                // Its front is past the junction behind it, its back is not (a lane
+                // shorter than the vehicle): the back keeps that reservation while the
+                // front asks for the next junction (SUMO: a vehicle approaches the next
+                // link while still occupying the previous one's internal lane,
+                // `MSVehicle::processLinkApproaches` and its further lanes).
+                vs.res_tail[v] = r;
+                vs.res[v] = NONE;
             }
             if nc == DEAD || (vs.res[v] != NONE && vs.res[v] != nc) {
                 break;

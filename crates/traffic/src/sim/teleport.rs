@@ -52,6 +52,7 @@ pub(crate) fn run(
         }
         q.pop_front();
         jn.release(net, vs, v);
+        jn.release_tail(vs, v);
         vs.status[v] = VehicleStatus::Teleporting;
         vs.ridx[v] += 1;
         vs.speed[v] = 0.0;

@@ -83,6 +83,16 @@ pub(crate) fn run(
             }
         }
     }
+    // Release the reservations held by backs that have left their junction.
+    for q in lanes {
+        for &w in q {
+            let w = w as usize;
+            let c = v.res_tail[w];
+            if c != NONE && back_passed(net, v, w, net.connections[c as usize].to_lane.0) {
+                jn.release_tail(v, w);
+            }
+        }
+    }
     stats.time = road.time;
     stats.running = running;
     stats.mean_speed = if running > 0 {
@@ -90,4 +100,26 @@ pub(crate) fn run(
     } else {
         0.0
     };
+}
+
+/// Whether the back of vehicle `w` has reached road lane `to` (its front is on `to`, on
+/// the internal lane of a connection from `to`, or on that connection's outgoing lane).
+fn back_passed(net: &crate::network::Network, v: &VehicleStore, w: usize, to: u32) -> bool {
+    let here = v.lane[w];
+    let tl = net.lanes[to as usize].length;
+    let front = if here == to {
+        v.pos[w]
+    } else if let Some(c) = net.lanes[here as usize].connection {
+        let c = &net.connections[c.0 as usize];
+        if c.from_lane.0 != to {
+            return true;
+        }
+        tl + v.pos[w]
+    } else {
+        match (v.res[w] != NONE).then(|| &net.connections[v.res[w] as usize]) {
+            Some(c) if c.from_lane.0 == to && c.to_lane.0 == here => tl + c.length + v.pos[w],
+            _ => return true,
+        }
+    };
+    front - v.length[w] >= 0.0
 }

@@ -90,3 +90,54 @@ fn vehicles_change_to_the_lane_their_route_needs_before_a_short_edge() {
         assert_eq!(lane, 1, "vehicle {v:?} entered b on lane {lane}");
     }
 }
+
+#[test]
+fn a_vehicle_longer_than_a_short_edge_crosses_the_junction_after_it() {
+    // s → m: 100 m; m → f: 8 m; f → e: 100 m; a 12 m bus.
+    let desc = NetworkDesc {
+        nodes: vec![
+            node("s", 0.0, 0.0),
+            node("m", 100.0, 0.0),
+            node("f", 108.0, 0.0),
+            node("e", 208.0, 0.0),
+        ],
+        edges: vec![
+            edge("a", "s", "m", 100.0, 1),
+            edge("b", "m", "f", 8.0, 1),
+            edge("c", "f", "e", 100.0, 1),
+        ],
+        connections: vec![
+            ConnectionDesc::new("a", 0, "b", 0),
+            ConnectionDesc::new("b", 0, "c", 0),
+        ],
+        traffic_lights: vec![],
+    };
+    let net = Network::from_desc(&desc).unwrap();
+    let route: Vec<EdgeId> = ["a", "b", "c"]
+        .iter()
+        .map(|e| net.edge_by_name(e).unwrap())
+        .collect();
+    let mut d = Demand::new();
+    let bus = d.add_type(VehicleType {
+        length: 12.0,
+        ..VehicleType::default()
+    });
+    let r = d.add_route(route);
+    d.add_departure(Departure {
+        vtype: bus,
+        ..Departure::new(0.0, r)
+    });
+    let cfg = SimConfig {
+        sigma: 0.0,
+        junction_control: JunctionControl::Builtin(RightOfWay::Network),
+        ..SimConfig::default()
+    };
+    let mut sim = Simulation::new(net, d, cfg).unwrap();
+    // Free flow: about 208 m at up to 13.9 m/s.
+    sim.run_until_all_arrived(60);
+    assert!(
+        sim.all_arrived(),
+        "the bus still runs at t = {}",
+        sim.time()
+    );
+}
