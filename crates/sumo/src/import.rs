@@ -18,9 +18,10 @@
 //!   Its `<request index response foes>` rows become each connection's `response` and
 //!   `foes`; a row's index is its link's position in the junction's `intLanes` (the
 //!   first internal lane of the connection's `via`), or, in a net without internal
-//!   links, the connection's order among the junction's `incLanes`. `internal`
-//!   junctions (the waiting positions of turning traffic, `cont="1"`) are not modelled:
-//!   a turning vehicle waits at the stop line until its whole movement is free.
+//!   links, the connection's order among the junction's `incLanes`. A row with
+//!   `cont="1"` gives its connection an internal junction (`wait_pos`: the end of the
+//!   first internal lane of its `via`), where turning traffic waits inside the junction
+//!   for the movements it yields to.
 //! - `<connection>` between normal edges: `from to fromLane toLane`, its length from
 //!   the internal lane(s) of `via` (followed through internal junctions), its `state`
 //!   (`M m = s w Z`, or a light's link with `tl` and `linkIndex`).
@@ -57,7 +58,8 @@ pub struct Imported {
 struct JunctionRows<'a> {
     inc_lanes: Vec<&'a str>,
     int_lanes: Vec<&'a str>,
-    rows: HashMap<u32, (&'a str, &'a str, u32)>,
+    /// index -> (response, foes, line, cont)
+    rows: HashMap<u32, (&'a str, &'a str, u32, bool)>,
     line: u32,
 }
 
@@ -207,7 +209,8 @@ pub fn import_net(name: &str, text: &str) -> Result<Imported> {
                                     "response and foes must be strings of 0 and 1 of one length",
                                 ));
                             }
-                            if rows.insert(index, (resp, foes, r.line())).is_some() {
+                            let cont = r.opt("cont") == Some("1");
+                            if rows.insert(index, (resp, foes, r.line(), cont)).is_some() {
                                 return Err(r.invalid(format!("request index {index} twice")));
                             }
                         }
@@ -279,7 +282,9 @@ pub fn import_net(name: &str, text: &str) -> Result<Imported> {
         desc.edges.push(e.desc.clone());
     }
     // Connections between lanes open to cars, with their request index at their junction.
-    let mut links: Vec<(String, Option<u32>, usize)> = Vec::new(); // (junction, index, conn)
+    // (junction, index, conn, length of the first internal lane when `via` continues
+    // through an internal junction)
+    let mut links: Vec<(String, Option<u32>, usize, Option<f64>)> = Vec::new();
     for c in &conns {
         let from = c.req("from")?;
         let to = c.req("to")?;
@@ -350,11 +355,13 @@ pub fn import_net(name: &str, text: &str) -> Result<Imported> {
             }
         };
         let via = c.opt("via");
+        let mut first_internal = None;
         let length = match via {
             Some(via) => {
                 let Some((ie, ii, mut len)) = internal.get(via).cloned() else {
                     return Err(c.invalid(format!("via=\"{via}\" names no internal lane")));
                 };
+                let first = len;
                 let mut key = (ie, ii);
                 for _ in 0..16 {
                     let Some(next) = internal_next.get(&key) else {
@@ -365,6 +372,7 @@ pub fn import_net(name: &str, text: &str) -> Result<Imported> {
                     };
                     len += nl;
                     key = (ne, ni);
+                    first_internal = Some(first);
                 }
                 len
             }
@@ -375,7 +383,7 @@ pub fn import_net(name: &str, text: &str) -> Result<Imported> {
             let via = via?;
             j.int_lanes.iter().position(|l| *l == via).map(|p| p as u32)
         });
-        links.push((junction, index, desc.connections.len()));
+        links.push((junction, index, desc.connections.len(), first_internal));
         desc.connections.push(ConnectionDesc {
             length: Some(length),
             state,
@@ -408,12 +416,16 @@ pub fn import_net(name: &str, text: &str) -> Result<Imported> {
 fn apply_requests(
     name: &str,
     desc: &mut NetworkDesc,
-    links: &[(String, Option<u32>, usize)],
+    links: &[(String, Option<u32>, usize, Option<f64>)],
     junctions: &HashMap<String, JunctionRows>,
     edges: &HashMap<String, ReadEdge>,
 ) -> Result<()> {
     let mut by_junction: HashMap<&str, Vec<(Option<u32>, usize)>> = HashMap::new();
-    for (j, index, ci) in links {
+    let first_internal: HashMap<usize, f64> = links
+        .iter()
+        .filter_map(|&(_, _, ci, f)| f.map(|f| (ci, f)))
+        .collect();
+    for (j, index, ci, _) in links {
         by_junction
             .entry(j.as_str())
             .or_default()
@@ -456,7 +468,7 @@ fn apply_requests(
             }
         }
         for (&index, &ci) in &at {
-            let Some(&(resp, foes, line)) = rows.rows.get(&index) else {
+            let Some(&(resp, foes, line, cont)) = rows.rows.get(&index) else {
                 return Err(crate::SumoError::Invalid {
                     file: name.into(),
                     line: rows.line,
@@ -492,6 +504,11 @@ fn apply_requests(
             }
             desc.connections[ci].response = Some(r);
             desc.connections[ci].foes = Some(f);
+            // A cont link waits at its internal junction: the end of the first internal
+            // lane of its `via` (SUMO's `MSLink::opened`, `isCont()`).
+            if cont {
+                desc.connections[ci].wait_pos = first_internal.get(&ci).copied();
+            }
         }
     }
     Ok(())

@@ -96,6 +96,9 @@ pub(crate) struct VehicleStore {
     /// junction (a lane shorter than the vehicle: its back is still in the junction
     /// before), `NONE` if none.
     pub res_tail: Vec<u32>,
+    /// `res` covers only the way in to its connection's internal junction
+    /// (`sim/internal_junction.rs`), not the crossing.
+    pub entry_only: Vec<bool>,
     pub pend: Vec<bool>,
     pub jcmd: Vec<Option<JunctionCommand>>,
     pub jcommanded: Vec<bool>,
@@ -184,6 +187,7 @@ impl VehicleStore {
             pass_blk: vec![NONE; n],
             res: vec![NONE; n],
             res_tail: vec![NONE; n],
+            entry_only: vec![false; n],
             pend: vec![false; n],
             jcmd: vec![None; n],
             jcommanded: vec![jcommanded; n],

@@ -129,6 +129,12 @@ pub struct ConnectionDesc {
     /// The traffic light that controls it, if any.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub signal: Option<SignalLink>,
+    /// Its internal junction (SUMO's `cont="1"`): the distance (m, in [0, length]) from
+    /// its start at which a vehicle waits inside the junction for the movements it
+    /// yields to, having driven in while they had right of way. Read under
+    /// [`RightOfWay::Network`].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub wait_pos: Option<f64>,
 }
 
 impl ConnectionDesc {
@@ -145,6 +151,7 @@ impl ConnectionDesc {
             response: None,
             foes: None,
             signal: None,
+            wait_pos: None,
         }
     }
 }
@@ -235,6 +242,8 @@ pub struct Connection {
     pub state: LinkState,
     /// `(program, link index)` of the traffic light that controls it, if any.
     pub signal: Option<(u32, u32)>,
+    /// Its internal junction's waiting position (m from its start), if it has one.
+    pub wait_pos: Option<f64>,
     pub(crate) foes: (u32, u32),
     pub(crate) yields: [(u32, u32); 3],
 }
@@ -428,6 +437,10 @@ impl Network {
             }
             let len = c.length.unwrap_or(DEFAULT_CONNECTION_LENGTH);
             check(|| format!("{}.length", ctx()), len, len >= 0.0, ">= 0 m")?;
+            if let Some(w) = c.wait_pos {
+                let ok = (0.0..=len).contains(&w);
+                check(|| format!("{}.wait_pos", ctx()), w, ok, "in [0, length] m")?;
+            }
             let from_lane = f.first_lane + c.from_lane;
             let to_lane = t.first_lane + c.to_lane;
             if !seen.insert((from_lane, to_lane)) {
@@ -458,6 +471,7 @@ impl Network {
                 length: len,
                 state: LinkState::Major,
                 signal: None,
+                wait_pos: c.wait_pos,
                 foes: (0, 0),
                 yields: [(0, 0); 3],
             });

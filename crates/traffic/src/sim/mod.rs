@@ -34,6 +34,7 @@
 mod best_lanes;
 mod blockage_onset;
 mod insert;
+mod internal_junction;
 mod lane_changes;
 mod movement;
 mod plan;
@@ -57,7 +58,7 @@ use crate::insertion::Demand;
 use crate::lane_change::{LcCache, LcLane};
 use crate::network::{ConnectionId, EdgeId, JunctionId, LaneId, Network, RightOfWay};
 use crate::records::{PhaseTimes, StepStats};
-use crate::vehicles::{JunctionCommand, LaneChangeModel, NONE, VehicleStore};
+use crate::vehicles::{JunctionCommand, LaneChangeModel, VehicleStore};
 
 use insert::DepartQueue;
 use plan::Plans;
@@ -448,10 +449,6 @@ impl Simulation {
                 .total_cmp(&demand.departures[*b as usize].time)
                 .then(a.cmp(b))
         });
-        let approach_lanes = (0..network.road_lanes)
-            .filter(|&l| network.lanes[l as usize].out.1 > 0)
-            .collect();
-        let nc = network.connections.len();
         let rng = ChaCha8Rng::seed_from_u64(config.seed);
         Ok(Simulation {
             dt,
@@ -463,17 +460,7 @@ impl Simulation {
             lane_q,
             lane_blk,
             blk_sorted,
-            jn: JunctionState {
-                occ: vec![0; nc],
-                occ_holder: vec![NONE; nc],
-                pending_in: vec![(0, 0.0); nl],
-                approach_lanes,
-                lane_held: vec![false; nl],
-                requests: Vec::with_capacity(n.min(1 << 16)),
-                order: Vec::with_capacity(n.min(1 << 16)),
-                done: Vec::with_capacity(n.min(1 << 16)),
-                conflicts: Vec::with_capacity(nc.max(16)),
-            },
+            jn: JunctionState::new(&network, n),
             departs: DepartQueue {
                 order: depart_order,
                 next: 0,

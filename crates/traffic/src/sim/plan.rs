@@ -349,6 +349,18 @@ fn plan_vehicle<const DT1: bool, const PRE: bool>(
             }
         }
     }
+    if internal && vv.entry_only[vi] {
+        // Admitted to the way in only: it stops at the internal junction
+        // (`internal_junction.rs`).
+        let net = road.net;
+        let c = net.lanes[lane as usize]
+            .connection
+            .map_or(0, |c| c.0 as usize);
+        let d = (net.connections[c].wait_pos.unwrap_or(llen) - p).max(0.0);
+        vs = min_nn(vs, krauss::stop_speed_r(d, b, ib, dt));
+        obst = min_nn(obst, d);
+        cap = min_nn(cap, d);
+    }
     if has_blk {
         // Not shielded by the leader: that one may be passing the blockage.
         if let Some(st) = road.blockage_ahead_for(vv.pass_blk[vi], lane, p) {

@@ -21,6 +21,9 @@ pub(crate) struct Request {
     pub v: u32,
     pub lane: u32,
     pub conn: u32,
+    /// A vehicle admitted to the way in of its connection asks for the crossing
+    /// ([`super::internal_junction`]).
+    pub inside: bool,
 }
 
 /// The junction safety layer's state.
@@ -45,9 +48,36 @@ pub(crate) struct JunctionState {
     pub done: Vec<bool>,
     /// Conflicts the safety layer resolved in the step.
     pub conflicts: Vec<ConflictEvent>,
+    /// Per connection: vehicles admitted to its way in only, and their length with min
+    /// gaps (m) ([`super::internal_junction`]).
+    pub entry: Vec<(u32, f64)>,
+    /// Connections with an internal junction (`wait_pos`).
+    pub cont_conns: Vec<u32>,
 }
 
 impl JunctionState {
+    /// The empty state of `net` for a demand of `n` vehicles.
+    pub fn new(net: &Network, n: usize) -> JunctionState {
+        let (nc, nl) = (net.connections.len(), net.lanes.len());
+        JunctionState {
+            occ: vec![0; nc],
+            occ_holder: vec![NONE; nc],
+            pending_in: vec![(0, 0.0); nl],
+            approach_lanes: (0..net.road_lanes)
+                .filter(|&l| net.lanes[l as usize].out.1 > 0)
+                .collect(),
+            lane_held: vec![false; nl],
+            requests: Vec::with_capacity(n.min(1 << 16)),
+            order: Vec::with_capacity(n.min(1 << 16)),
+            done: Vec::with_capacity(n.min(1 << 16)),
+            conflicts: Vec::with_capacity(nc.max(16)),
+            entry: vec![(0, 0.0); nc],
+            cont_conns: (0..nc as u32)
+                .filter(|&c| net.connections[c as usize].wait_pos.is_some())
+                .collect(),
+        }
+    }
+
     fn grant(&mut self, net: &Network, vs: &mut VehicleStore, v: usize, c: usize) {
         vs.res[v] = c as u32;
         self.occ[c] += 1;
@@ -65,6 +95,10 @@ impl JunctionState {
             return;
         }
         vs.res[v] = NONE;
+        if vs.entry_only[v] {
+            self.leave_entry(vs, v, c as usize);
+            return;
+        }
         self.occ[c as usize] -= 1;
         if vs.pend[v] {
             vs.pend[v] = false;
@@ -103,7 +137,14 @@ pub(crate) fn decision_distance(vs: &VehicleStore, dt: f64, v: usize) -> f64 {
 fn clear_time(road: &Road, vs: &VehicleStore, v: usize, c: usize) -> f64 {
     let net = road.net;
     let lane = vs.lane[v] as usize;
-    let d = net.lanes[lane].length - vs.pos[v] + net.connections[c].length + vs.length[v];
+    // Inside (on the connection's internal lane, `super::internal_junction`), the
+    // movement is what remains of that lane.
+    let ahead = if road.is_internal(lane as u32) {
+        0.0
+    } else {
+        net.connections[c].length
+    };
+    let d = net.lanes[lane].length - vs.pos[v] + ahead + vs.length[v];
     let (s, a) = (vs.speed[v], vs.accel[v]);
     let vmax = vs.vmax[v].min(net.lanes[lane].speed).max(s);
     let t_acc = (vmax - s) / a;
@@ -126,7 +167,7 @@ fn first_approaching(
     lanes[from]
         .iter()
         .map(|&w| w as usize)
-        .find(|&w| vs.nc[w] == f as u32 && vs.res[w] != f as u32)
+        .find(|&w| vs.nc[w] == f as u32 && (vs.res[w] != f as u32 || vs.entry_only[w]))
 }
 
 fn rule_allows(
@@ -243,7 +284,18 @@ fn serve(
     }
     let (v, c) = (r.v as usize, r.conn as usize);
     let go = vs.jcommanded[v] && vs.jcmd[v] == Some(JunctionCommand::Go);
-    let ok = link_open(road, rule, vs, v, c, r.lane)
+    if !r.inside && !go && rule == RightOfWay::Network && net.connections[c].wait_pos.is_some() {
+        // The way in to an internal junction (`super::internal_junction`).
+        if link_open(road, rule, vs, v, c, r.lane)
+            && super::internal_junction::entry_room(net, vs, jn, v, c)
+        {
+            jn.grant_entry(vs, v, c);
+        } else {
+            jn.lane_held[r.lane as usize] = true;
+        }
+        return;
+    }
+    let ok = (r.inside || link_open(road, rule, vs, v, c, r.lane))
         && (go
             || (rule == RightOfWay::Network && road.links[c].is_major())
             || rule_allows(road, rule, vs, lanes, jn, v, c))
@@ -269,6 +321,9 @@ fn serve(
             }
         };
     if ok {
+        if vs.entry_only[v] {
+            jn.leave_entry(vs, v, c);
+        }
         jn.grant(net, vs, v, c);
     } else {
         jn.lane_held[r.lane as usize] = true;
@@ -358,8 +413,12 @@ pub(crate) fn run(
                 v: w,
                 lane,
                 conn: nc,
+                inside: false,
             });
         }
+    }
+    if rule == RightOfWay::Network {
+        super::internal_junction::requests(road, vs, lanes, jn, &mut reqs);
     }
     // Served by estimated arrival, ties by vehicle id; the requests of one lane in its
     // order (a tie may sort a vehicle before the one ahead of it: that one goes first).

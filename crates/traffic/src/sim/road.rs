@@ -272,7 +272,24 @@ pub(crate) fn look_ahead(
                 }
                 break;
             }
-            net.connections[nc as usize].via.0
+            let cn = &net.connections[nc as usize];
+            if vs_.entry_only[v] {
+                // Admitted to the way in only: it stops at the internal junction
+                // (`internal_junction.rs`), behind whoever is on the way in.
+                let d = dist + cn.wait_pos.unwrap_or(0.0);
+                vs = min_nn(vs, krauss::stop_speed_r(d, b, ib, dt));
+                hard = min_nn(hard, d);
+                if let Some(&last) = lanes[cn.via.0 as usize].back() {
+                    let (d, cap) = behind(last, dist);
+                    vs = min_nn(vs, cap);
+                    if d < hard {
+                        hard = d;
+                        leader = last;
+                    }
+                }
+                break;
+            }
+            cn.via.0
         };
         let nl = &net.lanes[next as usize];
         if nl.speed < vmax_here && gate.is_none() {

@@ -141,3 +141,95 @@ fn a_vehicle_longer_than_a_short_edge_crosses_the_junction_after_it() {
         sim.time()
     );
 }
+
+/// West → east straight and west → north left from one lane, the left turn yielding
+/// to the opposing east → west flow; with `wait_pos`, its internal junction.
+fn shared_left_lane(wait_pos: Option<f64>) -> Network {
+    let rows = |foes: Vec<u32>, response: Vec<u32>| (Some(foes), Some(response));
+    let mut connections = vec![
+        ConnectionDesc::new("w_in", 0, "e_out", 0),
+        ConnectionDesc::new("w_in", 0, "n_out", 0),
+        ConnectionDesc::new("e_in", 0, "w_out", 0),
+    ];
+    for (c, (foes, response)) in connections.iter_mut().zip([
+        rows(vec![], vec![]),
+        rows(vec![2], vec![2]),
+        rows(vec![1], vec![]),
+    ]) {
+        c.foes = foes;
+        c.response = response;
+        c.length = Some(15.0);
+    }
+    connections[1].wait_pos = wait_pos;
+    let desc = NetworkDesc {
+        nodes: vec![
+            node("W", -200.0, 0.0),
+            node("C", 0.0, 0.0),
+            node("E", 200.0, 0.0),
+            node("N", 0.0, 200.0),
+        ],
+        edges: vec![
+            edge("w_in", "W", "C", 200.0, 1),
+            edge("e_out", "C", "E", 200.0, 1),
+            edge("n_out", "C", "N", 200.0, 1),
+            edge("e_in", "E", "C", 200.0, 1),
+            edge("w_out", "C", "W", 200.0, 1),
+        ],
+        connections,
+        traffic_lights: vec![],
+    };
+    Network::from_desc(&desc).unwrap()
+}
+
+/// The arrival times of a left-turner (t = 20 s) and a straight vehicle behind it
+/// (t = 22 s) on the shared lane, under an opposing flow every 2 s until t = 80 s.
+fn left_then_straight(wait_pos: Option<f64>) -> (f64, f64) {
+    let net = shared_left_lane(wait_pos);
+    let e = |n: &str| net.edge_by_name(n).unwrap();
+    let mut d = Demand::new();
+    let opposing = d.add_route(vec![e("e_in"), e("w_out")]);
+    let left = d.add_route(vec![e("w_in"), e("n_out")]);
+    let straight = d.add_route(vec![e("w_in"), e("e_out")]);
+    d.add_flow(
+        Departure {
+            speed: 13.9,
+            ..Departure::new(0.0, opposing)
+        },
+        40,
+        2.0,
+    );
+    let l = d.add_departure(Departure::new(20.0, left));
+    let s = d.add_departure(Departure::new(22.0, straight));
+    let cfg = SimConfig {
+        sigma: 0.0,
+        junction_control: JunctionControl::Builtin(RightOfWay::Network),
+        ..SimConfig::default()
+    };
+    let mut sim = Simulation::new(net, d, cfg).unwrap();
+    let mut arrival = [f64::NAN; 2];
+    for _ in 0..400 {
+        sim.step();
+        for (k, v) in [l, s].into_iter().enumerate() {
+            if arrival[k].is_nan() && sim.status(v) == Some(VehicleStatus::Arrived) {
+                arrival[k] = sim.time();
+            }
+        }
+    }
+    assert!(sim.all_arrived());
+    (arrival[0], arrival[1])
+}
+
+#[test]
+fn a_left_turner_waits_inside_the_junction_and_frees_the_lane_behind_it() {
+    // Without an internal junction the left-turner waits at the stop line for the end
+    // of the opposing flow, and the straight vehicle behind it with it.
+    let (l, s) = left_then_straight(None);
+    assert!(s > l && s > 80.0, "without: left {l}, straight {s}");
+    // With one it drives in to the waiting position: the straight one passes it.
+    let (l, s) = left_then_straight(Some(5.0));
+    assert!(s < 60.0 && s < l, "with: left {l}, straight {s}");
+    assert!(
+        l > 80.0,
+        "the left-turner waited for the opposing flow: {l}"
+    );
+}
