@@ -42,18 +42,12 @@ impl JunctionState {
     }
 }
 
-/// Whether vehicle `v` fits on the way in of `c`: none admitted yet, or all of them and
-/// `v` fit before the waiting position.
-pub(crate) fn entry_room(
-    net: &Network,
-    vs: &VehicleStore,
-    jn: &JunctionState,
-    v: usize,
-    c: usize,
-) -> bool {
+/// Whether vehicle `v` finds room on the way in of `c`: none admitted yet, or its front
+/// gets past the connection's start behind them (its back may stay on the incoming lane,
+/// as SUMO's vehicle that entered the first internal lane behind a waiting one).
+pub(crate) fn entry_room(net: &Network, jn: &JunctionState, c: usize) -> bool {
     let (k, space) = jn.entry[c];
-    let wait = net.connections[c].wait_pos.unwrap_or(0.0);
-    k == 0 || space + vs.length[v] + vs.min_gap[v] <= wait
+    k == 0 || space < net.connections[c].wait_pos.unwrap_or(0.0)
 }
 
 /// Pushes the crossing requests of the vehicles admitted to a way in: on each

@@ -145,8 +145,15 @@ fn clear_time(road: &Road, vs: &VehicleStore, v: usize, c: usize) -> f64 {
         net.connections[c].length
     };
     let d = net.lanes[lane].length - vs.pos[v] + ahead + vs.length[v];
+    travel_time(road, vs, v, d)
+}
+
+/// Time for `v` to cover `d` m from its speed at full acceleration, up to its lane's
+/// speed limit.
+fn travel_time(road: &Road, vs: &VehicleStore, v: usize, d: f64) -> f64 {
+    let lane = vs.lane[v] as usize;
     let (s, a) = (vs.speed[v], vs.accel[v]);
-    let vmax = vs.vmax[v].min(net.lanes[lane].speed).max(s);
+    let vmax = vs.vmax[v].min(road.net.lanes[lane].speed).max(s);
     let t_acc = (vmax - s) / a;
     let d_acc = s * t_acc + 0.5 * a * t_acc * t_acc;
     if d <= d_acc {
@@ -198,8 +205,14 @@ fn rule_allows(
         let fl = net.connections[f].from_lane.0 as usize;
         let dw = net.lanes[fl].length - vs.pos[w];
         let ddw = decision_distance(vs, road.dt, w);
-        let threatening = dw <= ddw
-            || (dw - ddw) / vs.speed[w].max(0.1) < clear_time(road, vs, v, c) + GAP_MARGIN;
+        let threatening = if rule == RightOfWay::Network {
+            // SUMO's `MSLink::blockedByFoe`: the foe arrives before `v` has left the
+            // junction plus the minor time gap (`jmTimegapMinor`, 1 s by default); the
+            // foe's arrival at full acceleration (SUMO: by its approach plan).
+            travel_time(road, vs, w, dw) < clear_time(road, vs, v, c) + GAP_MARGIN
+        } else {
+            dw <= ddw || (dw - ddw) / vs.speed[w].max(0.1) < clear_time(road, vs, v, c) + GAP_MARGIN
+        };
         if !threatening {
             continue;
         }
@@ -287,7 +300,7 @@ fn serve(
     if !r.inside && !go && rule == RightOfWay::Network && net.connections[c].wait_pos.is_some() {
         // The way in to an internal junction (`super::internal_junction`).
         if link_open(road, rule, vs, v, c, r.lane)
-            && super::internal_junction::entry_room(net, vs, jn, v, c)
+            && super::internal_junction::entry_room(net, jn, c)
         {
             jn.grant_entry(vs, v, c);
         } else {

@@ -233,3 +233,41 @@ fn a_left_turner_waits_inside_the_junction_and_frees_the_lane_behind_it() {
         "the left-turner waited for the opposing flow: {l}"
     );
 }
+
+#[test]
+fn a_minor_movement_takes_a_gap_of_its_clearing_time_plus_the_time_gap() {
+    // The opposing flow every 8 s at 13.9 m/s (until 112 s). The left turn (15 m
+    // movement, standing at the line) clears in about 3.2 s and needs 1 s on top (SUMO's
+    // `jmTimegapMinor`): it goes in a gap of the flow, long before it ends (it used to
+    // want the gap after the foe's decision point, 54 m further).
+    let net = shared_left_lane(None);
+    let e = |n: &str| net.edge_by_name(n).unwrap();
+    let mut d = Demand::new();
+    let opposing = d.add_route(vec![e("e_in"), e("w_out")]);
+    let left = d.add_route(vec![e("w_in"), e("n_out")]);
+    d.add_flow(
+        Departure {
+            speed: 13.9,
+            ..Departure::new(0.0, opposing)
+        },
+        15,
+        8.0,
+    );
+    let l = d.add_departure(Departure::new(10.0, left));
+    let cfg = SimConfig {
+        sigma: 0.0,
+        junction_control: JunctionControl::Builtin(RightOfWay::Network),
+        ..SimConfig::default()
+    };
+    let mut sim = Simulation::new(net, d, cfg).unwrap();
+    let mut arrival = f64::NAN;
+    for _ in 0..300 {
+        sim.step();
+        if arrival.is_nan() && sim.status(l) == Some(VehicleStatus::Arrived) {
+            arrival = sim.time();
+        }
+    }
+    assert!(sim.all_arrived());
+    assert!(arrival < 90.0, "the left-turner arrived at {arrival}");
+    assert_eq!(sim.last_step_stats().conflicts, 0);
+}
