@@ -124,7 +124,7 @@ pub struct VehicleDesc {
     /// Vehicle type name (default: the first type, or SUMO's default car).
     #[serde(default, rename = "type")]
     pub vtype: Option<String>,
-    /// Depart lane index (default 0).
+    /// Depart lane index (default 0), or `pherl_traffic::BEST_LANE` (4294967295).
     #[serde(default)]
     pub lane: u32,
     /// Depart speed (m/s, default 0).
@@ -152,7 +152,7 @@ pub struct FlowDesc {
     /// Vehicle type name.
     #[serde(default, rename = "type")]
     pub vtype: Option<String>,
-    /// Depart lane index.
+    /// Depart lane index, or `pherl_traffic::BEST_LANE` (4294967295).
     #[serde(default)]
     pub lane: u32,
     /// Depart speed (m/s).

@@ -28,8 +28,9 @@
 //!   Bernoulli draw each second from `begin` up to `end` (or the run's end), from a RNG
 //!   seeded with the run's seed and the flow's id ([`RouteReader::seed`]; without a
 //!   seed a random flow is refused).
-//! - `departLane`: an index, `first` (0: lanes closed to cars are not modelled), and
-//!   `best`, `free`, `allowed`, `random`, `random_free` (pherl inserts on one given
+//! - `departLane`: an index, `first` (0: lanes closed to cars are not modelled), `best`
+//!   and none (SUMO's default): `BEST_LANE`, the best lane with the most room at
+//!   insertion; `free`, `allowed`, `random`, `random_free` (pherl inserts on one given
 //!   lane, chosen here once): among the lanes with the most connections toward the
 //!   route's next edge (every lane on a one-edge route), the one picked by a hash of the
 //!   vehicle's id, which spreads successive vehicles over the equally good lanes as
@@ -53,7 +54,7 @@
 
 use std::collections::HashMap;
 
-use pherl_traffic::{EdgeId, Network, Router};
+use pherl_traffic::{BEST_LANE, EdgeId, Network, Router};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -710,8 +711,11 @@ impl RouteReader {
         let name = &net.edge(e).name;
         let lanes = net.lane_count(e);
         let lane = match el.opt("departLane") {
-            None | Some("first") => 0,
-            Some(s @ ("best" | "free" | "allowed" | "random" | "random_free")) => {
+            // SUMO's default for a vehicle without departLane is "best" (observed in
+            // SUMO 1.28: every trip starts on a lane of its route's best lanes).
+            None | Some("best") => BEST_LANE,
+            Some("first") => 0,
+            Some(s @ ("free" | "allowed" | "random" | "random_free")) => {
                 // Lanes by their number of connections toward the next edge.
                 let score = |k: u32| -> usize {
                     let (Some(next), Some(l)) = (route.get(1), net.lane_id(e, k)) else {
@@ -736,7 +740,7 @@ impl RouteReader {
                 }
             },
         };
-        if lane >= lanes {
+        if lane != BEST_LANE && lane >= lanes {
             return Err(el.invalid(format!(
                 "departLane={lane}: edge `{name}` has {lanes} lanes"
             )));

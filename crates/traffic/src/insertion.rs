@@ -92,6 +92,12 @@ pub struct VehicleTypeId(pub u16);
 #[serde(transparent)]
 pub struct RouteId(pub u32);
 
+/// [`Departure::lane`]: of the lanes of the route's first edge that lead farthest along
+/// the route without a lane change, the one with the most room behind its last vehicle
+/// at insertion (SUMO's `departLane="best"`, its default for vehicles without one:
+/// `MSEdge::getDepartLane`, `getFreeLane`).
+pub const BEST_LANE: u32 = u32::MAX;
+
 /// One scheduled vehicle.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -100,7 +106,7 @@ pub struct Departure {
     pub time: f64,
     /// Route.
     pub route: RouteId,
-    /// Lane index on the route's first edge (0 = rightmost).
+    /// Lane index on the route's first edge (0 = rightmost), or [`BEST_LANE`].
     #[serde(default)]
     pub lane: u32,
     /// Speed at insertion (m/s), at most the vehicle's and the lane's maximum.
@@ -244,7 +250,7 @@ impl Demand {
             }
             let e = route[0];
             let lane = net
-                .lane_id(e, d.lane)
+                .lane_id(e, if d.lane == BEST_LANE { 0 } else { d.lane })
                 .ok_or_else(|| TrafficError::LaneOutOfRange {
                     context: format!("departure {i}.lane"),
                     lane: d.lane,

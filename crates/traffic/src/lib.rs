@@ -67,7 +67,7 @@ mod vehicles;
 pub use blockage::Blockage;
 pub use error::{JunctionRefused, LaneChangeRefused, TrafficError};
 pub use geometry::{Geometry, LANE_WIDTH, Pose};
-pub use insertion::{Demand, Departure, RouteId, VehicleType, VehicleTypeId};
+pub use insertion::{BEST_LANE, Demand, Departure, RouteId, VehicleType, VehicleTypeId};
 pub use junction::FoeFilter;
 pub use lane_change::LaneChange;
 pub use network::{

@@ -14,6 +14,7 @@
 //! behaves as before.
 
 use super::Simulation;
+use super::road::Routes;
 use crate::lane_change::BEST_LANES_LOOKAHEAD;
 use crate::network::Network;
 use crate::vehicles::{DEAD, EXIT};
@@ -102,28 +103,35 @@ impl Simulation {
     /// [`BEST_LANES_LOOKAHEAD`]: a lane that leads into one that does not continue the
     /// route ends with that one.
     pub(crate) fn usable_route(&self, v: usize, lane: u32) -> f64 {
-        let llen = self.net.lanes[lane as usize].length;
-        let ridx = self.v.ridx[v];
-        let reach = match self
-            .routes
-            .best_lane(&self.net, self.v.route[v], lane, ridx)
-        {
-            Some(b) => b.reach,
-            None if self.nc_for(v, lane, ridx) == DEAD => ridx,
-            None => u32::MAX,
-        };
-        let mut d = llen;
-        let mut k = ridx + 1;
-        while k <= reach {
-            let Some(e) = self.route_edge(v, k) else {
-                break;
-            };
-            if d >= BEST_LANES_LOOKAHEAD {
-                break;
-            }
-            d += self.net.edges[e as usize].length;
-            k += 1;
-        }
-        d.min(BEST_LANES_LOOKAHEAD.max(llen))
+        usable(
+            &self.net,
+            &self.routes,
+            self.v.route[v],
+            lane,
+            self.v.ridx[v],
+        )
     }
+}
+
+/// [`Simulation::usable_route`] of road lane `lane` at index `ridx` of route `route`.
+pub(crate) fn usable(net: &Network, routes: &Routes, route: u32, lane: u32, ridx: u32) -> f64 {
+    let llen = net.lanes[lane as usize].length;
+    let reach = match routes.best_lane(net, route, lane, ridx) {
+        Some(b) => b.reach,
+        None if super::road::nc_for(net, routes, route, lane, ridx) == DEAD => ridx,
+        None => u32::MAX,
+    };
+    let mut d = llen;
+    let mut k = ridx + 1;
+    while k <= reach {
+        let Some(e) = routes.edge(route, k) else {
+            break;
+        };
+        if d >= BEST_LANES_LOOKAHEAD {
+            break;
+        }
+        d += net.edges[e as usize].length;
+        k += 1;
+    }
+    d.min(BEST_LANES_LOOKAHEAD.max(llen))
 }

@@ -6,7 +6,9 @@
 use std::collections::VecDeque;
 
 use super::road::{self, Road, look_ahead};
+use crate::insertion::{BEST_LANE, Demand};
 use crate::krauss::{self, min_nn};
+use crate::network::Network;
 use crate::vehicles::{NONE, VehicleStatus, VehicleStore};
 
 /// Departures not yet inserted.
@@ -20,10 +22,77 @@ pub(crate) struct DepartQueue {
     pub waiting: Vec<u32>,
     /// Per lane: an insertion failed there in this step (scratch, all false between steps).
     pub lane_fail: Vec<bool>,
-    /// Per vehicle: depart lane, position (`NaN`: the vehicle's length) and speed.
+    /// Per vehicle: depart lane (`BEST_LANE`: chosen at insertion, [`best_lane`]),
+    /// position (`NaN`: the vehicle's length) and speed.
     pub lane: Vec<u32>,
     pub pos: Vec<f64>,
     pub speed: Vec<f64>,
+    /// The lanes marked in `lane_fail` in this step (scratch).
+    pub failed: Vec<u32>,
+}
+
+impl DepartQueue {
+    /// The queue of `demand` on `net`, its departures in `order`.
+    pub fn new(net: &Network, demand: &Demand, order: Vec<u32>) -> DepartQueue {
+        let n = demand.departures.len();
+        DepartQueue {
+            order,
+            next: 0,
+            waiting: Vec::with_capacity(n),
+            lane_fail: vec![false; net.lanes.len()],
+            lane: demand
+                .departures
+                .iter()
+                .map(|d| match d.lane {
+                    BEST_LANE => BEST_LANE,
+                    k => {
+                        let e = demand.routes[d.route.0 as usize][0];
+                        net.lane_id(e, k).expect("validated").0
+                    }
+                })
+                .collect(),
+            pos: demand
+                .departures
+                .iter()
+                .map(|d| d.pos.unwrap_or(f64::NAN))
+                .collect(),
+            speed: demand.departures.iter().map(|d| d.speed).collect(),
+            failed: Vec::with_capacity(net.lanes.len()),
+        }
+    }
+}
+
+/// The depart lane of vehicle `w` (`BEST_LANE`) at its front position `p` on the first
+/// edge of its route: of the lanes whose usable distance along the route is the longest,
+/// the one with the largest gap from `p` to its last vehicle (ties: the rightmost); none
+/// with a gap: the least occupied (SUMO `MSEdge::getDepartLane`, `BEST_FREE`, and
+/// `getFreeLane`).
+fn best_lane(road: &Road, v: &VehicleStore, lanes: &[VecDeque<u32>], w: usize, p: f64) -> u32 {
+    let net = road.net;
+    let route = v.route[w];
+    let e = &net.edges[road.routes.edge(route, 0).expect("a route") as usize];
+    let usable = |l: u32| super::best_lanes::usable(net, road.routes, route, l, 0);
+    let best = (0..e.lane_count)
+        .map(|k| usable(e.first_lane + k))
+        .fold(0.0, f64::max);
+    let mut by_gap = (NONE, 0.0);
+    let mut by_occ = (e.first_lane, f64::INFINITY);
+    for l in (e.first_lane..e.first_lane + e.lane_count).filter(|&l| usable(l) >= best - 1e-9) {
+        let q = &lanes[l as usize];
+        let len = net.lanes[l as usize].length;
+        let gap = q.back().map_or(len, |&b| v.pos[b as usize]) - p;
+        if gap > by_gap.1 {
+            by_gap = (l, gap);
+        }
+        let occ: f64 = q
+            .iter()
+            .map(|&x| v.length[x as usize] + v.min_gap[x as usize])
+            .sum();
+        if occ < by_occ.1 {
+            by_occ = (l, occ);
+        }
+    }
+    if by_gap.0 != NONE { by_gap.0 } else { by_occ.0 }
 }
 
 /// Inserts the due vehicles that fit; returns how many were inserted.
@@ -52,24 +121,35 @@ pub(crate) fn run(
         lane: dep_lane,
         pos: dep_pos,
         speed: dep_speed,
+        failed,
         ..
     } = dq;
+    failed.clear();
     waiting.retain(|&w| {
         let w = w as usize;
-        let lane = dep_lane[w] as usize;
-        if lane_fail[lane] {
+        let lane = match dep_lane[w] {
+            BEST_LANE => {
+                let l = road.routes.edge(v.route[w], 0).expect("a route");
+                let first = road.net.edges[l as usize].first_lane;
+                let p = base_pos(road, v, w, first, dep_pos[w]);
+                best_lane(road, v, lanes, w, p)
+            }
+            l => l,
+        };
+        if lane_fail[lane as usize] {
             return true;
         }
-        if try_insert(road, v, lanes, w, dep_lane[w], dep_pos[w], dep_speed[w]) {
+        if try_insert(road, v, lanes, w, lane, dep_pos[w], dep_speed[w]) {
             inserted += 1;
             false
         } else {
-            lane_fail[lane] = true;
+            lane_fail[lane as usize] = true;
+            failed.push(lane);
             true
         }
     });
-    for &w in waiting.iter() {
-        lane_fail[dep_lane[w as usize] as usize] = false;
+    for &l in failed.iter() {
+        lane_fail[l as usize] = false;
     }
     inserted
 }
@@ -83,13 +163,7 @@ fn try_insert(
     dep_pos: f64,
     s: f64,
 ) -> bool {
-    // SUMO's `base`: the back at the lane's start, or on a lane shorter than the
-    // vehicle the front at its end (the back sticks out behind).
-    let p = if dep_pos.is_nan() {
-        v.length[w].min(road.net.lanes[lane as usize].length)
-    } else {
-        dep_pos
-    };
+    let p = base_pos(road, v, w, lane, dep_pos);
     if fits_at(road, v, lanes, w, lane, p, s, s, false).is_err() {
         return false;
     }
@@ -103,6 +177,17 @@ fn try_insert(
     v.depart[w] = road.time;
     road::insert_sorted(&mut lanes[lane as usize], &v.pos, w as u32);
     true
+}
+
+/// The front position of `w` departing on `lane` at `dep_pos`: SUMO's `base` for
+/// `NaN`, the back at the lane's start, or on a lane shorter than the vehicle the front
+/// at its end (the back sticks out behind).
+fn base_pos(road: &Road, v: &VehicleStore, w: usize, lane: u32, dep_pos: f64) -> f64 {
+    if dep_pos.is_nan() {
+        v.length[w].min(road.net.lanes[lane as usize].length)
+    } else {
+        dep_pos
+    }
 }
 
 /// Whether follower `f` may have a vehicle at speed `s` (comfortable deceleration

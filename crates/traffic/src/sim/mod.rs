@@ -461,28 +461,7 @@ impl Simulation {
             lane_blk,
             blk_sorted,
             jn: JunctionState::new(&network, n),
-            departs: DepartQueue {
-                order: depart_order,
-                next: 0,
-                waiting: Vec::with_capacity(n),
-                lane_fail: vec![false; nl],
-                lane: demand
-                    .departures
-                    .iter()
-                    .map(|d| {
-                        network
-                            .lane_id(demand.routes[d.route.0 as usize][0], d.lane)
-                            .expect("validated")
-                            .0
-                    })
-                    .collect(),
-                pos: demand
-                    .departures
-                    .iter()
-                    .map(|d| d.pos.unwrap_or(f64::NAN))
-                    .collect(),
-                speed: demand.departures.iter().map(|d| d.speed).collect(),
-            },
+            departs: DepartQueue::new(&network, &demand, depart_order),
             plans: Plans {
                 next_speed: vec![0.0; n],
                 deferred: Vec::with_capacity(nl),
@@ -525,11 +504,6 @@ impl Simulation {
     #[inline]
     pub(crate) fn road(&self) -> Road<'_> {
         road!(self)
-    }
-
-    #[inline]
-    pub(crate) fn route_edge(&self, v: usize, k: u32) -> Option<u32> {
-        self.routes.edge(self.v.route[v], k)
     }
 
     /// Next connection for vehicle `v` if it were on road lane `lane` at route index `ridx`.

@@ -235,6 +235,46 @@ fn a_left_turner_waits_inside_the_junction_and_frees_the_lane_behind_it() {
 }
 
 #[test]
+fn best_lane_departures_start_on_a_lane_of_their_route_with_the_most_room() {
+    // `fork`: only `a`'s lane 1 leads on to `left` (through `b`'s lane 1), only its lane
+    // 0 on to `right`.
+    let net = fork(6.0);
+    let e = |n: &str| net.edge_by_name(n).unwrap();
+    let mut d = Demand::new();
+    let left = d.add_route(vec![e("a"), e("b"), e("left")]);
+    let right = d.add_route(vec![e("a"), e("b"), e("right")]);
+    let one = d.add_route(vec![e("a")]);
+    let best = |t: f64, r: RouteId| Departure {
+        lane: BEST_LANE,
+        ..Departure::new(t, r)
+    };
+    let l = d.add_departure(best(0.0, left));
+    let r = d.add_departure(best(0.0, right));
+    // On a one-edge route both lanes are best: the first takes the rightmost, the next
+    // (inserted while the first still stands at the start) the other one.
+    let o1 = d.add_departure(best(40.0, one));
+    let o2 = d.add_departure(best(40.0, one));
+    let cfg = SimConfig {
+        sigma: 0.0,
+        junction_control: JunctionControl::Builtin(RightOfWay::Network),
+        ..SimConfig::default()
+    };
+    let mut sim = Simulation::new(net, d, cfg).unwrap();
+    let mut first_lane = std::collections::BTreeMap::new();
+    for _ in 0..50 {
+        sim.step();
+        for v in sim.running_vehicles() {
+            first_lane
+                .entry(v)
+                .or_insert(sim.vehicle(v).unwrap().lane_index);
+        }
+    }
+    assert_eq!(first_lane[&l], 1);
+    assert_eq!(first_lane[&r], 0);
+    assert_eq!((first_lane[&o1], first_lane[&o2]), (0, 1));
+}
+
+#[test]
 fn a_minor_movement_takes_a_gap_of_its_clearing_time_plus_the_time_gap() {
     // The opposing flow every 8 s at 13.9 m/s (until 112 s). The left turn (15 m
     // movement, standing at the line) clears in about 3.2 s and needs 1 s on top (SUMO's
