@@ -202,6 +202,11 @@ fn rule_allows(
         if vs.jcommanded[w] && vs.jcmd[w] == Some(JunctionCommand::Yield) {
             continue;
         }
+        // Nor will one whose way out is full: SUMO registers its approach with
+        // `willPass = false` (`MSVehicle::checkRewindLinkLanes`) and its foes ignore it.
+        if rule == RightOfWay::Network && !room_after(net, vs, lanes, jn, w, f) {
+            continue;
+        }
         let fl = net.connections[f].from_lane.0 as usize;
         let dw = net.lanes[fl].length - vs.pos[w];
         let ddw = decision_distance(vs, road.dt, w);

@@ -311,3 +311,45 @@ fn a_minor_movement_takes_a_gap_of_its_clearing_time_plus_the_time_gap() {
     assert!(arrival < 90.0, "the left-turner arrived at {arrival}");
     assert_eq!(sim.last_step_stats().conflicts, 0);
 }
+
+#[test]
+fn a_foe_whose_way_out_is_full_does_not_hold_a_minor_movement() {
+    // A vehicle stands at the start of `w_out` (before a closure): the opposing vehicle
+    // stands at the stop line of `e_in` for good (no room after it). SUMO's foes ignore
+    // such a vehicle (`willPass = false`): the left-turner goes.
+    let net = shared_left_lane(None);
+    let e = |n: &str| net.edge_by_name(n).unwrap();
+    let mut d = Demand::new();
+    let parked = d.add_route(vec![e("w_out")]);
+    let opposing = d.add_route(vec![e("e_in"), e("w_out")]);
+    let left = d.add_route(vec![e("w_in"), e("n_out")]);
+    d.add_departure(Departure {
+        pos: Some(5.5),
+        ..Departure::new(0.0, parked)
+    });
+    let o = d.add_departure(Departure::new(0.0, opposing));
+    let l = d.add_departure(Departure::new(20.0, left));
+    let cfg = SimConfig {
+        sigma: 0.0,
+        junction_control: JunctionControl::Builtin(RightOfWay::Network),
+        blockages: vec![Blockage {
+            lane: net.lane_id(e("w_out"), 0).unwrap(),
+            start: 8.0,
+            length: 10.0,
+            from: 0.0,
+            until: None,
+        }],
+        ..SimConfig::default()
+    };
+    let mut sim = Simulation::new(net, d, cfg).unwrap();
+    for _ in 0..200 {
+        sim.step();
+    }
+    let foe = sim.vehicle(o).expect("the opposing vehicle waits");
+    assert!(!foe.in_junction && foe.position > 199.0, "{foe:?}");
+    assert_eq!(
+        sim.status(l),
+        Some(VehicleStatus::Arrived),
+        "the left-turner"
+    );
+}
