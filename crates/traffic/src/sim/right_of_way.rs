@@ -132,6 +132,16 @@ pub(crate) fn decision_distance(vs: &VehicleStore, dt: f64, v: usize) -> f64 {
     s * s / (2.0 * vs.decel[v]) + s * (vs.tau[v] + dt) + crate::junction::DECISION_MARGIN
 }
 
+/// [`decision_distance`] at the speed `v` would reach in this step at full acceleration:
+/// a vehicle moving up in a queue at a green light asks while it could still stop
+/// after speeding up, instead of creeping to the line first (SUMO has no requests: its
+/// vehicles follow their leader through an open link, `MSLink::opened`).
+#[inline]
+fn decision_distance_accelerating(vs: &VehicleStore, dt: f64, v: usize) -> f64 {
+    let s = (vs.speed[v] + vs.accel[v] * dt).min(vs.vmax[v].max(vs.speed[v]));
+    s * s / (2.0 * vs.decel[v]) + s * (vs.tau[v] + dt) + crate::junction::DECISION_MARGIN
+}
+
 /// Time for `v` to clear the junction by connection `c` from its speed at full
 /// acceleration.
 fn clear_time(road: &Road, vs: &VehicleStore, v: usize, c: usize) -> f64 {
@@ -388,7 +398,12 @@ pub(crate) fn run(
                 }
                 continue;
             }
-            if d > decision_distance(vs, road.dt, v) {
+            let dd = if rule == RightOfWay::Network {
+                decision_distance_accelerating(vs, road.dt, v)
+            } else {
+                decision_distance(vs, road.dt, v)
+            };
+            if d > dd {
                 stopping_ahead |= gate_behind && nc != EXIT && vs.res[v] != nc;
                 continue;
             }

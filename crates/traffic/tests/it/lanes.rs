@@ -353,3 +353,75 @@ fn a_foe_whose_way_out_is_full_does_not_hold_a_minor_movement() {
         "the left-turner"
     );
 }
+
+/// The number of vehicles of a flow every 2 s from t = 0 (queued at a red light until
+/// t = 30 s) that cross in the following 40 s of green: SUMO's passenger cars, dawdling
+/// with `sigma`.
+fn crossed_in_green(sigma: f64, seed: u64) -> usize {
+    let mut desc = Network::intersection_desc(200.0, 13.9);
+    desc.traffic_lights = vec![TrafficLightDesc {
+        id: "C".into(),
+        offset: 0.0,
+        phases: [("rr", 30.0), ("Gr", 40.0), ("rr", 100.0)]
+            .into_iter()
+            .map(|(s, d)| PhaseDesc {
+                duration: d,
+                state: s.into(),
+            })
+            .collect(),
+    }];
+    for (k, c) in desc.connections.iter_mut().enumerate() {
+        c.signal = Some(SignalLink {
+            tl: "C".into(),
+            index: k as u32,
+        });
+    }
+    let net = Network::from_desc(&desc).unwrap();
+    let w = net.edge_by_name("west_in").unwrap();
+    let mut d = Demand::new();
+    let r = d.add_route(vec![w, net.edge_by_name("east_out").unwrap()]);
+    // SUMO's passenger car.
+    let car = d.add_type(VehicleType {
+        accel: 2.6,
+        decel: 4.5,
+        sigma: Some(sigma),
+        ..VehicleType::default()
+    });
+    d.add_flow(
+        Departure {
+            vtype: car,
+            ..Departure::new(0.0, r)
+        },
+        30,
+        2.0,
+    );
+    let cfg = SimConfig {
+        seed,
+        junction_control: JunctionControl::Builtin(RightOfWay::Network),
+        ..SimConfig::default()
+    };
+    let mut sim = Simulation::new(net, d, cfg).unwrap();
+    for _ in 0..70 {
+        sim.step();
+    }
+    (0..30)
+        .filter(|&k| {
+            sim.status(VehicleId(k)) == Some(VehicleStatus::Arrived)
+                || sim
+                    .vehicle(VehicleId(k))
+                    .is_some_and(|x| x.in_junction || x.edge != w)
+        })
+        .count()
+}
+
+#[test]
+fn a_queue_discharges_at_green_without_creeping_to_the_line() {
+    // A vehicle asks for the crossing while it could still stop after speeding up in
+    // the step. Deciding by its speed alone, a dawdling one (SUMO's sigma 0.5) found
+    // itself too slow to ask until it had crept to the line: 66 crossed over these five
+    // seeds, 79 now.
+    let n: usize = (0..5).map(|s| crossed_in_green(0.5, s)).sum();
+    assert!(n >= 75, "{n} crossed");
+    // Without dawdling nobody creeps: 19 of 30 each time, as before.
+    assert_eq!(crossed_in_green(0.0, 0), 19);
+}
