@@ -22,8 +22,9 @@
 //!   `cont="1"` gives its connection an internal junction (`wait_pos`: the end of the
 //!   first internal lane of its `via`), where turning traffic waits inside the junction
 //!   for the movements it yields to.
-//! - `<connection>` between normal edges: `from to fromLane toLane`, its length from
-//!   the internal lane(s) of `via` (followed through internal junctions), its `state`
+//! - `<connection>` between normal edges: `from to fromLane toLane`, its length and
+//!   speed (the slowest) from the internal lane(s) of `via` (followed through internal
+//!   junctions), its `state`
 //!   (`M m = s w Z`, or a light's link with `tl` and `linkIndex`).
 //! - `<tlLogic type="static">` with its `<phase duration state>` children and `offset`;
 //!   `actuated`, `delay_based` and `NEMA` programs and phases with `next` are refused.
@@ -82,6 +83,8 @@ pub fn import_net(name: &str, text: &str) -> Result<Imported> {
     let mut desc = NetworkDesc::default();
     // internal lane id -> (internal edge id, index, length)
     let mut internal: HashMap<String, (String, u32, f64)> = HashMap::new();
+    // internal lane -> its speed limit
+    let mut internal_speed: HashMap<String, f64> = HashMap::new();
     // (internal edge, fromLane) -> via of the connection leaving it
     let mut internal_next: HashMap<(String, u32), String> = HashMap::new();
     let mut conns: Vec<El> = Vec::new();
@@ -137,6 +140,7 @@ pub fn import_net(name: &str, text: &str) -> Result<Imported> {
                 "internal" => {
                     let id = el.req("id")?;
                     for l in el.children().filter(|l| l.tag() == "lane") {
+                        internal_speed.insert(l.req("id")?.to_string(), l.req_f64("speed")?);
                         internal.insert(
                             l.req("id")?.to_string(),
                             (
@@ -356,6 +360,8 @@ pub fn import_net(name: &str, text: &str) -> Result<Imported> {
         };
         let via = c.opt("via");
         let mut first_internal = None;
+        // The slowest of its internal lanes (SUMO's turning speeds).
+        let mut speed = via.and_then(|v| internal_speed.get(v).copied());
         let length = match via {
             Some(via) => {
                 let Some((ie, ii, mut len)) = internal.get(via).cloned() else {
@@ -371,6 +377,9 @@ pub fn import_net(name: &str, text: &str) -> Result<Imported> {
                         break;
                     };
                     len += nl;
+                    if let Some(&s) = internal_speed.get(next) {
+                        speed = Some(speed.map_or(s, |x: f64| x.min(s)));
+                    }
                     key = (ne, ni);
                     first_internal = Some(first);
                 }
@@ -386,6 +395,7 @@ pub fn import_net(name: &str, text: &str) -> Result<Imported> {
         links.push((junction, index, desc.connections.len(), first_internal));
         desc.connections.push(ConnectionDesc {
             length: Some(length),
+            speed,
             state,
             signal,
             ..ConnectionDesc::new(from, mapped[0], to, mapped[1])

@@ -113,6 +113,10 @@ pub struct ConnectionDesc {
     /// Length of the movement through the junction (m), >= 0 (default 8 m).
     #[serde(default)]
     pub length: Option<f64>,
+    /// Speed limit on the movement (m/s), > 0 (SUMO: its internal lanes' speed, lower
+    /// for turns); none: the smaller of its two lanes' limits.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub speed: Option<f64>,
     /// Link state at an unsignalized junction (SUMO's `state`: `M m = s w Z`); none:
     /// major if it yields to nobody, else minor. Read under [`RightOfWay::Network`].
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -147,6 +151,7 @@ impl ConnectionDesc {
             to: to.into(),
             to_lane,
             length: None,
+            speed: None,
             state: None,
             response: None,
             foes: None,
@@ -437,6 +442,9 @@ impl Network {
             }
             let len = c.length.unwrap_or(DEFAULT_CONNECTION_LENGTH);
             check(|| format!("{}.length", ctx()), len, len >= 0.0, ">= 0 m")?;
+            if let Some(s) = c.speed {
+                check(|| format!("{}.speed", ctx()), s, s > 0.0, "> 0 m/s")?;
+            }
             if let Some(w) = c.wait_pos {
                 let ok = (0.0..=len).contains(&w);
                 check(|| format!("{}.wait_pos", ctx()), w, ok, "in [0, length] m")?;
@@ -454,7 +462,7 @@ impl Network {
                 edge: None,
                 index: 0,
                 length: len,
-                speed: f.speed.min(t.speed),
+                speed: c.speed.unwrap_or(f.speed.min(t.speed)),
                 connection: Some(ConnectionId(ci as u32)),
                 out: (0, 0),
                 inn: (0, 0),

@@ -425,3 +425,43 @@ fn a_queue_discharges_at_green_without_creeping_to_the_line() {
     // Without dawdling nobody creeps: 19 of 30 each time, as before.
     assert_eq!(crossed_in_green(0.0, 0), 19);
 }
+
+#[test]
+fn a_turn_is_driven_at_its_connection_speed() {
+    // The highest speed on the movement west_in -> east_out (40 m) of a lone vehicle.
+    let top = |speed: Option<f64>| {
+        let mut desc = Network::intersection_desc(200.0, 13.9);
+        for c in &mut desc.connections {
+            c.speed = speed;
+            c.length = Some(40.0);
+        }
+        let net = Network::from_desc(&desc).unwrap();
+        let e = |n: &str| net.edge_by_name(n).unwrap();
+        let mut d = Demand::new();
+        let r = d.add_route(vec![e("west_in"), e("east_out")]);
+        d.add_departure(Departure {
+            speed: 13.9,
+            ..Departure::new(0.0, r)
+        });
+        let cfg = SimConfig {
+            sigma: 0.0,
+            junction_control: JunctionControl::Builtin(RightOfWay::Network),
+            ..SimConfig::default()
+        };
+        let mut sim = Simulation::new(net, d, cfg).unwrap();
+        let mut top: f64 = 0.0;
+        for _ in 0..60 {
+            sim.step();
+            for v in sim.running_vehicles() {
+                let x = sim.vehicle(v).unwrap();
+                if x.in_junction {
+                    top = top.max(x.speed);
+                }
+            }
+        }
+        top
+    };
+    // SUMO's internal lanes carry the turning speed (netconvert: from the radius).
+    assert!(top(Some(6.0)) <= 6.0 + 1e-9, "{}", top(Some(6.0)));
+    assert!(top(None) > 10.0, "{}", top(None));
+}
