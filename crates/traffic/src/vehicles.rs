@@ -92,6 +92,13 @@ pub(crate) struct VehicleStore {
     pub pass_blk: Vec<u32>,
     // junction control
     pub res: Vec<u32>,
+    /// The reservation the vehicle's back still holds while its front asks for the next
+    /// junction (a lane shorter than the vehicle: its back is still in the junction
+    /// before), `NONE` if none.
+    pub res_tail: Vec<u32>,
+    /// `res` covers only the way in to its connection's internal junction
+    /// (`sim/internal_junction.rs`), not the crossing.
+    pub entry_only: Vec<bool>,
     pub pend: Vec<bool>,
     pub jcmd: Vec<Option<JunctionCommand>>,
     pub jcommanded: Vec<bool>,
@@ -179,6 +186,8 @@ impl VehicleStore {
             planned: vec![0; n],
             pass_blk: vec![NONE; n],
             res: vec![NONE; n],
+            res_tail: vec![NONE; n],
+            entry_only: vec![false; n],
             pend: vec![false; n],
             jcmd: vec![None; n],
             jcommanded: vec![jcommanded; n],

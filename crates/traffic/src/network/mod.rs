@@ -113,6 +113,10 @@ pub struct ConnectionDesc {
     /// Length of the movement through the junction (m), >= 0 (default 8 m).
     #[serde(default)]
     pub length: Option<f64>,
+    /// Speed limit on the movement (m/s), > 0 (SUMO: its internal lanes' speed, lower
+    /// for turns); none: the smaller of its two lanes' limits.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub speed: Option<f64>,
     /// Link state at an unsignalized junction (SUMO's `state`: `M m = s w Z`); none:
     /// major if it yields to nobody, else minor. Read under [`RightOfWay::Network`].
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -129,6 +133,12 @@ pub struct ConnectionDesc {
     /// The traffic light that controls it, if any.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub signal: Option<SignalLink>,
+    /// Its internal junction (SUMO's `cont="1"`): the distance (m, in [0, length]) from
+    /// its start at which a vehicle waits inside the junction for the movements it
+    /// yields to, having driven in while they had right of way. Read under
+    /// [`RightOfWay::Network`].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub wait_pos: Option<f64>,
 }
 
 impl ConnectionDesc {
@@ -141,10 +151,12 @@ impl ConnectionDesc {
             to: to.into(),
             to_lane,
             length: None,
+            speed: None,
             state: None,
             response: None,
             foes: None,
             signal: None,
+            wait_pos: None,
         }
     }
 }
@@ -235,6 +247,8 @@ pub struct Connection {
     pub state: LinkState,
     /// `(program, link index)` of the traffic light that controls it, if any.
     pub signal: Option<(u32, u32)>,
+    /// Its internal junction's waiting position (m from its start), if it has one.
+    pub wait_pos: Option<f64>,
     pub(crate) foes: (u32, u32),
     pub(crate) yields: [(u32, u32); 3],
 }
@@ -428,6 +442,13 @@ impl Network {
             }
             let len = c.length.unwrap_or(DEFAULT_CONNECTION_LENGTH);
             check(|| format!("{}.length", ctx()), len, len >= 0.0, ">= 0 m")?;
+            if let Some(s) = c.speed {
+                check(|| format!("{}.speed", ctx()), s, s > 0.0, "> 0 m/s")?;
+            }
+            if let Some(w) = c.wait_pos {
+                let ok = (0.0..=len).contains(&w);
+                check(|| format!("{}.wait_pos", ctx()), w, ok, "in [0, length] m")?;
+            }
             let from_lane = f.first_lane + c.from_lane;
             let to_lane = t.first_lane + c.to_lane;
             if !seen.insert((from_lane, to_lane)) {
@@ -441,7 +462,7 @@ impl Network {
                 edge: None,
                 index: 0,
                 length: len,
-                speed: f.speed.min(t.speed),
+                speed: c.speed.unwrap_or(f.speed.min(t.speed)),
                 connection: Some(ConnectionId(ci as u32)),
                 out: (0, 0),
                 inn: (0, 0),
@@ -458,6 +479,7 @@ impl Network {
                 length: len,
                 state: LinkState::Major,
                 signal: None,
+                wait_pos: c.wait_pos,
                 foes: (0, 0),
                 yields: [(0, 0); 3],
             });

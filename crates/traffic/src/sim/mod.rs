@@ -31,8 +31,10 @@
 //! order; no hash map is iterated; every random draw comes from the simulation's
 //! ChaCha8Rng. After construction a step allocates nothing (buffers are sized up front).
 
+mod best_lanes;
 mod blockage_onset;
 mod insert;
+mod internal_junction;
 mod lane_changes;
 mod movement;
 mod plan;
@@ -56,7 +58,7 @@ use crate::insertion::Demand;
 use crate::lane_change::{LcCache, LcLane};
 use crate::network::{ConnectionId, EdgeId, JunctionId, LaneId, Network, RightOfWay};
 use crate::records::{PhaseTimes, StepStats};
-use crate::vehicles::{JunctionCommand, LaneChangeModel, NONE, VehicleStore};
+use crate::vehicles::{JunctionCommand, LaneChangeModel, VehicleStore};
 
 use insert::DepartQueue;
 use plan::Plans;
@@ -393,12 +395,7 @@ impl Simulation {
         let jcommanded = matches!(config.junction_control, JunctionControl::Commanded { .. });
         let v = VehicleStore::new(&demand, config.sigma, config.lane_change_model, jcommanded);
         let all_dawdle = v.params.iter().all(|p| p.sigma > 0.0);
-        let mut route_flat = Vec::new();
-        let mut route_range = Vec::new();
-        for r in &demand.routes {
-            route_range.push((route_flat.len() as u32, r.len() as u32));
-            route_flat.extend(r.iter().map(|e| e.0));
-        }
+        let routes = Routes::new(&network, &demand.routes);
         // Lane capacities: no lane can hold more vehicles than fit bumper to bumper.
         let min_len = demand
             .types
@@ -452,10 +449,6 @@ impl Simulation {
                 .total_cmp(&demand.departures[*b as usize].time)
                 .then(a.cmp(b))
         });
-        let approach_lanes = (0..network.road_lanes)
-            .filter(|&l| network.lanes[l as usize].out.1 > 0)
-            .collect();
-        let nc = network.connections.len();
         let rng = ChaCha8Rng::seed_from_u64(config.seed);
         Ok(Simulation {
             dt,
@@ -463,46 +456,12 @@ impl Simulation {
             steps: 0,
             rng,
             v,
-            routes: Routes {
-                flat: route_flat,
-                range: route_range,
-            },
+            routes,
             lane_q,
             lane_blk,
             blk_sorted,
-            jn: JunctionState {
-                occ: vec![0; nc],
-                occ_holder: vec![NONE; nc],
-                pending_in: vec![(0, 0.0); nl],
-                approach_lanes,
-                lane_held: vec![false; nl],
-                requests: Vec::with_capacity(n.min(1 << 16)),
-                order: Vec::with_capacity(n.min(1 << 16)),
-                done: Vec::with_capacity(n.min(1 << 16)),
-                conflicts: Vec::with_capacity(nc.max(16)),
-            },
-            departs: DepartQueue {
-                order: depart_order,
-                next: 0,
-                waiting: Vec::with_capacity(n),
-                lane_fail: vec![false; nl],
-                lane: demand
-                    .departures
-                    .iter()
-                    .map(|d| {
-                        network
-                            .lane_id(demand.routes[d.route.0 as usize][0], d.lane)
-                            .expect("validated")
-                            .0
-                    })
-                    .collect(),
-                pos: demand
-                    .departures
-                    .iter()
-                    .map(|d| d.pos.unwrap_or(f64::NAN))
-                    .collect(),
-                speed: demand.departures.iter().map(|d| d.speed).collect(),
-            },
+            jn: JunctionState::new(&network, n),
+            departs: DepartQueue::new(&network, &demand, depart_order),
             plans: Plans {
                 next_speed: vec![0.0; n],
                 deferred: Vec::with_capacity(nl),
@@ -545,11 +504,6 @@ impl Simulation {
     #[inline]
     pub(crate) fn road(&self) -> Road<'_> {
         road!(self)
-    }
-
-    #[inline]
-    pub(crate) fn route_edge(&self, v: usize, k: u32) -> Option<u32> {
-        self.routes.edge(self.v.route[v], k)
     }
 
     /// Next connection for vehicle `v` if it were on road lane `lane` at route index `ridx`.

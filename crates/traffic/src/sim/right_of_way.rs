@@ -21,6 +21,9 @@ pub(crate) struct Request {
     pub v: u32,
     pub lane: u32,
     pub conn: u32,
+    /// A vehicle admitted to the way in of its connection asks for the crossing
+    /// ([`super::internal_junction`]).
+    pub inside: bool,
 }
 
 /// The junction safety layer's state.
@@ -45,9 +48,36 @@ pub(crate) struct JunctionState {
     pub done: Vec<bool>,
     /// Conflicts the safety layer resolved in the step.
     pub conflicts: Vec<ConflictEvent>,
+    /// Per connection: vehicles admitted to its way in only, and their length with min
+    /// gaps (m) ([`super::internal_junction`]).
+    pub entry: Vec<(u32, f64)>,
+    /// Connections with an internal junction (`wait_pos`).
+    pub cont_conns: Vec<u32>,
 }
 
 impl JunctionState {
+    /// The empty state of `net` for a demand of `n` vehicles.
+    pub fn new(net: &Network, n: usize) -> JunctionState {
+        let (nc, nl) = (net.connections.len(), net.lanes.len());
+        JunctionState {
+            occ: vec![0; nc],
+            occ_holder: vec![NONE; nc],
+            pending_in: vec![(0, 0.0); nl],
+            approach_lanes: (0..net.road_lanes)
+                .filter(|&l| net.lanes[l as usize].out.1 > 0)
+                .collect(),
+            lane_held: vec![false; nl],
+            requests: Vec::with_capacity(n.min(1 << 16)),
+            order: Vec::with_capacity(n.min(1 << 16)),
+            done: Vec::with_capacity(n.min(1 << 16)),
+            conflicts: Vec::with_capacity(nc.max(16)),
+            entry: vec![(0, 0.0); nc],
+            cont_conns: (0..nc as u32)
+                .filter(|&c| net.connections[c as usize].wait_pos.is_some())
+                .collect(),
+        }
+    }
+
     fn grant(&mut self, net: &Network, vs: &mut VehicleStore, v: usize, c: usize) {
         vs.res[v] = c as u32;
         self.occ[c] += 1;
@@ -65,11 +95,24 @@ impl JunctionState {
             return;
         }
         vs.res[v] = NONE;
+        if vs.entry_only[v] {
+            self.leave_entry(vs, v, c as usize);
+            return;
+        }
         self.occ[c as usize] -= 1;
         if vs.pend[v] {
             vs.pend[v] = false;
             let to = net.connections[c as usize].to_lane.0 as usize;
             self.entered(to, vs.length[v] + vs.min_gap[v]);
+        }
+    }
+
+    /// Releases the reservation the vehicle's back holds (if any).
+    pub fn release_tail(&mut self, vs: &mut VehicleStore, v: usize) {
+        let c = vs.res_tail[v];
+        if c != NONE {
+            vs.res_tail[v] = NONE;
+            self.occ[c as usize] -= 1;
         }
     }
 
@@ -89,14 +132,38 @@ pub(crate) fn decision_distance(vs: &VehicleStore, dt: f64, v: usize) -> f64 {
     s * s / (2.0 * vs.decel[v]) + s * (vs.tau[v] + dt) + crate::junction::DECISION_MARGIN
 }
 
+/// [`decision_distance`] at the speed `v` would reach in this step at full acceleration:
+/// a vehicle moving up in a queue at a green light asks while it could still stop
+/// after speeding up, instead of creeping to the line first (SUMO has no requests: its
+/// vehicles follow their leader through an open link, `MSLink::opened`).
+#[inline]
+fn decision_distance_accelerating(vs: &VehicleStore, dt: f64, v: usize) -> f64 {
+    let s = (vs.speed[v] + vs.accel[v] * dt).min(vs.vmax[v].max(vs.speed[v]));
+    s * s / (2.0 * vs.decel[v]) + s * (vs.tau[v] + dt) + crate::junction::DECISION_MARGIN
+}
+
 /// Time for `v` to clear the junction by connection `c` from its speed at full
 /// acceleration.
 fn clear_time(road: &Road, vs: &VehicleStore, v: usize, c: usize) -> f64 {
     let net = road.net;
     let lane = vs.lane[v] as usize;
-    let d = net.lanes[lane].length - vs.pos[v] + net.connections[c].length + vs.length[v];
+    // Inside (on the connection's internal lane, `super::internal_junction`), the
+    // movement is what remains of that lane.
+    let ahead = if road.is_internal(lane as u32) {
+        0.0
+    } else {
+        net.connections[c].length
+    };
+    let d = net.lanes[lane].length - vs.pos[v] + ahead + vs.length[v];
+    travel_time(road, vs, v, d)
+}
+
+/// Time for `v` to cover `d` m from its speed at full acceleration, up to its lane's
+/// speed limit.
+fn travel_time(road: &Road, vs: &VehicleStore, v: usize, d: f64) -> f64 {
+    let lane = vs.lane[v] as usize;
     let (s, a) = (vs.speed[v], vs.accel[v]);
-    let vmax = vs.vmax[v].min(net.lanes[lane].speed).max(s);
+    let vmax = vs.vmax[v].min(road.net.lanes[lane].speed).max(s);
     let t_acc = (vmax - s) / a;
     let d_acc = s * t_acc + 0.5 * a * t_acc * t_acc;
     if d <= d_acc {
@@ -117,7 +184,7 @@ fn first_approaching(
     lanes[from]
         .iter()
         .map(|&w| w as usize)
-        .find(|&w| vs.nc[w] == f as u32 && vs.res[w] != f as u32)
+        .find(|&w| vs.nc[w] == f as u32 && (vs.res[w] != f as u32 || vs.entry_only[w]))
 }
 
 fn rule_allows(
@@ -145,11 +212,22 @@ fn rule_allows(
         if vs.jcommanded[w] && vs.jcmd[w] == Some(JunctionCommand::Yield) {
             continue;
         }
+        // Nor will one whose way out is full: SUMO registers its approach with
+        // `willPass = false` (`MSVehicle::checkRewindLinkLanes`) and its foes ignore it.
+        if rule == RightOfWay::Network && !room_after(net, vs, lanes, jn, w, f) {
+            continue;
+        }
         let fl = net.connections[f].from_lane.0 as usize;
         let dw = net.lanes[fl].length - vs.pos[w];
         let ddw = decision_distance(vs, road.dt, w);
-        let threatening = dw <= ddw
-            || (dw - ddw) / vs.speed[w].max(0.1) < clear_time(road, vs, v, c) + GAP_MARGIN;
+        let threatening = if rule == RightOfWay::Network {
+            // SUMO's `MSLink::blockedByFoe`: the foe arrives before `v` has left the
+            // junction plus the minor time gap (`jmTimegapMinor`, 1 s by default); the
+            // foe's arrival at full acceleration (SUMO: by its approach plan).
+            travel_time(road, vs, w, dw) < clear_time(road, vs, v, c) + GAP_MARGIN
+        } else {
+            dw <= ddw || (dw - ddw) / vs.speed[w].max(0.1) < clear_time(road, vs, v, c) + GAP_MARGIN
+        };
         if !threatening {
             continue;
         }
@@ -234,7 +312,18 @@ fn serve(
     }
     let (v, c) = (r.v as usize, r.conn as usize);
     let go = vs.jcommanded[v] && vs.jcmd[v] == Some(JunctionCommand::Go);
-    let ok = link_open(road, rule, vs, v, c, r.lane)
+    if !r.inside && !go && rule == RightOfWay::Network && net.connections[c].wait_pos.is_some() {
+        // The way in to an internal junction (`super::internal_junction`).
+        if link_open(road, rule, vs, v, c, r.lane)
+            && super::internal_junction::entry_room(net, jn, c)
+        {
+            jn.grant_entry(vs, v, c);
+        } else {
+            jn.lane_held[r.lane as usize] = true;
+        }
+        return;
+    }
+    let ok = (r.inside || link_open(road, rule, vs, v, c, r.lane))
         && (go
             || (rule == RightOfWay::Network && road.links[c].is_major())
             || rule_allows(road, rule, vs, lanes, jn, v, c))
@@ -260,6 +349,9 @@ fn serve(
             }
         };
     if ok {
+        if vs.entry_only[v] {
+            jn.leave_entry(vs, v, c);
+        }
         jn.grant(net, vs, v, c);
     } else {
         jn.lane_held[r.lane as usize] = true;
@@ -306,12 +398,31 @@ pub(crate) fn run(
                 }
                 continue;
             }
-            if d > decision_distance(vs, road.dt, v) {
+            let dd = if rule == RightOfWay::Network {
+                decision_distance_accelerating(vs, road.dt, v)
+            } else {
+                decision_distance(vs, road.dt, v)
+            };
+            if d > dd {
                 stopping_ahead |= gate_behind && nc != EXIT && vs.res[v] != nc;
                 continue;
             }
             if nc == EXIT {
                 continue;
+            }
+            let r = vs.res[v];
+            if r != NONE
+                && r != nc
+                && vs.res_tail[v] == NONE
+                && net.connections[r as usize].to_lane.0 == lane
+            {
+                // Its front is past the junction behind it, its back is not (a lane
+                // shorter than the vehicle): the back keeps that reservation while the
+                // front asks for the next junction (SUMO: a vehicle approaches the next
+                // link while still occupying the previous one's internal lane,
+                // `MSVehicle::processLinkApproaches` and its further lanes).
+                vs.res_tail[v] = r;
+                vs.res[v] = NONE;
             }
             if nc == DEAD || (vs.res[v] != NONE && vs.res[v] != nc) {
                 break;
@@ -335,8 +446,12 @@ pub(crate) fn run(
                 v: w,
                 lane,
                 conn: nc,
+                inside: false,
             });
         }
+    }
+    if rule == RightOfWay::Network {
+        super::internal_junction::requests(road, vs, lanes, jn, &mut reqs);
     }
     // Served by estimated arrival, ties by vehicle id; the requests of one lane in its
     // order (a tie may sort a vehicle before the one ahead of it: that one goes first).
