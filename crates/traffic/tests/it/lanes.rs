@@ -358,25 +358,7 @@ fn a_foe_whose_way_out_is_full_does_not_hold_a_minor_movement() {
 /// t = 30 s) that cross in the following 40 s of green: SUMO's passenger cars, dawdling
 /// with `sigma`.
 fn crossed_in_green(sigma: f64, seed: u64) -> usize {
-    let mut desc = Network::intersection_desc(200.0, 13.9);
-    desc.traffic_lights = vec![TrafficLightDesc {
-        id: "C".into(),
-        offset: 0.0,
-        phases: [("rr", 30.0), ("Gr", 40.0), ("rr", 100.0)]
-            .into_iter()
-            .map(|(s, d)| PhaseDesc {
-                duration: d,
-                state: s.into(),
-            })
-            .collect(),
-    }];
-    for (k, c) in desc.connections.iter_mut().enumerate() {
-        c.signal = Some(SignalLink {
-            tl: "C".into(),
-            index: k as u32,
-        });
-    }
-    let net = Network::from_desc(&desc).unwrap();
+    let net = super::signals::signalized_intersection(&[("rr", 30.0), ("Gr", 40.0), ("rr", 100.0)]);
     let w = net.edge_by_name("west_in").unwrap();
     let mut d = Demand::new();
     let r = d.add_route(vec![w, net.edge_by_name("east_out").unwrap()]);

@@ -7,14 +7,16 @@ use pherl_traffic::*;
 
 /// The single intersection (west→east major, south→north minor) under a light that
 /// gives `green` s of green to each in turn with 3 s of yellow, and two flows.
-fn signalized(green: f64, per_flow: u32, period: f64) -> Simulation {
+/// The two-leg intersection (200 m legs, 13.9 m/s) under one light `C` running `phases`
+/// (state over its two links, duration s), every connection signalized in order.
+pub(crate) fn signalized_intersection(phases: &[(&str, f64)]) -> Network {
     let mut desc = Network::intersection_desc(200.0, 13.9);
     desc.traffic_lights = vec![TrafficLightDesc {
         id: "C".into(),
         offset: 0.0,
-        phases: [("Gr", green), ("yr", 3.0), ("rG", green), ("ry", 3.0)]
-            .into_iter()
-            .map(|(s, d)| PhaseDesc {
+        phases: phases
+            .iter()
+            .map(|&(s, d)| PhaseDesc {
                 duration: d,
                 state: s.into(),
             })
@@ -26,7 +28,11 @@ fn signalized(green: f64, per_flow: u32, period: f64) -> Simulation {
             index: k as u32,
         });
     }
-    let net = Network::from_desc(&desc).unwrap();
+    Network::from_desc(&desc).unwrap()
+}
+
+fn signalized(green: f64, per_flow: u32, period: f64) -> Simulation {
+    let net = signalized_intersection(&[("Gr", green), ("yr", 3.0), ("rG", green), ("ry", 3.0)]);
     let mut d = Demand::new();
     for leg in ["west_in", "south_in"] {
         let e = net.edge_by_name(leg).unwrap();
