@@ -227,6 +227,20 @@ pub(crate) fn look_ahead(
         );
         (d, cap)
     };
+    // Keeps the gap to the last vehicle on lane `on` (whose start is `dist` ahead) and
+    // makes it the leader if it is the nearest so far; false if the lane is empty.
+    let follow_last = |on: usize, dist: f64, vs: &mut f64, hard: &mut f64, leader: &mut _| {
+        let Some(&last) = lanes[on].back() else {
+            return false;
+        };
+        let (d, cap) = behind(last, dist);
+        *vs = min_nn(*vs, cap);
+        if d < *hard {
+            *hard = d;
+            *leader = last;
+        }
+        true
+    };
     let mut vs = f64::INFINITY;
     let mut hard = f64::INFINITY;
     let mut leader = NONE;
@@ -261,14 +275,7 @@ pub(crate) fn look_ahead(
                 // that being granted right of way never demands hard braking.
                 if nc != DEAD {
                     let via = net.connections[nc as usize].via.0 as usize;
-                    if let Some(&last) = lanes[via].back() {
-                        let (d, cap) = behind(last, dist);
-                        vs = min_nn(vs, cap);
-                        if d < hard {
-                            hard = d;
-                            leader = last;
-                        }
-                    }
+                    follow_last(via, dist, &mut vs, &mut hard, &mut leader);
                 }
                 break;
             }
@@ -279,14 +286,7 @@ pub(crate) fn look_ahead(
                 let d = dist + cn.wait_pos.unwrap_or(0.0);
                 vs = min_nn(vs, krauss::stop_speed_r(d, b, ib, dt));
                 hard = min_nn(hard, d);
-                if let Some(&last) = lanes[cn.via.0 as usize].back() {
-                    let (d, cap) = behind(last, dist);
-                    vs = min_nn(vs, cap);
-                    if d < hard {
-                        hard = d;
-                        leader = last;
-                    }
-                }
+                follow_last(cn.via.0 as usize, dist, &mut vs, &mut hard, &mut leader);
                 break;
             }
             cn.via.0
@@ -296,13 +296,7 @@ pub(crate) fn look_ahead(
             gate = Some((dist, nl.speed));
             vs = min_nn(vs, (nl.speed * nl.speed + 2.0 * b * dist).sqrt());
         }
-        if let Some(&last) = lanes[next as usize].back() {
-            let (d, cap) = behind(last, dist);
-            vs = min_nn(vs, cap);
-            if d < hard {
-                hard = d;
-                leader = last;
-            }
+        if follow_last(next as usize, dist, &mut vs, &mut hard, &mut leader) {
             break;
         }
         if !road.is_internal(next) {
