@@ -181,42 +181,61 @@ fn shared_left_lane(wait_pos: Option<f64>) -> Network {
     Network::from_desc(&desc).unwrap()
 }
 
-/// The arrival times of a left-turner (t = 20 s) and a straight vehicle behind it
-/// (t = 22 s) on the shared lane, under an opposing flow every 2 s until t = 80 s.
-fn left_then_straight(wait_pos: Option<f64>) -> (f64, f64) {
+/// `shared_left_lane(wait_pos)` under an opposing flow of `flow` vehicles at 13.9 m/s,
+/// one every `headway` s from t = 0, with vehicles from `w_in` departing at
+/// `(time, exit edge)`: runs `steps` steps, checks every vehicle arrived and that no
+/// conflict was left, and returns the arrival time of each `w_in` vehicle.
+fn opposed_from_west(
+    wait_pos: Option<f64>,
+    flow: u32,
+    headway: f64,
+    west: &[(f64, &str)],
+    steps: usize,
+) -> Vec<f64> {
     let net = shared_left_lane(wait_pos);
     let e = |n: &str| net.edge_by_name(n).unwrap();
     let mut d = Demand::new();
     let opposing = d.add_route(vec![e("e_in"), e("w_out")]);
-    let left = d.add_route(vec![e("w_in"), e("n_out")]);
-    let straight = d.add_route(vec![e("w_in"), e("e_out")]);
     d.add_flow(
         Departure {
             speed: 13.9,
             ..Departure::new(0.0, opposing)
         },
-        40,
-        2.0,
+        flow,
+        headway,
     );
-    let l = d.add_departure(Departure::new(20.0, left));
-    let s = d.add_departure(Departure::new(22.0, straight));
+    let ids: Vec<_> = west
+        .iter()
+        .map(|&(t, exit)| {
+            let r = d.add_route(vec![e("w_in"), e(exit)]);
+            d.add_departure(Departure::new(t, r))
+        })
+        .collect();
     let cfg = SimConfig {
         sigma: 0.0,
         junction_control: JunctionControl::Builtin(RightOfWay::Network),
         ..SimConfig::default()
     };
     let mut sim = Simulation::new(net, d, cfg).unwrap();
-    let mut arrival = [f64::NAN; 2];
-    for _ in 0..400 {
+    let mut arrival = vec![f64::NAN; ids.len()];
+    for _ in 0..steps {
         sim.step();
-        for (k, v) in [l, s].into_iter().enumerate() {
+        for (k, &v) in ids.iter().enumerate() {
             if arrival[k].is_nan() && sim.status(v) == Some(VehicleStatus::Arrived) {
                 arrival[k] = sim.time();
             }
         }
     }
     assert!(sim.all_arrived());
-    (arrival[0], arrival[1])
+    assert_eq!(sim.last_step_stats().conflicts, 0);
+    arrival
+}
+
+/// The arrival times of a left-turner (t = 20 s) and a straight vehicle behind it
+/// (t = 22 s) on the shared lane, under an opposing flow every 2 s until t = 80 s.
+fn left_then_straight(wait_pos: Option<f64>) -> (f64, f64) {
+    let a = opposed_from_west(wait_pos, 40, 2.0, &[(20.0, "n_out"), (22.0, "e_out")], 400);
+    (a[0], a[1])
 }
 
 #[test]
@@ -280,36 +299,8 @@ fn a_minor_movement_takes_a_gap_of_its_clearing_time_plus_the_time_gap() {
     // movement, standing at the line) clears in about 3.2 s and needs 1 s on top (SUMO's
     // `jmTimegapMinor`): it goes in a gap of the flow, long before it ends (it used to
     // want the gap after the foe's decision point, 54 m further).
-    let net = shared_left_lane(None);
-    let e = |n: &str| net.edge_by_name(n).unwrap();
-    let mut d = Demand::new();
-    let opposing = d.add_route(vec![e("e_in"), e("w_out")]);
-    let left = d.add_route(vec![e("w_in"), e("n_out")]);
-    d.add_flow(
-        Departure {
-            speed: 13.9,
-            ..Departure::new(0.0, opposing)
-        },
-        15,
-        8.0,
-    );
-    let l = d.add_departure(Departure::new(10.0, left));
-    let cfg = SimConfig {
-        sigma: 0.0,
-        junction_control: JunctionControl::Builtin(RightOfWay::Network),
-        ..SimConfig::default()
-    };
-    let mut sim = Simulation::new(net, d, cfg).unwrap();
-    let mut arrival = f64::NAN;
-    for _ in 0..300 {
-        sim.step();
-        if arrival.is_nan() && sim.status(l) == Some(VehicleStatus::Arrived) {
-            arrival = sim.time();
-        }
-    }
-    assert!(sim.all_arrived());
+    let arrival = opposed_from_west(None, 15, 8.0, &[(10.0, "n_out")], 300)[0];
     assert!(arrival < 90.0, "the left-turner arrived at {arrival}");
-    assert_eq!(sim.last_step_stats().conflicts, 0);
 }
 
 #[test]
