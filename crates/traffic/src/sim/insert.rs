@@ -29,6 +29,8 @@ pub(crate) struct DepartQueue {
     pub speed: Vec<f64>,
     /// The lanes marked in `lane_fail` in this step (scratch).
     pub failed: Vec<u32>,
+    /// The usable distance of each lane of a depart edge ([`best_lane`]'s scratch).
+    pub usable: Vec<f64>,
 }
 
 impl DepartQueue {
@@ -58,6 +60,13 @@ impl DepartQueue {
                 .collect(),
             speed: demand.departures.iter().map(|d| d.speed).collect(),
             failed: Vec::with_capacity(net.lanes.len()),
+            usable: Vec::with_capacity(
+                net.edges
+                    .iter()
+                    .map(|e| e.lane_count as usize)
+                    .max()
+                    .unwrap_or(0),
+            ),
         }
     }
 }
@@ -67,24 +76,46 @@ impl DepartQueue {
 /// the one with the largest gap from `p` to its last vehicle (ties: the rightmost); none
 /// with a gap: the least occupied (SUMO `MSEdge::getDepartLane`, `BEST_FREE`, and
 /// `getFreeLane`).
-fn best_lane(road: &Road, v: &VehicleStore, lanes: &[VecDeque<u32>], w: usize, p: f64) -> u32 {
+/// `usable` is scratch (one usable distance per lane of the edge), so that a vehicle
+/// waiting to depart costs no allocation and each lane's usable distance is computed once.
+fn best_lane(
+    road: &Road,
+    v: &VehicleStore,
+    lanes: &[VecDeque<u32>],
+    w: usize,
+    p: f64,
+    usable: &mut Vec<f64>,
+) -> u32 {
     let net = road.net;
     let route = v.route[w];
     let e = &net.edges[road.routes.edge(route, 0).expect("a route") as usize];
-    let usable = |l: u32| super::best_lanes::usable(net, road.routes, route, l, 0);
-    let best = (0..e.lane_count)
-        .map(|k| usable(e.first_lane + k))
-        .fold(0.0, f64::max);
+    usable.clear();
+    usable.extend(
+        (e.first_lane..e.first_lane + e.lane_count)
+            .map(|l| super::best_lanes::usable(net, road.routes, route, l, 0)),
+    );
+    let best = usable.iter().copied().fold(0.0, f64::max);
+    let candidates = || {
+        (e.first_lane..)
+            .zip(usable.iter())
+            .filter(move |&(_, &u)| u >= best - 1e-9)
+            .map(|(l, _)| l)
+    };
     let mut by_gap = (NONE, 0.0);
-    let mut by_occ = (e.first_lane, f64::INFINITY);
-    for l in (e.first_lane..e.first_lane + e.lane_count).filter(|&l| usable(l) >= best - 1e-9) {
-        let q = &lanes[l as usize];
+    for l in candidates() {
         let len = net.lanes[l as usize].length;
-        let gap = q.back().map_or(len, |&b| v.pos[b as usize]) - p;
+        let gap = lanes[l as usize].back().map_or(len, |&b| v.pos[b as usize]) - p;
         if gap > by_gap.1 {
             by_gap = (l, gap);
         }
-        let occ: f64 = q
+    }
+    if by_gap.0 != NONE {
+        return by_gap.0;
+    }
+    // No lane with a gap: the least occupied (only then is the occupancy summed).
+    let mut by_occ = (e.first_lane, f64::INFINITY);
+    for l in candidates() {
+        let occ: f64 = lanes[l as usize]
             .iter()
             .map(|&x| v.length[x as usize] + v.min_gap[x as usize])
             .sum();
@@ -92,7 +123,7 @@ fn best_lane(road: &Road, v: &VehicleStore, lanes: &[VecDeque<u32>], w: usize, p
             by_occ = (l, occ);
         }
     }
-    if by_gap.0 != NONE { by_gap.0 } else { by_occ.0 }
+    by_occ.0
 }
 
 /// Inserts the due vehicles that fit; returns how many were inserted.
@@ -122,6 +153,7 @@ pub(crate) fn run(
         pos: dep_pos,
         speed: dep_speed,
         failed,
+        usable,
         ..
     } = dq;
     failed.clear();
@@ -132,7 +164,7 @@ pub(crate) fn run(
                 let l = road.routes.edge(v.route[w], 0).expect("a route");
                 let first = road.net.edges[l as usize].first_lane;
                 let p = base_pos(road, v, w, first, dep_pos[w]);
-                best_lane(road, v, lanes, w, p)
+                best_lane(road, v, lanes, w, p, usable)
             }
             l => l,
         };
