@@ -77,9 +77,31 @@ def ray_cluster():
         assert head.returncode == 0, head.stdout + head.stderr
         worker = _ray("start", "--address", address, *common)
         assert worker.returncode == 0, worker.stdout + worker.stderr
-        yield address
+        yield address, _alive_nodes(address, 2)
     finally:
         _ray_stop()
+
+
+NODES = (
+    "import os, sys, time; os.environ['RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER'] = '0'; import ray; "
+    "ray.init(address=sys.argv[1], log_to_driver=False, logging_level='ERROR'); "
+    "end = time.monotonic() + 60\n"
+    "while True:\n"
+    "    ids = sorted(n['NodeID'] for n in ray.nodes() if n['Alive'])\n"
+    "    if len(ids) >= int(sys.argv[2]) or time.monotonic() > end: break\n"
+    "    time.sleep(0.5)\n"
+    "print(' '.join(ids))"
+)
+
+
+def _alive_nodes(address: str, want: int) -> list[str]:
+    """The cluster's alive node ids, once `want` of them have registered (at most 60 s)."""
+    r = subprocess.run([sys.executable, "-c", NODES, address, str(want)], capture_output=True, text=True,
+                       timeout=120)
+    assert r.returncode == 0, r.stderr
+    ids = r.stdout.split()
+    assert len(ids) == want, f"the cluster has {len(ids)} node(s), not {want}: {r.stdout} {r.stderr}"
+    return ids
 
 
 def _write(dir: Path) -> Path:
@@ -90,19 +112,21 @@ def _write(dir: Path) -> Path:
 
 
 def test_a_sweep_on_a_two_node_ray_cluster_matches_the_local_run(tmp_path, ray_cluster, pherl_bin):
+    address, cluster_nodes = ray_cluster
     f = _write(tmp_path)
     local, on_ray = tmp_path / "local", tmp_path / "ray"
     env = {**os.environ, "PHERL_PYTHON": sys.executable}
     r = subprocess.run([pherl_bin, "sweep", str(f), "--out", str(local)], capture_output=True, text=True,
                        timeout=600)
     assert r.returncode == 0, r.stderr
-    r = subprocess.run([pherl_bin, "sweep", str(f), "--out", str(on_ray), "--ray", ray_cluster],
+    r = subprocess.run([pherl_bin, "sweep", str(f), "--out", str(on_ray), "--ray", address],
                        capture_output=True, text=True, timeout=600, env=env)
     assert r.returncode == 0, r.stdout + r.stderr
-    # Every cell ran on the cluster, over both of its nodes.
+    # Every cell ran as a task on a node of the two-node cluster (which node takes which
+    # cell is Ray's to choose: both, or the head alone when the tasks are short).
     nodes = set(re.findall(r"on Ray node ([0-9a-f]+)", r.stdout))
     assert len(re.findall(r"on Ray node", r.stdout)) == 8, r.stdout
-    assert len(nodes) == 2, f"the cells ran on {len(nodes)} node(s): {r.stdout}"
+    assert nodes and nodes <= {n[:12] for n in cluster_nodes}, (nodes, cluster_nodes)
     for name in ["sweep.csv", "sweep.md", "plan.json"]:
         assert (on_ray / name).read_bytes() == (local / name).read_bytes(), name
     assert sorted(p.name for p in (on_ray / "plots").iterdir()) == sorted(p.name for p in (local / "plots").iterdir())
@@ -112,7 +136,7 @@ def test_a_sweep_on_a_two_node_ray_cluster_matches_the_local_run(tmp_path, ray_c
         for name in ["results.csv", "summary.csv", "config.yaml", "cell.json"]:
             assert (on_ray / "cells" / c / name).read_bytes() == (local / "cells" / c / name).read_bytes(), (c, name)
     # Rerun on Ray: nothing is submitted again.
-    r = subprocess.run([pherl_bin, "sweep", str(f), "--out", str(on_ray), "--ray", ray_cluster],
+    r = subprocess.run([pherl_bin, "sweep", str(f), "--out", str(on_ray), "--ray", address],
                        capture_output=True, text=True, timeout=600, env=env)
     assert r.returncode == 0 and "8 cells (0 computed now, 8 finished before)" in r.stdout, r.stdout + r.stderr
 
