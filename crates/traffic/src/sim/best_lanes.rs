@@ -27,6 +27,10 @@ pub(crate) struct BestLane {
     pub conn: u32,
     /// The last route index reached from this lane without a lane change.
     pub reach: u32,
+    /// The usable distance from this lane's start ([`usable`]), static per route edge
+    /// and lane, so computed once here (a vehicle waiting to depart asks for it every
+    /// step, the lane changer once per edge).
+    pub usable: f64,
 }
 
 /// The best lanes of every route edge: route edge `i` of the flat route list owns
@@ -49,7 +53,8 @@ impl BestLanes {
         let mut lanes = vec![
             BestLane {
                 conn: DEAD,
-                reach: 0
+                reach: 0,
+                usable: 0.0,
             };
             total as usize
         ];
@@ -63,6 +68,7 @@ impl BestLanes {
                 lanes[(off[last] + k) as usize] = BestLane {
                     conn: EXIT,
                     reach: n - 1,
+                    usable: 0.0,
                 };
             }
             for i in (s as usize..last).rev() {
@@ -73,6 +79,7 @@ impl BestLanes {
                     let mut best = BestLane {
                         conn: DEAD,
                         reach: i as u32 - s,
+                        usable: 0.0,
                     };
                     let (cs, cn) = net.lanes[lane as usize].out;
                     for &c in &net.lane_out[cs as usize..(cs + cn) as usize] {
@@ -82,10 +89,23 @@ impl BestLanes {
                         }
                         let r = lanes[(off[i + 1] + to - next.first_lane) as usize].reach;
                         if best.conn == DEAD || r > best.reach {
-                            best = BestLane { conn: c, reach: r };
+                            best = BestLane {
+                                conn: c,
+                                reach: r,
+                                usable: 0.0,
+                            };
                         }
                     }
                     lanes[(off[i] + k) as usize] = best;
+                }
+            }
+            for i in s as usize..=last {
+                let e = &net.edges[flat[i] as usize];
+                for k in 0..e.lane_count {
+                    let b = &mut lanes[(off[i] + k) as usize];
+                    let llen = net.lanes[(e.first_lane + k) as usize].length;
+                    let edges = &flat[i + 1..=(s + b.reach) as usize];
+                    b.usable = usable_along(net, llen, edges);
                 }
             }
         }
@@ -117,7 +137,7 @@ impl Simulation {
 pub(crate) fn usable(net: &Network, routes: &Routes, route: u32, lane: u32, ridx: u32) -> f64 {
     let llen = net.lanes[lane as usize].length;
     let reach = match routes.best_lane(net, route, lane, ridx) {
-        Some(b) => b.reach,
+        Some(b) => return b.usable,
         None if super::road::nc_for(net, routes, route, lane, ridx) == DEAD => ridx,
         None => u32::MAX,
     };
@@ -132,6 +152,21 @@ pub(crate) fn usable(net: &Network, routes: &Routes, route: u32, lane: u32, ridx
         }
         d += net.edges[e as usize].length;
         k += 1;
+    }
+    d.min(BEST_LANES_LOOKAHEAD.max(llen))
+}
+
+/// The usable distance of a lane of length `llen` followed by the route edges `edges`
+/// it reaches without a lane change: their lengths summed in order until the look-ahead
+/// is reached, at most [`BEST_LANES_LOOKAHEAD`] (or the lane's own length). The same
+/// sum, in the same order, as [`usable`]'s walk.
+fn usable_along(net: &Network, llen: f64, edges: &[u32]) -> f64 {
+    let mut d = llen;
+    for &e in edges {
+        if d >= BEST_LANES_LOOKAHEAD {
+            break;
+        }
+        d += net.edges[e as usize].length;
     }
     d.min(BEST_LANES_LOOKAHEAD.max(llen))
 }
