@@ -98,37 +98,35 @@ pub fn run_simulation(
     let mut worst = 0.0f64;
     let mut pairs: BTreeSet<(u32, u32)> = BTreeSet::new();
     let dt = sim.step_length();
-    let lanes = sim.network().lane_count_total() as u32;
+    // One pass over the lanes after each step serves both counters: a running vehicle
+    // is in exactly one lane's queue (its front's lane), so the speed before the next
+    // step is recorded here too — a scan of the whole demand per step was most of a
+    // large network's run time.
     while !sim.all_arrived() && sim.steps() < max_steps {
-        for id in sim.running_vehicles() {
-            prev[id.0 as usize] = sim.vehicle(id).map(|v| v.speed);
-        }
         sim.step();
-        for id in sim.running_vehicles() {
-            let v = id.0 as usize;
-            let Some(view) = sim.vehicle(id) else {
-                continue;
-            };
-            let p = prev[v].unwrap_or(demand.departures[v].speed);
-            let d = (p - view.speed) / dt;
-            worst = worst.max(d);
-            if d > ty(v).decel + DECEL_TOLERANCE {
-                hard += 1;
-            }
-            last[v] = (view.lane.0, view.position, view.speed);
-        }
-        for l in 0..lanes {
-            let mut it = sim.lane_vehicles(pherl_traffic::LaneId(l));
-            let Some(mut lead) = it.next() else { continue };
-            for f in it {
-                let (a, b) = (sim.vehicle(lead), sim.vehicle(f));
-                if let (Some(a), Some(b)) = (a, b) {
-                    let back = a.position - ty(lead.0 as usize).length;
-                    if b.position > back + 1e-6 {
-                        pairs.insert((lead.0, f.0));
+        for lane in sim.occupied_lanes() {
+            let mut lead_back: Option<(u32, f64)> = None;
+            for f in sim.lane_vehicles(lane) {
+                let Some(view) = sim.vehicle(f) else {
+                    continue;
+                };
+                let v = f.0 as usize;
+                if view.lane == lane {
+                    let p = prev[v].unwrap_or(demand.departures[v].speed);
+                    let d = (p - view.speed) / dt;
+                    worst = worst.max(d);
+                    if d > ty(v).decel + DECEL_TOLERANCE {
+                        hard += 1;
                     }
+                    last[v] = (view.lane.0, view.position, view.speed);
+                    prev[v] = Some(view.speed);
                 }
-                lead = f;
+                if let Some((lead, back)) = lead_back
+                    && view.position > back + 1e-6
+                {
+                    pairs.insert((lead, f.0));
+                }
+                lead_back = Some((f.0, view.position - ty(v).length));
             }
         }
         if let Some(w) = writer.as_mut() {

@@ -1083,8 +1083,18 @@ impl Simulation {
 
     pub(crate) fn lane_change_phase(&mut self) {
         let mut scratch = std::mem::take(&mut self.scratch);
-        for ei in 0..self.net.edges.len() {
+        // The edges with a vehicle, in id order (an edge's lanes are numbered after the
+        // lanes of the edges before it): an empty edge has nothing to decide, and its
+        // lanes' snapshots are read only during its own decisions. An edge's changes
+        // stay on its lanes, so the next edge can be found before them.
+        let road_lanes = self.net.road_lanes as usize;
+        let mut next = self.lane_q.next_occupied(0, road_lanes);
+        while let Some(l) = next {
+            let ei = self.net.lanes[l].edge.expect("a road lane").0 as usize;
             let e = &self.net.edges[ei];
+            next = self
+                .lane_q
+                .next_occupied((e.first_lane + e.lane_count) as usize, road_lanes);
             if e.lane_count < 2 {
                 continue;
             }

@@ -2,14 +2,12 @@
 //! its lane that can no longer stop comfortably before it may pass it (like those
 //! already inside). Owns nothing; writes only the vehicles' `pass_blk`.
 
-use std::collections::VecDeque;
-
-use super::road::Road;
+use super::road::{LaneQueues, Road};
 use crate::krauss;
 use crate::vehicles::VehicleStore;
 
 /// Marks the vehicles that may pass a blockage switching on now (`v.pass_blk`).
-pub(crate) fn run(road: &Road, lanes: &[VecDeque<u32>], v: &mut VehicleStore) {
+pub(crate) fn run(road: &Road, lanes: &LaneQueues, v: &mut VehicleStore) {
     let (t, dt) = (road.time, road.dt);
     for (bi, bl) in road.blockages.iter().enumerate() {
         if !bl.active_at(t) || bl.active_at(t - dt) {

@@ -3,9 +3,7 @@
 //! Owns the departure queue ([`DepartQueue`]) and the fit test shared with lane
 //! changing ([`fits_at`]: leader, blockage and follower gaps at a position).
 
-use std::collections::VecDeque;
-
-use super::road::{self, Road, look_ahead};
+use super::road::{self, LaneQueues, Road, look_ahead};
 use crate::insertion::{BEST_LANE, Demand};
 use crate::krauss::{self, min_nn};
 use crate::network::Network;
@@ -81,7 +79,7 @@ impl DepartQueue {
 fn best_lane(
     road: &Road,
     v: &VehicleStore,
-    lanes: &[VecDeque<u32>],
+    lanes: &LaneQueues,
     w: usize,
     p: f64,
     usable: &mut Vec<f64>,
@@ -131,7 +129,7 @@ pub(crate) fn run(
     road: &Road,
     dq: &mut DepartQueue,
     v: &mut VehicleStore,
-    lanes: &mut [VecDeque<u32>],
+    lanes: &mut LaneQueues,
 ) -> usize {
     let t = road.time;
     while dq.next < dq.order.len() {
@@ -162,7 +160,13 @@ pub(crate) fn run(
         let lane = match dep_lane[w] {
             BEST_LANE => {
                 let l = road.routes.edge(v.route[w], 0).expect("a route");
-                let first = road.net.edges[l as usize].first_lane;
+                let e = &road.net.edges[l as usize];
+                let first = e.first_lane;
+                // Every lane of the edge refused a vehicle in this step: whichever one
+                // `best_lane` picks refuses this one too, so do not pick.
+                if (first..first + e.lane_count).all(|k| lane_fail[k as usize]) {
+                    return true;
+                }
                 let p = base_pos(road, v, w, first, dep_pos[w]);
                 best_lane(road, v, lanes, w, p, usable)
             }
@@ -189,7 +193,7 @@ pub(crate) fn run(
 fn try_insert(
     road: &Road,
     v: &mut VehicleStore,
-    lanes: &mut [VecDeque<u32>],
+    lanes: &mut LaneQueues,
     w: usize,
     lane: u32,
     dep_pos: f64,
@@ -207,7 +211,7 @@ fn try_insert(
     v.speed[w] = s;
     v.acc[w] = 0.0;
     v.depart[w] = road.time;
-    road::insert_sorted(&mut lanes[lane as usize], &v.pos, w as u32);
+    lanes.insert_sorted(lane as usize, &v.pos, w as u32);
     true
 }
 
@@ -250,7 +254,7 @@ pub(crate) fn follower_ok(
 pub(crate) fn upstream_ok(
     road: &Road,
     vs: &VehicleStore,
-    lanes: &[VecDeque<u32>],
+    lanes: &LaneQueues,
     lane: u32,
     back: f64,
     s: f64,
@@ -289,7 +293,7 @@ pub(crate) fn upstream_ok(
 pub(crate) fn fits_at(
     road: &Road,
     vs: &VehicleStore,
-    lanes: &[VecDeque<u32>],
+    lanes: &LaneQueues,
     v: usize,
     lane: u32,
     p: f64,

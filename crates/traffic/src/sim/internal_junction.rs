@@ -14,10 +14,8 @@
 //! Owns the way-in accounting (`JunctionState::entry`, the vehicles' `entry_only`) and
 //! the crossing requests of the admitted vehicles.
 
-use std::collections::VecDeque;
-
 use super::right_of_way::{JunctionState, Request, decision_distance};
-use super::road::Road;
+use super::road::{LaneQueues, Road};
 use crate::network::Network;
 use crate::vehicles::VehicleStore;
 
@@ -57,7 +55,7 @@ pub(crate) fn entry_room(net: &Network, jn: &JunctionState, c: usize) -> bool {
 pub(crate) fn requests(
     road: &Road,
     vs: &VehicleStore,
-    lanes: &[VecDeque<u32>],
+    lanes: &LaneQueues,
     jn: &JunctionState,
     reqs: &mut Vec<Request>,
 ) {

@@ -403,19 +403,24 @@ impl Simulation {
             .map(|t| t.length)
             .fold(f64::INFINITY, f64::min)
             .max(0.1);
-        let lane_q: LaneQueues = network
-            .lanes
-            .iter()
-            .map(|l| {
-                VecDeque::with_capacity(((l.length / min_len).ceil() as usize + 2).min(n.max(1)))
-            })
-            .collect();
+        let lane_q = LaneQueues::new(
+            network
+                .lanes
+                .iter()
+                .map(|l| {
+                    VecDeque::with_capacity(
+                        ((l.length / min_len).ceil() as usize + 2).min(n.max(1)),
+                    )
+                })
+                .collect(),
+        );
         // Only the lanes of multi-lane road edges are decided by the lane-change model.
         let lc_lanes = network
             .lanes
             .iter()
-            .zip(&lane_q)
-            .map(|(l, q)| {
+            .enumerate()
+            .map(|(k, l)| {
+                let q = &lane_q[k];
                 let multi = l
                     .edge
                     .is_some_and(|e| network.edges[e.0 as usize].lane_count >= 2);
@@ -525,12 +530,12 @@ impl Simulation {
     }
 
     pub(crate) fn insert_sorted(&mut self, lane: u32, v: u32) {
-        road::insert_sorted(&mut self.lane_q[lane as usize], &self.v.pos, v);
+        self.lane_q.insert_sorted(lane as usize, &self.v.pos, v);
     }
 
     pub(crate) fn remove_from_lane(&mut self, v: u32) {
         let lane = self.v.lane[v as usize];
-        road::remove_from_lane(&mut self.lane_q[lane as usize], &self.v.pos, v);
+        self.lane_q.remove(lane as usize, &self.v.pos, v);
     }
 
     /// Blockages of `lane` active at `t`, by start.
@@ -661,6 +666,10 @@ impl Simulation {
         self.stats.conflicts = self.jn.conflicts.len();
         t.update = laps.lap();
         self.stats.phase_seconds = t;
+        debug_assert!(
+            self.lane_q.consistent(),
+            "the set of occupied lanes is stale"
+        );
     }
 
     /// Whether [`Self::step`] measures the wall time of each phase into

@@ -4,11 +4,9 @@
 //! route. Owns nothing; writes the vehicles' kinematics and lanes, the lane queues and,
 //! for vehicles entering or leaving a junction, the junction state.
 
-use std::collections::VecDeque;
-
 use super::plan::Plans;
 use super::right_of_way::JunctionState;
-use super::road::{self, Road};
+use super::road::{LaneQueues, Road};
 use crate::records::StepStats;
 use crate::vehicles::{DEAD, EXIT, VehicleStatus, VehicleStore};
 
@@ -18,7 +16,7 @@ pub(crate) fn run(
     road: &Road,
     plans: &Plans,
     v: &mut VehicleStore,
-    lanes: &mut [VecDeque<u32>],
+    lanes: &mut LaneQueues,
     jn: &mut JunctionState,
     stats: &mut StepStats,
 ) -> usize {
@@ -33,7 +31,11 @@ pub(crate) fn run(
     stats.vehicle_updates = updates;
     stats.emergency_brakes = emergencies;
     let mut arrived = 0;
-    for lane in 0..lanes.len() as u32 {
+    // Live over the set: a vehicle carried onto a later lane is met there, as in a
+    // scan of every lane.
+    let mut next = lanes.next_occupied(0, lanes.len());
+    while let Some(l) = next {
+        let lane = l as u32;
         let llen = road.net.lanes[lane as usize].length;
         let internal = road.is_internal(lane);
         while let Some(&w) = lanes[lane as usize].front() {
@@ -41,7 +43,7 @@ pub(crate) fn run(
             let p = v.pos[wi];
             let exits = !internal && v.nc[wi] == EXIT;
             if exits && p >= llen {
-                lanes[lane as usize].pop_front();
+                lanes.pop_front(lane as usize);
                 arrive(road, v, jn, wi);
                 arrived += 1;
                 continue;
@@ -54,9 +56,10 @@ pub(crate) fn run(
                 v.pos[wi] = llen;
                 break;
             }
-            lanes[lane as usize].pop_front();
+            lanes.pop_front(lane as usize);
             arrived += usize::from(advance(road, v, lanes, jn, wi));
         }
+        next = lanes.next_occupied(l + 1, lanes.len());
     }
     stats.arrived += arrived;
     arrived
@@ -69,7 +72,7 @@ fn move_all<const DT1: bool>(
     dt: f64,
     plans: &Plans,
     v: &mut VehicleStore,
-    lanes: &[VecDeque<u32>],
+    lanes: &LaneQueues,
 ) -> (usize, usize) {
     let dt = if DT1 { 1.0 } else { dt };
     let mut updates = 0usize;
@@ -83,7 +86,7 @@ fn move_all<const DT1: bool>(
         &mut v.speed[..n],
         &mut v.pos[..n],
     );
-    for q in lanes.iter() {
+    for (_, q) in lanes.occupied() {
         for &w in q {
             let w = w as usize;
             assert!(w < n);
@@ -105,7 +108,7 @@ fn move_all<const DT1: bool>(
 fn advance(
     road: &Road,
     vs: &mut VehicleStore,
-    lanes: &mut [VecDeque<u32>],
+    lanes: &mut LaneQueues,
     jn: &mut JunctionState,
     v: usize,
 ) -> bool {
@@ -119,7 +122,7 @@ fn advance(
             return true;
         }
         if vs.pos[v] <= llen {
-            road::insert_sorted(&mut lanes[lane as usize], &vs.pos, v as u32);
+            lanes.insert_sorted(lane as usize, &vs.pos, v as u32);
             return false;
         }
         if internal {
@@ -137,7 +140,7 @@ fn advance(
             let nc = vs.nc[v];
             if nc == DEAD || vs.res[v] != nc {
                 vs.pos[v] = llen;
-                road::insert_sorted(&mut lanes[lane as usize], &vs.pos, v as u32);
+                lanes.insert_sorted(lane as usize, &vs.pos, v as u32);
                 return false;
             }
             vs.pos[v] -= llen;

@@ -4,12 +4,10 @@
 //! approach to a minor movement; dawdling draws from the simulation's RNG; then the
 //! lane-change speed advice and the hard no-overlap cap. Owns the plans ([`Plans`]).
 
-use std::collections::VecDeque;
-
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 
-use super::road::{Road, look_ahead};
+use super::road::{LaneQueues, Road, look_ahead};
 use crate::krauss::{self, max_nn, min_nn};
 use crate::vehicles::{DEAD, EXIT, JunctionCommand, NONE, VehicleStore};
 
@@ -38,7 +36,7 @@ pub(crate) struct Plans {
 pub(crate) fn run(
     road: &Road,
     v: &mut VehicleStore,
-    lanes: &[VecDeque<u32>],
+    lanes: &LaneQueues,
     plans: &mut Plans,
     rng: &mut ChaCha8Rng,
     mark: u64,
@@ -55,7 +53,7 @@ pub(crate) fn run(
     // after planning is the same), out of the planning loop's body.
     draws.clear();
     if *all_dawdle {
-        let count: usize = lanes.iter().map(VecDeque::len).sum();
+        let count: usize = lanes.occupied().map(|(_, q)| q.len()).sum();
         draws.extend((0..count).map(|_| rng.random::<f64>()));
     }
     let pre: &[f64] = draws;
@@ -149,7 +147,7 @@ struct Leader {
 struct Cx<'a, 'o> {
     road: &'a Road<'a>,
     vv: &'a VehicleStore,
-    lanes: &'a [VecDeque<u32>],
+    lanes: &'a LaneQueues,
     par: &'a [crate::vehicles::Params],
     sp: &'a [f64],
     ps: &'a [f64],
@@ -185,7 +183,7 @@ struct LaneCx {
 fn plan_lanes<const DT1: bool, const PRE: bool>(
     road: &Road,
     vv: &VehicleStore,
-    lanes: &[VecDeque<u32>],
+    lanes: &LaneQueues,
     out: &mut Out,
     rng: &mut ChaCha8Rng,
     pre: &[f64],
@@ -215,8 +213,8 @@ fn plan_lanes<const DT1: bool, const PRE: bool>(
         dt,
         n,
     };
-    for lane in 0..lanes.len() as u32 {
-        let q = &lanes[lane as usize];
+    for (l, q) in lanes.occupied() {
+        let lane = l as u32;
         let ln = &net.lanes[lane as usize];
         let lx = LaneCx {
             lane,

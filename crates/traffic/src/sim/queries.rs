@@ -102,6 +102,11 @@ impl Simulation {
     pub fn lane_vehicles(&self, lane: LaneId) -> impl Iterator<Item = VehicleId> + '_ {
         self.lane_q[lane.0 as usize].iter().map(|&v| VehicleId(v))
     }
+    /// The lanes with a vehicle on them now, in id order (cheaper than a look at every
+    /// lane on a large network).
+    pub fn occupied_lanes(&self) -> impl Iterator<Item = LaneId> + '_ {
+        self.lane_q.occupied().map(|(l, _)| LaneId(l as u32))
+    }
     /// Number of vehicles on a lane now.
     pub fn vehicles_on_lane(&self, lane: LaneId) -> usize {
         self.lane_q[lane.0 as usize].len()

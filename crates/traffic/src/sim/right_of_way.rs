@@ -6,9 +6,7 @@
 //! safety layer ([`JunctionState`]: occupancy of each connection, vehicles committed to
 //! each outgoing lane, the requests and the conflicts of the step).
 
-use std::collections::VecDeque;
-
-use super::road::Road;
+use super::road::{LaneQueues, Road};
 use super::{ConflictEvent, VehicleId};
 use crate::junction::GAP_MARGIN;
 use crate::network::{ConnectionId, Network, RightOfWay};
@@ -36,8 +34,6 @@ pub(crate) struct JunctionState {
     /// Per lane: vehicles committed to enter it from a junction, and their length with
     /// min gaps (m).
     pub pending_in: Vec<(u32, f64)>,
-    /// Road lanes that end at a junction.
-    pub approach_lanes: Vec<u32>,
     /// Per lane: a request was refused in this step (scratch, all false between steps).
     pub lane_held: Vec<bool>,
     /// The requests of the step (scratch), lane by lane in lane order.
@@ -63,9 +59,6 @@ impl JunctionState {
             occ: vec![0; nc],
             occ_holder: vec![NONE; nc],
             pending_in: vec![(0, 0.0); nl],
-            approach_lanes: (0..net.road_lanes)
-                .filter(|&l| net.lanes[l as usize].out.1 > 0)
-                .collect(),
             lane_held: vec![false; nl],
             requests: Vec::with_capacity(n.min(1 << 16)),
             order: Vec::with_capacity(n.min(1 << 16)),
@@ -177,7 +170,7 @@ fn travel_time(road: &Road, vs: &VehicleStore, v: usize, d: f64) -> f64 {
 fn first_approaching(
     net: &Network,
     vs: &VehicleStore,
-    lanes: &[VecDeque<u32>],
+    lanes: &LaneQueues,
     f: usize,
 ) -> Option<usize> {
     let from = net.connections[f].from_lane.0 as usize;
@@ -191,7 +184,7 @@ fn rule_allows(
     road: &Road,
     rule: RightOfWay,
     vs: &VehicleStore,
-    lanes: &[VecDeque<u32>],
+    lanes: &LaneQueues,
     jn: &JunctionState,
     v: usize,
     c: usize,
@@ -246,7 +239,7 @@ fn rule_allows(
 fn room_after(
     net: &Network,
     vs: &VehicleStore,
-    lanes: &[VecDeque<u32>],
+    lanes: &LaneQueues,
     jn: &JunctionState,
     v: usize,
     c: usize,
@@ -301,7 +294,7 @@ fn serve(
     road: &Road,
     rule: RightOfWay,
     vs: &mut VehicleStore,
-    lanes: &[VecDeque<u32>],
+    lanes: &LaneQueues,
     jn: &mut JunctionState,
     r: &Request,
 ) {
@@ -364,7 +357,7 @@ pub(crate) fn run(
     road: &Road,
     rule: RightOfWay,
     vs: &mut VehicleStore,
-    lanes: &[VecDeque<u32>],
+    lanes: &LaneQueues,
     jn: &mut JunctionState,
 ) {
     let net = road.net;
@@ -373,9 +366,12 @@ pub(crate) fn run(
     }
     let mut reqs = std::mem::take(&mut jn.requests);
     reqs.clear();
-    for li in 0..jn.approach_lanes.len() {
-        let lane = jn.approach_lanes[li];
-        let q = &lanes[lane as usize];
+    // The occupied approach lanes (road lanes with a connection), in id order.
+    for (l, q) in lanes.occupied_below(net.road_lanes as usize) {
+        if net.lanes[l].out.1 == 0 {
+            continue;
+        }
+        let lane = l as u32;
         let ll = net.lanes[lane as usize].length;
         let mut floor = 0.0f64;
         // A vehicle ahead on this lane will stop at the line (it holds no reservation

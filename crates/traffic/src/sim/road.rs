@@ -11,8 +11,121 @@ use crate::krauss::{self, min_nn};
 use crate::network::Network;
 use crate::vehicles::{DEAD, EXIT, NONE, VehicleStore};
 
-/// Per lane: the running vehicles, front (largest position) first.
-pub(crate) type LaneQueues = Vec<VecDeque<u32>>;
+/// Per lane: the running vehicles, front (largest position) first; with the set of
+/// lanes that hold any, so that the phases visit the occupied lanes only (SUMO's
+/// `MSEdgeControl` keeps its active lanes for the same reason: on a city network most
+/// lanes are empty at any step, and a visit to every lane in every phase was most of a
+/// step's cost). Reads index it like a slice; writes go through its methods, which keep
+/// the set exact. The occupied lanes are visited in index order, the order of a full
+/// scan that skips the empty ones, so results do not depend on it.
+#[derive(Clone, Debug)]
+pub(crate) struct LaneQueues {
+    queues: Vec<VecDeque<u32>>,
+    /// Bit `l % 64` of word `l / 64`: lane `l`'s queue is not empty.
+    occupied: Vec<u64>,
+}
+
+impl std::ops::Index<usize> for LaneQueues {
+    type Output = VecDeque<u32>;
+    #[inline]
+    fn index(&self, lane: usize) -> &VecDeque<u32> {
+        &self.queues[lane]
+    }
+}
+
+impl LaneQueues {
+    /// Empty queues, one per given (pre-sized) queue.
+    pub fn new(queues: Vec<VecDeque<u32>>) -> LaneQueues {
+        let mut occupied = vec![0u64; queues.len().div_ceil(64)];
+        for (l, q) in queues.iter().enumerate() {
+            if !q.is_empty() {
+                occupied[l / 64] |= 1 << (l % 64);
+            }
+        }
+        LaneQueues { queues, occupied }
+    }
+
+    /// Number of lanes.
+    #[inline]
+    pub fn len(&self) -> usize {
+        self.queues.len()
+    }
+
+    /// The first occupied lane at or after `from` and before `end`, read from the set
+    /// as it is now (a phase that moves vehicles onto later lanes meets them there, as
+    /// a full scan would).
+    #[inline]
+    pub fn next_occupied(&self, from: usize, end: usize) -> Option<usize> {
+        let mut w = from / 64;
+        if w >= self.occupied.len() {
+            return None;
+        }
+        let mut bits = self.occupied[w] & (!0u64 << (from % 64));
+        loop {
+            if bits != 0 {
+                let l = w * 64 + bits.trailing_zeros() as usize;
+                return (l < end).then_some(l);
+            }
+            w += 1;
+            if w >= self.occupied.len() || w * 64 >= end {
+                return None;
+            }
+            bits = self.occupied[w];
+        }
+    }
+
+    /// The occupied lanes before `end` with their queues, in index order.
+    #[inline]
+    pub fn occupied_below(&self, end: usize) -> impl Iterator<Item = (usize, &VecDeque<u32>)> {
+        let mut next = self.next_occupied(0, end);
+        std::iter::from_fn(move || {
+            let l = next?;
+            next = self.next_occupied(l + 1, end);
+            Some((l, &self.queues[l]))
+        })
+    }
+
+    /// Every occupied lane with its queue, in index order.
+    #[inline]
+    pub fn occupied(&self) -> impl Iterator<Item = (usize, &VecDeque<u32>)> {
+        self.occupied_below(self.queues.len())
+    }
+
+    /// Removes and returns the front vehicle of `lane`.
+    #[inline]
+    pub fn pop_front(&mut self, lane: usize) -> Option<u32> {
+        let q = &mut self.queues[lane];
+        let w = q.pop_front();
+        if q.is_empty() {
+            self.occupied[lane / 64] &= !(1 << (lane % 64));
+        }
+        w
+    }
+
+    /// Inserts `v` into `lane`'s queue by its position ([`insert_sorted`]).
+    #[inline]
+    pub fn insert_sorted(&mut self, lane: usize, pos: &[f64], v: u32) {
+        insert_sorted(&mut self.queues[lane], pos, v);
+        self.occupied[lane / 64] |= 1 << (lane % 64);
+    }
+
+    /// Removes `v` (at its position) from `lane`'s queue ([`remove_from_lane`]).
+    pub fn remove(&mut self, lane: usize, pos: &[f64], v: u32) {
+        let q = &mut self.queues[lane];
+        remove_from_lane(q, pos, v);
+        if q.is_empty() {
+            self.occupied[lane / 64] &= !(1 << (lane % 64));
+        }
+    }
+
+    /// Whether the set of occupied lanes is exact (a check for tests).
+    pub fn consistent(&self) -> bool {
+        self.queues
+            .iter()
+            .enumerate()
+            .all(|(l, q)| (self.occupied[l / 64] >> (l % 64) & 1 == 1) != q.is_empty())
+    }
+}
 
 /// The demand's routes, flattened: route `r` is `flat[range[r].0..][..range[r].1]`;
 /// with the best lanes of each route edge (`best`).
@@ -150,7 +263,7 @@ pub(crate) fn split_index(q: &VecDeque<u32>, pos: &[f64], p: f64) -> usize {
 
 /// Inserts `v` into `q` by its position.
 #[inline]
-pub(crate) fn insert_sorted(q: &mut VecDeque<u32>, pos: &[f64], v: u32) {
+fn insert_sorted(q: &mut VecDeque<u32>, pos: &[f64], v: u32) {
     let p = pos[v as usize];
     match q.back() {
         None => q.push_back(v),
@@ -163,7 +276,7 @@ pub(crate) fn insert_sorted(q: &mut VecDeque<u32>, pos: &[f64], v: u32) {
 }
 
 /// Removes `v` (at its position) from `q`.
-pub(crate) fn remove_from_lane(q: &mut VecDeque<u32>, pos: &[f64], v: u32) {
+fn remove_from_lane(q: &mut VecDeque<u32>, pos: &[f64], v: u32) {
     let i = split_index(q, pos, pos[v as usize]);
     // The vehicle sits just before the split point (ties: scan a little around it).
     let k = (0..q.len())
@@ -199,7 +312,7 @@ pub(crate) struct Ahead {
 pub(crate) fn look_ahead(
     road: &Road,
     vs_: &VehicleStore,
-    lanes: &[VecDeque<u32>],
+    lanes: &LaneQueues,
     v: usize,
     lane: u32,
     pos: f64,
@@ -315,5 +428,60 @@ pub(crate) fn look_ahead(
         hard,
         leader,
         gate,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use std::collections::VecDeque;
+
+    use proptest::prelude::*;
+
+    use super::LaneQueues;
+
+    proptest! {
+        /// Under any sequence of inserts, removals and pops the set of occupied lanes is
+        /// exact, and a walk over it meets the non-empty lanes of a full scan, in order,
+        /// for any window.
+        #[test]
+        fn occupied_lanes_match_a_full_scan(
+            lanes in 1usize..200,
+            ops in proptest::collection::vec((0u8..3, 0usize..200, 0u32..50), 0..300),
+            window in (0usize..200, 0usize..220),
+        ) {
+            let mut q = LaneQueues::new(vec![VecDeque::new(); lanes]);
+            let pos: Vec<f64> = (0..50).map(|v| f64::from(v) * 3.0).collect();
+            let mut on: Vec<Option<usize>> = vec![None; 50];
+            for (op, lane, v) in ops {
+                let lane = lane % lanes;
+                match (op, on[v as usize]) {
+                    (0, None) => {
+                        q.insert_sorted(lane, &pos, v);
+                        on[v as usize] = Some(lane);
+                    }
+                    (1, Some(l)) => {
+                        q.remove(l, &pos, v);
+                        on[v as usize] = None;
+                    }
+                    _ => {
+                        if let Some(w) = q.pop_front(lane) {
+                            on[w as usize] = None;
+                        }
+                    }
+                }
+                prop_assert!(q.consistent());
+            }
+            let (from, end) = window;
+            let scan: Vec<usize> = (from..end.min(lanes)).filter(|&l| !q[l].is_empty()).collect();
+            let mut walk = Vec::new();
+            let mut next = q.next_occupied(from, end);
+            while let Some(l) = next {
+                walk.push(l);
+                next = q.next_occupied(l + 1, end);
+            }
+            prop_assert_eq!(walk, scan);
+            let all: Vec<usize> = (0..lanes).filter(|&l| !q[l].is_empty()).collect();
+            prop_assert_eq!(q.occupied().map(|(l, _)| l).collect::<Vec<_>>(), all);
+        }
     }
 }

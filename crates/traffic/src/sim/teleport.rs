@@ -9,10 +9,8 @@
 //! Reads `Road`; writes `VehicleStore`, `LaneQueues`, `JunctionState` and
 //! [`Teleports`].
 
-use std::collections::VecDeque;
-
 use super::right_of_way::JunctionState;
-use super::road::{self, Road};
+use super::road::{LaneQueues, Road};
 use crate::vehicles::{DEAD, VehicleStatus, VehicleStore};
 
 /// Vehicles in transfer and the run's teleport count.
@@ -33,7 +31,7 @@ pub(crate) struct Teleports {
 pub(crate) fn run(
     road: &Road,
     vs: &mut VehicleStore,
-    lanes: &mut [VecDeque<u32>],
+    lanes: &mut LaneQueues,
     jn: &mut JunctionState,
     tp: &mut Teleports,
 ) -> (usize, usize) {
@@ -42,15 +40,18 @@ pub(crate) fn run(
     };
     let net = road.net;
     let mut started = 0;
-    for q in &mut lanes[..net.road_lanes as usize] {
-        let Some(&w) = q.front() else {
+    let road_lanes = net.road_lanes as usize;
+    let mut next = lanes.next_occupied(0, road_lanes);
+    while let Some(l) = next {
+        next = lanes.next_occupied(l + 1, road_lanes);
+        let Some(&w) = lanes[l].front() else {
             continue;
         };
         let v = w as usize;
         if vs.wait_cur[v] + 1e-9 < after {
             continue;
         }
-        q.pop_front();
+        lanes.pop_front(l);
         jn.release(net, vs, v);
         jn.release_tail(vs, v);
         vs.status[v] = VehicleStatus::Teleporting;
@@ -104,13 +105,7 @@ fn edge_time(road: &Road, vs: &VehicleStore, v: usize) -> f64 {
 
 /// Puts `v` back at the start of edge `e` (its current route edge) on the first lane
 /// where it fits at rest, lanes that lead on along its route first.
-fn enter(
-    road: &Road,
-    vs: &mut VehicleStore,
-    lanes: &mut [VecDeque<u32>],
-    v: usize,
-    e: u32,
-) -> bool {
+fn enter(road: &Road, vs: &mut VehicleStore, lanes: &mut LaneQueues, v: usize, e: u32) -> bool {
     let net = road.net;
     let ed = &net.edges[e as usize];
     for pass in [true, false] {
@@ -130,7 +125,7 @@ fn enter(
             vs.pos[v] = p;
             vs.speed[v] = 0.0;
             vs.acc[v] = 0.0;
-            road::insert_sorted(&mut lanes[lane as usize], &vs.pos, v as u32);
+            lanes.insert_sorted(lane as usize, &vs.pos, v as u32);
             return true;
         }
     }

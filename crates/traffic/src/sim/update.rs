@@ -3,10 +3,8 @@
 //! release of junction reservations whose vehicle has left the conflict area, and the
 //! step's statistics. Owns nothing.
 
-use std::collections::VecDeque;
-
 use super::right_of_way::JunctionState;
-use super::road::Road;
+use super::road::{LaneQueues, Road};
 use crate::records::{HALTING_SPEED, StepStats};
 use crate::vehicles::{NONE, VehicleStore};
 
@@ -15,7 +13,7 @@ use crate::vehicles::{NONE, VehicleStore};
 pub(crate) fn run(
     road: &Road,
     v: &mut VehicleStore,
-    lanes: &[VecDeque<u32>],
+    lanes: &LaneQueues,
     jn: &mut JunctionState,
     stats: &mut StepStats,
 ) {
@@ -34,7 +32,8 @@ pub(crate) fn run(
             &mut v.stops[..n],
             &mut v.emergencies[..n],
         );
-        for (q, lane) in lanes.iter().zip(&road.net.lanes) {
+        for (l, q) in lanes.occupied() {
+            let lane = &road.net.lanes[l];
             running += q.len();
             for &w in q {
                 let w = w as usize;
@@ -64,7 +63,7 @@ pub(crate) fn run(
     }
     // Release reservations whose vehicle has left the conflict area.
     let net = road.net;
-    for q in &lanes[..net.road_lanes as usize] {
+    for (_, q) in lanes.occupied_below(net.road_lanes as usize) {
         for &w in q {
             let w = w as usize;
             let c = v.res[w];
@@ -84,7 +83,7 @@ pub(crate) fn run(
         }
     }
     // Release the reservations held by backs that have left their junction.
-    for q in lanes {
+    for (_, q) in lanes.occupied() {
         for &w in q {
             let w = w as usize;
             let c = v.res_tail[w];
