@@ -170,6 +170,19 @@ impl Client {
         self.close_detail = Some(f);
     }
 
+    /// Changes the timeout of every later read and write.
+    pub fn set_timeout(&mut self, timeout: Duration) -> Result<()> {
+        let timeout = timeout.max(Duration::from_millis(1));
+        let io = |source| TraciError::Io {
+            command: "set_timeout".into(),
+            source,
+        };
+        self.stream.set_read_timeout(Some(timeout)).map_err(io)?;
+        self.stream.set_write_timeout(Some(timeout)).map_err(io)?;
+        self.timeout = timeout;
+        Ok(())
+    }
+
     /// The socket timeout.
     pub fn timeout(&self) -> Duration {
         self.timeout

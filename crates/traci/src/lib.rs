@@ -1,5 +1,5 @@
 //! pherl-traci: SUMO in the loop. A TraCI client ([`client`], over the byte encoding of
-//! [`wire`]).
+//! [`wire`]) and the SUMO process that serves it ([`process`]).
 //!
 //! It does not export scenarios (that is `pherl-sumo`'s [`pherl_sumo::export`]) and holds
 //! no environment: it speaks to SUMO, starts it and stops it.
@@ -15,13 +15,31 @@
 //! with tests, nothing new to build): every read and write has a timeout, every error
 //! names its command, and the byte encoding is tested against bytes derived by hand from
 //! the protocol (SUMO's Python `traci` package is the reference).
+//!
+//! # Example
+//!
+//! ```no_run
+//! use pherl_traci::{Sumo, SumoOptions};
+//! let mut sumo = Sumo::start(&SumoOptions::new("run/highway.sumocfg"))?;
+//! sumo.subscribe_departed_arrived()?;
+//! while sumo.min_expected()? > 0 {
+//!     for s in sumo.simulation_step(0.0)? {
+//!         // departed and arrived vehicles, subscribed vehicles' states
+//!         let _ = s;
+//!     }
+//! }
+//! sumo.close()?;
+//! # Ok::<(), pherl_traci::TraciError>(())
+//! ```
 
 #![warn(missing_docs)]
 
 pub mod client;
 pub mod error;
+pub mod process;
 pub mod wire;
 
 pub use client::{Client, MIN_API_VERSION, VehicleState};
 pub use error::{Result, TraciError};
+pub use process::{Sumo, SumoOptions};
 pub use wire::{Subscription, Value};
