@@ -6,6 +6,7 @@
 
 mod common;
 
+mod episode;
 mod failures;
 #[cfg(target_os = "linux")]
 mod teardown;

@@ -1,0 +1,202 @@
+//! A pherl scenario exported and stepped in SUMO over TraCI: vehicles depart and arrive
+//! as the demand says, subscriptions report them, and commands (changeLane, slowDown,
+//! setSpeed, the modes) take effect.
+
+use crate::common::*;
+
+use std::collections::BTreeSet;
+
+use pherl_traci::wire::id;
+use pherl_traci::{Sumo, VehicleState};
+
+#[test]
+fn an_exported_highway_departs_and_arrives_every_vehicle() {
+    let dir = scratch("episode");
+    let (ep, opts) = exported(&highway(2, 12), 3, &dir);
+    let mut sumo = Sumo::start(&opts).unwrap();
+    assert!(
+        sumo.version().contains("1.28") || sumo.version().contains("1_28"),
+        "{}",
+        sumo.version()
+    );
+    sumo.subscribe_departed_arrived().unwrap();
+    let want: BTreeSet<String> = (0..ep.demand.departures.len())
+        .map(|i| i.to_string())
+        .collect();
+    assert_eq!(want.len(), 12);
+    let (mut departed, mut arrived) = (BTreeSet::new(), BTreeSet::new());
+    let mut steps = 0u64;
+    let mut states = 0usize;
+    while sumo.min_expected().unwrap() > 0 && steps < ep.max_steps {
+        let subs = sumo.simulation_step(0.0).unwrap();
+        steps += 1;
+        for s in &subs {
+            if s.response == 0xeb {
+                for (var, set) in [
+                    (id::VAR_DEPARTED_VEHICLES_IDS, &mut departed),
+                    (id::VAR_ARRIVED_VEHICLES_IDS, &mut arrived),
+                ] {
+                    match s.get(var) {
+                        Some(pherl_traci::Value::StrList(l)) => set.extend(l.iter().cloned()),
+                        other => panic!("simulation variable 0x{var:02x}: {other:?}"),
+                    }
+                }
+            } else {
+                let st = VehicleState::from_subscription(s).unwrap();
+                assert!(st.speed >= 0.0 && st.speed <= 20.0 + 1e-9, "{st:?}");
+                assert!(st.lane_id.starts_with(&st.road_id), "{st:?}");
+                states += 1;
+            }
+        }
+        // Subscribe every vehicle that entered (this step's departed list: same as the
+        // polled one).
+        let now = sumo.departed().unwrap();
+        for v in &now {
+            let st = sumo.subscribe_vehicle_state(v, 100.0).unwrap();
+            assert!((0..2).contains(&st.lane_index), "{st:?}");
+        }
+        let t = sumo.time().unwrap();
+        assert!(
+            (t - steps as f64 * ep.config.step_length).abs() < 1e-9,
+            "time {t} after {steps} steps"
+        );
+    }
+    assert_eq!(departed, want, "departed");
+    assert_eq!(arrived, want, "arrived");
+    assert!(
+        states > 12,
+        "vehicle subscriptions reported {states} states"
+    );
+    assert!(sumo.vehicle_ids().unwrap().is_empty());
+    // 1000 m at ≤ 20 m/s: at least 50 s; all in well under the limit.
+    assert!((50..600).contains(&steps), "{steps} steps");
+    let status = sumo.close().unwrap();
+    assert!(status.success(), "{status}");
+    // close let SUMO write its outputs.
+    let trips = std::fs::read_to_string(dir.join("highway.tripinfo.xml")).unwrap();
+    assert_eq!(trips.matches("<tripinfo ").count(), 12);
+}
+
+/// Steps until vehicle `v` is in the network; returns its state.
+fn run_until_in(sumo: &mut Sumo, v: &str) -> VehicleState {
+    for _ in 0..100 {
+        sumo.simulation_step(0.0).unwrap();
+        if sumo.vehicle_ids().unwrap().iter().any(|x| x == v) {
+            return sumo.subscribe_vehicle_state(v, 100.0).unwrap();
+        }
+    }
+    panic!("vehicle {v} never departed");
+}
+
+fn state_of(subs: &[pherl_traci::Subscription], v: &str) -> VehicleState {
+    let s = subs
+        .iter()
+        .find(|s| s.object == v)
+        .expect("subscribed vehicle");
+    VehicleState::from_subscription(s).unwrap()
+}
+
+#[test]
+fn change_lane_and_slow_down_take_effect() {
+    let dir = scratch("commands");
+    let (_, opts) = exported(&highway(3, 6), 1, &dir);
+    let mut sumo = Sumo::start(&opts).unwrap();
+    let st = run_until_in(&mut sumo, "0");
+    // Only commanded lane changes from now on.
+    sumo.set_lane_change_mode("0", 0).unwrap();
+    let target = if st.lane_index == 2 { 0 } else { 2 };
+    sumo.change_lane("0", target as u8, 100.0).unwrap();
+    let mut lanes = Vec::new();
+    let mut last = st.clone();
+    for _ in 0..6 {
+        let subs = sumo.simulation_step(0.0).unwrap();
+        last = state_of(&subs, "0");
+        lanes.push(last.lane_index);
+    }
+    assert_eq!(
+        last.lane_index, target,
+        "lanes after changeLane({target}): {lanes:?} from {}",
+        st.lane_index
+    );
+    assert!(last.lane_id.ends_with(&format!("_{target}")), "{last:?}");
+
+    // slowDown to 14 m/s over 3 s (2 m/s², within decel): 18, 16, 14; then held at 5
+    // by setSpeed (at most decel 4 m/s² per step down: 10, 6, 5, 5).
+    let v0 = last.speed;
+    assert!((v0 - 20.0).abs() < 1e-6, "{last:?}");
+    sumo.slow_down("0", 14.0, 3.0).unwrap();
+    let mut speeds = Vec::new();
+    for _ in 0..3 {
+        speeds.push(state_of(&sumo.simulation_step(0.0).unwrap(), "0").speed);
+    }
+    for (s, want) in speeds.iter().zip([18.0, 16.0, 14.0]) {
+        assert!(
+            (s - want).abs() < 0.05,
+            "slowDown(14, 3 s) from {v0}: {speeds:?}"
+        );
+    }
+    sumo.set_speed("0", 5.0).unwrap();
+    for _ in 0..3 {
+        sumo.simulation_step(0.0).unwrap();
+    }
+    for _ in 0..3 {
+        let s = state_of(&sumo.simulation_step(0.0).unwrap(), "0").speed;
+        assert!((s - 5.0).abs() < 1e-6, "setSpeed(5): {s}");
+    }
+    // Speed mode 0 (no checks) then back to the default, and control back to SUMO:
+    // it speeds up again.
+    sumo.set_speed_mode("0", 0).unwrap();
+    sumo.set_speed_mode("0", 31).unwrap();
+    sumo.set_speed("0", -1.0).unwrap();
+    let s = state_of(&sumo.simulation_step(0.0).unwrap(), "0").speed;
+    assert!(s > 5.0 + 1.0, "after setSpeed(-1): {s}");
+    assert_eq!(sumo.lane_index("0").unwrap(), target);
+    assert!((sumo.speed("0").unwrap() - s).abs() < 1e-9);
+    // No traffic lights on the highway.
+    assert!(sumo.traffic_light_ids().unwrap().is_empty());
+}
+
+#[test]
+fn traffic_light_state_and_phase_get_and_set() {
+    // The single intersection, its junction built as a traffic light by netconvert.
+    let dir = scratch("tls");
+    let p =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs/intersection.yaml");
+    let cfg = pherl_env::ScenarioConfig::from_run_config_file(&p).unwrap();
+    let ep = pherl_sumo::Episode::from_scenario(&cfg, 0).unwrap();
+    let files = pherl_sumo::export::export(&ep, &dir, "x").unwrap();
+    let node = ep
+        .network
+        .nodes()
+        .iter()
+        .find(|n| !n.connections.is_empty())
+        .unwrap()
+        .name
+        .clone();
+    let netconvert = pherl_sumo::tools::find("netconvert", None).unwrap();
+    let mut args = files.netconvert_args();
+    args.extend(["--tls.set".to_string(), node.clone()]);
+    let args: Vec<&str> = args.iter().map(String::as_str).collect();
+    pherl_sumo::tools::run(&netconvert, &args, &dir).unwrap();
+    let mut opts = pherl_traci::SumoOptions::new(files.path("sumocfg"));
+    opts.timeout = std::time::Duration::from_secs(20);
+    let mut sumo = Sumo::start(&opts).unwrap();
+    assert_eq!(sumo.traffic_light_ids().unwrap(), vec![node.clone()]);
+    let state = sumo.tl_state(&node).unwrap();
+    assert!(
+        !state.is_empty() && state.chars().all(|c| "rRyYgGsuoO".contains(c)),
+        "{state}"
+    );
+    assert_eq!(sumo.tl_phase(&node).unwrap(), 0);
+    sumo.set_tl_phase(&node, 2).unwrap();
+    sumo.simulation_step(0.0).unwrap();
+    assert_eq!(sumo.tl_phase(&node).unwrap(), 2);
+    let red = "r".repeat(state.len());
+    sumo.set_tl_state(&node, &red).unwrap();
+    sumo.simulation_step(0.0).unwrap();
+    assert_eq!(sumo.tl_state(&node).unwrap(), red);
+    // A phase that does not exist: SUMO refuses, the error names the command.
+    let e = sumo.set_tl_phase(&node, 99).unwrap_err();
+    assert!(matches!(e, pherl_traci::TraciError::Refused { .. }), "{e}");
+    assert!(e.to_string().contains("trafficlight.setPhase"), "{e}");
+}
