@@ -1,5 +1,7 @@
 //! pherl-traci: SUMO in the loop. A TraCI client ([`client`], over the byte encoding of
-//! [`wire`]) and the SUMO process that serves it ([`process`]).
+//! [`wire`]), the SUMO process that serves it ([`process`]), and an exported pherl
+//! episode stepped through it under SUMO's own models with every vehicle's state
+//! mirrored each step ([`episode`]).
 //!
 //! It does not export scenarios (that is `pherl-sumo`'s [`pherl_sumo::export`]) and holds
 //! no environment: it speaks to SUMO, starts it and stops it.
@@ -35,6 +37,7 @@
 #![warn(missing_docs)]
 
 pub mod client;
+pub mod episode;
 pub mod error;
 pub mod process;
 pub mod wire;

@@ -31,6 +31,11 @@ pub fn scratch(name: &str) -> PathBuf {
 
 /// The repository's highway config with `lanes`, `vehicles`, σ = 0 and no blockage.
 pub fn highway(lanes: u32, vehicles: u32) -> ScenarioConfig {
+    highway_with(lanes, vehicles, 0)
+}
+
+/// The same with `blockages` blockages.
+pub fn highway_with(lanes: u32, vehicles: u32, blockages: u32) -> ScenarioConfig {
     let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs/highway.yaml");
     let mut c = ScenarioConfig::from_run_config_file(&p).unwrap();
     if let ScenarioConfig::Highway(h) = &mut c {
@@ -38,7 +43,7 @@ pub fn highway(lanes: u32, vehicles: u32) -> ScenarioConfig {
         h.demand.vehicles = vehicles;
         h.max_agents = h.max_agents.max(vehicles);
         h.vehicle.sigma = 0.0;
-        h.blockage.count = 0;
+        h.blockage.count = blockages;
     }
     c.validate().unwrap();
     c

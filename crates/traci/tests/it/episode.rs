@@ -200,3 +200,58 @@ fn traffic_light_state_and_phase_get_and_set() {
     assert!(matches!(e, pherl_traci::TraciError::Refused { .. }), "{e}");
     assert!(e.to_string().contains("trafficlight.setPhase"), "{e}");
 }
+
+/// The trips pherl computes from the states it mirrors each step are SUMO's own: the
+/// tripinfo and lane-change outputs SUMO writes in the same run.
+fn check_mirror(case: &str, cfg: &pherl_env::ScenarioConfig, seed: u64) {
+    let dir = scratch(&format!("mirror-{case}"));
+    let ep = pherl_sumo::Episode::from_scenario(cfg, seed).unwrap();
+    let run = pherl_traci::episode::run_builtin(&ep, &dir, &Default::default()).unwrap();
+    let text = std::fs::read_to_string(dir.join(format!("{}.tripinfo.xml", ep.name))).unwrap();
+    let sumo = pherl_sumo::tripinfo::read("tripinfo", &text).unwrap();
+    assert_eq!(run.trips.len(), ep.demand.departures.len(), "{case}");
+    assert_eq!(sumo.len(), run.trips.len(), "{case}");
+    let by_id: std::collections::BTreeMap<_, _> = sumo.iter().map(|t| (t.id.as_str(), t)).collect();
+    let mut waits = 0.0;
+    for t in &run.trips {
+        let s = by_id[t.id.as_str()];
+        assert!(
+            (t.depart - s.depart).abs() < 1e-9,
+            "{case} {}: depart {} vs {}",
+            t.id,
+            t.depart,
+            s.depart
+        );
+        assert_eq!(t.arrival, s.arrival, "{case} {}: arrival", t.id);
+        assert!(
+            (t.waiting_time - s.waiting_time).abs() < 1e-9,
+            "{case} {}: waiting {} vs {}",
+            t.id,
+            t.waiting_time,
+            s.waiting_time
+        );
+        assert_eq!(t.stops, s.waiting_count, "{case} {}: stops", t.id);
+        waits += t.waiting_time;
+    }
+    let lc = std::fs::read_to_string(dir.join(format!("{}.lanechange.xml", ep.name))).unwrap();
+    let sumo_changes = pherl_sumo::tripinfo::count_lane_changes("lanechange", &lc).unwrap();
+    let changes: u64 = run.trips.iter().map(|t| u64::from(t.lane_changes)).sum();
+    assert_eq!(changes, sumo_changes, "{case}: lane changes");
+    assert!(
+        run.vehicle_steps > run.trips.len() as u64 * 40,
+        "{case}: {}",
+        run.vehicle_steps
+    );
+    eprintln!(
+        "{case}: {} trips, {changes} lane changes, {waits} s waiting, {} steps",
+        run.trips.len(),
+        run.steps
+    );
+}
+
+#[test]
+fn mirrored_trips_are_sumos_own() {
+    // Free flow, and a blockage that makes vehicles change lanes and queue.
+    check_mirror("free", &highway(2, 20), 0);
+    check_mirror("blocked", &highway_with(3, 60, 1), 2);
+}
