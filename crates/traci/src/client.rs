@@ -286,18 +286,19 @@ impl Client {
         self.buf = buf;
     }
 
-    /// A get: variable `var` of `object` in domain `cmd` (`CMD_GET_*`), with parameters.
-    pub fn get(
+    /// A get whose value `read` reads (see [`Reader::get_response_with`]).
+    pub fn get_with<T>(
         &mut self,
         name: &str,
         cmd: u8,
         var: u8,
         object: &str,
         params: &[Value],
-    ) -> Result<Value> {
+        read: impl FnOnce(&mut Reader<'_>) -> Result<T>,
+    ) -> Result<T> {
         let (reply, pos) = self.call(name, cmd, &wire::var_content(var, object, params))?;
         let mut r = Reader::new(&reply[pos..], name);
-        let v = r.get_response(cmd, var, object);
+        let v = r.get_response_with(cmd, var, object, read);
         let left = r.remaining();
         self.recycle(reply);
         let v = v?;
@@ -308,6 +309,18 @@ impl Client {
             });
         }
         Ok(v)
+    }
+
+    /// A get: variable `var` of `object` in domain `cmd` (`CMD_GET_*`), with parameters.
+    pub fn get(
+        &mut self,
+        name: &str,
+        cmd: u8,
+        var: u8,
+        object: &str,
+        params: &[Value],
+    ) -> Result<Value> {
+        self.get_with(name, cmd, var, object, params, |r| r.value())
     }
 
     /// A set: variable `var` of `object` in domain `cmd` (`CMD_SET_*`) to `value`.
@@ -550,6 +563,21 @@ impl Client {
             id::CMD_GET_VEHICLE_VARIABLE,
             id::VAR_SPEED,
             veh,
+        )
+    }
+
+    /// `vehicle.getNeighbors`: the neighbours relevant to a lane change, with their
+    /// longitudinal gaps (m; negative when overlapping). `mode` is SUMO's bit set: bit 0
+    /// right (1) or left (0), bit 1 leaders (1) or followers (0), bit 2 only those that
+    /// block a change. At most one per side without the sublane model.
+    pub fn neighbors(&mut self, veh: &str, mode: u8) -> Result<Vec<(String, f64)>> {
+        self.get_with(
+            "vehicle.getNeighbors",
+            id::CMD_GET_VEHICLE_VARIABLE,
+            id::VAR_NEIGHBORS,
+            veh,
+            &[Value::UByte(mode)],
+            |r| r.neighbors(),
         )
     }
 

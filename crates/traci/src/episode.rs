@@ -13,6 +13,10 @@
 //! - lane changes: a new lane index on the same edge (a change in the very step that
 //!   also crosses onto the next piece of an edge split at a blockage is not seen).
 //!
+//! The client decides the end: under TraCI, SUMO 1.28 steps on past the config's `end`
+//! time (checked), so the run stops when every vehicle arrived or at the episode's
+//! `max_steps`.
+//!
 //! This is the data path a SUMO backend of the env reads (the state of every vehicle each
 //! step); the tests check it against SUMO's own tripinfo and lane-change outputs of the
 //! same run. It does not drive the vehicles: no command is sent.

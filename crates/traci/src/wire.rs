@@ -58,6 +58,7 @@ pub mod id {
     pub const VAR_LANE_INDEX: u8 = 0x52;
     pub const VAR_LANEPOSITION: u8 = 0x56;
     pub const VAR_LEADER: u8 = 0x68;
+    pub const VAR_NEIGHBORS: u8 = 0xbf;
     pub const VAR_SPEEDSETMODE: u8 = 0xb3;
     pub const VAR_LANECHANGE_MODE: u8 = 0xb6;
     pub const CMD_CHANGELANE: u8 = 0x13;
@@ -451,6 +452,18 @@ impl<'a> Reader<'a> {
 
     /// The response of a get (`cmd` + 0x10) for `var` of `object`: the value.
     pub fn get_response(&mut self, cmd: u8, var: u8, object: &str) -> Result<Value> {
+        self.get_response_with(cmd, var, object, Reader::value)
+    }
+
+    /// The same, the value read by `read` (for the few variables whose encoding is not a
+    /// plain typed value, such as `VAR_NEIGHBORS`).
+    pub fn get_response_with<T>(
+        &mut self,
+        cmd: u8,
+        var: u8,
+        object: &str,
+        read: impl FnOnce(&mut Self) -> Result<T>,
+    ) -> Result<T> {
         let len = self.command_length()?;
         let start = self.pos;
         let resp = self.u8()?;
@@ -461,7 +474,7 @@ impl<'a> Reader<'a> {
                 "answer 0x{resp:02x}/0x{v:02x}/`{obj}` for 0x{cmd:02x}/0x{var:02x}/`{object}`"
             )));
         }
-        let value = self.value()?;
+        let value = read(self)?;
         if self.pos - start != len {
             return Err(self.error(format!(
                 "response of {} bytes, its length says {len}",
@@ -469,6 +482,22 @@ impl<'a> Reader<'a> {
             )));
         }
         Ok(value)
+    }
+
+    /// `VAR_NEIGHBORS`' value: `TYPE_COMPOUND`, an `i32` count, then per neighbour an
+    /// untyped string (its id) and an untyped double (the gap), as SUMO's `traci`
+    /// package reads it (`_readNeighbors`).
+    pub fn neighbors(&mut self) -> Result<Vec<(String, f64)>> {
+        let t = self.u8()?;
+        if t != id::TYPE_COMPOUND {
+            return Err(self.error(format!("neighbours of type 0x{t:02x}, not a compound")));
+        }
+        let n = self.count()?;
+        let mut out = Vec::with_capacity(n.min(self.remaining() / 12));
+        for _ in 0..n {
+            out.push((self.string()?, self.f64()?));
+        }
+        Ok(out)
     }
 
     /// One variable-subscription result (after a step, or right after subscribing).
@@ -653,6 +682,25 @@ mod tests {
             .get_response(0xa4, 0x40, "v")
             .unwrap_err();
         assert!(e.to_string().contains("getSpeed"), "{e}");
+    }
+
+    #[test]
+    fn neighbours_are_an_untyped_list() {
+        // 0xb4, 0xbf, "v", compound, i32 2: "a" 4.0 (0x4010...), "b" -1.0 (0xbff0...)
+        let mut b: Vec<u8> = vec![0, 0xb4, 0xbf, 0, 0, 0, 1, b'v', 0x0f, 0, 0, 0, 2];
+        b.extend_from_slice(&[0, 0, 0, 1, b'a', 0x40, 0x10, 0, 0, 0, 0, 0, 0]);
+        b.extend_from_slice(&[0, 0, 0, 1, b'b', 0xbf, 0xf0, 0, 0, 0, 0, 0, 0]);
+        b[0] = b.len() as u8;
+        let n = Reader::new(&b, "getNeighbors")
+            .get_response_with(0xa4, 0xbf, "v", Reader::neighbors)
+            .unwrap();
+        assert_eq!(n, vec![("a".to_string(), 4.0), ("b".to_string(), -1.0)]);
+        // Read as a plain typed compound it is not one: an error, no panic.
+        assert!(
+            Reader::new(&b, "getNeighbors")
+                .get_response(0xa4, 0xbf, "v")
+                .is_err()
+        );
     }
 
     #[test]

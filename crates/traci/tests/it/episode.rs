@@ -255,3 +255,71 @@ fn mirrored_trips_are_sumos_own() {
     check_mirror("free", &highway(2, 20), 0);
     check_mirror("blocked", &highway_with(3, 60, 1), 2);
 }
+
+#[test]
+fn neighbours_are_the_vehicles_beside() {
+    // Round-robin departures: vehicles 0, 1, 2 enter lanes 0, 1, 2 side by side.
+    let dir = scratch("neighbours");
+    let (ep, opts) = exported(&highway(3, 6), 0, &dir);
+    let lanes: Vec<u32> = ep
+        .demand
+        .departures
+        .iter()
+        .take(3)
+        .map(|d| d.lane)
+        .collect();
+    let mut sumo = Sumo::start(&opts).unwrap();
+    let st = run_until_in(&mut sumo, "1");
+    sumo.simulation_step(0.0).unwrap();
+    let mut beside = BTreeSet::new();
+    let mut right = BTreeSet::new();
+    for mode in 0..4u8 {
+        for (v, gap) in sumo.neighbors("1", mode).unwrap() {
+            assert!(gap.is_finite(), "{v} {gap}");
+            beside.insert(v.clone());
+            if mode & 1 == 1 {
+                right.insert(v);
+            }
+        }
+    }
+    let lane_of = |v: usize| lanes[v] as i32;
+    assert_eq!(st.lane_index, lane_of(1), "{st:?} {lanes:?}");
+    let want: BTreeSet<String> = [0usize, 2]
+        .into_iter()
+        .filter(|&v| (lane_of(v) - lane_of(1)).abs() == 1)
+        .map(|v| v.to_string())
+        .collect();
+    assert!(!want.is_empty(), "{lanes:?}");
+    assert!(
+        want.is_subset(&beside),
+        "neighbours of 1 on lane {}: {beside:?}, lanes {lanes:?}",
+        lane_of(1)
+    );
+    for v in &right {
+        let i: usize = v.parse().unwrap();
+        assert!(
+            lane_of(i) < lane_of(1),
+            "{v} is on the right of 1: {lanes:?}"
+        );
+    }
+    // An unknown vehicle: refused, naming the command.
+    let e = sumo.neighbors("nobody", 0).unwrap_err();
+    assert!(e.to_string().contains("vehicle.getNeighbors"), "{e}");
+}
+
+#[test]
+fn two_sumos_run_side_by_side() {
+    // One SUMO per worker: separate ports, processes and runs.
+    let dir = scratch("two");
+    let (_, opts) = exported(&highway(2, 4), 0, &dir);
+    let mut a = Sumo::start(&opts).unwrap();
+    let mut b = Sumo::start(&opts).unwrap();
+    assert_ne!(a.port(), b.port());
+    assert_ne!(a.pid(), b.pid());
+    for _ in 0..3 {
+        a.simulation_step(0.0).unwrap();
+    }
+    b.simulation_step(0.0).unwrap();
+    assert_eq!(a.time().unwrap(), 3.0);
+    assert_eq!(b.time().unwrap(), 1.0);
+}
