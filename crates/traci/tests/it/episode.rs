@@ -55,6 +55,11 @@ fn an_exported_highway_departs_and_arrives_every_vehicle() {
             let st = sumo.subscribe_vehicle_state(v, 100.0).unwrap();
             assert!((0..2).contains(&st.lane_index), "{st:?}");
         }
+        // Insertion state: vehicles due but not yet in, and all still expected.
+        let pending = sumo.pending().unwrap();
+        assert!(pending.iter().all(|v| want.contains(v)), "{pending:?}");
+        let running = sumo.vehicle_ids().unwrap().len();
+        assert!(sumo.min_expected().unwrap() as usize >= running + pending.len());
         let t = sumo.time().unwrap();
         assert!(
             (t - steps as f64 * ep.config.step_length).abs() < 1e-9,
