@@ -26,8 +26,19 @@
 //!   speed (the slowest) from the internal lane(s) of `via` (followed through internal
 //!   junctions), its `state`
 //!   (`M m = s w Z`, or a light's link with `tl` and `linkIndex`).
-//! - `<tlLogic type="static">` with its `<phase duration state>` children and `offset`;
-//!   `actuated`, `delay_based` and `NEMA` programs and phases with `next` are refused.
+//! - `<tlLogic>` with its `<phase duration state>` children and `offset`, of type
+//!   `static`, `actuated` (phases' `minDur`/`maxDur`; `<param>`s `max-gap`,
+//!   `passing-time`, `detector-gap`, `jam-threshold`, `detector-length`, their per-lane
+//!   forms `KEY:LANE`, and `LANE`=`NO_DETECTOR`) or `delay_based` (`detectorRange`,
+//!   `minTimeloss`, `extendMaxDur`): pherl places the detectors where SUMO does and
+//!   decides as SUMO's controllers (`pherl_traffic::signals::actuated`,
+//!   `pherl_traffic::signals::delay_based`). `show-detectors`, `freq`,
+//!   `inactive-threshold` (read only with `next`) change nothing; `file` (detector
+//!   output) is not written, with a warning; a key SUMO does not read is ignored with a
+//!   warning. Refused, naming the element and line: `NEMA` programs, phases with `next`,
+//!   `earliestEnd`/`latestEnd`, `earlyTarget`/`finalTarget`, `<condition>`,
+//!   `<assignment>`, `<function>`, non-numeric `minDur`/`maxDur`, `linkMinDur:`/
+//!   `linkMaxDur:` and `vTypes` params, custom detectors (`LANE`=detector id).
 //! - `<location netOffset>` is undone (node coordinates come back as netconvert was
 //!   given them); `<type>`, `<roundabout>`, `<param>` carry nothing pherl uses and are
 //!   skipped.
@@ -37,8 +48,8 @@
 use std::collections::HashMap;
 
 use pherl_traffic::{
-    ConnectionDesc, EdgeDesc, LinkState, Network, NetworkDesc, NodeDesc, PhaseDesc, RightOfWay,
-    SignalLink, TrafficLightDesc,
+    ConnectionDesc, EdgeDesc, LinkState, Network, NetworkDesc, NodeDesc, PhaseDesc, ProgramKind,
+    RightOfWay, SignalLink, SignalParams, TrafficLightDesc,
 };
 
 use crate::error::Result;
@@ -95,6 +106,7 @@ pub fn import_net(name: &str, text: &str) -> Result<Imported> {
     let mut skipped_edges: HashMap<String, &'static str> = HashMap::new();
     let mut pedestrian_edges = 0usize;
     let mut offset = (0.0, 0.0);
+    let mut tl_lane_params: Vec<(String, Vec<LaneParam>)> = Vec::new();
     for el in root.children() {
         match el.tag() {
             "location" => {
@@ -111,7 +123,9 @@ pub fn import_net(name: &str, text: &str) -> Result<Imported> {
             "type" | "roundabout" | "param" => {}
             "tlLogic" => {
                 // SUMO runs the program loaded last of a light's programs.
-                let tl = read_tl_logic(&el, &mut warnings)?;
+                let (tl, lp) = read_tl_logic(&el, &mut warnings)?;
+                tl_lane_params.retain(|(t, _)| *t != tl.id);
+                tl_lane_params.push((tl.id.clone(), lp));
                 if let Some(old) = desc.traffic_lights.iter_mut().find(|t| t.id == tl.id) {
                     warnings.push(format!(
                         "tlLogic `{}` (line {}): a later program replaces the earlier one, as in SUMO",
@@ -264,6 +278,11 @@ pub fn import_net(name: &str, text: &str) -> Result<Imported> {
                     "element <{other}> is not part of what pherl imports"
                 )));
             }
+        }
+    }
+    for (id, lp) in tl_lane_params {
+        if let Some(tl) = desc.traffic_lights.iter_mut().find(|t| t.id == id) {
+            resolve_lane_params(name, tl, lp, &edges, &mut warnings)?;
         }
     }
     if pedestrian_edges > 0 {
@@ -524,23 +543,36 @@ fn apply_requests(
     Ok(())
 }
 
-fn read_tl_logic(el: &El, warnings: &mut Vec<String>) -> Result<TrafficLightDesc> {
+/// A `<param>` of a tlLogic that may name a lane: `(key, value, line)`; resolved once
+/// the edges are known ([`resolve_lane_params`]).
+type LaneParam = (String, String, u32);
+
+/// Reads a `<tlLogic>`: static, actuated or delay_based, with SUMO's parameters
+/// (`<param>`); what pherl does not model is refused with the element and its line.
+fn read_tl_logic(
+    el: &El,
+    warnings: &mut Vec<String>,
+) -> Result<(TrafficLightDesc, Vec<LaneParam>)> {
     let id = el.req("id")?.to_string();
-    match el.opt("type").unwrap_or("static") {
-        "static" => {}
-        t @ ("actuated" | "delay_based") => {
-            return Err(el.unsupported(format!(
-                "type=\"{t}\": pherl runs static programs only so far (give the program as type=\"static\", or convert it with netconvert --tls.default-type static)"
-            )));
+    let kind = match el.opt("type").unwrap_or("static") {
+        "static" => ProgramKind::Static,
+        "actuated" => ProgramKind::Actuated,
+        "delay_based" => ProgramKind::DelayBased,
+        "NEMA" => {
+            return Err(el.unsupported(
+                "type=\"NEMA\": NEMA dual-ring controllers are not modelled by pherl (static, actuated and delay_based programs are)",
+            ));
         }
         t => {
             return Err(el.unsupported(format!(
-                "type=\"{t}\" is not modelled by pherl (static programs only)"
+                "type=\"{t}\" is not modelled by pherl (static, actuated and delay_based programs are)"
             )));
         }
-    }
+    };
     let offset = el.opt_f64("offset")?.unwrap_or(0.0);
     let mut phases = Vec::new();
+    let mut params = SignalParams::default();
+    let mut lane_params = Vec::new();
     for p in el.children() {
         match p.tag() {
             "phase" => {
@@ -548,6 +580,20 @@ fn read_tl_logic(el: &El, warnings: &mut Vec<String>) -> Result<TrafficLightDesc
                     return Err(
                         p.unsupported("`next`: pherl runs the phases in their order, cyclically")
                     );
+                }
+                for a in ["earliestEnd", "latestEnd"] {
+                    if p.opt(a).is_some() {
+                        return Err(p.unsupported(format!(
+                            "`{a}`: coordinated phase ends are not modelled by pherl"
+                        )));
+                    }
+                }
+                for a in ["earlyTarget", "finalTarget"] {
+                    if p.opt(a).is_some() {
+                        return Err(p.unsupported(format!(
+                            "`{a}`: custom switching rules are not modelled by pherl"
+                        )));
+                    }
                 }
                 let duration = p.req_f64("duration")?;
                 if !(duration.is_finite() && duration > 0.0) {
@@ -562,9 +608,60 @@ fn read_tl_logic(el: &El, warnings: &mut Vec<String>) -> Result<TrafficLightDesc
                         "state=\"{state}\": '{c}' is not a signal state (allowed: G g y Y r R u s o O)"
                     )));
                 }
-                phases.push(PhaseDesc { duration, state });
+                // SUMO reads minDur/maxDur only for actuated and delay-based programs.
+                let (mut min_dur, mut max_dur) = (None, None);
+                if kind != ProgramKind::Static {
+                    for (a, slot) in [("minDur", &mut min_dur), ("maxDur", &mut max_dur)] {
+                        if let Some(v) = p.opt(a) {
+                            let x: f64 = v.trim().parse().map_err(|_| {
+                                p.unsupported(format!(
+                                    "{a}=\"{v}\": custom expressions (conditions) are not modelled by pherl; give a number of seconds"
+                                ))
+                            })?;
+                            if !(x.is_finite() && x >= 0.0) {
+                                return Err(p.invalid(format!("{a}={v}: must be >= 0 s")));
+                            }
+                            *slot = Some(x);
+                        }
+                    }
+                    if let (Some(lo), Some(hi)) =
+                        (min_dur.or(Some(duration)), max_dur.or(Some(duration)))
+                        && hi < lo
+                    {
+                        return Err(p.invalid(format!(
+                            "maxDur {hi} is below minDur {lo} (each defaults to duration)"
+                        )));
+                    }
+                }
+                phases.push(PhaseDesc {
+                    duration,
+                    state,
+                    min_dur,
+                    max_dur,
+                });
             }
-            "param" => {}
+            "param" => {
+                let key = p.req("key")?;
+                let value = p.req("value")?;
+                if kind == ProgramKind::Static {
+                    continue; // a static program reads none
+                }
+                read_tl_param(
+                    &p,
+                    kind,
+                    key,
+                    value,
+                    &mut params,
+                    &mut lane_params,
+                    &id,
+                    warnings,
+                )?;
+            }
+            t @ ("condition" | "assignment" | "function") => {
+                return Err(p.unsupported(format!(
+                    "<{t}>: custom switching conditions are not modelled by pherl"
+                )));
+            }
             other => {
                 return Err(p.unsupported(format!(
                     "element <{other}> inside a tlLogic is not part of what pherl imports"
@@ -590,7 +687,169 @@ fn read_tl_logic(el: &El, warnings: &mut Vec<String>) -> Result<TrafficLightDesc
             el.opt("programID").unwrap_or_default()
         ));
     }
-    Ok(TrafficLightDesc { id, offset, phases })
+    Ok((
+        TrafficLightDesc {
+            id,
+            offset,
+            phases,
+            kind,
+            params,
+        },
+        lane_params,
+    ))
+}
+
+/// Reads one `<param key value>` of an actuated or delay-based tlLogic into `params`
+/// (SUMO 1.28's keys, `MSActuatedTrafficLightLogic` and `MSDelayBasedTrafficLightLogic`
+/// constructors); keys that may name a lane go to `lane_params`.
+#[allow(clippy::too_many_arguments)]
+fn read_tl_param(
+    p: &El,
+    kind: ProgramKind,
+    key: &str,
+    value: &str,
+    params: &mut SignalParams,
+    lane_params: &mut Vec<LaneParam>,
+    id: &str,
+    warnings: &mut Vec<String>,
+) -> Result<()> {
+    let num = || -> Result<f64> {
+        value
+            .trim()
+            .parse::<f64>()
+            .ok()
+            .filter(|x| x.is_finite())
+            .ok_or_else(|| p.invalid(format!("param `{key}`=\"{value}\" is not a number")))
+    };
+    let actuated = kind == ProgramKind::Actuated;
+    match key {
+        "max-gap" if actuated => params.max_gap = Some(num()?),
+        "passing-time" if actuated => params.passing_time = Some(num()?),
+        "detector-gap" if actuated => params.detector_gap = Some(num()?),
+        "jam-threshold" if actuated => params.jam_threshold = Some(num()?),
+        "detector-length" if actuated => params.detector_length = Some(num()?),
+        "detectorRange" if !actuated => params.detector_range = Some(num()?),
+        "minTimeloss" if !actuated => params.min_time_loss = Some(num()?),
+        "extendMaxDur" if !actuated => {
+            params.extend_max_dur = Some(match value.trim() {
+                "1" | "true" | "True" | "TRUE" | "yes" | "on" => true,
+                "0" | "false" | "False" | "FALSE" | "no" | "off" => false,
+                _ => return Err(p.invalid(format!("param `{key}`=\"{value}\" is not a boolean"))),
+            })
+        }
+        // Without `next` SUMO never reads the inactive threshold; conditions, coordination
+        // and detectors that serve no phase are refused or change nothing here.
+        "inactive-threshold"
+        | "build-all-detectors"
+        | "hide-conditions"
+        | "show-conditions"
+        | "extra-detectors"
+        | "coordinated"
+        | "cycleTime"
+        | "show-detectors"
+        | "freq" => {}
+        "file" => {
+            if value != "NUL" {
+                warnings.push(format!(
+                    "tlLogic `{id}` (line {}): param file=\"{value}\": pherl writes no detector output",
+                    p.line()
+                ));
+            }
+        }
+        "vTypes" => {
+            if !value.trim().is_empty() {
+                return Err(p.unsupported(
+                    "param `vTypes`: detectors of some vehicle types only are not modelled by pherl",
+                ));
+            }
+        }
+        k if k.starts_with("linkMaxDur:") || k.starts_with("linkMinDur:") => {
+            return Err(p.unsupported(format!(
+                "param `{k}`: per-link green times are not modelled by pherl"
+            )));
+        }
+        _ => lane_params.push((key.to_string(), value.to_string(), p.line())),
+    }
+    Ok(())
+}
+
+/// Resolves the lane-naming parameters of `tl` (`max-gap:LANE`, `jam-threshold:LANE`,
+/// `detector-length:LANE`, `LANE` = `NO_DETECTOR`) to pherl's lane names; a custom
+/// detector (`LANE` = a detector id) is refused; another key SUMO ignores, with a warning.
+fn resolve_lane_params(
+    name: &str,
+    tl: &mut TrafficLightDesc,
+    pending: Vec<LaneParam>,
+    edges: &HashMap<String, ReadEdge>,
+    warnings: &mut Vec<String>,
+) -> Result<()> {
+    // SUMO lane id -> pherl's `EDGE_INDEX`, or None for a lane closed to cars.
+    let lane = |sumo_id: &str| -> Option<Option<String>> {
+        let (e, i) = sumo_id.rsplit_once('_')?;
+        let re = edges.get(e)?;
+        let m = *re.lane_map.get(i.parse::<usize>().ok()?)?;
+        Some(m.map(|m| format!("{e}_{m}")))
+    };
+    let err = |line: u32, message: String| crate::SumoError::Unsupported {
+        file: name.into(),
+        line,
+        element: format!("param of tlLogic id=\"{}\"", tl.id),
+        message,
+    };
+    for (key, value, line) in pending {
+        let actuated = tl.kind == ProgramKind::Actuated;
+        let split = ["max-gap:", "jam-threshold:", "detector-length:"]
+            .into_iter()
+            .find_map(|p| key.strip_prefix(p).map(|l| (p, l)));
+        match (split, lane(&key)) {
+            (Some((what, l)), _) if actuated => {
+                let Some(pl) = lane(l) else {
+                    warnings.push(format!(
+                        "tlLogic `{}` (line {line}): param `{key}` names no lane; SUMO ignores it",
+                        tl.id
+                    ));
+                    continue;
+                };
+                let Some(pl) = pl else { continue };
+                let x: f64 = value.trim().parse().ok().filter(|x: &f64| x.is_finite()).ok_or_else(|| {
+                    crate::SumoError::Invalid {
+                        file: name.into(),
+                        line,
+                        element: format!("param of tlLogic id=\"{}\"", tl.id),
+                        message: format!("param `{key}`=\"{value}\" is not a number"),
+                    }
+                })?;
+                let e = tl.params.lanes.entry(pl).or_default();
+                match what {
+                    "max-gap:" => e.max_gap = Some(x),
+                    "jam-threshold:" => e.jam_threshold = Some(x),
+                    _ => e.detector_length = Some(x),
+                }
+            }
+            (_, Some(pl)) => {
+                if actuated && value == "NO_DETECTOR" {
+                    if let Some(pl) = pl {
+                        tl.params.lanes.entry(pl).or_default().no_detector = true;
+                    }
+                } else {
+                    return Err(err(
+                        line,
+                        format!(
+                            "param `{key}`=\"{value}\": custom detectors from additional files are not modelled by pherl (it places {} where SUMO does{})",
+                            if actuated { "induction loops" } else { "lane-area detectors" },
+                            if actuated { "; NO_DETECTOR is honoured" } else { "" }
+                        ),
+                    ));
+                }
+            }
+            _ => warnings.push(format!(
+                "tlLogic `{}` (line {line}): param `{key}` is not one SUMO's {} programs read; ignored as SUMO does",
+                tl.id,
+                if actuated { "actuated" } else { "delay_based" }
+            )),
+        }
+    }
+    Ok(())
 }
 
 /// Whether a lane with these `allow` / `disallow` lists is open to passenger cars.

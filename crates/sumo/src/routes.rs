@@ -314,7 +314,12 @@ impl RouteReader {
                 | "poi" => {}
                 "tlLogic" => {
                     return Err(el.unsupported(
-                        "traffic light programs in additional files are not read by pherl (the network's own programs are used): drop the file or put the program in the .net.xml",
+                        "traffic light programs in additional files are not read by pherl (the network's own static, actuated and delay_based programs are used): drop the file or put the program in the .net.xml",
+                    ));
+                }
+                "WAUT" | "wautSwitch" | "wautJunction" => {
+                    return Err(el.unsupported(
+                        "WAUT switching between traffic-light programs is not modelled by pherl (each light runs the program of its .net.xml)",
                     ));
                 }
                 other => {

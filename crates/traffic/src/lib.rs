@@ -76,7 +76,10 @@ pub use network::{
 };
 pub use records::{PhaseTimes, StepStats, TripRecord};
 pub use routing::{Router, fastest_route};
-pub use signals::{LinkState, PhaseDesc, Program, SignalLink, TrafficLightDesc};
+pub use signals::{
+    Detectors, LaneSignalParams, LinkState, PhaseDesc, Program, ProgramKind, SignalLink,
+    SignalParams, TrafficLightDesc,
+};
 pub use sim::{
     ConflictEvent, DEFAULT_FOE_VISIBILITY, JunctionApproach, JunctionControl, SimConfig,
     Simulation, VehicleId, VehicleView,

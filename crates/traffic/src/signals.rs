@@ -1,13 +1,19 @@
 //! Link states and traffic lights, in SUMO's vocabulary: the state of a link (a
 //! connection through a junction) says whether it has priority, must yield, stop first,
-//! or is closed by a red light ([`LinkState`]); a static traffic-light program
-//! ([`TrafficLightDesc`], SUMO's `<tlLogic type="static">`) cycles through phases, each a
-//! string with one state character per controlled link (`G g y r R u s o O`).
+//! or is closed by a red light ([`LinkState`]); a traffic-light program
+//! ([`TrafficLightDesc`], SUMO's `<tlLogic>`) runs through phases, each a string with
+//! one state character per controlled link (`G g y r R u s o O`). A static program
+//! (`type="static"`) cycles through them by their durations; an actuated one
+//! (`type="actuated"`, [`actuated`]) extends a green phase between its `minDur` and
+//! `maxDur` while the induction loops of its green lanes see vehicles; a delay-based one
+//! (`type="delay_based"`, [`delay_based`]) while vehicles that lost time approach on
+//! them.
 //!
 //! This file owns the descriptions, their validation and the pure evaluation of a
-//! program at a time ([`Program::phase_at`]); the simulation's stage that applies the
-//! states each step is `sim/signals.rs`, and the right-of-way stage reads them
-//! (`sim/right_of_way.rs`).
+//! static program at a time ([`Program::phase_at`]); the controllers of the other two
+//! kinds are pure functions of a read-only view of their detectors (`signals/`); the
+//! simulation's stage that runs the detectors and applies the states each step is
+//! `sim/signals.rs`, and the right-of-way stage reads them (`sim/right_of_way.rs`).
 //!
 //! SUMO's semantics (`MSLink::opened`, `MSVehicle::planMoveInternal`, SUMO 1.28):
 //! - a link with priority (`M`, `G`, `O`) is open whenever the road behind it has room;
@@ -25,9 +31,14 @@
 //! positive `offset` delays every phase by that many seconds, so at time `t` the program
 //! is `(t - offset) mod cycle` seconds into its first phase.
 
+use std::collections::BTreeMap;
+
 use serde::{Deserialize, Serialize};
 
 use crate::error::TrafficError;
+
+pub mod actuated;
+pub mod delay_based;
 
 /// The state of a link: static for links of unsignalized junctions (the net's
 /// `<connection state>`), or the current character of its traffic light's phase.
@@ -102,18 +113,112 @@ pub struct SignalLink {
     pub index: u32,
 }
 
-/// One phase of a static program.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+/// One phase of a program.
+#[derive(Clone, Debug, PartialEq, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct PhaseDesc {
-    /// Duration (s), > 0.
+    /// Duration (s), > 0: a static program's; an actuated or delay-based program uses
+    /// the durations only to find the phase its offset starts it in (as SUMO does).
     pub duration: f64,
     /// One state character per link index (`G g y r R u s o O`).
     pub state: String,
+    /// Shortest duration (s, >= 0) of an actuated or delay-based phase (SUMO's
+    /// `minDur`); none: `duration`. Static programs refuse it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub min_dur: Option<f64>,
+    /// Longest duration (s, >= `min_dur`) of an actuated or delay-based phase (SUMO's
+    /// `maxDur`); none: `duration`. A phase with `min_dur < max_dur` is actuated.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_dur: Option<f64>,
 }
 
-/// A static traffic-light program (SUMO's `<tlLogic type="static">`).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+/// What decides a program's phase changes (SUMO's `<tlLogic type>`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ProgramKind {
+    /// Fixed durations, cyclically (`static`).
+    #[default]
+    Static,
+    /// Gap-based extension by induction loops (`actuated`, [`actuated`]).
+    Actuated,
+    /// Extension by the time loss of approaching vehicles (`delay_based`, [`delay_based`]).
+    DelayBased,
+}
+
+impl ProgramKind {
+    fn is_static(&self) -> bool {
+        *self == ProgramKind::Static
+    }
+}
+
+/// Per-lane overrides of an actuated program (SUMO's `<param key="max-gap:LANE">` etc.).
+#[derive(Clone, Debug, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LaneSignalParams {
+    /// `max-gap:LANE` (s).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub max_gap: Option<f64>,
+    /// `jam-threshold:LANE` (s).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub jam_threshold: Option<f64>,
+    /// `detector-length:LANE` (m).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub detector_length: Option<f64>,
+    /// `<param key="LANE" value="NO_DETECTOR">`: no detector on this lane.
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub no_detector: bool,
+}
+
+/// The parameters of an actuated or delay-based program (SUMO's `<param>`s); none:
+/// SUMO 1.28's default (given beside each). Static programs refuse them.
+#[derive(Clone, Debug, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SignalParams {
+    /// Actuated: `max-gap` (s, > 0; 3): the longest time between two vehicles at a
+    /// loop for which a green phase is extended.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub max_gap: Option<f64>,
+    /// Actuated: `passing-time` (s, > 0; 1.9): the headway a loop's distance to the stop
+    /// line is sized by.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub passing_time: Option<f64>,
+    /// Actuated: `detector-gap` (s, >= 0; 2): a loop lies this many seconds of driving
+    /// at the lane's speed before the stop line (at most).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub detector_gap: Option<f64>,
+    /// Actuated: `jam-threshold` (s; -1: off): a loop occupied this long is jammed and
+    /// extends nothing.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub jam_threshold: Option<f64>,
+    /// Actuated: `detector-length` (m, >= 0; 0).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub detector_length: Option<f64>,
+    /// Actuated: per lane (`EDGE_INDEX`, pherl's lane index): overrides.
+    #[serde(skip_serializing_if = "BTreeMap::is_empty")]
+    pub lanes: BTreeMap<String, LaneSignalParams>,
+    /// Delay-based: `detectorRange` (m, > 0; 100): how far before the stop line the
+    /// lane-area detectors reach.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub detector_range: Option<f64>,
+    /// Delay-based: `minTimeloss` (s; 1): a vehicle that lost at most this much on the
+    /// detector does not extend its green.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub min_time_loss: Option<f64>,
+    /// Delay-based: `extendMaxDur` (false): whether a green phase may run past its
+    /// `maxDur` while no vehicle waits elsewhere.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub extend_max_dur: Option<bool>,
+}
+
+impl SignalParams {
+    fn is_default(&self) -> bool {
+        *self == SignalParams::default()
+    }
+}
+
+/// A traffic-light program (SUMO's `<tlLogic>` of type `static`, `actuated` or
+/// `delay_based`).
+#[derive(Clone, Debug, PartialEq, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct TrafficLightDesc {
     /// Unique id.
@@ -123,6 +228,12 @@ pub struct TrafficLightDesc {
     pub offset: f64,
     /// The phases in order, repeated cyclically.
     pub phases: Vec<PhaseDesc>,
+    /// The kind of program (default `static`).
+    #[serde(default, skip_serializing_if = "ProgramKind::is_static")]
+    pub kind: ProgramKind,
+    /// Parameters of an actuated or delay-based program.
+    #[serde(default, skip_serializing_if = "SignalParams::is_default")]
+    pub params: SignalParams,
 }
 
 /// A validated program.
@@ -140,6 +251,33 @@ pub struct Program {
     pub states: Vec<Vec<LinkState>>,
     /// The connections each link index controls, as `(link index, connection index)`.
     pub links: Vec<(u32, u32)>,
+    /// The kind of program.
+    pub kind: ProgramKind,
+    /// Per phase: its duration (s).
+    pub durations: Vec<f64>,
+    /// Per phase: its shortest duration (s; `duration` unless given).
+    pub min_dur: Vec<f64>,
+    /// Per phase: its longest duration (s; `duration` unless given).
+    pub max_dur: Vec<f64>,
+    /// Per phase: its state characters as given (`G` and `g` matter to the actuated
+    /// rules, which [`LinkState`] merges with `O` and `o`).
+    pub chars: Vec<Vec<u8>>,
+    /// The parameters of an actuated or delay-based program.
+    pub params: SignalParams,
+    /// The detectors and their use by phase (built with the network).
+    pub detectors: Detectors,
+}
+
+/// The detectors of a program, placed where SUMO places them.
+#[derive(Clone, Debug, Default)]
+pub enum Detectors {
+    /// A static program has none.
+    #[default]
+    None,
+    /// An actuated program's induction loops.
+    Loops(actuated::Loops),
+    /// A delay-based program's lane-area detectors.
+    Areas(delay_based::Areas),
 }
 
 impl Program {
@@ -162,6 +300,7 @@ impl Program {
         let width = d.phases[0].state.chars().count();
         let mut starts = Vec::with_capacity(d.phases.len());
         let mut states = Vec::with_capacity(d.phases.len());
+        let (mut min_dur, mut max_dur) = (Vec::new(), Vec::new());
         let mut t = 0.0;
         for (i, p) in d.phases.iter().enumerate() {
             if !(p.duration.is_finite() && p.duration > 0.0) {
@@ -193,10 +332,35 @@ impl Program {
                     })
                 })
                 .collect::<Result<Vec<_>, _>>()?;
+            if d.kind == ProgramKind::Static && (p.min_dur.is_some() || p.max_dur.is_some()) {
+                return Err(TrafficError::InvalidSignal {
+                    field: field(&format!("phases[{i}].min_dur")),
+                    message: "min_dur and max_dur belong to actuated and delay_based programs (kind), not static ones".into(),
+                });
+            }
+            let lo = p.min_dur.unwrap_or(p.duration);
+            let hi = p.max_dur.unwrap_or(p.duration);
+            if !(lo.is_finite() && lo >= 0.0) {
+                return Err(TrafficError::InvalidValue {
+                    field: field(&format!("phases[{i}].min_dur")),
+                    value: lo,
+                    expected: ">= 0 s",
+                });
+            }
+            if !(hi.is_finite() && hi >= lo) {
+                return Err(TrafficError::InvalidValue {
+                    field: field(&format!("phases[{i}].max_dur")),
+                    value: hi,
+                    expected: ">= min_dur s",
+                });
+            }
+            min_dur.push(lo);
+            max_dur.push(hi);
             starts.push(t);
             states.push(s);
             t += p.duration;
         }
+        check_params(d, &field)?;
         Ok(Program {
             name: d.id.clone(),
             offset: d.offset,
@@ -204,6 +368,13 @@ impl Program {
             starts,
             states,
             links: vec![],
+            kind: d.kind,
+            durations: d.phases.iter().map(|p| p.duration).collect(),
+            min_dur,
+            max_dur,
+            chars: d.phases.iter().map(|p| p.state.bytes().collect()).collect(),
+            params: d.params.clone(),
+            detectors: Detectors::None,
         })
     }
 
@@ -222,6 +393,78 @@ impl Program {
     }
 }
 
+/// Checks the parameters of `d` against its kind and their ranges.
+fn check_params(d: &TrafficLightDesc, field: &dyn Fn(&str) -> String) -> Result<(), TrafficError> {
+    let p = &d.params;
+    let actuated_only = p.max_gap.is_some()
+        || p.passing_time.is_some()
+        || p.detector_gap.is_some()
+        || p.jam_threshold.is_some()
+        || p.detector_length.is_some()
+        || !p.lanes.is_empty();
+    let delay_only =
+        p.detector_range.is_some() || p.min_time_loss.is_some() || p.extend_max_dur.is_some();
+    let wrong = match d.kind {
+        ProgramKind::Static => (actuated_only || delay_only).then_some("static"),
+        ProgramKind::Actuated => delay_only.then_some("actuated"),
+        ProgramKind::DelayBased => actuated_only.then_some("delay_based"),
+    };
+    if let Some(k) = wrong {
+        return Err(TrafficError::InvalidSignal {
+            field: field("params"),
+            message: format!(
+                "a {k} program takes none of these parameters (actuated: max_gap, passing_time, detector_gap, jam_threshold, detector_length, lanes; delay_based: detector_range, min_time_loss, extend_max_dur)"
+            ),
+        });
+    }
+    let num = |name: &str, v: Option<f64>, ok: fn(f64) -> bool, expected: &'static str| match v {
+        Some(x) if !(x.is_finite() && ok(x)) => Err(TrafficError::InvalidValue {
+            field: field(&format!("params.{name}")),
+            value: x,
+            expected,
+        }),
+        _ => Ok(()),
+    };
+    num("max_gap", p.max_gap, |x| x > 0.0, "> 0 s")?;
+    num("passing_time", p.passing_time, |x| x > 0.0, "> 0 s")?;
+    num("detector_gap", p.detector_gap, |x| x >= 0.0, ">= 0 s")?;
+    num(
+        "jam_threshold",
+        p.jam_threshold,
+        |_| true,
+        "a finite number of seconds (<= 0: off)",
+    )?;
+    num("detector_length", p.detector_length, |x| x >= 0.0, ">= 0 m")?;
+    num("detector_range", p.detector_range, |x| x > 0.0, "> 0 m")?;
+    num(
+        "min_time_loss",
+        p.min_time_loss,
+        |_| true,
+        "a finite number of seconds",
+    )?;
+    for (lane, l) in &p.lanes {
+        num(
+            &format!("lanes.{lane}.max_gap"),
+            l.max_gap,
+            |x| x > 0.0,
+            "> 0 s",
+        )?;
+        num(
+            &format!("lanes.{lane}.jam_threshold"),
+            l.jam_threshold,
+            |_| true,
+            "a finite number of seconds (<= 0: off)",
+        )?;
+        num(
+            &format!("lanes.{lane}.detector_length"),
+            l.detector_length,
+            |x| x >= 0.0,
+            ">= 0 m",
+        )?;
+    }
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -234,16 +477,20 @@ mod tests {
                 PhaseDesc {
                     duration: 30.0,
                     state: "Gr".into(),
+                    ..PhaseDesc::default()
                 },
                 PhaseDesc {
                     duration: 3.0,
                     state: "yr".into(),
+                    ..PhaseDesc::default()
                 },
                 PhaseDesc {
                     duration: 27.0,
                     state: "rG".into(),
+                    ..PhaseDesc::default()
                 },
             ],
+            ..TrafficLightDesc::default()
         })
         .unwrap()
     }
@@ -271,7 +518,9 @@ mod tests {
             phases: vec![PhaseDesc {
                 duration: 5.0,
                 state: "Gx".into(),
+                ..PhaseDesc::default()
             }],
+            ..TrafficLightDesc::default()
         };
         let e = Program::from_desc(&d).unwrap_err().to_string();
         assert!(e.contains("phases[0].state") && e.contains("'x'"), "{e}");
@@ -279,12 +528,14 @@ mod tests {
         d.phases.push(PhaseDesc {
             duration: 0.0,
             state: "rG".into(),
+            ..PhaseDesc::default()
         });
         let e = Program::from_desc(&d).unwrap_err().to_string();
         assert!(e.contains("phases[1].duration"), "{e}");
         d.phases[1] = PhaseDesc {
             duration: 2.0,
             state: "r".into(),
+            ..PhaseDesc::default()
         };
         let e = Program::from_desc(&d).unwrap_err().to_string();
         assert!(e.contains("has 1 links, phase 0 has 2"), "{e}");

@@ -397,12 +397,19 @@ fn import_refuses_what_pherl_does_not_model_with_element_and_line() {
             "{ty}"
         );
     }
-    // Actuated programs are refused with the element and its line.
+    // Actuated programs import (`actuated.rs` tests them against SUMO); NEMA ones are
+    // refused with the element and its line.
     let act = tls.replacen("type=\"static\"", "type=\"actuated\"", 1);
+    let imp = import_net("net.xml", &act).unwrap();
+    assert_eq!(
+        imp.file.network.traffic_lights[0].kind,
+        pherl_traffic::ProgramKind::Actuated
+    );
+    let nema = tls.replacen("type=\"static\"", "type=\"NEMA\"", 1);
     expect_unsupported(
-        import_net("net.xml", &act),
-        line_of(&act, "<tlLogic"),
-        &["tlLogic", "actuated"],
+        import_net("net.xml", &nema),
+        line_of(&nema, "<tlLogic"),
+        &["tlLogic", "NEMA"],
     );
     // Pedestrians: sidewalks and crossings stay out, with one warning.
     let ped = build(

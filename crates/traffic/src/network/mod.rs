@@ -16,7 +16,7 @@ use std::collections::HashMap;
 use std::f64::consts::PI;
 
 use crate::error::TrafficError;
-use crate::signals::{LinkState, Program, SignalLink, TrafficLightDesc};
+use crate::signals::{Detectors, LinkState, Program, ProgramKind, SignalLink, TrafficLightDesc};
 
 mod links;
 
@@ -172,7 +172,7 @@ pub struct NetworkDesc {
     /// Connections through junctions.
     #[serde(default)]
     pub connections: Vec<ConnectionDesc>,
-    /// Static traffic-light programs (named by the connections' `signal`).
+    /// Traffic-light programs (named by the connections' `signal`).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub traffic_lights: Vec<TrafficLightDesc>,
 }
@@ -526,6 +526,20 @@ impl Network {
         let explicit = links::Explicit::read(desc, &net)?;
         net.compute_conflicts(&explicit);
         net.programs = links::programs(desc, &mut net.connections)?;
+        // Detectors where SUMO places them, once the links are bound.
+        for p in 0..net.programs.len() {
+            let prog = &net.programs[p];
+            let d = match prog.kind {
+                ProgramKind::Static => Detectors::None,
+                ProgramKind::Actuated => {
+                    Detectors::Loops(crate::signals::actuated::place(&net, prog)?)
+                }
+                ProgramKind::DelayBased => {
+                    Detectors::Areas(crate::signals::delay_based::place(&net, prog)?)
+                }
+            };
+            net.programs[p].detectors = d;
+        }
         Ok(net)
     }
 
@@ -615,7 +629,7 @@ impl Network {
     pub fn junction_connections(&self, j: JunctionId) -> &[ConnectionId] {
         &self.nodes[j.0 as usize].connections
     }
-    /// The static traffic-light programs.
+    /// The traffic-light programs.
     pub fn traffic_lights(&self) -> &[Program] {
         &self.programs
     }

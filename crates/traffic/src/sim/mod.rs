@@ -21,7 +21,9 @@
 //! 6. `update`: per-vehicle counters, release of junction reservations, step
 //!    statistics (reads `Road`, `LaneQueues`; writes `VehicleStore`, `JunctionState`);
 //! 7. `teleport`: vehicles stuck for `time_to_teleport` s leave the network and come
-//!    back further along their route (off by default).
+//!    back further along their route (off by default); then the detectors of actuated
+//!    and delay-based traffic lights note the step's vehicles (`signals::detect`; reads
+//!    `VehicleStore`, `LaneQueues`; writes `SignalState`).
 //!
 //! `road` holds what they share read-only (`Road`: network, routes, blockages, clock)
 //! and the look-ahead beyond a lane's end; `queries` the read API. Each phase's wall
@@ -657,6 +659,16 @@ impl Simulation {
         self.stats.teleports = teleports;
         self.stats.arrived += arrived;
         self.counts.arrived += arrived;
+        if self.sig.has_detectors() {
+            signals::detect(
+                &self.net,
+                &self.v,
+                &self.lane_q,
+                self.time,
+                self.dt,
+                &mut self.sig,
+            );
+        }
         self.stats.waiting_to_depart = self.departs.waiting.len();
         self.stats.conflicts = self.jn.conflicts.len();
         t.update = laps.lap();

@@ -19,8 +19,10 @@ pub(crate) fn signalized_intersection(phases: &[(&str, f64)]) -> Network {
             .map(|&(s, d)| PhaseDesc {
                 duration: d,
                 state: s.into(),
+                ..PhaseDesc::default()
             })
             .collect(),
+        ..TrafficLightDesc::default()
     }];
     for (k, c) in desc.connections.iter_mut().enumerate() {
         c.signal = Some(SignalLink {
