@@ -9,6 +9,7 @@
 mod common;
 mod demand;
 
+mod actuated;
 mod builtin_driver_vs_sumo;
 mod inputs;
 mod sumo;
