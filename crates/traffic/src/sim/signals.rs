@@ -17,8 +17,10 @@
 //!   within the step (`MSCFModel::passingTime` under Euler: `(x − x_old) / v`); a vehicle
 //!   that changes lanes off the loop, arrives or teleports leaves at the step's end
 //!   (`notifyLeave`); one that changes onto it over the loop enters at the step's start;
-//! - a lane-area detector notes the vehicles whose front is on its stretch, each with the
-//!   time loss it accrued since it came on.
+//! - a lane-area detector notes the vehicles whose front is on its stretch, and those
+//!   whose front has entered the junction while their back is still on the lane (at a
+//!   negative distance, as SUMO's `MSE2Collector`), each with the time loss it accrued
+//!   since it came on.
 
 use crate::network::{LaneId, Network};
 use crate::signals::actuated::{self, LoopReading, PhaseClock, ms};
@@ -336,6 +338,26 @@ pub(crate) fn detect(
                 tr.scratch.push((w, base));
                 st.entries
                     .push((off + len - f, v.time_loss[w as usize] - base));
+            }
+        }
+        // A vehicle whose front has entered the junction is on the detector until its
+        // back has left the lane (SUMO's E2 collector), at a negative distance.
+        let (serves, _, _) = tr.segments[0];
+        let (s, n) = net.lanes[serves.0 as usize].out;
+        for &c in &net.lane_out[s as usize..(s + n) as usize] {
+            let via = net.connections[c as usize].via;
+            for &w in lanes[via.0 as usize].iter().rev() {
+                let f = v.pos[w as usize];
+                if f >= v.length[w as usize] {
+                    break;
+                }
+                let base = tr
+                    .on
+                    .iter()
+                    .find(|e| e.0 == w)
+                    .map_or(v.time_loss[w as usize], |e| e.1);
+                tr.scratch.push((w, base));
+                st.entries.push((-f, v.time_loss[w as usize] - base));
             }
         }
         std::mem::swap(&mut tr.on, &mut tr.scratch);
