@@ -269,3 +269,200 @@ fn stuck_vehicles_teleport_along_their_route_and_arrive() {
         .to_string();
     assert!(e.contains("time_to_teleport"), "{e}");
 }
+
+/// The intersection of [`signalized_intersection`] under an actuated program (greens
+/// min 5 s, max 30 s, 3 s yellows), with `per_flow` vehicles every `period` s on the
+/// west leg only.
+fn actuated_west_only(per_flow: u32, period: f64) -> Simulation {
+    let mut desc = Network::intersection_desc(200.0, 13.9);
+    let ph = |d: f64, s: &str, green: bool| PhaseDesc {
+        duration: d,
+        state: s.into(),
+        min_dur: green.then_some(5.0),
+        max_dur: green.then_some(30.0),
+    };
+    desc.traffic_lights = vec![TrafficLightDesc {
+        id: "C".into(),
+        kind: ProgramKind::Actuated,
+        phases: vec![
+            ph(20.0, "Gr", true),
+            ph(3.0, "yr", false),
+            ph(20.0, "rG", true),
+            ph(3.0, "ry", false),
+        ],
+        ..TrafficLightDesc::default()
+    }];
+    for (k, c) in desc.connections.iter_mut().enumerate() {
+        c.signal = Some(SignalLink {
+            tl: "C".into(),
+            index: k as u32,
+        });
+    }
+    let net = Network::from_desc(&desc).unwrap();
+    let mut d = Demand::new();
+    let r = d.add_route(vec![
+        net.edge_by_name("west_in").unwrap(),
+        net.edge_by_name("east_out").unwrap(),
+    ]);
+    if per_flow > 0 {
+        d.add_flow(
+            Departure {
+                speed: 13.9,
+                ..Departure::new(0.0, r)
+            },
+            per_flow,
+            period,
+        );
+    }
+    let cfg = SimConfig {
+        seed: 1,
+        sigma: 0.0,
+        junction_control: JunctionControl::Builtin(RightOfWay::Network),
+        ..SimConfig::default()
+    };
+    Simulation::new(net, d, cfg).unwrap()
+}
+
+/// The phase of light 0 at each second `0..secs` (after each step).
+fn phases(sim: &mut Simulation, secs: usize) -> Vec<usize> {
+    (0..secs)
+        .map(|_| {
+            sim.step();
+            sim.signal_phase(0).unwrap()
+        })
+        .collect()
+}
+
+/// The lengths of the runs of `phase` in `seq`, the last (unfinished) one left out.
+fn runs(seq: &[usize], phase: usize) -> Vec<usize> {
+    let mut out = vec![];
+    let mut n = 0;
+    for w in seq.windows(2) {
+        if w[0] == phase {
+            n += 1;
+            if w[1] != phase {
+                out.push(n);
+                n = 0;
+            }
+        }
+    }
+    out
+}
+
+#[test]
+fn an_actuated_light_places_its_loops_where_sumo_does() {
+    let sim = actuated_west_only(0, 1.0);
+    let net = sim.network();
+    let Detectors::Loops(l) = &net.traffic_lights()[0].detectors else {
+        panic!("no loops")
+    };
+    // One loop per incoming lane, min(2 s · 13.9 m/s, (5 / 1.9 + 0.5) · 7.5 m) = 23.49 m
+    // before the 200 m lane's end, each extending the green of its own phase.
+    assert_eq!(l.loops.len(), 2);
+    for lo in &l.loops {
+        assert_eq!(lo.lane, lo.serves);
+        assert!(
+            (lo.pos - (200.0 - (5.0 / 1.9 + 0.5) * 7.5)).abs() < 1e-9,
+            "{lo:?}"
+        );
+        assert_eq!(lo.end, lo.pos);
+    }
+    assert_eq!(l.by_phase, vec![vec![0], vec![], vec![1], vec![]]);
+}
+
+#[test]
+fn an_actuated_light_without_traffic_runs_its_min_durations() {
+    let mut sim = actuated_west_only(0, 1.0);
+    let seq = phases(&mut sim, 120);
+    // SUMO's start: the first phase is tried after its minDur; then 5 s greens, 3 s yellows.
+    assert_eq!(&seq[..5], &[0; 5]);
+    assert!(runs(&seq, 0)[1..].iter().all(|&n| n == 5), "{seq:?}");
+    assert!(runs(&seq, 2).iter().all(|&n| n == 5), "{seq:?}");
+    assert!(runs(&seq, 1).iter().all(|&n| n == 3), "{seq:?}");
+}
+
+#[test]
+fn an_actuated_light_holds_green_for_a_steady_flow_until_max_dur() {
+    // A vehicle every 2 s on the west leg (gaps below max-gap 3 s): its green runs to
+    // maxDur 30 s; the empty south leg gets only its minDur.
+    let mut sim = actuated_west_only(200, 2.0);
+    let seq = phases(&mut sim, 300);
+    let west = runs(&seq, 0);
+    assert!(
+        west.len() >= 4 && west[1..].iter().all(|&n| n == 30),
+        "{west:?}"
+    );
+    assert!(runs(&seq, 2).iter().all(|&n| n == 5), "{seq:?}");
+    // A vehicle every 6 s (gaps over max-gap): the green ends soon after each passes.
+    let mut sparse = actuated_west_only(60, 6.0);
+    let seq = phases(&mut sparse, 300);
+    let w = runs(&seq, 0);
+    assert!(w[1..].iter().all(|&n| n < 30), "{w:?}");
+    assert!(w[1..].iter().any(|&n| n > 5), "{w:?}");
+}
+
+#[test]
+fn actuated_programs_refuse_bad_descriptions_by_field() {
+    let mut desc = Network::intersection_desc(200.0, 13.9);
+    let base = TrafficLightDesc {
+        id: "C".into(),
+        kind: ProgramKind::Actuated,
+        phases: vec![
+            PhaseDesc {
+                duration: 20.0,
+                state: "Gr".into(),
+                min_dur: Some(5.0),
+                max_dur: Some(30.0),
+            },
+            PhaseDesc {
+                duration: 20.0,
+                state: "rG".into(),
+                ..PhaseDesc::default()
+            },
+        ],
+        ..TrafficLightDesc::default()
+    };
+    for (k, c) in desc.connections.iter_mut().enumerate() {
+        c.signal = Some(SignalLink {
+            tl: "C".into(),
+            index: k as u32,
+        });
+    }
+    let err = |tl: TrafficLightDesc| {
+        let mut d = desc.clone();
+        d.traffic_lights = vec![tl];
+        Network::from_desc(&d).unwrap_err().to_string()
+    };
+    let mut t = base.clone();
+    t.phases[0].max_dur = Some(4.0);
+    assert!(err(t).contains("phases[0].max_dur"));
+    let mut t = base.clone();
+    t.kind = ProgramKind::Static;
+    assert!(err(t).contains("phases[0].min_dur"));
+    let mut t = base.clone();
+    t.params.min_time_loss = Some(1.0);
+    assert!(err(t).contains("params"));
+    let mut t = base.clone();
+    t.params.max_gap = Some(-1.0);
+    assert!(err(t).contains("params.max_gap"));
+    let mut t = base.clone();
+    t.params
+        .lanes
+        .insert("nowhere_0".into(), LaneSignalParams::default());
+    assert!(err(t).contains("params.lanes.nowhere_0"));
+    let mut t = base;
+    t.params.lanes.insert(
+        "west_in_0".into(),
+        LaneSignalParams {
+            no_detector: true,
+            ..LaneSignalParams::default()
+        },
+    );
+    let mut d = desc.clone();
+    d.traffic_lights = vec![t];
+    let net = Network::from_desc(&d).unwrap();
+    let Detectors::Loops(l) = &net.traffic_lights()[0].detectors else {
+        panic!()
+    };
+    assert!(l.loops.is_empty(), "NO_DETECTOR lane got a loop: {l:?}");
+}
