@@ -1,7 +1,8 @@
 //! pherl-traffic: a native microscopic traffic simulator in the spirit of SUMO.
 //!
 //! Networks of edges, lanes and junctions ([`Network`]) with right of way per link and
-//! static traffic lights as SUMO describes them ([`signals`]); vehicles in a structure
+//! static, actuated and delay-based traffic lights as SUMO describes and runs them
+//! ([`signals`]; their detectors where SUMO places them); vehicles in a structure
 //! of arrays; Krauss car-following ([`krauss`]); commanded and built-in (LC2013-like)
 //! lane changing ([`lane_change`]); built-in right of way and commanded `Yield`/`Go` at
 //! junctions with a rule-based safety layer ([`junction`]); routing by free-flow time
