@@ -35,8 +35,10 @@
 //!   `pherl_traffic::signals::delay_based`). `show-detectors`, `freq`,
 //!   `inactive-threshold` (read only with `next`) change nothing; `file` (detector
 //!   output) is not written, with a warning; a key SUMO does not read is ignored with a
-//!   warning. Refused, naming the element and line: `NEMA` programs, phases with `next`,
-//!   `earliestEnd`/`latestEnd`, `earlyTarget`/`finalTarget`, `<condition>`,
+//!   warning; phases' `earliestEnd`/`latestEnd` with the `coordinated` and `cycleTime`
+//!   params (`pherl_traffic::signals::coordination`). Refused, naming the element and
+//!   line: `NEMA` programs, phases with `next`, `earliestEnd`/`latestEnd` on static
+//!   programs, `earlyTarget`/`finalTarget`, `<condition>`,
 //!   `<assignment>`, `<function>`, non-numeric `minDur`/`maxDur`, `linkMinDur:`/
 //!   `linkMaxDur:` and `vTypes` params, custom detectors (`LANE`=detector id).
 //! - `<location netOffset>` is undone (node coordinates come back as netconvert was
@@ -581,11 +583,13 @@ fn read_tl_logic(
                         p.unsupported("`next`: pherl runs the phases in their order, cyclically")
                     );
                 }
-                for a in ["earliestEnd", "latestEnd"] {
-                    if p.opt(a).is_some() {
-                        return Err(p.unsupported(format!(
-                            "`{a}`: coordinated phase ends are not modelled by pherl"
-                        )));
+                if kind == ProgramKind::Static {
+                    for a in ["earliestEnd", "latestEnd"] {
+                        if p.opt(a).is_some() {
+                            return Err(p.unsupported(format!(
+                                "`{a}` on a static program: pherl models coordinated phase ends of actuated and delay_based programs only"
+                            )));
+                        }
                     }
                 }
                 for a in ["earlyTarget", "finalTarget"] {
@@ -608,10 +612,17 @@ fn read_tl_logic(
                         "state=\"{state}\": '{c}' is not a signal state (allowed: G g y Y r R u s o O)"
                     )));
                 }
-                // SUMO reads minDur/maxDur only for actuated and delay-based programs.
+                // SUMO reads minDur/maxDur (and earliestEnd/latestEnd) only for actuated
+                // and delay-based programs.
                 let (mut min_dur, mut max_dur) = (None, None);
+                let (mut earliest_end, mut latest_end) = (None, None);
                 if kind != ProgramKind::Static {
-                    for (a, slot) in [("minDur", &mut min_dur), ("maxDur", &mut max_dur)] {
+                    for (a, slot) in [
+                        ("minDur", &mut min_dur),
+                        ("maxDur", &mut max_dur),
+                        ("earliestEnd", &mut earliest_end),
+                        ("latestEnd", &mut latest_end),
+                    ] {
                         if let Some(v) = p.opt(a) {
                             let x: f64 = v.trim().parse().map_err(|_| {
                                 p.unsupported(format!(
@@ -638,6 +649,8 @@ fn read_tl_logic(
                     state,
                     min_dur,
                     max_dur,
+                    earliest_end,
+                    latest_end,
                 });
             }
             "param" => {
@@ -737,15 +750,21 @@ fn read_tl_param(
                 _ => return Err(p.invalid(format!("param `{key}`=\"{value}\" is not a boolean"))),
             })
         }
-        // Without `next` SUMO never reads the inactive threshold; conditions, coordination
-        // and detectors that serve no phase are refused or change nothing here.
+        "coordinated" => {
+            params.coordinated = Some(match value.trim() {
+                "1" | "true" | "True" | "TRUE" | "yes" | "on" => true,
+                "0" | "false" | "False" | "FALSE" | "no" | "off" => false,
+                _ => return Err(p.invalid(format!("param `{key}`=\"{value}\" is not a boolean"))),
+            })
+        }
+        "cycleTime" => params.cycle_time = Some(num()?),
+        // Without `next` SUMO never reads the inactive threshold; conditions and detectors
+        // that serve no phase are refused or change nothing here.
         "inactive-threshold"
         | "build-all-detectors"
         | "hide-conditions"
         | "show-conditions"
         | "extra-detectors"
-        | "coordinated"
-        | "cycleTime"
         | "show-detectors"
         | "freq" => {}
         "file" => {

@@ -38,6 +38,7 @@ use serde::{Deserialize, Serialize};
 use crate::error::TrafficError;
 
 pub mod actuated;
+pub mod coordination;
 pub mod delay_based;
 
 /// The state of a link: static for links of unsignalized junctions (the net's
@@ -130,6 +131,14 @@ pub struct PhaseDesc {
     /// `maxDur`); none: `duration`. A phase with `min_dur < max_dur` is actuated.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub max_dur: Option<f64>,
+    /// Earliest end of an actuated or delay-based phase, in cycle time (s, >= 0;
+    /// SUMO's `earliestEnd`, for coordination).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub earliest_end: Option<f64>,
+    /// Latest end of an actuated or delay-based phase, in cycle time (s, >= 0; SUMO's
+    /// `latestEnd`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub latest_end: Option<f64>,
 }
 
 /// What decides a program's phase changes (SUMO's `<tlLogic type>`).
@@ -208,6 +217,14 @@ pub struct SignalParams {
     /// `maxDur` while no vehicle waits elsewhere.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub extend_max_dur: Option<bool>,
+    /// Both: `coordinated` (false): cycle time counts from the offset rather than from
+    /// the last start of phase 0 (for `earliest_end`/`latest_end`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub coordinated: Option<bool>,
+    /// Both: `cycleTime` (s, > 0; the sum of the durations): the cycle that
+    /// `earliest_end`/`latest_end` count in.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub cycle_time: Option<f64>,
 }
 
 impl SignalParams {
@@ -259,6 +276,13 @@ pub struct Program {
     pub min_dur: Vec<f64>,
     /// Per phase: its longest duration (s; `duration` unless given).
     pub max_dur: Vec<f64>,
+    /// Per phase: its earliest end in cycle time (ms), if given.
+    pub earliest_end: Vec<Option<i64>>,
+    /// Per phase: its latest end in cycle time (ms), if given.
+    pub latest_end: Vec<Option<i64>>,
+    /// The cycle time (ms) of `earliest_end`/`latest_end` (`cycleTime`, else the sum of
+    /// the durations).
+    pub cycle_ms: i64,
     /// Per phase: its state characters as given (`G` and `g` matter to the actuated
     /// rules, which [`LinkState`] merges with `O` and `o`).
     pub chars: Vec<Vec<u8>>,
@@ -332,11 +356,30 @@ impl Program {
                     })
                 })
                 .collect::<Result<Vec<_>, _>>()?;
-            if d.kind == ProgramKind::Static && (p.min_dur.is_some() || p.max_dur.is_some()) {
+            if d.kind == ProgramKind::Static
+                && (p.min_dur.is_some()
+                    || p.max_dur.is_some()
+                    || p.earliest_end.is_some()
+                    || p.latest_end.is_some())
+            {
                 return Err(TrafficError::InvalidSignal {
                     field: field(&format!("phases[{i}].min_dur")),
-                    message: "min_dur and max_dur belong to actuated and delay_based programs (kind), not static ones".into(),
+                    message: "min_dur, max_dur, earliest_end and latest_end belong to actuated and delay_based programs (kind), not static ones".into(),
                 });
+            }
+            for (name, v) in [
+                ("earliest_end", p.earliest_end),
+                ("latest_end", p.latest_end),
+            ] {
+                if let Some(x) = v
+                    && !(x.is_finite() && x >= 0.0)
+                {
+                    return Err(TrafficError::InvalidValue {
+                        field: field(&format!("phases[{i}].{name}")),
+                        value: x,
+                        expected: ">= 0 s (a time in the cycle)",
+                    });
+                }
             }
             let lo = p.min_dur.unwrap_or(p.duration);
             let hi = p.max_dur.unwrap_or(p.duration);
@@ -372,6 +415,17 @@ impl Program {
             durations: d.phases.iter().map(|p| p.duration).collect(),
             min_dur,
             max_dur,
+            earliest_end: d
+                .phases
+                .iter()
+                .map(|p| p.earliest_end.map(actuated::ms))
+                .collect(),
+            latest_end: d
+                .phases
+                .iter()
+                .map(|p| p.latest_end.map(actuated::ms))
+                .collect(),
+            cycle_ms: actuated::ms(d.params.cycle_time.unwrap_or(t)),
             chars: d.phases.iter().map(|p| p.state.bytes().collect()).collect(),
             params: d.params.clone(),
             detectors: Detectors::None,
@@ -404,8 +458,9 @@ fn check_params(d: &TrafficLightDesc, field: &dyn Fn(&str) -> String) -> Result<
         || !p.lanes.is_empty();
     let delay_only =
         p.detector_range.is_some() || p.min_time_loss.is_some() || p.extend_max_dur.is_some();
+    let both = p.coordinated.is_some() || p.cycle_time.is_some();
     let wrong = match d.kind {
-        ProgramKind::Static => (actuated_only || delay_only).then_some("static"),
+        ProgramKind::Static => (actuated_only || delay_only || both).then_some("static"),
         ProgramKind::Actuated => delay_only.then_some("actuated"),
         ProgramKind::DelayBased => actuated_only.then_some("delay_based"),
     };
@@ -413,7 +468,7 @@ fn check_params(d: &TrafficLightDesc, field: &dyn Fn(&str) -> String) -> Result<
         return Err(TrafficError::InvalidSignal {
             field: field("params"),
             message: format!(
-                "a {k} program takes none of these parameters (actuated: max_gap, passing_time, detector_gap, jam_threshold, detector_length, lanes; delay_based: detector_range, min_time_loss, extend_max_dur)"
+                "a {k} program takes none of these parameters (actuated: max_gap, passing_time, detector_gap, jam_threshold, detector_length, lanes; delay_based: detector_range, min_time_loss, extend_max_dur; both: coordinated, cycle_time)"
             ),
         });
     }

@@ -2,8 +2,8 @@
 //! `type="delay_based"`) against real SUMO 1.28: a netgenerate 3×3 two-lane grid whose
 //! lights netconvert makes actuated (or delay-based), randomTrips demand, pherl and SUMO
 //! on the same `.sumocfg` ([`pherl_sumo::compare::compare_sumocfg`], the engine of
-//! `pherl sumo compare FILE.sumocfg`); and the import's refusals of what pherl does not
-//! model. SUMO's tools are required (`common::sumo`): a missing one fails the test.
+//! `pherl sumo compare FILE.sumocfg`), also with coordinated phase ends; and the
+//! import's refusals of what pherl does not model. SUMO's tools are required (`common::sumo`): a missing one fails the test.
 
 use std::path::{Path, PathBuf};
 
@@ -187,6 +187,56 @@ fn actuated_grid_drives_like_sumo() {
 }
 
 #[test]
+fn coordinated_actuated_grid_drives_like_sumo() {
+    // The actuated grid with every light coordinated: its first green may end from 10 s
+    // into the 90 s cycle and must by 40 s, its second from 55 s to 85 s.
+    let dir = scratch("coordinated-grid");
+    let cfg = grid(&dir, "actuated", 1.5);
+    let net = dir.join("grid.net.xml");
+    let text = std::fs::read_to_string(&net).unwrap();
+    let mut out = String::new();
+    let mut in_tl = 0;
+    for line in text.lines() {
+        let l = line.trim_start();
+        if l.starts_with("<tlLogic") {
+            in_tl = 1;
+            out.push_str(line);
+            out.push_str("\n        <param key=\"coordinated\" value=\"true\"/>\n");
+            continue;
+        }
+        if l.starts_with("</tlLogic") {
+            in_tl = 0;
+        }
+        if in_tl > 0 && l.starts_with("<phase") {
+            let ends = match in_tl {
+                1 => " earliestEnd=\"10\" latestEnd=\"40\"",
+                3 => " earliestEnd=\"55\" latestEnd=\"85\"",
+                _ => "",
+            };
+            in_tl += 1;
+            out.push_str(&line.replacen("<phase", &format!("<phase{ends}"), 1));
+            out.push('\n');
+            continue;
+        }
+        out.push_str(line);
+        out.push('\n');
+    }
+    std::fs::write(&net, out).unwrap();
+    let (ep, _) = pherl_episode(&cfg, 0).unwrap();
+    assert!(
+        ep.network
+            .traffic_lights()
+            .iter()
+            .any(|p| p.earliest_end.iter().any(Option::is_some))
+    );
+    let c = compare(&cfg, 3);
+    within(&c, "arrived", 0.02);
+    within(&c, "mean_trip_duration", 0.10);
+    within(&c, "mean_time_loss", 0.20);
+    within(&c, "mean_waiting_time", 0.25);
+}
+
+#[test]
 fn delay_based_grid_drives_like_sumo() {
     let dir = scratch("delay-based-grid");
     let cfg = grid(&dir, "delay_based", 1.5);
@@ -306,10 +356,25 @@ fn import_reads_sumo_parameters_and_refuses_the_rest_by_line() {
         "<phase next",
         &["next"],
     );
+    // Coordinated phase ends: read for actuated programs, refused on static ones.
+    let coord = with("<param key=\"coordinated\" value=\"true\"/>").replacen(
+        phase,
+        "<phase earliestEnd=\"10\" latestEnd=\"40\" duration=\"",
+        1,
+    );
+    let imp = import_net("net.xml", &coord).unwrap();
+    let a0 = &imp.file.network.traffic_lights[0];
+    assert_eq!(a0.params.coordinated, Some(true));
+    assert_eq!(
+        (a0.phases[0].earliest_end, a0.phases[0].latest_end),
+        (Some(10.0), Some(40.0))
+    );
     refused(
-        &text.replacen(phase, "<phase earliestEnd=\"10\" duration=\"", 1),
+        &text
+            .replacen("type=\"actuated\"", "type=\"static\"", 1)
+            .replacen(phase, "<phase earliestEnd=\"10\" duration=\"", 1),
         "<phase earliestEnd",
-        &["earliestEnd"],
+        &["earliestEnd", "static"],
     );
     let cond = text.replacen("minDur=\"10\"", "minDur=\"myCond\"", 1);
     refused(&cond, "myCond", &["minDur", "custom expressions"]);

@@ -38,20 +38,23 @@
 //! a = now − start of the phase
 //! gap = min over the phase's loops with  t_since_detection < max-gap  and not jammed
 //!       (jammed: jam-threshold > 0 and occupied for >= jam-threshold)
-//! if the phase is green (some G/g, no y/Y), a < maxDur and such a loop exists:
+//! if the phase is green (some G/g, no y/Y), a < maxDur, latest > 0 and such a loop exists:
 //!     keep it for  δ = max(minDur − a, detector-gap − gap, 1 ms),
 //!     rounded up so that a + δ is a whole second (when δ is not), then
-//!     δ = min(δ, maxDur − a)
+//!     δ = min(δ, maxDur − a, latest)
 //! else: go to the next phase (cyclically; SUMO's choice for a plain cycle) and try
-//!     again after  max(minDur(next), 0)  (0: switch on at once, SUMO's SwitchCommand).
+//!     again after  max(minDur(next), earliest(previous start of next))
+//!     (0: switch on at once, SUMO's SwitchCommand)
+//! latest, earliest: the bounds of `earliestEnd`/`latestEnd` (`coordination`).
 //! ```
 //!
 //! Not modelled (the importer refuses them): `next` (several successor phases and
 //! SUMO's priority choice among them), custom conditions and `linkMinDur`/`linkMaxDur`,
-//! `earliestEnd`/`latestEnd`, custom detectors from additional files, `vTypes`.
+//! custom detectors from additional files, `vTypes`.
 
 use std::collections::BTreeSet;
 
+use super::coordination::{self, History};
 use super::{Program, ProgramKind};
 use crate::error::TrafficError;
 use crate::network::{ConnectionId, LaneId, Network};
@@ -356,11 +359,15 @@ pub fn gap_control(
     prog: &Program,
     loops: &Loops,
     clock: &PhaseClock,
+    hist: &History,
     now: i64,
     readings: &[LoopReading],
 ) -> Option<f64> {
     let k = clock.phase;
-    if !prog.is_green_phase(k) || now - clock.started >= ms(prog.max_dur[k]) {
+    if !prog.is_green_phase(k)
+        || now - clock.started >= ms(prog.max_dur[k])
+        || coordination::latest(prog, clock, hist, now) == 0
+    {
         return None;
     }
     let mut gap: Option<f64> = None;
@@ -376,7 +383,14 @@ pub fn gap_control(
 }
 
 /// SUMO's `duration`: how long (ms) a green phase is kept after a detection `gap` s ago.
-pub fn extension(prog: &Program, loops: &Loops, clock: &PhaseClock, now: i64, gap: f64) -> i64 {
+pub fn extension(
+    prog: &Program,
+    loops: &Loops,
+    clock: &PhaseClock,
+    hist: &History,
+    now: i64,
+    gap: f64,
+) -> i64 {
     let k = clock.phase;
     let act = now - clock.started;
     let mut d = (ms(prog.min_dur[k]) - act)
@@ -387,24 +401,29 @@ pub fn extension(prog: &Program, loops: &Loops, clock: &PhaseClock, now: i64, ga
         d = (total / 1000 + 1) * 1000 - act;
     }
     d.min(ms(prog.max_dur[k]) - act)
+        .min(coordination::latest(prog, clock, hist, now))
 }
 
 /// SUMO's `trySwitch` for a plain cycle: keeps the phase (returns the time, ms, to the
-/// next try) or moves `clock` to the next phase (returns its `minDur`, possibly 0: try
-/// again at once).
+/// next try) or moves `clock` (and `hist`) to the next phase (returns its `minDur`, or
+/// what its `earliestEnd` asks, possibly 0: try again at once).
 pub fn try_switch(
     prog: &Program,
     loops: &Loops,
     clock: &mut PhaseClock,
+    hist: &mut History,
     now: i64,
     readings: &[LoopReading],
 ) -> i64 {
-    if let Some(gap) = gap_control(prog, loops, clock, now, readings) {
-        return extension(prog, loops, clock, now, gap);
+    if let Some(gap) = gap_control(prog, loops, clock, hist, now, readings) {
+        return extension(prog, loops, clock, hist, now, gap);
     }
     let next = (clock.phase + 1) % prog.states.len();
     let changed = next != clock.phase;
+    let prev_start = hist.last_switch[next];
     let act = if changed {
+        hist.last_end[clock.phase] = now;
+        hist.last_switch[next] = now;
         clock.phase = next;
         clock.started = now;
         0
@@ -412,7 +431,9 @@ pub fn try_switch(
         now - clock.started
     };
     let min_retry = if changed { 0 } else { 1000 };
-    min_retry.max(ms(prog.min_dur[next]) - act)
+    min_retry
+        .max(ms(prog.min_dur[next]) - act)
+        .max(coordination::earliest(prog, clock, hist, now, prev_start))
 }
 
 #[cfg(test)]
@@ -428,6 +449,7 @@ mod tests {
             state: s.into(),
             min_dur: a.then_some(min),
             max_dur: a.then_some(max),
+            ..PhaseDesc::default()
         };
         let p = Program::from_desc(&TrafficLightDesc {
             id: "C".into(),
@@ -473,7 +495,10 @@ mod tests {
         };
         let idle = [LoopReading::IDLE; 2];
         // At minDur with no vehicle seen: on to yellow, kept for its 3 s.
-        assert_eq!(try_switch(&p, &l, &mut c, 5000, &idle), 3000);
+        assert_eq!(
+            try_switch(&p, &l, &mut c, &mut History::start(4, 0, 0), 5000, &idle),
+            3000
+        );
         assert_eq!(
             c,
             PhaseClock {
@@ -482,7 +507,10 @@ mod tests {
             }
         );
         // Yellow is not green: it ends when its time is up; the next green runs minDur.
-        assert_eq!(try_switch(&p, &l, &mut c, 8000, &idle), 5000);
+        assert_eq!(
+            try_switch(&p, &l, &mut c, &mut History::start(4, 0, 0), 8000, &idle),
+            5000
+        );
         assert_eq!(c.phase, 2);
     }
 
@@ -493,21 +521,45 @@ mod tests {
         // A vehicle left the loop 0.4 s ago: keep max(0, 2 - 0.4 = 1.6 s), rounded up to
         // end on a whole second (5 + 1.6 -> 7 s).
         let r = [reading(0.4), LoopReading::IDLE];
-        assert_eq!(try_switch(&p, &l, &mut c, 5000, &r), 2000);
+        assert_eq!(
+            try_switch(&p, &l, &mut c, &mut History::start(4, 0, 0), 5000, &r),
+            2000
+        );
         assert_eq!(c.phase, 0);
         // On the loop now (gap 0): 2 s more.
         assert_eq!(
-            try_switch(&p, &l, &mut c, 7000, &[reading(0.0), LoopReading::IDLE]),
+            try_switch(
+                &p,
+                &l,
+                &mut c,
+                &mut History::start(4, 0, 0),
+                7000,
+                &[reading(0.0), LoopReading::IDLE]
+            ),
             2000
         );
         // A gap of 2.5 s (< max-gap 3): keep 1 ms, rounded up to the next whole second.
         assert_eq!(
-            try_switch(&p, &l, &mut c, 9000, &[reading(2.5), LoopReading::IDLE]),
+            try_switch(
+                &p,
+                &l,
+                &mut c,
+                &mut History::start(4, 0, 0),
+                9000,
+                &[reading(2.5), LoopReading::IDLE]
+            ),
             1000
         );
         // A gap of 3 s (= max-gap): the phase ends.
         assert_eq!(
-            try_switch(&p, &l, &mut c, 10000, &[reading(3.0), LoopReading::IDLE]),
+            try_switch(
+                &p,
+                &l,
+                &mut c,
+                &mut History::start(4, 0, 0),
+                10000,
+                &[reading(3.0), LoopReading::IDLE]
+            ),
             3000
         );
         assert_eq!(c.phase, 1);
@@ -519,15 +571,24 @@ mod tests {
         let mut c = PhaseClock::default();
         let busy = [reading(0.0), LoopReading::IDLE];
         // At 9 s a detection asks 2 s, but maxDur 10 allows 1.
-        assert_eq!(try_switch(&p, &l, &mut c, 9000, &busy), 1000);
+        assert_eq!(
+            try_switch(&p, &l, &mut c, &mut History::start(4, 0, 0), 9000, &busy),
+            1000
+        );
         // At maxDur the phase ends however busy its loop is.
-        assert_eq!(try_switch(&p, &l, &mut c, 10000, &busy), 3000);
+        assert_eq!(
+            try_switch(&p, &l, &mut c, &mut History::start(4, 0, 0), 10000, &busy),
+            3000
+        );
         // Only phase 2's loop (1) extends phase 2; loop 0 being busy does not.
         let mut c = PhaseClock {
             phase: 2,
             started: 0,
         };
-        assert_eq!(try_switch(&p, &l, &mut c, 5000, &busy), 3000);
+        assert_eq!(
+            try_switch(&p, &l, &mut c, &mut History::start(4, 0, 0), 5000, &busy),
+            3000
+        );
         assert_eq!(c.phase, 3);
     }
 
@@ -543,7 +604,10 @@ mod tests {
             },
             LoopReading::IDLE,
         ];
-        assert_eq!(try_switch(&p, &l, &mut c, 6000, &jammed), 3000);
+        assert_eq!(
+            try_switch(&p, &l, &mut c, &mut History::start(4, 0, 0), 6000, &jammed),
+            3000
+        );
         assert_eq!(c.phase, 1);
     }
 
@@ -557,6 +621,7 @@ mod tests {
                 state: "GG".into(),
                 min_dur: Some(10.0),
                 max_dur: Some(100.0),
+                ..PhaseDesc::default()
             }],
             ..TrafficLightDesc::default()
         })
@@ -571,7 +636,10 @@ mod tests {
             started: 0,
         };
         // No loop extends it: the "next" phase is itself, kept for max(1 s, minDur − a).
-        assert_eq!(try_switch(&p, &l, &mut c, 90_000, &[]), 1000);
+        assert_eq!(
+            try_switch(&p, &l, &mut c, &mut History::start(4, 0, 0), 90_000, &[]),
+            1000
+        );
         assert_eq!(
             c,
             PhaseClock {

@@ -12,7 +12,9 @@
 //! back (100 m), over the lanes before it while the lane is shorter and has exactly one
 //! incoming connection, not signalized, from a lane with no other way out.
 //!
-//! **Decision** (`trySwitch`, `proposeProlongation`), at each try, `a` = time in phase:
+//! **Decision** (`trySwitch`, `proposeProlongation`), at each try, `a` = time in phase
+//! (`earliestEnd`/`latestEnd` as in `coordination`: a vehicle extends only while the
+//! latest end is ahead, and the next phase runs at least to its earliest end):
 //!
 //! ```text
 //! if the phase is green (some G/g, no y/Y):
@@ -33,6 +35,7 @@
 
 use super::Program;
 use super::actuated::{PhaseClock, ms};
+use super::coordination::{self, History};
 use crate::error::TrafficError;
 use crate::network::{LaneId, Network};
 
@@ -141,9 +144,11 @@ pub fn propose_prolongation(
     net: &Network,
     areas: &Areas,
     clock: &PhaseClock,
+    hist: &History,
     now: i64,
     view: &AreaView,
 ) -> (i64, bool) {
+    let latest_ok = coordination::latest(prog, clock, hist, now) > 0;
     let k = clock.phase;
     let act = now - clock.started;
     let max = ms(prog.max_dur[k]);
@@ -158,7 +163,7 @@ pub fn propose_prolongation(
                 for &(dist, loss) in vehicles {
                     if loss > areas.min_time_loss && dist > 0.0 {
                         let t = ms(dist / speed);
-                        if act + t <= max {
+                        if act + t <= max && latest_ok {
                             prolong = prolong.max(t);
                         }
                     }
@@ -176,19 +181,21 @@ pub fn propose_prolongation(
 }
 
 /// SUMO's `trySwitch` of a delay-based program: keeps the phase (returns the time, ms,
-/// to the next try) or moves `clock` to the next phase (returns its `minDur`).
+/// to the next try) or moves `clock` (and `hist`) to the next phase (returns its
+/// `minDur`, or what its `earliestEnd` asks).
 pub fn try_switch(
     prog: &Program,
     net: &Network,
     areas: &Areas,
     clock: &mut PhaseClock,
+    hist: &mut History,
     now: i64,
     view: &AreaView,
 ) -> i64 {
     let k = clock.phase;
     let act = now - clock.started;
     if prog.is_green_phase(k) {
-        let (p, others_empty) = propose_prolongation(prog, net, areas, clock, now, view);
+        let (p, others_empty) = propose_prolongation(prog, net, areas, clock, hist, now, view);
         let max_left = (ms(prog.max_dur[k]) - act).max(0);
         let mut p = p.max(ms(prog.min_dur[k]) - act).max(0);
         p = if others_empty {
@@ -203,9 +210,13 @@ pub fn try_switch(
             return p;
         }
     }
+    // SUMO takes the start of the phase it leaves as `prevStart` here, and records no
+    // phase end.
+    let prev_start = hist.last_switch[k];
     clock.phase = (k + 1) % prog.states.len();
     clock.started = now;
-    ms(prog.min_dur[clock.phase])
+    hist.last_switch[clock.phase] = now;
+    ms(prog.min_dur[clock.phase]).max(coordination::earliest(prog, clock, hist, now, prev_start))
 }
 
 #[cfg(test)]
@@ -222,6 +233,7 @@ mod tests {
             state: s.into(),
             min_dur: a.then_some(5.0),
             max_dur: a.then_some(30.0),
+            ..PhaseDesc::default()
         };
         desc.traffic_lights = vec![TrafficLightDesc {
             id: "C".into(),
@@ -273,7 +285,18 @@ mod tests {
             entries: &entries,
             ranges: &[(0, 1), (1, 0)],
         };
-        assert_eq!(try_switch(p, &net, &areas, &mut c, 6000, &v), 4000);
+        assert_eq!(
+            try_switch(
+                p,
+                &net,
+                &areas,
+                &mut c,
+                &mut History::start(4, 0, 0),
+                6000,
+                &v
+            ),
+            4000
+        );
         // Losing only 0.5 s (<= minTimeloss): no extension, but the red approach is
         // empty: SUMO keeps the green 1 s at a time.
         let e2 = [(40.0, 0.5)];
@@ -281,14 +304,36 @@ mod tests {
             entries: &e2,
             ranges: &[(0, 1), (1, 0)],
         };
-        assert_eq!(try_switch(p, &net, &areas, &mut c, 6000, &v2), 1000);
+        assert_eq!(
+            try_switch(
+                p,
+                &net,
+                &areas,
+                &mut c,
+                &mut History::start(4, 0, 0),
+                6000,
+                &v2
+            ),
+            1000
+        );
         // A vehicle waiting on red: the green ends after minDur when nobody asks more.
         let e3 = [(5.0, 9.0)];
         let v3 = AreaView {
             entries: &e3,
             ranges: &[(0, 0), (0, 1)],
         };
-        assert_eq!(try_switch(p, &net, &areas, &mut c, 6000, &v3), 3000);
+        assert_eq!(
+            try_switch(
+                p,
+                &net,
+                &areas,
+                &mut c,
+                &mut History::start(4, 0, 0),
+                6000,
+                &v3
+            ),
+            3000
+        );
         assert_eq!(
             c,
             PhaseClock {
@@ -305,15 +350,48 @@ mod tests {
             entries: &e4,
             ranges: &[(0, 1), (1, 1)],
         };
-        assert_eq!(try_switch(p, &net, &areas, &mut c, 28_000, &v4), 1500);
+        assert_eq!(
+            try_switch(
+                p,
+                &net,
+                &areas,
+                &mut c,
+                &mut History::start(4, 0, 0),
+                28_000,
+                &v4
+            ),
+            1500
+        );
         let e5 = [(40.0, 9.0), (5.0, 9.0)];
         let v5 = AreaView {
             entries: &e5,
             ranges: &[(0, 1), (1, 1)],
         };
         let mut c5 = PhaseClock::default();
-        assert_eq!(try_switch(p, &net, &areas, &mut c5, 28_000, &v5), 3000);
-        assert_eq!(try_switch(p, &net, &areas, &mut c, 30_000, &v4), 3000);
+        assert_eq!(
+            try_switch(
+                p,
+                &net,
+                &areas,
+                &mut c5,
+                &mut History::start(4, 0, 0),
+                28_000,
+                &v5
+            ),
+            3000
+        );
+        assert_eq!(
+            try_switch(
+                p,
+                &net,
+                &areas,
+                &mut c,
+                &mut History::start(4, 0, 0),
+                30_000,
+                &v4
+            ),
+            3000
+        );
         assert_eq!(c.phase, 1);
     }
 
@@ -326,10 +404,32 @@ mod tests {
             ranges: &[(0, 0), (0, 0)],
         };
         let mut c = PhaseClock::default();
-        assert_eq!(try_switch(p, &net, &areas, &mut c, 30_000, &empty), 3000);
+        assert_eq!(
+            try_switch(
+                p,
+                &net,
+                &areas,
+                &mut c,
+                &mut History::start(4, 0, 0),
+                30_000,
+                &empty
+            ),
+            3000
+        );
         areas.extend_max_dur = true;
         let mut c = PhaseClock::default();
-        assert_eq!(try_switch(p, &net, &areas, &mut c, 30_000, &empty), 1000);
+        assert_eq!(
+            try_switch(
+                p,
+                &net,
+                &areas,
+                &mut c,
+                &mut History::start(4, 0, 0),
+                30_000,
+                &empty
+            ),
+            1000
+        );
         assert_eq!(c.phase, 0);
     }
 }

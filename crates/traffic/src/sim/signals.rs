@@ -24,6 +24,7 @@
 
 use crate::network::{LaneId, Network};
 use crate::signals::actuated::{self, LoopReading, PhaseClock, ms};
+use crate::signals::coordination::{self, History};
 use crate::signals::delay_based::{self, AreaView};
 use crate::signals::{Detectors, LinkState, ProgramKind};
 use crate::vehicles::{VehicleStatus, VehicleStore};
@@ -64,6 +65,8 @@ pub(crate) struct SignalState {
     pub vis: Vec<f64>,
     /// Per program: its controller's clock and next try (ms) (actuated, delay-based).
     clock: Vec<(PhaseClock, i64)>,
+    /// Per program: when each phase last started and ended (actuated, delay-based).
+    hist: Vec<History>,
     /// Per program: `(start, count)` of its detectors in `loops` or `areas`.
     det: Vec<(u32, u32)>,
     loops: Vec<LoopTrack>,
@@ -107,6 +110,11 @@ impl SignalState {
             next_switch: vec![f64::NEG_INFINITY; net.programs.len()],
             vis,
             clock: vec![(PhaseClock::default(), i64::MIN); net.programs.len()],
+            hist: net
+                .programs
+                .iter()
+                .map(|p| History::start(p.states.len(), 0, 0))
+                .collect(),
             det,
             ranges: vec![(0, 0); areas.len()],
             readings: vec![LoopReading::IDLE; loops.len()],
@@ -146,7 +154,16 @@ pub(crate) fn run(net: &Network, time: f64, st: &mut SignalState, minor_vis: &mu
                     phase: k,
                     started: now,
                 };
-                let first = now + ms(prog.min_dur[k]);
+                st.hist[p] = History::start(prog.states.len(), k, now);
+                // The constructor's reschedule to the earliest end, if that is later.
+                let first = now
+                    + ms(prog.min_dur[k]).max(coordination::earliest(
+                        prog,
+                        &clock,
+                        &st.hist[p],
+                        now,
+                        coordination::UNSPECIFIED,
+                    ));
                 st.clock[p] = (clock, first);
                 st.next_switch[p] = first as f64 / 1000.0;
             } else {
@@ -212,14 +229,14 @@ fn try_switch(
                     }
                 };
             }
-            actuated::try_switch(prog, l, clock, now, &st.readings[s..s + n])
+            actuated::try_switch(prog, l, clock, &mut st.hist[p], now, &st.readings[s..s + n])
         }
         Detectors::Areas(a) => {
             let view = AreaView {
                 entries: &st.entries,
                 ranges: &st.ranges[s..s + n],
             };
-            delay_based::try_switch(prog, net, a, clock, now, &view)
+            delay_based::try_switch(prog, net, a, clock, &mut st.hist[p], now, &view)
         }
         // A static program has no controller; its phase follows the clock (not reached).
         Detectors::None => {

@@ -280,6 +280,7 @@ fn actuated_west_only(per_flow: u32, period: f64) -> Simulation {
         state: s.into(),
         min_dur: green.then_some(5.0),
         max_dur: green.then_some(30.0),
+        ..PhaseDesc::default()
     };
     desc.traffic_lights = vec![TrafficLightDesc {
         id: "C".into(),
@@ -413,6 +414,7 @@ fn actuated_programs_refuse_bad_descriptions_by_field() {
                 state: "Gr".into(),
                 min_dur: Some(5.0),
                 max_dur: Some(30.0),
+                ..PhaseDesc::default()
             },
             PhaseDesc {
                 duration: 20.0,
