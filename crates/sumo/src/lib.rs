@@ -95,7 +95,7 @@ impl Episode {
 
     /// Simulated time at which the episode is cut off (s).
     pub fn end_time(&self) -> f64 {
-        self.max_steps as f64 * self.config.step_length
+        self.config.begin + self.max_steps as f64 * self.config.step_length
     }
 }
 

@@ -5,7 +5,7 @@
 //! - a SUMO configuration (`.sumocfg`): its network, additional and route files (read in
 //!   that order, as SUMO loads them) and its `begin`/`end`/`step-length`, which
 //!   `--end`/`--step-length` given on the command line override. Vehicles departing
-//!   before `begin` are dropped, as SUMO drops them; the run goes from 0 to `end`.
+//!   before `begin` are dropped, as SUMO drops them; the run goes from `begin` to `end`.
 //!
 //! Also the FCD of one `pherl eval` episode ([`eval_fcd`]).
 
@@ -39,6 +39,8 @@ pub struct SimArgs {
 
 /// What `pherl sim` runs: the description with its demand, and the time frame.
 pub struct Loaded {
+    /// The sumocfg's `begin` (s; 0 without one): the clock starts there.
+    pub begin: f64,
     pub file: NetworkFile,
     /// SUMO's `time-to-teleport`: the sumocfg's (off if <= 0), else SUMO's 300 s.
     pub time_to_teleport: Option<f64>,
@@ -103,15 +105,18 @@ pub fn load(
             warnings.extend(reader.read(&r.display().to_string(), &t, &mut file)?);
         }
     }
-    if let Some(b) = cfg.as_ref().and_then(|c| c.begin) {
-        file.vehicles.retain(|v| v.depart >= b);
+    let begin = cfg.as_ref().and_then(|c| c.begin).unwrap_or(0.0);
+    if !(begin.is_finite() && begin >= 0.0) {
+        bail!("the configuration's begin must be a finite time >= 0 s, got {begin}");
     }
+    file.vehicles.retain(|v| v.depart >= begin);
     let time_to_teleport = match cfg.as_ref().and_then(|c| c.time_to_teleport) {
         Some(t) if t <= 0.0 => None,
         Some(t) => Some(t),
         None => Some(SUMO_TIME_TO_TELEPORT),
     };
     Ok(Loaded {
+        begin,
         file,
         time_to_teleport,
         end,
@@ -151,15 +156,19 @@ pub fn episode(a: &SimArgs) -> Result<(Episode, Vec<String>, Vec<String>)> {
     if !(end.is_finite() && end > 0.0) {
         bail!("--end must be > 0 s, got {}", end);
     }
+    let begin = l.begin;
+    if end <= begin {
+        bail!("--end must be after the configuration's begin ({begin} s), got {end}");
+    }
     // A bound on the steps, not on either flag alone: `--step-length 1e-9` ran for hours
     // without a word.
     const MAX_STEPS: f64 = 1e8;
-    if end / step_length > MAX_STEPS {
+    if (end - begin) / step_length > MAX_STEPS {
         bail!(
-            "--end / --step-length must be at most {MAX_STEPS:e} steps, got {} / {} = {:e}",
-            end,
+            "(--end - begin) / --step-length must be at most {MAX_STEPS:e} steps, got {} / {} = {:e}",
+            end - begin,
             step_length,
-            (end / step_length).ceil()
+            ((end - begin) / step_length).ceil()
         );
     }
     let mut config = SimConfig {
@@ -168,6 +177,7 @@ pub fn episode(a: &SimArgs) -> Result<(Episode, Vec<String>, Vec<String>)> {
         lane_change_model: LaneChangeModel::Builtin,
         junction_control: JunctionControl::Builtin(file.right_of_way),
         time_to_teleport,
+        begin,
         ..SimConfig::default()
     };
     if let Some(s) = a.sigma {
@@ -188,7 +198,7 @@ pub fn episode(a: &SimArgs) -> Result<(Episode, Vec<String>, Vec<String>)> {
         network: built.network,
         demand,
         config,
-        max_steps: (end / step_length).ceil() as u64,
+        max_steps: ((end - begin) / step_length).ceil() as u64,
     };
     Ok((ep, built.vehicle_names, l.warnings))
 }

@@ -123,6 +123,11 @@ pub struct SimConfig {
     /// `time-to-teleport`, 300 s there by default); none: never (the default here, and
     /// what the thesis scenarios' SUMO exports set).
     pub time_to_teleport: Option<f64>,
+    /// Time of the first step (s, finite, >= 0; default 0): the clock starts here, as
+    /// SUMO's `begin` (a `.sumocfg` of a city's morning hour starts at 57600 s, and the
+    /// empty steps before it are not simulated). Departures before it are the caller's to
+    /// drop, as SUMO drops them.
+    pub begin: f64,
 }
 
 impl Default for SimConfig {
@@ -137,6 +142,7 @@ impl Default for SimConfig {
             foe_visibility: DEFAULT_FOE_VISIBILITY,
             junction_visibility: BTreeMap::new(),
             time_to_teleport: None,
+            begin: 0.0,
         }
     }
 }
@@ -328,6 +334,13 @@ impl Simulation {
                 expected: "in (0, 10] s",
             });
         }
+        if !(config.begin.is_finite() && config.begin >= 0.0) {
+            return Err(TrafficError::InvalidValue {
+                field: "begin".into(),
+                value: config.begin,
+                expected: "a finite time >= 0 s",
+            });
+        }
         if !(0.0..=1.0).contains(&config.sigma) {
             return Err(TrafficError::InvalidValue {
                 field: "sigma".into(),
@@ -459,7 +472,7 @@ impl Simulation {
         let rng = ChaCha8Rng::seed_from_u64(config.seed);
         Ok(Simulation {
             dt,
-            time: 0.0,
+            time: config.begin,
             steps: 0,
             rng,
             v,
@@ -643,7 +656,8 @@ impl Simulation {
             &mut self.stats,
         );
         t.movement = laps.lap();
-        self.time = (self.steps + 1) as f64 * self.dt;
+        // `begin + x` is `x` exactly when `begin` is 0.
+        self.time = self.cfg.begin + (self.steps + 1) as f64 * self.dt;
         self.steps += 1;
         lane_changes::run(self);
         t.lane_changes = laps.lap();
