@@ -132,10 +132,13 @@ impl LearnConfig {
 
     /// Parses YAML (unknown keys are errors) and validates.
     pub fn from_yaml_str(text: &str) -> Result<Self, ConfigError> {
-        // YAML 1.2 booleans only, as every pherl config reader (`pherl_env::yaml_options`;
-        // learn does not depend on the env crate): `yes`/`off` for a boolean is an error.
+        // The options of every pherl config reader (`pherl_env::yaml_options`; learn does
+        // not depend on the env crate): YAML 1.2 booleans only (`yes`/`off` for a boolean
+        // is an error), and a tag the reader does not know (`total_steps: !foo 3`) is an
+        // error instead of being dropped.
         let mut options = serde_saphyr::Options::default();
         options.strict_booleans = true;
+        options.reject_unsupported_tags = true;
         let cfg: LearnConfig = serde_saphyr::from_str_with_options(text, options)
             .map_err(|e| ConfigError::Parse(e.to_string()))?;
         cfg.validate()?;
@@ -241,5 +244,14 @@ mod tests {
             LearnConfig::from_yaml_str("algorithm: [\n"),
             Err(ConfigError::Parse(_))
         ));
+    }
+
+    #[test]
+    fn unknown_tags_are_refused() {
+        // A tag the reader does not know is refused, not dropped: `!foo 3000` is no number.
+        let e = LearnConfig::from_yaml_str("algorithm: ppo\ntotal_steps: !foo 3000\n")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("!foo") && e.contains("total_steps"), "{e}");
     }
 }

@@ -13,6 +13,10 @@
 //! `yes`/`no`/`on`/`off`/`y`/`n` are refused for a boolean key (serde-saphyr's
 //! `strict_booleans`), so `in_reward: off` is an error naming the key, never a silent
 //! `false` (or, where a string is allowed, a string).
+//!
+//! Tags: a tag the reader does not know (`lanes: !foo 3`) is an error naming the tag,
+//! with the line that holds the key (serde-saphyr's `reject_unsupported_tags`), never
+//! dropped; YAML's own (`!!int`, `!!str`, ...) are allowed.
 
 use anyhow::{Context, Result, bail};
 use serde::de::DeserializeOwned;

@@ -237,12 +237,15 @@ impl Default for ScenarioConfig {
 
 /// The YAML options every pherl config is parsed with, by every reader (the env's loaders,
 /// the CLI, `pherl reproduce`, the SUMO bridge's network files, the Python binding): YAML
-/// 1.2 booleans only. YAML 1.1's `yes`/`no`/`on`/`off`/`y`/`n` are refused for a boolean
+/// 1.2 booleans only, known tags only. YAML 1.1's `yes`/`no`/`on`/`off`/`y`/`n` are refused for a boolean
 /// key (serde-saphyr's `strict_booleans`), so `in_reward: off` is an error naming the key,
-/// never a silent `false`.
+/// never a silent `false`. A tag the reader does not know (`lanes: !foo 3`) is an error
+/// naming it (serde-saphyr's `reject_unsupported_tags`), never dropped; YAML's own
+/// (`!!int`, `!!str`, ...) stay allowed.
 pub fn yaml_options() -> serde_saphyr::Options {
     let mut options = serde_saphyr::Options::default();
     options.strict_booleans = true;
+    options.reject_unsupported_tags = true;
     options
 }
 
@@ -402,6 +405,33 @@ mod tests {
         .unwrap();
         assert_eq!(i.scenario_id(), "intersection-100m-100a-perl-builtin");
         assert_eq!(i.pheromone().pad, PadRule::Value(-1.0));
+    }
+
+    #[test]
+    fn unknown_yaml_tags_are_refused_naming_the_tag_and_the_key() {
+        // `!foo` means nothing to pherl: refused, not dropped (`lanes: !foo 3` trained).
+        for text in [
+            "kind: highway\nlanes: !foo 3\n",
+            "kind: highway\npheromone: !bar {evaporation: 0.5}\n",
+        ] {
+            let e = ScenarioConfig::from_yaml_str(text).unwrap_err().to_string();
+            let (key, tag) = if text.contains("!foo") {
+                ("lanes", "!foo")
+            } else {
+                ("pheromone", "!bar")
+            };
+            assert!(e.contains(tag) && e.contains(key), "{text}: {e}");
+        }
+        let e = ScenarioConfig::from_run_config_str("scenario:\n  kind: grid\n  rows: !x 2\n")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("!x") && e.contains("rows"), "{e}");
+        // YAML's own tags keep working.
+        let c = ScenarioConfig::from_yaml_str("kind: highway\nlanes: !!int 5\n").unwrap();
+        let ScenarioConfig::Highway(h) = &c else {
+            panic!("not a highway")
+        };
+        assert_eq!(h.lanes, 5);
     }
 
     #[test]
