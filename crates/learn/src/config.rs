@@ -49,7 +49,9 @@ pub struct LearnConfig {
     /// Agent-steps between evaluations and checkpoints (thesis: 1e5).
     #[serde(default = "d_eval_every")]
     pub eval_every: u64,
-    /// Greedy episodes per evaluation, on seeds distinct from training (0 = none).
+    /// Greedy episodes per evaluation, on seeds distinct from training (at least 1:
+    /// `best.safetensors` is the best-evaluated policy, so a run without evaluations
+    /// would have none).
     #[serde(default = "d_eval_episodes")]
     pub eval_episodes: usize,
     /// Evaluate PPO by **sampling** its policy (RLlib's default, `explore: true`) instead
@@ -167,7 +169,7 @@ impl LearnConfig {
         int("num_envs", self.num_envs as u64, 1, 4096)?;
         int("threads", self.threads as u64, 0, 1024)?;
         int("eval_every", self.eval_every, 1, u64::MAX / 4)?;
-        int("eval_episodes", self.eval_episodes as u64, 0, 100_000)?;
+        int("eval_episodes", self.eval_episodes as u64, 1, 100_000)?;
         real("pheromone_scale", self.pheromone_scale, 0.0, 100.0, true)?;
         match self.algorithm {
             Algorithm::Ppo => self.ppo.validate(),
@@ -244,6 +246,18 @@ mod tests {
             LearnConfig::from_yaml_str("algorithm: [\n"),
             Err(ConfigError::Parse(_))
         ));
+    }
+
+    #[test]
+    fn no_evaluation_is_refused() {
+        // No evaluation episode would leave no best policy (`best.safetensors`).
+        let e = LearnConfig::from_yaml_str("algorithm: ppo\neval_episodes: 0\n")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("eval_episodes") && e.contains("1..=100000"),
+            "{e}"
+        );
     }
 
     #[test]

@@ -697,7 +697,7 @@ where
             }
             let seg_end = st.steps >= boundary;
             let mut eval = (f64::NAN, f64::NAN);
-            if seg_end && cfg.eval_episodes > 0 {
+            if seg_end {
                 let rewards = evaluate(
                     &mut eval_envs,
                     &learner.policy(),
