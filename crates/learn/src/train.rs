@@ -448,7 +448,13 @@ impl<'a> Reporter<'a> {
 
     fn update(&mut self, steps: u64, _total: u64, train_reward: f64, eval: Option<f64>) {
         let rate = (steps - self.start_steps) as f64 / self.start.elapsed().as_secs_f64().max(1e-9);
-        let mut msg = format!("{rate:.0} steps/s  mean reward {train_reward:.3}");
+        // The mean over the training episodes finished so far: `n/a` before the first.
+        let mean = if train_reward.is_nan() {
+            "n/a".to_string()
+        } else {
+            format!("{train_reward:.3}")
+        };
+        let mut msg = format!("{rate:.0} steps/s  mean reward {mean}");
         if let Some(e) = eval {
             msg.push_str(&format!("  eval {e:.3}"));
         }
@@ -792,4 +798,39 @@ where
     }
     reporter.finish();
     Ok(summary(&st, t_start))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Records every status line, as the command line's progress display receives them.
+    #[derive(Default)]
+    struct Lines(std::sync::Mutex<Vec<String>>);
+
+    impl Progress for Lines {
+        fn update(&self, _done: u64, status: &str, _important: bool) {
+            self.0.lock().unwrap().push(status.to_string());
+        }
+    }
+
+    #[test]
+    fn the_status_line_says_n_a_until_an_episode_has_finished() {
+        let lines = Lines::default();
+        let mut r = Reporter::new(&lines, 10, 0);
+        // No training episode has finished yet: the mean is undefined, not `NaN`.
+        r.update(5, 10, f64::NAN, None);
+        r.update(10, 10, -1.5, Some(2.0));
+        let got = lines.0.lock().unwrap();
+        assert!(
+            got[0].contains("mean reward n/a") && !got[0].contains("NaN"),
+            "{}",
+            got[0]
+        );
+        assert!(
+            got[1].contains("mean reward -1.500") && got[1].contains("eval 2.000"),
+            "{}",
+            got[1]
+        );
+    }
 }
