@@ -10,7 +10,9 @@
 //! this module writes and reads them without knowing the algorithm. The
 //! header's `__metadata__` records `format`, `kind` (`checkpoint` | `policy`),
 //! `scenario_id` and `crc32`: the CRC-32 (IEEE, as Python's `zlib.crc32`) of every byte
-//! after the header, so truncation and corruption are detected on load.
+//! after the header, so truncation and corruption are detected on load. Only a regular
+//! file of at most [`MAX_FILE_BYTES`] is read (a symlink to `/dev/zero` is refused before
+//! a byte is read).
 //!
 //! In Python: `safetensors.torch.load_file("best.safetensors")` gives the tensors;
 //! `json.loads(bytes(t["__state__"].tolist()))` the state.
@@ -136,9 +138,43 @@ pub(crate) fn atomic_write(path: &Path, bytes: &[u8]) -> Result<(), LearnError> 
     pherl_util::atomic_write(path, bytes).map_err(|e| LearnError::io(path, e))
 }
 
-/// Reads a file written by [`write_file`]: its kind, tensors and state JSON.
+/// The largest checkpoint or policy file read (bytes): a 5e6-row TD3 replay buffer makes
+/// a checkpoint of about 400 MB, so this is far above any real run's.
+pub const MAX_FILE_BYTES: u64 = 64 << 30;
+
+/// Reads `path` whole if it is a regular file (a symlink to one is fine) of at most `max`
+/// bytes: a folder, a device (`/dev/zero`), a FIFO or a socket is refused before a byte
+/// is read, and so is a larger file; a file that grows while read is cut at `max + 1`
+/// bytes and refused.
+fn read_bounded(path: &Path, max: u64) -> Result<Vec<u8>, LearnError> {
+    use std::io::Read;
+    let meta = std::fs::metadata(path).map_err(|e| LearnError::io(path, e))?;
+    if !meta.is_file() {
+        return Err(LearnError::corrupt(
+            path,
+            "not a regular file (a folder, device, FIFO or socket is never read)",
+        ));
+    }
+    let too_big =
+        |len: u64| LearnError::corrupt(path, format!("{len} bytes; at most {max} bytes are read"));
+    if meta.len() > max {
+        return Err(too_big(meta.len()));
+    }
+    let file = std::fs::File::open(path).map_err(|e| LearnError::io(path, e))?;
+    let mut bytes = Vec::with_capacity(meta.len() as usize);
+    file.take(max + 1)
+        .read_to_end(&mut bytes)
+        .map_err(|e| LearnError::io(path, e))?;
+    if bytes.len() as u64 > max {
+        return Err(too_big(bytes.len() as u64));
+    }
+    Ok(bytes)
+}
+
+/// Reads a file written by [`write_file`]: its kind, tensors and state JSON. Only a
+/// regular file of at most [`MAX_FILE_BYTES`] is read.
 pub(crate) fn read_file(path: &Path) -> Result<(String, Tensors<'static>, String), LearnError> {
-    let bytes = std::fs::read(path).map_err(|e| LearnError::io(path, e))?;
+    let bytes = read_bounded(path, MAX_FILE_BYTES)?;
     let bad = |r: String| LearnError::corrupt(path, r);
     let (n, meta) = SafeTensors::read_metadata(&bytes)
         .map_err(|e| bad(format!("unreadable (truncated?): {e}")))?;
@@ -506,6 +542,27 @@ mod tests {
                 (_, Ok(_)) => panic!("a /1 checkpoint was accepted"),
             }
         }
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn only_regular_files_of_bounded_size_are_read() {
+        let dir = std::env::temp_dir().join(format!("pherl-ckpt-size-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        // A folder, and a symlink to a device that never ends: refused before any read.
+        let e = read_file(&dir).unwrap_err().to_string();
+        assert!(e.contains("not a regular file"), "{e}");
+        let link = dir.join("zero.safetensors");
+        std::os::unix::fs::symlink("/dev/zero", &link).unwrap();
+        let e = read_file(&link).unwrap_err().to_string();
+        assert!(e.contains("not a regular file"), "{e}");
+        // A regular file over the bound: refused without reading it.
+        let big = dir.join("big.safetensors");
+        std::fs::write(&big, vec![0u8; 100]).unwrap();
+        let e = read_bounded(&big, 99).unwrap_err().to_string();
+        assert!(e.contains("100 bytes") && e.contains("at most 99"), "{e}");
+        assert_eq!(read_bounded(&big, 100).unwrap().len(), 100);
         std::fs::remove_dir_all(&dir).unwrap();
     }
 
