@@ -12,7 +12,8 @@
 //! `scenario_id` and `crc32`: the CRC-32 (IEEE, as Python's `zlib.crc32`) of every byte
 //! after the header, so truncation and corruption are detected on load. Only a regular
 //! file of at most [`MAX_FILE_BYTES`] is read (a symlink to `/dev/zero` is refused before
-//! a byte is read).
+//! a byte is read), and a valid checksum is not taken for a valid file: every weight must
+//! be finite and the policy header's counters within what a run can reach.
 //!
 //! In Python: `safetensors.torch.load_file("best.safetensors")` gives the tensors;
 //! `json.loads(bytes(t["__state__"].tolist()))` the state.
@@ -141,6 +142,10 @@ pub(crate) fn atomic_write(path: &Path, bytes: &[u8]) -> Result<(), LearnError> 
 /// The largest checkpoint or policy file read (bytes): a 5e6-row TD3 replay buffer makes
 /// a checkpoint of about 400 MB, so this is far above any real run's.
 pub const MAX_FILE_BYTES: u64 = 64 << 30;
+
+/// The most agent-steps a run counts (`total_steps`' bound in [`LearnConfig::validate`]):
+/// a file claiming more was not written by a run.
+pub(crate) const MAX_STEPS: u64 = u64::MAX / 4;
 
 /// Reads `path` whole if it is a regular file (a symlink to one is fine) of at most `max`
 /// bytes: a folder, a device (`/dev/zero`), a FIFO or a socket is refused before a byte
@@ -386,9 +391,29 @@ fn header_of(path: &Path, state: &str) -> Result<PolicyHeader, LearnError> {
     struct Any {
         policy: PolicyHeader,
     }
-    serde_json::from_str::<Any>(state)
+    let h = serde_json::from_str::<Any>(state)
         .map(|a| a.policy)
-        .map_err(|e| LearnError::corrupt(path, format!("state: {e}")))
+        .map_err(|e| LearnError::corrupt(path, format!("state: {e}")))?;
+    // Fields no run writes, however valid the checksum: refused before a network is built.
+    if h.steps > MAX_STEPS {
+        return Err(LearnError::corrupt(
+            path,
+            format!(
+                "state field `policy.steps` is {}, at most {MAX_STEPS} is possible",
+                h.steps
+            ),
+        ));
+    }
+    if crate::common::hidden("policy.hidden", &h.hidden).is_err() {
+        return Err(LearnError::corrupt(
+            path,
+            format!(
+                "state field `policy.hidden` is {:?}, allowed: at most 8 layers, each 1..=4096 wide",
+                h.hidden
+            ),
+        ));
+    }
+    Ok(h)
 }
 
 /// Loads the greedy policy of a file (policy or checkpoint), checking scenario and dims.

@@ -21,7 +21,7 @@
 //! Files in the output directory: `checkpoint.safetensors`, `best.safetensors`,
 //! `config.resolved.yaml`, `metrics.csv`, `metrics.jsonl`.
 
-use crate::checkpoint::{self, BEST_POLICY_FILE, CHECKPOINT_FILE, PolicyHeader};
+use crate::checkpoint::{self, BEST_POLICY_FILE, CHECKPOINT_FILE, MAX_STEPS, PolicyHeader};
 use crate::config::LearnConfig;
 use crate::error::LearnError;
 use crate::learner::new_learner;
@@ -175,6 +175,44 @@ pub(crate) struct RunState {
     evals_since_best: u32,
     stopped_early: bool,
     learner: Scalars,
+}
+
+impl RunState {
+    /// Refuses counters no run can have reached, however valid the file's checksum (a
+    /// crafted `steps = 2^64 - 1` would end the run at once as "done", or overflow):
+    /// steps and iterations within `total_steps`' bound, a segment has at least one
+    /// iteration and at most one evaluation, and the policy header agrees.
+    fn check_bounds(&self, path: &Path) -> Result<(), LearnError> {
+        let evaluations = self.evaluations.len() as u64;
+        for (field, value, max) in [
+            ("steps", self.steps, MAX_STEPS),
+            ("iterations", self.iterations, MAX_STEPS),
+            ("segments", self.segments, self.iterations),
+            ("evaluations", evaluations, self.segments),
+            (
+                "evals_since_best",
+                u64::from(self.evals_since_best),
+                evaluations,
+            ),
+        ] {
+            if value > max {
+                return Err(LearnError::corrupt(
+                    path,
+                    format!("state field `{field}` is {value}, at most {max} is possible"),
+                ));
+            }
+        }
+        if self.policy.steps != self.steps {
+            return Err(LearnError::corrupt(
+                path,
+                format!(
+                    "state field `policy.steps` is {}, but `steps` is {}",
+                    self.policy.steps, self.steps
+                ),
+            ));
+        }
+        Ok(())
+    }
 }
 
 /// Result of one greedy episode.
@@ -586,6 +624,7 @@ where
         }
         let st: RunState = serde_json::from_str(&state)
             .map_err(|e| LearnError::corrupt(&ckpt_path, format!("state: {e}")))?;
+        st.check_bounds(&ckpt_path)?;
         st.policy.check(&ckpt_path, scenario_id, &spec)?;
         if let Some((field, given, recorded)) =
             config_difference(cfg, &st.config, opts.accept_config_changes)
@@ -803,6 +842,8 @@ where
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::common::Algorithm;
+    use crate::toy::Corridor;
 
     /// Records every status line, as the command line's progress display receives them.
     #[derive(Default)]
@@ -832,5 +873,52 @@ mod tests {
             "{}",
             got[1]
         );
+    }
+
+    #[test]
+    fn a_forged_checkpoint_with_a_valid_checksum_is_refused() {
+        let dir = std::env::temp_dir().join(format!("pherl-learn-forged-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let mut cfg = LearnConfig::new(Algorithm::Ppo);
+        cfg.num_envs = 1;
+        cfg.threads = 1;
+        cfg.eval_episodes = 1;
+        cfg.total_steps = 128;
+        cfg.eval_every = 128;
+        cfg.ppo.hidden = vec![8];
+        cfg.ppo.train_batch_size = 128;
+        cfg.ppo.minibatch_size = 64;
+        cfg.ppo.sgd_iters = 1;
+        let env = |_: usize| Corridor::new(4, 6, 2, 40);
+        let opts = TrainOptions {
+            progress: &NoProgress,
+            accept_config_changes: false,
+        };
+        train(env, &cfg, &dir, "corridor", opts).unwrap();
+        let path = dir.join(CHECKPOINT_FILE);
+        let (kind, tensors, state) = checkpoint::read_file(&path).unwrap();
+        let good: serde_json::Value = serde_json::from_str(&state).unwrap();
+        // More steps to train, so that a resume would use the forged counters.
+        cfg.total_steps = 256;
+        for (field, value) in [
+            ("steps", u64::MAX),
+            ("iterations", u64::MAX),
+            ("segments", u64::MAX),
+            ("evals_since_best", u64::from(u32::MAX)),
+        ] {
+            let mut forged = good.clone();
+            forged[field] = value.into();
+            // Written by pherl's own writer: the checksum is valid.
+            checkpoint::write_file(&path, &kind, "corridor", &tensors, &forged.to_string())
+                .unwrap();
+            let e = train(env, &cfg, &dir, "corridor", opts)
+                .expect_err(field)
+                .to_string();
+            assert!(
+                e.contains(&format!("`{field}`")) && e.contains("not a valid pherl checkpoint"),
+                "{field}: {e}"
+            );
+        }
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 }
