@@ -6,15 +6,17 @@
 
 use crate::progress::TermProgress;
 use anyhow::Result;
-use pherl_experiments::{ReproduceConfig, reproduce};
+use pherl_experiments::{ExperimentError, ReproduceConfig, reproduce};
 use std::path::Path;
 
-/// Parses and validates a reproduce config's `text`, read from `path`.
+/// Parses and validates a reproduce config's `text`, read from `path`; every error names
+/// the file (the parser's already do).
 pub fn parse(text: &str, path: &Path) -> Result<ReproduceConfig> {
-    Ok(ReproduceConfig::from_yaml_str(
-        text,
-        &path.display().to_string(),
-    )?)
+    let origin = path.display().to_string();
+    ReproduceConfig::from_yaml_str(text, &origin).map_err(|e| match e {
+        ExperimentError::Parse { path: ref p, .. } if *p == origin => e.into(),
+        e => anyhow::anyhow!("{origin}: {e}"),
+    })
 }
 
 pub fn run(config: &Path, out: Option<&Path>) -> Result<()> {

@@ -1157,3 +1157,33 @@ fn steps_are_agent_steps_and_honoured_to_the_iteration() {
         "{stdout}"
     );
 }
+
+// ---------------------------------------------------------------------------------------
+// Issue 31: the last hostile inputs.
+
+#[test]
+fn reproduce_config_errors_name_the_file() {
+    let dir = scratch("rep-file");
+    let cases = [
+        SMALL_REPRODUCE.replace("seeds: [0, 1]", "seeds: []"),
+        SMALL_REPRODUCE.replace("recovery_tolerance: 0.1", "recovery_tolerance: -1"),
+        SMALL_REPRODUCE.replace("max_steps: 300", "max_steps: 0"),
+        SMALL_REPRODUCE.replace("total_steps: 1000", "total_steps: 0"),
+    ];
+    for (i, text) in cases.iter().enumerate() {
+        let name = format!("bad-rep-{i}.yaml");
+        let p = write(&dir, &name, text);
+        for args in [
+            vec!["eval", p.to_str().unwrap(), "--policy", "builtin"],
+            vec![
+                "reproduce",
+                p.to_str().unwrap(),
+                "--out",
+                dir.join("o").to_str().unwrap(),
+            ],
+        ] {
+            let (out, _) = bounded(&args, None, Duration::from_secs(20));
+            assert_refused(&out, &[&name], &format!("case {i}: {args:?}"));
+        }
+    }
+}
