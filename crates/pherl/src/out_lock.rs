@@ -7,7 +7,8 @@
 //! and raising the workspace's `rust-version` to it turns on newer clippy lints across
 //! every crate): it is released when the process ends however it ends, kill -9
 //! included, so a stale lock file never blocks the next run. The file holds the holder's
-//! pid and command, for the message.
+//! pid and command, for the message; where it cannot be written (a full disk), the lock
+//! file this call created is removed again, so no empty one is left behind.
 
 use anyhow::{Context, Result, bail};
 use std::fs::{File, OpenOptions};
@@ -28,6 +29,7 @@ pub fn lock_out_dir(dir: &Path, what: &str) -> Result<OutLock> {
     std::fs::create_dir_all(dir)
         .with_context(|| format!("cannot create output folder {}", dir.display()))?;
     let path = dir.join(LOCK_FILE);
+    let existed = path.exists();
     let mut file = OpenOptions::new()
         .read(true)
         .write(true)
@@ -57,10 +59,16 @@ pub fn lock_out_dir(dir: &Path, what: &str) -> Result<OutLock> {
         }
     }
     let me = format!("pid {}, pherl {what}", std::process::id());
-    file.set_len(0)
+    let written = file
+        .set_len(0)
         .and_then(|()| file.rewind())
-        .and_then(|()| file.write_all(me.as_bytes()))
-        .with_context(|| format!("cannot write the lock file {}", path.display()))?;
+        .and_then(|()| file.write_all(me.as_bytes()));
+    if let Err(e) = written {
+        if !existed {
+            let _ = std::fs::remove_file(&path);
+        }
+        return Err(e).with_context(|| format!("cannot write the lock file {}", path.display()));
+    }
     Ok(OutLock { _file: file })
 }
 

@@ -1187,3 +1187,35 @@ fn reproduce_config_errors_name_the_file() {
         }
     }
 }
+
+#[test]
+fn a_lock_file_that_cannot_be_written_is_removed() {
+    let dir = scratch("lock-full");
+    let run = write(&dir, "run.yaml", SMALL_TRAIN);
+    let rep = write(&dir, "rep.yaml", SMALL_REPRODUCE);
+    for (i, (cmd, config)) in [("train", &run), ("reproduce", &rep)]
+        .into_iter()
+        .enumerate()
+    {
+        let out = dir.join(format!("out-{i}"));
+        // RLIMIT_FSIZE 0: the first byte written fails (EFBIG), as on a full disk.
+        let full = Command::new("sh")
+            .arg("-c")
+            .arg("trap '' XFSZ; ulimit -f 0; exec \"$0\" \"$@\"")
+            .arg(bin())
+            .args([
+                cmd,
+                config.to_str().unwrap(),
+                "--out",
+                out.to_str().unwrap(),
+            ])
+            .current_dir(repo_root())
+            .output()
+            .unwrap();
+        assert_refused(&full, &["lock file"], &format!("{cmd} on a full disk"));
+        assert!(
+            !out.join(".pherl.lock").exists(),
+            "{cmd}: an empty lock file was left"
+        );
+    }
+}
