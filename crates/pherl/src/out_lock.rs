@@ -9,6 +9,10 @@
 //! included, so a stale lock file never blocks the next run. The file holds the holder's
 //! pid and command, for the message; where it cannot be written (a full disk), the lock
 //! file this call created is removed again, so no empty one is left behind.
+//!
+//! Holding the lock, the process is the only pherl writing into the folder, so it then
+//! removes the temporary files that killed runs left there
+//! ([`pherl_util::remove_stale_temp_files`]).
 
 use anyhow::{Context, Result, bail};
 use std::fs::{File, OpenOptions};
@@ -69,6 +73,12 @@ pub fn lock_out_dir(dir: &Path, what: &str) -> Result<OutLock> {
         }
         return Err(e).with_context(|| format!("cannot write the lock file {}", path.display()));
     }
+    pherl_util::remove_stale_temp_files(dir).with_context(|| {
+        format!(
+            "cannot remove the temporary files of killed runs in {}",
+            dir.display()
+        )
+    })?;
     Ok(OutLock { _file: file })
 }
 

@@ -11,6 +11,10 @@
 //!
 //! On any error the temporary file is removed and the target is untouched. Parent
 //! folders are not created (callers that want them create them first).
+//!
+//! A process killed between steps 1 and 3 (kill -9, power cut) cannot remove its
+//! temporary file; [`remove_stale_temp_files`] removes those of processes that are gone,
+//! and the command line calls it on every output folder it locks.
 
 use std::fs::File;
 use std::io::{self, Write};
@@ -30,6 +34,60 @@ fn temp_path(path: &Path) -> PathBuf {
         name = format!("{name}.{ext}");
     }
     path.with_file_name(name)
+}
+
+/// The pid of `name` if it is a temporary file's name as [`temp_path`] makes them:
+/// `.{stem}.tmp-{pid}-{n}` with an optional `.{extension}`.
+fn temp_file_pid(name: &str) -> Option<u32> {
+    let at = name.strip_prefix('.')?.rfind(".tmp-")? + 1;
+    let rest = &name[at + ".tmp-".len()..];
+    let (pid, rest) = rest.split_once('-')?;
+    let n_end = rest.find('.').unwrap_or(rest.len());
+    let digits = |s: &str| !s.is_empty() && s.bytes().all(|b| b.is_ascii_digit());
+    (digits(pid) && digits(&rest[..n_end]) && n_end != rest.len().saturating_sub(1))
+        .then(|| pid.parse().ok())
+        .flatten()
+}
+
+/// Whether process `pid` may still be running: on Linux, whether `/proc/{pid}` exists;
+/// where there is no `/proc`, always (nothing is removed there).
+fn may_be_running(pid: u32) -> bool {
+    pid == std::process::id()
+        || !Path::new("/proc/self").exists()
+        || Path::new(&format!("/proc/{pid}")).exists()
+}
+
+/// How deep [`remove_stale_temp_files`] looks below the folder it is given: pherl's
+/// deepest output is a sweep cell's `cells/{id}/profiles/{profile}/runs/{scenario}/{method}/`,
+/// seven levels down.
+pub const STALE_TEMP_DEPTH: usize = 8;
+
+/// Removes, in `dir` and its subfolders up to [`STALE_TEMP_DEPTH`] levels down (symlinks
+/// are not followed), the temporary files of [`atomic_write`] left by processes that are
+/// gone (killed between writing and renaming); a temporary file of a running process is
+/// kept. Returns how many were removed. Call it only on a folder no other process writes
+/// into (the command line holds the folder's lock).
+pub fn remove_stale_temp_files(dir: &Path) -> io::Result<usize> {
+    let mut removed = 0;
+    let mut todo = vec![(dir.to_path_buf(), 0)];
+    while let Some((d, depth)) = todo.pop() {
+        for entry in std::fs::read_dir(&d)? {
+            let entry = entry?;
+            let kind = entry.file_type()?;
+            if kind.is_dir() {
+                if depth < STALE_TEMP_DEPTH {
+                    todo.push((entry.path(), depth + 1));
+                }
+            } else if kind.is_file()
+                && let Some(pid) = temp_file_pid(&entry.file_name().to_string_lossy())
+                && !may_be_running(pid)
+            {
+                std::fs::remove_file(entry.path())?;
+                removed += 1;
+            }
+        }
+    }
+    Ok(removed)
 }
 
 /// Writes `bytes` to `path` atomically and durably (see the module docs).
@@ -135,6 +193,66 @@ mod tests {
         assert_eq!(r.unwrap_err(), "the writer failed");
         assert_eq!(std::fs::read(&p).unwrap(), b"old");
         assert_eq!(entries(&d), ["a.txt"]);
+        std::fs::remove_dir_all(&d).unwrap();
+    }
+
+    #[test]
+    fn temp_names_are_recognised_and_only_theirs() {
+        for target in [
+            "out/plot.png",
+            "out/report",
+            "out/a.b.csv",
+            "checkpoint.safetensors",
+        ] {
+            let t = temp_path(Path::new(target));
+            let name = t.file_name().unwrap().to_string_lossy().into_owned();
+            assert_eq!(temp_file_pid(&name), Some(std::process::id()), "{name}");
+        }
+        for name in [
+            "results.csv",
+            "notes.tmp-1-2.txt",
+            ".a.tmp-x-1.csv",
+            ".a.tmp-1-.csv",
+            ".a.tmp-1-2.",
+            ".tmp-1-2",
+        ] {
+            assert_eq!(temp_file_pid(name), None, "{name}");
+        }
+    }
+
+    #[test]
+    fn stale_temp_files_are_removed_live_ones_and_others_kept() {
+        let d = scratch("stale");
+        std::fs::create_dir_all(d.join("runs")).unwrap();
+        // A process that has ended.
+        let mut child = std::process::Command::new("true").spawn().unwrap();
+        let dead = child.id();
+        child.wait().unwrap();
+        let me = std::process::id();
+        for name in [
+            format!(".a.tmp-{dead}-0.csv"),
+            format!("runs/.b.tmp-{dead}-4"),
+            format!(".c.tmp-{me}-1.csv"),
+            "results.csv".to_string(),
+        ] {
+            std::fs::write(d.join(name), b"x").unwrap();
+        }
+        // Deeper than pherl writes: not looked at.
+        let deep = (0..=STALE_TEMP_DEPTH).fold(d.clone(), |p, i| p.join(format!("d{i}")));
+        std::fs::create_dir_all(&deep).unwrap();
+        std::fs::write(deep.join(format!(".z.tmp-{dead}-0")), b"x").unwrap();
+        assert_eq!(remove_stale_temp_files(&d).unwrap(), 2);
+        assert_eq!(entries(&deep).len(), 1);
+        std::fs::remove_dir_all(d.join("d0")).unwrap();
+        assert_eq!(
+            entries(&d),
+            [
+                format!(".c.tmp-{me}-1.csv"),
+                "results.csv".into(),
+                "runs".into()
+            ]
+        );
+        assert!(entries(&d.join("runs")).is_empty());
         std::fs::remove_dir_all(&d).unwrap();
     }
 

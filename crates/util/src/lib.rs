@@ -16,5 +16,5 @@
 pub mod fs;
 pub mod progress;
 
-pub use fs::{atomic_write, atomic_write_with};
+pub use fs::{atomic_write, atomic_write_with, remove_stale_temp_files};
 pub use progress::{NoProgress, Progress};

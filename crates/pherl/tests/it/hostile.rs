@@ -1219,3 +1219,40 @@ fn a_lock_file_that_cannot_be_written_is_removed() {
         );
     }
 }
+
+#[test]
+fn temp_files_of_a_killed_run_are_removed_by_the_next() {
+    let dir = scratch("stale-tmp");
+    let rep = write(&dir, "rep.yaml", SMALL_REPRODUCE);
+    let out = dir.join("out");
+    std::fs::create_dir_all(out.join("runs")).unwrap();
+    // The pid of a process that has ended, as a kill -9 leaves its temp files behind.
+    let mut child = Command::new("true").spawn().unwrap();
+    let dead = child.id();
+    child.wait().unwrap();
+    let stale = [
+        out.join(format!(".results.tmp-{dead}-0.csv")),
+        out.join(format!("runs/.perl-s0-t1.tmp-{dead}-17.json")),
+        out.join(format!(".report.tmp-{dead}-3.md")),
+    ];
+    // A temp file of a process still running (this test) is not touched.
+    let live = out.join(format!(".other.tmp-{}-0.csv", std::process::id()));
+    // Not a temp file's name.
+    let kept = out.join("notes.tmp-1-2.txt");
+    for p in stale.iter().chain([&live, &kept]) {
+        std::fs::write(p, b"half").unwrap();
+    }
+    assert_ok(
+        &pherl(&[
+            "reproduce",
+            rep.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ]),
+        "reproduce",
+    );
+    for p in &stale {
+        assert!(!p.exists(), "{} was left", p.display());
+    }
+    assert!(live.exists() && kept.exists());
+}
