@@ -301,6 +301,28 @@ pub(crate) fn build_env(
     make_env(&cfg).map_err(|e| env_error(&plan.name, e))
 }
 
+/// Refuses `plan` if its episodes could run longer than an evaluation records
+/// ([`crate::runner::max_recorded_steps`]): checked before anything is trained or run, so
+/// a `max_steps: 1e7` on a blocked road is one error, not gigabytes of record.
+fn check_record_size(plan: &ScenarioPlan) -> Result<()> {
+    let zones = build_env(plan, PolicyKind::Neutral, None)?.zones().len();
+    let most = crate::runner::max_recorded_steps(zones);
+    let max_steps = plan.scenario.max_steps();
+    if u64::from(max_steps) > most {
+        return Err(env_error(
+            &plan.name,
+            format!(
+                "max_steps = {max_steps} is too long to evaluate: an evaluation records every \
+                 step (the field's {zones} zones and {} series), at most {} values per run, \
+                 so max_steps must be at most {most}",
+                crate::runner::RECORD_VALUES_PER_STEP,
+                crate::runner::MAX_RECORD_VALUES,
+            ),
+        ));
+    }
+    Ok(())
+}
+
 /// Trains (or resumes, or reuses when complete) the learned `method` on `plan` in `dir`,
 /// on `ctl.threads` threads (0: the plan's `learn.threads`).
 fn train_method(
@@ -764,6 +786,7 @@ pub fn eval(
     // The first reward profile of the protocol (its checkpoints, its reward weights).
     let profile = cfg.reward_profiles[0];
     let plan = &cfg.plan(scenario)?.under(profile);
+    check_record_size(plan)?;
     let default_dir = profile_root(&cfg.output, profile)
         .join("checkpoints")
         .join(&plan.name)
@@ -800,6 +823,9 @@ pub fn reproduce(
 ) -> Result<ReproduceSummary> {
     let t0 = Instant::now();
     cfg.validate()?;
+    for plan in &cfg.scenarios {
+        check_record_size(plan)?;
+    }
     std::fs::create_dir_all(out_dir).map_err(|e| ExperimentError::io(out_dir, e))?;
     let pool = thread_pool(cfg.threads)?;
     // Every training first (concurrently, see `run_trainings`), then every evaluation.

@@ -2,6 +2,10 @@
 //! ([`EpisodeRecord`]): per-step Gini and entropy of the field and of the agents per zone
 //! (§6.3.1, §6.3.2), the simulator's trip records, blockage onsets and field snapshots.
 //! Deterministic per `(seed, trial)`: the episode seed is derived from both only.
+//!
+//! The record grows with every step, so its size is bounded up front: an evaluation whose
+//! episodes could run more than [`max_recorded_steps`] is refused before it starts
+//! (`pherl_experiments::eval` and `reproduce` check every scenario).
 
 use crate::policies::EvalPolicy;
 use crate::record::{AgentMark, EpisodeRecord, Series, Snapshot, Trip};
@@ -12,6 +16,21 @@ use pherl_pheromone::{field_entropy, field_gini, gini, shannon_entropy};
 /// meet the same blockages, dawdling draws and initial fields (paired comparison).
 pub fn run_seed(seed: u64, trial: usize) -> u64 {
     episode_seed(seed ^ 0x5045_524C_4556_414C, trial, 0)
+}
+
+/// The most values one evaluation run may record: 2^26, a few hundred MB with what the
+/// metrics derive from them.
+pub const MAX_RECORD_VALUES: u64 = 1 << 26;
+
+/// Values an evaluation run keeps per step besides the field's one per zone: the
+/// [`Series`], and the per-step series, curves and cumulative means the metrics derive.
+pub const RECORD_VALUES_PER_STEP: u64 = 16;
+
+/// The most steps an evaluation episode of a scenario with `zones` zones may run: its
+/// record of every step stays within [`MAX_RECORD_VALUES`] (3 million steps for the
+/// highway's 12 zones; the thesis's episodes end at 3600).
+pub fn max_recorded_steps(zones: usize) -> u64 {
+    MAX_RECORD_VALUES / (zones as u64 + RECORD_VALUES_PER_STEP)
 }
 
 fn push_sample(env: &ScenarioEnv, s: &mut Series, field: &mut Vec<Vec<f32>>) {

@@ -1256,3 +1256,30 @@ fn temp_files_of_a_killed_run_are_removed_by_the_next() {
     }
     assert!(live.exists() && kept.exists());
 }
+
+#[test]
+fn an_evaluation_too_long_to_record_is_refused_before_it_runs() {
+    // Every lane blocked from the start: no vehicle ever arrives, so the episode runs to
+    // `max_steps`, and an evaluation records every step (it grew past 2 GB).
+    let dir = scratch("long-eval");
+    let run = write(
+        &dir,
+        "long.yaml",
+        "scenario:\n  kind: highway\n  lanes: 1\n  max_agents: 4\n  max_steps: 10000000\n  \
+         demand: {vehicles: 4}\n  \
+         blockage: {count: 1, start_time_min: 0, start_time_max: 0, length_min: 200, \
+         length_max: 200, position_min: 500, position_max: 500}\n\
+         eval:\n  seeds: [0]\n  trials: [{vehicles: 4, depart_speed: 10}]\n",
+    );
+    let (out, took) = bounded(
+        &["eval", run.to_str().unwrap(), "--policy", "builtin"],
+        None,
+        Duration::from_secs(60),
+    );
+    assert_refused(
+        &out,
+        &["max_steps", "10000000"],
+        "eval of a 1e7-step episode",
+    );
+    assert!(took < Duration::from_secs(20), "took {took:?}");
+}
