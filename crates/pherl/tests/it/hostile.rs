@@ -1283,3 +1283,67 @@ fn an_evaluation_too_long_to_record_is_refused_before_it_runs() {
     );
     assert!(took < Duration::from_secs(20), "took {took:?}");
 }
+
+#[test]
+fn unknown_yaml_tags_are_refused_naming_the_tag_and_the_key() {
+    let dir = scratch("tags");
+    let run = write(
+        &dir,
+        "tagged-run.yaml",
+        &SMALL_TRAIN.replace("max_steps: 200", "max_steps: !foo 200"),
+    );
+    let out = dir.join("out");
+    refused_quickly(
+        &[
+            "train",
+            run.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        &["tagged-run.yaml", "!foo", "max_steps"],
+    );
+    assert!(!out.join("run.yaml").exists(), "a tagged config trained");
+    let rep = write(
+        &dir,
+        "tagged-rep.yaml",
+        &SMALL_REPRODUCE.replace("threads: 1", "threads: !t 1"),
+    );
+    refused_quickly(
+        &["eval", rep.to_str().unwrap(), "--policy", "builtin"],
+        &["tagged-rep.yaml", "!t", "threads"],
+    );
+}
+
+#[test]
+fn a_checkpoint_that_is_not_a_regular_file_is_refused_before_reading() {
+    let dir = scratch("zero-ckpt");
+    let run = write(&dir, "run.yaml", SMALL_TRAIN);
+    // `pherl eval` of a policy file that is a symlink to an endless device.
+    let ck = dir.join("ck");
+    std::fs::create_dir_all(&ck).unwrap();
+    std::os::unix::fs::symlink("/dev/zero", ck.join("best.safetensors")).unwrap();
+    refused_quickly(
+        &[
+            "eval",
+            run.to_str().unwrap(),
+            "--policy",
+            "perl",
+            "--checkpoint",
+            ck.to_str().unwrap(),
+        ],
+        &["best.safetensors", "not a regular file"],
+    );
+    // A resume from such a checkpoint.
+    let out = dir.join("out");
+    std::fs::create_dir_all(&out).unwrap();
+    std::os::unix::fs::symlink("/dev/zero", out.join("checkpoint.safetensors")).unwrap();
+    refused_quickly(
+        &[
+            "train",
+            run.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        &["checkpoint.safetensors", "not a regular file"],
+    );
+}
