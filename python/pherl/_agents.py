@@ -29,7 +29,10 @@ from ._pherl import Env, episode_seed
 
 def check_seed(seed) -> int:
     """``seed`` as a Python int in ``0..2**64`` (numpy integers too), or a clear error; the
-    one check of every adapter's seed argument."""
+    one check of every adapter's seed argument. A ``bool`` is refused: Python counts it as
+    an int, but ``seed=True`` is a mistake, not seed 1."""
+    if isinstance(seed, (bool, np.bool_)):
+        raise TypeError("seed must be an integer or None, got bool")
     try:
         seed = operator.index(seed)
     except TypeError:

@@ -79,7 +79,9 @@ class SlotVectorEnv(VectorEnv):
 
     def reset(self, *, seed=None, options=None):
         """Resets every copy (with ``seed``: the base seed of :class:`pherl.VecEnv`)."""
-        if seed is not None and not isinstance(seed, (int, np.integer)):
+        if seed is not None and (
+            isinstance(seed, (bool, np.bool_)) or not isinstance(seed, (int, np.integer))
+        ):
             raise TypeError(
                 "seed must be one int (the base seed of every copy's episodes), "
                 f"got {type(seed).__name__}"

@@ -260,3 +260,40 @@ def test_arrays_changed_in_place_are_reported(env):
     env.obs.dtype = np.int16  # a retype in place changes it
     with pytest.raises(RuntimeError, match="cannot write the `obs` array: it was changed"):
         env.step(np.zeros(30, np.int64))
+
+
+def test_bools_are_not_integers():
+    # `bool` is a subclass of `int` in Python: `reset(True)` and `copies=True` meant seed
+    # 1 and one copy without a word.
+    env = pherl.Env(SMALL["grid"])
+    with pytest.raises(TypeError, match="seed must be an integer, not bool"):
+        env.reset(True)
+    with pytest.raises(TypeError, match="copies must be an integer, not bool"):
+        pherl.VecEnv(SMALL["grid"], True)
+    with pytest.raises(TypeError, match="threads must be an integer, not bool"):
+        pherl.VecEnv(SMALL["grid"], 2, threads=False)
+    with pytest.raises(TypeError, match="seed must be an integer, not bool"):
+        pherl.VecEnv(SMALL["grid"], 2, seed=True)
+    v = pherl.VecEnv(SMALL["grid"], 2)
+    with pytest.raises(TypeError, match="seed must be an integer, not bool"):
+        v.reset(seed=False)
+    with pytest.raises(TypeError, match="copy must be an integer, not bool"):
+        v.stats(True)
+    with pytest.raises(TypeError, match="copy must be an integer, not bool"):
+        v.trip_records(False)
+    with pytest.raises(TypeError, match="index must be an integer, not bool"):
+        pherl.episode_seed(0, True, 0)
+    with pytest.raises(TypeError, match="seed must be an integer, not str"):
+        env.reset("3")
+    from pherl._agents import check_seed
+
+    with pytest.raises(TypeError, match="seed must be an integer or None, got bool"):
+        check_seed(True)
+    from pherl.gymnasium import SlotVectorEnv
+
+    with pytest.raises(TypeError, match="seed must be one int"):
+        SlotVectorEnv(SMALL["grid"], 1).reset(seed=True)
+    # Integers of every kind still are.
+    env.reset(np.uint64(3))
+    v.reset(seed=np.int32(4))
+    assert v.stats(np.int64(1))["steps"] == 0

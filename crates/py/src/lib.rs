@@ -16,9 +16,9 @@ mod sweep;
 use buffers::{Arrays, read_actions};
 use numpy::{PyArray1, PyArray2, PyArrayDyn, PyArrayMethods};
 use pherl_env::{EnvSpec, MultiAgentEnv, ScenarioConfig, ScenarioEnv, StepOut};
-use pyo3::exceptions::{PyIndexError, PyRuntimeError, PyValueError};
+use pyo3::exceptions::{PyIndexError, PyRuntimeError, PyTypeError, PyValueError};
 use pyo3::prelude::*;
-use pyo3::types::{PyDict, PyTuple};
+use pyo3::types::{PyBool, PyDict, PyTuple};
 
 pyo3::create_exception!(
     _pherl,
@@ -159,6 +159,30 @@ fn u64_arg(name: &str, v: i128) -> PyResult<u64> {
     })
 }
 
+/// Argument `name` as an integer: a Python int or anything with `__index__` (NumPy's
+/// integers), but not a `bool` — Python counts `True` as 1, but `reset(True)` or
+/// `copies=True` is a mistake, not seed 1 or one copy. Anything else is a `TypeError`
+/// naming the argument.
+fn int_arg(name: &str, v: &Bound<'_, PyAny>) -> PyResult<i128> {
+    let type_name = || {
+        v.get_type()
+            .name()
+            .map_or_else(|_| "?".to_string(), |n| n.to_string())
+    };
+    if v.is_instance_of::<PyBool>() || type_name() == "bool" {
+        return Err(PyTypeError::new_err(format!(
+            "{name} must be an integer, not bool"
+        )));
+    }
+    v.extract::<i128>().map_err(|e| {
+        if e.is_instance_of::<PyTypeError>(v.py()) {
+            PyTypeError::new_err(format!("{name} must be an integer, not {}", type_name()))
+        } else {
+            e
+        }
+    })
+}
+
 /// [`u64_arg`] for counts and indices.
 fn usize_arg(name: &str, v: i128) -> PyResult<usize> {
     usize::try_from(u64_arg(name, v)?)
@@ -220,8 +244,8 @@ impl Env {
     }
 
     /// Starts an episode from `seed` and overwrites the arrays.
-    fn reset(&mut self, py: Python<'_>, seed: i128) -> PyResult<()> {
-        let seed = u64_arg("seed", seed)?;
+    fn reset(&mut self, py: Python<'_>, seed: &Bound<'_, PyAny>) -> PyResult<()> {
+        let seed = u64_arg("seed", int_arg("seed", seed)?)?;
         if self.closed {
             return Err(closed_err());
         }
@@ -428,16 +452,19 @@ fn resolve_threads(threads: usize, copies: usize) -> usize {
 #[pymethods]
 impl VecEnv {
     #[new]
-    #[pyo3(signature = (config, copies, threads=0, seed=0, scenario=None, name=None))]
+    #[pyo3(signature = (config, copies, threads=None, seed=None, scenario=None, name=None))]
     fn new(
         py: Python<'_>,
         config: &Bound<'_, PyAny>,
-        copies: i128,
-        threads: i128,
-        seed: i128,
+        copies: &Bound<'_, PyAny>,
+        threads: Option<&Bound<'_, PyAny>>,
+        seed: Option<&Bound<'_, PyAny>>,
         scenario: Option<&str>,
         name: Option<String>,
     ) -> PyResult<Self> {
+        let copies = int_arg("copies", copies)?;
+        let threads = threads.map_or(Ok(0), |t| int_arg("threads", t))?;
+        let seed = seed.map_or(Ok(0), |s| int_arg("seed", s))?;
         if !(1..=4096).contains(&copies) {
             return Err(PyValueError::new_err(format!(
                 "copies must be in 1..=4096, got {copies}"
@@ -477,8 +504,10 @@ impl VecEnv {
     /// counters restart (copy `i`'s episode `e` runs on `episode_seed(seed, i, e)`);
     /// without, every copy starts its next episode under the current base seed.
     #[pyo3(signature = (seed=None))]
-    fn reset(&mut self, py: Python<'_>, seed: Option<i128>) -> PyResult<()> {
-        let seed = seed.map(|s| u64_arg("seed", s)).transpose()?;
+    fn reset(&mut self, py: Python<'_>, seed: Option<&Bound<'_, PyAny>>) -> PyResult<()> {
+        let seed = seed
+            .map(|s| int_arg("seed", s).and_then(|s| u64_arg("seed", s)))
+            .transpose()?;
         if self.closed {
             return Err(closed_err());
         }
@@ -563,12 +592,16 @@ impl VecEnv {
     }
 
     /// Trip records of copy `copy`'s current episode.
-    fn trip_records<'py>(&self, py: Python<'py>, copy: i128) -> PyResult<Bound<'py, PyDict>> {
+    fn trip_records<'py>(
+        &self,
+        py: Python<'py>,
+        copy: &Bound<'_, PyAny>,
+    ) -> PyResult<Bound<'py, PyDict>> {
         trips_dict(py, self.copy(copy)?)
     }
 
     /// Counters of copy `copy`'s current episode.
-    fn stats<'py>(&self, py: Python<'py>, copy: i128) -> PyResult<Bound<'py, PyDict>> {
+    fn stats<'py>(&self, py: Python<'py>, copy: &Bound<'_, PyAny>) -> PyResult<Bound<'py, PyDict>> {
         stats_dict(py, self.copy(copy)?)
     }
 
@@ -711,7 +744,8 @@ impl VecEnv {
 }
 
 impl VecEnv {
-    fn copy(&self, i: i128) -> PyResult<&ScenarioEnv> {
+    fn copy(&self, i: &Bound<'_, PyAny>) -> PyResult<&ScenarioEnv> {
+        let i = int_arg("copy", i)?;
         usize::try_from(i)
             .ok()
             .and_then(|i| self.venv.envs().get(i))
@@ -723,11 +757,15 @@ impl VecEnv {
 
 /// Seed of episode `episode` of copy `index` under `base_seed` (what `VecEnv` uses).
 #[pyfunction]
-fn episode_seed(base_seed: i128, index: i128, episode: i128) -> PyResult<u64> {
+fn episode_seed(
+    base_seed: &Bound<'_, PyAny>,
+    index: &Bound<'_, PyAny>,
+    episode: &Bound<'_, PyAny>,
+) -> PyResult<u64> {
     Ok(pherl_env::episode_seed(
-        u64_arg("base_seed", base_seed)?,
-        usize_arg("index", index)?,
-        u64_arg("episode", episode)?,
+        u64_arg("base_seed", int_arg("base_seed", base_seed)?)?,
+        usize_arg("index", int_arg("index", index)?)?,
+        u64_arg("episode", int_arg("episode", episode)?)?,
     ))
 }
 
