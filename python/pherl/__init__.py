@@ -56,6 +56,7 @@ and :mod:`pherl.sb3` (Stable-Baselines3 ``VecEnv``); they import their framework
 when imported themselves.
 """
 
+from ._agents import check_not_masked as _check_not_masked
 from ._pherl import ConfigError, Env, VecEnv, __version__, episode_seed
 
 ConfigError.__module__ = "pherl"
@@ -74,6 +75,12 @@ def heuristic_actions(action_pheromone, action_mask, active, neutral_action):
 
     import numpy as np
 
+    for name, a in (
+        ("action_pheromone", action_pheromone),
+        ("action_mask", action_mask),
+        ("active", active),
+    ):
+        _check_not_masked(name, a)
     action_pheromone = np.asarray(action_pheromone)
     action_mask = np.asarray(action_mask)
     active = np.asarray(active)

@@ -42,6 +42,16 @@ def check_seed(seed) -> int:
     return seed
 
 
+def check_not_masked(name: str, a) -> None:
+    """Refuses a NumPy masked array for ``name``: ``numpy.asarray`` (and pherl) would read
+    its data and drop the mask, so the masked entries' hidden values would be used."""
+    if isinstance(a, np.ma.MaskedArray):
+        raise TypeError(
+            f"{name} must not be a numpy masked array (its mask would be ignored); "
+            "pass a plain array, e.g. a.filled(value)"
+        )
+
+
 class SlotAgents:
     """One :class:`pherl.Env` seen as a dict of named agents."""
 

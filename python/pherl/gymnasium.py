@@ -33,6 +33,7 @@ from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
+from ._agents import check_not_masked
 from ._pherl import VecEnv
 
 __all__ = ["SlotVectorEnv"]
@@ -91,6 +92,7 @@ class SlotVectorEnv(VectorEnv):
         return obs, self._infos()
 
     def step(self, actions):
+        check_not_masked("actions", actions)
         a = np.asarray(actions)
         if a.shape != (self.num_envs,):
             raise ValueError(f"actions must have shape ({self.num_envs},), got {a.shape}")

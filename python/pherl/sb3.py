@@ -20,7 +20,7 @@ try:
 except ImportError as e:  # pragma: no cover - exercised only without SB3
     raise ImportError("pherl.sb3 needs Stable-Baselines3: pip install stable-baselines3") from e
 
-from ._agents import check_seed
+from ._agents import check_not_masked, check_seed
 from .gymnasium import SlotVectorEnv
 
 __all__ = ["SB3VecEnv"]
@@ -46,6 +46,7 @@ class SB3VecEnv(_SB3VecEnv):
         return obs
 
     def step_async(self, actions):
+        check_not_masked("actions", actions)
         a = np.asarray(actions)
         if a.size != self.num_envs:
             raise ValueError(

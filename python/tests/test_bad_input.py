@@ -297,3 +297,27 @@ def test_bools_are_not_integers():
     env.reset(np.uint64(3))
     v.reset(seed=np.int32(4))
     assert v.stats(np.int64(1))["steps"] == 0
+
+
+def test_masked_action_arrays_are_refused(env, venv):
+    # The mask would be ignored: the masked entries' hidden values would be executed.
+    a = np.ma.masked_array(np.zeros(30, np.int64), mask=[False] * 29 + [True])
+    with pytest.raises(TypeError, match="masked array"):
+        env.step(a)
+    with pytest.raises(TypeError, match="masked array"):
+        venv.step(np.ma.masked_array(np.zeros((2, venv.num_slots), np.int64)))
+    env.step(a.filled(0))  # what the message suggests works
+
+
+def test_masked_arrays_are_refused_by_the_adapters():
+    from pherl.gymnasium import SlotVectorEnv
+
+    g = SlotVectorEnv(SMALL["highway"], 1)
+    g.reset(seed=0)
+    with pytest.raises(TypeError, match="masked array"):
+        g.step(np.ma.masked_array(np.zeros(g.num_envs, np.int64)))
+    e = pherl.Env(SMALL["highway"])
+    e.reset(0)
+    m = np.ma.masked_array(e.action_mask)
+    with pytest.raises(TypeError, match="masked array"):
+        pherl.heuristic_actions(e.action_pheromone, m, e.active, e.neutral_action)

@@ -260,8 +260,20 @@ fn set_word(x: &mut [u8], w: u64) {
     }
 }
 
+/// Whether `a` is a `numpy.ma.MaskedArray` (a plain `ndarray`, the usual case, is
+/// answered without importing `numpy.ma`).
+fn is_masked(a: &Bound<'_, PyUntypedArray>) -> PyResult<bool> {
+    let py = a.py();
+    if a.get_type().is(py.get_type::<PyUntypedArray>()) {
+        return Ok(false);
+    }
+    let masked = py.import("numpy.ma")?.getattr("MaskedArray")?;
+    a.is_instance(&masked)
+}
+
 /// Reads `obj` (any integer array-like of one of `shapes`) into `buf`, checking every
-/// entry against `0..spec.action_count` (the error names the entry's copy and slot).
+/// entry against `0..spec.action_count` (the error names the entry's copy and slot); a
+/// masked array is refused.
 pub fn read_actions(
     obj: &Bound<'_, PyAny>,
     shapes: &[&[usize]],
@@ -270,6 +282,14 @@ pub fn read_actions(
 ) -> PyResult<()> {
     let py = obj.py();
     let arr = match obj.cast::<PyUntypedArray>() {
+        // A masked array is an ndarray whose mask reading its data would drop: the masked
+        // entries' hidden values would be executed.
+        Ok(a) if is_masked(a)? => {
+            return Err(PyTypeError::new_err(
+                "actions must not be a numpy masked array (its mask would be ignored); \
+                 pass a plain array, e.g. actions.filled(neutral_action)",
+            ));
+        }
         Ok(a) => a.clone(),
         Err(_) => {
             let np = py.import("numpy")?;
