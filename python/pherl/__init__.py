@@ -47,7 +47,10 @@ episode.
 Errors: a config error raises :class:`ConfigError` (a ``ValueError``) with pherl's
 message naming the key; a wrong actions shape raises ``ValueError``, a non-integer dtype
 ``TypeError``, an out-of-range action ``ValueError``, stepping before ``reset`` (or an
-``Env`` after ``episode_done``) ``RuntimeError``.
+``Env`` after ``episode_done``) ``RuntimeError``. A NumPy masked array (its mask would be
+ignored) and a ``bool`` where an integer is expected (``reset(True)``, ``copies=True``)
+raise ``TypeError``. An env is not shared between threads: ``reset`` / ``step`` while
+another thread is inside one of them on the same env raise ``RuntimeError`` saying so.
 
 Envs pickle by their scenario's YAML (``config_yaml``); a pickled env comes back fresh
 (reset it). Adapters: :mod:`pherl.pettingzoo` (``ParallelEnv``),

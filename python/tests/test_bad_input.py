@@ -321,3 +321,30 @@ def test_masked_arrays_are_refused_by_the_adapters():
     m = np.ma.masked_array(e.action_mask)
     with pytest.raises(TypeError, match="masked array"):
         pherl.heuristic_actions(e.action_pheromone, m, e.active, e.neutral_action)
+
+
+def test_an_env_shared_by_two_threads_is_a_clear_error():
+    import threading
+
+    # Big enough that one step takes a while (it runs without the GIL).
+    v = pherl.VecEnv(SMALL["highway"], 64, threads=1)
+    v.reset()
+    actions = np.full((64, v.num_slots), v.neutral_action, np.int64)
+    errors = []
+
+    def run():
+        for _ in range(40):
+            try:
+                v.step(actions)
+            except RuntimeError as e:
+                errors.append(str(e))
+
+    threads = [threading.Thread(target=run) for _ in range(3)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert errors, "the threads never overlapped: nothing was tested"
+    for e in errors:
+        assert "in use by another thread" in e, e
+        assert "borrowed" not in e, e

@@ -183,6 +183,23 @@ fn int_arg(name: &str, v: &Bound<'_, PyAny>) -> PyResult<i128> {
     })
 }
 
+/// Borrows an env for `reset` / `step`, which run without the GIL: while one thread is
+/// inside one of them, another thread's call on the same env is refused with a message
+/// that says so (pyo3's own is "Already borrowed").
+fn borrow_for_step<'py, T>(slf: &Bound<'py, T>) -> PyResult<PyRefMut<'py, T>>
+where
+    T: pyo3::PyClass<Frozen = pyo3::pyclass::boolean_struct::False>,
+{
+    slf.try_borrow_mut().map_err(|_| {
+        PyRuntimeError::new_err(format!(
+            "this pherl.{} is in use by another thread (reset/step run without the GIL); \
+             an env is not shared between threads: give each thread its own, or hold a \
+             lock around every call",
+            <T as pyo3::PyClass>::NAME
+        ))
+    })
+}
+
 /// [`u64_arg`] for counts and indices.
 fn usize_arg(name: &str, v: i128) -> PyResult<usize> {
     usize::try_from(u64_arg(name, v)?)
@@ -244,9 +261,11 @@ impl Env {
     }
 
     /// Starts an episode from `seed` and overwrites the arrays.
-    fn reset(&mut self, py: Python<'_>, seed: &Bound<'_, PyAny>) -> PyResult<()> {
+    fn reset(slf: &Bound<'_, Self>, py: Python<'_>, seed: &Bound<'_, PyAny>) -> PyResult<()> {
+        let mut this = borrow_for_step(slf)?;
+        let this = &mut *this;
         let seed = u64_arg("seed", int_arg("seed", seed)?)?;
-        if self.closed {
+        if this.closed {
             return Err(closed_err());
         }
         let Env {
@@ -256,35 +275,37 @@ impl Env {
             spec,
             live,
             ..
-        } = self;
+        } = this;
         let mut v = arrays.views(py, spec, 1)?;
         py.detach(|| {
             env.reset(seed, out);
             v.write(0, out, true, live, true);
         });
-        self.started = true;
+        this.started = true;
         Ok(())
     }
 
     /// Executes one action per slot (integers, shape `[num_slots]`; inactive slots'
     /// entries are ignored but must be in range) and overwrites the arrays.
-    fn step(&mut self, py: Python<'_>, actions: &Bound<'_, PyAny>) -> PyResult<()> {
-        if self.closed {
+    fn step(slf: &Bound<'_, Self>, py: Python<'_>, actions: &Bound<'_, PyAny>) -> PyResult<()> {
+        let mut this = borrow_for_step(slf)?;
+        let this = &mut *this;
+        if this.closed {
             return Err(closed_err());
         }
-        if !self.started {
+        if !this.started {
             return Err(PyRuntimeError::new_err("call reset(seed) before step()"));
         }
-        if self.out.episode_done {
+        if this.out.episode_done {
             return Err(PyRuntimeError::new_err(
                 "the episode is over (episode_done); call reset(seed) before stepping again",
             ));
         }
         read_actions(
             actions,
-            &[&[self.spec.num_slots]],
-            &self.spec,
-            &mut self.actions,
+            &[&[this.spec.num_slots]],
+            &this.spec,
+            &mut this.actions,
         )?;
         let Env {
             env,
@@ -294,7 +315,7 @@ impl Env {
             actions,
             live,
             ..
-        } = self;
+        } = this;
         let mut v = arrays.views(py, spec, 1)?;
         py.detach(|| {
             env.step(actions, out);
@@ -504,17 +525,23 @@ impl VecEnv {
     /// counters restart (copy `i`'s episode `e` runs on `episode_seed(seed, i, e)`);
     /// without, every copy starts its next episode under the current base seed.
     #[pyo3(signature = (seed=None))]
-    fn reset(&mut self, py: Python<'_>, seed: Option<&Bound<'_, PyAny>>) -> PyResult<()> {
+    fn reset(
+        slf: &Bound<'_, Self>,
+        py: Python<'_>,
+        seed: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<()> {
         let seed = seed
             .map(|s| int_arg("seed", s).and_then(|s| u64_arg("seed", s)))
             .transpose()?;
-        if self.closed {
+        let mut this = borrow_for_step(slf)?;
+        let this = &mut *this;
+        if this.closed {
             return Err(closed_err());
         }
         if let Some(s) = seed {
-            self.venv = pherl_env::make_vec_env(&self.cfg, self.copies, s, self.threads)
+            this.venv = pherl_env::make_vec_env(&this.cfg, this.copies, s, this.threads)
                 .map_err(env_err)?;
-            self.seed = s;
+            this.seed = s;
         }
         let VecEnv {
             venv,
@@ -523,7 +550,7 @@ impl VecEnv {
             copies,
             live,
             ..
-        } = self;
+        } = this;
         let mut v = arrays.views(py, spec, *copies)?;
         let s = spec.num_slots;
         py.detach(|| {
@@ -532,26 +559,28 @@ impl VecEnv {
                 v.write(i, o, true, &mut live[i * s..(i + 1) * s], true);
             }
         });
-        self.started = true;
+        this.started = true;
         Ok(())
     }
 
     /// Steps every copy with its row of `actions` (integers, shape `[K, num_slots]` or
     /// `[K * num_slots]`); a copy whose episode ended in the previous step is reset
     /// instead (its actions ignored, `just_reset[i]` true).
-    fn step(&mut self, py: Python<'_>, actions: &Bound<'_, PyAny>) -> PyResult<()> {
-        if self.closed {
+    fn step(slf: &Bound<'_, Self>, py: Python<'_>, actions: &Bound<'_, PyAny>) -> PyResult<()> {
+        let mut this = borrow_for_step(slf)?;
+        let this = &mut *this;
+        if this.closed {
             return Err(closed_err());
         }
-        if !self.started {
+        if !this.started {
             return Err(PyRuntimeError::new_err("call reset() before step()"));
         }
-        let s = self.spec.num_slots;
+        let s = this.spec.num_slots;
         read_actions(
             actions,
-            &[&[self.copies, s], &[self.copies * s]],
-            &self.spec,
-            &mut self.actions,
+            &[&[this.copies, s], &[this.copies * s]],
+            &this.spec,
+            &mut this.actions,
         )?;
         let VecEnv {
             venv,
@@ -561,7 +590,7 @@ impl VecEnv {
             actions,
             live,
             ..
-        } = self;
+        } = this;
         let mut v = arrays.views(py, spec, *copies)?;
         py.detach(|| {
             venv.step(actions);
