@@ -9,6 +9,8 @@ a step-limit cut, which SB3 bootstraps). ``infos[n]["active"]`` tells whether sl
 holds an agent; SB3 trains on empty slots' rows too (zero observation, reward 0, action
 ignored), which costs samples but biases nothing the policy controls.
 ``action_masks()`` serves sb3-contrib's ``MaskablePPO`` (empty slots: all legal).
+``set_attr`` / ``get_attr`` honour ``indices``: an attribute set for every sub-env is the
+shared VecEnv's; one set for some sub-envs is kept for those only.
 """
 
 from __future__ import annotations
@@ -31,6 +33,10 @@ class SB3VecEnv(_SB3VecEnv):
 
     def __init__(self, config, copies=1, threads=0, seed=0, scenario=None, name=None):
         self.venv = SlotVectorEnv(config, copies, threads, seed, scenario, name)
+        # Attributes set for some sub-envs only (`set_attr(..., indices=...)`): the slots
+        # share one VecEnv, so those live here, per sub-env, over the VecEnv's own. Made
+        # before SB3's `__init__`, which reads `get_attr("render_mode")`.
+        self._sub_attrs = [{} for _ in range(self.venv.num_envs)]
         super().__init__(
             self.venv.num_envs, self.venv.single_observation_space, self.venv.single_action_space
         )
@@ -84,10 +90,25 @@ class SB3VecEnv(_SB3VecEnv):
         self.venv.close()
 
     def get_attr(self, attr_name, indices=None):
-        return [getattr(self.venv, attr_name)] * len(self._idx(indices))
+        """The attribute of each sub-env of ``indices``: what ``set_attr`` set for it, else
+        the shared :class:`pherl.gymnasium.SlotVectorEnv`'s."""
+        out = []
+        for i in self._idx(indices):
+            own = self._sub_attrs[i]
+            out.append(own[attr_name] if attr_name in own else getattr(self.venv, attr_name))
+        return out
 
     def set_attr(self, attr_name, value, indices=None):
-        setattr(self.venv, attr_name, value)
+        """Sets the attribute for the sub-envs of ``indices``: for all of them (``None``, or
+        every index) on the shared VecEnv; for some, on those sub-envs only."""
+        idx = self._idx(indices)
+        if set(idx) == set(range(self.num_envs)):
+            setattr(self.venv, attr_name, value)
+            for d in self._sub_attrs:
+                d.pop(attr_name, None)
+        else:
+            for i in idx:
+                self._sub_attrs[i][attr_name] = value
 
     def env_method(self, method_name, *args, indices=None, **kwargs):
         raise NotImplementedError("pherl's sub-envs are slots of one VecEnv; call pherl directly")
@@ -96,8 +117,18 @@ class SB3VecEnv(_SB3VecEnv):
         return [False] * len(self._idx(indices))
 
     def _idx(self, indices):
+        """``indices`` (``None``: all, one int, or an iterable of ints; negative ones count
+        from the end, as SB3's ``DummyVecEnv``) as a list in ``0..num_envs``."""
+        n = self.num_envs
         if indices is None:
-            return range(self.num_envs)
-        if isinstance(indices, int):
-            return [indices]
-        return list(indices)
+            return list(range(n))
+        if isinstance(indices, (int, np.integer)) and not isinstance(indices, (bool, np.bool_)):
+            indices = [indices]
+        out = []
+        for i in indices:
+            if isinstance(i, (bool, np.bool_)) or not isinstance(i, (int, np.integer)):
+                raise TypeError(f"indices must be integers, got {type(i).__name__}")
+            if not -n <= i < n:
+                raise IndexError(f"sub-env index {i} out of range 0..{n}")
+            out.append(int(i) % n)
+        return out

@@ -79,3 +79,26 @@ def test_bad_calls_are_clear_errors(sb3):
     env.close()
     with pytest.raises(RuntimeError, match="the env is closed"):
         env.reset()
+
+
+def test_set_attr_honours_indices(sb3):
+    env = sb3.SB3VecEnv(SMALL["highway"], copies=1)
+    n = env.num_envs
+    env.set_attr("note", "a")
+    assert env.get_attr("note") == ["a"] * n
+    env.set_attr("note", "b", indices=[1, 3])
+    got = env.get_attr("note")
+    assert got[1] == got[3] == "b" and got.count("b") == 2 and got[0] == "a", got
+    assert env.get_attr("note", indices=3) == ["b"]
+    assert env.get_attr("note", indices=[-1, 1]) == ["a", "b"]
+    env.set_attr("note", "c")  # every sub-env again
+    assert env.get_attr("note") == ["c"] * n
+    with pytest.raises(IndexError, match=rf"sub-env index {n} out of range"):
+        env.set_attr("note", "x", indices=[n])
+    with pytest.raises(IndexError, match="out of range"):
+        env.get_attr("note", indices=[-n - 1])
+    with pytest.raises(TypeError, match="indices"):
+        env.get_attr("note", indices=[True])
+    assert env.get_attr("note") == ["c"] * n, "a refused call changed nothing"
+    with pytest.raises(AttributeError):
+        env.get_attr("no_such_attribute", indices=[0])
