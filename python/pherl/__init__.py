@@ -47,7 +47,10 @@ episode.
 Errors: a config error raises :class:`ConfigError` (a ``ValueError``) with pherl's
 message naming the key; a wrong actions shape raises ``ValueError``, a non-integer dtype
 ``TypeError``, an out-of-range action ``ValueError``, stepping before ``reset`` (or an
-``Env`` after ``episode_done``) ``RuntimeError``.
+``Env`` after ``episode_done``) ``RuntimeError``. A NumPy masked array (its mask would be
+ignored) and a ``bool`` where an integer is expected (``reset(True)``, ``copies=True``)
+raise ``TypeError``. An env is not shared between threads: ``reset`` / ``step`` while
+another thread is inside one of them on the same env raise ``RuntimeError`` saying so.
 
 Envs pickle by their scenario's YAML (``config_yaml``); a pickled env comes back fresh
 (reset it). Adapters: :mod:`pherl.pettingzoo` (``ParallelEnv``),
@@ -56,6 +59,7 @@ and :mod:`pherl.sb3` (Stable-Baselines3 ``VecEnv``); they import their framework
 when imported themselves.
 """
 
+from ._agents import check_not_masked as _check_not_masked
 from ._pherl import ConfigError, Env, VecEnv, __version__, episode_seed
 
 ConfigError.__module__ = "pherl"
@@ -74,6 +78,12 @@ def heuristic_actions(action_pheromone, action_mask, active, neutral_action):
 
     import numpy as np
 
+    for name, a in (
+        ("action_pheromone", action_pheromone),
+        ("action_mask", action_mask),
+        ("active", active),
+    ):
+        _check_not_masked(name, a)
     action_pheromone = np.asarray(action_pheromone)
     action_mask = np.asarray(action_mask)
     active = np.asarray(active)

@@ -29,7 +29,10 @@ from ._pherl import Env, episode_seed
 
 def check_seed(seed) -> int:
     """``seed`` as a Python int in ``0..2**64`` (numpy integers too), or a clear error; the
-    one check of every adapter's seed argument."""
+    one check of every adapter's seed argument. A ``bool`` is refused: Python counts it as
+    an int, but ``seed=True`` is a mistake, not seed 1."""
+    if isinstance(seed, (bool, np.bool_)):
+        raise TypeError("seed must be an integer or None, got bool")
     try:
         seed = operator.index(seed)
     except TypeError:
@@ -37,6 +40,16 @@ def check_seed(seed) -> int:
     if not 0 <= seed < 2**64:
         raise ValueError(f"seed must be in 0..2**64, got {seed}")
     return seed
+
+
+def check_not_masked(name: str, a) -> None:
+    """Refuses a NumPy masked array for ``name``: ``numpy.asarray`` (and pherl) would read
+    its data and drop the mask, so the masked entries' hidden values would be used."""
+    if isinstance(a, np.ma.MaskedArray):
+        raise TypeError(
+            f"{name} must not be a numpy masked array (its mask would be ignored); "
+            "pass a plain array, e.g. a.filled(value)"
+        )
 
 
 class SlotAgents:

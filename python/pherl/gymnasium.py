@@ -33,6 +33,7 @@ from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
+from ._agents import check_not_masked
 from ._pherl import VecEnv
 
 __all__ = ["SlotVectorEnv"]
@@ -79,7 +80,9 @@ class SlotVectorEnv(VectorEnv):
 
     def reset(self, *, seed=None, options=None):
         """Resets every copy (with ``seed``: the base seed of :class:`pherl.VecEnv`)."""
-        if seed is not None and not isinstance(seed, (int, np.integer)):
+        if seed is not None and (
+            isinstance(seed, (bool, np.bool_)) or not isinstance(seed, (int, np.integer))
+        ):
             raise TypeError(
                 "seed must be one int (the base seed of every copy's episodes), "
                 f"got {type(seed).__name__}"
@@ -89,6 +92,7 @@ class SlotVectorEnv(VectorEnv):
         return obs, self._infos()
 
     def step(self, actions):
+        check_not_masked("actions", actions)
         a = np.asarray(actions)
         if a.shape != (self.num_envs,):
             raise ValueError(f"actions must have shape ({self.num_envs},), got {a.shape}")

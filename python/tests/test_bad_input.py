@@ -260,3 +260,91 @@ def test_arrays_changed_in_place_are_reported(env):
     env.obs.dtype = np.int16  # a retype in place changes it
     with pytest.raises(RuntimeError, match="cannot write the `obs` array: it was changed"):
         env.step(np.zeros(30, np.int64))
+
+
+def test_bools_are_not_integers():
+    # `bool` is a subclass of `int` in Python: `reset(True)` and `copies=True` meant seed
+    # 1 and one copy without a word.
+    env = pherl.Env(SMALL["grid"])
+    with pytest.raises(TypeError, match="seed must be an integer, not bool"):
+        env.reset(True)
+    with pytest.raises(TypeError, match="copies must be an integer, not bool"):
+        pherl.VecEnv(SMALL["grid"], True)
+    with pytest.raises(TypeError, match="threads must be an integer, not bool"):
+        pherl.VecEnv(SMALL["grid"], 2, threads=False)
+    with pytest.raises(TypeError, match="seed must be an integer, not bool"):
+        pherl.VecEnv(SMALL["grid"], 2, seed=True)
+    v = pherl.VecEnv(SMALL["grid"], 2)
+    with pytest.raises(TypeError, match="seed must be an integer, not bool"):
+        v.reset(seed=False)
+    with pytest.raises(TypeError, match="copy must be an integer, not bool"):
+        v.stats(True)
+    with pytest.raises(TypeError, match="copy must be an integer, not bool"):
+        v.trip_records(False)
+    with pytest.raises(TypeError, match="index must be an integer, not bool"):
+        pherl.episode_seed(0, True, 0)
+    with pytest.raises(TypeError, match="seed must be an integer, not str"):
+        env.reset("3")
+    from pherl._agents import check_seed
+
+    with pytest.raises(TypeError, match="seed must be an integer or None, got bool"):
+        check_seed(True)
+    from pherl.gymnasium import SlotVectorEnv
+
+    with pytest.raises(TypeError, match="seed must be one int"):
+        SlotVectorEnv(SMALL["grid"], 1).reset(seed=True)
+    # Integers of every kind still are.
+    env.reset(np.uint64(3))
+    v.reset(seed=np.int32(4))
+    assert v.stats(np.int64(1))["steps"] == 0
+
+
+def test_masked_action_arrays_are_refused(env, venv):
+    # The mask would be ignored: the masked entries' hidden values would be executed.
+    a = np.ma.masked_array(np.zeros(30, np.int64), mask=[False] * 29 + [True])
+    with pytest.raises(TypeError, match="masked array"):
+        env.step(a)
+    with pytest.raises(TypeError, match="masked array"):
+        venv.step(np.ma.masked_array(np.zeros((2, venv.num_slots), np.int64)))
+    env.step(a.filled(0))  # what the message suggests works
+
+
+def test_masked_arrays_are_refused_by_the_adapters():
+    from pherl.gymnasium import SlotVectorEnv
+
+    g = SlotVectorEnv(SMALL["highway"], 1)
+    g.reset(seed=0)
+    with pytest.raises(TypeError, match="masked array"):
+        g.step(np.ma.masked_array(np.zeros(g.num_envs, np.int64)))
+    e = pherl.Env(SMALL["highway"])
+    e.reset(0)
+    m = np.ma.masked_array(e.action_mask)
+    with pytest.raises(TypeError, match="masked array"):
+        pherl.heuristic_actions(e.action_pheromone, m, e.active, e.neutral_action)
+
+
+def test_an_env_shared_by_two_threads_is_a_clear_error():
+    import threading
+
+    # Big enough that one step takes a while (it runs without the GIL).
+    v = pherl.VecEnv(SMALL["highway"], 64, threads=1)
+    v.reset()
+    actions = np.full((64, v.num_slots), v.neutral_action, np.int64)
+    errors = []
+
+    def run():
+        for _ in range(40):
+            try:
+                v.step(actions)
+            except RuntimeError as e:
+                errors.append(str(e))
+
+    threads = [threading.Thread(target=run) for _ in range(3)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert errors, "the threads never overlapped: nothing was tested"
+    for e in errors:
+        assert "in use by another thread" in e, e
+        assert "borrowed" not in e, e

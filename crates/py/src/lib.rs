@@ -16,9 +16,9 @@ mod sweep;
 use buffers::{Arrays, read_actions};
 use numpy::{PyArray1, PyArray2, PyArrayDyn, PyArrayMethods};
 use pherl_env::{EnvSpec, MultiAgentEnv, ScenarioConfig, ScenarioEnv, StepOut};
-use pyo3::exceptions::{PyIndexError, PyRuntimeError, PyValueError};
+use pyo3::exceptions::{PyIndexError, PyRuntimeError, PyTypeError, PyValueError};
 use pyo3::prelude::*;
-use pyo3::types::{PyDict, PyTuple};
+use pyo3::types::{PyBool, PyDict, PyTuple};
 
 pyo3::create_exception!(
     _pherl,
@@ -159,6 +159,47 @@ fn u64_arg(name: &str, v: i128) -> PyResult<u64> {
     })
 }
 
+/// Argument `name` as an integer: a Python int or anything with `__index__` (NumPy's
+/// integers), but not a `bool` — Python counts `True` as 1, but `reset(True)` or
+/// `copies=True` is a mistake, not seed 1 or one copy. Anything else is a `TypeError`
+/// naming the argument.
+fn int_arg(name: &str, v: &Bound<'_, PyAny>) -> PyResult<i128> {
+    let type_name = || {
+        v.get_type()
+            .name()
+            .map_or_else(|_| "?".to_string(), |n| n.to_string())
+    };
+    if v.is_instance_of::<PyBool>() || type_name() == "bool" {
+        return Err(PyTypeError::new_err(format!(
+            "{name} must be an integer, not bool"
+        )));
+    }
+    v.extract::<i128>().map_err(|e| {
+        if e.is_instance_of::<PyTypeError>(v.py()) {
+            PyTypeError::new_err(format!("{name} must be an integer, not {}", type_name()))
+        } else {
+            e
+        }
+    })
+}
+
+/// Borrows an env for `reset` / `step`, which run without the GIL: while one thread is
+/// inside one of them, another thread's call on the same env is refused with a message
+/// that says so (pyo3's own is "Already borrowed").
+fn borrow_for_step<'py, T>(slf: &Bound<'py, T>) -> PyResult<PyRefMut<'py, T>>
+where
+    T: pyo3::PyClass<Frozen = pyo3::pyclass::boolean_struct::False>,
+{
+    slf.try_borrow_mut().map_err(|_| {
+        PyRuntimeError::new_err(format!(
+            "this pherl.{} is in use by another thread (reset/step run without the GIL); \
+             an env is not shared between threads: give each thread its own, or hold a \
+             lock around every call",
+            <T as pyo3::PyClass>::NAME
+        ))
+    })
+}
+
 /// [`u64_arg`] for counts and indices.
 fn usize_arg(name: &str, v: i128) -> PyResult<usize> {
     usize::try_from(u64_arg(name, v)?)
@@ -220,9 +261,11 @@ impl Env {
     }
 
     /// Starts an episode from `seed` and overwrites the arrays.
-    fn reset(&mut self, py: Python<'_>, seed: i128) -> PyResult<()> {
-        let seed = u64_arg("seed", seed)?;
-        if self.closed {
+    fn reset(slf: &Bound<'_, Self>, py: Python<'_>, seed: &Bound<'_, PyAny>) -> PyResult<()> {
+        let mut this = borrow_for_step(slf)?;
+        let this = &mut *this;
+        let seed = u64_arg("seed", int_arg("seed", seed)?)?;
+        if this.closed {
             return Err(closed_err());
         }
         let Env {
@@ -232,35 +275,37 @@ impl Env {
             spec,
             live,
             ..
-        } = self;
+        } = this;
         let mut v = arrays.views(py, spec, 1)?;
         py.detach(|| {
             env.reset(seed, out);
             v.write(0, out, true, live, true);
         });
-        self.started = true;
+        this.started = true;
         Ok(())
     }
 
     /// Executes one action per slot (integers, shape `[num_slots]`; inactive slots'
     /// entries are ignored but must be in range) and overwrites the arrays.
-    fn step(&mut self, py: Python<'_>, actions: &Bound<'_, PyAny>) -> PyResult<()> {
-        if self.closed {
+    fn step(slf: &Bound<'_, Self>, py: Python<'_>, actions: &Bound<'_, PyAny>) -> PyResult<()> {
+        let mut this = borrow_for_step(slf)?;
+        let this = &mut *this;
+        if this.closed {
             return Err(closed_err());
         }
-        if !self.started {
+        if !this.started {
             return Err(PyRuntimeError::new_err("call reset(seed) before step()"));
         }
-        if self.out.episode_done {
+        if this.out.episode_done {
             return Err(PyRuntimeError::new_err(
                 "the episode is over (episode_done); call reset(seed) before stepping again",
             ));
         }
         read_actions(
             actions,
-            &[&[self.spec.num_slots]],
-            &self.spec,
-            &mut self.actions,
+            &[&[this.spec.num_slots]],
+            &this.spec,
+            &mut this.actions,
         )?;
         let Env {
             env,
@@ -270,7 +315,7 @@ impl Env {
             actions,
             live,
             ..
-        } = self;
+        } = this;
         let mut v = arrays.views(py, spec, 1)?;
         py.detach(|| {
             env.step(actions, out);
@@ -428,16 +473,19 @@ fn resolve_threads(threads: usize, copies: usize) -> usize {
 #[pymethods]
 impl VecEnv {
     #[new]
-    #[pyo3(signature = (config, copies, threads=0, seed=0, scenario=None, name=None))]
+    #[pyo3(signature = (config, copies, threads=None, seed=None, scenario=None, name=None))]
     fn new(
         py: Python<'_>,
         config: &Bound<'_, PyAny>,
-        copies: i128,
-        threads: i128,
-        seed: i128,
+        copies: &Bound<'_, PyAny>,
+        threads: Option<&Bound<'_, PyAny>>,
+        seed: Option<&Bound<'_, PyAny>>,
         scenario: Option<&str>,
         name: Option<String>,
     ) -> PyResult<Self> {
+        let copies = int_arg("copies", copies)?;
+        let threads = threads.map_or(Ok(0), |t| int_arg("threads", t))?;
+        let seed = seed.map_or(Ok(0), |s| int_arg("seed", s))?;
         if !(1..=4096).contains(&copies) {
             return Err(PyValueError::new_err(format!(
                 "copies must be in 1..=4096, got {copies}"
@@ -477,15 +525,23 @@ impl VecEnv {
     /// counters restart (copy `i`'s episode `e` runs on `episode_seed(seed, i, e)`);
     /// without, every copy starts its next episode under the current base seed.
     #[pyo3(signature = (seed=None))]
-    fn reset(&mut self, py: Python<'_>, seed: Option<i128>) -> PyResult<()> {
-        let seed = seed.map(|s| u64_arg("seed", s)).transpose()?;
-        if self.closed {
+    fn reset(
+        slf: &Bound<'_, Self>,
+        py: Python<'_>,
+        seed: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<()> {
+        let seed = seed
+            .map(|s| int_arg("seed", s).and_then(|s| u64_arg("seed", s)))
+            .transpose()?;
+        let mut this = borrow_for_step(slf)?;
+        let this = &mut *this;
+        if this.closed {
             return Err(closed_err());
         }
         if let Some(s) = seed {
-            self.venv = pherl_env::make_vec_env(&self.cfg, self.copies, s, self.threads)
+            this.venv = pherl_env::make_vec_env(&this.cfg, this.copies, s, this.threads)
                 .map_err(env_err)?;
-            self.seed = s;
+            this.seed = s;
         }
         let VecEnv {
             venv,
@@ -494,7 +550,7 @@ impl VecEnv {
             copies,
             live,
             ..
-        } = self;
+        } = this;
         let mut v = arrays.views(py, spec, *copies)?;
         let s = spec.num_slots;
         py.detach(|| {
@@ -503,26 +559,28 @@ impl VecEnv {
                 v.write(i, o, true, &mut live[i * s..(i + 1) * s], true);
             }
         });
-        self.started = true;
+        this.started = true;
         Ok(())
     }
 
     /// Steps every copy with its row of `actions` (integers, shape `[K, num_slots]` or
     /// `[K * num_slots]`); a copy whose episode ended in the previous step is reset
     /// instead (its actions ignored, `just_reset[i]` true).
-    fn step(&mut self, py: Python<'_>, actions: &Bound<'_, PyAny>) -> PyResult<()> {
-        if self.closed {
+    fn step(slf: &Bound<'_, Self>, py: Python<'_>, actions: &Bound<'_, PyAny>) -> PyResult<()> {
+        let mut this = borrow_for_step(slf)?;
+        let this = &mut *this;
+        if this.closed {
             return Err(closed_err());
         }
-        if !self.started {
+        if !this.started {
             return Err(PyRuntimeError::new_err("call reset() before step()"));
         }
-        let s = self.spec.num_slots;
+        let s = this.spec.num_slots;
         read_actions(
             actions,
-            &[&[self.copies, s], &[self.copies * s]],
-            &self.spec,
-            &mut self.actions,
+            &[&[this.copies, s], &[this.copies * s]],
+            &this.spec,
+            &mut this.actions,
         )?;
         let VecEnv {
             venv,
@@ -532,7 +590,7 @@ impl VecEnv {
             actions,
             live,
             ..
-        } = self;
+        } = this;
         let mut v = arrays.views(py, spec, *copies)?;
         py.detach(|| {
             venv.step(actions);
@@ -563,12 +621,16 @@ impl VecEnv {
     }
 
     /// Trip records of copy `copy`'s current episode.
-    fn trip_records<'py>(&self, py: Python<'py>, copy: i128) -> PyResult<Bound<'py, PyDict>> {
+    fn trip_records<'py>(
+        &self,
+        py: Python<'py>,
+        copy: &Bound<'_, PyAny>,
+    ) -> PyResult<Bound<'py, PyDict>> {
         trips_dict(py, self.copy(copy)?)
     }
 
     /// Counters of copy `copy`'s current episode.
-    fn stats<'py>(&self, py: Python<'py>, copy: i128) -> PyResult<Bound<'py, PyDict>> {
+    fn stats<'py>(&self, py: Python<'py>, copy: &Bound<'_, PyAny>) -> PyResult<Bound<'py, PyDict>> {
         stats_dict(py, self.copy(copy)?)
     }
 
@@ -711,7 +773,8 @@ impl VecEnv {
 }
 
 impl VecEnv {
-    fn copy(&self, i: i128) -> PyResult<&ScenarioEnv> {
+    fn copy(&self, i: &Bound<'_, PyAny>) -> PyResult<&ScenarioEnv> {
+        let i = int_arg("copy", i)?;
         usize::try_from(i)
             .ok()
             .and_then(|i| self.venv.envs().get(i))
@@ -723,11 +786,15 @@ impl VecEnv {
 
 /// Seed of episode `episode` of copy `index` under `base_seed` (what `VecEnv` uses).
 #[pyfunction]
-fn episode_seed(base_seed: i128, index: i128, episode: i128) -> PyResult<u64> {
+fn episode_seed(
+    base_seed: &Bound<'_, PyAny>,
+    index: &Bound<'_, PyAny>,
+    episode: &Bound<'_, PyAny>,
+) -> PyResult<u64> {
     Ok(pherl_env::episode_seed(
-        u64_arg("base_seed", base_seed)?,
-        usize_arg("index", index)?,
-        u64_arg("episode", episode)?,
+        u64_arg("base_seed", int_arg("base_seed", base_seed)?)?,
+        usize_arg("index", int_arg("index", index)?)?,
+        u64_arg("episode", int_arg("episode", episode)?)?,
     ))
 }
 

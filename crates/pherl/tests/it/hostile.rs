@@ -1157,3 +1157,193 @@ fn steps_are_agent_steps_and_honoured_to_the_iteration() {
         "{stdout}"
     );
 }
+
+// ---------------------------------------------------------------------------------------
+// Issue 31: the last hostile inputs.
+
+#[test]
+fn reproduce_config_errors_name_the_file() {
+    let dir = scratch("rep-file");
+    let cases = [
+        SMALL_REPRODUCE.replace("seeds: [0, 1]", "seeds: []"),
+        SMALL_REPRODUCE.replace("recovery_tolerance: 0.1", "recovery_tolerance: -1"),
+        SMALL_REPRODUCE.replace("max_steps: 300", "max_steps: 0"),
+        SMALL_REPRODUCE.replace("total_steps: 1000", "total_steps: 0"),
+    ];
+    for (i, text) in cases.iter().enumerate() {
+        let name = format!("bad-rep-{i}.yaml");
+        let p = write(&dir, &name, text);
+        for args in [
+            vec!["eval", p.to_str().unwrap(), "--policy", "builtin"],
+            vec![
+                "reproduce",
+                p.to_str().unwrap(),
+                "--out",
+                dir.join("o").to_str().unwrap(),
+            ],
+        ] {
+            let (out, _) = bounded(&args, None, Duration::from_secs(20));
+            assert_refused(&out, &[&name], &format!("case {i}: {args:?}"));
+        }
+    }
+}
+
+#[test]
+fn a_lock_file_that_cannot_be_written_is_removed() {
+    let dir = scratch("lock-full");
+    let run = write(&dir, "run.yaml", SMALL_TRAIN);
+    let rep = write(&dir, "rep.yaml", SMALL_REPRODUCE);
+    for (i, (cmd, config)) in [("train", &run), ("reproduce", &rep)]
+        .into_iter()
+        .enumerate()
+    {
+        let out = dir.join(format!("out-{i}"));
+        // RLIMIT_FSIZE 0: the first byte written fails (EFBIG), as on a full disk.
+        let full = Command::new("sh")
+            .arg("-c")
+            .arg("trap '' XFSZ; ulimit -f 0; exec \"$0\" \"$@\"")
+            .arg(bin())
+            .args([
+                cmd,
+                config.to_str().unwrap(),
+                "--out",
+                out.to_str().unwrap(),
+            ])
+            .current_dir(repo_root())
+            .output()
+            .unwrap();
+        assert_refused(&full, &["lock file"], &format!("{cmd} on a full disk"));
+        assert!(
+            !out.join(".pherl.lock").exists(),
+            "{cmd}: an empty lock file was left"
+        );
+    }
+}
+
+#[test]
+fn temp_files_of_a_killed_run_are_removed_by_the_next() {
+    let dir = scratch("stale-tmp");
+    let rep = write(&dir, "rep.yaml", SMALL_REPRODUCE);
+    let out = dir.join("out");
+    std::fs::create_dir_all(out.join("runs")).unwrap();
+    // The pid of a process that has ended, as a kill -9 leaves its temp files behind.
+    let mut child = Command::new("true").spawn().unwrap();
+    let dead = child.id();
+    child.wait().unwrap();
+    let stale = [
+        out.join(format!(".results.tmp-{dead}-0.csv")),
+        out.join(format!("runs/.perl-s0-t1.tmp-{dead}-17.json")),
+        out.join(format!(".report.tmp-{dead}-3.md")),
+    ];
+    // A temp file of a process still running (this test) is not touched.
+    let live = out.join(format!(".other.tmp-{}-0.csv", std::process::id()));
+    // Not a temp file's name.
+    let kept = out.join("notes.tmp-1-2.txt");
+    for p in stale.iter().chain([&live, &kept]) {
+        std::fs::write(p, b"half").unwrap();
+    }
+    assert_ok(
+        &pherl(&[
+            "reproduce",
+            rep.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ]),
+        "reproduce",
+    );
+    for p in &stale {
+        assert!(!p.exists(), "{} was left", p.display());
+    }
+    assert!(live.exists() && kept.exists());
+}
+
+#[test]
+fn an_evaluation_too_long_to_record_is_refused_before_it_runs() {
+    // Every lane blocked from the start: no vehicle ever arrives, so the episode runs to
+    // `max_steps`, and an evaluation records every step (it grew past 2 GB).
+    let dir = scratch("long-eval");
+    let run = write(
+        &dir,
+        "long.yaml",
+        "scenario:\n  kind: highway\n  lanes: 1\n  max_agents: 4\n  max_steps: 10000000\n  \
+         demand: {vehicles: 4}\n  \
+         blockage: {count: 1, start_time_min: 0, start_time_max: 0, length_min: 200, \
+         length_max: 200, position_min: 500, position_max: 500}\n\
+         eval:\n  seeds: [0]\n  trials: [{vehicles: 4, depart_speed: 10}]\n",
+    );
+    let (out, took) = bounded(
+        &["eval", run.to_str().unwrap(), "--policy", "builtin"],
+        None,
+        Duration::from_secs(60),
+    );
+    assert_refused(
+        &out,
+        &["max_steps", "10000000"],
+        "eval of a 1e7-step episode",
+    );
+    assert!(took < Duration::from_secs(20), "took {took:?}");
+}
+
+#[test]
+fn unknown_yaml_tags_are_refused_naming_the_tag_and_the_key() {
+    let dir = scratch("tags");
+    let run = write(
+        &dir,
+        "tagged-run.yaml",
+        &SMALL_TRAIN.replace("max_steps: 200", "max_steps: !foo 200"),
+    );
+    let out = dir.join("out");
+    refused_quickly(
+        &[
+            "train",
+            run.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        &["tagged-run.yaml", "!foo", "max_steps"],
+    );
+    assert!(!out.join("run.yaml").exists(), "a tagged config trained");
+    let rep = write(
+        &dir,
+        "tagged-rep.yaml",
+        &SMALL_REPRODUCE.replace("threads: 1", "threads: !t 1"),
+    );
+    refused_quickly(
+        &["eval", rep.to_str().unwrap(), "--policy", "builtin"],
+        &["tagged-rep.yaml", "!t", "threads"],
+    );
+}
+
+#[test]
+fn a_checkpoint_that_is_not_a_regular_file_is_refused_before_reading() {
+    let dir = scratch("zero-ckpt");
+    let run = write(&dir, "run.yaml", SMALL_TRAIN);
+    // `pherl eval` of a policy file that is a symlink to an endless device.
+    let ck = dir.join("ck");
+    std::fs::create_dir_all(&ck).unwrap();
+    std::os::unix::fs::symlink("/dev/zero", ck.join("best.safetensors")).unwrap();
+    refused_quickly(
+        &[
+            "eval",
+            run.to_str().unwrap(),
+            "--policy",
+            "perl",
+            "--checkpoint",
+            ck.to_str().unwrap(),
+        ],
+        &["best.safetensors", "not a regular file"],
+    );
+    // A resume from such a checkpoint.
+    let out = dir.join("out");
+    std::fs::create_dir_all(&out).unwrap();
+    std::os::unix::fs::symlink("/dev/zero", out.join("checkpoint.safetensors")).unwrap();
+    refused_quickly(
+        &[
+            "train",
+            run.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        &["checkpoint.safetensors", "not a regular file"],
+    );
+}
