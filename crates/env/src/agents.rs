@@ -5,11 +5,12 @@
 //! vehicle, observations, masks, rewards, commands to the simulator).
 
 use pherl_pheromone::{Deposits, FeatureSet, Field};
-use pherl_traffic::{Simulation, VehicleId, VehicleStatus, VehicleView};
+use pherl_traffic::{VehicleId, VehicleStatus, VehicleView};
 
 use crate::api::{BoxSpace, EnvSpec, StepOut};
 use crate::common::{EpisodeStats, SEED_FIELD, sub_seed};
 use crate::config::{Control, FeatureKind};
+use crate::world::World;
 
 /// The space of the global state of a scenario over `field`: one value in `[-1, 1]` per
 /// zone, named `pheromone_{zone label}` (`pheromone_{index}` for an unlabelled zone).
@@ -183,15 +184,16 @@ impl AgentSlots {
         self.mask[s * A + a as usize]
     }
 
-    /// Reads the simulator after a step (or at reset, without `update_field`): the
+    /// Reads the world after a step (or at reset, without `update_field`): the
     /// events and slot transitions, zone counts and deposits of the running vehicles
     /// (`zone_of(s, v)` gives the zone of slot `s`'s vehicle `v` and keeps what the
     /// scenario needs of it), the field tick, the end of the episode; clears `out` and
-    /// fills its episode fields. Returns whether the episode is truncated in this step.
+    /// fills its episode fields. Returns whether the episode is truncated in this step
+    /// (at the step limit, or because the world failed: see [`World::failure`]).
     #[inline]
-    pub(crate) fn read_sim(
+    pub(crate) fn read_sim<W: World>(
         &mut self,
-        sim: &Simulation,
+        sim: &W,
         update_field: bool,
         out: &mut StepOut,
         mut zone_of: impl FnMut(usize, &VehicleView) -> u32,
@@ -247,7 +249,8 @@ impl AgentSlots {
             debug_assert!(r.is_ok(), "{r:?}");
         }
         let all_arrived = sim.all_arrived();
-        let truncating = !all_arrived && self.stats.steps >= self.max_steps;
+        let truncating =
+            !all_arrived && (self.stats.steps >= self.max_steps || sim.failure().is_some());
         self.done = all_arrived || truncating;
         out.clear();
         out.episode_done = self.done;
@@ -304,7 +307,7 @@ impl AgentSlots {
 
     /// The zone of a slot's vehicle after the last step (its last zone once arrived);
     /// `None` for a slot whose vehicle has not been inserted.
-    pub(crate) fn slot_zone(&self, sim: &Simulation, slot: usize) -> Option<u32> {
+    pub(crate) fn slot_zone<W: World>(&self, sim: &W, slot: usize) -> Option<u32> {
         let seen = self.slot.get(slot).is_some_and(|&s| s == Slot::Active)
             || sim.has_arrived(VehicleId(slot as u32));
         seen.then(|| self.zone[slot])
@@ -324,7 +327,7 @@ fn push_features(kinds: &[FeatureKind], speed: f64, accel: f64, wait: f64, out: 
 }
 
 /// The public accessors both scenario envs expose over their `core: AgentSlots` and
-/// `sim: Simulation` fields (expanded inside each env's inherent `impl`).
+/// `sim: W` (the [`World`]) fields (expanded inside each env's inherent `impl`).
 macro_rules! agent_slot_accessors {
     () => {
         /// The pheromone field (values per zone after the last update).

@@ -41,20 +41,23 @@ use crate::error::EnvError;
 use crate::obs::{
     LEFT, RIGHT, STAY, highway_action_pheromone, highway_obs, highway_obs_dim, highway_reward,
 };
+use crate::world::World;
 use crate::zones::{HighwayZones, PerceptionTable, ZoneInfo};
 
 /// Features deposited on the highway (§6.4.1): speed and acceleration.
 pub const HIGHWAY_FEATURES: [FeatureKind; 2] = [FeatureKind::Speed, FeatureKind::Acceleration];
 
-/// The highway as a [`MultiAgentEnv`].
+/// The highway as a [`MultiAgentEnv`], over pherl's simulator by default or over any
+/// other [`World`] ([`HighwayEnv::with_world`]).
 #[derive(Debug, Clone)]
-pub struct HighwayEnv {
+pub struct HighwayEnv<W = Simulation> {
     cfg: HighwayConfig,
     spec: EnvSpec,
     net: Network,
     zones: HighwayZones,
     perception: PerceptionTable<3>,
-    sim: Simulation,
+    /// The world: pherl's simulator, or another that runs the same episode.
+    sim: W,
     /// Slots, events, deposits, field and episode counters.
     core: AgentSlots,
     /// Per slot: lane index of its vehicle after the last step.
@@ -176,6 +179,28 @@ impl HighwayEnv {
         Ok(env)
     }
 
+    /// The simulator (trip records, time, statistics, vehicles).
+    pub fn sim(&self) -> &Simulation {
+        &self.sim
+    }
+
+    /// The same env over another world `world` (e.g. SUMO over TraCI), not yet reset:
+    /// call `reset` before the first `step` (it hands the episode to the world).
+    pub fn with_world<W: World>(self, world: W) -> HighwayEnv<W> {
+        HighwayEnv {
+            cfg: self.cfg,
+            spec: self.spec,
+            net: self.net,
+            zones: self.zones,
+            perception: self.perception,
+            sim: world,
+            core: self.core,
+            lane: self.lane,
+        }
+    }
+}
+
+impl<W: World> HighwayEnv<W> {
     fn demand(cfg: &HighwayConfig, net: &Network, seed: u64) -> Demand {
         let mut d = Demand::new();
         d.types[0] = vehicle_type(&cfg.vehicle);
@@ -230,8 +255,8 @@ impl HighwayEnv {
     pub fn zones(&self) -> &[ZoneInfo] {
         self.zones.info()
     }
-    /// The simulator (trip records, time, statistics, vehicles).
-    pub fn sim(&self) -> &Simulation {
+    /// The world (trip records, time, vehicles).
+    pub fn world(&self) -> &W {
         &self.sim
     }
     /// The episode's blockages.
@@ -306,14 +331,15 @@ impl HighwayEnv {
     }
 }
 
-impl MultiAgentEnv for HighwayEnv {
+impl<W: World> MultiAgentEnv for HighwayEnv<W> {
     fn spec(&self) -> &EnvSpec {
         &self.spec
     }
 
     fn reset(&mut self, seed: u64, out: &mut StepOut) {
-        self.sim = Self::build_sim(&self.cfg, &self.net, self.core.control, seed)
+        let episode = Self::build_sim(&self.cfg, &self.net, self.core.control, seed)
             .expect("scenario validated at construction");
+        self.sim.begin(episode);
         self.core.reset(seed);
         self.observe(false, out);
     }
@@ -324,7 +350,7 @@ impl MultiAgentEnv for HighwayEnv {
             return;
         }
         self.apply_actions(actions);
-        self.sim.step();
+        self.sim.advance();
         self.core.stats.steps += 1;
         self.observe(true, out);
     }

@@ -55,6 +55,7 @@ use crate::obs::{
     GO, JunctionFlags, YIELD, junction_action_pheromone, junction_obs, junction_obs_dim,
     junction_reward,
 };
+use crate::world::World;
 use crate::zones::{LegDiffusion, LegZones, PerceptionTable, ZoneInfo};
 
 /// Features deposited at junctions (§6.4.2): speed, acceleration, waiting time.
@@ -64,9 +65,10 @@ pub const JUNCTION_FEATURES: [FeatureKind; 3] = [
     FeatureKind::WaitingTime,
 ];
 
-/// A junction scenario as a [`MultiAgentEnv`].
+/// A junction scenario as a [`MultiAgentEnv`], over pherl's simulator by default or over
+/// any other [`World`] ([`JunctionEnv::with_world`]).
 #[derive(Debug, Clone)]
-pub struct JunctionEnv {
+pub struct JunctionEnv<W = Simulation> {
     config: ScenarioConfig,
     spec: EnvSpec,
     net: Network,
@@ -78,7 +80,8 @@ pub struct JunctionEnv {
     /// Per junction (node index): its connections.
     junction_conns: Vec<Vec<ConnectionId>>,
     perception: PerceptionTable<4>,
-    sim: Simulation,
+    /// The world: pherl's simulator, or another that runs the same episode.
+    sim: W,
     /// Slots, events, deposits, field and episode counters.
     core: AgentSlots,
     // copied parameters
@@ -249,6 +252,43 @@ impl JunctionEnv {
         Ok(env)
     }
 
+    /// The simulator.
+    pub fn sim(&self) -> &Simulation {
+        &self.sim
+    }
+
+    /// The same env over another world `world` (e.g. SUMO over TraCI), not yet reset:
+    /// call `reset` before the first `step` (it hands the episode to the world).
+    pub fn with_world<W: World>(self, world: W) -> JunctionEnv<W> {
+        JunctionEnv {
+            config: self.config,
+            spec: self.spec,
+            net: self.net,
+            routes: self.routes,
+            zones: self.zones,
+            enters: self.enters,
+            junction_conns: self.junction_conns,
+            perception: self.perception,
+            sim: world,
+            core: self.core,
+            step_length: self.step_length,
+            foe_range: self.foe_range,
+            with_ph: self.with_ph,
+            mad_term: self.mad_term,
+            beta: self.beta,
+            reward: self.reward,
+            demand_cfg: self.demand_cfg,
+            vehicle: self.vehicle,
+            speed: self.speed,
+            flags: self.flags,
+            ahead: self.ahead,
+            foe: self.foe,
+            chosen: self.chosen,
+        }
+    }
+}
+
+impl<W: World> JunctionEnv<W> {
     fn build_sim(
         net: &Network,
         routes: &[Vec<EdgeId>],
@@ -296,8 +336,8 @@ impl JunctionEnv {
     pub fn zones(&self) -> &[ZoneInfo] {
         self.zones.info()
     }
-    /// The simulator.
-    pub fn sim(&self) -> &Simulation {
+    /// The world.
+    pub fn world(&self) -> &W {
         &self.sim
     }
     /// The booleans of Table 6.8 of a slot after the last step.
@@ -452,13 +492,13 @@ impl JunctionEnv {
     }
 }
 
-impl MultiAgentEnv for JunctionEnv {
+impl<W: World> MultiAgentEnv for JunctionEnv<W> {
     fn spec(&self) -> &EnvSpec {
         &self.spec
     }
 
     fn reset(&mut self, seed: u64, out: &mut StepOut) {
-        self.sim = Self::build_sim(
+        let episode = Self::build_sim(
             &self.net,
             &self.routes,
             &self.demand_cfg,
@@ -468,6 +508,7 @@ impl MultiAgentEnv for JunctionEnv {
             seed,
         )
         .expect("scenario validated at construction");
+        self.sim.begin(episode);
         self.core.reset(seed);
         self.ahead.fill(NONE);
         self.foe.fill(NONE);
@@ -481,7 +522,7 @@ impl MultiAgentEnv for JunctionEnv {
             return;
         }
         self.apply_actions(actions);
-        self.sim.step();
+        self.sim.advance();
         self.core.stats.steps += 1;
         self.observe(true, out);
     }

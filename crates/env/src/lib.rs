@@ -6,7 +6,8 @@
 //! crates — the highway, single-intersection and grid scenarios: their YAML
 //! configuration ([`config`]), zones, perception and diffusion graphs ([`zones`]),
 //! observations, action masks and rewards ([`obs`], [`highway`], [`junction`]), one type
-//! over all of them ([`ScenarioEnv`], built by [`make_env`]). It does not learn (that is `pherl-learn`) and does not simulate
+//! over all of them ([`ScenarioEnv`], built by [`make_env`]), and the [`World`] they read
+//! and command (pherl's simulator by default, [`world`]). It does not learn (that is `pherl-learn`) and does not simulate
 //! vehicles itself (that is `pherl-traffic`).
 //!
 //! # Example
@@ -76,6 +77,7 @@ pub mod merge;
 pub mod obs;
 pub mod scenario;
 pub mod scene;
+pub mod world;
 pub mod zones;
 
 /// The environment API (moved to the leaf crate `pherl-env-api`; re-exported so that
@@ -94,3 +96,4 @@ pub use highway::HighwayEnv;
 pub use junction::JunctionEnv;
 pub use scenario::{ScenarioEnv, make_env, make_vec_env};
 pub use vec_env::{VecEnv, VecEnvError, episode_seed};
+pub use world::World;

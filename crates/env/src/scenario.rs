@@ -2,6 +2,10 @@
 //! [`ScenarioConfig`]) implements [`MultiAgentEnv`] and exposes what the experiments need
 //! beyond the trait: the field, zones, agent counts per zone, the simulator's trip
 //! records, blockages, time, and the switch to the simulator's built-in models.
+//!
+//! Generic over the [`World`] that moves the vehicles (pherl's [`Simulation`] by
+//! default; [`ScenarioEnv::with_world`] puts the same scenario over another, such as
+//! SUMO over TraCI): everything the experiments read goes through the world.
 
 use pherl_pheromone::Field;
 use pherl_traffic::{Blockage, Simulation, TripRecord};
@@ -13,16 +17,17 @@ use crate::error::EnvError;
 use crate::highway::HighwayEnv;
 use crate::junction::JunctionEnv;
 use crate::vec_env::VecEnv;
+use crate::world::World;
 use crate::zones::{ZoneInfo, ZoneKind};
 
 /// Any scenario of the thesis.
 #[derive(Debug, Clone)]
 #[allow(clippy::large_enum_variant)] // both variants are similarly large (the simulator)
-pub enum ScenarioEnv {
+pub enum ScenarioEnv<W = Simulation> {
     /// The highway (§6.4.1).
-    Highway(HighwayEnv),
+    Highway(HighwayEnv<W>),
     /// The single intersection (§6.4.2) or a grid (§6.4.3).
-    Junction(JunctionEnv),
+    Junction(JunctionEnv<W>),
 }
 
 /// Builds the scenario `cfg` describes (validating it first), reset with seed 0.
@@ -58,6 +63,26 @@ macro_rules! both {
 }
 
 impl ScenarioEnv {
+    /// The simulator: vehicles, statistics of the last step, conflicts, network.
+    pub fn sim(&self) -> &Simulation {
+        both!(self, e => e.sim())
+    }
+
+    /// The same scenario over another world (e.g. SUMO over TraCI), not yet reset: call
+    /// `reset` before the first `step` (it hands the episode to the world).
+    pub fn with_world<W: World>(self, world: W) -> ScenarioEnv<W> {
+        match self {
+            ScenarioEnv::Highway(e) => ScenarioEnv::Highway(e.with_world(world)),
+            ScenarioEnv::Junction(e) => ScenarioEnv::Junction(e.with_world(world)),
+        }
+    }
+}
+
+impl<W: World> ScenarioEnv<W> {
+    /// The world the vehicles move in.
+    pub fn world(&self) -> &W {
+        both!(self, e => e.world())
+    }
     /// The pheromone field: values per zone (`field().values()`), graph and labels.
     pub fn field(&self) -> &Field {
         both!(self, e => e.field())
@@ -70,33 +95,35 @@ impl ScenarioEnv {
     pub fn zone_agent_counts(&self) -> &[u32] {
         both!(self, e => e.zone_agent_counts())
     }
-    /// The simulator: vehicles, statistics of the last step, conflicts, network.
-    pub fn sim(&self) -> &Simulation {
-        both!(self, e => e.sim())
-    }
     /// Trip records of every vehicle (travel time, waiting time, stops, lane changes).
     pub fn trip_records(&self) -> impl Iterator<Item = TripRecord> + '_ {
-        self.sim().trip_records()
+        let w = self.world();
+        (0..w.vehicle_count() as u32).filter_map(|i| w.trip(pherl_traffic::VehicleId(i)))
     }
     /// Simulation time (s).
     pub fn sim_time(&self) -> f64 {
-        self.sim().time()
+        self.world().time()
     }
     /// The simulation step Δt (s).
     pub fn step_length(&self) -> f64 {
-        self.sim().step_length()
+        self.world().step_length()
     }
     /// Vehicles in the episode's demand; vehicle ids are below it.
     pub fn vehicle_count(&self) -> usize {
-        self.sim().vehicle_count()
+        self.world().vehicle_count()
     }
     /// Whether every vehicle of the episode has arrived.
     pub fn all_arrived(&self) -> bool {
-        self.sim().all_arrived()
+        self.world().all_arrived()
+    }
+    /// Why the world stopped before the end of the episode, if it did (never for pherl's
+    /// simulator; SUMO may die or time out).
+    pub fn world_failure(&self) -> Option<&str> {
+        self.world().failure()
     }
     /// The episode's blockages (highway; empty at junctions).
     pub fn blockages(&self) -> &[Blockage] {
-        self.sim().blockages()
+        self.world().blockages()
     }
     /// Earliest blockage start time (s), if any.
     pub fn blockage_start_time(&self) -> Option<f64> {
@@ -132,7 +159,7 @@ impl ScenarioEnv {
     /// enters). `None` for a slot without a running vehicle.
     pub fn slot_zone_along(&self, slot: usize) -> Option<(u32, f32)> {
         let zone = self.slot_zone(slot)?;
-        let sim = self.sim();
+        let sim = self.world();
         let v = sim.vehicle(pherl_traffic::VehicleId(slot as u32))?;
         let along = match &self.zones().get(zone as usize)?.kind {
             ZoneKind::LaneSegment { start, end, .. } => {
@@ -154,7 +181,7 @@ impl ScenarioEnv {
     }
 }
 
-impl MultiAgentEnv for ScenarioEnv {
+impl<W: World> MultiAgentEnv for ScenarioEnv<W> {
     fn spec(&self) -> &EnvSpec {
         both!(self, e => e.spec())
     }

@@ -41,8 +41,10 @@ pub mod episode;
 pub mod error;
 pub mod process;
 pub mod wire;
+pub mod world;
 
 pub use client::{Client, MIN_API_VERSION, VehicleState};
 pub use error::{Result, TraciError};
 pub use process::{Sumo, SumoOptions};
 pub use wire::{Subscription, Value};
+pub use world::{SumoWorld, WorldOptions, sumo_env};

@@ -10,3 +10,4 @@ mod episode;
 mod failures;
 #[cfg(target_os = "linux")]
 mod teardown;
+mod world;
