@@ -279,6 +279,42 @@ pub struct ReproduceConfig {
     /// folder, beside `plots/`; see [`crate::replay`]).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub record: Vec<RecordSpec>,
+    /// The simulator the evaluation runs in ([`EvalBackend`]): pherl's own (`native`,
+    /// the default) or SUMO over TraCI (`sumo`; trainings stay in pherl).
+    #[serde(default, skip_serializing_if = "EvalBackend::is_native")]
+    pub eval_backend: EvalBackend,
+}
+
+/// The simulator evaluation episodes run in.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum EvalBackend {
+    /// pherl's own simulator.
+    #[default]
+    Native,
+    /// SUMO over TraCI (`pherl_traci::world`): the same episode, observations, masks,
+    /// rewards and field computed in pherl from SUMO's states, actions sent back.
+    Sumo,
+}
+
+impl EvalBackend {
+    /// Whether it is pherl's own simulator.
+    pub fn is_native(&self) -> bool {
+        *self == EvalBackend::Native
+    }
+    /// snake_case name.
+    pub fn name(self) -> &'static str {
+        match self {
+            EvalBackend::Native => "native",
+            EvalBackend::Sumo => "sumo",
+        }
+    }
+    /// Parses `native` or `sumo`.
+    pub fn from_name(name: &str) -> Option<EvalBackend> {
+        [EvalBackend::Native, EvalBackend::Sumo]
+            .into_iter()
+            .find(|b| b.name() == name)
+    }
 }
 
 /// One evaluation run of the protocol to record for the replay viewer:
@@ -394,6 +430,33 @@ impl ReproduceConfig {
 
     /// Checks every value; errors name the key path and the allowed range.
     pub fn validate(&self) -> Result<()> {
+        if !self.eval_backend.is_native() && !self.record.is_empty() {
+            // Replays are recorded in pherl's simulator: beside SUMO-backend results
+            // they would show other episodes than the ones evaluated.
+            return Err(ExperimentError::invalid(
+                "record",
+                format!("{} recordings", self.record.len()),
+                "none with `eval_backend: sumo` (replays record pherl's own simulator)",
+            ));
+        }
+        if !self.eval_backend.is_native()
+            && let Some(p) = self
+                .scenarios
+                .iter()
+                .find(|p| !matches!(p.scenario, pherl_env::ScenarioConfig::Highway(_)))
+        {
+            // Refused before any training, not after it (pherl_traci::world's scope).
+            return Err(ExperimentError::invalid(
+                "eval_backend",
+                "sumo",
+                format!(
+                    "native: the SUMO backend runs the highway only for now, and scenario `{}` \
+                     is a {}",
+                    p.name,
+                    p.scenario.kind()
+                ),
+            ));
+        }
         if self.seeds.is_empty() || self.seeds.len() > 1000 {
             return Err(ExperimentError::invalid(
                 "seeds",

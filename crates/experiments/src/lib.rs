@@ -30,7 +30,9 @@ pub mod runner;
 pub mod sweep;
 pub mod thesis;
 
-pub use config::{PolicyKind, RecordSpec, ReproduceConfig, ScenarioKind, ScenarioPlan, Trial};
+pub use config::{
+    EvalBackend, PolicyKind, RecordSpec, ReproduceConfig, ScenarioKind, ScenarioPlan, Trial,
+};
 pub use error::{ExperimentError, Result};
 pub use metrics::{Metric, RunMetrics, Stat};
 pub use policies::EvalPolicy;

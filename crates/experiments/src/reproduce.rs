@@ -11,7 +11,9 @@
 //! - `results.csv`, `results.json`: every run's metrics; `summary.csv`: mean ± std;
 //!   `curves.csv`: mean cumulative-mean curves; `plots/`; `report.md`.
 
-use crate::config::{PolicyKind, ReproduceConfig, ScenarioKind, ScenarioPlan, Trial, profile_root};
+use crate::config::{
+    EvalBackend, PolicyKind, ReproduceConfig, ScenarioKind, ScenarioPlan, Trial, profile_root,
+};
 use crate::error::{ExperimentError, Result};
 use crate::metrics::{
     Metric, RunMetrics, Stat, cumulative_mean, cumulative_mean_where, pheromone_series,
@@ -19,7 +21,7 @@ use crate::metrics::{
 };
 use crate::output::{Csv, num, read_json, write_json};
 use crate::policies::{AnyPolicy, BuiltinPolicy, HeuristicPolicy, NeutralPolicy, load_learned};
-use crate::record::Snapshot;
+use crate::record::{EpisodeRecord, Snapshot};
 use crate::runner::{record_episode, run_seed};
 use pherl_env::RewardProfile;
 use pherl_env::{MultiAgentEnv, ScenarioEnv, make_env};
@@ -288,17 +290,57 @@ fn env_error(scenario: &str, e: impl std::fmt::Display) -> ExperimentError {
     }
 }
 
+/// The scenario config `method` runs on `plan` (under `trial`'s parameters).
+fn run_scenario(
+    plan: &ScenarioPlan,
+    method: PolicyKind,
+    trial: Option<&Trial>,
+) -> pherl_env::ScenarioConfig {
+    let base = method.scenario_config(&plan.scenario);
+    match trial {
+        Some(t) => t.apply(&base),
+        None => base,
+    }
+}
+
 pub(crate) fn build_env(
     plan: &ScenarioPlan,
     method: PolicyKind,
     trial: Option<&Trial>,
 ) -> Result<ScenarioEnv> {
-    let base = method.scenario_config(&plan.scenario);
-    let cfg = match trial {
-        Some(t) => t.apply(&base),
-        None => base,
-    };
-    make_env(&cfg).map_err(|e| env_error(&plan.name, e))
+    make_env(&run_scenario(plan, method, trial)).map_err(|e| env_error(&plan.name, e))
+}
+
+/// Runs one episode of `method` on `plan` under `trial` in `backend`: in pherl's
+/// simulator, or in SUMO over TraCI (one SUMO process per run, so parallel runs use one
+/// each; a SUMO that is missing or fails mid-run is an error, not a short episode).
+#[allow(clippy::too_many_arguments)]
+fn run_episode(
+    plan: &ScenarioPlan,
+    method: PolicyKind,
+    trial: &Trial,
+    backend: EvalBackend,
+    policy: &mut AnyPolicy,
+    ep_seed: u64,
+    steps: &[u32],
+) -> Result<EpisodeRecord> {
+    match backend {
+        EvalBackend::Native => {
+            let mut env = build_env(plan, method, Some(trial))?;
+            Ok(record_episode(&mut env, policy, ep_seed, steps))
+        }
+        EvalBackend::Sumo => {
+            let cfg = run_scenario(plan, method, Some(trial));
+            let opts = pherl_traci::WorldOptions::default();
+            let mut env =
+                pherl_traci::sumo_env(&cfg, &opts).map_err(|e| env_error(&plan.name, e))?;
+            let rec = record_episode(&mut env, policy, ep_seed, steps);
+            if let Some(why) = env.world_failure() {
+                return Err(env_error(&plan.name, format!("SUMO backend: {why}")));
+            }
+            Ok(rec)
+        }
+    }
 }
 
 /// Trains (or resumes, or reuses when complete) the learned `method` on `plan` in `dir`,
@@ -607,14 +649,14 @@ fn evaluate_one(
     trial: usize,
     snapshots: bool,
     metric_cfg: &crate::config::MetricConfig,
+    backend: EvalBackend,
     fingerprint: String,
 ) -> Result<RunResult> {
     let t = plan.trials[trial];
-    let mut env = build_env(plan, method, Some(&t))?;
     let mut policy = policy.clone();
     let ep_seed = run_seed(seed, trial);
     let steps: &[u32] = if snapshots { &plan.snapshot_steps } else { &[] };
-    let rec = record_episode(&mut env, &mut policy, ep_seed, steps);
+    let rec = run_episode(plan, method, &t, backend, &mut policy, ep_seed, steps)?;
     let metrics = run_metrics(&rec, &metric_cfg.options());
     let s = &rec.series;
     // The pheromone measures under the configured reading (`metrics.pheromone_scale`).
@@ -656,7 +698,7 @@ fn fingerprint(
     snapshots: bool,
 ) -> String {
     let scen = plan.trials[trial].apply(&method.scenario_config(&plan.scenario));
-    let text = serde_json::json!({
+    let mut text = serde_json::json!({
         "format": RUN_FORMAT,
         "scenario": scen,
         "method": method,
@@ -665,9 +707,12 @@ fn fingerprint(
         "trial": trial,
         "metrics": cfg.metrics,
         "snapshots": if snapshots { plan.snapshot_steps.clone() } else { Vec::new() },
-    })
-    .to_string();
-    fnv(&text)
+    });
+    // Native runs keep the fingerprints they had before backends existed.
+    if !cfg.eval_backend.is_native() {
+        text["backend"] = serde_json::json!(cfg.eval_backend);
+    }
+    fnv(text.to_string())
 }
 
 fn thread_pool(threads: usize) -> Result<rayon::ThreadPool> {
@@ -722,6 +767,7 @@ fn evaluate_method(
                     trial,
                     snaps,
                     &cfg.metrics,
+                    cfg.eval_backend,
                     fp,
                 )?;
                 if let Some(f) = &file {

@@ -5,8 +5,9 @@
 
 use crate::policies::EvalPolicy;
 use crate::record::{AgentMark, EpisodeRecord, Series, Snapshot, Trip};
-use pherl_env::{Control, MultiAgentEnv, ScenarioEnv, StepOut, episode_seed};
+use pherl_env::{Control, MultiAgentEnv, ScenarioEnv, StepOut, World, episode_seed};
 use pherl_pheromone::{field_entropy, field_gini, gini, shannon_entropy};
+use pherl_traffic::Simulation;
 
 /// Episode seed of evaluation run `(seed, trial)`: the same for every method, so methods
 /// meet the same blockages, dawdling draws and initial fields (paired comparison).
@@ -14,7 +15,7 @@ pub fn run_seed(seed: u64, trial: usize) -> u64 {
     episode_seed(seed ^ 0x5045_524C_4556_414C, trial, 0)
 }
 
-fn push_sample(env: &ScenarioEnv, s: &mut Series, field: &mut Vec<Vec<f32>>) {
+fn push_sample<W: World>(env: &ScenarioEnv<W>, s: &mut Series, field: &mut Vec<Vec<f32>>) {
     let values = env.field().values();
     field.push(values.to_vec());
     // The field stays in [-1, 1] and finite (pherl-pheromone's invariant), so these
@@ -32,7 +33,7 @@ fn push_sample(env: &ScenarioEnv, s: &mut Series, field: &mut Vec<Vec<f32>>) {
 }
 
 /// Where each active agent is, with its chosen action (Figures 6.11–6.13, 6.16–6.18).
-fn snapshot(env: &ScenarioEnv, out: &StepOut, actions: &[u32]) -> Snapshot {
+fn snapshot<W: World>(env: &ScenarioEnv<W>, out: &StepOut, actions: &[u32]) -> Snapshot {
     let agents = (0..out.active.len())
         .filter(|&s| out.active[s])
         .filter_map(|s| {
@@ -52,14 +53,14 @@ fn snapshot(env: &ScenarioEnv, out: &StepOut, actions: &[u32]) -> Snapshot {
 }
 
 /// Sees every recorded step of an episode as [`record_episode_observed`] runs it (the replay
-/// recorder of [`crate::replay`] is one).
-pub trait StepObserver {
+/// recorder of [`crate::replay`] is one), over pherl's simulator or another [`World`].
+pub trait StepObserver<W: World = Simulation> {
     /// Called once per recorded step, `out.step` = 0 right after reset: after the policy
     /// chose `actions` for that step, or with `None` at the last step (the episode is
     /// over; nothing is chosen). `series` holds the samples up to and including this step.
     fn observe(
         &mut self,
-        env: &ScenarioEnv,
+        env: &ScenarioEnv<W>,
         out: &StepOut,
         actions: Option<&[u32]>,
         series: &Series,
@@ -69,15 +70,16 @@ pub trait StepObserver {
 /// Observes nothing.
 struct NoObserver;
 
-impl StepObserver for NoObserver {
-    fn observe(&mut self, _: &ScenarioEnv, _: &StepOut, _: Option<&[u32]>, _: &Series) {}
+impl<W: World> StepObserver<W> for NoObserver {
+    fn observe(&mut self, _: &ScenarioEnv<W>, _: &StepOut, _: Option<&[u32]>, _: &Series) {}
 }
 
 /// Runs one episode of `env` from `seed` under `policy`, recording every step; stores a
 /// snapshot at each step in `snapshot_steps` (the field after that many steps and the
-/// actions chosen then).
-pub fn record_episode(
-    env: &mut ScenarioEnv,
+/// actions chosen then). The world is pherl's simulator or another (SUMO over TraCI):
+/// the record is computed alike from what the env reads.
+pub fn record_episode<W: World>(
+    env: &mut ScenarioEnv<W>,
     policy: &mut dyn EvalPolicy,
     seed: u64,
     snapshot_steps: &[u32],
@@ -87,12 +89,12 @@ pub fn record_episode(
 
 /// [`record_episode`], showing every step to `observer` as well (same episode, same
 /// record).
-pub fn record_episode_observed(
-    env: &mut ScenarioEnv,
+pub fn record_episode_observed<W: World>(
+    env: &mut ScenarioEnv<W>,
     policy: &mut dyn EvalPolicy,
     seed: u64,
     snapshot_steps: &[u32],
-    observer: &mut dyn StepObserver,
+    observer: &mut dyn StepObserver<W>,
 ) -> EpisodeRecord {
     let spec = env.spec().clone();
     let mut out = StepOut::new(&spec);

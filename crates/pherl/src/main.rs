@@ -79,6 +79,11 @@ enum Command {
         /// trial.
         #[arg(long)]
         fcd: Option<PathBuf>,
+        /// The simulator the episodes run in: `native` (pherl's) or `sumo` (SUMO over
+        /// TraCI, one process per run; the highway for now). Default: the config's
+        /// `eval_backend`, else native.
+        #[arg(long)]
+        backend: Option<String>,
     },
     /// Record one evaluation episode step by step for the replay viewer (NDJSON,
     /// `pherl-replay/1`): vehicles, actions, the field, blockages, per-step metrics.
@@ -214,6 +219,7 @@ fn main() -> ExitCode {
             scenario,
             json,
             fcd,
+            backend,
         } => cmd::eval::run(cmd::eval::EvalArgs {
             config: &config,
             policy: &policy,
@@ -221,6 +227,7 @@ fn main() -> ExitCode {
             scenario: scenario.as_deref(),
             json,
             fcd: fcd.as_deref(),
+            backend: backend.as_deref(),
         }),
         Command::Sumo { what } => cmd::sumo::run(what),
         Command::Sim {

@@ -122,6 +122,7 @@ impl RunConfig {
             metrics: MetricConfig::default(),
             reward_profiles: vec![pherl_env::RewardProfile::AsPrinted],
             record: Vec::new(),
+            eval_backend: Default::default(),
         };
         cfg.validate().context("eval")?;
         Ok(cfg)

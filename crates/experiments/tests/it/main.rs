@@ -9,3 +9,4 @@
 mod full_protocol_config;
 mod reproduce_quick;
 mod scenario_learning;
+mod sumo_backend;

@@ -5,11 +5,17 @@
 //! CONFIG is either a run config (`scenario:`, optional `learn:` and `eval:`; the
 //! protocol defaults to 5 seeds × the 10-trial grid) or a reproduce config
 //! (`scenarios:`; pick one with `--scenario` when it holds several).
+//!
+//! `--backend sumo` (or `eval_backend: sumo` in a reproduce config) runs every episode in
+//! SUMO over TraCI instead of pherl's simulator (`pherl_traci::world`): the same
+//! episodes, policies, observations, masks and metrics, computed in pherl from SUMO's
+//! states. SUMO must be installed (`pip install eclipse-sumo==1.28.0`); the highway only
+//! for now.
 
 use crate::progress::TermProgress;
 use crate::run_config::RunConfig;
 use anyhow::{Result, bail};
-use pherl_experiments::{PolicyKind, ReproduceConfig, eval};
+use pherl_experiments::{EvalBackend, PolicyKind, ReproduceConfig, eval};
 use std::path::Path;
 
 /// Arguments of `pherl eval`.
@@ -20,6 +26,7 @@ pub struct EvalArgs<'a> {
     pub scenario: Option<&'a str>,
     pub json: bool,
     pub fcd: Option<&'a Path>,
+    pub backend: Option<&'a str>,
 }
 
 pub fn run(args: EvalArgs<'_>) -> Result<()> {
@@ -29,7 +36,16 @@ pub fn run(args: EvalArgs<'_>) -> Result<()> {
             args.policy
         );
     };
-    let protocol = read_protocol(args.config, policy, args.checkpoint, RunConfig::to_protocol)?;
+    let mut protocol = read_protocol(args.config, policy, args.checkpoint, RunConfig::to_protocol)?;
+    if let Some(b) = args.backend {
+        let Some(b) = EvalBackend::from_name(b) else {
+            bail!("--backend must be native or sumo; got `{b}`");
+        };
+        protocol.eval_backend = b;
+    }
+    if !protocol.eval_backend.is_native() && args.fcd.is_some() {
+        bail!("--fcd writes the FCD of pherl's own simulator: leave it out with --backend sumo");
+    }
     if let Some(path) = args.fcd {
         let (seed, steps) =
             crate::cmd::sim::eval_fcd(&protocol, args.scenario, policy, args.checkpoint, path)?;

@@ -126,6 +126,12 @@ pub fn run(args: RecordArgs<'_>) -> Result<()> {
         None => TrialChoice::AsConfigured,
     };
     let protocol = read_protocol(args.config, policy, args.checkpoint, run_protocol)?;
+    if !protocol.eval_backend.is_native() {
+        bail!(
+            "pherl record runs pherl's own simulator; the config's `eval_backend: sumo` is for \
+             `pherl eval` and `pherl reproduce`"
+        );
+    }
     // Both outputs must be writable files before the episode runs (a bad --html failed
     // only after the recording was written).
     for (flag, path) in std::iter::once(("--out", args.out)).chain(args.html.map(|h| ("--html", h)))

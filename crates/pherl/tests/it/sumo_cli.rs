@@ -357,3 +357,59 @@ fn eval_writes_the_fcd_of_one_episode() {
     assert!(t.starts_with("<?xml") && t.trim_end().ends_with("</fcd-export>"));
     assert!(t.contains("<vehicle id=\"9\""), "10 vehicles");
 }
+
+#[test]
+fn eval_backend_sumo_runs_the_episodes_in_sumo_with_the_same_outputs() {
+    let dir = scratch("eval-backend");
+    let cfg = dir.join("highway.yaml");
+    std::fs::write(
+        &cfg,
+        "scenario: {kind: highway, max_agents: 30, demand: {vehicles: 30}}\n\
+         eval: {seeds: [0], trials: [{vehicles: 30, depart_speed: 20}]}\n",
+    )
+    .unwrap();
+    let json = |backend: &str| -> serde_json::Value {
+        let out = ok(&[
+            "eval",
+            s(&cfg),
+            "--policy",
+            "neutral",
+            "--backend",
+            backend,
+            "--json",
+        ]);
+        serde_json::from_str(&out).unwrap()
+    };
+    let (native, sumo) = (json("native"), json("sumo"));
+    let keys = |v: &serde_json::Value| v.as_object().unwrap().keys().cloned().collect::<Vec<_>>();
+    assert_eq!(keys(&native), keys(&sumo));
+    assert!(sumo["simulation_time"]["mean"].as_f64().unwrap() > 0.0);
+    // A bad backend, --fcd with SUMO, and SUMO missing: one clear error each.
+    for (args, want) in [
+        (
+            vec!["--backend", "sumoo"],
+            "--backend must be native or sumo",
+        ),
+        (
+            vec!["--backend", "sumo", "--fcd", "x.xml"],
+            "leave it out with --backend sumo",
+        ),
+    ] {
+        let mut a = vec!["eval", s(&cfg), "--policy", "neutral"];
+        a.extend(args);
+        let out = pherl(&a);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success() && err.contains(want), "{err}");
+    }
+    let out = Command::new(env!("CARGO_BIN_EXE_pherl"))
+        .args(["eval", s(&cfg), "--policy", "builtin", "--backend", "sumo"])
+        .env("PATH", "/usr/bin:/bin")
+        .env_remove("SUMO_HOME")
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success() && err.contains("pip install eclipse-sumo==1.28.0"),
+        "{err}"
+    );
+}
