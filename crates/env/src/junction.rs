@@ -516,6 +516,10 @@ impl<W: World> MultiAgentEnv for JunctionEnv<W> {
         self.observe(false, out);
     }
 
+    // Generic, so instantiated in the caller's crate: kept out of the caller's loop as
+    // it was when the env was not generic (inlined there, the junction env ran ~25 %
+    // slower in `pherl bench env`).
+    #[inline(never)]
     fn step(&mut self, actions: &[u32], out: &mut StepOut) {
         assert_eq!(actions.len(), self.spec.num_slots, "one action per slot");
         if self.core.finished(out) {
