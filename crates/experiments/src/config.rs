@@ -309,6 +309,26 @@ impl EvalBackend {
             EvalBackend::Sumo => "sumo",
         }
     }
+    /// Whether `method` on `plan` can run in this backend: the SUMO backend runs agents
+    /// on the highway only, and the junction scenarios under `builtin` (see
+    /// `pherl_traci::world`).
+    pub fn check(self, plan: &ScenarioPlan, method: PolicyKind) -> Result<()> {
+        let junction = !matches!(plan.scenario, pherl_env::ScenarioConfig::Highway(_));
+        if self == EvalBackend::Sumo && junction && method != PolicyKind::Builtin {
+            return Err(ExperimentError::invalid(
+                "eval_backend",
+                "sumo",
+                format!(
+                    "native for `{}` on scenario `{}` (a {}): the SUMO backend runs agents on \
+                     the highway only for now, junction scenarios under builtin only",
+                    method.name(),
+                    plan.name,
+                    plan.scenario.kind()
+                ),
+            ));
+        }
+        Ok(())
+    }
     /// Parses `native` or `sumo`.
     pub fn from_name(name: &str) -> Option<EvalBackend> {
         [EvalBackend::Native, EvalBackend::Sumo]
@@ -437,24 +457,6 @@ impl ReproduceConfig {
                 "record",
                 format!("{} recordings", self.record.len()),
                 "none with `eval_backend: sumo` (replays record pherl's own simulator)",
-            ));
-        }
-        if !self.eval_backend.is_native()
-            && let Some(p) = self
-                .scenarios
-                .iter()
-                .find(|p| !matches!(p.scenario, pherl_env::ScenarioConfig::Highway(_)))
-        {
-            // Refused before any training, not after it (pherl_traci::world's scope).
-            return Err(ExperimentError::invalid(
-                "eval_backend",
-                "sumo",
-                format!(
-                    "native: the SUMO backend runs the highway only for now, and scenario `{}` \
-                     is a {}",
-                    p.name,
-                    p.scenario.kind()
-                ),
             ));
         }
         if self.seeds.is_empty() || self.seeds.len() > 1000 {

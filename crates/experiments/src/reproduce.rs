@@ -815,6 +815,7 @@ pub fn eval(
         .join(&plan.name)
         .join(policy.name());
     let dir = checkpoint.unwrap_or(&default_dir);
+    cfg.eval_backend.check(plan, policy)?;
     let prepared = prepare(plan, policy, Some(dir))?;
     let pool = thread_pool(cfg.threads)?;
     let total = cfg.seeds.len() * plan.trials.len();
@@ -846,6 +847,12 @@ pub fn reproduce(
 ) -> Result<ReproduceSummary> {
     let t0 = Instant::now();
     cfg.validate()?;
+    // Before any training: every evaluation must be one the backend can run.
+    for plan in &cfg.scenarios {
+        for &method in &cfg.methods {
+            cfg.eval_backend.check(plan, method)?;
+        }
+    }
     std::fs::create_dir_all(out_dir).map_err(|e| ExperimentError::io(out_dir, e))?;
     let pool = thread_pool(cfg.threads)?;
     // Every training first (concurrently, see `run_trainings`), then every evaluation.

@@ -80,7 +80,8 @@ enum Command {
         #[arg(long)]
         fcd: Option<PathBuf>,
         /// The simulator the episodes run in: `native` (pherl's) or `sumo` (SUMO over
-        /// TraCI, one process per run; the highway for now). Default: the config's
+        /// TraCI, one process per run; any policy on the highway, builtin at junctions).
+        /// Default: the config's
         /// `eval_backend`, else native.
         #[arg(long)]
         backend: Option<String>,

@@ -8,8 +8,9 @@
 //! (default `configs/highway.yaml`, 5 seeds; episode seed = seed, the thesis config's
 //! demand). Policies: `builtin` (`control: builtin`, every vehicle SUMO's / pherl's own
 //! driver), `stay` (agents, always the neutral action) and `heuristic` (agents, the
-//! pheromone heuristic: argmax of the action pheromones over the legal actions). Needs
-//! `sumo` and `netconvert` (PATH or `$SUMO_HOME/bin`).
+//! pheromone heuristic: argmax of the action pheromones over the legal actions); at the
+//! junction scenarios `builtin` only (the SUMO backend's scope). Needs `sumo` and
+//! `netconvert` (PATH or `$SUMO_HOME/bin`).
 
 use std::path::PathBuf;
 use std::time::Instant;
@@ -91,6 +92,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         ("stay", Policy::Stay),
         ("heuristic", Policy::Heuristic),
     ] {
+        let junction = !matches!(base, ScenarioConfig::Highway(_));
+        if junction && p != Policy::Builtin {
+            continue;
+        }
         let mut cfg = base.clone();
         cfg.set_control(if p == Policy::Builtin {
             Control::Builtin

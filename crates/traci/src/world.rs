@@ -42,11 +42,25 @@
 //! only the mirrored state). A change SUMO still refuses is not executed (as a refused
 //! change in pherl).
 //!
+//! # Junctions
+//!
+//! A vehicle on an internal lane of one of pherl's junctions (SUMO's `:node_…` edges) is
+//! `in_junction`, on the internal lane of its movement, with the edge it came from; the
+//! movement (pherl's connection) is the one from its edge to the next edge of its route.
+//! [`World::junction_approach`] gives the junction, movement, distance to the stop line
+//! and whether it is inside; [`World::nearest_foe`] is pherl's rule on the mirrored
+//! states: over the movement's foes (pherl's foe lists), a vehicle inside a foe movement
+//! (distance 0), else the first vehicle on the foe's incoming lane heading for it. SUMO's
+//! right-of-way grants are not mirrored: the approach's `has_right_of_way` is "inside",
+//! its `nearest_foe` is left empty (the env asks `nearest_foe` itself), and the filter
+//! `NotGranted` counts as `Any`.
+//!
 //! # Scope
 //!
-//! The highway (every `control`, any policy). The junction scenarios need the junction
-//! approach, foes and yield / go commands mirrored as well; [`sumo_env`] refuses them
-//! with a clear error until they are.
+//! The highway under every `control` and policy; the intersection and grid under
+//! `control: builtin` (SUMO's own right of way; observations, rewards and the field
+//! computed from its states). `yield` / `go` are not sent over TraCI yet: [`sumo_env`]
+//! refuses agent control at junctions with that reason.
 //!
 //! # Failures
 //!
@@ -59,7 +73,7 @@ use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
 
-use pherl_env::{ScenarioConfig, ScenarioEnv, World, make_env};
+use pherl_env::{Control, ScenarioConfig, ScenarioEnv, World, make_env};
 use pherl_sumo::Episode;
 use pherl_sumo::export::{Layout, build_net, export};
 use pherl_traffic::records::HALTING_SPEED;
@@ -99,6 +113,8 @@ pub struct WorldOptions {
 struct Mirror {
     view: VehicleView,
     halting: bool,
+    /// The movement of the junction ahead (or the one it crosses), if any.
+    conn: Option<ConnectionId>,
 }
 
 /// SUMO over TraCI as the world of a pherl env (see the module doc).
@@ -117,6 +133,10 @@ pub struct SumoWorld {
     pieces: HashMap<String, (EdgeId, f64)>,
     /// Ids as strings, by vehicle index.
     names: Vec<String>,
+    /// Each vehicle's route (pherl edges).
+    routes: Vec<Vec<EdgeId>>,
+    /// (from edge, to edge) → the connection between them.
+    movements: HashMap<(u32, u32), ConnectionId>,
     status: Vec<VehicleStatus>,
     mirror: Vec<Option<Mirror>>,
     trips: Vec<TripRecord>,
@@ -144,6 +164,8 @@ impl SumoWorld {
             dt: 1.0,
             pieces: HashMap::new(),
             names: Vec::new(),
+            routes: Vec::new(),
+            movements: HashMap::new(),
             status: Vec::new(),
             mirror: Vec::new(),
             trips: Vec::new(),
@@ -244,18 +266,29 @@ impl SumoWorld {
     }
 
     /// The mirrored view of SUMO state `st` of vehicle `v` (`prev`: its last view).
-    fn view_of(&self, v: u32, st: &VehicleState, prev: Option<&VehicleView>) -> VehicleView {
+    fn view_of(&self, v: u32, st: &VehicleState, prev: Option<&Mirror>) -> VehicleView {
         let ep = self.ep();
         let net = ep.network();
+        let mut inside = None;
         let (edge, pos, idx) = match self.pieces.get(&st.road_id) {
             Some(&(e, start)) => (e, start + st.lane_position, st.lane_index.max(0) as u32),
-            // On the link between two pieces (or any internal lane): where it was.
+            // Inside a junction of pherl's network: on the internal lane of its movement.
+            None if prev.is_some_and(|p| p.conn.is_some() && !self.piece_link(&st.road_id)) => {
+                let p = prev.expect("checked");
+                inside = p.conn;
+                (p.view.edge, st.lane_position, 0)
+            }
+            // On the link between two pieces of an edge: where it was.
             None => match prev {
-                Some(p) => (p.edge, p.position, p.lane_index),
+                Some(p) => (p.view.edge, p.view.position, p.view.lane_index),
                 None => (EdgeId(0), st.lane_position, st.lane_index.max(0) as u32),
             },
         };
-        let lane = net.lane_id(edge, idx).unwrap_or(LaneId(0));
+        let lane = match inside {
+            Some(c) => net.connection(c).via,
+            None => net.lane_id(edge, idx).unwrap_or(LaneId(0)),
+        };
+        let prev = prev.map(|p| &p.view);
         let acceleration = match prev {
             Some(p) => (st.speed - p.speed) / self.dt,
             None => 0.0,
@@ -277,7 +310,7 @@ impl SumoWorld {
             lane,
             edge,
             lane_index: idx,
-            in_junction: false,
+            in_junction: inside.is_some(),
             position: pos,
             speed: st.speed,
             acceleration,
@@ -309,7 +342,27 @@ impl SumoWorld {
             t.time_loss += self.dt * (vmax - view.speed).max(0.0) / vmax;
         }
         t.waiting_time = view.waiting_time;
-        self.mirror[i] = Some(Mirror { view, halting });
+        let conn = if view.in_junction {
+            prev.and_then(|p| p.conn)
+        } else {
+            let route = &self.routes[i];
+            route
+                .get(view.route_index as usize + 1)
+                .and_then(|next| self.movements.get(&(view.edge.0, next.0)).copied())
+        };
+        self.mirror[i] = Some(Mirror {
+            view,
+            halting,
+            conn,
+        });
+    }
+
+    /// Whether SUMO edge `road` is the link between two pieces of one pherl edge (an
+    /// internal edge `:edge#k_…` of a node the export put at a blockage).
+    fn piece_link(&self, road: &str) -> bool {
+        road.strip_prefix(':')
+            .and_then(|r| r.rsplit_once('_'))
+            .is_some_and(|(node, _)| self.pieces.contains_key(node))
     }
 
     fn step_sumo(&mut self) -> Result<()> {
@@ -350,7 +403,7 @@ impl SumoWorld {
         }
         for (v, st) in states {
             let prev = self.mirror[v as usize].take();
-            let view = self.view_of(v, &st, prev.as_ref().map(|m| &m.view));
+            let view = self.view_of(v, &st, prev.as_ref());
             self.record(v, view, prev.as_ref());
             self.vehicle_steps += 1;
         }
@@ -490,6 +543,23 @@ impl World for SumoWorld {
         self.pending.clear();
         self.commanded = episode.config().lane_change_model == LaneChangeModel::Commanded;
         self.names = (0..n).map(|i| i.to_string()).collect();
+        let d = episode.demand();
+        self.routes = d
+            .departures
+            .iter()
+            .map(|dep| d.routes[dep.route.0 as usize].clone())
+            .collect();
+        let net = episode.network();
+        self.movements = net
+            .connections()
+            .iter()
+            .enumerate()
+            .filter_map(|(c, cn)| {
+                let from = net.lane(cn.from_lane).edge?;
+                let to = net.lane(cn.to_lane).edge?;
+                Some(((from.0, to.0), ConnectionId(c as u32)))
+            })
+            .collect();
         self.status = vec![VehicleStatus::Pending; n];
         self.mirror = vec![None; n];
         self.trips = (0..n as u32)
@@ -586,20 +656,66 @@ impl World for SumoWorld {
         Ok(())
     }
 
-    // The highway has no junctions; `sumo_env` refuses the junction scenarios.
-    fn junction_approach(&self, _id: VehicleId) -> Option<JunctionApproach> {
-        None
+    fn junction_approach(&self, id: VehicleId) -> Option<JunctionApproach> {
+        let m = self.mirror.get(id.0 as usize)?.as_ref()?;
+        let c = m.conn?;
+        let net = self.ep().network();
+        let cn = net.connection(c);
+        let inside = m.view.in_junction;
+        let distance = if inside {
+            0.0
+        } else {
+            (net.lane(m.view.lane).length - m.view.position).max(0.0)
+        };
+        // Right of way and the approach's own foe are not mirrored (module doc): the env
+        // reads `nearest_foe`.
+        Some(JunctionApproach {
+            junction: cn.junction,
+            incoming_edge: m.view.edge,
+            connection: c,
+            distance,
+            inside,
+            has_right_of_way: inside,
+            command: None,
+            nearest_foe: None,
+            foe_command: None,
+        })
     }
 
     fn nearest_foe(
         &self,
-        _id: VehicleId,
-        _range: f64,
+        id: VehicleId,
+        range: f64,
         _filter: FoeFilter,
     ) -> Option<(VehicleId, f64)> {
-        None
+        let c = self.mirror.get(id.0 as usize)?.as_ref()?.conn?;
+        let net = self.ep().network();
+        let mut nearest: Option<(VehicleId, f64)> = None;
+        for f in net.foes(c) {
+            let fc = net.connection(f);
+            let inside = self.on_lane[fc.via.0 as usize].first().map(|&w| (w, 0.0));
+            let cand = inside.or_else(|| {
+                let len = net.lane(fc.from_lane).length;
+                self.on_lane[fc.from_lane.0 as usize]
+                    .iter()
+                    .filter_map(|&w| {
+                        let m = self.mirror[w as usize].as_ref()?;
+                        (m.conn == Some(f)).then_some((w, len - m.view.position))
+                    })
+                    .min_by(|a, b| a.1.total_cmp(&b.1))
+            });
+            if let Some((w, d)) = cand
+                && d <= range
+                && nearest.is_none_or(|(_, nd)| d < nd)
+            {
+                nearest = Some((VehicleId(w), d));
+            }
+        }
+        nearest
     }
 
+    // Junction commands are not sent over TraCI yet: `sumo_env` refuses agent control at
+    // junctions, so these are never reached from the env.
     fn can_command_junction(&self, _id: VehicleId, _cmd: JunctionCommand) -> bool {
         false
     }
@@ -609,30 +725,31 @@ impl World for SumoWorld {
         _id: VehicleId,
         _cmd: JunctionCommand,
     ) -> Result<(), JunctionRefused> {
-        Err(JunctionRefused::NoJunctionAhead)
+        Err(JunctionRefused::NotCommanded)
     }
 
     fn clear_junction_command(&mut self, _id: VehicleId) {}
 
-    fn connection_occupancy(&self, _c: ConnectionId) -> u32 {
-        0
+    fn connection_occupancy(&self, c: ConnectionId) -> u32 {
+        let via = self.ep().network().connection(c).via;
+        self.on_lane[via.0 as usize].len() as u32
     }
 }
 
 /// Scenario `cfg` over SUMO ([`SumoWorld`] with `opts`, its step limit the scenario's),
-/// not yet reset. The highway only for now (module doc): a junction scenario is refused
-/// with an error that says so.
+/// not yet reset. Agent control at junctions is refused with an error that says so
+/// (module doc).
 pub fn sumo_env(cfg: &ScenarioConfig, opts: &WorldOptions) -> Result<ScenarioEnv<SumoWorld>> {
     let env = make_env(cfg).map_err(|e| TraciError::Start {
         command: "scenario".into(),
         detail: e.to_string(),
     })?;
-    if !matches!(env, ScenarioEnv::Highway(_)) {
+    if !matches!(env, ScenarioEnv::Highway(_)) && cfg.control() == Control::Agents {
         return Err(TraciError::Start {
             command: "scenario".into(),
             detail: format!(
-                "the SUMO backend runs the highway only for now; `{}` is a junction scenario \
-                 (its junction approach, foes and yield/go commands are not mirrored yet)",
+                "the SUMO backend runs agents on the highway only for now; at `{}`'s junctions \
+                 only `control: builtin` (--policy builtin): yield / go are not sent over TraCI yet",
                 cfg.kind()
             ),
         });

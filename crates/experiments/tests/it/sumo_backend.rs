@@ -34,17 +34,13 @@ scenarios:
 fn cfg(backend: EvalBackend) -> ReproduceConfig {
     let mut c = ReproduceConfig::from_yaml_str(CFG, "sumo-backend").unwrap();
     c.eval_backend = backend;
-    if !backend.is_native() {
-        c.scenarios.retain(|p| p.name == "highway");
-    }
     c
 }
 
 #[test]
 fn a_sumo_backend_eval_gives_the_native_metrics_for_each_fixed_policy() {
-    let highway_only = CFG.split("  - name: intersection").next().unwrap();
     assert_eq!(
-        ReproduceConfig::from_yaml_str(&format!("{highway_only}eval_backend: sumo\n"), "k")
+        ReproduceConfig::from_yaml_str(&format!("{CFG}eval_backend: sumo\n"), "k")
             .unwrap()
             .eval_backend,
         EvalBackend::Sumo
@@ -80,8 +76,25 @@ fn a_sumo_backend_eval_gives_the_native_metrics_for_each_fixed_policy() {
 }
 
 #[test]
-fn a_junction_scenario_or_a_recording_with_sumo_is_refused_before_anything_runs() {
-    let e = ReproduceConfig::from_yaml_str(&format!("{CFG}eval_backend: sumo\n"), "k").unwrap_err();
+fn junctions_run_builtin_in_sumo_and_refuse_agents_and_recordings_up_front() {
+    let none = &pherl_learn::NoProgress;
+    let c = cfg(EvalBackend::Sumo);
+    let n = eval(
+        &cfg(EvalBackend::Native),
+        Some("intersection"),
+        PolicyKind::Builtin,
+        None,
+        none,
+    )
+    .unwrap();
+    let s = eval(&c, Some("intersection"), PolicyKind::Builtin, None, none).unwrap();
+    let sim = |m: &pherl_experiments::EvalSummary| m.metrics[&Metric::SimulationTime].mean;
+    let r = sim(&s) / sim(&n);
+    assert!(
+        (0.8..1.25).contains(&r),
+        "intersection builtin SUMO/pherl simulation time {r}"
+    );
+    let e = eval(&c, Some("intersection"), PolicyKind::Neutral, None, none).unwrap_err();
     assert!(e.to_string().contains("highway only"), "{e}");
     let highway_only = CFG.split("  - name: intersection").next().unwrap();
     let recording = format!(

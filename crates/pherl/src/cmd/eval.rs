@@ -9,8 +9,8 @@
 //! `--backend sumo` (or `eval_backend: sumo` in a reproduce config) runs every episode in
 //! SUMO over TraCI instead of pherl's simulator (`pherl_traci::world`): the same
 //! episodes, policies, observations, masks and metrics, computed in pherl from SUMO's
-//! states. SUMO must be installed (`pip install eclipse-sumo==1.28.0`); the highway only
-//! for now.
+//! states. SUMO must be installed (`pip install eclipse-sumo==1.28.0`); every policy on
+//! the highway, `builtin` at the junction scenarios for now.
 
 use crate::progress::TermProgress;
 use crate::run_config::RunConfig;

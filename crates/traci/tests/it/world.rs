@@ -121,11 +121,62 @@ fn fixed_policies_run_through_both_backends_with_legal_actions() {
 }
 
 #[test]
-fn junction_scenarios_are_refused_with_a_reason() {
+fn builtin_junctions_run_in_sumo_with_the_junction_flags_mirrored() {
     for kind in ["intersection", "grid"] {
-        let e = sumo_env(&thesis(kind), &WorldOptions::default()).unwrap_err();
+        let mut cfg = thesis(kind);
+        cfg.set_control(Control::Builtin);
+        let mut native = make_env(&cfg).unwrap();
+        let mut sumo = sumo_env(&cfg, &opts(&format!("world-{kind}"))).unwrap();
+        let n = run(&mut native, 0, |_| obs::GO);
+        let s = run(&mut sumo, 0, |_| obs::GO);
+        assert!(n.all_arrived && s.all_arrived, "{kind}: {n:?} {s:?}");
+        close(
+            &format!("{kind} simulation time"),
+            f64::from(n.steps),
+            f64::from(s.steps),
+            0.1,
+        );
+        close(
+            &format!("{kind} travel time"),
+            n.mean_travel,
+            s.mean_travel,
+            0.15,
+        );
+        // Agents at junctions are not sent over TraCI yet: refused with the reason.
+        cfg.set_control(Control::Agents);
+        let e = sumo_env(&cfg, &WorldOptions::default()).unwrap_err();
         assert!(e.to_string().contains("highway only"), "{kind}: {e}");
     }
+}
+
+/// The junction booleans SUMO's mirror gives, counted over an episode: vehicles are seen
+/// inside the junction and with foes, as in pherl.
+#[test]
+fn sumo_intersection_agents_see_the_junction_and_their_foes() {
+    let mut cfg = thesis("intersection");
+    cfg.set_control(Control::Builtin);
+    let mut env = sumo_env(&cfg, &opts("world-flags")).unwrap();
+    let spec = env.spec().clone();
+    let d = spec.observation.dim();
+    let names = &spec.observation.names;
+    let col = |n: &str| names.iter().position(|x| x == n).unwrap();
+    let (inside, foes) = (col("at_intersection"), col("has_foes"));
+    let mut out = StepOut::new(&spec);
+    env.reset(0, &mut out);
+    let actions = vec![spec.neutral_action; spec.num_slots];
+    let (mut seen_inside, mut seen_foes) = (0, 0);
+    while !out.episode_done {
+        env.step(&actions, &mut out);
+        for s in (0..spec.num_slots).filter(|&s| out.active[s]) {
+            seen_inside += usize::from(out.obs[s * d + inside] == 1.0);
+            seen_foes += usize::from(out.obs[s * d + foes] == 1.0);
+        }
+    }
+    assert_eq!(env.world_failure(), None);
+    assert!(
+        seen_inside > 0 && seen_foes > 0,
+        "{seen_inside} {seen_foes}"
+    );
 }
 
 #[test]
