@@ -182,6 +182,11 @@ impl SumoWorld {
         self.sumo.as_ref().map(|s| s.version())
     }
 
+    /// The process id of the current episode's SUMO, while it runs.
+    pub fn sumo_pid(&self) -> Option<u32> {
+        self.sumo.as_ref().map(|s| s.pid())
+    }
+
     /// Vehicle-steps mirrored in the current episode.
     pub fn vehicle_steps(&self) -> u64 {
         self.vehicle_steps

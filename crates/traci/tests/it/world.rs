@@ -197,3 +197,37 @@ fn a_missing_sumo_ends_the_episode_with_how_to_install_it() {
     assert!(out.episode_done);
     let _: &SumoWorld = env.world();
 }
+
+#[cfg(target_os = "linux")]
+#[test]
+fn sumo_dying_mid_episode_ends_it_with_the_reason_and_no_hang() {
+    let mut env = sumo_env(&thesis("highway"), &opts("world-killed")).unwrap();
+    let spec = env.spec().clone();
+    let mut out = StepOut::new(&spec);
+    env.reset(0, &mut out);
+    let actions = vec![obs::STAY; spec.num_slots];
+    for _ in 0..20 {
+        env.step(&actions, &mut out);
+    }
+    assert!(!out.episode_done && env.world_failure().is_none());
+    let pid = env.world().sumo_pid().expect("SUMO runs");
+    let killed = std::process::Command::new("kill")
+        .args(["-9", &pid.to_string()])
+        .status()
+        .unwrap();
+    assert!(killed.success());
+    let t = std::time::Instant::now();
+    env.step(&actions, &mut out);
+    assert!(out.episode_done, "the episode ends when SUMO is gone");
+    assert!(out.active.iter().all(|&a| !a), "every slot finished");
+    let why = env.world_failure().expect("a failure").to_string();
+    assert!(
+        why.contains("simulationStep") || why.contains("changeLane"),
+        "{why}"
+    );
+    assert!(t.elapsed() < std::time::Duration::from_secs(30));
+    // A new episode starts a new SUMO.
+    env.reset(1, &mut out);
+    assert!(env.world_failure().is_none());
+    assert_ne!(env.world().sumo_pid(), Some(pid));
+}
