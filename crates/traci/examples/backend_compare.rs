@@ -105,9 +105,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let mut native = make_env(&cfg)?;
         let mut sumo = sumo_env(&cfg, &WorldOptions::default())?;
         let (mut st, mut tt, mut rate) = ([0.0f64; 2], [0.0f64; 2], [0.0f64; 3]);
+        let mut sent = (0u64, 0u64);
         for seed in 0..seeds {
             let n = run(&mut native, seed, p)?;
             let s = run(&mut sumo, seed, p)?;
+            let (a, b) = sumo.world().commanded_lane_changes();
+            sent = (sent.0 + a, sent.1 + b);
             let (rn, rs, rs0) = (
                 f64::from(n.steps) / n.loop_secs,
                 f64::from(s.steps) / s.loop_secs,
@@ -145,6 +148,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             rate[1] / k,
             rate[2] / k,
         );
+        if sent.0 > 0 {
+            println!(
+                "({name}: {} lane changes commanded over TraCI, {} executed in their step)",
+                sent.0, sent.1
+            );
+        }
     }
     Ok(())
 }

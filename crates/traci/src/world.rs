@@ -146,6 +146,10 @@ pub struct SumoWorld {
     commanded: bool,
     /// (vehicle, lane index) changes to send before the next step.
     pending: Vec<(u32, u8)>,
+    /// The changes sent in the last step, to see which SUMO executed.
+    sent: Vec<(u32, u8)>,
+    /// Commanded changes sent and executed by SUMO in the episode.
+    changes: (u64, u64),
     vehicle_steps: u64,
 }
 
@@ -173,6 +177,8 @@ impl SumoWorld {
             arrived: 0,
             commanded: false,
             pending: Vec::new(),
+            sent: Vec::new(),
+            changes: (0, 0),
             vehicle_steps: 0,
         }
     }
@@ -185,6 +191,12 @@ impl SumoWorld {
     /// The process id of the current episode's SUMO, while it runs.
     pub fn sumo_pid(&self) -> Option<u32> {
         self.sumo.as_ref().map(|s| s.pid())
+    }
+
+    /// Commanded lane changes of the current episode: sent over TraCI, and executed by
+    /// SUMO in the step they were sent for (the rest SUMO's own gap check refused).
+    pub fn commanded_lane_changes(&self) -> (u64, u64) {
+        self.changes
     }
 
     /// Vehicle-steps mirrored in the current episode.
@@ -377,9 +389,12 @@ impl SumoWorld {
                 detail: String::new(),
             });
         };
+        self.sent.clear();
         for (v, lane) in self.pending.drain(..) {
             sumo.change_lane(&self.names[v as usize], lane, self.dt)?;
+            self.sent.push((v, lane));
         }
+        self.changes.0 += self.sent.len() as u64;
         let subs = sumo.simulation_step(0.0)?;
         self.steps += 1;
         let now = self.steps as f64 * self.dt;
@@ -426,6 +441,14 @@ impl SumoWorld {
             let view = self.view_of(v, &st, None);
             self.record(v, view, None);
             self.vehicle_steps += 1;
+        }
+        for &(v, lane) in &self.sent {
+            if self.mirror[v as usize]
+                .as_ref()
+                .is_none_or(|m| m.view.lane_index == u32::from(lane))
+            {
+                self.changes.1 += 1;
+            }
         }
         for q in &mut self.on_lane {
             q.clear();
@@ -546,6 +569,8 @@ impl World for SumoWorld {
         self.vehicle_steps = 0;
         self.failure = None;
         self.pending.clear();
+        self.sent.clear();
+        self.changes = (0, 0);
         self.commanded = episode.config().lane_change_model == LaneChangeModel::Commanded;
         self.names = (0..n).map(|i| i.to_string()).collect();
         let d = episode.demand();
