@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import os
 import re
+import secrets
 import socket
 import subprocess
 import sys
@@ -67,7 +68,19 @@ def _ray_stop() -> None:
 
 
 @pytest.fixture(scope="module")
-def ray_cluster():
+def ray_cluster(tmp_path_factory):
+    # Ray 2.59+ turns token authentication on for a head whenever ~/.ray/auth_token
+    # exists (any earlier local `ray.init()`, e.g. RLlib's, writes one), but a joining
+    # `ray start --address` does not then send it, and the worker is refused. The cluster
+    # gets its own token, explicitly, for every process of the test (head, worker, the
+    # clients and `pherl sweep --ray`), whatever the home directory holds.
+    token = tmp_path_factory.mktemp("ray-auth") / "auth_token"
+    token.write_text(secrets.token_hex(32))
+    token.chmod(0o600)
+    saved = {k: os.environ.get(k) for k in ("RAY_AUTH_MODE", "RAY_AUTH_TOKEN", "RAY_AUTH_TOKEN_PATH")}
+    os.environ.pop("RAY_AUTH_TOKEN", None)
+    os.environ["RAY_AUTH_MODE"] = "token"
+    os.environ["RAY_AUTH_TOKEN_PATH"] = str(token)
     port = _free_port()
     address = f"127.0.0.1:{port}"
     common = ["--num-cpus", "1", "--object-store-memory", str(100 * 1024 * 1024), "--node-ip-address", "127.0.0.1"]
@@ -80,6 +93,11 @@ def ray_cluster():
         yield address, _alive_nodes(address, 2)
     finally:
         _ray_stop()
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
 
 
 NODES = (
