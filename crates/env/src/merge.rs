@@ -60,6 +60,7 @@ pub fn network(leg_length: f64, speed: f64) -> Result<(Network, Vec<Vec<EdgeId>>
         speed,
         lanes: 1,
         priority,
+        source_lane_offset: 0,
     };
     let conn = |from: &str| ConnectionDesc {
         from: from.into(),

@@ -6,8 +6,8 @@
 //! line, never dropped silently):
 //! - `<edge>` without `function` (or `normal`, `connector`): `id from to priority` and its
 //!   `<lane index speed length allow disallow>` children. Lanes closed to passenger cars
-//!   (sidewalks, bike and bus lanes) are left out and the lanes beside them re-indexed
-//!   (they are never entered; a closed lane between two open ones is refused, as pherl
+//!   (sidewalks, bike and bus lanes) are left out and the lanes beside them re-indexed,
+//!   the edge's `source_lane_offset` keeping SUMO's index for the outputs (they are never entered; a closed lane between two open ones is refused, as pherl
 //!   would make its neighbours adjacent); an edge with no lane open to cars is left out
 //!   with its connections. `function="internal"` edges give the connections' lengths;
 //!   `crossing` and `walkingarea` edges are skipped with one warning (no pedestrians).
@@ -419,6 +419,7 @@ pub fn import_net(name: &str, text: &str) -> Result<Imported> {
             speed,
             state,
             signal,
+            via: via.map(str::to_string),
             ..ConnectionDesc::new(from, mapped[0], to, mapped[1])
         });
     }
@@ -956,6 +957,7 @@ fn read_edge(el: &El, warnings: &mut Vec<String>) -> Result<ReadEdge> {
                 speed: 1.0,
                 lanes: 0,
                 priority,
+                source_lane_offset: 0,
             },
             lane_map,
             line: el.line(),
@@ -993,6 +995,8 @@ fn read_edge(el: &El, warnings: &mut Vec<String>) -> Result<ReadEdge> {
             speed,
             lanes: open.len() as u32,
             priority,
+            // The open lanes are SUMO's `first..=last` (checked above).
+            source_lane_offset: first.unwrap_or(0) as u32,
         },
         lane_map,
         line: el.line(),

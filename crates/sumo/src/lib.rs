@@ -104,15 +104,25 @@ pub fn lane_name(edge: &str, index: u32) -> String {
     format!("{edge}_{index}")
 }
 
-/// SUMO's name of any pherl lane: `edge_i` for a road lane, `:node_c_0` for the internal
-/// lane of connection `c` (pherl's connection index, not netconvert's numbering).
+/// SUMO's name of any pherl lane, the one tripinfo and FCD give it: `edge_i` for a road
+/// lane, with `i` the source network's index (an imported edge's lanes closed to cars
+/// counted, [`pherl_traffic::Edge::source_lane_offset`]); for the internal lane of
+/// connection `c`, the source's id of its first internal lane (an imported
+/// connection's `via`), else `:node_c_0` (pherl's connection index, not netconvert's
+/// numbering). `pherl sumo export` writes pherl's own lanes, numbered from 0.
 pub fn pherl_lane_name(net: &Network, lane: pherl_traffic::LaneId) -> String {
     let l = net.lane(lane);
     match (l.edge, l.connection) {
-        (Some(e), _) => lane_name(&net.edge(e).name, l.index),
+        (Some(e), _) => {
+            let edge = net.edge(e);
+            lane_name(&edge.name, l.index + edge.source_lane_offset)
+        }
         (None, Some(c)) => {
-            let j = net.connection(c).junction;
-            format!(":{}_{}_0", net.nodes()[j.0 as usize].name, c.0)
+            let conn = net.connection(c);
+            match &conn.via_name {
+                Some(via) => via.clone(),
+                None => format!(":{}_{}_0", net.nodes()[conn.junction.0 as usize].name, c.0),
+            }
         }
         (None, None) => format!(":lane{}", lane.0),
     }

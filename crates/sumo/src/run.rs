@@ -94,6 +94,9 @@ pub fn run_simulation(
     };
     let mut prev: Vec<Option<f64>> = vec![None; n];
     let mut last: Vec<(u32, f64, f64)> = vec![(0, 0.0, 0.0); n];
+    // The lane each vehicle was first seen on, at the end of its insertion step (its
+    // `departLane`: the demand's may be "best", chosen at insertion).
+    let mut first_lane: Vec<Option<u32>> = vec![None; n];
     let mut hard = 0u64;
     let mut worst = 0.0f64;
     let mut pairs: BTreeSet<(u32, u32)> = BTreeSet::new();
@@ -119,6 +122,7 @@ pub fn run_simulation(
                         hard += 1;
                     }
                     last[v] = (view.lane.0, view.position, view.speed);
+                    first_lane[v].get_or_insert(view.lane.0);
                     prev[v] = Some(view.speed);
                 }
                 if let Some((lead, back)) = lead_back
@@ -159,7 +163,18 @@ pub fn run_simulation(
             },
             vtype: crate::export::type_name(dep.vtype.0 as usize),
             depart,
-            depart_lane: crate::lane_name(&net.edge(route[0]).name, dep.lane),
+            depart_lane: match first_lane[v] {
+                Some(l) => crate::pherl_lane_name(net, pherl_traffic::LaneId(l)),
+                None => {
+                    let e = net.edge(route[0]);
+                    let index = if dep.lane == pherl_traffic::BEST_LANE {
+                        0
+                    } else {
+                        dep.lane
+                    };
+                    crate::lane_name(&e.name, index.saturating_add(e.source_lane_offset))
+                }
+            },
             depart_pos,
             depart_speed: dep.speed,
             depart_delay: depart - r.scheduled_depart,

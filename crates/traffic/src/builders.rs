@@ -37,6 +37,7 @@ fn edge(
         speed,
         lanes,
         priority,
+        source_lane_offset: 0,
     }
 }
 fn conn(from: &str, to: &str) -> ConnectionDesc {

@@ -302,6 +302,7 @@ mod tests {
             speed: 10.0,
             lanes: 1,
             priority: 0,
+            source_lane_offset: 0,
         };
         let desc = NetworkDesc {
             nodes: vec![
@@ -382,6 +383,7 @@ mod tests {
                 speed: 10.0,
                 lanes: 2,
                 priority: 0,
+                source_lane_offset: 0,
             }],
             connections: vec![],
             traffic_lights: vec![],

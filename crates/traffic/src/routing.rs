@@ -244,6 +244,7 @@ mod tests {
             speed,
             lanes: 1,
             priority: 0,
+            source_lane_offset: 0,
         }
     }
     fn conn(from: &str, to: &str) -> ConnectionDesc {

@@ -444,6 +444,39 @@ fn import_refuses_what_pherl_does_not_model_with_element_and_line() {
             .collect::<Vec<_>>(),
         "the sidewalks are left out of every edge"
     );
+    // The outputs name every lane as SUMO does: a road lane by its index among all of
+    // the edge's lanes (the sidewalk, SUMO's lane 0, counted), a vehicle inside the
+    // junction by its connection's first internal lane.
+    let net = Network::from_desc(&imp.file.network).unwrap();
+    let sumo_lanes: BTreeMap<&str, &str> = ped
+        .split("<lane ")
+        .skip(1)
+        .filter_map(|l| {
+            let id = l.split("id=\"").nth(1)?.split('"').next()?;
+            let allow = l
+                .split('>')
+                .next()?
+                .split(" allow=\"")
+                .nth(1)
+                .map_or("", |a| a.split('"').next().unwrap_or(""));
+            Some((id, allow))
+        })
+        .collect();
+    for l in 0..net.lane_count_total() as u32 {
+        let name = pherl_sumo::pherl_lane_name(&net, pherl_traffic::LaneId(l));
+        let allow = sumo_lanes.get(name.as_str());
+        assert!(
+            allow.is_some(),
+            "pherl's lane {l} is named `{name}`, not a lane of the net"
+        );
+        assert_ne!(allow, Some(&"pedestrian"), "`{name}` is a sidewalk");
+    }
+    let e = &net.edges()[0];
+    assert_eq!(
+        e.source_lane_offset, 1,
+        "{}: the sidewalk is SUMO's lane 0",
+        e.name
+    );
     // A bus lane at the side is left out; one between car lanes is refused.
     let plain = build(&nod, &[]);
     let bus = plain.replacen(

@@ -96,6 +96,15 @@ pub struct EdgeDesc {
     /// Road priority for [`RightOfWay::Priority`] (default 0; higher wins).
     #[serde(default)]
     pub priority: i32,
+    /// Lanes of the source network left out at the edge's right (an imported SUMO edge's
+    /// sidewalk or bike lane, closed to cars): lane `k` here is the source's lane
+    /// `k + source_lane_offset`, the index outputs name it by (default 0).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub source_lane_offset: u32,
+}
+
+fn is_zero(x: &u32) -> bool {
+    *x == 0
 }
 
 /// Serde description of a connection from an incoming lane to an outgoing lane.
@@ -139,6 +148,11 @@ pub struct ConnectionDesc {
     /// [`RightOfWay::Network`].
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub wait_pos: Option<f64>,
+    /// The source network's id of its (first) internal lane (an imported SUMO
+    /// connection's `via`), the name outputs give a vehicle inside the junction; none:
+    /// `:NODE_C_0` with C its index here.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub via: Option<String>,
 }
 
 impl ConnectionDesc {
@@ -157,6 +171,7 @@ impl ConnectionDesc {
             foes: None,
             signal: None,
             wait_pos: None,
+            via: None,
         }
     }
 }
@@ -209,6 +224,8 @@ pub struct Edge {
     pub speed: f64,
     /// Priority.
     pub priority: i32,
+    /// Lanes of the source network left out at its right ([`EdgeDesc::source_lane_offset`]).
+    pub source_lane_offset: u32,
     pub(crate) first_lane: u32,
     pub(crate) lane_count: u32,
 }
@@ -249,6 +266,8 @@ pub struct Connection {
     pub signal: Option<(u32, u32)>,
     /// Its internal junction's waiting position (m from its start), if it has one.
     pub wait_pos: Option<f64>,
+    /// The source network's id of its internal lane ([`ConnectionDesc::via`]).
+    pub via_name: Option<String>,
     pub(crate) foes: (u32, u32),
     pub(crate) yields: [(u32, u32); 3],
 }
@@ -384,6 +403,7 @@ impl Network {
                 length: e.length,
                 speed: e.speed,
                 priority: e.priority,
+                source_lane_offset: e.source_lane_offset,
                 first_lane: lanes.len() as u32,
                 lane_count: e.lanes,
             });
@@ -480,6 +500,7 @@ impl Network {
                 state: LinkState::Major,
                 signal: None,
                 wait_pos: c.wait_pos,
+                via_name: c.via.clone(),
                 foes: (0, 0),
                 yields: [(0, 0); 3],
             });

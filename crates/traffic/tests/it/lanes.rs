@@ -21,6 +21,7 @@ fn edge(id: &str, from: &str, to: &str, length: f64, lanes: u32) -> EdgeDesc {
         speed: 13.9,
         lanes,
         priority: 0,
+        source_lane_offset: 0,
     }
 }
 
