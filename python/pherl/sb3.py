@@ -8,12 +8,18 @@ returned observation is the empty slot's zeros (what the next step shows anyway)
 a step-limit cut, which SB3 bootstraps). ``infos[n]["active"]`` tells whether slot ``n``
 holds an agent; SB3 trains on empty slots' rows too (zero observation, reward 0, action
 ignored), which costs samples but biases nothing the policy controls.
-``action_masks()`` serves sb3-contrib's ``MaskablePPO`` (empty slots: all legal).
-``set_attr`` / ``get_attr`` honour ``indices``: an attribute set for every sub-env is the
-shared VecEnv's; one set for some sub-envs is kept for those only.
+``action_masks()`` is the ``[num_envs, A]`` mask (empty slots: all legal). sb3-contrib's
+``MaskablePPO`` asks for it per sub-env, as of any VecEnv: ``has_attr("action_masks")``
+and ``env_method("action_masks", indices=...)`` answer with each sub-env's row of it
+(``get_attr("action_masks")`` gives each sub-env's callable); no other method is per
+sub-env, the slots being one simulation. ``set_attr`` / ``get_attr`` honour ``indices``:
+an attribute set for every sub-env is the shared VecEnv's; one set for some sub-envs is
+kept for those only.
 """
 
 from __future__ import annotations
+
+import functools
 
 import numpy as np
 
@@ -26,6 +32,9 @@ from ._agents import check_not_masked, check_seed
 from .gymnasium import SlotVectorEnv
 
 __all__ = ["SB3VecEnv"]
+
+# The methods each sub-env answers on its own (`get_attr`, `has_attr`, `env_method`).
+_SUB_ENV_METHODS = ("action_masks",)
 
 
 class SB3VecEnv(_SB3VecEnv):
@@ -91,11 +100,17 @@ class SB3VecEnv(_SB3VecEnv):
 
     def get_attr(self, attr_name, indices=None):
         """The attribute of each sub-env of ``indices``: what ``set_attr`` set for it, else
-        the shared :class:`pherl.gymnasium.SlotVectorEnv`'s."""
+        a sub-env method (``action_masks``: a callable returning that sub-env's mask row),
+        else the shared :class:`pherl.gymnasium.SlotVectorEnv`'s."""
         out = []
         for i in self._idx(indices):
             own = self._sub_attrs[i]
-            out.append(own[attr_name] if attr_name in own else getattr(self.venv, attr_name))
+            if attr_name in own:
+                out.append(own[attr_name])
+            elif attr_name in _SUB_ENV_METHODS:
+                out.append(functools.partial(self._sub_env_method, attr_name, i))
+            else:
+                out.append(getattr(self.venv, attr_name))
         return out
 
     def set_attr(self, attr_name, value, indices=None):
@@ -110,8 +125,36 @@ class SB3VecEnv(_SB3VecEnv):
             for i in idx:
                 self._sub_attrs[i][attr_name] = value
 
+    def has_attr(self, attr_name):
+        """Whether every sub-env has ``attr_name`` (as ``get_attr`` would find it):
+        sb3-contrib's test for action masking."""
+        try:
+            self.get_attr(attr_name)
+        except AttributeError:
+            return False
+        return True
+
     def env_method(self, method_name, *args, indices=None, **kwargs):
-        raise NotImplementedError("pherl's sub-envs are slots of one VecEnv; call pherl directly")
+        """Calls ``method_name`` of each sub-env of ``indices``: ``action_masks`` (each
+        one's mask row, what ``MaskablePPO`` stacks), or a callable set for it with
+        ``set_attr``. Nothing else is per sub-env: the slots are one simulation."""
+        idx = self._idx(indices)
+        if method_name in _SUB_ENV_METHODS:
+            if args or kwargs:
+                raise TypeError(f"{method_name}() takes no arguments")
+            return list(self.action_masks()[idx])
+        if all(callable(self._sub_attrs[i].get(method_name)) for i in idx):
+            return [self._sub_attrs[i][method_name](*args, **kwargs) for i in idx]
+        raise NotImplementedError(
+            f"env_method({method_name!r}): pherl's sub-envs are slots of one simulation; only "
+            f"{', '.join(_SUB_ENV_METHODS)} is per sub-env (call the VecEnv or pherl directly)"
+        )
+
+    def _sub_env_method(self, method_name, i):
+        """Sub-env ``i``'s answer to ``method_name``, one of ``_SUB_ENV_METHODS``."""
+        if method_name != "action_masks":
+            raise AttributeError(method_name)
+        return self.action_masks()[i]
 
     def env_is_wrapped(self, wrapper_class, indices=None):
         return [False] * len(self._idx(indices))

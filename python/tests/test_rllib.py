@@ -1,6 +1,8 @@
-"""pherl.rllib's MultiAgentEnv. RLlib is not a test dependency (it pins its own Gymnasium
-and needs torch; plain Ray is, for the sweeps), so without RLlib a stand-in base class is
-installed under RLlib's module names: the env's own logic (agents coming and going, `__all__`) is what is tested here."""
+"""pherl.rllib's MultiAgentEnv: the env's own logic (agents coming and going, `__all__`,
+config errors, pickling). In the main venv, which has plain Ray (for the sweeps) but not
+RLlib (it pins its own Gymnasium and needs torch), a stand-in base class is installed under
+RLlib's module names; scripts/test runs this file again in the venv of scripts/real-venv
+against RLlib's real base class, beside python/tests_real's real RLlib PPO training."""
 
 from __future__ import annotations
 

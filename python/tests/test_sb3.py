@@ -1,7 +1,9 @@
-"""pherl.sb3's VecEnv. Stable-Baselines3 is not a test dependency (it needs torch, several
-GB), so without it a stand-in base class is installed under SB3's module name, as
-test_rllib.py does for Ray: the wrapper's own logic (same-step auto-reset, terminal
-observations, masks, seeding, argument checks) is what is tested here."""
+"""pherl.sb3's VecEnv: the wrapper's own logic (same-step auto-reset, terminal observations,
+masks, seeding, argument checks, per-sub-env attributes). In the main venv, which has no
+Stable-Baselines3 (it needs torch, several GB), a stand-in base class is installed under
+SB3's module name, as test_rllib.py does for Ray; scripts/test runs this file again in the
+venv of scripts/real-venv against SB3's real base class, beside python/tests_real's
+training runs of real SB3 PPO and MaskablePPO."""
 
 from __future__ import annotations
 
@@ -79,6 +81,34 @@ def test_bad_calls_are_clear_errors(sb3):
     env.close()
     with pytest.raises(RuntimeError, match="the env is closed"):
         env.reset()
+
+
+def test_masks_answer_per_sub_env_as_maskable_ppo_asks(sb3):
+    # sb3-contrib: `has_attr("action_masks")` says whether masking is supported, and
+    # `np.stack(env_method("action_masks"))` is the mask of every sub-env.
+    env = sb3.SB3VecEnv(SMALL["highway"], copies=1, seed=0)
+    n = env.num_envs
+    assert env.has_attr("action_masks") and not env.has_attr("no_such_attribute")
+    env.reset()
+    rng = np.random.default_rng(0)
+    for _ in range(200):  # until some rows are masked and some (empty slots) all legal
+        full = env.action_masks()
+        if (~full).any() and full.all(axis=1).any():
+            break
+        legal = [rng.choice(np.flatnonzero(row)) for row in full]
+        env.step(np.array(legal, np.int64))
+    assert (~full).any() and full.all(axis=1).any()
+    assert (np.stack(env.env_method("action_masks")) == full).all()
+    assert [r.tolist() for r in env.env_method("action_masks", indices=[2, -1])] == [
+        full[2].tolist(), full[n - 1].tolist()]
+    fns = env.get_attr("action_masks", indices=[0, 5])
+    assert [f().tolist() for f in fns] == [full[0].tolist(), full[5].tolist()]
+    with pytest.raises(TypeError, match="takes no arguments"):
+        env.env_method("action_masks", 1)
+    with pytest.raises(NotImplementedError, match="only action_masks is per sub-env"):
+        env.env_method("reset")
+    env.set_attr("hello", lambda who: f"hi {who}", indices=[1])
+    assert env.env_method("hello", "you", indices=[1]) == ["hi you"]
 
 
 def test_set_attr_honours_indices(sb3):
