@@ -2,10 +2,13 @@
 """RLlib PPO (new API stack) on pherl's small highway with one shared policy, through
 pherl.rllib.PherlMultiAgentEnv.
 
-Not part of the test run: Ray and torch are several GB. Setup, in a venv of its own:
+Not part of the test run (python/tests_real has RLlib's one-iteration smoke test). Ray
+and torch are several GB; after `scripts/test`, its cached venv of them runs this file:
 
-    pip install "ray[rllib]" torch && pip install .      # or: maturin develop --release
-    python examples/python/rllib_ppo.py --iterations 20
+    PYTHONPATH=target/scripts-test/real-site $(scripts/real-venv)/bin/python \
+        examples/python/rllib_ppo.py --iterations 20
+
+or, in a venv of its own: `pip install "ray[rllib]" torch && pip install .`.
 
 RLlib's generic ParallelPettingZooEnv is not used: it fixes the agent set at the first
 reset, while pherl's vehicles keep entering. Prints the learning curve (mean return per

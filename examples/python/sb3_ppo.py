@@ -2,11 +2,14 @@
 """Stable-Baselines3 PPO on pherl's small highway, through pherl.sb3.SB3VecEnv.
 
 One SB3 sub-env per slot (Gymnasium's SlotVectorEnv adapted to SB3's same-step
-auto-reset), one MLP policy shared by every vehicle. Not part of the test run: SB3 needs
-torch (the CUDA build from PyPI, several GB). Setup, in a venv of its own:
+auto-reset), one MLP policy shared by every vehicle. Not part of the test run
+(python/tests_real has SB3's smoke tests). SB3 needs torch (the CUDA build from PyPI,
+several GB); after `scripts/test`, its cached venv of them runs this file:
 
-    pip install stable-baselines3 && pip install .      # or: maturin develop --release
-    python examples/python/sb3_ppo.py --total-steps 300000
+    PYTHONPATH=target/scripts-test/real-site $(scripts/real-venv)/bin/python \
+        examples/python/sb3_ppo.py --total-steps 300000
+
+or, in a venv of its own: `pip install stable-baselines3 && pip install .`.
 
 Prints, per rollout, the mean return per vehicle and the mean travel time of the
 episodes that finished in it (the learning curve), then a greedy evaluation beside
