@@ -50,10 +50,9 @@ def _free_port() -> int:
 
 
 def _ray(*args: str, timeout: float = 120) -> subprocess.CompletedProcess:
-    # Authentication off explicitly: with the mode unset, Ray turns it on for a head node
-    # whenever ~/.ray/auth_token exists (any local `ray.init` on the machine writes one),
-    # and the worker node, given no token, is then refused.
-    env = {**os.environ, "RAY_USAGE_STATS_ENABLED": "0", "RAY_AUTH_MODE": "disabled"}
+    # Authentication as the `ray_cluster` fixture set it in os.environ (token mode with a
+    # token of its own), never left to whatever ~/.ray holds.
+    env = {**os.environ, "RAY_USAGE_STATS_ENABLED": "0"}
     return subprocess.run(
         [sys.executable, "-c", RAY_START, *args],
         env=env,
