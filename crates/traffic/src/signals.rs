@@ -9,6 +9,9 @@
 //! (`type="delay_based"`, [`delay_based`]) while vehicles that lost time approach on
 //! them.
 //!
+//! Any light may instead be driven from outside the simulator, state by state, as
+//! TraCI's `setRedYellowGreenState` does ([`external`]).
+//!
 //! This file owns the descriptions, their validation and the pure evaluation of a
 //! static program at a time ([`Program::phase_at`]); the controllers of the other two
 //! kinds are pure functions of a read-only view of their detectors (`signals/`); the
@@ -40,6 +43,7 @@ use crate::error::TrafficError;
 pub mod actuated;
 pub mod coordination;
 pub mod delay_based;
+pub mod external;
 
 /// The state of a link: static for links of unsignalized junctions (the net's
 /// `<connection state>`), or the current character of its traffic light's phase.

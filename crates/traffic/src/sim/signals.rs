@@ -26,7 +26,8 @@ use crate::network::{LaneId, Network};
 use crate::signals::actuated::{self, LoopReading, PhaseClock, ms};
 use crate::signals::coordination::{self, History};
 use crate::signals::delay_based::{self, AreaView};
-use crate::signals::{Detectors, LinkState, ProgramKind};
+use crate::signals::external::External;
+use crate::signals::{Detectors, LinkState, Program, ProgramKind};
 use crate::vehicles::{VehicleStatus, VehicleStore};
 
 use super::road::LaneQueues;
@@ -75,6 +76,8 @@ pub(crate) struct SignalState {
     ranges: Vec<(u32, u32)>,
     entries: Vec<(f64, f64)>,
     readings: Vec<LoopReading>,
+    /// The lights an external controller holds (`crate::signals::external`).
+    pub external: External,
 }
 
 impl SignalState {
@@ -121,6 +124,17 @@ impl SignalState {
             loops,
             areas,
             entries: Vec::new(),
+            external: External::new(&net.programs),
+        }
+    }
+
+    /// Hands program `p` back to its own controller: a static program resumes at its
+    /// clock's position, an actuated or delay-based one restarts as at the first step.
+    pub fn release(&mut self, p: usize) {
+        if std::mem::take(&mut self.external.held[p]) {
+            self.external.pending[p] = false;
+            self.next_switch[p] = f64::NEG_INFINITY;
+            self.clock[p].1 = i64::MIN;
         }
     }
 
@@ -134,6 +148,14 @@ impl SignalState {
 /// (`minor_vis`: the visibility where the link is minor, else negative).
 pub(crate) fn run(net: &Network, time: f64, st: &mut SignalState, minor_vis: &mut [f64]) {
     for (p, prog) in net.programs.iter().enumerate() {
+        if st.external.held[p] {
+            // Externally controlled: the state set last, in place of the program.
+            if std::mem::take(&mut st.external.pending[p]) {
+                let states = &st.external.states[p];
+                apply(prog, |i| states[i], &mut st.link, &st.vis, minor_vis);
+            }
+            continue;
+        }
         let k = if prog.kind == ProgramKind::Static {
             // A small tolerance: phase ends are sums of step lengths (0.1 s steps).
             if time + 1e-9 < st.next_switch[p] {
@@ -190,15 +212,25 @@ pub(crate) fn run(net: &Network, time: f64, st: &mut SignalState, minor_vis: &mu
             clock.phase
         };
         st.phase[p] = k as u32;
-        for &(idx, c) in &prog.links {
-            let s = prog.states[k][idx as usize];
-            st.link[c as usize] = s;
-            minor_vis[c as usize] = if s.is_major() {
-                -1.0
-            } else {
-                st.vis[c as usize]
-            };
-        }
+        let states = &prog.states[k];
+        apply(prog, |i| states[i], &mut st.link, &st.vis, minor_vis);
+    }
+}
+
+/// Sets the state of every link `prog` controls (`state(link index)`) and its foe
+/// visibility (a minor link's `vis`, negative for a major one).
+#[inline]
+fn apply(
+    prog: &Program,
+    state: impl Fn(usize) -> LinkState,
+    link: &mut [LinkState],
+    vis: &[f64],
+    minor_vis: &mut [f64],
+) {
+    for &(idx, c) in &prog.links {
+        let s = state(idx as usize);
+        link[c as usize] = s;
+        minor_vis[c as usize] = if s.is_major() { -1.0 } else { vis[c as usize] };
     }
 }
 
@@ -379,5 +411,92 @@ pub(crate) fn detect(
         }
         std::mem::swap(&mut tr.on, &mut tr.scratch);
         st.ranges[a] = (start, st.entries.len() as u32 - start);
+    }
+}
+
+/// External control of traffic lights (`crate::signals::external`), as TraCI offers it.
+impl super::Simulation {
+    /// Takes traffic light `tl` (index in [`Network::traffic_lights`]) over and sets its
+    /// links to `state` (one character per link index, `G g y Y r R u s o O`: TraCI's
+    /// `setRedYellowGreenState`): from the next step on the light shows it and its own
+    /// program no longer runs. An error for an unknown light or a state that does not
+    /// fit it (length, characters), naming the light; the light is then unchanged.
+    pub fn set_signal_state(&mut self, tl: usize, state: &str) -> Result<(), crate::TrafficError> {
+        self.signal_program(tl)?;
+        let prog = &self.net.programs[tl];
+        let ext = &mut self.sig.external;
+        let n = prog.width();
+        crate::signals::external::parse_state(prog, state, &mut ext.scratch[..n])?;
+        ext.states[tl].copy_from_slice(&ext.scratch[..n]);
+        ext.held[tl] = true;
+        ext.pending[tl] = true;
+        Ok(())
+    }
+
+    /// [`Self::set_signal_state`] with the states given per link index (`states.len()`
+    /// must be the light's link count): the allocation- and parse-free form for a
+    /// controller that prepared its phases.
+    pub fn set_signal_links(
+        &mut self,
+        tl: usize,
+        states: &[LinkState],
+    ) -> Result<(), crate::TrafficError> {
+        let prog = self.signal_program(tl)?;
+        if states.len() != prog.width() {
+            return Err(crate::TrafficError::InvalidSignal {
+                field: format!("traffic light '{}'.state", prog.name),
+                message: format!(
+                    "{} link states, the light controls {}",
+                    states.len(),
+                    prog.width()
+                ),
+            });
+        }
+        self.sig.external.states[tl].copy_from_slice(states);
+        self.sig.external.held[tl] = true;
+        self.sig.external.pending[tl] = true;
+        Ok(())
+    }
+
+    /// Hands light `tl` back to its own program (no-op if it was not held; an unknown
+    /// light is ignored).
+    pub fn release_signal(&mut self, tl: usize) {
+        if tl < self.net.programs.len() {
+            self.sig.release(tl);
+        }
+    }
+
+    /// Whether light `tl` is externally controlled.
+    pub fn signal_is_external(&self, tl: usize) -> bool {
+        self.sig.external.held.get(tl).copied().unwrap_or(false)
+    }
+
+    /// The state shown now by each link index of light `tl` (`None` for an unknown
+    /// light): a link index that controls no connection of pherl's network (a lane
+    /// closed to cars was left out) reads as its program or external state.
+    pub fn signal_links(&self, tl: usize) -> Option<Vec<LinkState>> {
+        let prog = self.net.programs.get(tl)?;
+        let mut out = if self.sig.external.held[tl] {
+            self.sig.external.states[tl].clone()
+        } else {
+            prog.states[self.sig.phase[tl] as usize].clone()
+        };
+        for &(idx, c) in &prog.links {
+            out[idx as usize] = self.sig.link[c as usize];
+        }
+        Some(out)
+    }
+
+    fn signal_program(&self, tl: usize) -> Result<&Program, crate::TrafficError> {
+        self.net
+            .programs
+            .get(tl)
+            .ok_or_else(|| crate::TrafficError::InvalidSignal {
+                field: "traffic light".into(),
+                message: format!(
+                    "index {tl}: the network has {} traffic lights",
+                    self.net.programs.len()
+                ),
+            })
     }
 }

@@ -468,3 +468,49 @@ fn actuated_programs_refuse_bad_descriptions_by_field() {
     };
     assert!(l.loops.is_empty(), "NO_DETECTOR lane got a loop: {l:?}");
 }
+
+#[test]
+fn an_externally_controlled_light_shows_what_it_was_set_to_until_released() {
+    // The program would give the west flow green at once; the controller holds it red.
+    let mut sim = signalized(20.0, 10, 2.0);
+    assert!(!sim.signal_is_external(0));
+    sim.set_signal_state(0, "rG").unwrap();
+    assert!(sim.signal_is_external(0));
+    let west_via = sim.network().connection(ConnectionId(0)).via;
+    let mut south_in = 0;
+    for _ in 0..120 {
+        sim.step();
+        assert_eq!(sim.link_state(ConnectionId(0)), LinkState::Red);
+        assert_eq!(sim.link_state(ConnectionId(1)), LinkState::Major);
+        assert_eq!(sim.lane_vehicles(west_via).count(), 0, "t = {}", sim.time());
+        south_in += sim
+            .lane_vehicles(sim.network().connection(ConnectionId(1)).via)
+            .count();
+    }
+    assert!(south_in > 0, "the south flow never crossed at its green");
+    assert_eq!(
+        sim.signal_links(0).unwrap(),
+        vec![LinkState::Red, LinkState::Major]
+    );
+    // The per-link form, then the program again: the west queue discharges.
+    sim.set_signal_links(0, &[LinkState::Yellow, LinkState::Red])
+        .unwrap();
+    sim.step();
+    assert_eq!(sim.link_state(ConnectionId(0)), LinkState::Yellow);
+    sim.release_signal(0);
+    assert!(!sim.signal_is_external(0));
+    sim.run_until_all_arrived(2000);
+    assert!(sim.all_arrived());
+    // Bad input: errors naming the light, nothing changes.
+    let e = sim.set_signal_state(0, "G").unwrap_err().to_string();
+    assert!(e.contains("'C'.state") && e.contains("controls 2"), "{e}");
+    let e = sim.set_signal_state(0, "Gq").unwrap_err().to_string();
+    assert!(e.contains("'q'"), "{e}");
+    assert!(!sim.signal_is_external(0));
+    let e = sim.set_signal_state(7, "Gr").unwrap_err().to_string();
+    assert!(
+        e.contains("index 7") && e.contains("1 traffic lights"),
+        "{e}"
+    );
+    assert!(sim.set_signal_links(0, &[LinkState::Red]).is_err());
+}
