@@ -163,6 +163,16 @@ pub trait MultiAgentEnv: Send {
         self.state_space().map_or(0, BoxSpace::dim)
     }
 
+    /// Whether the spec's `neutral_action` is legal for every active agent (the default,
+    /// and what [`check_contract`](crate::contract::check_contract) then checks). An env
+    /// whose neutral action depends on the agent's state — a traffic light's "keep the
+    /// current green", whose index differs from light to light — returns `false`; its
+    /// masks must still allow at least one action of every active agent, and it executes
+    /// an illegal action as that agent's own neutral action.
+    fn neutral_always_legal(&self) -> bool {
+        true
+    }
+
     /// Writes the global state after the latest `reset` or `step` into `out`
     /// (`out.len() == state_dim()`; PettingZoo's `state()`). It describes the world, not
     /// one agent, and follows the same determinism rule as the outputs. The default

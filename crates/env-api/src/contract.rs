@@ -12,7 +12,8 @@
 //! - **slots** (see [`crate::api`]): active and finished are exclusive, terminated and
 //!   truncated are exclusive; an unreported slot has a zero observation row and reward
 //!   0; reported rows are finite and within the observation bounds; rewards are finite;
-//!   an active slot's mask allows the neutral action; a slot finishes only after it
+//!   an active slot's mask allows the neutral action (or, for an env whose
+//!   [`MultiAgentEnv::neutral_always_legal`] is false, at least one action); a slot finishes only after it
 //!   acted, never vanishes without a flag, and is never reused within an episode;
 //! - **episodes**: `step` counts up by one; the episode ends at the latest at
 //!   `max_steps`; truncation only when the episode ends; no active slot once it is over;
@@ -149,6 +150,7 @@ pub struct ContractMonitor {
     step: u32,
     done: bool,
     seed: u64,
+    neutral_always_legal: bool,
 }
 
 impl ContractMonitor {
@@ -161,7 +163,15 @@ impl ContractMonitor {
             step: 0,
             done: true,
             seed: 0,
+            neutral_always_legal: true,
         }
+    }
+
+    /// Checks only that an active slot's mask allows some action, not the spec's neutral
+    /// one (for an env whose [`MultiAgentEnv::neutral_always_legal`] is false).
+    pub fn neutral_per_agent(mut self) -> Self {
+        self.neutral_always_legal = false;
+        self
     }
 
     /// A monitor for `env`'s outputs.
@@ -312,8 +322,12 @@ impl ContractMonitor {
                 }
             }
             if act {
-                if !out.action_mask[s * a + spec.neutral_action as usize] {
-                    return Err(self.fail(t, format!("slot {s}: the neutral action is masked")));
+                if self.neutral_always_legal {
+                    if !out.action_mask[s * a + spec.neutral_action as usize] {
+                        return Err(self.fail(t, format!("slot {s}: the neutral action is masked")));
+                    }
+                } else if !out.action_mask[s * a..(s + 1) * a].iter().any(|&m| m) {
+                    return Err(self.fail(t, format!("slot {s}: every action is masked")));
                 }
                 if let Some(x) = out.action_pheromone[s * a..(s + 1) * a]
                     .iter()
@@ -488,6 +502,9 @@ pub fn check_contract<E: MultiAgentEnv + ?Sized>(
         let mut prints = Vec::new();
         for run in 0..2 {
             let mut monitor = ContractMonitor::new(&spec, env.state_space());
+            if !env.neutral_always_legal() {
+                monitor = monitor.neutral_per_agent();
+            }
             if run == 1 {
                 // Disturb the env with part of another episode, and hand it garbage.
                 env.reset(seed ^ 0x5555_5555, &mut out);
