@@ -107,6 +107,30 @@ impl Simulation {
     pub fn occupied_lanes(&self) -> impl Iterator<Item = LaneId> + '_ {
         self.lane_q.occupied().map(|(l, _)| LaneId(l as u32))
     }
+    /// What SUMO's lane getters report for a lane after the last step:
+    /// `(vehicles, halting, total length)`: the vehicles on it (`getLastStepVehicleNumber`),
+    /// those slower than 0.1 m/s (`getLastStepHaltingNumber`) and the sum of their
+    /// lengths (m; `getLastStepLength` is its mean).
+    pub fn lane_counts(&self, lane: LaneId) -> (u32, u32, f64) {
+        let (mut n, mut halting, mut len) = (0u32, 0u32, 0.0);
+        for &v in &self.lane_q[lane.0 as usize] {
+            n += 1;
+            halting += u32::from(self.v.speed[v as usize] < crate::records::HALTING_SPEED);
+            len += self.v.length[v as usize];
+        }
+        (n, halting, len)
+    }
+    /// Seeds the simulation's RNG anew (and `config().seed`), as if it had been built
+    /// with `seed`: for a simulation cloned from a template before its first step.
+    /// Returns `false`, changing nothing, once it has stepped.
+    pub fn reseed(&mut self, seed: u64) -> bool {
+        if self.steps > 0 {
+            return false;
+        }
+        self.cfg.seed = seed;
+        self.rng = <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(seed);
+        true
+    }
     /// Number of vehicles on a lane now.
     pub fn vehicles_on_lane(&self, lane: LaneId) -> usize {
         self.lane_q[lane.0 as usize].len()
