@@ -77,6 +77,7 @@ pub mod merge;
 pub mod obs;
 pub mod scenario;
 pub mod scene;
+pub mod signals;
 pub mod world;
 pub mod zones;
 
@@ -95,5 +96,6 @@ pub use error::EnvError;
 pub use highway::HighwayEnv;
 pub use junction::JunctionEnv;
 pub use scenario::{ScenarioEnv, make_env, make_vec_env};
+pub use signals::{SignalReward, SignalsConfig, SignalsEnv};
 pub use vec_env::{VecEnv, VecEnvError, episode_seed};
 pub use world::World;

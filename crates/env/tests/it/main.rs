@@ -12,3 +12,4 @@ mod contract;
 mod determinism;
 mod highway;
 mod junction;
+mod signals;
