@@ -4,6 +4,8 @@
 //! - [`config`]: the protocol as YAML ([`ReproduceConfig`]: seeds × trials, methods,
 //!   training budgets), with validation naming the key and the allowed range.
 //! - [`policies`]: the four methods of §6.2 behind one [`EvalPolicy`] trait.
+//! - [`signals`]: the baselines and episode statistics of the `signals` scenario
+//!   (traffic lights as agents).
 //! - [`runner`]: one recorded evaluation episode; [`record`]: what it records;
 //!   [`replay`]: the episode step by step for the browser viewer (`pherl-replay` NDJSON).
 //! - [`metrics`]: Table 6.1's metrics from the records (§6.3), mean ± std over runs.
@@ -27,6 +29,7 @@ pub mod replay;
 pub mod report;
 pub mod reproduce;
 pub mod runner;
+pub mod signals;
 pub mod sweep;
 pub mod thesis;
 

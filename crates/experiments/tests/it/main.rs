@@ -9,4 +9,5 @@
 mod full_protocol_config;
 mod reproduce_quick;
 mod scenario_learning;
+mod signals_grid4x4;
 mod sumo_backend;
