@@ -63,7 +63,8 @@ enum Command {
     Eval {
         /// A run config (`scenario:` ...) or a reproduce config (`scenarios:` ...).
         config: PathBuf,
-        /// builtin | heuristic | irl | perl | neutral.
+        /// builtin | heuristic | irl | perl | neutral; for a `kind: signals` scenario
+        /// fixed_time | max_pressure | random.
         #[arg(long)]
         policy: String,
         /// Folder written by `pherl train` (needed for irl / perl with a run config).

@@ -63,6 +63,12 @@ impl RunConfig {
     /// algorithm sections, the unused one too, so a typo there is not silently kept) and
     /// the `eval:` protocol (so `train` never records a `run.yaml` that `eval` refuses).
     pub fn from_text(text: &str, path: &Path) -> Result<Self> {
+        if crate::cmd::signals::is_signals_config(text) {
+            anyhow::bail!(
+                "{}: scenario kind `signals` (traffic lights as agents) runs under `pherl eval --policy fixed_time|max_pressure|random` and `pherl bench signals`; no learner trains it yet",
+                path.display()
+            );
+        }
         let cfg: RunConfig = crate::config_file::parse_yaml(text, path)?;
         cfg.scenario
             .validate()

@@ -42,10 +42,26 @@ pub enum BenchWhat {
         #[arg(long, default_value_t = 2.0)]
         seconds: f64,
     },
+    /// The signals scenario's agent-steps per second (one decision of one traffic light)
+    /// under random legal actions: whole episodes of a `kind: signals` run config, the
+    /// median of `--runs`.
+    Signals {
+        /// A run config whose scenario is `kind: signals`.
+        config: std::path::PathBuf,
+        /// Episodes to time (seeds 0..runs).
+        #[arg(long, default_value_t = 5)]
+        runs: u32,
+        /// One JSON object (keys `agent_steps_per_sec`, `median_agent_steps_per_sec`, ...).
+        #[arg(long)]
+        json: bool,
+    },
 }
 
 pub fn run(what: BenchWhat) -> Result<()> {
     match what {
+        BenchWhat::Signals { config, runs, json } => {
+            crate::cmd::signals::bench(&config, runs, json)
+        }
         BenchWhat::Sim { json, seconds } => {
             check_seconds(seconds)?;
             let results = pherl_bench::sim::run_sim_benchmarks(seconds)?;

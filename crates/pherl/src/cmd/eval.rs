@@ -30,13 +30,23 @@ pub struct EvalArgs<'a> {
 }
 
 pub fn run(args: EvalArgs<'_>) -> Result<()> {
+    let text = crate::config_file::read_config_text(args.config)?;
+    if crate::cmd::signals::is_signals_config(&text) {
+        return crate::cmd::signals::eval(&text, &args);
+    }
     let Some(policy) = PolicyKind::from_name(args.policy) else {
         bail!(
-            "--policy must be one of builtin, heuristic, irl, perl, neutral; got `{}`",
+            "--policy must be one of builtin, heuristic, irl, perl, neutral (signals scenarios: fixed_time, max_pressure, random); got `{}`",
             args.policy
         );
     };
-    let mut protocol = read_protocol(args.config, policy, args.checkpoint, RunConfig::to_protocol)?;
+    let mut protocol = protocol_of(
+        &text,
+        args.config,
+        policy,
+        args.checkpoint,
+        RunConfig::to_protocol,
+    )?;
     if let Some(b) = args.backend {
         let Some(b) = EvalBackend::from_name(b) else {
             bail!("--backend must be native or sumo; got `{b}`");
@@ -84,6 +94,18 @@ pub(crate) fn read_protocol(
     run_protocol: impl Fn(&RunConfig) -> Result<ReproduceConfig>,
 ) -> Result<ReproduceConfig> {
     let text = crate::config_file::read_config_text(config)?;
+    protocol_of(&text, config, policy, checkpoint, run_protocol)
+}
+
+/// [`read_protocol`] of a config already read (`text`, from `config`).
+fn protocol_of(
+    text: &str,
+    config: &Path,
+    policy: PolicyKind,
+    checkpoint: Option<&Path>,
+    run_protocol: impl Fn(&RunConfig) -> Result<ReproduceConfig>,
+) -> Result<ReproduceConfig> {
+    let text = text.to_string();
     let run_config = is_run_config(&text);
     let protocol = if run_config {
         run_protocol(&RunConfig::from_text(&text, config)?)?

@@ -6,6 +6,7 @@ pub mod eval;
 pub mod record;
 pub mod replay;
 pub mod reproduce;
+pub mod signals;
 pub mod sim;
 pub mod sumo;
 pub mod sweep;

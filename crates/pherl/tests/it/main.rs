@@ -12,5 +12,6 @@ mod hostile;
 mod kill_soak;
 mod merge;
 mod networks_vs_sumo;
+mod signals;
 mod sumo_cli;
 mod sweep;
