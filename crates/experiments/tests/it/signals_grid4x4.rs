@@ -60,8 +60,35 @@ fn grid4x4_has_sumo_rls_agents_and_spaces() {
     assert_eq!((spec.observation.dim(), spec.action_count), (33, 8));
     assert_eq!(spec.max_steps, 720);
     assert_eq!(spec.observation.names[8], "min_green");
-    assert!(spec.observation.names[9].starts_with("density_"));
-    assert!(spec.observation.names[21].starts_with("queue_"));
+    // A0's incoming lanes in sumo-rl's order (`ts.lanes` of sumo-rl 1.4.5 over SUMO 1.28:
+    // `getControlledLanes` in link-index order, each once).
+    let lanes = [
+        "A1A0_0",
+        "A1A0_1",
+        "A1A0_2",
+        "B0A0_0",
+        "B0A0_1",
+        "B0A0_2",
+        "bottom0A0_0",
+        "bottom0A0_1",
+        "bottom0A0_2",
+        "left0A0_0",
+        "left0A0_1",
+        "left0A0_2",
+    ];
+    for (j, l) in lanes.iter().enumerate() {
+        assert_eq!(spec.observation.names[9 + j], format!("density_{l}"));
+        assert_eq!(spec.observation.names[21 + j], format!("queue_{l}"));
+    }
+    // Its greens, as sumo-rl builds them.
+    assert_eq!(
+        e.agents()[0].phases.greens[1],
+        "sssrrrGGGsssrrrrrrsssrrrGGGsssrrrrrr"
+    );
+    assert_eq!(
+        e.agents()[0].phases.greens[7],
+        "sssrrrrrrGGGGGGGGGsssrrrrrrsssrrrrrr"
+    );
 }
 
 #[test]
