@@ -44,7 +44,7 @@ pub enum BenchWhat {
     },
     /// The signals scenario's agent-steps per second (one decision of one traffic light)
     /// under random legal actions: whole episodes of a `kind: signals` run config, the
-    /// median of `--runs`.
+    /// median of `--runs` after one untimed warm-up episode.
     Signals {
         /// A run config whose scenario is `kind: signals`.
         config: std::path::PathBuf,

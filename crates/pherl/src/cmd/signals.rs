@@ -9,7 +9,7 @@
 //! - `pherl eval CONFIG --policy fixed_time|max_pressure|random [--json]`: one episode per
 //!   seed, the trip statistics' mean ± std (`pherl_experiments::signals`);
 //! - `pherl bench signals CONFIG [--runs N] [--json]`: agent-steps per second of random
-//!   legal actions, the median of N whole episodes.
+//!   legal actions, the median of N whole episodes after one untimed warm-up episode.
 //!
 //! This file owns the run config and the loading of the network: the `net` (and
 //! `routes`) paths, relative to the config file, are read as `pherl sim` reads them
@@ -186,6 +186,8 @@ pub fn bench(config: &Path, runs: u32, json: bool) -> Result<()> {
     }
     let run = SignalsRunConfig::from_text(&text, config)?;
     let mut env = build_env(&run.scenario, config, 0)?;
+    // One untimed episode first: caches, the allocator and the page tables warm.
+    run_episode(&mut env, SignalsPolicy::Random, 0);
     let mut rates = Vec::new();
     let mut agent_steps = 0;
     for seed in 0..u64::from(runs) {
