@@ -164,6 +164,9 @@ pub fn run_episode(env: &mut SignalsEnv, policy: SignalsPolicy, seed: u64) -> Si
     ep
 }
 
+/// One metric of an episode.
+type Metric = fn(&SignalsEpisode) -> f64;
+
 /// Mean and population std of one metric over the episodes.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct SignalsStat {
@@ -197,7 +200,7 @@ impl SignalsSummary {
     pub fn new(env: &SignalsEnv, policy: SignalsPolicy, episodes: Vec<SignalsEpisode>) -> Self {
         let n = env.spec().num_slots;
         let mut metrics = BTreeMap::new();
-        let per: [(&str, fn(&SignalsEpisode) -> f64); 9] = [
+        let per: [(&str, Metric); 9] = [
             ("arrived", |e| e.arrived as f64),
             ("mean_trip_duration", |e| e.mean_trip_duration),
             ("mean_waiting_time", |e| e.mean_waiting_time),

@@ -223,7 +223,7 @@ impl SignalsConfig {
     pub fn timing(&self, dt: f64) -> Result<super::phases::Timing, EnvError> {
         let steps = |key: &str, v: f64| -> Result<u32, EnvError> {
             let k = (v / dt).round();
-            if (k * dt - v).abs() > 1e-6 || k < 1.0 || k > 1e7 {
+            if (k * dt - v).abs() > 1e-6 || !(1.0..=1e7).contains(&k) {
                 return Err(EnvError::invalid(
                     format!("signals.{key}"),
                     format!("a whole number of simulation steps ({dt} s)"),

@@ -122,7 +122,7 @@ fn spaces_are_sumo_rls_and_masks_follow_min_green() {
         // Always ask for the other green: it is taken as soon as the mask allows.
         let want = 1 - green;
         let legal = out.action_mask[want];
-        e.step(&vec![want as u32; 4], &mut out);
+        e.step(&[want as u32; 4], &mut out);
         since += t.delta;
         if legal {
             assert!(since - t.delta >= t.yellow + t.min_green);

@@ -118,7 +118,7 @@ fn random_actions_on_grid4x4_respect_min_green_in_the_masks() {
     let mut actions = vec![0u32; 16];
     let (mut held, mut free, mut nonzero) = (0, 0, 0);
     while !out.episode_done {
-        for s in 0..16 {
+        for (s, act) in actions.iter_mut().enumerate() {
             let row = &out.obs[s * d..(s + 1) * d];
             let mask = &out.action_mask[s * a..(s + 1) * a];
             let green = row[..8].iter().position(|&x| x == 1.0).unwrap();
@@ -140,7 +140,7 @@ fn random_actions_on_grid4x4_respect_min_green_in_the_masks() {
             rng = rng
                 .wrapping_mul(6364136223846793005)
                 .wrapping_add(1442695040888963407);
-            actions[s] = ((rng >> 33) % 8) as u32;
+            *act = ((rng >> 33) % 8) as u32;
         }
         e.step(&actions, &mut out);
     }
