@@ -84,3 +84,76 @@ fn steps_allocate_nothing() {
         }
     }
 }
+
+#[test]
+fn signals_steps_allocate_nothing() {
+    use pherl_env::signals::{SignalReward, SignalsConfig, SignalsEnv};
+    use pherl_traffic::*;
+    // A 2x2 one-lane grid whose junctions are lights over two links (row, column).
+    let mut desc = Network::grid_desc(2, 2, 150.0, 13.9).unwrap();
+    let ids: Vec<String> = desc
+        .nodes
+        .iter()
+        .map(|n| n.id.clone())
+        .filter(|n| n.starts_with('J'))
+        .collect();
+    for id in ids {
+        desc.traffic_lights.push(TrafficLightDesc {
+            id,
+            phases: [("Gr", 20.0), ("yr", 3.0), ("rG", 20.0), ("ry", 3.0)]
+                .iter()
+                .map(|&(s, d)| PhaseDesc {
+                    duration: d,
+                    state: s.into(),
+                    ..PhaseDesc::default()
+                })
+                .collect(),
+            ..TrafficLightDesc::default()
+        });
+    }
+    let to: std::collections::HashMap<String, String> = desc
+        .edges
+        .iter()
+        .map(|e| (e.id.clone(), e.to.clone()))
+        .collect();
+    for c in &mut desc.connections {
+        c.signal = Some(SignalLink {
+            tl: to[&c.from].clone(),
+            index: u32::from(c.from.starts_with('c')),
+        });
+    }
+    let net = Network::from_desc(&desc).unwrap();
+    let mut d = Demand::new();
+    for road in ["r0", "r1", "c0", "c1"] {
+        let edges = (0..3)
+            .map(|k| net.edge_by_name(&format!("{road}_{k}")).unwrap())
+            .collect();
+        let r = d.add_route(edges);
+        d.add_flow(Departure::new(0.0, r), 40, 5.0);
+    }
+    let sim = SimConfig {
+        junction_control: JunctionControl::Builtin(RightOfWay::Network),
+        ..SimConfig::default()
+    };
+    for reward in [SignalReward::DiffWaitingTime, SignalReward::AverageSpeed] {
+        let mut cfg = SignalsConfig::new("grid");
+        cfg.reward = reward;
+        let mut env = SignalsEnv::new(&cfg, net.clone(), d.clone(), sim.clone(), 400.0).unwrap();
+        let spec = env.spec().clone();
+        let mut out = StepOut::new(&spec);
+        let mut actions = vec![0u32; spec.num_slots];
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        env.reset(1, &mut out);
+        ALLOCS.store(0, Ordering::Relaxed);
+        while !out.episode_done {
+            for a in actions.iter_mut() {
+                *a = rng.random_range(0..spec.action_count as u32);
+            }
+            ON.set(true);
+            env.step(&actions, &mut out);
+            ON.set(false);
+        }
+        assert_eq!(ALLOCS.load(Ordering::Relaxed), 0, "{reward:?}");
+        assert!(env.stats().phase_changes > 0);
+    }
+}

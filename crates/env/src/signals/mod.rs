@@ -119,7 +119,11 @@ struct LaneNow {
 /// The signals scenario over pherl's simulator.
 #[derive(Debug, Clone)]
 pub struct SignalsEnv {
-    template: Simulation,
+    /// What each episode's simulation is built from (a clone would lose the buffers'
+    /// capacities, which `Simulation::new` sizes up front so that steps allocate nothing).
+    network: Network,
+    demand: Demand,
+    sim_config: SimConfig,
     sim: Simulation,
     agents: Vec<SignalAgent>,
     /// The lane table: every incoming and outgoing lane of some agent.
@@ -270,8 +274,8 @@ impl SignalsEnv {
                 last_wait: 0.0,
             });
         }
-        let template = Simulation::new(network, demand, sim_config)?;
-        let net = template.network();
+        let sim = Simulation::new(network.clone(), demand.clone(), sim_config.clone())?;
+        let net = sim.network();
         let lane_len = lane_ids.iter().map(|&l| net.lane(l).length).collect();
         let lane_speed = lane_ids.iter().map(|&l| net.lane(l).speed).collect();
         let dim = agents.iter().map(SignalAgent::obs_dim).max().unwrap_or(1);
@@ -292,10 +296,12 @@ impl SignalsEnv {
             num_slots: agents.len(),
             max_steps: steps,
         };
-        let n = template.vehicle_count();
+        let n = sim.vehicle_count();
         let mut env = SignalsEnv {
-            sim: template.clone(),
-            template,
+            sim,
+            network,
+            demand,
+            sim_config,
             now: vec![LaneNow::default(); lane_ids.len()],
             lane_ids,
             lane_len,
@@ -563,8 +569,16 @@ impl MultiAgentEnv for SignalsEnv {
     }
 
     fn reset(&mut self, seed: u64, out: &mut StepOut) {
-        self.sim.clone_from(&self.template);
-        self.sim.reseed(seed);
+        let cfg = SimConfig {
+            seed,
+            ..self.sim_config.clone()
+        };
+        // `new` accepted the same network, demand and config (but the seed) when the env
+        // was built, so it cannot fail here; if it did, the last episode's simulation
+        // would be kept rather than panic.
+        if let Ok(sim) = Simulation::new(self.network.clone(), self.demand.clone(), cfg) {
+            self.sim = sim;
+        }
         self.seed = seed;
         self.step = 0;
         self.done = false;

@@ -120,17 +120,6 @@ impl Simulation {
         }
         (n, halting, len)
     }
-    /// Seeds the simulation's RNG anew (and `config().seed`), as if it had been built
-    /// with `seed`: for a simulation cloned from a template before its first step.
-    /// Returns `false`, changing nothing, once it has stepped.
-    pub fn reseed(&mut self, seed: u64) -> bool {
-        if self.steps > 0 {
-            return false;
-        }
-        self.cfg.seed = seed;
-        self.rng = <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(seed);
-        true
-    }
     /// Number of vehicles on a lane now.
     pub fn vehicles_on_lane(&self, lane: LaneId) -> usize {
         self.lane_q[lane.0 as usize].len()
