@@ -1,7 +1,7 @@
 """Type stubs of the Rust extension (see the `pherl` package docstring for the contract)."""
 
 from os import PathLike
-from typing import Any, Optional, Union
+from typing import Any, List, Optional, Tuple, Union
 
 import numpy as np
 import numpy.typing as npt
@@ -96,3 +96,20 @@ class VecEnv:
     name: str
     kind: str
     config_yaml: str
+
+def is_signals_config(config: Config) -> bool: ...
+
+class SignalsEnv:
+    """The ``signals`` scenario (traffic lights as sumo-rl's agents) of the config at a
+    path; ``pherl.pettingzoo.parallel_env`` wraps it."""
+
+    def __init__(self, config: Config, seed: int = 0) -> None: ...
+    def reset(self, seed: int) -> Tuple[npt.NDArray[np.float32], npt.NDArray[np.bool_]]: ...
+    def step(
+        self, actions: List[int]
+    ) -> Tuple[Tuple[npt.NDArray[np.float32], npt.NDArray[np.bool_], npt.NDArray[np.float32]], bool]: ...
+    agent_ids: List[str]
+    obs_dims: List[int]
+    action_counts: List[int]
+    max_steps: int
+    sim_time: float

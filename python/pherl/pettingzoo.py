@@ -28,6 +28,13 @@
   ``parallel_api_test`` then warns "No agents present but not all possible_agents are
   terminated or truncated" at the end of the episode: ``possible_agents`` is fixed on
   purpose (wrappers and RLlib read it once), so that warning is expected.
+
+A config whose scenario is ``kind: signals`` (traffic lights as agents) gives a
+:class:`SignalsParallelEnv` instead: sumo-rl's ``parallel_env`` with its agent ids (the
+tlLogic ids), each light's own ``Box(0, 1, (n_green + 1 + 2 * lanes,))`` and
+``Discrete(n_green)``, rewards every ``delta_time`` s, every agent truncated at the end
+of the episode (``num_seconds``), and ``infos[a]["action_mask"]`` (before min green only
+the current green is legal; an action sumo-rl would ignore is executed the same way).
 """
 
 from __future__ import annotations
@@ -37,15 +44,86 @@ from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
 from ._agents import SlotAgents, check_seed
-from ._pherl import Env
+from ._pherl import Env, SignalsEnv, is_signals_config
 
-__all__ = ["PherlParallelEnv", "parallel_env"]
+__all__ = ["PherlParallelEnv", "SignalsParallelEnv", "parallel_env"]
 
 
-def parallel_env(config, scenario=None, mask_in_obs=False, **kwargs) -> "PherlParallelEnv":
+def parallel_env(config, scenario=None, mask_in_obs=False, **kwargs):
     """A PettingZoo ``ParallelEnv`` of ``config`` (see :class:`pherl.Env` for what
-    ``config`` and ``scenario`` may be)."""
+    ``config`` and ``scenario`` may be); a ``kind: signals`` config (a path) gives a
+    :class:`SignalsParallelEnv`."""
+    if not isinstance(config, str) or "\n" not in config:
+        try:
+            signals = is_signals_config(config)
+        except TypeError:
+            signals = False
+        if signals:
+            if scenario is not None or mask_in_obs:
+                raise ValueError("scenario and mask_in_obs do not apply to a signals config")
+            return SignalsParallelEnv(config, **kwargs)
     return PherlParallelEnv(config, scenario, mask_in_obs=mask_in_obs, **kwargs)
+
+
+class SignalsParallelEnv(ParallelEnv):
+    """The ``signals`` scenario (traffic lights as sumo-rl's agents) as a PettingZoo
+    ``ParallelEnv`` (see the module docstring)."""
+
+    metadata = {"name": "pherl_signals_v0", "render_modes": [], "is_parallelizable": True}
+
+    def __init__(self, config, render_mode=None):
+        if render_mode is not None:
+            raise ValueError(f"render_mode must be None (pherl renders no frames), got {render_mode!r}")
+        self.render_mode = None
+        self._env = SignalsEnv(config)
+        self.possible_agents = list(self._env.agent_ids)
+        self.agents = []
+        self._dims = dict(zip(self.possible_agents, self._env.obs_dims))
+        self._counts = dict(zip(self.possible_agents, self._env.action_counts))
+        self.observation_spaces = {
+            a: spaces.Box(0.0, 1.0, shape=(self._dims[a],), dtype=np.float32) for a in self.possible_agents
+        }
+        self.action_spaces = {a: spaces.Discrete(self._counts[a]) for a in self.possible_agents}
+
+    def observation_space(self, agent):
+        return self.observation_spaces[agent]
+
+    def action_space(self, agent):
+        return self.action_spaces[agent]
+
+    def _split(self, obs, masks):
+        out, infos = {}, {}
+        for s, a in enumerate(self.possible_agents):
+            out[a] = np.array(obs[s, : self._dims[a]], dtype=np.float32)
+            infos[a] = {"action_mask": masks[s, : self._counts[a]].astype(np.int8)}
+        return out, infos
+
+    def reset(self, seed=None, options=None):
+        seed = 0 if seed is None else check_seed(seed)
+        for k, a in enumerate(self.possible_agents):
+            self.action_spaces[a].seed(seed + k)
+            self.observation_spaces[a].seed(seed + k)
+        obs, masks = self._env.reset(seed)
+        self.agents = list(self.possible_agents)
+        return self._split(obs, masks)
+
+    def step(self, actions):
+        if not self.agents:
+            raise RuntimeError("step after the episode ended (or before reset): call reset")
+        missing = [a for a in self.agents if a not in actions]
+        if missing:
+            raise ValueError(f"actions: missing agents {missing[:5]}")
+        (obs, masks, rewards), done = self._env.step([int(actions[a]) for a in self.possible_agents])
+        o, infos = self._split(obs, masks)
+        r = {a: float(rewards[s]) for s, a in enumerate(self.possible_agents)}
+        terms = {a: False for a in self.possible_agents}
+        truncs = {a: bool(done) for a in self.possible_agents}
+        if done:
+            self.agents = []
+        return o, r, terms, truncs, infos
+
+    def close(self):
+        pass
 
 
 class PherlParallelEnv(ParallelEnv):

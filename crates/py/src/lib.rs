@@ -11,6 +11,7 @@
 
 mod buffers;
 mod config;
+mod signals;
 mod sweep;
 
 use buffers::{Arrays, read_actions};
@@ -802,6 +803,8 @@ fn episode_seed(
 fn _pherl(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<Env>()?;
     m.add_class::<VecEnv>()?;
+    m.add_class::<signals::SignalsEnv>()?;
+    m.add_function(wrap_pyfunction!(signals::is_signals_config, m)?)?;
     m.add("ConfigError", m.py().get_type::<ConfigError>())?;
     m.add_function(wrap_pyfunction!(episode_seed, m)?)?;
     m.add_function(wrap_pyfunction!(sweep::sweep_plan, m)?)?;
