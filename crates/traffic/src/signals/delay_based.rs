@@ -273,65 +273,48 @@ mod tests {
         assert_eq!(areas.by_link, vec![vec![0], vec![1]]);
     }
 
+    /// [`try_switch`] of the setup's program at `now` (ms) from `clock`, with a fresh
+    /// history, the detectors seeing `entries` (`(distance, time loss)`) by `ranges`.
+    fn switch(
+        (net, areas): (&Network, &Areas),
+        clock: &mut PhaseClock,
+        now: i64,
+        entries: &[(f64, f64)],
+        ranges: &[(u32, u32)],
+    ) -> i64 {
+        let view = AreaView { entries, ranges };
+        let p = &net.traffic_lights()[0];
+        try_switch(
+            p,
+            net,
+            areas,
+            clock,
+            &mut History::start(4, 0, 0),
+            now,
+            &view,
+        )
+    }
+
     #[test]
     fn delayed_vehicles_extend_green_until_max_dur() {
         let (net, areas) = setup();
-        let p = &net.traffic_lights()[0];
+        let s = (&net, &areas);
         let mut c = PhaseClock::default();
         // A vehicle 40 m before the line that lost 2 s, none on the red approach: keep
         // 40 / 10 = 4 s.
-        let entries = [(40.0, 2.0)];
-        let v = AreaView {
-            entries: &entries,
-            ranges: &[(0, 1), (1, 0)],
-        };
         assert_eq!(
-            try_switch(
-                p,
-                &net,
-                &areas,
-                &mut c,
-                &mut History::start(4, 0, 0),
-                6000,
-                &v
-            ),
+            switch(s, &mut c, 6000, &[(40.0, 2.0)], &[(0, 1), (1, 0)]),
             4000
         );
         // Losing only 0.5 s (<= minTimeloss): no extension, but the red approach is
         // empty: SUMO keeps the green 1 s at a time.
-        let e2 = [(40.0, 0.5)];
-        let v2 = AreaView {
-            entries: &e2,
-            ranges: &[(0, 1), (1, 0)],
-        };
         assert_eq!(
-            try_switch(
-                p,
-                &net,
-                &areas,
-                &mut c,
-                &mut History::start(4, 0, 0),
-                6000,
-                &v2
-            ),
+            switch(s, &mut c, 6000, &[(40.0, 0.5)], &[(0, 1), (1, 0)]),
             1000
         );
         // A vehicle waiting on red: the green ends after minDur when nobody asks more.
-        let e3 = [(5.0, 9.0)];
-        let v3 = AreaView {
-            entries: &e3,
-            ranges: &[(0, 0), (0, 1)],
-        };
         assert_eq!(
-            try_switch(
-                p,
-                &net,
-                &areas,
-                &mut c,
-                &mut History::start(4, 0, 0),
-                6000,
-                &v3
-            ),
+            switch(s, &mut c, 6000, &[(5.0, 9.0)], &[(0, 0), (0, 1)]),
             3000
         );
         assert_eq!(
@@ -346,90 +329,26 @@ mod tests {
         // green ends however delayed the green approach is.
         let mut c = PhaseClock::default();
         let e4 = [(15.0, 9.0), (5.0, 9.0)];
-        let v4 = AreaView {
-            entries: &e4,
-            ranges: &[(0, 1), (1, 1)],
-        };
-        assert_eq!(
-            try_switch(
-                p,
-                &net,
-                &areas,
-                &mut c,
-                &mut History::start(4, 0, 0),
-                28_000,
-                &v4
-            ),
-            1500
-        );
-        let e5 = [(40.0, 9.0), (5.0, 9.0)];
-        let v5 = AreaView {
-            entries: &e5,
-            ranges: &[(0, 1), (1, 1)],
-        };
+        let both = [(0, 1), (1, 1)];
+        assert_eq!(switch(s, &mut c, 28_000, &e4, &both), 1500);
         let mut c5 = PhaseClock::default();
         assert_eq!(
-            try_switch(
-                p,
-                &net,
-                &areas,
-                &mut c5,
-                &mut History::start(4, 0, 0),
-                28_000,
-                &v5
-            ),
+            switch(s, &mut c5, 28_000, &[(40.0, 9.0), (5.0, 9.0)], &both),
             3000
         );
-        assert_eq!(
-            try_switch(
-                p,
-                &net,
-                &areas,
-                &mut c,
-                &mut History::start(4, 0, 0),
-                30_000,
-                &v4
-            ),
-            3000
-        );
+        assert_eq!(switch(s, &mut c, 30_000, &e4, &both), 3000);
         assert_eq!(c.phase, 1);
     }
 
     #[test]
     fn no_vehicle_beyond_max_dur_keeps_the_green_only_with_extend_max_dur() {
         let (net, mut areas) = setup();
-        let p = &net.traffic_lights()[0];
-        let empty = AreaView {
-            entries: &[],
-            ranges: &[(0, 0), (0, 0)],
-        };
+        let none = [(0, 0), (0, 0)];
         let mut c = PhaseClock::default();
-        assert_eq!(
-            try_switch(
-                p,
-                &net,
-                &areas,
-                &mut c,
-                &mut History::start(4, 0, 0),
-                30_000,
-                &empty
-            ),
-            3000
-        );
+        assert_eq!(switch((&net, &areas), &mut c, 30_000, &[], &none), 3000);
         areas.extend_max_dur = true;
         let mut c = PhaseClock::default();
-        assert_eq!(
-            try_switch(
-                p,
-                &net,
-                &areas,
-                &mut c,
-                &mut History::start(4, 0, 0),
-                30_000,
-                &empty
-            ),
-            1000
-        );
+        assert_eq!(switch((&net, &areas), &mut c, 30_000, &[], &none), 1000);
         assert_eq!(c.phase, 0);
     }
 }
