@@ -67,8 +67,8 @@ class SlotAgents:
         self.action_count = spec["action_count"]
         self.ids = [f"{env.name}_{s}" for s in range(self.num_slots)]
         self.index = {a: s for s, a in enumerate(self.ids)}
+        self._ids = tuple(self.ids)
         self.agents: list[str] = []
-        self._live = np.zeros(self.num_slots, bool)
         self._acts = np.full(self.num_slots, self.neutral, np.int64)
         self._neutral = np.full(self.num_slots, self.neutral, np.int64)
         self._base_seed: int | None = None
@@ -97,35 +97,13 @@ class SlotAgents:
         while not env.episode_done and not env.active.any():
             env.step(self._neutral)
 
-    def _rows(self, rows):
-        env = self.env
-        obs = env.obs[rows]
-        mask = env.action_mask[rows]
-        aph = env.action_pheromone[rows]
-        ids = [self.ids[s] for s in rows]
-        if self.mask_in_obs:
-            o = {a: {"observation": obs[i], "action_mask": mask[i]} for i, a in enumerate(ids)}
-        else:
-            o = dict(zip(ids, obs))
-        infos = {
-            a: {"action_mask": mask[i], "action_pheromone": aph[i]} for i, a in enumerate(ids)
-        }
-        return ids, o, infos
-
-    def _set_agents(self) -> None:
-        active = self.env.active
-        self._live[:] = active
-        self.agents = [self.ids[s] for s in np.flatnonzero(active)]
-        self.done = bool(self.env.episode_done)
-
     def reset(self, seed: int | None):
         s = self.next_seed(seed)
         self.episode_seed = s
         self.env.reset(s)
         self._skip_empty()
-        rows = np.flatnonzero(self.env.active)
-        _, obs, infos = self._rows(rows)
-        self._set_agents()
+        obs, infos, self.agents = self.env._agent_dicts(self._ids, self.mask_in_obs, False)
+        self.done = bool(self.env.episode_done)
         return obs, infos
 
     def step(self, actions: dict):
@@ -133,13 +111,37 @@ class SlotAgents:
             raise RuntimeError("step() before reset(): call reset() first")
         if self.done:
             raise RuntimeError("the episode is over (no agents left); call reset() first")
+        env = self.env
+        # Rust reads a dict of known ids to legal integer actions, steps and builds the
+        # dicts (pherl._pherl's agents.rs); anything else comes back as None, unstepped,
+        # for the checks below to raise their error.
+        out = env._step_agents(actions, self._ids, self.index, self.mask_in_obs)
+        if out is None:
+            self._read_actions(actions)
+            env.step(self._acts)
+            out = env._agent_dicts(self._ids, self.mask_in_obs, True)
+        obs, rewards, terms, truncs, infos, self.agents = out
+        if not self.agents and not env.episode_done:
+            self._skip_empty()
+            nobs, ninfos, self.agents = env._agent_dicts(self._ids, self.mask_in_obs, False)
+            obs.update(nobs)
+            infos.update(ninfos)
+            for a in nobs:
+                rewards[a] = 0.0
+                terms[a] = False
+                truncs[a] = False
+        self.done = bool(env.episode_done)
+        return obs, rewards, terms, truncs, infos
+
+    def _read_actions(self, actions) -> None:
+        """``actions`` into ``self._acts``, or the error that says what is wrong with it."""
         if not isinstance(actions, Mapping):
             raise TypeError(
                 f"actions must be a dict of agent name to action, got {type(actions).__name__}"
             )
         acts = self._acts
         acts[:] = self.neutral
-        index, live, n = self.index, self._live, self.action_count
+        index, live, n = self.index, self.env.active, self.action_count
         for a, act in actions.items():
             try:
                 s = index[a]
@@ -155,26 +157,6 @@ class SlotAgents:
                 if not 0 <= v < n:
                     raise ValueError(f"the action of {a!r} must be in 0..{n - 1}, got {v}")
                 acts[s] = v
-        env = self.env
-        env.step(acts)
-        rows = np.flatnonzero(env.active | env.terminated | env.truncated)
-        ids, obs, infos = self._rows(rows)
-        rew = env.reward[rows].tolist()
-        rewards = dict(zip(ids, rew))
-        terms = dict(zip(ids, env.terminated[rows].tolist()))
-        truncs = dict(zip(ids, env.truncated[rows].tolist()))
-        if not env.episode_done and not env.active.any():
-            self._skip_empty()
-            new = np.flatnonzero(env.active)
-            nids, nobs, ninfos = self._rows(new)
-            obs.update(nobs)
-            infos.update(ninfos)
-            for a in nids:
-                rewards[a] = 0.0
-                terms[a] = False
-                truncs[a] = False
-        self._set_agents()
-        return obs, rewards, terms, truncs, infos
 
     def all_arrived(self) -> bool:
         return bool(self.env.stats()["all_arrived"])

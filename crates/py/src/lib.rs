@@ -9,6 +9,7 @@
 //! The PettingZoo, Gymnasium and RLlib adapters are plain Python over these two classes
 //! (`python/pherl/`).
 
+mod agents;
 mod buffers;
 mod config;
 mod signals;
@@ -323,6 +324,71 @@ impl Env {
             v.write(0, out, false, live, false);
         });
         Ok(())
+    }
+
+    /// The PettingZoo adapter's step (`pherl._agents.SlotAgents.step`): reads the dict
+    /// `actions` (agent id to action; `index`: id to slot), steps, and returns `(obs,
+    /// rewards, terms, truncs, infos, agents)` of the step's live set (`ids`: the id of
+    /// every slot). `None`, without stepping, when `actions` is not a dict of known ids
+    /// to legal integer actions: the Python code then raises its error.
+    fn _step_agents<'py>(
+        slf: &Bound<'py, Self>,
+        py: Python<'py>,
+        actions: &Bound<'py, PyAny>,
+        ids: &Bound<'py, PyTuple>,
+        index: &Bound<'py, PyDict>,
+        mask_in_obs: bool,
+    ) -> PyResult<Option<Bound<'py, PyTuple>>> {
+        let mut this = borrow_for_step(slf)?;
+        let this = &mut *this;
+        if this.closed || !this.started || this.out.episode_done {
+            return Ok(None); // `step`, after the Python checks, raises its error
+        }
+        agents::check_ids(ids, this.spec.num_slots)?;
+        if !agents::read_dict(
+            actions,
+            index,
+            &this.out.active,
+            this.spec.action_count,
+            this.spec.neutral_action,
+            &mut this.actions,
+        ) {
+            return Ok(None);
+        }
+        let Env {
+            env,
+            out,
+            arrays,
+            spec,
+            actions,
+            live,
+            ..
+        } = this;
+        let mut v = arrays.views(py, spec, 1)?;
+        py.detach(|| {
+            env.step(actions, out);
+            v.write(0, out, false, live, false);
+        });
+        let rows = agents::live_rows(out, true);
+        agents::dicts(py, out, ids, &rows, mask_in_obs, true).map(Some)
+    }
+
+    /// The PettingZoo adapter's dicts of the last `reset` / `step` (`ids`: the id of
+    /// every slot): `(obs, infos, agents)` of the active agents, or with `finished`
+    /// `(obs, rewards, terms, truncs, infos, agents)` of the active and just finished.
+    fn _agent_dicts<'py>(
+        &self,
+        py: Python<'py>,
+        ids: &Bound<'py, PyTuple>,
+        mask_in_obs: bool,
+        finished: bool,
+    ) -> PyResult<Bound<'py, PyTuple>> {
+        if self.closed {
+            return Err(closed_err());
+        }
+        agents::check_ids(ids, self.spec.num_slots)?;
+        let rows = agents::live_rows(&self.out, finished);
+        agents::dicts(py, &self.out, ids, &rows, mask_in_obs, finished)
     }
 
     /// Spaces and sizes: a dict (see the stub).
