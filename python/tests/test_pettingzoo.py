@@ -216,3 +216,86 @@ def test_aec_api_test_through_parallel_to_aec(kind):
         api_test(parallel_to_aec(parallel_env(SCENARIOS[kind], mask_in_obs=True)), num_cycles=300)
     finally:
         cm.__exit__(None, None, None)
+
+
+@pytest.mark.parametrize("mask_in_obs", [False, True])
+@pytest.mark.parametrize("kind", list(SMALL))
+def test_dicts_equal_the_batch_arrays(kind, mask_in_obs):
+    """Every step's dicts hold exactly the batch API's rows of the same episode (a
+    `pherl.Env` stepped alongside with the same actions, the empty steps included),
+    with the dtypes of the spaces; what an earlier step returned is never changed by a
+    later one (the dicts' arrays are new every step). The actions alternate between
+    the Rust reading of a plain dict (Python and NumPy ints) and the Python one (a
+    non-dict mapping)."""
+    from types import MappingProxyType
+
+    env = parallel_env(SMALL[kind], mask_in_obs=mask_in_obs)
+    ref = pherl.Env(SMALL[kind])
+    ids = env.possible_agents
+    neutral = np.full(ref.num_slots, ref.neutral_action, np.int64)
+    rng = np.random.default_rng(3)
+
+    def snap():
+        return {k: getattr(ref, k).copy() for k in (
+            "obs", "action_mask", "action_pheromone", "reward", "terminated", "truncated")}
+
+    def skip_empty():
+        while not ref.episode_done and not ref.active.any():
+            ref.step(neutral)
+
+    def check(obs, infos, rows, arrays, rewards=None):
+        names = [ids[s] for s in rows]
+        for s, a in zip(rows, names):
+            o = obs[a]["observation"] if mask_in_obs else obs[a]
+            m = infos[a]["action_mask"]
+            assert o.dtype == np.float32 and m.dtype == np.int8
+            assert np.array_equal(o, arrays["obs"][s])
+            assert np.array_equal(m, arrays["action_mask"][s])
+            assert np.array_equal(infos[a]["action_pheromone"], arrays["action_pheromone"][s])
+            if mask_in_obs:
+                assert np.array_equal(obs[a]["action_mask"], arrays["action_mask"][s])
+            if rewards is not None:
+                r, te, tr = rewards
+                assert type(r[a]) is float and r[a] == float(arrays["reward"][s])
+                assert te[a] is bool(arrays["terminated"][s])
+                assert tr[a] is bool(arrays["truncated"][s])
+        return names
+
+    kept = []
+    steps = 0
+    for seed in (5, 6):
+        obs, infos = env.reset(seed=seed)
+        ref.reset(seed)
+        skip_empty()
+        rows = list(np.flatnonzero(ref.active))
+        names = check(obs, infos, rows, snap())
+        assert list(obs) == list(infos) == names == env.agents
+        while env.agents:
+            acts = rng.integers(0, ref.action_count, ref.num_slots)
+            d = {a: int(acts[ids.index(a)]) for a in env.agents}
+            if steps % 3 == 1:
+                d = {a: np.int64(v) for a, v in d.items()}
+            if steps % 3 == 2:
+                d = MappingProxyType(d)
+            steps += 1
+            batch_acts = np.full(ref.num_slots, ref.neutral_action, np.int64)
+            for a, v in d.items():
+                batch_acts[ids.index(a)] = v
+            obs, r, te, tr, infos = env.step(d)
+            ref.step(batch_acts)
+            rows = list(np.flatnonzero(ref.active | ref.terminated | ref.truncated))
+            names = check(obs, infos, rows, snap(), (r, te, tr))
+            gap = not ref.episode_done and not ref.active.any()
+            skip_empty()  # agents that appear after empty steps join the dicts, reward 0
+            new_names = check(obs, infos, list(np.flatnonzero(ref.active)), snap()) if gap else []
+            for a in new_names:
+                assert r[a] == 0.0 and te[a] is False and tr[a] is False
+            assert list(obs) == list(r) == list(te) == list(tr) == list(infos)
+            assert list(obs) == names + new_names
+            assert env.agents == [ids[s] for s in np.flatnonzero(ref.active)]
+            if steps % 7 == 0 and not mask_in_obs:
+                kept.append((obs, [x.copy() for x in obs.values()]))
+    assert steps > 50
+    for obs, copies in kept:
+        for x, c in zip(obs.values(), copies):
+            assert np.array_equal(x, c)  # not overwritten by later steps

@@ -52,7 +52,7 @@ fn row<'py>(a: &Bound<'py, PyAny>, i: usize) -> PyResult<Bound<'py, PyAny>> {
     }
 }
 
-/// The ids of the agents in `rows` (`ids` holds one `str` per slot).
+/// The id of slot `s` (`ids` holds one `str` per slot).
 fn id_of<'py>(ids: &Bound<'py, PyTuple>, s: usize) -> PyResult<Bound<'py, PyAny>> {
     ids.get_item(s)
 }
@@ -68,6 +68,40 @@ pub fn check_ids(ids: &Bound<'_, PyTuple>, num_slots: usize) -> PyResult<()> {
     Ok(())
 }
 
+/// The last step's live rows and a dict of their ids (each to `False`), kept between
+/// steps: the live set changes only when an agent appears or finishes, and every dict
+/// of a step is a copy of it (`PyDict_Copy` clones its table, no insertion or resize),
+/// whose values are then replaced.
+#[derive(Default)]
+pub struct Template {
+    ids: Option<Py<PyTuple>>,
+    rows: Vec<usize>,
+    keys: Option<Py<PyDict>>,
+}
+
+impl Template {
+    fn get<'py>(
+        &mut self,
+        ids: &Bound<'py, PyTuple>,
+        rows: &[usize],
+    ) -> PyResult<Bound<'py, PyDict>> {
+        let py = ids.py();
+        let same_ids = self.ids.as_ref().is_some_and(|t| t.is(ids));
+        if let (true, Some(keys)) = (same_ids && self.rows == rows, &self.keys) {
+            return Ok(keys.bind(py).clone());
+        }
+        let keys = PyDict::new(py);
+        for &slot in rows {
+            keys.set_item(ids.get_item(slot)?, false)?;
+        }
+        self.ids = Some(ids.clone().unbind());
+        self.rows.clear();
+        self.rows.extend_from_slice(rows);
+        self.keys = Some(keys.clone().unbind());
+        Ok(keys)
+    }
+}
+
 /// The dicts of the agents in `rows`: `(obs, infos)`, and with `rewards` also the
 /// rewards, terminations and truncations, as `(obs, rewards, terms, truncs, infos)`.
 /// The last element of the tuple is always the list of active agents (`agents`).
@@ -78,6 +112,7 @@ pub fn dicts<'py>(
     rows: &[usize],
     mask_in_obs: bool,
     rewards: bool,
+    template: &mut Template,
 ) -> PyResult<Bound<'py, PyTuple>> {
     let s = out.active.len();
     let d = out.obs.len() / s.max(1);
@@ -88,29 +123,45 @@ pub fn dicts<'py>(
     let k_mask = pyo3::intern!(py, "action_mask");
     let k_aph = pyo3::intern!(py, "action_pheromone");
     let k_obs = pyo3::intern!(py, "observation");
-    let obs = PyDict::new(py);
-    let infos = PyDict::new(py);
-    let (rew, terms, truncs) = (PyDict::new(py), PyDict::new(py), PyDict::new(py));
+    let keys = template.get(ids, rows)?;
+    let obs = keys.copy()?;
+    let infos = keys.copy()?;
+    let info_keys = PyDict::new(py);
+    info_keys.set_item(k_mask, py.None())?;
+    info_keys.set_item(k_aph, py.None())?;
+    let obs_keys = PyDict::new(py);
+    obs_keys.set_item(k_obs, py.None())?;
+    obs_keys.set_item(k_mask, py.None())?;
+    let (rew, terms, truncs) = if rewards {
+        (keys.copy()?, keys.copy()?, keys.copy()?)
+    } else {
+        (PyDict::new(py), PyDict::new(py), PyDict::new(py))
+    };
+    let one = PyBool::new(py, true);
     for (i, &slot) in rows.iter().enumerate() {
         let id = id_of(ids, slot)?;
         let o = row(&obs_a, i)?;
         let m = row(&mask_a, i)?;
-        let info = PyDict::new(py);
         if mask_in_obs {
-            let od = PyDict::new(py);
+            let od = obs_keys.copy()?;
             od.set_item(k_obs, o)?;
             od.set_item(k_mask, &m)?;
             obs.set_item(&id, od)?;
         } else {
             obs.set_item(&id, o)?;
         }
+        let info = info_keys.copy()?;
         info.set_item(k_mask, m)?;
         info.set_item(k_aph, row(&aph_a, i)?)?;
         infos.set_item(&id, info)?;
         if rewards {
             rew.set_item(&id, PyFloat::new(py, f64::from(out.reward[slot])))?;
-            terms.set_item(&id, PyBool::new(py, out.terminated[slot]))?;
-            truncs.set_item(&id, PyBool::new(py, out.truncated[slot]))?;
+            if out.terminated[slot] {
+                terms.set_item(&id, one)?;
+            }
+            if out.truncated[slot] {
+                truncs.set_item(&id, one)?;
+            }
         }
     }
     let agents = PyList::empty(py);

@@ -146,6 +146,8 @@ pub struct Env {
     arrays: Arrays,
     /// Per slot: whether its rows are non-zero in the arrays.
     live: Vec<bool>,
+    /// The PettingZoo adapter's dict of the live agents' ids (see `agents`).
+    template: agents::Template,
     started: bool,
     closed: bool,
 }
@@ -231,6 +233,7 @@ impl Env {
             actions: vec![spec.neutral_action; spec.num_slots],
             arrays: Arrays::new(py, &spec, &[]),
             live: vec![false; spec.num_slots],
+            template: agents::Template::default(),
             yaml: to_yaml(&loaded.cfg)?,
             name: name.unwrap_or(loaded.name),
             kind: loaded.cfg.kind().name(),
@@ -362,6 +365,7 @@ impl Env {
             spec,
             actions,
             live,
+            template,
             ..
         } = this;
         let mut v = arrays.views(py, spec, 1)?;
@@ -370,14 +374,14 @@ impl Env {
             v.write(0, out, false, live, false);
         });
         let rows = agents::live_rows(out, true);
-        agents::dicts(py, out, ids, &rows, mask_in_obs, true).map(Some)
+        agents::dicts(py, out, ids, &rows, mask_in_obs, true, template).map(Some)
     }
 
     /// The PettingZoo adapter's dicts of the last `reset` / `step` (`ids`: the id of
     /// every slot): `(obs, infos, agents)` of the active agents, or with `finished`
     /// `(obs, rewards, terms, truncs, infos, agents)` of the active and just finished.
     fn _agent_dicts<'py>(
-        &self,
+        &mut self,
         py: Python<'py>,
         ids: &Bound<'py, PyTuple>,
         mask_in_obs: bool,
@@ -388,7 +392,15 @@ impl Env {
         }
         agents::check_ids(ids, self.spec.num_slots)?;
         let rows = agents::live_rows(&self.out, finished);
-        agents::dicts(py, &self.out, ids, &rows, mask_in_obs, finished)
+        agents::dicts(
+            py,
+            &self.out,
+            ids,
+            &rows,
+            mask_in_obs,
+            finished,
+            &mut self.template,
+        )
     }
 
     /// Spaces and sizes: a dict (see the stub).
