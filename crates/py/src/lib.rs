@@ -6,8 +6,9 @@
 //! shape or dtype, an action out of range, a step before `reset`) raises a Python
 //! exception with pherl's message; nothing panics on user input.
 //!
-//! The PettingZoo, Gymnasium and RLlib adapters are plain Python over these two classes
-//! (`python/pherl/`).
+//! The PettingZoo, Gymnasium and RLlib adapters are Python over these two classes
+//! (`python/pherl/`); the per-agent dicts of the PettingZoo and RLlib ones are read and
+//! built here ([`agents`], `Env._step_agents`), where Python spent most of their time.
 
 mod agents;
 mod buffers;
