@@ -10,6 +10,10 @@ Semantics (PettingZoo's ``ParallelEnv`` contract, checked by its ``parallel_api_
   their final observation), plus the agents that appeared in it (``terminated =
   truncated = False``, reward 0);
 - a finished agent never returns (pherl never reuses a slot within an episode);
+- the arrays in a step's dicts are new every step (row views of one fresh array per
+  output: observations, masks, pheromone levels), never written afterwards, so what a
+  caller keeps stays as it was; Rust reads the actions and builds the dicts
+  (``Env._step_agents``), the Python checks below giving every error;
 - steps in which no agent exists (before the first vehicle enters, or a gap in the
   demand) are run inside ``reset`` / ``step`` with no actions, so that ``agents`` is empty
   only once the episode is over. They are steps of the simulation like any other (they
