@@ -313,21 +313,7 @@ impl Env {
             &this.spec,
             &mut this.actions,
         )?;
-        let Env {
-            env,
-            out,
-            arrays,
-            spec,
-            actions,
-            live,
-            ..
-        } = this;
-        let mut v = arrays.views(py, spec, 1)?;
-        py.detach(|| {
-            env.step(actions, out);
-            v.write(0, out, false, live, false);
-        });
-        Ok(())
+        this.step_actions(py)
     }
 
     /// The PettingZoo adapter's step (`pherl._agents.SlotAgents.step`): reads the dict
@@ -359,23 +345,18 @@ impl Env {
         ) {
             return Ok(None);
         }
-        let Env {
-            env,
-            out,
-            arrays,
-            spec,
-            actions,
-            live,
-            template,
-            ..
-        } = this;
-        let mut v = arrays.views(py, spec, 1)?;
-        py.detach(|| {
-            env.step(actions, out);
-            v.write(0, out, false, live, false);
-        });
-        let rows = agents::live_rows(out, true);
-        agents::dicts(py, out, ids, &rows, mask_in_obs, true, template).map(Some)
+        this.step_actions(py)?;
+        let rows = agents::live_rows(&this.out, true);
+        agents::dicts(
+            py,
+            &this.out,
+            ids,
+            &rows,
+            mask_in_obs,
+            true,
+            &mut this.template,
+        )
+        .map(Some)
     }
 
     /// The PettingZoo adapter's dicts of the last `reset` / `step` (`ids`: the id of
@@ -548,6 +529,28 @@ fn resolve_threads(threads: usize, copies: usize) -> usize {
         threads
     };
     t.clamp(1, copies.max(1))
+}
+
+impl Env {
+    /// Steps with the actions read into `self.actions` and overwrites the arrays (the
+    /// GIL released while the env steps): `step`'s and `_step_agents`' common part.
+    fn step_actions(&mut self, py: Python<'_>) -> PyResult<()> {
+        let Env {
+            env,
+            out,
+            arrays,
+            spec,
+            actions,
+            live,
+            ..
+        } = self;
+        let mut v = arrays.views(py, spec, 1)?;
+        py.detach(|| {
+            env.step(actions, out);
+            v.write(0, out, false, live, false);
+        });
+        Ok(())
+    }
 }
 
 #[pymethods]
