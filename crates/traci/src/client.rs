@@ -456,34 +456,38 @@ impl Client {
         Ok(())
     }
 
+    /// A `get` whose reply must be the variant `pick` takes (`what` names it in the error).
+    fn typed<T>(
+        &mut self,
+        (name, cmd, var, object): (&str, u8, u8, &str),
+        what: &str,
+        pick: fn(Value) -> Result<T, Value>,
+    ) -> Result<T> {
+        pick(self.get(name, cmd, var, object, &[])?).map_err(|v| TraciError::Protocol {
+            command: name.into(),
+            detail: format!("a {} instead of {what}", v.type_name()),
+        })
+    }
+
     fn string_list(&mut self, name: &str, cmd: u8, var: u8, object: &str) -> Result<Vec<String>> {
-        match self.get(name, cmd, var, object, &[])? {
+        self.typed((name, cmd, var, object), "a string list", |v| match v {
             Value::StrList(l) => Ok(l),
-            v => Err(TraciError::Protocol {
-                command: name.into(),
-                detail: format!("a {} instead of a string list", v.type_name()),
-            }),
-        }
+            v => Err(v),
+        })
     }
 
     fn int(&mut self, name: &str, cmd: u8, var: u8, object: &str) -> Result<i32> {
-        match self.get(name, cmd, var, object, &[])? {
+        self.typed((name, cmd, var, object), "an int", |v| match v {
             Value::Int(i) => Ok(i),
-            v => Err(TraciError::Protocol {
-                command: name.into(),
-                detail: format!("a {} instead of an int", v.type_name()),
-            }),
-        }
+            v => Err(v),
+        })
     }
 
     fn double(&mut self, name: &str, cmd: u8, var: u8, object: &str) -> Result<f64> {
-        match self.get(name, cmd, var, object, &[])? {
+        self.typed((name, cmd, var, object), "a double", |v| match v {
             Value::Double(x) => Ok(x),
-            v => Err(TraciError::Protocol {
-                command: name.into(),
-                detail: format!("a {} instead of a double", v.type_name()),
-            }),
-        }
+            v => Err(v),
+        })
     }
 
     /// `simulation.getTime` (s).
