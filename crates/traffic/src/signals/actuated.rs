@@ -479,6 +479,11 @@ mod tests {
         (p, loops)
     }
 
+    /// [`try_switch`] at `now` (ms) with a fresh history.
+    fn switch(p: &Program, l: &Loops, c: &mut PhaseClock, now: i64, r: &[LoopReading]) -> i64 {
+        try_switch(p, l, c, &mut History::start(4, 0, 0), now, r)
+    }
+
     fn reading(gap: f64) -> LoopReading {
         LoopReading {
             time_since_detection: gap,
@@ -495,10 +500,7 @@ mod tests {
         };
         let idle = [LoopReading::IDLE; 2];
         // At minDur with no vehicle seen: on to yellow, kept for its 3 s.
-        assert_eq!(
-            try_switch(&p, &l, &mut c, &mut History::start(4, 0, 0), 5000, &idle),
-            3000
-        );
+        assert_eq!(switch(&p, &l, &mut c, 5000, &idle), 3000);
         assert_eq!(
             c,
             PhaseClock {
@@ -507,10 +509,7 @@ mod tests {
             }
         );
         // Yellow is not green: it ends when its time is up; the next green runs minDur.
-        assert_eq!(
-            try_switch(&p, &l, &mut c, &mut History::start(4, 0, 0), 8000, &idle),
-            5000
-        );
+        assert_eq!(switch(&p, &l, &mut c, 8000, &idle), 5000);
         assert_eq!(c.phase, 2);
     }
 
@@ -521,45 +520,21 @@ mod tests {
         // A vehicle left the loop 0.4 s ago: keep max(0, 2 - 0.4 = 1.6 s), rounded up to
         // end on a whole second (5 + 1.6 -> 7 s).
         let r = [reading(0.4), LoopReading::IDLE];
-        assert_eq!(
-            try_switch(&p, &l, &mut c, &mut History::start(4, 0, 0), 5000, &r),
-            2000
-        );
+        assert_eq!(switch(&p, &l, &mut c, 5000, &r), 2000);
         assert_eq!(c.phase, 0);
         // On the loop now (gap 0): 2 s more.
         assert_eq!(
-            try_switch(
-                &p,
-                &l,
-                &mut c,
-                &mut History::start(4, 0, 0),
-                7000,
-                &[reading(0.0), LoopReading::IDLE]
-            ),
+            switch(&p, &l, &mut c, 7000, &[reading(0.0), LoopReading::IDLE]),
             2000
         );
         // A gap of 2.5 s (< max-gap 3): keep 1 ms, rounded up to the next whole second.
         assert_eq!(
-            try_switch(
-                &p,
-                &l,
-                &mut c,
-                &mut History::start(4, 0, 0),
-                9000,
-                &[reading(2.5), LoopReading::IDLE]
-            ),
+            switch(&p, &l, &mut c, 9000, &[reading(2.5), LoopReading::IDLE]),
             1000
         );
         // A gap of 3 s (= max-gap): the phase ends.
         assert_eq!(
-            try_switch(
-                &p,
-                &l,
-                &mut c,
-                &mut History::start(4, 0, 0),
-                10000,
-                &[reading(3.0), LoopReading::IDLE]
-            ),
+            switch(&p, &l, &mut c, 10000, &[reading(3.0), LoopReading::IDLE]),
             3000
         );
         assert_eq!(c.phase, 1);
@@ -571,24 +546,15 @@ mod tests {
         let mut c = PhaseClock::default();
         let busy = [reading(0.0), LoopReading::IDLE];
         // At 9 s a detection asks 2 s, but maxDur 10 allows 1.
-        assert_eq!(
-            try_switch(&p, &l, &mut c, &mut History::start(4, 0, 0), 9000, &busy),
-            1000
-        );
+        assert_eq!(switch(&p, &l, &mut c, 9000, &busy), 1000);
         // At maxDur the phase ends however busy its loop is.
-        assert_eq!(
-            try_switch(&p, &l, &mut c, &mut History::start(4, 0, 0), 10000, &busy),
-            3000
-        );
+        assert_eq!(switch(&p, &l, &mut c, 10000, &busy), 3000);
         // Only phase 2's loop (1) extends phase 2; loop 0 being busy does not.
         let mut c = PhaseClock {
             phase: 2,
             started: 0,
         };
-        assert_eq!(
-            try_switch(&p, &l, &mut c, &mut History::start(4, 0, 0), 5000, &busy),
-            3000
-        );
+        assert_eq!(switch(&p, &l, &mut c, 5000, &busy), 3000);
         assert_eq!(c.phase, 3);
     }
 
@@ -604,10 +570,7 @@ mod tests {
             },
             LoopReading::IDLE,
         ];
-        assert_eq!(
-            try_switch(&p, &l, &mut c, &mut History::start(4, 0, 0), 6000, &jammed),
-            3000
-        );
+        assert_eq!(switch(&p, &l, &mut c, 6000, &jammed), 3000);
         assert_eq!(c.phase, 1);
     }
 
@@ -636,10 +599,7 @@ mod tests {
             started: 0,
         };
         // No loop extends it: the "next" phase is itself, kept for max(1 s, minDur − a).
-        assert_eq!(
-            try_switch(&p, &l, &mut c, &mut History::start(4, 0, 0), 90_000, &[]),
-            1000
-        );
+        assert_eq!(switch(&p, &l, &mut c, 90_000, &[]), 1000);
         assert_eq!(
             c,
             PhaseClock {
