@@ -65,6 +65,7 @@
 //! neutral `go` ([`junction`]), action pheromones for eq. 6.1, eq. 6.2 ([`obs`]), reward
 //! timing ([`obs`]).
 
+#![forbid(unsafe_code)]
 #![warn(missing_docs)]
 
 mod agents;

@@ -16,6 +16,7 @@
 //! It does not simulate (`pherl-traffic`), define scenarios (`pherl-env`), learn
 //! (`pherl-learn`) or parse command lines (`pherl`).
 
+#![forbid(unsafe_code)]
 #![warn(missing_docs)]
 
 pub mod config;

@@ -72,6 +72,7 @@
 //! # Ok::<(), PheromoneError>(())
 //! ```
 
+#![forbid(unsafe_code)]
 #![warn(missing_docs)]
 
 pub mod error;

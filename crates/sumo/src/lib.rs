@@ -16,6 +16,7 @@
 //!
 //! Nothing here links SUMO: it writes files, runs the programs and reads their output.
 
+#![forbid(unsafe_code)]
 #![warn(missing_docs)]
 
 pub mod compare;

@@ -11,6 +11,7 @@
 //! the dependency graph. Seeds are not here: they are part of the env API
 //! (`pherl_env_api::seed`).
 
+#![forbid(unsafe_code)]
 #![warn(missing_docs)]
 
 pub mod fs;
