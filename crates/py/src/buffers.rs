@@ -164,7 +164,7 @@ impl Views<'_> {
             as_u8(&out.terminated),
             as_u8(&out.truncated),
         );
-        // SAFETY: as in `as_u8`; only 0 or 1 (an OR of flags) is stored below.
+        // SAFETY: `bool` and `u8` have the same size and alignment; only 0 or 1 (an OR of flags) is stored below.
         let live = unsafe { std::slice::from_raw_parts_mut(live.as_mut_ptr().cast::<u8>(), s) };
         if full {
             rows(0, s);
@@ -225,14 +225,12 @@ impl Views<'_> {
 
 /// The mask's bools as `i8` (the array's dtype): the same bytes, 0 or 1.
 fn as_i8(b: &[bool]) -> &[i8] {
-    // SAFETY: `bool` and `i8` have the same size and alignment, and 0 and 1 are `i8`s.
-    unsafe { std::slice::from_raw_parts(b.as_ptr().cast::<i8>(), b.len()) }
+    bytemuck::cast_slice(b)
 }
 
 /// The flags as bytes (0 or 1).
 fn as_u8(b: &[bool]) -> &[u8] {
-    // SAFETY: as in `as_i8`.
-    unsafe { std::slice::from_raw_parts(b.as_ptr().cast::<u8>(), b.len()) }
+    bytemuck::cast_slice(b)
 }
 
 /// Up to 8 flag bytes as one little-endian word (byte `j` is flag `j`).
