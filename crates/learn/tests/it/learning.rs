@@ -29,19 +29,31 @@ fn assert_bandit_solved(dir: &std::path::Path, env: &mut Bandit) {
     );
 }
 
-/// Trains `cfg` on the 4-agent bandit for 2000 agent-steps: the untrained policy is below
-/// 90 % of the optimum, the best evaluation above 95 %, and the greedy policy pulls arm 1.
+/// Trains `cfg` on the 4-agent bandit for 2000 agent-steps on each of the seeds 0–4: the
+/// best evaluation is above 95 % of the optimum and the greedy policy pulls arm 1 on every
+/// seed, and the untrained policy is below 90 % of it on at least three of them (a seed
+/// whose initial network already pulls arm 1 shows nothing about learning).
 fn assert_learns_bandit(name: &str, mut cfg: LearnConfig) {
-    let dir = tmp_dir(name);
     cfg.total_steps = 2000;
     cfg.eval_every = 1000;
     let make = |_| Bandit::new(4, 8, true, 0.2);
     let opt = make(0).optimal_return() as f64;
-    assert!(untrained_reward(&mut make(0), &cfg) < 0.9 * opt);
-    let s = train(make, &cfg, &dir, "bandit", quiet()).unwrap();
-    let best = s.best_eval_reward.unwrap();
-    assert!(best > 0.95 * opt, "best eval {best}");
-    assert_bandit_solved(&dir, &mut make(0));
+    let mut started_below = 0;
+    for seed in 0..5 {
+        cfg.seed = seed;
+        let dir = tmp_dir(&format!("{name}-{seed}"));
+        if untrained_reward(&mut make(0), &cfg) < 0.9 * opt {
+            started_below += 1;
+        }
+        let s = train(make, &cfg, &dir, "bandit", quiet()).unwrap();
+        let best = s.best_eval_reward.unwrap();
+        assert!(best > 0.95 * opt, "seed {seed}: best eval {best}");
+        assert_bandit_solved(&dir, &mut make(0));
+    }
+    assert!(
+        started_below >= 3,
+        "only {started_below} of 5 seeds started below 90 % of the optimum"
+    );
 }
 
 fn corridor(_: usize) -> Corridor {
@@ -72,9 +84,7 @@ fn ppo_solves_the_bandit() {
 
 #[test]
 fn td3_solves_the_bandit() {
-    let mut cfg = small_td3();
-    cfg.seed = 1; // seed 0 happens to start on arm 1
-    assert_learns_bandit("td3-bandit", cfg);
+    assert_learns_bandit("td3-bandit", small_td3());
 }
 
 #[test]
@@ -89,14 +99,33 @@ fn td3_walks_the_corridor_optimally() {
     assert_learns_corridor("td3-corridor", cfg);
 }
 
+/// The greedy action of slot 0 of the policy in `dir` on the corridor's first step (cell 0:
+/// `stay` and `right` legal, `left` masked) with its `action_pheromone` row set to `row`.
+fn greedy_action_with_pheromone(dir: &std::path::Path, row: [f32; 3]) -> u32 {
+    let mut env = corridor(0);
+    let mut policy = load_policy(dir, "corridor", env.spec()).unwrap();
+    let mut out = StepOut::new(env.spec());
+    env.reset(7, &mut out);
+    assert!(out.active[0] && !out.action_mask[2]);
+    out.action_pheromone[..3].copy_from_slice(&row);
+    let mut actions = vec![0; env.spec().num_slots];
+    policy.act(&out, &mut actions);
+    actions[0]
+}
+
+/// Table 4.1's learner-side methods train with both learners, and act as specified: under
+/// method 1 (`logit_noise`) with a large `c` the greedy action is the legal action of the
+/// highest pheromone, whatever the network says (for PPO the highest legal one); under method 2 (`exploration`) the
+/// pheromone only scales exploration, so the greedy action does not depend on it.
 #[test]
 fn table_4_1_methods_1_and_2_train_with_both_learners() {
     use pherl_learn::PheromoneIntegration::{Exploration, LogitNoise};
+    let (stay, right, left) = ([1.0, -1.0, -1.0], [-1.0, 1.0, -1.0], [-1.0, -1.0, 1.0]);
     for (base, name) in [(small_ppo(), "ppo"), (small_td3(), "td3")] {
         for method in [LogitNoise, Exploration] {
             let mut cfg = base.clone();
             cfg.pheromone_integration = method;
-            cfg.pheromone_scale = 0.5;
+            cfg.pheromone_scale = 20.0;
             cfg.total_steps = 800;
             cfg.eval_every = 800;
             let dir = tmp_dir(&format!("method-{name}-{method:?}"));
@@ -106,14 +135,24 @@ fn table_4_1_methods_1_and_2_train_with_both_learners() {
                 "{name} {method:?}"
             );
             let csv = std::fs::read_to_string(dir.join("metrics.csv")).unwrap();
-            assert!(
-                csv.lines().count() >= 2
-                    && std::fs::read_to_string(dir.join("metrics.jsonl"))
-                        .unwrap()
-                        .lines()
-                        .count()
-                        >= 1
-            );
+            let jsonl = std::fs::read_to_string(dir.join("metrics.jsonl")).unwrap();
+            assert!(csv.lines().count() >= 2 && jsonl.lines().count() >= 1);
+            let a = |row| greedy_action_with_pheromone(&dir, row);
+            if name == "ppo" {
+                assert_ne!(a(left), 2, "ppo {method:?}: a masked action");
+            }
+            if method == LogitNoise {
+                // TD3's argmax does not apply the mask (the env executes an illegal
+                // action as neutral; `td3`'s module doc), so its pheromone wins there too.
+                let l = if name == "td3" { 2 } else { a(left) };
+                assert_eq!(
+                    (a(stay), a(right), a(left)),
+                    (0, 1, l),
+                    "{name}: greedy follows c·pheromone"
+                );
+            } else {
+                assert_eq!(a(stay), a(right), "{name}: greedy ignores the pheromone");
+            }
         }
     }
 }
