@@ -375,8 +375,11 @@ proptest! {
     }
 }
 
+/// Vehicles are conserved on a busy 2×2 grid: at every step each vehicle is exactly one of
+/// not yet departed, running or arrived (the counters and the trip records agree), and
+/// every vehicle arrives, with `scheduled_depart <= depart <= arrival`.
 #[test]
-fn drive_runs_something() {
+fn vehicles_are_conserved_until_all_arrive() {
     let c = Case {
         kind: 2,
         lanes: 2,
@@ -393,7 +396,26 @@ fn drive_runs_something() {
         jc: 1,
         blockage: None,
     };
-    let t = drive(&c, 150.0);
-    eprintln!("trace {}", t.len());
-    assert!(t.len() > 1000);
+    let mut sim = build(&c);
+    let n = sim.vehicle_count();
+    assert_eq!(n, 30);
+    while !sim.all_arrived() && sim.time() < 3600.0 {
+        sim.step();
+        let running = sim.running_vehicles().count();
+        assert_eq!(running, sim.inserted() - sim.arrived(), "t={}", sim.time());
+        let departed = sim.trip_records().filter(|t| t.depart.is_some()).count();
+        let arrived = sim.trip_records().filter(|t| t.arrival.is_some()).count();
+        assert_eq!((departed, arrived), (sim.inserted(), sim.arrived()));
+        assert!(sim.inserted() <= n);
+    }
+    assert!(
+        sim.all_arrived(),
+        "{} of {n} arrived by t={}",
+        sim.arrived(),
+        sim.time()
+    );
+    for t in sim.trip_records() {
+        let (d, a) = (t.depart.unwrap(), t.arrival.unwrap());
+        assert!(t.scheduled_depart <= d && d <= a, "{t:?}");
+    }
 }
