@@ -8,19 +8,9 @@
 //! not apply the mask: an illegal argmax is executed as the env's neutral action and
 //! penalised (§5.4.3), as for every learner.
 //!
-//! **Why TD3 as published collapses here** (`td3.discrete: vector`). Its critics learn
-//! Q of the perturbed vector and its actor ascends `Q1(s, μ(s))` by the deterministic
-//! policy gradient. But the env only sees the argmax, so the true Q of a vector is flat
-//! except on the argmax boundary: the actor's gradient is whatever slope the critic
-//! happens to extrapolate, and it stops where the critic is flat, whichever action that
-//! is. Once the actor's gap between components has grown, the exploration noise
-//! `N(0, σ = 0.1)` flips the argmax with probability `Φ(−gap / (σ√2))` (≈ 0.02 % at
-//! gap 0.5), so the other action is no longer tried, and the tanh saturates (measured
-//! pre-activations 6–12, gradient ≈ 1e-7), so the actor could not follow the critic
-//! even where it learns that the other action is better. Measured on
-//! [`crate::toy::Crossing`] (4000 agent-steps, seeds 0–5): 3 of 6 seeds end on the
-//! constant always-`go`; on the junctions of the quick profile the critic rated `yield`
-//! higher in several states whose saturated actor kept choosing `go`.
+//! TD3 as published (`td3.discrete: vector`) collapses to a constant action here: the
+//! env sees only the argmax, so the critic's Q of a vector is flat off the boundary and
+//! the tanh saturates (why and the measurements: `docs/decisions/2026-12-21-discrete-td3.md`).
 //!
 //! **The discrete TD3 used here** (`td3.discrete: expected`, the default), keeping
 //! everything else of TD3 (twin critics and their minimum, target smoothing, delayed
@@ -43,13 +33,9 @@
 //!   legal actions follows §5.4.3's masking (exploring an illegal action only teaches
 //!   the penalty, which the warm-up's uniform vectors already do).
 //!
-//! Measured on [`crate::toy::Crossing`] with the same budget: 16 of 16 seeds reach the
-//! optimal non-constant policy (`learning.rs` checks seeds 0–4). Alternatives
-//! considered: noise scaled to the actor's range (σ ≈ 1) flips the argmax but keeps the
-//! flat-gradient problem; a Gumbel-softmax actor samples instead of keeping the thesis's
-//! deterministic vector. `discrete: vector` with `action_l2: 0`, `epsilon_start: 0`,
-//! `epsilon_end: 0` is TD3 as before, bit for bit. Method 2 (`exploration`) scales ε by
-//! the same factor `exp(−c·p̄)` as σ (capped at 1).
+//! `discrete: vector` with `action_l2: 0`, `epsilon_start: 0`, `epsilon_end: 0` is TD3
+//! as published, bit for bit. Method 2 (`exploration`) scales ε by the same factor
+//! `exp(−c·p̄)` as σ (capped at 1).
 //!
 //! Readable top to bottom:
 //! 1. **Act**: before `learning_starts` agent-steps, uniform random vectors; after, with
@@ -141,22 +127,8 @@ pub struct Td3Config {
     pub target_noise: f32,
     /// Clip of the target-policy smoothing noise.
     pub target_noise_clip: f32,
-    /// Agent-steps collected per gradient step (replay ratio; default 16).
-    ///
-    /// Tables 6.10 / 6.14 give no update-to-data ratio. The stack the thesis names
-    /// (§5.2.2: SB3 with PettingZoo) does SB3's default of one gradient step per step of
-    /// its vectorised env, that is one update per step of *all* agents of all copies
-    /// together (through SuperSuit's padding, of every slot, active or not): fewer
-    /// updates per agent-step than 1 per 16 wherever more than 16 agents share a step, so
-    /// 16 is not a saving against the thesis. It is
-    /// not free either: measured on the intersection's full protocol (`configs/
-    /// reproduce.yaml`'s intersection alone, both profiles, 5 seeds × 10 trials,
-    /// 2026-12-21, both runs at load ≈ 10), `train_every: 64` took 6.9 min instead of
-    /// 19.7 min (training and the 500 evaluation runs), but changes the
-    /// results beyond noise: `as_printed` TD3-PERL 1038 s simulation time instead of
-    /// 1812 s, and `aligned` TD3-IRL becomes the constant always-`go` (254.2 s, the
-    /// `neutral` runs) instead of 252.6 s. So the default stays at 16, the ratio the
-    /// committed results were trained with.
+    /// Agent-steps collected per gradient step (replay ratio; default 16, the ratio the
+    /// committed results were trained with; why: `docs/decisions/2026-12-21-td3-train-every.md`).
     pub train_every: u64,
     /// Agent-steps per logged iteration.
     pub steps_per_iteration: u64,
