@@ -23,7 +23,7 @@
 //! observations, rewards and lane-change commands; the slot / event / deposit / field
 //! bookkeeping it shares with the junctions is `agents::AgentSlots` (crate-private).
 
-use pherl_pheromone::Field;
+use pherl_pheromone::{Field, PerceptionTable};
 use pherl_traffic::{
     Blockage, Demand, Departure, LaneChange, LaneChangeModel, Network, SimConfig, Simulation,
     VehicleId,
@@ -42,7 +42,7 @@ use crate::obs::{
     LEFT, RIGHT, STAY, highway_action_pheromone, highway_obs, highway_obs_dim, highway_reward,
 };
 use crate::world::World;
-use crate::zones::{HighwayZones, PerceptionTable, ZoneInfo};
+use crate::zones::{HighwayZones, ZoneInfo};
 
 /// Features deposited on the highway (§6.4.1): speed and acceleration.
 pub const HIGHWAY_FEATURES: [FeatureKind; 2] = [FeatureKind::Speed, FeatureKind::Acceleration];

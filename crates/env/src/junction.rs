@@ -37,7 +37,7 @@
 //! observations, rewards and junction commands; the slot / event / deposit / field
 //! bookkeeping it shares with the highway is `agents::AgentSlots` (crate-private).
 
-use pherl_pheromone::Field;
+use pherl_pheromone::{Field, PerceptionTable};
 use pherl_traffic::{
     ConnectionId, Demand, Departure, EdgeId, FoeFilter, JunctionCommand, JunctionControl,
     JunctionId, Network, RightOfWay, SimConfig, Simulation, VehicleId, records::HALTING_SPEED,
@@ -56,7 +56,7 @@ use crate::obs::{
     junction_reward,
 };
 use crate::world::World;
-use crate::zones::{LegDiffusion, LegZones, PerceptionTable, ZoneInfo};
+use crate::zones::{LegDiffusion, LegZones, ZoneInfo};
 
 /// Features deposited at junctions (§6.4.2): speed, acceleration, waiting time.
 pub const JUNCTION_FEATURES: [FeatureKind; 3] = [

@@ -15,9 +15,7 @@
 //! zone the action led to. An agent that arrived in the step is scored on the perception
 //! of the last zone it was in.
 
-/// The MAD reward of §4.2.4 for a fixed number of values in `f32` (the step loop's
-/// version, `pherl_pheromone::mad_reward_fixed`; re-exported at its old path).
-pub use pherl_pheromone::mad_reward_fixed as mad_reward;
+use pherl_pheromone::mad_reward_fixed;
 
 use crate::config::{HighwayRewardConfig, JunctionRewardConfig};
 
@@ -141,7 +139,7 @@ pub fn highway_reward(
     w: &HighwayRewardConfig,
 ) -> f32 {
     let mut r = if mad_term {
-        w.mad_weight * mad_reward(perceived, beta)
+        w.mad_weight * mad_reward_fixed(perceived, beta)
     } else {
         0.0
     };
@@ -171,7 +169,7 @@ pub fn junction_reward(
     w: &JunctionRewardConfig,
 ) -> f32 {
     let mut r = if mad_term {
-        w.mad_weight * mad_reward(perceived, beta)
+        w.mad_weight * mad_reward_fixed(perceived, beta)
     } else {
         0.0
     };

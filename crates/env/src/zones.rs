@@ -23,9 +23,6 @@
 //!   influencers combine by the field's [`MultiInfluencer`](pherl_pheromone::MultiInfluencer)
 //!   rule (default: their mean).
 
-/// The flattened perception of the step loop (moved to `pherl-pheromone`; re-exported at
-/// the old path).
-pub use pherl_pheromone::PerceptionTable;
 use pherl_pheromone::{PadRule, Perception, ZoneGraph, ZoneId};
 use pherl_traffic::{EdgeId, JunctionId, Network};
 
