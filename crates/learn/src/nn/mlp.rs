@@ -5,6 +5,23 @@
 //! the transpose of PyTorch's `weight[o][i]`, so that the inner loops run over outputs
 //! contiguously) followed by `n_out` biases. [`Mlp::export_layer`] and
 //! [`Mlp::import_layer`] convert to and from PyTorch's layout for checkpoints.
+//!
+//! ```
+//! use pherl_learn::nn::{Activation, Mlp, MlpScratch};
+//!
+//! // y = 2·x0 + 3·x1 + 1: one linear layer, its weights given in PyTorch's layout.
+//! let net = Mlp::new(&[2, 1], Activation::Relu, Activation::Identity);
+//! let mut params = vec![0.0; net.num_params()];
+//! net.import_layer(&mut params, 0, &[2.0, 3.0], &[1.0]);
+//! let mut scratch = MlpScratch::new(&net, 4);
+//! scratch.input_mut(1).copy_from_slice(&[1.0, 2.0]);
+//! assert_eq!(net.forward(&params, 1, &mut scratch), &[9.0]);
+//!
+//! // ∂y/∂params (weights input-major, then the bias) and ∂y/∂x for ∂loss/∂y = 1.
+//! let (mut grads, mut d_x) = (vec![0.0; net.num_params()], vec![0.0; 2]);
+//! net.backward(&params, 1, &mut scratch, &[1.0], Some(&mut grads), Some(&mut d_x));
+//! assert_eq!((grads, d_x), (vec![1.0, 2.0, 1.0], vec![2.0, 3.0]));
+//! ```
 
 use super::activation::Activation;
 use super::init::{LayerInit, init_layer};
