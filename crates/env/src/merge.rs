@@ -96,43 +96,51 @@ pub fn network(leg_length: f64, speed: f64) -> Result<(Network, Vec<Vec<EdgeId>>
     Ok((net, routes))
 }
 
+/// The [`Scenario`] methods a wrapper config forwards unchanged to the config in its field
+/// `$f` (all but `validate`, `layout_id` and `build`, which differ).
+macro_rules! forward_scenario_to_inner {
+    ($f:tt) => {
+        fn max_steps(&self) -> u32 {
+            self.$f.max_steps()
+        }
+        fn control(&self) -> Control {
+            self.$f.control()
+        }
+        fn set_control(&mut self, control: Control) {
+            self.$f.set_control(control);
+        }
+        fn pheromone(&self) -> &PheromoneConfig {
+            self.$f.pheromone()
+        }
+        fn pheromone_mut(&mut self) -> &mut PheromoneConfig {
+            self.$f.pheromone_mut()
+        }
+        fn set_demand(&mut self, vehicles: u32, depart_speed: f64) {
+            self.$f.set_demand(vehicles, depart_speed);
+        }
+        fn demand(&self) -> (u32, f64) {
+            self.$f.demand()
+        }
+        fn reserve_slots(&mut self, vehicles: u32) {
+            self.$f.reserve_slots(vehicles);
+        }
+        fn apply_reward_profile(&mut self, profile: RewardProfile) {
+            self.$f.apply_reward_profile(profile);
+        }
+        fn vehicle(&self) -> &VehicleConfig {
+            self.$f.vehicle()
+        }
+        fn vehicle_mut(&mut self) -> &mut VehicleConfig {
+            self.$f.vehicle_mut()
+        }
+    };
+}
+
 impl Scenario for MergeConfig {
     fn validate(&self) -> Result<(), EnvError> {
         MergeConfig::validate(self)
     }
-    fn max_steps(&self) -> u32 {
-        self.0.max_steps()
-    }
-    fn control(&self) -> Control {
-        self.0.control()
-    }
-    fn set_control(&mut self, control: Control) {
-        self.0.set_control(control);
-    }
-    fn pheromone(&self) -> &PheromoneConfig {
-        self.0.pheromone()
-    }
-    fn pheromone_mut(&mut self) -> &mut PheromoneConfig {
-        self.0.pheromone_mut()
-    }
-    fn set_demand(&mut self, vehicles: u32, depart_speed: f64) {
-        self.0.set_demand(vehicles, depart_speed);
-    }
-    fn demand(&self) -> (u32, f64) {
-        self.0.demand()
-    }
-    fn reserve_slots(&mut self, vehicles: u32) {
-        self.0.reserve_slots(vehicles);
-    }
-    fn apply_reward_profile(&mut self, profile: RewardProfile) {
-        self.0.apply_reward_profile(profile);
-    }
-    fn vehicle(&self) -> &VehicleConfig {
-        self.0.vehicle()
-    }
-    fn vehicle_mut(&mut self) -> &mut VehicleConfig {
-        self.0.vehicle_mut()
-    }
+    forward_scenario_to_inner!(0);
     fn layout_id(&self) -> String {
         format!(
             "merge-{}m-{}a",
