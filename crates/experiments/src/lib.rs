@@ -19,20 +19,24 @@
 #![forbid(unsafe_code)]
 #![warn(missing_docs)]
 
+mod cache;
 pub mod config;
 pub mod error;
 pub mod metrics;
 pub mod output;
 pub mod plots;
 pub mod policies;
+mod protocol;
 pub mod record;
 pub mod replay;
 pub mod report;
 pub mod reproduce;
+pub mod results;
 pub mod runner;
 pub mod signals;
 pub mod sweep;
 pub mod thesis;
+mod training;
 
 pub use config::{
     EvalBackend, PolicyKind, RecordSpec, ReproduceConfig, ScenarioKind, ScenarioPlan, Trial,
@@ -40,4 +44,5 @@ pub use config::{
 pub use error::{ExperimentError, Result};
 pub use metrics::{Metric, RunMetrics, Stat};
 pub use policies::EvalPolicy;
-pub use reproduce::{EvalSummary, ReproduceSummary, eval, reproduce};
+pub use reproduce::{eval, reproduce};
+pub use results::{EvalSummary, ReproduceSummary};

@@ -11,7 +11,7 @@
 use crate::error::{ExperimentError, Result};
 use crate::metrics::Metric;
 use crate::record::Snapshot;
-use crate::reproduce::{Curves, ScenarioResults};
+use crate::results::{Curves, ScenarioResults};
 use pherl_env::KindInfo;
 use plotters::coord::Shift;
 use plotters::prelude::*;

@@ -37,12 +37,13 @@
 //! [`validate`] checks a file line by line and names the first bad line;
 //! [`inline_html`] embeds one into the viewer as a single self-contained page.
 
+use crate::cache::fnv;
 use crate::config::{PolicyKind, ReproduceConfig, Trial};
 use crate::error::{ExperimentError, Result};
 use crate::metrics::{RunMetrics, run_metrics};
 use crate::output::atomic_write;
+use crate::protocol::{build_env, prepare};
 use crate::record::{EpisodeRecord, Series};
-use crate::reproduce::{build_env, fnv, prepare};
 use crate::runner::{StepObserver, record_episode_observed, run_seed};
 use pherl_env::config::Control;
 use pherl_env::scene::{LANE_WIDTH, Scene, SceneZoneKind, VehiclePose};

@@ -12,7 +12,7 @@
 
 use crate::config::{PolicyKind, ReproduceConfig};
 use crate::metrics::{Metric, mean_std};
-use crate::reproduce::{MethodResults, ScenarioResults};
+use crate::results::{MethodResults, ScenarioResults};
 use crate::thesis::{self, Claim, Finding};
 use pherl_env::KindInfo;
 use std::fmt::Write;

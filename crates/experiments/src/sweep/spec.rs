@@ -589,7 +589,7 @@ impl Resolver {
         for k in RUNTIME_KEYS {
             tree.remove(k);
         }
-        let id = crate::reproduce::fnv(tree.to_json());
+        let id = crate::cache::fnv(tree.to_json());
         tree.insert("output", Tree::Str(format!("cells/{id}")))
             .ok_or_else(|| parse_err(&self.file, "the base config is not a map of keys"))?;
         let yaml = serde_saphyr::to_string(&tree).map_err(|e| {

@@ -204,7 +204,7 @@ fn quality_bar(cfg: &ReproduceConfig, header: &[String], rows: &[Vec<String>]) {
 /// pairs and the Student's t interval `[lo, hi]`.
 fn findings_match_the_csv(
     report: &str,
-    s: &pherl_experiments::reproduce::ReproduceSummary,
+    s: &pherl_experiments::results::ReproduceSummary,
     header: &[String],
     rows: &[Vec<String>],
 ) {
@@ -491,7 +491,7 @@ fn quick_profile_report_is_complete_finite_and_matches_the_raw_csv() {
         .next()
         .unwrap();
     let mut diag_checked = 0;
-    let mut sc: Option<&pherl_experiments::reproduce::ScenarioResults> = None;
+    let mut sc: Option<&pherl_experiments::results::ScenarioResults> = None;
     let mut actions: Vec<String> = Vec::new();
     for line in diag.lines() {
         if let Some(rest) = line.strip_prefix("### `") {
