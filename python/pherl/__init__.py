@@ -52,6 +52,16 @@ ignored) and a ``bool`` where an integer is expected (``reset(True)``, ``copies=
 raise ``TypeError``. An env is not shared between threads: ``reset`` / ``step`` while
 another thread is inside one of them on the same env raise ``RuntimeError`` saying so.
 
+Watching an episode: ``pherl.record(config, policy, "episode.ndjson", seed=0,
+html="episode.html")`` runs one episode under ``policy`` — a callable
+``policy(obs, action_mask, active) -> actions`` called once per step with the ``Env``
+arrays' shapes (e.g. ``lambda obs, mask, active: model.predict(obs)[0]`` for a trained
+SB3 model), or ``"builtin"``, ``"neutral"``, ``"heuristic"`` — and writes the replay
+viewer's recording (``pherl-replay/1``, as ``pherl record`` writes it) and, with
+``html``, the self-contained page. An exception in the policy, or actions of the wrong
+shape or range, raise from ``record`` and nothing is written.
+``pherl.replay_html(recording, html)`` turns a recording into that page.
+
 Envs pickle by their scenario's YAML (``config_yaml``); a pickled env comes back fresh
 (reset it). Adapters: :mod:`pherl.pettingzoo` (``ParallelEnv``),
 :mod:`pherl.gymnasium` (``SlotVectorEnv``), :mod:`pherl.rllib` (RLlib ``MultiAgentEnv``)
@@ -60,11 +70,20 @@ when imported themselves.
 """
 
 from ._agents import check_not_masked as _check_not_masked
-from ._pherl import ConfigError, Env, VecEnv, __version__, episode_seed
+from ._pherl import ConfigError, Env, VecEnv, __version__, episode_seed, record, replay_html
 
 ConfigError.__module__ = "pherl"
 
-__all__ = ["ConfigError", "Env", "VecEnv", "episode_seed", "heuristic_actions", "__version__"]
+__all__ = [
+    "ConfigError",
+    "Env",
+    "VecEnv",
+    "episode_seed",
+    "heuristic_actions",
+    "record",
+    "replay_html",
+    "__version__",
+]
 
 
 def heuristic_actions(action_pheromone, action_mask, active, neutral_action):

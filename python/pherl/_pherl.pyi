@@ -13,6 +13,16 @@ Config = Union[str, PathLike]
 class ConfigError(ValueError): ...
 
 def episode_seed(base_seed: int, index: int, episode: int) -> int: ...
+def record(
+    config: Config,
+    policy: Any,
+    path: Union[str, PathLike],
+    seed: int = 0,
+    html: Optional[Union[str, PathLike]] = None,
+    scenario: Optional[str] = None,
+    name: Optional[str] = None,
+) -> dict: ...
+def replay_html(recording: Union[str, PathLike], html: Union[str, PathLike]) -> int: ...
 
 # The sweep's native half (pherl.sweep): plan, one cell, summary.
 def sweep_plan(file: str, out: Optional[str] = None) -> dict: ...

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import pytest
 
-from replay_helpers import ROOT, VIEWER, record, run_pherl, wait_loaded
+from replay_helpers import HIGHWAY, ROOT, VIEWER, record, run_pherl, wait_loaded
 
 
 def signature(pg):
@@ -356,3 +356,19 @@ def test_a_3600_step_run_of_100_vehicles_records_fast_and_plays_smoothly(page, p
     # Generous bounds (a loaded CI machine); the README reports the measured numbers.
     assert seconds < 5.0
     assert stats["fps"] >= 20 and stats["drawMs"] < 16
+
+
+def test_an_episode_recorded_from_python_opens_in_the_viewer(page, tmp_path):
+    """`pherl.record` with a Python callable writes a page the viewer shows, every frame."""
+    import numpy as np
+
+    import pherl
+
+    out, html = tmp_path / "py.ndjson", tmp_path / "py.html"
+    stay = lambda obs, mask, active: np.zeros(active.shape[0], dtype=np.int64)  # noqa: E731
+    r = pherl.record(HIGHWAY, stay, out, seed=1, html=html)
+    page.goto(html.as_uri())
+    assert wait_loaded(page) is None
+    assert page.evaluate("pherl.frames.length") == r["frames"] > 1
+    assert page.evaluate("pherl.header.policy.name") == "python"
+    assert page.is_visible("#view") and not page.is_visible("#error")

@@ -158,8 +158,9 @@ pub struct RecordMeta {
     pub scenario: String,
     /// The resolved scenario config the episode ran (method switches and trial applied).
     pub config: ScenarioConfig,
-    /// The method.
-    pub method: PolicyKind,
+    /// The policy's name: its method (`perl`, `builtin`, ...) or the caller's name for
+    /// its own policy (`python` from the Python package).
+    pub policy: String,
     /// The policy's tag (`heuristic`, `perl:<hash of the policy file>`, ...).
     pub policy_tag: String,
     /// Checkpoint folder of a learned policy.
@@ -574,7 +575,7 @@ fn header_json(env: &ScenarioEnv, scene: &Scene, meta: &RecordMeta, source: Acti
             "config": meta.config,
         },
         "policy": {
-            "name": meta.method.name(),
+            "name": meta.policy,
             "tag": meta.policy_tag,
             "checkpoint": meta.checkpoint.as_ref().map(|p| p.display().to_string()),
         },
@@ -672,6 +673,16 @@ fn replay_fingerprint(
     .to_string())
 }
 
+/// The fingerprint of a recording of a policy the caller drives (`policy` names it),
+/// reset with `episode_seed`, on `config` as given.
+pub fn external_fingerprint(config: &ScenarioConfig, policy: &str, episode_seed: u64) -> String {
+    fnv(json!({
+        "format": FORMAT, "version": VERSION, "scenario": config, "policy": policy,
+        "episode_seed": episode_seed,
+    })
+    .to_string())
+}
+
 /// Records one evaluation episode of `req` into `out` (NDJSON, written atomically).
 pub fn record(cfg: &ReproduceConfig, req: &RecordRequest<'_>, out: &Path) -> Result<RecordSummary> {
     cfg.validate()?;
@@ -720,7 +731,7 @@ pub fn record(cfg: &ReproduceConfig, req: &RecordRequest<'_>, out: &Path) -> Res
             episode_seed,
         ),
         config,
-        method: req.method,
+        policy: req.method.name().to_string(),
         policy_tag: prepared.tag.clone(),
         checkpoint: req.method.is_learned().then(|| dir.to_path_buf()),
         seed: req.seed,
@@ -746,23 +757,52 @@ pub fn record(cfg: &ReproduceConfig, req: &RecordRequest<'_>, out: &Path) -> Res
         });
     }
     let t0 = Instant::now();
-    let mut rec = Recorder::new(&env, &meta);
     let mut policy = prepared.policy.clone();
-    let episode = record_episode_observed(&mut env, &mut policy, episode_seed, &[], &mut rec);
-    let metrics = run_metrics(&episode, &cfg.metrics.options());
-    let frames = rec.frames();
-    let text = rec.finish(&episode, &metrics);
-    atomic_write(out, text.as_bytes())?;
+    let rec = record_text(&mut env, &meta, &mut policy, &cfg.metrics);
+    atomic_write(out, rec.text.as_bytes())?;
     Ok(RecordSummary {
         path: out.to_path_buf(),
-        frames,
-        steps: episode.steps,
-        bytes: text.len() as u64,
+        frames: rec.frames,
+        steps: rec.episode.steps,
+        bytes: rec.text.len() as u64,
         record_s: t0.elapsed().as_secs_f64(),
-        all_arrived: episode.all_arrived,
+        all_arrived: rec.episode.all_arrived,
         fingerprint: meta.fingerprint,
         reused: false,
     })
+}
+
+/// A recorded episode: the `pherl-replay/1` text and what it holds.
+#[derive(Debug, Clone)]
+pub struct Recording {
+    /// The NDJSON text (header, one line per frame, end line).
+    pub text: String,
+    /// Frames (steps + 1).
+    pub frames: u32,
+    /// The episode as the evaluation path records it.
+    pub episode: EpisodeRecord,
+}
+
+/// Records one episode of `env` (reset with `meta.episode_seed`) driven by `policy`, any
+/// [`crate::EvalPolicy`] — a method's, or the caller's own (the Python package's
+/// `pherl.record` passes one that calls back into Python); the end line's metrics are
+/// computed under `metrics`.
+pub fn record_text(
+    env: &mut ScenarioEnv,
+    meta: &RecordMeta,
+    policy: &mut dyn crate::EvalPolicy,
+    metrics: &crate::config::MetricConfig,
+) -> Recording {
+    let mut rec = Recorder::new(env, meta);
+    let episode = record_episode_observed(env, policy, meta.episode_seed, &[], &mut rec);
+    let run = run_metrics(&episode, &metrics.options());
+    let frames = rec.frames();
+    let text = rec.finish(&episode, &run);
+    Recording {
+        text,
+        frames,
+        episode,
+    }
 }
 
 /// The fingerprint in the header of the complete recording at `path`, if it is one (a

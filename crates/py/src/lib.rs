@@ -13,6 +13,7 @@
 mod agents;
 mod buffers;
 mod config;
+mod record;
 mod signals;
 mod sweep;
 
@@ -889,6 +890,8 @@ fn _pherl(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(signals::is_signals_config, m)?)?;
     m.add("ConfigError", m.py().get_type::<ConfigError>())?;
     m.add_function(wrap_pyfunction!(episode_seed, m)?)?;
+    m.add_function(wrap_pyfunction!(record::record, m)?)?;
+    m.add_function(wrap_pyfunction!(record::replay_html, m)?)?;
     m.add_function(wrap_pyfunction!(sweep::sweep_plan, m)?)?;
     m.add_function(wrap_pyfunction!(sweep::sweep_run_cell, m)?)?;
     m.add_function(wrap_pyfunction!(sweep::sweep_summarize, m)?)?;
