@@ -58,7 +58,7 @@ pub(crate) enum Event {
 /// The per-slot and per-episode state every scenario keeps alike (slot `i` is vehicle
 /// `i` of the demand).
 #[derive(Debug, Clone)]
-pub(crate) struct AgentSlots {
+pub struct AgentSlots {
     /// Vehicles of the demand (slots past it stay [`Slot::Done`]).
     pub(crate) n_vehicles: usize,
     /// Step limit (truncation).
@@ -325,48 +325,3 @@ fn push_features(kinds: &[FeatureKind], speed: f64, accel: f64, wait: f64, out: 
         });
     }
 }
-
-/// The public accessors both scenario envs expose over their `core: AgentSlots` and
-/// `sim: W` (the [`World`]) fields (expanded inside each env's inherent `impl`).
-macro_rules! agent_slot_accessors {
-    () => {
-        /// The pheromone field (values per zone after the last update).
-        pub fn field(&self) -> &pherl_pheromone::Field {
-            &self.core.field
-        }
-        /// Running vehicles per zone after the last step.
-        pub fn zone_agent_counts(&self) -> &[u32] {
-            &self.core.zone_counts
-        }
-        /// Counters of the current episode.
-        pub fn stats(&self) -> &$crate::common::EpisodeStats {
-            &self.core.stats
-        }
-        /// Who drives now.
-        pub fn control(&self) -> $crate::config::Control {
-            self.core.control
-        }
-        /// Switches who drives; takes effect at the next `reset`.
-        pub fn set_control(&mut self, control: $crate::config::Control) {
-            self.core.control = control;
-        }
-        /// The features deposited per agent.
-        pub fn feature_kinds(&self) -> &[$crate::config::FeatureKind] {
-            &self.core.feature_kinds
-        }
-        /// The zone of a slot's vehicle after the last step (its last zone once arrived);
-        /// `None` for a slot whose vehicle has not been inserted.
-        pub fn slot_zone(&self, slot: usize) -> Option<u32> {
-            self.core.slot_zone(&self.sim, slot)
-        }
-        /// Whether the episode is over.
-        pub fn episode_done(&self) -> bool {
-            self.core.done
-        }
-        /// The seed of the current episode.
-        pub fn episode_seed(&self) -> u64 {
-            self.core.seed
-        }
-    };
-}
-pub(crate) use agent_slot_accessors;

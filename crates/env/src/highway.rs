@@ -20,8 +20,8 @@
 //! `[location − size, location]` (clipped at 0).
 //!
 //! Owns the highway's network, demand, blockages, zones of a lane position, masks,
-//! observations, rewards and lane-change commands; the slot / event / deposit / field
-//! bookkeeping it shares with the junctions is `agents::AgentSlots` (crate-private).
+//! observations, rewards and lane-change commands (the [`Highway`] agent kind); the env
+//! itself, with the slots, the field and the step, is the shared [`SlotEnv`].
 
 use pherl_pheromone::{Field, PerceptionTable};
 use pherl_traffic::{
@@ -31,8 +31,8 @@ use pherl_traffic::{
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use crate::agents::{AgentSlots, Event, agent_slot_accessors};
-use crate::api::{BoxSpace, EnvSpec, MultiAgentEnv, StepOut};
+use crate::agents::{AgentSlots, Event};
+use crate::api::{BoxSpace, EnvSpec, StepOut};
 use crate::common::{SEED_BLOCKAGE, SEED_LANES, SEED_SIM, feature_set, sub_seed, vehicle_type};
 use crate::config::{
     BlockageAnchor, BlockageConfig, Control, DepartLanes, FeatureKind, HighwayConfig,
@@ -41,25 +41,25 @@ use crate::error::EnvError;
 use crate::obs::{
     LEFT, RIGHT, STAY, highway_action_pheromone, highway_obs, highway_obs_dim, highway_reward,
 };
+use crate::slot_env::{AgentKind, SlotEnv};
 use crate::world::World;
 use crate::zones::{HighwayZones, ZoneInfo};
 
 /// Features deposited on the highway (§6.4.1): speed and acceleration.
 pub const HIGHWAY_FEATURES: [FeatureKind; 2] = [FeatureKind::Speed, FeatureKind::Acceleration];
 
-/// The highway as a [`MultiAgentEnv`], over pherl's simulator by default or over any
-/// other [`World`] ([`HighwayEnv::with_world`]).
+/// The highway as a [`MultiAgentEnv`](crate::MultiAgentEnv), over pherl's simulator by default or over any
+/// other [`World`] ([`SlotEnv::with_world`]).
+pub type HighwayEnv<W = Simulation> = SlotEnv<Highway, W>;
+
+/// The highway's agents (the [`AgentKind`] of [`HighwayEnv`]): its config, network,
+/// zones and perception, and each slot's lane.
 #[derive(Debug, Clone)]
-pub struct HighwayEnv<W = Simulation> {
+pub struct Highway {
     cfg: HighwayConfig,
-    spec: EnvSpec,
     net: Network,
     zones: HighwayZones,
     perception: PerceptionTable<3>,
-    /// The world: pherl's simulator, or another that runs the same episode.
-    sim: W,
-    /// Slots, events, deposits, field and episode counters.
-    core: AgentSlots,
     /// Per slot: lane index of its vehicle after the last step.
     lane: Vec<u32>,
 }
@@ -154,7 +154,6 @@ impl HighwayEnv {
         };
         let n = spec.num_slots;
         let nv = cfg.demand.vehicles as usize;
-        let sim = Self::build_sim(cfg, &net, cfg.control, 0)?;
         let core = AgentSlots::new(
             &spec,
             nv,
@@ -164,43 +163,21 @@ impl HighwayEnv {
             feature_kinds,
             cfg.control,
         );
-        let mut env = HighwayEnv {
-            spec,
+        let kind = Highway {
             zones,
             perception,
-            sim,
-            core,
             lane: vec![0; n],
             net,
             cfg: cfg.clone(),
         };
-        let mut out = StepOut::new(&env.spec);
-        env.reset(0, &mut out);
-        Ok(env)
-    }
-
-    /// The simulator (trip records, time, statistics, vehicles).
-    pub fn sim(&self) -> &Simulation {
-        &self.sim
-    }
-
-    /// The same env over another world `world` (e.g. SUMO over TraCI), not yet reset:
-    /// call `reset` before the first `step` (it hands the episode to the world).
-    pub fn with_world<W: World>(self, world: W) -> HighwayEnv<W> {
-        HighwayEnv {
-            cfg: self.cfg,
-            spec: self.spec,
-            net: self.net,
-            zones: self.zones,
-            perception: self.perception,
-            sim: world,
-            core: self.core,
-            lane: self.lane,
-        }
+        // The first episode's simulation, built here so that a config it refuses is an
+        // error, not the panic of a validated config's reset.
+        let sim = Highway::build_sim(cfg, &kind.net, cfg.control, 0)?;
+        Ok(SlotEnv::from_parts(spec, core, kind, sim))
     }
 }
 
-impl<W: World> HighwayEnv<W> {
+impl Highway {
     fn demand(cfg: &HighwayConfig, net: &Network, seed: u64) -> Demand {
         let mut d = Demand::new();
         d.types[0] = vehicle_type(&cfg.vehicle);
@@ -244,20 +221,16 @@ impl<W: World> HighwayEnv<W> {
             sc,
         )?)
     }
+}
 
-    agent_slot_accessors!();
-
+impl<W: World> HighwayEnv<W> {
     /// The validated configuration.
     pub fn config(&self) -> &HighwayConfig {
-        &self.cfg
+        &self.kind.cfg
     }
     /// The zones: ids, labels, lane and segment bounds.
     pub fn zones(&self) -> &[ZoneInfo] {
-        self.zones.info()
-    }
-    /// The world (trip records, time, vehicles).
-    pub fn world(&self) -> &W {
-        &self.sim
+        self.kind.zones.info()
     }
     /// The episode's blockages.
     pub fn blockages(&self) -> &[Blockage] {
@@ -267,41 +240,50 @@ impl<W: World> HighwayEnv<W> {
     pub fn blockage_start_time(&self) -> Option<f64> {
         self.sim.blockages().iter().map(|b| b.from).reduce(f64::min)
     }
+}
 
-    fn apply_actions(&mut self, actions: &[u32]) {
-        for (s, &a) in actions.iter().enumerate().take(self.core.n_vehicles) {
-            let dir = match self.core.checked_action::<3>(s, a, STAY) {
+impl AgentKind for Highway {
+    fn episode(&self, control: Control, seed: u64) -> Simulation {
+        Self::build_sim(&self.cfg, &self.net, control, seed)
+            .expect("scenario validated at construction")
+    }
+
+    fn apply_actions<W: World>(&mut self, sim: &mut W, core: &mut AgentSlots, actions: &[u32]) {
+        for (s, &a) in actions.iter().enumerate().take(core.n_vehicles) {
+            let dir = match core.checked_action::<3>(s, a, STAY) {
                 Some(LEFT) => LaneChange::Left,
                 Some(RIGHT) => LaneChange::Right,
                 _ => continue,
             };
-            if self
-                .sim
-                .command_lane_change(VehicleId(s as u32), dir)
-                .is_err()
-            {
-                self.core.stats.refused_lane_changes += 1;
+            if sim.command_lane_change(VehicleId(s as u32), dir).is_err() {
+                core.stats.refused_lane_changes += 1;
             }
         }
     }
 
-    /// Reads the simulator after a step (or at reset), updates the field, fills `out`.
-    fn observe(&mut self, update_field: bool, out: &mut StepOut) {
+    fn observe<W: World>(
+        &mut self,
+        sim: &W,
+        core: &mut AgentSlots,
+        spec: &EnvSpec,
+        update_field: bool,
+        out: &mut StepOut,
+    ) {
         let (zones, lane) = (&self.zones, &mut self.lane);
-        let truncating = self.core.read_sim(&self.sim, update_field, out, |s, v| {
+        let truncating = core.read_sim(sim, update_field, out, |s, v| {
             lane[s] = v.lane_index;
             zones.zone_of(v.lane_index, v.position)
         });
-        let d = self.spec.observation.dim();
+        let d = spec.observation.dim();
         let lanes = self.cfg.lanes;
         let with_ph = self.cfg.pheromone.in_observation;
         let (beta, mad_term) = (self.cfg.pheromone.beta, self.cfg.pheromone.in_reward);
-        self.perception.load(self.core.field.values());
-        for s in 0..self.core.n_vehicles {
-            let Some(ev) = self.core.report(s, truncating) else {
+        self.perception.load(core.field.values());
+        for s in 0..core.n_vehicles {
+            let Some(ev) = core.report(s, truncating) else {
                 continue;
             };
-            let p = self.perception.read(self.core.zone[s]);
+            let p = self.perception.read(core.zone[s]);
             let lane = self.lane[s];
             highway_obs(&p, lane, with_ph, &mut out.obs[s * d..(s + 1) * d]);
             if ev != Event::Inserted {
@@ -310,62 +292,23 @@ impl<W: World> HighwayEnv<W> {
                     beta,
                     mad_term,
                     ev == Event::Arrived,
-                    self.core.illegal[s],
+                    core.illegal[s],
                     &self.cfg.reward,
                 );
             }
-            if !self.core.settle(s, ev, truncating, out) {
+            if !core.settle(s, ev, truncating, out) {
                 continue;
             }
             // Built in a local (no byte-store / word-load round trip through memory).
             let mut m = [true, lane + 1 < lanes, lane > 0];
             if self.cfg.mask_unsafe_lane_changes {
                 let id = VehicleId(s as u32);
-                m[LEFT as usize] &= self.sim.can_change_lane(id, LaneChange::Left);
-                m[RIGHT as usize] &= self.sim.can_change_lane(id, LaneChange::Right);
+                m[LEFT as usize] &= sim.can_change_lane(id, LaneChange::Left);
+                m[RIGHT as usize] &= sim.can_change_lane(id, LaneChange::Right);
             }
             debug_assert_eq!(STAY, 0);
-            self.core.set_mask(s, &m, out);
+            core.set_mask(s, &m, out);
             out.action_pheromone[s * 3..s * 3 + 3].copy_from_slice(&highway_action_pheromone(&p));
         }
-    }
-}
-
-impl<W: World> MultiAgentEnv for HighwayEnv<W> {
-    fn spec(&self) -> &EnvSpec {
-        &self.spec
-    }
-
-    fn reset(&mut self, seed: u64, out: &mut StepOut) {
-        let episode = Self::build_sim(&self.cfg, &self.net, self.core.control, seed)
-            .expect("scenario validated at construction");
-        self.sim.begin(episode);
-        self.core.reset(seed);
-        self.observe(false, out);
-    }
-
-    // Generic, so instantiated in the caller's crate: kept out of the caller's loop as
-    // it was when the env was not generic (inlined there, the junction env ran ~25 %
-    // slower in `pherl bench env`).
-    #[inline(never)]
-    fn step(&mut self, actions: &[u32], out: &mut StepOut) {
-        assert_eq!(actions.len(), self.spec.num_slots, "one action per slot");
-        if self.core.finished(out) {
-            return;
-        }
-        self.apply_actions(actions);
-        self.sim.advance();
-        self.core.stats.steps += 1;
-        self.observe(true, out);
-    }
-
-    /// One pheromone value per zone (the field after the latest update), for
-    /// centralised critics.
-    fn state_space(&self) -> Option<&BoxSpace> {
-        Some(&self.core.state_space)
-    }
-
-    fn state(&self, out: &mut [f32]) {
-        self.core.state(out);
     }
 }

@@ -43,8 +43,8 @@ use pherl_traffic::{
     JunctionId, Network, RightOfWay, SimConfig, Simulation, VehicleId, records::HALTING_SPEED,
 };
 
-use crate::agents::{AgentSlots, Event, Slot, agent_slot_accessors};
-use crate::api::{BoxSpace, EnvSpec, MultiAgentEnv, StepOut};
+use crate::agents::{AgentSlots, Event, Slot};
+use crate::api::{BoxSpace, EnvSpec, StepOut};
 use crate::common::{SEED_SIM, feature_set, sub_seed, vehicle_type};
 use crate::config::{
     Control, FeatureKind, GridConfig, IntersectionConfig, JunctionDemandConfig, JunctionParts,
@@ -55,6 +55,7 @@ use crate::obs::{
     GO, JunctionFlags, YIELD, junction_action_pheromone, junction_obs, junction_obs_dim,
     junction_reward,
 };
+use crate::slot_env::{AgentKind, SlotEnv};
 use crate::world::World;
 use crate::zones::{LegDiffusion, LegZones, ZoneInfo};
 
@@ -65,12 +66,15 @@ pub const JUNCTION_FEATURES: [FeatureKind; 3] = [
     FeatureKind::WaitingTime,
 ];
 
-/// A junction scenario as a [`MultiAgentEnv`], over pherl's simulator by default or over
-/// any other [`World`] ([`JunctionEnv::with_world`]).
+/// A junction scenario as a [`MultiAgentEnv`](crate::MultiAgentEnv), over pherl's simulator by default or over
+/// any other [`World`] ([`SlotEnv::with_world`]).
+pub type JunctionEnv<W = Simulation> = SlotEnv<Junctions, W>;
+
+/// The junctions' agents (the [`AgentKind`] of [`JunctionEnv`]): the scenario's config,
+/// network, routes and legs, the parameters the step reads, and each slot's state.
 #[derive(Debug, Clone)]
-pub struct JunctionEnv<W = Simulation> {
+pub struct Junctions {
     config: ScenarioConfig,
-    spec: EnvSpec,
     net: Network,
     /// One route per flow, in flow order.
     routes: Vec<Vec<EdgeId>>,
@@ -80,10 +84,6 @@ pub struct JunctionEnv<W = Simulation> {
     /// Per junction (node index): its connections.
     junction_conns: Vec<Vec<ConnectionId>>,
     perception: PerceptionTable<4>,
-    /// The world: pherl's simulator, or another that runs the same episode.
-    sim: W,
-    /// Slots, events, deposits, field and episode counters.
-    core: AgentSlots,
     // copied parameters
     step_length: f64,
     foe_range: f64,
@@ -204,7 +204,9 @@ impl JunctionEnv {
         let enters = (0..zones.len() as u32)
             .map(|z| zones.enters_junction(z))
             .collect();
-        let sim = Self::build_sim(
+        // The first episode's simulation, built here so that a config it refuses is an
+        // error, not the panic of a validated config's reset.
+        let sim = Junctions::build_sim(
             &net,
             &routes,
             p.demand,
@@ -222,16 +224,13 @@ impl JunctionEnv {
             feature_kinds,
             control,
         );
-        let mut env = JunctionEnv {
+        let kind = Junctions {
             config,
             routes,
-            spec,
             zones,
             enters,
             junction_conns,
             perception,
-            sim,
-            core,
             step_length: p.step_length,
             foe_range: p.junction.foe_range,
             with_ph,
@@ -247,48 +246,11 @@ impl JunctionEnv {
             chosen: vec![GO; n],
             net,
         };
-        let mut out = StepOut::new(&env.spec);
-        env.reset(0, &mut out);
-        Ok(env)
-    }
-
-    /// The simulator.
-    pub fn sim(&self) -> &Simulation {
-        &self.sim
-    }
-
-    /// The same env over another world `world` (e.g. SUMO over TraCI), not yet reset:
-    /// call `reset` before the first `step` (it hands the episode to the world).
-    pub fn with_world<W: World>(self, world: W) -> JunctionEnv<W> {
-        JunctionEnv {
-            config: self.config,
-            spec: self.spec,
-            net: self.net,
-            routes: self.routes,
-            zones: self.zones,
-            enters: self.enters,
-            junction_conns: self.junction_conns,
-            perception: self.perception,
-            sim: world,
-            core: self.core,
-            step_length: self.step_length,
-            foe_range: self.foe_range,
-            with_ph: self.with_ph,
-            mad_term: self.mad_term,
-            beta: self.beta,
-            reward: self.reward,
-            demand_cfg: self.demand_cfg,
-            vehicle: self.vehicle,
-            speed: self.speed,
-            flags: self.flags,
-            ahead: self.ahead,
-            foe: self.foe,
-            chosen: self.chosen,
-        }
+        Ok(SlotEnv::from_parts(spec, core, kind, sim))
     }
 }
 
-impl<W: World> JunctionEnv<W> {
+impl Junctions {
     fn build_sim(
         net: &Network,
         routes: &[Vec<EdgeId>],
@@ -326,52 +288,89 @@ impl<W: World> JunctionEnv<W> {
         Ok(Simulation::new(net.clone(), d, sc)?)
     }
 
-    agent_slot_accessors!();
+    fn junction_empty<W: World>(&self, sim: &W, j: u32) -> bool {
+        self.junction_conns[j as usize]
+            .iter()
+            .all(|&c| sim.connection_occupancy(c) == 0)
+    }
 
+    /// The nearest foe of vehicle `id` within `foe_range`, with its standing junction
+    /// command: a vehicle inside a conflicting movement (distance 0), else the first
+    /// vehicle approaching one — including one that already holds right of way
+    /// ([`FoeFilter::Any`]; the simulator's `JunctionApproach::nearest_foe` skips those).
+    fn nearest_foe<W: World>(
+        &self,
+        sim: &W,
+        id: VehicleId,
+    ) -> Option<(VehicleId, Option<JunctionCommand>)> {
+        let (w, _) = sim.nearest_foe(id, self.foe_range, FoeFilter::Any)?;
+        Some((w, sim.junction_approach(w).and_then(|a| a.command)))
+    }
+}
+
+impl<W: World> JunctionEnv<W> {
     /// The scenario's configuration.
     pub fn config(&self) -> &ScenarioConfig {
-        &self.config
+        &self.kind.config
     }
     /// The zones (legs): ids, labels, edges, junctions entered / left.
     pub fn zones(&self) -> &[ZoneInfo] {
-        self.zones.info()
-    }
-    /// The world.
-    pub fn world(&self) -> &W {
-        &self.sim
+        self.kind.zones.info()
     }
     /// The booleans of Table 6.8 of a slot after the last step.
     pub fn flags(&self, slot: usize) -> Option<JunctionFlags> {
-        self.flags.get(slot).copied()
+        self.kind.flags.get(slot).copied()
     }
 
-    fn junction_empty(&self, j: u32) -> bool {
-        self.junction_conns[j as usize]
-            .iter()
-            .all(|&c| self.sim.connection_occupancy(c) == 0)
+    /// The junction a slot's vehicle approaches (not inside), if any.
+    pub fn junction_ahead(&self, slot: usize) -> Option<JunctionId> {
+        self.kind
+            .ahead
+            .get(slot)
+            .and_then(|&j| (j != NONE).then_some(JunctionId(j)))
+    }
+}
+
+impl AgentKind for Junctions {
+    fn episode(&self, control: Control, seed: u64) -> Simulation {
+        Self::build_sim(
+            &self.net,
+            &self.routes,
+            &self.demand_cfg,
+            &self.vehicle,
+            self.step_length,
+            control,
+            seed,
+        )
+        .expect("scenario validated at construction")
     }
 
-    fn apply_actions(&mut self, actions: &[u32]) {
-        let n = self.core.n_vehicles;
+    fn reset(&mut self) {
+        self.ahead.fill(NONE);
+        self.foe.fill(NONE);
+        self.flags.fill(JunctionFlags::default());
+    }
+
+    fn apply_actions<W: World>(&mut self, sim: &mut W, core: &mut AgentSlots, actions: &[u32]) {
+        let n = core.n_vehicles;
         for (s, &a) in actions.iter().enumerate().take(n) {
-            if let Some(a) = self.core.checked_action::<2>(s, a, GO) {
+            if let Some(a) = core.checked_action::<2>(s, a, GO) {
                 self.chosen[s] = a;
             }
         }
-        if self.core.control == Control::Builtin {
+        if core.control == Control::Builtin {
             return;
         }
         // Joint rules of §5.4.4, each conflicting pair once (lower slot first).
         for s in 0..n {
             let w = self.foe[s];
-            if self.core.slot[s] != Slot::Active || w == NONE || (w as usize) <= s {
+            if core.slot[s] != Slot::Active || w == NONE || (w as usize) <= s {
                 continue;
             }
             let w = w as usize;
-            let real_choice = |x: usize| {
-                self.ahead[x] != NONE && self.core.allowed::<2>(x, YIELD) && !self.core.illegal[x]
-            };
-            if self.core.slot[w] != Slot::Active
+            let real_choice =
+                |x: usize| self.ahead[x] != NONE && core.allowed::<2>(x, YIELD) && !core.illegal[x];
+            if core.slot[w] != Slot::Active
                 || self.foe[w] as usize != s
                 || !real_choice(s)
                 || !real_choice(w)
@@ -380,23 +379,23 @@ impl<W: World> JunctionEnv<W> {
             }
             let (a, b) = (self.chosen[s], self.chosen[w]);
             let clash = (a == GO && b == GO)
-                || (a == YIELD && b == YIELD && self.junction_empty(self.ahead[s]));
+                || (a == YIELD && b == YIELD && self.junction_empty(sim, self.ahead[s]));
             if clash {
                 for x in [s, w] {
-                    self.core.illegal[x] = true;
+                    core.illegal[x] = true;
                     self.chosen[x] = GO;
                 }
-                self.core.stats.illegal_actions += 2;
-                self.core.stats.joint_illegal_actions += 2;
+                core.stats.illegal_actions += 2;
+                core.stats.joint_illegal_actions += 2;
             }
         }
         for s in 0..n {
-            if self.core.slot[s] != Slot::Active || self.ahead[s] == NONE {
+            if core.slot[s] != Slot::Active || self.ahead[s] == NONE {
                 continue;
             }
-            if self.core.illegal[s] {
+            if core.illegal[s] {
                 // Masked: no action, the built-in right of way decides (module doc).
-                self.sim.clear_junction_command(VehicleId(s as u32));
+                sim.clear_junction_command(VehicleId(s as u32));
                 continue;
             }
             let cmd = if self.chosen[s] == YIELD {
@@ -406,25 +405,31 @@ impl<W: World> JunctionEnv<W> {
             };
             // Legal by the mask; a refusal (cannot happen on an unchanged state) keeps the
             // previous command.
-            let _ = self.sim.command_junction(VehicleId(s as u32), cmd);
+            let _ = sim.command_junction(VehicleId(s as u32), cmd);
         }
     }
 
-    /// Reads the simulator after a step (or at reset), updates the field, fills `out`.
-    fn observe(&mut self, update_field: bool, out: &mut StepOut) {
+    fn observe<W: World>(
+        &mut self,
+        sim: &W,
+        core: &mut AgentSlots,
+        spec: &EnvSpec,
+        update_field: bool,
+        out: &mut StepOut,
+    ) {
         let speed = &mut self.speed;
-        let truncating = self.core.read_sim(&self.sim, update_field, out, |s, v| {
+        let truncating = core.read_sim(sim, update_field, out, |s, v| {
             speed[s] = v.speed as f32;
             v.edge.0
         });
-        let d = self.spec.observation.dim();
-        let commanded = self.core.control == Control::Agents;
-        self.perception.load(self.core.field.values());
-        for s in 0..self.core.n_vehicles {
-            let Some(ev) = self.core.report(s, truncating) else {
+        let d = spec.observation.dim();
+        let commanded = core.control == Control::Agents;
+        self.perception.load(core.field.values());
+        for s in 0..core.n_vehicles {
+            let Some(ev) = core.report(s, truncating) else {
                 continue;
             };
-            let z = self.core.zone[s];
+            let z = core.zone[s];
             let p = self.perception.read(z);
             let running = ev != Event::Arrived;
             let mut f = JunctionFlags::default();
@@ -434,10 +439,10 @@ impl<W: World> JunctionEnv<W> {
             if running {
                 let id = VehicleId(s as u32);
                 f.is_stopped = f64::from(self.speed[s]) < HALTING_SPEED;
-                if let Some(a) = self.sim.junction_approach(id) {
+                if let Some(a) = sim.junction_approach(id) {
                     f.at_intersection = a.inside;
                     f.decided_to_yield = !a.inside && a.command == Some(JunctionCommand::Yield);
-                    if let Some((w, cmd)) = self.nearest_foe(id) {
+                    if let Some((w, cmd)) = self.nearest_foe(sim, id) {
                         f.has_foes = true;
                         f.foe_yielded = cmd == Some(JunctionCommand::Yield);
                         self.foe[s] = w.0;
@@ -445,7 +450,7 @@ impl<W: World> JunctionEnv<W> {
                     if !a.inside {
                         self.ahead[s] = a.junction.0;
                         can_yield = if commanded {
-                            self.sim.can_command_junction(id, JunctionCommand::Yield)
+                            sim.can_command_junction(id, JunctionCommand::Yield)
                         } else {
                             true
                         };
@@ -461,83 +466,17 @@ impl<W: World> JunctionEnv<W> {
                     self.mad_term,
                     !running,
                     self.speed[s],
-                    self.core.illegal[s],
+                    core.illegal[s],
                     &self.reward,
                 );
             }
-            if !self.core.settle(s, ev, truncating, out) {
+            if !core.settle(s, ev, truncating, out) {
                 continue;
             }
             let m = [can_yield, true]; // [yield, go]
-            self.core.set_mask(s, &m, out);
+            core.set_mask(s, &m, out);
             out.action_pheromone[s * 2..s * 2 + 2]
                 .copy_from_slice(&junction_action_pheromone(&p, self.enters[z as usize]));
         }
-    }
-
-    /// The nearest foe of vehicle `id` within `foe_range`, with its standing junction
-    /// command: a vehicle inside a conflicting movement (distance 0), else the first
-    /// vehicle approaching one — including one that already holds right of way
-    /// ([`FoeFilter::Any`]; the simulator's `JunctionApproach::nearest_foe` skips those).
-    fn nearest_foe(&self, id: VehicleId) -> Option<(VehicleId, Option<JunctionCommand>)> {
-        let (w, _) = self.sim.nearest_foe(id, self.foe_range, FoeFilter::Any)?;
-        Some((w, self.sim.junction_approach(w).and_then(|a| a.command)))
-    }
-
-    /// The junction a slot's vehicle approaches (not inside), if any.
-    pub fn junction_ahead(&self, slot: usize) -> Option<JunctionId> {
-        self.ahead
-            .get(slot)
-            .and_then(|&j| (j != NONE).then_some(JunctionId(j)))
-    }
-}
-
-impl<W: World> MultiAgentEnv for JunctionEnv<W> {
-    fn spec(&self) -> &EnvSpec {
-        &self.spec
-    }
-
-    fn reset(&mut self, seed: u64, out: &mut StepOut) {
-        let episode = Self::build_sim(
-            &self.net,
-            &self.routes,
-            &self.demand_cfg,
-            &self.vehicle,
-            self.step_length,
-            self.core.control,
-            seed,
-        )
-        .expect("scenario validated at construction");
-        self.sim.begin(episode);
-        self.core.reset(seed);
-        self.ahead.fill(NONE);
-        self.foe.fill(NONE);
-        self.flags.fill(JunctionFlags::default());
-        self.observe(false, out);
-    }
-
-    // Generic, so instantiated in the caller's crate: kept out of the caller's loop as
-    // it was when the env was not generic (inlined there, the junction env ran ~25 %
-    // slower in `pherl bench env`).
-    #[inline(never)]
-    fn step(&mut self, actions: &[u32], out: &mut StepOut) {
-        assert_eq!(actions.len(), self.spec.num_slots, "one action per slot");
-        if self.core.finished(out) {
-            return;
-        }
-        self.apply_actions(actions);
-        self.sim.advance();
-        self.core.stats.steps += 1;
-        self.observe(true, out);
-    }
-
-    /// One pheromone value per zone (the field after the latest update), for
-    /// centralised critics.
-    fn state_space(&self) -> Option<&BoxSpace> {
-        Some(&self.core.state_space)
-    }
-
-    fn state(&self, out: &mut [f32]) {
-        self.core.state(out);
     }
 }

@@ -79,6 +79,7 @@ pub mod obs;
 pub mod scenario;
 pub mod scene;
 pub mod signals;
+pub mod slot_env;
 pub mod world;
 pub mod zones;
 
