@@ -5,18 +5,18 @@
 //!
 //! Per case one line `case steps digest`: an FNV-1a hash over every step's running
 //! vehicles (id, lane, position, speed, acceleration bits, in lane order), the step
-//! statistics, the conflicts, and at the end every trip record. Cases: the thesis
-//! scenarios under the built-in driver (highway with and without its blockage, at
-//! Δt = 1 s and 0.5 s; the single intersection; the 2×2 grid; the merge) for several
-//! seeds at σ = 0.5; the same scenarios driven by a random agent policy (commanded lane
-//! changes and yield/go); and the two `pherl bench sim` cases.
+//! statistics, the conflicts, and at the end every trip record. Cases: every registered
+//! scenario kind (`ScenarioKind::ALL`, from its `configs/<kind>.yaml`) under the
+//! built-in driver, plus the highway without its blockage and at Δt = 0.5 s and a 3×3
+//! grid, for several seeds at σ = 0.5; the same scenarios driven by a random agent
+//! policy (commanded lane changes and yield/go); and the `pherl bench sim` cases.
 
 use std::path::Path;
 
 use pherl_bench::env::{FastRng, random_policy};
 use pherl_bench::sim::{grid_case_sized, highway_case};
 use pherl_env::config::Control;
-use pherl_env::{MultiAgentEnv, ScenarioConfig, StepOut, make_env};
+use pherl_env::{MultiAgentEnv, ScenarioConfig, ScenarioKind, StepOut, make_env};
 use pherl_traffic::Simulation;
 
 struct Fnv(u64);
@@ -105,8 +105,8 @@ fn config(name: &str) -> ScenarioConfig {
 
 fn variants() -> Vec<(String, ScenarioConfig)> {
     let mut v = vec![];
-    for name in ["highway", "intersection", "grid", "merge"] {
-        v.push((name.to_string(), config(name)));
+    for kind in ScenarioKind::ALL {
+        v.push((kind.name().to_string(), config(kind.name())));
     }
     let mut nb = config("highway");
     let mut half = config("highway");

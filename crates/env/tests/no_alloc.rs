@@ -1,10 +1,12 @@
-//! Stepping allocates nothing (resets may): counted with a global allocator.
+//! Stepping allocates nothing (resets may): counted with a global allocator, for every
+//! registered kind (`ScenarioKind::ALL`) at its defaults, under the agents' and under
+//! built-in control, and for the `signals` env.
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 use std::sync::atomic::{AtomicU64, Ordering};
 
-use pherl_env::{MultiAgentEnv, ScenarioConfig, StepOut, make_env};
+use pherl_env::{Control, MultiAgentEnv, ScenarioKind, StepOut, make_env};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -51,13 +53,13 @@ fn steps_allocate_nothing() {
         ALLOCS.load(Ordering::Relaxed) >= 1,
         "allocator not counting"
     );
-    for yaml in [
-        "kind: highway\n",
-        "kind: intersection\n",
-        "kind: grid\n",
-        "kind: highway\ncontrol: builtin\n",
-    ] {
-        let mut env = make_env(&ScenarioConfig::from_yaml_str(yaml).unwrap()).unwrap();
+    let cases = ScenarioKind::ALL
+        .iter()
+        .flat_map(|&k| [(k, Control::Agents), (k, Control::Builtin)]);
+    for (kind, control) in cases {
+        let mut cfg = kind.default_config();
+        cfg.set_control(control);
+        let mut env = make_env(&cfg).unwrap();
         let spec = env.spec().clone();
         let mut out = StepOut::new(&spec);
         let mut actions = vec![0u32; spec.num_slots];
@@ -79,7 +81,7 @@ fn steps_allocate_nothing() {
             assert_eq!(
                 ALLOCS.load(Ordering::Relaxed),
                 0,
-                "{yaml}: episode {seed} allocated while stepping"
+                "{kind} ({control:?}): episode {seed} allocated while stepping"
             );
         }
     }

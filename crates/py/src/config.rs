@@ -2,7 +2,7 @@
 //! config (`scenario:`), a reproduce config (`scenarios:`, one picked by name) or a bare
 //! scenario section (`kind:`). Every failure is a [`ConfigError`] with pherl's message.
 
-use pherl_env::ScenarioConfig;
+use pherl_env::{ScenarioConfig, ScenarioKind};
 use pyo3::exceptions::{PyFileNotFoundError, PyIsADirectoryError, PyOSError, PyTypeError};
 use pyo3::prelude::*;
 use pyo3::types::PyString;
@@ -209,11 +209,11 @@ fn parse(text: &str, scenario: Option<&str>) -> Result<Loaded, String> {
     } else if top.kind.is_some() {
         ScenarioConfig::from_yaml_str(text).map_err(|e| e.to_string())?
     } else {
-        return Err(
+        return Err(format!(
             "expected a run config (`scenario:`), a reproduce config (`scenarios:`) \
-             or a scenario section (`kind: highway | intersection | grid | merge`)"
-                .into(),
-        );
+             or a scenario section (`kind: {}`)",
+            ScenarioKind::names()
+        ));
     };
     if let Some(n) = scenario
         && n != cfg.kind().name()

@@ -188,7 +188,7 @@ impl<'de> Deserialize<'de> for ScenarioConfig {
                 write!(
                     f,
                     "a scenario mapping whose first key is `kind: {}`",
-                    kind_names()
+                    ScenarioKind::names()
                 )
             }
             fn visit_map<A: serde::de::MapAccess<'de>>(
@@ -201,7 +201,7 @@ impl<'de> Deserialize<'de> for ScenarioConfig {
                     Some(other) => {
                         return Err(A::Error::custom(format!(
                             "the first key of a scenario must be `kind` ({}), found `{other}`",
-                            kind_names()
+                            ScenarioKind::names()
                         )));
                     }
                     None => return Err(A::Error::missing_field("kind")),
@@ -214,13 +214,15 @@ impl<'de> Deserialize<'de> for ScenarioConfig {
     }
 }
 
-/// `highway | intersection | grid | …`
-fn kind_names() -> String {
-    ScenarioKind::ALL
-        .iter()
-        .map(|k| k.name())
-        .collect::<Vec<_>>()
-        .join(" | ")
+impl ScenarioKind {
+    /// Every registered `kind:` name, as errors list them: `highway | intersection | …`.
+    pub fn names() -> String {
+        ScenarioKind::ALL
+            .iter()
+            .map(|k| k.name())
+            .collect::<Vec<_>>()
+            .join(" | ")
+    }
 }
 
 impl std::fmt::Display for ScenarioKind {
@@ -378,6 +380,18 @@ mod tests {
             let yaml = c.to_yaml().unwrap();
             assert_eq!(yaml.lines().next(), Some(&*format!("kind: {k}")));
         }
+    }
+
+    #[test]
+    fn a_misplaced_kind_is_an_error_listing_every_kind() {
+        let e = ScenarioConfig::from_yaml_str("lanes: 3\nkind: highway\n")
+            .unwrap_err()
+            .to_string();
+        let listed = ScenarioKind::ALL
+            .iter()
+            .map(|k| format!("{k}"))
+            .collect::<Vec<_>>();
+        assert!(e.contains(&format!("({})", listed.join(" | "))), "{e}");
     }
 
     #[test]

@@ -1,15 +1,16 @@
 //! Every scenario keeps the env API's contract (`pherl_env_api::check_contract`: spec,
-//! shapes, masks, active / terminated / truncated semantics, determinism under a seed),
-//! at the thesis's defaults and in the variants that change what an episode looks like.
+//! shapes, masks, active / terminated / truncated semantics, determinism under a seed):
+//! every registered kind (`ScenarioKind::ALL`) at its defaults and under built-in
+//! control, and the variants that change what an episode looks like.
 
 use crate::common;
 
 use common::*;
-use pherl_env::make_env;
+use pherl_env::{Control, ScenarioConfig, ScenarioKind, make_env};
 use pherl_env_api::{ContractConfig, check_contract};
 
-fn check(name: &str, yaml: &str) {
-    let mut env = make_env(&cfg(yaml)).unwrap();
+fn check(name: &str, cfg: &ScenarioConfig) {
+    let mut env = make_env(cfg).unwrap();
     let r = check_contract(&mut env, &ContractConfig::default())
         .unwrap_or_else(|e| panic!("{name}: {e}"));
     assert_eq!(r.episodes, 2, "{name}");
@@ -20,10 +21,20 @@ fn check(name: &str, yaml: &str) {
 }
 
 #[test]
-fn the_three_scenarios_at_the_thesis_defaults() {
-    check("highway", "kind: highway\n");
-    check("intersection", "kind: intersection\n");
-    check("grid", "kind: grid\n");
+fn every_kind_at_its_defaults() {
+    for &kind in ScenarioKind::ALL {
+        check(kind.name(), &kind.default_config());
+    }
+}
+
+#[test]
+fn every_kind_under_builtin_control() {
+    // The simulator drives: actions ignored, never penalised.
+    for &kind in ScenarioKind::ALL {
+        let mut c = small_demand(kind, 10);
+        c.set_control(Control::Builtin);
+        check(&format!("{kind}, builtin"), &c);
+    }
 }
 
 #[test]
@@ -38,35 +49,31 @@ fn variants_keep_the_contract() {
             "grid, truncated",
             "kind: grid\nmax_steps: 60\ndemand: {vehicles_per_flow: 10}\n",
         ),
-        // The simulator drives: actions ignored, never penalised.
-        (
-            "intersection, builtin",
-            "kind: intersection\ncontrol: builtin\ndemand: {vehicles_per_flow: 10}\n",
-        ),
         // No pheromones in the observation (IRL's observation space).
         (
             "highway, no pheromone observation",
             "kind: highway\nlanes: 2\npheromone: {in_observation: false}\ndemand: {vehicles: 20}\n",
         ),
     ] {
-        check(name, yaml);
+        check(name, &cfg(yaml));
     }
 }
 
 #[test]
 fn the_global_state_is_the_field_one_value_per_zone() {
     use pherl_env::{MultiAgentEnv, StepOut, make_vec_env};
-    for yaml in ["kind: highway\n", "kind: intersection\n", "kind: grid\n"] {
-        let mut env = make_env(&cfg(yaml)).unwrap();
+    for &kind in ScenarioKind::ALL {
+        let c = kind.default_config();
+        let mut env = make_env(&c).unwrap();
         let zones = env.field().values().len();
         let space = env
             .state_space()
             .expect("every scenario has a state")
             .clone();
-        assert_eq!((space.dim(), env.state_dim()), (zones, zones), "{yaml}");
+        assert_eq!((space.dim(), env.state_dim()), (zones, zones), "{kind}");
         assert!(
             space.names.iter().all(|n| n.starts_with("pheromone_")),
-            "{yaml}"
+            "{kind}"
         );
         let mut out = StepOut::new(env.spec());
         let mut state = vec![f32::NAN; zones];
@@ -75,10 +82,10 @@ fn the_global_state_is_the_field_one_value_per_zone() {
         for _ in 0..20 {
             env.step(&actions, &mut out);
             env.state(&mut state);
-            assert_eq!(state, env.field().values(), "{yaml}");
+            assert_eq!(state, env.field().values(), "{kind}");
         }
 
-        let mut v = make_vec_env(&cfg(yaml), 3, 5, 1).unwrap();
+        let mut v = make_vec_env(&c, 3, 5, 1).unwrap();
         v.reset();
         let mut batch = vec![f32::NAN; 3 * v.state_dim()];
         v.batched_state(&mut batch);
@@ -86,7 +93,7 @@ fn the_global_state_is_the_field_one_value_per_zone() {
             assert_eq!(
                 &batch[i * zones..(i + 1) * zones],
                 e.field().values(),
-                "{yaml}"
+                "{kind}"
             );
         }
     }

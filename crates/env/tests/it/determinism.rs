@@ -1,22 +1,22 @@
 //! Same seed, same episode, bit for bit — single env, and vectorised with 1 and 2
-//! threads; next-step auto-reset.
+//! threads, for every registered kind (`ScenarioKind::ALL`); next-step auto-reset.
 
 use crate::common;
 
 use common::*;
-use pherl_env::{MultiAgentEnv, StepOut, make_env, make_vec_env};
+use pherl_env::{MultiAgentEnv, ScenarioConfig, ScenarioKind, StepOut, make_env, make_vec_env};
 use proptest::prelude::*;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
-const SCENARIOS: [&str; 3] = [
-    "kind: highway\nlanes: 3\ndemand: {vehicles: 30}\n",
-    "kind: intersection\ndemand: {vehicles_per_flow: 20}\n",
-    "kind: grid\ndemand: {vehicles_per_flow: 10}\n",
-];
+/// Every registered kind at its defaults but 20 vehicles (per flow where the kind counts
+/// flows), for short episodes.
+fn scenarios() -> impl Iterator<Item = (ScenarioKind, ScenarioConfig)> {
+    ScenarioKind::ALL.iter().map(|&k| (k, small_demand(k, 20)))
+}
 
-fn trace(yaml: &str, seed: u64) -> Vec<u8> {
-    let mut env = make_env(&cfg(yaml)).unwrap();
+fn trace(cfg: &ScenarioConfig, seed: u64) -> Vec<u8> {
+    let mut env = make_env(cfg).unwrap();
     let spec = env.spec().clone();
     let mut out = StepOut::new(&spec);
     env.reset(seed, &mut out);
@@ -41,15 +41,15 @@ fn trace(yaml: &str, seed: u64) -> Vec<u8> {
 
 #[test]
 fn same_seed_same_episode_bit_for_bit() {
-    for yaml in SCENARIOS {
-        let a = trace(yaml, 42);
-        assert_eq!(a, trace(yaml, 42), "{yaml}");
-        assert_ne!(a, trace(yaml, 43), "{yaml}: different seeds should differ");
+    for (kind, cfg) in scenarios() {
+        let a = trace(&cfg, 42);
+        assert_eq!(a, trace(&cfg, 42), "{kind}");
+        assert_ne!(a, trace(&cfg, 43), "{kind}: different seeds should differ");
     }
 }
 
-fn vec_trace(yaml: &str, threads: usize) -> Vec<u32> {
-    let mut v = make_vec_env(&cfg(yaml), 3, 7, threads).unwrap();
+fn vec_trace(cfg: &ScenarioConfig, threads: usize) -> Vec<u32> {
+    let mut v = make_vec_env(cfg, 3, 7, threads).unwrap();
     let spec = v.spec().clone();
     let mut rng = ChaCha8Rng::seed_from_u64(1);
     let mut actions = vec![0; spec.num_slots * v.len()];
@@ -70,10 +70,10 @@ fn vec_trace(yaml: &str, threads: usize) -> Vec<u32> {
 
 #[test]
 fn vectorised_results_do_not_depend_on_the_thread_count() {
-    for yaml in SCENARIOS {
-        let one = vec_trace(yaml, 1);
-        let two = vec_trace(yaml, 2);
-        assert!(one == two, "{yaml}: 1 and 2 threads differ");
+    for (kind, cfg) in scenarios() {
+        let one = vec_trace(&cfg, 1);
+        let two = vec_trace(&cfg, 2);
+        assert!(one == two, "{kind}: 1 and 2 threads differ");
     }
 }
 

@@ -1,7 +1,7 @@
 //! Helpers shared by the integration tests.
 #![allow(dead_code)]
 
-use pherl_env::{EnvSpec, MultiAgentEnv, ScenarioConfig, ScenarioEnv, StepOut};
+use pherl_env::{EnvSpec, MultiAgentEnv, ScenarioConfig, ScenarioEnv, ScenarioKind, StepOut};
 use pherl_env_api::{ContractMonitor, ContractViolation};
 use pherl_traffic::{LaneId, VehicleId};
 use rand::{Rng, SeedableRng};
@@ -9,6 +9,17 @@ use rand_chacha::ChaCha8Rng;
 
 pub fn cfg(yaml: &str) -> ScenarioConfig {
     ScenarioConfig::from_yaml_str(yaml).unwrap_or_else(|e| panic!("{e}\n{yaml}"))
+}
+
+/// `kind`'s defaults with the demand cut to at most `vehicles` (counted as the kind's
+/// `demand_unit` says) at the default insertion speed, so that its episodes are short.
+pub fn small_demand(kind: ScenarioKind, vehicles: u32) -> ScenarioConfig {
+    let mut c = kind.default_config();
+    let (default, depart_speed) = c.scenario().demand();
+    c.set_demand(default.min(vehicles), depart_speed);
+    c.validate()
+        .unwrap_or_else(|e| panic!("{kind} with {vehicles} vehicles: {e}"));
+    c
 }
 
 /// Uniform over all actions (legal or not) for every slot.
