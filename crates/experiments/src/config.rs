@@ -104,10 +104,7 @@ impl PolicyKind {
 
     /// Column header in the thesis's style: `SUMO` → `builtin (SUMO)`, `PPO-PERL`, …
     pub fn label(self, algorithm: Algorithm) -> String {
-        let alg = match algorithm {
-            Algorithm::Ppo => "PPO",
-            Algorithm::Td3 => "TD3",
-        };
+        let alg = algorithm.label();
         match self {
             PolicyKind::Builtin => "builtin".into(),
             PolicyKind::Heuristic => "HP".into(),

@@ -450,14 +450,13 @@ impl TrainJob {
         }
     }
 
-    /// Relative expected cost, to start the longest first: the step budget, TD3's
-    /// weighted by its per-step SGD (an update per env step; PPO's is per batch).
+    /// Relative expected cost, to start the longest first: the step budget weighted by
+    /// the learner's cost per agent-step (`LearnConfig::cost_per_agent_step`).
     fn expected_cost(&self) -> u64 {
-        let weight = match self.plan.learn.algorithm {
-            Algorithm::Td3 => 4,
-            Algorithm::Ppo => 1,
-        };
-        self.plan.learn.total_steps.saturating_mul(weight)
+        let learn = &self.plan.learn;
+        learn
+            .total_steps
+            .saturating_mul(learn.cost_per_agent_step())
     }
 }
 

@@ -3,8 +3,9 @@
 //! without an environment. They reach into the learners' internals, so they stay in this
 //! crate, compiled only with the `bench` feature. Not a stable API.
 
+use crate::config::new_learner;
 use crate::config::{Algorithm, LearnConfig};
-use crate::learner::{Learner, new_learner};
+use crate::learner::Learner;
 use crate::ppo::Ppo;
 use crate::rollout::{EpisodeTracker, Metrics};
 use crate::td3::Td3;

@@ -18,10 +18,9 @@
 //! In Python: `safetensors.torch.load_file("best.safetensors")` gives the tensors;
 //! `json.loads(bytes(t["__state__"].tolist()))` the state.
 
-use crate::common::{Algorithm, PheromoneIntegration};
-use crate::config::LearnConfig;
+use crate::common::PheromoneIntegration;
+use crate::config::{Algorithm, LearnConfig};
 use crate::error::LearnError;
-use crate::learner::{actor_form, actor_hidden};
 use crate::nn::{Activation, Mlp};
 use crate::policy::Policy;
 pub(crate) use crate::tensors::Tensors;
@@ -302,7 +301,7 @@ impl PolicyHeader {
         let mut sizes = vec![self.obs_dim];
         sizes.extend(&self.hidden);
         sizes.push(self.action_count);
-        Mlp::new(&sizes, self.activation, actor_form(self.algorithm).0)
+        Mlp::new(&sizes, self.activation, self.algorithm.actor_form().0)
     }
 
     /// Header for a run of `cfg`.
@@ -312,7 +311,7 @@ impl PolicyHeader {
         spec: &pherl_env_api::EnvSpec,
         steps: u64,
     ) -> Self {
-        let (hidden, activation) = actor_hidden(cfg);
+        let (hidden, activation) = cfg.actor_hidden();
         PolicyHeader {
             scenario_id: scenario_id.to_string(),
             algorithm: cfg.algorithm,
@@ -428,7 +427,7 @@ pub fn load_policy_file(
     let net = h.actor();
     let params = tensors.take_mlp(path, "actor", &net)?;
     Ok(Policy::new(
-        actor_form(h.algorithm).1,
+        h.algorithm.actor_form().1,
         net,
         params,
         spec.neutral_action,

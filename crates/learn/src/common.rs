@@ -1,21 +1,11 @@
-//! What every learner shares and the shared code needs to name: the [`Algorithm`]s,
-//! Table 4.1's learner-side [`PheromoneIntegration`], the run-level settings a learner
-//! is built with ([`LearnerContext`]) and the range checks of config fields. A leaf
-//! module: the learners, the config and the registry import it, it imports none of them.
+//! What every learner shares: Table 4.1's learner-side [`PheromoneIntegration`], the
+//! run-level settings a learner is built with ([`LearnerContext`]) and the range checks
+//! of config fields. A leaf module: the learners and the config import it, it imports
+//! none of them. (The [`Algorithm`](crate::Algorithm)s are the registry's, in
+//! [`crate::config`].)
 
 use crate::error::ConfigError;
 use serde::{Deserialize, Serialize};
-
-/// Which learner trains the shared policy.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Algorithm {
-    /// Proximal Policy Optimisation, discrete actions (§2.8.3, Table 6.6).
-    Ppo,
-    /// Twin Delayed DDPG on an `action_count`-vector whose argmax is executed (§2.8.4,
-    /// Tables 5.1, 6.10, 6.14).
-    Td3,
-}
 
 /// Table 4.1's learner-side pheromone integration (methods 3 and 4 are env switches).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]

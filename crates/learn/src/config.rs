@@ -18,72 +18,80 @@
 //!   behaviour.
 //!
 //! Steps are **agent-steps** (one decision of one agent), as in the budgets.
+//!
+//! The learner registry is the `learners!` invocation below (the macro is in
+//! `registry.rs`): `LearnConfig`'s shared fields and one line per learner, from which
+//! [`Algorithm`], each learner's section of [`LearnConfig`] and [`new_learner`] follow.
 
 use crate::error::ConfigError;
 use serde::{Deserialize, Serialize};
 
-pub use crate::common::{Algorithm, LearnerContext, PheromoneIntegration};
+pub use crate::common::{LearnerContext, PheromoneIntegration};
 use crate::common::{int, real};
 pub use crate::ppo::PpoConfig;
 pub use crate::td3::{Td3Config, Td3Discrete};
 
-/// The learner's whole config, as read from the `learn:` part of a YAML file.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct LearnConfig {
-    /// `ppo` or `td3`.
-    pub algorithm: Algorithm,
-    /// Agent-steps to train (thesis: 1e6; 5e6 for the grid).
-    #[serde(default = "d_total_steps")]
-    pub total_steps: u64,
-    /// Environment copies stepped together.
-    #[serde(default = "d_num_envs")]
-    pub num_envs: usize,
-    /// Threads stepping environments, evaluating and splitting each SGD update (actor ‖
-    /// critic, critic 1 ‖ critic 2; at most 2 there) (0 = all cores). Never changes results.
-    #[serde(default)]
-    pub threads: usize,
-    /// Seed of every random draw of the run.
-    #[serde(default)]
-    pub seed: u64,
-    /// Agent-steps between evaluations and checkpoints (thesis: 1e5).
-    #[serde(default = "d_eval_every")]
-    pub eval_every: u64,
-    /// Greedy episodes per evaluation, on seeds distinct from training (at least 1:
-    /// `best.safetensors` is the best-evaluated policy, so a run without evaluations
-    /// would have none).
-    #[serde(default = "d_eval_episodes")]
-    pub eval_episodes: usize,
-    /// Evaluate PPO by **sampling** its policy (RLlib's default, `explore: true`) instead
-    /// of acting greedily (SB3's `EvalCallback` default, the thesis's framework §5.2.2).
-    /// Measured on the highway (`pherl-bench`'s `examples/learning_diag`): the greedy version of a PPO
-    /// policy can leave a vehicle stuck behind the blockage for the whole episode (one
-    /// seed costs thousands), while the sampled policy PPO optimises never is, so greedy
-    /// evaluation scores swing by ±5000 between evaluations of similar policies. TD3 is
-    /// deterministic and ignores this. Default false (greedy).
-    #[serde(default)]
-    pub eval_stochastic: bool,
-    /// Stop after this many evaluations without improvement of the mean evaluation
-    /// reward (§6.4.1: 5); 0 disables early stopping.
-    #[serde(default = "d_patience")]
-    pub early_stop_patience: u32,
-    /// Table 4.1 method 1 / 2, or none.
-    #[serde(default = "d_integration")]
-    pub pheromone_integration: PheromoneIntegration,
-    /// Strength `c` of methods 1 and 2.
-    #[serde(default = "d_scale")]
-    pub pheromone_scale: f32,
-    /// Method 1 with PPO: the pheromone term is part of the policy in the loss too
-    /// (`true`, consistent importance ratios), or only perturbs sampling while the loss
-    /// sees the bare network (`false`, the "mixed messages" of §4.3.1).
-    #[serde(default = "d_true")]
-    pub pheromone_in_loss: bool,
-    /// PPO section.
-    #[serde(default)]
-    pub ppo: PpoConfig,
-    /// TD3 section.
-    #[serde(default)]
-    pub td3: Td3Config,
+crate::registry::learners! {
+    /// The learner's whole config, as read from the `learn:` part of a YAML file: the
+    /// run's settings, then one section per registered learner (`ppo:`, `td3:`).
+    #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+    #[serde(deny_unknown_fields)]
+    pub struct LearnConfig {
+        /// The learner ([`Algorithm::name`]: `ppo`, `td3`).
+        pub algorithm: Algorithm,
+        /// Agent-steps to train (thesis: 1e6; 5e6 for the grid).
+        #[serde(default = "d_total_steps")]
+        pub total_steps: u64 = d_total_steps(),
+        /// Environment copies stepped together.
+        #[serde(default = "d_num_envs")]
+        pub num_envs: usize = d_num_envs(),
+        /// Threads stepping environments, evaluating and splitting each SGD update (actor ‖
+        /// critic, critic 1 ‖ critic 2; at most 2 there) (0 = all cores). Never changes results.
+        #[serde(default)]
+        pub threads: usize = 0,
+        /// Seed of every random draw of the run.
+        #[serde(default)]
+        pub seed: u64 = 0,
+        /// Agent-steps between evaluations and checkpoints (thesis: 1e5).
+        #[serde(default = "d_eval_every")]
+        pub eval_every: u64 = d_eval_every(),
+        /// Greedy episodes per evaluation, on seeds distinct from training (at least 1:
+        /// `best.safetensors` is the best-evaluated policy, so a run without evaluations
+        /// would have none).
+        #[serde(default = "d_eval_episodes")]
+        pub eval_episodes: usize = d_eval_episodes(),
+        /// Evaluate PPO by **sampling** its policy (RLlib's default, `explore: true`) instead
+        /// of acting greedily (SB3's `EvalCallback` default, the thesis's framework §5.2.2).
+        /// Measured on the highway (`pherl-bench`'s `examples/learning_diag`): the greedy version of a PPO
+        /// policy can leave a vehicle stuck behind the blockage for the whole episode (one
+        /// seed costs thousands), while the sampled policy PPO optimises never is, so greedy
+        /// evaluation scores swing by ±5000 between evaluations of similar policies. TD3 is
+        /// deterministic and ignores this. Default false (greedy).
+        #[serde(default)]
+        pub eval_stochastic: bool = false,
+        /// Stop after this many evaluations without improvement of the mean evaluation
+        /// reward (§6.4.1: 5); 0 disables early stopping.
+        #[serde(default = "d_patience")]
+        pub early_stop_patience: u32 = d_patience(),
+        /// Table 4.1 method 1 / 2, or none.
+        #[serde(default = "d_integration")]
+        pub pheromone_integration: PheromoneIntegration = d_integration(),
+        /// Strength `c` of methods 1 and 2.
+        #[serde(default = "d_scale")]
+        pub pheromone_scale: f32 = d_scale(),
+        /// Method 1 with PPO: the pheromone term is part of the policy in the loss too
+        /// (`true`, consistent importance ratios), or only perturbs sampling while the loss
+        /// sees the bare network (`false`, the "mixed messages" of §4.3.1).
+        #[serde(default = "d_true")]
+        pub pheromone_in_loss: bool = d_true(),
+    }
+    registered {
+        /// Proximal Policy Optimisation, discrete actions (§2.8.3, Table 6.6).
+        Ppo(ppo: PpoConfig) = "ppo", "PPO",
+        /// Twin Delayed DDPG on an `action_count`-vector whose argmax is executed (§2.8.4,
+        /// Tables 5.1, 6.10, 6.14).
+        Td3(td3: Td3Config) = "td3", "TD3",
+    }
 }
 
 fn d_total_steps() -> u64 {
@@ -112,26 +120,6 @@ fn d_true() -> bool {
 }
 
 impl LearnConfig {
-    /// Thesis defaults for `algorithm`.
-    pub fn new(algorithm: Algorithm) -> Self {
-        LearnConfig {
-            algorithm,
-            total_steps: d_total_steps(),
-            num_envs: d_num_envs(),
-            threads: 0,
-            seed: 0,
-            eval_every: d_eval_every(),
-            eval_episodes: d_eval_episodes(),
-            early_stop_patience: d_patience(),
-            eval_stochastic: false,
-            pheromone_integration: d_integration(),
-            pheromone_scale: d_scale(),
-            pheromone_in_loss: true,
-            ppo: PpoConfig::default(),
-            td3: Td3Config::default(),
-        }
-    }
-
     /// Parses YAML (unknown keys are errors) and validates.
     pub fn from_yaml_str(text: &str) -> Result<Self, ConfigError> {
         // The options of every pherl config reader (`pherl_env::yaml_options`; learn does
@@ -163,7 +151,8 @@ impl LearnConfig {
         }
     }
 
-    /// Checks every field against its allowed range.
+    /// Checks every field against its allowed range (of the sections, the selected
+    /// learner's; [`validate_section`](Self::validate_section) checks another).
     pub fn validate(&self) -> Result<(), ConfigError> {
         int("total_steps", self.total_steps, 1, u64::MAX / 4)?;
         int("num_envs", self.num_envs as u64, 1, 4096)?;
@@ -171,10 +160,7 @@ impl LearnConfig {
         int("eval_every", self.eval_every, 1, u64::MAX / 4)?;
         int("eval_episodes", self.eval_episodes as u64, 1, 100_000)?;
         real("pheromone_scale", self.pheromone_scale, 0.0, 100.0, true)?;
-        match self.algorithm {
-            Algorithm::Ppo => self.ppo.validate(),
-            Algorithm::Td3 => self.td3.validate(),
-        }
+        self.validate_section(self.algorithm)
     }
 }
 
@@ -246,6 +232,26 @@ mod tests {
             LearnConfig::from_yaml_str("algorithm: [\n"),
             Err(ConfigError::Parse(_))
         ));
+    }
+
+    #[test]
+    fn every_registered_learner_reads_by_name_and_has_a_valid_default() {
+        for &a in Algorithm::ALL {
+            let c = LearnConfig::from_yaml_str(&format!("algorithm: {}\n", a.name())).unwrap();
+            assert_eq!(c, LearnConfig::new(a), "{}", a.name());
+            for &b in Algorithm::ALL {
+                c.validate_section(b).unwrap();
+            }
+            assert!(c.cost_per_agent_step() >= 1, "{}", a.name());
+            assert!(c.stop_rule().starts_with(a.label()), "{}", c.stop_rule());
+        }
+        // An unknown name is an error listing every registered one.
+        let e = LearnConfig::from_yaml_str("algorithm: dqn\n")
+            .unwrap_err()
+            .to_string();
+        for &a in Algorithm::ALL {
+            assert!(e.contains(a.name()), "{e}");
+        }
     }
 
     #[test]

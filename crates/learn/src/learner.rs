@@ -1,19 +1,17 @@
-//! The [`Learner`] trait every algorithm implements, and the registry that maps an
-//! [`Algorithm`] to its implementation — the only place the shared code (training loop,
-//! checkpoints, policy files) branches on the algorithm.
+//! The [`Learner`] trait every algorithm implements, and [`LearnerSection`], what its
+//! section of [`LearnConfig`](crate::LearnConfig) provides to the registry (`learners!`
+//! in [`crate::config`], the only place the shared code — training loop, checkpoints,
+//! policy files — branches on the algorithm).
 //!
 //! Adding a learner (SAC, DQN, …): one file `sac.rs` with the learner, its `SacConfig`
-//! (with `validate`) and `impl<E: MultiAgentEnv> Learner<E>`; then its `Algorithm`
-//! variant, its `LearnConfig` section, and one arm in each function below.
+//! (`Default`, serde, `impl LearnerSection`) and `impl<E: MultiAgentEnv> Learner<E>`; then
+//! one registration line in `crate::config` (see `docs/EXTENDING.md`).
 
-use crate::common::{Algorithm, LearnerContext};
-use crate::config::LearnConfig;
-use crate::error::LearnError;
+use crate::common::LearnerContext;
+use crate::error::{ConfigError, LearnError};
 use crate::nn::Activation;
 use crate::policy::{ActionRule, Policy};
-use crate::ppo::Ppo;
 use crate::rollout::{EpisodeTracker, Metrics};
-use crate::td3::Td3;
 use crate::tensors::{Scalars, Tensors};
 use pherl_env_api::{EnvSpec, MultiAgentEnv, VecEnv};
 use rand_chacha::ChaCha8Rng;
@@ -54,31 +52,28 @@ pub trait Learner<E: MultiAgentEnv> {
     ) -> Result<(), LearnError>;
 }
 
-/// A fresh learner of `cfg.algorithm` for `spec`, initialised from `rng`.
-pub fn new_learner<E: MultiAgentEnv>(
-    spec: &EnvSpec,
-    cfg: &LearnConfig,
-    rng: &mut ChaCha8Rng,
-) -> Box<dyn Learner<E>> {
-    let ctx: LearnerContext = cfg.context();
-    match cfg.algorithm {
-        Algorithm::Ppo => Box::new(Ppo::new(spec, &cfg.ppo, &ctx, rng)),
-        Algorithm::Td3 => Box::new(Td3::new(spec, &cfg.td3, &ctx, rng)),
-    }
-}
-
-/// Hidden widths and activation of `cfg.algorithm`'s actor.
-pub(crate) fn actor_hidden(cfg: &LearnConfig) -> (Vec<usize>, Activation) {
-    match cfg.algorithm {
-        Algorithm::Ppo => (cfg.ppo.hidden.clone(), cfg.ppo.activation),
-        Algorithm::Td3 => (cfg.td3.hidden.clone(), cfg.td3.activation),
-    }
-}
-
-/// The output activation of `algorithm`'s actor and how its outputs choose an action.
-pub(crate) fn actor_form(algorithm: Algorithm) -> (Activation, ActionRule) {
-    match algorithm {
-        Algorithm::Ppo => (Activation::Identity, ActionRule::MaskedLogits),
-        Algorithm::Td3 => (Activation::Tanh, ActionRule::VectorArgmax),
-    }
+/// What a learner's config section (`ppo:`, `td3:`) provides; the registry's
+/// [`LearnConfig`](crate::LearnConfig) methods and [`new_learner`](crate::new_learner)
+/// dispatch to it. Besides the trait, a section is `Default` (the thesis's values) and
+/// serde-(de)serialisable with `deny_unknown_fields`.
+pub trait LearnerSection {
+    /// Checks every field; errors name the key path (`ppo.lr`) and the allowed range.
+    fn validate(&self) -> Result<(), ConfigError>;
+    /// A fresh learner of this config for `spec`, initialised from `rng`.
+    fn new_learner<E: MultiAgentEnv>(
+        &self,
+        spec: &EnvSpec,
+        ctx: &LearnerContext,
+        rng: &mut ChaCha8Rng,
+    ) -> Box<dyn Learner<E>>;
+    /// Hidden widths and activation of the actor.
+    fn actor_hidden(&self) -> (Vec<usize>, Activation);
+    /// The output activation of the actor and how its outputs choose an action.
+    fn actor_form() -> (Activation, ActionRule);
+    /// Relative cost of training one agent-step, in units of PPO's at its defaults (the
+    /// order parallel trainings start in: the longest expected first).
+    fn cost_per_agent_step(&self) -> u64;
+    /// Where training stops relative to its agent-step budget, as a sentence for the
+    /// `pherl train` banner, e.g. `TD3 stops at the environment step that reaches it`.
+    fn stop_rule(&self) -> String;
 }

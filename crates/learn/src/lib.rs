@@ -3,12 +3,13 @@
 //! so the compiler enforces it).
 //!
 //! - [`config`]: the YAML [`LearnConfig`] with the thesis's defaults (Tables 6.6, 6.10,
-//!   6.14) and [`LearnConfig::validate`].
+//!   6.14) and [`LearnConfig::validate`], and the registry of learners (one line each:
+//!   [`Algorithm`], the config's sections and [`new_learner`] follow from it).
 //! - [`ppo`] and [`td3`]: the algorithms, each readable top to bottom, each with its
 //!   config section ([`PpoConfig`], [`Td3Config`]) and its [`Learner`] implementation
 //!   (which saves and loads its own named [`tensors`]).
-//! - [`learner`]: the [`Learner`] trait and the registry from [`Algorithm`] to
-//!   implementation; [`rollout`]: how learners step the envs ([`rollout::EpisodeTracker`]);
+//! - [`learner`]: the [`Learner`] trait and what a learner's config section provides
+//!   ([`LearnerSection`]); [`rollout`]: how learners step the envs ([`rollout::EpisodeTracker`]);
 //!   [`common`]: what learners and config share.
 //! - [`train()`]: vectorised training with evaluation, early stopping (§6.4.1),
 //!   checkpoints and bit-identical resume; [`load_policy`] and [`Policy::act`] for
@@ -35,6 +36,7 @@ pub mod nn;
 mod par;
 pub mod policy;
 pub mod ppo;
+mod registry;
 pub mod rollout;
 pub mod td3;
 pub mod tensors;
@@ -43,10 +45,11 @@ pub mod train;
 
 pub use checkpoint::{FileContents, load_policy, load_policy_file, read_contents};
 pub use config::{
-    Algorithm, LearnConfig, LearnerContext, PheromoneIntegration, PpoConfig, Td3Config, Td3Discrete,
+    Algorithm, LearnConfig, LearnerContext, PheromoneIntegration, PpoConfig, Td3Config,
+    Td3Discrete, new_learner,
 };
 pub use error::{ConfigError, LearnError};
-pub use learner::{Learner, new_learner};
+pub use learner::{Learner, LearnerSection};
 pub use pherl_util::{NoProgress, Progress};
 pub use policy::{ActionRule, Policy};
 pub use train::{

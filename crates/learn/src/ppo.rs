@@ -22,7 +22,7 @@ use crate::buffer::RolloutBuffer;
 use crate::common::{LearnerContext, PheromoneIntegration, hidden, int, positive, real};
 use crate::error::{ConfigError, LearnError};
 use crate::gae::NO_NEXT;
-use crate::learner::Learner;
+use crate::learner::{Learner, LearnerSection};
 use crate::nn::{Activation, Adam, LayerInit, Mlp, MlpScratch, clip_scale};
 use crate::par::Par;
 use crate::policy::{
@@ -761,6 +761,38 @@ fn value_half(
         critic.backward(params, mb, scratch, &d_values[..mb], Some(g), None);
     }
     (loss, clipped)
+}
+
+impl LearnerSection for PpoConfig {
+    fn validate(&self) -> Result<(), ConfigError> {
+        PpoConfig::validate(self)
+    }
+    fn new_learner<E: MultiAgentEnv>(
+        &self,
+        spec: &EnvSpec,
+        ctx: &LearnerContext,
+        rng: &mut ChaCha8Rng,
+    ) -> Box<dyn Learner<E>> {
+        Box::new(Ppo::new(spec, self, ctx, rng))
+    }
+    fn actor_hidden(&self) -> (Vec<usize>, Activation) {
+        (self.hidden.clone(), self.activation)
+    }
+    fn actor_form() -> (Activation, ActionRule) {
+        (Activation::Identity, ActionRule::MaskedLogits)
+    }
+    /// 1: the unit (an SGD pass over each train batch).
+    fn cost_per_agent_step(&self) -> u64 {
+        1
+    }
+    /// An iteration is one whole train batch, as RLlib and SB3 do (issue 13).
+    fn stop_rule(&self) -> String {
+        format!(
+            "PPO stops at the end of the iteration (at least ppo.train_batch_size = {} \
+             agent-steps) that reaches it",
+            self.train_batch_size
+        )
+    }
 }
 
 impl<E: MultiAgentEnv> Learner<E> for Ppo {

@@ -69,7 +69,7 @@
 use crate::buffer::ReplayBuffer;
 use crate::common::{LearnerContext, PheromoneIntegration, hidden, int, positive, real};
 use crate::error::{ConfigError, LearnError};
-use crate::learner::Learner;
+use crate::learner::{Learner, LearnerSection};
 use crate::nn::{Activation, Adam, LayerInit, Mlp, MlpScratch, clip_scale};
 use crate::par::Par;
 use crate::policy::{ActionRule, Policy, argmax_with, effective_mask, pheromone_temperature};
@@ -872,6 +872,36 @@ impl Td3 {
             polyak(&mut self.q1_target, &self.q1_params, tau);
             polyak(&mut self.q2_target, &self.q2_params, tau);
         }
+    }
+}
+
+impl LearnerSection for Td3Config {
+    fn validate(&self) -> Result<(), ConfigError> {
+        Td3Config::validate(self)
+    }
+    fn new_learner<E: MultiAgentEnv>(
+        &self,
+        spec: &EnvSpec,
+        ctx: &LearnerContext,
+        rng: &mut ChaCha8Rng,
+    ) -> Box<dyn Learner<E>> {
+        Box::new(Td3::new(spec, self, ctx, rng))
+    }
+    fn actor_hidden(&self) -> (Vec<usize>, Activation) {
+        (self.hidden.clone(), self.activation)
+    }
+    fn actor_form() -> (Activation, ActionRule) {
+        (Activation::Tanh, ActionRule::VectorArgmax)
+    }
+    /// A gradient step every `train_every` agent-steps: `64 / train_every` (at least 1),
+    /// 4 at the default 16 (the weight the scheduler gave TD3 before it read
+    /// `train_every`).
+    fn cost_per_agent_step(&self) -> u64 {
+        (64 / self.train_every).max(1)
+    }
+    /// Its last iteration collects only what is left of the budget (issue 13).
+    fn stop_rule(&self) -> String {
+        "TD3 stops at the environment step that reaches it".to_string()
     }
 }
 

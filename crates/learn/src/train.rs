@@ -23,8 +23,8 @@
 
 use crate::checkpoint::{self, BEST_POLICY_FILE, CHECKPOINT_FILE, MAX_STEPS, PolicyHeader};
 use crate::config::LearnConfig;
+use crate::config::new_learner;
 use crate::error::LearnError;
-use crate::learner::new_learner;
 use crate::policy::Policy;
 use crate::rollout::EpisodeTracker;
 use crate::tensors::{Scalars, Tensors};
@@ -842,7 +842,7 @@ where
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::common::Algorithm;
+    use crate::config::Algorithm;
     use crate::toy::Corridor;
 
     /// Records every status line, as the command line's progress display receives them.

@@ -59,8 +59,8 @@ impl RunConfig {
         Self::from_text(&crate::config_file::read_config_text(path)?, path)
     }
 
-    /// Parses and validates `text`, read from `path`: the scenario, the learner (both
-    /// algorithm sections, the unused one too, so a typo there is not silently kept) and
+    /// Parses and validates `text`, read from `path`: the scenario, the learner (every
+    /// learner's section, the unused ones too, so a typo there is not silently kept) and
     /// the `eval:` protocol (so `train` never records a `run.yaml` that `eval` refuses).
     pub fn from_text(text: &str, path: &Path) -> Result<Self> {
         if crate::cmd::signals::is_signals_config(text) {
@@ -77,23 +77,16 @@ impl RunConfig {
             learn
                 .validate()
                 .with_context(|| format!("{}: learn", path.display()))?;
-            let unused = match learn.algorithm {
-                Algorithm::Ppo => Algorithm::Td3,
-                Algorithm::Td3 => Algorithm::Ppo,
-            };
-            LearnConfig {
-                algorithm: unused,
-                ..learn.clone()
+            for &unused in Algorithm::ALL.iter().filter(|&&a| a != learn.algorithm) {
+                learn.validate_section(unused).with_context(|| {
+                    format!(
+                        "{}: learn (the {} section, unused with algorithm {})",
+                        path.display(),
+                        unused.name(),
+                        learn.algorithm.name()
+                    )
+                })?;
             }
-            .validate()
-            .with_context(|| {
-                format!(
-                    "{}: learn (the {} section, unused with algorithm {})",
-                    path.display(),
-                    algorithm_name(unused),
-                    algorithm_name(learn.algorithm)
-                )
-            })?;
         }
         if cfg.eval.is_some() {
             cfg.to_protocol()
@@ -132,13 +125,5 @@ impl RunConfig {
         };
         cfg.validate().context("eval")?;
         Ok(cfg)
-    }
-}
-
-/// `ppo` or `td3`, as the config spells it.
-fn algorithm_name(a: Algorithm) -> &'static str {
-    match a {
-        Algorithm::Ppo => "ppo",
-        Algorithm::Td3 => "td3",
     }
 }

@@ -72,19 +72,8 @@ pub fn run(args: TrainArgs<'_>) -> Result<()> {
     } else {
         crate::config_file::write_yaml_atomic(&run_yaml, &resolved)?;
     }
-    // What a step is and where training stops (issue 13): TD3 stops at the env step
-    // (its last iteration collects only what is left), PPO at the end of the train batch
-    // that reaches the budget (an iteration is one whole batch, as RLlib and SB3 do).
-    let granularity = match learn.algorithm {
-        pherl_learn::Algorithm::Ppo => format!(
-            "PPO stops at the end of the iteration (at least ppo.train_batch_size = {} \
-             agent-steps) that reaches it",
-            learn.ppo.train_batch_size
-        ),
-        pherl_learn::Algorithm::Td3 => {
-            "TD3 stops at the environment step that reaches it".to_string()
-        }
-    };
+    // What a step is and where training stops (issue 13): the learner's stop rule.
+    let granularity = learn.stop_rule();
     println!(
         "training {} ({:?}) for {} agent-steps (an agent-step is one action of one agent; {}), \
          seed {}, into {}",
