@@ -12,7 +12,6 @@ mod progress;
 mod run_config;
 
 use clap::{Parser, Subcommand};
-use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 /// Pheromone-Enhanced Reinforcement Learning: a native traffic simulator, the pheromone
@@ -28,128 +27,25 @@ struct Cli {
 enum Command {
     /// Run the pheromone field on its own from a YAML description (thesis §4.2) and print
     /// the field and its distribution metrics as it evolves.
-    Demo {
-        /// The demo description (see configs/field-demo.yaml).
-        #[arg(default_value = "configs/field-demo.yaml")]
-        config: PathBuf,
-    },
+    Demo(cmd::demo::Args),
     /// Train the shared policy of a scenario (PPO on the highway, TD3 at junctions by
     /// default); resumes from the checkpoint in --out if there is one.
-    Train {
-        /// Run config with a `scenario:` and an optional `learn:` section.
-        config: PathBuf,
-        /// Output folder: checkpoints, best policy, metrics.
-        #[arg(long)]
-        out: PathBuf,
-        /// Agent-steps to train (overrides learn.total_steps). An agent-step is one
-        /// action of one agent; training stops at the end of the iteration (one rollout
-        /// of all envs, or one TD3 segment) that reaches this count, so it may overshoot
-        /// by less than one iteration (the output says by how much).
-        #[arg(long)]
-        steps: Option<u64>,
-        /// Seed (overrides learn.seed).
-        #[arg(long)]
-        seed: Option<u64>,
-        /// perl (pheromones in observation and reward) or irl (neither, §6.2.3);
-        /// default: as the config's `scenario.pheromone` says.
-        #[arg(long)]
-        method: Option<String>,
-        /// Resume even though scenario or eval settings differ from the run's run.yaml
-        /// (the change is recorded in config-changes.log).
-        #[arg(long)]
-        force: bool,
-    },
+    Train(cmd::train::Args),
     /// Evaluate one method on one scenario under the protocol (seeds × trials, §6.4).
-    Eval {
-        /// A run config (`scenario:` ...) or a reproduce config (`scenarios:` ...).
-        config: PathBuf,
-        /// builtin | heuristic | irl | perl | neutral; for a `kind: signals` scenario
-        /// fixed_time | max_pressure | random.
-        #[arg(long)]
-        policy: String,
-        /// Folder written by `pherl train` (needed for irl / perl with a run config).
-        #[arg(long)]
-        checkpoint: Option<PathBuf>,
-        /// Scenario name, when a reproduce config holds several.
-        #[arg(long)]
-        scenario: Option<String>,
-        /// One JSON object: `{metric: {mean, std, n, seed_std}}`.
-        #[arg(long)]
-        json: bool,
-        /// Also write SUMO's FCD (fcd-export XML) of one episode: the first seed's first
-        /// trial.
-        #[arg(long)]
-        fcd: Option<PathBuf>,
-        /// The simulator the episodes run in: `native` (pherl's) or `sumo` (SUMO over
-        /// TraCI, one process per run; any policy on the highway, builtin at junctions).
-        /// Default: the config's
-        /// `eval_backend`, else native.
-        #[arg(long)]
-        backend: Option<String>,
-    },
+    Eval(cmd::eval::Args),
     /// Record one evaluation episode step by step for the replay viewer (NDJSON,
     /// `pherl-replay/1`): vehicles, actions, the field, blockages, per-step metrics.
-    Record {
-        /// A run config (`scenario:` ...) or a reproduce config (`scenarios:` ...).
-        config: PathBuf,
-        /// The method, as for `pherl eval` (builtin | heuristic | irl | perl | neutral).
-        #[arg(long)]
-        policy: String,
-        /// Folder written by `pherl train` (needed for irl / perl with a run config).
-        #[arg(long)]
-        checkpoint: Option<PathBuf>,
-        /// Scenario name, when a reproduce config holds several.
-        #[arg(long)]
-        scenario: Option<String>,
-        /// Evaluation seed (the episode seed derives from it and the trial, as in eval).
-        #[arg(long, default_value_t = 0)]
-        seed: u64,
-        /// A trial index of the protocol's grid, or `vehicles=N,depart_speed=V`
-        /// (default: the scenario's own demand).
-        #[arg(long)]
-        trial: Option<String>,
-        /// The recording (NDJSON).
-        #[arg(long)]
-        out: PathBuf,
-        /// Also write the self-contained viewer page (as `pherl replay --html`).
-        #[arg(long)]
-        html: Option<PathBuf>,
-    },
+    Record(cmd::record::Args),
     /// Turn a recording into one self-contained HTML page (the viewer with the data
     /// inlined) that opens from file://; rejects a malformed file naming the line.
-    Replay {
-        /// A recording written by `pherl record`.
-        input: PathBuf,
-        /// The page to write.
-        #[arg(long)]
-        html: PathBuf,
-    },
+    Replay(cmd::replay::Args),
     /// Reproduce the thesis's evaluation (chapter 6): train, evaluate the four methods on
     /// every scenario, write report.md, raw results and plots.
-    Reproduce {
-        /// A reproduce config (see configs/reproduce-quick.yaml).
-        #[arg(default_value = "configs/reproduce-quick.yaml")]
-        config: PathBuf,
-        /// Output folder (default: the config's `output`).
-        #[arg(long)]
-        out: Option<PathBuf>,
-    },
+    Reproduce(cmd::reproduce::Args),
     /// A sweep: many reproduce runs from a base config and axes of overrides (grid or
     /// random), each cell in its own folder, then one table with CIs and plots.
     /// Resumable; with --ray the cells run as Ray tasks (needs `pip install 'pherl[ray]'`).
-    Sweep {
-        /// The sweep file (see configs/sweep-quick.yaml).
-        file: PathBuf,
-        /// Output folder (default: the file's `output`).
-        #[arg(long)]
-        out: Option<PathBuf>,
-        /// Cells run at once, each on one thread (0: one per core).
-        #[arg(long, default_value_t = 0)]
-        jobs: usize,
-        /// Run the cells on the Ray cluster at this address (HOST:PORT of its head).
-        #[arg(long)]
-        ray: Option<String>,
-    },
+    Sweep(cmd::sweep::Args),
     /// The bridge to SUMO: export a scenario, import a SUMO network, compare with SUMO.
     Sumo {
         #[command(subcommand)]
@@ -157,32 +53,7 @@ enum Command {
     },
     /// Plain simulation (built-in driver) of a network description (`pherl sumo import`),
     /// a SUMO .net.xml or a SUMO .sumocfg, with SUMO's tripinfo and FCD outputs.
-    Sim {
-        /// Network description YAML, SUMO network (.net.xml) or SUMO configuration
-        /// (.sumocfg: its network, route and additional files, begin/end/step-length).
-        network: PathBuf,
-        /// SUMO routes (.rou.xml) to run on it, added to the input's own demand.
-        #[arg(long)]
-        routes: Option<PathBuf>,
-        /// Write per-vehicle trips in SUMO's tripinfo layout.
-        #[arg(long)]
-        tripinfo: Option<PathBuf>,
-        /// Write SUMO's fcd-export XML.
-        #[arg(long)]
-        fcd: Option<PathBuf>,
-        /// Simulator seed.
-        #[arg(long, default_value_t = 0)]
-        seed: u64,
-        /// Krauss dawdling of every vehicle type (default: each type's own).
-        #[arg(long)]
-        sigma: Option<f64>,
-        /// End of the simulation (s) [default: the sumocfg's end, else 3600].
-        #[arg(long)]
-        end: Option<f64>,
-        /// Step length (s) [default: the sumocfg's step-length, else 1].
-        #[arg(long)]
-        step_length: Option<f64>,
-    },
+    Sim(cmd::sim::Args),
     /// Measure throughput of the hot paths.
     Bench {
         #[command(subcommand)]
@@ -190,99 +61,45 @@ enum Command {
     },
 }
 
+impl Command {
+    /// `(what it is, path)` of the files the command reads and of those it writes, for
+    /// the commands whose output could be one of their inputs.
+    fn files(&self) -> (paths::Files<'_>, paths::Files<'_>) {
+        match self {
+            Command::Eval(a) => a.files(),
+            Command::Record(a) => a.files(),
+            Command::Replay(a) => a.files(),
+            Command::Sim(a) => a.files(),
+            Command::Sumo { what } => what.files(),
+            Command::Demo(_)
+            | Command::Train(_)
+            | Command::Reproduce(_)
+            | Command::Sweep(_)
+            | Command::Bench { .. } => (vec![], vec![]),
+        }
+    }
+}
+
 fn main() -> ExitCode {
     quiet_on_broken_pipe();
     let cli = Cli::parse();
-    if let Err(e) = refuse_overwriting_inputs(&cli.command) {
+    // Refuses a command whose output file is one of its input files or another of its
+    // outputs (`paths::refuse_overwriting`).
+    let (inputs, outputs) = cli.command.files();
+    if let Err(e) = paths::refuse_overwriting(&inputs, &outputs) {
         eprintln!("error: {}", error_text(&e));
         return ExitCode::FAILURE;
     }
     let result = match cli.command {
-        Command::Demo { config } => cmd::demo::run(&config),
-        Command::Train {
-            config,
-            out,
-            steps,
-            seed,
-            method,
-            force,
-        } => cmd::train::run(cmd::train::TrainArgs {
-            config: &config,
-            out: &out,
-            steps,
-            seed,
-            method: method.as_deref(),
-            force,
-        }),
-        Command::Eval {
-            config,
-            policy,
-            checkpoint,
-            scenario,
-            json,
-            fcd,
-            backend,
-        } => cmd::eval::run(cmd::eval::EvalArgs {
-            config: &config,
-            policy: &policy,
-            checkpoint: checkpoint.as_deref(),
-            scenario: scenario.as_deref(),
-            json,
-            fcd: fcd.as_deref(),
-            backend: backend.as_deref(),
-        }),
+        Command::Demo(a) => cmd::demo::run(&a),
+        Command::Train(a) => cmd::train::run(&a),
+        Command::Eval(a) => cmd::eval::run(&a),
+        Command::Record(a) => cmd::record::run(&a),
+        Command::Replay(a) => cmd::replay::run(&a),
+        Command::Reproduce(a) => cmd::reproduce::run(&a),
+        Command::Sweep(a) => cmd::sweep::run(a),
         Command::Sumo { what } => cmd::sumo::run(what),
-        Command::Sim {
-            network,
-            routes,
-            tripinfo,
-            fcd,
-            seed,
-            sigma,
-            end,
-            step_length,
-        } => cmd::sim::run(cmd::sim::SimArgs {
-            network,
-            routes,
-            tripinfo,
-            fcd,
-            seed,
-            sigma,
-            end,
-            step_length,
-        }),
-        Command::Record {
-            config,
-            policy,
-            checkpoint,
-            scenario,
-            seed,
-            trial,
-            out,
-            html,
-        } => cmd::record::run(cmd::record::RecordArgs {
-            config: &config,
-            policy: &policy,
-            checkpoint: checkpoint.as_deref(),
-            scenario: scenario.as_deref(),
-            seed,
-            trial: trial.as_deref(),
-            out: &out,
-            html: html.as_deref(),
-        }),
-        Command::Replay { input, html } => cmd::replay::run(&input, &html),
-        Command::Reproduce { config, out } => cmd::reproduce::run(&config, out.as_deref()),
-        Command::Sweep {
-            file,
-            out,
-            jobs,
-            ray,
-        } => cmd::sweep::run(cmd::sweep::SweepArgs {
-            file,
-            out,
-            jobs,
-            ray,
-        }),
+        Command::Sim(a) => cmd::sim::run(a),
         Command::Bench { what } => cmd::bench::run(what),
     };
     match result {
@@ -293,60 +110,6 @@ fn main() -> ExitCode {
             ExitCode::FAILURE
         }
     }
-}
-
-/// Refuses a command whose output file is one of its input files or another of its
-/// outputs ([`paths::refuse_overwriting`]).
-fn refuse_overwriting_inputs(command: &Command) -> anyhow::Result<()> {
-    use cmd::sumo::SumoWhat;
-    fn opt<'a>(flag: &'a str, p: &'a Option<PathBuf>) -> Option<(&'a str, &'a Path)> {
-        p.as_deref().map(|p| (flag, p))
-    }
-    /// `(flag or what it is, path)` of each file.
-    type Files<'a> = Vec<(&'a str, &'a Path)>;
-    let (inputs, outputs): (Files, Files) = match command {
-        Command::Eval { config, fcd, .. } => (
-            vec![("the config", config.as_path())],
-            opt("--fcd", fcd).into_iter().collect(),
-        ),
-        Command::Record {
-            config, out, html, ..
-        } => (
-            vec![("the config", config.as_path())],
-            std::iter::once(("--out", out.as_path()))
-                .chain(opt("--html", html))
-                .collect(),
-        ),
-        Command::Replay { input, html } => (
-            vec![("the recording", input.as_path())],
-            vec![("--html", html.as_path())],
-        ),
-        Command::Sim {
-            network,
-            routes,
-            tripinfo,
-            fcd,
-            ..
-        } => (
-            std::iter::once(("the network", network.as_path()))
-                .chain(opt("--routes", routes))
-                .collect(),
-            opt("--tripinfo", tripinfo)
-                .into_iter()
-                .chain(opt("--fcd", fcd))
-                .collect(),
-        ),
-        Command::Sumo {
-            what: SumoWhat::Import { net, routes, out },
-        } => (
-            std::iter::once(("the network", net.as_path()))
-                .chain(opt("--routes", routes))
-                .collect(),
-            vec![("--out", out.as_path())],
-        ),
-        _ => return Ok(()),
-    };
-    paths::refuse_overwriting(&inputs, &outputs)
 }
 
 /// The error and its causes on one line, `a: b: c`, skipping a cause whose text the

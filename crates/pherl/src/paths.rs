@@ -5,6 +5,15 @@
 use anyhow::{Result, bail};
 use std::path::{Path, PathBuf};
 
+/// `(flag or what it is, path)` of each file a command reads, or of each it writes (each
+/// command's `Args::files`).
+pub type Files<'a> = Vec<(&'a str, &'a Path)>;
+
+/// `(flag, path)` of an optional file flag that was given.
+pub fn opt<'a>(flag: &'a str, p: &'a Option<PathBuf>) -> Option<(&'a str, &'a Path)> {
+    p.as_deref().map(|p| (flag, p))
+}
+
 /// The file `p` names, as an absolute path with links resolved: itself where it exists,
 /// else its folder's resolved path joined with its name; `None` where even the folder
 /// cannot be resolved (the command's own error reports that path).

@@ -13,7 +13,7 @@ use pherl_pheromone::{
     ZonesSpec, field_entropy, field_gini,
 };
 use serde::Deserialize;
-use std::path::Path;
+use std::path::PathBuf;
 
 /// The demo description.
 #[derive(Debug, Deserialize)]
@@ -60,7 +60,16 @@ const MAX_AGENTS_TOTAL: u64 = 1_000_000;
 /// The most feature values reported in one step (agents × features).
 const MAX_REPORTED_VALUES: u64 = 10_000_000;
 
-pub fn run(path: &Path) -> Result<()> {
+/// The arguments of `pherl demo`.
+#[derive(clap::Args)]
+pub struct Args {
+    /// The demo description (see configs/field-demo.yaml).
+    #[arg(default_value = "configs/field-demo.yaml")]
+    pub config: PathBuf,
+}
+
+pub fn run(args: &Args) -> Result<()> {
+    let path = args.config.as_path();
     let cfg: DemoConfig = read_yaml(path)?;
     if cfg.steps == 0 || cfg.steps > 100_000 {
         bail!(

@@ -12,29 +12,58 @@
 //! states. SUMO must be installed (`pip install eclipse-sumo==1.28.0`); every policy on
 //! the highway, `builtin` at the junction scenarios for now.
 
+use crate::paths::{Files, opt};
 use crate::progress::TermProgress;
 use crate::run_config::RunConfig;
 use anyhow::{Result, bail};
 use pherl_experiments::{EvalBackend, PolicyKind, ReproduceConfig, eval};
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
-/// Arguments of `pherl eval`.
-pub struct EvalArgs<'a> {
-    pub config: &'a Path,
-    pub policy: &'a str,
-    pub checkpoint: Option<&'a Path>,
-    pub scenario: Option<&'a str>,
+/// The arguments of `pherl eval`.
+#[derive(clap::Args)]
+pub struct Args {
+    /// A run config (`scenario:` ...) or a reproduce config (`scenarios:` ...).
+    pub config: PathBuf,
+    /// builtin | heuristic | irl | perl | neutral; for a `kind: signals` scenario
+    /// fixed_time | max_pressure | random.
+    #[arg(long)]
+    pub policy: String,
+    /// Folder written by `pherl train` (needed for irl / perl with a run config).
+    #[arg(long)]
+    pub checkpoint: Option<PathBuf>,
+    /// Scenario name, when a reproduce config holds several.
+    #[arg(long)]
+    pub scenario: Option<String>,
+    /// One JSON object: `{metric: {mean, std, n, seed_std}}`.
+    #[arg(long)]
     pub json: bool,
-    pub fcd: Option<&'a Path>,
-    pub backend: Option<&'a str>,
+    /// Also write SUMO's FCD (fcd-export XML) of one episode: the first seed's first
+    /// trial.
+    #[arg(long)]
+    pub fcd: Option<PathBuf>,
+    /// The simulator the episodes run in: `native` (pherl's) or `sumo` (SUMO over
+    /// TraCI, one process per run; any policy on the highway, builtin at junctions).
+    /// Default: the config's `eval_backend`, else native.
+    #[arg(long)]
+    pub backend: Option<String>,
 }
 
-pub fn run(args: EvalArgs<'_>) -> Result<()> {
-    let text = crate::config_file::read_config_text(args.config)?;
-    if crate::cmd::signals::is_signals_config(&text) {
-        return crate::cmd::signals::eval(&text, &args);
+impl Args {
+    /// `(what it is, path)` of the files it reads and of those it writes.
+    pub fn files(&self) -> (Files<'_>, Files<'_>) {
+        (
+            vec![("the config", self.config.as_path())],
+            opt("--fcd", &self.fcd).into_iter().collect(),
+        )
     }
-    let Some(policy) = PolicyKind::from_name(args.policy) else {
+}
+
+pub fn run(args: &Args) -> Result<()> {
+    let text = crate::config_file::read_config_text(&args.config)?;
+    if crate::cmd::signals::is_signals_config(&text) {
+        return crate::cmd::signals::eval(&text, args);
+    }
+    let Some(policy) = PolicyKind::from_name(&args.policy) else {
         bail!(
             "--policy must be one of builtin, heuristic, irl, perl, neutral (signals scenarios: fixed_time, max_pressure, random); got `{}`",
             args.policy
@@ -42,12 +71,12 @@ pub fn run(args: EvalArgs<'_>) -> Result<()> {
     };
     let mut protocol = protocol_of(
         &text,
-        args.config,
+        &args.config,
         policy,
-        args.checkpoint,
+        args.checkpoint.as_deref(),
         RunConfig::to_protocol,
     )?;
-    if let Some(b) = args.backend {
+    if let Some(b) = args.backend.as_deref() {
         let Some(b) = EvalBackend::from_name(b) else {
             bail!("--backend must be native or sumo; got `{b}`");
         };
@@ -56,9 +85,14 @@ pub fn run(args: EvalArgs<'_>) -> Result<()> {
     if !protocol.eval_backend.is_native() && args.fcd.is_some() {
         bail!("--fcd writes the FCD of pherl's own simulator: leave it out with --backend sumo");
     }
-    if let Some(path) = args.fcd {
-        let (seed, steps) =
-            crate::cmd::sim::eval_fcd(&protocol, args.scenario, policy, args.checkpoint, path)?;
+    if let Some(path) = args.fcd.as_deref() {
+        let (seed, steps) = crate::cmd::sim::eval_fcd(
+            &protocol,
+            args.scenario.as_deref(),
+            policy,
+            args.checkpoint.as_deref(),
+            path,
+        )?;
         eprintln!(
             "wrote {}: FCD of the first seed's first trial (episode seed {seed}, {steps} steps)",
             path.display()
@@ -66,9 +100,9 @@ pub fn run(args: EvalArgs<'_>) -> Result<()> {
     }
     let summary = eval(
         &protocol,
-        args.scenario,
+        args.scenario.as_deref(),
         policy,
-        args.checkpoint,
+        args.checkpoint.as_deref(),
         &TermProgress::new(!args.json),
     )?;
     if args.json {

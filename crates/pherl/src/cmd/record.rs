@@ -9,22 +9,52 @@
 //! runs its own demand.
 
 use crate::cmd::eval::read_protocol;
+use crate::paths::{Files, opt};
 use crate::run_config::{EvalSection, RunConfig};
 use anyhow::{Context, Result, bail};
 use pherl_experiments::replay::{RecordRequest, TrialChoice, inline_html, record};
 use pherl_experiments::{PolicyKind, ReproduceConfig, Trial};
-use std::path::Path;
+use std::path::PathBuf;
 
-/// Arguments of `pherl record`.
-pub struct RecordArgs<'a> {
-    pub config: &'a Path,
-    pub policy: &'a str,
-    pub checkpoint: Option<&'a Path>,
-    pub scenario: Option<&'a str>,
+/// The arguments of `pherl record`.
+#[derive(clap::Args)]
+pub struct Args {
+    /// A run config (`scenario:` ...) or a reproduce config (`scenarios:` ...).
+    pub config: PathBuf,
+    /// The method, as for `pherl eval` (builtin | heuristic | irl | perl | neutral).
+    #[arg(long)]
+    pub policy: String,
+    /// Folder written by `pherl train` (needed for irl / perl with a run config).
+    #[arg(long)]
+    pub checkpoint: Option<PathBuf>,
+    /// Scenario name, when a reproduce config holds several.
+    #[arg(long)]
+    pub scenario: Option<String>,
+    /// Evaluation seed (the episode seed derives from it and the trial, as in eval).
+    #[arg(long, default_value_t = 0)]
     pub seed: u64,
-    pub trial: Option<&'a str>,
-    pub out: &'a Path,
-    pub html: Option<&'a Path>,
+    /// A trial index of the protocol's grid, or `vehicles=N,depart_speed=V`
+    /// (default: the scenario's own demand).
+    #[arg(long)]
+    pub trial: Option<String>,
+    /// The recording (NDJSON).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Also write the self-contained viewer page (as `pherl replay --html`).
+    #[arg(long)]
+    pub html: Option<PathBuf>,
+}
+
+impl Args {
+    /// `(what it is, path)` of the files it reads and of those it writes.
+    pub fn files(&self) -> (Files<'_>, Files<'_>) {
+        (
+            vec![("the config", self.config.as_path())],
+            std::iter::once(("--out", self.out.as_path()))
+                .chain(opt("--html", &self.html))
+                .collect(),
+        )
+    }
 }
 
 /// Parses `--policy` against every method `pherl eval` accepts.
@@ -119,13 +149,18 @@ fn run_protocol(run: &RunConfig) -> Result<ReproduceConfig> {
     }
 }
 
-pub fn run(args: RecordArgs<'_>) -> Result<()> {
-    let policy = parse_policy(args.policy)?;
-    let trial = match args.trial {
+pub fn run(args: &Args) -> Result<()> {
+    let policy = parse_policy(&args.policy)?;
+    let trial = match args.trial.as_deref() {
         Some(t) => parse_trial(t)?,
         None => TrialChoice::AsConfigured,
     };
-    let protocol = read_protocol(args.config, policy, args.checkpoint, run_protocol)?;
+    let protocol = read_protocol(
+        &args.config,
+        policy,
+        args.checkpoint.as_deref(),
+        run_protocol,
+    )?;
     if !protocol.eval_backend.is_native() {
         bail!(
             "pherl record runs pherl's own simulator; the config's `eval_backend: sumo` is for \
@@ -134,19 +169,20 @@ pub fn run(args: RecordArgs<'_>) -> Result<()> {
     }
     // Both outputs must be writable files before the episode runs (a bad --html failed
     // only after the recording was written).
-    for (flag, path) in std::iter::once(("--out", args.out)).chain(args.html.map(|h| ("--html", h)))
+    for (flag, path) in std::iter::once(("--out", args.out.as_path()))
+        .chain(args.html.as_deref().map(|h| ("--html", h)))
     {
         crate::paths::check_output_file(flag, path)?;
     }
     let req = RecordRequest {
-        scenario: args.scenario,
+        scenario: args.scenario.as_deref(),
         method: policy,
-        checkpoint: args.checkpoint,
+        checkpoint: args.checkpoint.as_deref(),
         seed: args.seed,
         trial,
         reuse: false,
     };
-    let s = record(&protocol, &req, args.out)?;
+    let s = record(&protocol, &req, &args.out)?;
     println!(
         "recorded {} frames ({} steps{}) of {} under {}, seed {}: {} ({:.2} MB) in {:.3} s",
         s.frames,
@@ -156,15 +192,15 @@ pub fn run(args: RecordArgs<'_>) -> Result<()> {
         } else {
             ", step limit"
         },
-        protocol.plan(args.scenario)?.name,
+        protocol.plan(args.scenario.as_deref())?.name,
         policy.name(),
         args.seed,
         s.path.display(),
         s.bytes as f64 / 1e6,
         s.record_s
     );
-    if let Some(html) = args.html {
-        let text = std::fs::read_to_string(args.out)
+    if let Some(html) = args.html.as_deref() {
+        let text = std::fs::read_to_string(&args.out)
             .with_context(|| format!("cannot read {}", args.out.display()))?;
         pherl_experiments::output::atomic_write(html, inline_html(&text).as_bytes())?;
         println!("viewer: {}", html.display());

@@ -2,11 +2,33 @@
 //! inlined, one self-contained page that opens from `file://`. A malformed or truncated
 //! recording is refused, naming its first bad line.
 
+use crate::paths::Files;
 use anyhow::{Result, bail};
 use pherl_experiments::replay::{inline_html, validate};
-use std::path::Path;
+use std::path::PathBuf;
 
-pub fn run(input: &Path, html: &Path) -> Result<()> {
+/// The arguments of `pherl replay`.
+#[derive(clap::Args)]
+pub struct Args {
+    /// A recording written by `pherl record`.
+    pub input: PathBuf,
+    /// The page to write.
+    #[arg(long)]
+    pub html: PathBuf,
+}
+
+impl Args {
+    /// `(what it is, path)` of the files it reads and of those it writes.
+    pub fn files(&self) -> (Files<'_>, Files<'_>) {
+        (
+            vec![("the recording", self.input.as_path())],
+            vec![("--html", self.html.as_path())],
+        )
+    }
+}
+
+pub fn run(args: &Args) -> Result<()> {
+    let (input, html) = (&args.input, &args.html);
     let text = crate::config_file::read_data_text(input, "recording")?;
     let info = match validate(&text) {
         Ok(info) => info,

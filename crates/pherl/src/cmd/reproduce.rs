@@ -7,7 +7,7 @@
 use crate::progress::TermProgress;
 use anyhow::Result;
 use pherl_experiments::{ExperimentError, ReproduceConfig, reproduce};
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 /// Parses and validates a reproduce config's `text`, read from `path`; every error names
 /// the file (the parser's already do).
@@ -19,9 +19,21 @@ pub fn parse(text: &str, path: &Path) -> Result<ReproduceConfig> {
     })
 }
 
-pub fn run(config: &Path, out: Option<&Path>) -> Result<()> {
+/// The arguments of `pherl reproduce`.
+#[derive(clap::Args)]
+pub struct Args {
+    /// A reproduce config (see configs/reproduce-quick.yaml).
+    #[arg(default_value = "configs/reproduce-quick.yaml")]
+    pub config: PathBuf,
+    /// Output folder (default: the config's `output`).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+}
+
+pub fn run(args: &Args) -> Result<()> {
+    let config = &args.config;
     let cfg = parse(&crate::config_file::read_config_text(config)?, config)?;
-    let out = out.map_or_else(|| cfg.output.clone(), Path::to_path_buf);
+    let out = args.out.clone().unwrap_or_else(|| cfg.output.clone());
     let _lock = crate::out_lock::lock_out_dir(&out, "reproduce")?;
     // Bars on a terminal (one per concurrent training); in logs, plain lines (each
     // concurrent training's prefixed `[scenario/method]`), throttled.

@@ -100,7 +100,7 @@ fn beside(config: &Path, p: &str) -> PathBuf {
 
 /// The env of `cfg` (from the config file `config`), its demand drawn with `seed`.
 pub fn build_env(cfg: &SignalsConfig, config: &Path, seed: u64) -> Result<SignalsEnv> {
-    let args = crate::cmd::sim::SimArgs {
+    let args = crate::cmd::sim::Args {
         network: beside(config, &cfg.net),
         routes: cfg.routes.as_deref().map(|r| beside(config, r)),
         tripinfo: None,
@@ -129,8 +129,8 @@ fn policy_of(name: &str) -> Result<SignalsPolicy> {
 }
 
 /// `pherl eval` of a signals run config.
-pub fn eval(text: &str, args: &crate::cmd::eval::EvalArgs<'_>) -> Result<()> {
-    let policy = policy_of(args.policy)?;
+pub fn eval(text: &str, args: &crate::cmd::eval::Args) -> Result<()> {
+    let policy = policy_of(&args.policy)?;
     for (flag, given) in [
         ("--checkpoint", args.checkpoint.is_some()),
         ("--scenario", args.scenario.is_some()),
@@ -141,11 +141,11 @@ pub fn eval(text: &str, args: &crate::cmd::eval::EvalArgs<'_>) -> Result<()> {
             bail!("{flag} is not available for a signals scenario (yet)");
         }
     }
-    let run = SignalsRunConfig::from_text(text, args.config)?;
+    let run = SignalsRunConfig::from_text(text, &args.config)?;
     let mut episodes = Vec::new();
     let mut last = None;
     for seed in run.seeds() {
-        let mut env = build_env(&run.scenario, args.config, seed)?;
+        let mut env = build_env(&run.scenario, &args.config, seed)?;
         let ep = run_episode(&mut env, policy, seed);
         if !args.json {
             eprintln!(

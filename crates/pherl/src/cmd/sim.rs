@@ -9,6 +9,7 @@
 //!
 //! Also the FCD of one `pherl eval` episode ([`eval_fcd`]).
 
+use crate::paths::{Files, opt};
 use anyhow::{Context, Result, bail};
 use pherl_env::{MultiAgentEnv, StepOut, make_env};
 use pherl_experiments::policies::{
@@ -23,18 +24,49 @@ use pherl_traffic::{JunctionControl, LaneChangeModel, SimConfig};
 use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 
-/// Arguments of `pherl sim`.
-pub struct SimArgs {
+/// The arguments of `pherl sim` (also built by `pherl sumo compare` and the signals
+/// scenario's loader).
+#[derive(clap::Args)]
+pub struct Args {
+    /// Network description YAML, SUMO network (.net.xml) or SUMO configuration
+    /// (.sumocfg: its network, route and additional files, begin/end/step-length).
     pub network: PathBuf,
+    /// SUMO routes (.rou.xml) to run on it, added to the input's own demand.
+    #[arg(long)]
     pub routes: Option<PathBuf>,
+    /// Write per-vehicle trips in SUMO's tripinfo layout.
+    #[arg(long)]
     pub tripinfo: Option<PathBuf>,
+    /// Write SUMO's fcd-export XML.
+    #[arg(long)]
     pub fcd: Option<PathBuf>,
+    /// Simulator seed.
+    #[arg(long, default_value_t = 0)]
     pub seed: u64,
+    /// Krauss dawdling of every vehicle type (default: each type's own).
+    #[arg(long)]
     pub sigma: Option<f64>,
-    /// End (s); default: the sumocfg's, else 3600.
+    /// End of the simulation (s) [default: the sumocfg's end, else 3600].
+    #[arg(long)]
     pub end: Option<f64>,
-    /// Step length (s); default: the sumocfg's, else 1.
+    /// Step length (s) [default: the sumocfg's step-length, else 1].
+    #[arg(long)]
     pub step_length: Option<f64>,
+}
+
+impl Args {
+    /// `(what it is, path)` of the files it reads and of those it writes.
+    pub fn files(&self) -> (Files<'_>, Files<'_>) {
+        (
+            std::iter::once(("the network", self.network.as_path()))
+                .chain(opt("--routes", &self.routes))
+                .collect(),
+            opt("--tripinfo", &self.tripinfo)
+                .into_iter()
+                .chain(opt("--fcd", &self.fcd))
+                .collect(),
+        )
+    }
 }
 
 /// What `pherl sim` runs: the description with its demand, and the time frame.
@@ -62,7 +94,7 @@ fn is_net_xml(p: &Path) -> bool {
 }
 
 /// Reads a YAML description, a `.net.xml` or a `.sumocfg` and its demand (`routes`:
-/// one more routes file), as [`SimArgs`] say; `seed` draws the random flows.
+/// one more routes file), as [`Args`] say; `seed` draws the random flows.
 pub fn load(
     input: &Path,
     routes: Option<&Path>,
@@ -133,7 +165,7 @@ fn create(p: &Path) -> Result<BufWriter<std::fs::File>> {
 
 /// The episode `pherl sim` runs for `a` (its outputs aside), the vehicles' names, and
 /// the warnings of the import.
-pub fn episode(a: &SimArgs) -> Result<(Episode, Vec<String>, Vec<String>)> {
+pub fn episode(a: &Args) -> Result<(Episode, Vec<String>, Vec<String>)> {
     let name = a.network.display().to_string();
     let l = load(
         &a.network,
@@ -203,7 +235,7 @@ pub fn episode(a: &SimArgs) -> Result<(Episode, Vec<String>, Vec<String>)> {
     Ok((ep, built.vehicle_names, l.warnings))
 }
 
-pub fn run(a: SimArgs) -> Result<()> {
+pub fn run(a: Args) -> Result<()> {
     let (ep, names, warnings) = episode(&a)?;
     for w in &warnings {
         eprintln!("warning: {w}");

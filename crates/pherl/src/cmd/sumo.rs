@@ -17,6 +17,7 @@ use pherl_env::ScenarioConfig;
 use pherl_sumo::{Episode, compare, export, import};
 use std::path::{Path, PathBuf};
 
+use crate::paths::{Files, opt};
 use crate::run_config::RunConfig;
 
 /// What to do.
@@ -79,6 +80,22 @@ pub enum SumoWhat {
         #[arg(long)]
         json: bool,
     },
+}
+
+impl SumoWhat {
+    /// `(what it is, path)` of the files it reads and of those it writes, where an
+    /// output could be an input (`import`).
+    pub fn files(&self) -> (Files<'_>, Files<'_>) {
+        match self {
+            SumoWhat::Import { net, routes, out } => (
+                std::iter::once(("the network", net.as_path()))
+                    .chain(opt("--routes", routes))
+                    .collect(),
+                vec![("--out", out.as_path())],
+            ),
+            SumoWhat::Export { .. } | SumoWhat::Compare { .. } => (vec![], vec![]),
+        }
+    }
 }
 
 pub fn run(what: SumoWhat) -> Result<()> {
@@ -187,7 +204,7 @@ pub fn run(what: SumoWhat) -> Result<()> {
                 let mut pherl = |seed: u64,
                                  keep: Option<&Path>|
                  -> pherl_sumo::Result<compare::SideRun> {
-                    let args = crate::cmd::sim::SimArgs {
+                    let args = crate::cmd::sim::Args {
                         network: config.clone(),
                         routes: None,
                         tripinfo: None,

@@ -10,15 +10,19 @@ use pherl_experiments::sweep::{Sweep, run_local};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-/// The sweep command's arguments.
-pub struct SweepArgs {
-    /// The sweep file.
+/// The arguments of `pherl sweep`.
+#[derive(clap::Args)]
+pub struct Args {
+    /// The sweep file (see configs/sweep-quick.yaml).
     pub file: PathBuf,
     /// Output folder (default: the file's `output`).
+    #[arg(long)]
     pub out: Option<PathBuf>,
-    /// Cells at once (0: one per core).
+    /// Cells run at once, each on one thread (0: one per core).
+    #[arg(long, default_value_t = 0)]
     pub jobs: usize,
-    /// A Ray cluster's address (`HOST:PORT`), to run the cells there.
+    /// Run the cells on the Ray cluster at this address (HOST:PORT of its head).
+    #[arg(long)]
     pub ray: Option<String>,
 }
 
@@ -35,7 +39,7 @@ pub fn parse(path: &Path) -> Result<Sweep> {
     })?)
 }
 
-pub fn run(args: SweepArgs) -> Result<()> {
+pub fn run(args: Args) -> Result<()> {
     let sweep = parse(&args.file)?;
     let Some(out) = args.out.clone().or_else(|| sweep.output.clone()) else {
         bail!(

@@ -18,22 +18,38 @@ use anyhow::{Context, Result, bail};
 use pherl_env::make_env;
 use pherl_experiments::PolicyKind;
 use pherl_learn::{TrainOptions, train};
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
-/// Overrides from the command line.
-pub struct TrainArgs<'a> {
-    pub config: &'a Path,
-    pub out: &'a Path,
+/// The arguments of `pherl train`: the config and the overrides of its `learn:`.
+#[derive(clap::Args)]
+pub struct Args {
+    /// Run config with a `scenario:` and an optional `learn:` section.
+    pub config: PathBuf,
+    /// Output folder: checkpoints, best policy, metrics.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Agent-steps to train (overrides learn.total_steps). An agent-step is one
+    /// action of one agent; training stops at the end of the iteration (one rollout
+    /// of all envs, or one TD3 segment) that reaches this count, so it may overshoot
+    /// by less than one iteration (the output says by how much).
+    #[arg(long)]
     pub steps: Option<u64>,
+    /// Seed (overrides learn.seed).
+    #[arg(long)]
     pub seed: Option<u64>,
-    pub method: Option<&'a str>,
-    /// Resume even though scenario or eval settings differ from `run.yaml`.
+    /// perl (pheromones in observation and reward) or irl (neither, §6.2.3);
+    /// default: as the config's `scenario.pheromone` says.
+    #[arg(long)]
+    pub method: Option<String>,
+    /// Resume even though scenario or eval settings differ from the run's run.yaml
+    /// (the change is recorded in config-changes.log).
+    #[arg(long)]
     pub force: bool,
 }
 
-pub fn run(args: TrainArgs<'_>) -> Result<()> {
-    let mut run = RunConfig::read(args.config)?;
-    if let Some(name) = args.method {
+pub fn run(args: &Args) -> Result<()> {
+    let mut run = RunConfig::read(&args.config)?;
+    if let Some(name) = args.method.as_deref() {
         // PERL / IRL as the evaluation protocol defines them (§6.2.3): pheromones in the
         // observation and the reward, or neither.
         let method = match PolicyKind::from_name(name) {
@@ -57,7 +73,7 @@ pub fn run(args: TrainArgs<'_>) -> Result<()> {
         .context("learn (after command-line overrides)")?;
     let proto = make_env(&run.scenario).context("building the scenario")?;
     let scenario_id = run.scenario.scenario_id();
-    let _lock = crate::out_lock::lock_out_dir(args.out, "train")?;
+    let _lock = crate::out_lock::lock_out_dir(&args.out, "train")?;
     let resolved = RunConfig {
         scenario: run.scenario.clone(),
         learn: Some(learn.clone()),
@@ -68,7 +84,7 @@ pub fn run(args: TrainArgs<'_>) -> Result<()> {
     let run_yaml = args.out.join("run.yaml");
     let ckpt = args.out.join("checkpoint.safetensors");
     if ckpt.exists() {
-        check_resume(&args, &resolved, &run_yaml, &ckpt)?;
+        check_resume(args, &resolved, &run_yaml, &ckpt)?;
     } else {
         crate::config_file::write_yaml_atomic(&run_yaml, &resolved)?;
     }
@@ -87,7 +103,7 @@ pub fn run(args: TrainArgs<'_>) -> Result<()> {
     let summary = train(
         |_| proto.clone(),
         &learn,
-        args.out,
+        &args.out,
         &scenario_id,
         TrainOptions {
             progress: &TermProgress::new(true),
@@ -139,12 +155,7 @@ const RESUMABLE_CHANGES: [&str; 2] = ["learn.total_steps", "learn.threads"];
 
 /// Verifies the run folder's files and compares `resolved` with the recorded `run.yaml`
 /// (see the module doc); with `--force`, records an accepted change.
-fn check_resume(
-    args: &TrainArgs<'_>,
-    resolved: &RunConfig,
-    run_yaml: &Path,
-    ckpt: &Path,
-) -> Result<()> {
+fn check_resume(args: &Args, resolved: &RunConfig, run_yaml: &Path, ckpt: &Path) -> Result<()> {
     let state = pherl_learn::read_contents(ckpt)
         .with_context(|| format!("cannot resume from {}", ckpt.display()))?;
     let best = args.out.join("best.safetensors");
