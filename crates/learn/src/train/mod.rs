@@ -30,8 +30,9 @@ pub(crate) use run_state::{RngState, RunState};
 
 use crate::checkpoint::{self, BEST_POLICY_FILE, CHECKPOINT_FILE, PolicyHeader};
 use crate::config::LearnConfig;
+use crate::config::new_learner;
 use crate::error::LearnError;
-use crate::learner::{Learner, new_learner};
+use crate::learner::Learner;
 use crate::rollout::EpisodeTracker;
 use crate::tensors::{Scalars, Tensors};
 use evaluation::{evaluate, segment_seed};
@@ -571,7 +572,7 @@ fn check_losses(m: &[(&str, f64)], step: u64) -> Result<(), LearnError> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::common::Algorithm;
+    use crate::config::Algorithm;
     use crate::toy::Corridor;
 
     /// Records every status line, as the command line's progress display receives them.
