@@ -7,8 +7,8 @@
 use serde::{Deserialize, Serialize};
 
 use crate::error::TrafficError;
+use crate::ids::VehicleId;
 use crate::network::{EdgeId, Network};
-use crate::sim::VehicleId;
 
 /// A vehicle type (SUMO's defaults for a passenger car except where the thesis fixes them).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]

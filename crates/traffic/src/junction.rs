@@ -29,10 +29,11 @@
 //! junction only once it has cleared the previous one.
 
 use crate::error::JunctionRefused;
+use crate::ids::{JunctionCommand, VehicleId};
 use crate::krauss;
 use crate::network::{ConnectionId, EdgeId, JunctionId};
-use crate::sim::{FOE_RANGE, JunctionApproach, Simulation, VehicleId};
-use crate::vehicles::{DEAD, EXIT, JunctionCommand, VehicleStatus};
+use crate::sim::{FOE_RANGE, JunctionApproach, Simulation};
+use crate::vehicles::{DEAD, EXIT, VehicleStatus};
 
 /// Which approaching vehicles [`Simulation::nearest_foe`] counts.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

@@ -87,21 +87,10 @@
 //! against slower vehicle types, overtaking a blocker that has been standing for long.
 
 use crate::error::LaneChangeRefused;
+use crate::ids::{LaneChange, VehicleId};
 use crate::krauss;
-use crate::sim::{Simulation, VehicleId};
+use crate::sim::Simulation;
 use crate::vehicles::{LaneChangeModel, NONE, VehicleStatus};
-
-/// Direction of a lane change.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum LaneChange {
-    /// To the next lane on the left (index + 1).
-    Left,
-    /// To the next lane on the right (index − 1).
-    Right,
-    /// No change.
-    Stay,
-}
 
 /// LC2013 `LOOK_FORWARD` (s): strategic look-ahead time at the look-ahead speed.
 pub const LOOK_FORWARD: f64 = 10.0;

@@ -54,6 +54,7 @@ pub mod blockage;
 pub mod builders;
 pub mod error;
 pub mod geometry;
+mod ids;
 pub mod insertion;
 pub mod junction;
 pub mod krauss;
@@ -68,9 +69,9 @@ mod vehicles;
 pub use blockage::Blockage;
 pub use error::{JunctionRefused, LaneChangeRefused, TrafficError};
 pub use geometry::{Geometry, LANE_WIDTH, Pose};
+pub use ids::{JunctionCommand, LaneChange, VehicleId};
 pub use insertion::{BEST_LANE, Demand, Departure, RouteId, VehicleType, VehicleTypeId};
 pub use junction::FoeFilter;
-pub use lane_change::LaneChange;
 pub use network::{
     Connection, ConnectionDesc, ConnectionId, Edge, EdgeDesc, EdgeId, JunctionId, Lane, LaneId,
     Network, NetworkDesc, Node, NodeDesc, NodeId, RightOfWay,
@@ -83,6 +84,6 @@ pub use signals::{
 };
 pub use sim::{
     ConflictEvent, DEFAULT_FOE_VISIBILITY, JunctionApproach, JunctionControl, SimConfig,
-    Simulation, VehicleId, VehicleView,
+    Simulation, VehicleView,
 };
-pub use vehicles::{JunctionCommand, LaneChangeModel, VehicleStatus};
+pub use vehicles::{LaneChangeModel, VehicleStatus};

@@ -2,7 +2,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::sim::VehicleId;
+use crate::ids::VehicleId;
 
 /// Speed (m/s) below which a vehicle counts as waiting (SUMO's halting threshold).
 pub const HALTING_SPEED: f64 = 0.1;

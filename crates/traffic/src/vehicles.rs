@@ -2,6 +2,7 @@
 //! order). Static parameters (copied from the vehicle type), dynamic state, junction and
 //! lane-change control state, and per-trip counters live in parallel `Vec`s allocated once.
 
+use crate::ids::JunctionCommand;
 use crate::insertion::Demand;
 
 /// Sentinel: no connection / reservation.
@@ -35,16 +36,6 @@ pub enum LaneChangeModel {
     Commanded,
     /// Never changes lanes.
     None,
-}
-
-/// A junction command for a vehicle approaching a junction.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum JunctionCommand {
-    /// Stop at the stop line and let conflicting traffic pass.
-    Yield,
-    /// Take right of way (the safety layer still holds it if a conflicting movement is occupied).
-    Go,
 }
 
 /// A vehicle's static parameters in one place (a copy of the columns of the same name

@@ -56,11 +56,12 @@ use serde::{Deserialize, Serialize};
 
 use crate::blockage::Blockage;
 use crate::error::TrafficError;
+use crate::ids::{JunctionCommand, VehicleId};
 use crate::insertion::Demand;
 use crate::lane_change::{LcCache, LcLane};
 use crate::network::{ConnectionId, EdgeId, JunctionId, LaneId, Network, RightOfWay};
 use crate::records::{PhaseTimes, StepStats};
-use crate::vehicles::{JunctionCommand, LaneChangeModel, VehicleStore};
+use crate::vehicles::{LaneChangeModel, VehicleStore};
 
 use insert::DepartQueue;
 use plan::Plans;
@@ -68,11 +69,6 @@ pub(crate) use right_of_way::JunctionState;
 pub(crate) use road::{LaneQueues, Road, Routes};
 use signals::SignalState;
 use teleport::Teleports;
-
-/// A vehicle: the index of its departure in the [`Demand`] (stable for the whole run).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
-#[serde(transparent)]
-pub struct VehicleId(pub u32);
 
 /// How vehicles behave at junctions.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]

@@ -8,8 +8,9 @@ use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 
 use super::road::{LaneQueues, Road, look_ahead};
+use crate::ids::JunctionCommand;
 use crate::krauss::{self, max_nn, min_nn};
-use crate::vehicles::{DEAD, EXIT, JunctionCommand, NONE, VehicleStore};
+use crate::vehicles::{DEAD, EXIT, NONE, VehicleStore};
 
 /// The speed plans of a step.
 #[derive(Clone, Debug)]

@@ -2,8 +2,9 @@
 //! junction commands): snapshots of vehicles, trips, lanes and the last step. Owns
 //! nothing.
 
-use super::{ConflictEvent, Simulation, VehicleId, VehicleView};
+use super::{ConflictEvent, Simulation, VehicleView};
 use crate::blockage::Blockage;
+use crate::ids::VehicleId;
 use crate::insertion::Demand;
 use crate::network::{EdgeId, LaneId, Network};
 use crate::records::{StepStats, TripRecord};

@@ -6,12 +6,13 @@
 //! safety layer ([`JunctionState`]: occupancy of each connection, vehicles committed to
 //! each outgoing lane, the requests and the conflicts of the step).
 
+use super::ConflictEvent;
 use super::road::{LaneQueues, Road};
-use super::{ConflictEvent, VehicleId};
+use crate::ids::{JunctionCommand, VehicleId};
 use crate::junction::GAP_MARGIN;
 use crate::network::{ConnectionId, Network, RightOfWay};
 use crate::signals::LinkState;
-use crate::vehicles::{DEAD, EXIT, JunctionCommand, NONE, VehicleStore};
+use crate::vehicles::{DEAD, EXIT, NONE, VehicleStore};
 
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct Request {
