@@ -26,7 +26,8 @@
 //!    `VehicleStore`, `LaneQueues`; writes `SignalState`).
 //!
 //! `road` holds what they share read-only (`Road`: network, routes, blockages, clock)
-//! and the look-ahead beyond a lane's end; `queries` the read API. Each phase's wall
+//! and the look-ahead beyond a lane's end; `queries` the read API, `commands` the
+//! commands (lane changes, junction commands). Each phase's wall
 //! time is in [`StepStats::phase_seconds`] (see [`Simulation::set_phase_timing`]).
 //!
 //! Every loop runs in lane order then in position order (front first) or in vehicle id
@@ -35,6 +36,7 @@
 
 mod best_lanes;
 mod blockage_onset;
+mod commands;
 mod insert;
 mod internal_junction;
 mod lane_changes;

@@ -1,15 +1,16 @@
 //! The read API of a simulation and the per-vehicle overrides (lane-change model,
-//! junction commands): snapshots of vehicles, trips, lanes and the last step. Owns
-//! nothing.
+//! junction commands): snapshots of vehicles, trips, lanes and the last step, and each
+//! vehicle's relation to the junction ahead (its foes). Owns nothing.
 
-use super::{ConflictEvent, Simulation, VehicleView};
+use super::{ConflictEvent, FOE_RANGE, JunctionApproach, SimConfig, Simulation, VehicleView};
 use crate::blockage::Blockage;
+use crate::error::JunctionRefused;
 use crate::ids::VehicleId;
 use crate::insertion::Demand;
-use crate::network::{EdgeId, LaneId, Network};
+use crate::junction::FoeFilter;
+use crate::network::{ConnectionId, EdgeId, JunctionId, LaneId, Network};
 use crate::records::{StepStats, TripRecord};
-use crate::sim::SimConfig;
-use crate::vehicles::{LaneChangeModel, VehicleStatus};
+use crate::vehicles::{DEAD, EXIT, LaneChangeModel, VehicleStatus};
 
 impl Simulation {
     /// Simulation time (s): steps made × Δt.
@@ -215,5 +216,103 @@ impl Simulation {
                 self.v.jcmd[id.0 as usize] = None;
             }
         }
+    }
+
+    // ---------------------------------------------------------------- junctions
+
+    /// The connection vehicle `v` approaches or crosses (with whether it is inside it).
+    pub(super) fn approach_conn(&self, v: usize) -> Result<(usize, bool), JunctionRefused> {
+        if self.v.status.get(v) != Some(&VehicleStatus::Running) {
+            return Err(JunctionRefused::NotRunning);
+        }
+        let lane = self.v.lane[v];
+        if self.is_internal(lane) {
+            return Ok((
+                self.net.lanes[lane as usize]
+                    .connection
+                    .expect("internal")
+                    .0 as usize,
+                true,
+            ));
+        }
+        let nc = self.v.nc[v];
+        if nc == EXIT || nc == DEAD {
+            return Err(JunctionRefused::NoJunctionAhead);
+        }
+        Ok((nc as usize, false))
+    }
+
+    /// The vehicle's relation to the junction ahead (or the one it is crossing); `None`
+    /// if it is not running or its lane does not end at a junction on its route.
+    pub fn junction_approach(&self, id: VehicleId) -> Option<JunctionApproach> {
+        let v = id.0 as usize;
+        let (c, inside) = self.approach_conn(v).ok()?;
+        let cn = &self.net.connections[c];
+        let distance = if inside {
+            0.0
+        } else {
+            self.net.lanes[self.v.lane[v] as usize].length - self.v.pos[v]
+        };
+        let nearest = self.nearest_foe(id, FOE_RANGE, FoeFilter::NotGranted);
+        Some(JunctionApproach {
+            junction: cn.junction,
+            incoming_edge: self.net.lanes[cn.from_lane.0 as usize].edge.expect("road"),
+            connection: ConnectionId(c as u32),
+            distance,
+            inside,
+            has_right_of_way: self.v.res[v] == c as u32,
+            command: self.v.jcmd[v],
+            nearest_foe: nearest,
+            foe_command: nearest.and_then(|(w, _)| self.v.jcmd[w.0 as usize]),
+        })
+    }
+
+    /// The nearest vehicle inside or approaching a movement that conflicts with the one
+    /// vehicle `id` approaches (or crosses), with its distance to its stop line (0
+    /// inside), if any within `range` m. A vehicle inside a conflicting movement counts at
+    /// distance 0; otherwise the first vehicle on the foe movement's incoming lane that
+    /// heads for it, filtered by `filter`. `None` if `id` is not running or has no
+    /// junction ahead.
+    pub fn nearest_foe(
+        &self,
+        id: VehicleId,
+        range: f64,
+        filter: FoeFilter,
+    ) -> Option<(VehicleId, f64)> {
+        let (c, _) = self.approach_conn(id.0 as usize).ok()?;
+        let mut nearest: Option<(VehicleId, f64)> = None;
+        let (s, n) = self.net.connections[c].foes;
+        for &f in &self.net.foe_list[s as usize..(s + n) as usize] {
+            let fc = &self.net.connections[f as usize];
+            let cand = if let Some(&w) = self.lane_q[fc.via.0 as usize].back() {
+                Some((w as usize, 0.0))
+            } else {
+                let from = fc.from_lane.0 as usize;
+                self.lane_q[from]
+                    .iter()
+                    .map(|&w| w as usize)
+                    .find(|&w| {
+                        self.v.nc[w] == f && (filter == FoeFilter::Any || self.v.res[w] != f)
+                    })
+                    .map(|w| (w, self.net.lanes[from].length - self.v.pos[w]))
+            };
+            if let Some((w, d)) = cand {
+                if d <= range && nearest.is_none_or(|(_, nd)| d < nd) {
+                    nearest = Some((VehicleId(w as u32), d));
+                }
+            }
+        }
+        nearest
+    }
+
+    /// Number of vehicles holding right of way on a connection (inside or committed).
+    pub fn connection_occupancy(&self, c: ConnectionId) -> u32 {
+        self.jn.occ[c.0 as usize]
+    }
+
+    /// The junction at the end of the vehicle's current road lane, if any.
+    pub fn next_junction(&self, id: VehicleId) -> Option<(JunctionId, EdgeId)> {
+        self.junction_approach(id)
+            .map(|a| (a.junction, a.incoming_edge))
     }
 }
