@@ -3,8 +3,8 @@
 //! Networks of edges, lanes and junctions ([`Network`]) with right of way per link and
 //! static, actuated and delay-based traffic lights as SUMO describes and runs them
 //! ([`signals`]; their detectors where SUMO places them); vehicles in a structure
-//! of arrays; Krauss car-following ([`krauss`]); commanded and built-in (LC2013-like)
-//! lane changing ([`lane_change`]); built-in right of way and commanded `Yield`/`Go` at
+//! of arrays; Krauss car-following ([`krauss`]); commanded and built-in (LC2013)
+//! lane changing ([`models::lc2013`]); built-in right of way and commanded `Yield`/`Go` at
 //! junctions with a rule-based safety layer ([`junction`]); routing by free-flow time
 //! ([`Router`]); teleports of stuck vehicles; blockages; insertion; SUMO-tripinfo-like
 //! records. Deterministic: one seeded ChaCha8 RNG, explicit
@@ -58,7 +58,7 @@ mod ids;
 pub mod insertion;
 pub mod junction;
 pub mod krauss;
-pub mod lane_change;
+pub mod models;
 pub mod network;
 pub mod records;
 mod routing;

@@ -2,7 +2,7 @@
 //! and lane of that edge, how far along the route a vehicle gets from that lane without
 //! changing lanes, and the connection it takes into the next edge on the way. Owns the
 //! tables ([`BestLanes`]); [`super::road::nc_for`] reads the connection, the lane
-//! changer's usable distance (`Simulation::usable_route`) the reach.
+//! changer's usable distance ([`usable`]) the reach.
 //!
 //! SUMO walks the route's edges backward: a lane's length is its own plus the longest
 //! of the lanes of the next edge it connects to (`bestConnectedNext`), so a lane that
@@ -13,9 +13,8 @@
 //! lane, `Network::find_conn`), so a network where every lane continues the route
 //! behaves as before.
 
-use super::Simulation;
 use super::road::Routes;
-use crate::lane_change::BEST_LANES_LOOKAHEAD;
+use crate::models::lc2013::BEST_LANES_LOOKAHEAD;
 use crate::network::Network;
 use crate::vehicles::{DEAD, EXIT};
 
@@ -113,27 +112,11 @@ impl BestLanes {
     }
 }
 
-impl Simulation {
-    /// Usable distance of `lane` for `v` when no blockage ends it (the lane changer's
-    /// `usable_blockage`): a function of the lane, `v`'s route and its route index only
-    /// (so the lane changer caches it per edge, `LcCache`).
-    ///
-    /// The lane counts up to the end of the last route edge it reaches without a lane
-    /// change (SUMO's best-lanes `length`, `MSVehicle::updateBestLanes`), at most
-    /// [`BEST_LANES_LOOKAHEAD`]: a lane that leads into one that does not continue the
-    /// route ends with that one.
-    pub(crate) fn usable_route(&self, v: usize, lane: u32) -> f64 {
-        usable(
-            &self.net,
-            &self.routes,
-            self.v.route[v],
-            lane,
-            self.v.ridx[v],
-        )
-    }
-}
-
-/// [`Simulation::usable_route`] of road lane `lane` at index `ridx` of route `route`.
+/// Usable distance of road lane `lane` at index `ridx` of route `route` when no blockage
+/// ends it (the lane changer's): it counts up to the end of the last route edge it
+/// reaches without a lane change (SUMO's best-lanes `length`), at most
+/// [`BEST_LANES_LOOKAHEAD`]: a lane that leads into one that does not continue the route
+/// ends with that one.
 pub(crate) fn usable(net: &Network, routes: &Routes, route: u32, lane: u32, ridx: u32) -> f64 {
     let llen = net.lanes[lane as usize].length;
     let reach = match routes.best_lane(net, route, lane, ridx) {

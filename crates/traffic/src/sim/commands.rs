@@ -2,10 +2,11 @@
 //! commands (`Yield`/`Go`), each with the check that tells whether it would be taken
 //! (for action masks). Owns nothing.
 
-use super::Simulation;
-use crate::error::JunctionRefused;
-use crate::ids::{JunctionCommand, VehicleId};
+use super::{Road, Simulation, lane_changes};
+use crate::error::{JunctionRefused, LaneChangeRefused};
+use crate::ids::{JunctionCommand, LaneChange, VehicleId};
 use crate::krauss;
+use crate::vehicles::{LaneChangeModel, VehicleStatus};
 
 impl Simulation {
     /// Whether `cmd` is legal for the vehicle now (for action masks).
@@ -61,5 +62,78 @@ impl Simulation {
         if let Some(c) = self.v.jcmd.get_mut(id.0 as usize) {
             *c = None;
         }
+    }
+
+    // ---------------------------------------------------------------- lane changes
+
+    /// The road lane a change of `v` in `dir` leads to (its own for `Stay`).
+    fn target_lane(&self, v: usize, dir: LaneChange) -> Result<u32, LaneChangeRefused> {
+        if self.v.status.get(v) != Some(&VehicleStatus::Running) {
+            return Err(LaneChangeRefused::NotRunning);
+        }
+        let lane = self.v.lane[v];
+        if self.is_internal(lane) {
+            return Err(LaneChangeRefused::InJunction);
+        }
+        let l = &self.net.lanes[lane as usize];
+        let e = &self.net.edges[l.edge.expect("road").0 as usize];
+        let idx = match dir {
+            LaneChange::Stay => return Ok(lane),
+            LaneChange::Left => l.index + 1,
+            LaneChange::Right => l
+                .index
+                .checked_sub(1)
+                .ok_or(LaneChangeRefused::NoSuchLane)?,
+        };
+        if idx >= e.lane_count {
+            return Err(LaneChangeRefused::NoSuchLane);
+        }
+        Ok(e.first_lane + idx)
+    }
+
+    /// Whether a change in `dir` is possible now (for action masks); `Stay` is always
+    /// possible for a running vehicle. Does not require the `Commanded` model.
+    pub fn check_lane_change(
+        &self,
+        id: VehicleId,
+        dir: LaneChange,
+    ) -> Result<(), LaneChangeRefused> {
+        let v = id.0 as usize;
+        let tl = self.target_lane(v, dir)?;
+        if dir == LaneChange::Stay {
+            return Ok(());
+        }
+        lane_changes::lc_safe(&self.road(), &self.v, &self.lane_q, v, tl)
+    }
+
+    /// Whether a change in `dir` is possible now.
+    pub fn can_change_lane(&self, id: VehicleId, dir: LaneChange) -> bool {
+        self.check_lane_change(id, dir).is_ok()
+    }
+
+    /// Commands a lane change. It is executed at once (it becomes part of the next step)
+    /// when safe, and refused otherwise; the vehicle's model must be `Commanded`.
+    pub fn command_lane_change(
+        &mut self,
+        id: VehicleId,
+        dir: LaneChange,
+    ) -> Result<(), LaneChangeRefused> {
+        let v = id.0 as usize;
+        if self
+            .v
+            .lc_model
+            .get(v)
+            .is_some_and(|m| *m != LaneChangeModel::Commanded)
+        {
+            return Err(LaneChangeRefused::NotCommanded);
+        }
+        let tl = self.target_lane(v, dir)?;
+        if dir == LaneChange::Stay {
+            return Ok(());
+        }
+        lane_changes::lc_safe(&self.road(), &self.v, &self.lane_q, v, tl)?;
+        let (vs, lane_q, stats) = (&mut self.v, &mut self.lane_q, &mut self.stats);
+        lane_changes::execute(&road!(self), vs, lane_q, stats, v, tl);
+        Ok(())
     }
 }

@@ -16,8 +16,8 @@
 //!    lane-change advice);
 //! 4. `movement`: movement, lane transfers, arrivals (reads `Road`, `Plans`; writes
 //!    `VehicleStore`, `LaneQueues`, `JunctionState`);
-//! 5. `lane_changes`: built-in lane changes (`lane_change.rs`; still the whole
-//!    simulation, see there);
+//! 5. `lane_changes`: built-in lane changes, the changer asking the model
+//!    (`models::lc2013`) (reads `Road`; writes `VehicleStore`, `LaneQueues`, `LcState`);
 //! 6. `update`: per-vehicle counters, release of junction reservations, step
 //!    statistics (reads `Road`, `LaneQueues`; writes `VehicleStore`, `JunctionState`);
 //! 7. `teleport`: vehicles stuck for `time_to_teleport` s leave the network and come
@@ -33,6 +33,25 @@
 //! Every loop runs in lane order then in position order (front first) or in vehicle id
 //! order; no hash map is iterated; every random draw comes from the simulation's
 //! ChaCha8Rng. After construction a step allocates nothing (buffers are sized up front).
+
+/// The [`Road`] of a simulation, borrowing only the fields it names (so that a phase can
+/// take it next to `&mut` borrows of other fields).
+macro_rules! road {
+    ($s:expr) => {
+        Road {
+            net: &$s.net,
+            routes: &$s.routes,
+            blockages: &$s.cfg.blockages,
+            lane_blk: &$s.lane_blk,
+            blk_sorted: &$s.blk_sorted,
+            minor_vis: &$s.minor_vis,
+            links: &$s.sig.link,
+            dt: $s.dt,
+            time: $s.time,
+            max_len: $s.max_len,
+        }
+    };
+}
 
 mod best_lanes;
 mod blockage_onset;
@@ -60,12 +79,12 @@ use crate::blockage::Blockage;
 use crate::error::TrafficError;
 use crate::ids::{JunctionCommand, VehicleId};
 use crate::insertion::Demand;
-use crate::lane_change::{LcCache, LcLane};
 use crate::network::{ConnectionId, EdgeId, JunctionId, LaneId, Network, RightOfWay};
 use crate::records::{PhaseTimes, StepStats};
 use crate::vehicles::{LaneChangeModel, VehicleStore};
 
 use insert::DepartQueue;
+use lane_changes::LcState;
 use plan::Plans;
 pub(crate) use right_of_way::JunctionState;
 pub(crate) use road::{LaneQueues, Road, Routes};
@@ -250,18 +269,10 @@ pub struct Simulation {
     pub(crate) departs: DepartQueue,
     /// The speed plans of the step.
     pub(crate) plans: Plans,
-    /// Scratch of the lane-change phase.
-    pub(crate) scratch: Vec<u32>,
-    /// The lane-change phase's per-edge cache and scratch (`lane_change.rs`).
-    pub(crate) lc: LcCache,
-    /// Per road lane of a multi-lane edge, valid in the lane-change phase for the edge
-    /// being decided: the lane-change model's snapshot of its queue, positions and
-    /// occupation prefix sums (`lane_change.rs`); empty for other lanes.
-    pub(crate) lc_lanes: Vec<LcLane>,
+    /// The lane changer's caches, snapshots and scratch.
+    pub(crate) lc: LcState,
     /// Longest vehicle of the demand (m).
     pub(crate) max_len: f64,
-    /// LC2013's per-step decay factors `0.5^Δt`, `0.8^Δt`.
-    pub(crate) decay: [f64; 2],
     /// Per connection: foe visibility (m) if it is a minor movement, else negative.
     pub(crate) minor_vis: Vec<f64>,
     /// Link states and traffic-light programs.
@@ -273,25 +284,6 @@ pub struct Simulation {
     /// Whether [`Simulation::step`] measures its phases' wall time.
     pub(crate) phase_timing: bool,
     pub(crate) demand: Demand,
-}
-
-/// The [`Road`] of a simulation, borrowing only the fields it names (so that a phase can
-/// take it next to `&mut` borrows of other fields).
-macro_rules! road {
-    ($s:expr) => {
-        Road {
-            net: &$s.net,
-            routes: &$s.routes,
-            blockages: &$s.cfg.blockages,
-            lane_blk: &$s.lane_blk,
-            blk_sorted: &$s.blk_sorted,
-            minor_vis: &$s.minor_vis,
-            links: &$s.sig.link,
-            dt: $s.dt,
-            time: $s.time,
-            max_len: $s.max_len,
-        }
-    };
 }
 
 /// Lap timer of the phases (a no-op unless on).
@@ -427,23 +419,7 @@ impl Simulation {
                 })
                 .collect(),
         );
-        // Only the lanes of multi-lane road edges are decided by the lane-change model.
-        let lc_lanes = network
-            .lanes
-            .iter()
-            .enumerate()
-            .map(|(k, l)| {
-                let q = &lane_q[k];
-                let multi = l
-                    .edge
-                    .is_some_and(|e| network.edges[e.0 as usize].lane_count >= 2);
-                if multi {
-                    LcLane::with_capacity(q.capacity())
-                } else {
-                    LcLane::default()
-                }
-            })
-            .collect();
+        let lc = LcState::new(&network, &lane_q, n, dt);
         let mut lane_blk = vec![(0u32, 0u32); nl];
         let mut blk_sorted = Vec::new();
         for (l, slot) in lane_blk.iter_mut().enumerate() {
@@ -487,9 +463,7 @@ impl Simulation {
                 draws: Vec::with_capacity(n),
                 steps_guess: vec![f64::NAN; n],
             },
-            scratch: Vec::with_capacity(n),
-            lc: LcCache::new(n),
-            lc_lanes,
+            lc,
             max_len: demand.types.iter().map(|t| t.length).fold(0.0, f64::max),
             sig: SignalState::new(
                 &network,
@@ -506,7 +480,6 @@ impl Simulation {
                 count: 0,
             },
             minor_vis,
-            decay: [0.5f64.powf(dt), 0.8f64.powf(dt)],
             counts: Counts::default(),
             stats: StepStats::default(),
             phase_timing: false,
@@ -524,80 +497,14 @@ impl Simulation {
         road!(self)
     }
 
-    /// Next connection for vehicle `v` if it were on road lane `lane` at route index `ridx`.
-    #[inline]
-    pub(crate) fn nc_for(&self, v: usize, lane: u32, ridx: u32) -> u32 {
-        road::nc_for(&self.net, &self.routes, self.v.route[v], lane, ridx)
-    }
-
     #[inline]
     pub(crate) fn is_internal(&self, lane: u32) -> bool {
         lane >= self.net.road_lanes
     }
 
-    /// Index in `lane_q[lane]` of the first vehicle whose position is `< pos` (vehicles
-    /// before it are at or ahead of `pos`).
-    #[inline]
-    pub(crate) fn split_index(&self, lane: u32, pos: f64) -> usize {
-        road::split_index(&self.lane_q[lane as usize], &self.v.pos, pos)
-    }
-
-    pub(crate) fn insert_sorted(&mut self, lane: u32, v: u32) {
-        self.lane_q.insert_sorted(lane as usize, &self.v.pos, v);
-    }
-
-    pub(crate) fn remove_from_lane(&mut self, v: u32) {
-        let lane = self.v.lane[v as usize];
-        self.lane_q.remove(lane as usize, &self.v.pos, v);
-    }
-
-    /// Blockages of `lane` active at `t`, by start.
-    #[inline]
-    pub(crate) fn active_blockages_on(
-        &self,
-        lane: u32,
-        t: f64,
-    ) -> impl Iterator<Item = &Blockage> + '_ {
-        let (s, n) = self.lane_blk[lane as usize];
-        self.blk_sorted[s as usize..(s + n) as usize]
-            .iter()
-            .map(|&b| &self.cfg.blockages[b as usize])
-            .filter(move |b| b.active_at(t))
-    }
-
     /// Releases the vehicle's junction reservation (if any).
     pub(crate) fn release(&mut self, v: usize) {
         self.jn.release(&self.net, &mut self.v, v);
-    }
-
-    /// Whether follower `f` may have a vehicle at speed `s` (comfortable deceleration
-    /// `b_l`) `gap` m ahead (`insert::follower_ok`).
-    pub(crate) fn follower_ok(&self, f: usize, gap: f64, s: f64, b_l: f64) -> bool {
-        insert::follower_ok(&self.v, self.dt, f, gap, s, b_l, 1.0 / b_l)
-    }
-
-    /// Whether vehicle `v` fits at front position `p` on `lane` at speed `s`
-    /// (`insert::fits_at`).
-    pub(crate) fn fits_at(
-        &self,
-        v: usize,
-        lane: u32,
-        p: f64,
-        s: f64,
-        min_speed: f64,
-        secure_leader: bool,
-    ) -> Result<(), bool> {
-        insert::fits_at(
-            &self.road(),
-            &self.v,
-            &self.lane_q,
-            v,
-            lane,
-            p,
-            s,
-            min_speed,
-            secure_leader,
-        )
     }
 
     // ---------------------------------------------------------------- the step
@@ -657,7 +564,13 @@ impl Simulation {
         // `begin + x` is `x` exactly when `begin` is 0.
         self.time = self.cfg.begin + (self.steps + 1) as f64 * self.dt;
         self.steps += 1;
-        lane_changes::run(self);
+        lane_changes::run(
+            &road!(self),
+            &mut self.v,
+            &mut self.lane_q,
+            &mut self.lc,
+            &mut self.stats,
+        );
         t.lane_changes = laps.lap();
         update::run(
             &road!(self),
