@@ -1,9 +1,8 @@
-//! Phase 5, lane changes: SUMO's lane changer (`MSLaneChanger`). After movement, it takes
-//! the vehicles of each multi-lane edge front to back, asks the built-in model
-//! ([`crate::models::lc2013`]) about each one under it, applies the decision (speed
-//! advices, the change) and keeps the lane snapshots the model's questions are answered
-//! from. Owns [`LcState`]; reads `Road`; writes `VehicleStore`, `LaneQueues`, the step's
-//! lane-change count. The safety check and the change itself serve commanded changes too.
+//! Phase 5, lane changes: SUMO's lane changer (`MSLaneChanger`). Per multi-lane edge it
+//! takes the vehicles front to back, asks the model ([`crate::models::lc2013`]) and applies
+//! its decisions; it owns the lane snapshots ([`LcState`]), the safety check and the change
+//! (commanded changes use them too). Reads `Road`; writes `VehicleStore`, `LaneQueues`, the
+//! step's lane-change count. Rationale: `docs/decisions/2026-12-25-lc2013-model.md`.
 
 mod neighbourhood;
 #[cfg(test)]
