@@ -1,6 +1,7 @@
 //! The changer's fast neighbourhood against the reference one: on a busy seeded
-//! three-lane road with a closure, every answer the model may ask for and every
-//! decision are the same, bit for bit; the split cursors are exact from any start.
+//! three-lane road with a closure and at a busy three-lane fork, every answer the model
+//! may ask for and every decision are the same, bit for bit; the split cursors are exact
+//! from any start.
 
 use super::neighbourhood::{Snapshots, Walk, split_from};
 use super::*;
@@ -106,15 +107,82 @@ fn busy_three_lane_road() -> Simulation {
     Simulation::new(net, d, cfg).unwrap()
 }
 
-#[test]
-fn fast_and_reference_neighbourhoods_decide_alike() {
-    let mut sim = busy_three_lane_road();
+/// A busy three-way fork on a hand-built network: `a` (3 lanes, 500 m) leads lane by
+/// lane into `b` (3 lanes, 300 m), whose lane 0 alone goes on to `right`, lane 1 to
+/// `straight` and lane 2 to `left`; a vehicle every 0.4 s on one of the three routes, so
+/// most have to change lanes for their route (best lanes over several edges, junctions).
+fn busy_fork() -> Simulation {
+    use crate::network::{ConnectionDesc, EdgeDesc, NetworkDesc, NodeDesc};
+    let node = |id: &str, x: f64, y: f64| NodeDesc {
+        id: id.into(),
+        x,
+        y,
+    };
+    let edge = |id: &str, from: &str, to: &str, length: f64, lanes: u32| EdgeDesc {
+        id: id.into(),
+        from: from.into(),
+        to: to.into(),
+        length,
+        speed: 19.4,
+        lanes,
+        priority: 0,
+        source_lane_offset: 0,
+    };
+    let desc = NetworkDesc {
+        nodes: vec![
+            node("s", 0.0, 0.0),
+            node("m", 500.0, 0.0),
+            node("f", 800.0, 0.0),
+            node("l", 800.0, 300.0),
+            node("e", 1100.0, 0.0),
+            node("r", 800.0, -300.0),
+        ],
+        edges: vec![
+            edge("a", "s", "m", 500.0, 3),
+            edge("b", "m", "f", 300.0, 3),
+            edge("left", "f", "l", 300.0, 1),
+            edge("straight", "f", "e", 300.0, 2),
+            edge("right", "f", "r", 300.0, 1),
+        ],
+        connections: vec![
+            ConnectionDesc::new("a", 0, "b", 0),
+            ConnectionDesc::new("a", 1, "b", 1),
+            ConnectionDesc::new("a", 2, "b", 2),
+            ConnectionDesc::new("b", 0, "right", 0),
+            ConnectionDesc::new("b", 1, "straight", 0),
+            ConnectionDesc::new("b", 2, "left", 0),
+        ],
+        traffic_lights: vec![],
+    };
+    let net = Network::from_desc(&desc).unwrap();
+    let id = |name: &str| net.edge_by_name(name).unwrap();
+    let mut d = Demand::new();
+    let routes: Vec<_> = ["right", "straight", "left"]
+        .iter()
+        .map(|&to| d.add_route(vec![id("a"), id("b"), id(to)]))
+        .collect();
+    for k in 0..240u32 {
+        d.add_departure(Departure {
+            lane: (k * 7 / 3) % 3,
+            speed: 12.0,
+            ..Departure::new(0.4 * k as f64, routes[(k % 3) as usize])
+        });
+    }
+    let cfg = SimConfig {
+        seed: 7,
+        junction_control: crate::sim::JunctionControl::Builtin(crate::RightOfWay::Network),
+        ..SimConfig::default()
+    };
+    Simulation::new(net, d, cfg).unwrap()
+}
+
+/// `steps` steps of `sim`, after each the changer once more over a copy with every
+/// decision checked against the reference before it is applied (so that the later ones
+/// see the blocked marks, advices and changes of the earlier ones, as in the phase).
+fn compare_over(mut sim: Simulation, steps: usize) -> Tally {
     let mut tally = Tally::default();
-    for _ in 0..80 {
+    for _ in 0..steps {
         sim.step();
-        // The changer once more over a copy, each decision checked before it is applied
-        // (so that the later ones see the blocked marks, advices and changes of the
-        // earlier ones, as in the phase).
         let mut s = sim.clone();
         let road = road!(s);
         run_with(
@@ -126,8 +194,21 @@ fn fast_and_reference_neighbourhoods_decide_alike() {
             |nb, d| compare(nb, d, &mut tally),
         );
     }
-    let t = &tally;
+    tally
+}
+
+#[test]
+fn fast_and_reference_neighbourhoods_decide_alike() {
+    let t = compare_over(busy_three_lane_road(), 80);
     assert!(t.decisions > 1000, "{t:?}");
     assert!(t.changes > 0 && t.safe > 100 && t.blocked > 100, "{t:?}");
+    assert!(t.leader_advices > 0 && t.follower_advices > 0, "{t:?}");
+}
+
+#[test]
+fn fast_and_reference_neighbourhoods_decide_alike_at_a_fork() {
+    let t = compare_over(busy_fork(), 150);
+    assert!(t.decisions > 5000, "{t:?}");
+    assert!(t.changes > 0 && t.safe > 500 && t.blocked > 100, "{t:?}");
     assert!(t.leader_advices > 0 && t.follower_advices > 0, "{t:?}");
 }
