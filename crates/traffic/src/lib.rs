@@ -3,8 +3,8 @@
 //! Networks of edges, lanes and junctions ([`Network`]) with right of way per link and
 //! static, actuated and delay-based traffic lights as SUMO describes and runs them
 //! ([`signals`]; their detectors where SUMO places them); vehicles in a structure
-//! of arrays; Krauss car-following ([`krauss`]); commanded and built-in (LC2013-like)
-//! lane changing ([`lane_change`]); built-in right of way and commanded `Yield`/`Go` at
+//! of arrays; Krauss car-following ([`krauss`]); commanded and built-in (LC2013)
+//! lane changing ([`models::lc2013`]); built-in right of way and commanded `Yield`/`Go` at
 //! junctions with a rule-based safety layer ([`junction`]); routing by free-flow time
 //! ([`Router`]); teleports of stuck vehicles; blockages; insertion; SUMO-tripinfo-like
 //! records. Deterministic: one seeded ChaCha8 RNG, explicit
@@ -54,10 +54,11 @@ pub mod blockage;
 pub mod builders;
 pub mod error;
 pub mod geometry;
+mod ids;
 pub mod insertion;
 pub mod junction;
 pub mod krauss;
-pub mod lane_change;
+pub mod models;
 pub mod network;
 pub mod records;
 mod routing;
@@ -68,9 +69,9 @@ mod vehicles;
 pub use blockage::Blockage;
 pub use error::{JunctionRefused, LaneChangeRefused, TrafficError};
 pub use geometry::{Geometry, LANE_WIDTH, Pose};
+pub use ids::{JunctionCommand, LaneChange, VehicleId};
 pub use insertion::{BEST_LANE, Demand, Departure, RouteId, VehicleType, VehicleTypeId};
 pub use junction::FoeFilter;
-pub use lane_change::LaneChange;
 pub use network::{
     Connection, ConnectionDesc, ConnectionId, Edge, EdgeDesc, EdgeId, JunctionId, Lane, LaneId,
     Network, NetworkDesc, Node, NodeDesc, NodeId, RightOfWay,
@@ -83,6 +84,6 @@ pub use signals::{
 };
 pub use sim::{
     ConflictEvent, DEFAULT_FOE_VISIBILITY, JunctionApproach, JunctionControl, SimConfig,
-    Simulation, VehicleId, VehicleView,
+    Simulation, VehicleView,
 };
-pub use vehicles::{JunctionCommand, LaneChangeModel, VehicleStatus};
+pub use vehicles::{LaneChangeModel, VehicleStatus};
