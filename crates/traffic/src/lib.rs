@@ -56,14 +56,17 @@ pub mod error;
 pub mod geometry;
 pub mod insertion;
 pub mod junction;
-pub mod krauss;
 pub mod lane_change;
+pub mod models;
 pub mod network;
 pub mod records;
 mod routing;
 pub mod signals;
 pub mod sim;
 mod vehicles;
+
+/// The Krauss model at its old path (`crate::krauss`), now [`models::krauss`].
+pub use models::krauss;
 
 pub use blockage::Blockage;
 pub use error::{JunctionRefused, LaneChangeRefused, TrafficError};
