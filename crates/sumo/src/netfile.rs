@@ -97,6 +97,7 @@ impl TypeDesc {
             decel: self.decel,
             tau: self.tau,
             sigma: Some(self.sigma),
+            car_follow: Default::default(),
         }
     }
 }

@@ -7,6 +7,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::error::TrafficError;
+use crate::models::car_following::CarFollowModel;
 use crate::network::{EdgeId, Network};
 use crate::sim::VehicleId;
 
@@ -26,8 +27,11 @@ pub struct VehicleType {
     pub decel: f64,
     /// Driver reaction time τ (s), > 0 (default 1).
     pub tau: f64,
-    /// Dawdling σ in [0, 1]; `None` uses the simulation's `sigma`.
+    /// Dawdling σ in [0, 1]; `None` uses the simulation's `sigma` (Krauss only: IDM does
+    /// not dawdle).
     pub sigma: Option<f64>,
+    /// Car-following model (default Krauss).
+    pub car_follow: CarFollowModel,
 }
 
 impl Default for VehicleType {
@@ -40,6 +44,7 @@ impl Default for VehicleType {
             decel: 4.0,
             tau: 1.0,
             sigma: None,
+            car_follow: CarFollowModel::Krauss,
         }
     }
 }
@@ -69,6 +74,22 @@ impl VehicleType {
                 value: self.min_gap,
                 expected: ">= 0 m",
             });
+        }
+        if let CarFollowModel::Idm { delta, stepping } = self.car_follow {
+            if !(delta.is_finite() && delta > 0.0) {
+                return Err(TrafficError::InvalidValue {
+                    field: f("car_follow.delta"),
+                    value: delta,
+                    expected: "> 0 (IDM's acceleration exponent, SUMO default 4)",
+                });
+            }
+            if !(stepping.is_finite() && stepping > 0.0) {
+                return Err(TrafficError::InvalidValue {
+                    field: f("car_follow.stepping"),
+                    value: stepping,
+                    expected: "> 0 s (IDM's internal step, SUMO default 0.25)",
+                });
+            }
         }
         if let Some(s) = self.sigma {
             if !(0.0..=1.0).contains(&s) {

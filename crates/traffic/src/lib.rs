@@ -3,7 +3,7 @@
 //! Networks of edges, lanes and junctions ([`Network`]) with right of way per link and
 //! static, actuated and delay-based traffic lights as SUMO describes and runs them
 //! ([`signals`]; their detectors where SUMO places them); vehicles in a structure
-//! of arrays; Krauss car-following ([`krauss`]); commanded and built-in (LC2013-like)
+//! of arrays; Krauss and IDM car-following ([`models`]); commanded and built-in (LC2013-like)
 //! lane changing ([`lane_change`]); built-in right of way and commanded `Yield`/`Go` at
 //! junctions with a rule-based safety layer ([`junction`]); routing by free-flow time
 //! ([`Router`]); teleports of stuck vehicles; blockages; insertion; SUMO-tripinfo-like
@@ -74,6 +74,7 @@ pub use geometry::{Geometry, LANE_WIDTH, Pose};
 pub use insertion::{BEST_LANE, Demand, Departure, RouteId, VehicleType, VehicleTypeId};
 pub use junction::FoeFilter;
 pub use lane_change::LaneChange;
+pub use models::car_following::CarFollowModel;
 pub use network::{
     Connection, ConnectionDesc, ConnectionId, Edge, EdgeDesc, EdgeId, JunctionId, Lane, LaneId,
     Network, NetworkDesc, Node, NodeDesc, NodeId, RightOfWay,

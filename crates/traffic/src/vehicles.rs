@@ -3,6 +3,8 @@
 //! lane-change control state, and per-trip counters live in parallel `Vec`s allocated once.
 
 use crate::insertion::Demand;
+use crate::models::car_following::CarFollowModel;
+use crate::models::idm::Idm;
 
 /// Sentinel: no connection / reservation.
 pub(crate) const NONE: u32 = u32::MAX;
@@ -77,6 +79,10 @@ pub(crate) struct VehicleStore {
     /// `1 / decel` (for [`crate::krauss::safe_speed_r`]).
     pub inv_decel: Vec<f64>,
     pub tau: Vec<f64>,
+    /// The IDM parameters of a vehicle following IDM, `None` for Krauss.
+    pub idm: Vec<Option<Idm>>,
+    /// Whether any vehicle follows IDM.
+    pub any_idm: bool,
     // dynamic
     pub status: Vec<VehicleStatus>,
     pub lane: Vec<u32>,
@@ -148,9 +154,27 @@ impl VehicleStore {
             col(&|i| ty(i).decel),
             col(&|i| 1.0 / ty(i).decel),
         );
+        let idm: Vec<Option<Idm>> = (0..n)
+            .map(|i| {
+                let t = ty(i);
+                match t.car_follow {
+                    CarFollowModel::Krauss => None,
+                    CarFollowModel::Idm { delta, stepping } => Some(Idm::new(
+                        t.accel, t.decel, t.tau, t.min_gap, delta, stepping,
+                    )),
+                }
+            })
+            .collect();
+        // IDM does not dawdle.
         let (tau, sigma) = (
             col(&|i| ty(i).tau),
-            col(&|i| ty(i).sigma.unwrap_or(default_sigma)),
+            col(&|i| {
+                if idm[i].is_some() {
+                    0.0
+                } else {
+                    ty(i).sigma.unwrap_or(default_sigma)
+                }
+            }),
         );
         let params = (0..n)
             .map(|i| Params {
@@ -175,6 +199,8 @@ impl VehicleStore {
             decel,
             inv_decel,
             tau,
+            any_idm: idm.iter().any(Option::is_some),
+            idm,
             status: vec![VehicleStatus::Pending; n],
             lane: vec![NONE; n],
             ridx: vec![0; n],

@@ -3,9 +3,10 @@
 //! Owns the departure queue ([`DepartQueue`]) and the fit test shared with lane
 //! changing ([`fits_at`]: leader, blockage and follower gaps at a position).
 
-use super::road::{self, LaneQueues, Road, look_ahead};
+use super::road::{self, LaneQueues, Road, look_ahead_with};
 use crate::insertion::{BEST_LANE, Demand};
 use crate::krauss::{self, min_nn};
+use crate::models::car_following::{CarFollowing, Ego, Krauss, Lead};
 use crate::network::Network;
 use crate::vehicles::{NONE, VehicleStatus, VehicleStore};
 
@@ -227,9 +228,10 @@ fn base_pos(road: &Road, v: &VehicleStore, w: usize, lane: u32, dep_pos: f64) ->
 }
 
 /// Whether follower `f` may have a vehicle at speed `s` (comfortable deceleration
-/// `b_l`) `gap` m (net of `f`'s min gap) ahead: the gap is SUMO's secure gap
-/// ([`krauss::secure_gap`]) and `f` need not brake harder than its `decel` (Krauss).
-/// `inv_b_l` is `1 / b_l`.
+/// `b_l`) `gap` m (net of `f`'s min gap) ahead: the gap is SUMO's secure gap of `f`'s
+/// model ([`krauss::secure_gap`],
+/// [`Idm::secure_gap`](crate::models::idm::Idm::secure_gap)) and, for Krauss, `f` need not
+/// brake harder than its `decel`. `inv_b_l` is `1 / b_l`.
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn follower_ok(
     vs: &VehicleStore,
@@ -242,6 +244,10 @@ pub(crate) fn follower_ok(
 ) -> bool {
     let p = &vs.params[f];
     let (vf, bf, tf, ibf) = (vs.speed[f], p.decel, p.tau, p.inv_decel);
+    if let Some(m) = vs.idm[f] {
+        // SUMO's `isInsertionSuccess`: the follower's secure gap.
+        return gap >= 0.0 && gap >= m.secure_gap(vf, s) - 1e-9;
+    }
     gap >= 0.0
         && gap >= krauss::secure_gap_r(vf, s, bf, b_l, ibf, inv_b_l, tf, dt) - 1e-9
         && krauss::safe_speed_r(gap, s, bf, b_l, ibf, inv_b_l, tf, dt) >= vf - bf * dt - 1e-9
@@ -288,7 +294,7 @@ pub(crate) fn upstream_ok(
 /// `lane`: leader gap (Krauss safe speed >= `min_speed`; with `secure_leader` also
 /// SUMO's secure gap to a leading vehicle, as for a lane change), blockages, and the
 /// follower's secure gap ([`follower_ok`]). `Err(true)`: the leader side fails,
-/// `Err(false)`: the follower side.
+/// `Err(false)`: the follower side. By the vehicle's car-following model.
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn fits_at(
     road: &Road,
@@ -300,6 +306,37 @@ pub(crate) fn fits_at(
     s: f64,
     min_speed: f64,
     secure_leader: bool,
+) -> Result<(), bool> {
+    match vs.idm[v] {
+        None => fits_at_with(
+            road,
+            vs,
+            lanes,
+            v,
+            lane,
+            p,
+            s,
+            min_speed,
+            secure_leader,
+            Krauss,
+        ),
+        Some(m) => fits_at_with(road, vs, lanes, v, lane, p, s, min_speed, secure_leader, m),
+    }
+}
+
+/// [`fits_at`] by model `m`.
+#[allow(clippy::too_many_arguments)]
+fn fits_at_with<M: CarFollowing>(
+    road: &Road,
+    vs: &VehicleStore,
+    lanes: &LaneQueues,
+    v: usize,
+    lane: u32,
+    p: f64,
+    s: f64,
+    min_speed: f64,
+    secure_leader: bool,
+    m: M,
 ) -> Result<(), bool> {
     let pv = &vs.params[v];
     let (len, mg, b, tau, dt) = (pv.length, pv.min_gap, pv.decel, pv.tau, road.dt);
@@ -319,13 +356,20 @@ pub(crate) fn fits_at(
     } else {
         i
     };
-    let secure = |l: usize, gap: f64| {
-        let pl = &vs.params[l];
-        !secure_leader
-            || gap
-                >= krauss::secure_gap_r(s, vs.speed[l], b, pl.decel, ib, pl.inv_decel, tau, dt)
-                    - 1e-9
+    let ego = Ego {
+        speed: s,
+        decel: b,
+        inv_decel: ib,
+        tau,
+        vmax: pv.vmax.min(road.net.lanes[lane as usize].speed),
     };
+    let lead = |l: usize| Lead {
+        speed: vs.speed[l],
+        decel: vs.params[l].decel,
+        inv_decel: vs.params[l].inv_decel,
+    };
+    let secure =
+        |l: usize, gap: f64| !secure_leader || gap >= m.secure_gap(&ego, &lead(l), dt) - 1e-9;
     let mut vsafe;
     if i > 0 {
         let l = q[i - 1] as usize;
@@ -334,23 +378,44 @@ pub(crate) fn fits_at(
         if d - mg < 0.0 || !secure(l, d - mg) {
             return Err(true);
         }
-        vsafe = krauss::safe_speed_r(d - mg, vs.speed[l], b, pl.decel, ib, pl.inv_decel, tau, dt);
+        vsafe = m.insertion_follow_speed(&ego, d - mg, &lead(l), dt);
     } else {
         let nc = road.nc_for(vs, v, lane, vs.ridx[v]);
+        // SUMO's insertion looks ahead by the braking distance whatever the model
+        // (`MSLane::isInsertionSuccess`), IDM included.
         let hz = krauss::horizon(s.max(min_speed) + vs.accel[v] * dt, b, tau, dt, mg);
         let hz = if secure_leader {
             hz.max(krauss::brake_gap_r(s, b, ib, tau, dt) + mg)
         } else {
             hz
         };
-        let ah = look_ahead(road, vs, lanes, v, lane, p, nc, hz, f64::INFINITY);
+        let ah = look_ahead_with(
+            road,
+            vs,
+            lanes,
+            v,
+            lane,
+            p,
+            nc,
+            hz,
+            f64::INFINITY,
+            m,
+            &ego,
+            true,
+        );
         if ah.hard < 0.0 || (ah.leader != NONE && !secure(ah.leader as usize, ah.hard - mg)) {
             return Err(true);
         }
         vsafe = ah.vs;
     }
     if let Some(st) = road.blockage_ahead(lane, p, t) {
-        vsafe = min_nn(vsafe, krauss::stop_speed_r(st - p - mg, b, ib, dt));
+        // Krauss' stop speed does not constrain beyond its horizon; IDM's would, but
+        // SUMO's insertion does not look that far.
+        if M::KRAUSS
+            || st - p < krauss::horizon(s.max(min_speed) + vs.accel[v] * dt, b, tau, dt, mg)
+        {
+            vsafe = min_nn(vsafe, m.stop_speed(&ego, st - p - mg, dt));
+        }
     }
     if vsafe < min_speed - 1e-9 {
         return Err(true);

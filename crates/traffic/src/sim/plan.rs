@@ -1,5 +1,6 @@
 //! Phase 3, speed planning: every running vehicle's speed for this step, in lane order
-//! and front first, by Krauss (`krauss.rs`) against its leader or what lies beyond its
+//! and front first, by its car-following model (`models/`: Krauss, IDM; generic over
+//! [`CarFollowing`], chosen once per vehicle) against its leader or what lies beyond its
 //! lane ([`look_ahead`]), blockages, stop lines without right of way and the slow
 //! approach to a minor movement; dawdling draws from the simulation's RNG; then the
 //! lane-change speed advice and the hard no-overlap cap. Owns the plans ([`Plans`]).
@@ -7,8 +8,10 @@
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 
-use super::road::{LaneQueues, Road, look_ahead};
+use super::road::{LaneQueues, Road, look_ahead_with};
 use crate::krauss::{self, max_nn, min_nn};
+use crate::models::car_following::{CarFollowing, Ego, Krauss, Lead};
+use crate::models::idm::Idm;
 use crate::vehicles::{DEAD, EXIT, JunctionCommand, NONE, VehicleStore};
 
 /// The speed plans of a step.
@@ -76,11 +79,27 @@ pub(crate) fn run(
         // Δt = 1 (the default) gets its own copy of the loop, where every `·Δt` and
         // `/Δt` folds away (`x·1 = x/1 = x` exactly: bit-identical), and so do the tests
         // of `Δt` inside the Krauss functions.
-        match (dt == 1.0, *all_dawdle) {
-            (true, true) => plan_lanes::<true, true>(road, vv, lanes, &mut out, rng, pre, mark),
-            (true, false) => plan_lanes::<true, false>(road, vv, lanes, &mut out, rng, pre, mark),
-            (false, true) => plan_lanes::<false, true>(road, vv, lanes, &mut out, rng, pre, mark),
-            (false, false) => plan_lanes::<false, false>(road, vv, lanes, &mut out, rng, pre, mark),
+        // A run with IDM vehicles gets a copy that asks each vehicle for its model (IDM
+        // does not dawdle, so not every vehicle dawdles there).
+        match (dt == 1.0, *all_dawdle, vv.any_idm) {
+            (true, true, false) => {
+                plan_lanes::<true, true, false>(road, vv, lanes, &mut out, rng, pre, mark)
+            }
+            (true, false, false) => {
+                plan_lanes::<true, false, false>(road, vv, lanes, &mut out, rng, pre, mark)
+            }
+            (false, true, false) => {
+                plan_lanes::<false, true, false>(road, vv, lanes, &mut out, rng, pre, mark)
+            }
+            (false, false, false) => {
+                plan_lanes::<false, false, false>(road, vv, lanes, &mut out, rng, pre, mark)
+            }
+            (true, _, true) => {
+                plan_lanes::<true, false, true>(road, vv, lanes, &mut out, rng, pre, mark)
+            }
+            (false, _, true) => {
+                plan_lanes::<false, false, true>(road, vv, lanes, &mut out, rng, pre, mark)
+            }
         }
     }
     let par = &vv.params;
@@ -177,10 +196,11 @@ struct LaneCx {
 }
 
 /// The planning loop over every lane (see [`run`]); `DT1`: `road.dt == 1`; `PRE`: the
-/// dawdling draws were made ahead, in `pre` (else they are drawn from `rng` here).
+/// dawdling draws were made ahead, in `pre` (else they are drawn from `rng` here);
+/// `MIXED`: some vehicles follow IDM (else all follow Krauss).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn plan_lanes<const DT1: bool, const PRE: bool>(
+fn plan_lanes<const DT1: bool, const PRE: bool, const MIXED: bool>(
     road: &Road,
     vv: &VehicleStore,
     lanes: &LaneQueues,
@@ -231,22 +251,52 @@ fn plan_lanes<const DT1: bool, const PRE: bool>(
         };
         // The front vehicle looks beyond the lane (its own copy of the body, so that
         // the loop below holds no call of the look-ahead: its values stay in registers).
-        let mut lead = plan_vehicle::<DT1, PRE>(&mut cx, lx, first as usize, None);
+        let mut lead = plan_any::<DT1, PRE, MIXED>(&mut cx, lx, first as usize, None);
         for &w in it {
-            lead = plan_vehicle::<DT1, PRE>(&mut cx, lx, w as usize, Some(lead));
+            lead = plan_any::<DT1, PRE, MIXED>(&mut cx, lx, w as usize, Some(lead));
         }
     }
 }
 
-/// Plans vehicle `vi` of lane `lx` behind `lead` (the vehicle planned just before it on
-/// its lane; `None` for the lane's front vehicle, which looks beyond the lane); returns
-/// it as the next one's leader.
+/// [`plan_vehicle`] with the vehicle's model: Krauss unless `MIXED` and the vehicle
+/// follows IDM.
 #[inline(always)]
-fn plan_vehicle<const DT1: bool, const PRE: bool>(
+fn plan_any<const DT1: bool, const PRE: bool, const MIXED: bool>(
     cx: &mut Cx,
     lx: LaneCx,
     vi: usize,
     lead: Option<Leader>,
+) -> Leader {
+    if MIXED {
+        if let Some(m) = cx.vv.idm[vi] {
+            return plan_idm::<DT1, PRE>(cx, lx, vi, lead, m);
+        }
+    }
+    plan_vehicle::<DT1, PRE, Krauss>(cx, lx, vi, lead, Krauss)
+}
+
+/// [`plan_vehicle`] for an IDM vehicle, out of line (the Krauss loop stays small).
+#[inline(never)]
+fn plan_idm<const DT1: bool, const PRE: bool>(
+    cx: &mut Cx,
+    lx: LaneCx,
+    vi: usize,
+    lead: Option<Leader>,
+    m: Idm,
+) -> Leader {
+    plan_vehicle::<DT1, PRE, Idm>(cx, lx, vi, lead, m)
+}
+
+/// Plans vehicle `vi` of lane `lx` by model `m` behind `lead` (the vehicle planned just
+/// before it on its lane; `None` for the lane's front vehicle, which looks beyond the
+/// lane); returns it as the next one's leader.
+#[inline(always)]
+fn plan_vehicle<const DT1: bool, const PRE: bool, M: CarFollowing>(
+    cx: &mut Cx,
+    lx: LaneCx,
+    vi: usize,
+    lead: Option<Leader>,
+    m: M,
 ) -> Leader {
     let Cx {
         road,
@@ -285,7 +335,14 @@ fn plan_vehicle<const DT1: bool, const PRE: bool>(
     let p = ps[vi];
     let vmax = min_nn(pv.vmax, lspeed);
     let v_next = min_nn(s + a * dt, vmax);
-    let hz = krauss::horizon_r(v_next, ib, tau, dt, mg);
+    let ego = Ego {
+        speed: s,
+        decel: b,
+        inv_decel: ib,
+        tau,
+        vmax,
+    };
+    let hz = m.horizon(&ego, krauss::horizon_r(v_next, ib, tau, dt, mg));
     // A road lane's end within the horizon: a stop line may constrain (the tests
     // below that need it are pure, so testing the distance first changes nothing).
     let d_end = llen - p;
@@ -305,7 +362,14 @@ fn plan_vehicle<const DT1: bool, const PRE: bool>(
             // A follower braking no harder than its leader: `max(b, b_l) = b_l`
             // and `min(1/b, 1/b_l) = 1/b_l` (equal values where `b = b_l`), so
             // the leader's braking distance is the one it computed for itself.
-            vs = if DT1 && b <= ld.decel {
+            vs = if !M::KRAUSS {
+                let l = Lead {
+                    speed: ld.speed,
+                    decel: ld.decel,
+                    inv_decel: ld.inv_decel,
+                };
+                m.follow_speed(&ego, d - mg, &l, dt)
+            } else if DT1 && b <= ld.decel {
                 let (v, k) =
                     krauss::safe_speed_dt1_given_bg_guess(d - mg, ld.bg, b, ib, tau, guess[vi]);
                 guess[vi] = k;
@@ -326,13 +390,15 @@ fn plan_vehicle<const DT1: bool, const PRE: bool>(
         if near_end {
             let nc = ncs[vi];
             if nc == DEAD || (nc != EXIT && rs[vi] != nc) {
-                vs = min_nn(vs, krauss::stop_speed_r(d_end, b, ib, dt));
+                vs = min_nn(vs, m.stop_speed(&ego, d_end, dt));
                 obst = min_nn(obst, d_end);
                 cap = min_nn(cap, d_end);
             }
         }
     } else {
-        let ah = look_ahead(road, vv, lanes, vi, lane, p, ncs[vi], hz, vmax);
+        let ah = look_ahead_with(
+            road, vv, lanes, vi, lane, p, ncs[vi], hz, vmax, m, &ego, false,
+        );
         (vs, obst, gate) = (ah.vs, ah.hard, ah.gate);
         cap = obst;
         if ah.leader != NONE {
@@ -355,7 +421,7 @@ fn plan_vehicle<const DT1: bool, const PRE: bool>(
             .connection
             .map_or(0, |c| c.0 as usize);
         let d = (net.connections[c].wait_pos.unwrap_or(llen) - p).max(0.0);
-        vs = min_nn(vs, krauss::stop_speed_r(d, b, ib, dt));
+        vs = min_nn(vs, m.stop_speed(&ego, d, dt));
         obst = min_nn(obst, d);
         cap = min_nn(cap, d);
     }
@@ -364,7 +430,7 @@ fn plan_vehicle<const DT1: bool, const PRE: bool>(
         if let Some(st) = road.blockage_ahead_for(vv.pass_blk[vi], lane, p) {
             let d = st - p;
             if d < max_nn(hz, obst) {
-                vs = min_nn(vs, krauss::stop_speed_r(d - mg, b, ib, dt));
+                vs = min_nn(vs, m.stop_speed(&ego, d - mg, dt));
                 cap = min_nn(cap, d);
             }
         }
@@ -380,9 +446,16 @@ fn plan_vehicle<const DT1: bool, const PRE: bool>(
                 && !(vv.jcommanded[vi] && vv.jcmd[vi] == Some(JunctionCommand::Go))
                 && krauss::brake_gap(s, b, 0.0, dt) < d_end
             {
-                vs = min_nn(vs, krauss::stop_speed(d_end, b, dt));
+                vs = min_nn(vs, m.stop_speed(&ego, d_end, dt));
             }
         }
+    }
+    let idm = m.as_idm();
+    if let Some(idm) = idm {
+        // IDM's free-road term (SUMO's `freeSpeed` towards the lane's limit at each link
+        // passed), no lower than its comfortable minimum.
+        let free = idm.free_speed(s, d_end, vmax, vmax, dt);
+        vs = min_nn(vs, max_nn(free, idm.min_next_speed(s, dt) - 1e-3));
     }
     let v_des = krauss::desired_speed(vs, s, a, vmax, dt);
     let sigma = pv.sigma;
@@ -416,7 +489,11 @@ fn plan_vehicle<const DT1: bool, const PRE: bool>(
     } else if h {
         v_d = 0.5 * (v_des + v_d);
     }
-    let mut vn = krauss::finalize(v_d, v_des, s, b, dt);
+    let mut vn = match idm {
+        None => krauss::finalize(v_d, v_des, s, b, dt),
+        // SUMO's `finalizeSpeed` with IDM's comfortable minimum (no dawdling).
+        Some(idm) => max_nn(v_d, min_nn(idm.min_next_speed(s, dt), v_des)),
+    };
     if vn * dt > cap {
         vn = (cap / dt).max(0.0);
     }

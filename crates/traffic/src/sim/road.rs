@@ -7,7 +7,8 @@ use std::collections::VecDeque;
 
 use super::best_lanes::{BestLane, BestLanes};
 use crate::blockage::Blockage;
-use crate::krauss::{self, min_nn};
+use crate::krauss::min_nn;
+use crate::models::car_following::{CarFollowing, Ego, Lead};
 use crate::network::Network;
 use crate::vehicles::{DEAD, EXIT, NONE, VehicleStore};
 
@@ -307,9 +308,10 @@ pub(crate) struct Ahead {
 /// `pos` there, where `nc_here` is its next connection from that lane (see [`Ahead`]):
 /// stop lines without right of way, vehicles on the internal and following lanes,
 /// blockages at the start of a following lane, slower following lanes, up to the
-/// horizon `hz`.
+/// horizon `hz`, by the vehicle's car-following model `m` (`ego`: what it reads of the
+/// vehicle; `insertion`: for a vehicle to be inserted).
 #[allow(clippy::too_many_arguments)]
-pub(crate) fn look_ahead(
+pub(crate) fn look_ahead_with<M: CarFollowing>(
     road: &Road,
     vs_: &VehicleStore,
     lanes: &LaneQueues,
@@ -319,25 +321,27 @@ pub(crate) fn look_ahead(
     nc_here: u32,
     hz: f64,
     vmax_here: f64,
+    m: M,
+    ego: &Ego,
+    insertion: bool,
 ) -> Ahead {
     let net = road.net;
-    let (b, tau, mg, dt) = (vs_.decel[v], vs_.tau[v], vs_.min_gap[v], road.dt);
-    let ib = vs_.inv_decel[v];
+    let (b, mg, dt) = (vs_.decel[v], vs_.min_gap[v], road.dt);
     // The last vehicle `last` of a lane starting `dist` m ahead: the distance to its
     // back and the safe speed behind it.
     let behind = |last: u32, dist: f64| {
         let l = last as usize;
         let d = dist + vs_.pos[l] - vs_.length[l];
-        let cap = krauss::safe_speed_r(
-            d - mg,
-            vs_.speed[l],
-            b,
-            vs_.decel[l],
-            ib,
-            vs_.inv_decel[l],
-            tau,
-            dt,
-        );
+        let lead = Lead {
+            speed: vs_.speed[l],
+            decel: vs_.decel[l],
+            inv_decel: vs_.inv_decel[l],
+        };
+        let cap = if insertion {
+            m.insertion_follow_speed(ego, d - mg, &lead, dt)
+        } else {
+            m.follow_speed(ego, d - mg, &lead, dt)
+        };
         (d, cap)
     };
     // Keeps the gap to the last vehicle on lane `on` (whose start is `dist` ahead) and
@@ -381,7 +385,7 @@ pub(crate) fn look_ahead(
                 break;
             }
             if nc == DEAD || vs_.res[v] != nc || cur != vs_.lane[v] {
-                vs = min_nn(vs, krauss::stop_speed_r(dist, b, ib, dt));
+                vs = min_nn(vs, m.stop_speed(ego, dist, dt));
                 hard = min_nn(hard, dist);
                 // A vehicle still leaving the movement it will take is its leader
                 // too, even while it waits at the line: it must keep its gap, so
@@ -397,7 +401,7 @@ pub(crate) fn look_ahead(
                 // Admitted to the way in only: it stops at the internal junction
                 // (`internal_junction.rs`), behind whoever is on the way in.
                 let d = dist + cn.wait_pos.unwrap_or(0.0);
-                vs = min_nn(vs, krauss::stop_speed_r(d, b, ib, dt));
+                vs = min_nn(vs, m.stop_speed(ego, d, dt));
                 hard = min_nn(hard, d);
                 follow_last(cn.via.0 as usize, dist, &mut vs, &mut hard, &mut leader);
                 break;
@@ -415,7 +419,7 @@ pub(crate) fn look_ahead(
         if !road.is_internal(next) {
             if let Some(s) = road.blockage_ahead(next, 0.0, t) {
                 let d = dist + s;
-                vs = min_nn(vs, krauss::stop_speed_r(d - mg, b, ib, dt));
+                vs = min_nn(vs, m.stop_speed(ego, d - mg, dt));
                 hard = min_nn(hard, d);
                 break;
             }

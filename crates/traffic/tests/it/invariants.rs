@@ -95,6 +95,7 @@ fn build(c: &Case) -> Simulation {
         decel: 5.0,
         tau: 0.8,
         sigma: None,
+        ..VehicleType::default()
     });
     for k in 0..c.vehicles {
         let r = ids[k as usize % ids.len()];
