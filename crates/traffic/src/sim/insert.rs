@@ -244,7 +244,7 @@ pub(crate) fn follower_ok(
 ) -> bool {
     let p = &vs.params[f];
     let (vf, bf, tf, ibf) = (vs.speed[f], p.decel, p.tau, p.inv_decel);
-    if let Some(m) = vs.idm[f] {
+    if let Some(m) = vs.any_idm.then(|| vs.idm[f]).flatten() {
         // SUMO's `isInsertionSuccess`: the follower's secure gap.
         return gap >= 0.0 && gap >= m.secure_gap(vf, s) - 1e-9;
     }
@@ -307,7 +307,7 @@ pub(crate) fn fits_at(
     min_speed: f64,
     secure_leader: bool,
 ) -> Result<(), bool> {
-    match vs.idm[v] {
+    match vs.any_idm.then(|| vs.idm[v]).flatten() {
         None => fits_at_with(
             road,
             vs,
@@ -361,7 +361,12 @@ fn fits_at_with<M: CarFollowing>(
         decel: b,
         inv_decel: ib,
         tau,
-        vmax: pv.vmax.min(road.net.lanes[lane as usize].speed),
+        // Read by IDM only.
+        vmax: if M::KRAUSS {
+            f64::INFINITY
+        } else {
+            pv.vmax.min(road.net.lanes[lane as usize].speed)
+        },
     };
     let lead = |l: usize| Lead {
         speed: vs.speed[l],
