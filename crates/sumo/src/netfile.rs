@@ -17,7 +17,8 @@
 use std::collections::HashMap;
 
 use pherl_traffic::{
-    Demand, Departure, EdgeId, Network, NetworkDesc, RightOfWay, VehicleType, VehicleTypeId,
+    CarFollowModel, Demand, Departure, EdgeId, Network, NetworkDesc, RightOfWay, VehicleType,
+    VehicleTypeId,
 };
 use serde::{Deserialize, Serialize};
 
@@ -51,6 +52,12 @@ pub struct TypeDesc {
     /// Krauss dawdling σ.
     #[serde(default = "d_sigma")]
     pub sigma: f64,
+    /// Car-following model (Krauss unless given).
+    #[serde(default, skip_serializing_if = "is_krauss")]
+    pub car_follow: CarFollowModel,
+}
+fn is_krauss(m: &CarFollowModel) -> bool {
+    *m == CarFollowModel::Krauss
 }
 fn d_length() -> f64 {
     5.0
@@ -86,6 +93,7 @@ impl TypeDesc {
             decel: d_decel(),
             tau: d_tau(),
             sigma: d_sigma(),
+            car_follow: CarFollowModel::Krauss,
         }
     }
     fn to_type(&self) -> VehicleType {
@@ -97,7 +105,7 @@ impl TypeDesc {
             decel: self.decel,
             tau: self.tau,
             sigma: Some(self.sigma),
-            car_follow: Default::default(),
+            car_follow: self.car_follow,
         }
     }
 }

@@ -54,7 +54,7 @@
 
 use std::collections::HashMap;
 
-use pherl_traffic::{BEST_LANE, EdgeId, Network, Router};
+use pherl_traffic::{BEST_LANE, CarFollowModel, EdgeId, Network, Router};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -879,13 +879,29 @@ fn read_vtype(el: &El, warnings: &mut Vec<String>) -> Result<(TypeDesc, TypeInfo
         )
     });
     let (len, gap, vmax, accel, decel, dev0) = defaults.unwrap_or((5.0, 2.5, 55.56, 2.6, 4.5, 0.1));
-    if let Some(m) = el.opt("carFollowModel")
-        && m != "Krauss"
-    {
-        return Err(el.unsupported(format!(
-            "carFollowModel=\"{m}\": pherl's car-following model is Krauss"
-        )));
-    }
+    let car_follow = match el.opt("carFollowModel") {
+        None | Some("Krauss") => CarFollowModel::Krauss,
+        Some("IDM") => {
+            let delta = el.opt_f64("delta")?.unwrap_or(4.0);
+            if !(delta.is_finite() && delta > 0.0) {
+                return Err(el.invalid(format!(
+                    "vType `{id}`: delta=\"{delta}\": IDM's acceleration exponent must be > 0 (SUMO's default is 4)"
+                )));
+            }
+            let stepping = el.opt_f64("stepping")?.unwrap_or(0.25);
+            if !(stepping.is_finite() && stepping > 0.0) {
+                return Err(el.invalid(format!(
+                    "vType `{id}`: stepping=\"{stepping}\": IDM's internal step must be > 0 s (SUMO's default is 0.25)"
+                )));
+            }
+            CarFollowModel::Idm { delta, stepping }
+        }
+        Some(m) => {
+            return Err(el.unsupported(format!(
+                "carFollowModel=\"{m}\": pherl's car-following models are Krauss and IDM"
+            )));
+        }
+    };
     warn_unmodelled(el, &format!("vType `{id}`"), &VTYPE_UNMODELLED, warnings);
     if let Some(m) = el.opt("laneChangeModel")
         && m != "LC2013"
@@ -927,6 +943,7 @@ fn read_vtype(el: &El, warnings: &mut Vec<String>) -> Result<(TypeDesc, TypeInfo
         decel: el.opt_f64("decel")?.unwrap_or(decel),
         tau: el.opt_f64("tau")?.unwrap_or(d.tau),
         sigma: el.opt_f64("sigma")?.unwrap_or(d.sigma),
+        car_follow,
         id,
     };
     let info = TypeInfo {
@@ -1031,5 +1048,53 @@ mod tests {
         assert_eq!(unit("x", "v1"), unit("x", "v1"));
         assert_ne!(unit("x", "v1"), unit("y", "v1"));
         assert!(class_defaults("bus").is_some() && class_defaults("bicycle").is_none());
+    }
+
+    /// The vType of `attrs`, read as the route files' reader reads it.
+    fn vtype(attrs: &str) -> Result<TypeDesc> {
+        let text = format!("<routes>\n<vType id=\"t\" {attrs}/>\n</routes>");
+        let file = parse("t.rou.xml", &text)?;
+        let el = El::new(
+            &file,
+            file.doc.root_element().first_element_child().unwrap(),
+        );
+        read_vtype(&el, &mut Vec::new()).map(|(t, _)| t)
+    }
+
+    #[test]
+    fn car_follow_models_krauss_and_idm_are_read_others_refused() {
+        assert_eq!(vtype("").unwrap().car_follow, CarFollowModel::Krauss);
+        assert_eq!(
+            vtype("carFollowModel=\"Krauss\"").unwrap().car_follow,
+            CarFollowModel::Krauss
+        );
+        assert_eq!(
+            vtype("carFollowModel=\"IDM\"").unwrap().car_follow,
+            CarFollowModel::IDM
+        );
+        assert_eq!(
+            vtype("carFollowModel=\"IDM\" delta=\"2\" stepping=\"0.5\"")
+                .unwrap()
+                .car_follow,
+            CarFollowModel::Idm {
+                delta: 2.0,
+                stepping: 0.5
+            }
+        );
+        let e = vtype("carFollowModel=\"Wiedemann\"")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("Wiedemann") && e.contains("Krauss and IDM"),
+            "{e}"
+        );
+        let e = vtype("carFollowModel=\"IDM\" delta=\"0\"")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("delta") && e.contains("> 0"), "{e}");
+        let e = vtype("carFollowModel=\"IDM\" stepping=\"-1\"")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("stepping") && e.contains("> 0"), "{e}");
     }
 }
