@@ -52,7 +52,7 @@ pub(crate) fn vehicle_type(v: &VehicleConfig) -> VehicleType {
         decel: v.decel,
         tau: v.tau,
         sigma: None,
-        car_follow: Default::default(),
+        car_follow: v.car_follow_model(),
     }
 }
 

@@ -13,8 +13,9 @@
 //! - `STEM.con.xml`: every connection with its explicit `length` (netconvert then adds
 //!   no movement of its own from that edge), and a `<delete>` for every movement out of
 //!   an edge that pherl does not connect at all.
-//! - `STEM.rou.xml`: one `vType` per demand type with pherl's Krauss parameters
-//!   (`accel decel sigma tau length minGap maxSpeed`, `speedFactor 1 speedDev 0`), one
+//! - `STEM.rou.xml`: one `vType` per demand type with its car-following model and
+//!   parameters (`carFollowModel accel decel sigma tau length minGap maxSpeed`, IDM's
+//!   `delta stepping` and `sigma 0`, `speedFactor 1 speedDev 0`), one
 //!   `route` per demand route, and one `vehicle` per departure (id = pherl's vehicle
 //!   index) with its exact depart time, lane, speed and front position (a vehicle whose
 //!   back starts at the lane start gets `departPos` = its length, not SUMO's `base`,
@@ -31,7 +32,7 @@
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
-use pherl_traffic::{EdgeId, LaneChangeModel, Network, RightOfWay};
+use pherl_traffic::{CarFollowModel, EdgeId, LaneChangeModel, Network, RightOfWay};
 
 use crate::Episode;
 use crate::error::{Result, SumoError};
@@ -266,11 +267,19 @@ pub fn routes_xml(ep: &Episode, layout: &Layout) -> String {
         }
     };
     for (i, t) in d.types.iter().enumerate() {
-        let sigma = t.sigma.unwrap_or(ep.config.sigma);
+        // IDM does not dawdle; its own parameters follow the common ones.
+        let (sigma, idm) = match t.car_follow {
+            CarFollowModel::Krauss => (t.sigma.unwrap_or(ep.config.sigma), String::new()),
+            CarFollowModel::Idm { delta, stepping } => (
+                0.0,
+                format!(" delta=\"{}\" stepping=\"{}\"", num(delta), num(stepping)),
+            ),
+        };
         let _ = writeln!(
             s,
-            "    <vType id=\"{}\" vClass=\"passenger\" carFollowModel=\"Krauss\" accel=\"{}\" decel=\"{}\" sigma=\"{}\" tau=\"{}\" length=\"{}\" minGap=\"{}\" maxSpeed=\"{}\" speedFactor=\"1\" speedDev=\"0\" laneChangeModel=\"LC2013\"{lc}/>",
+            "    <vType id=\"{}\" vClass=\"passenger\" carFollowModel=\"{}\" accel=\"{}\" decel=\"{}\" sigma=\"{}\" tau=\"{}\"{idm} length=\"{}\" minGap=\"{}\" maxSpeed=\"{}\" speedFactor=\"1\" speedDev=\"0\" laneChangeModel=\"LC2013\"{lc}/>",
             type_name(i),
+            t.car_follow.sumo_name(),
             num(t.accel),
             num(t.decel),
             num(sigma),

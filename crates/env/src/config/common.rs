@@ -3,6 +3,7 @@
 //! 4.1), and the checks of the step limit, step length and reward weights.
 
 use pherl_pheromone::{EmptyZone, FieldConfig, Init, MultiInfluencer, PadRule};
+use pherl_traffic::CarFollowModel;
 use serde::{Deserialize, Serialize};
 
 use super::check::{Check, Range};
@@ -40,7 +41,42 @@ pub struct VehicleConfig {
     /// Krauss reaction time τ (s), in (0, 10]. Default 1 (SUMO).
     pub tau: f64,
     /// Krauss dawdling σ, in [0, 1]. Default 0.5 (SUMO); 0 makes driving deterministic.
+    /// IDM does not dawdle.
     pub sigma: f64,
+    /// Car-following model, `Krauss` (default) or `IDM` (SUMO's `carFollowModel`).
+    #[serde(skip_serializing_if = "CarFollowName::is_krauss")]
+    pub car_follow_model: CarFollowName,
+    /// IDM's acceleration exponent δ, in (0, 100]. Default 4 (SUMO).
+    #[serde(skip_serializing_if = "is_default_delta")]
+    pub delta: f64,
+    /// IDM's internal step (s), in (0, 10]. Default 0.25 (SUMO's `stepping`).
+    #[serde(skip_serializing_if = "is_default_stepping")]
+    pub stepping: f64,
+}
+
+/// A car-following model by SUMO's name.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub enum CarFollowName {
+    /// SUMO's default Krauss model.
+    #[default]
+    Krauss,
+    /// The Intelligent Driver Model.
+    #[serde(rename = "IDM")]
+    Idm,
+}
+
+impl CarFollowName {
+    fn is_krauss(&self) -> bool {
+        *self == CarFollowName::Krauss
+    }
+}
+
+fn is_default_delta(x: &f64) -> bool {
+    *x == 4.0
+}
+
+fn is_default_stepping(x: &f64) -> bool {
+    *x == 0.25
 }
 
 impl Default for VehicleConfig {
@@ -53,6 +89,9 @@ impl Default for VehicleConfig {
             min_gap: 2.5,
             tau: 1.0,
             sigma: 0.5,
+            car_follow_model: CarFollowName::Krauss,
+            delta: 4.0,
+            stepping: 0.25,
         }
     }
 }
@@ -152,7 +191,20 @@ impl VehicleConfig {
         c.f64("length", self.length, Range::above(0.0, 50.0))?;
         c.f64("min_gap", self.min_gap, Range::closed(0.0, 50.0))?;
         c.f64("tau", self.tau, Range::above(0.0, 10.0))?;
-        c.f64("sigma", self.sigma, Range::closed(0.0, 1.0))
+        c.f64("sigma", self.sigma, Range::closed(0.0, 1.0))?;
+        c.f64("delta", self.delta, Range::above(0.0, 100.0))?;
+        c.f64("stepping", self.stepping, Range::above(0.0, 10.0).note("s"))
+    }
+
+    /// The simulator's car-following model of these parameters.
+    pub(crate) fn car_follow_model(&self) -> CarFollowModel {
+        match self.car_follow_model {
+            CarFollowName::Krauss => CarFollowModel::Krauss,
+            CarFollowName::Idm => CarFollowModel::Idm {
+                delta: self.delta,
+                stepping: self.stepping,
+            },
+        }
     }
 }
 

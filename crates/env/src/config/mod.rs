@@ -29,7 +29,9 @@ mod highway;
 mod junction;
 
 pub(crate) use check::fmt_num;
-pub use common::{Control, FeatureKind, PheromoneConfig, RewardProfile, VehicleConfig};
+pub use common::{
+    CarFollowName, Control, FeatureKind, PheromoneConfig, RewardProfile, VehicleConfig,
+};
 pub use highway::{
     BlockageAnchor, BlockageConfig, DepartLanes, HighwayConfig, HighwayDemandConfig,
     HighwayRewardConfig,
@@ -368,6 +370,7 @@ impl ScenarioConfig {
 mod tests {
     use super::*;
     use pherl_pheromone::PadRule;
+    use pherl_traffic::CarFollowModel;
 
     #[test]
     fn every_kind_has_a_valid_default_and_its_name() {
@@ -517,6 +520,28 @@ mod tests {
     }
 
     #[test]
+    fn car_follow_models_are_krauss_or_idm() {
+        let c = ScenarioConfig::from_yaml_str("kind: highway\nvehicle: {car_follow_model: IDM}\n")
+            .unwrap();
+        assert_eq!(
+            c.scenario().vehicle().car_follow_model(),
+            CarFollowModel::IDM
+        );
+        let c = ScenarioConfig::from_yaml_str("kind: highway\n").unwrap();
+        assert_eq!(
+            c.scenario().vehicle().car_follow_model(),
+            CarFollowModel::Krauss
+        );
+        let e = ScenarioConfig::from_yaml_str("kind: highway\nvehicle: {car_follow_model: W99}\n")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("`W99`") && e.contains("`Krauss` or `IDM`"),
+            "{e}"
+        );
+    }
+
+    #[test]
     fn out_of_range_values_name_the_path_and_range() {
         let cases = [
             (
@@ -550,6 +575,14 @@ mod tests {
             (
                 "kind: intersection\njunction: {foe_range: 0}\n",
                 "intersection.junction.foe_range: must be in (0, 100] (m), got 0",
+            ),
+            (
+                "kind: highway\nvehicle: {car_follow_model: IDM, delta: 0}\n",
+                "highway.vehicle.delta: must be in (0, 100], got 0",
+            ),
+            (
+                "kind: highway\nvehicle: {car_follow_model: IDM, stepping: -1}\n",
+                "highway.vehicle.stepping: must be in (0, 10] (s), got -1",
             ),
         ];
         for (text, want) in cases {

@@ -1,5 +1,5 @@
-//! The built-in driver against real SUMO 1.28 (LC2013, step 1 s) on the thesis
-//! scenarios, through `pherl_sumo::compare` (the `pherl sumo compare` engine): 5 seeds,
+//! The built-in driver against real SUMO 1.28 (LC2013, step 1 s; Krauss, and IDM on the
+//! highway) on the thesis scenarios, through `pherl_sumo::compare` (the `pherl sumo compare` engine): 5 seeds,
 //! sigma 0.5, the same geometry, schedule and vehicle parameters on both sides. Issue 11's
 //! quality bar, asserted for the cases and metrics the driver reaches (see each case);
 //! every built-in run must be free of decelerations beyond `decel`.
@@ -123,6 +123,51 @@ fn highway_with_blockage_matches_sumo() {
     within(&c, "last_arrival", 0.05);
     within(&c, "mean_trip_duration", 0.05);
     within(&c, "mean_waiting_time", 0.20);
+    within(&c, "mean_depart_delay", 0.20);
+    within_factor(&c, "lane_changes_per_run", 2.0);
+}
+
+/// IDM on both sides (`vehicle: {car_follow_model: IDM}`, SUMO's `carFollowModel="IDM"`,
+/// delta 4, stepping 0.25; no dawdling, so the 5 seeds differ only in the blockage): the
+/// highway without blockage, held to the Krauss case's tolerances. Measured 2026-12-25
+/// (SUMO 1.28): 1.00 on every one of them.
+#[test]
+fn highway_with_idm_matches_sumo() {
+    let c = run(
+        "highway-idm",
+        "kind: highway\ncontrol: builtin\nvehicle: {car_follow_model: IDM}\nblockage: {count: 0}\n",
+    );
+    no_emergency_brakes(&c);
+    within(&c, "last_arrival", 0.05);
+    within(&c, "mean_trip_duration", 0.05);
+    within(&c, "mean_waiting_time", 0.20);
+    within(&c, "mean_depart_delay", 0.20);
+}
+
+/// IDM on both sides with the Krauss case's blockage, over its 30 seeds: arrival, trip
+/// duration, depart delay and lane changes are held to the Krauss case's tolerances
+/// (measured 2026-12-25: 1.00, 1.00, 0.95, 1.58). Not asserted: the waiting time
+/// (pherl 0.50 s vs SUMO 0.10 s per vehicle, 4.8 times; the vehicles of the lane next to
+/// the closed one stop for the changers more often: lane changing still plans with
+/// Krauss' secure gaps and speeds for every model). IDM brakes harder than `decel` on
+/// both sides (its gap term is unbounded; SUMO 17.6 per run, pherl 9.5): pherl no more
+/// often than SUMO, and never colliding.
+#[test]
+fn highway_with_idm_and_blockage_matches_sumo() {
+    let c = run_seeds(
+        "highway-idm-blockage",
+        "kind: highway\ncontrol: builtin\nvehicle: {car_follow_model: IDM}\nblockage: {count: 1, \
+         length_min: 300, length_max: 300, position_min: 750, position_max: 750, anchor: end, \
+         start_time_min: 10, start_time_max: 10, duration_min: 10, duration_max: null}\n",
+        30,
+    );
+    let (hard, sumo_hard) = values(&c, "hard_decelerations_per_run");
+    assert!(hard <= sumo_hard, "{c}");
+    for (p, _) in &c.runs {
+        assert_eq!(p.metric("collisions"), 0.0, "{c}");
+    }
+    within(&c, "last_arrival", 0.05);
+    within(&c, "mean_trip_duration", 0.05);
     within(&c, "mean_depart_delay", 0.20);
     within_factor(&c, "lane_changes_per_run", 2.0);
 }
