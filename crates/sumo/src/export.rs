@@ -496,7 +496,15 @@ pub fn notes(ep: &Episode) -> Vec<String> {
                 .into(),
         );
     }
-    if ep.config.sigma > 0.0 || ep.demand.types.iter().any(|t| t.sigma.unwrap_or(0.0) > 0.0) {
+    // IDM does not dawdle: only Krauss types draw.
+    let krauss = ep
+        .demand
+        .types
+        .iter()
+        .any(|t| t.car_follow == CarFollowModel::Krauss);
+    if krauss
+        && (ep.config.sigma > 0.0 || ep.demand.types.iter().any(|t| t.sigma.unwrap_or(0.0) > 0.0))
+    {
         n.push(
             "sigma > 0: the two simulators draw different random numbers, so the runs agree only statistically".into(),
         );
