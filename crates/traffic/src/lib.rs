@@ -3,7 +3,7 @@
 //! Networks of edges, lanes and junctions ([`Network`]) with right of way per link and
 //! static, actuated and delay-based traffic lights as SUMO describes and runs them
 //! ([`signals`]; their detectors where SUMO places them); vehicles in a structure
-//! of arrays; Krauss car-following ([`krauss`]); commanded and built-in (LC2013)
+//! of arrays; Krauss and IDM car-following ([`models`]); commanded and built-in (LC2013)
 //! lane changing ([`models::lc2013`]); built-in right of way and commanded `Yield`/`Go` at
 //! junctions with a rule-based safety layer ([`junction`]); routing by free-flow time
 //! ([`Router`]); teleports of stuck vehicles; blockages; insertion; SUMO-tripinfo-like
@@ -57,7 +57,6 @@ pub mod geometry;
 mod ids;
 pub mod insertion;
 pub mod junction;
-pub mod krauss;
 pub mod models;
 pub mod network;
 pub mod records;
@@ -66,12 +65,16 @@ pub mod signals;
 pub mod sim;
 mod vehicles;
 
+/// The Krauss model at its old path (`crate::krauss`), now [`models::krauss`].
+pub use models::krauss;
+
 pub use blockage::Blockage;
 pub use error::{JunctionRefused, LaneChangeRefused, TrafficError};
 pub use geometry::{Geometry, LANE_WIDTH, Pose};
 pub use ids::{JunctionCommand, LaneChange, VehicleId};
 pub use insertion::{BEST_LANE, Demand, Departure, RouteId, VehicleType, VehicleTypeId};
 pub use junction::FoeFilter;
+pub use models::car_following::CarFollowModel;
 pub use network::{
     Connection, ConnectionDesc, ConnectionId, Edge, EdgeDesc, EdgeId, JunctionId, Lane, LaneId,
     Network, NetworkDesc, Node, NodeDesc, NodeId, RightOfWay,
