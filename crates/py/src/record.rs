@@ -70,7 +70,7 @@ fn write(path: &Path, bytes: &[u8], what: &str) -> PyResult<()> {
         .map_err(|e| PyOSError::new_err(format!("cannot write the {what} {}: {e}", path.display())))
 }
 
-/// Records one episode of `config` (a YAML text, a path, or a dict) under `policy` into
+/// Records one episode of `config` (YAML text or a path, as `Env` takes) under `policy` into
 /// `path` (NDJSON for the viewer; `html`: also the self-contained page). `policy` is a
 /// callable `policy(obs, action_mask, active) -> actions`, or `"builtin"`,
 /// `"neutral"`, `"heuristic"`. The episode is reset with `seed` (default 0). Returns what was
