@@ -44,8 +44,7 @@ impl PyPolicy {
     ) -> PyResult<()> {
         let (n, d, a) = (spec.num_slots, spec.observation.dim(), spec.action_count);
         let obs = PyArray1::from_slice(py, &out.obs[..n * d]).reshape([n, d])?;
-        let mask: Vec<bool> = out.action_mask[..n * a].to_vec();
-        let mask = PyArray1::from_vec(py, mask).reshape([n, a])?;
+        let mask = PyArray1::from_slice(py, &out.action_mask[..n * a]).reshape([n, a])?;
         let active = PyArray1::from_slice(py, &out.active[..n]);
         let got = self.callable.bind(py).call1((obs, mask, active))?;
         read_actions(&got, &[&[n]], spec, actions)
