@@ -2,6 +2,9 @@
 //! registered kind (`ScenarioKind::ALL`) at its defaults, under the agents' and under
 //! built-in control, and for the `signals` env.
 
+#[path = "support/signal_grid.rs"]
+mod signal_grid;
+
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -91,40 +94,11 @@ fn steps_allocate_nothing() {
 fn signals_steps_allocate_nothing() {
     use pherl_env::signals::{SignalReward, SignalsConfig, SignalsEnv};
     use pherl_traffic::*;
-    // A 2x2 one-lane grid whose junctions are lights over two links (row, column).
-    let mut desc = Network::grid_desc(2, 2, 150.0, 13.9).unwrap();
-    let ids: Vec<String> = desc
-        .nodes
-        .iter()
-        .map(|n| n.id.clone())
-        .filter(|n| n.starts_with('J'))
-        .collect();
-    for id in ids {
-        desc.traffic_lights.push(TrafficLightDesc {
-            id,
-            phases: [("Gr", 20.0), ("yr", 3.0), ("rG", 20.0), ("ry", 3.0)]
-                .iter()
-                .map(|&(s, d)| PhaseDesc {
-                    duration: d,
-                    state: s.into(),
-                    ..PhaseDesc::default()
-                })
-                .collect(),
-            ..TrafficLightDesc::default()
-        });
-    }
-    let to: std::collections::HashMap<String, String> = desc
-        .edges
-        .iter()
-        .map(|e| (e.id.clone(), e.to.clone()))
-        .collect();
-    for c in &mut desc.connections {
-        c.signal = Some(SignalLink {
-            tl: to[&c.from].clone(),
-            index: u32::from(c.from.starts_with('c')),
-        });
-    }
-    let net = Network::from_desc(&desc).unwrap();
+    let net = signal_grid::signalized_grid(
+        2,
+        2,
+        &[("Gr", 20.0), ("yr", 3.0), ("rG", 20.0), ("ry", 3.0)],
+    );
     let mut d = Demand::new();
     for road in ["r0", "r1", "c0", "c1"] {
         let edges = (0..3)

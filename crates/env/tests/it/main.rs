@@ -12,4 +12,6 @@ mod contract;
 mod determinism;
 mod highway;
 mod junction;
+#[path = "../support/signal_grid.rs"]
+mod signal_grid;
 mod signals;

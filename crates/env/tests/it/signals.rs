@@ -8,38 +8,11 @@ use pherl_env::{MultiAgentEnv, StepOut};
 use pherl_env_api::contract::{ContractConfig, check_contract};
 use pherl_traffic::*;
 
-/// A `rows`×`cols` one-lane grid whose junctions are lights `J{r}_{c}` with `phases`
-/// over two links (index 0: the row's road, 1: the column's), and one flow per road.
+use crate::signal_grid::signalized_grid;
+
+/// [`signalized_grid`] with one flow per road of `per_flow` vehicles.
 fn grid(rows: u32, cols: u32, phases: &[(&str, f64)], per_flow: u32) -> (Network, Demand) {
-    let mut desc = Network::grid_desc(rows, cols, 150.0, 13.9).unwrap();
-    let names: Vec<String> = desc.nodes.iter().map(|n| n.id.clone()).collect();
-    for n in names.iter().filter(|n| n.starts_with('J')) {
-        desc.traffic_lights.push(TrafficLightDesc {
-            id: n.clone(),
-            phases: phases
-                .iter()
-                .map(|&(s, d)| PhaseDesc {
-                    duration: d,
-                    state: s.into(),
-                    ..PhaseDesc::default()
-                })
-                .collect(),
-            ..TrafficLightDesc::default()
-        });
-    }
-    let to_node: std::collections::HashMap<String, String> = desc
-        .edges
-        .iter()
-        .map(|e| (e.id.clone(), e.to.clone()))
-        .collect();
-    for c in &mut desc.connections {
-        let j = to_node[&c.from].clone();
-        c.signal = Some(SignalLink {
-            tl: j,
-            index: u32::from(c.from.starts_with('c')),
-        });
-    }
-    let net = Network::from_desc(&desc).unwrap();
+    let net = signalized_grid(rows, cols, phases);
     let mut d = Demand::new();
     let roads: Vec<Vec<String>> = (0..rows)
         .map(|r| (0..=cols).map(|k| format!("r{r}_{k}")).collect())
