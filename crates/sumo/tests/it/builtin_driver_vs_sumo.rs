@@ -70,10 +70,7 @@ fn no_emergency_brakes(c: &Comparison) {
 fn junction_case(name: &str, yaml: &str) {
     let c = run(name, yaml);
     no_emergency_brakes(&c);
-    within(&c, "last_arrival", 0.05);
-    within(&c, "mean_trip_duration", 0.05);
-    within(&c, "mean_waiting_time", 0.20);
-    within(&c, "mean_depart_delay", 0.20);
+    quality_bar(&c);
     within(&c, "lane_changes_per_run", 0.0);
 }
 
@@ -87,6 +84,21 @@ fn grid_2x2_matches_sumo() {
     junction_case("grid", "kind: grid\ncontrol: builtin\n");
 }
 
+/// The quality bar against SUMO: last arrival and trip duration within 5 %,
+/// waiting time and depart delay within 20 %.
+fn quality_bar(c: &Comparison) {
+    within(c, "last_arrival", 0.05);
+    within(c, "mean_trip_duration", 0.05);
+    within(c, "mean_waiting_time", 0.20);
+    within(c, "mean_depart_delay", 0.20);
+}
+
+/// The highway blockage of the Krauss and IDM cases: one lane closed over 450–750 m from
+/// t = 10 s to the end (the lane drawn per seed).
+const BLOCKAGE: &str = "blockage: {count: 1, length_min: 300, length_max: 300, position_min: 750, \
+    position_max: 750, anchor: end, start_time_min: 10, start_time_max: 10, duration_min: 10, \
+    duration_max: null}\n";
+
 /// Highway without blockage: arrival, trip duration, waiting and depart delay. Not
 /// asserted: lane changes (about one per run on both sides, 2026-12-21: 5 seeds pherl 1.2
 /// vs SUMO 0.8, 30 seeds 1.00 vs 1.03; noise around zero).
@@ -97,10 +109,7 @@ fn highway_matches_sumo() {
         "kind: highway\ncontrol: builtin\nblockage: {count: 0}\n",
     );
     no_emergency_brakes(&c);
-    within(&c, "last_arrival", 0.05);
-    within(&c, "mean_trip_duration", 0.05);
-    within(&c, "mean_waiting_time", 0.20);
-    within(&c, "mean_depart_delay", 0.20);
+    quality_bar(&c);
 }
 
 /// Highway with one lane closed over 450–750 m from t = 10 s (the closed lane is drawn
@@ -114,16 +123,11 @@ fn highway_matches_sumo() {
 fn highway_with_blockage_matches_sumo() {
     let c = run_seeds(
         "highway-blockage",
-        "kind: highway\ncontrol: builtin\nblockage: {count: 1, length_min: 300, length_max: 300, \
-         position_min: 750, position_max: 750, anchor: end, start_time_min: 10, \
-         start_time_max: 10, duration_min: 10, duration_max: null}\n",
+        &format!("kind: highway\ncontrol: builtin\n{BLOCKAGE}"),
         30,
     );
     no_emergency_brakes(&c);
-    within(&c, "last_arrival", 0.05);
-    within(&c, "mean_trip_duration", 0.05);
-    within(&c, "mean_waiting_time", 0.20);
-    within(&c, "mean_depart_delay", 0.20);
+    quality_bar(&c);
     within_factor(&c, "lane_changes_per_run", 2.0);
 }
 
@@ -138,10 +142,7 @@ fn highway_with_idm_matches_sumo() {
         "kind: highway\ncontrol: builtin\nvehicle: {car_follow_model: IDM}\nblockage: {count: 0}\n",
     );
     no_emergency_brakes(&c);
-    within(&c, "last_arrival", 0.05);
-    within(&c, "mean_trip_duration", 0.05);
-    within(&c, "mean_waiting_time", 0.20);
-    within(&c, "mean_depart_delay", 0.20);
+    quality_bar(&c);
 }
 
 /// IDM on both sides with the Krauss case's blockage, over its 30 seeds: arrival, trip
@@ -156,9 +157,7 @@ fn highway_with_idm_matches_sumo() {
 fn highway_with_idm_and_blockage_matches_sumo() {
     let c = run_seeds(
         "highway-idm-blockage",
-        "kind: highway\ncontrol: builtin\nvehicle: {car_follow_model: IDM}\nblockage: {count: 1, \
-         length_min: 300, length_max: 300, position_min: 750, position_max: 750, anchor: end, \
-         start_time_min: 10, start_time_max: 10, duration_min: 10, duration_max: null}\n",
+        &format!("kind: highway\ncontrol: builtin\nvehicle: {{car_follow_model: IDM}}\n{BLOCKAGE}"),
         30,
     );
     let (hard, sumo_hard) = values(&c, "hard_decelerations_per_run");
