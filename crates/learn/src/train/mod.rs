@@ -556,17 +556,16 @@ impl<E: MultiAgentEnv> Run<'_, E> {
 /// Refuses an iteration whose losses diverged: any infinite loss, or a NaN one but the
 /// actor's (TD3 reports a NaN actor loss on iterations without an actor update).
 fn check_losses(m: &[(&str, f64)], step: u64) -> Result<(), LearnError> {
-    for (k, v) in m {
-        if k.ends_with("loss") && v.is_infinite()
-            || (k.ends_with("loss") && v.is_nan() && *k != "actor_loss")
-        {
-            return Err(LearnError::Diverged {
-                step,
-                what: k.to_string(),
-            });
-        }
+    let diverged = |(k, v): &&(&str, f64)| {
+        k.ends_with("loss") && (v.is_infinite() || (v.is_nan() && *k != "actor_loss"))
+    };
+    match m.iter().find(diverged) {
+        Some((k, _)) => Err(LearnError::Diverged {
+            step,
+            what: k.to_string(),
+        }),
+        None => Ok(()),
     }
-    Ok(())
 }
 
 #[cfg(test)]
@@ -583,6 +582,28 @@ mod tests {
         fn update(&self, _done: u64, status: &str, _important: bool) {
             self.0.lock().unwrap().push(status.to_string());
         }
+    }
+
+    #[test]
+    fn a_diverged_loss_stops_training_but_a_skipped_actor_update_does_not() {
+        let what = |m: &[(&str, f64)]| match check_losses(m, 7) {
+            Err(LearnError::Diverged { step: 7, what }) => Some(what),
+            Err(e) => panic!("{e}"),
+            Ok(()) => None,
+        };
+        assert_eq!(
+            what(&[("critic_loss", 1.0), ("actor_loss", f64::NAN)]),
+            None
+        );
+        assert_eq!(what(&[("entropy", f64::NAN), ("policy_loss", 0.5)]), None);
+        assert_eq!(
+            what(&[("entropy", 0.1), ("critic_loss", f64::NAN)]).as_deref(),
+            Some("critic_loss")
+        );
+        assert_eq!(
+            what(&[("actor_loss", f64::INFINITY)]).as_deref(),
+            Some("actor_loss")
+        );
     }
 
     #[test]
