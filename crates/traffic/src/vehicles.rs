@@ -228,6 +228,12 @@ impl VehicleStore {
         }
     }
 
+    /// Vehicle `v`'s IDM parameters, `None` for Krauss (read only in runs with IDM).
+    #[inline(always)]
+    pub fn idm_of(&self, v: usize) -> Option<Idm> {
+        if self.any_idm { self.idm[v] } else { None }
+    }
+
     pub fn len(&self) -> usize {
         self.status.len()
     }

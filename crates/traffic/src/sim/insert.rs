@@ -244,7 +244,7 @@ pub(crate) fn follower_ok(
 ) -> bool {
     let p = &vs.params[f];
     let (vf, bf, tf, ibf) = (vs.speed[f], p.decel, p.tau, p.inv_decel);
-    if let Some(m) = vs.any_idm.then(|| vs.idm[f]).flatten() {
+    if let Some(m) = vs.idm_of(f) {
         // SUMO's `isInsertionSuccess`: the follower's secure gap.
         return gap >= 0.0 && gap >= m.secure_gap(vf, s) - 1e-9;
     }
@@ -307,7 +307,7 @@ pub(crate) fn fits_at(
     min_speed: f64,
     secure_leader: bool,
 ) -> Result<(), bool> {
-    match vs.any_idm.then(|| vs.idm[v]).flatten() {
+    match vs.idm_of(v) {
         None => fits_at_with(
             road,
             vs,
