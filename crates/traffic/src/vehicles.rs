@@ -41,19 +41,9 @@ pub enum LaneChangeModel {
 }
 
 /// A vehicle's static parameters in one place (a copy of the columns of the same name
-/// in [`VehicleStore`]; `sigma` lives only here), for the planning loop: one bounds
-/// check and one cache line per vehicle instead of eight.
-#[derive(Clone, Copy, Debug, Default)]
-pub(crate) struct Params {
-    pub length: f64,
-    pub min_gap: f64,
-    pub vmax: f64,
-    pub accel: f64,
-    pub decel: f64,
-    pub inv_decel: f64,
-    pub tau: f64,
-    pub sigma: f64,
-}
+/// in [`VehicleStore`]; `sigma` lives only here), for the planning loop and the models:
+/// one bounds check and one cache line per vehicle instead of eight.
+pub(crate) use crate::models::vehicle_type::TypeParams as Params;
 
 #[derive(Clone, Debug)]
 pub(crate) struct VehicleStore {

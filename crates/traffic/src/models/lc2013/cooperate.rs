@@ -12,7 +12,7 @@ use crate::error::LaneChangeRefused;
 pub(super) fn slow_down_for_blocked<N: Neighbourhood>(nb: &N, nk: u32, d: &mut Decision) {
     let c = &nb.own().car;
     // (Only a slow vehicle slows down for them.)
-    if c.speed >= c.decel {
+    if c.speed >= c.ty.decel {
         return;
     }
     let (last, first) = nb.blocked(nk);
@@ -33,16 +33,16 @@ fn keep_gap_behind<N: Neighbourhood>(nb: &N, w: Car, d: &mut Decision) {
     if w.id == c.id {
         return;
     }
-    let gap = w.pos - w.length - c.pos - c.min_gap;
+    let gap = w.pos - w.ty.length - c.pos - c.ty.min_gap;
     if gap > POSITION_EPS {
         let vs = krauss::safe_speed_r(
             gap - POSITION_EPS,
             w.speed,
-            c.decel,
-            w.decel,
-            c.inv_decel,
-            w.inv_decel,
-            c.tau,
+            c.ty.decel,
+            w.ty.decel,
+            c.ty.inv_decel,
+            w.ty.inv_decel,
+            c.ty.tau,
             nb.own().dt,
         );
         d.advise(vs);
@@ -61,7 +61,7 @@ pub(super) fn cooperate<const RIGHT: bool, N: Neighbourhood>(
 ) {
     let o = nb.own();
     let c = &o.car;
-    let (s, b, dt, ib) = (c.speed, c.decel, o.dt, c.inv_decel);
+    let (s, b, dt, ib) = (c.speed, c.ty.decel, o.dt, c.ty.inv_decel);
     let left = !RIGHT;
     let (lead, follow) = (nb.leader(nk), nb.follower(nk));
     // The blocked flags of `MSLaneChanger::checkChange`: both sides are checked.
@@ -103,9 +103,9 @@ fn inform_leader(
     d: &mut Decision,
 ) -> Option<f64> {
     let c = &o.car;
-    let (s, b, tau, dt, ib) = (c.speed, c.decel, c.tau, o.dt, c.inv_decel);
-    let gap = l.pos - l.length - c.pos - c.min_gap;
-    let (vl, bl, ibl) = (l.speed, l.decel, l.inv_decel);
+    let (s, b, tau, dt, ib) = (c.speed, c.ty.decel, c.ty.tau, o.dt, c.ty.inv_decel);
+    let gap = l.pos - l.ty.length - c.pos - c.ty.min_gap;
+    let (vl, bl, ibl) = (l.speed, l.ty.decel, l.ty.inv_decel);
     // The leader's speed next step, assuming it brakes by at least 1 m/s².
     let next_vl = (vl - (-l.acc).max(1.0) * dt).max(0.0);
     let next_gap = gap + (next_vl - planned) * dt;
@@ -120,10 +120,10 @@ fn inform_leader(
     // Overtake the new leader or fall in behind it? (`overtakeDistance`: to its front,
     // then its secure gap behind the vehicle.)
     let overtake_dist = (gap
-        + l.length
-        + l.min_gap
-        + c.length
-        + krauss::secure_gap_r(vl, s, bl, b, ibl, ib, l.tau, dt))
+        + l.ty.length
+        + l.ty.min_gap
+        + c.ty.length
+        + krauss::secure_gap_r(vl, s, bl, b, ibl, ib, l.ty.tau, dt))
     .max(0.0);
     let dv = planned - vl;
     let overtake_time = if dv > 0.0 {
@@ -175,9 +175,9 @@ fn inform_follower<N: Neighbourhood>(
 ) {
     let o = nb.own();
     let c = &o.car;
-    let (s, b, tau, dt, ib) = (c.speed, c.decel, c.tau, o.dt, c.inv_decel);
-    let (vf, bf, tf, ibf) = (f.speed, f.decel, f.tau, f.inv_decel);
-    let gap = c.pos - c.length - f.pos - f.min_gap;
+    let (s, b, tau, dt, ib) = (c.speed, c.ty.decel, c.ty.tau, o.dt, c.ty.inv_decel);
+    let (vf, bf, tf, ibf) = (f.speed, f.ty.decel, f.ty.tau, f.ty.inv_decel);
+    let gap = c.pos - c.ty.length - f.pos - f.ty.min_gap;
     let planned = planned.max(0.0);
     let follow_speed = |g: f64| krauss::safe_speed_r(g, planned, bf, b, ibf, ib, tf, dt);
     let mut a = Advice::to(f.id);
@@ -231,9 +231,9 @@ fn inform_follower<N: Neighbourhood>(
         advise(&mut a, vhelp);
         // It is supposed to overtake: slow down smoothly to allow it.
         let over = gap
-            + c.length
-            + c.min_gap
-            + f.length
+            + c.ty.length
+            + c.ty.min_gap
+            + f.ty.length
             + krauss::secure_gap_r(planned, vhelp, b, bf, ib, ibf, tau, dt);
         d.advise((vhelp - over / remaining).max(s - b * dt));
     }

@@ -173,7 +173,7 @@ fn consider<const RIGHT: bool, N: Neighbourhood>(
     }
     slow_down_for_blocked(nb, nk, d);
     let (p, s) = (o.car.pos, o.car.speed);
-    let lwg = o.car.length + o.car.min_gap;
+    let lwg = o.car.ty.length + o.car.ty.min_gap;
     let neigh_d = nb.usable(nk);
     let la_dist = d.look_ahead_speed * LOOK_FORWARD * if RIGHT { 1.0 } else { 2.0 } + 2.0 * lwg;
     let to_best = (RIGHT && best.off < 0) || (!RIGHT && best.off > 0);
@@ -200,10 +200,11 @@ fn consider<const RIGHT: bool, N: Neighbourhood>(
     if !to_best && !both_best && current_dist_disallows(nb, nk, best, la_dist, memo) {
         return false;
     }
-    let this_v = memo
-        .this_v
-        .get_or_insert_with(|| achievable(nb, idx, best.cur_d))
-        .min(this_cap);
+    let this_v = match memo.this_v {
+        Some(x) => x,
+        None => *memo.this_v.insert(achievable(nb, idx, best.cur_d)),
+    }
+    .min(this_cap);
     let neigh_v = achievable(nb, nk, neigh_d);
     if o.coop == if RIGHT { -1 } else { 1 } {
         let lanes = (best.off.unsigned_abs() + 1) as f64;
@@ -278,7 +279,10 @@ fn current_dist_disallows<N: Neighbourhood>(
     memo: &mut Memo,
 ) -> bool {
     let o = nb.own();
-    let own_occ = *memo.own_occ.get_or_insert_with(|| nb.occupation(o.lane));
+    let own_occ = match memo.own_occ {
+        Some(x) => x,
+        None => *memo.own_occ.insert(nb.occupation(o.lane)),
+    };
     let max_jam = nb.occupation(nk).max(own_occ);
     let left_place = (nb.usable(nk) - o.car.pos - max_jam).max(0.0);
     div_count(left_place, best.off.unsigned_abs() + 2) < la_dist
@@ -308,8 +312,8 @@ fn inconvenient<const RIGHT: bool>(spg: f64, this_v: f64, neigh_v: f64) -> bool 
 #[inline(always)]
 fn achievable<N: Neighbourhood>(nb: &N, k: u32, usable: f64) -> f64 {
     let c = &nb.own().car;
-    let (p, b, ib, tau, dt) = (c.pos, c.decel, c.inv_decel, c.tau, nb.own().dt);
-    let vmax = c.vmax.min(nb.lane_speed(k));
+    let (p, b, ib, tau, dt) = (c.pos, c.ty.decel, c.ty.inv_decel, c.ty.tau, nb.own().dt);
+    let vmax = c.ty.vmax.min(nb.lane_speed(k));
     // Nothing beyond the horizon of vmax can constrain it (`krauss::horizon_r`).
     let hz = krauss::horizon_r(vmax, ib, tau, dt, 0.0);
     let mut x = vmax;
@@ -317,17 +321,17 @@ fn achievable<N: Neighbourhood>(nb: &N, k: u32, usable: f64) -> f64 {
         x = x.min(krauss::stop_speed_r(usable - p, b, ib, dt).max(0.0));
     }
     if let Some(l) = nb.leader(k) {
-        let g = l.pos - l.length - p - c.min_gap;
-        if g >= hz || krauss::safe_speed_at_least(x, g, l.speed, b, l.decel, tau, dt) {
+        let g = l.pos - l.ty.length - p - c.ty.min_gap;
+        if g >= hz || krauss::safe_speed_at_least(x, g, l.speed, b, l.ty.decel, tau, dt) {
             return x;
         }
         x = x.min(krauss::safe_speed_r(
             g,
             l.speed,
             b,
-            l.decel,
+            l.ty.decel,
             ib,
-            l.inv_decel,
+            l.ty.inv_decel,
             tau,
             dt,
         ));
@@ -346,17 +350,17 @@ fn keep_behind_slower_left<N: Neighbourhood>(nb: &N, nk: u32, d: &mut Decision) 
     let Some(nl) = nb.leader(nk) else {
         return (f64::INFINITY, false);
     };
-    let (s, b, tau, dt) = (c.speed, c.decel, c.tau, o.dt);
-    let vmax = c.vmax.min(o.lane_speed);
-    let nl_vmax = nl.vmax.min(nb.lane_speed(nk));
-    let (vl, bl) = (nl.speed, nl.decel);
+    let (s, b, tau, dt) = (c.speed, c.ty.decel, c.ty.tau, o.dt);
+    let vmax = c.ty.vmax.min(o.lane_speed);
+    let nl_vmax = nl.ty.vmax.min(nb.lane_speed(nk));
+    let (vl, bl) = (nl.speed, nl.ty.decel);
     let dv = (vmax - nl_vmax).max(s - vl);
     if dv <= 0.0 || dv.is_nan() {
         return (f64::INFINITY, false);
     }
-    let g = nl.pos - nl.length - c.pos - c.min_gap;
+    let g = nl.pos - nl.ty.length - c.pos - c.ty.min_gap;
     let v_max_decel = (s - b * dt).max(0.0);
-    let (ib, ibl) = (c.inv_decel, nl.inv_decel);
+    let (ib, ibl) = (c.ty.inv_decel, nl.ty.inv_decel);
     let v_follow = krauss::safe_speed_r(g, vl, b, bl, ib, ibl, tau, dt);
     let mut v_safe = if v_follow >= v_max_decel {
         v_follow
@@ -382,8 +386,8 @@ fn keep_behind_slower_left<N: Neighbourhood>(nb: &N, nk: u32, d: &mut Decision) 
 fn keep_right<N: Neighbourhood>(nb: &N, nk: u32, neigh_d: f64, d: &mut Decision) -> bool {
     let o = nb.own();
     let c = &o.car;
-    let (b, tau, ib, dt) = (c.decel, c.tau, c.inv_decel, o.dt);
-    let vmax = c.vmax.min(o.lane_speed);
+    let (b, tau, ib, dt) = (c.ty.decel, c.ty.tau, c.ty.inv_decel, o.dt);
+    let vmax = c.ty.vmax.min(o.lane_speed);
     let road_factor = vmax / o.lane_speed;
     let acceptance = 7.0 * road_factor * c.speed.max(1.0);
     let mut gap = (neigh_d - krauss::brake_gap_r(vmax, b, ib, tau, dt)).max(0.0);
@@ -391,8 +395,8 @@ fn keep_right<N: Neighbourhood>(nb: &N, nk: u32, neigh_d: f64, d: &mut Decision)
     if let Some(nl) = nb.leader(nk) {
         let vl = nl.speed;
         if vl < vmax {
-            let g = nl.pos - nl.length - c.pos - c.min_gap;
-            let sg = krauss::secure_gap_r(vmax, vl, b, nl.decel, ib, nl.inv_decel, tau, dt);
+            let g = nl.pos - nl.ty.length - c.pos - c.ty.min_gap;
+            let sg = krauss::secure_gap_r(vmax, vl, b, nl.ty.decel, ib, nl.ty.inv_decel, tau, dt);
             gap = gap.min(g - sg).max(0.0);
             secs = secs.min(gap / (vmax - vl));
         }

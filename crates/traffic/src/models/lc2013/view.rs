@@ -3,10 +3,11 @@
 
 use crate::error::LaneChangeRefused;
 use crate::ids::LaneChange;
+use crate::models::vehicle_type::TypeParams;
 
-/// A vehicle as the model sees it.
+/// A vehicle as the model sees it: its state and its type's parameters (borrowed).
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Car {
+pub struct Car<'a> {
     /// Its id (index in the demand).
     pub id: u32,
     /// Front position on its lane (m).
@@ -15,25 +16,15 @@ pub struct Car {
     pub speed: f64,
     /// Acceleration in the last step (m/s²).
     pub acc: f64,
-    /// Length (m).
-    pub length: f64,
-    /// Minimum gap to its leader (m).
-    pub min_gap: f64,
-    /// Comfortable deceleration (m/s²).
-    pub decel: f64,
-    /// `1 / decel`.
-    pub inv_decel: f64,
-    /// Reaction time τ (s).
-    pub tau: f64,
-    /// Maximum speed (m/s).
-    pub vmax: f64,
+    /// Length, min gap, decelerations, τ, maximum speed.
+    pub ty: &'a TypeParams,
 }
 
 /// The deciding vehicle: itself, its place on its edge and its LC2013 state.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Own {
+pub struct Own<'a> {
     /// The vehicle.
-    pub car: Car,
+    pub car: Car<'a>,
     /// Index of its lane on the edge (0 = rightmost).
     pub lane: u32,
     /// Lanes of the edge.
@@ -63,7 +54,7 @@ pub struct Own {
 /// on the edge. Read-only: a decision changes nothing until the changer applies it.
 pub trait Neighbourhood {
     /// The deciding vehicle.
-    fn own(&self) -> &Own;
+    fn own(&self) -> &Own<'_>;
     /// Usable distance (m) of lane `k` from its start (SUMO's best lanes, `preb`): to the
     /// first closure ahead or the end of the route's reach on it.
     fn usable(&self, k: u32) -> f64;
@@ -73,14 +64,14 @@ pub trait Neighbourhood {
     /// ahead with their min gaps.
     fn occupation(&self, k: u32) -> f64;
     /// The vehicle's leader on lane `k` (as if it were there).
-    fn leader(&self, k: u32) -> Option<Car>;
+    fn leader(&self, k: u32) -> Option<Car<'_>>;
     /// The vehicle's follower on lane `k` (as if it were there).
-    fn follower(&self, k: u32) -> Option<Car>;
+    fn follower(&self, k: u32) -> Option<Car<'_>>;
     /// Whether an active blockage on lane `k` covers the vehicle's front.
     fn closed_beside(&self, k: u32) -> bool;
     /// The last and the first vehicle of lane `k` blocked from an urgent change in this
     /// phase (`MSLaneChanger`'s `lastBlocked`, `firstBlocked`).
-    fn blocked(&self, k: u32) -> (Option<Car>, Option<Car>);
+    fn blocked(&self, k: u32) -> (Option<Car<'_>>, Option<Car<'_>>);
     /// The changer's safety check of a change to lane `k` now.
     fn check(&self, k: u32) -> Result<(), LaneChangeRefused>;
     /// Whether the follower on lane `k` could not stay behind the vehicle there (the

@@ -30,6 +30,8 @@ pub(crate) struct LcState {
     order: Vec<u32>,
     /// LC2013's per-step decay factors `0.5^Δt`, `0.8^Δt`.
     decay: [f64; 2],
+    /// Scratch: the deciding vehicle's usable distance per lane of its edge.
+    usable: [f64; 64],
 }
 
 impl LcState {
@@ -56,6 +58,7 @@ impl LcState {
             lanes,
             order: Vec::with_capacity(vehicles),
             decay: [0.5f64.powf(dt), 0.8f64.powf(dt)],
+            usable: [0.0; 64],
         }
     }
 }
@@ -309,26 +312,16 @@ fn decide(
         }
         lc.cache.route_key = key;
     }
-    let mut decide_with = |usable: &[f64]| {
-        let nb = Snapshots::new(
-            road, vs, lane_q, &lc.lanes, blocked, hints, usable, v, first, lc.decay,
-        );
-        let d = lc2013::decide(&nb);
-        inspect(&nb, &d);
-        d
-    };
-    // On the stack; a small array for the usual few lanes (zeroing 64 would cost more
-    // than the rest of the set-up).
-    let cache = &lc.cache;
-    Some(if n <= 8 {
-        let mut usable = [0.0; 8];
-        fill_usable(road, vs, cache, v, first, &mut usable[..n as usize]);
-        decide_with(&usable[..n as usize])
-    } else {
-        let mut usable = [0.0; 64];
-        fill_usable(road, vs, cache, v, first, &mut usable[..n as usize]);
-        decide_with(&usable[..n as usize])
-    })
+    // The usable distances into the state's scratch (sized for 64 lanes up front).
+    let usable = &mut lc.usable[..n as usize];
+    fill_usable(road, vs, &lc.cache, v, first, usable);
+    let lanes = &lc.lanes[first as usize..(first + n) as usize];
+    let nb = Snapshots::new(
+        road, vs, lane_q, lanes, blocked, hints, usable, v, first, lc.decay,
+    );
+    let d = lc2013::decide(&nb);
+    inspect(&nb, &d);
+    Some(d)
 }
 
 /// The usable distances of `v` on the lanes of its edge (from `first`) into `out`: the
@@ -399,15 +392,11 @@ fn apply(
     if d.hurry {
         vs.lc_hurry[v] = true;
     }
-    for a in [d.leader, d.follower].into_iter().flatten() {
-        let w = a.id as usize;
-        vs.lc_advice[w] = vs.lc_advice[w].min(a.speed);
-        if a.hurry {
-            vs.lc_hurry[w] = true;
-        }
-        if a.coop != 0 {
-            vs.lc_coop[w] = a.coop;
-        }
+    if let Some(a) = &d.leader {
+        advise_neighbour(vs, a);
+    }
+    if let Some(a) = &d.follower {
+        advise_neighbour(vs, a);
     }
     let from = vs.lane[v];
     if d.blocked {
@@ -425,6 +414,19 @@ fn apply(
     execute(road, vs, lane_q, stats, v, tl);
     lc.lanes[from as usize].rebuild(&lane_q[from as usize], vs);
     lc.lanes[tl as usize].rebuild(&lane_q[tl as usize], vs);
+}
+
+/// Applies the model's advice `a` to a neighbour.
+#[inline(always)]
+fn advise_neighbour(vs: &mut VehicleStore, a: &lc2013::Advice) {
+    let w = a.id as usize;
+    vs.lc_advice[w] = vs.lc_advice[w].min(a.speed);
+    if a.hurry {
+        vs.lc_hurry[w] = true;
+    }
+    if a.coop != 0 {
+        vs.lc_coop[w] = a.coop;
+    }
 }
 
 /// Full safety check of moving `v` to road lane `tl` of its edge: not committed to a

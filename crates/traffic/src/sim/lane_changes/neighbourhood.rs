@@ -14,25 +14,26 @@ use crate::vehicles::{NONE, VehicleStore};
 
 /// Vehicle `w` as the model sees it.
 #[inline(always)]
-fn car(vs: &VehicleStore, w: usize) -> Car {
-    let p = &vs.params[w];
+fn car(vs: &VehicleStore, w: usize) -> Car<'_> {
     Car {
         id: w as u32,
         pos: vs.pos[w],
         speed: vs.speed[w],
         acc: vs.acc[w],
-        length: p.length,
-        min_gap: p.min_gap,
-        decel: p.decel,
-        inv_decel: p.inv_decel,
-        tau: p.tau,
-        vmax: p.vmax,
+        ty: &vs.params[w],
     }
 }
 
 /// Vehicle `v` deciding on the edge of `lanes` lanes from road lane `first`.
 #[inline(always)]
-fn own(road: &Road, vs: &VehicleStore, v: usize, first: u32, lanes: u32, decay: [f64; 2]) -> Own {
+fn own<'a>(
+    road: &Road,
+    vs: &'a VehicleStore,
+    v: usize,
+    first: u32,
+    lanes: u32,
+    decay: [f64; 2],
+) -> Own<'a> {
     let lane = vs.lane[v];
     let l = &road.net.lanes[lane as usize];
     Own {
@@ -70,9 +71,23 @@ fn follower_blocks(road: &Road, vs: &VehicleStore, v: usize, f: Option<usize>) -
 }
 
 /// The blocked marks of one lane as cars.
-fn blocked_cars(vs: &VehicleStore, (last, first): (u32, u32)) -> (Option<Car>, Option<Car>) {
+fn blocked_cars(
+    vs: &VehicleStore,
+    (last, first): (u32, u32),
+) -> (Option<Car<'_>>, Option<Car<'_>>) {
     let some = |w: u32| (w != NONE).then(|| car(vs, w as usize));
     (some(last), some(first))
+}
+
+/// The last of `ahead` (a lane's vehicles before `v`'s split index) that is not `v`:
+/// `v`'s leader there, `NONE` for none.
+#[inline(always)]
+fn leader_id(ahead: &[u32], v: usize) -> u32 {
+    match ahead {
+        [.., l] if *l as usize != v => *l,
+        [.., l, _] => *l,
+        _ => NONE,
+    }
 }
 
 /// `road::split_index` on a lane's snapshot found from the cursor `hint` (and left
@@ -99,14 +114,17 @@ pub(super) struct Snapshots<'a> {
     pub(super) road: &'a Road<'a>,
     pub(super) vs: &'a VehicleStore,
     pub(super) lane_q: &'a LaneQueues,
+    /// The snapshots of the edge's lanes (index: lane of the edge).
     pub(super) lanes: &'a [LcLane],
     pub(super) blocked: &'a [(u32, u32); 64],
     usable: &'a [f64],
-    own: Own,
-    pub(super) v: usize,
+    own: Own<'a>,
     pub(super) first: u32,
     /// The split indices on the lanes right of, at and left of the vehicle's.
     split: [usize; 3],
+    /// The leaders (as if the vehicle were there) on those lanes, `NONE` for none: the
+    /// model asks for each several times.
+    lead: [u32; 3],
 }
 
 impl<'a> Snapshots<'a> {
@@ -129,10 +147,13 @@ impl<'a> Snapshots<'a> {
         let n = usable.len() as u32;
         let own = own(road, vs, v, first, n, decay);
         let (idx, p) = (own.lane, own.car.pos);
-        let mut split = [0; 3];
+        let (mut split, mut lead) = ([0; 3], [NONE; 3]);
         for (j, k) in [idx.wrapping_sub(1), idx, idx + 1].into_iter().enumerate() {
             if k < n {
-                split[j] = split_from(&lanes[(first + k) as usize], p, &mut hints[k as usize]);
+                let snap = &lanes[k as usize];
+                let i = split_from(snap, p, &mut hints[k as usize]);
+                split[j] = i;
+                lead[j] = leader_id(&snap.ids[..i], v);
             }
         }
         Snapshots {
@@ -143,9 +164,9 @@ impl<'a> Snapshots<'a> {
             blocked,
             usable,
             own,
-            v,
             first,
             split,
+            lead,
         }
     }
 
@@ -161,15 +182,21 @@ impl<'a> Snapshots<'a> {
         }
     }
 
+    /// The deciding vehicle.
+    #[inline(always)]
+    pub(super) fn v(&self) -> usize {
+        self.own.car.id as usize
+    }
+
     #[inline(always)]
     fn snap(&self, k: u32) -> &LcLane {
-        &self.lanes[(self.first + k) as usize]
+        &self.lanes[k as usize]
     }
 
     #[inline(always)]
     fn follower_id(&self, k: u32) -> Option<usize> {
         let ids = &self.snap(k).ids[self.split(k)..];
-        ids.iter().map(|&w| w as usize).find(|&w| w != self.v)
+        ids.iter().map(|&w| w as usize).find(|&w| w != self.v())
     }
 
     /// Whether the new leader's gap fails `fits_at`'s test of it in [`lc_safe`] (the
@@ -183,7 +210,7 @@ impl<'a> Snapshots<'a> {
         if split == 0 {
             return false;
         }
-        let (vs, v) = (self.vs, self.v);
+        let (vs, v) = (self.vs, self.v());
         let l = self.snap(k).ids[split - 1] as usize;
         let (pv, pl) = (&vs.params[v], &vs.params[l]);
         let gap = vs.pos[l] - pl.length - vs.pos[v] - pv.min_gap;
@@ -198,7 +225,7 @@ impl<'a> Snapshots<'a> {
 
 impl Neighbourhood for Snapshots<'_> {
     #[inline(always)]
-    fn own(&self) -> &Own {
+    fn own(&self) -> &Own<'_> {
         &self.own
     }
     #[inline(always)]
@@ -221,13 +248,15 @@ impl Neighbourhood for Snapshots<'_> {
         snap.occ[i]
     }
     #[inline(always)]
-    fn leader(&self, k: u32) -> Option<Car> {
-        let ids = &self.snap(k).ids[..self.split(k)];
-        let l = ids.iter().rev().map(|&w| w as usize).find(|&w| w != self.v);
-        l.map(|l| car(self.vs, l))
+    fn leader(&self, k: u32) -> Option<Car<'_>> {
+        let l = match k.wrapping_sub(self.own.lane).wrapping_add(1) {
+            j @ 0..=2 => self.lead[j as usize],
+            _ => leader_id(&self.snap(k).ids[..self.split(k)], self.v()),
+        };
+        (l != NONE).then(|| car(self.vs, l as usize))
     }
     #[inline(always)]
-    fn follower(&self, k: u32) -> Option<Car> {
+    fn follower(&self, k: u32) -> Option<Car<'_>> {
         self.follower_id(k).map(|f| car(self.vs, f))
     }
     #[inline(always)]
@@ -235,20 +264,20 @@ impl Neighbourhood for Snapshots<'_> {
         closed_beside(self.road, self.first + k, self.own.car.pos)
     }
     #[inline(always)]
-    fn blocked(&self, k: u32) -> (Option<Car>, Option<Car>) {
+    fn blocked(&self, k: u32) -> (Option<Car<'_>>, Option<Car<'_>>) {
         blocked_cars(self.vs, self.blocked[k as usize])
     }
     #[inline(always)]
     fn check(&self, k: u32) -> Result<(), LaneChangeRefused> {
         let tl = self.first + k;
-        if self.vs.res[self.v] == NONE && self.leader_gap_fails(k) {
+        if self.vs.res[self.v()] == NONE && self.leader_gap_fails(k) {
             // `lc_safe`'s answer without the rest of `fits_at`.
-            return Err(leader_side_refusal(self.road, self.vs, self.v, tl));
+            return Err(leader_side_refusal(self.road, self.vs, self.v(), tl));
         }
-        lc_safe(self.road, self.vs, self.lane_q, self.v, tl)
+        lc_safe(self.road, self.vs, self.lane_q, self.v(), tl)
     }
     fn follower_blocks(&self, k: u32) -> bool {
-        follower_blocks(self.road, self.vs, self.v, self.follower_id(k))
+        follower_blocks(self.road, self.vs, self.v(), self.follower_id(k))
     }
 }
 
@@ -260,7 +289,7 @@ pub(super) struct Walk<'a> {
     vs: &'a VehicleStore,
     lane_q: &'a LaneQueues,
     blocked: &'a [(u32, u32); 64],
-    own: Own,
+    own: Own<'a>,
     v: usize,
     first: u32,
 }
@@ -313,7 +342,7 @@ impl<'a> Walk<'a> {
 
 #[cfg(test)]
 impl Neighbourhood for Walk<'_> {
-    fn own(&self) -> &Own {
+    fn own(&self) -> &Own<'_> {
         &self.own
     }
     fn usable(&self, k: u32) -> f64 {
@@ -336,11 +365,11 @@ impl Neighbourhood for Walk<'_> {
         let ahead = self.queue(k).take_while(|&w| self.vs.pos[w] > p);
         ahead.map(|w| self.vs.length[w] + self.vs.min_gap[w]).sum()
     }
-    fn leader(&self, k: u32) -> Option<Car> {
+    fn leader(&self, k: u32) -> Option<Car<'_>> {
         let l = self.at_or_ahead(k).filter(|&w| w != self.v).last();
         l.map(|l| car(self.vs, l))
     }
-    fn follower(&self, k: u32) -> Option<Car> {
+    fn follower(&self, k: u32) -> Option<Car<'_>> {
         self.follower_id(k).map(|f| car(self.vs, f))
     }
     fn closed_beside(&self, k: u32) -> bool {
@@ -349,7 +378,7 @@ impl Neighbourhood for Walk<'_> {
             .active_blockages_on(self.first + k, self.road.time)
             .any(|b| b.start <= p && p < b.end())
     }
-    fn blocked(&self, k: u32) -> (Option<Car>, Option<Car>) {
+    fn blocked(&self, k: u32) -> (Option<Car<'_>>, Option<Car<'_>>) {
         blocked_cars(self.vs, self.blocked[k as usize])
     }
     fn check(&self, k: u32) -> Result<(), LaneChangeRefused> {

@@ -44,7 +44,14 @@ fn answers(nb: &impl Neighbourhood, k: u32) -> String {
 fn compare(nb: &Snapshots, d: &Decision, tally: &mut Tally) {
     let own = nb.own();
     let walk = Walk::new(
-        nb.road, nb.vs, nb.lane_q, nb.blocked, nb.v, nb.first, own.lanes, own.decay,
+        nb.road,
+        nb.vs,
+        nb.lane_q,
+        nb.blocked,
+        nb.v(),
+        nb.first,
+        own.lanes,
+        own.decay,
     );
     assert_eq!(format!("{:?}", walk.own()), format!("{own:?}"));
     let p = own.car.pos;
@@ -53,12 +60,12 @@ fn compare(nb: &Snapshots, d: &Decision, tally: &mut Tally) {
             answers(&walk, k),
             answers(nb, k),
             "vehicle {}, lane {k}",
-            nb.v
+            nb.v()
         );
         tally.safe += usize::from(k != own.lane && nb.check(k).is_ok());
         let lane = (nb.first + k) as usize;
         let split = road::split_index(&nb.lane_q[lane], &nb.vs.pos, p);
-        let snap = &nb.lanes[lane];
+        let snap = &nb.lanes[k as usize];
         for h in 0..=snap.ids.len() + 1 {
             let mut hint = h;
             assert_eq!(split_from(snap, p, &mut hint), split);
@@ -70,7 +77,7 @@ fn compare(nb: &Snapshots, d: &Decision, tally: &mut Tally) {
         format!("{reference:?}"),
         format!("{d:?}"),
         "vehicle {}",
-        nb.v
+        nb.v()
     );
     tally.decisions += 1;
     tally.changes += usize::from(d.change != LaneChange::Stay);
