@@ -92,12 +92,8 @@ pub(crate) struct VehicleStore {
     // lane changing
     pub lc_model: Vec<LaneChangeModel>,
     pub last_lc: Vec<f64>,
-    /// LC2013 `mySpeedGainProbability`.
-    pub spg: Vec<f64>,
-    /// LC2013 `myKeepRightProbability`.
-    pub krp: Vec<f64>,
-    /// LC2013 `myLookAheadSpeed` (m/s).
-    pub la_speed: Vec<f64>,
+    /// LC2013's state (speed-gain and keep-right wishes, look-ahead speed).
+    pub lc_state: Vec<crate::models::lc2013::State>,
     /// Speed advice from lane changing for the next step (`INFINITY`: none).
     pub lc_advice: Vec<f64>,
     /// LC2013 `LCA_AMBLOCKINGLEADER` for the next step: speed up (halve the dawdling)
@@ -200,9 +196,7 @@ impl VehicleStore {
             jcommanded: vec![jcommanded; n],
             lc_model: vec![lc; n],
             last_lc: vec![f64::NEG_INFINITY; n],
-            spg: vec![0.0; n],
-            krp: vec![0.0; n],
-            la_speed: vec![0.0; n],
+            lc_state: vec![Default::default(); n],
             lc_advice: vec![f64::INFINITY; n],
             lc_hurry: vec![false; n],
             lc_coop: vec![0; n],

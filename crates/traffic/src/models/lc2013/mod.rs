@@ -7,7 +7,7 @@
 mod cooperate;
 mod view;
 
-pub use view::{Advice, Car, Decision, Neighbourhood, Own};
+pub use view::{Advice, Car, Decision, Neighbourhood, Own, State};
 
 use crate::ids::LaneChange;
 use crate::krauss;
@@ -115,9 +115,7 @@ pub fn decide<N: Neighbourhood>(nb: &N) -> Decision {
     let o = nb.own();
     let mut d = Decision {
         change: LaneChange::Stay,
-        speed_gain: o.speed_gain,
-        keep_right: o.keep_right,
-        look_ahead_speed: o.look_ahead_speed,
+        state: o.state,
         advice: o.advice,
         hurry: false,
         blocked: false,
@@ -126,11 +124,11 @@ pub fn decide<N: Neighbourhood>(nb: &N) -> Decision {
     };
     // Look-ahead speed: up at once, down with memory.
     let s = o.car.speed;
-    if s > d.look_ahead_speed {
-        d.look_ahead_speed = s;
+    if s > d.state.look_ahead_speed {
+        d.state.look_ahead_speed = s;
     } else {
         let m = 1.0 - (1.0 - LOOK_AHEAD_SPEED_MEMORY) * o.dt;
-        d.look_ahead_speed = (m * d.look_ahead_speed + (1.0 - m) * s).max(0.0);
+        d.state.look_ahead_speed = (m * d.state.look_ahead_speed + (1.0 - m) * s).max(0.0);
     }
     let best = best_lanes(nb);
     let mut memo = Memo::default();
@@ -175,9 +173,10 @@ fn consider<const RIGHT: bool, N: Neighbourhood>(
     let (p, s) = (o.car.pos, o.car.speed);
     let lwg = o.car.ty.length + o.car.ty.min_gap;
     let neigh_d = nb.usable(nk);
-    let la_dist = d.look_ahead_speed * LOOK_FORWARD * if RIGHT { 1.0 } else { 2.0 } + 2.0 * lwg;
+    let la_dist =
+        d.state.look_ahead_speed * LOOK_FORWARD * if RIGHT { 1.0 } else { 2.0 } + 2.0 * lwg;
     let to_best = (RIGHT && best.off < 0) || (!RIGHT && best.off > 0);
-    if to_best && let Some(remaining) = strategic(nb, best, la_dist, d.look_ahead_speed) {
+    if to_best && let Some(remaining) = strategic(nb, best, la_dist, d.state.look_ahead_speed) {
         match nb.check(nk) {
             Ok(()) => d.change = dir,
             Err(r) => {
@@ -208,7 +207,7 @@ fn consider<const RIGHT: bool, N: Neighbourhood>(
     let neigh_v = achievable(nb, nk, neigh_d);
     if o.coop == if RIGHT { -1 } else { 1 } {
         let lanes = (best.off.unsigned_abs() + 1) as f64;
-        let convenient = !inconvenient::<RIGHT>(d.speed_gain, this_v, neigh_v);
+        let convenient = !inconvenient::<RIGHT>(d.state.speed_gain, this_v, neigh_v);
         if convenient && (to_best || both_best || neigh_d / lanes > la_dist) {
             if nb.check(nk).is_ok() {
                 d.change = dir;
@@ -221,16 +220,16 @@ fn consider<const RIGHT: bool, N: Neighbourhood>(
     let want = if RIGHT {
         let mut want = false;
         if this_v - 5.0 / 3.6 > neigh_v {
-            if d.speed_gain < 0.0 {
-                d.speed_gain *= o.decay[0];
+            if d.state.speed_gain < 0.0 {
+                d.state.speed_gain *= o.decay[0];
             }
         } else {
-            if d.speed_gain < 0.0 || rel > 0.0 {
-                d.speed_gain -= o.dt * rel;
+            if d.state.speed_gain < 0.0 || rel > 0.0 {
+                d.state.speed_gain -= o.dt * rel;
             }
             want = keep_right(nb, nk, neigh_d, d);
         }
-        let spg = d.speed_gain;
+        let spg = d.state.speed_gain;
         want |= spg < -SPEED_GAIN_THRESHOLD_RIGHT && neigh_d / s.max(0.1) > 20.0;
         want | (to_best && rel >= 0.0 && spg < 0.0)
     } else {
@@ -367,14 +366,14 @@ fn keep_behind_slower_left<N: Neighbourhood>(nb: &N, nk: u32, d: &mut Decision) 
     } else {
         v_max_decel.max(vl - HELP_OVERTAKE)
     };
-    if d.speed_gain < SPEED_GAIN_THRESHOLD_LEFT {
+    if d.state.speed_gain < SPEED_GAIN_THRESHOLD_LEFT {
         v_safe = v_safe.max(vl);
     }
     d.advise(v_safe);
     let v_future = krauss::safe_speed_r(g - dv * 8.0, vl, b, bl, ib, ibl, tau, dt);
     let impulse = v_future < v_safe;
     if impulse {
-        d.speed_gain += dt * dv / vmax.max(RELGAIN_NORMALIZATION_MIN_SPEED);
+        d.state.speed_gain += dt * dv / vmax.max(RELGAIN_NORMALIZATION_MIN_SPEED);
     }
     (v_safe, impulse)
 }
@@ -402,8 +401,8 @@ fn keep_right<N: Neighbourhood>(nb: &N, nk: u32, neigh_d: f64, d: &mut Decision)
         }
     }
     let dp = SPEED_GAIN_THRESHOLD_RIGHT * (secs / acceptance) / KEEP_RIGHT_TIME;
-    d.keep_right -= dt * dp;
-    d.keep_right < -SPEED_GAIN_THRESHOLD_RIGHT
+    d.state.keep_right -= dt * dp;
+    d.state.keep_right < -SPEED_GAIN_THRESHOLD_RIGHT
 }
 
 /// Speed gain to the left: `speedGainProbability` accumulates `Δt · relGain`, decays
@@ -421,7 +420,7 @@ fn speed_gain_left(
     to_best: bool,
     d: &mut Decision,
 ) -> bool {
-    let spg = &mut d.speed_gain;
+    let spg = &mut d.state.speed_gain;
     if this_v > neigh_v {
         if *spg > 0.0 {
             *spg *= o.decay[0];

@@ -20,6 +20,18 @@ pub struct Car<'a> {
     pub ty: &'a TypeParams,
 }
 
+/// A vehicle's LC2013 state from step to step (`MSLCM_LC2013`'s members of the same
+/// names); all zero at insertion and after each change (`changed()`).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct State {
+    /// `mySpeedGainProbability`: the wish to change for speed (left > 0, right < 0).
+    pub speed_gain: f64,
+    /// `myKeepRightProbability`: the wish to keep right (< 0).
+    pub keep_right: f64,
+    /// `myLookAheadSpeed` (m/s).
+    pub look_ahead_speed: f64,
+}
+
 /// The deciding vehicle: itself, its place on its edge and its LC2013 state.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Own<'a> {
@@ -33,12 +45,8 @@ pub struct Own<'a> {
     pub lane_speed: f64,
     /// Length of its lane (m).
     pub lane_length: f64,
-    /// `mySpeedGainProbability`.
-    pub speed_gain: f64,
-    /// `myKeepRightProbability`.
-    pub keep_right: f64,
-    /// `myLookAheadSpeed` (m/s).
-    pub look_ahead_speed: f64,
+    /// Its LC2013 state.
+    pub state: State,
     /// Speed advice for the next step so far (`INFINITY`: none).
     pub advice: f64,
     /// Asked to make room for a blocked changer in this direction (−1 right, +1 left,
@@ -109,12 +117,8 @@ impl Advice {
 pub struct Decision {
     /// The change to make (the check already passed); `Stay` for none.
     pub change: LaneChange,
-    /// New `mySpeedGainProbability` (a change resets it).
-    pub speed_gain: f64,
-    /// New `myKeepRightProbability`.
-    pub keep_right: f64,
-    /// New `myLookAheadSpeed`.
-    pub look_ahead_speed: f64,
+    /// Its new LC2013 state (a change resets it: [`State::default`]).
+    pub state: State,
     /// Own speed advice for the next step (`INFINITY`: none).
     pub advice: f64,
     /// Blocked and strategic: speed up unless advised otherwise (`_patchSpeed`).

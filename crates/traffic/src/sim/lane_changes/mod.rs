@@ -385,9 +385,7 @@ fn apply(
     d: &Decision,
     blocked: &mut [(u32, u32); 64],
 ) {
-    vs.la_speed[v] = d.look_ahead_speed;
-    vs.spg[v] = d.speed_gain;
-    vs.krp[v] = d.keep_right;
+    vs.lc_state[v] = d.state;
     vs.lc_advice[v] = d.advice;
     if d.hurry {
         vs.lc_hurry[v] = true;
@@ -482,8 +480,6 @@ pub(crate) fn execute(
     vs.lane_changes[v] += 1;
     vs.last_lc[v] = road.time;
     // LC2013 `changed()`.
-    vs.spg[v] = 0.0;
-    vs.krp[v] = 0.0;
-    vs.la_speed[v] = 0.0;
+    vs.lc_state[v] = lc2013::State::default();
     stats.lane_changes += 1;
 }

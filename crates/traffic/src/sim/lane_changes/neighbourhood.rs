@@ -42,9 +42,7 @@ fn own<'a>(
         lanes,
         lane_speed: l.speed,
         lane_length: l.length,
-        speed_gain: vs.spg[v],
-        keep_right: vs.krp[v],
-        look_ahead_speed: vs.la_speed[v],
+        state: vs.lc_state[v],
         advice: vs.lc_advice[v],
         coop: vs.lc_coop[v],
         dt: road.dt,
@@ -122,9 +120,6 @@ pub(super) struct Snapshots<'a> {
     pub(super) first: u32,
     /// The split indices on the lanes right of, at and left of the vehicle's.
     split: [usize; 3],
-    /// The leaders (as if the vehicle were there) on those lanes, `NONE` for none: the
-    /// model asks for each several times.
-    lead: [u32; 3],
 }
 
 impl<'a> Snapshots<'a> {
@@ -147,13 +142,10 @@ impl<'a> Snapshots<'a> {
         let n = usable.len() as u32;
         let own = own(road, vs, v, first, n, decay);
         let (idx, p) = (own.lane, own.car.pos);
-        let (mut split, mut lead) = ([0; 3], [NONE; 3]);
+        let mut split = [0; 3];
         for (j, k) in [idx.wrapping_sub(1), idx, idx + 1].into_iter().enumerate() {
             if k < n {
-                let snap = &lanes[k as usize];
-                let i = split_from(snap, p, &mut hints[k as usize]);
-                split[j] = i;
-                lead[j] = leader_id(&snap.ids[..i], v);
+                split[j] = split_from(&lanes[k as usize], p, &mut hints[k as usize]);
             }
         }
         Snapshots {
@@ -166,7 +158,6 @@ impl<'a> Snapshots<'a> {
             own,
             first,
             split,
-            lead,
         }
     }
 
@@ -249,10 +240,7 @@ impl Neighbourhood for Snapshots<'_> {
     }
     #[inline(always)]
     fn leader(&self, k: u32) -> Option<Car<'_>> {
-        let l = match k.wrapping_sub(self.own.lane).wrapping_add(1) {
-            j @ 0..=2 => self.lead[j as usize],
-            _ => leader_id(&self.snap(k).ids[..self.split(k)], self.v()),
-        };
+        let l = leader_id(&self.snap(k).ids[..self.split(k)], self.v());
         (l != NONE).then(|| car(self.vs, l as usize))
     }
     #[inline(always)]
