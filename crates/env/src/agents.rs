@@ -81,6 +81,10 @@ pub struct AgentSlots {
     features: FeatureSet,
     pub(crate) feature_kinds: Vec<FeatureKind>,
     pub(crate) control: Control,
+    /// The one slot whose actions drive its vehicle, every other vehicle driving with
+    /// the simulator's built-in models (the single-agent "ego" form); `None`: every slot
+    /// (under [`Control::Agents`]).
+    pub(crate) ego: Option<usize>,
     pub(crate) stats: EpisodeStats,
     pub(crate) done: bool,
     pub(crate) seed: u64,
@@ -114,6 +118,7 @@ impl AgentSlots {
             features,
             feature_kinds,
             control,
+            ego: None,
             stats: EpisodeStats::default(),
             done: false,
             seed: 0,
@@ -167,7 +172,7 @@ impl AgentSlots {
             return None;
         }
         self.stats.agent_steps += 1;
-        if self.control == Control::Builtin {
+        if !self.drives(s) {
             return None;
         }
         if a as usize >= A || !self.mask[s * A + a as usize] {
@@ -176,6 +181,13 @@ impl AgentSlots {
             return Some(neutral);
         }
         Some(a)
+    }
+
+    /// Whether slot `s`'s actions drive its vehicle: under [`Control::Agents`], every
+    /// slot, or only the ego when there is one.
+    #[inline]
+    pub(crate) fn drives(&self, s: usize) -> bool {
+        self.control == Control::Agents && self.ego.is_none_or(|e| e == s)
     }
 
     /// Whether slot `s`'s last mask allows action `a` (of `A`).

@@ -361,8 +361,12 @@ impl AgentKind for Junctions {
         if core.control == Control::Builtin {
             return;
         }
-        // Joint rules of §5.4.4, each conflicting pair once (lower slot first).
+        // Joint rules of §5.4.4, each conflicting pair once (lower slot first); with an
+        // ego, the only agent, there are no pairs.
         for s in 0..n {
+            if core.ego.is_some() {
+                break;
+            }
             let w = self.foe[s];
             if core.slot[s] != Slot::Active || w == NONE || (w as usize) <= s {
                 continue;
@@ -390,7 +394,7 @@ impl AgentKind for Junctions {
             }
         }
         for s in 0..n {
-            if core.slot[s] != Slot::Active || self.ahead[s] == NONE {
+            if core.slot[s] != Slot::Active || self.ahead[s] == NONE || !core.drives(s) {
                 continue;
             }
             if core.illegal[s] {

@@ -142,6 +142,16 @@ impl<W: World> ScenarioEnv<W> {
     pub fn set_control(&mut self, control: Control) {
         both!(self, e => e.set_control(control))
     }
+    /// The ego slot, if any (see [`ScenarioEnv::set_ego`]).
+    pub fn ego(&self) -> Option<usize> {
+        both!(self, e => e.ego())
+    }
+    /// Makes slot `ego` the only agent among vehicles driven by the built-in models (the
+    /// single-agent form; `None`: every slot an agent); takes effect at the next `reset`.
+    /// A slot outside the demand is an [`EnvError::Invalid`] naming `ego`.
+    pub fn set_ego(&mut self, ego: Option<usize>) -> Result<(), EnvError> {
+        both!(self, e => e.set_ego(ego))
+    }
     /// Whether the current episode is over.
     pub fn episode_done(&self) -> bool {
         both!(self, e => e.episode_done())

@@ -10,13 +10,24 @@
 //! observation, reward and mask.
 
 use pherl_pheromone::Field;
-use pherl_traffic::Simulation;
+use pherl_traffic::{LaneChangeModel, Simulation, VehicleId};
 
 use crate::agents::AgentSlots;
 use crate::api::{BoxSpace, EnvSpec, MultiAgentEnv, StepOut};
 use crate::common::EpisodeStats;
 use crate::config::{Control, FeatureKind};
+use crate::error::EnvError;
 use crate::world::World;
+
+/// Every vehicle of `episode` but `ego` drives with the built-in models: built-in lane
+/// changing, and the built-in right of way of the episode's junction rule.
+fn builtin_drivers_but(episode: &mut Simulation, ego: usize) {
+    for v in (0..episode.vehicle_count()).filter(|&v| v != ego) {
+        let id = VehicleId(v as u32);
+        episode.set_lane_change_model(id, LaneChangeModel::Builtin);
+        episode.set_junction_commanded(id, false);
+    }
+}
 
 /// What one kind of agent adds to [`SlotEnv`].
 pub trait AgentKind: Clone + std::fmt::Debug + Send {
@@ -109,6 +120,29 @@ impl<K: AgentKind, W: World> SlotEnv<K, W> {
     pub fn set_control(&mut self, control: Control) {
         self.core.control = control;
     }
+    /// The ego slot, if any (see [`SlotEnv::set_ego`]).
+    pub fn ego(&self) -> Option<usize> {
+        self.core.ego
+    }
+    /// Makes slot `ego` the only agent: its actions drive its vehicle, every other
+    /// vehicle drives with the simulator's built-in models (lane changing and right of
+    /// way, as under `control: builtin`) and their actions are ignored; `None`: every
+    /// slot is an agent again. Observations, rewards and masks are computed for every
+    /// slot as before. Takes effect at the next `reset`; a slot outside the demand is
+    /// refused.
+    pub fn set_ego(&mut self, ego: Option<usize>) -> Result<(), EnvError> {
+        if let Some(e) = ego
+            && e >= self.core.n_vehicles
+        {
+            return Err(EnvError::invalid(
+                "ego",
+                format_args!("a slot of the demand, 0..{}", self.core.n_vehicles),
+                e,
+            ));
+        }
+        self.core.ego = ego;
+        Ok(())
+    }
     /// The features deposited per agent.
     pub fn feature_kinds(&self) -> &[FeatureKind] {
         &self.core.feature_kinds
@@ -134,7 +168,10 @@ impl<K: AgentKind, W: World> MultiAgentEnv for SlotEnv<K, W> {
     }
 
     fn reset(&mut self, seed: u64, out: &mut StepOut) {
-        let episode = self.kind.episode(self.core.control, seed);
+        let mut episode = self.kind.episode(self.core.control, seed);
+        if let Some(ego) = self.core.ego {
+            builtin_drivers_but(&mut episode, ego);
+        }
         self.sim.begin(episode);
         self.core.reset(seed);
         self.kind.reset();

@@ -10,6 +10,7 @@ mod common;
 
 mod contract;
 mod determinism;
+mod ego;
 mod highway;
 mod junction;
 #[path = "../support/signal_grid.rs"]
