@@ -1,4 +1,6 @@
-//! `pherl`: the command line of Pheromone-Enhanced Reinforcement Learning.
+//! `pherl`: the command line of Pheromone-Enhanced Reinforcement Learning, as a library
+//! entry point ([`run`]) that the `pherl` binary (`main.rs`) and the Python package's
+//! `python -m pherl` / `pherl` console script both call.
 //!
 //! Owns argument parsing and reporting only; every subcommand calls into a library crate
 //! (`pherl-pheromone`, `pherl-traffic`, `pherl-env`, `pherl-learn`, `pherl-experiments`)
@@ -12,7 +14,6 @@ mod progress;
 mod run_config;
 
 use clap::{Parser, Subcommand};
-use std::process::ExitCode;
 
 /// Pheromone-Enhanced Reinforcement Learning: a native traffic simulator, the pheromone
 /// field, PPO and TD3, and the thesis's scenarios, from one YAML file.
@@ -80,15 +81,31 @@ impl Command {
     }
 }
 
-fn main() -> ExitCode {
+/// Runs the command line `args` (the program name first, as `std::env::args_os` gives
+/// it) and returns its exit status: what `pherl ARGS...` does. `--help`, `--version` and
+/// usage errors print as clap prints them and return clap's status (0 or 2) instead of
+/// exiting, so that a host process (Python) decides what to do with it. The status is
+/// 0 on success, 1 on an error (printed to stderr as `error: ...`), 2 on a usage error
+/// and 141 on a broken pipe (`pherl ... | head`).
+pub fn run<I, T>(args: I) -> u8
+where
+    I: IntoIterator<Item = T>,
+    T: Into<std::ffi::OsString> + Clone,
+{
     quiet_on_broken_pipe();
-    let cli = Cli::parse();
+    let cli = match Cli::try_parse_from(args) {
+        Ok(cli) => cli,
+        Err(e) => {
+            let _ = e.print();
+            return u8::try_from(e.exit_code()).unwrap_or(2);
+        }
+    };
     // Refuses a command whose output file is one of its input files or another of its
     // outputs (`paths::refuse_overwriting`).
     let (inputs, outputs) = cli.command.files();
     if let Err(e) = paths::refuse_overwriting(&inputs, &outputs) {
         eprintln!("error: {}", error_text(&e));
-        return ExitCode::FAILURE;
+        return 1;
     }
     let result = match cli.command {
         Command::Demo(a) => cmd::demo::run(&a),
@@ -103,11 +120,11 @@ fn main() -> ExitCode {
         Command::Bench { what } => cmd::bench::run(what),
     };
     match result {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) if is_broken_pipe(&e) => ExitCode::from(BROKEN_PIPE_EXIT),
+        Ok(()) => 0,
+        Err(e) if is_broken_pipe(&e) => BROKEN_PIPE_EXIT,
         Err(e) => {
             eprintln!("error: {}", error_text(&e));
-            ExitCode::FAILURE
+            1
         }
     }
 }
@@ -220,6 +237,11 @@ fn is_broken_pipe(e: &anyhow::Error) -> bool {
 /// a quiet exit, from any thread and any subcommand; every other panic is reported as
 /// before.
 fn quiet_on_broken_pipe() {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    ONCE.call_once(quiet_on_broken_pipe_hook);
+}
+
+fn quiet_on_broken_pipe_hook() {
     let default_hook = std::panic::take_hook();
     std::panic::set_hook(Box::new(move |info| {
         let payload = info.payload();
