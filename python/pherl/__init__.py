@@ -62,6 +62,10 @@ viewer's recording (``pherl-replay/1``, as ``pherl record`` writes it) and, with
 shape or range, raise from ``record`` and nothing is written.
 ``pherl.replay_html(recording, html)`` turns a recording into that page.
 
+Shipped configs: ``config`` may also name one of the repository's ``configs/*.yaml``,
+which the package carries (``pherl.Env("highway")``); ``pherl.config_path(name)``
+returns its path and ``pherl.config_names()`` lists them.
+
 Envs pickle by their scenario's YAML (``config_yaml``); a pickled env comes back fresh
 (reset it). Adapters: :mod:`pherl.pettingzoo` (``ParallelEnv``),
 :mod:`pherl.gymnasium` (``SlotVectorEnv``), :mod:`pherl.rllib` (RLlib ``MultiAgentEnv``)
@@ -70,6 +74,7 @@ when imported themselves.
 """
 
 from ._agents import check_not_masked as _check_not_masked
+from ._configs import config_names, config_path
 from ._pherl import ConfigError, Env, VecEnv, __version__, episode_seed, record, replay_html
 
 ConfigError.__module__ = "pherl"
@@ -78,6 +83,8 @@ __all__ = [
     "ConfigError",
     "Env",
     "VecEnv",
+    "config_names",
+    "config_path",
     "episode_seed",
     "heuristic_actions",
     "record",

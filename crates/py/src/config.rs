@@ -34,6 +34,9 @@ fn read_source(config: &Bound<'_, PyAny>) -> PyResult<(String, Option<String>)> 
         let s: String = s.extract()?;
         if !looks_like_path(&s) {
             let t = s.trim();
+            if is_bare_name(t) {
+                return read_shipped(config.py(), t);
+            }
             if !s.contains('\n') && std::path::Path::new(t).is_dir() {
                 return Err(PyIsADirectoryError::new_err(format!(
                     "config `{t}` is a directory; pass a config file"
@@ -73,6 +76,32 @@ fn read_source(config: &Bound<'_, PyAny>) -> PyResult<(String, Option<String>)> 
             "cannot read config file {path}: {e}"
         ))),
     }
+}
+
+/// A config name such as `highway` (letters, digits, `-`, `_`; no file by that name):
+/// one of the shipped configs, else an error listing them.
+fn is_bare_name(t: &str) -> bool {
+    !t.is_empty()
+        && t.chars()
+            .all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_')
+}
+
+/// The text of shipped config `name` (`pherl/configs/NAME.yaml`, found by
+/// `pherl._configs`), with its path.
+fn read_shipped(py: Python<'_>, name: &str) -> PyResult<(String, Option<String>)> {
+    let configs = py.import("pherl._configs")?;
+    let path = configs.call_method1("shipped_path", (name,))?;
+    if path.is_none() {
+        let names: Vec<String> = configs.call_method0("config_names")?.extract()?;
+        return Err(ConfigError::new_err(format!(
+            "config `{name}`: not a file, not YAML text, and not a shipped config (one of: {})",
+            names.join(", ")
+        )));
+    }
+    let path: String = path.extract()?;
+    let text = std::fs::read_to_string(&path)
+        .map_err(|e| PyOSError::new_err(format!("cannot read config file {path}: {e}")))?;
+    Ok((text, Some(path)))
 }
 
 /// A one-line `str` naming an existing file, or ending in `.yaml` / `.yml`, is a path;

@@ -1,0 +1,1 @@
+../../../configs/field-demo.yaml

@@ -1,0 +1,1 @@
+../../../configs/grid.yaml

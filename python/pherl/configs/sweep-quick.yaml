@@ -1,0 +1,1 @@
+../../../configs/sweep-quick.yaml

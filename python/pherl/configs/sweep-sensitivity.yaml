@@ -1,0 +1,1 @@
+../../../configs/sweep-sensitivity.yaml
