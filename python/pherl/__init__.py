@@ -64,7 +64,10 @@ shape or range, raise from ``record`` and nothing is written.
 
 Shipped configs: ``config`` may also name one of the repository's ``configs/*.yaml``,
 which the package carries (``pherl.Env("highway")``); ``pherl.config_path(name)``
-returns its path and ``pherl.config_names()`` lists them.
+returns its path and ``pherl.config_names()`` lists them. ``Env(config, ego=SLOT)``
+makes slot ``SLOT`` the only agent, every other vehicle driving with the built-in
+models. ``Env.render(width, height, field=True)`` draws the current state as a ``uint8
+[height, width, 3]`` array.
 
 Envs pickle by their scenario's YAML (``config_yaml``); a pickled env comes back fresh
 (reset it). Adapters: :mod:`pherl.pettingzoo` (``ParallelEnv``),

@@ -23,6 +23,11 @@
   for centralised critics.
 - Observations lie within the bounds of ``observation_space(a)`` (float32, finite).
 - Envs pickle by their scenario's YAML; a pickled env comes back un-reset.
+- ``render_mode="rgb_array"`` (with ``render_width=640``, ``render_height=320``,
+  ``render_field=True``): ``render()`` returns a ``uint8 [H, W, 3]`` frame drawn in
+  Rust: lanes, zones tinted by pheromone (blue -1, white 0, red +1), vehicles as
+  rotated rectangles (agents blue, built-in drivers white). ``SignalsParallelEnv``
+  renders no frames (SUMO's own GUI does).
 - Unused slots: a scenario with more slots than vehicles (``max_agents`` above the
   demand), or a truncated episode, leaves slots that never hold an agent. PettingZoo's
   ``parallel_api_test`` then warns "No agents present but not all possible_agents are
@@ -129,13 +134,26 @@ class SignalsParallelEnv(ParallelEnv):
 class PherlParallelEnv(ParallelEnv):
     """A pherl scenario as a PettingZoo ``ParallelEnv`` (see the module docstring)."""
 
-    metadata = {"name": "pherl_v0", "render_modes": [], "is_parallelizable": True}
+    metadata = {"name": "pherl_v0", "render_modes": ["rgb_array"], "is_parallelizable": True}
 
-    def __init__(self, config, scenario=None, mask_in_obs=False, name=None, render_mode=None):
-        if render_mode is not None:
-            raise ValueError(f"render_mode must be None (pherl renders no frames), got {render_mode!r}")
-        self.render_mode = None
+    def __init__(
+        self,
+        config,
+        scenario=None,
+        mask_in_obs=False,
+        name=None,
+        render_mode=None,
+        render_width=640,
+        render_height=320,
+        render_field=True,
+    ):
+        if render_mode not in (None, "rgb_array"):
+            raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
+        self.render_mode = render_mode
+        self._render_args = (render_width, render_height, bool(render_field))
         self._core = SlotAgents(Env(config, scenario, name), mask_in_obs)
+        if render_mode is not None:
+            self._core.env.render(*self._render_args)  # bad sizes raise here
         core = self._core
         spec = core.spec
         self.spec_dict = spec
@@ -192,7 +210,12 @@ class PherlParallelEnv(ParallelEnv):
         return self._core.env.state()
 
     def render(self):
-        return None
+        """With ``render_mode="rgb_array"``, the current state as a ``uint8 [render_height,
+        render_width, 3]`` frame drawn in Rust (agents blue, zones tinted by pheromone
+        with ``render_field``); else ``None``."""
+        if self.render_mode is None:
+            return None
+        return self._core.env.render(*self._render_args)
 
     def close(self):
         """Closes the underlying env: ``reset`` / ``step`` raise afterwards."""

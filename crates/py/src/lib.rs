@@ -14,6 +14,7 @@ mod agents;
 mod buffers;
 mod config;
 mod record;
+mod render;
 mod signals;
 mod sweep;
 
@@ -150,6 +151,8 @@ pub struct Env {
     live: Vec<bool>,
     /// The PettingZoo adapter's dict of the live agents' ids (see `agents`).
     template: agents::Template,
+    /// The layout `render` draws, built at its first call.
+    scene: Option<pherl_env::scene::Scene>,
     started: bool,
     closed: bool,
 }
@@ -206,6 +209,26 @@ where
     })
 }
 
+/// The frame size of `render`: `width` (default 640) and `height` (default 320) in
+/// 1..=4096 pixels.
+fn frame_size(
+    width: Option<&Bound<'_, PyAny>>,
+    height: Option<&Bound<'_, PyAny>>,
+) -> PyResult<(usize, usize)> {
+    let mut out = [640, 320];
+    for (o, (name, v)) in out.iter_mut().zip([("width", width), ("height", height)]) {
+        let Some(v) = v else { continue };
+        let n = int_arg(name, v)?;
+        if !(1..=4096).contains(&n) {
+            return Err(PyValueError::new_err(format!(
+                "{name} must be in 1..=4096 pixels, got {n}"
+            )));
+        }
+        *o = n as usize;
+    }
+    Ok((out[0], out[1]))
+}
+
 /// [`u64_arg`] for counts and indices.
 fn usize_arg(name: &str, v: i128) -> PyResult<usize> {
     usize::try_from(u64_arg(name, v)?)
@@ -220,15 +243,20 @@ fn closed_err() -> PyErr {
 #[pymethods]
 impl Env {
     #[new]
-    #[pyo3(signature = (config, scenario=None, name=None))]
+    #[pyo3(signature = (config, scenario=None, name=None, ego=None))]
     fn new(
         py: Python<'_>,
         config: &Bound<'_, PyAny>,
         scenario: Option<&str>,
         name: Option<String>,
+        ego: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
+        let ego = ego
+            .map(|e| int_arg("ego", e).and_then(|e| usize_arg("ego", e)))
+            .transpose()?;
         let loaded = config::load(config, scenario)?;
-        let env = pherl_env::make_env(&loaded.cfg).map_err(env_err)?;
+        let mut env = pherl_env::make_env(&loaded.cfg).map_err(env_err)?;
+        env.set_ego(ego).map_err(env_err)?;
         let spec = env.spec().clone();
         Ok(Env {
             out: StepOut::new(&spec),
@@ -236,6 +264,7 @@ impl Env {
             arrays: Arrays::new(py, &spec, &[]),
             live: vec![false; spec.num_slots],
             template: agents::Template::default(),
+            scene: None,
             yaml: to_yaml(&loaded.cfg)?,
             name: name.unwrap_or(loaded.name),
             kind: loaded.cfg.kind().name(),
@@ -404,6 +433,66 @@ impl Env {
         trips_dict(py, &self.env)
     }
 
+    /// The current state drawn as a new `uint8` array `[height, width, 3]` (see
+    /// `render.rs`): lanes, with `field` the pheromone of each zone, active blockages,
+    /// vehicles coloured ego / agent / built-in.
+    #[pyo3(signature = (width=None, height=None, field=true))]
+    fn render<'py>(
+        &mut self,
+        py: Python<'py>,
+        width: Option<&Bound<'py, PyAny>>,
+        height: Option<&Bound<'py, PyAny>>,
+        field: bool,
+    ) -> PyResult<Bound<'py, PyAny>> {
+        let (w, h) = frame_size(width, height)?;
+        let env = &self.env;
+        let scene = self
+            .scene
+            .get_or_insert_with(|| pherl_env::scene::Scene::of(env));
+        let px = py.detach(|| render::frame(env, scene, w, h, field));
+        Ok(PyArray1::from_vec(py, px).reshape([h, w, 3])?.into_any())
+    }
+
+    /// Where `render(width, height)` draws the middle of slot `slot`'s vehicle: `(row,
+    /// column)` of that pixel, or `None` while the vehicle is not on the road.
+    #[pyo3(signature = (slot, width=None, height=None))]
+    fn render_pixel_of(
+        &mut self,
+        slot: &Bound<'_, PyAny>,
+        width: Option<&Bound<'_, PyAny>>,
+        height: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<Option<(usize, usize)>> {
+        let slot = usize_arg("slot", int_arg("slot", slot)?)?;
+        let (w, h) = frame_size(width, height)?;
+        let env = &self.env;
+        let scene = self
+            .scene
+            .get_or_insert_with(|| pherl_env::scene::Scene::of(env));
+        let mut poses = Vec::new();
+        scene.vehicle_poses(env, &[], &mut poses);
+        let Some(v) = poses.iter().find(|v| v.id as usize == slot) else {
+            return Ok(None);
+        };
+        let c = render::Canvas::fit(w, h, scene.bounds);
+        let k = render::car_corners(v);
+        let (x, y) = (
+            k.iter().map(|p| p[0]).sum::<f64>() / 4.0,
+            k.iter().map(|p| p[1]).sum::<f64>() / 4.0,
+        );
+        let (col, row) = c.to_px(x, y);
+        if !(0.0..w as f64).contains(&col) || !(0.0..h as f64).contains(&row) {
+            return Ok(None);
+        }
+        Ok(Some((row as usize, col as usize)))
+    }
+
+    /// The ego slot (`Env(..., ego=SLOT)`: the only agent, every other vehicle driven by
+    /// the built-in models), or `None`.
+    #[getter]
+    fn ego(&self) -> Option<usize> {
+        self.env.ego()
+    }
+
     /// Counters of the current episode.
     fn stats<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         stats_dict(py, &self.env)
@@ -486,7 +575,7 @@ impl Env {
     fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, PyTuple>> {
         let py = slf.py();
         let me = slf.borrow();
-        let args = (me.yaml.clone(), py.None(), me.name.clone()).into_pyobject(py)?;
+        let args = (me.yaml.clone(), py.None(), me.name.clone(), me.env.ego()).into_pyobject(py)?;
         PyTuple::new(py, [slf.get_type().into_any(), args.into_any()])
     }
 
