@@ -66,8 +66,10 @@ Shipped configs: ``config`` may also name one of the repository's ``configs/*.ya
 which the package carries (``pherl.Env("highway")``); ``pherl.config_path(name)``
 returns its path and ``pherl.config_names()`` lists them. ``Env(config, ego=SLOT)``
 makes slot ``SLOT`` the only agent, every other vehicle driving with the built-in
-models. ``Env.render(width, height, field=True)`` draws the current state as a ``uint8
-[height, width, 3]`` array.
+models (:mod:`pherl.ego`, the single-agent Gymnasium env registered as
+``pherl/Highway-v0`` etc. on ``import pherl`` when Gymnasium is installed).
+``Env.render(width, height, field=True)`` draws the current state as a ``uint8 [height,
+width, 3]`` array.
 
 Envs pickle by their scenario's YAML (``config_yaml``); a pickled env comes back fresh
 (reset it). Adapters: :mod:`pherl.pettingzoo` (``ParallelEnv``),
@@ -76,11 +78,19 @@ and :mod:`pherl.sb3` (Stable-Baselines3 ``VecEnv``); they import their framework
 when imported themselves.
 """
 
+import importlib.util as _importlib_util
+
 from ._agents import check_not_masked as _check_not_masked
 from ._configs import config_names, config_path
 from ._pherl import ConfigError, Env, VecEnv, __version__, episode_seed, record, replay_html
 
 ConfigError.__module__ = "pherl"
+
+if _importlib_util.find_spec("gymnasium") is not None:
+    # Gymnasium is optional: with it, `gymnasium.make("pherl/Highway-v0")` etc.
+    from .ego import register_envs as _register_envs
+
+    _register_envs()
 
 __all__ = [
     "ConfigError",
