@@ -957,6 +957,13 @@ impl VecEnv {
     }
 }
 
+/// Runs the `pherl` command line `args` (the program name first) as the `pherl` binary
+/// does, without the GIL, and returns its exit status (see `pherl::run`).
+#[pyfunction]
+fn cli(py: Python<'_>, args: Vec<String>) -> u8 {
+    py.detach(|| pherl::run(args))
+}
+
 /// Seed of episode `episode` of copy `index` under `base_seed` (what `VecEnv` uses).
 #[pyfunction]
 fn episode_seed(
@@ -979,6 +986,7 @@ fn _pherl(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(signals::is_signals_config, m)?)?;
     m.add("ConfigError", m.py().get_type::<ConfigError>())?;
     m.add_function(wrap_pyfunction!(episode_seed, m)?)?;
+    m.add_function(wrap_pyfunction!(cli, m)?)?;
     m.add_function(wrap_pyfunction!(record::record, m)?)?;
     m.add_function(wrap_pyfunction!(record::replay_html, m)?)?;
     m.add_function(wrap_pyfunction!(sweep::sweep_plan, m)?)?;
