@@ -18,7 +18,18 @@ KINDS = {"pherl/Highway-v0": "highway", "pherl/Intersection-v0": "intersection",
          "pherl/Grid-v0": "grid", "pherl/Merge-v0": "merge"}
 
 
-def test_every_scenario_kind_but_signals_has_an_id():
+def test_every_scenario_kind_has_an_id():
+    """Every `kind:` the env crate registers (its error for an unknown kind lists them)
+    has an id, so that a new kind fails here until it gets one. (`signals` is not a
+    `kind:` of the env crate: traffic lights under SUMO, no ego form.)"""
+    import re
+
+    import pherl
+
+    with pytest.raises(pherl.ConfigError) as e:
+        pherl.Env("kind: nope\n")
+    listed = re.search(r"expected one of (.*)", str(e.value)).group(1).split("\n")[0]
+    assert sorted(re.findall(r"`(\w+)`", listed)) == sorted(KINDS.values())
     assert IDS == KINDS
     for env_id in KINDS:
         assert env_id in gymnasium.envs.registration.registry, env_id

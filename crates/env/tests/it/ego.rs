@@ -36,9 +36,6 @@ fn episode(
 #[test]
 fn the_others_actions_are_ignored_and_the_egos_are_not() {
     for &kind in ScenarioKind::ALL {
-        if kind.name() == "signals" {
-            continue; // traffic lights, not vehicles: no ego form
-        }
         let mut env = make_env(&small_demand(kind, 12)).unwrap();
         env.set_ego(Some(1)).unwrap();
         assert_eq!(env.ego(), Some(1));
