@@ -125,3 +125,25 @@ def test_the_command_line_is_in_the_wheel(venv):
     assert r.returncode == 0, r.stderr
     html = (work / "run.html").read_text()
     assert html.startswith("<!") and "pherl-replay/1" in html
+
+
+def test_ctrl_c_stops_the_command_line(venv):
+    """The command runs in Rust without the GIL; SIGINT must end it at once, as it ends
+    the binary (Python's own handler would only run after the command returned)."""
+    import signal
+
+    bindir, env, work = venv
+    code = "import pherl; print(pherl.config_path('highway'))"
+    cfg = run([str(bindir / "python"), "-c", code], venv).stdout.strip()
+    p = subprocess.Popen([str(bindir / "pherl"), "train", cfg, "--out", str(work / "train")],
+                         env=env, cwd=work, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    try:
+        time.sleep(2.0)
+        assert p.poll() is None, p.stderr.read()
+        t0 = time.monotonic()
+        p.send_signal(signal.SIGINT)
+        rc = p.wait(timeout=20)
+        assert rc == -signal.SIGINT and time.monotonic() - t0 < 5, rc
+    finally:
+        if p.poll() is None:
+            p.kill()
