@@ -147,12 +147,13 @@ fn highway_with_idm_matches_sumo() {
 
 /// IDM on both sides with the Krauss case's blockage, over its 30 seeds: arrival, trip
 /// duration, depart delay and lane changes are held to the Krauss case's tolerances
-/// (measured 2026-12-25: 1.00, 1.00, 0.95, 1.58). Not asserted: the waiting time
-/// (pherl 0.50 s vs SUMO 0.10 s per vehicle, 4.8 times; the vehicles of the lane next to
-/// the closed one stop for the changers more often: lane changing still plans with
-/// Krauss' secure gaps and speeds for every model). IDM brakes harder than `decel` on
-/// both sides (its gap term is unbounded; SUMO 17.6 per run, pherl 9.5): pherl no more
-/// often than SUMO, and never colliding.
+/// (measured 2026-12-25: 1.00, 1.01, 0.92, 1.56). Not asserted: the waiting time
+/// (pherl 1.14 s vs SUMO 0.10 s per vehicle; the vehicles of the lane next to the closed
+/// one stop for the changers: the changers squeeze in late, at the closure, where SUMO's
+/// leave the closed lane from the edge's start, and LC2013 still plans with Krauss'
+/// speeds for every model). IDM brakes harder than `decel` on both sides (its gap term is
+/// unbounded; SUMO 17.6 per run, pherl 16.4): pherl no more often than SUMO, and never
+/// colliding.
 #[test]
 fn highway_with_idm_and_blockage_matches_sumo() {
     let c = run_seeds(

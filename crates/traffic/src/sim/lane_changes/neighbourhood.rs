@@ -257,8 +257,9 @@ impl Neighbourhood for Snapshots<'_> {
     }
     #[inline(always)]
     fn check(&self, k: u32) -> Result<(), LaneChangeRefused> {
-        let tl = self.first + k;
-        if self.vs.res[self.v()] == NONE && self.leader_gap_fails(k) {
+        let (tl, v) = (self.first + k, self.v());
+        // (The shortcut repeats Krauss' test: an IDM vehicle's is its own secure gap.)
+        if self.vs.res[v] == NONE && self.vs.idm_of(v).is_none() && self.leader_gap_fails(k) {
             // `lc_safe`'s answer without the rest of `fits_at`.
             return Err(leader_side_refusal(self.road, self.vs, self.v(), tl));
         }

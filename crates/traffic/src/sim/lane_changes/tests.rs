@@ -86,19 +86,28 @@ fn compare(nb: &Snapshots, d: &Decision, tally: &mut Tally) {
     tally.follower_advices += usize::from(d.follower.is_some());
 }
 
-/// 90 vehicles on a 1000 m three-lane road whose middle lane closes from 700 m at 5 s.
-fn busy_three_lane_road() -> Simulation {
+/// 90 vehicles on a 1000 m three-lane road whose middle lane closes from 700 m at 5 s;
+/// with `idm`, every other one drives with SUMO's IDM.
+fn busy_three_lane_road(idm: bool) -> Simulation {
     let net = Network::straight_road(3, 1000.0, 20.0).unwrap();
     let road = net.builtin_routes()[0].clone();
     let lane1 = net.lane_id(road[0], 1).unwrap();
     let mut d = Demand::new();
     let r = d.add_route(road);
+    let idm_type = d.add_type(crate::insertion::VehicleType {
+        car_follow: crate::models::car_following::CarFollowModel::IDM,
+        ..Default::default()
+    });
     for k in 0..90u32 {
-        d.add_departure(Departure {
+        let mut dep = Departure {
             lane: k % 3,
             speed: 10.0,
             ..Departure::new(0.5 * k as f64, r)
-        });
+        };
+        if idm && k % 2 == 1 {
+            dep.vtype = idm_type;
+        }
+        d.add_departure(dep);
     }
     let cfg = SimConfig {
         seed: 3,
@@ -206,10 +215,19 @@ fn compare_over(mut sim: Simulation, steps: usize) -> Tally {
 
 #[test]
 fn fast_and_reference_neighbourhoods_decide_alike() {
-    let t = compare_over(busy_three_lane_road(), 80);
+    let t = compare_over(busy_three_lane_road(false), 80);
     assert!(t.decisions > 1000, "{t:?}");
     assert!(t.changes > 0 && t.safe > 100 && t.blocked > 100, "{t:?}");
     assert!(t.leader_advices > 0 && t.follower_advices > 0, "{t:?}");
+}
+
+/// The same with IDM and Krauss vehicles mixed: the safety check's shortcut is Krauss'
+/// test, so it must not answer for an IDM vehicle (whose test is its own secure gap).
+#[test]
+fn fast_and_reference_neighbourhoods_decide_alike_with_idm() {
+    let t = compare_over(busy_three_lane_road(true), 80);
+    assert!(t.decisions > 1000, "{t:?}");
+    assert!(t.safe > 100 && t.blocked > 100, "{t:?}");
 }
 
 #[test]
