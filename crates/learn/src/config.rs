@@ -28,16 +28,17 @@ use serde::{Deserialize, Serialize};
 
 pub use crate::common::{LearnerContext, PheromoneIntegration};
 use crate::common::{int, real};
+pub use crate::dqn::DqnConfig;
 pub use crate::ppo::PpoConfig;
 pub use crate::td3::{Td3Config, Td3Discrete};
 
 crate::registry::learners! {
     /// The learner's whole config, as read from the `learn:` part of a YAML file: the
-    /// run's settings, then one section per registered learner (`ppo:`, `td3:`).
+    /// run's settings, then one section per registered learner (`ppo:`, `td3:`, `dqn:`).
     #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
     #[serde(deny_unknown_fields)]
     pub struct LearnConfig {
-        /// The learner ([`Algorithm::name`]: `ppo`, `td3`).
+        /// The learner ([`Algorithm::name`]: `ppo`, `td3`, `dqn`).
         pub algorithm: Algorithm,
         /// Agent-steps to train (thesis: 1e6; 5e6 for the grid).
         #[serde(default = "d_total_steps")]
@@ -91,6 +92,9 @@ crate::registry::learners! {
         /// Twin Delayed DDPG on an `action_count`-vector whose argmax is executed (§2.8.4,
         /// Tables 5.1, 6.10, 6.14).
         Td3(td3: Td3Config) = "td3", "TD3",
+        /// Double DQN with a target network, ε-greedy over legal actions and masked
+        /// targets (not in the thesis; issue 30).
+        Dqn(dqn: crate::dqn::DqnConfig) = "dqn", "DQN",
     }
 }
 
@@ -205,9 +209,9 @@ mod tests {
     fn bad_configs_name_the_field() {
         let err = |y: &str| LearnConfig::from_yaml_str(y).unwrap_err().to_string();
         assert!(
-            err("algorithm: dqn\n").contains("dqn"),
+            err("algorithm: sac\n").contains("sac"),
             "{}",
-            err("algorithm: dqn\n")
+            err("algorithm: sac\n")
         );
         let e = err("algorithm: ppo\nppo:\n  minibatch_size: 5000\n");
         assert!(
@@ -224,6 +228,13 @@ mod tests {
         assert!(e.contains("learning_rate"), "{e}");
         let e = err("algorithm: td3\ntd3:\n  buffer_size: 100\n");
         assert!(e.contains("td3.buffer_size"), "{e}");
+        let e = err("algorithm: dqn\ndqn:\n  target_update_every: 0\n");
+        assert!(
+            e.contains("dqn.target_update_every") && e.contains("1..="),
+            "{e}"
+        );
+        let e = err("algorithm: dqn\ndqn:\n  epsilon_end: 1.5\n");
+        assert!(e.contains("dqn.epsilon_end"), "{e}");
         let e = err("algorithm: ppo\npheromone_integration: reward\n");
         assert!(e.contains("reward"), "{e}");
         let e = err("algorithm: ppo\nnum_envs: 0\n");
@@ -246,7 +257,7 @@ mod tests {
             assert!(c.stop_rule().starts_with(a.label()), "{}", c.stop_rule());
         }
         // An unknown name is an error listing every registered one.
-        let e = LearnConfig::from_yaml_str("algorithm: dqn\n")
+        let e = LearnConfig::from_yaml_str("algorithm: sac\n")
             .unwrap_err()
             .to_string();
         for &a in Algorithm::ALL {

@@ -1,12 +1,12 @@
-//! pherl-learn: PPO and TD3 with parameters shared by all agents, generic over
+//! pherl-learn: PPO, TD3 and DQN with parameters shared by all agents, generic over
 //! [`pherl_env_api::MultiAgentEnv`]; it knows no traffic (it depends on `pherl-env-api` only,
 //! so the compiler enforces it).
 //!
 //! - [`config`]: the YAML [`LearnConfig`] with the thesis's defaults (Tables 6.6, 6.10,
 //!   6.14) and [`LearnConfig::validate`], and the registry of learners (one line each:
 //!   [`Algorithm`], the config's sections and [`new_learner`] follow from it).
-//! - [`ppo`] and [`td3`]: the algorithms, each readable top to bottom, each with its
-//!   config section ([`PpoConfig`], [`Td3Config`]) and its [`Learner`] implementation
+//! - [`ppo`], [`td3`] and [`dqn`]: the algorithms, each readable top to bottom, each with its
+//!   config section ([`PpoConfig`], [`Td3Config`], [`DqnConfig`]) and its [`Learner`] implementation
 //!   (which saves and loads its own named [`tensors`]).
 //! - [`learner`]: the [`Learner`] trait and what a learner's config section provides
 //!   ([`LearnerSection`]); [`rollout`]: how learners step the envs ([`rollout::EpisodeTracker`]);
@@ -29,6 +29,7 @@ pub mod buffer;
 pub mod checkpoint;
 pub mod common;
 pub mod config;
+pub mod dqn;
 pub mod error;
 pub mod gae;
 pub mod learner;
@@ -45,7 +46,7 @@ pub mod train;
 
 pub use checkpoint::{FileContents, load_policy, load_policy_file, read_contents};
 pub use config::{
-    Algorithm, LearnConfig, LearnerContext, PheromoneIntegration, PpoConfig, Td3Config,
+    Algorithm, DqnConfig, LearnConfig, LearnerContext, PheromoneIntegration, PpoConfig, Td3Config,
     Td3Discrete, new_learner,
 };
 pub use error::{ConfigError, LearnError};

@@ -88,6 +88,18 @@ fn td3_solves_the_bandit() {
 }
 
 #[test]
+fn dqn_solves_the_bandit() {
+    assert_learns_bandit("dqn-bandit", small_dqn());
+}
+
+#[test]
+fn dqn_walks_the_corridor_optimally() {
+    let mut cfg = small_dqn();
+    cfg.dqn.gamma = 0.9;
+    assert_learns_corridor("dqn-corridor", cfg);
+}
+
+#[test]
 fn ppo_walks_the_corridor_optimally() {
     assert_learns_corridor("ppo-corridor", small_ppo());
 }
@@ -194,6 +206,8 @@ fn crossing_actions(dir: &std::path::Path) -> Vec<u32> {
         .map(|sit| {
             out.obs.fill(0.0);
             out.obs[sit] = 1.0;
+            // `yield` is legal when free or at a foe, masked when committed or held.
+            out.action_mask[..2].copy_from_slice(&[sit < 2, true]);
             let mut a = [1u32];
             policy.act(&out, &mut a);
             a[0]
@@ -250,5 +264,34 @@ fn td3_learns_the_non_constant_crossing_optimum_on_every_seed() {
                 assert!((0.0..=1.0).contains(&v[e]));
             }
         }
+    }
+}
+
+/// DQN learns the non-constant optimum of [`Crossing`] (yield exactly at a foe) on every
+/// one of five seeds, and its greedy policy never takes a masked action.
+#[test]
+fn dqn_learns_the_non_constant_crossing_optimum_on_every_seed() {
+    for seed in 0..5 {
+        let mut cfg = small_dqn();
+        cfg.seed = seed;
+        cfg.total_steps = 4000;
+        cfg.eval_every = 1000;
+        cfg.early_stop_patience = 0;
+        cfg.dqn.epsilon_decay_steps = 2000;
+        let dir = tmp_dir(&format!("dqn-crossing-{seed}"));
+        let make = |_| Crossing::new(4, 20);
+        let s = train(make, &cfg, &dir, "crossing", quiet()).unwrap();
+        assert_eq!(
+            crossing_actions(&dir),
+            vec![1, 0, 1, 1],
+            "seed {seed}: greedy actions (free, foe, committed, held); {:?}",
+            s.evaluations
+        );
+        let konst = Crossing::BEST_CONSTANT_PER_STEP as f64 * 4.0 * 20.0;
+        let best = s.best_eval_reward.unwrap();
+        assert!(
+            best > konst + 20.0,
+            "seed {seed}: {best} vs constant {konst}"
+        );
     }
 }

@@ -94,6 +94,31 @@ fn td3_resume_equals_uninterrupted() {
 }
 
 #[test]
+fn dqn_resume_equals_uninterrupted() {
+    resume_equals_uninterrupted(small_dqn(), "dqn-resume");
+}
+
+#[test]
+fn dqn_same_seed_same_run_other_seed_other_run() {
+    let mut cfg = small_dqn();
+    cfg.total_steps = 600;
+    cfg.eval_every = 600;
+    let (a, b, c) = (
+        tmp_dir("dqn-seed-a"),
+        tmp_dir("dqn-seed-b"),
+        tmp_dir("dqn-seed-c"),
+    );
+    train(corridor, &cfg, &a, "corridor", quiet()).unwrap();
+    train(corridor, &cfg, &b, "corridor", quiet()).unwrap();
+    assert_same_checkpoint(&a, &b);
+    cfg.seed = 1;
+    train(corridor, &cfg, &c, "corridor", quiet()).unwrap();
+    let ta = read_contents(&a.join(CHECKPOINT_FILE)).unwrap().tensors;
+    let tc = read_contents(&c.join(CHECKPOINT_FILE)).unwrap().tensors;
+    assert_ne!(ta["actor.layers.0.weight"], tc["actor.layers.0.weight"]);
+}
+
+#[test]
 fn same_seed_same_run_other_seed_other_run() {
     let mut cfg = small_ppo();
     cfg.total_steps = 600;

@@ -51,3 +51,20 @@ pub fn small_td3() -> LearnConfig {
     c.td3.steps_per_iteration = 250;
     c
 }
+
+/// A small, fast DQN config for toy envs.
+pub fn small_dqn() -> LearnConfig {
+    let mut c = LearnConfig::new(Algorithm::Dqn);
+    c.num_envs = 2;
+    c.threads = 1;
+    c.eval_episodes = 2;
+    c.dqn.hidden = vec![32, 32];
+    c.dqn.batch_size = 64;
+    c.dqn.buffer_size = 20_000;
+    c.dqn.learning_starts = 300;
+    c.dqn.train_every = 1;
+    c.dqn.target_update_every = 100;
+    c.dqn.epsilon_decay_steps = 1000;
+    c.dqn.steps_per_iteration = 250;
+    c
+}
