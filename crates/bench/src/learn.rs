@@ -8,10 +8,15 @@
 //! - TD3, Table 6.10, the intersection's shapes (obs 9, 2 actions, 64×64 ReLU, batch
 //!   512): one update is both critics' step plus, every `policy_delay`-th, the actor's
 //!   and the targets'; a run does `(1M − learning_starts) / train_every` of them.
+//! - DQN at its defaults, the same shapes and budget values as TD3 (batch 512, replay
+//!   ratio 16): one update is a forward of `s'` on the online and target networks, and
+//!   a forward, backward and Adam step on `s`; as many per run as TD3's.
 
 use std::time::Instant;
 
-use pherl_learn::bench_support::{PpoBench, Td3Bench, highway_ppo, intersection_td3};
+use pherl_learn::bench_support::{
+    DqnBench, PpoBench, Td3Bench, highway_ppo, intersection_dqn, intersection_td3,
+};
 
 use crate::env::process_cpu_seconds;
 
@@ -54,7 +59,7 @@ fn time(min_seconds: f64, batch: usize, mut f: impl FnMut(usize)) -> (f64, Optio
     (n as f64 / s, cpu)
 }
 
-/// PPO and TD3 on 1 and 2 threads, each for at least `min_seconds`.
+/// PPO, TD3 and DQN on 1 and 2 threads, each for at least `min_seconds`.
 pub fn run_learn_benchmarks(min_seconds: f64) -> Vec<LearnBenchResult> {
     let mut out = Vec::new();
     for threads in [1, 2] {
@@ -84,6 +89,22 @@ pub fn run_learn_benchmarks(min_seconds: f64) -> Vec<LearnBenchResult> {
         let (rate, cpu) = time(min_seconds, 20, |n| b.updates(n));
         out.push(result(
             "td3-intersection-b512",
+            t,
+            rate,
+            cpu,
+            per_m,
+            "intersection-100a/single",
+        ));
+    }
+    for threads in [1, 2] {
+        let mut cfg = intersection_dqn();
+        cfg.threads = threads;
+        let per_m = (1e6 - cfg.dqn.learning_starts as f64) / cfg.dqn.train_every as f64;
+        let mut b = DqnBench::new(&cfg, 9, 2, 20_000);
+        let t = b.sgd_threads();
+        let (rate, cpu) = time(min_seconds, 20, |n| b.updates(n));
+        out.push(result(
+            "dqn-intersection-b512",
             t,
             rate,
             cpu,

@@ -5,6 +5,7 @@
 
 use crate::config::new_learner;
 use crate::config::{Algorithm, LearnConfig};
+use crate::dqn::Dqn;
 use crate::learner::Learner;
 use crate::ppo::Ppo;
 use crate::rollout::{EpisodeTracker, Metrics};
@@ -154,6 +155,55 @@ impl Td3Bench {
     pub fn sgd_threads(&self) -> usize {
         self.td3.sgd_threads()
     }
+}
+
+/// DQN with a synthetic replay buffer (actions uniform, next states all legal).
+pub struct DqnBench {
+    dqn: Dqn,
+    rng: ChaCha8Rng,
+}
+
+impl DqnBench {
+    /// DQN at `cfg` (its `dqn` section), replay filled with `fill` random transitions.
+    pub fn new(cfg: &LearnConfig, obs_dim: usize, actions: usize, fill: usize) -> Self {
+        let mut rng = ChaCha8Rng::seed_from_u64(0);
+        let mut dqn = Dqn::new(
+            &spec(obs_dim, actions, 4),
+            &cfg.dqn,
+            &cfg.context(),
+            &mut rng,
+        );
+        for _ in 0..fill {
+            let o: Vec<f32> = (0..obs_dim).map(|_| rng.random_range(-1.0..1.0)).collect();
+            let mut a = vec![1.0f32; 1 + actions];
+            a[0] = rng.random_range(0..actions) as f32;
+            let o2: Vec<f32> = (0..obs_dim).map(|_| rng.random_range(-1.0..1.0)).collect();
+            dqn.replay.push(
+                &o,
+                &a,
+                rng.random_range(-1.0..1.0),
+                &o2,
+                rng.random_bool(0.05),
+            );
+        }
+        DqnBench { dqn, rng }
+    }
+
+    /// `n` gradient steps inside the SGD pool, as the training loop runs them.
+    pub fn updates(&mut self, n: usize) {
+        let par = self.dqn.par.clone();
+        par.install(|| (0..n).for_each(|_| self.dqn.update(&mut self.rng)));
+    }
+
+    /// Threads each update runs on (1 or 2: the two forwards of `s'` in parallel).
+    pub fn sgd_threads(&self) -> usize {
+        self.dqn.par.threads()
+    }
+}
+
+/// DQN at its defaults (TD3's Table 6.10 budget values) at 64×64.
+pub fn intersection_dqn() -> LearnConfig {
+    LearnConfig::new(Algorithm::Dqn)
 }
 
 /// The thesis's highway PPO config (Table 6.6) at 64×64.

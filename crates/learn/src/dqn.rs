@@ -185,7 +185,7 @@ pub struct Dqn {
     y: Vec<f32>,
     d_q: Vec<f32>,
     grads: Vec<f32>,
-    par: Par,
+    pub(crate) par: Par,
     sum_loss: f64,
     sum_q: f64,
     n_updates: u64,
