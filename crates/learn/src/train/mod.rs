@@ -61,7 +61,7 @@ pub struct TrainOptions<'a> {
 /// Learner keys that cannot change on resume, even with
 /// [`TrainOptions::accept_config_changes`]: they fix the algorithm, the method, the
 /// networks' shapes and the replay buffer the checkpoint holds.
-pub const STRUCTURAL_KEYS: [&str; 8] = [
+pub const STRUCTURAL_KEYS: [&str; 11] = [
     "algorithm",
     "pheromone_integration",
     "ppo.hidden",
@@ -70,6 +70,9 @@ pub const STRUCTURAL_KEYS: [&str; 8] = [
     "td3.activation",
     "td3.discrete",
     "td3.buffer_size",
+    "dqn.hidden",
+    "dqn.activation",
+    "dqn.buffer_size",
 ];
 
 impl Default for TrainOptions<'_> {
