@@ -7,7 +7,7 @@
 # 1e6 / 5e6). Its numbers exercise the code; configs/reproduce.yaml is the protocol.
 output: results/reproduce-quick
 seeds: [0, 1]
-methods: [builtin, heuristic, irl, perl, neutral]
+methods: [builtin, heuristic, irl, perl, neutral, best_rule]
 # Both reward profiles (as_printed, aligned; see configs/reproduce.yaml).
 reward_profiles: [as_printed, aligned]
 threads: 0                # evaluation and training threads; 0 = every core

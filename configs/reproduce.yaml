@@ -21,7 +21,7 @@
 # the four TD3 grid runs (3e6-5e6 agent-steps each) are most of it, 95 % of it SGD.
 output: results/reproduce
 seeds: [0, 1, 2, 3, 4]
-methods: [builtin, heuristic, irl, perl, neutral]
+methods: [builtin, heuristic, irl, perl, neutral, best_rule]
 # Both reward profiles (pherl_env::RewardProfile): as_printed (eq. 6.6-6.8 as printed)
 # and aligned (every step costs: junction step penalty -1 as eq. 6.6, highway MAD term
 # weighted 0.5); aligned trains and evaluates under profiles/aligned/.

@@ -50,16 +50,22 @@ pub enum PolicyKind {
     /// the highway, `go` at junctions) — what doing nothing clever scores, and the
     /// constant policy a collapsed learner equals.
     Neutral,
+    /// Not in the thesis (issue 30): the best deterministic rule over IRL's observation
+    /// of booleans found by local search on IRL's reward at the scenario's training
+    /// demand ([`crate::rules`]) — what a learner should at least reach.
+    BestRule,
 }
 
 impl PolicyKind {
-    /// Every method: the thesis's four in its column order, then `neutral`.
-    pub const ALL: [PolicyKind; 5] = [
+    /// Every method: the thesis's four in its column order, then `neutral` and
+    /// `best_rule`.
+    pub const ALL: [PolicyKind; 6] = [
         PolicyKind::Builtin,
         PolicyKind::Heuristic,
         PolicyKind::Irl,
         PolicyKind::Perl,
         PolicyKind::Neutral,
+        PolicyKind::BestRule,
     ];
 
     /// The thesis's four methods (§6.2), in its column order.
@@ -70,7 +76,7 @@ impl PolicyKind {
         PolicyKind::Perl,
     ];
 
-    /// snake_case name (`builtin`, `heuristic`, `irl`, `perl`, `neutral`).
+    /// snake_case name (`builtin`, `heuristic`, `irl`, `perl`, `neutral`, `best_rule`).
     pub fn name(self) -> &'static str {
         match self {
             PolicyKind::Builtin => "builtin",
@@ -78,6 +84,7 @@ impl PolicyKind {
             PolicyKind::Irl => "irl",
             PolicyKind::Perl => "perl",
             PolicyKind::Neutral => "neutral",
+            PolicyKind::BestRule => "best_rule",
         }
     }
 
@@ -111,6 +118,7 @@ impl PolicyKind {
             PolicyKind::Irl => format!("{alg}-IRL"),
             PolicyKind::Perl => format!("{alg}-PERL"),
             PolicyKind::Neutral => "neutral".into(),
+            PolicyKind::BestRule => "best rule".into(),
         }
     }
 
@@ -124,7 +132,9 @@ impl PolicyKind {
             PolicyKind::Heuristic | PolicyKind::Perl | PolicyKind::Neutral => {
                 c.set_control(Control::Agents)
             }
-            PolicyKind::Irl => {
+            // The rule reads IRL's observation (booleans only) and is scored on IRL's
+            // reward (`crate::rules`).
+            PolicyKind::Irl | PolicyKind::BestRule => {
                 c.set_control(Control::Agents);
                 let p = c.pheromone_mut();
                 p.in_observation = false;

@@ -3,7 +3,8 @@
 //!
 //! - [`config`]: the protocol as YAML ([`ReproduceConfig`]: seeds × trials, methods,
 //!   training budgets), with validation naming the key and the allowed range.
-//! - [`policies`]: the four methods of §6.2 behind one [`EvalPolicy`] trait.
+//! - [`policies`]: the four methods of §6.2 behind one [`EvalPolicy`] trait;
+//!   [`rules`]: the rule-search baseline `best_rule`.
 //! - [`signals`]: the baselines and episode statistics of the `signals` scenario
 //!   (traffic lights as agents).
 //! - [`runner`]: one recorded evaluation episode; [`record`]: what it records;
@@ -32,6 +33,7 @@ pub mod replay;
 pub mod report;
 pub mod reproduce;
 pub mod results;
+pub mod rules;
 pub mod runner;
 pub mod signals;
 pub mod sweep;

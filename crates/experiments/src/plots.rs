@@ -30,7 +30,7 @@ pub(crate) fn register_font() {
     });
 }
 
-/// Line colour of the i-th method (builtin, HP, IRL, PERL, neutral).
+/// Line colour of the i-th method (builtin, HP, IRL, PERL, neutral, best rule).
 fn method_color(i: usize) -> RGBColor {
     [
         RGBColor(90, 90, 90),
@@ -38,7 +38,8 @@ fn method_color(i: usize) -> RGBColor {
         RGBColor(40, 110, 200),
         RGBColor(200, 30, 40),
         RGBColor(120, 170, 60),
-    ][i % 5]
+        RGBColor(140, 70, 170),
+    ][i % 6]
 }
 
 fn action_color(a: u32) -> RGBColor {

@@ -1,7 +1,7 @@
 //! The evaluated policies behind one [`EvalPolicy`] trait: the four of §6.2 (the
 //! simulator's built-in models, the pheromone heuristic, eq. 6.1, eq. 6.2, and learned
 //! PPO / TD3 policies, IRL and PERL, loaded from pherl-learn checkpoints) and the constant
-//! `neutral` baseline.
+//! `neutral` baseline, and the searched rule `best_rule` ([`crate::rules`]).
 
 use crate::config::PolicyKind;
 use crate::error::{ExperimentError, Result};
@@ -102,6 +102,8 @@ pub enum AnyPolicy {
     Learned(Box<LearnedPolicy>),
     /// Always the neutral action.
     Neutral(NeutralPolicy),
+    /// The searched rule (`best_rule`, [`crate::rules`]).
+    Rule(crate::rules::RulePolicy),
 }
 
 impl EvalPolicy for AnyPolicy {
@@ -111,6 +113,7 @@ impl EvalPolicy for AnyPolicy {
             AnyPolicy::Heuristic(p) => p.act(spec, out, actions),
             AnyPolicy::Learned(p) => p.act(spec, out, actions),
             AnyPolicy::Neutral(p) => p.act(spec, out, actions),
+            AnyPolicy::Rule(p) => p.act(spec, out, actions),
         }
     }
 }

@@ -124,6 +124,15 @@ pub(crate) fn prepare(
             policy: AnyPolicy::Heuristic(HeuristicPolicy),
             tag: "heuristic".into(),
         },
+        PolicyKind::BestRule => {
+            // Found once per plan by `reproduce` (and kept in `rule.json` beside the
+            // checkpoints); searched here if not.
+            let found = crate::rules::plan_rule(plan, checkpoint, false)?;
+            Prepared {
+                tag: format!("best_rule:{}", found.rule.id()),
+                policy: AnyPolicy::Rule(crate::rules::RulePolicy(found.rule)),
+            }
+        }
         PolicyKind::Irl | PolicyKind::Perl => {
             let dir = checkpoint.ok_or_else(|| {
                 ExperimentError::invalid("checkpoint", "(none)", "a training output folder")

@@ -309,11 +309,14 @@ pub fn matched_metric(t: Option<&thesis::ThesisTable>, metric: Metric) -> Metric
     }
 }
 
-/// The table's method columns: the thesis's four, then `neutral` when it was evaluated.
+/// The table's method columns: the thesis's four, then `neutral` and `best_rule` when
+/// they were evaluated.
 fn table_methods(s: &ScenarioResults) -> Vec<PolicyKind> {
     let mut v = PolicyKind::THESIS.to_vec();
-    if s.method(PolicyKind::Neutral).is_some() {
-        v.push(PolicyKind::Neutral);
+    for extra in [PolicyKind::Neutral, PolicyKind::BestRule] {
+        if s.method(extra).is_some() {
+            v.push(extra);
+        }
     }
     v
 }

@@ -110,6 +110,14 @@ pub fn reproduce(
                     debug_assert!(info.method == method && info.dir == ckpt);
                     training.push(info);
                 }
+                if method == PolicyKind::BestRule {
+                    progress.message(&format!(
+                        "search best_rule on `{}`{}",
+                        plan.name,
+                        profile_suffix(profile)
+                    ));
+                    crate::rules::plan_rule(plan, Some(&ckpt), true)?;
+                }
                 let prepared = prepare(plan, method, Some(&ckpt))?;
                 let n = cfg.seeds.len() * plan.trials.len();
                 let what = format!(

@@ -326,6 +326,35 @@ fn findings_match_the_csv(
     assert!(checked >= 40, "checked only {checked} findings cells");
 }
 
+/// `best_rule` searched every scenario under every profile and kept its result in
+/// `rule.json`: a rule over IRL's observation (32 patterns at junctions, 2^lanes on the
+/// highway) that scores at least what the constant neutral rule it starts from scores.
+fn best_rule_searched_every_plan(cfg: &ReproduceConfig, out: &Path) {
+    assert!(cfg.methods.contains(&PolicyKind::BestRule));
+    for &prof in &cfg.reward_profiles {
+        for sc in &cfg.scenarios {
+            let f = pherl_experiments::config::profile_root(out, prof)
+                .join("checkpoints")
+                .join(&sc.name)
+                .join("best_rule")
+                .join(pherl_experiments::rules::RULE_FILE);
+            let text = std::fs::read_to_string(&f).unwrap_or_else(|e| panic!("{f:?}: {e}"));
+            let v: serde_json::Value = serde_json::from_str(&text).unwrap();
+            let found = &v["searched"];
+            let reward = |k: &str| found[k]["reward"].as_f64().unwrap();
+            assert!(
+                reward("score") >= reward("neutral"),
+                "{}/{}: {text}",
+                sc.name,
+                prof.name()
+            );
+            let patterns = found["rule"]["actions"].as_array().unwrap().len();
+            let junction = !matches!(sc.scenario, pherl_env::ScenarioConfig::Highway(_));
+            assert_eq!(patterns, if junction { 32 } else { 8 }, "{}", sc.name);
+        }
+    }
+}
+
 #[test]
 fn quick_profile_report_is_complete_finite_and_matches_the_raw_csv() {
     let cfg = quick_config();
@@ -339,6 +368,7 @@ fn quick_profile_report_is_complete_finite_and_matches_the_raw_csv() {
         * cfg.reward_profiles.len();
     assert_eq!(s.runs_total, runs_expected);
     assert_eq!(s.runs_computed, runs_expected);
+    best_rule_searched_every_plan(&cfg, &out);
 
     for f in [
         "report.md",
@@ -398,14 +428,15 @@ fn quick_profile_report_is_complete_finite_and_matches_the_raw_csv() {
             continue;
         }
         let cells: Vec<&str> = line.split('|').map(str::trim).collect();
-        // The thesis's four methods (ours, thesis) and, with `neutral` run, its column.
+        // The thesis's four methods (ours, thesis) and, with `neutral` / `best_rule` run,
+        // their columns.
         // A row marked † shows our metric beside the thesis's row of another name (its
         // junction waiting time beside our total wait).
         let (label, matched) = match cells.get(1).and_then(|c| c.strip_suffix(" †")) {
             Some(l) => (l, true),
             None => (cells.get(1).copied().unwrap_or(""), false),
         };
-        if !(cells.len() == 11 || cells.len() == 12) || !labels.contains_key(label) {
+        if !(11..=13).contains(&cells.len()) || !labels.contains_key(label) {
             continue;
         }
         let metric = labels[label];
@@ -420,8 +451,12 @@ fn quick_profile_report_is_complete_finite_and_matches_the_raw_csv() {
             .enumerate()
             .map(|(k, &m)| (m, 2 + 2 * k))
             .collect();
-        if cells.len() == 12 {
-            columns.push((PolicyKind::Neutral, 10));
+        // Then `neutral` and `best_rule`, each where it was run, in that order.
+        let extras = [PolicyKind::Neutral, PolicyKind::BestRule]
+            .into_iter()
+            .filter(|m| cfg.methods.contains(m));
+        for (k, m) in extras.enumerate().take(cells.len() - 11) {
+            columns.push((m, 10 + k));
         }
         for (method, at) in columns {
             let ours = cells[at];

@@ -1,4 +1,4 @@
-//! `pherl eval CONFIG.yaml --policy builtin|heuristic|irl|perl|neutral`: one method on one
+//! `pherl eval CONFIG.yaml --policy builtin|heuristic|irl|perl|neutral|best_rule`: one method on one
 //! scenario under the evaluation protocol (seeds × trials, thesis §6.4), printed as a
 //! table or, with `--json`, as one JSON object of `{metric: {mean, std, ...}}`.
 //!
@@ -24,7 +24,7 @@ use std::path::{Path, PathBuf};
 pub struct Args {
     /// A run config (`scenario:` ...) or a reproduce config (`scenarios:` ...).
     pub config: PathBuf,
-    /// builtin | heuristic | irl | perl | neutral; for a `kind: signals` scenario
+    /// builtin | heuristic | irl | perl | neutral | best_rule; for a `kind: signals` scenario
     /// fixed_time | max_pressure | random.
     #[arg(long)]
     pub policy: String,
@@ -65,7 +65,7 @@ pub fn run(args: &Args) -> Result<()> {
     }
     let Some(policy) = PolicyKind::from_name(&args.policy) else {
         bail!(
-            "--policy must be one of builtin, heuristic, irl, perl, neutral (signals scenarios: fixed_time, max_pressure, random); got `{}`",
+            "--policy must be one of builtin, heuristic, irl, perl, neutral, best_rule (signals scenarios: fixed_time, max_pressure, random); got `{}`",
             args.policy
         );
     };

@@ -294,6 +294,9 @@ pub fn eval_fcd(
         PolicyKind::Builtin => AnyPolicy::Builtin(BuiltinPolicy),
         PolicyKind::Heuristic => AnyPolicy::Heuristic(HeuristicPolicy),
         PolicyKind::Neutral => AnyPolicy::Neutral(pherl_experiments::policies::NeutralPolicy),
+        PolicyKind::BestRule => AnyPolicy::Rule(pherl_experiments::rules::RulePolicy(
+            pherl_experiments::rules::plan_rule(plan, None, false)?.rule,
+        )),
         PolicyKind::Irl | PolicyKind::Perl => {
             let Some(dir) = checkpoint else {
                 bail!("--fcd with --policy {} needs --checkpoint", policy.name());

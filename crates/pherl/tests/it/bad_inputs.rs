@@ -230,7 +230,7 @@ const CASES: &[Case] = &[
     case(
         "reproduce",
         REP,
-        "methods: [builtin, heuristic, irl, perl, neutral]",
+        "methods: [builtin, heuristic, irl, perl, neutral, best_rule]",
         "methods: [builtin, greedy]",
         &["greedy"],
     ),
