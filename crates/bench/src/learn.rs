@@ -8,6 +8,7 @@
 //! - TD3, Table 6.10, the intersection's shapes (obs 9, 2 actions, 64×64 ReLU, batch
 //!   512): one update is both critics' step plus, every `policy_delay`-th, the actor's
 //!   and the targets'; a run does `(1M − learning_starts) / train_every` of them.
+//! - PPO at the junctions' shapes (obs 9, 2 actions), Table 6.6's config otherwise.
 //! - DQN at its defaults, the same shapes and budget values as TD3 (batch 512, replay
 //!   ratio 16): one update is a forward of `s'` on the online and target networks, and
 //!   a forward, backward and Adam step on `s`; as many per run as TD3's.
@@ -78,6 +79,26 @@ pub fn run_learn_benchmarks(min_seconds: f64) -> Vec<LearnBenchResult> {
             cpu,
             per_m,
             "highway-3l-1000m-100a/single",
+        ));
+    }
+    // Discrete PPO with parameter sharing (IPPO) at the junctions' shapes (obs 9,
+    // 2 actions), Table 6.6's config otherwise: to compare with TD3 per agent-step.
+    for threads in [1, 2] {
+        let mut cfg = highway_ppo();
+        cfg.threads = threads;
+        let per_m = 1e6 * cfg.ppo.sgd_iters as f64 / cfg.ppo.minibatch_size as f64;
+        let mut b = PpoBench::new(&cfg, 9, 2, 20);
+        let t = b.sgd_threads();
+        let (rate, cpu) = time(min_seconds, 100, |n| {
+            std::hint::black_box(b.minibatch_updates(n));
+        });
+        out.push(result(
+            "ppo-intersection-mb128",
+            t,
+            rate,
+            cpu,
+            per_m,
+            "intersection-100a/single",
         ));
     }
     for threads in [1, 2] {
