@@ -196,7 +196,11 @@ fn train_writes_a_checkpoint_resumes_and_refuses_another_scenario() {
 #[test]
 fn train_rejects_impossible_learner_values_naming_the_field() {
     let cases = [
-        ("learn: {algorithm: dqn}", "unknown variant `dqn`"),
+        ("learn: {algorithm: sac}", "unknown variant `sac`"),
+        (
+            "learn: {algorithm: dqn, dqn: {target_update_every: 0}}",
+            "dqn.target_update_every",
+        ),
         (
             "learn: {algorithm: ppo, ppo: {minibatch_size: 9000}}",
             "ppo.minibatch_size",
