@@ -26,7 +26,8 @@
 //! Defaults where the thesis has no DQN: the replay, warm-up, learning rate, batch,
 //! γ, replay ratio and network of TD3's Table 6.10 (so that a DQN-vs-TD3 comparison
 //! changes the algorithm only); ε from 1 to 0.05 over 1e5 agent-steps, the gradient-norm
-//! clip 10 and the Huber loss as SB3's DQN.
+//! clip 10 and the Huber loss as SB3's DQN. Evaluation is greedy; `eval_stochastic: true`
+//! would sample a softmax of the Q-values (the policy's `MaskedLogits` rule), not ε-greedy.
 
 use crate::buffer::ReplayBuffer;
 use crate::common::{LearnerContext, PheromoneIntegration, hidden, int, positive, real};

@@ -3,7 +3,8 @@
 //! in [`crate::config`], the only place the shared code — training loop, checkpoints,
 //! policy files — branches on the algorithm).
 //!
-//! Adding a learner (SAC, DQN, …): one file `sac.rs` with the learner, its `SacConfig`
+//! Adding a learner (SAC, …; `dqn.rs` is the shortest worked example): one file `sac.rs`
+//! with the learner, its `SacConfig`
 //! (`Default`, serde, `impl LearnerSection`) and `impl<E: MultiAgentEnv> Learner<E>`; then
 //! one registration line in `crate::config` (see `docs/EXTENDING.md`).
 

@@ -1,8 +1,9 @@
 //! A trained policy acting greedily on a [`StepOut`], and the action-selection helpers
-//! that PPO, TD3 and the greedy policy share (masked softmax, sampling, Table 4.1's
+//! that PPO, TD3, DQN and the greedy policy share (masked softmax, sampling, Table 4.1's
 //! pheromone terms).
 //!
-//! Greedy actions: PPO takes the legal action of largest logit (plus
+//! Greedy actions: PPO (and DQN, whose outputs are Q-values) takes the legal action of
+//! largest logit (plus
 //! `pheromone_scale · action_pheromone` under method 1; method 2's temperature does not
 //! change an argmax). TD3 takes the argmax of its action vector (plus the method-1 term)
 //! **without** the mask: an illegal argmax is executed by the env as its neutral action
