@@ -43,7 +43,7 @@ fn parse_cell(c: &str) -> Option<(f64, f64)> {
 /// Issue 12's bar asks for none; this list records, measured, where it is not met, so
 /// that CI notices both a new collapse and a fix (then empty the list). All three are
 /// TD3-IRL choosing `go` in 100 % of decisions, while better non-constant rules of the
-/// same five booleans exist (`cargo run --release -p pherl-env --example
+/// same five booleans exist (`cargo run --release -p pherl-experiments --example
 /// junction_rules`; e.g. at the intersection under `aligned` always-`go` earns −6168 and
 /// the best rule found −5583, 74.8 s instead of 76.2 s) — better *summed over agents*. The
 /// same example measures unilateral deviations: always-`go` is stable against one
