@@ -149,9 +149,8 @@ fn highway_with_idm_matches_sumo() {
 /// duration, depart delay and lane changes are held to the Krauss case's tolerances
 /// (measured 2026-12-25: 1.00, 1.01, 0.92, 1.56). Not asserted: the waiting time
 /// (pherl 1.14 s vs SUMO 0.10 s per vehicle; the vehicles of the lane next to the closed
-/// one stop for the changers: the changers squeeze in late, at the closure, where SUMO's
-/// leave the closed lane from the edge's start, and LC2013 still plans with Krauss'
-/// speeds for every model). IDM brakes harder than `decel` on both sides (its gap term is
+/// one stop for the changers; LC2013 still plans with Krauss' speeds for every model, see
+/// docs/results/car-following-idm.md). IDM brakes harder than `decel` on both sides (its gap term is
 /// unbounded; SUMO 17.6 per run, pherl 16.4): pherl no more often than SUMO, and never
 /// colliding.
 #[test]
