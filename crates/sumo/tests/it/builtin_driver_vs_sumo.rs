@@ -146,13 +146,14 @@ fn highway_with_idm_matches_sumo() {
 }
 
 /// IDM on both sides with the Krauss case's blockage, over its 30 seeds: arrival, trip
-/// duration, depart delay and lane changes are held to the Krauss case's tolerances
-/// (measured 2026-12-25: 1.00, 1.01, 0.92, 1.56). Not asserted: the waiting time
-/// (pherl 1.14 s vs SUMO 0.10 s per vehicle; the vehicles of the lane next to the closed
-/// one stop for the changers; LC2013 still plans with Krauss' speeds for every model, see
-/// docs/results/car-following-idm.md). IDM brakes harder than `decel` on both sides (its gap term is
-/// unbounded; SUMO 17.6 per run, pherl 16.4): pherl no more often than SUMO, and never
-/// colliding.
+/// duration, depart delay, stops and lane changes are held to the Krauss case's
+/// tolerances (measured 2026-12-25: 1.00, 1.01, 0.99, 1.00, 1.63). The waiting time is
+/// held to a factor of 1.6 only: without dawdling the seeds differ only in the blocked
+/// lane, both simulators wait in exactly the same 12 of the 30 seeds, and in each of them
+/// pherl waits 17 vehicle-seconds where SUMO waits 26 (0.65; before LC2013 planned with
+/// each vehicle's own model it was 11 times SUMO's). IDM brakes harder than `decel` on
+/// both sides (its gap term is unbounded; SUMO 17.6 per run, pherl 16.4): pherl no more
+/// often than SUMO, and never colliding.
 #[test]
 fn highway_with_idm_and_blockage_matches_sumo() {
     let c = run_seeds(
@@ -168,5 +169,7 @@ fn highway_with_idm_and_blockage_matches_sumo() {
     within(&c, "last_arrival", 0.05);
     within(&c, "mean_trip_duration", 0.05);
     within(&c, "mean_depart_delay", 0.20);
+    within(&c, "stops_per_vehicle", 0.20);
+    within_factor(&c, "mean_waiting_time", 1.6);
     within_factor(&c, "lane_changes_per_run", 2.0);
 }

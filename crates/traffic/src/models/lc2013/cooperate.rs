@@ -2,6 +2,7 @@
 //! leader and follower (`informLeader`, `informFollower`), and a slow vehicle keeps a gap
 //! behind a blocked one (`slowDownForBlocked`).
 
+use super::follow;
 use super::view::advise;
 use super::*;
 use crate::error::LaneChangeRefused;
@@ -35,16 +36,9 @@ fn keep_gap_behind<N: Neighbourhood>(nb: &N, w: Car, d: &mut Decision) {
     }
     let gap = w.pos - w.ty.length - c.pos - c.ty.min_gap;
     if gap > POSITION_EPS {
-        let vs = krauss::safe_speed_r(
-            gap - POSITION_EPS,
-            w.speed,
-            c.ty.decel,
-            w.ty.decel,
-            c.ty.inv_decel,
-            w.ty.inv_decel,
-            c.ty.tau,
-            nb.own().dt,
-        );
+        let o = nb.own();
+        let des = c.ty.vmax.min(o.lane_speed);
+        let vs = follow::follow_speed(c, c.speed, gap - POSITION_EPS, w.speed, &w, des, o.dt);
         d.advise(vs);
     }
 }
@@ -61,7 +55,7 @@ pub(super) fn cooperate<const RIGHT: bool, N: Neighbourhood>(
 ) {
     let o = nb.own();
     let c = &o.car;
-    let (s, b, dt, ib) = (c.speed, c.ty.decel, o.dt, c.ty.inv_decel);
+    let (s, b, dt) = (c.speed, c.ty.decel, o.dt);
     let left = !RIGHT;
     let (lead, follow) = (nb.leader(nk), nb.follower(nk));
     // The blocked flags of `MSLaneChanger::checkChange`: both sides are checked.
@@ -71,7 +65,8 @@ pub(super) fn cooperate<const RIGHT: bool, N: Neighbourhood>(
     d.hurry = true;
     // `informLeader`: the planned speed stops before the end of the usable space and
     // keeps to the advices the vehicle already got in this phase (those it can follow).
-    let mut planned = s.min(krauss::stop_speed_r(left_space, b, ib, dt));
+    let des = c.ty.vmax.min(o.lane_speed);
+    let mut planned = s.min(follow::stop_speed(c, left_space, des, dt));
     let adv = d.advice;
     if adv.is_finite() && adv >= s - b * dt {
         planned = planned.min(adv);
@@ -105,13 +100,13 @@ fn inform_leader(
     let c = &o.car;
     let (s, b, tau, dt, ib) = (c.speed, c.ty.decel, c.ty.tau, o.dt, c.ty.inv_decel);
     let gap = l.pos - l.ty.length - c.pos - c.ty.min_gap;
-    let (vl, bl, ibl) = (l.speed, l.ty.decel, l.ty.inv_decel);
+    let vl = l.speed;
     // The leader's speed next step, assuming it brakes by at least 1 m/s².
     let next_vl = (vl - (-l.acc).max(1.0) * dt).max(0.0);
     let next_gap = gap + (next_vl - planned) * dt;
-    let target = ((s - b * dt).max(0.0)).max(krauss::safe_speed_r(
-        next_gap, next_vl, b, bl, ib, ibl, tau, dt,
-    ));
+    let des = c.ty.vmax.min(o.lane_speed);
+    let v_follow = follow::follow_speed(c, s, next_gap, next_vl, l, des, dt);
+    let target = ((s - b * dt).max(0.0)).max(v_follow);
     if !by_leader {
         // Not blocked by it: stay far enough behind it.
         d.advise(target);
@@ -119,12 +114,9 @@ fn inform_leader(
     }
     // Overtake the new leader or fall in behind it? (`overtakeDistance`: to its front,
     // then its secure gap behind the vehicle.)
-    let overtake_dist = (gap
-        + l.ty.length
-        + l.ty.min_gap
-        + c.ty.length
-        + krauss::secure_gap_r(vl, s, bl, b, ibl, ib, l.ty.tau, dt))
-    .max(0.0);
+    let overtake_dist =
+        (gap + l.ty.length + l.ty.min_gap + c.ty.length + follow::secure_gap(l, vl, s, c, dt))
+            .max(0.0);
     let dv = planned - vl;
     let overtake_time = if dv > 0.0 {
         overtake_dist / dv
@@ -175,11 +167,12 @@ fn inform_follower<N: Neighbourhood>(
 ) {
     let o = nb.own();
     let c = &o.car;
-    let (s, b, tau, dt, ib) = (c.speed, c.ty.decel, c.ty.tau, o.dt, c.ty.inv_decel);
-    let (vf, bf, tf, ibf) = (f.speed, f.ty.decel, f.ty.tau, f.ty.inv_decel);
+    let (s, b, dt) = (c.speed, c.ty.decel, o.dt);
+    let (vf, bf) = (f.speed, f.ty.decel);
     let gap = c.pos - c.ty.length - f.pos - f.ty.min_gap;
     let planned = planned.max(0.0);
-    let follow_speed = |g: f64| krauss::safe_speed_r(g, planned, bf, b, ibf, ib, tf, dt);
+    let des_f = f.ty.vmax.min(nb.lane_speed(nk));
+    let follow_speed = |g: f64| follow::follow_speed(f, vf, g, planned, c, des_f, dt);
     let mut a = Advice::to(f.id);
     if !by_follower {
         // Blocked by the leader only: keep the follower from closing the gap.
@@ -191,7 +184,7 @@ fn inform_follower<N: Neighbourhood>(
     // The follower may also make room by changing away in the same direction.
     a.coop = if left { 1 } else { -1 };
     if planned - vf >= HELP_OVERTAKE {
-        let need = krauss::secure_gap_r(vf, planned, bf, b, ibf, ib, tf, dt);
+        let need = follow::secure_gap(f, vf, planned, c, dt);
         if (need - gap) / remaining < planned - vf {
             // Fast enough to cut in: the follower need not accelerate.
             advise(&mut a, planned - HELP_OVERTAKE);
@@ -203,7 +196,7 @@ fn inform_follower<N: Neighbourhood>(
     let new_speed_1s = (vf - bf).max(0.0);
     let dv = planned - new_speed_1s;
     let decel_gap = gap + dv;
-    let secure = krauss::secure_gap_r(new_speed_1s, planned, bf, b, ibf, ib, tf, dt);
+    let secure = follow::secure_gap(f, new_speed_1s, planned, c, dt);
     if decel_gap > 0.0 && decel_gap >= secure {
         // Braking could open the gap: only as hard as needed to be safe behind the
         // vehicle in the next step (computed twice, as SUMO does).
@@ -234,7 +227,7 @@ fn inform_follower<N: Neighbourhood>(
             + c.ty.length
             + c.ty.min_gap
             + f.ty.length
-            + krauss::secure_gap_r(planned, vhelp, b, bf, ib, ibf, tau, dt);
+            + follow::secure_gap(c, planned, vhelp, f, dt);
         d.advise((vhelp - over / remaining).max(s - b * dt));
     }
     d.follower = Some(a);

@@ -5,6 +5,7 @@
 //! constants and what is not modelled: `docs/decisions/2026-12-25-lc2013-model.md`.
 
 mod cooperate;
+mod follow;
 mod view;
 
 pub use view::{Advice, Car, Decision, Neighbourhood, Own, State};
@@ -349,18 +350,17 @@ fn keep_behind_slower_left<N: Neighbourhood>(nb: &N, nk: u32, d: &mut Decision) 
     let Some(nl) = nb.leader(nk) else {
         return (f64::INFINITY, false);
     };
-    let (s, b, tau, dt) = (c.speed, c.ty.decel, c.ty.tau, o.dt);
+    let (s, b, dt) = (c.speed, c.ty.decel, o.dt);
     let vmax = c.ty.vmax.min(o.lane_speed);
     let nl_vmax = nl.ty.vmax.min(nb.lane_speed(nk));
-    let (vl, bl) = (nl.speed, nl.ty.decel);
+    let vl = nl.speed;
     let dv = (vmax - nl_vmax).max(s - vl);
     if dv <= 0.0 || dv.is_nan() {
         return (f64::INFINITY, false);
     }
     let g = nl.pos - nl.ty.length - c.pos - c.ty.min_gap;
     let v_max_decel = (s - b * dt).max(0.0);
-    let (ib, ibl) = (c.ty.inv_decel, nl.ty.inv_decel);
-    let v_follow = krauss::safe_speed_r(g, vl, b, bl, ib, ibl, tau, dt);
+    let v_follow = follow::follow_speed(c, s, g, vl, &nl, vmax, dt);
     let mut v_safe = if v_follow >= v_max_decel {
         v_follow
     } else {
@@ -370,7 +370,7 @@ fn keep_behind_slower_left<N: Neighbourhood>(nb: &N, nk: u32, d: &mut Decision) 
         v_safe = v_safe.max(vl);
     }
     d.advise(v_safe);
-    let v_future = krauss::safe_speed_r(g - dv * 8.0, vl, b, bl, ib, ibl, tau, dt);
+    let v_future = follow::follow_speed(c, s, g - dv * 8.0, vl, &nl, vmax, dt);
     let impulse = v_future < v_safe;
     if impulse {
         d.state.speed_gain += dt * dv / vmax.max(RELGAIN_NORMALIZATION_MIN_SPEED);
@@ -395,7 +395,7 @@ fn keep_right<N: Neighbourhood>(nb: &N, nk: u32, neigh_d: f64, d: &mut Decision)
         let vl = nl.speed;
         if vl < vmax {
             let g = nl.pos - nl.ty.length - c.pos - c.ty.min_gap;
-            let sg = krauss::secure_gap_r(vmax, vl, b, nl.ty.decel, ib, nl.ty.inv_decel, tau, dt);
+            let sg = follow::secure_gap(c, vmax, vl, &nl, dt);
             gap = gap.min(g - sg).max(0.0);
             secs = secs.min(gap / (vmax - vl));
         }

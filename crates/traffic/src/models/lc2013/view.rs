@@ -3,6 +3,7 @@
 
 use crate::error::LaneChangeRefused;
 use crate::ids::LaneChange;
+use crate::models::idm::Idm;
 use crate::models::vehicle_type::TypeParams;
 
 /// A vehicle as the model sees it: its state and its type's parameters (borrowed).
@@ -18,6 +19,8 @@ pub struct Car<'a> {
     pub acc: f64,
     /// Length, min gap, decelerations, τ, maximum speed.
     pub ty: &'a TypeParams,
+    /// Its IDM when it drives with IDM (`None`: Krauss).
+    pub idm: Option<&'a Idm>,
 }
 
 /// A vehicle's LC2013 state from step to step (`MSLCM_LC2013`'s members of the same

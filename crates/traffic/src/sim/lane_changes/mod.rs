@@ -188,18 +188,22 @@ pub(crate) fn run(
     lc: &mut LcState,
     stats: &mut StepStats,
 ) {
-    run_with(road, vs, lane_q, lc, stats, |_, _| {});
+    if vs.any_idm {
+        run_with::<true>(road, vs, lane_q, lc, stats, |_, _| {});
+    } else {
+        run_with::<false>(road, vs, lane_q, lc, stats, |_, _| {});
+    }
 }
 
 /// [`run`], showing `inspect` each vehicle's neighbourhood and decision before it is
 /// applied (the reference test).
-fn run_with(
+fn run_with<const IDM: bool>(
     road: &Road,
     vs: &mut VehicleStore,
     lane_q: &mut LaneQueues,
     lc: &mut LcState,
     stats: &mut StepStats,
-    mut inspect: impl FnMut(&Snapshots, &Decision),
+    mut inspect: impl FnMut(&Snapshots<IDM>, &Decision),
 ) {
     let mut order = std::mem::take(&mut lc.order);
     // The edges with a vehicle, in id order (an edge's lanes are numbered after the
@@ -286,7 +290,7 @@ fn run_with(
 /// when it may not change now (inside a junction, or committed to one).
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-fn decide(
+fn decide<const IDM: bool>(
     road: &Road,
     vs: &VehicleStore,
     lane_q: &LaneQueues,
@@ -295,7 +299,7 @@ fn decide(
     (first, n): (u32, u32),
     blocked: &[(u32, u32); 64],
     hints: &mut [usize; 64],
-    inspect: &mut impl FnMut(&Snapshots, &Decision),
+    inspect: &mut impl FnMut(&Snapshots<IDM>, &Decision),
 ) -> Option<Decision> {
     let lane = vs.lane[v];
     if road.is_internal(lane) || vs.res[v] != NONE || vs.res_tail[v] != NONE {

@@ -12,21 +12,23 @@ use crate::krauss;
 use crate::models::lc2013::{Car, Neighbourhood, Own};
 use crate::vehicles::{NONE, VehicleStore};
 
-/// Vehicle `w` as the model sees it.
+/// Vehicle `w` as the model sees it; `IDM`: whether any vehicle of the run drives with
+/// IDM (else every `Car::idm` is `None`, known to the compiler).
 #[inline(always)]
-fn car(vs: &VehicleStore, w: usize) -> Car<'_> {
+fn car<const IDM: bool>(vs: &VehicleStore, w: usize) -> Car<'_> {
     Car {
         id: w as u32,
         pos: vs.pos[w],
         speed: vs.speed[w],
         acc: vs.acc[w],
         ty: &vs.params[w],
+        idm: if IDM { vs.idm[w].as_ref() } else { None },
     }
 }
 
 /// Vehicle `v` deciding on the edge of `lanes` lanes from road lane `first`.
 #[inline(always)]
-fn own<'a>(
+fn own<'a, const IDM: bool>(
     road: &Road,
     vs: &'a VehicleStore,
     v: usize,
@@ -37,7 +39,7 @@ fn own<'a>(
     let lane = vs.lane[v];
     let l = &road.net.lanes[lane as usize];
     Own {
-        car: car(vs, v),
+        car: car::<IDM>(vs, v),
         lane: lane - first,
         lanes,
         lane_speed: l.speed,
@@ -69,11 +71,11 @@ fn follower_blocks(road: &Road, vs: &VehicleStore, v: usize, f: Option<usize>) -
 }
 
 /// The blocked marks of one lane as cars.
-fn blocked_cars(
+fn blocked_cars<const IDM: bool>(
     vs: &VehicleStore,
     (last, first): (u32, u32),
 ) -> (Option<Car<'_>>, Option<Car<'_>>) {
-    let some = |w: u32| (w != NONE).then(|| car(vs, w as usize));
+    let some = |w: u32| (w != NONE).then(|| car::<IDM>(vs, w as usize));
     (some(last), some(first))
 }
 
@@ -108,7 +110,7 @@ pub(super) fn split_from(snap: &LcLane, p: f64, hint: &mut usize) -> usize {
 }
 
 /// The fast builder, over the changer's snapshots of the edge's lanes.
-pub(super) struct Snapshots<'a> {
+pub(super) struct Snapshots<'a, const IDM: bool> {
     pub(super) road: &'a Road<'a>,
     pub(super) vs: &'a VehicleStore,
     pub(super) lane_q: &'a LaneQueues,
@@ -122,7 +124,7 @@ pub(super) struct Snapshots<'a> {
     split: [usize; 3],
 }
 
-impl<'a> Snapshots<'a> {
+impl<'a, const IDM: bool> Snapshots<'a, IDM> {
     /// The neighbourhood of `v` (edge from road lane `first`, `usable` per lane), its
     /// splits found from the cursors `hints`.
     #[allow(clippy::too_many_arguments)]
@@ -140,7 +142,7 @@ impl<'a> Snapshots<'a> {
         decay: [f64; 2],
     ) -> Self {
         let n = usable.len() as u32;
-        let own = own(road, vs, v, first, n, decay);
+        let own = own::<IDM>(road, vs, v, first, n, decay);
         let (idx, p) = (own.lane, own.car.pos);
         let mut split = [0; 3];
         for (j, k) in [idx.wrapping_sub(1), idx, idx + 1].into_iter().enumerate() {
@@ -214,7 +216,7 @@ impl<'a> Snapshots<'a> {
     }
 }
 
-impl Neighbourhood for Snapshots<'_> {
+impl<const IDM: bool> Neighbourhood for Snapshots<'_, IDM> {
     #[inline(always)]
     fn own(&self) -> &Own<'_> {
         &self.own
@@ -241,11 +243,11 @@ impl Neighbourhood for Snapshots<'_> {
     #[inline(always)]
     fn leader(&self, k: u32) -> Option<Car<'_>> {
         let l = leader_id(&self.snap(k).ids[..self.split(k)], self.v());
-        (l != NONE).then(|| car(self.vs, l as usize))
+        (l != NONE).then(|| car::<IDM>(self.vs, l as usize))
     }
     #[inline(always)]
     fn follower(&self, k: u32) -> Option<Car<'_>> {
-        self.follower_id(k).map(|f| car(self.vs, f))
+        self.follower_id(k).map(|f| car::<IDM>(self.vs, f))
     }
     #[inline(always)]
     fn closed_beside(&self, k: u32) -> bool {
@@ -253,7 +255,7 @@ impl Neighbourhood for Snapshots<'_> {
     }
     #[inline(always)]
     fn blocked(&self, k: u32) -> (Option<Car<'_>>, Option<Car<'_>>) {
-        blocked_cars(self.vs, self.blocked[k as usize])
+        blocked_cars::<IDM>(self.vs, self.blocked[k as usize])
     }
     #[inline(always)]
     fn check(&self, k: u32) -> Result<(), LaneChangeRefused> {
@@ -297,7 +299,11 @@ impl<'a> Walk<'a> {
         lanes: u32,
         decay: [f64; 2],
     ) -> Self {
-        let own = own(road, vs, v, first, lanes, decay);
+        let own = if vs.any_idm {
+            own::<true>(road, vs, v, first, lanes, decay)
+        } else {
+            own::<false>(road, vs, v, first, lanes, decay)
+        };
         Walk {
             road,
             vs,
@@ -306,6 +312,15 @@ impl<'a> Walk<'a> {
             own,
             v,
             first,
+        }
+    }
+
+    /// Vehicle `w` as the model sees it.
+    fn car(&self, w: usize) -> Car<'_> {
+        if self.vs.any_idm {
+            car::<true>(self.vs, w)
+        } else {
+            car::<false>(self.vs, w)
         }
     }
 
@@ -356,10 +371,10 @@ impl Neighbourhood for Walk<'_> {
     }
     fn leader(&self, k: u32) -> Option<Car<'_>> {
         let l = self.at_or_ahead(k).filter(|&w| w != self.v).last();
-        l.map(|l| car(self.vs, l))
+        l.map(|l| self.car(l))
     }
     fn follower(&self, k: u32) -> Option<Car<'_>> {
-        self.follower_id(k).map(|f| car(self.vs, f))
+        self.follower_id(k).map(|f| self.car(f))
     }
     fn closed_beside(&self, k: u32) -> bool {
         let p = self.own.car.pos;
@@ -368,7 +383,12 @@ impl Neighbourhood for Walk<'_> {
             .any(|b| b.start <= p && p < b.end())
     }
     fn blocked(&self, k: u32) -> (Option<Car<'_>>, Option<Car<'_>>) {
-        blocked_cars(self.vs, self.blocked[k as usize])
+        let b = self.blocked[k as usize];
+        if self.vs.any_idm {
+            blocked_cars::<true>(self.vs, b)
+        } else {
+            blocked_cars::<false>(self.vs, b)
+        }
     }
     fn check(&self, k: u32) -> Result<(), LaneChangeRefused> {
         lc_safe(self.road, self.vs, self.lane_q, self.v, self.first + k)

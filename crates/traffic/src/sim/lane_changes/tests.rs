@@ -41,7 +41,7 @@ fn answers(nb: &impl Neighbourhood, k: u32) -> String {
 }
 
 /// The reference check of one decision of the fast path.
-fn compare(nb: &Snapshots, d: &Decision, tally: &mut Tally) {
+fn compare<const IDM: bool>(nb: &Snapshots<IDM>, d: &Decision, tally: &mut Tally) {
     let own = nb.own();
     let walk = Walk::new(
         nb.road,
@@ -201,14 +201,14 @@ fn compare_over(mut sim: Simulation, steps: usize) -> Tally {
         sim.step();
         let mut s = sim.clone();
         let road = road!(s);
-        run_with(
-            &road,
-            &mut s.v,
-            &mut s.lane_q,
-            &mut s.lc,
-            &mut s.stats,
-            |nb, d| compare(nb, d, &mut tally),
-        );
+        let t = &mut tally;
+        if s.v.any_idm {
+            let cmp = |nb: &Snapshots<true>, d: &Decision| compare(nb, d, t);
+            run_with::<true>(&road, &mut s.v, &mut s.lane_q, &mut s.lc, &mut s.stats, cmp);
+        } else {
+            let cmp = |nb: &Snapshots<false>, d: &Decision| compare(nb, d, t);
+            run_with::<false>(&road, &mut s.v, &mut s.lane_q, &mut s.lc, &mut s.stats, cmp);
+        }
     }
     tally
 }
