@@ -267,43 +267,42 @@ fn run_with<const IDM: bool>(
         let mut hints = [0usize; 64];
         for &v in &order {
             let (v, edge) = (v as usize, (first, n));
-            let Some(d) = decide(
+            decide_and_apply(
                 road,
                 vs,
                 lane_q,
                 lc,
+                stats,
                 v,
                 edge,
-                &blocked,
+                &mut blocked,
                 &mut hints,
                 &mut inspect,
-            ) else {
-                continue;
-            };
-            apply(road, vs, lane_q, lc, stats, v, first, &d, &mut blocked);
+            );
         }
     }
     lc.order = order;
 }
 
-/// The model's decision for vehicle `v` on the edge `(first lane, lane count)`, `None`
-/// when it may not change now (inside a junction, or committed to one).
+/// The model's decision for vehicle `v` on the edge `(first lane, lane count)`, applied;
+/// nothing when it may not change now (inside a junction, or committed to one).
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-fn decide<const IDM: bool>(
+fn decide_and_apply<const IDM: bool>(
     road: &Road,
-    vs: &VehicleStore,
-    lane_q: &LaneQueues,
+    vs: &mut VehicleStore,
+    lane_q: &mut LaneQueues,
     lc: &mut LcState,
+    stats: &mut StepStats,
     v: usize,
     (first, n): (u32, u32),
-    blocked: &[(u32, u32); 64],
+    blocked: &mut [(u32, u32); 64],
     hints: &mut [usize; 64],
     inspect: &mut impl FnMut(&Snapshots<IDM>, &Decision),
-) -> Option<Decision> {
+) {
     let lane = vs.lane[v];
     if road.is_internal(lane) || vs.res[v] != NONE || vs.res_tail[v] != NONE {
-        return None;
+        return;
     }
     debug_assert!((first..first + n).contains(&lane));
     // The route part of the usable distances, cached per edge for one route and route
@@ -325,7 +324,7 @@ fn decide<const IDM: bool>(
     );
     let d = lc2013::decide(&nb);
     inspect(&nb, &d);
-    Some(d)
+    apply(road, vs, lane_q, lc, stats, v, first, &d, blocked);
 }
 
 /// The usable distances of `v` on the lanes of its edge (from `first`) into `out`: the
