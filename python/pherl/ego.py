@@ -40,8 +40,9 @@ render_height=320, render_field=True)``:
 Registered ids (on ``import pherl`` when Gymnasium is installed; kwargs of
 ``gymnasium.make`` go to ``EgoEnv``): ``pherl/Highway-v0``, ``pherl/Intersection-v0``,
 ``pherl/Grid-v0`` and ``pherl/Merge-v0``, on the shipped ``configs/highway.yaml``,
-``intersection.yaml``, ``grid.yaml`` and ``merge.yaml``. The ``signals`` kind (traffic
-lights as sumo-rl's agents, under SUMO) has no ego form and no id.
+``intersection.yaml``, ``grid.yaml`` and ``merge.yaml``; and ``pherl/Signals-v0``, one
+traffic light of a ``kind: signals`` config (:class:`pherl.signal_env.SignalEnv`, sumo-rl's
+single-agent form; ``config=`` is required: no network ships with pherl).
 """
 
 from __future__ import annotations
@@ -54,7 +55,7 @@ from gymnasium import spaces
 
 from ._pherl import Env
 
-__all__ = ["EgoEnv", "EgoNeverEntered", "IDS", "register_envs"]
+__all__ = ["EgoEnv", "EgoNeverEntered", "IDS", "SIGNALS_ID", "register_envs"]
 
 #: Registered id → shipped config name.
 IDS = {
@@ -168,12 +169,19 @@ class EgoEnv(gym.Env):
         self._env.close()
 
 
+#: The single-agent traffic-light id (no default config: no network ships with pherl).
+SIGNALS_ID = "pherl/Signals-v0"
+
+
 def register_envs():
-    """Registers :data:`IDS` with Gymnasium (idempotent; ``import pherl`` calls it)."""
+    """Registers :data:`IDS` and :data:`SIGNALS_ID` with Gymnasium (idempotent; ``import
+    pherl`` calls it)."""
     registry = gym.envs.registration.registry
     for env_id, name in IDS.items():
         if env_id not in registry:
             gym.register(id=env_id, entry_point="pherl.ego:EgoEnv", kwargs={"config": name})
+    if SIGNALS_ID not in registry:
+        gym.register(id=SIGNALS_ID, entry_point="pherl.signal_env:SignalEnv")
 
 
 # `gymnasium.make("pherl.ego:pherl/Highway-v0")` imports this module, then looks the id up.

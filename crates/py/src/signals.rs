@@ -102,8 +102,16 @@ fn read(p: &Path, what: &str) -> Result<String, String> {
 }
 
 /// The env of the config at `path`, its random flows drawn with `seed`.
-fn build(path: &Path, seed: u64) -> Result<(Inner, SignalsConfig), String> {
-    let cfg = parse(&read(path, "config")?)?;
+fn build(
+    path: &Path,
+    seed: u64,
+    ts_ids: Option<Vec<String>>,
+) -> Result<(Inner, SignalsConfig), String> {
+    let mut cfg = parse(&read(path, "config")?)?;
+    if ts_ids.is_some() {
+        cfg.ts_ids = ts_ids;
+        cfg.validate().map_err(|e| e.to_string())?;
+    }
     let net = beside(path, &cfg.net);
     let name = net.display().to_string();
     let mut demand: Vec<PathBuf> = Vec::new();
@@ -194,11 +202,13 @@ impl SignalsEnv {
 impl SignalsEnv {
     /// The env of the signals config at path `config` (a run config or a bare
     /// `kind: signals` section); `seed` draws its random flows.
+    /// `ts_ids` overrides the config's list of the lights that are agents (the others
+    /// run their programs).
     #[new]
-    #[pyo3(signature = (config, seed=0))]
-    fn new(config: &Bound<'_, PyAny>, seed: u64) -> PyResult<Self> {
+    #[pyo3(signature = (config, seed=0, ts_ids=None))]
+    fn new(config: &Bound<'_, PyAny>, seed: u64, ts_ids: Option<Vec<String>>) -> PyResult<Self> {
         let path = path_of(config)?;
-        let (env, _cfg) = build(&path, seed)
+        let (env, _cfg) = build(&path, seed, ts_ids)
             .map_err(|m| ConfigError::new_err(format!("{}: {m}", path.display())))?;
         let spec = env.spec().clone();
         Ok(SignalsEnv {
