@@ -94,7 +94,18 @@ fn killed(case: &str, sig: i32, clients: u32) {
     let dir = scratch(&format!("teardown-{case}"));
     let (_, opts) = exported(&highway(2, 40), 0, &dir);
     let port = free_port().unwrap();
-    let mut child = Command::new(std::env::current_exe().unwrap())
+    let mut cmd = Command::new(std::env::current_exe().unwrap());
+    // The child takes SIGINT as Ctrl-C sends it whatever this process inherited: a shell
+    // without job control starts its background jobs with SIGINT ignored, and an ignored
+    // signal stays ignored across exec (the test then measured the shell, not pherl).
+    // SAFETY: signal(2) between fork and exec, async-signal-safe.
+    unsafe {
+        std::os::unix::process::CommandExt::pre_exec(&mut cmd, || {
+            libc::signal(libc::SIGINT, libc::SIG_DFL);
+            Ok(())
+        });
+    }
+    let mut child = cmd
         .args([
             "--ignored",
             "--exact",
