@@ -2,11 +2,9 @@
 """CleanRL-style single-file PPO over pherl's batch API, in NumPy only (no torch).
 
 One policy shared by every vehicle (parameter sharing, thesis §5.2), trained on K copies
-of the small highway of `crates/experiments/tests/it/scenario_learning.rs` (2 lanes, 20 vehicles,
-one blockage from 10 s at most): the lane choice matters, since a vehicle that stays in
-the blocked lane waits until the blockage ends (on 8 held-out seeds, always `stay`
-returns -87 per vehicle with a mean travel time of 1025 s; uniform random over legal
-actions -3.3 and 63.3 s).
+of the small blocked highway of `common.py` (the task, the held-out evaluation against
+uniform-random-legal and always-stay, and the run record the examples share). Sampling
+and the loss use the action mask, so the policy never picks an illegal action.
 
 Slots are agents: a slot holds one vehicle from the step it enters until it arrives, so
 each (copy, slot) row of the batch arrays is one agent's trajectory, and GAE runs along
@@ -14,12 +12,14 @@ it: the next state of an active row is the same row one step later, unless the a
 terminated (no bootstrap) or was truncated (bootstrap from its final observation, which
 the row holds in that step). Inactive rows are masked out of the loss.
 
-    python examples/python/cleanrl_ppo.py --total-steps 100000
+    python examples/python/cleanrl_ppo.py --total-steps 1000000 --seed 1
 
-Prints one line per iteration: agent-steps, mean return per vehicle of the episodes that
-finished in the iteration, their mean travel time, and the losses; then the greedy
-policy's evaluation beside the untrained network's greedy policy, uniform random and
-always-stay, on the same held-out seeds.
+Seeded end to end (`--seed`: the network's initialisation, the action draws, the
+minibatches and the VecEnv's episodes). Prints one line per iteration: agent-steps, mean
+return per vehicle of the episodes that finished in the iteration, their mean travel
+time, and the losses; then the greedy and the sampled policy beside the untrained
+network's greedy policy, uniform random and always-stay, on the same held-out seeds;
+`--json PATH` writes the run's record for `learning_table.py`.
 """
 
 from __future__ import annotations
@@ -30,15 +30,7 @@ import time
 import numpy as np
 
 import pherl
-
-CONFIG = """
-kind: highway
-lanes: 2
-max_agents: 20
-mask_unsafe_lane_changes: true
-demand: {vehicles: 20}
-blockage: {start_time_max: 10}
-"""
+from common import CONFIG, add_eval_args, evaluate_all, print_eval, sample_masked, write_record
 
 
 # --- a tiny MLP with manual backprop and Adam --------------------------------------------
@@ -105,29 +97,11 @@ def sample(logp, rng):
     return (np.exp(logp).cumsum(-1) < u).sum(-1).clip(0, logp.shape[-1] - 1)
 
 
-# --- evaluation ---------------------------------------------------------------------------
-def evaluate(policy, seeds, rng):
-    """Mean return per vehicle and mean travel time over one episode per seed."""
-    env = pherl.Env(CONFIG)
-    rets, travel = [], []
-    for seed in seeds:
-        env.reset(seed)
-        ret = np.zeros(env.num_slots)
-        while not env.episode_done:
-            a = policy(env, rng)
-            env.step(np.where(env.active, a, env.neutral_action))
-            ret += env.reward
-        t = env.trip_records()
-        rets.append(ret.mean())
-        travel.append(np.nanmean(t["arrival"] - t["depart"]))
-    return float(np.mean(rets)), float(np.mean(travel))
-
-
 def main():
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("--total-steps", type=int, default=100_000, help="agent-steps")
+    p.add_argument("--total-steps", type=int, default=1_000_000, help="agent-steps")
     p.add_argument("--copies", type=int, default=8)
-    p.add_argument("--threads", type=int, default=2)
+    p.add_argument("--threads", type=int, default=1)
     p.add_argument("--rollout", type=int, default=64, help="env steps per iteration")
     p.add_argument("--lr", type=float, default=1e-3)
     p.add_argument("--gamma", type=float, default=0.99)
@@ -137,7 +111,7 @@ def main():
     p.add_argument("--epochs", type=int, default=4)
     p.add_argument("--minibatch", type=int, default=1024)
     p.add_argument("--seed", type=int, default=1)
-    p.add_argument("--eval-episodes", type=int, default=8)
+    add_eval_args(p)
     args = p.parse_args()
 
     rng = np.random.default_rng(args.seed)
@@ -163,6 +137,7 @@ def main():
     v.reset()
     ep_ret = np.zeros((K, S))
     done_rets, done_travel = [], []
+    curve = []
     steps, it, t0 = 0, 0, time.time()
     print("iter  agent-steps  episodes  return/vehicle  travel(s)   pg_loss  v_loss  entropy")
     while steps < args.total_steps:
@@ -235,11 +210,13 @@ def main():
                 ent_m = float(H.mean())
         r = np.mean(done_rets) if done_rets else float("nan")
         tt = np.mean(done_travel) if done_travel else float("nan")
+        curve.append(r)
         print(f"{it:4d} {steps:12d} {len(done_rets):9d} {r:15.1f} {tt:10.2f} {pg_l:9.4f} {v_l:7.2f} {ent_m:8.3f}",
               flush=True)
         done_rets, done_travel = [], []
 
-    seeds = [10_000 + i for i in range(args.eval_episodes)]
+    train_s = time.time() - t0
+    print(f"trained {steps} agent-steps in {train_s:.1f} s")
 
     def greedy_of(net):
         def greedy(env, _rng):
@@ -248,20 +225,19 @@ def main():
 
         return greedy
 
-    def random_legal(env, rng):
-        m = env.action_mask.astype(bool)
-        z = np.where(m, rng.random(m.shape), -1.0)
-        return z.argmax(-1)
+    def sampled_of(net):
+        def sampled(env, rng):
+            return sample_masked(net.forward(env.obs), env.action_mask.astype(bool), rng)
 
-    def stay(env, _rng):
-        return np.zeros(env.num_slots, np.int64)
+        return sampled
 
-    print(f"trained {steps} agent-steps in {time.time() - t0:.1f} s; "
-          f"evaluation over {len(seeds)} held-out seeds (return/vehicle, travel time s):")
-    for name, pol in [("greedy PPO", greedy_of(actor)), ("greedy untrained", greedy_of(init_actor)),
-                      ("uniform random legal", random_legal), ("always stay", stay)]:
-        r, tt = evaluate(pol, seeds, np.random.default_rng(2))
-        print(f"  {name:22s} {r:9.1f} {tt:9.2f}")
+    seeds, results = evaluate_all({"trained_greedy": greedy_of(actor),
+                                   "trained_sampled": sampled_of(actor),
+                                   "untrained_greedy": greedy_of(init_actor)},
+                                  args.eval_seeds, args.eval_base)
+    print_eval(seeds, results)
+    if args.json:
+        write_record(args.json, "cleanrl_ppo", args, train_s, curve, seeds, results, steps)
 
 
 if __name__ == "__main__":
