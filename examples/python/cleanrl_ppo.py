@@ -103,7 +103,7 @@ def main():
     p.add_argument("--copies", type=int, default=8)
     p.add_argument("--threads", type=int, default=1)
     p.add_argument("--rollout", type=int, default=64, help="env steps per iteration")
-    p.add_argument("--lr", type=float, default=1e-3)
+    p.add_argument("--lr", type=float, default=3e-4)
     p.add_argument("--gamma", type=float, default=0.99)
     p.add_argument("--gae-lambda", type=float, default=0.95)
     p.add_argument("--clip", type=float, default=0.2)
