@@ -52,8 +52,9 @@ def venv(tmp_path_factory):
     dirs = [d for d in dirs if not any((Path(d) / t).exists() for t in TOOLS)]
     dirs = [d for d in dirs if Path(d).resolve() != Path(sys.executable).parent.resolve()]
     path = os.pathsep.join([str(bindir), *dirs])
-    for t in TOOLS:
-        assert shutil.which(t, path=path) is None, f"{t} is on the test venv's PATH"
+    # The filter above is what this test relies on: no Rust tool may be reachable.
+    reachable = [t for t in TOOLS if shutil.which(t, path=path)]
+    assert not reachable, f"{reachable} on the test venv's PATH"
     env = {k: v for k, v in os.environ.items() if not k.startswith(("PYTHON", "CARGO", "RUSTUP", "VIRTUAL_ENV"))}
     env.update(PATH=path, HOME=os.environ.get("HOME", str(root)), PYTHONNOUSERSITE="1")
     t0 = time.monotonic()
