@@ -25,6 +25,8 @@ program.
 
 from __future__ import annotations
 
+import operator
+
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
@@ -78,10 +80,13 @@ class SignalEnv(gym.Env):
     def step(self, action):
         if not self._running:
             raise RuntimeError("step after the episode ended (or before reset): call reset")
-        if isinstance(action, (bool, np.bool_)) or not isinstance(action, (int, np.integer)):
-            if not (isinstance(action, np.ndarray) and action.shape == () and np.issubdtype(action.dtype, np.integer)):
-                raise TypeError(f"action must be an int in 0..{self._count}, got {action!r}")
-        a = int(action)
+        # Python and NumPy integers (0-d arrays too), never a bool.
+        if isinstance(action, (bool, np.bool_)):
+            raise TypeError(f"action must be an int in 0..{self._count}, got {action!r}")
+        try:
+            a = operator.index(action)
+        except TypeError:
+            raise TypeError(f"action must be an int in 0..{self._count}, got {action!r}") from None
         if not 0 <= a < self._count:
             raise ValueError(f"action {a} out of range 0..{self._count}")
         (obs, masks, rewards), done = self._env.step([a])
