@@ -275,7 +275,7 @@ impl<const IDM: bool> Neighbourhood for Snapshots<'_, IDM> {
 /// The reference builder: every answer from its definition, over the lane queues and
 /// the vehicle store (linear walks, no cache, the full safety check).
 #[cfg(test)]
-pub(super) struct Walk<'a> {
+pub(super) struct Walk<'a, const IDM: bool> {
     road: &'a Road<'a>,
     vs: &'a VehicleStore,
     lane_q: &'a LaneQueues,
@@ -286,7 +286,7 @@ pub(super) struct Walk<'a> {
 }
 
 #[cfg(test)]
-impl<'a> Walk<'a> {
+impl<'a, const IDM: bool> Walk<'a, IDM> {
     /// The neighbourhood of `v` on the edge of `lanes` lanes from road lane `first`.
     #[allow(clippy::too_many_arguments)]
     pub(super) fn new(
@@ -299,11 +299,7 @@ impl<'a> Walk<'a> {
         lanes: u32,
         decay: [f64; 2],
     ) -> Self {
-        let own = if vs.any_idm {
-            own::<true>(road, vs, v, first, lanes, decay)
-        } else {
-            own::<false>(road, vs, v, first, lanes, decay)
-        };
+        let own = own::<IDM>(road, vs, v, first, lanes, decay);
         Walk {
             road,
             vs,
@@ -317,11 +313,7 @@ impl<'a> Walk<'a> {
 
     /// Vehicle `w` as the model sees it.
     fn car(&self, w: usize) -> Car<'_> {
-        if self.vs.any_idm {
-            car::<true>(self.vs, w)
-        } else {
-            car::<false>(self.vs, w)
-        }
+        car::<IDM>(self.vs, w)
     }
 
     /// The queue of lane `k` of the edge, front first.
@@ -345,7 +337,7 @@ impl<'a> Walk<'a> {
 }
 
 #[cfg(test)]
-impl Neighbourhood for Walk<'_> {
+impl<const IDM: bool> Neighbourhood for Walk<'_, IDM> {
     fn own(&self) -> &Own<'_> {
         &self.own
     }
@@ -383,12 +375,7 @@ impl Neighbourhood for Walk<'_> {
             .any(|b| b.start <= p && p < b.end())
     }
     fn blocked(&self, k: u32) -> (Option<Car<'_>>, Option<Car<'_>>) {
-        let b = self.blocked[k as usize];
-        if self.vs.any_idm {
-            blocked_cars::<true>(self.vs, b)
-        } else {
-            blocked_cars::<false>(self.vs, b)
-        }
+        blocked_cars::<IDM>(self.vs, self.blocked[k as usize])
     }
     fn check(&self, k: u32) -> Result<(), LaneChangeRefused> {
         lc_safe(self.road, self.vs, self.lane_q, self.v, self.first + k)

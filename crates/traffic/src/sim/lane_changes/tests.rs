@@ -43,7 +43,7 @@ fn answers(nb: &impl Neighbourhood, k: u32) -> String {
 /// The reference check of one decision of the fast path.
 fn compare<const IDM: bool>(nb: &Snapshots<IDM>, d: &Decision, tally: &mut Tally) {
     let own = nb.own();
-    let walk = Walk::new(
+    let walk = Walk::<IDM>::new(
         nb.road,
         nb.vs,
         nb.lane_q,
